@@ -1,0 +1,63 @@
+#pragma once
+/// The mesh-level bake: from a validated tetrahedral mesh to a baked model (DESIGN.md section 1).
+///
+/// Why one call: classification, the modal bound, the filter and the constraint choice all
+/// depend on the same per-element quantities; computing them in one pass over the elements
+/// (in parallel, with results written by element index so that the output does not depend on
+/// the thread count) keeps the bake deterministic and fast.
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "stab/cache/model.hpp"
+#include "stab/core/log.hpp"
+#include "stab/core/types.hpp"
+#include "stab/element/element.hpp"
+
+namespace stab::bake {
+
+/// How the bake picks the time step when none is given.
+struct AutoStep {
+    double filtered_fraction = 0.01;  ///< choose Δt so that this fraction of the elements is filtered (1 %)
+};
+
+/// Bake options. Defaults are those of `stab-prep` and are documented in docs/stab-prep.md.
+struct Settings {
+    Material material;                          ///< E, ν, ρ
+    double dt = 0;                              ///< s; 0 picks one by `auto_step`
+    double stability_radius = 2.0;              ///< c of the integrator: 2 for symplectic Euler / Störmer-Verlet
+    double safety = 0.9;                        ///< keep ω² ≤ (safety·c/Δt)²; 0.9 as in explicit crash codes
+    AutoStep auto_step;                         ///< used when dt == 0
+    element::ClassifyThresholds thresholds;     ///< shape-class rule
+    bool constraints = true;                    ///< choose constraints for filtered elements (the paper's method)
+    int threads = 0;                            ///< 0: all hardware threads
+    ProgressSink progress;                      ///< called with elements done / total; may be empty
+};
+
+/// What the bake found, for the summary and the JSON report.
+struct Summary {
+    std::size_t nodes = 0;
+    std::size_t tets = 0;
+    std::array<std::size_t, shape_class_count> per_class{};         ///< all elements, by ShapeClass
+    std::array<std::size_t, shape_class_count> filtered_per_class{};///< filtered elements, by ShapeClass
+    std::size_t filtered_elements = 0;
+    std::size_t filtered_modes = 0;
+    std::size_t edge_constraints = 0;
+    std::size_t height_constraints = 0;
+    std::size_t volume_constraints = 0;
+    double dt = 0;                      ///< the step used, s
+    bool dt_automatic = false;          ///< true when dt was chosen by AutoStep
+    double dt_critical_unfiltered = 0;  ///< min over elements of c/√ω²e (element bound), s
+    double gain = 0;                    ///< dt / dt_critical_unfiltered
+    double omega2_limit = 0;            ///< (safety·c/dt)², 1/s²
+};
+
+/// Hash of a mesh's rest positions and connectivity (xxh64), as stored in caches.
+std::uint64_t mesh_hash(const TetMesh& mesh);
+
+/// Bake `mesh` with `settings`. The mesh must have passed validate(); throws stab::Error with
+/// the element index on a problem found while baking (for example a non-finite stiffness).
+cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summary = nullptr);
+
+}  // namespace stab::bake

@@ -1,0 +1,29 @@
+#pragma once
+/// Validation of a tetrahedral mesh before any work (issue 2). Every problem is reported with
+/// the file, the cell or point index and what is wrong. Orientation and degeneracy are decided
+/// with CGAL's exact predicates when STAB_WITH_CGAL is on; without CGAL, a floating-point
+/// orientation test with a forward error bound is used and a tet it cannot decide is an error.
+
+#include <string>
+#include <vector>
+
+#include "stab/core/types.hpp"
+
+namespace stab::bake {
+
+struct ValidateOptions {
+    double min_relative_volume = 1e-12;  ///< |6V| / (longest edge)³ below this is near-zero volume: an error
+    bool reorient = false;               ///< swap two corners of inverted tets instead of failing
+};
+
+/// Findings that are not errors.
+struct ValidateReport {
+    std::vector<std::string> warnings;   ///< unreferenced points, duplicate points that do not crack the mesh
+    std::size_t reoriented = 0;          ///< tets whose orientation was flipped (reorient option)
+};
+
+/// Check `mesh` (and reorient it in place when asked). Throws stab::Error naming mesh.source,
+/// the index and the problem on the first error; lists the first few of each kind.
+ValidateReport validate(TetMesh& mesh, const ValidateOptions& options = {});
+
+}  // namespace stab::bake

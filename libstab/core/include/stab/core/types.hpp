@@ -1,0 +1,77 @@
+#pragma once
+/// Core vocabulary shared by every stab module: meshes, materials, shape classes and
+/// constraint kinds. Standard library only, so that the cache format and the runtime can use
+/// it without pulling in Eigen, VTK or CGAL.
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace stab {
+
+/// A tetrahedral mesh as read from a file. Rest positions in metres; a tet (i,j,k,l) is
+/// positively oriented when (xj-xi)·((xk-xi)×(xl-xi)) > 0.
+struct TetMesh {
+    std::vector<std::array<double, 3>> points;         ///< #points × 3, metres
+    std::vector<std::array<std::int32_t, 4>> tets;     ///< #tets × 4, indices into points
+    std::vector<std::uint8_t> fixed;                   ///< #points or empty: 1 where the file marks a node fixed
+    std::string source;                                ///< file the mesh came from (for messages)
+};
+
+/// Isotropic linear elastic material.
+struct Material {
+    double young_modulus = 1.0e4;   ///< E, Pa; soft tissue ~1e4, rubber ~1e6, steel ~2e11
+    double poisson_ratio = 0.3;     ///< ν, dimensionless, in (-1, 0.5)
+    double density = 1000.0;        ///< ρ, kg/m³; water 1000
+};
+
+/// Geometric shape class of a tetrahedron (Bern, Chew, Eppstein, Ruppert 1995).
+/// The numeric codes are stored in caches and in the `shape_class` cell array: never renumber.
+enum class ShapeClass : std::uint8_t {
+    well_shaped = 0,  ///< no short edge, no tiny height, dihedral angles away from 0° and 180°
+    small = 1,        ///< well-shaped but small against the mesh's typical element
+    needle = 2,       ///< three vertices close together: one short face
+    wedge = 3,        ///< one short edge
+    spindle = 4,      ///< one short edge and a vertex near the opposite edge's line
+    sliver = 5,       ///< four nearly coplanar vertices, two crossing edges
+    cap = 6,          ///< one vertex near the interior of the opposite face
+};
+inline constexpr int shape_class_count = 7;
+
+/// Name of a shape class as written in `shape_class_names` and in summaries.
+constexpr std::string_view shape_class_name(ShapeClass c) {
+    constexpr std::string_view names[] = {"well_shaped", "small", "needle", "wedge",
+                                           "spindle",     "sliver", "cap"};
+    const auto i = static_cast<unsigned>(c);
+    return i < shape_class_count ? names[i] : std::string_view{"unknown"};
+}
+
+/// Which constraints rigidify a filtered element (DESIGN.md section 3).
+/// The numeric codes are stored in caches and in the `constraint_kind` cell array: never renumber.
+enum class ConstraintKind : std::uint8_t {
+    none = 0,            ///< unfiltered, or filtered with constraints switched off
+    shortest_edge = 1,   ///< wedge: one edge constraint on the shortest edge
+    three_edges = 2,     ///< needle: the three edges of the short face
+    whole_element = 3,   ///< small, spindle, sliver, or several filtered modes: all six edges
+    shortest_height = 4, ///< cap: the height from the apex to its opposite face
+    volume = 5,          ///< one volume constraint (optional rule)
+    modal = 6,           ///< one constraint per clamped mode (beyond the paper)
+};
+inline constexpr int constraint_kind_count = 7;
+
+constexpr std::string_view constraint_kind_name(ConstraintKind k) {
+    constexpr std::string_view names[] = {"none",   "shortest_edge", "three_edges", "whole_element",
+                                           "shortest_height", "volume", "modal"};
+    const auto i = static_cast<unsigned>(k);
+    return i < constraint_kind_count ? names[i] : std::string_view{"unknown"};
+}
+
+/// Explicit integrators of the runtime; each has stability radius c = 2 when undamped.
+enum class Integrator : std::uint8_t {
+    symplectic_euler = 0,  ///< v += Δt M⁻¹f(x); x += Δt v
+    stormer_verlet = 1,    ///< velocity Verlet (kick-drift-kick)
+};
+
+}  // namespace stab
