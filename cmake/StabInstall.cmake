@@ -7,9 +7,22 @@
 include(CMakePackageConfigHelpers)
 
 set(STAB_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/stab)
-set(_stab_runtime_targets stab_core stab_element stab_cache stab_runtime)
-set(_stab_offline_targets stab_bake stab_mesh_io)
+set(_stab_runtime_targets)
+set(_stab_offline_targets)
+foreach(t stab_core stab_element stab_cache stab_runtime)
+  if(TARGET ${t})
+    list(APPEND _stab_runtime_targets ${t})
+  endif()
+endforeach()
+foreach(t stab_bake stab_mesh_io)
+  if(TARGET ${t})
+    list(APPEND _stab_offline_targets ${t})
+  endif()
+endforeach()
 
+if(NOT _stab_runtime_targets OR NOT _stab_offline_targets)
+  return()  # a module is still missing: nothing to install yet
+endif()
 install(TARGETS ${_stab_runtime_targets} EXPORT stabRuntimeTargets
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
   LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
