@@ -1,1 +1,10 @@
-# filled in by the module's owner
+# stab::cache: the .stab binary cache (docs/cache-format.md). Standard library and the
+# header-only use of xxHash (XXH_INLINE_ALL in src/cache.cpp): consumers need no extra library.
+find_path(XXHASH_INCLUDE_DIR xxhash.h REQUIRED)
+mark_as_advanced(XXHASH_INCLUDE_DIR)
+
+stab_library(cache
+  SOURCES src/cache.cpp
+  PUBLIC_DEPS stab::core
+  INCLUDE ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_include_directories(stab_cache PRIVATE ${XXHASH_INCLUDE_DIR})
