@@ -29,6 +29,10 @@ using Corners = Eigen::Matrix<double, 3, 4>;
 inline constexpr int edge_nodes[6][2] = {{0, 1}, {0, 2}, {0, 3}, {1, 2}, {1, 3}, {2, 3}};
 /// The edge opposite local edge e (shares no corner with it).
 inline constexpr int opposite_edge[6] = {5, 4, 3, 2, 1, 0};
+/// Face i is the face opposite corner i; its corners in increasing order.
+inline constexpr int face_corners[4][3] = {{1, 2, 3}, {0, 2, 3}, {0, 1, 3}, {0, 1, 2}};
+/// The three local edges of face i (the edges that do not touch corner i).
+inline constexpr int face_edges[4][3] = {{3, 4, 5}, {1, 2, 5}, {0, 2, 4}, {0, 1, 3}};
 
 // ---------------------------------------------------------------------------------------------
 // Geometry
@@ -45,6 +49,7 @@ struct Geometry {
     double min_dihedral = 0;              ///< rad
     double max_dihedral = 0;              ///< rad
     double edge_ratio = 0;                ///< shortest / longest edge, in (0, 1]
+    std::array<double, 4> face_area{};    ///< area of the face opposite corner i, m²
 };
 
 /// All measures of a tet, computed so that cancellation in near-degenerate tets stays bounded
@@ -69,8 +74,17 @@ Mat12 stiffness(const Corners& x, const Material& material);
 /// Lumped mass of one corner: ρ Ve / 4 (kg).
 inline double corner_mass(double volume, double density) { return 0.25 * density * volume; }
 
-/// Largest eigenvalue of a symmetric 12 × 12 matrix.
+/// Largest eigenvalue of a symmetric 12 × 12 matrix (Eigen's tridiagonal QR, eigenvalues only;
+/// at 12 × 12 a dense solver beats an iterative one such as Spectra, whose Lanczos set-up alone
+/// costs about as much). ~1.5 µs; prefer `stiffness_lambda_max` when the matrix is a Ke.
 double lambda_max(const Mat12& k);
+
+/// λmax(Ke) of `stiffness(x, material)` without forming the 12 × 12 matrix (N/m), exact up to
+/// rounding: in the eigenbasis of S = Σi ∇Ni ∇Niᵀ the non-zero spectrum of Ke splits into three
+/// shear values Ve μ (si + sj) and the spectrum of the 3 × 3 matrix Ve (λ wwᵀ + 2μ diag(s)),
+/// w = √s (derivation in docs/shape-classes.md). Two closed-form 3 × 3 solves, ~0.1 µs: the
+/// bake's route for every element. Throws stab::Error for a degenerate tet.
+double stiffness_lambda_max(const Corners& x, const Material& material);
 
 /// Element bound ω²e = λmax(Ke) / me (1/s²). Rigorous upper bound of λmax(M⁻¹K) over a mesh
 /// when me is the element's own corner mass (DESIGN.md section 3).

@@ -1,0 +1,72 @@
+/// Rotation extraction of Müller, Bender, Chentanez, Macklin (2016): maximise tr(Rᵀ F) over
+/// rotations by repeated small rotations along the torque Σ ri × fi, warm-started from the last
+/// step's rotation. It needs no SVD or polar decomposition, so it never fails on a flat or
+/// inverted F; a final second-order check escapes the saddle points a cold start can sit on.
+
+#include <cmath>
+#include <numbers>
+
+#include <Eigen/Eigenvalues>
+
+#include "stab/element/element.hpp"
+
+namespace stab::element {
+namespace {
+
+/// Torque iterations from q; returns whether the last step was below the tolerance.
+void torque_iterations(const Mat3& f, Eigen::Quaterniond& q, int max_iterations, double scale) {
+    for (int it = 0; it < max_iterations; ++it) {
+        const Mat3 r = q.toRotationMatrix();
+        const Vec3 torque = r.col(0).cross(f.col(0)) + r.col(1).cross(f.col(1)) + r.col(2).cross(f.col(2));
+        const double denom = std::abs(r.col(0).dot(f.col(0)) + r.col(1).dot(f.col(1)) + r.col(2).dot(f.col(2))) +
+                             1e-9 * scale;
+        const Vec3 omega = torque / denom;
+        const double angle = omega.norm();
+        if (!(angle > 1e-15)) break;
+        q = Eigen::Quaterniond(Eigen::AngleAxisd(angle, omega / angle)) * q;
+        q.normalize();
+    }
+}
+
+/// At a stationary point S = Rᵀ F is symmetric; it is the maximum of tr(Rᵀ F) exactly when
+/// tr(S)·I − S is positive semi-definite (the second variation along every rotation axis).
+bool is_maximum(const Mat3& s_raw, double scale) {
+    const Mat3 s = 0.5 * (s_raw + s_raw.transpose());
+    Mat3 m = -s;
+    m.diagonal().array() += s.trace();
+    const double tol = 1e-10 * scale;
+    for (int i = 0; i < 3; ++i)
+        if (m(i, i) < -tol) return false;
+    for (int i = 0; i < 3; ++i)
+        for (int j = i + 1; j < 3; ++j)
+            if (m(i, i) * m(j, j) - m(i, j) * m(i, j) < -tol * tol) return false;
+    return m.determinant() >= -tol * tol * tol;
+}
+
+}  // namespace
+
+void extract_rotation(const Mat3& f, Eigen::Quaterniond& q, int max_iterations) {
+    const double qn = q.norm();
+    if (!(qn > 0) || !std::isfinite(qn)) q = Eigen::Quaterniond::Identity();
+    else q.coeffs() /= qn;
+    if (!f.allFinite()) return;  // nothing to extract; keep the last rotation
+    const double scale = f.norm();
+    if (!(scale > 0)) return;
+
+    torque_iterations(f, q, max_iterations, scale);
+    // A cold start can sit exactly on a saddle (F a half-turn away from q): the torque vanishes
+    // there. Jump by the half-turn about the eigenvector of S that raises tr(Rᵀ F) the most
+    // (tr((2vvᵀ − I) S) = 2λk − tr S) and iterate again; at most twice, each jump is uphill.
+    for (int attempt = 0; attempt < 2; ++attempt) {
+        const Mat3 r = q.toRotationMatrix();
+        const Mat3 s = r.transpose() * f;
+        if (is_maximum(s, scale)) break;
+        Eigen::SelfAdjointEigenSolver<Mat3> es(0.5 * (s + s.transpose()));
+        const Vec3 v = es.eigenvectors().col(2);  // largest λk gives the largest 2λk − tr S
+        q = q * Eigen::Quaterniond(Eigen::AngleAxisd(std::numbers::pi, v));
+        q.normalize();
+        torque_iterations(f, q, max_iterations, scale);
+    }
+}
+
+}  // namespace stab::element

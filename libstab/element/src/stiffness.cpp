@@ -1,0 +1,110 @@
+/// Linear elasticity of one tet: D, shape-function gradients, Ke, and its largest eigenvalue.
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+
+#include <Eigen/Eigenvalues>
+
+#include "stab/core/error.hpp"
+#include "stab/element/element.hpp"
+
+namespace stab::element {
+namespace {
+
+struct Lame {
+    double lambda;
+    double mu;
+};
+
+Lame lame(const Material& m) {
+    const double e = m.young_modulus, nu = m.poisson_ratio;
+    return {e * nu / ((1.0 + nu) * (1.0 - 2.0 * nu)), e / (2.0 * (1.0 + nu))};
+}
+
+/// Strain-displacement matrix Be (6 × 12) from the shape gradients, Voigt xx,yy,zz,yz,xz,xy.
+Eigen::Matrix<double, 6, 12> strain_matrix(const Eigen::Matrix<double, 4, 3>& g) {
+    Eigen::Matrix<double, 6, 12> b = Eigen::Matrix<double, 6, 12>::Zero();
+    for (int i = 0; i < 4; ++i) {
+        const double gx = g(i, 0), gy = g(i, 1), gz = g(i, 2);
+        const int c = 3 * i;
+        b(0, c + 0) = gx;
+        b(1, c + 1) = gy;
+        b(2, c + 2) = gz;
+        b(3, c + 1) = gz;
+        b(3, c + 2) = gy;
+        b(4, c + 0) = gz;
+        b(4, c + 2) = gx;
+        b(5, c + 0) = gy;
+        b(5, c + 1) = gx;
+    }
+    return b;
+}
+
+}  // namespace
+
+Eigen::Matrix<double, 6, 6> elasticity_matrix(const Material& material) {
+    const auto [l, mu] = lame(material);
+    Eigen::Matrix<double, 6, 6> d = Eigen::Matrix<double, 6, 6>::Zero();
+    for (int i = 0; i < 3; ++i) {
+        for (int j = 0; j < 3; ++j) d(i, j) = l;
+        d(i, i) = l + 2.0 * mu;
+        d(3 + i, 3 + i) = mu;  // engineering shear strain: σyz = μ γyz
+    }
+    return d;
+}
+
+Eigen::Matrix<double, 4, 3> shape_gradients(const Corners& x) {
+    // X = [a b c] (edges from corner 0); the rows of X⁻¹ are (b×c, c×a, a×b) / det X.
+    const Vec3 a = x.col(1) - x.col(0);
+    const Vec3 b = x.col(2) - x.col(0);
+    const Vec3 c = x.col(3) - x.col(0);
+    const Vec3 bc = b.cross(c), ca = c.cross(a), ab = a.cross(b);
+    const double det = a.dot(bc);
+    if (!(std::abs(det) > 0) || !std::isfinite(det))
+        throw Error("element: degenerate tetrahedron (volume " + std::to_string(det / 6.0) +
+                    " m³): shape gradients are undefined; remove or repair the element");
+    Eigen::Matrix<double, 4, 3> g;
+    g.row(1) = bc.transpose() / det;
+    g.row(2) = ca.transpose() / det;
+    g.row(3) = ab.transpose() / det;
+    g.row(0) = -(g.row(1) + g.row(2) + g.row(3));
+    return g;
+}
+
+Mat12 stiffness(const Corners& x, const Material& material) {
+    const Eigen::Matrix<double, 6, 12> b = strain_matrix(shape_gradients(x));
+    const double v = std::abs(signed_volume(x));
+    const Eigen::Matrix<double, 6, 12> db = elasticity_matrix(material) * b;
+    Mat12 k = v * (b.transpose() * db);
+    return 0.5 * (k + k.transpose());  // exactly symmetric, whatever the summation order did
+}
+
+double lambda_max(const Mat12& k) {
+    Eigen::SelfAdjointEigenSolver<Mat12> es(k, Eigen::EigenvaluesOnly);
+    return es.eigenvalues()(11);
+}
+
+double stiffness_lambda_max(const Corners& x, const Material& material) {
+    const Eigen::Matrix<double, 4, 3> g = shape_gradients(x);
+    const double v = std::abs(signed_volume(x));
+    const auto [l, mu] = lame(material);
+
+    // Be Beᵀ is a linear function of S = Σ ∇Ni ∇Niᵀ; in S's eigenbasis (a rotation, which leaves
+    // the spectrum of an isotropic Ke alone) it is diag(s1, s2, s3, s2+s3, s1+s3, s1+s2), and
+    // Ke's non-zero spectrum is that of Ve D^½ Be Beᵀ D^½.
+    const Mat3 s = g.transpose() * g;
+    Eigen::SelfAdjointEigenSolver<Mat3> es_s;
+    es_s.computeDirect(s, Eigen::EigenvaluesOnly);
+    Vec3 sv = es_s.eigenvalues().cwiseMax(0.0);  // ascending; S is PSD, drop rounding below 0
+    const double shear = mu * (sv(1) + sv(2));
+
+    const Vec3 w = sv.cwiseSqrt();
+    Mat3 n = l * (w * w.transpose());
+    n.diagonal() += 2.0 * mu * sv;
+    Eigen::SelfAdjointEigenSolver<Mat3> es_n;
+    es_n.computeDirect(n, Eigen::EigenvaluesOnly);
+    return v * std::max(shear, es_n.eigenvalues()(2));
+}
+
+}  // namespace stab::element
