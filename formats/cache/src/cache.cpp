@@ -480,8 +480,10 @@ public:
         for (int attempt = 0; attempt < 100; ++attempt) {
             const auto stamp = static_cast<unsigned long long>(
                 std::chrono::steady_clock::now().time_since_epoch().count());
-            const std::string name = "." + target.filename().string() + ".tmp." + std::to_string(::getpid()) + "." +
-                                     std::to_string(counter.fetch_add(1)) + "." + std::to_string(stamp % 1000000007ull);
+            std::string name = target.filename().string();
+            name.insert(name.begin(), '.');
+            name += ".tmp." + std::to_string(::getpid()) + "." + std::to_string(counter.fetch_add(1)) + "." +
+                    std::to_string(stamp % 1000000007ull);
             m_path = dir / name;
             m_fd = ::open(m_path.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
             if (m_fd >= 0) return;
@@ -692,7 +694,7 @@ private:
         if (header_sum != stored_sum)
             return refuse_at(LoadStatus::bad_checksum, off_header_checksum,
                              "header checksum " + hex(stored_sum) + " does not match the header and section table (" +
-                                 hex(header_sum) + "): the file is corrupted");
+                                 hex(header_sum) + "): the file is corrupted, re-run stab-prep");
 
         const auto file_size = get<std::uint64_t>(h.data(), off_file_size);
         if (size < file_size)
@@ -830,7 +832,7 @@ private:
         if (sum != e.checksum)
             return refuse_section(LoadStatus::bad_checksum, e.id, e.offset,
                                   std::to_string(e.byte_size) + " bytes, checksum " + hex(sum) + " where the table says " +
-                                      hex(e.checksum) + ": the file is corrupted");
+                                      hex(e.checksum) + ": the file is corrupted, re-run stab-prep");
         return true;
     }
 
