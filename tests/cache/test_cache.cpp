@@ -18,6 +18,7 @@
 
 #include <sys/resource.h>
 #include <sys/stat.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #define XXH_INLINE_ALL
@@ -648,6 +649,11 @@ TEST(Cache, MissingFileAndDirectoryGiveIoError) {
     EXPECT_NE(r.message.find(dir.path().string()), std::string::npos) << r.message;
     EXPECT_NE(r.message.find("directory"), std::string::npos) << r.message;
 
+    ASSERT_EQ(::mkfifo((dir.path() / "fifo.stab").c_str(), 0600), 0);  // must not block
+    r = read(dir.path() / "fifo.stab");
+    EXPECT_EQ(r.status, LoadStatus::io_error);
+    EXPECT_NE(r.message.find("not a regular file"), std::string::npos) << r.message;
+
     spit(dir.path() / "empty.stab", {});
     EXPECT_EQ(read(dir.path() / "empty.stab").status, LoadStatus::truncated);
     EXPECT_EQ(load({}).status, LoadStatus::truncated);
@@ -718,13 +724,34 @@ TEST(Cache, FailedWriteLeavesTheTargetIntact) {
 }
 
 TEST(Cache, UnwritableDirectoryLeavesTheTargetIntact) {
-    if (::geteuid() == 0) GTEST_SKIP() << "root may write anywhere";
     TempDir dir;
     const fs::path target = dir.path() / "model.stab";
     write(target, make_model({.nodes = 10, .tets = 8}));
     const auto old_bytes = slurp(target);
-    fs::permissions(dir.path(), fs::perms::owner_read | fs::perms::owner_exec);
-    EXPECT_THROW(write(target, make_model({})), Error);
+    fs::permissions(dir.path(), fs::perms::owner_read | fs::perms::owner_exec | fs::perms::group_read |
+                                    fs::perms::group_exec | fs::perms::others_read | fs::perms::others_exec);
+    const Model next = make_model({});
+    if (::geteuid() != 0) {
+        EXPECT_THROW(write(target, next), Error);
+    } else {
+        // Root writes anywhere: try as an unprivileged user in a child process.
+        const pid_t child = ::fork();
+        ASSERT_GE(child, 0);
+        if (child == 0) {
+            if (::setgid(65534) != 0 || ::setuid(65534) != 0) ::_exit(2);
+            try {
+                write(target, next);
+            } catch (const Error& e) {
+                ::_exit(std::string(e.what()).find("Permission denied") != std::string::npos ? 0 : 3);
+            }
+            ::_exit(1);
+        }
+        int status = 0;
+        ASSERT_EQ(::waitpid(child, &status, 0), child);
+        ASSERT_TRUE(WIFEXITED(status));
+        if (WEXITSTATUS(status) == 2) GTEST_SKIP() << "cannot drop privileges";
+        EXPECT_EQ(WEXITSTATUS(status), 0) << "the write did not fail with 'Permission denied'";
+    }
     fs::permissions(dir.path(), fs::perms::owner_all);
     EXPECT_EQ(slurp(target), old_bytes);
     EXPECT_EQ(dir.names(), std::vector<std::string>{"model.stab"});

@@ -978,6 +978,10 @@ LoadResult read(const std::filesystem::path& path, const ReadOptions& options) n
             r.message = name + ": cannot open: is a directory, not a .stab cache";
             return r;
         }
+        if (!std::filesystem::is_regular_file(st)) {  // a FIFO or device could block or never end
+            r.message = name + ": cannot open: not a regular file";
+            return r;
+        }
         std::FILE* f = std::fopen(path.c_str(), "rb");
         if (!f) {
             r.message = name + ": cannot open: " + errno_text(errno);
