@@ -1,1 +1,24 @@
-# filled in by the module's owner
+# stab::runtime: load a baked model and step it (DESIGN.md sections 2, 3, 5).
+# Links the cache format, the element kernels, Eigen and CHOLMOD only: never VTK, CGAL or Boost.
+find_package(CHOLMOD REQUIRED)
+
+# The force kernel is compiled for the x86-64 baseline and for AVX2+FMA and dispatched at run
+# time, so the library stays portable. STAB_NATIVE compiles the whole runtime for this CPU.
+option(STAB_NATIVE "Compile the runtime with -march=native (binaries for this CPU only)" OFF)
+
+stab_library(runtime
+  SOURCES
+    src/simulation.cpp
+    src/forces.cpp
+    src/projection.cpp
+  PUBLIC_DEPS stab::core stab::cache stab::element Eigen3::Eigen
+  PRIVATE_DEPS CHOLMOD::CHOLMOD $<$<BOOL:${STAB_WITH_TBB}>:TBB::tbb>
+  INCLUDE ${CMAKE_CURRENT_SOURCE_DIR}/include)
+
+# Contract a*b+c into FMA where the target has it (the AVX2 clone); -Wno-psabi: the vector types
+# never cross a non-inlined call.
+set_source_files_properties(src/forces.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=fast;-Wno-psabi")
+if(STAB_NATIVE)
+  target_compile_options(stab_runtime PRIVATE -march=native)
+  target_compile_definitions(stab_runtime PRIVATE STAB_NATIVE_BUILD=1)
+endif()

@@ -1,0 +1,116 @@
+#pragma once
+/// What a scene adds to a baked model: the integrator and its step, damping, gravity, fixed
+/// nodes and their prescribed motion, loads, the initial velocity, and the solver settings.
+/// `stab-run` parses scene files into this struct; an embedding program fills it directly.
+/// Plain data, standard library only. Every field has a default; units on each field.
+
+#include <array>
+#include <cstdint>
+#include <vector>
+
+#include "stab/core/types.hpp"
+
+namespace stab::runtime {
+
+using Vec3d = std::array<double, 3>;
+
+/// A point of a piecewise-linear translation path: at `time` the nodes are displaced by
+/// `offset` from where they were at time 0.
+struct Keyframe {
+    double time = 0;        ///< s, strictly increasing along the path
+    Vec3d offset{0, 0, 0};  ///< m
+};
+
+/// Prescribed motion of a set of fixed nodes, as a translation d(t) of their initial positions.
+/// With keyframes, d is piecewise linear between them, d = 0 before the first when its time is
+/// positive, and held at the last after it; without, d(t) = velocity · t.
+struct Path {
+    Vec3d velocity{0, 0, 0};          ///< m/s, used when `keyframes` is empty; 0: the nodes stay put
+    std::vector<Keyframe> keyframes;  ///< overrides `velocity` when non-empty
+};
+
+/// Which nodes a FixedSet selects.
+enum class Selection : std::uint8_t {
+    box = 0,         ///< nodes with min ≤ x ≤ max componentwise (`a` = min, `b` = max)
+    half_space = 1,  ///< nodes with (x − a)·b ≤ 0: `a` a point of the plane, `b` its outward normal
+    nodes = 2,       ///< the node indices in `nodes`
+    model_mask = 3,  ///< the model's baked `fixed` mask (empty mask: no node)
+};
+
+/// A set of fixed nodes (M⁻¹ = 0: forces do not move them) and the path they follow.
+/// Rest positions are used for selection.
+struct FixedSet {
+    Selection selection = Selection::box;  ///< how nodes are chosen
+    Vec3d a{0, 0, 0};                      ///< box: min corner, m; half-space: a point of the plane, m
+    Vec3d b{0, 0, 0};                      ///< box: max corner, m; half-space: outward normal (any length)
+    std::vector<std::int32_t> nodes;       ///< Selection::nodes: node indices
+    Path path;                             ///< prescribed motion; default: at rest
+};
+
+/// A constant force on one node (added to gravity).
+struct NodalLoad {
+    std::int32_t node = 0;    ///< node index
+    Vec3d force{0, 0, 0};     ///< N
+};
+
+/// How the runtime treats the filtered elements' removed stiffness (DESIGN.md section 3).
+/// One replaceable phase of the step; issue 5 adds a linearly implicit treatment here.
+enum class FilteredTreatmentKind : std::uint8_t {
+    rigid_projection = 0,  ///< the paper: constraints enforced by fast projection (default)
+    none = 1,              ///< filter only, no constraints (ablation; stable but the filtered modes are soft)
+};
+
+/// CHOLMOD factorisation of the projection's J M⁻¹ Jᵀ.
+enum class Factorization : std::uint8_t {
+    automatic = 0,   ///< CHOLMOD chooses from the symbolic analysis (flops per nonzero)
+    simplicial = 1,  ///< up-looking LDLᵀ: best for small, very sparse constraint sets
+    supernodal = 2,  ///< dense BLAS blocks: pays off for large, connected sets with an optimised BLAS
+};
+
+/// Fast projection (Goldenthal et al. 2007) settings.
+struct ProjectionSettings {
+    double tolerance = 1e-4;       ///< stop when max |Ck| / scale_k < tolerance (scale: l0², h0², 6V0); typical 1e-3..1e-6
+    int max_iterations = 10;       ///< cap on factorisations per step; reaching it is reported in StepStats
+    double regularization = 1e-9;  ///< relative diagonal shift of J M⁻¹ Jᵀ: keeps redundant sets solvable
+    Factorization factorization = Factorization::automatic;  ///< see Factorization
+};
+
+/// Energy and finiteness checks that make step() report a diverging run.
+struct HealthSettings {
+    /// Blow-up when kinetic + elastic energy exceeds `energy_factor` × (the initial mechanical
+    /// energy + a bound on the work done since: external forces and moving supports) + `energy_floor`.
+    double energy_factor = 100.0;   ///< dimensionless; a stable run stays far below
+    double energy_floor = 1e-12;    ///< J, absolute slack for scenes that start at rest without load
+    int check_interval = 1;         ///< steps between energy checks (finiteness is checked every step)
+};
+
+/// Everything a scene adds to a model. A default Scene steps the free, undamped body with the
+/// model's baked Δt and symplectic Euler.
+struct Scene {
+    Integrator integrator = Integrator::symplectic_euler;  ///< both have c = 2 undamped
+    double dt = 0;                        ///< s; 0: the model's baked Δt (recommended)
+    /// Accept a Δt that breaks the model's certificate ω²_limit Δt² ≤ c(α, Δt)². Off by default:
+    /// create() returns ErrorCode::unstable_step. Unfiltered models are certified by their
+    /// largest element bound. Used by tests and benchmarks that show divergence on purpose.
+    bool force_dt = false;
+    double damping = 0;                   ///< α, 1/s: mass-proportional (viscous point) damping force −α m v; typical 0..10
+    Vec3d gravity{0, 0, 0};               ///< m/s²; e.g. {0, 0, -9.81} with z up
+    std::vector<FixedSet> fixed;          ///< fixed node sets (a node in several sets follows the first)
+    std::vector<NodalLoad> loads;         ///< constant nodal forces
+    Vec3d initial_velocity{0, 0, 0};      ///< m/s, every free node
+    Vec3d initial_angular_velocity{0, 0, 0};  ///< rad/s about the centre of mass, added to initial_velocity
+    bool corotational = true;             ///< warped stiffness; false: linear (small-deformation) forces, no rotations
+    int rotation_iterations = 1;          ///< warm-started rotation-extraction iterations per step (Newton steps); 1..4
+    FilteredTreatmentKind filtered_treatment = FilteredTreatmentKind::rigid_projection;  ///< see FilteredTreatmentKind
+    ProjectionSettings projection;        ///< fast projection
+    HealthSettings health;                ///< divergence detection
+    int threads = 1;                      ///< worker threads for the force loop; 0: all hardware threads (needs STAB_WITH_TBB)
+};
+
+/// Stability radius c of `integrator` with mass-proportional damping α (1/s) at step Δt (s):
+/// a mode of frequency ω is stable when ω Δt ≤ c. Computed from the one-mode amplification
+/// matrix of the scheme exactly as the runtime implements it (2 when α = 0; about
+/// 2(√(ξ²+1) − ξ) with ξ = αΔt/4, the damping ratio at ω = 2/Δt).
+double stability_radius(Integrator integrator, double damping, double dt) noexcept;
+
+}  // namespace stab::runtime

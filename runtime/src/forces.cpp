@@ -1,0 +1,298 @@
+#include "forces.hpp"
+
+#include <cstring>
+
+namespace stab::runtime::detail {
+namespace {
+
+typedef double vd __attribute__((vector_size(lanes * sizeof(double))));
+
+#define STAB_INLINE inline __attribute__((always_inline))
+
+STAB_INLINE vd load(const double* p) {
+    vd v;
+    std::memcpy(&v, p, sizeof v);
+    return v;
+}
+STAB_INLINE void store(double* p, vd v) { std::memcpy(p, &v, sizeof v); }
+STAB_INLINE double load1(const double* p) { return *p; }
+
+template <class T>
+STAB_INLINE T vabs(T a) {
+    return a < 0.0 ? -a : a;
+}
+
+// Rotation matrix (row-major) of a quaternion of any non-zero length.
+template <class T>
+STAB_INLINE void quat_to_matrix(const T q[4], T r[9]) {
+    const T w = q[0], x = q[1], y = q[2], z = q[3];
+    const T s = 2.0 / (w * w + x * x + y * y + z * z);
+    const T xx = s * x * x, yy = s * y * y, zz = s * z * z;
+    const T xy = s * x * y, xz = s * x * z, yz = s * y * z;
+    const T wx = s * w * x, wy = s * w * y, wz = s * w * z;
+    r[0] = 1.0 - (yy + zz); r[1] = xy - wz;         r[2] = xz + wy;
+    r[3] = xy + wz;         r[4] = 1.0 - (xx + zz); r[5] = yz - wx;
+    r[6] = xz - wy;         r[7] = yz + wx;         r[8] = 1.0 - (xx + yy);
+}
+
+// S = Rᵀ F (row-major 3 × 3).
+template <class T>
+STAB_INLINE void rt_times(const T r[9], const T f[9], T s[9]) {
+    for (int a = 0; a < 3; ++a)
+        for (int b = 0; b < 3; ++b) s[a * 3 + b] = r[a] * f[b] + r[3 + a] * f[3 + b] + r[6 + a] * f[6 + b];
+}
+
+// One refinement of q towards the rotation of the polar decomposition of F.
+template <class T>
+STAB_INLINE void refine(const T f[9], T q[4]) {
+    T r[9], s[9];
+    quat_to_matrix(q, r);
+    rt_times(r, f, s);
+    // skew(S) = 0 is the polar condition; b = vee(S − Sᵀ).
+    const T b0 = s[7] - s[5], b1 = s[2] - s[6], b2 = s[3] - s[1];
+    const T tr = s[0] + s[4] + s[8];
+    // Newton matrix H = tr(S) I − sym(S), inverted by its adjugate.
+    const T h00 = s[4] + s[8], h11 = s[0] + s[8], h22 = s[0] + s[4];
+    const T h01 = -0.5 * (s[1] + s[3]), h02 = -0.5 * (s[2] + s[6]), h12 = -0.5 * (s[5] + s[7]);
+    const T c00 = h11 * h22 - h12 * h12, c01 = h02 * h12 - h01 * h22, c02 = h01 * h12 - h02 * h11;
+    const T c11 = h00 * h22 - h02 * h02, c12 = h01 * h02 - h00 * h12, c22 = h00 * h11 - h01 * h01;
+    const T det = h00 * c00 + h01 * c01 + h02 * c02;
+    const T th = (h00 + h11 + h22) * (1.0 / 3.0);
+    const auto newton_ok = (th > 0.0) & (h00 > 0.0) & (c22 > 0.0) & (det > 1e-6 * th * th * th);
+    // Newton where H is safely positive definite, else the step of Müller et al. 2016.
+    const T one = det * 0.0 + 1.0;
+    const T inv = newton_ok ? one / (newton_ok ? det : one) : one / (vabs(tr) + 1e-9);
+    T w0 = newton_ok ? (c00 * b0 + c01 * b1 + c02 * b2) : b0;
+    T w1 = newton_ok ? (c01 * b0 + c11 * b1 + c12 * b2) : b1;
+    T w2 = newton_ok ? (c02 * b0 + c12 * b1 + c22 * b2) : b2;
+    w0 *= inv; w1 *= inv; w2 *= inv;
+    // At most about one radian per refinement (the L1 norm bounds the L2 norm).
+    const T l1 = vabs(w0) + vabs(w1) + vabs(w2);
+    const T cap = one / (l1 > 1.0 ? l1 : one);
+    // Cayley quaternion p = ((1 − |u|²), 2u)/(1 + |u|²), u = ω/4: a rotation by ≈ |ω|, no sqrt.
+    const T u0 = 0.25 * cap * w0, u1 = 0.25 * cap * w1, u2 = 0.25 * cap * w2;
+    const T uu = u0 * u0 + u1 * u1 + u2 * u2;
+    const T den = 1.0 / (1.0 + uu);
+    const T pw = (1.0 - uu) * den, p0 = 2.0 * u0 * den, p1 = 2.0 * u1 * den, p2 = 2.0 * u2 * den;
+    // q ← q ⊗ p (the correction acts in the element's frame: R ← R R(p)).
+    const T qw = q[0], qx = q[1], qy = q[2], qz = q[3];
+    q[0] = qw * pw - (qx * p0 + qy * p1 + qz * p2);
+    q[1] = qw * p0 + qx * pw + (qy * p2 - qz * p1);
+    q[2] = qw * p1 + qy * pw + (qz * p0 - qx * p2);
+    q[3] = qw * p2 + qz * pw + (qx * p1 - qy * p0);
+}
+
+// Pull |q| back to 1 (one Newton step of 1/√n around n = 1; rounding drift is tiny).
+template <class T>
+STAB_INLINE void renormalize(T q[4]) {
+    const T n = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3];
+    const T k = 0.5 * (3.0 - n);
+    for (int i = 0; i < 4; ++i) q[i] *= k;
+}
+
+// Deformation gradient F = Σ_{i=1..3} (x_i − x_0) ∇N_iᵀ (row-major).
+template <class T>
+STAB_INLINE void deformation_gradient(const T x[4][3], const T g[9], T f[9]) {
+    for (int a = 0; a < 3; ++a) {
+        const T d1 = x[1][a] - x[0][a], d2 = x[2][a] - x[0][a], d3 = x[3][a] - x[0][a];
+        for (int b = 0; b < 3; ++b) f[a * 3 + b] = d1 * g[b] + d2 * g[3 + b] + d3 * g[6 + b];
+    }
+}
+
+// Corner positions of a block, lane by lane (a scalar gather, then vector loads).
+STAB_INLINE void gather(const std::int32_t* nd, const double* x, vd xc[4][3]) {
+    alignas(32) double buf[4][3][lanes];
+    for (int c = 0; c < 4; ++c)
+        for (int l = 0; l < lanes; ++l) {
+            const double* p = x + 3 * static_cast<std::size_t>(nd[c * lanes + l]);
+            buf[c][0][l] = p[0];
+            buf[c][1][l] = p[1];
+            buf[c][2][l] = p[2];
+        }
+    for (int c = 0; c < 4; ++c)
+        for (int a = 0; a < 3; ++a) xc[c][a] = load(buf[c][a]);
+}
+
+template <bool Corotational>
+STAB_INLINE double blocks_impl(ElementBlocks& eb, std::size_t begin, std::size_t end, const double* x,
+                               double* fout, Lame lame, int iterations) {
+    vd energy = {0, 0, 0, 0};
+    for (std::size_t blk = begin; blk < end; ++blk) {
+        const std::int32_t* nd = &eb.nodes[blk * 4 * lanes];
+        vd xc[4][3];
+        gather(nd, x, xc);
+        vd g[9];
+        for (int k = 0; k < 9; ++k) g[k] = load(&eb.grad[(blk * 9 + k) * lanes]);
+        const vd vol = load(&eb.volume[blk * lanes]);
+        vd f[9];
+        deformation_gradient(xc, g, f);
+        vd r[9], s[9];
+        if constexpr (Corotational) {
+            vd q[4];
+            double* qp = &eb.quat[blk * 4 * lanes];
+            for (int i = 0; i < 4; ++i) q[i] = load(qp + i * lanes);
+            for (int it = 0; it < iterations; ++it) refine(f, q);
+            renormalize(q);
+            for (int i = 0; i < 4; ++i) store(qp + i * lanes, q[i]);
+            quat_to_matrix(q, r);
+            rt_times(r, f, s);
+        } else {
+            for (int i = 0; i < 9; ++i) s[i] = f[i];
+        }
+        // Small strain in the element frame and its stress.
+        const vd e00 = s[0] - 1.0, e11 = s[4] - 1.0, e22 = s[8] - 1.0;
+        const vd e01 = 0.5 * (s[1] + s[3]), e02 = 0.5 * (s[2] + s[6]), e12 = 0.5 * (s[5] + s[7]);
+        const vd tr = e00 + e11 + e22;
+        const vd lt = lame.lambda * tr;
+        const double m2 = 2.0 * lame.mu;
+        const vd sg[9] = {lt + m2 * e00, m2 * e01, m2 * e02, m2 * e01, lt + m2 * e11,
+                          m2 * e12, m2 * e02, m2 * e12, lt + m2 * e22};
+        energy += 0.5 * vol * (lt * tr + m2 * (e00 * e00 + e11 * e11 + e22 * e22 +
+                                                 2.0 * (e01 * e01 + e02 * e02 + e12 * e12)));
+        // P = V R σ; f_i = −P ∇N_i, f_0 = −(f_1 + f_2 + f_3).
+        vd pm[9];
+        if constexpr (Corotational) {
+            for (int a = 0; a < 3; ++a)
+                for (int b = 0; b < 3; ++b)
+                    pm[a * 3 + b] = vol * (r[a * 3] * sg[b] + r[a * 3 + 1] * sg[3 + b] + r[a * 3 + 2] * sg[6 + b]);
+        } else {
+            for (int i = 0; i < 9; ++i) pm[i] = vol * sg[i];
+        }
+        vd fc[4][3];
+        for (int a = 0; a < 3; ++a) {
+            fc[0][a] = vd{0, 0, 0, 0};
+            for (int i = 1; i < 4; ++i) {
+                const int gi = (i - 1) * 3;
+                fc[i][a] = -(pm[a * 3] * g[gi] + pm[a * 3 + 1] * g[gi + 1] + pm[a * 3 + 2] * g[gi + 2]);
+                fc[0][a] -= fc[i][a];
+            }
+        }
+        for (int l = 0; l < lanes; ++l)
+            for (int c = 0; c < 4; ++c) {
+                double* p = fout + 3 * static_cast<std::size_t>(nd[c * lanes + l]);
+                p[0] += fc[c][0][l];
+                p[1] += fc[c][1][l];
+                p[2] += fc[c][2][l];
+            }
+    }
+    return energy[0] + energy[1] + energy[2] + energy[3];
+}
+
+STAB_INLINE void rotations_impl(ElementBlocks& eb, const double* x, int iterations) {
+    for (std::size_t blk = 0; blk < eb.block_count; ++blk) {
+        const std::int32_t* nd = &eb.nodes[blk * 4 * lanes];
+        vd xc[4][3];
+        gather(nd, x, xc);
+        vd g[9], f[9], q[4];
+        for (int k = 0; k < 9; ++k) g[k] = load(&eb.grad[(blk * 9 + k) * lanes]);
+        deformation_gradient(xc, g, f);
+        double* qp = &eb.quat[blk * 4 * lanes];
+        for (int i = 0; i < 4; ++i) q[i] = load(qp + i * lanes);
+        for (int it = 0; it < iterations; ++it) {
+            refine(f, q);
+            renormalize(q);
+        }
+        for (int i = 0; i < 4; ++i) store(qp + i * lanes, q[i]);
+    }
+}
+
+double blocks_baseline(ElementBlocks& eb, std::size_t b, std::size_t e, const double* x, double* f, Lame l,
+                       bool corot, int it) {
+    return corot ? blocks_impl<true>(eb, b, e, x, f, l, it) : blocks_impl<false>(eb, b, e, x, f, l, it);
+}
+void rotations_baseline(ElementBlocks& eb, const double* x, int it) { rotations_impl(eb, x, it); }
+
+#if (defined(__x86_64__) || defined(__i386__)) && !defined(STAB_NATIVE_BUILD)
+#define STAB_HAVE_AVX2_CLONE 1
+__attribute__((target("avx2,fma"))) double blocks_avx2(ElementBlocks& eb, std::size_t b, std::size_t e,
+                                                       const double* x, double* f, Lame l, bool corot, int it) {
+    return corot ? blocks_impl<true>(eb, b, e, x, f, l, it) : blocks_impl<false>(eb, b, e, x, f, l, it);
+}
+__attribute__((target("avx2,fma"))) void rotations_avx2(ElementBlocks& eb, const double* x, int it) {
+    rotations_impl(eb, x, it);
+}
+bool use_avx2() noexcept {
+    static const bool yes = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+    return yes;
+}
+#endif
+
+}  // namespace
+
+const char* kernel_name() noexcept {
+#if defined(STAB_NATIVE_BUILD)
+    return "native";
+#elif defined(STAB_HAVE_AVX2_CLONE)
+    return use_avx2() ? "avx2-fma" : "baseline";
+#else
+    return "baseline";
+#endif
+}
+
+double block_forces(ElementBlocks& blocks, std::size_t begin, std::size_t end, const double* x, double* f,
+                    Lame lame, bool corotational, int iterations) noexcept {
+#if defined(STAB_HAVE_AVX2_CLONE)
+    if (use_avx2()) return blocks_avx2(blocks, begin, end, x, f, lame, corotational, iterations);
+#endif
+    return blocks_baseline(blocks, begin, end, x, f, lame, corotational, iterations);
+}
+
+void block_rotations(ElementBlocks& blocks, const double* x, int iterations) noexcept {
+#if defined(STAB_HAVE_AVX2_CLONE)
+    if (use_avx2()) return rotations_avx2(blocks, x, iterations);
+#endif
+    rotations_baseline(blocks, x, iterations);
+}
+
+namespace {
+void filtered_rotation(FilteredElements& fe, std::size_t e, const double* x, int iterations, double r[9]) {
+    const std::int32_t* nd = &fe.nodes[e * 4];
+    double xc[4][3];
+    for (int c = 0; c < 4; ++c)
+        for (int a = 0; a < 3; ++a) xc[c][a] = x[3 * static_cast<std::size_t>(nd[c]) + a];
+    double f[9];
+    deformation_gradient(xc, &fe.grad[e * 9], f);
+    double* q = &fe.quat[e * 4];
+    for (int it = 0; it < iterations; ++it) refine(f, q);
+    renormalize(q);
+    quat_to_matrix(q, r);
+}
+}  // namespace
+
+double filtered_forces(FilteredElements& fe, const double* x, double* fout, bool corotational,
+                       int iterations) noexcept {
+    double energy = 0;
+    for (std::size_t e = 0; e < fe.count; ++e) {
+        const std::int32_t* nd = &fe.nodes[e * 4];
+        const double* x0 = &fe.rest[e * 12];
+        double* r = &fe.rotation[e * 9];
+        if (corotational) filtered_rotation(fe, e, x, iterations, r);
+        double u[12];
+        for (int c = 0; c < 4; ++c) {
+            const double* p = x + 3 * static_cast<std::size_t>(nd[c]);
+            for (int a = 0; a < 3; ++a)
+                u[c * 3 + a] = (corotational ? r[a] * p[0] + r[3 + a] * p[1] + r[6 + a] * p[2] : p[a]) - x0[c * 3 + a];
+        }
+        const double* k = &fe.stiffness[e * 144];
+        double g[12];
+        for (int i = 0; i < 12; ++i) {
+            double sum = 0;
+            for (int j = 0; j < 12; ++j) sum += k[i * 12 + j] * u[j];
+            g[i] = sum;
+            energy += 0.5 * u[i] * sum;
+        }
+        for (int c = 0; c < 4; ++c) {
+            double* p = fout + 3 * static_cast<std::size_t>(nd[c]);
+            const double* gc = g + 3 * c;
+            for (int a = 0; a < 3; ++a)
+                p[a] -= corotational ? r[a * 3] * gc[0] + r[a * 3 + 1] * gc[1] + r[a * 3 + 2] * gc[2] : gc[a];
+        }
+    }
+    return energy;
+}
+
+void filtered_rotations(FilteredElements& fe, const double* x, int iterations) noexcept {
+    for (std::size_t e = 0; e < fe.count; ++e) filtered_rotation(fe, e, x, iterations, &fe.rotation[e * 9]);
+}
+
+}  // namespace stab::runtime::detail

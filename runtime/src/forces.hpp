@@ -1,0 +1,71 @@
+#pragma once
+// Internal elastic forces: the hot loop of the runtime.
+//
+// Why this shape: at 10⁵ tets a step has a budget of a few milliseconds, so the unfiltered
+// elements are stored as a structure of arrays in blocks of `lanes` elements (shape-function
+// gradients, volume, warm-start quaternion, corner indices) and processed with GCC vector
+// types, one element per lane, with no branch in the arithmetic (Newton and fallback rotation
+// steps are blended). The kernel is compiled twice, for the x86-64 baseline and for AVX2+FMA,
+// and picked at run time, so the binary stays portable (STAB_NATIVE builds for the host only).
+// Forces are matrix-free: f_i = −V R σ(sym(RᵀF) − I) ∇N_i is exactly −R Ke (Rᵀx − x0) for
+// linear elasticity. The few filtered elements use their stored K'e, scalar.
+//
+// Rotation: R is kept as a unit quaternion per element and refined each step from the last
+// one by `iterations` Newton steps on skew(RᵀF) = 0 (the polar condition), falling back to the
+// step of Müller et al. 2016 where the Newton matrix is not safely positive definite
+// (inverted or degenerate F). The fallback and the warm start make it robust; the Newton
+// step makes one iteration per step enough for smooth motion.
+
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+namespace stab::runtime::detail {
+
+inline constexpr int lanes = 4;
+
+/// Unfiltered elements in blocks of `lanes`; padding lanes have zero volume and node 0.
+struct ElementBlocks {
+    std::size_t block_count = 0;
+    std::vector<std::int32_t> nodes;    ///< blocks × 4 corners × lanes
+    std::vector<double> grad;           ///< blocks × 9 (∇N1, ∇N2, ∇N3; x,y,z) × lanes, 1/m
+    std::vector<double> volume;         ///< blocks × lanes, m³
+    std::vector<double> quat;           ///< blocks × 4 (w,x,y,z) × lanes
+    std::vector<std::int32_t> element;  ///< blocks × lanes, model element index or -1
+};
+
+/// Filtered elements: stored K'e and what the rotation needs, one element after another.
+struct FilteredElements {
+    std::size_t count = 0;
+    std::vector<std::int32_t> nodes;   ///< count × 4
+    std::vector<double> grad;          ///< count × 9
+    std::vector<double> rest;          ///< count × 12, rest corner positions x0e, m
+    std::vector<double> stiffness;     ///< count × 144, K'e row-major, N/m
+    std::vector<double> quat;          ///< count × 4
+    std::vector<double> rotation;      ///< count × 9, R row-major after the last force pass
+};
+
+struct Lame {
+    double lambda = 0;  ///< Pa
+    double mu = 0;      ///< Pa
+};
+
+/// Which kernel the dispatcher picked ("avx2-fma", "baseline" or "native").
+const char* kernel_name() noexcept;
+
+/// Accumulate the forces of blocks [begin, end) into f (#nodes × 3) and return their elastic
+/// energy. Corotational: refine the blocks' rotations by `iterations` steps first.
+double block_forces(ElementBlocks& blocks, std::size_t begin, std::size_t end, const double* x,
+                    double* f, Lame lame, bool corotational, int iterations) noexcept;
+
+/// Refine the blocks' rotations by `iterations` steps without computing forces.
+void block_rotations(ElementBlocks& blocks, const double* x, int iterations) noexcept;
+
+/// Accumulate the forces of the filtered elements into f and return their elastic energy.
+double filtered_forces(FilteredElements& elements, const double* x, double* f, bool corotational,
+                       int iterations) noexcept;
+
+/// Refine the filtered elements' rotations without computing forces.
+void filtered_rotations(FilteredElements& elements, const double* x, int iterations) noexcept;
+
+}  // namespace stab::runtime::detail

@@ -1,0 +1,272 @@
+#include "projection.hpp"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <numeric>
+
+#include <cholmod.h>
+
+#include "stab/element/element.hpp"
+
+namespace stab::runtime::detail {
+
+struct FastProjection::Cholmod {
+    cholmod_common c{};
+    cholmod_sparse* a = nullptr;
+    cholmod_factor* l = nullptr;
+    cholmod_dense* b = nullptr;
+    cholmod_dense* x = nullptr;
+    cholmod_dense* y = nullptr;
+    cholmod_dense* e = nullptr;
+    Cholmod() { cholmod_start(&c); c.print = 0; }
+    ~Cholmod() {
+        cholmod_free_dense(&b, &c);
+        cholmod_free_dense(&x, &c);
+        cholmod_free_dense(&y, &c);
+        cholmod_free_dense(&e, &c);
+        cholmod_free_factor(&l, &c);
+        cholmod_free_sparse(&a, &c);
+        cholmod_finish(&c);
+    }
+};
+
+FastProjection::FastProjection() = default;
+FastProjection::~FastProjection() = default;
+
+std::string FastProjection::build(const cache::Model& model, std::span<const double> inv_mass,
+                                  const ProjectionSettings& s) {
+    m_inv_mass = inv_mass;
+    m_settings = s;
+    const std::size_t ne = model.edge_rest.size(), nh = model.height_rest.size(), nv = model.volume_rest.size();
+    const std::size_t m = ne + nh + nv;
+    m_kind.assign(m, 0);
+    m_nodes.assign(4 * m, -1);
+    m_rest.assign(m, 0);
+    m_inv_scale.assign(m, 0);
+    for (std::size_t k = 0; k < ne; ++k) {
+        m_kind[k] = 0;
+        m_nodes[4 * k] = model.edge_nodes[2 * k];
+        m_nodes[4 * k + 1] = model.edge_nodes[2 * k + 1];
+        m_rest[k] = model.edge_rest[k];
+    }
+    for (std::size_t j = 0; j < nh; ++j) {
+        const std::size_t k = ne + j;
+        m_kind[k] = 1;
+        for (int a = 0; a < 4; ++a) m_nodes[4 * k + a] = model.height_nodes[4 * j + a];
+        m_rest[k] = model.height_rest[j];
+    }
+    for (std::size_t j = 0; j < nv; ++j) {
+        const std::size_t k = ne + nh + j;
+        m_kind[k] = 2;
+        for (int a = 0; a < 4; ++a) m_nodes[4 * k + a] = model.volume_nodes[4 * j + a];
+        m_rest[k] = model.volume_rest[j];
+    }
+    m_active.assign(m, 0);
+    m_inactive = 0;
+    for (std::size_t k = 0; k < m; ++k) {
+        const double scale = std::abs(m_rest[k]);
+        if (!(scale > 0) || !std::isfinite(scale))
+            return "constraint " + std::to_string(k) + " has a zero or non-finite rest value";
+        m_inv_scale[k] = 1.0 / scale;
+        for (int a = 0; a < 4; ++a) {
+            const std::int32_t n = m_nodes[4 * k + a];
+            if (n >= 0 && inv_mass[static_cast<std::size_t>(n)] > 0) m_active[k] = 1;
+        }
+        if (!m_active[k]) ++m_inactive;
+    }
+    m_value.assign(m, 0);
+    m_grad.assign(12 * m, 0);
+
+    // Slots (constraint corner) per node, as CSR.
+    const std::size_t nn = inv_mass.size();
+    std::vector<std::int32_t> start(nn + 1, 0);
+    for (std::int32_t n : m_nodes)
+        if (n >= 0) ++start[static_cast<std::size_t>(n) + 1];
+    std::partial_sum(start.begin(), start.end(), start.begin());
+    std::vector<std::int32_t> slots(static_cast<std::size_t>(start[nn]));
+    {
+        std::vector<std::int32_t> fill(start.begin(), start.end() - 1);
+        for (std::size_t sl = 0; sl < m_nodes.size(); ++sl)
+            if (m_nodes[sl] >= 0) slots[static_cast<std::size_t>(fill[static_cast<std::size_t>(m_nodes[sl])]++)] = static_cast<std::int32_t>(sl);
+    }
+    m_constrained_nodes.clear();
+    struct Pair { std::int32_t col, row, a, b; };
+    std::vector<Pair> pairs;
+    for (std::size_t n = 0; n < nn; ++n) {
+        const auto b0 = static_cast<std::size_t>(start[n]), b1 = static_cast<std::size_t>(start[n + 1]);
+        if (b0 == b1) continue;
+        m_constrained_nodes.push_back(static_cast<std::int32_t>(n));
+        for (std::size_t p = b0; p < b1; ++p)
+            for (std::size_t q = p; q < b1; ++q) {
+                const std::int32_t kp = slots[p] / 4, kq = slots[q] / 4;
+                pairs.push_back({std::min(kp, kq), std::max(kp, kq), slots[p], slots[q]});
+            }
+    }
+    std::sort(pairs.begin(), pairs.end(), [](const Pair& u, const Pair& v) {
+        return u.col != v.col ? u.col < v.col : u.row < v.row;
+    });
+    std::vector<int> colp(m + 1, 0);
+    std::vector<int> rows;
+    m_pair_a.resize(pairs.size());
+    m_pair_b.resize(pairs.size());
+    m_slot.resize(pairs.size());
+    m_diag_slot.assign(m, -1);
+    for (std::size_t i = 0; i < pairs.size(); ++i) {
+        const Pair& p = pairs[i];
+        if (rows.empty() || i == 0 || pairs[i - 1].col != p.col || pairs[i - 1].row != p.row) {
+            rows.push_back(p.row);
+            ++colp[static_cast<std::size_t>(p.col) + 1];
+            if (p.row == p.col) m_diag_slot[static_cast<std::size_t>(p.col)] = static_cast<std::int32_t>(rows.size() - 1);
+        }
+        m_pair_a[i] = p.a;
+        m_pair_b[i] = p.b;
+        m_slot[i] = static_cast<std::int32_t>(rows.size() - 1);
+    }
+    std::partial_sum(colp.begin(), colp.end(), colp.begin());
+
+    m_cholmod = std::make_unique<Cholmod>();
+    Cholmod& ch = *m_cholmod;
+    switch (s.factorization) {
+        case Factorization::automatic: ch.c.supernodal = CHOLMOD_AUTO; break;
+        case Factorization::simplicial: ch.c.supernodal = CHOLMOD_SIMPLICIAL; break;
+        case Factorization::supernodal: ch.c.supernodal = CHOLMOD_SUPERNODAL; break;
+    }
+    ch.c.nmethods = 1;
+    ch.c.method[0].ordering = CHOLMOD_AMD;
+    ch.c.postorder = 1;
+    ch.a = cholmod_allocate_sparse(m, m, rows.size(), 1, 1, -1, CHOLMOD_REAL, &ch.c);
+    ch.b = cholmod_zeros(m, 1, CHOLMOD_REAL, &ch.c);
+    if (!ch.a || !ch.b) return "CHOLMOD could not allocate the constraint matrix";
+    std::copy(colp.begin(), colp.end(), static_cast<int*>(ch.a->p));
+    std::copy(rows.begin(), rows.end(), static_cast<int*>(ch.a->i));
+    std::fill_n(static_cast<double*>(ch.a->x), rows.size(), 1.0);
+    ch.l = cholmod_analyze(ch.a, &ch.c);
+    if (!ch.l || ch.c.status < CHOLMOD_OK)
+        return "CHOLMOD could not analyse the constraint matrix (status " + std::to_string(ch.c.status) + ")";
+    m_supernodal = ch.l->is_super != 0;
+    return {};
+}
+
+double FastProjection::evaluate(std::span<const double> x, bool gradients) const noexcept {
+    using element::Vec3;
+    auto pos = [&](std::int32_t n) {
+        const double* p = &x[3 * static_cast<std::size_t>(n)];
+        return Vec3(p[0], p[1], p[2]);
+    };
+    double worst = 0;
+    const std::size_t m = m_kind.size();
+    for (std::size_t k = 0; k < m; ++k) {
+        const std::int32_t* nd = &m_nodes[4 * k];
+        double* g = &m_grad[12 * k];
+        double c = 0;
+        if (m_kind[k] == 0) {
+            Vec3 dx, dy;
+            c = element::edge_constraint(pos(nd[0]), pos(nd[1]), m_rest[k], gradients ? &dx : nullptr,
+                                         gradients ? &dy : nullptr);
+            if (gradients)
+                for (int a = 0; a < 3; ++a) {
+                    g[a] = dx[a];
+                    g[3 + a] = dy[a];
+                }
+        } else {
+            std::array<Vec3, 4> gr;
+            if (m_kind[k] == 1)
+                c = element::height_constraint(pos(nd[0]), pos(nd[1]), pos(nd[2]), pos(nd[3]), m_rest[k],
+                                               gradients ? &gr : nullptr);
+            else
+                c = element::volume_constraint(pos(nd[0]), pos(nd[1]), pos(nd[2]), pos(nd[3]), m_rest[k],
+                                               gradients ? &gr : nullptr);
+            if (gradients)
+                for (int b = 0; b < 4; ++b)
+                    for (int a = 0; a < 3; ++a) g[3 * b + a] = gr[static_cast<std::size_t>(b)][a];
+        }
+        m_value[k] = c;
+        if (m_active[k]) {
+            const double r = std::abs(c) * m_inv_scale[k];
+            worst = (r > worst || !(r == r)) ? r : worst;
+        }
+    }
+    return worst;
+}
+
+ProjectionReport FastProjection::project(std::span<double> x) noexcept {
+    ProjectionReport rep;
+    Cholmod& ch = *m_cholmod;
+    const std::size_t m = m_kind.size();
+    double* ax = static_cast<double*>(ch.a->x);
+    const std::size_t nnz = static_cast<std::size_t>(static_cast<int*>(ch.a->p)[m]);
+    for (;;) {
+        const double worst = evaluate(x, true);
+        rep.max_violation = worst;
+        if (!std::isfinite(worst)) {
+            rep.failed = true;
+            rep.converged = false;
+            return rep;
+        }
+        if (worst < m_settings.tolerance) return rep;
+        if (rep.iterations >= m_settings.max_iterations) {
+            rep.converged = false;
+            return rep;
+        }
+        std::fill_n(ax, nnz, 0.0);
+        for (std::size_t i = 0; i < m_slot.size(); ++i) {
+            const std::int32_t a = m_pair_a[i], b = m_pair_b[i];
+            const double w = m_inv_mass[static_cast<std::size_t>(m_nodes[static_cast<std::size_t>(a)])];
+            const double* ga = &m_grad[3 * static_cast<std::size_t>(a)];
+            const double* gb = &m_grad[3 * static_cast<std::size_t>(b)];
+            ax[m_slot[i]] += w * (ga[0] * gb[0] + ga[1] * gb[1] + ga[2] * gb[2]);
+        }
+        double reg = m_settings.regularization;
+        bool factored = false;
+        for (int attempt = 0; attempt < 3 && !factored; ++attempt) {
+            if (attempt > 0) {
+                // The shifted matrix was still not positive definite: undo and shift more.
+                for (std::size_t k = 0; k < m; ++k) ax[m_diag_slot[k]] /= (1.0 + reg);
+                reg *= 1e3;
+            }
+            for (std::size_t k = 0; k < m; ++k) {
+                double& d = ax[m_diag_slot[k]];
+                d = d > 0 ? d * (1.0 + reg) : (attempt == 0 ? 1.0 : d * (1.0 + reg));
+            }
+            factored = cholmod_factorize(ch.a, ch.l, &ch.c) && ch.c.status >= CHOLMOD_OK &&
+                       ch.c.status != CHOLMOD_NOT_POSDEF;
+        }
+        ++rep.iterations;
+        if (!factored) {
+            rep.failed = true;
+            rep.converged = false;
+            return rep;
+        }
+        double* bx = static_cast<double*>(ch.b->x);
+        std::copy(m_value.begin(), m_value.end(), bx);
+        if (!cholmod_solve2(CHOLMOD_A, ch.l, ch.b, nullptr, &ch.x, nullptr, &ch.y, &ch.e, &ch.c)) {
+            rep.failed = true;
+            rep.converged = false;
+            return rep;
+        }
+        const double* lam = static_cast<const double*>(ch.x->x);
+        for (std::size_t k = 0; k < m; ++k) {
+            const int corners = m_kind[k] == 0 ? 2 : 4;
+            for (int c = 0; c < corners; ++c) {
+                const auto n = static_cast<std::size_t>(m_nodes[4 * k + static_cast<std::size_t>(c)]);
+                const double w = m_inv_mass[n] * lam[k];
+                const double* g = &m_grad[12 * k + 3 * static_cast<std::size_t>(c)];
+                x[3 * n] -= w * g[0];
+                x[3 * n + 1] -= w * g[1];
+                x[3 * n + 2] -= w * g[2];
+            }
+        }
+    }
+}
+
+void FastProjection::violations(std::span<const double> x, std::span<double> out) const noexcept {
+    evaluate(x, false);
+    for (std::size_t k = 0; k < m_kind.size(); ++k) out[k] = std::abs(m_value[k]) * m_inv_scale[k];
+}
+
+double FastProjection::max_violation(std::span<const double> x) const noexcept {
+    return evaluate(x, false);
+}
+
+}  // namespace stab::runtime::detail

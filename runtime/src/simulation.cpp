@@ -1,0 +1,843 @@
+#include "stab/runtime/simulation.hpp"
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <map>
+#include <new>
+#include <string>
+#include <thread>
+#include <unordered_map>
+
+#include "stab/cache/cache.hpp"
+#include "stab/config.hpp"
+#include "stab/core/log.hpp"
+#include "stab/element/element.hpp"
+
+#include "forces.hpp"
+#include "projection.hpp"
+#include "treatment.hpp"
+
+#if STAB_WITH_TBB
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+#endif
+
+namespace stab::runtime {
+
+std::string_view step_status_name(StepStatus s) noexcept {
+    switch (s) {
+        case StepStatus::ok: return "ok";
+        case StepStatus::projection_not_converged: return "projection_not_converged";
+        case StepStatus::projection_failed: return "projection_failed";
+        case StepStatus::non_finite: return "non_finite";
+        case StepStatus::energy_blow_up: return "energy_blow_up";
+    }
+    return "unknown";
+}
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+// Spectral radius of one step of the scheme for the mode ẍ = −s²x − d ẋ with h = 1.
+double amplification(Integrator integ, double s, double d) {
+    auto step = [&](double x, double v, double& xo, double& vo) {
+        if (integ == Integrator::symplectic_euler) {
+            vo = v + (-s * s * x - d * v);
+            xo = x + vo;
+        } else {
+            const double vh = v + 0.5 * (-s * s * x - d * v);
+            xo = x + vh;
+            vo = vh + 0.5 * (-s * s * xo - d * vh);
+        }
+    };
+    double a, c, b, e;
+    step(1, 0, a, c);  // column for x = 1: (x', v') = (a, c)
+    step(0, 1, b, e);  // column for v = 1: (b, e)
+    const double tr = a + e, det = a * e - b * c;
+    const double disc = 0.25 * tr * tr - det;
+    if (disc >= 0) {
+        const double r = std::sqrt(disc);
+        return std::max(std::abs(0.5 * tr + r), std::abs(0.5 * tr - r));
+    }
+    return std::sqrt(std::max(det, 0.0));
+}
+
+bool finite3(const Vec3d& v) { return std::isfinite(v[0]) && std::isfinite(v[1]) && std::isfinite(v[2]); }
+
+}  // namespace
+
+double stability_radius(Integrator integrator, double damping, double dt) noexcept {
+    const double d = damping * dt;
+    auto stable = [&](double s) { return amplification(integrator, s, d) <= 1.0 + 1e-12; };
+    if (!(d >= 0) || !stable(1e-6)) return 0;
+    double lo = 0, hi = 0;
+    for (double s = 1e-3; s <= 4.0; s += 1e-3) {
+        if (!stable(s)) {
+            hi = s;
+            break;
+        }
+        lo = s;
+    }
+    if (hi == 0) return lo;
+    for (int i = 0; i < 60; ++i) {
+        const double mid = 0.5 * (lo + hi);
+        (stable(mid) ? lo : hi) = mid;
+    }
+    return lo;
+}
+
+struct Simulation::Impl {
+    cache::Model model;
+    Scene scene;
+    Phases phases;
+    double dt = 0;
+    double radius = 2;
+    std::size_t n = 0;
+
+    std::vector<double> x, v, f;
+    std::vector<double> mass, inv_mass;
+    std::vector<std::uint8_t> fixed;
+
+    // Fixed nodes that move: node, path index (-1: static at base), base position.
+    std::vector<Path> paths;
+    std::vector<std::int32_t> moving_nodes;
+    std::vector<std::int32_t> moving_path;
+    std::vector<double> moving_base;
+    std::vector<double> moving_target;
+    std::vector<std::int32_t> fixed_path_of;  // #nodes: index into moving_nodes, or -1
+
+    Vec3d gravity{0, 0, 0};
+    std::vector<NodalLoad> loads;
+
+    detail::ElementBlocks blocks;
+    detail::FilteredElements filtered;
+    detail::Lame lame;
+    std::unique_ptr<detail::FilteredTreatment> treatment;
+    std::vector<std::vector<std::int32_t>> element_constraints;  // per filtered element (by position in model.filtered)
+
+    int threads = 1;
+    std::vector<std::size_t> partition;            // threads + 1 block offsets
+    std::vector<std::vector<double>> thread_force; // threads - 1 buffers of #nodes × 3
+    std::vector<double> thread_energy;
+#if STAB_WITH_TBB
+    std::unique_ptr<tbb::task_arena> arena;
+#endif
+
+    StepStats last;
+    RunStats totals;
+    StepStatus failure = StepStatus::ok;
+    double time = 0;
+
+    bool forces_valid = false;     // f holds f(x) for the current x (Störmer-Verlet reuses it)
+    double elastic = 0;            // elastic energy of the last force pass
+    bool energy_reference = false;
+    double energy0 = 0;
+    double work = 0;
+
+    std::string setup();
+    std::string setup_fixed();
+    void reset_rotations();
+    double internal(double* out, int iterations);  // internal forces into out (zeroed here)
+    void forces();
+    void kick(double h);
+    void prescribe(double t_end);
+    void finish_prescribed();
+    StepStatus do_step();
+};
+
+// ---------------------------------------------------------------------------------------------
+// Creation
+
+namespace {
+
+std::string check_model(const cache::Model& m) {
+    const std::size_t n = m.node_mass.size();
+    const std::size_t t = m.tets.size() / 4;
+    if (n == 0 || t == 0) return "the model has no nodes or no tets";
+    if (m.rest_positions.size() != 3 * n) return "rest_positions has " + std::to_string(m.rest_positions.size()) + " values, expected 3 × " + std::to_string(n);
+    if (m.tets.size() != 4 * t) return "tets is not a multiple of 4";
+    for (std::int32_t i : m.tets)
+        if (i < 0 || static_cast<std::size_t>(i) >= n) return "a tet refers to node " + std::to_string(i) + " of " + std::to_string(n);
+    for (std::size_t i = 0; i < n; ++i)
+        if (!(m.node_mass[i] > 0) || !std::isfinite(m.node_mass[i])) return "node " + std::to_string(i) + " has a non-positive mass";
+    for (double p : m.rest_positions)
+        if (!std::isfinite(p)) return "a rest position is not finite";
+    if (m.omega2.size() != t) return "omega2 has " + std::to_string(m.omega2.size()) + " values for " + std::to_string(t) + " tets";
+    if (m.filtered_stiffness.size() != 144 * m.filtered.size()) return "filtered_stiffness does not hold 144 values per filtered element";
+    for (std::size_t i = 0; i < m.filtered.size(); ++i) {
+        const std::int32_t e = m.filtered[i];
+        if (e < 0 || static_cast<std::size_t>(e) >= t || (i > 0 && e <= m.filtered[i - 1])) return "the filtered element list is not ascending within range";
+    }
+    for (double k : m.filtered_stiffness)
+        if (!std::isfinite(k)) return "a filtered stiffness is not finite";
+    auto nodes_ok = [&](const std::vector<std::int32_t>& v, std::size_t per, std::size_t count) {
+        if (v.size() != per * count) return false;
+        for (std::int32_t i : v)
+            if (i < 0 || static_cast<std::size_t>(i) >= n) return false;
+        return true;
+    };
+    if (!nodes_ok(m.edge_nodes, 2, m.edge_rest.size())) return "edge constraints are inconsistent";
+    if (!nodes_ok(m.height_nodes, 4, m.height_rest.size())) return "height constraints are inconsistent";
+    if (!nodes_ok(m.volume_nodes, 4, m.volume_rest.size())) return "volume constraints are inconsistent";
+    if (!m.fixed.empty() && m.fixed.size() != n) return "the fixed mask has the wrong size";
+    return {};
+}
+
+std::string check_scene(const Scene& s, std::size_t n) {
+    if (!(s.dt >= 0) || !std::isfinite(s.dt)) return "dt must be >= 0 (0: the model's), got " + std::to_string(s.dt);
+    if (!(s.damping >= 0) || !std::isfinite(s.damping)) return "damping must be >= 0 1/s";
+    if (!finite3(s.gravity) || !finite3(s.initial_velocity) || !finite3(s.initial_angular_velocity)) return "gravity and initial velocities must be finite";
+    if (s.rotation_iterations < 1 || s.rotation_iterations > 16) return "rotation_iterations must be in 1..16";
+    if (!(s.projection.tolerance > 0)) return "projection.tolerance must be > 0";
+    if (s.projection.max_iterations < 1) return "projection.max_iterations must be >= 1";
+    if (!(s.projection.regularization >= 0) || s.projection.regularization > 1e-2) return "projection.regularization must be in [0, 1e-2]";
+    if (!(s.health.energy_factor > 1) || !(s.health.energy_floor >= 0) || s.health.check_interval < 1) return "health settings out of range";
+    if (s.threads < 0) return "threads must be >= 0";
+    for (const NodalLoad& l : s.loads)
+        if (l.node < 0 || static_cast<std::size_t>(l.node) >= n || !finite3(l.force)) return "a nodal load refers to node " + std::to_string(l.node) + " or is not finite";
+    for (const FixedSet& fs : s.fixed) {
+        for (std::int32_t i : fs.nodes)
+            if (fs.selection == Selection::nodes && (i < 0 || static_cast<std::size_t>(i) >= n)) return "a fixed node index " + std::to_string(i) + " is out of range";
+        if (!finite3(fs.a) || !finite3(fs.b) || !finite3(fs.path.velocity)) return "a fixed set has non-finite values";
+        for (std::size_t k = 0; k < fs.path.keyframes.size(); ++k)
+            if (!std::isfinite(fs.path.keyframes[k].time) || !finite3(fs.path.keyframes[k].offset) ||
+                (k > 0 && !(fs.path.keyframes[k].time > fs.path.keyframes[k - 1].time)))
+                return "keyframe times must be finite and strictly increasing";
+    }
+    return {};
+}
+
+Vec3d path_offset(const Path& p, double t) {
+    if (p.keyframes.empty()) return {p.velocity[0] * t, p.velocity[1] * t, p.velocity[2] * t};
+    const auto& k = p.keyframes;
+    if (t <= k.front().time) {
+        if (k.front().time <= 0) return k.front().offset;
+        const double w = std::max(t, 0.0) / k.front().time;  // from 0 at t = 0 to the first keyframe
+        return {w * k.front().offset[0], w * k.front().offset[1], w * k.front().offset[2]};
+    }
+    if (t >= k.back().time) return k.back().offset;
+    std::size_t i = 1;
+    while (k[i].time < t) ++i;
+    const double w = (t - k[i - 1].time) / (k[i].time - k[i - 1].time);
+    Vec3d o;
+    for (int a = 0; a < 3; ++a) o[a] = (1 - w) * k[i - 1].offset[a] + w * k[i].offset[a];
+    return o;
+}
+
+bool path_moves(const Path& p) {
+    if (!p.keyframes.empty()) {
+        for (const Keyframe& k : p.keyframes)
+            if (k.offset != Vec3d{0, 0, 0}) return true;
+        return false;
+    }
+    return p.velocity != Vec3d{0, 0, 0};
+}
+
+}  // namespace
+
+std::string Simulation::Impl::setup_fixed() {
+    fixed.assign(n, 0);
+    fixed_path_of.assign(n, -1);
+    const auto& rest = model.rest_positions;
+    for (std::size_t si = 0; si < scene.fixed.size(); ++si) {
+        const FixedSet& fs = scene.fixed[si];
+        const bool moves = path_moves(fs.path);
+        if (moves) paths.push_back(fs.path);
+        auto take = [&](std::size_t i) {
+            if (fixed[i]) return;  // the first set wins
+            fixed[i] = 1;
+            if (moves) {
+                fixed_path_of[i] = static_cast<std::int32_t>(moving_nodes.size());
+                moving_nodes.push_back(static_cast<std::int32_t>(i));
+                moving_path.push_back(static_cast<std::int32_t>(paths.size() - 1));
+                const Vec3d o = path_offset(fs.path, 0);
+                for (int a = 0; a < 3; ++a) moving_base.push_back(rest[3 * i + a] - o[a]);
+            }
+        };
+        switch (fs.selection) {
+            case Selection::box:
+                for (std::size_t i = 0; i < n; ++i) {
+                    bool in = true;
+                    for (int a = 0; a < 3; ++a) in = in && rest[3 * i + a] >= fs.a[a] && rest[3 * i + a] <= fs.b[a];
+                    if (in) take(i);
+                }
+                break;
+            case Selection::half_space:
+                for (std::size_t i = 0; i < n; ++i) {
+                    double d = 0;
+                    for (int a = 0; a < 3; ++a) d += (rest[3 * i + a] - fs.a[a]) * fs.b[a];
+                    if (d <= 0) take(i);
+                }
+                break;
+            case Selection::nodes:
+                for (std::int32_t i : fs.nodes) take(static_cast<std::size_t>(i));
+                break;
+            case Selection::model_mask:
+                for (std::size_t i = 0; i < model.fixed.size(); ++i)
+                    if (model.fixed[i]) take(i);
+                break;
+        }
+    }
+    moving_target.assign(moving_base.size(), 0);
+    return {};
+}
+
+std::string Simulation::Impl::setup() {
+    n = model.node_count();
+    const std::size_t t = model.tet_count();
+    if (auto e = setup_fixed(); !e.empty()) return e;
+
+    mass = model.node_mass;
+    inv_mass.resize(n);
+    for (std::size_t i = 0; i < n; ++i) inv_mass[i] = fixed[i] ? 0.0 : 1.0 / mass[i];
+    x = model.rest_positions;
+    v.assign(3 * n, 0.0);
+    f.assign(3 * n, 0.0);
+
+    // Initial velocity: uniform plus a rigid rotation about the centre of mass.
+    Vec3d com{0, 0, 0};
+    double total = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+        total += mass[i];
+        for (int a = 0; a < 3; ++a) com[a] += mass[i] * x[3 * i + a];
+    }
+    for (double& c : com) c /= total;
+    const Vec3d& w = scene.initial_angular_velocity;
+    for (std::size_t i = 0; i < n; ++i) {
+        if (fixed[i]) continue;
+        const double r0 = x[3 * i] - com[0], r1 = x[3 * i + 1] - com[1], r2 = x[3 * i + 2] - com[2];
+        v[3 * i] = scene.initial_velocity[0] + w[1] * r2 - w[2] * r1;
+        v[3 * i + 1] = scene.initial_velocity[1] + w[2] * r0 - w[0] * r2;
+        v[3 * i + 2] = scene.initial_velocity[2] + w[0] * r1 - w[1] * r0;
+    }
+
+    gravity = scene.gravity;
+    loads = scene.loads;
+    const Material& mat = model.info.material;
+    lame.mu = mat.young_modulus / (2 * (1 + mat.poisson_ratio));
+    lame.lambda = mat.young_modulus * mat.poisson_ratio / ((1 + mat.poisson_ratio) * (1 - 2 * mat.poisson_ratio));
+    if (!(lame.mu > 0) || !std::isfinite(lame.lambda)) return "the model's material (E, ν) is invalid";
+
+    // Elements: filtered ones scalar from K'e, the others in SIMD blocks.
+    std::vector<std::uint8_t> is_filtered(t, 0);
+    for (std::int32_t e : model.filtered) is_filtered[static_cast<std::size_t>(e)] = 1;
+    auto corners = [&](std::size_t e) {
+        element::Corners c;
+        for (int k = 0; k < 4; ++k)
+            for (int a = 0; a < 3; ++a) c(a, k) = model.rest_positions[3 * static_cast<std::size_t>(model.tets[4 * e + k]) + a];
+        return c;
+    };
+    const std::size_t nu = t - model.filtered.size();
+    blocks.block_count = (nu + detail::lanes - 1) / detail::lanes;
+    const std::size_t bl = blocks.block_count * detail::lanes;
+    blocks.nodes.assign(4 * bl, 0);
+    blocks.grad.assign(9 * bl, 0.0);
+    blocks.volume.assign(bl, 0.0);
+    blocks.quat.assign(4 * bl, 0.0);
+    blocks.element.assign(bl, -1);
+    std::size_t slot = 0;
+    for (std::size_t e = 0; e < t; ++e) {
+        if (is_filtered[e]) continue;
+        const element::Corners c = corners(e);
+        const double vol = element::signed_volume(c);
+        if (!(vol > 0)) return "element " + std::to_string(e) + " has a non-positive rest volume";
+        const Eigen::Matrix<double, 4, 3> g = element::shape_gradients(c);
+        const std::size_t b = slot / detail::lanes, l = slot % detail::lanes;
+        for (int k = 0; k < 4; ++k) blocks.nodes[(b * 4 + k) * detail::lanes + l] = model.tets[4 * e + k];
+        for (int i = 0; i < 3; ++i)
+            for (int a = 0; a < 3; ++a) blocks.grad[(b * 9 + 3 * i + a) * detail::lanes + l] = g(i + 1, a);
+        blocks.volume[b * detail::lanes + l] = vol;
+        blocks.element[b * detail::lanes + l] = static_cast<std::int32_t>(e);
+        ++slot;
+    }
+    for (std::size_t b = 0; b < blocks.block_count; ++b)
+        for (std::size_t l = 0; l < detail::lanes; ++l) blocks.quat[b * 4 * detail::lanes + l] = 1.0;
+
+    filtered.count = model.filtered.size();
+    filtered.nodes.resize(4 * filtered.count);
+    filtered.grad.resize(9 * filtered.count);
+    filtered.rest.resize(12 * filtered.count);
+    filtered.stiffness = model.filtered_stiffness;
+    filtered.quat.assign(4 * filtered.count, 0.0);
+    filtered.rotation.assign(9 * filtered.count, 0.0);
+    for (std::size_t i = 0; i < filtered.count; ++i) {
+        const auto e = static_cast<std::size_t>(model.filtered[i]);
+        const element::Corners c = corners(e);
+        const Eigen::Matrix<double, 4, 3> g = element::shape_gradients(c);
+        for (int k = 0; k < 4; ++k) {
+            filtered.nodes[4 * i + k] = model.tets[4 * e + k];
+            for (int a = 0; a < 3; ++a) filtered.rest[12 * i + 3 * k + a] = c(a, k);
+        }
+        for (int r = 0; r < 3; ++r)
+            for (int a = 0; a < 3; ++a) filtered.grad[9 * i + 3 * r + a] = g(r + 1, a);
+        filtered.quat[4 * i] = 1.0;
+        filtered.rotation[9 * i] = filtered.rotation[9 * i + 4] = filtered.rotation[9 * i + 8] = 1.0;
+    }
+
+    // Constraints and their treatment.
+    const std::size_t constraints = model.edge_rest.size() + model.height_rest.size() + model.volume_rest.size();
+    if (constraints > 0 && scene.filtered_treatment == FilteredTreatmentKind::rigid_projection) {
+        auto p = std::make_unique<detail::FastProjection>();
+        if (auto e = p->build(model, inv_mass, scene.projection); !e.empty()) return "projection: " + e;
+        // Constraints of each filtered element: those on its edges or on its four nodes.
+        std::unordered_map<std::uint64_t, std::int32_t> edge_of;
+        std::map<std::array<std::int32_t, 4>, std::vector<std::int32_t>> tuple_of;
+        for (std::size_t k = 0; k < p->constraint_count(); ++k) {
+            const std::int32_t* nd = p->nodes(k);
+            if (p->kind(k) == 0) {
+                const auto a = static_cast<std::uint64_t>(std::min(nd[0], nd[1])), b = static_cast<std::uint64_t>(std::max(nd[0], nd[1]));
+                edge_of[(a << 32) | b] = static_cast<std::int32_t>(k);
+            } else {
+                std::array<std::int32_t, 4> key{nd[0], nd[1], nd[2], nd[3]};
+                std::sort(key.begin(), key.end());
+                tuple_of[key].push_back(static_cast<std::int32_t>(k));
+            }
+        }
+        element_constraints.resize(model.filtered.size());
+        for (std::size_t i = 0; i < model.filtered.size(); ++i) {
+            const std::int32_t* tn = &model.tets[4 * static_cast<std::size_t>(model.filtered[i])];
+            for (const auto& en : element::edge_nodes) {
+                const auto a = static_cast<std::uint64_t>(std::min(tn[en[0]], tn[en[1]])), b = static_cast<std::uint64_t>(std::max(tn[en[0]], tn[en[1]]));
+                if (auto it = edge_of.find((a << 32) | b); it != edge_of.end()) element_constraints[i].push_back(it->second);
+            }
+            std::array<std::int32_t, 4> key{tn[0], tn[1], tn[2], tn[3]};
+            std::sort(key.begin(), key.end());
+            if (auto it = tuple_of.find(key); it != tuple_of.end())
+                element_constraints[i].insert(element_constraints[i].end(), it->second.begin(), it->second.end());
+        }
+        treatment = std::make_unique<detail::RigidProjection>(std::move(p));
+        phases.projection = phases.cholmod = true;
+    } else {
+        treatment = std::make_unique<detail::FilteredTreatment>();
+    }
+
+    // Threads: contiguous block ranges, one force buffer per extra thread.
+    threads = scene.threads;
+#if STAB_WITH_TBB
+    if (threads == 0) threads = tbb::this_task_arena::max_concurrency();
+#else
+    if (threads != 1) {
+        stab::log(LogLevel::warning, "stab::runtime: built without TBB, the force loop runs on one thread");
+        threads = 1;
+    }
+#endif
+    threads = static_cast<int>(std::max<std::size_t>(1, std::min<std::size_t>(static_cast<std::size_t>(threads), blocks.block_count)));
+    partition.resize(static_cast<std::size_t>(threads) + 1);
+    for (int i = 0; i <= threads; ++i) partition[static_cast<std::size_t>(i)] = blocks.block_count * static_cast<std::size_t>(i) / static_cast<std::size_t>(threads);
+    thread_force.assign(static_cast<std::size_t>(threads - 1), std::vector<double>(3 * n, 0.0));
+    thread_energy.assign(static_cast<std::size_t>(threads), 0.0);
+#if STAB_WITH_TBB
+    if (threads > 1) arena = std::make_unique<tbb::task_arena>(threads);
+#endif
+
+    phases.rotation = scene.corotational;
+    phases.matrix_free_forces = blocks.block_count > 0;
+    phases.filtered_forces = filtered.count > 0;
+    phases.external_forces = gravity != Vec3d{0, 0, 0} || !loads.empty();
+    phases.damping = scene.damping > 0;
+    phases.prescribed_motion = !moving_nodes.empty();
+    phases.threads = threads > 1;
+    return {};
+}
+
+void Simulation::Impl::reset_rotations() {
+    if (!scene.corotational) return;
+    for (std::size_t b = 0; b < blocks.block_count; ++b)
+        for (std::size_t i = 0; i < 4; ++i)
+            for (std::size_t l = 0; l < detail::lanes; ++l) blocks.quat[(b * 4 + i) * detail::lanes + l] = i == 0 ? 1.0 : 0.0;
+    for (std::size_t e = 0; e < filtered.count; ++e)
+        for (std::size_t i = 0; i < 4; ++i) filtered.quat[4 * e + i] = i == 0 ? 1.0 : 0.0;
+    detail::block_rotations(blocks, x.data(), 40);
+    detail::filtered_rotations(filtered, x.data(), 40);
+}
+
+double Simulation::Impl::internal(double* out, int iterations) {
+    const bool corot = scene.corotational;
+    if (threads == 1) {
+        std::fill_n(out, 3 * n, 0.0);
+        double e = detail::block_forces(blocks, 0, blocks.block_count, x.data(), out, lame, corot, iterations);
+        return e + detail::filtered_forces(filtered, x.data(), out, corot, iterations);
+    }
+#if STAB_WITH_TBB
+    arena->execute([&] {
+        tbb::parallel_for(0, threads, [&](int i) {
+            double* buf = i == 0 ? out : thread_force[static_cast<std::size_t>(i - 1)].data();
+            std::fill_n(buf, 3 * n, 0.0);
+            const auto k = static_cast<std::size_t>(i);
+            thread_energy[k] = detail::block_forces(blocks, partition[k], partition[k + 1], x.data(), buf, lame, corot, iterations);
+        }, tbb::static_partitioner());
+        // Reduce the buffers into out, in node ranges.
+        const std::size_t len = 3 * n;
+        tbb::parallel_for(0, threads, [&](int i) {
+            const std::size_t b = len * static_cast<std::size_t>(i) / static_cast<std::size_t>(threads);
+            const std::size_t e = len * static_cast<std::size_t>(i + 1) / static_cast<std::size_t>(threads);
+            for (const auto& buf : thread_force)
+                for (std::size_t j = b; j < e; ++j) out[j] += buf[j];
+        }, tbb::static_partitioner());
+    });
+#endif
+    double e = 0;
+    for (double te : thread_energy) e += te;
+    return e + detail::filtered_forces(filtered, x.data(), out, corot, iterations);
+}
+
+void Simulation::Impl::forces() {
+    elastic = internal(f.data(), scene.rotation_iterations);
+    for (const NodalLoad& l : loads)
+        for (int a = 0; a < 3; ++a) f[3 * static_cast<std::size_t>(l.node) + a] += l.force[a];
+    forces_valid = true;
+}
+
+// v ← v + h (M⁻¹f + g − α v) on free nodes.
+void Simulation::Impl::kick(double h) {
+    const double keep = 1.0 - h * scene.damping;
+    const double g0 = h * gravity[0], g1 = h * gravity[1], g2 = h * gravity[2];
+    for (std::size_t i = 0; i < n; ++i) {
+        const double w = inv_mass[i];
+        if (w == 0) continue;
+        const double hw = h * w;
+        v[3 * i] = keep * v[3 * i] + hw * f[3 * i] + g0;
+        v[3 * i + 1] = keep * v[3 * i + 1] + hw * f[3 * i + 1] + g1;
+        v[3 * i + 2] = keep * v[3 * i + 2] + hw * f[3 * i + 2] + g2;
+    }
+}
+
+// Moving fixed nodes get the velocity that takes them to their path's position at t_end.
+void Simulation::Impl::prescribe(double t_end) {
+    const double inv_dt = 1.0 / dt;
+    for (std::size_t k = 0; k < moving_nodes.size(); ++k) {
+        const auto i = static_cast<std::size_t>(moving_nodes[k]);
+        Vec3d o{0, 0, 0};
+        if (moving_path[k] >= 0) o = path_offset(paths[static_cast<std::size_t>(moving_path[k])], t_end);
+        for (int a = 0; a < 3; ++a) {
+            moving_target[3 * k + a] = moving_base[3 * k + a] + o[a];
+            v[3 * i + a] = (moving_target[3 * k + a] - x[3 * i + a]) * inv_dt;
+        }
+    }
+}
+
+void Simulation::Impl::finish_prescribed() {
+    for (std::size_t k = 0; k < moving_nodes.size(); ++k) {
+        const auto i = static_cast<std::size_t>(moving_nodes[k]);
+        for (int a = 0; a < 3; ++a) x[3 * i + a] = moving_target[3 * k + a];
+    }
+}
+
+StepStatus Simulation::Impl::do_step() {
+    const auto t0 = Clock::now();
+    StepStats st;
+    detail::ProjectionReport rep;
+    detail::StepState state{x, v, mass, inv_mass, &filtered, dt};
+    const bool verlet = scene.integrator == Integrator::stormer_verlet;
+
+    auto tp = Clock::now();
+    if (!verlet || !forces_valid) forces();
+    st.times.forces += seconds_since(tp);
+    const double elastic_n = elastic;
+
+    tp = Clock::now();
+    kick(verlet ? 0.5 * dt : dt);
+    if (!moving_nodes.empty()) prescribe(time + dt);
+    st.times.integrate += seconds_since(tp);
+
+    tp = Clock::now();
+    treatment->after_kick(state, rep);
+    st.times.treatment += seconds_since(tp);
+
+    tp = Clock::now();
+    for (std::size_t j = 0; j < 3 * n; ++j) x[j] += dt * v[j];
+    if (!moving_nodes.empty()) finish_prescribed();
+    st.times.integrate += seconds_since(tp);
+
+    tp = Clock::now();
+    treatment->after_drift(state, rep);
+    st.times.treatment += seconds_since(tp);
+
+    if (verlet) {
+        tp = Clock::now();
+        forces();
+        st.times.forces += seconds_since(tp);
+        tp = Clock::now();
+        kick(0.5 * dt);
+        st.times.integrate += seconds_since(tp);
+    } else {
+        forces_valid = false;
+    }
+    time += dt;
+
+    // Health: finiteness every step, the energy bound every check_interval steps.
+    tp = Clock::now();
+    double ke = 0, nan_probe = 0;
+    Vec3d momentum{0, 0, 0};
+    for (std::size_t i = 0; i < n; ++i) {
+        const double m = inv_mass[i] > 0 ? mass[i] : 0.0;
+        const double v0 = v[3 * i], v1 = v[3 * i + 1], v2 = v[3 * i + 2];
+        ke += m * (v0 * v0 + v1 * v1 + v2 * v2);
+        momentum[0] += m * v0;
+        momentum[1] += m * v1;
+        momentum[2] += m * v2;
+        nan_probe += 0.0 * (x[3 * i] + x[3 * i + 1] + x[3 * i + 2]);
+    }
+    ke *= 0.5;
+    double power = std::abs(gravity[0] * momentum[0] + gravity[1] * momentum[1] + gravity[2] * momentum[2]);
+    for (const NodalLoad& l : loads) {
+        const auto i = 3 * static_cast<std::size_t>(l.node);
+        power += std::abs(l.force[0] * v[i] + l.force[1] * v[i + 1] + l.force[2] * v[i + 2]);
+    }
+    for (std::int32_t node : moving_nodes) {  // supports: reaction −f_int times their velocity
+        const auto i = 3 * static_cast<std::size_t>(node);
+        power += std::abs(f[i] * v[i] + f[i + 1] * v[i + 1] + f[i + 2] * v[i + 2]);
+    }
+    work += dt * power;
+    if (!energy_reference) {
+        energy0 = ke + elastic_n;
+        energy_reference = true;
+    }
+    st.kinetic_energy = ke;
+    st.elastic_energy = elastic_n;
+    st.energy_bound = scene.health.energy_factor * (energy0 + work) + scene.health.energy_floor;
+    st.projection_iterations = rep.iterations;
+    st.projection_converged = rep.converged;
+    st.max_violation = rep.max_violation;
+
+    StepStatus status = StepStatus::ok;
+    if (!std::isfinite(ke + nan_probe + elastic_n)) status = StepStatus::non_finite;
+    else if (rep.failed) status = StepStatus::projection_failed;
+    else if ((totals.steps + 1) % scene.health.check_interval == 0 && ke + elastic_n > st.energy_bound)
+        status = StepStatus::energy_blow_up;
+    else if (!rep.converged) status = StepStatus::projection_not_converged;
+    st.times.health = seconds_since(tp);
+    st.status = status;
+    st.times.total = seconds_since(t0);
+
+    last = st;
+    ++totals.steps;
+    totals.projection_iterations += rep.iterations;
+    if (!rep.converged) ++totals.projection_not_converged;
+    totals.max_violation = std::max(totals.max_violation, rep.max_violation);
+    totals.times.forces += st.times.forces;
+    totals.times.integrate += st.times.integrate;
+    totals.times.treatment += st.times.treatment;
+    totals.times.health += st.times.health;
+    totals.times.total += st.times.total;
+    if (is_failure(status)) {
+        failure = status;
+        stab::log(LogLevel::warning, "stab::runtime: step " + std::to_string(totals.steps) + " at t = " +
+                                         std::to_string(time) + " s: " + std::string(step_status_name(status)));
+    }
+    return status;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Public API
+
+Simulation::Simulation(std::unique_ptr<Impl> impl) noexcept : m_impl(std::move(impl)) {}
+Simulation::Simulation(Simulation&&) noexcept = default;
+Simulation& Simulation::operator=(Simulation&&) noexcept = default;
+Simulation::~Simulation() = default;
+
+Result<Simulation> Simulation::create(cache::Model model, const Scene& scene) noexcept {
+    try {
+        if (auto e = check_model(model); !e.empty()) return Error{ErrorCode::invalid_model, "model: " + e};
+        if (auto e = check_scene(scene, model.node_count()); !e.empty()) return Error{ErrorCode::invalid_scene, "scene: " + e};
+        auto impl = std::make_unique<Impl>();
+        impl->scene = scene;
+        impl->dt = scene.dt > 0 ? scene.dt : model.info.dt;
+        if (!(impl->dt > 0) || !std::isfinite(impl->dt))
+            return Error{ErrorCode::invalid_scene, "scene: dt is 0 and the model records no baked dt"};
+        impl->radius = runtime::stability_radius(scene.integrator, scene.damping, impl->dt);
+
+        // Certificate: λmax(M⁻¹K') ≤ max over elements of their (filtered) bound.
+        double bound = 0;
+        std::vector<std::uint8_t> is_filtered(model.tet_count(), 0);
+        for (std::int32_t e : model.filtered) is_filtered[static_cast<std::size_t>(e)] = 1;
+        for (std::size_t e = 0; e < model.tet_count(); ++e)
+            if (!is_filtered[e]) bound = std::max(bound, model.omega2[e]);
+        if (!model.filtered.empty()) bound = std::max(bound, model.info.omega2_limit);
+        const double need = std::sqrt(bound) * impl->dt;
+        if (!(need <= impl->radius)) {
+            const std::string msg = "Δt = " + std::to_string(impl->dt) + " s gives ω_max Δt = " + std::to_string(need) +
+                                    " above the stability radius " + std::to_string(impl->radius) +
+                                    " of the integrator with this damping (largest stable Δt by the model's certificate: " +
+                                    std::to_string(impl->radius / std::sqrt(bound)) + " s)";
+            if (!scene.force_dt) return Error{ErrorCode::unstable_step, msg + "; re-bake for this Δt or set force_dt"};
+            stab::log(LogLevel::warning, "stab::runtime: " + msg + " (forced)");
+        }
+        impl->model = std::move(model);
+        if (auto e = impl->setup(); !e.empty()) return Error{ErrorCode::invalid_model, e};
+        impl->reset_rotations();
+        return Simulation(std::move(impl));
+    } catch (const std::bad_alloc&) {
+        return Error{ErrorCode::out_of_memory, "out of memory while setting up the simulation"};
+    } catch (...) {
+        return Error{ErrorCode::invalid_model, "unexpected failure while setting up the simulation"};
+    }
+}
+
+Result<Simulation> Simulation::load(const std::filesystem::path& path, const Scene& scene) noexcept {
+    cache::LoadResult r = cache::read(path);
+    if (!r.ok()) {
+        const ErrorCode code = r.status == cache::LoadStatus::io_error        ? ErrorCode::io
+                               : r.status == cache::LoadStatus::out_of_memory ? ErrorCode::out_of_memory
+                                                                               : ErrorCode::corrupt_cache;
+        try {
+            return Error{code, r.message.empty() ? std::string(cache::load_status_name(r.status)) : r.message};
+        } catch (...) {
+            return Error{ErrorCode::out_of_memory, {}};
+        }
+    }
+    return create(std::move(*r.model), scene);
+}
+
+StepStatus Simulation::step() noexcept {
+    if (is_failure(m_impl->failure)) return m_impl->failure;
+    return m_impl->do_step();
+}
+
+StepStatus Simulation::advance(std::int64_t count) noexcept {
+    StepStatus s = StepStatus::ok;
+    for (std::int64_t i = 0; i < count; ++i) {
+        const StepStatus r = step();
+        if (is_failure(r)) return r;
+        if (r != StepStatus::ok) s = r;
+    }
+    return s;
+}
+
+const StepStats& Simulation::last_step() const noexcept { return m_impl->last; }
+const RunStats& Simulation::totals() const noexcept { return m_impl->totals; }
+const Phases& Simulation::phases() const noexcept { return m_impl->phases; }
+std::span<const double> Simulation::positions() const noexcept { return m_impl->x; }
+std::span<const double> Simulation::velocities() const noexcept { return m_impl->v; }
+std::span<const std::uint8_t> Simulation::fixed_mask() const noexcept { return m_impl->fixed; }
+
+bool Simulation::set_positions(std::span<const double> x) noexcept {
+    Impl& s = *m_impl;
+    if (x.size() != s.x.size()) return false;
+    for (double d : x)
+        if (!std::isfinite(d)) return false;
+    std::copy(x.begin(), x.end(), s.x.begin());
+    // Fixed nodes continue their path from here.
+    for (std::size_t k = 0; k < s.moving_nodes.size(); ++k) {
+        const auto i = static_cast<std::size_t>(s.moving_nodes[k]);
+        Vec3d o{0, 0, 0};
+        if (s.moving_path[k] >= 0) o = path_offset(s.paths[static_cast<std::size_t>(s.moving_path[k])], s.time);
+        for (int a = 0; a < 3; ++a) s.moving_base[3 * k + a] = x[3 * i + a] - o[a];
+    }
+    s.reset_rotations();
+    s.forces_valid = false;
+    s.energy_reference = false;
+    s.work = 0;
+    s.failure = StepStatus::ok;
+    return true;
+}
+
+bool Simulation::set_velocities(std::span<const double> v) noexcept {
+    Impl& s = *m_impl;
+    if (v.size() != s.v.size()) return false;
+    for (double d : v)
+        if (!std::isfinite(d)) return false;
+    std::copy(v.begin(), v.end(), s.v.begin());
+    s.energy_reference = false;
+    s.work = 0;
+    s.failure = StepStatus::ok;
+    return true;
+}
+
+bool Simulation::move_fixed_nodes(std::span<const std::int32_t> nodes, std::span<const double> targets) noexcept {
+    Impl& s = *m_impl;
+    if (targets.size() != 3 * nodes.size()) return false;
+    for (std::size_t k = 0; k < nodes.size(); ++k) {
+        if (nodes[k] < 0 || static_cast<std::size_t>(nodes[k]) >= s.n || !s.fixed[static_cast<std::size_t>(nodes[k])]) return false;
+        for (int a = 0; a < 3; ++a)
+            if (!std::isfinite(targets[3 * k + a])) return false;
+    }
+    try {
+        for (std::size_t k = 0; k < nodes.size(); ++k) {
+            const auto i = static_cast<std::size_t>(nodes[k]);
+            std::int32_t j = s.fixed_path_of[i];
+            if (j < 0) {
+                j = static_cast<std::int32_t>(s.moving_nodes.size());
+                s.fixed_path_of[i] = j;
+                s.moving_nodes.push_back(nodes[k]);
+                s.moving_path.push_back(-1);
+                s.moving_base.insert(s.moving_base.end(), 3, 0.0);
+                s.moving_target.insert(s.moving_target.end(), 3, 0.0);
+            }
+            s.moving_path[static_cast<std::size_t>(j)] = -1;
+            for (int a = 0; a < 3; ++a) s.moving_base[3 * static_cast<std::size_t>(j) + a] = targets[3 * k + a];
+        }
+    } catch (...) {
+        return false;
+    }
+    s.phases.prescribed_motion = !s.moving_nodes.empty();
+    return true;
+}
+
+bool Simulation::internal_forces(std::span<double> out) noexcept {
+    Impl& s = *m_impl;
+    if (out.size() != s.x.size()) return false;
+    s.internal(out.data(), 8);
+    return true;
+}
+
+bool Simulation::element_violation(std::span<double> out) const noexcept {
+    const Impl& s = *m_impl;
+    if (out.size() != s.model.tet_count()) return false;
+    std::fill(out.begin(), out.end(), 0.0);
+    const detail::FastProjection* p = s.treatment->projection();
+    if (!p) return true;
+    std::vector<double> c;
+    try {
+        c.resize(p->constraint_count());
+    } catch (...) {
+        return false;
+    }
+    p->violations(s.x, c);
+    for (std::size_t i = 0; i < s.element_constraints.size(); ++i) {
+        double w = 0;
+        for (std::int32_t k : s.element_constraints[i]) w = std::max(w, c[static_cast<std::size_t>(k)]);
+        out[static_cast<std::size_t>(s.model.filtered[i])] = w;
+    }
+    return true;
+}
+
+Simulation::Energy Simulation::energy() noexcept {
+    Impl& s = *m_impl;
+    Energy e;
+    std::vector<double> scratch;
+    try {
+        scratch.resize(3 * s.n);
+    } catch (...) {
+        return e;
+    }
+    e.elastic = s.internal(scratch.data(), s.scene.rotation_iterations);
+    for (std::size_t i = 0; i < s.n; ++i) {
+        if (s.inv_mass[i] == 0) continue;
+        for (int a = 0; a < 3; ++a) {
+            e.kinetic += 0.5 * s.mass[i] * s.v[3 * i + a] * s.v[3 * i + a];
+            e.potential -= s.mass[i] * s.gravity[static_cast<std::size_t>(a)] * s.x[3 * i + a];
+        }
+    }
+    for (const NodalLoad& l : s.loads)
+        for (int a = 0; a < 3; ++a) e.potential -= l.force[a] * s.x[3 * static_cast<std::size_t>(l.node) + a];
+    return e;
+}
+
+double Simulation::dt() const noexcept { return m_impl->dt; }
+double Simulation::time() const noexcept { return m_impl->time; }
+double Simulation::stability_radius() const noexcept { return m_impl->radius; }
+std::size_t Simulation::node_count() const noexcept { return m_impl->n; }
+std::size_t Simulation::tet_count() const noexcept { return m_impl->model.tet_count(); }
+std::size_t Simulation::constraint_count() const noexcept {
+    const auto& m = m_impl->model;
+    return m.edge_rest.size() + m.height_rest.size() + m.volume_rest.size();
+}
+const cache::Model& Simulation::model() const noexcept { return m_impl->model; }
+const Scene& Simulation::scene() const noexcept { return m_impl->scene; }
+
+}  // namespace stab::runtime
