@@ -1,0 +1,3 @@
+stab_test(test_runtime
+  SOURCES test_runtime.cpp
+  LIBS stab::runtime stab::bake stab::cache stab::element)
