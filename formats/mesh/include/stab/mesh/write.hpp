@@ -1,0 +1,101 @@
+#pragma once
+/// Writers for ParaView: the classified mesh of a bake and the time series of a run.
+/// Present only in builds with STAB_WITH_VTK (see stab/config.hpp).
+///
+/// Why VTK XML (.vtu, appended raw binary, zlib-compressed): ParaView opens it with
+/// vtkXMLUnstructuredGridReader without plugins, it is compact, and it keeps the exact doubles.
+/// The classified file is written atomically (temporary file in the same directory, then a
+/// rename), so a failed write never leaves a half-written file nor touches an existing one.
+
+#include <cstddef>
+#include <cstdint>
+#include <filesystem>
+#include <memory>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "stab/cache/model.hpp"
+#include "stab/config.hpp"
+#include "stab/core/types.hpp"
+
+#if STAB_WITH_VTK
+
+namespace stab::mesh {
+
+/// Geometric measures of every element, as the bake computes them from the rest positions.
+/// Every vector is #tets long, in the element order of the mesh.
+struct ElementMeasures {
+    std::vector<double> volume;            ///< #tets, m³, positive for a positively oriented tet
+    std::vector<double> min_dihedral_deg;  ///< #tets, smallest of the six dihedral angles, degrees
+    std::vector<double> max_dihedral_deg;  ///< #tets, largest of the six dihedral angles, degrees
+    std::vector<double> edge_ratio;        ///< #tets, shortest / longest edge, in (0, 1]
+};
+
+/// Write `mesh` with the bake's per-element results as `out` (a .vtu file), for ParaView.
+/// Cell arrays (DESIGN.md section 6, table in docs/mesh-formats.md): shape_class (UInt8),
+/// omega2_max (Float64, 1/s²), dt_crit (Float64, s, c/√omega2_max with
+/// c = model.info.stability_radius), filtered_modes (UInt8), constraint_kind (UInt8),
+/// volume (Float64, m³), min_dihedral_deg, max_dihedral_deg (Float64, degrees),
+/// edge_ratio (Float64). Field data: shape_class_names and constraint_kind_names (string
+/// arrays, index = code), dt, stability_radius, omega2_limit (one Float64 each).
+/// Point array fixed (UInt8) when model.fixed or, failing that, mesh.fixed is non-empty.
+/// `model` must hold the mesh's #tets (and, if given, #nodes) in the mesh's order.
+/// Throws stab::Error on mismatched sizes or a failed write; `out` is then left as it was.
+void write_classified_vtu(const std::filesystem::path& out, const TetMesh& mesh,
+                          const cache::Model& model, const ElementMeasures& measures);
+
+/// Writes the frames of a simulation as `<dir>/<basename>_000000.vtu`, ... and, on finish(),
+/// the ParaView collection `<dir>/<basename>.pvd` that lists each frame with its time.
+/// The topology is built once and reused; each frame copies only the per-frame arrays.
+/// Not thread-safe; one writer per series.
+class PvdSeriesWriter {
+public:
+    /// A series of a mesh with `node_count` nodes and the tets `tets` (#tets × 4, flat, node
+    /// indices). Creates `dir` if missing. Throws stab::Error on an index out of range or a
+    /// directory that cannot be created.
+    PvdSeriesWriter(const std::filesystem::path& dir, std::string basename,
+                    std::span<const std::int32_t> tets, std::size_t node_count);
+
+    /// The series of a baked model (its rest positions and tets).
+    PvdSeriesWriter(const std::filesystem::path& dir, std::string basename,
+                    const cache::Model& model);
+
+    /// Writes the .pvd if frames were written and finish() was not called (errors swallowed:
+    /// call finish() to see them).
+    ~PvdSeriesWriter();
+
+    PvdSeriesWriter(const PvdSeriesWriter&) = delete;
+    PvdSeriesWriter& operator=(const PvdSeriesWriter&) = delete;
+    PvdSeriesWriter(PvdSeriesWriter&&) noexcept;
+    PvdSeriesWriter& operator=(PvdSeriesWriter&&) noexcept;
+
+    /// Write one frame at simulated `time` (s). `positions`, `displacement`, `velocity`:
+    /// #nodes × 3, flat (x, y, z per node), m, m and m/s; `shape_class`: #tets ShapeClass codes;
+    /// `constraint_violation`: #tets, the element's largest relative constraint violation
+    /// (dimensionless, 0 where unconstrained). Any span but `positions` may be empty, and the
+    /// array is then left out of the frame. Throws stab::Error on a wrong length or a failed
+    /// write.
+    void write_frame(double time, std::span<const double> positions,
+                     std::span<const double> displacement, std::span<const double> velocity,
+                     std::span<const std::uint8_t> shape_class,
+                     std::span<const double> constraint_violation);
+
+    /// Write (atomically) the .pvd collection of the frames so far; returns its path. May be
+    /// called again after more frames. Throws stab::Error when the file cannot be written.
+    std::filesystem::path finish();
+
+    /// Frames written so far.
+    std::size_t frame_count() const;
+
+    /// Path of the collection file, `<dir>/<basename>.pvd`.
+    std::filesystem::path pvd_path() const;
+
+private:
+    struct Impl;
+    std::unique_ptr<Impl> m_impl;
+};
+
+}  // namespace stab::mesh
+
+#endif  // STAB_WITH_VTK
