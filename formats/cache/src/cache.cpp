@@ -421,7 +421,7 @@ Layout make_layout(const Model& m, const std::filesystem::path& path) {
 
     Layout l;
     std::uint32_t count = 0;
-    visit_sections(m, [&](std::uint32_t, const auto& v) { count += v.empty() ? 0 : 1; });
+    visit_sections(m, [&](std::uint32_t, const auto& v) { count += v.empty() ? 0u : 1u; });
     l.head.assign(header_size + count * entry_size, std::byte{0});
     std::byte* b = l.head.data();
 
