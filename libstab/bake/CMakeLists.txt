@@ -1,1 +1,13 @@
-# filled in by the module's owner
+set(_stab_bake_private)
+if(STAB_WITH_CGAL)
+  find_package(CGAL REQUIRED)
+  list(APPEND _stab_bake_private CGAL::CGAL)
+endif()
+if(STAB_WITH_TBB)
+  list(APPEND _stab_bake_private TBB::tbb)
+endif()
+stab_library(bake
+  SOURCES src/bake.cpp src/validate.cpp src/generate.cpp
+  PUBLIC_DEPS stab::core stab::element stab::cache
+  PRIVATE_DEPS ${_stab_bake_private}
+  INCLUDE ${CMAKE_CURRENT_SOURCE_DIR}/include)

@@ -6,6 +6,7 @@
 /// (in parallel, with results written by element index so that the output does not depend on
 /// the thread count) keeps the bake deterministic and fast.
 
+#include <array>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -26,7 +27,8 @@ struct AutoStep {
 struct Settings {
     Material material;                          ///< E, ν, ρ
     double dt = 0;                              ///< s; 0 picks one by `auto_step`
-    double stability_radius = 2.0;              ///< c of the integrator: 2 for symplectic Euler / Störmer-Verlet
+    double stability_radius = 2.0;              ///< undamped c of the integrator: 2 for symplectic Euler / Störmer-Verlet
+    double damping = 0;                         ///< mass-proportional damping α, 1/s; lowers c (damped_stability_radius)
     double safety = 0.9;                        ///< keep ω² ≤ (safety·c/Δt)²; 0.9 as in explicit crash codes
     AutoStep auto_step;                         ///< used when dt == 0
     element::ClassifyThresholds thresholds;     ///< shape-class rule
@@ -53,11 +55,13 @@ struct Summary {
     double omega2_limit = 0;            ///< (safety·c/dt)², 1/s²
 };
 
-/// Hash of a mesh's rest positions and connectivity (xxh64), as stored in caches.
-std::uint64_t mesh_hash(const TetMesh& mesh);
-
 /// Bake `mesh` with `settings`. The mesh must have passed validate(); throws stab::Error with
 /// the element index on a problem found while baking (for example a non-finite stiffness).
-cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summary = nullptr);
+/// The result does not depend on the thread count (byte-identical caches).
+cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summary = nullptr,
+                  ElementMeasures* measures = nullptr);
+
+/// Check the settings before any work; throws stab::Error naming the option and its value.
+void check_settings(const Settings& settings);
 
 }  // namespace stab::bake

@@ -12,7 +12,8 @@
 namespace stab::bake {
 
 struct ValidateOptions {
-    double min_relative_volume = 1e-12;  ///< |6V| / (longest edge)³ below this is near-zero volume: an error
+    double min_relative_volume = 1e-13;  ///< |V| / (longest edge)³ below this is near-zero volume: an error
+                                         ///< (a regular tet has 0.118; double precision keeps ~3 digits at 1e-13)
     bool reorient = false;               ///< swap two corners of inverted tets instead of failing
 };
 

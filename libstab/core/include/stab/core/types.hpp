@@ -68,10 +68,28 @@ constexpr std::string_view constraint_kind_name(ConstraintKind k) {
     return i < constraint_kind_count ? names[i] : std::string_view{"unknown"};
 }
 
+/// Per-element geometric measures the classified mesh shows (DESIGN.md section 6), computed by
+/// the bake from the rest positions. Every vector is #tets long, in the mesh's element order.
+struct ElementMeasures {
+    std::vector<double> volume;            ///< m³, positive for a positively oriented tet
+    std::vector<double> min_dihedral_deg;  ///< smallest of the six dihedral angles, degrees
+    std::vector<double> max_dihedral_deg;  ///< largest of the six dihedral angles, degrees
+    std::vector<double> edge_ratio;        ///< shortest / longest edge, in (0, 1]
+};
+
 /// Explicit integrators of the runtime; each has stability radius c = 2 when undamped.
 enum class Integrator : std::uint8_t {
     symplectic_euler = 0,  ///< v += Δt M⁻¹f(x); x += Δt v
     stormer_verlet = 1,    ///< velocity Verlet (kick-drift-kick)
 };
+
+/// Stability radius c of symplectic Euler / Störmer-Verlet with mass-proportional damping
+/// f = −α M v applied explicitly: the step is stable when Δt·ω ≤ c for every mode ω, with
+/// c = √(c0² − 2αΔt) (c0 = 2 undamped; from the trace and determinant of the 2 × 2 update
+/// matrix of one mode, Jury's criterion). Returns 0 when αΔt is so large that no ω is stable.
+inline double damped_stability_radius(double c0, double alpha, double dt) {
+    const double c2 = c0 * c0 - 2.0 * alpha * dt;
+    return c2 > 0 ? __builtin_sqrt(c2) : 0.0;
+}
 
 }  // namespace stab

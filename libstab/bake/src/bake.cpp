@@ -1,0 +1,316 @@
+#include "stab/bake/bake.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <span>
+#include <mutex>
+#include <sstream>
+#include <thread>
+
+#include "stab/cache/cache.hpp"
+#include "stab/config.hpp"
+#include "stab/core/error.hpp"
+
+#if STAB_WITH_TBB
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+#endif
+
+namespace stab::bake {
+namespace {
+
+using element::Corners;
+
+/// Per-element results of the first pass, written by element index.
+struct ElementPass {
+    std::vector<element::Geometry> geometry;
+    std::vector<double> omega2;
+    std::vector<double> corner_mass;
+};
+
+/// Runs body(begin, end) over [0, count) on `threads` threads (0: all), in chunks, reporting
+/// progress. Results must be written by index so that they do not depend on the scheduling.
+template <class Body>
+void parallel_chunks(std::size_t count, int threads, const ProgressSink& progress, std::size_t progress_base,
+                     std::size_t progress_total, Body&& body) {
+    constexpr std::size_t chunk = 4096;
+    const std::size_t chunks = (count + chunk - 1) / chunk;
+    std::atomic<std::size_t> done{0};
+    std::mutex progress_mutex;
+    auto run_chunk = [&](std::size_t c) {
+        const std::size_t b = c * chunk, e = std::min(count, b + chunk);
+        body(b, e);
+        const std::size_t d = done.fetch_add(e - b) + (e - b);
+        if (progress) {
+            std::lock_guard lock(progress_mutex);
+            progress(progress_base + d, progress_total);
+        }
+    };
+#if STAB_WITH_TBB
+    tbb::task_arena arena(threads > 0 ? threads : tbb::task_arena::automatic);
+    arena.execute([&] {
+        tbb::parallel_for(tbb::blocked_range<std::size_t>(0, chunks, 1), [&](const tbb::blocked_range<std::size_t>& r) {
+            for (std::size_t c = r.begin(); c != r.end(); ++c) run_chunk(c);
+        });
+    });
+#else
+    (void)threads;
+    for (std::size_t c = 0; c < chunks; ++c) run_chunk(c);
+#endif
+}
+
+Corners corners(const TetMesh& mesh, std::size_t t) {
+    Corners x;
+    for (int i = 0; i < 4; ++i) {
+        const auto& p = mesh.points[static_cast<std::size_t>(mesh.tets[t][i])];
+        x.col(i) << p[0], p[1], p[2];
+    }
+    return x;
+}
+
+std::string element_error(const TetMesh& mesh, std::size_t t, const std::string& what) {
+    std::ostringstream os;
+    os << (mesh.source.empty() ? "mesh" : mesh.source) << ": tet " << t << ": " << what;
+    return os.str();
+}
+
+}  // namespace
+
+void check_settings(const Settings& s) {
+    auto fail = [](const std::string& option, double value, const std::string& why) {
+        std::ostringstream os;
+        os << "invalid " << option << " = " << value << ": " << why;
+        throw Error(os.str());
+    };
+    const auto& m = s.material;
+    if (!(m.young_modulus > 0) || !std::isfinite(m.young_modulus))
+        fail("young-modulus", m.young_modulus, "must be a positive number of pascals");
+    if (!(m.poisson_ratio > -1 && m.poisson_ratio < 0.5))
+        fail("poisson-ratio", m.poisson_ratio, "must lie in (-1, 0.5)");
+    if (!(m.density > 0) || !std::isfinite(m.density)) fail("density", m.density, "must be positive (kg/m³)");
+    if (!(s.damping >= 0) || !std::isfinite(s.damping)) fail("damping", s.damping, "must be >= 0 (1/s)");
+    if (!(s.dt >= 0) || !std::isfinite(s.dt)) fail("dt", s.dt, "must be positive (seconds), or 0 to choose one");
+    if (!(s.stability_radius > 0) || !std::isfinite(s.stability_radius))
+        fail("stability radius", s.stability_radius, "must be positive (2 for symplectic Euler and Verlet)");
+    if (!(s.safety > 0 && s.safety <= 1)) fail("safety", s.safety, "must lie in (0, 1]");
+    if (!(s.auto_step.filtered_fraction >= 0 && s.auto_step.filtered_fraction < 1))
+        fail("auto-filtered-fraction", s.auto_step.filtered_fraction, "must lie in [0, 1)");
+    if (s.threads < 0) fail("threads", s.threads, "must be 0 (all) or a positive count");
+}
+
+cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summary, ElementMeasures* measures) {
+    check_settings(settings);
+    const std::size_t nt = mesh.tets.size(), nn = mesh.points.size();
+    if (nt == 0) throw Error((mesh.source.empty() ? "mesh" : mesh.source) + ": no tetrahedra to bake");
+
+    // Pass 1: geometry, stiffness bound. The full stiffness is recomputed in pass 2 for the
+    // few filtered elements rather than stored for all.
+    ElementPass pass;
+    pass.geometry.resize(nt);
+    pass.omega2.resize(nt);
+    pass.corner_mass.resize(nt);
+    std::atomic<std::size_t> bad_element{nt};
+    parallel_chunks(nt, settings.threads, settings.progress, 0, 2 * nt, [&](std::size_t b, std::size_t e) {
+        for (std::size_t t = b; t < e; ++t) {
+            const Corners x = corners(mesh, t);
+            pass.geometry[t] = element::measure(x);
+            const double me = element::corner_mass(pass.geometry[t].volume, settings.material.density);
+            pass.corner_mass[t] = me;
+            const double w2 = element::omega2_bound(element::stiffness(x, settings.material), me);
+            pass.omega2[t] = w2;
+            if (!(w2 > 0) || !std::isfinite(w2) || !(me > 0)) {
+                std::size_t cur = bad_element.load();
+                while (t < cur && !bad_element.compare_exchange_weak(cur, t)) {
+                }
+            }
+        }
+    });
+    if (bad_element.load() < nt) {
+        const std::size_t t = bad_element.load();
+        std::ostringstream os;
+        os << "non-finite or non-positive modal bound (omega2 = " << pass.omega2[t]
+           << ", volume = " << pass.geometry[t].volume << "): is the mesh validated?";
+        throw Error(element_error(mesh, t, os.str()));
+    }
+
+    // Typical edge: the median of the elements' mean edge lengths (deterministic).
+    double typical_edge = 0;
+    {
+        std::vector<double> mean_edge(nt);
+        for (std::size_t t = 0; t < nt; ++t) {
+            double s = 0;
+            for (double l : pass.geometry[t].edge_length) s += l;
+            mean_edge[t] = s / 6;
+        }
+        auto mid = mean_edge.begin() + static_cast<std::ptrdiff_t>(nt / 2);
+        std::nth_element(mean_edge.begin(), mid, mean_edge.end());
+        typical_edge = *mid;
+    }
+
+    // The step: given, or the one at which the requested fraction of elements is filtered.
+    // With damping, c depends on Δt (c = √(c0² − 2αΔt)); the fixed point of Δt = s·c(Δt)/ω is
+    // reached by a few substitutions since c decreases with Δt.
+    const double c0 = settings.stability_radius, safety = settings.safety, alpha = settings.damping;
+    auto step_for = [&](double omega2, double s) {
+        double h = c0 / std::sqrt(omega2);
+        for (int i = 0; i < 50; ++i) h = s * damped_stability_radius(c0, alpha, h) / std::sqrt(omega2);
+        return h;
+    };
+    const double omega2_worst = *std::max_element(pass.omega2.begin(), pass.omega2.end());
+    double dt = settings.dt;
+    const bool automatic = dt == 0;
+    if (automatic) {
+        std::vector<double> sorted = pass.omega2;
+        const auto k = static_cast<std::size_t>(std::floor(settings.auto_step.filtered_fraction * static_cast<double>(nt)));
+        std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(k), sorted.end(), std::greater<>());
+        dt = step_for(sorted[k], safety);
+    }
+    const double c = damped_stability_radius(c0, alpha, dt);
+    if (!(c > 0))
+        throw Error("damping = " + std::to_string(alpha) + " /s is too strong for dt = " + std::to_string(dt) +
+                    " s: no mode is stable when damping × dt >= 2");
+    const double dt_crit = step_for(omega2_worst, 1.0);
+    const double omega2_limit = (safety * c / dt) * (safety * c / dt);
+
+    cache::Model model;
+    auto& info = model.info;
+    info.material = settings.material;
+    info.dt = dt;
+    info.stability_radius = c;
+    info.safety = safety;
+    info.omega2_limit = omega2_limit;
+    info.typical_edge = typical_edge;
+
+    model.rest_positions.resize(3 * nn);
+    for (std::size_t i = 0; i < nn; ++i)
+        for (int k = 0; k < 3; ++k) model.rest_positions[3 * i + static_cast<std::size_t>(k)] = mesh.points[i][k];
+    model.tets.resize(4 * nt);
+    for (std::size_t t = 0; t < nt; ++t)
+        for (int k = 0; k < 4; ++k) model.tets[4 * t + static_cast<std::size_t>(k)] = mesh.tets[t][k];
+    model.node_mass.assign(nn, 0.0);
+    for (std::size_t t = 0; t < nt; ++t)  // sequential: the summation order is fixed
+        for (auto v : mesh.tets[t]) model.node_mass[static_cast<std::size_t>(v)] += pass.corner_mass[t];
+    model.omega2 = pass.omega2;
+    model.shape_class.resize(nt);
+    model.filtered_modes.assign(nt, 0);
+    model.constraint_kind.assign(nt, static_cast<std::uint8_t>(ConstraintKind::none));
+    for (std::size_t t = 0; t < nt; ++t)
+        model.shape_class[t] = static_cast<std::uint8_t>(element::classify(pass.geometry[t], typical_edge, settings.thresholds));
+
+    for (std::size_t t = 0; t < nt; ++t)
+        if (pass.omega2[t] > omega2_limit) model.filtered.push_back(static_cast<std::int32_t>(t));
+    const std::size_t nf = model.filtered.size();
+
+    // Pass 2: filter the elements above the limit.
+    model.filtered_stiffness.resize(nf * 144);
+    std::vector<element::LocalConstraints> local(nf);
+    parallel_chunks(nf, settings.threads, settings.progress, nt, nt + nf, [&](std::size_t b, std::size_t e) {
+        for (std::size_t f = b; f < e; ++f) {
+            const auto t = static_cast<std::size_t>(model.filtered[f]);
+            const Corners x = corners(mesh, t);
+            const auto filtered = element::filter_stiffness(element::stiffness(x, settings.material),
+                                                            pass.corner_mass[t] * omega2_limit);
+            for (int r = 0; r < 12; ++r)
+                for (int col = 0; col < 12; ++col)
+                    model.filtered_stiffness[144 * f + static_cast<std::size_t>(12 * r + col)] = filtered.stiffness(r, col);
+            const int modes = std::max(1, filtered.clamped_modes);
+            model.filtered_modes[t] = static_cast<std::uint8_t>(std::min(modes, 255));
+            if (settings.constraints) {
+                const auto kind = element::constraint_kind_for(static_cast<ShapeClass>(model.shape_class[t]), modes);
+                local[f] = element::local_constraints(kind, pass.geometry[t]);
+                model.constraint_kind[t] = static_cast<std::uint8_t>(local[f].kind);
+            }
+        }
+    });
+
+    // Constraint set: edges shared by several filtered elements are stored once.
+    std::vector<std::pair<std::int32_t, std::int32_t>> edges;
+    for (std::size_t f = 0; f < nf; ++f) {
+        const auto t = static_cast<std::size_t>(model.filtered[f]);
+        const auto& v = mesh.tets[t];
+        const auto& lc = local[f];
+        for (int k = 0; k < lc.edge_count; ++k) {
+            const auto a = v[element::edge_nodes[lc.edges[k]][0]], bnode = v[element::edge_nodes[lc.edges[k]][1]];
+            edges.emplace_back(std::min(a, bnode), std::max(a, bnode));
+        }
+        if (lc.kind == ConstraintKind::shortest_height) {
+            const int w = lc.apex;
+            std::array<std::int32_t, 3> face{};
+            int n = 0;
+            for (int i = 0; i < 4; ++i)
+                if (i != w) face[n++] = v[i];
+            model.height_nodes.insert(model.height_nodes.end(), {face[0], face[1], face[2], v[w]});
+            const double h = pass.geometry[t].height[w];
+            model.height_rest.push_back(h * h);
+        } else if (lc.kind == ConstraintKind::volume) {
+            model.volume_nodes.insert(model.volume_nodes.end(), v.begin(), v.end());
+            model.volume_rest.push_back(6.0 * pass.geometry[t].volume);
+        }
+    }
+    std::sort(edges.begin(), edges.end());
+    edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
+    for (const auto& [a, b] : edges) {
+        model.edge_nodes.push_back(a);
+        model.edge_nodes.push_back(b);
+        double l2 = 0;
+        for (int k = 0; k < 3; ++k) {
+            const double d = mesh.points[static_cast<std::size_t>(b)][k] - mesh.points[static_cast<std::size_t>(a)][k];
+            l2 += d * d;
+        }
+        model.edge_rest.push_back(l2);
+    }
+    if (!mesh.fixed.empty()) {
+        model.fixed = mesh.fixed;
+        if (std::none_of(model.fixed.begin(), model.fixed.end(), [](auto f) { return f != 0; })) model.fixed.clear();
+    }
+
+    info.mesh_hash = cache::mesh_hash(model.rest_positions, model.tets);
+    {
+        const auto& th = settings.thresholds;
+        const double extra[] = {th.short_edge_ratio, th.flat_dihedral_deg, th.sharp_dihedral_deg,
+                                th.small_size_ratio, settings.constraints ? 1.0 : 0.0, automatic ? 1.0 : 0.0,
+                                settings.auto_step.filtered_fraction};
+        info.settings_hash = cache::settings_hash(info, std::span<const double>(extra));
+    }
+
+    if (measures) {
+        measures->volume.resize(nt);
+        measures->min_dihedral_deg.resize(nt);
+        measures->max_dihedral_deg.resize(nt);
+        measures->edge_ratio.resize(nt);
+        constexpr double deg = 180.0 / 3.14159265358979323846;
+        for (std::size_t t = 0; t < nt; ++t) {
+            measures->volume[t] = pass.geometry[t].volume;
+            measures->min_dihedral_deg[t] = pass.geometry[t].min_dihedral * deg;
+            measures->max_dihedral_deg[t] = pass.geometry[t].max_dihedral * deg;
+            measures->edge_ratio[t] = pass.geometry[t].edge_ratio;
+        }
+    }
+    if (summary) {
+        Summary s;
+        s.nodes = nn;
+        s.tets = nt;
+        for (std::size_t t = 0; t < nt; ++t) {
+            ++s.per_class[model.shape_class[t]];
+            if (model.filtered_modes[t] > 0) {
+                ++s.filtered_per_class[model.shape_class[t]];
+                s.filtered_modes += model.filtered_modes[t];
+            }
+        }
+        s.filtered_elements = nf;
+        s.edge_constraints = model.edge_rest.size();
+        s.height_constraints = model.height_rest.size();
+        s.volume_constraints = model.volume_rest.size();
+        s.dt = dt;
+        s.dt_automatic = automatic;
+        s.dt_critical_unfiltered = dt_crit;
+        s.gain = dt / dt_crit;
+        s.omega2_limit = omega2_limit;
+        *summary = s;
+    }
+    return model;
+}
+
+}  // namespace stab::bake

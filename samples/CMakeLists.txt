@@ -1,0 +1,1 @@
+# Samples built with the project (samples/embed is built against the installed package by scripts/test.sh).

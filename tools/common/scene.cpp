@@ -1,0 +1,315 @@
+#include "scene.hpp"
+
+#include <boost/program_options.hpp>
+
+#include <cmath>
+#include <fstream>
+#include <iostream>
+#include <sstream>
+
+#include "stab/config.hpp"
+#include "stab/core/error.hpp"
+
+namespace po = boost::program_options;
+
+namespace stab::tools {
+namespace {
+
+/// One scene key: its name in a file ("material.young-modulus") and on the command line.
+struct Key {
+    const char* file;
+    const char* cli;
+    const char* help;
+    bool multiple = false;
+};
+
+// The single table of scene keys; docs/scene-files.md mirrors it.
+const Key keys[] = {
+    {"mesh.file", "mesh", "mesh file (.vtu .vtk .msh .node/.ele .mesh), relative to the scene file"},
+    {"material.young-modulus", "young-modulus", "Young's modulus E, Pa (default 1e4)"},
+    {"material.poisson-ratio", "poisson-ratio", "Poisson ratio nu in (-1, 0.5) (default 0.3)"},
+    {"material.density", "density", "density rho, kg/m^3 (default 1000)"},
+    {"time.dt", "dt", "time step, s (default: the step at which auto-filtered-fraction of the elements is filtered)"},
+    {"time.realtime-step-cost", "realtime-step-cost", "expected compute time per step, s: for real time dt = this"},
+    {"time.integrator", "integrator", "symplectic-euler | stormer-verlet (default symplectic-euler; both c = 2)"},
+    {"time.damping", "damping", "mass-proportional damping alpha, 1/s (default 0)"},
+    {"time.safety", "safety", "safety factor on the stable step, in (0, 1] (default 0.9)"},
+    {"time.duration", "duration", "simulated time, s (default 1)"},
+    {"bake.auto-filtered-fraction", "auto-filtered-fraction", "without dt: fraction of elements to filter (default 0.01)"},
+    {"bake.constraints", "constraints", "paper | none: the paper's class constraints, or none (default paper)"},
+    {"bake.reorient", "reorient", "true: swap two vertices of inverted tets instead of failing (default false)"},
+    {"loads.gravity", "gravity", "gravity 'gx gy gz', m/s^2 (default 0 0 0)"},
+    {"loads.force", "force", "nodal force 'node fx fy fz', N (repeatable)", true},
+    {"loads.initial-velocity", "initial-velocity", "initial velocity 'vx vy vz', m/s (default 0 0 0)"},
+    {"fixed.box", "fixed-box", "fix the nodes inside 'xmin ymin zmin xmax ymax zmax', m"},
+    {"fixed.plane", "fixed-plane", "fix the nodes with (x - p).n <= 0: 'px py pz nx ny nz'"},
+    {"fixed.nodes", "fixed-nodes", "fix these node indices: 'i j k ...'"},
+    {"fixed.velocity", "fixed-velocity", "fixed nodes move with this velocity 'vx vy vz', m/s (default 0 0 0)"},
+    {"model.corotational", "corotational", "true: warped (corotational) stiffness; false: linear (default true)"},
+    {"projection.tolerance", "projection-tolerance", "fast projection: largest relative violation (default 1e-6)"},
+    {"projection.max-iterations", "projection-iterations", "fast projection: iteration cap (default 20)"},
+    {"output.dir", "output-dir", "output folder (default: next to the input)"},
+    {"output.every", "output-every", "stab-run: a frame every N steps (default: 60 frames per simulated second)"},
+    {"run.threads", "threads", "threads (default 0: all)"},
+};
+
+[[noreturn]] void bad(const std::string& where, const std::string& key, const std::string& value, const std::string& why) {
+    throw Error(where + ": " + key + " = '" + value + "': " + why);
+}
+
+double to_double(const std::string& where, const std::string& key, const std::string& text) {
+    std::istringstream is(text);
+    double v = 0;
+    std::string rest;
+    if (!(is >> v) || (is >> rest) || !std::isfinite(v)) bad(where, key, text, "expected one finite number");
+    return v;
+}
+
+template <std::size_t N>
+std::array<double, N> to_array(const std::string& where, const std::string& key, const std::string& text) {
+    std::istringstream is(text);
+    std::array<double, N> a{};
+    for (auto& x : a)
+        if (!(is >> x) || !std::isfinite(x)) bad(where, key, text, "expected " + std::to_string(N) + " finite numbers");
+    std::string rest;
+    if (is >> rest) bad(where, key, text, "expected " + std::to_string(N) + " numbers, got more");
+    return a;
+}
+
+int to_int(const std::string& where, const std::string& key, const std::string& text) {
+    const double v = to_double(where, key, text);
+    if (v != std::floor(v) || std::abs(v) > 2e9) bad(where, key, text, "expected an integer");
+    return static_cast<int>(v);
+}
+
+bool to_bool(const std::string& where, const std::string& key, const std::string& text) {
+    if (text == "true" || text == "1" || text == "yes" || text == "on") return true;
+    if (text == "false" || text == "0" || text == "no" || text == "off") return false;
+    bad(where, key, text, "expected true or false");
+}
+
+}  // namespace
+
+std::string integrator_name(Integrator i) {
+    return i == Integrator::stormer_verlet ? "stormer-verlet" : "symplectic-euler";
+}
+
+std::optional<Scene> parse_command_line(Tool tool, int argc, const char* const* argv, std::string& positional) {
+    const char* tool_name = tool == Tool::prep ? "stab-prep" : tool == Tool::run ? "stab-run" : "stab-bench";
+    po::options_description general("General");
+    general.add_options()("help,h", "show this help")("version", "show the version")(
+        "scene", po::value<std::string>(), "scene file (key = value, [sections]); command-line options win")(
+        "json", "print the summary as one JSON object on stdout")("quiet,q", "print no summary")(
+        "verbose,v", "print debug messages");
+    po::options_description scene_cli("Scene (also as '[section] key = value' in a scene file)");
+    po::options_description scene_file;
+    for (const auto& k : keys) {
+        if (k.multiple) {
+            scene_cli.add_options()(k.cli, po::value<std::vector<std::string>>()->composing(), k.help);
+            scene_file.add_options()(k.file, po::value<std::vector<std::string>>()->composing(), k.help);
+        } else {
+            scene_cli.add_options()(k.cli, po::value<std::string>(), k.help);
+            scene_file.add_options()(k.file, po::value<std::string>(), k.help);
+        }
+    }
+    po::options_description hidden;
+    hidden.add_options()("input", po::value<std::string>(), "input");
+    po::positional_options_description pos;
+    pos.add("input", 1);
+    po::options_description all;
+    all.add(general).add(scene_cli).add(hidden);
+
+    po::variables_map cli;
+    try {
+        po::store(po::command_line_parser(argc, argv).options(all).positional(pos).run(), cli);
+        po::notify(cli);
+    } catch (const po::error& e) {
+        throw Error(std::string("command line: ") + e.what() + " (see " + tool_name + " --help)");
+    }
+    const char* usage = tool == Tool::prep  ? "usage: stab-prep [options] mesh-file\n"
+                                              "Classifies, filters and caches a tetrahedral mesh for a fixed time step.\n"
+                        : tool == Tool::run ? "usage: stab-run [options] (model.stab | scene-file)\n"
+                                              "Runs a baked model (or a scene, baking it first) and writes a ParaView .pvd series.\n"
+                                            : "usage: stab-bench [options] scene-file\n"
+                                              "Measures error against run time for the variants of a scene.\n";
+    if (cli.count("help")) {
+        std::cout << usage << '\n' << general << '\n' << scene_cli << '\n';
+        return std::nullopt;
+    }
+    if (cli.count("version")) {
+        std::cout << tool_name << ' ' << STAB_VERSION << '\n';
+        return std::nullopt;
+    }
+
+    Scene s;
+    positional = cli.count("input") ? cli["input"].as<std::string>() : std::string();
+    std::filesystem::path scene_path;
+    if (cli.count("scene")) scene_path = cli["scene"].as<std::string>();
+    const auto ext = std::filesystem::path(positional).extension().string();
+    if (scene_path.empty() && (ext == ".scene" || ext == ".ini" || ext == ".cfg")) {
+        scene_path = positional;
+        positional.clear();
+    }
+    po::variables_map file;
+    if (!scene_path.empty()) {
+        std::ifstream in(scene_path);
+        if (!in) throw Error(scene_path.string() + ": cannot open the scene file");
+        try {
+            po::store(po::parse_config_file(in, scene_file, false), file);
+            po::notify(file);
+        } catch (const po::error& e) {
+            throw Error(scene_path.string() + ": " + e.what());
+        }
+        s.scene_file = scene_path;
+    }
+
+    auto get = [&](const Key& k, std::string& where) -> std::optional<std::string> {
+        if (cli.count(k.cli)) {
+            where = "command line";
+            return cli[k.cli].as<std::string>();
+        }
+        if (file.count(k.file)) {
+            where = scene_path.string();
+            return file[k.file].as<std::string>();
+        }
+        return std::nullopt;
+    };
+    const auto base = scene_path.empty() ? std::filesystem::path() : scene_path.parent_path();
+    for (const auto& k : keys) {
+        const std::string name = k.file;
+        std::string where;
+        if (k.multiple) {
+            std::vector<std::string> values;
+            if (file.count(k.file)) {
+                auto v = file[k.file].as<std::vector<std::string>>();
+                values.insert(values.end(), v.begin(), v.end());
+            }
+            if (cli.count(k.cli)) {
+                auto v = cli[k.cli].as<std::vector<std::string>>();
+                values.insert(values.end(), v.begin(), v.end());
+            }
+            for (const auto& v : values) {
+                const auto a = to_array<4>("scene", name, v);
+                if (a[0] < 0 || a[0] != std::floor(a[0])) bad("scene", name, v, "the node must be a non-negative integer");
+                s.loads.push_back({static_cast<std::int32_t>(a[0]), {a[1], a[2], a[3]}});
+            }
+            continue;
+        }
+        const auto value = get(k, where);
+        if (!value) continue;
+        const std::string& v = *value;
+        if (name == "mesh.file") {
+            std::filesystem::path p = v;
+            s.mesh = (where != "command line" && p.is_relative()) ? base / p : p;
+        } else if (name == "material.young-modulus") s.material.young_modulus = to_double(where, name, v);
+        else if (name == "material.poisson-ratio") s.material.poisson_ratio = to_double(where, name, v);
+        else if (name == "material.density") s.material.density = to_double(where, name, v);
+        else if (name == "time.dt") s.dt = to_double(where, name, v);
+        else if (name == "time.realtime-step-cost") s.realtime_step_cost = to_double(where, name, v);
+        else if (name == "time.integrator") {
+            if (v == "symplectic-euler") s.integrator = Integrator::symplectic_euler;
+            else if (v == "stormer-verlet") s.integrator = Integrator::stormer_verlet;
+            else bad(where, name, v, "expected symplectic-euler or stormer-verlet");
+        } else if (name == "time.damping") s.damping = to_double(where, name, v);
+        else if (name == "time.safety") s.safety = to_double(where, name, v);
+        else if (name == "time.duration") s.duration = to_double(where, name, v);
+        else if (name == "bake.auto-filtered-fraction") s.auto_filtered_fraction = to_double(where, name, v);
+        else if (name == "bake.constraints") {
+            if (v == "paper") s.constraints = true;
+            else if (v == "none") s.constraints = false;
+            else bad(where, name, v, "expected paper or none");
+        } else if (name == "bake.reorient") s.reorient = to_bool(where, name, v);
+        else if (name == "loads.gravity") s.gravity = to_array<3>(where, name, v);
+        else if (name == "loads.initial-velocity") s.initial_velocity = to_array<3>(where, name, v);
+        else if (name == "fixed.box") s.fixed_box = to_array<6>(where, name, v);
+        else if (name == "fixed.plane") s.fixed_plane = to_array<6>(where, name, v);
+        else if (name == "fixed.nodes") {
+            std::istringstream is(v);
+            std::string tok;
+            while (is >> tok) {
+                const int i = to_int(where, name, tok);
+                if (i < 0) bad(where, name, v, "node indices are non-negative");
+                s.fixed_nodes.push_back(i);
+            }
+        } else if (name == "fixed.velocity") s.fixed_velocity = to_array<3>(where, name, v);
+        else if (name == "model.corotational") s.corotational = to_bool(where, name, v);
+        else if (name == "projection.tolerance") s.projection_tolerance = to_double(where, name, v);
+        else if (name == "projection.max-iterations") s.projection_iterations = to_int(where, name, v);
+        else if (name == "output.dir") {
+            std::filesystem::path p = v;
+            s.output_dir = (where != "command line" && p.is_relative()) ? base / p : p;
+        } else if (name == "output.every") s.output_every = to_int(where, name, v);
+        else if (name == "run.threads") s.threads = to_int(where, name, v);
+    }
+    if (s.realtime_step_cost > 0 && s.dt == 0) s.dt = s.realtime_step_cost;
+    if (s.realtime_step_cost < 0) bad("scene", "time.realtime-step-cost", std::to_string(s.realtime_step_cost), "must be >= 0");
+    if (!(s.duration > 0)) bad("scene", "time.duration", std::to_string(s.duration), "must be positive");
+    if (s.projection_iterations < 1) bad("scene", "projection.max-iterations", std::to_string(s.projection_iterations), "must be >= 1");
+    if (!(s.projection_tolerance > 0)) bad("scene", "projection.tolerance", std::to_string(s.projection_tolerance), "must be positive");
+    if (s.output_every < 0) bad("scene", "output.every", std::to_string(s.output_every), "must be >= 0");
+    if (s.threads < 0) bad("scene", "run.threads", std::to_string(s.threads), "must be >= 0");
+    if (s.fixed_plane) {
+        const auto& p = *s.fixed_plane;
+        if (p[3] == 0 && p[4] == 0 && p[5] == 0) bad("scene", "fixed.plane", "...", "the normal must not be zero");
+    }
+    s.json = cli.count("json") > 0;
+    s.quiet = cli.count("quiet") > 0;
+    s.verbose = cli.count("verbose") > 0;
+    if (s.mesh.empty() && !positional.empty() && tool == Tool::prep) s.mesh = positional;
+    return s;
+}
+
+std::string describe(const Scene& s) {
+    std::ostringstream os;
+    os.precision(6);
+    auto v3 = [](const std::array<double, 3>& a) {
+        std::ostringstream o;
+        o << a[0] << ' ' << a[1] << ' ' << a[2];
+        return o.str();
+    };
+    os << "mesh.file = " << s.mesh.string() << '\n'
+       << "material.young-modulus = " << s.material.young_modulus << '\n'
+       << "material.poisson-ratio = " << s.material.poisson_ratio << '\n'
+       << "material.density = " << s.material.density << '\n'
+       << "time.dt = " << (s.dt > 0 ? std::to_string(s.dt) : std::string("auto")) << '\n'
+       << "time.integrator = " << integrator_name(s.integrator) << '\n'
+       << "time.damping = " << s.damping << '\n'
+       << "time.safety = " << s.safety << '\n'
+       << "time.duration = " << s.duration << '\n'
+       << "bake.auto-filtered-fraction = " << s.auto_filtered_fraction << '\n'
+       << "bake.constraints = " << (s.constraints ? "paper" : "none") << '\n'
+       << "bake.reorient = " << (s.reorient ? "true" : "false") << '\n'
+       << "loads.gravity = " << v3(s.gravity) << '\n'
+       << "model.corotational = " << (s.corotational ? "true" : "false") << '\n'
+       << "run.threads = " << s.threads << '\n';
+    return os.str();
+}
+
+std::vector<std::uint8_t> fixed_mask(const Scene& s, std::span<const double> points, std::span<const std::uint8_t> file_mask) {
+    const std::size_t n = points.size() / 3;
+    std::vector<std::uint8_t> mask(n, 0);
+    if (file_mask.size() == n)
+        for (std::size_t i = 0; i < n; ++i) mask[i] = file_mask[i] ? 1 : 0;
+    for (std::size_t i = 0; i < n; ++i) {
+        const double* x = &points[3 * i];
+        if (s.fixed_box) {
+            const auto& b = *s.fixed_box;
+            if (x[0] >= b[0] && x[1] >= b[1] && x[2] >= b[2] && x[0] <= b[3] && x[1] <= b[4] && x[2] <= b[5]) mask[i] = 1;
+        }
+        if (s.fixed_plane) {
+            const auto& p = *s.fixed_plane;
+            if ((x[0] - p[0]) * p[3] + (x[1] - p[1]) * p[4] + (x[2] - p[2]) * p[5] <= 0) mask[i] = 1;
+        }
+    }
+    for (auto i : s.fixed_nodes) {
+        if (static_cast<std::size_t>(i) >= n)
+            throw Error("scene: fixed.nodes names node " + std::to_string(i) + " but the mesh has " + std::to_string(n) + " nodes");
+        mask[static_cast<std::size_t>(i)] = 1;
+    }
+    for (const auto& l : s.loads)
+        if (static_cast<std::size_t>(l.node) >= n)
+            throw Error("scene: loads.force names node " + std::to_string(l.node) + " but the mesh has " + std::to_string(n) + " nodes");
+    return mask;
+}
+
+}  // namespace stab::tools

@@ -1,0 +1,79 @@
+#pragma once
+/// Scene files and command lines of the tools (DESIGN.md section 6).
+///
+/// A scene is a text file in Boost.Program_options' config syntax (key = value, [sections]);
+/// every key can also be given on the command line, where the command line wins. The key
+/// `[material] young-modulus` in a file is `--young-modulus` on the command line; the table in
+/// docs/scene-files.md lists them all with units and defaults.
+
+#include <array>
+#include <filesystem>
+#include <optional>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "stab/core/types.hpp"
+
+namespace stab::tools {
+
+/// A nodal load: a constant force on one node.
+struct NodalLoad {
+    std::int32_t node = 0;
+    std::array<double, 3> force{};  ///< N
+};
+
+/// Everything a scene file can say. Defaults are those documented in docs/scene-files.md.
+struct Scene {
+    std::filesystem::path scene_file;               ///< the file read, if any
+    std::filesystem::path mesh;                     ///< [mesh] file; relative to the scene file
+    Material material;                              ///< [material] young-modulus (Pa), poisson-ratio, density (kg/m³)
+    double dt = 0;                                  ///< [time] dt, s; 0: choose one (stab-prep's rule)
+    double realtime_step_cost = 0;                  ///< [time] realtime-step-cost, s: expected compute per step; sets dt for real time
+    Integrator integrator = Integrator::symplectic_euler;  ///< [time] integrator: symplectic-euler | stormer-verlet
+    double damping = 0;                             ///< [time] damping, 1/s (mass-proportional)
+    double safety = 0.9;                            ///< [time] safety factor on the stable step
+    double duration = 1.0;                          ///< [time] duration, s (stab-run, stab-bench)
+    double auto_filtered_fraction = 0.01;           ///< [bake] auto-filtered-fraction
+    bool constraints = true;                        ///< [bake] constraints = paper | none
+    bool reorient = false;                          ///< [bake] reorient inverted tets instead of failing
+    std::array<double, 3> gravity{0, 0, 0};         ///< [loads] gravity, m/s²
+    std::vector<NodalLoad> loads;                   ///< [loads] force = node fx fy fz (repeatable)
+    std::array<double, 3> initial_velocity{0, 0, 0};///< [loads] initial-velocity, m/s
+    std::optional<std::array<double, 6>> fixed_box; ///< [fixed] box = xmin ymin zmin xmax ymax zmax
+    std::optional<std::array<double, 6>> fixed_plane;///< [fixed] plane = px py pz nx ny nz: nodes with (x−p)·n ≤ 0
+    std::vector<std::int32_t> fixed_nodes;          ///< [fixed] nodes = i j k ...
+    std::array<double, 3> fixed_velocity{0, 0, 0};  ///< [fixed] velocity, m/s: fixed nodes move along this
+    bool corotational = true;                       ///< [model] corotational = true | false (linear)
+    double projection_tolerance = 1e-6;             ///< [projection] tolerance (relative violation)
+    int projection_iterations = 20;                 ///< [projection] max-iterations
+    std::filesystem::path output_dir;               ///< [output] dir; empty: next to the input
+    int output_every = 0;                           ///< [output] every: write a frame every N steps (0: 60 frames/s)
+    int threads = 0;                                ///< [run] threads; 0: all
+    bool json = false;                              ///< --json only
+    bool quiet = false;                             ///< --quiet only
+    bool verbose = false;                           ///< --verbose only
+};
+
+/// What a tool parses: its own extra options come first in the help text.
+enum class Tool { prep, run, bench };
+
+/// Parse argv (and the scene file it names with --scene or as the positional argument when it
+/// ends in .scene / .ini / .cfg). `positional` receives the positional argument (a mesh, a
+/// cache or a scene). Prints --help / --version itself and returns std::nullopt then.
+/// Throws stab::Error (message names the option, the file and line where known) on bad options.
+std::optional<Scene> parse_command_line(Tool tool, int argc, const char* const* argv, std::string& positional);
+
+/// The effective options as "key = value" lines, the way a scene file would hold them.
+std::string describe(const Scene& scene);
+
+/// Name used in scene files: "symplectic-euler", "stormer-verlet".
+std::string integrator_name(Integrator integrator);
+
+/// Per-node fixed mask from the scene's box, plane and node list over `points` (#nodes × 3);
+/// combined with `file_mask` (the mesh's own `fixed` array, may be empty). Throws on a node
+/// index out of range.
+std::vector<std::uint8_t> fixed_mask(const Scene& scene, std::span<const double> points,
+                                     std::span<const std::uint8_t> file_mask);
+
+}  // namespace stab::tools

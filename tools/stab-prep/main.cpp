@@ -1,0 +1,198 @@
+// stab-prep: from a tetrahedral mesh to a classified, filtered, cached model.
+//
+//   stab-prep mesh.vtu                       # writes mesh.stab and mesh.classified.vtu beside it
+//   stab-prep --dt 1e-3 --young-modulus 1e5 --output-dir out mesh.msh
+//   stab-prep --scene liver.scene --json
+//
+// Reads and validates the mesh before any work; nothing is written when the input is bad.
+
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <iostream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "../common/scene.hpp"
+#include "../common/terminal.hpp"
+#include "stab/bake/bake.hpp"
+#include "stab/bake/validate.hpp"
+#include "stab/cache/cache.hpp"
+#include "stab/config.hpp"
+#include "stab/core/error.hpp"
+#include "stab/mesh/read.hpp"
+#if STAB_WITH_VTK
+#include "stab/mesh/write.hpp"
+#endif
+
+namespace fs = std::filesystem;
+using namespace stab;
+
+namespace {
+
+/// The output folder must exist (or be creatable) and be writable before the bake starts.
+fs::path prepare_output_dir(const tools::Scene& scene, const fs::path& mesh) {
+    fs::path dir = scene.output_dir.empty() ? mesh.parent_path() : scene.output_dir;
+    if (dir.empty()) dir = ".";
+    std::error_code ec;
+    if (!fs::exists(dir, ec)) {
+        fs::create_directories(dir, ec);
+        if (ec) throw Error(dir.string() + ": cannot create the output folder: " + ec.message());
+    }
+    if (!fs::is_directory(dir, ec)) throw Error(dir.string() + ": the output path is not a folder");
+    if (::access(dir.c_str(), W_OK) != 0) throw Error(dir.string() + ": the output folder is not writable");
+    return dir;
+}
+
+/// The name outputs are derived from: liver.vtu -> liver; tetgen's mesh.1.ele -> mesh.1.
+std::string stem(const fs::path& mesh) { return mesh.stem().string(); }
+
+nlohmann::json summary_json(const bake::Summary& s, const cache::Model& m, const fs::path& cache_path,
+                            const fs::path& vtu_path, double seconds) {
+    nlohmann::json j;
+    j["nodes"] = s.nodes;
+    j["tets"] = s.tets;
+    j["material"] = {{"young_modulus", m.info.material.young_modulus},
+                     {"poisson_ratio", m.info.material.poisson_ratio},
+                     {"density", m.info.material.density}};
+    j["dt"] = s.dt;
+    j["dt_automatic"] = s.dt_automatic;
+    j["dt_critical_unfiltered"] = s.dt_critical_unfiltered;
+    j["gain"] = s.gain;
+    j["stability_radius"] = m.info.stability_radius;
+    j["safety"] = m.info.safety;
+    j["omega2_limit"] = s.omega2_limit;
+    nlohmann::json classes = nlohmann::json::object();
+    for (int c = 0; c < shape_class_count; ++c)
+        classes[std::string(shape_class_name(static_cast<ShapeClass>(c)))] = {{"elements", s.per_class[c]},
+                                                                              {"filtered", s.filtered_per_class[c]}};
+    j["classes"] = classes;
+    j["filtered_elements"] = s.filtered_elements;
+    j["filtered_modes"] = s.filtered_modes;
+    j["constraints"] = {{"edge", s.edge_constraints}, {"height", s.height_constraints}, {"volume", s.volume_constraints}};
+    j["cache"] = cache_path.string();
+    j["classified"] = vtu_path.string();
+    j["mesh_hash"] = m.info.mesh_hash;
+    j["seconds"] = seconds;
+    return j;
+}
+
+void print_summary(std::ostream& os, const bake::Summary& s, const cache::Model& m, const tools::Scene& scene,
+                   const fs::path& cache_path, const fs::path& vtu_path, double seconds) {
+    char line[256];
+    os << "stab-prep " << STAB_VERSION << ": " << scene.mesh.string() << '\n';
+    std::snprintf(line, sizeof line, "  mesh          %zu tets, %zu nodes\n", s.tets, s.nodes);
+    os << line;
+    std::snprintf(line, sizeof line, "  material      E = %g Pa, nu = %g, rho = %g kg/m^3\n", m.info.material.young_modulus,
+                  m.info.material.poisson_ratio, m.info.material.density);
+    os << line;
+    std::snprintf(line, sizeof line, "  integrator    %s, c = %g (damping %g /s), safety %g\n",
+                  tools::integrator_name(scene.integrator).c_str(), m.info.stability_radius, scene.damping, m.info.safety);
+    os << line;
+    if (s.dt_automatic)
+        std::snprintf(line, sizeof line, "  dt            %.4g s (automatic: at most %g%% of the elements filtered; set --dt to choose)\n",
+                      s.dt, 100 * scene.auto_filtered_fraction);
+    else
+        std::snprintf(line, sizeof line, "  dt            %.4g s\n", s.dt);
+    os << line;
+    std::snprintf(line, sizeof line, "  unfiltered    critical dt %.4g s (element bound): gain %.3g x\n", s.dt_critical_unfiltered, s.gain);
+    os << line;
+    os << "  classes       class          elements  filtered\n";
+    for (int c = 0; c < shape_class_count; ++c) {
+        std::snprintf(line, sizeof line, "                %-13s %9zu %9zu\n",
+                      std::string(shape_class_name(static_cast<ShapeClass>(c))).c_str(), s.per_class[c], s.filtered_per_class[c]);
+        os << line;
+    }
+    std::snprintf(line, sizeof line, "  filtered      %zu elements (%.3g%%), %zu modes\n", s.filtered_elements,
+                  s.tets ? 100.0 * static_cast<double>(s.filtered_elements) / static_cast<double>(s.tets) : 0.0, s.filtered_modes);
+    os << line;
+    std::snprintf(line, sizeof line, "  constraints   %zu edge, %zu height, %zu volume\n", s.edge_constraints, s.height_constraints,
+                  s.volume_constraints);
+    os << line;
+    os << "  wrote         " << cache_path.string() << '\n';
+    if (!vtu_path.empty()) os << "                " << vtu_path.string() << '\n';
+    std::snprintf(line, sizeof line, "  time          %.3f s\n", seconds);
+    os << line;
+}
+
+int run(int argc, char** argv) {
+    std::string positional;
+    const auto parsed = tools::parse_command_line(tools::Tool::prep, argc, argv, positional);
+    if (!parsed) return tools::exit_ok;
+    tools::Scene scene = *parsed;
+    tools::install_stderr_log("stab-prep", scene.verbose);
+    if (scene.mesh.empty()) {
+        std::cerr << "stab-prep: no mesh given (stab-prep mesh.vtu, or [mesh] file = ... in a scene; see --help)\n";
+        return tools::exit_usage;
+    }
+    const auto start = std::chrono::steady_clock::now();
+
+    bake::Settings settings;
+    settings.material = scene.material;
+    settings.dt = scene.dt;
+    settings.safety = scene.safety;
+    settings.damping = scene.damping;
+    settings.auto_step.filtered_fraction = scene.auto_filtered_fraction;
+    settings.constraints = scene.constraints;
+    settings.threads = scene.threads;
+    bake::check_settings(settings);  // bad options fail before the mesh is read
+
+    TetMesh mesh = mesh::read_mesh(scene.mesh);
+    bake::ValidateOptions vopt;
+    vopt.reorient = scene.reorient;
+    const auto report = bake::validate(mesh, vopt);
+    for (const auto& w : report.warnings) log(LogLevel::warning, w);
+    if (report.reoriented) log(LogLevel::warning, std::to_string(report.reoriented) + " inverted tets reoriented");
+    {
+        std::vector<double> pts(3 * mesh.points.size());
+        for (std::size_t i = 0; i < mesh.points.size(); ++i)
+            for (int k = 0; k < 3; ++k) pts[3 * i + static_cast<std::size_t>(k)] = mesh.points[i][k];
+        const auto mask = tools::fixed_mask(scene, pts, mesh.fixed);
+        if (std::any_of(mask.begin(), mask.end(), [](auto f) { return f != 0; })) mesh.fixed = mask;
+    }
+    const fs::path dir = prepare_output_dir(scene, scene.mesh);
+
+    tools::ProgressBar bar("baking");
+    settings.progress = bar.sink();
+    bake::Summary summary;
+    ElementMeasures measures;
+    const cache::Model model = bake::bake(mesh, settings, &summary, &measures);
+    bar.done();
+
+    const fs::path cache_path = dir / (stem(scene.mesh) + ".stab");
+    fs::path vtu_path;
+#if STAB_WITH_VTK
+    vtu_path = dir / (stem(scene.mesh) + ".classified.vtu");
+    mesh::ElementMeasures vtu_measures{measures.volume, measures.min_dihedral_deg, measures.max_dihedral_deg,
+                                       measures.edge_ratio};
+    mesh::write_classified_vtu(vtu_path, mesh, model, vtu_measures);
+#else
+    log(LogLevel::warning, "built without VTK: no classified .vtu written");
+#endif
+    cache::write(cache_path, model);
+    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+
+    if (scene.json)
+        std::cout << summary_json(summary, model, cache_path, vtu_path, seconds).dump(2) << '\n';
+    else if (!scene.quiet)
+        print_summary(std::cout, summary, model, scene, cache_path, vtu_path, seconds);
+    return tools::exit_ok;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    try {
+        return run(argc, argv);
+    } catch (const Error& e) {
+        std::cerr << "stab-prep: error: " << e.what() << '\n';
+        return tools::exit_failure;
+    } catch (const std::bad_alloc&) {
+        std::cerr << "stab-prep: error: out of memory\n";
+        return tools::exit_failure;
+    } catch (const std::exception& e) {
+        std::cerr << "stab-prep: error: " << e.what() << '\n';
+        return tools::exit_failure;
+    }
+}
