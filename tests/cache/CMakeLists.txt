@@ -1,1 +1,1 @@
-stab_test(test_cache SOURCES test_cache.cpp LIBS stab::cache)
+stab_test(test_cache SOURCES test_cache.cpp test_cache_oom.cpp LIBS stab::cache)
