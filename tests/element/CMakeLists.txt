@@ -1,4 +1,9 @@
 stab_test(test_element
   SOURCES
     test_geometry.cpp
+    test_stiffness.cpp
+    test_filter.cpp
+    test_classify.cpp
+    test_constraints.cpp
+    test_rotation.cpp
   LIBS stab::element)

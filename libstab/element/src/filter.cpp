@@ -23,7 +23,9 @@ Filtered filter_stiffness(const Mat12& k, double lambda_limit) {
     // unclamped eigenpair (the rigid modes included) keeps Ke's own rounding instead of picking
     // up reconstruction error of size ε·λmax, and an unfiltered element returns a symmetric Ke bit for bit.
     f.stiffness = k;
-    for (int i = 11; i >= 0 && f.eigenvalues(i) > lambda_limit; --i) {
+    // The six smallest are the rigid modes of a Ke: zero up to rounding, and never clamped, even
+    // for a limit below the rounding noise.
+    for (int i = 11; i >= 6 && f.eigenvalues(i) > lambda_limit; --i) {
         const auto phi = f.eigenvectors.col(i);
         f.stiffness.noalias() -= (f.eigenvalues(i) - lambda_limit) * (phi * phi.transpose());
         ++f.clamped_modes;

@@ -1,11 +1,14 @@
 /// Rotation extraction of Müller, Bender, Chentanez, Macklin (2016): maximise tr(Rᵀ F) over
 /// rotations by repeated small rotations along the torque Σ ri × fi, warm-started from the last
 /// step's rotation. It needs no SVD or polar decomposition, so it never fails on a flat or
-/// inverted F; a final second-order check escapes the saddle points a cold start can sit on.
+/// inverted F. Two additions: a Newton step near the maximum (quadratic instead of linear
+/// convergence), and a final second-order check that escapes the saddle points a cold start can
+/// sit on.
 
 #include <cmath>
 #include <numbers>
 
+#include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 
 #include "stab/element/element.hpp"
@@ -13,18 +16,33 @@
 namespace stab::element {
 namespace {
 
-/// Torque iterations from q; returns whether the last step was below the tolerance.
-void torque_iterations(const Mat3& f, Eigen::Quaterniond& q, int max_iterations, double scale) {
+/// Ascent iterations on f(R) = tr(Rᵀ F) from q. With A = F Rᵀ the gradient of f along a world
+/// rotation exp([θ]) R is the torque τ = Σ ri × fi and the Hessian is −(tr A·I − sym A).
+/// Müller et al. step by θ = τ / |tr A| (the Hessian with sym A dropped): linear convergence, at
+/// a rate near max(si)/Σsi for stretches si. Where tr A·I − sym A is safely positive definite,
+/// i.e. near the maximum, the full Newton step θ = (tr A·I − sym A)⁻¹ τ is taken instead, which
+/// converges quadratically: a warm start needs one or two iterations.
+void ascent_iterations(const Mat3& f, Eigen::Quaterniond& q, int max_iterations, double scale) {
     for (int it = 0; it < max_iterations; ++it) {
         const Mat3 r = q.toRotationMatrix();
         const Vec3 torque = r.col(0).cross(f.col(0)) + r.col(1).cross(f.col(1)) + r.col(2).cross(f.col(2));
-        const double denom = std::abs(r.col(0).dot(f.col(0)) + r.col(1).dot(f.col(1)) + r.col(2).dot(f.col(2))) +
-                             1e-9 * scale;
-        const Vec3 omega = torque / denom;
+        const Mat3 a = f * r.transpose();
+        const double tr = a.trace();
+        Vec3 omega = torque / (std::abs(tr) + 1e-9 * scale);
+        if (tr > 0) {
+            Mat3 h = -0.5 * (a + a.transpose());
+            h.diagonal().array() += tr;
+            const Eigen::LLT<Mat3> llt(h);
+            if (llt.info() == Eigen::Success && llt.matrixLLT().diagonal().minCoeff() > 1e-4 * std::sqrt(tr)) {
+                const Vec3 newton = llt.solve(torque);
+                if (newton.norm() < 0.5) omega = newton;  // trust region: Newton only near the top
+            }
+        }
         const double angle = omega.norm();
         if (!(angle > 1e-15)) break;
         q = Eigen::Quaterniond(Eigen::AngleAxisd(angle, omega / angle)) * q;
         q.normalize();
+        if (angle < 1e-13) break;  // converged: the next step would be below rounding
     }
 }
 
@@ -53,7 +71,7 @@ void extract_rotation(const Mat3& f, Eigen::Quaterniond& q, int max_iterations) 
     const double scale = f.norm();
     if (!(scale > 0)) return;
 
-    torque_iterations(f, q, max_iterations, scale);
+    ascent_iterations(f, q, max_iterations, scale);
     // A cold start can sit exactly on a saddle (F a half-turn away from q): the torque vanishes
     // there. Jump by the half-turn about the eigenvector of S that raises tr(Rᵀ F) the most
     // (tr((2vvᵀ − I) S) = 2λk − tr S) and iterate again; at most twice, each jump is uphill.
@@ -65,7 +83,7 @@ void extract_rotation(const Mat3& f, Eigen::Quaterniond& q, int max_iterations) 
         const Vec3 v = es.eigenvectors().col(2);  // largest λk gives the largest 2λk − tr S
         q = q * Eigen::Quaterniond(Eigen::AngleAxisd(std::numbers::pi, v));
         q.normalize();
-        torque_iterations(f, q, max_iterations, scale);
+        ascent_iterations(f, q, max_iterations, scale);
     }
 }
 

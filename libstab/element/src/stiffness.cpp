@@ -2,7 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
-#include <string>
+#include <cstdio>
 
 #include <Eigen/Eigenvalues>
 
@@ -41,6 +41,38 @@ Eigen::Matrix<double, 6, 12> strain_matrix(const Eigen::Matrix<double, 4, 3>& g)
     return b;
 }
 
+/// Eigenvalues of a symmetric 3 × 3 matrix by cyclic Jacobi rotations, unsorted. Accurate to
+/// rounding (relative to the largest, and better for graded positive definite matrices such as
+/// a sliver's S), where Eigen's closed form (computeDirect) loses ~1e-8 on nearly repeated
+/// eigenvalues; about as fast as the closed form and 3× faster than Eigen's iterative solver.
+Vec3 jacobi_eigenvalues(Mat3 a) {
+    for (int sweep = 0; sweep < 8; ++sweep) {
+        const double off = a(0, 1) * a(0, 1) + a(0, 2) * a(0, 2) + a(1, 2) * a(1, 2);
+        const double diag = a(0, 0) * a(0, 0) + a(1, 1) * a(1, 1) + a(2, 2) * a(2, 2);
+        // Weyl: each diagonal entry is within |off-diagonal| of an eigenvalue, so an off-diagonal
+        // below 1e-16 of the diagonal leaves only rounding.
+        if (!(off > 1e-32 * diag)) break;
+        for (int p = 0; p < 2; ++p) {
+            for (int q = p + 1; q < 3; ++q) {
+                const double apq = a(p, q);
+                if (std::abs(apq) <= 1e-18 * (std::abs(a(p, p)) + std::abs(a(q, q)))) continue;
+                // Rotation that zeroes a(p,q): t = tan φ, the smaller root of t² + 2θt − 1 = 0.
+                const double theta = (a(q, q) - a(p, p)) / (2.0 * apq);
+                const double t = (theta >= 0 ? 1.0 : -1.0) / (std::abs(theta) + std::sqrt(theta * theta + 1.0));
+                const double c = 1.0 / std::sqrt(t * t + 1.0), sn = t * c;
+                const int r = 3 - p - q;  // the third index
+                const double arp = a(r, p), arq = a(r, q);
+                a(p, p) -= t * apq;
+                a(q, q) += t * apq;
+                a(p, q) = a(q, p) = 0.0;
+                a(r, p) = a(p, r) = c * arp - sn * arq;
+                a(r, q) = a(q, r) = sn * arp + c * arq;
+            }
+        }
+    }
+    return a.diagonal();
+}
+
 }  // namespace
 
 Eigen::Matrix<double, 6, 6> elasticity_matrix(const Material& material) {
@@ -62,8 +94,13 @@ Eigen::Matrix<double, 4, 3> shape_gradients(const Corners& x) {
     const Vec3 bc = b.cross(c), ca = c.cross(a), ab = a.cross(b);
     const double det = a.dot(bc);
     if (!(std::abs(det) > 0) || !std::isfinite(det))
-        throw Error("element: degenerate tetrahedron (volume " + std::to_string(det / 6.0) +
-                    " m³): shape gradients are undefined; remove or repair the element");
+    {
+        char msg[200];
+        std::snprintf(msg, sizeof msg,
+                      "element: degenerate tetrahedron (volume %.3g m³): shape gradients are "
+                      "undefined; remove or repair the element", det / 6.0);
+        throw Error(msg);
+    }
     Eigen::Matrix<double, 4, 3> g;
     g.row(1) = bc.transpose() / det;
     g.row(2) = ca.transpose() / det;
@@ -94,17 +131,19 @@ double stiffness_lambda_max(const Corners& x, const Material& material) {
     // the spectrum of an isotropic Ke alone) it is diag(s1, s2, s3, s2+s3, s1+s3, s1+s2), and
     // Ke's non-zero spectrum is that of Ve D^½ Be Beᵀ D^½.
     const Mat3 s = g.transpose() * g;
-    Eigen::SelfAdjointEigenSolver<Mat3> es_s;
-    es_s.computeDirect(s, Eigen::EigenvaluesOnly);
-    Vec3 sv = es_s.eigenvalues().cwiseMax(0.0);  // ascending; S is PSD, drop rounding below 0
+    Vec3 sv = jacobi_eigenvalues(s).cwiseMax(0.0);  // S is PSD: drop rounding below 0
+    std::sort(sv.data(), sv.data() + 3);
     const double shear = mu * (sv(1) + sv(2));
 
     const Vec3 w = sv.cwiseSqrt();
     Mat3 n = l * (w * w.transpose());
     n.diagonal() += 2.0 * mu * sv;
-    Eigen::SelfAdjointEigenSolver<Mat3> es_n;
-    es_n.computeDirect(n, Eigen::EigenvaluesOnly);
-    return v * std::max(shear, es_n.eigenvalues()(2));
+    return v * std::max(shear, jacobi_eigenvalues(n).maxCoeff());
+}
+
+double omega2_bound(const Corners& x, const Material& material) {
+    return stiffness_lambda_max(x, material) /
+           corner_mass(std::abs(signed_volume(x)), material.density);
 }
 
 }  // namespace stab::element

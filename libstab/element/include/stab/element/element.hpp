@@ -74,17 +74,23 @@ Mat12 stiffness(const Corners& x, const Material& material);
 /// Lumped mass of one corner: ρ Ve / 4 (kg).
 inline double corner_mass(double volume, double density) { return 0.25 * density * volume; }
 
-/// Largest eigenvalue of a symmetric 12 × 12 matrix (Eigen's tridiagonal QR, eigenvalues only;
-/// at 12 × 12 a dense solver beats an iterative one such as Spectra, whose Lanczos set-up alone
-/// costs about as much). ~1.5 µs; prefer `stiffness_lambda_max` when the matrix is a Ke.
+/// Largest eigenvalue of a symmetric 12 × 12 matrix: Eigen's SelfAdjointEigenSolver, eigenvalues
+/// only (Householder tridiagonalisation and implicit QR). A dense solver, not Spectra: at n = 12
+/// a Lanczos/Krylov method needs about n matrix-vector products plus restarts to converge, so
+/// it does the same O(n³) work with more overhead and gives no accuracy guarantee. A few µs per
+/// call; for a Ke prefer `stiffness_lambda_max`, which is exact and several times faster.
 double lambda_max(const Mat12& k);
 
-/// λmax(Ke) of `stiffness(x, material)` without forming the 12 × 12 matrix (N/m), exact up to
-/// rounding: in the eigenbasis of S = Σi ∇Ni ∇Niᵀ the non-zero spectrum of Ke splits into three
-/// shear values Ve μ (si + sj) and the spectrum of the 3 × 3 matrix Ve (λ wwᵀ + 2μ diag(s)),
-/// w = √s (derivation in docs/shape-classes.md). Two closed-form 3 × 3 solves, ~0.1 µs: the
-/// bake's route for every element. Throws stab::Error for a degenerate tet.
+/// λmax(Ke) of `stiffness(x, material)` without forming or decomposing the 12 × 12 matrix (N/m),
+/// exact up to rounding: in the eigenbasis of S = Σi ∇Ni ∇Niᵀ the non-zero spectrum of Ke is
+/// the three shear values Ve μ (si + sj) and the spectrum of the 3 × 3 matrix
+/// Ve (λ wwᵀ + 2μ diag(s)), w = √s (derivation in docs/shape-classes.md). Two 3 × 3 Jacobi
+/// solves: the bake's route for every element. Throws stab::Error for a degenerate tet.
 double stiffness_lambda_max(const Corners& x, const Material& material);
+
+/// Element bound ω²e = λmax(Ke) / me (1/s²) straight from the corners, through
+/// `stiffness_lambda_max` and me = ρ|Ve|/4. Equal to `omega2_bound(stiffness(x, m), me)`.
+double omega2_bound(const Corners& x, const Material& material);
 
 /// Element bound ω²e = λmax(Ke) / me (1/s²). Rigorous upper bound of λmax(M⁻¹K) over a mesh
 /// when me is the element's own corner mass (DESIGN.md section 3).
@@ -107,7 +113,8 @@ struct Filtered {
 };
 
 /// Clamp every eigenvalue of `k` above `lambda_limit` (N/m; me·(c/Δt)² for the element bound) to
-/// `lambda_limit`; all other eigenpairs, the six rigid modes included, are left unchanged.
+/// `lambda_limit`; all other eigenpairs are left unchanged, and the six smallest (the rigid modes
+/// of a Ke, zero up to rounding) are never clamped. Throws stab::Error unless the limit is > 0.
 /// Symmetric by construction (the result is symmetrised exactly).
 Filtered filter_stiffness(const Mat12& k, double lambda_limit);
 
