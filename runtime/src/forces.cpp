@@ -17,19 +17,29 @@ STAB_INLINE vd load(const double* p) {
 STAB_INLINE void store(double* p, vd v) { std::memcpy(p, &v, sizeof v); }
 STAB_INLINE double load1(const double* p) { return *p; }
 
-template <class T>
-STAB_INLINE T vabs(T a) {
-    return a < 0.0 ? -a : a;
+// Masks and blends written with bit operations, so that they stay vector instructions.
+typedef long vm __attribute__((vector_size(lanes * sizeof(double))));
+STAB_INLINE vm gt(vd a, vd b) { return a > b; }
+STAB_INLINE bool gt(double a, double b) { return a > b; }
+STAB_INLINE vm both(vm a, vm b) { return a & b; }
+STAB_INLINE bool both(bool a, bool b) { return a && b; }
+STAB_INLINE vd sel(vm m, vd a, vd b) { return (vd)((m & (vm)a) | (~m & (vm)b)); }
+STAB_INLINE double sel(bool m, double a, double b) { return m ? a : b; }
+STAB_INLINE vd vabs(vd a) {
+    const vm mask = vm{} + 0x7fffffffffffffffL;
+    return (vd)((vm)a & mask);
 }
+STAB_INLINE double vabs(double a) { return a < 0 ? -a : a; }
+STAB_INLINE vd vmax(vd a, vd b) { return sel(gt(a, b), a, b); }
+STAB_INLINE double vmax(double a, double b) { return a > b ? a : b; }
 
-// Rotation matrix (row-major) of a quaternion of any non-zero length.
+// Rotation matrix (row-major) of a unit quaternion.
 template <class T>
 STAB_INLINE void quat_to_matrix(const T q[4], T r[9]) {
     const T w = q[0], x = q[1], y = q[2], z = q[3];
-    const T s = 2.0 / (w * w + x * x + y * y + z * z);
-    const T xx = s * x * x, yy = s * y * y, zz = s * z * z;
-    const T xy = s * x * y, xz = s * x * z, yz = s * y * z;
-    const T wx = s * w * x, wy = s * w * y, wz = s * w * z;
+    const T xx = 2.0 * x * x, yy = 2.0 * y * y, zz = 2.0 * z * z;
+    const T xy = 2.0 * x * y, xz = 2.0 * x * z, yz = 2.0 * y * z;
+    const T wx = 2.0 * w * x, wy = 2.0 * w * y, wz = 2.0 * w * z;
     r[0] = 1.0 - (yy + zz); r[1] = xy - wz;         r[2] = xz + wy;
     r[3] = xy + wz;         r[4] = 1.0 - (xx + zz); r[5] = yz - wx;
     r[6] = xz - wy;         r[7] = yz + wx;         r[8] = 1.0 - (xx + yy);
@@ -42,7 +52,7 @@ STAB_INLINE void rt_times(const T r[9], const T f[9], T s[9]) {
         for (int b = 0; b < 3; ++b) s[a * 3 + b] = r[a] * f[b] + r[3 + a] * f[3 + b] + r[6 + a] * f[6 + b];
 }
 
-// One refinement of q towards the rotation of the polar decomposition of F.
+// One refinement of the unit quaternion q towards the rotation of the polar decomposition of F.
 template <class T>
 STAB_INLINE void refine(const T f[9], T q[4]) {
     T r[9], s[9];
@@ -51,29 +61,29 @@ STAB_INLINE void refine(const T f[9], T q[4]) {
     // skew(S) = 0 is the polar condition; b = vee(S − Sᵀ).
     const T b0 = s[7] - s[5], b1 = s[2] - s[6], b2 = s[3] - s[1];
     const T tr = s[0] + s[4] + s[8];
-    // Newton matrix H = tr(S) I − sym(S), inverted by its adjugate.
+    // Newton step ω = H⁻¹ b, H = tr(S) I − sym(S), by the adjugate: ω = w / den.
     const T h00 = s[4] + s[8], h11 = s[0] + s[8], h22 = s[0] + s[4];
     const T h01 = -0.5 * (s[1] + s[3]), h02 = -0.5 * (s[2] + s[6]), h12 = -0.5 * (s[5] + s[7]);
     const T c00 = h11 * h22 - h12 * h12, c01 = h02 * h12 - h01 * h22, c02 = h01 * h12 - h02 * h11;
     const T c11 = h00 * h22 - h02 * h02, c12 = h01 * h02 - h00 * h12, c22 = h00 * h11 - h01 * h01;
     const T det = h00 * c00 + h01 * c01 + h02 * c02;
     const T th = (h00 + h11 + h22) * (1.0 / 3.0);
-    const auto newton_ok = (th > 0.0) & (h00 > 0.0) & (c22 > 0.0) & (det > 1e-6 * th * th * th);
-    // Newton where H is safely positive definite, else the step of Müller et al. 2016.
-    const T one = det * 0.0 + 1.0;
-    const T inv = newton_ok ? one / (newton_ok ? det : one) : one / (vabs(tr) + 1e-9);
-    T w0 = newton_ok ? (c00 * b0 + c01 * b1 + c02 * b2) : b0;
-    T w1 = newton_ok ? (c01 * b0 + c11 * b1 + c12 * b2) : b1;
-    T w2 = newton_ok ? (c02 * b0 + c12 * b1 + c22 * b2) : b2;
-    w0 *= inv; w1 *= inv; w2 *= inv;
-    // At most about one radian per refinement (the L1 norm bounds the L2 norm).
-    const T l1 = vabs(w0) + vabs(w1) + vabs(w2);
-    const T cap = one / (l1 > 1.0 ? l1 : one);
-    // Cayley quaternion p = ((1 − |u|²), 2u)/(1 + |u|²), u = ω/4: a rotation by ≈ |ω|, no sqrt.
-    const T u0 = 0.25 * cap * w0, u1 = 0.25 * cap * w1, u2 = 0.25 * cap * w2;
-    const T uu = u0 * u0 + u1 * u1 + u2 * u2;
-    const T den = 1.0 / (1.0 + uu);
-    const T pw = (1.0 - uu) * den, p0 = 2.0 * u0 * den, p1 = 2.0 * u1 * den, p2 = 2.0 * u2 * den;
+    const T zero{};
+    const auto newton_ok = both(both(gt(th, zero), gt(h00, zero)), both(gt(c22, zero), gt(det, 1e-6 * th * th * th)));
+    // Where H is not safely positive definite (inverted, degenerate F): the step of
+    // Müller et al. 2016, ω = b / (|tr S| + ε).
+    const T w0 = sel(newton_ok, c00 * b0 + c01 * b1 + c02 * b2, b0);
+    const T w1 = sel(newton_ok, c01 * b0 + c11 * b1 + c12 * b2, b1);
+    const T w2 = sel(newton_ok, c02 * b0 + c12 * b1 + c22 * b2, b2);
+    const T den = sel(newton_ok, det, vabs(tr) + 1e-9);
+    // Cayley quaternion of u = ω / (4 max(1, |ω|₁)): p = ((1 − |u|²), 2u) / (1 + |u|²), exactly
+    // unit, a rotation by about |ω| capped near one radian; with ω = w/den and M = max(den, |w|₁)
+    // this needs a single division.
+    const T big = vmax(den, vabs(w0) + vabs(w1) + vabs(w2));
+    const T m2 = 16.0 * big * big, ww = w0 * w0 + w1 * w1 + w2 * w2;
+    const T inv = 1.0 / (m2 + ww);
+    const T pw = (m2 - ww) * inv, k = 8.0 * big * inv;
+    const T p0 = k * w0, p1 = k * w1, p2 = k * w2;
     // q ← q ⊗ p (the correction acts in the element's frame: R ← R R(p)).
     const T qw = q[0], qx = q[1], qy = q[2], qz = q[3];
     q[0] = qw * pw - (qx * p0 + qy * p1 + qz * p2);
@@ -101,7 +111,7 @@ STAB_INLINE void deformation_gradient(const T x[4][3], const T g[9], T f[9]) {
 
 // Corner positions of a block, lane by lane (a scalar gather, then vector loads).
 STAB_INLINE void gather(const std::int32_t* nd, const double* x, vd xc[4][3]) {
-    alignas(32) double buf[4][3][lanes];
+    alignas(64) double buf[4][3][lanes];
     for (int c = 0; c < 4; ++c)
         for (int l = 0; l < lanes; ++l) {
             const double* p = x + 3 * static_cast<std::size_t>(nd[c * lanes + l]);
@@ -116,7 +126,7 @@ STAB_INLINE void gather(const std::int32_t* nd, const double* x, vd xc[4][3]) {
 template <bool Corotational>
 STAB_INLINE double blocks_impl(ElementBlocks& eb, std::size_t begin, std::size_t end, const double* x,
                                double* fout, Lame lame, int iterations) {
-    vd energy = {0, 0, 0, 0};
+    vd energy = {};
     for (std::size_t blk = begin; blk < end; ++blk) {
         const std::int32_t* nd = &eb.nodes[blk * 4 * lanes];
         vd xc[4][3];
@@ -160,7 +170,7 @@ STAB_INLINE double blocks_impl(ElementBlocks& eb, std::size_t begin, std::size_t
         }
         vd fc[4][3];
         for (int a = 0; a < 3; ++a) {
-            fc[0][a] = vd{0, 0, 0, 0};
+            fc[0][a] = vd{};
             for (int i = 1; i < 4; ++i) {
                 const int gi = (i - 1) * 3;
                 fc[i][a] = -(pm[a * 3] * g[gi] + pm[a * 3 + 1] * g[gi + 1] + pm[a * 3 + 2] * g[gi + 2]);
@@ -175,7 +185,9 @@ STAB_INLINE double blocks_impl(ElementBlocks& eb, std::size_t begin, std::size_t
                 p[2] += fc[c][2][l];
             }
     }
-    return energy[0] + energy[1] + energy[2] + energy[3];
+    double sum = 0;
+    for (int l = 0; l < lanes; ++l) sum += energy[l];
+    return sum;
 }
 
 STAB_INLINE void rotations_impl(ElementBlocks& eb, const double* x, int iterations) {

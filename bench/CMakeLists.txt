@@ -1,0 +1,7 @@
+find_package(benchmark REQUIRED)
+
+# ---- runtime: ns per tet per step, threads, projection cost, phase skipping -----------------
+# Run: build/bench/stab_bench_runtime [--benchmark_filter=...]; STAB_BENCH_LARGE=1 adds 10⁶ tets.
+add_executable(stab_bench_runtime runtime_bench.cpp)
+target_link_libraries(stab_bench_runtime PRIVATE stab::runtime stab::bake benchmark::benchmark)
+stab_warnings(stab_bench_runtime)
