@@ -112,7 +112,7 @@ cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summar
     pass.omega2.resize(nt);
     pass.corner_mass.resize(nt);
     std::atomic<std::size_t> bad_element{nt};
-    parallel_chunks(nt, settings.threads, settings.progress, 0, 2 * nt, [&](std::size_t b, std::size_t e) {
+    parallel_chunks(nt, settings.threads, settings.progress, 0, nt, [&](std::size_t b, std::size_t e) {
         for (std::size_t t = b; t < e; ++t) {
             const Corners x = corners(mesh, t);
             pass.geometry[t] = element::measure(x);
@@ -161,10 +161,12 @@ cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summar
     const double omega2_worst = *std::max_element(pass.omega2.begin(), pass.omega2.end());
     double dt = settings.dt;
     const bool automatic = dt == 0;
+    double omega2_at_fraction = 0;
     if (automatic) {
         std::vector<double> sorted = pass.omega2;
         const auto k = static_cast<std::size_t>(std::floor(settings.auto_step.filtered_fraction * static_cast<double>(nt)));
         std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(k), sorted.end(), std::greater<>());
+        omega2_at_fraction = sorted[k];
         dt = step_for(sorted[k], safety);
     }
     const double c = damped_stability_radius(c0, alpha, dt);
@@ -172,7 +174,8 @@ cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summar
         throw Error("damping = " + std::to_string(alpha) + " /s is too strong for dt = " + std::to_string(dt) +
                     " s: no mode is stable when damping × dt >= 2");
     const double dt_crit = step_for(omega2_worst, 1.0);
-    const double omega2_limit = (safety * c / dt) * (safety * c / dt);
+    double omega2_limit = (safety * c / dt) * (safety * c / dt);
+    if (automatic) omega2_limit = std::max(omega2_limit, omega2_at_fraction);  // rounding must not filter one more
 
     cache::Model model;
     auto& info = model.info;
@@ -206,7 +209,7 @@ cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summar
     // Pass 2: filter the elements above the limit.
     model.filtered_stiffness.resize(nf * 144);
     std::vector<element::LocalConstraints> local(nf);
-    parallel_chunks(nf, settings.threads, settings.progress, nt, nt + nf, [&](std::size_t b, std::size_t e) {
+    parallel_chunks(nf, settings.threads, settings.progress, 0, nf, [&](std::size_t b, std::size_t e) {
         for (std::size_t f = b; f < e; ++f) {
             const auto t = static_cast<std::size_t>(model.filtered[f]);
             const Corners x = corners(mesh, t);

@@ -17,6 +17,11 @@ namespace stab::bake {
 namespace {
 
 constexpr std::size_t max_listed = 5;
+#if STAB_WITH_CGAL
+constexpr const char* flat_words = "flat (exact orientation test: zero)";
+#else
+constexpr const char* flat_words = "flat within rounding (orientation undecidable in floating point)";
+#endif
 
 /// Collects the problems of one kind and throws them together.
 class Problems {
@@ -198,7 +203,7 @@ ValidateReport validate(TetMesh& mesh, const ValidateOptions& options) {
             const double rel = std::abs(six_v) / 6.0 / (longest2 * std::sqrt(longest2));
             if (sign == 0 || !(rel >= options.min_relative_volume)) {
                 std::ostringstream os;
-                os << tet_string(t, v) << ": " << (sign == 0 ? "exactly flat" : "V / longest edge³ = ") ;
+                os << tet_string(t, v) << ": " << (sign == 0 ? flat_words : "V / longest edge³ = ");
                 if (sign != 0) os << rel;
                 flat.add(os.str());
             } else if (sign < 0) {

@@ -1,0 +1,1 @@
+stab_test(test_bake SOURCES test_validate.cpp test_bake.cpp test_generate.cpp LIBS stab::bake)
