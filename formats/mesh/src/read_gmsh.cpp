@@ -108,10 +108,9 @@ public:
                 m_tok.fail("expected a section ($Nodes, $Elements, ...), found " + printable(section));
             }
         }
-        if (!have_nodes) detail::fail(m_tok.file(), "no $Nodes section");
-        if (!have_elements) detail::fail(m_tok.file(), "no $Elements section");
-        if (m_mesh.tets.empty())
-            detail::fail(m_tok.file(), "no tetrahedra (element type 4) in $Elements");
+        if (!have_nodes) m_tok.fail_here("end of file without a $Nodes section (truncated?)");
+        if (!have_elements) m_tok.fail_here("end of file without an $Elements section (truncated?)");
+        if (m_mesh.tets.empty()) m_tok.fail_here("no tetrahedra (element type 4) in $Elements");
         if (m_ignored > 0)
             log(LogLevel::info, m_tok.file().string() + ": ignored " + std::to_string(m_ignored) +
                                     " point, line and surface elements (only tetrahedra are used)");

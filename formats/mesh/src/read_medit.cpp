@@ -98,8 +98,8 @@ TetMesh read_medit(const std::filesystem::path& file) {
             tok.fail("unknown Medit keyword " + printable(keyword));
         }
     }
-    if (!have_vertices) fail(file, "no Vertices section");
-    if (mesh.tets.empty()) fail(file, "no Tetrahedra");
+    if (!have_vertices) tok.fail_here("end of file without a Vertices section (truncated?)");
+    if (mesh.tets.empty()) tok.fail_here("end of file without Tetrahedra (truncated?)");
     return mesh;
 }
 

@@ -38,7 +38,7 @@ TetMesh read_tetgen(const std::filesystem::path& file) {
 
     const std::string node_text = read_file(node_file);
     Tokenizer nodes(node_file, node_text, '#');
-    if (nodes.at_end()) fail(node_file, "empty file: not a TetGen .node file");
+    if (nodes.at_end()) nodes.fail_here("empty file: not a TetGen .node file");
     const std::size_t n = nodes.next_count("number of points", 8);
     check_point_count(node_file, nodes.line(), n);
     const auto dim = nodes.next_int("dimension");
@@ -70,7 +70,7 @@ TetMesh read_tetgen(const std::filesystem::path& file) {
 
     const std::string ele_text = read_file(ele_file);
     Tokenizer eles(ele_file, ele_text, '#');
-    if (eles.at_end()) fail(ele_file, "empty file: not a TetGen .ele file");
+    if (eles.at_end()) eles.fail_here("empty file: not a TetGen .ele file");
     const std::size_t m = eles.next_count("number of tetrahedra", 10);
     const auto corners = eles.next_int("nodes per tetrahedron");
     if (corners != 4)
@@ -96,7 +96,7 @@ TetMesh read_tetgen(const std::filesystem::path& file) {
     }
     if (!eles.at_end())
         eles.fail("data after the last of the " + std::to_string(m) + " tetrahedra: " + printable(eles.next("")));
-    if (mesh.tets.empty()) fail(ele_file, "no tetrahedra");
+    if (mesh.tets.empty()) eles.fail_here("no tetrahedra");
     return mesh;
 }
 

@@ -187,6 +187,8 @@ void Tokenizer::skip_line() {
 
 void Tokenizer::fail(std::string_view what) const { fail_at(m_file, m_token_line, what); }
 
+void Tokenizer::fail_here(std::string_view what) const { fail_at(m_file, m_line, what); }
+
 void TagMap::finalize() {
     m_dense.clear();
     has_duplicate = false;

@@ -74,6 +74,9 @@ public:
     /// Throws stab::Error at the line of the last token.
     [[noreturn]] void fail(std::string_view what) const;
 
+    /// Throws stab::Error at the line reached so far (the last line, after at_end()).
+    [[noreturn]] void fail_here(std::string_view what) const;
+
 private:
     void skip_space();
 

@@ -1,0 +1,8 @@
+set(_test_mesh_sources test_read.cpp test_read_errors.cpp)
+set(_test_mesh_libs stab::mesh_io)
+if(STAB_WITH_VTK)
+  find_package(VTK REQUIRED COMPONENTS CommonCore CommonDataModel IOXML IOXMLParser)
+  list(APPEND _test_mesh_sources test_write.cpp)
+  list(APPEND _test_mesh_libs VTK::CommonCore VTK::CommonDataModel VTK::IOXML VTK::IOXMLParser)
+endif()
+stab_test(test_mesh SOURCES ${_test_mesh_sources} LIBS ${_test_mesh_libs})
