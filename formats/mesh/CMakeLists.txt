@@ -15,19 +15,8 @@ if(STAB_WITH_VTK)
                                     VTK::IOLegacy VTK::IOXML)
 endif()
 
-set(_mesh_io_public_deps stab::core)
-if(TARGET stab_cache)
-  list(APPEND _mesh_io_public_deps stab::cache)
-endif()
-
 stab_library(mesh_io
   SOURCES ${_mesh_io_sources}
-  PUBLIC_DEPS ${_mesh_io_public_deps}
+  PUBLIC_DEPS stab::core stab::cache
   PRIVATE_DEPS ${_mesh_io_private_deps}
   INCLUDE ${CMAKE_CURRENT_SOURCE_DIR}/include)
-
-if(NOT TARGET stab_cache)
-  # formats/cache has no library yet: its headers (the baked Model) are all this module needs.
-  target_include_directories(stab_mesh_io PUBLIC
-    $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/formats/cache/include>)
-endif()

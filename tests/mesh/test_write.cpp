@@ -137,6 +137,24 @@ TEST(WriteClassified, ReadBackEveryArrayWithLengthTypeAndNames) {
     EXPECT_EQ(back.fixed, model.fixed);
 }
 
+TEST(WriteClassified, TruncatedBinaryFileIsAReadError) {
+    TempDir dir;
+    const TetMesh mesh = cube_mesh();
+    const fs::path good = dir / "good.vtu";
+    mesh::write_classified_vtu(good, mesh, model_of(mesh), measures_of(6));
+    const std::string bytes = read_text(good);
+    for (const double fraction : {0.05, 0.3, 0.6, 0.8, 0.95, 0.99}) {
+        const fs::path cut = dir / "cut.vtu";
+        write_text(cut, bytes.substr(0, static_cast<std::size_t>(fraction * double(bytes.size()))));
+        try {
+            mesh::read_mesh(cut);
+            ADD_FAILURE() << "truncated at " << fraction << ": read without an error";
+        } catch (const Error& e) {
+            EXPECT_EQ(std::string(e.what()).rfind(cut.string() + ": ", 0), 0u) << e.what();
+        }
+    }
+}
+
 TEST(WriteClassified, NoFixedArrayWithoutFixedNodes) {
     TempDir dir;
     const TetMesh mesh = cube_mesh();

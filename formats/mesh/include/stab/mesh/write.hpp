@@ -23,14 +23,9 @@
 
 namespace stab::mesh {
 
-/// Geometric measures of every element, as the bake computes them from the rest positions.
-/// Every vector is #tets long, in the element order of the mesh.
-struct ElementMeasures {
-    std::vector<double> volume;            ///< #tets, m³, positive for a positively oriented tet
-    std::vector<double> min_dihedral_deg;  ///< #tets, smallest of the six dihedral angles, degrees
-    std::vector<double> max_dihedral_deg;  ///< #tets, largest of the six dihedral angles, degrees
-    std::vector<double> edge_ratio;        ///< #tets, shortest / longest edge, in (0, 1]
-};
+/// Geometric measures of every element (volume, dihedral angles, edge ratio), #tets long each,
+/// as the bake computes them: the type of stab/core/types.hpp.
+using ElementMeasures = stab::ElementMeasures;
 
 /// Write `mesh` with the bake's per-element results as `out` (a .vtu file), for ParaView.
 /// Cell arrays (DESIGN.md section 6, table in docs/mesh-formats.md): shape_class (UInt8),
@@ -38,7 +33,7 @@ struct ElementMeasures {
 /// c = model.info.stability_radius), filtered_modes (UInt8), constraint_kind (UInt8),
 /// volume (Float64, m³), min_dihedral_deg, max_dihedral_deg (Float64, degrees),
 /// edge_ratio (Float64). Field data: shape_class_names and constraint_kind_names (string
-/// arrays, index = code), dt, stability_radius, omega2_limit (one Float64 each).
+/// arrays, index = code), dt, stability_radius, safety, omega2_limit (one Float64 each).
 /// Point array fixed (UInt8) when model.fixed or, failing that, mesh.fixed is non-empty.
 /// `model` must hold the mesh's #tets (and, if given, #nodes) in the mesh's order.
 /// Throws stab::Error on mismatched sizes or a failed write; `out` is then left as it was.
