@@ -6,4 +6,5 @@ stab_test(test_element
     test_classify.cpp
     test_constraints.cpp
     test_rotation.cpp
+    test_timing.cpp
   LIBS stab::element)

@@ -42,7 +42,7 @@ void check_filter(const Corners& x, double fraction) {
 
     // Every eigenvalue of K' is at most the limit.
     Eigen::SelfAdjointEigenSolver<Mat12> es(f.stiffness, Eigen::EigenvaluesOnly);
-    EXPECT_LE(es.eigenvalues()(11), limit * (1 + 1e-12));
+    EXPECT_LE(es.eigenvalues()(11), limit + 1e-13 * top);  // up to rounding of size ε·λmax(Ke)
     // Unclamped eigenpairs unchanged, clamped ones moved to the limit, same eigenvectors.
     for (int i = 0; i < 12; ++i) {
         const auto phi = f.eigenvectors.col(i);

@@ -44,8 +44,8 @@ TEST(Rotation, RecoversRotationOfAStretch) {
     for (int trial = 0; trial < 100; ++trial) {
         const Mat3 r0 = random_rotation(rng);
         const Mat3 f = r0 * random_spd(rng, 0.3, 3.0);
-        Eigen::Quaterniond q = Eigen::Quaterniond::Identity();  // cold start
-        extract_rotation(f, q, 200);
+        Eigen::Quaterniond q = Eigen::Quaterniond::Identity();  // cold start, default iterations
+        extract_rotation(f, q);
         expect_polar(f, q, 1e-9);
         EXPECT_LT((q.toRotationMatrix() - r0).norm(), 1e-8);
     }
@@ -59,7 +59,7 @@ TEST(Rotation, InvertedDeformation) {
         const Mat3 f = random_rotation(rng) * s;
         ASSERT_LT(f.determinant(), 0);
         Eigen::Quaterniond q = Eigen::Quaterniond::Identity();
-        extract_rotation(f, q, 200);
+        extract_rotation(f, q);
         expect_polar(f, q, 1e-8);
     }
 }

@@ -60,6 +60,30 @@ TEST(Stiffness, ShapeGradientsInterpolateCorners) {
     }
 }
 
+TEST(Stiffness, EqualsVoigtProduct) {
+    // Ke against Ve Beᵀ D Be built here from the Voigt definition (xx, yy, zz, yz, xz, xy with
+    // engineering shear γ = 2ε).
+    std::mt19937 rng(4);
+    for (double nu : {-0.2, 0.0, 0.3, 0.45}) {
+        for (int trial = 0; trial < 10; ++trial) {
+            const Corners x = random_similarity(jittered_regular(rng, 0.3), rng);
+            const auto g = shape_gradients(x);
+            Eigen::Matrix<double, 6, 12> b = Eigen::Matrix<double, 6, 12>::Zero();
+            for (int i = 0; i < 4; ++i) {
+                const double gx = g(i, 0), gy = g(i, 1), gz = g(i, 2);
+                b(0, 3 * i) = gx;
+                b(1, 3 * i + 1) = gy;
+                b(2, 3 * i + 2) = gz;
+                b(3, 3 * i + 1) = gz, b(3, 3 * i + 2) = gy;
+                b(4, 3 * i) = gz, b(4, 3 * i + 2) = gx;
+                b(5, 3 * i) = gy, b(5, 3 * i + 1) = gx;
+            }
+            const Mat12 expect = std::abs(signed_volume(x)) * b.transpose() * elasticity_matrix(material(nu)) * b;
+            EXPECT_LT((stiffness(x, material(nu)) - expect).norm(), 1e-12 * expect.norm());
+        }
+    }
+}
+
 TEST(Stiffness, SymmetricPsdWithSixRigidModes) {
     std::mt19937 rng(5);
     for (double nu : {-0.3, 0.0, 0.3, 0.45}) {

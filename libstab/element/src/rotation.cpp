@@ -16,14 +16,15 @@
 namespace stab::element {
 namespace {
 
-/// Ascent iterations on f(R) = tr(Rᵀ F) from q. With A = F Rᵀ the gradient of f along a world
-/// rotation exp([θ]) R is the torque τ = Σ ri × fi and the Hessian is −(tr A·I − sym A).
+/// Ascent iterations on f(R) = tr(Rᵀ F) from q, each taken from `budget`. With A = F Rᵀ the
+/// gradient of f along a world rotation exp([θ]) R is the torque τ = Σ ri × fi and the Hessian is −(tr A·I − sym A).
 /// Müller et al. step by θ = τ / |tr A| (the Hessian with sym A dropped): linear convergence, at
 /// a rate near max(si)/Σsi for stretches si. Where tr A·I − sym A is safely positive definite,
 /// i.e. near the maximum, the full Newton step θ = (tr A·I − sym A)⁻¹ τ is taken instead, which
 /// converges quadratically: a warm start needs one or two iterations.
-void ascent_iterations(const Mat3& f, Eigen::Quaterniond& q, int max_iterations, double scale) {
-    for (int it = 0; it < max_iterations; ++it) {
+void ascent_iterations(const Mat3& f, Eigen::Quaterniond& q, int& budget, double scale) {
+    while (budget > 0) {
+        --budget;
         const Mat3 r = q.toRotationMatrix();
         const Vec3 torque = r.col(0).cross(f.col(0)) + r.col(1).cross(f.col(1)) + r.col(2).cross(f.col(2));
         const Mat3 a = f * r.transpose();
@@ -71,19 +72,23 @@ void extract_rotation(const Mat3& f, Eigen::Quaterniond& q, int max_iterations) 
     const double scale = f.norm();
     if (!(scale > 0)) return;
 
-    ascent_iterations(f, q, max_iterations, scale);
-    // A cold start can sit exactly on a saddle (F a half-turn away from q): the torque vanishes
-    // there. Jump by the half-turn about the eigenvector of S that raises tr(Rᵀ F) the most
-    // (tr((2vvᵀ − I) S) = 2λk − tr S) and iterate again; at most twice, each jump is uphill.
-    for (int attempt = 0; attempt < 2; ++attempt) {
+    // A start on the far side (a cold start, or F a half-turn away from q) can sit on or near a
+    // saddle, where the torque vanishes or the ascent crawls. There tr(S)·I − S, S = sym(Rᵀ F),
+    // is not positive semi-definite; the half-turn about the eigenvector of S's largest
+    // eigenvalue λk then raises tr(Rᵀ F) from tr S to 2λk − tr S. Checked before and after the
+    // ascent; a warm start passes the check at once.
+    int budget = max_iterations;  // ascent iterations over all passes
+    for (int pass = 0; pass < 3; ++pass) {
         const Mat3 r = q.toRotationMatrix();
         const Mat3 s = r.transpose() * f;
-        if (is_maximum(s, scale)) break;
-        Eigen::SelfAdjointEigenSolver<Mat3> es(0.5 * (s + s.transpose()));
-        const Vec3 v = es.eigenvectors().col(2);  // largest λk gives the largest 2λk − tr S
-        q = q * Eigen::Quaterniond(Eigen::AngleAxisd(std::numbers::pi, v));
-        q.normalize();
-        ascent_iterations(f, q, max_iterations, scale);
+        if (!is_maximum(s, scale)) {
+            const Eigen::SelfAdjointEigenSolver<Mat3> es(0.5 * (s + s.transpose()));
+            q = q * Eigen::Quaterniond(Eigen::AngleAxisd(std::numbers::pi, es.eigenvectors().col(2)));
+            q.normalize();
+        } else if (pass > 0) {
+            break;
+        }
+        ascent_iterations(f, q, budget, scale);
     }
 }
 

@@ -22,25 +22,6 @@ Lame lame(const Material& m) {
     return {e * nu / ((1.0 + nu) * (1.0 - 2.0 * nu)), e / (2.0 * (1.0 + nu))};
 }
 
-/// Strain-displacement matrix Be (6 × 12) from the shape gradients, Voigt xx,yy,zz,yz,xz,xy.
-Eigen::Matrix<double, 6, 12> strain_matrix(const Eigen::Matrix<double, 4, 3>& g) {
-    Eigen::Matrix<double, 6, 12> b = Eigen::Matrix<double, 6, 12>::Zero();
-    for (int i = 0; i < 4; ++i) {
-        const double gx = g(i, 0), gy = g(i, 1), gz = g(i, 2);
-        const int c = 3 * i;
-        b(0, c + 0) = gx;
-        b(1, c + 1) = gy;
-        b(2, c + 2) = gz;
-        b(3, c + 1) = gz;
-        b(3, c + 2) = gy;
-        b(4, c + 0) = gz;
-        b(4, c + 2) = gx;
-        b(5, c + 0) = gy;
-        b(5, c + 1) = gx;
-    }
-    return b;
-}
-
 /// Eigenvalues of a symmetric 3 × 3 matrix by cyclic Jacobi rotations, unsorted. Accurate to
 /// rounding (relative to the largest, and better for graded positive definite matrices such as
 /// a sliver's S), where Eigen's closed form (computeDirect) loses ~1e-8 on nearly repeated
@@ -110,11 +91,25 @@ Eigen::Matrix<double, 4, 3> shape_gradients(const Corners& x) {
 }
 
 Mat12 stiffness(const Corners& x, const Material& material) {
-    const Eigen::Matrix<double, 6, 12> b = strain_matrix(shape_gradients(x));
+    // Ve Beᵀ D Be written block by block: the 3 × 3 block of corners i, j is
+    // Ve (λ gi gjᵀ + μ gj giᵀ + μ (gi·gj) I), with gi = ∇Ni. Same matrix as the Voigt product
+    // (tests/element/test_stiffness.cpp builds that one), without multiplying Be's zeros.
+    const Eigen::Matrix<double, 4, 3> g = shape_gradients(x);
     const double v = std::abs(signed_volume(x));
-    const Eigen::Matrix<double, 6, 12> db = elasticity_matrix(material) * b;
-    Mat12 k = v * (b.transpose() * db);
-    return 0.5 * (k + k.transpose());  // exactly symmetric, whatever the summation order did
+    const auto [l, mu] = lame(material);
+    Mat12 k;
+    for (int i = 0; i < 4; ++i) {
+        const Vec3 gi = g.row(i).transpose();
+        for (int j = i; j < 4; ++j) {
+            const Vec3 gj = g.row(j).transpose();
+            Mat3 b = (v * l) * (gi * gj.transpose()) + (v * mu) * (gj * gi.transpose());
+            b.diagonal().array() += v * mu * gi.dot(gj);
+            if (i == j) b = 0.5 * (b + b.transpose()).eval();  // rounding order differs across the diagonal
+            k.block<3, 3>(3 * i, 3 * j) = b;
+            k.block<3, 3>(3 * j, 3 * i) = b.transpose();  // exactly symmetric
+        }
+    }
+    return k;
 }
 
 double lambda_max(const Mat12& k) {

@@ -115,7 +115,8 @@ struct Filtered {
 /// Clamp every eigenvalue of `k` above `lambda_limit` (N/m; me·(c/Δt)² for the element bound) to
 /// `lambda_limit`; all other eigenpairs are left unchanged, and the six smallest (the rigid modes
 /// of a Ke, zero up to rounding) are never clamped. Throws stab::Error unless the limit is > 0.
-/// Symmetric by construction (the result is symmetrised exactly).
+/// Symmetric by construction (the result is symmetrised exactly); the eigenvalues of K' are at
+/// most the limit up to rounding of size ε·λmax(Ke).
 Filtered filter_stiffness(const Mat12& k, double lambda_limit);
 
 // ---------------------------------------------------------------------------------------------
@@ -169,7 +170,12 @@ double volume_constraint(const Vec3& x0, const Vec3& x1, const Vec3& x2, const V
 
 /// Rotation part of a deformation gradient F by the iterative method of Müller et al. 2016
 /// ("A robust method to extract the rotational part of deformations"), warm-started from `q`,
-/// which is updated in place. Robust for degenerate and inverted F (always returns a rotation).
+/// which is updated in place: the rotation R maximising tr(Rᵀ F), so F = R S with S symmetric
+/// (positive semi-definite unless F is inverted). Robust for degenerate and inverted F; always
+/// leaves a unit quaternion (a zero or non-finite `q` restarts from the identity, a zero or
+/// non-finite F keeps the last rotation). Near the answer it takes Newton steps, so a warm start
+/// needs one to three of the `max_iterations` ascent steps; a cold start converges within the
+/// default 20 for stretches between 0.3 and 3 (tests/element/test_rotation.cpp).
 void extract_rotation(const Mat3& f, Eigen::Quaterniond& q, int max_iterations = 20);
 
 }  // namespace stab::element
