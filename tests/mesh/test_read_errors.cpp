@@ -1,6 +1,7 @@
 // Every bad input gives a stab::Error that names the file and the line (text formats) or the
 // cell / point index (VTK files), and what is wrong. Nothing crashes, nothing is printed.
 
+#include <cctype>
 #include <random>
 #include <regex>
 #include <string>
@@ -47,9 +48,12 @@ void expect_error(const fs::path& file, const std::vector<std::string>& parts, b
     const std::string message = error_of(file);
     EXPECT_EQ(message.rfind(file.string(), 0), 0u) << "does not start with the file name: " << message;
     if (with_line) {
-        const std::regex line_prefix(std::regex_replace(file.string(), std::regex(R"([.^$|()\[\]{}*+?\\])"),
-                                                        R"(\$&)") + ":[0-9]+: .*");
-        EXPECT_TRUE(std::regex_match(message, line_prefix)) << "no line number: " << message;
+        std::size_t i = file.string().size();
+        bool ok = message.size() > i && message[i] == ':';
+        std::size_t digits = 0;
+        for (++i; i < message.size() && std::isdigit(static_cast<unsigned char>(message[i])); ++i) ++digits;
+        ok = ok && digits > 0 && message.compare(i, 2, ": ") == 0;
+        EXPECT_TRUE(ok) << "no line number: " << message;
     }
     for (const auto& part : parts) EXPECT_NE(message.find(part), std::string::npos) << part << "\n  in: " << message;
 }
