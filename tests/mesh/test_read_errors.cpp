@@ -312,6 +312,22 @@ TEST(ReadMeshErrors, VtkTruncatedAndGarbage) {
     expect_error(dir / "poly.vtu", {"not a VTK XML UnstructuredGrid file"});
 }
 
+TEST(ReadMeshErrors, VtkAbsurdHeaderCounts) {
+    TempDir dir;
+    const std::string vtu = vtu_text();
+    write_text(dir / "p.vtu", std::regex_replace(vtu, std::regex("NumberOfPoints=\"8\""), "NumberOfPoints=\"4000000000\""));
+    expect_error(dir / "p.vtu", {"declares 4000000000 points", "corrupt header"});
+    write_text(dir / "c.vtu", std::regex_replace(vtu, std::regex("NumberOfCells=\"6\""), "NumberOfCells=\"-6\""));
+    expect_error(dir / "c.vtu", {"negative or malformed"});
+    write_text(dir / "m.vtu", std::regex_replace(vtu, std::regex("NumberOfPoints=\"8\""), "NumberOfPoints=\"80000\""));
+    expect_error(dir / "m.vtu", {"cannot read"});
+    const std::string vtk = legacy_vtk_text();
+    write_text(dir / "p.vtk", std::regex_replace(vtk, std::regex("POINTS 8"), "POINTS 4000000000"));
+    expect_error(dir / "p.vtk", {"POINTS 4000000000 is more than"});
+    write_text(dir / "c.vtk", std::regex_replace(vtk, std::regex("CELLS 6 30"), "CELLS 6 30000000000"));
+    expect_error(dir / "c.vtk", {"CELLS 6 30000000000 is more than"});
+}
+
 TEST(ReadMeshErrors, VtkNonTetCellNamesIndexAndType) {
     TempDir dir;
     write_text(dir / "q.vtu", vtu_text(9));

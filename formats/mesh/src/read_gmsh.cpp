@@ -129,8 +129,8 @@ private:
         const auto version = m_tok.next("the format version");
         const auto file_type = m_tok.next_int("the file type (0 ASCII, 1 binary)");
         if (file_type == 1)
-            m_tok.fail("binary .msh not supported, save as ASCII (Gmsh: -save with "
-                       "Mesh.Binary=0, or File > Export with 'Save all' and ASCII)");
+            m_tok.fail("binary .msh not supported, save as ASCII (Gmsh option Mesh.Binary=0, "
+                       "or untick 'Binary' in the .msh export dialog)");
         if (file_type != 0)
             m_tok.fail("file type " + std::to_string(file_type) + " is neither 0 (ASCII) nor 1 (binary)");
         m_tok.next_int("the data size");

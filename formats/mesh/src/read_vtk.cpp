@@ -3,11 +3,18 @@
 // VTK readers report a truncated or corrupt file on the output window and still return a
 // (partial) grid, so any error message during the read makes the read fail. The grid is then
 // checked: every cell must be a VTK_TETRA (nothing is skipped silently) with point ids in range.
+// VTK allocates its arrays from the counts in the file's header, so those counts are checked
+// against the file size first (and an allocation failure is reported, not thrown on).
 
+#include <charconv>
 #include <cmath>
+#include <fstream>
 #include <limits>
+#include <new>
+#include <optional>
 #include <string>
 
+#include <vtkAlgorithm.h>
 #include <vtkCellArray.h>
 #include <vtkCellTypes.h>
 #include <vtkDataArray.h>
@@ -92,6 +99,84 @@ TetMesh from_grid(const std::filesystem::path& file, vtkUnstructuredGrid* grid) 
     return mesh;
 }
 
+/// The first `max_bytes` of `file`.
+std::string head_of(const std::filesystem::path& file, std::size_t max_bytes) {
+    std::ifstream in(file, std::ios::binary);
+    std::string head(max_bytes, '\0');
+    in.read(head.data(), static_cast<std::streamsize>(max_bytes));
+    head.resize(static_cast<std::size_t>(in.gcount()));
+    return head;
+}
+
+/// The integer after the first `key` in `text`, if there is a `key`: -1 when it is malformed.
+std::optional<std::int64_t> number_after(std::string_view text, std::string_view key) {
+    const auto at = text.find(key);
+    if (at == std::string_view::npos) return std::nullopt;
+    std::size_t i = at + key.size();
+    while (i < text.size() && (text[i] == ' ' || text[i] == '\t')) ++i;
+    std::int64_t value = -1;
+    const auto [ptr, ec] = std::from_chars(text.data() + i, text.data() + text.size(), value);
+    if (ec != std::errc() || ptr == text.data() + i) return -1;
+    return value;
+}
+
+constexpr std::size_t header_scan_bytes = 1 << 16;
+
+/// Refuse NumberOfPoints / NumberOfCells that no file of this size could hold. Compressed
+/// arrays can be small, so the bound is loose (10⁵ : 1 on 12 bytes a point, 6 a cell): it stops
+/// absurd counts from a corrupt header, not merely large ones.
+void check_xml_counts(const std::filesystem::path& file) {
+    const std::string head = head_of(file, header_scan_bytes);
+    const auto size = static_cast<double>(std::filesystem::file_size(file));
+    for (std::size_t at = head.find("<Piece"); at != std::string::npos; at = head.find("<Piece", at + 1)) {
+        const std::string_view tag = std::string_view(head).substr(at, head.find('>', at) - at);
+        const auto points = number_after(tag, "NumberOfPoints=\"");
+        const auto cells = number_after(tag, "NumberOfCells=\"");
+        if ((points && *points < 0) || (cells && *cells < 0))
+            fail(file, "a <Piece> declares a negative or malformed NumberOfPoints or NumberOfCells");
+        const double raw = 12.0 * double(points.value_or(0)) + 6.0 * double(cells.value_or(0));
+        if (raw > 1e5 * size)
+            fail(file, "a <Piece> declares " + std::to_string(points.value_or(0)) + " points and " +
+                           std::to_string(cells.value_or(0)) + " cells, more than a file of " +
+                           std::to_string(std::int64_t(size)) + " bytes can hold (corrupt header?)");
+    }
+}
+
+/// Refuse POINTS / CELLS counts of a legacy file that its size cannot hold (no compression
+/// there: a point takes at least 6 bytes as text, a cell list entry at least 2).
+void check_legacy_counts(const std::filesystem::path& file) {
+    const std::string head = head_of(file, header_scan_bytes);
+    const auto size = static_cast<double>(std::filesystem::file_size(file));
+    if (const auto points = number_after(head, "\nPOINTS ")) {
+        if (*points < 0) fail(file, "malformed or negative POINTS count");
+        if (6.0 * double(*points) > size)
+            fail(file, "POINTS " + std::to_string(*points) + " is more than a file of " +
+                           std::to_string(std::int64_t(size)) + " bytes can hold (truncated or corrupt?)");
+    }
+    if (const auto at = head.find("\nCELLS "); at != std::string::npos) {
+        std::string_view rest = std::string_view(head).substr(at + 7);
+        const auto cells = number_after(rest, "");
+        rest = rest.substr(std::min(rest.size(), rest.find_first_of(" \t", rest.find_first_not_of(" \t"))));
+        const auto ids = number_after(rest, "");
+        if (!cells || !ids || *cells < 0 || *ids < 0) fail(file, "malformed or negative CELLS counts");
+        if (2.0 * double(*ids) > size)
+            fail(file, "CELLS " + std::to_string(*cells) + " " + std::to_string(*ids) +
+                           " is more than a file of " + std::to_string(std::int64_t(size)) +
+                           " bytes can hold (truncated or corrupt?)");
+    }
+}
+
+/// reader->Update(), with VTK's errors and a failed allocation turned into stab::Error.
+void update(vtkAlgorithm* reader, const VtkMessageCapture& capture, const std::filesystem::path& file) {
+    try {
+        reader->Update();
+    } catch (const std::bad_alloc&) {
+        fail(file, "out of memory while reading (does the header declare absurd counts?)");
+    }
+    if (capture.has_error())
+        fail(file, "cannot read (truncated or corrupt file?): " + capture.first_error());
+}
+
 }  // namespace
 
 TetMesh read_vtk_xml(const std::filesystem::path& file) {
@@ -101,10 +186,9 @@ TetMesh read_vtk_xml(const std::filesystem::path& file) {
     const std::string name = file.string();
     if (!reader->CanReadFile(name.c_str()))
         fail(file, "not a VTK XML UnstructuredGrid file (.vtu)");
+    check_xml_counts(file);
     reader->SetFileName(name.c_str());
-    reader->Update();
-    if (capture.has_error())
-        fail(file, "cannot read (truncated or corrupt file?): " + capture.first_error());
+    update(reader, capture, file);
     return from_grid(file, reader->GetOutput());
 }
 
@@ -117,11 +201,10 @@ TetMesh read_vtk_legacy(const std::filesystem::path& file) {
     if (!reader->IsFileUnstructuredGrid())
         fail(file, "not a legacy VTK UNSTRUCTURED_GRID file (.vtk)" +
                        (capture.has_error() ? ": " + capture.first_error() : std::string()));
+    check_legacy_counts(file);
     reader->ReadAllScalarsOn();
     reader->ReadAllFieldsOn();
-    reader->Update();
-    if (capture.has_error())
-        fail(file, "cannot read (truncated or corrupt file?): " + capture.first_error());
+    update(reader, capture, file);
     return from_grid(file, reader->GetOutput());
 }
 
