@@ -5,3 +5,9 @@ find_package(benchmark REQUIRED)
 add_executable(stab_bench_runtime runtime_bench.cpp)
 target_link_libraries(stab_bench_runtime PRIVATE stab::runtime stab::bake benchmark::benchmark)
 stab_warnings(stab_bench_runtime)
+
+# ---- bake: the whole of stab-prep's work on 10⁴..10⁶ tets -------------------------------------
+# Run: build/bench/stab_bench_bake; STAB_BENCH_LARGE=1 adds 10⁶ tets.
+add_executable(stab_bench_bake bake_bench.cpp)
+target_link_libraries(stab_bench_bake PRIVATE stab::bake stab::mesh_io stab::cache benchmark::benchmark)
+stab_warnings(stab_bench_bake)

@@ -1,5 +1,7 @@
 #include "scene.hpp"
 
+#include "terminal.hpp"
+
 #include <boost/program_options.hpp>
 
 #include <cmath>
@@ -54,7 +56,7 @@ const Key keys[] = {
 };
 
 [[noreturn]] void bad(const std::string& where, const std::string& key, const std::string& value, const std::string& why) {
-    throw Error(where + ": " + key + " = '" + value + "': " + why);
+    throw UsageError(where + ": " + key + " = '" + value + "': " + why);
 }
 
 double to_double(const std::string& where, const std::string& key, const std::string& text) {
@@ -124,7 +126,7 @@ std::optional<Scene> parse_command_line(Tool tool, int argc, const char* const* 
         po::store(po::command_line_parser(argc, argv).options(all).positional(pos).run(), cli);
         po::notify(cli);
     } catch (const po::error& e) {
-        throw Error(std::string("command line: ") + e.what() + " (see " + tool_name + " --help)");
+        throw UsageError(std::string("command line: ") + e.what() + " (see " + tool_name + " --help)");
     }
     const char* usage = tool == Tool::prep  ? "usage: stab-prep [options] mesh-file\n"
                                               "Classifies, filters and caches a tetrahedral mesh for a fixed time step.\n"
@@ -158,7 +160,7 @@ std::optional<Scene> parse_command_line(Tool tool, int argc, const char* const* 
             po::store(po::parse_config_file(in, scene_file, false), file);
             po::notify(file);
         } catch (const po::error& e) {
-            throw Error(scene_path.string() + ": " + e.what());
+            throw UsageError(scene_path.string() + ": " + e.what());
         }
         s.scene_file = scene_path;
     }

@@ -8,6 +8,7 @@
 #include <string>
 #include <string_view>
 
+#include "stab/core/error.hpp"
 #include "stab/core/log.hpp"
 
 namespace stab::tools {
@@ -17,6 +18,11 @@ enum Exit : int {
     exit_ok = 0,
     exit_failure = 1,  ///< bad input, a refused cache, a failed write, a diverged run
     exit_usage = 2,    ///< bad command line or scene option
+};
+
+/// A bad command line or scene option: the tools exit with exit_usage.
+struct UsageError : Error {
+    using Error::Error;
 };
 
 /// Connect stab's log sink to stderr ("stab-prep: warning: ..."). `verbose` shows debug lines.

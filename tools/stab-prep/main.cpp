@@ -136,12 +136,23 @@ int run(int argc, char** argv) {
     settings.auto_step.filtered_fraction = scene.auto_filtered_fraction;
     settings.constraints = scene.constraints;
     settings.threads = scene.threads;
-    bake::check_settings(settings);  // bad options fail before the mesh is read
+    try {
+        bake::check_settings(settings);  // bad options fail before the mesh is read
+    } catch (const Error& e) {
+        throw tools::UsageError(e.what());
+    }
 
+    auto lap = [last = start](const char* what) mutable {
+        const auto now = std::chrono::steady_clock::now();
+        log(LogLevel::debug, std::string(what) + ": " + std::to_string(std::chrono::duration<double>(now - last).count()) + " s");
+        last = now;
+    };
     TetMesh mesh = mesh::read_mesh(scene.mesh);
+    lap("read");
     bake::ValidateOptions vopt;
     vopt.reorient = scene.reorient;
     const auto report = bake::validate(mesh, vopt);
+    lap("validate");
     for (const auto& w : report.warnings) log(LogLevel::warning, w);
     if (report.reoriented) log(LogLevel::warning, std::to_string(report.reoriented) + " inverted tets reoriented");
     {
@@ -159,6 +170,7 @@ int run(int argc, char** argv) {
     ElementMeasures measures;
     const cache::Model model = bake::bake(mesh, settings, &summary, &measures);
     bar.done();
+    lap("bake");
 
     const fs::path cache_path = dir / (stem(scene.mesh) + ".stab");
     fs::path vtu_path;
@@ -167,10 +179,12 @@ int run(int argc, char** argv) {
     mesh::ElementMeasures vtu_measures{measures.volume, measures.min_dihedral_deg, measures.max_dihedral_deg,
                                        measures.edge_ratio};
     mesh::write_classified_vtu(vtu_path, mesh, model, vtu_measures);
+    lap("write classified .vtu");
 #else
     log(LogLevel::warning, "built without VTK: no classified .vtu written");
 #endif
     cache::write(cache_path, model);
+    lap("write cache");
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 
     if (scene.json)
@@ -185,6 +199,9 @@ int run(int argc, char** argv) {
 int main(int argc, char** argv) {
     try {
         return run(argc, argv);
+    } catch (const tools::UsageError& e) {
+        std::cerr << "stab-prep: error: " << e.what() << '\n';
+        return tools::exit_usage;
     } catch (const Error& e) {
         std::cerr << "stab-prep: error: " << e.what() << '\n';
         return tools::exit_failure;

@@ -23,13 +23,6 @@ namespace {
 
 using element::Corners;
 
-/// Per-element results of the first pass, written by element index.
-struct ElementPass {
-    std::vector<element::Geometry> geometry;
-    std::vector<double> omega2;
-    std::vector<double> corner_mass;
-};
-
 /// Runs body(begin, end) over [0, count) on `threads` threads (0: all), in chunks, reporting
 /// progress. Results must be written by index so that they do not depend on the scheduling.
 template <class Body>
@@ -105,21 +98,50 @@ cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summar
     const std::size_t nt = mesh.tets.size(), nn = mesh.points.size();
     if (nt == 0) throw Error((mesh.source.empty() ? "mesh" : mesh.source) + ": no tetrahedra to bake");
 
-    // Pass 1: geometry, stiffness bound. The full stiffness is recomputed in pass 2 for the
-    // few filtered elements rather than stored for all.
-    ElementPass pass;
-    pass.geometry.resize(nt);
-    pass.omega2.resize(nt);
-    pass.corner_mass.resize(nt);
+    // Pass 0: the typical edge, the median of the elements' mean edge lengths (the `small`
+    // class is measured against it, so it must be known before classifying).
+    std::vector<double> scratch(nt);
+    parallel_chunks(nt, settings.threads, {}, 0, nt, [&](std::size_t b, std::size_t e) {
+        for (std::size_t t = b; t < e; ++t) {
+            const Corners x = corners(mesh, t);
+            double sum = 0;
+            for (const auto& edge : element::edge_nodes) sum += (x.col(edge[1]) - x.col(edge[0])).norm();
+            scratch[t] = sum / 6;
+        }
+    });
+    auto mid = scratch.begin() + static_cast<std::ptrdiff_t>(nt / 2);
+    std::nth_element(scratch.begin(), mid, scratch.end());
+    const double typical_edge = *mid;
+
+    // Pass 1: geometry, class and modal bound of every element, written by element index. Only
+    // what later passes need is kept; the few filtered elements are measured again in pass 2.
+    cache::Model model;
+    model.omega2.resize(nt);
+    model.shape_class.resize(nt);
+    std::vector<double> volume(nt);
+    if (measures) {
+        measures->volume.resize(nt);
+        measures->min_dihedral_deg.resize(nt);
+        measures->max_dihedral_deg.resize(nt);
+        measures->edge_ratio.resize(nt);
+    }
+    constexpr double deg = 180.0 / 3.14159265358979323846;
     std::atomic<std::size_t> bad_element{nt};
     parallel_chunks(nt, settings.threads, settings.progress, 0, nt, [&](std::size_t b, std::size_t e) {
         for (std::size_t t = b; t < e; ++t) {
             const Corners x = corners(mesh, t);
-            pass.geometry[t] = element::measure(x);
-            const double me = element::corner_mass(pass.geometry[t].volume, settings.material.density);
-            pass.corner_mass[t] = me;
-            const double w2 = element::omega2_bound(element::stiffness(x, settings.material), me);
-            pass.omega2[t] = w2;
+            const element::Geometry g = element::measure(x);
+            volume[t] = g.volume;
+            model.shape_class[t] = static_cast<std::uint8_t>(element::classify(g, typical_edge, settings.thresholds));
+            const double me = element::corner_mass(g.volume, settings.material.density);
+            const double w2 = element::stiffness_lambda_max(x, settings.material) / me;
+            model.omega2[t] = w2;
+            if (measures) {
+                measures->volume[t] = g.volume;
+                measures->min_dihedral_deg[t] = g.min_dihedral * deg;
+                measures->max_dihedral_deg[t] = g.max_dihedral * deg;
+                measures->edge_ratio[t] = g.edge_ratio;
+            }
             if (!(w2 > 0) || !std::isfinite(w2) || !(me > 0)) {
                 std::size_t cur = bad_element.load();
                 while (t < cur && !bad_element.compare_exchange_weak(cur, t)) {
@@ -130,23 +152,9 @@ cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summar
     if (bad_element.load() < nt) {
         const std::size_t t = bad_element.load();
         std::ostringstream os;
-        os << "non-finite or non-positive modal bound (omega2 = " << pass.omega2[t]
-           << ", volume = " << pass.geometry[t].volume << "): is the mesh validated?";
+        os << "non-finite or non-positive modal bound (omega2 = " << model.omega2[t] << ", volume = " << volume[t]
+           << "): is the mesh validated?";
         throw Error(element_error(mesh, t, os.str()));
-    }
-
-    // Typical edge: the median of the elements' mean edge lengths (deterministic).
-    double typical_edge = 0;
-    {
-        std::vector<double> mean_edge(nt);
-        for (std::size_t t = 0; t < nt; ++t) {
-            double s = 0;
-            for (double l : pass.geometry[t].edge_length) s += l;
-            mean_edge[t] = s / 6;
-        }
-        auto mid = mean_edge.begin() + static_cast<std::ptrdiff_t>(nt / 2);
-        std::nth_element(mean_edge.begin(), mid, mean_edge.end());
-        typical_edge = *mid;
     }
 
     // The step: given, or the one at which the requested fraction of elements is filtered.
@@ -158,12 +166,13 @@ cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summar
         for (int i = 0; i < 50; ++i) h = s * damped_stability_radius(c0, alpha, h) / std::sqrt(omega2);
         return h;
     };
-    const double omega2_worst = *std::max_element(pass.omega2.begin(), pass.omega2.end());
+    const double omega2_worst = *std::max_element(model.omega2.begin(), model.omega2.end());
     double dt = settings.dt;
     const bool automatic = dt == 0;
     double omega2_at_fraction = 0;
     if (automatic) {
-        std::vector<double> sorted = pass.omega2;
+        std::vector<double>& sorted = scratch;  // reuse: the edge lengths are no longer needed
+        sorted = model.omega2;
         const auto k = static_cast<std::size_t>(std::floor(settings.auto_step.filtered_fraction * static_cast<double>(nt)));
         std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(k), sorted.end(), std::greater<>());
         omega2_at_fraction = sorted[k];
@@ -177,7 +186,6 @@ cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summar
     double omega2_limit = (safety * c / dt) * (safety * c / dt);
     if (automatic) omega2_limit = std::max(omega2_limit, omega2_at_fraction);  // rounding must not filter one more
 
-    cache::Model model;
     auto& info = model.info;
     info.material = settings.material;
     info.dt = dt;
@@ -194,27 +202,27 @@ cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summar
         for (int k = 0; k < 4; ++k) model.tets[4 * t + static_cast<std::size_t>(k)] = mesh.tets[t][k];
     model.node_mass.assign(nn, 0.0);
     for (std::size_t t = 0; t < nt; ++t)  // sequential: the summation order is fixed
-        for (auto v : mesh.tets[t]) model.node_mass[static_cast<std::size_t>(v)] += pass.corner_mass[t];
-    model.omega2 = pass.omega2;
-    model.shape_class.resize(nt);
+        for (auto v : mesh.tets[t])
+            model.node_mass[static_cast<std::size_t>(v)] += element::corner_mass(volume[t], settings.material.density);
     model.filtered_modes.assign(nt, 0);
     model.constraint_kind.assign(nt, static_cast<std::uint8_t>(ConstraintKind::none));
-    for (std::size_t t = 0; t < nt; ++t)
-        model.shape_class[t] = static_cast<std::uint8_t>(element::classify(pass.geometry[t], typical_edge, settings.thresholds));
 
     for (std::size_t t = 0; t < nt; ++t)
-        if (pass.omega2[t] > omega2_limit) model.filtered.push_back(static_cast<std::int32_t>(t));
+        if (model.omega2[t] > omega2_limit) model.filtered.push_back(static_cast<std::int32_t>(t));
     const std::size_t nf = model.filtered.size();
 
     // Pass 2: filter the elements above the limit.
     model.filtered_stiffness.resize(nf * 144);
     std::vector<element::LocalConstraints> local(nf);
+    std::vector<element::Geometry> filtered_geometry(nf);
     parallel_chunks(nf, settings.threads, settings.progress, 0, nf, [&](std::size_t b, std::size_t e) {
         for (std::size_t f = b; f < e; ++f) {
             const auto t = static_cast<std::size_t>(model.filtered[f]);
             const Corners x = corners(mesh, t);
-            const auto filtered = element::filter_stiffness(element::stiffness(x, settings.material),
-                                                            pass.corner_mass[t] * omega2_limit);
+            filtered_geometry[f] = element::measure(x);
+            const auto filtered = element::filter_stiffness(
+                element::stiffness(x, settings.material),
+                element::corner_mass(volume[t], settings.material.density) * omega2_limit);
             for (int r = 0; r < 12; ++r)
                 for (int col = 0; col < 12; ++col)
                     model.filtered_stiffness[144 * f + static_cast<std::size_t>(12 * r + col)] = filtered.stiffness(r, col);
@@ -222,7 +230,7 @@ cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summar
             model.filtered_modes[t] = static_cast<std::uint8_t>(std::min(modes, 255));
             if (settings.constraints) {
                 const auto kind = element::constraint_kind_for(static_cast<ShapeClass>(model.shape_class[t]), modes);
-                local[f] = element::local_constraints(kind, pass.geometry[t]);
+                local[f] = element::local_constraints(kind, filtered_geometry[f]);
                 model.constraint_kind[t] = static_cast<std::uint8_t>(local[f].kind);
             }
         }
@@ -245,11 +253,11 @@ cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summar
             for (int i = 0; i < 4; ++i)
                 if (i != w) face[n++] = v[i];
             model.height_nodes.insert(model.height_nodes.end(), {face[0], face[1], face[2], v[w]});
-            const double h = pass.geometry[t].height[w];
+            const double h = filtered_geometry[f].height[w];
             model.height_rest.push_back(h * h);
         } else if (lc.kind == ConstraintKind::volume) {
             model.volume_nodes.insert(model.volume_nodes.end(), v.begin(), v.end());
-            model.volume_rest.push_back(6.0 * pass.geometry[t].volume);
+            model.volume_rest.push_back(6.0 * volume[t]);
         }
     }
     std::sort(edges.begin(), edges.end());
@@ -278,19 +286,6 @@ cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summar
         info.settings_hash = cache::settings_hash(info, std::span<const double>(extra));
     }
 
-    if (measures) {
-        measures->volume.resize(nt);
-        measures->min_dihedral_deg.resize(nt);
-        measures->max_dihedral_deg.resize(nt);
-        measures->edge_ratio.resize(nt);
-        constexpr double deg = 180.0 / 3.14159265358979323846;
-        for (std::size_t t = 0; t < nt; ++t) {
-            measures->volume[t] = pass.geometry[t].volume;
-            measures->min_dihedral_deg[t] = pass.geometry[t].min_dihedral * deg;
-            measures->max_dihedral_deg[t] = pass.geometry[t].max_dihedral * deg;
-            measures->edge_ratio[t] = pass.geometry[t].edge_ratio;
-        }
-    }
     if (summary) {
         Summary s;
         s.nodes = nn;

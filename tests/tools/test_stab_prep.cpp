@@ -1,0 +1,256 @@
+// stab-prep end to end: the outputs and the summary on real meshes, exit codes, and that bad
+// input never creates or changes an output file.
+#include <gtest/gtest.h>
+
+#include <sys/wait.h>
+
+#include <array>
+#include <cstdio>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "shared_data.hpp"
+#include "stab/cache/cache.hpp"
+#include "stab/config.hpp"
+#include "stab/core/types.hpp"
+
+#if STAB_WITH_VTK
+#include <vtkCellData.h>
+#include <vtkDataArray.h>
+#include <vtkFieldData.h>
+#include <vtkNew.h>
+#include <vtkStringArray.h>
+#include <vtkUnstructuredGrid.h>
+#include <vtkXMLUnstructuredGridReader.h>
+#endif
+
+namespace fs = std::filesystem;
+
+namespace {
+
+struct Run {
+    int status = -1;
+    std::string out, err;
+};
+
+/// Runs a command with stdout and stderr captured (stdin closed, stderr to a file).
+Run run(const std::string& args, const std::string& exe = STAB_PREP_EXE) {
+    static int counter = 0;
+    const fs::path err_file = fs::temp_directory_path() / ("stab_test_tools_err_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
+    const std::string cmd = "'" + exe + "' " + args + " </dev/null 2>'" + err_file.string() + "'";
+    Run r;
+    FILE* p = ::popen(cmd.c_str(), "r");
+    if (!p) return r;
+    std::array<char, 4096> buf{};
+    std::size_t n;
+    while ((n = std::fread(buf.data(), 1, buf.size(), p)) > 0) r.out.append(buf.data(), n);
+    const int st = ::pclose(p);
+    r.status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+    std::ifstream e(err_file);
+    std::stringstream ss;
+    ss << e.rdbuf();
+    r.err = ss.str();
+    fs::remove(err_file);
+    return r;
+}
+
+class StabPrep : public ::testing::Test {
+protected:
+    void SetUp() override {
+        m_dir = fs::temp_directory_path() / ("stab_test_prep_" + std::to_string(::getpid()) + "_" +
+                                             ::testing::UnitTest::GetInstance()->current_test_info()->name());
+        fs::remove_all(m_dir);
+        fs::create_directories(m_dir);
+    }
+    void TearDown() override { fs::remove_all(m_dir); }
+    fs::path m_dir;
+
+    fs::path write_file(const std::string& name, const std::string& text) {
+        const fs::path p = m_dir / name;
+        std::ofstream(p) << text;
+        return p;
+    }
+    std::vector<fs::path> files() const {
+        std::vector<fs::path> v;
+        for (const auto& e : fs::recursive_directory_iterator(m_dir)) v.push_back(e.path().filename());
+        std::sort(v.begin(), v.end());
+        return v;
+    }
+};
+
+std::string slurp(const fs::path& p) {
+    std::ifstream in(p, std::ios::binary);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    return ss.str();
+}
+
+const char* tet_msh_header = "$MeshFormat\n2.2 0 8\n$EndMeshFormat\n$Nodes\n4\n1 0 0 0\n2 1 0 0\n3 0 1 0\n4 0 0 1\n$EndNodes\n";
+
+}  // namespace
+
+TEST_F(StabPrep, LiverFromSharedData) {
+    STAB_REQUIRE_SHARED_DATA("liver_sofa.vtu");
+    const auto r = run("--json --output-dir '" + m_dir.string() + "' '" + stab::test::shared_data("liver_sofa.vtu").string() + "'");
+    ASSERT_EQ(r.status, 0) << r.err;
+    const auto j = nlohmann::json::parse(r.out);
+    EXPECT_GT(j["tets"].get<int>(), 0);
+    std::size_t sum = 0, filtered = 0;
+    for (const auto& [name, c] : j["classes"].items()) {
+        sum += c["elements"].get<std::size_t>();
+        filtered += c["filtered"].get<std::size_t>();
+    }
+    EXPECT_EQ(sum, j["tets"].get<std::size_t>());
+    EXPECT_EQ(filtered, j["filtered_elements"].get<std::size_t>());
+    EXPECT_TRUE(j["dt_automatic"].get<bool>());
+    EXPECT_LE(static_cast<double>(filtered), 0.01 * static_cast<double>(sum));
+    EXPECT_NEAR(j["gain"].get<double>(), j["dt"].get<double>() / j["dt_critical_unfiltered"].get<double>(), 1e-9);
+
+    const fs::path cache = m_dir / "liver_sofa.stab";
+    const auto loaded = stab::cache::read(cache);
+    ASSERT_TRUE(loaded.ok()) << loaded.message;
+    EXPECT_EQ(loaded.model->tet_count(), j["tets"].get<std::size_t>());
+    EXPECT_EQ(loaded.model->filtered.size(), filtered);
+    EXPECT_DOUBLE_EQ(loaded.model->info.dt, j["dt"].get<double>());
+#if STAB_WITH_VTK
+    vtkNew<vtkXMLUnstructuredGridReader> reader;
+    reader->SetFileName((m_dir / "liver_sofa.classified.vtu").c_str());
+    reader->Update();
+    vtkUnstructuredGrid* g = reader->GetOutput();
+    ASSERT_EQ(static_cast<std::size_t>(g->GetNumberOfCells()), loaded.model->tet_count());
+    for (const char* name : {"shape_class", "omega2_max", "dt_crit", "filtered_modes", "constraint_kind", "volume",
+                             "min_dihedral_deg", "max_dihedral_deg", "edge_ratio"}) {
+        vtkDataArray* a = g->GetCellData()->GetArray(name);
+        ASSERT_NE(a, nullptr) << name;
+        EXPECT_EQ(a->GetNumberOfTuples(), g->GetNumberOfCells()) << name;
+        EXPECT_EQ(a->GetNumberOfComponents(), 1) << name;
+    }
+    auto* names = vtkStringArray::SafeDownCast(g->GetFieldData()->GetAbstractArray("shape_class_names"));
+    ASSERT_NE(names, nullptr);
+    EXPECT_EQ(names->GetNumberOfValues(), stab::shape_class_count);
+    // The arrays agree with the cache.
+    vtkDataArray* omega2 = g->GetCellData()->GetArray("omega2_max");
+    vtkDataArray* modes = g->GetCellData()->GetArray("filtered_modes");
+    for (vtkIdType c = 0; c < g->GetNumberOfCells(); ++c) {
+        EXPECT_DOUBLE_EQ(omega2->GetTuple1(c), loaded.model->omega2[static_cast<std::size_t>(c)]);
+        EXPECT_EQ(modes->GetTuple1(c), loaded.model->filtered_modes[static_cast<std::size_t>(c)]);
+    }
+#endif
+}
+
+TEST_F(StabPrep, TextSummaryNamesTheStepAndTheGain) {
+    const fs::path mesh = m_dir / "wedges.msh";
+    ASSERT_EQ(run("wedges '" + mesh.string() + "'", STAB_MESH_EXE).status, 0);
+    const auto r = run("--dt 7e-4 --density 0.05 '" + mesh.string() + "'");
+    ASSERT_EQ(r.status, 0) << r.err;
+    EXPECT_NE(r.out.find("42 tets, 16 nodes"), std::string::npos) << r.out;
+    EXPECT_NE(r.out.find("dt            0.0007 s"), std::string::npos) << r.out;
+    EXPECT_NE(r.out.find("gain"), std::string::npos) << r.out;
+    EXPECT_NE(r.out.find("wedge"), std::string::npos) << r.out;
+    EXPECT_TRUE(fs::exists(m_dir / "wedges.stab"));
+    // Not a terminal: no progress bar on stderr.
+    EXPECT_EQ(r.err.find('\r'), std::string::npos);
+}
+
+TEST_F(StabPrep, CacheIsByteIdenticalForOneAndTwoThreads) {
+    const fs::path mesh = m_dir / "cube.msh";
+    ASSERT_EQ(run("cube '" + mesh.string() + "' --n 14", STAB_MESH_EXE).status, 0);
+    fs::create_directories(m_dir / "a");
+    fs::create_directories(m_dir / "b");
+    ASSERT_EQ(run("-q --threads 1 --dt 1e-2 --output-dir '" + (m_dir / "a").string() + "' '" + mesh.string() + "'").status, 0);
+    ASSERT_EQ(run("-q --threads 2 --dt 1e-2 --output-dir '" + (m_dir / "b").string() + "' '" + mesh.string() + "'").status, 0);
+    const auto a = slurp(m_dir / "a" / "cube.stab"), b = slurp(m_dir / "b" / "cube.stab");
+    EXPECT_FALSE(a.empty());
+    EXPECT_TRUE(a == b);
+}
+
+TEST_F(StabPrep, BadInputWritesNothingAndKeepsExistingOutputs) {
+    // An existing output pair from an earlier run must survive a failing run.
+    const std::string old_cache = "an earlier cache", old_vtu = "an earlier classified file";
+    write_file("bad.stab", old_cache);
+    write_file("bad.classified.vtu", old_vtu);
+    struct Case {
+        std::string name, text, expect;
+    };
+    const std::vector<Case> cases = {
+        {"bad.msh", std::string(tet_msh_header) + "$Elements\n1\n1 4 0 1 3 2 4\n$EndElements\n", "inverted"},
+        {"bad.msh", std::string(tet_msh_header) + "$Elements\n1\n1 4 0 1 2 3 9\n$EndElements\n", "bad.msh"},
+        {"bad.msh", std::string(tet_msh_header) + "$Elements\n1\n1 4 0 1 2 2 4\n$EndElements\n", "repeat"},
+        {"bad.msh", "$MeshFormat\n2.2 0 8\n$EndMeshFormat\n$Nodes\n4\n1 0 0 0\n2 1 0 0\n3 0 1 0\n4 0.3 0.3 0\n$EndNodes\n"
+                    "$Elements\n1\n1 4 0 1 2 3 4\n$EndElements\n", "flat"},
+        {"bad.msh", "$MeshFormat\n2.2 0 8\n$EndMeshFormat\n$Nodes\n4\n1 0 0 0\n2 1 0 0\n3 0 1 0\n4 nan 0 1\n$EndNodes\n"
+                    "$Elements\n1\n1 4 0 1 2 3 4\n$EndElements\n", "bad.msh"},
+        {"bad.msh", std::string(tet_msh_header).substr(0, 60), "bad.msh"},
+        {"bad.msh", "\x7f" "ELF garbage \x01\x02\x03", "bad.msh"},
+        {"bad.vtu", "<VTKFile type=\"UnstructuredGrid\"", "bad.vtu"},
+    };
+    for (const auto& c : cases) {
+        const fs::path in = write_file(c.name, c.text);
+        const auto r = run("'" + in.string() + "'");
+        EXPECT_EQ(r.status, 1) << c.expect << "\n" << r.err;
+        EXPECT_NE(r.err.find(c.expect), std::string::npos) << r.err;
+        EXPECT_NE(r.err.find(in.filename().string()), std::string::npos) << r.err;
+        EXPECT_EQ(slurp(m_dir / "bad.stab"), old_cache);
+        EXPECT_EQ(slurp(m_dir / "bad.classified.vtu"), old_vtu);
+        fs::remove(in);
+    }
+    for (const auto& f : files()) {
+        const auto s = f.string();
+        EXPECT_TRUE(s == "bad.stab" || s == "bad.classified.vtu") << "unexpected file " << s;
+    }
+}
+
+TEST_F(StabPrep, MissingFileAndDirectoryAsInput) {
+    auto r = run("'" + (m_dir / "nope.vtu").string() + "'");
+    EXPECT_EQ(r.status, 1);
+    EXPECT_NE(r.err.find("nope.vtu"), std::string::npos) << r.err;
+    r = run("'" + m_dir.string() + "'");
+    EXPECT_EQ(r.status, 1);
+    EXPECT_TRUE(files().empty());
+}
+
+TEST_F(StabPrep, OutputDirectoryThatIsAFile) {
+    const fs::path mesh = m_dir / "w.msh";
+    ASSERT_EQ(run("wedges '" + mesh.string() + "'", STAB_MESH_EXE).status, 0);
+    write_file("not_a_dir", "x");
+    const auto r = run("--output-dir '" + (m_dir / "not_a_dir").string() + "' '" + mesh.string() + "'");
+    EXPECT_EQ(r.status, 1);
+    EXPECT_NE(r.err.find("not a folder"), std::string::npos) << r.err;
+    EXPECT_FALSE(fs::exists(m_dir / "w.stab"));
+}
+
+TEST_F(StabPrep, UsageErrorsExitWithTwo) {
+    EXPECT_EQ(run("").status, 2);
+    auto r = run("--no-such-option x.vtu");
+    EXPECT_EQ(r.status, 2);
+    EXPECT_NE(r.err.find("no-such-option"), std::string::npos) << r.err;
+    r = run("--poisson-ratio 0.7 x.vtu");
+    EXPECT_EQ(r.status, 2);
+    EXPECT_NE(r.err.find("poisson-ratio"), std::string::npos) << r.err;
+    r = run("--dt abc x.vtu");
+    EXPECT_EQ(r.status, 2);
+    EXPECT_NE(r.err.find("dt"), std::string::npos) << r.err;
+    EXPECT_EQ(run("--help").status, 0);
+    EXPECT_NE(run("--version").out.find(STAB_VERSION), std::string::npos);
+}
+
+TEST_F(StabPrep, SceneFileAndCommandLineOverride) {
+    const fs::path mesh = m_dir / "w.msh";
+    ASSERT_EQ(run("wedges '" + mesh.string() + "'", STAB_MESH_EXE).status, 0);
+    const fs::path scene = write_file("w.scene", "[mesh]\nfile = w.msh\n[material]\ndensity = 0.05\nyoung-modulus = 1e4\n[time]\ndt = 1e-3\n");
+    auto r = run("--json --scene '" + scene.string() + "'");
+    ASSERT_EQ(r.status, 0) << r.err;
+    auto j = nlohmann::json::parse(r.out);
+    EXPECT_DOUBLE_EQ(j["dt"].get<double>(), 1e-3);
+    EXPECT_DOUBLE_EQ(j["material"]["density"].get<double>(), 0.05);
+    r = run("--json --dt 2e-3 --scene '" + scene.string() + "'");
+    ASSERT_EQ(r.status, 0) << r.err;
+    j = nlohmann::json::parse(r.out);
+    EXPECT_DOUBLE_EQ(j["dt"].get<double>(), 2e-3);
+    // A bad key in the file names the file.
+    const fs::path bad = write_file("bad.scene", "[material]\nyoungs = 3\n");
+    r = run("--scene '" + bad.string() + "'");
+    EXPECT_EQ(r.status, 2);
+    EXPECT_NE(r.err.find("bad.scene"), std::string::npos) << r.err;
+}
