@@ -1,3 +1,4 @@
+#include <cmath>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -137,4 +138,45 @@ TEST(LocalConstraints, PickTheShortDistances) {
     EXPECT_EQ(all.edge_count, 6);
     for (int e = 0; e < 6; ++e) EXPECT_EQ(all.edges[e], e);
     EXPECT_EQ(local_constraints(ConstraintKind::none, measure(sliver())).edge_count, 0);
+}
+
+TEST(Classify, DegenerateInputsGetAClass) {
+    // Coincident, collinear and coplanar corners: finite measures and a valid class, no throw.
+    const Corners cases[] = {
+        corners({Vec3(0, 0, 0), Vec3(0, 0, 0), Vec3(0, 0, 0), Vec3(0, 0, 0)}),
+        corners({Vec3(0, 0, 0), Vec3(0, 0, 0), Vec3(1, 0, 0), Vec3(0, 1, 0)}),
+        corners({Vec3(0, 0, 0), Vec3(1, 0, 0), Vec3(2, 0, 0), Vec3(3, 0, 0)}),
+        corners({Vec3(0, 0, 0), Vec3(1, 0, 0), Vec3(0, 1, 0), Vec3(1, 1, 0)}),
+        corners({Vec3(0, 0, 0), Vec3(1, 0, 0), Vec3(0, 1, 0), Vec3(0.3, 0.3, 0)}),
+    };
+    for (const Corners& x : cases) {
+        const Geometry g = measure(x);
+        for (double d : g.dihedral) EXPECT_TRUE(std::isfinite(d));
+        for (double h : g.height) EXPECT_TRUE(std::isfinite(h));
+        const auto c = static_cast<int>(classify(g, 1.0));
+        EXPECT_GE(c, 0);
+        EXPECT_LT(c, stab::shape_class_count);
+        const LocalConstraints lc = local_constraints(ConstraintKind::shortest_height, g);
+        EXPECT_GE(lc.apex, 0);
+    }
+    // A flat convex quadrilateral is a sliver, a flat point-in-triangle a cap.
+    EXPECT_EQ(classify(measure(cases[3]), 0.0), ShapeClass::sliver);
+    EXPECT_EQ(classify(measure(cases[4]), 0.0), ShapeClass::cap);
+}
+
+TEST(Classify, DocumentedBoundaries) {
+    // A cap whose apex sits near a base corner has a short edge: a wedge, not a cap.
+    EXPECT_EQ(classify(measure(corners({Vec3(0, 0, 0), Vec3(1, 0, 0), Vec3(0.5, 0.87, 0),
+                                        Vec3(0.1, 0.06, 0.03)})), 0.0),
+              ShapeClass::wedge);
+    // Four corners near one line (a spike) are a spindle.
+    EXPECT_EQ(classify(measure(corners({Vec3(0, 0, 0), Vec3(1, 0.02, 0), Vec3(2.0, 0, 0.03),
+                                        Vec3(2.1, 0.01, -0.02)})), 0.0),
+              ShapeClass::spindle);
+    // Moving the wedge's short edge towards the line of its opposite edge turns it into a spindle.
+    const auto lifted = [](double y) {
+        return corners({Vec3(0, 0, 0), Vec3(1, 0, 0), Vec3(0.5, y, -0.03), Vec3(0.5, y, 0.03)});
+    };
+    EXPECT_EQ(classify(measure(lifted(0.85)), 0.0), ShapeClass::wedge);
+    EXPECT_EQ(classify(measure(lifted(0.1)), 0.0), ShapeClass::spindle);
 }

@@ -52,6 +52,10 @@ TEST(DISABLED_Timing, PerElement) {
     report("omega2_bound(stiffness(x), me): dense route", best_ns(n, [&](std::size_t i) {
                return omega2_bound(stiffness(xs[i], m), corner_mass(gs[i].volume, m.density));
            }));
+    report("bake path: measure + omega2_bound(x) + classify", best_ns(n, [&](std::size_t i) {
+               const Geometry g = measure(xs[i]);
+               return omega2_bound(xs[i], m) + double(classify(g, 1.0));
+           }));
     report("filter_stiffness (clamped at lambda_max / 2)", best_ns(n, [&](std::size_t i) {
                return filter_stiffness(ks[i], 0.5 * stiffness_lambda_max(xs[i], m)).stiffness(0, 0);
            }));

@@ -22,36 +22,43 @@ Lame lame(const Material& m) {
     return {e * nu / ((1.0 + nu) * (1.0 - 2.0 * nu)), e / (2.0 * (1.0 + nu))};
 }
 
+/// One Jacobi rotation in the (p, q) plane of a symmetric 3 × 3 matrix held as scalars: zeroes
+/// apq and mixes the two entries (rp, rq) that couple p and q to the third index r.
+inline void jacobi_rotate(double& app, double& aqq, double& apq, double& arp, double& arq) {
+    if (apq == 0.0) return;
+    // t = tan φ, the smaller root of t² + 2θt − 1 = 0, θ = cot 2φ.
+    const double theta = (aqq - app) / (2.0 * apq);
+    const double t = std::copysign(1.0, theta) / (std::abs(theta) + std::sqrt(theta * theta + 1.0));
+    const double c = 1.0 / std::sqrt(t * t + 1.0), sn = t * c;
+    app -= t * apq;
+    aqq += t * apq;
+    apq = 0.0;
+    const double rp = arp, rq = arq;
+    arp = c * rp - sn * rq;
+    arq = sn * rp + c * rq;
+}
+
 /// Eigenvalues of a symmetric 3 × 3 matrix by cyclic Jacobi rotations, unsorted. Accurate to
 /// rounding (relative to the largest, and better for graded positive definite matrices such as
 /// a sliver's S), where Eigen's closed form (computeDirect) loses ~1e-8 on nearly repeated
-/// eigenvalues; about as fast as the closed form and 3× faster than Eigen's iterative solver.
-Vec3 jacobi_eigenvalues(Mat3 a) {
+/// eigenvalues. Two or three sweeps of three rotations, on scalars kept in registers.
+Vec3 jacobi_eigenvalues(const Mat3& m) {
+    double a00 = m(0, 0), a11 = m(1, 1), a22 = m(2, 2);
+    double a01 = m(0, 1), a02 = m(0, 2), a12 = m(1, 2);
     for (int sweep = 0; sweep < 8; ++sweep) {
-        const double off = a(0, 1) * a(0, 1) + a(0, 2) * a(0, 2) + a(1, 2) * a(1, 2);
-        const double diag = a(0, 0) * a(0, 0) + a(1, 1) * a(1, 1) + a(2, 2) * a(2, 2);
-        // Weyl: each diagonal entry is within |off-diagonal| of an eigenvalue, so an off-diagonal
-        // below 1e-16 of the diagonal leaves only rounding.
+        const double off = a01 * a01 + a02 * a02 + a12 * a12;
+        const double diag = a00 * a00 + a11 * a11 + a22 * a22;
+        // Each diagonal entry is within |off| of an eigenvalue (Weyl), and within |off|²/gap when
+        // the diagonal entries are separated by gap > 2|off|: stop once either bound is at the
+        // rounding level of the matrix (1e-16 of its norm).
         if (!(off > 1e-32 * diag)) break;
-        for (int p = 0; p < 2; ++p) {
-            for (int q = p + 1; q < 3; ++q) {
-                const double apq = a(p, q);
-                if (std::abs(apq) <= 1e-18 * (std::abs(a(p, p)) + std::abs(a(q, q)))) continue;
-                // Rotation that zeroes a(p,q): t = tan φ, the smaller root of t² + 2θt − 1 = 0.
-                const double theta = (a(q, q) - a(p, p)) / (2.0 * apq);
-                const double t = (theta >= 0 ? 1.0 : -1.0) / (std::abs(theta) + std::sqrt(theta * theta + 1.0));
-                const double c = 1.0 / std::sqrt(t * t + 1.0), sn = t * c;
-                const int r = 3 - p - q;  // the third index
-                const double arp = a(r, p), arq = a(r, q);
-                a(p, p) -= t * apq;
-                a(q, q) += t * apq;
-                a(p, q) = a(q, p) = 0.0;
-                a(r, p) = a(p, r) = c * arp - sn * arq;
-                a(r, q) = a(q, r) = sn * arp + c * arq;
-            }
-        }
+        const double gap = std::min({std::abs(a00 - a11), std::abs(a00 - a22), std::abs(a11 - a22)});
+        if (gap * gap > 4.0 * off && off < 1e-16 * gap * std::sqrt(diag)) break;
+        jacobi_rotate(a00, a11, a01, a02, a12);  // (0,1); third index 2
+        jacobi_rotate(a00, a22, a02, a01, a12);  // (0,2); third index 1
+        jacobi_rotate(a11, a22, a12, a01, a02);  // (1,2); third index 0
     }
-    return a.diagonal();
+    return {a00, a11, a22};
 }
 
 }  // namespace
