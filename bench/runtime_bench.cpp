@@ -50,7 +50,7 @@ const cache::Model& jittered_model(int n, double fraction) {
     TetMesh mesh = bake::cube_mesh(n, 1.0);
     std::mt19937 rng(1);
     const double h = 1.0 / n;
-    std::uniform_real_distribution<double> u(-0.3 * h, 0.3 * h);
+    std::uniform_real_distribution<double> u(-0.12 * h, 0.12 * h);  // keeps every tet positive
     for (auto& p : mesh.points) {
         bool interior = true;
         for (double c : p) interior = interior && c > 1e-9 && c < 1 - 1e-9;

@@ -3,8 +3,11 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
 #include <numeric>
 
+#include <Eigen/Cholesky>
+#include <Eigen/Core>
 #include <cholmod.h>
 
 #include "stab/element/element.hpp"
@@ -29,6 +32,14 @@ struct FastProjection::Cholmod {
         cholmod_free_sparse(&a, &c);
         cholmod_finish(&c);
     }
+};
+
+// Small sets: a dense LLᵀ of the whole matrix beats CHOLMOD's per-call overhead.
+struct FastProjection::Dense {
+    Eigen::MatrixXd a;
+    Eigen::LLT<Eigen::MatrixXd, Eigen::Upper> llt;
+    std::vector<int> index;  // nonzero → position in `a` (column-major, upper triangle)
+    explicit Dense(std::size_t m) : a(Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(m), static_cast<Eigen::Index>(m))), llt(static_cast<Eigen::Index>(m)) {}
 };
 
 FastProjection::FastProjection() = default;
@@ -76,6 +87,7 @@ std::string FastProjection::build(const cache::Model& model, std::span<const dou
         if (!m_active[k]) ++m_inactive;
     }
     m_value.assign(m, 0);
+    m_lambda.assign(m, 0.0);
     m_grad.assign(12 * m, 0);
 
     // Slots (constraint corner) per node, as CSR.
@@ -100,9 +112,10 @@ std::string FastProjection::build(const cache::Model& model, std::span<const dou
         for (std::size_t p = b0; p < b1; ++p)
             for (std::size_t q = p; q < b1; ++q) {
                 const std::int32_t kp = slots[p] / 4, kq = slots[q] / 4;
-                pairs.push_back({std::min(kp, kq), std::max(kp, kq), slots[p], slots[q]});
+                pairs.push_back({std::max(kp, kq), std::min(kp, kq), slots[p], slots[q]});  // upper triangle
             }
     }
+    m_saved.assign(3 * m_constrained_nodes.size(), 0.0);
     std::sort(pairs.begin(), pairs.end(), [](const Pair& u, const Pair& v) {
         return u.col != v.col ? u.col < v.col : u.row < v.row;
     });
@@ -125,17 +138,28 @@ std::string FastProjection::build(const cache::Model& model, std::span<const dou
     }
     std::partial_sum(colp.begin(), colp.end(), colp.begin());
 
+    const bool dense = s.factorization == Factorization::dense ||
+                       (s.factorization == Factorization::automatic && m <= static_cast<std::size_t>(std::max(s.dense_limit, 0)));
+    if (dense) {
+        m_dense = std::make_unique<Dense>(m);
+        m_values.assign(rows.size(), 0.0);
+        m_dense->index.resize(rows.size());
+        for (std::size_t col = 0; col < m; ++col)
+            for (int k = colp[col]; k < colp[col + 1]; ++k)
+                m_dense->index[static_cast<std::size_t>(k)] = static_cast<int>(col * m) + rows[static_cast<std::size_t>(k)];
+        return {};
+    }
     m_cholmod = std::make_unique<Cholmod>();
     Cholmod& ch = *m_cholmod;
     switch (s.factorization) {
         case Factorization::automatic: ch.c.supernodal = CHOLMOD_AUTO; break;
-        case Factorization::simplicial: ch.c.supernodal = CHOLMOD_SIMPLICIAL; break;
         case Factorization::supernodal: ch.c.supernodal = CHOLMOD_SUPERNODAL; break;
+        default: ch.c.supernodal = CHOLMOD_SIMPLICIAL; break;
     }
     ch.c.nmethods = 1;
     ch.c.method[0].ordering = CHOLMOD_AMD;
     ch.c.postorder = 1;
-    ch.a = cholmod_allocate_sparse(m, m, rows.size(), 1, 1, -1, CHOLMOD_REAL, &ch.c);
+    ch.a = cholmod_allocate_sparse(m, m, rows.size(), 1, 1, 1, CHOLMOD_REAL, &ch.c);
     ch.b = cholmod_zeros(m, 1, CHOLMOD_REAL, &ch.c);
     if (!ch.a || !ch.b) return "CHOLMOD could not allocate the constraint matrix";
     std::copy(colp.begin(), colp.end(), static_cast<int*>(ch.a->p));
@@ -146,6 +170,32 @@ std::string FastProjection::build(const cache::Model& model, std::span<const dou
         return "CHOLMOD could not analyse the constraint matrix (status " + std::to_string(ch.c.status) + ")";
     m_supernodal = ch.l->is_super != 0;
     return {};
+}
+
+bool FastProjection::factorize(const double* values) noexcept {
+    if (m_dense) {
+        Dense& d = *m_dense;
+        for (std::size_t k = 0; k < m_values.size(); ++k) d.a.data()[d.index[k]] = values[k];
+        d.llt.compute(d.a);
+        return d.llt.info() == Eigen::Success;
+    }
+    Cholmod& ch = *m_cholmod;
+    return cholmod_factorize(ch.a, ch.l, &ch.c) && ch.c.status >= CHOLMOD_OK && ch.c.status != CHOLMOD_NOT_POSDEF;
+}
+
+bool FastProjection::solve() noexcept {
+    const std::size_t m = m_kind.size();
+    if (m_dense) {
+        Eigen::Map<Eigen::VectorXd> out(m_lambda.data(), static_cast<Eigen::Index>(m));
+        out = Eigen::Map<const Eigen::VectorXd>(m_value.data(), static_cast<Eigen::Index>(m));
+        m_dense->llt.solveInPlace(out);
+        return true;
+    }
+    Cholmod& ch = *m_cholmod;
+    std::copy(m_value.begin(), m_value.end(), static_cast<double*>(ch.b->x));
+    if (!cholmod_solve2(CHOLMOD_A, ch.l, ch.b, nullptr, &ch.x, nullptr, &ch.y, &ch.e, &ch.c)) return false;
+    std::copy_n(static_cast<const double*>(ch.x->x), m, m_lambda.data());
+    return true;
 }
 
 double FastProjection::evaluate(std::span<const double> x, bool gradients) const noexcept {
@@ -192,16 +242,29 @@ double FastProjection::evaluate(std::span<const double> x, bool gradients) const
 
 ProjectionReport FastProjection::project(std::span<double> x) noexcept {
     ProjectionReport rep;
-    Cholmod& ch = *m_cholmod;
     const std::size_t m = m_kind.size();
-    double* ax = static_cast<double*>(ch.a->x);
-    const std::size_t nnz = static_cast<std::size_t>(static_cast<int*>(ch.a->p)[m]);
+    double* ax = m_dense ? m_values.data() : static_cast<double*>(m_cholmod->a->x);
+    const std::size_t nnz = m_slot.empty() ? 0 : static_cast<std::size_t>(m_slot.back()) + 1;
+    double previous = std::numeric_limits<double>::infinity();
+    bool chord = false;  // the last update used a factor from an earlier iterate
+    const auto nodes = std::span<const std::int32_t>(m_constrained_nodes);
     for (;;) {
-        const double worst = evaluate(x, true);
+        double worst = evaluate(x, true);
+        if (chord && !(worst <= m_settings.refactor_ratio * previous)) {
+            // The reused factor did not reduce the violation enough (or, with redundant
+            // constraints, amplified a direction the new J no longer annihilates): undo the
+            // step and take a Newton step from the same point.
+            for (std::size_t i = 0; i < nodes.size(); ++i)
+                for (std::size_t a = 0; a < 3; ++a) x[3 * static_cast<std::size_t>(nodes[i]) + a] = m_saved[3 * i + a];
+            worst = evaluate(x, true);
+            m_factored = false;
+        }
+        chord = false;
         rep.max_violation = worst;
         if (!std::isfinite(worst)) {
             rep.failed = true;
             rep.converged = false;
+            m_factored = false;
             return rep;
         }
         if (worst < m_settings.tolerance) return rep;
@@ -209,43 +272,51 @@ ProjectionReport FastProjection::project(std::span<double> x) noexcept {
             rep.converged = false;
             return rep;
         }
-        std::fill_n(ax, nnz, 0.0);
-        for (std::size_t i = 0; i < m_slot.size(); ++i) {
-            const std::int32_t a = m_pair_a[i], b = m_pair_b[i];
-            const double w = m_inv_mass[static_cast<std::size_t>(m_nodes[static_cast<std::size_t>(a)])];
-            const double* ga = &m_grad[3 * static_cast<std::size_t>(a)];
-            const double* gb = &m_grad[3 * static_cast<std::size_t>(b)];
-            ax[m_slot[i]] += w * (ga[0] * gb[0] + ga[1] * gb[1] + ga[2] * gb[2]);
-        }
-        double reg = m_settings.regularization;
-        bool factored = false;
-        for (int attempt = 0; attempt < 3 && !factored; ++attempt) {
-            if (attempt > 0) {
-                // The shifted matrix was still not positive definite: undo and shift more.
-                for (std::size_t k = 0; k < m; ++k) ax[m_diag_slot[k]] /= (1.0 + reg);
-                reg *= 1e3;
+        // Reuse the factor in hand (possibly from an earlier step: J M⁻¹ Jᵀ is invariant under
+        // rigid motion and the constrained elements barely deform) and check the result.
+        if (m_factored && m_settings.reuse_factorization) {
+            chord = true;
+            for (std::size_t i = 0; i < nodes.size(); ++i)
+                for (std::size_t a = 0; a < 3; ++a) m_saved[3 * i + a] = x[3 * static_cast<std::size_t>(nodes[i]) + a];
+        } else {
+            // A = J M⁻¹ Jᵀ into the fixed pattern.
+            std::fill_n(ax, nnz, 0.0);
+            for (std::size_t i = 0; i < m_slot.size(); ++i) {
+                const std::int32_t a = m_pair_a[i], b = m_pair_b[i];
+                const double w = m_inv_mass[static_cast<std::size_t>(m_nodes[static_cast<std::size_t>(a)])];
+                const double* ga = &m_grad[3 * static_cast<std::size_t>(a)];
+                const double* gb = &m_grad[3 * static_cast<std::size_t>(b)];
+                ax[m_slot[i]] += w * (ga[0] * gb[0] + ga[1] * gb[1] + ga[2] * gb[2]);
             }
-            for (std::size_t k = 0; k < m; ++k) {
-                double& d = ax[m_diag_slot[k]];
-                d = d > 0 ? d * (1.0 + reg) : (attempt == 0 ? 1.0 : d * (1.0 + reg));
+            // Redundant sets are singular: shift each diagonal by `reg` of itself (a constraint
+            // no free node can change gets 1: its δλ moves nothing). Retry with larger shifts.
+            m_factored = false;
+            double reg = m_settings.regularization, applied = 0;
+            for (int attempt = 0; attempt < 3 && !m_factored; ++attempt, reg *= 1e3) {
+                for (std::size_t k = 0; k < m; ++k) {
+                    double& d = ax[m_diag_slot[k]];
+                    d = d > 0 ? d / (1.0 + applied) * (1.0 + reg) : 1.0;
+                }
+                applied = reg;
+                m_factored = factorize(ax);
             }
-            factored = cholmod_factorize(ch.a, ch.l, &ch.c) && ch.c.status >= CHOLMOD_OK &&
-                       ch.c.status != CHOLMOD_NOT_POSDEF;
+            ++rep.factorizations;
+            if (!m_factored) {
+                rep.failed = true;
+                rep.converged = false;
+                return rep;
+            }
         }
         ++rep.iterations;
-        if (!factored) {
+        previous = worst;
+        if (!solve()) {
             rep.failed = true;
             rep.converged = false;
+            m_factored = false;
             return rep;
         }
-        double* bx = static_cast<double*>(ch.b->x);
-        std::copy(m_value.begin(), m_value.end(), bx);
-        if (!cholmod_solve2(CHOLMOD_A, ch.l, ch.b, nullptr, &ch.x, nullptr, &ch.y, &ch.e, &ch.c)) {
-            rep.failed = true;
-            rep.converged = false;
-            return rep;
-        }
-        const double* lam = static_cast<const double*>(ch.x->x);
+        // x ← x − M⁻¹ Jᵀ δλ
+        const double* lam = m_lambda.data();
         for (std::size_t k = 0; k < m; ++k) {
             const int corners = m_kind[k] == 0 ? 2 : 4;
             for (int c = 0; c < corners; ++c) {

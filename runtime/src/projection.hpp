@@ -6,10 +6,13 @@
 // analysis (AMD ordering) and a scatter map from (constraint, corner) pairs to the matrix's
 // value slots are all built once at creation; an iteration only evaluates the constraints and
 // gradients, scatters Σ w_n ∇C_k·∇C_l into the fixed slots, refactorises numerically and
-// solves. Redundant constraints (a tet's six edges plus its volume, a constraint whose nodes
-// are all fixed) make the matrix singular: a small diagonal shift relative to each diagonal
-// keeps it positive definite, and a constraint that no free node can change is left out of
-// the convergence test and counted as inactive.
+// solves; while the last factor still makes the violation fall fast, it is reused (chord
+// iterations, across steps too), since J M⁻¹ Jᵀ only changes with the constrained elements'
+// deformation, not with their rigid motion. A few dozen constraints are factorised densely
+// (Eigen LLᵀ): CHOLMOD's per-call overhead dominates there. Redundant constraints (a tet's six
+// edges plus its volume, a constraint whose nodes are all fixed) make the matrix singular: a
+// small diagonal shift relative to each diagonal keeps it positive definite, and a constraint
+// that no free node can change is left out of the convergence test and counted as inactive.
 
 #include <cstdint>
 #include <memory>
@@ -23,7 +26,8 @@
 namespace stab::runtime::detail {
 
 struct ProjectionReport {
-    int iterations = 0;         ///< factorisations
+    int iterations = 0;         ///< solves (Newton or chord iterations)
+    int factorizations = 0;     ///< numeric factorisations (≤ iterations)
     bool converged = true;
     bool failed = false;        ///< CHOLMOD failed (positions left as they were after the last good iteration)
     double max_violation = 0;   ///< after the projection, over active constraints
@@ -57,14 +61,24 @@ public:
     std::uint8_t kind(std::size_t k) const noexcept { return m_kind[k]; }
     /// Nodes touched by some constraint, ascending.
     std::span<const std::int32_t> constrained_nodes() const noexcept { return m_constrained_nodes; }
-    /// Whether the last symbolic analysis chose a supernodal factor.
+    /// Whether the factorisation is dense (Eigen), else CHOLMOD; and CHOLMOD's supernodal choice.
+    bool dense() const noexcept { return m_dense != nullptr; }
     bool supernodal() const noexcept { return m_supernodal; }
 
 private:
     double evaluate(std::span<const double> x, bool gradients) const noexcept;
 
+    bool factorize(const double* values) noexcept;
+    bool solve() noexcept;
+    bool m_factored = false;
+
     struct Cholmod;
+    struct Dense;
     std::unique_ptr<Cholmod> m_cholmod;
+    std::unique_ptr<Dense> m_dense;
+    std::vector<double> m_values;          // nonzeros of the upper triangle (dense path)
+    std::vector<double> m_lambda;          // δλ
+    std::vector<double> m_saved;           // constrained nodes' positions before a chord step
     std::span<const double> m_inv_mass;
     ProjectionSettings m_settings;
 

@@ -195,6 +195,8 @@ std::string check_scene(const Scene& s, std::size_t n) {
     if (!(s.projection.tolerance > 0)) return "projection.tolerance must be > 0";
     if (s.projection.max_iterations < 1) return "projection.max_iterations must be >= 1";
     if (!(s.projection.regularization >= 0) || s.projection.regularization > 1e-2) return "projection.regularization must be in [0, 1e-2]";
+    if (!(s.projection.refactor_ratio > 0 && s.projection.refactor_ratio < 1)) return "projection.refactor_ratio must be in (0, 1)";
+    if (s.projection.dense_limit < 0) return "projection.dense_limit must be >= 0";
     if (!(s.health.energy_factor > 1) || !(s.health.energy_floor >= 0) || s.health.check_interval < 1) return "health settings out of range";
     if (s.threads < 0) return "threads must be >= 0";
     for (const NodalLoad& l : s.loads)
@@ -601,6 +603,7 @@ StepStatus Simulation::Impl::do_step() {
     st.elastic_energy = elastic_n;
     st.energy_bound = scene.health.energy_factor * (energy0 + work) + scene.health.energy_floor;
     st.projection_iterations = rep.iterations;
+    st.projection_factorizations = rep.factorizations;
     st.projection_converged = rep.converged;
     st.max_violation = rep.max_violation;
 
@@ -617,6 +620,7 @@ StepStatus Simulation::Impl::do_step() {
     last = st;
     ++totals.steps;
     totals.projection_iterations += rep.iterations;
+    totals.projection_factorizations += rep.factorizations;
     if (!rep.converged) ++totals.projection_not_converged;
     totals.max_violation = std::max(totals.max_violation, rep.max_violation);
     totals.times.forces += st.times.forces;

@@ -345,39 +345,50 @@ TEST(Runtime, WedgeStackFilteredAt20xRuns1e5StepsUnfilteredDivergesAndIsReported
 TEST(Runtime, ProjectionMeetsToleranceWithinCap) {
     const TetMesh mesh = bake::wedge_stack();
     Baked filtered = bake_mesh(mesh, wedge_material, 20 * critical_step(mesh, wedge_material));
-    Scene scene = wedge_scene();
-    scene.projection.tolerance = 1e-10;
-    scene.projection.max_iterations = 8;
-    Simulation sim = make(filtered.model, scene);
-    // Start far off the constraint manifold: a random perturbation of every free node.
-    std::vector<double> x(sim.positions().begin(), sim.positions().end());
-    std::mt19937 rng(3);
-    std::uniform_real_distribution<double> u(-0.01, 0.01);
-    for (std::size_t i = 0; i < sim.node_count(); ++i)
-        if (!sim.fixed_mask()[i])
-            for (int a = 0; a < 3; ++a) x[3 * i + a] += u(rng);
-    ASSERT_TRUE(sim.set_positions(x));
-    int most = 0;
-    for (int i = 0; i < 200; ++i) {
-        ASSERT_EQ(sim.step(), StepStatus::ok);
-        const auto& st = sim.last_step();
-        EXPECT_TRUE(st.projection_converged);
-        EXPECT_LT(st.max_violation, scene.projection.tolerance);
-        EXPECT_LE(st.projection_iterations, scene.projection.max_iterations);
-        most = std::max(most, st.projection_iterations);
-    }
-    EXPECT_GE(most, 2) << "the perturbed start needs Newton iterations";
-    std::vector<double> per_element(sim.tet_count());
-    ASSERT_TRUE(sim.element_violation(per_element));
-    EXPECT_LT(max_abs(per_element), scene.projection.tolerance);
+    using runtime::Factorization;
+    for (Factorization fact : {Factorization::dense, Factorization::simplicial, Factorization::supernodal})
+        for (bool reuse : {true, false}) {
+            SCOPED_TRACE(testing::Message() << "factorization " << static_cast<int>(fact) << " reuse " << reuse);
+            Scene scene = wedge_scene();
+            scene.projection.tolerance = 1e-10;
+            scene.projection.max_iterations = 8;
+            scene.projection.factorization = fact;
+            scene.projection.reuse_factorization = reuse;
+            Simulation sim = make(filtered.model, scene);
+            // Start far off the constraint manifold: a random perturbation of every free node.
+            std::vector<double> x(sim.positions().begin(), sim.positions().end());
+            std::mt19937 rng(3);
+            std::uniform_real_distribution<double> u(-0.01, 0.01);
+            for (std::size_t i = 0; i < sim.node_count(); ++i)
+                if (!sim.fixed_mask()[i])
+                    for (int a = 0; a < 3; ++a) x[3 * i + a] += u(rng);
+            ASSERT_TRUE(sim.set_positions(x));
+            int most = 0;
+            for (int i = 0; i < 200; ++i) {
+                ASSERT_EQ(sim.step(), StepStatus::ok) << "step " << i;
+                const auto& st = sim.last_step();
+                EXPECT_TRUE(st.projection_converged);
+                EXPECT_LT(st.max_violation, scene.projection.tolerance);
+                EXPECT_LE(st.projection_iterations, scene.projection.max_iterations);
+                EXPECT_LE(st.projection_factorizations, st.projection_iterations);
+                most = std::max(most, st.projection_iterations);
+            }
+            EXPECT_GE(most, 2) << "the perturbed start needs Newton iterations";
+            if (reuse) {
+                EXPECT_LT(sim.totals().projection_factorizations, sim.totals().projection_iterations);
+            }
+            std::vector<double> per_element(sim.tet_count());
+            ASSERT_TRUE(sim.element_violation(per_element));
+            EXPECT_LT(max_abs(per_element), scene.projection.tolerance);
 
-    // A cap of one iteration on the perturbed start is reported, not hidden.
-    scene.projection.max_iterations = 1;
-    Simulation capped = make(filtered.model, scene);
-    ASSERT_TRUE(capped.set_positions(x));
-    EXPECT_EQ(capped.step(), StepStatus::projection_not_converged);
-    EXPECT_FALSE(capped.last_step().projection_converged);
-    EXPECT_EQ(capped.last_step().projection_iterations, 1);
+            // A cap of one iteration on the perturbed start is reported, not hidden.
+            scene.projection.max_iterations = 1;
+            Simulation capped = make(filtered.model, scene);
+            ASSERT_TRUE(capped.set_positions(x));
+            EXPECT_EQ(capped.step(), StepStatus::projection_not_converged);
+            EXPECT_FALSE(capped.last_step().projection_converged);
+            EXPECT_EQ(capped.last_step().projection_iterations, 1);
+        }
 }
 
 TEST(Runtime, RedundantConstraintsAreHandled) {
@@ -413,6 +424,7 @@ TEST(Runtime, RedundantConstraintsAreHandled) {
     base.b = {2, 2, 1e-9};
     scene.fixed.push_back(base);
     scene.projection.tolerance = 1e-9;
+    scene.projection.factorization = runtime::Factorization::simplicial;  // CHOLMOD's LDLᵀ on the singular set
     std::vector<std::int32_t> fixed_nodes;
     for (std::size_t i = 0; i < m.node_count(); ++i)
         if (m.rest_positions[3 * i + 2] < 1e-9) fixed_nodes.push_back(static_cast<std::int32_t>(i));
@@ -421,6 +433,8 @@ TEST(Runtime, RedundantConstraintsAreHandled) {
     m.edge_nodes.push_back(fixed_nodes[1]);
     m.edge_rest.push_back(rest_sq(fixed_nodes[0], fixed_nodes[1]));
 
+    for (auto fact : {runtime::Factorization::simplicial, runtime::Factorization::dense}) {
+    scene.projection.factorization = fact;
     Simulation sim = make(m, scene);
     ASSERT_TRUE(sim.phases().projection);
     std::vector<double> x(sim.positions().begin(), sim.positions().end());
@@ -431,10 +445,11 @@ TEST(Runtime, RedundantConstraintsAreHandled) {
             for (int a = 0; a < 3; ++a) x[3 * i + a] += u(rng);
     ASSERT_TRUE(sim.set_positions(x));
     for (int i = 0; i < 20; ++i) {
-        ASSERT_EQ(sim.step(), StepStatus::ok) << "step " << i;
+        ASSERT_EQ(sim.step(), StepStatus::ok) << "step " << i << " iterations " << sim.last_step().projection_iterations << " violation " << sim.last_step().max_violation;
         EXPECT_LT(sim.last_step().max_violation, 1e-9);
     }
     for (double d : sim.positions()) ASSERT_TRUE(std::isfinite(d));
+    }
 }
 
 TEST(Runtime, EachPhaseIsSkippedWhenNotNeeded) {

@@ -60,19 +60,26 @@ enum class FilteredTreatmentKind : std::uint8_t {
     none = 1,              ///< filter only, no constraints (ablation; stable but the filtered modes are soft)
 };
 
-/// CHOLMOD factorisation of the projection's J M⁻¹ Jᵀ.
+/// Factorisation of the projection's J M⁻¹ Jᵀ (docs/runtime.md has the measurements).
 enum class Factorization : std::uint8_t {
-    automatic = 0,   ///< CHOLMOD chooses from the symbolic analysis (flops per nonzero)
-    simplicial = 1,  ///< up-looking LDLᵀ: best for small, very sparse constraint sets
-    supernodal = 2,  ///< dense BLAS blocks: pays off for large, connected sets with an optimised BLAS
+    automatic = 0,   ///< dense below `dense_limit` constraints, else CHOLMOD's own choice (simplicial here)
+    simplicial = 1,  ///< CHOLMOD up-looking LDLᵀ: best for sparse constraint sets of any size
+    supernodal = 2,  ///< CHOLMOD dense BLAS blocks: only for large, well-connected sets with a fast BLAS
+    dense = 3,       ///< Eigen dense LLᵀ: no CHOLMOD at all; best for a few dozen constraints
 };
 
 /// Fast projection (Goldenthal et al. 2007) settings.
 struct ProjectionSettings {
     double tolerance = 1e-4;       ///< stop when max |Ck| / scale_k < tolerance (scale: l0², h0², 6V0); typical 1e-3..1e-6
-    int max_iterations = 10;       ///< cap on factorisations per step; reaching it is reported in StepStats
+    int max_iterations = 10;       ///< cap on iterations (solves) per step; reaching it is reported in StepStats
     double regularization = 1e-9;  ///< relative diagonal shift of J M⁻¹ Jᵀ: keeps redundant sets solvable
     Factorization factorization = Factorization::automatic;  ///< see Factorization
+    int dense_limit = 160;         ///< automatic: dense factorisation up to this many constraints
+    /// Reuse the last factorisation (from this or an earlier step) while it reduces the violation
+    /// by at least `refactor_ratio` per iteration; refactorise otherwise. false: Newton, one
+    /// factorisation per iteration.
+    bool reuse_factorization = true;
+    double refactor_ratio = 0.25;  ///< dimensionless in (0, 1)
 };
 
 /// Energy and finiteness checks that make step() report a diverging run.

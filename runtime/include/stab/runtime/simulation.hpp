@@ -70,7 +70,8 @@ struct PhaseTimes {
 /// Statistics of one step.
 struct StepStats {
     StepStatus status = StepStatus::ok;
-    int projection_iterations = 0;   ///< factorisations this step (0 when already within tolerance or no projection)
+    int projection_iterations = 0;   ///< projection solves this step (0 when already within tolerance or no projection)
+    int projection_factorizations = 0; ///< numeric factorisations this step (≤ iterations: factors are reused)
     bool projection_converged = true;///< false when the cap was hit above tolerance
     double max_violation = 0;        ///< largest relative violation max |Ck|/scale_k after the step
     double kinetic_energy = 0;       ///< J, ½ vᵀ M v after the step
@@ -83,6 +84,7 @@ struct StepStats {
 struct RunStats {
     std::int64_t steps = 0;
     std::int64_t projection_iterations = 0;
+    std::int64_t projection_factorizations = 0;
     std::int64_t projection_not_converged = 0;  ///< steps that hit the cap
     double max_violation = 0;                   ///< worst relative violation seen after a step
     PhaseTimes times;                           ///< s, summed
