@@ -14,14 +14,13 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "../common/prepare.hpp"
 #include "../common/scene.hpp"
 #include "../common/terminal.hpp"
 #include "stab/bake/bake.hpp"
-#include "stab/bake/validate.hpp"
 #include "stab/cache/cache.hpp"
 #include "stab/config.hpp"
 #include "stab/core/error.hpp"
-#include "stab/mesh/read.hpp"
 #if STAB_WITH_VTK
 #include "stab/mesh/write.hpp"
 #endif
@@ -31,17 +30,21 @@ using namespace stab;
 
 namespace {
 
-/// The output folder must exist (or be creatable) and be writable before the bake starts.
-fs::path prepare_output_dir(const tools::Scene& scene, const fs::path& mesh) {
+/// The output folder: checked before any work (it, or the nearest existing folder above it,
+/// must be a writable folder), created only once the bake has succeeded.
+fs::path output_dir(const tools::Scene& scene, const fs::path& mesh, bool create) {
     fs::path dir = scene.output_dir.empty() ? mesh.parent_path() : scene.output_dir;
     if (dir.empty()) dir = ".";
     std::error_code ec;
-    if (!fs::exists(dir, ec)) {
+    fs::path probe = dir;
+    while (!fs::exists(probe, ec) && probe.has_parent_path() && probe != probe.parent_path()) probe = probe.parent_path();
+    if (!fs::exists(probe, ec)) probe = ".";
+    if (!fs::is_directory(probe, ec)) throw Error(probe.string() + ": the output path is not a folder");
+    if (::access(probe.c_str(), W_OK) != 0) throw Error(probe.string() + ": the output folder is not writable");
+    if (create && !fs::exists(dir, ec)) {
         fs::create_directories(dir, ec);
         if (ec) throw Error(dir.string() + ": cannot create the output folder: " + ec.message());
     }
-    if (!fs::is_directory(dir, ec)) throw Error(dir.string() + ": the output path is not a folder");
-    if (::access(dir.c_str(), W_OK) != 0) throw Error(dir.string() + ": the output folder is not writable");
     return dir;
 }
 
@@ -128,49 +131,22 @@ int run(int argc, char** argv) {
     }
     const auto start = std::chrono::steady_clock::now();
 
-    bake::Settings settings;
-    settings.material = scene.material;
-    settings.dt = scene.dt;
-    settings.safety = scene.safety;
-    settings.damping = scene.damping;
-    settings.auto_step.filtered_fraction = scene.auto_filtered_fraction;
-    settings.constraints = scene.constraints;
-    settings.threads = scene.threads;
-    try {
-        bake::check_settings(settings);  // bad options fail before the mesh is read
-    } catch (const Error& e) {
-        throw tools::UsageError(e.what());
-    }
-
     auto lap = [last = start](const char* what) mutable {
         const auto now = std::chrono::steady_clock::now();
         log(LogLevel::debug, std::string(what) + ": " + std::to_string(std::chrono::duration<double>(now - last).count()) + " s");
         last = now;
     };
-    TetMesh mesh = mesh::read_mesh(scene.mesh);
-    lap("read");
-    bake::ValidateOptions vopt;
-    vopt.reorient = scene.reorient;
-    const auto report = bake::validate(mesh, vopt);
-    lap("validate");
-    for (const auto& w : report.warnings) log(LogLevel::warning, w);
-    if (report.reoriented) log(LogLevel::warning, std::to_string(report.reoriented) + " inverted tets reoriented");
-    {
-        std::vector<double> pts(3 * mesh.points.size());
-        for (std::size_t i = 0; i < mesh.points.size(); ++i)
-            for (int k = 0; k < 3; ++k) pts[3 * i + static_cast<std::size_t>(k)] = mesh.points[i][k];
-        const auto mask = tools::fixed_mask(scene, pts, mesh.fixed);
-        if (std::any_of(mask.begin(), mask.end(), [](auto f) { return f != 0; })) mesh.fixed = mask;
-    }
-    const fs::path dir = prepare_output_dir(scene, scene.mesh);
-
+    (void)tools::bake_settings(scene);  // bad options fail before the mesh is read or a folder made
+    output_dir(scene, scene.mesh, false);
     tools::ProgressBar bar("baking");
-    settings.progress = bar.sink();
-    bake::Summary summary;
-    ElementMeasures measures;
-    const cache::Model model = bake::bake(mesh, settings, &summary, &measures);
+    const tools::Prepared prepared = tools::prepare(scene, bar.sink());
     bar.done();
-    lap("bake");
+    const fs::path dir = output_dir(scene, scene.mesh, true);
+    lap("read, validate, bake");
+    const auto& mesh = prepared.mesh;
+    const auto& model = prepared.model;
+    const auto& summary = prepared.summary;
+    const auto& measures = prepared.measures;
 
     const fs::path cache_path = dir / (stem(scene.mesh) + ".stab");
     fs::path vtu_path;

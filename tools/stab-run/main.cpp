@@ -1,0 +1,157 @@
+// stab-run: steps a baked model (or a scene, baked first) and writes a ParaView .pvd series.
+//
+//   stab-run wedge_stack.stab --duration 1 --gravity "0 0 -9.81" --fixed-nodes 15
+//   stab-run --scene samples/wedges/wedges.scene
+//
+// Prints the time per step and per simulated second; exits with 1 when the run diverges.
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <iostream>
+#include <nlohmann/json.hpp>
+
+#include "../common/prepare.hpp"
+#include "../common/run_scene.hpp"
+#include "../common/scene.hpp"
+#include "../common/terminal.hpp"
+#include "stab/config.hpp"
+#include "stab/core/error.hpp"
+#include "stab/cache/cache.hpp"
+#include "stab/runtime/simulation.hpp"
+#if STAB_WITH_VTK
+#include "stab/mesh/write.hpp"
+#endif
+
+namespace fs = std::filesystem;
+using namespace stab;
+
+namespace {
+
+int run(int argc, char** argv) {
+    std::string positional;
+    const auto parsed = tools::parse_command_line(tools::Tool::run, argc, argv, positional);
+    if (!parsed) return tools::exit_ok;
+    tools::Scene scene = *parsed;
+    tools::install_stderr_log("stab-run", scene.verbose);
+
+    // The model: a cache given on the command line, or the scene's mesh baked now.
+    cache::Model model;
+    fs::path input;
+    if (!positional.empty() && fs::path(positional).extension() == ".stab") {
+        input = positional;
+        auto loaded = cache::read(input);
+        if (!loaded) throw Error(loaded.message);
+        model = std::move(*loaded.model);
+        if (scene.dt > 0 && scene.dt != model.info.dt)
+            log(LogLevel::info, "using dt = " + std::to_string(scene.dt) + " s instead of the baked " +
+                                    std::to_string(model.info.dt) + " s");
+    } else {
+        if (!positional.empty()) scene.mesh = positional;
+        if (scene.mesh.empty())
+            throw tools::UsageError("no model given: stab-run model.stab, stab-run mesh.vtu, or --scene with [mesh] file");
+        input = scene.mesh;
+        tools::ProgressBar bar("baking");
+        model = tools::prepare(scene, bar.sink()).model;
+    }
+    const double dt = scene.dt > 0 ? scene.dt : model.info.dt;
+    const auto steps = static_cast<std::int64_t>(std::ceil(scene.duration / dt - 1e-9));
+    const int every = scene.output_every > 0 ? scene.output_every
+                                             : std::max(1, static_cast<int>(std::lround(1.0 / (60.0 * dt))));
+    const fs::path dir = scene.output_dir.empty() ? input.parent_path() / (input.stem().string() + "_run") : scene.output_dir;
+
+    runtime::Scene rscene = tools::runtime_scene(scene);
+    auto created = runtime::Simulation::create(std::move(model), rscene);
+    if (!created)
+        throw Error(std::string(runtime::error_code_name(created.error().code)) + ": " + created.error().message);
+    runtime::Simulation sim = std::move(created).value();
+
+#if STAB_WITH_VTK
+    mesh::PvdSeriesWriter writer(dir, input.stem().string(), sim.model());
+    std::vector<double> displacement(3 * sim.node_count()), violation(sim.tet_count());
+    auto frame = [&] {
+        const auto x = sim.positions();
+        const auto& rest = sim.model().rest_positions;
+        for (std::size_t i = 0; i < x.size(); ++i) displacement[i] = x[i] - rest[i];
+        (void)sim.element_violation(violation);
+        writer.write_frame(sim.time(), x, displacement, sim.velocities(), sim.model().shape_class, violation);
+    };
+    frame();
+#else
+    log(LogLevel::warning, "built without VTK: no .pvd series written");
+    auto frame = [] {};
+#endif
+
+    tools::ProgressBar bar("running");
+    std::vector<double> step_seconds;
+    step_seconds.reserve(static_cast<std::size_t>(steps));
+    runtime::StepStatus status = runtime::StepStatus::ok;
+    std::int64_t done = 0;
+    for (; done < steps; ++done) {
+        status = sim.step();
+        step_seconds.push_back(sim.last_step().times.total);
+        if (runtime::is_failure(status)) break;
+        if ((done + 1) % every == 0) frame();
+        bar.update(static_cast<std::size_t>(done + 1), static_cast<std::size_t>(steps));
+    }
+    bar.done();
+#if STAB_WITH_VTK
+    const fs::path pvd = writer.finish();
+#endif
+    std::vector<double> sorted = step_seconds;
+    std::sort(sorted.begin(), sorted.end());
+    const double median = sorted.empty() ? 0 : sorted[sorted.size() / 2];
+    const auto& tot = sim.totals();
+    const bool failed = runtime::is_failure(status);
+
+    if (scene.json) {
+        nlohmann::json j;
+        j["steps"] = tot.steps;
+        j["dt"] = dt;
+        j["simulated_seconds"] = sim.time();
+        j["seconds_per_step_median"] = median;
+        j["seconds_per_simulated_second"] = median / dt;
+        j["projection_iterations"] = tot.projection_iterations;
+        j["projection_not_converged"] = tot.projection_not_converged;
+        j["max_violation"] = tot.max_violation;
+        j["status"] = std::string(runtime::step_status_name(status));
+#if STAB_WITH_VTK
+        j["pvd"] = pvd.string();
+#endif
+        std::cout << j.dump(2) << '\n';
+    } else if (!scene.quiet) {
+        std::printf("stab-run %s: %s\n", STAB_VERSION, input.string().c_str());
+        std::printf("  model         %zu tets, %zu nodes, %zu constraints\n", sim.tet_count(), sim.node_count(),
+                    sim.constraint_count());
+        std::printf("  steps         %lld of dt = %.4g s (%.4g s simulated)\n", static_cast<long long>(tot.steps), dt, sim.time());
+        std::printf("  time          %.4g ms per step (median), %.4g s per simulated second\n", 1e3 * median, median / dt);
+        std::printf("  projection    %lld iterations, %lld steps at the cap, worst violation %.3g\n",
+                    static_cast<long long>(tot.projection_iterations), static_cast<long long>(tot.projection_not_converged),
+                    tot.max_violation);
+        std::printf("  status        %s\n", std::string(runtime::step_status_name(status)).c_str());
+#if STAB_WITH_VTK
+        std::printf("  wrote         %s (%zu frames)\n", pvd.string().c_str(), writer.frame_count());
+#endif
+    }
+    if (failed) {
+        std::cerr << "stab-run: error: the run failed at step " << tot.steps << " (t = " << sim.time()
+                  << " s): " << runtime::step_status_name(status) << '\n';
+        return tools::exit_failure;
+    }
+    return tools::exit_ok;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    try {
+        return run(argc, argv);
+    } catch (const tools::UsageError& e) {
+        std::cerr << "stab-run: error: " << e.what() << '\n';
+        return tools::exit_usage;
+    } catch (const std::exception& e) {
+        std::cerr << "stab-run: error: " << e.what() << '\n';
+        return tools::exit_failure;
+    }
+}
