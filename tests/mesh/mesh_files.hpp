@@ -60,7 +60,11 @@ private:
     std::filesystem::path m_path;
 };
 
+/// Replace `file` by `text`. Removed first: ext4 flushes a file truncated and rewritten in
+/// place (auto_da_alloc), which makes the thousands of rewrites of the fuzz tests slow.
 inline void write_text(const std::filesystem::path& file, const std::string& text) {
+    std::error_code ec;
+    std::filesystem::remove(file, ec);
     std::ofstream out(file, std::ios::binary | std::ios::trunc);
     out << text;
 }

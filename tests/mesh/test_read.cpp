@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 
 #include <gtest/gtest.h>
 
@@ -92,6 +93,28 @@ TEST(ReadMesh, LegacyVtkWithFixedArray) {
     TempDir dir;
     write_text(dir / "cube.vtk", legacy_vtk_text());
     expect_cube(mesh::read_mesh(dir / "cube.vtk"), true);
+}
+
+TEST(ReadMesh, LegacyVtkBinary) {
+    TempDir dir;
+    std::string s = "# vtk DataFile Version 3.0\ncube\nBINARY\nDATASET UNSTRUCTURED_GRID\nPOINTS 8 double\n";
+    const auto put = [&s](auto value) {  // big-endian, as legacy VTK files are
+        unsigned char bytes[sizeof value];
+        std::memcpy(bytes, &value, sizeof value);
+        for (std::size_t i = sizeof value; i-- > 0;) s.push_back(static_cast<char>(bytes[i]));
+    };
+    for (int i = 0; i < 8; ++i)
+        for (const double x : cube_point(i)) put(x);
+    s += "\nCELLS 6 30\n";
+    for (const auto& t : cube_tets()) {
+        put(std::int32_t{4});
+        for (const auto v : t) put(v);
+    }
+    s += "\nCELL_TYPES 6\n";
+    for (int i = 0; i < 6; ++i) put(std::int32_t{10});
+    s += "\n";
+    write_text(dir / "cube.vtk", s);
+    expect_cube(mesh::read_mesh(dir / "cube.vtk"), false);
 }
 
 TEST(ReadMesh, SharedLiver) {

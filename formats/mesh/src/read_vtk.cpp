@@ -7,6 +7,7 @@
 // against the file size first (and an allocation failure is reported, not thrown on).
 
 #include <charconv>
+#include <cctype>
 #include <cmath>
 #include <fstream>
 #include <limits>
@@ -57,6 +58,23 @@ TetMesh from_grid(const std::filesystem::path& file, vtkUnstructuredGrid* grid) 
     }
 
     vtkCellArray* cells = grid->GetCells();
+    if (!cells || cells->GetNumberOfCells() != nc) fail(file, "the cell array does not match the cell count");
+    {
+        // A reader may pass inconsistent offsets through; GetCellAtId trusts them.
+        vtkDataArray* offsets = cells->GetOffsetsArray();
+        const vtkIdType connectivity = cells->GetNumberOfConnectivityIds();
+        if (!offsets || offsets->GetNumberOfTuples() != nc + 1) fail(file, "the cell offsets do not match the cell count");
+        vtkIdType previous = 0;
+        for (vtkIdType i = 0; i <= nc; ++i) {
+            const auto o = static_cast<vtkIdType>(offsets->GetComponent(i, 0));
+            if ((i == 0 && o != 0) || o < previous || o > connectivity)
+                fail(file, at_cell(i < nc ? i : nc - 1) + "corrupt cell offsets");
+            previous = o;
+        }
+        if (previous != connectivity) fail(file, "the cell offsets do not cover the connectivity");
+    }
+    if (!grid->GetCellTypesArray() || grid->GetCellTypesArray()->GetNumberOfTuples() != nc)
+        fail(file, "the cell types do not match the cell count");
     mesh.tets.resize(static_cast<std::size_t>(nc));
     vtkIdType size = 0;
     const vtkIdType* ids = nullptr;
@@ -166,6 +184,68 @@ void check_legacy_counts(const std::filesystem::path& file) {
     }
 }
 
+/// Check that the legacy (version 2-4) CELLS list is consistent before VTK reads it: VTK's
+/// reader trusts the per-cell counts and writes past its buffer when they overrun the declared
+/// list size. Files in the 5.1 layout (OFFSETS / CONNECTIVITY) are checked after the read.
+void check_legacy_cells(const std::filesystem::path& file) {
+    const std::string text = read_file(file);
+    std::size_t third_line = 0;  // "ASCII" or "BINARY"
+    for (int l = 0; l < 2 && third_line != std::string::npos; ++l) {
+        third_line = text.find('\n', third_line);
+        if (third_line != std::string::npos) ++third_line;
+    }
+    const bool binary = third_line != std::string::npos && text.compare(third_line, 6, "BINARY") == 0;
+    const std::size_t at = text.find("\nCELLS ");
+    if (at == std::string::npos) return;
+    const std::size_t eol = text.find('\n', at + 1);
+    if (eol == std::string::npos) fail(file, "truncated after CELLS");
+    const std::string_view header = std::string_view(text).substr(at + 7, eol - at - 7);
+    std::int64_t cells = -1;
+    std::int64_t size = -1;
+    {
+        const char* p = header.data();
+        const char* end = header.data() + header.size();
+        while (p < end && *p == ' ') ++p;
+        p = std::from_chars(p, end, cells).ptr;
+        while (p < end && *p == ' ') ++p;
+        std::from_chars(p, end, size);
+    }
+    if (cells < 0 || size < 0) fail(file, "malformed CELLS line");
+    std::size_t pos = eol + 1;
+    if (text.compare(pos, 7, "OFFSETS") == 0) return;
+    const auto bad = [&](std::int64_t cell) {
+        fail(file, "cell " + std::to_string(cell) + ": the CELLS list (" + std::to_string(cells) + " cells, " +
+                       std::to_string(size) + " values) is inconsistent: truncated or corrupt file");
+    };
+    std::int64_t used = 0;
+    for (std::int64_t c = 0; c < cells; ++c) {
+        std::int64_t k = 0;
+        if (binary) {
+            if (pos + 4 > text.size()) bad(c);
+            const auto* b = reinterpret_cast<const unsigned char*>(text.data() + pos);
+            k = static_cast<std::int32_t>(std::uint32_t(b[0]) << 24 | std::uint32_t(b[1]) << 16 |
+                                          std::uint32_t(b[2]) << 8 | std::uint32_t(b[3]));
+            if (k < 0 || static_cast<std::uint64_t>(k) > (text.size() - pos) / 4) bad(c);
+            pos += 4 * static_cast<std::size_t>(k + 1);
+        } else {
+            for (std::int64_t j = 0; j <= k; ++j) {
+                while (pos < text.size() && std::isspace(static_cast<unsigned char>(text[pos]))) ++pos;
+                std::int64_t value = 0;
+                const auto [ptr, ec] = std::from_chars(text.data() + pos, text.data() + text.size(), value);
+                if (ec != std::errc()) bad(c);
+                pos = static_cast<std::size_t>(ptr - text.data());
+                if (j == 0) {
+                    if (value < 0) bad(c);
+                    k = value;
+                }
+            }
+        }
+        used += 1 + k;
+        if (used > size) bad(c);
+    }
+    if (used != size) bad(cells - 1);
+}
+
 /// reader->Update(), with VTK's errors and a failed allocation turned into stab::Error.
 void update(vtkAlgorithm* reader, const VtkMessageCapture& capture, const std::filesystem::path& file) {
     try {
@@ -202,6 +282,7 @@ TetMesh read_vtk_legacy(const std::filesystem::path& file) {
         fail(file, "not a legacy VTK UNSTRUCTURED_GRID file (.vtk)" +
                        (capture.has_error() ? ": " + capture.first_error() : std::string()));
     check_legacy_counts(file);
+    check_legacy_cells(file);
     reader->ReadAllScalarsOn();
     reader->ReadAllFieldsOn();
     update(reader, capture, file);
