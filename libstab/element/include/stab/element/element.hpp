@@ -53,7 +53,9 @@ struct Geometry {
 };
 
 /// All measures of a tet, computed so that cancellation in near-degenerate tets stays bounded
-/// (face normals from cross products of edges leaving one corner, dihedrals via atan2).
+/// (face normals from cross products of edges leaving one corner, dihedrals via atan2 of
+/// |n1×n2| and n1·n2, heights |6V| / |cross product of the opposite face's edges|). Never throws:
+/// a flat tet has zero heights, a collapsed face also a zero face area.
 Geometry measure(const Corners& x);
 
 // ---------------------------------------------------------------------------------------------
@@ -64,21 +66,24 @@ Geometry measure(const Corners& x);
 Eigen::Matrix<double, 6, 6> elasticity_matrix(const Material& material);
 
 /// Gradients of the four linear shape functions (4 × 3, row i = ∇N_i, 1/m) of the tet at rest.
-/// Sum of the rows is zero.
+/// Sum of the rows is zero. Throws stab::Error for a tet of zero volume.
 Eigen::Matrix<double, 4, 3> shape_gradients(const Corners& x);
 
 /// Element stiffness Ke = Ve Beᵀ D Be (12 × 12, N/m), symmetric positive semi-definite with
-/// exactly six zero eigenvalues for a non-degenerate tet.
+/// exactly six zero eigenvalues for a non-degenerate tet; Ve = |signed volume|, so an inverted
+/// rest tet gets the stiffness of its mirror image. Exactly symmetric. Throws stab::Error for a
+/// tet of zero volume.
 Mat12 stiffness(const Corners& x, const Material& material);
 
-/// Lumped mass of one corner: ρ Ve / 4 (kg).
+/// Lumped mass of one corner: ρ Ve / 4 (kg). Pass |Ve| (Geometry::volume is signed).
 inline double corner_mass(double volume, double density) { return 0.25 * density * volume; }
 
 /// Largest eigenvalue of a symmetric 12 × 12 matrix: Eigen's SelfAdjointEigenSolver, eigenvalues
 /// only (Householder tridiagonalisation and implicit QR). A dense solver, not Spectra: at n = 12
-/// a Lanczos/Krylov method needs about n matrix-vector products plus restarts to converge, so
-/// it does the same O(n³) work with more overhead and gives no accuracy guarantee. A few µs per
-/// call; for a Ke prefer `stiffness_lambda_max`, which is exact and several times faster.
+/// a Lanczos method needs on the order of n dense products (n² each) plus re-orthogonalisation
+/// and restarts, about the work of the dense solve with more overhead and a convergence
+/// tolerance instead of a backward-stable result. ~4 µs per call; for a Ke prefer
+/// `stiffness_lambda_max`, which is exact and about 6× faster (docs/shape-classes.md, Cost).
 double lambda_max(const Mat12& k);
 
 /// λmax(Ke) of `stiffness(x, material)` without forming or decomposing the 12 × 12 matrix (N/m),
