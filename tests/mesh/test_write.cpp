@@ -311,6 +311,9 @@ TEST(PvdSeries, WrongLengthsAreErrors) {
     EXPECT_EQ(series.frame_count(), 1u);
     const std::vector<std::int32_t> bad_tets = {0, 1, 2, 9};
     EXPECT_THROW(mesh::PvdSeriesWriter(dir.path(), "t", bad_tets, 8), Error);
+    write_text(dir / "a_file", "x");
+    EXPECT_THROW(mesh::PvdSeriesWriter(dir / "a_file" / "sub", "t", model), Error);
+    EXPECT_THROW(mesh::PvdSeriesWriter(dir.path(), "a/b", model), Error);
 }
 
 TEST(PvdSeries, DestructorWritesTheCollection) {

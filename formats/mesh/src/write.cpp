@@ -290,7 +290,9 @@ PvdSeriesWriter::PvdSeriesWriter(const fs::path& dir, std::string basename,
     if (node_count == 0) fail(pvd, "a series needs at least one node");
     std::error_code ec;
     fs::create_directories(dir, ec);
-    if (!fs::is_directory(dir)) fail(pvd, "cannot create directory " + dir.string() + ": " + ec.message());
+    std::error_code is_dir_ec;
+    if (!fs::is_directory(dir, is_dir_ec))
+        fail(pvd, "cannot create directory " + dir.string() + ": " + (ec ? ec : is_dir_ec).message());
 
     detail::VtkMessageCapture capture;
     s.grid = vtkSmartPointer<vtkUnstructuredGrid>::New();
