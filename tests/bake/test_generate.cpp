@@ -46,7 +46,8 @@ TEST(Generate, BoxCountsAndBounds) {
 TEST(Generate, WedgeStackHasSixEnclosedWedgesOfTheRequestedRatio) {
     const double ratio = 19.0;
     const auto m = bake::wedge_stack(ratio, 1.0);
-    ASSERT_EQ(m.tets.size(), 42u);
+    ASSERT_EQ(m.tets.size(), 30u);
+    EXPECT_EQ(m.points.size(), 22u);
     auto copy = m;
     EXPECT_NO_THROW(bake::validate(copy));
     // Faces shared by two tets are interior; every face of the wedges must be interior.

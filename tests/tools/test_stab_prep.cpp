@@ -144,7 +144,7 @@ TEST_F(StabPrep, TextSummaryNamesTheStepAndTheGain) {
     ASSERT_EQ(run("wedges '" + mesh.string() + "'", STAB_MESH_EXE).status, 0);
     const auto r = run("--dt 7e-4 --density 0.05 '" + mesh.string() + "'");
     ASSERT_EQ(r.status, 0) << r.err;
-    EXPECT_NE(r.out.find("42 tets, 16 nodes"), std::string::npos) << r.out;
+    EXPECT_NE(r.out.find("30 tets, 22 nodes"), std::string::npos) << r.out;
     EXPECT_NE(r.out.find("dt            0.0007 s"), std::string::npos) << r.out;
     EXPECT_NE(r.out.find("gain"), std::string::npos) << r.out;
     EXPECT_NE(r.out.find("wedge"), std::string::npos) << r.out;

@@ -69,22 +69,38 @@ TetMesh wedge_stack(double edge_ratio, double edge) {
     const double pi = std::numbers::pi;
     m.points.push_back({0, 0, -0.5 * h});  // 0: bottom of the short edge
     m.points.push_back({0, 0, 0.5 * h});   // 1: top of the short edge
-    for (int i = 0; i < 6; ++i)            // 2..7: inner ring, side `edge`
+    for (int i = 0; i < 6; ++i)            // 2..7: the ring, side `edge`
         m.points.push_back({edge * std::cos(i * pi / 3), edge * std::sin(i * pi / 3), 0});
-    const double r_out = std::sqrt(3.0) * edge;  // ring edge + outer point form equilateral triangles
-    for (int i = 0; i < 6; ++i)                  // 8..13: outer ring
-        m.points.push_back({r_out * std::cos((i + 0.5) * pi / 3), r_out * std::sin((i + 0.5) * pi / 3), 0});
-    m.points.push_back({0, 0, edge});   // 14: top apex
-    m.points.push_back({0, 0, -edge});  // 15: bottom apex
+    m.points.push_back({0, 0, edge});   // 8: top apex
+    m.points.push_back({0, 0, -edge});  // 9: bottom apex
+    // 10..15 and 16..21: one point over each outer face of the bipyramid, at the height that
+    // makes the tet on that face close to regular (the face has sides edge, √2 edge, √2 edge).
+    for (int apex : {8, 9}) {
+        for (int i = 0; i < 6; ++i) {
+            const auto& p = m.points[static_cast<std::size_t>(2 + i)];
+            const auto& q = m.points[static_cast<std::size_t>(2 + (i + 1) % 6)];
+            const auto& a = m.points[static_cast<std::size_t>(apex)];
+            double c[3], u[3], v[3];
+            for (int k = 0; k < 3; ++k) {
+                c[k] = (p[k] + q[k] + a[k]) / 3;
+                u[k] = q[k] - p[k];
+                v[k] = a[k] - p[k];
+            }
+            double n[3] = {u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]};
+            const double len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+            const double outward = (n[0] * c[0] + n[1] * c[1]) >= 0 ? 1.0 : -1.0;  // away from the axis
+            const double height = 0.9 * edge;
+            m.points.push_back({c[0] + outward * height * n[0] / len, c[1] + outward * height * n[1] / len,
+                                c[2] + outward * height * n[2] / len});
+        }
+    }
     for (int i = 0; i < 6; ++i) {
-        const std::int32_t p = 2 + i, pn = 2 + (i + 1) % 6, q = 8 + i, qn = 8 + (i + 1) % 6;
+        const std::int32_t p = 2 + i, pn = 2 + (i + 1) % 6;
         add_oriented(m, {0, 1, p, pn});  // the wedge: short edge 0-1
-        add_oriented(m, {1, p, pn, 14});
-        add_oriented(m, {0, p, pn, 15});
-        add_oriented(m, {p, pn, q, 14});
-        add_oriented(m, {p, pn, q, 15});
-        add_oriented(m, {pn, q, qn, 14});
-        add_oriented(m, {pn, q, qn, 15});
+        add_oriented(m, {1, p, pn, 8});
+        add_oriented(m, {0, p, pn, 9});
+        add_oriented(m, {p, pn, 8, 10 + i});
+        add_oriented(m, {p, pn, 9, 16 + i});
     }
     return m;
 }

@@ -16,10 +16,11 @@ TetMesh box_mesh(int nx, int ny, int nz, double cell);
 
 /// The stack of wedges of the paper's section 6.1: six wedge tets around one short vertical
 /// edge (length `edge / edge_ratio`, centred at the origin), their five other edges about
-/// `edge` long, encompassed on every side by 36 well-shaped tets (a top and a bottom apex at
-/// height ±edge, and an outer ring), so that every face of a wedge is shared. 42 tets, 16 nodes.
-/// Node 0 and 1 are the short edge's ends (bottom, top), 2..7 the inner ring, 8..13 the outer
-/// ring, 14 the top apex, 15 the bottom apex.
+/// `edge` long, encompassed on every side by 24 well-shaped tets: a hexagonal bipyramid (apexes
+/// at height ±edge) covers the wedges' faces, and one near-regular tet stands on each of the
+/// bipyramid's twelve outer faces. Every face of a wedge is shared. 30 tets, 22 nodes.
+/// Nodes 0 and 1 are the short edge's ends (bottom, top), 2..7 the ring, 8 and 9 the top and
+/// bottom apex, 10..21 the outer points.
 TetMesh wedge_stack(double edge_ratio = 19.0, double edge = 1.0);
 
 }  // namespace stab::bake
