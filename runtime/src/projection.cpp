@@ -242,6 +242,7 @@ double FastProjection::evaluate(std::span<const double> x, bool gradients) const
 
 ProjectionReport FastProjection::project(std::span<double> x) noexcept {
     ProjectionReport rep;
+    if (m_chord_skip > 0) --m_chord_skip;
     const std::size_t m = m_kind.size();
     double* ax = m_dense ? m_values.data() : static_cast<double*>(m_cholmod->a->x);
     const std::size_t nnz = m_slot.empty() ? 0 : static_cast<std::size_t>(m_slot.back()) + 1;
@@ -258,6 +259,11 @@ ProjectionReport FastProjection::project(std::span<double> x) noexcept {
                 for (std::size_t a = 0; a < 3; ++a) x[3 * static_cast<std::size_t>(nodes[i]) + a] = m_saved[3 * i + a];
             worst = evaluate(x, true);
             m_factored = false;
+            // Back off: skip reuse for 2, 4, ... 64 projections while it keeps failing.
+            m_chord_failures = std::min(m_chord_failures + 1, 6);
+            m_chord_skip = 1 << m_chord_failures;
+        } else if (chord) {
+            m_chord_failures = 0;
         }
         chord = false;
         rep.max_violation = worst;
@@ -274,7 +280,7 @@ ProjectionReport FastProjection::project(std::span<double> x) noexcept {
         }
         // Reuse the factor in hand (possibly from an earlier step: J M⁻¹ Jᵀ is invariant under
         // rigid motion and the constrained elements barely deform) and check the result.
-        if (m_factored && m_settings.reuse_factorization) {
+        if (m_factored && m_settings.reuse_factorization && m_chord_skip == 0) {
             chord = true;
             for (std::size_t i = 0; i < nodes.size(); ++i)
                 for (std::size_t a = 0; a < 3; ++a) m_saved[3 * i + a] = x[3 * static_cast<std::size_t>(nodes[i]) + a];

@@ -71,6 +71,8 @@ private:
     bool factorize(const double* values) noexcept;
     bool solve() noexcept;
     bool m_factored = false;
+    int m_chord_failures = 0;   // consecutive failed reuses
+    int m_chord_skip = 0;       // projections left before reuse is tried again
 
     struct Cholmod;
     struct Dense;

@@ -72,7 +72,7 @@ enum class Factorization : std::uint8_t {
 struct ProjectionSettings {
     double tolerance = 1e-4;       ///< stop when max |Ck| / scale_k < tolerance (scale: l0², h0², 6V0); typical 1e-3..1e-6
     int max_iterations = 10;       ///< cap on iterations (solves) per step; reaching it is reported in StepStats
-    double regularization = 1e-9;  ///< relative diagonal shift of J M⁻¹ Jᵀ: keeps redundant sets solvable
+    double regularization = 1e-6;  ///< relative diagonal shift of J M⁻¹ Jᵀ: keeps redundant sets solvable
     Factorization factorization = Factorization::automatic;  ///< see Factorization
     int dense_limit = 160;         ///< automatic: dense factorisation up to this many constraints
     /// Reuse the last factorisation (from this or an earlier step) while it reduces the violation
