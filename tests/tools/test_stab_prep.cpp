@@ -2,14 +2,13 @@
 // input never creates or changes an output file.
 #include <gtest/gtest.h>
 
-#include <sys/wait.h>
-
 #include <array>
 #include <cstdio>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "run_tool.hpp"
 #include "shared_data.hpp"
 #include "stab/cache/cache.hpp"
 #include "stab/config.hpp"
@@ -29,41 +28,16 @@ namespace fs = std::filesystem;
 
 namespace {
 
-struct Run {
-    int status = -1;
-    std::string out, err;
-};
-
-/// Runs a command with stdout and stderr captured (stdin closed, stderr to a file).
-Run run(const std::string& args, const std::string& exe = STAB_PREP_EXE) {
-    static int counter = 0;
-    const fs::path err_file = fs::temp_directory_path() / ("stab_test_tools_err_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
-    const std::string cmd = "'" + exe + "' " + args + " </dev/null 2>'" + err_file.string() + "'";
-    Run r;
-    FILE* p = ::popen(cmd.c_str(), "r");
-    if (!p) return r;
-    std::array<char, 4096> buf{};
-    std::size_t n;
-    while ((n = std::fread(buf.data(), 1, buf.size(), p)) > 0) r.out.append(buf.data(), n);
-    const int st = ::pclose(p);
-    r.status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-    std::ifstream e(err_file);
-    std::stringstream ss;
-    ss << e.rdbuf();
-    r.err = ss.str();
-    fs::remove(err_file);
-    return r;
+stab::test::ToolRun run(const std::string& args, const std::string& exe = STAB_PREP_EXE) {
+    return stab::test::run_tool(exe, args);
 }
 
-class StabPrep : public ::testing::Test {
+class StabPrep : public stab::test::TempDirTest {
 protected:
     void SetUp() override {
-        m_dir = fs::temp_directory_path() / ("stab_test_prep_" + std::to_string(::getpid()) + "_" +
-                                             ::testing::UnitTest::GetInstance()->current_test_info()->name());
-        fs::remove_all(m_dir);
-        fs::create_directories(m_dir);
+        TempDirTest::SetUp();
+        m_dir = dir();
     }
-    void TearDown() override { fs::remove_all(m_dir); }
     fs::path m_dir;
 
     fs::path write_file(const std::string& name, const std::string& text) {
