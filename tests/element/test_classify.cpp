@@ -41,7 +41,8 @@ TEST(Classify, InvariantUnderRotationScalingAndPermutation) {
         for (int trial = 0; trial < 20; ++trial) {
             const Corners y = random_similarity(c.x, rng);
             for (const auto& p : perms)
-                ASSERT_EQ(classify(measure(permuted(y, p)), 0.0), c.expect) << c.name << " trial " << trial;
+                ASSERT_EQ(classify(measure(permuted(y, p)), 0.0), c.expect)
+                    << c.name << " trial " << trial;
         }
     }
 }
@@ -96,7 +97,8 @@ TEST(ConstraintKind, PaperRule) {
     EXPECT_EQ(constraint_kind_for(ShapeClass::sliver, 1), ConstraintKind::whole_element);
     EXPECT_EQ(constraint_kind_for(ShapeClass::cap, 1), ConstraintKind::shortest_height);
     for (int c = 0; c < stab::shape_class_count; ++c)
-        EXPECT_EQ(constraint_kind_for(static_cast<ShapeClass>(c), 2), ConstraintKind::whole_element);
+        EXPECT_EQ(constraint_kind_for(static_cast<ShapeClass>(c), 2),
+                  ConstraintKind::whole_element);
 }
 
 TEST(LocalConstraints, PickTheShortDistances) {
@@ -119,7 +121,8 @@ TEST(LocalConstraints, PickTheShortDistances) {
         // Wedge: the short edge joins the original corners 2 and 3.
         {
             const Corners x = permuted(random_similarity(wedge(), rng), p);
-            const LocalConstraints lc = local_constraints(ConstraintKind::shortest_edge, measure(x));
+            const LocalConstraints lc =
+                local_constraints(ConstraintKind::shortest_edge, measure(x));
             ASSERT_EQ(lc.edge_count, 1);
             const int a = p[edge_nodes[lc.edges[0]][0]], b = p[edge_nodes[lc.edges[0]][1]];
             EXPECT_EQ(std::min(a, b), 2);
@@ -128,13 +131,15 @@ TEST(LocalConstraints, PickTheShortDistances) {
         // Cap: the apex is the original corner 3.
         {
             const Corners x = permuted(random_similarity(cap(), rng), p);
-            const LocalConstraints lc = local_constraints(ConstraintKind::shortest_height, measure(x));
+            const LocalConstraints lc =
+                local_constraints(ConstraintKind::shortest_height, measure(x));
             EXPECT_EQ(lc.edge_count, 0);
             ASSERT_GE(lc.apex, 0);
             EXPECT_EQ(p[lc.apex], 3);
         }
     }
-    const LocalConstraints all = local_constraints(ConstraintKind::whole_element, measure(sliver()));
+    const LocalConstraints all =
+        local_constraints(ConstraintKind::whole_element, measure(sliver()));
     EXPECT_EQ(all.edge_count, 6);
     for (int e = 0; e < 6; ++e) EXPECT_EQ(all.edges[e], e);
     EXPECT_EQ(local_constraints(ConstraintKind::none, measure(sliver())).edge_count, 0);
@@ -167,11 +172,13 @@ TEST(Classify, DegenerateInputsGetAClass) {
 TEST(Classify, DocumentedBoundaries) {
     // A cap whose apex sits near a base corner has a short edge: a wedge, not a cap.
     EXPECT_EQ(classify(measure(corners({Vec3(0, 0, 0), Vec3(1, 0, 0), Vec3(0.5, 0.87, 0),
-                                        Vec3(0.1, 0.06, 0.03)})), 0.0),
+                                        Vec3(0.1, 0.06, 0.03)})),
+                       0.0),
               ShapeClass::wedge);
     // Four corners near one line (a spike) are a spindle.
     EXPECT_EQ(classify(measure(corners({Vec3(0, 0, 0), Vec3(1, 0.02, 0), Vec3(2.0, 0, 0.03),
-                                        Vec3(2.1, 0.01, -0.02)})), 0.0),
+                                        Vec3(2.1, 0.01, -0.02)})),
+                       0.0),
               ShapeClass::spindle);
     // Moving the wedge's short edge towards the line of its opposite edge turns it into a spindle.
     const auto lifted = [](double y) {

@@ -38,7 +38,9 @@ TEST(Constraints, EdgeValueAndGradient) {
             Vec3 dx, dy;
             const double c = edge_constraint(p[0], p[1], l0, &dx, &dy);
             EXPECT_NEAR(c, (p[1] - p[0]).squaredNorm() - l0, 1e-14 * l0);
-            const auto f = [&](const std::array<Vec3, 4>& q) { return edge_constraint(q[0], q[1], l0, nullptr, nullptr); };
+            const auto f = [&](const std::array<Vec3, 4>& q) {
+                return edge_constraint(q[0], q[1], l0, nullptr, nullptr);
+            };
             const double h = 1e-5 * scale;
             EXPECT_LT((dx - central_difference(f, p, 0, h)).norm(), 1e-7 * dx.norm());
             EXPECT_LT((dy - central_difference(f, p, 1, h)).norm(), 1e-7 * dy.norm());
@@ -63,7 +65,8 @@ TEST(Constraints, HeightValueAndGradient) {
             double gn = 0;
             for (const auto& v : grad) gn = std::max(gn, v.norm());
             for (int i = 0; i < 4; ++i)
-                EXPECT_LT((grad[i] - central_difference(f, p, i, h)).norm(), 1e-6 * gn) << "corner " << i;
+                EXPECT_LT((grad[i] - central_difference(f, p, i, h)).norm(), 1e-6 * gn)
+                    << "corner " << i;
             // Translation invariance: the gradients sum to zero.
             EXPECT_LT((grad[0] + grad[1] + grad[2] + grad[3]).norm(), 1e-10 * gn);
         }
@@ -72,7 +75,8 @@ TEST(Constraints, HeightValueAndGradient) {
 
 TEST(Constraints, HeightOfCollapsedBaseIsZeroWithoutDirection) {
     std::array<Vec3, 4> grad;
-    const double c = height_constraint(Vec3(0, 0, 0), Vec3(1, 0, 0), Vec3(2, 0, 0), Vec3(0, 0, 1), 0.25, &grad);
+    const double c =
+        height_constraint(Vec3(0, 0, 0), Vec3(1, 0, 0), Vec3(2, 0, 0), Vec3(0, 0, 1), 0.25, &grad);
     EXPECT_EQ(c, -0.25);
     for (const auto& v : grad) EXPECT_EQ(v.norm(), 0.0);
 }
@@ -92,7 +96,8 @@ TEST(Constraints, VolumeValueAndGradient) {
             };
             const double h = 1e-5 * scale;
             for (int i = 0; i < 4; ++i)
-                EXPECT_LT((grad[i] - central_difference(f, p, i, h)).norm(), 1e-7 * grad[i].norm()) << i;
+                EXPECT_LT((grad[i] - central_difference(f, p, i, h)).norm(), 1e-7 * grad[i].norm())
+                    << i;
         }
     }
 }

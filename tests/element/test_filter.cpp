@@ -64,7 +64,8 @@ TEST(Filter, ClampsBadShapesAndKeepsTheRest) {
     std::mt19937 rng(23);
     for (const Corners& s : {needle(), wedge(), spindle(), sliver(), cap(), regular_tet()})
         for (double fraction : {0.9, 0.5, 0.1, 1e-3})
-            for (int trial = 0; trial < 3; ++trial) check_filter(random_similarity(s, rng), fraction);
+            for (int trial = 0; trial < 3; ++trial)
+                check_filter(random_similarity(s, rng), fraction);
 }
 
 TEST(Filter, LimitAboveSpectrumChangesNothing) {

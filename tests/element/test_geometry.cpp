@@ -18,7 +18,8 @@ Corners corner_tet() {
 /// Distance of p to the plane through a, b, c, in long double.
 double plane_distance(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c) {
     using V = Eigen::Matrix<long double, 3, 1>;
-    const V pa = (p - a).cast<long double>(), ba = (b - a).cast<long double>(), ca = (c - a).cast<long double>();
+    const V pa = (p - a).cast<long double>(), ba = (b - a).cast<long double>(),
+            ca = (c - a).cast<long double>();
     const V n = ba.cross(ca);
     return static_cast<double>(std::abs(n.dot(pa)) / n.norm());
 }
@@ -63,9 +64,11 @@ TEST(Geometry, HeightsAreVolumeOverFaceArea) {
         const Corners x = random_similarity(jittered_regular(rng, 0.4), rng);
         const Geometry g = measure(x);
         for (int i = 0; i < 4; ++i) {
-            EXPECT_NEAR(g.height[i] * g.face_area[i] / 3.0, std::abs(g.volume), 1e-12 * std::abs(g.volume));
+            EXPECT_NEAR(g.height[i] * g.face_area[i] / 3.0, std::abs(g.volume),
+                        1e-12 * std::abs(g.volume));
             const auto& f = face_corners[i];
-            EXPECT_NEAR(g.height[i], plane_distance(x.col(i), x.col(f[0]), x.col(f[1]), x.col(f[2])),
+            EXPECT_NEAR(g.height[i],
+                        plane_distance(x.col(i), x.col(f[0]), x.col(f[1]), x.col(f[2])),
                         1e-10 * g.height[i]);
         }
     }
@@ -82,7 +85,8 @@ TEST(Geometry, InvariantUnderSimilarity) {
             EXPECT_NEAR(g1.edge_length[e], s * g0.edge_length[e], 1e-12 * s);
             EXPECT_NEAR(g1.dihedral[e], g0.dihedral[e], 1e-10);
         }
-        for (int i = 0; i < 4; ++i) EXPECT_NEAR(g1.height[i], s * g0.height[i], 1e-10 * s * g0.height[i]);
+        for (int i = 0; i < 4; ++i)
+            EXPECT_NEAR(g1.height[i], s * g0.height[i], 1e-10 * s * g0.height[i]);
         EXPECT_NEAR(g1.edge_ratio, g0.edge_ratio, 1e-12);
     }
 }
@@ -92,23 +96,27 @@ TEST(Geometry, NearlyFlatSliverStaysAccurate) {
     // ones approach π, with no cancellation floor even at h = 1e-9 of the edge.
     for (double h : {1e-3, 1e-6, 1e-9}) {
         const auto sl = [](double lift) {
-            return corners({Vec3(1, 0, lift), Vec3(0, 1, -lift), Vec3(-1, 0, lift), Vec3(0, -1, -lift)});
+            return corners(
+                {Vec3(1, 0, lift), Vec3(0, 1, -lift), Vec3(-1, 0, lift), Vec3(0, -1, -lift)});
         };
         const Geometry g1 = measure(sl(h)), g2 = measure(sl(2 * h));
         EXPECT_GT(g1.min_dihedral, 0.0);
         EXPECT_NEAR(g2.min_dihedral / g1.min_dihedral, 2.0, 1e-5);
-        EXPECT_NEAR((std::numbers::pi - g2.max_dihedral) / (std::numbers::pi - g1.max_dihedral), 2.0, 1e-5);
+        EXPECT_NEAR((std::numbers::pi - g2.max_dihedral) / (std::numbers::pi - g1.max_dihedral),
+                    2.0, 1e-5);
         const Corners x = sl(h);
         for (int i = 0; i < 4; ++i) {
             const auto& f = face_corners[i];
-            EXPECT_NEAR(g1.height[i], plane_distance(x.col(i), x.col(f[0]), x.col(f[1]), x.col(f[2])),
+            EXPECT_NEAR(g1.height[i],
+                        plane_distance(x.col(i), x.col(f[0]), x.col(f[1]), x.col(f[2])),
                         1e-6 * g1.height[i]);
         }
     }
 }
 
 TEST(Geometry, FlatTetHasZeroHeightsAndStraightAngles) {
-    const Geometry g = measure(corners({Vec3(0, 0, 0), Vec3(1, 0, 0), Vec3(0, 1, 0), Vec3(0.3, 0.3, 0)}));
+    const Geometry g =
+        measure(corners({Vec3(0, 0, 0), Vec3(1, 0, 0), Vec3(0, 1, 0), Vec3(0.3, 0.3, 0)}));
     EXPECT_EQ(g.volume, 0.0);
     for (double h : g.height) EXPECT_EQ(h, 0.0);
     EXPECT_NEAR(g.max_dihedral, std::numbers::pi, 1e-12);

@@ -13,7 +13,9 @@ using stab::Material;
 
 namespace {
 
-Material material(double nu) { return Material{2.0e5, nu, 1100.0}; }
+Material material(double nu) {
+    return Material{2.0e5, nu, 1100.0};
+}
 
 /// Ve εᵀ D ε without D: twice the strain energy λ/2 tr(ε)² + μ ε:ε.
 double energy_twice(const Mat3& eps, double volume, const Material& m) {
@@ -78,7 +80,8 @@ TEST(Stiffness, EqualsVoigtProduct) {
                 b(4, 3 * i) = gz, b(4, 3 * i + 2) = gx;
                 b(5, 3 * i) = gy, b(5, 3 * i + 1) = gx;
             }
-            const Mat12 expect = std::abs(signed_volume(x)) * b.transpose() * elasticity_matrix(material(nu)) * b;
+            const Mat12 expect =
+                std::abs(signed_volume(x)) * b.transpose() * elasticity_matrix(material(nu)) * b;
             EXPECT_LT((stiffness(x, material(nu)) - expect).norm(), 1e-12 * expect.norm());
         }
     }
@@ -95,7 +98,8 @@ TEST(Stiffness, SymmetricPsdWithSixRigidModes) {
             const Vec12 ev = es.eigenvalues();
             const double top = ev(11);
             for (int i = 0; i < 6; ++i) EXPECT_LT(std::abs(ev(i)), 1e-10 * top) << "nu " << nu;
-            EXPECT_GT(ev(6), 1e-3 * top) << "nu " << nu;  // a jittered regular tet is well conditioned
+            EXPECT_GT(ev(6), 1e-3 * top)
+                << "nu " << nu;  // a jittered regular tet is well conditioned
         }
     }
 }
@@ -111,7 +115,8 @@ TEST(Stiffness, UniformStrainEnergy) {
             Mat3 w;  // infinitesimal rotation and a translation carry no energy
             const Vec3 om(u(rng), u(rng), u(rng)), t(u(rng), u(rng), u(rng));
             w << 0, -om.z(), om.y(), om.z(), 0, -om.x(), -om.y(), om.x(), 0;
-            // Rigid parts of the tet's own size, so that rounding of Ke·(rigid) stays below the check.
+            // Rigid parts of the tet's own size, so that rounding of Ke·(rigid) stays below the
+            // check.
             const Vec3 c = x.rowwise().mean();
             const double size = (x.col(1) - x.col(0)).norm();
             Vec12 disp;
@@ -168,7 +173,8 @@ TEST(Stiffness, RegularTetOmegaClosedForm) {
             const double mu = m.young_modulus / (2 * (1 + nu));
             const double shear = 16.0 * mu / (m.density * edge * edge) * me;
             int shear_count = 0;
-            for (int i = 6; i < 12; ++i) shear_count += std::abs(es.eigenvalues()(i) - shear) < 1e-9 * shear;
+            for (int i = 6; i < 12; ++i)
+                shear_count += std::abs(es.eigenvalues()(i) - shear) < 1e-9 * shear;
             EXPECT_EQ(shear_count, nu == 0.0 ? 6 : 5);
         }
     }
@@ -178,13 +184,15 @@ TEST(Stiffness, OmegaScalesAsEOverRhoASquared) {
     std::mt19937 rng(17);
     const Corners x = jittered_regular(rng, 0.3);
     const Material m = material(0.3);
-    const double base = omega2_bound(stiffness(x, m), corner_mass(std::abs(signed_volume(x)), m.density));
+    const double base =
+        omega2_bound(stiffness(x, m), corner_mass(std::abs(signed_volume(x)), m.density));
     for (double s : {1e-3, 0.5, 7.0, 1e3}) {
         Material m2 = m;
         m2.young_modulus *= 3.0;
         m2.density *= 0.25;
         const Corners y = s * x;
-        const double w2 = omega2_bound(stiffness(y, m2), corner_mass(std::abs(signed_volume(y)), m2.density));
+        const double w2 =
+            omega2_bound(stiffness(y, m2), corner_mass(std::abs(signed_volume(y)), m2.density));
         EXPECT_NEAR(w2, base * 12.0 / (s * s), 1e-10 * base * 12.0 / (s * s));
     }
 }

@@ -34,7 +34,8 @@ TEST(DISABLED_Timing, PerElement) {
     std::mt19937 rng(1);
     const std::size_t n = 10000;
     std::vector<Corners> xs;
-    for (std::size_t i = 0; i < n; ++i) xs.push_back(random_similarity(jittered_regular(rng, 0.3), rng));
+    for (std::size_t i = 0; i < n; ++i)
+        xs.push_back(random_similarity(jittered_regular(rng, 0.3), rng));
     const stab::Material m{1e5, 0.3, 1000};
     std::vector<Mat12> ks;
     std::vector<Geometry> gs;
@@ -42,13 +43,18 @@ TEST(DISABLED_Timing, PerElement) {
         ks.push_back(stiffness(x, m));
         gs.push_back(measure(x));
     }
-    const auto report = [](const char* what, double ns) { std::printf("  %-44s %9.1f ns\n", what, ns); };
+    const auto report = [](const char* what, double ns) {
+        std::printf("  %-44s %9.1f ns\n", what, ns);
+    };
     std::printf("per element, min of 7 passes over %zu random well-shaped tets:\n", n);
     report("measure", best_ns(n, [&](std::size_t i) { return measure(xs[i]).min_dihedral; }));
-    report("classify (Geometry given)", best_ns(n, [&](std::size_t i) { return double(classify(gs[i], 1.0)); }));
+    report("classify (Geometry given)",
+           best_ns(n, [&](std::size_t i) { return double(classify(gs[i], 1.0)); }));
     report("stiffness", best_ns(n, [&](std::size_t i) { return stiffness(xs[i], m)(0, 0); }));
-    report("lambda_max(Ke): dense 12x12, eigenvalues only", best_ns(n, [&](std::size_t i) { return lambda_max(ks[i]); }));
-    report("stiffness_lambda_max(x): S eigenbasis", best_ns(n, [&](std::size_t i) { return stiffness_lambda_max(xs[i], m); }));
+    report("lambda_max(Ke): dense 12x12, eigenvalues only",
+           best_ns(n, [&](std::size_t i) { return lambda_max(ks[i]); }));
+    report("stiffness_lambda_max(x): S eigenbasis",
+           best_ns(n, [&](std::size_t i) { return stiffness_lambda_max(xs[i], m); }));
     report("omega2_bound(stiffness(x), me): dense route", best_ns(n, [&](std::size_t i) {
                return omega2_bound(stiffness(xs[i], m), corner_mass(gs[i].volume, m.density));
            }));
@@ -62,7 +68,9 @@ TEST(DISABLED_Timing, PerElement) {
     Eigen::Quaterniond q = Eigen::Quaterniond::Identity();
     const Mat3 s = Vec3(1.2, 1.0, 0.85).asDiagonal();
     report("extract_rotation, warm, 0.01 rad per call", best_ns(n, [&](std::size_t i) {
-               extract_rotation(Eigen::AngleAxisd(0.01 * double(i), Vec3(0.6, 0.8, 0)).toRotationMatrix() * s, q);
+               extract_rotation(
+                   Eigen::AngleAxisd(0.01 * double(i), Vec3(0.6, 0.8, 0)).toRotationMatrix() * s,
+                   q);
                return q.w();
            }));
 }

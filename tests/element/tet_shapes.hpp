@@ -27,7 +27,8 @@ inline Corners regular_tet(double a = 1.0) {
 
 /// Needle: three corners within 0.05 of each other, the fourth at distance 1.
 inline Corners needle() {
-    return corners({Vec3(0, 0, 0), Vec3(0.05, 0, 0), Vec3(0.025, 0.043, 0), Vec3(0.02, 0.015, 1.0)});
+    return corners(
+        {Vec3(0, 0, 0), Vec3(0.05, 0, 0), Vec3(0.025, 0.043, 0), Vec3(0.02, 0.015, 1.0)});
 }
 
 /// Wedge: short edge (length 0.06) far from the line of its long opposite edge.

@@ -133,10 +133,12 @@ LocalConstraints local_constraints(ConstraintKind k, const Geometry& g) {
     switch (k) {
         case ConstraintKind::none:
         case ConstraintKind::volume:
-        case ConstraintKind::modal: break;  // no edge or height: volume uses the corners, modal the modes
+        case ConstraintKind::modal:
+            break;  // no edge or height: volume uses the corners, modal the modes
         case ConstraintKind::shortest_edge:
-            lc.edges[0] = static_cast<int>(
-                std::min_element(g.edge_length.begin(), g.edge_length.end()) - g.edge_length.begin());
+            lc.edges[0] =
+                static_cast<int>(std::min_element(g.edge_length.begin(), g.edge_length.end()) -
+                                 g.edge_length.begin());
             lc.edge_count = 1;
             break;
         case ConstraintKind::three_edges: {

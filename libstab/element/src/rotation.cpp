@@ -2,8 +2,8 @@
 /// rotations by repeated small rotations along the torque Σ ri × fi, warm-started from the last
 /// step's rotation. It needs no SVD or polar decomposition, so it never fails on a flat or
 /// inverted F. Two additions: a Newton step near the maximum (quadratic instead of linear
-/// convergence), and a final second-order check that escapes the saddle points a cold start can
-/// sit on.
+/// convergence), and a second-order check, before and after the ascent, that jumps off the
+/// saddle points a cold start can sit on.
 
 #include <cmath>
 #include <numbers>
@@ -17,16 +17,17 @@ namespace stab::element {
 namespace {
 
 /// Ascent iterations on f(R) = tr(Rᵀ F) from q, each taken from `budget`. With A = F Rᵀ the
-/// gradient of f along a world rotation exp([θ]) R is the torque τ = Σ ri × fi and the Hessian is −(tr A·I − sym A).
-/// Müller et al. step by θ = τ / |tr A| (the Hessian with sym A dropped): linear convergence, at
-/// a rate near max(si)/Σsi for stretches si. Where tr A·I − sym A is safely positive definite,
-/// i.e. near the maximum, the full Newton step θ = (tr A·I − sym A)⁻¹ τ is taken instead, which
-/// converges quadratically: a warm start needs one or two iterations.
+/// gradient of f along a world rotation exp([θ]) R is the torque τ = Σ ri × fi and the Hessian
+/// is −(tr A·I − sym A). Müller et al. step by θ = τ / |tr A| (the Hessian with sym A dropped):
+/// linear convergence, at a rate near max(si)/Σsi for stretches si. Where tr A·I − sym A is safely
+/// positive definite, i.e. near the maximum, the full Newton step θ = (tr A·I − sym A)⁻¹ τ is taken
+/// instead, which converges quadratically: a warm start needs one or two iterations.
 void ascent_iterations(const Mat3& f, Eigen::Quaterniond& q, int& budget, double scale) {
     while (budget > 0) {
         --budget;
         const Mat3 r = q.toRotationMatrix();
-        const Vec3 torque = r.col(0).cross(f.col(0)) + r.col(1).cross(f.col(1)) + r.col(2).cross(f.col(2));
+        const Vec3 torque =
+            r.col(0).cross(f.col(0)) + r.col(1).cross(f.col(1)) + r.col(2).cross(f.col(2));
         const Mat3 a = f * r.transpose();
         const double tr = a.trace();
         Vec3 omega = torque / (std::abs(tr) + 1e-9 * scale);
@@ -34,7 +35,9 @@ void ascent_iterations(const Mat3& f, Eigen::Quaterniond& q, int& budget, double
             Mat3 h = -0.5 * (a + a.transpose());
             h.diagonal().array() += tr;
             const Eigen::LLT<Mat3> llt(h);
-            if (llt.info() == Eigen::Success && llt.matrixLLT().diagonal().minCoeff() > 1e-4 * std::sqrt(tr)) {
+            const bool safe = llt.info() == Eigen::Success &&
+                              llt.matrixLLT().diagonal().minCoeff() > 1e-4 * std::sqrt(tr);
+            if (safe) {
                 const Vec3 newton = llt.solve(torque);
                 if (newton.norm() < 0.5) omega = newton;  // trust region: Newton only near the top
             }
@@ -66,8 +69,10 @@ bool is_maximum(const Mat3& s_raw, double scale) {
 
 void extract_rotation(const Mat3& f, Eigen::Quaterniond& q, int max_iterations) {
     const double qn = q.norm();
-    if (!(qn > 0) || !std::isfinite(qn)) q = Eigen::Quaterniond::Identity();
-    else q.coeffs() /= qn;
+    if (!(qn > 0) || !std::isfinite(qn))
+        q = Eigen::Quaterniond::Identity();
+    else
+        q.coeffs() /= qn;
     if (!f.allFinite()) return;  // nothing to extract; keep the last rotation
     const double scale = f.norm();
     if (!(scale > 0)) return;
@@ -83,7 +88,8 @@ void extract_rotation(const Mat3& f, Eigen::Quaterniond& q, int max_iterations) 
         const Mat3 s = r.transpose() * f;
         if (!is_maximum(s, scale)) {
             const Eigen::SelfAdjointEigenSolver<Mat3> es(0.5 * (s + s.transpose()));
-            q = q * Eigen::Quaterniond(Eigen::AngleAxisd(std::numbers::pi, es.eigenvectors().col(2)));
+            q = q *
+                Eigen::Quaterniond(Eigen::AngleAxisd(std::numbers::pi, es.eigenvectors().col(2)));
             q.normalize();
         } else if (pass > 0) {
             break;

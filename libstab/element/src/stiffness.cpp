@@ -52,7 +52,8 @@ Vec3 jacobi_eigenvalues(const Mat3& m) {
         // the diagonal entries are separated by gap > 2|off|: stop once either bound is at the
         // rounding level of the matrix (1e-16 of its norm).
         if (!(off > 1e-32 * diag)) break;
-        const double gap = std::min({std::abs(a00 - a11), std::abs(a00 - a22), std::abs(a11 - a22)});
+        const double gap =
+            std::min({std::abs(a00 - a11), std::abs(a00 - a22), std::abs(a11 - a22)});
         if (gap * gap > 4.0 * off && off < 1e-16 * gap * std::sqrt(diag)) break;
         jacobi_rotate(a00, a11, a01, a02, a12);  // (0,1); third index 2
         jacobi_rotate(a00, a22, a02, a01, a12);  // (0,2); third index 1
@@ -81,12 +82,12 @@ Eigen::Matrix<double, 4, 3> shape_gradients(const Corners& x) {
     const Vec3 c = x.col(3) - x.col(0);
     const Vec3 bc = b.cross(c), ca = c.cross(a), ab = a.cross(b);
     const double det = a.dot(bc);
-    if (!(std::abs(det) > 0) || !std::isfinite(det))
-    {
+    if (!(std::abs(det) > 0) || !std::isfinite(det)) {
         char msg[200];
         std::snprintf(msg, sizeof msg,
                       "element: degenerate tetrahedron (volume %.3g m³): shape gradients are "
-                      "undefined; remove or repair the element", det / 6.0);
+                      "undefined; remove or repair the element",
+                      det / 6.0);
         throw Error(msg);
     }
     Eigen::Matrix<double, 4, 3> g;
@@ -111,7 +112,8 @@ Mat12 stiffness(const Corners& x, const Material& material) {
             const Vec3 gj = g.row(j).transpose();
             Mat3 b = (v * l) * (gi * gj.transpose()) + (v * mu) * (gj * gi.transpose());
             b.diagonal().array() += v * mu * gi.dot(gj);
-            if (i == j) b = 0.5 * (b + b.transpose()).eval();  // rounding order differs across the diagonal
+            if (i == j)
+                b = 0.5 * (b + b.transpose()).eval();  // rounding order differs across the diagonal
             k.block<3, 3>(3 * i, 3 * j) = b;
             k.block<3, 3>(3 * j, 3 * i) = b.transpose();  // exactly symmetric
         }

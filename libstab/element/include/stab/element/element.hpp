@@ -162,7 +162,8 @@ LocalConstraints local_constraints(ConstraintKind k, const Geometry& g);
 double edge_constraint(const Vec3& x, const Vec3& y, double l0_squared, Vec3* dx, Vec3* dy);
 
 /// Height of apex w over face (x,y,z): C = ((y−x)×(z−x)·(w−x))² / |(y−x)×(z−x)|² − h0² (m²).
-/// Writes the four gradients (x, y, z, w order) when `grad` is non-null.
+/// Writes the four gradients (x, y, z, w order) when `grad` is non-null. A collapsed base
+/// (x, y, z collinear) has no height: C = −h0² and zero gradients.
 double height_constraint(const Vec3& x, const Vec3& y, const Vec3& z, const Vec3& w,
                          double h0_squared, std::array<Vec3, 4>* grad);
 
