@@ -108,6 +108,7 @@ struct Simulation::Impl {
     std::vector<std::int32_t> moving_path;
     std::vector<double> moving_base;
     std::vector<double> moving_target;
+    std::vector<double> moving_velocity;      // their velocity in the last step
     std::vector<std::int32_t> fixed_path_of;  // #nodes: index into moving_nodes, or -1
 
     Vec3d gravity{0, 0, 0};
@@ -245,8 +246,14 @@ std::string Simulation::Impl::setup_fixed() {
     fixed.assign(n, 0);
     fixed_path_of.assign(n, -1);
     const auto& rest = model.rest_positions;
-    for (std::size_t si = 0; si < scene.fixed.size(); ++si) {
-        const FixedSet& fs = scene.fixed[si];
+    std::vector<FixedSet> sets = scene.fixed;
+    if (sets.empty() && !model.fixed.empty()) {
+        FixedSet mask;
+        mask.selection = Selection::model_mask;
+        sets.push_back(mask);
+    }
+    for (std::size_t si = 0; si < sets.size(); ++si) {
+        const FixedSet& fs = sets[si];
         const bool moves = path_moves(fs.path);
         if (moves) paths.push_back(fs.path);
         auto take = [&](std::size_t i) {
@@ -590,9 +597,15 @@ StepStatus Simulation::Impl::do_step() {
         const auto i = 3 * static_cast<std::size_t>(l.node);
         power += std::abs(l.force[0] * v[i] + l.force[1] * v[i + 1] + l.force[2] * v[i + 2]);
     }
-    for (std::int32_t node : moving_nodes) {  // supports: reaction −f_int times their velocity
-        const auto i = 3 * static_cast<std::size_t>(node);
-        power += std::abs(f[i] * v[i] + f[i + 1] * v[i + 1] + f[i + 2] * v[i + 2]);
+    // Supports: their force times their velocity, this step's and the last one's (with
+    // symplectic Euler the force a support's move causes shows only at the next force pass).
+    moving_velocity.resize(3 * moving_nodes.size(), 0.0);
+    for (std::size_t k = 0; k < moving_nodes.size(); ++k) {
+        const auto i = 3 * static_cast<std::size_t>(moving_nodes[k]);
+        double* vp = &moving_velocity[3 * k];
+        power += std::abs(f[i] * v[i] + f[i + 1] * v[i + 1] + f[i + 2] * v[i + 2]) +
+                 std::abs(f[i] * vp[0] + f[i + 1] * vp[1] + f[i + 2] * vp[2]);
+        for (int a = 0; a < 3; ++a) vp[a] = v[i + static_cast<std::size_t>(a)];
     }
     work += dt * power;
     if (!energy_reference) {

@@ -287,7 +287,6 @@ TEST(Runtime, DampedCantileverSettlesToDirectLinearSolve) {
                 err = std::max(err, std::abs(sim.positions()[i] - b.model.rest_positions[i] - ustatic[free_index[i]]));
         if (err < 1e-3 * tip && sim.last_step().kinetic_energy < 1e-9) break;
     }
-    printf("cantilever: %lld steps, tip %g, err %g\n", (long long)steps, tip, err);
     EXPECT_LT(err, 0.01 * tip) << "after " << steps << " steps, static tip deflection " << tip << " m";
 }
 
@@ -515,6 +514,25 @@ TEST(Runtime, EachPhaseIsSkippedWhenNotNeeded) {
         EXPECT_EQ(sim.totals().projection_iterations, 0);
         EXPECT_EQ(sim.last_step().max_violation, 0.0);
     }
+}
+
+TEST(Runtime, FixedNodesFromTheModelMaskAndMovedByHand) {
+    Baked b = unfiltered(bake::cube_mesh(2, 0.2), soft);
+    cache::Model m = b.model;
+    m.fixed.assign(m.node_count(), 0);
+    m.fixed[0] = m.fixed[1] = 1;
+    Simulation sim = make(m);  // no fixed set in the scene: the model's mask applies
+    EXPECT_EQ(sim.fixed_mask()[0], 1);
+    EXPECT_EQ(sim.fixed_mask()[1], 1);
+    EXPECT_EQ(std::count(sim.fixed_mask().begin(), sim.fixed_mask().end(), 1), 2);
+    const std::int32_t node = 1;
+    const double target[3] = {m.rest_positions[3] + 0.01, m.rest_positions[4], m.rest_positions[5] - 0.002};
+    EXPECT_FALSE(sim.move_fixed_nodes(std::vector<std::int32_t>{2}, target)) << "node 2 is not fixed";
+    ASSERT_TRUE(sim.move_fixed_nodes(std::span<const std::int32_t>(&node, 1), target));
+    EXPECT_TRUE(sim.phases().prescribed_motion);
+    ASSERT_EQ(sim.advance(3), StepStatus::ok);
+    for (int a = 0; a < 3; ++a) EXPECT_DOUBLE_EQ(sim.positions()[3 + static_cast<std::size_t>(a)], target[a]);
+    for (int a = 0; a < 3; ++a) EXPECT_DOUBLE_EQ(sim.positions()[static_cast<std::size_t>(a)], m.rest_positions[static_cast<std::size_t>(a)]);
 }
 
 #if STAB_WITH_TBB

@@ -102,7 +102,7 @@ struct Scene {
     bool force_dt = false;
     double damping = 0;                   ///< α, 1/s: mass-proportional (viscous point) damping force −α m v; typical 0..10
     Vec3d gravity{0, 0, 0};               ///< m/s²; e.g. {0, 0, -9.81} with z up
-    std::vector<FixedSet> fixed;          ///< fixed node sets (a node in several sets follows the first)
+    std::vector<FixedSet> fixed;          ///< fixed node sets (a node in several sets follows the first); empty: the model's baked mask, if any
     std::vector<NodalLoad> loads;         ///< constant nodal forces
     Vec3d initial_velocity{0, 0, 0};      ///< m/s, every free node
     Vec3d initial_angular_velocity{0, 0, 0};  ///< rad/s about the centre of mass, added to initial_velocity
