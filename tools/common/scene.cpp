@@ -53,6 +53,10 @@ const Key keys[] = {
     {"output.dir", "output-dir", "output folder (default: next to the input)"},
     {"output.every", "output-every", "stab-run: a frame every N steps (default: 60 frames per simulated second)"},
     {"run.threads", "threads", "threads (default 0: all)"},
+    {"bench.sweep", "sweep", "stab-bench: multiples of the element-bound step for the method's sweep (default '1 2 5 10 20')"},
+    {"bench.repeats", "repeats", "stab-bench: timed runs per variant, median reported (default 3)"},
+    {"bench.samples", "samples", "stab-bench: common sample times over the duration (default 100)"},
+    {"bench.reference-fraction", "reference-fraction", "stab-bench: reference dt / global critical step (default 0.25)"},
 };
 
 [[noreturn]] void bad(const std::string& where, const std::string& key, const std::string& value, const std::string& why) {
@@ -103,6 +107,7 @@ std::optional<Scene> parse_command_line(Tool tool, int argc, const char* const* 
         "scene", po::value<std::string>(), "scene file (key = value, [sections]); command-line options win")(
         "json", "print the summary as one JSON object on stdout")("quiet,q", "print no summary")(
         "verbose,v", "print debug messages");
+    if (tool == Tool::bench) general.add_options()("quick", "1 repeat, a short duration and a small sweep (for CI)");
     po::options_description scene_cli("Scene (also as '[section] key = value' in a scene file)");
     po::options_description scene_file;
     for (const auto& k : keys) {
@@ -214,7 +219,10 @@ std::optional<Scene> parse_command_line(Tool tool, int argc, const char* const* 
             else bad(where, name, v, "expected symplectic-euler or stormer-verlet");
         } else if (name == "time.damping") s.damping = to_double(where, name, v);
         else if (name == "time.safety") s.safety = to_double(where, name, v);
-        else if (name == "time.duration") s.duration = to_double(where, name, v);
+        else if (name == "time.duration") {
+            s.duration = to_double(where, name, v);
+            s.duration_on_command_line = where == "command line";
+        }
         else if (name == "bake.auto-filtered-fraction") s.auto_filtered_fraction = to_double(where, name, v);
         else if (name == "bake.constraints") {
             if (v == "paper") s.constraints = true;
@@ -242,7 +250,23 @@ std::optional<Scene> parse_command_line(Tool tool, int argc, const char* const* 
             s.output_dir = (where != "command line" && p.is_relative()) ? base / p : p;
         } else if (name == "output.every") s.output_every = to_int(where, name, v);
         else if (name == "run.threads") s.threads = to_int(where, name, v);
+        else if (name == "bench.sweep") {
+            std::istringstream is(v);
+            std::string tok;
+            while (is >> tok) {
+                const double f = to_double(where, name, tok);
+                if (!(f > 0)) bad(where, name, v, "sweep factors must be positive");
+                s.bench_sweep.push_back(f);
+            }
+            if (s.bench_sweep.empty()) bad(where, name, v, "expected at least one factor");
+        } else if (name == "bench.repeats") s.bench_repeats = to_int(where, name, v);
+        else if (name == "bench.samples") s.bench_samples = to_int(where, name, v);
+        else if (name == "bench.reference-fraction") s.bench_reference_fraction = to_double(where, name, v);
     }
+    if (s.bench_repeats < 1) bad("scene", "bench.repeats", std::to_string(s.bench_repeats), "must be >= 1");
+    if (s.bench_samples < 2) bad("scene", "bench.samples", std::to_string(s.bench_samples), "must be >= 2");
+    if (!(s.bench_reference_fraction > 0 && s.bench_reference_fraction <= 0.5))
+        bad("scene", "bench.reference-fraction", std::to_string(s.bench_reference_fraction), "must be in (0, 0.5]");
     if (s.realtime_step_cost > 0 && s.dt == 0) s.dt = s.realtime_step_cost;
     if (s.realtime_step_cost < 0) bad("scene", "time.realtime-step-cost", std::to_string(s.realtime_step_cost), "must be >= 0");
     if (!(s.duration > 0)) bad("scene", "time.duration", std::to_string(s.duration), "must be positive");
@@ -257,6 +281,7 @@ std::optional<Scene> parse_command_line(Tool tool, int argc, const char* const* 
     s.json = cli.count("json") > 0;
     s.quiet = cli.count("quiet") > 0;
     s.verbose = cli.count("verbose") > 0;
+    s.bench_quick = cli.count("quick") > 0;
     if (s.mesh.empty() && !positional.empty() && tool == Tool::prep) s.mesh = positional;
     return s;
 }

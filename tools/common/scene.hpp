@@ -50,6 +50,12 @@ struct Scene {
     std::filesystem::path output_dir;               ///< [output] dir; empty: next to the input
     int output_every = 0;                           ///< [output] every: write a frame every N steps (0: 60 frames/s)
     int threads = 0;                                ///< [run] threads; 0: all
+    std::vector<double> bench_sweep;                ///< [bench] sweep: multiples of the element-bound step (stab-bench; empty: 1 2 5 10 20)
+    int bench_repeats = 3;                          ///< [bench] repeats: timed runs per variant, median reported (stab-bench)
+    int bench_samples = 100;                        ///< [bench] samples: common sample times over the duration (stab-bench)
+    double bench_reference_fraction = 0.25;         ///< [bench] reference-fraction: Δt_ref / global critical step (stab-bench)
+    bool bench_quick = false;                       ///< --quick only (stab-bench): 1 repeat, short duration, small sweep
+    bool duration_on_command_line = false;          ///< true when --duration was given (stab-bench --quick keeps it)
     bool json = false;                              ///< --json only
     bool quiet = false;                             ///< --quiet only
     bool verbose = false;                           ///< --verbose only

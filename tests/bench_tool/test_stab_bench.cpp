@@ -1,0 +1,90 @@
+// stab-bench end to end: a --quick run on the wedge sample writes the documented CSV, the
+// reference is stable and the unfiltered model at the method's Δt diverges.
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <map>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "../tools/run_tool.hpp"
+
+namespace {
+
+using stab::test::run_tool;
+
+std::vector<std::string> split_csv_line(const std::string& line) {
+    std::vector<std::string> f(1);
+    bool quoted = false;
+    for (std::size_t i = 0; i < line.size(); ++i) {
+        const char c = line[i];
+        if (quoted) {
+            if (c == '"' && i + 1 < line.size() && line[i + 1] == '"') f.back() += '"', ++i;
+            else if (c == '"') quoted = false;
+            else f.back() += c;
+        } else if (c == '"') quoted = true;
+        else if (c == ',') f.emplace_back();
+        else f.back() += c;
+    }
+    return f;
+}
+
+// The documented columns of bench.csv (docs/stab-bench.md), in order.
+const std::vector<std::string> documented = {
+    "variant", "kind", "sweep_factor", "dt_s", "dt_over_element_critical", "dt_over_global_critical",
+    "status", "detail", "steps", "trajectory_error", "final_error", "energy_drift", "max_violation",
+    "inverted_elements", "filtered_elements", "constraints", "projection_iterations_per_step",
+    "projection_not_converged_steps", "added_mass_percent", "seconds_per_step",
+    "seconds_per_simulated_second", "speedup_vs_unfiltered_global", "speedup_vs_unfiltered_element", "repeats"};
+
+class StabBench : public stab::test::TempDirTest {};
+
+TEST_F(StabBench, QuickRunOnTheWedgeSample) {
+    const std::string scene = std::string(STAB_SOURCE_DIR) + "/samples/wedges/wedges.scene";
+    const auto r = run_tool(STAB_BENCH_EXE, "'" + scene + "' --quick --duration 0.1 --samples 20 --threads 1 --output-dir '" +
+                                                dir().string() + "'");
+    ASSERT_EQ(r.status, 0) << r.err << r.out;
+    EXPECT_NE(r.out.find("Reference check"), std::string::npos) << r.out;
+
+    std::ifstream in(dir() / "bench.csv");
+    ASSERT_TRUE(in);
+    std::string line;
+    ASSERT_TRUE(std::getline(in, line));
+    EXPECT_EQ(split_csv_line(line), documented);
+    std::map<std::string, std::map<std::string, std::string>> rows;
+    while (std::getline(in, line)) {
+        const auto f = split_csv_line(line);
+        ASSERT_EQ(f.size(), documented.size()) << line;
+        for (std::size_t i = 0; i < f.size(); ++i) rows[f[0]][documented[i]] = f[i];
+    }
+    ASSERT_TRUE(rows.count("reference"));
+    EXPECT_EQ(rows["reference"]["status"], "ok");
+    EXPECT_EQ(rows["reference_half"]["status"], "ok");
+    EXPECT_LT(std::stod(rows["reference_half"]["trajectory_error"]), 1e-2);
+    ASSERT_TRUE(rows.count("unfiltered_method_dt"));
+    EXPECT_EQ(rows["unfiltered_method_dt"]["status"], "diverged");
+    EXPECT_EQ(rows["unfiltered_method_dt"]["trajectory_error"], "");
+    // The method itself is stable at its Δt and its constraints hold.
+    EXPECT_EQ(rows["method"]["status"], "ok");
+    EXPECT_GT(std::stoll(rows["method"]["constraints"]), 0);
+    EXPECT_FALSE(rows["method"]["trajectory_error"].empty());
+    EXPECT_EQ(rows["mass_scaling"]["status"], "ok");
+    EXPECT_GT(std::stod(rows["mass_scaling"]["added_mass_percent"]), 0.0);
+
+    for (const char* f : {"bench.md", "bench.svg"}) EXPECT_TRUE(std::filesystem::exists(dir() / f)) << f;
+    std::ifstream svg(dir() / "bench.svg");
+    std::stringstream ss;
+    ss << svg.rdbuf();
+    EXPECT_NE(ss.str().find("<svg"), std::string::npos);
+    EXPECT_NE(ss.str().find("</svg>"), std::string::npos);
+}
+
+TEST_F(StabBench, BadOptionsExitWithUsage) {
+    const std::string scene = std::string(STAB_SOURCE_DIR) + "/samples/wedges/wedges.scene";
+    EXPECT_EQ(run_tool(STAB_BENCH_EXE, "'" + scene + "' --repeats 0").status, 2);
+    EXPECT_EQ(run_tool(STAB_BENCH_EXE, "'" + scene + "' --sweep '2 -1'").status, 2);
+    EXPECT_EQ(run_tool(STAB_BENCH_EXE, "").status, 2);
+}
+
+}  // namespace

@@ -1,0 +1,295 @@
+#include "bench_core.hpp"
+
+#include <Eigen/Eigenvalues>
+#include <Eigen/SparseCore>
+#include <Spectra/SymEigsSolver.h>
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+
+#include "stab/core/error.hpp"
+#include "stab/element/element.hpp"
+#include "stab/runtime/scene.hpp"
+
+namespace stab::bench {
+
+void Trajectory::push(double t, std::span<const double> positions) {
+    if (nodes == 0 && x.empty()) nodes = positions.size() / 3;
+    if (positions.size() != 3 * nodes) throw Error("trajectory: a sample has the wrong size");
+    times.push_back(t);
+    x.insert(x.end(), positions.begin(), positions.end());
+}
+
+namespace {
+
+void check_sizes(const Trajectory& run, std::span<const double> rest, std::span<const double> mass) {
+    if (rest.size() != 3 * run.nodes || mass.size() != run.nodes)
+        throw Error("bench metrics: rest positions or masses do not match the trajectory's " +
+                    std::to_string(run.nodes) + " nodes");
+}
+
+void check_pair(const Trajectory& run, const Trajectory& ref) {
+    if (run.nodes != ref.nodes || run.size() != ref.size() || run.size() == 0)
+        throw Error("bench metrics: the run has " + std::to_string(run.size()) + " samples of " +
+                    std::to_string(run.nodes) + " nodes, the reference " + std::to_string(ref.size()) + " of " +
+                    std::to_string(ref.nodes));
+}
+
+/// Σi mi |a_i − b_i|² over one sample.
+double weighted_sq(std::span<const double> a, std::span<const double> b, std::span<const double> mass) {
+    double s = 0;
+    for (std::size_t i = 0; i < mass.size(); ++i) {
+        double d2 = 0;
+        for (std::size_t k = 0; k < 3; ++k) {
+            const double d = a[3 * i + k] - b[3 * i + k];
+            d2 += d * d;
+        }
+        s += mass[i] * d2;
+    }
+    return s;
+}
+
+double total(std::span<const double> mass) {
+    double m = 0;
+    for (double v : mass) m += v;
+    return m;
+}
+
+double ratio(double num, double den, const char* what) {
+    if (!(den > 0)) throw Error(std::string("bench metrics: the reference does not move from rest (") + what + ")");
+    return std::sqrt(num / den);
+}
+
+}  // namespace
+
+double rms_displacement(const Trajectory& run, std::span<const double> rest, std::span<const double> mass) {
+    check_sizes(run, rest, mass);
+    if (run.size() == 0) return 0;
+    double s = 0;
+    for (std::size_t k = 0; k < run.size(); ++k) s += weighted_sq(run.at(k), rest, mass);
+    return std::sqrt(s / (static_cast<double>(run.size()) * total(mass)));
+}
+
+double trajectory_error(const Trajectory& run, const Trajectory& ref, std::span<const double> rest,
+                        std::span<const double> mass) {
+    check_pair(run, ref);
+    check_sizes(ref, rest, mass);
+    double num = 0, den = 0;
+    for (std::size_t k = 0; k < ref.size(); ++k) {
+        num += weighted_sq(run.at(k), ref.at(k), mass);
+        den += weighted_sq(ref.at(k), rest, mass);
+    }
+    return ratio(num, den, "trajectory");
+}
+
+double final_error(const Trajectory& run, const Trajectory& ref, std::span<const double> rest,
+                   std::span<const double> mass) {
+    check_pair(run, ref);
+    check_sizes(ref, rest, mass);
+    const std::size_t k = ref.size() - 1;
+    return ratio(weighted_sq(run.at(k), ref.at(k), mass), weighted_sq(ref.at(k), rest, mass), "last sample");
+}
+
+double energy_drift(std::span<const double> kinetic, std::span<const double> elastic, std::span<const double> potential) {
+    const std::size_t n = kinetic.size();
+    if (elastic.size() != n || potential.size() != n) throw Error("energy_drift: the energy series differ in length");
+    if (n == 0) return 0;
+    const double e0 = kinetic[0] + elastic[0] + potential[0];
+    double drift = 0, scale = 0;
+    for (std::size_t k = 0; k < n; ++k) {
+        drift = std::max(drift, std::abs(kinetic[k] + elastic[k] + potential[k] - e0));
+        scale = std::max(scale, kinetic[k] + elastic[k]);
+    }
+    return scale > 0 ? drift / scale : 0.0;
+}
+
+void mark_inverted(std::span<const double> x, std::span<const std::int32_t> tets, std::vector<std::uint8_t>& flags) {
+    const std::size_t t = tets.size() / 4;
+    flags.resize(t, 0);
+    for (std::size_t e = 0; e < t; ++e) {
+        element::Corners c;
+        for (int j = 0; j < 4; ++j) {
+            const auto i = static_cast<std::size_t>(tets[4 * e + static_cast<std::size_t>(j)]);
+            c.col(j) = element::Vec3(x[3 * i], x[3 * i + 1], x[3 * i + 2]);
+        }
+        if (!(element::signed_volume(c) > 0)) flags[e] = 1;
+    }
+}
+
+std::size_t inverted_count(const Trajectory& run, std::span<const std::int32_t> tets) {
+    std::vector<std::uint8_t> flags(tets.size() / 4, 0);
+    for (std::size_t k = 0; k < run.size(); ++k) mark_inverted(run.at(k), tets, flags);
+    return static_cast<std::size_t>(std::count(flags.begin(), flags.end(), std::uint8_t{1}));
+}
+
+// ---------------------------------------------------------------------------------------------
+// Global λmax
+
+namespace {
+
+/// A = M^-1/2 K M^-1/2 over the free DOFs, assembled once.
+struct Operator {
+    Eigen::SparseMatrix<double> a;
+};
+
+element::Corners corners(const cache::Model& m, std::size_t e) {
+    element::Corners c;
+    for (int j = 0; j < 4; ++j) {
+        const auto i = static_cast<std::size_t>(m.tets[4 * e + static_cast<std::size_t>(j)]);
+        c.col(j) = element::Vec3(m.rest_positions[3 * i], m.rest_positions[3 * i + 1], m.rest_positions[3 * i + 2]);
+    }
+    return c;
+}
+
+Operator assemble(const cache::Model& m, std::span<const std::uint8_t> fixed) {
+    const std::size_t n = m.node_count();
+    if (!fixed.empty() && fixed.size() != n) throw Error("global_lambda_max: the fixed mask has the wrong size");
+    std::vector<std::int64_t> dof(n, -1);
+    std::int64_t free = 0;
+    for (std::size_t i = 0; i < n; ++i)
+        if (fixed.empty() || !fixed[i]) dof[i] = free++;
+    if (free == 0) throw Error("global_lambda_max: every node is fixed");
+    std::vector<double> inv_sqrt_m(n);
+    for (std::size_t i = 0; i < n; ++i) inv_sqrt_m[i] = 1.0 / std::sqrt(m.node_mass[i]);
+
+    std::vector<std::int64_t> slot(m.tet_count(), -1);
+    for (std::size_t s = 0; s < m.filtered.size(); ++s) slot[static_cast<std::size_t>(m.filtered[s])] = static_cast<std::int64_t>(s);
+
+    std::vector<Eigen::Triplet<double, std::int64_t>> triplets;
+    triplets.reserve(m.tet_count() * 144);
+    const Material& mat = m.info.material;
+    for (std::size_t e = 0; e < m.tet_count(); ++e) {
+        element::Mat12 k;
+        if (slot[e] >= 0)
+            k = Eigen::Map<const Eigen::Matrix<double, 12, 12, Eigen::RowMajor>>(
+                m.filtered_stiffness.data() + 144 * static_cast<std::size_t>(slot[e]));
+        else
+            k = element::stiffness(corners(m, e), mat);
+        for (int a = 0; a < 4; ++a) {
+            const auto na = static_cast<std::size_t>(m.tets[4 * e + static_cast<std::size_t>(a)]);
+            if (dof[na] < 0) continue;
+            for (int b = 0; b < 4; ++b) {
+                const auto nb = static_cast<std::size_t>(m.tets[4 * e + static_cast<std::size_t>(b)]);
+                if (dof[nb] < 0) continue;
+                const double s = inv_sqrt_m[na] * inv_sqrt_m[nb];
+                for (int i = 0; i < 3; ++i)
+                    for (int j = 0; j < 3; ++j)
+                        triplets.emplace_back(3 * dof[na] + i, 3 * dof[nb] + j, s * k(3 * a + i, 3 * b + j));
+            }
+        }
+    }
+    Operator op;
+    op.a.resize(3 * free, 3 * free);
+    op.a.setFromTriplets(triplets.begin(), triplets.end());
+    return op;
+}
+
+/// The matrix product Spectra calls (its OpType concept).
+class SparseProduct {
+public:
+    using Scalar = double;
+    explicit SparseProduct(const Eigen::SparseMatrix<double>& a) : m_a(a) {}
+    Eigen::Index rows() const { return m_a.rows(); }
+    Eigen::Index cols() const { return m_a.cols(); }
+    void perform_op(const double* in, double* out) const {
+        Eigen::Map<const Eigen::VectorXd> x(in, m_a.cols());
+        Eigen::Map<Eigen::VectorXd> y(out, m_a.rows());
+        y.noalias() = m_a * x;
+    }
+
+private:
+    const Eigen::SparseMatrix<double>& m_a;
+};
+
+}  // namespace
+
+LambdaMax global_lambda_max(const cache::Model& model, std::span<const std::uint8_t> fixed, const LanczosSettings& s) {
+    const Operator op = assemble(model, fixed);
+    LambdaMax r;
+    r.free_dofs = static_cast<std::size_t>(op.a.rows());
+    if (op.a.rows() < 3) {
+        r.lambda_max = global_lambda_max_dense(model, fixed);
+        return r;
+    }
+    SparseProduct prod(op.a);
+    const Eigen::Index ncv = std::min<Eigen::Index>(std::max(s.subspace, 3), op.a.rows());
+    Spectra::SymEigsSolver<SparseProduct> eigs(prod, 1, ncv);
+    eigs.init();
+    const Eigen::Index found = eigs.compute(Spectra::SortRule::LargestAlge, s.max_restarts, s.tolerance);
+    r.restarts = static_cast<int>(eigs.num_iterations());
+    r.converged = eigs.info() == Spectra::CompInfo::Successful;
+    if (found < 1 && !r.converged) {
+        // Spectra returns no value when it did not converge; its Ritz values are not exposed, so
+        // fall back to the dense solver where that is affordable.
+        if (op.a.rows() > 6000)
+            throw Error("global_lambda_max: Lanczos did not converge in " + std::to_string(s.max_restarts) +
+                        " restarts (raise LanczosSettings::max_restarts or subspace)");
+        r.lambda_max = global_lambda_max_dense(model, fixed);
+        return r;
+    }
+    r.lambda_max = eigs.eigenvalues()(0);
+    return r;
+}
+
+double global_lambda_max_dense(const cache::Model& model, std::span<const std::uint8_t> fixed) {
+    const Operator op = assemble(model, fixed);
+    const Eigen::MatrixXd a(op.a);
+    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(a, Eigen::EigenvaluesOnly);
+    if (es.info() != Eigen::Success) throw Error("global_lambda_max_dense: the eigensolver failed");
+    return es.eigenvalues().maxCoeff();
+}
+
+// ---------------------------------------------------------------------------------------------
+// Steps, mass scaling
+
+double stable_step(double omega2, Integrator integrator, double damping, double safety) {
+    if (!(omega2 > 0)) throw Error("stable_step: omega^2 must be positive");
+    const double omega = std::sqrt(omega2);
+    // g(Δt) = ω Δt − safety · c(α, Δt) grows with Δt (c falls with Δt); g(0) < 0.
+    auto g = [&](double dt) { return omega * dt - safety * runtime::stability_radius(integrator, damping, dt); };
+    double lo = 0, hi = 2.0 * safety / omega;
+    while (g(hi) < 0) hi *= 2;
+    for (int it = 0; it < 200 && hi - lo > 1e-15 * hi; ++it) {
+        const double mid = 0.5 * (lo + hi);
+        (g(mid) < 0 ? lo : hi) = mid;
+    }
+    return lo;
+}
+
+MassScaling scale_mass(cache::Model& m, double limit) {
+    if (!m.filtered.empty()) throw Error("scale_mass: the model has filtered elements; scale an unfiltered model");
+    if (!(limit > 0)) throw Error("scale_mass: the limit must be positive");
+    MassScaling r;
+    double before = 0;
+    for (double v : m.node_mass) before += v;
+    const double rho = m.info.material.density;
+    for (std::size_t e = 0; e < m.tet_count(); ++e) {
+        if (!(m.omega2[e] > limit)) continue;
+        const double me = element::corner_mass(std::abs(element::signed_volume(corners(m, e))), rho);
+        const double added = me * (m.omega2[e] / limit - 1.0);
+        for (int j = 0; j < 4; ++j) m.node_mass[static_cast<std::size_t>(m.tets[4 * e + static_cast<std::size_t>(j)])] += added;
+        m.omega2[e] = limit;
+        r.added_mass += 4 * added;
+        ++r.scaled_elements;
+    }
+    r.added_mass_percent = before > 0 ? 100.0 * r.added_mass / before : 0.0;
+    return r;
+}
+
+cache::Model unfiltered(const cache::Model& model) {
+    cache::Model m = model;
+    m.filtered.clear();
+    m.filtered_stiffness.clear();
+    std::fill(m.filtered_modes.begin(), m.filtered_modes.end(), std::uint8_t{0});
+    std::fill(m.constraint_kind.begin(), m.constraint_kind.end(), static_cast<std::uint8_t>(ConstraintKind::none));
+    m.edge_nodes.clear();
+    m.edge_rest.clear();
+    m.height_nodes.clear();
+    m.height_rest.clear();
+    m.volume_nodes.clear();
+    m.volume_rest.clear();
+    return m;
+}
+
+}  // namespace stab::bench

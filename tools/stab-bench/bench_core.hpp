@@ -1,0 +1,131 @@
+#pragma once
+/// The measuring half of stab-bench, kept apart from the tool so that tests can check it:
+/// the error metrics of DESIGN.md section 7 and the global Lanczos estimate of λmax(M⁻¹K).
+///
+/// Why a global estimate: the element bound max ω²e is rigorous but can be far above the true
+/// λmax(M⁻¹K) (a tiny sliver whose nodes carry the mass of big neighbours), so it says little
+/// about the step an unfiltered run can really take. The reference and the "unfiltered at its own
+/// largest stable Δt" variants need the true value: Spectra's Lanczos (SymEigsSolver) on the
+/// symmetric A = M^-1/2 K M^-1/2 over the free degrees of freedom, which has the spectrum of M⁻¹K.
+///
+/// Conventions: positions node by node (#nodes × 3, m); a trajectory is a sequence of samples,
+/// each #nodes × 3; masses are the model's lumped node masses (kg). Errors are dimensionless.
+
+#include <cstddef>
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "stab/cache/model.hpp"
+#include "stab/core/types.hpp"
+
+namespace stab::bench {
+
+// ---------------------------------------------------------------------------------------------
+// Trajectories and error metrics
+
+/// Positions of one run at the common sample times: `times.size()` samples of #nodes × 3.
+struct Trajectory {
+    std::size_t nodes = 0;       ///< node count
+    std::vector<double> times;   ///< s, ascending; times[0] = 0 (the rest state)
+    std::vector<double> x;       ///< samples × #nodes × 3, m
+
+    std::size_t size() const { return times.size(); }
+    /// Sample k: #nodes × 3 positions.
+    std::span<const double> at(std::size_t k) const { return {x.data() + 3 * nodes * k, 3 * nodes}; }
+    /// Append a sample (#nodes × 3 positions) at time t.
+    void push(double t, std::span<const double> positions);
+};
+
+/// Mass-weighted RMS displacement from rest over the samples, m:
+/// sqrt( Σk Σi mi |x_ik − X_i|² / (K Σi mi) ).
+double rms_displacement(const Trajectory& run, std::span<const double> rest, std::span<const double> mass);
+
+/// Trajectory error of `run` against `reference`, dimensionless (both with the same samples):
+/// sqrt( Σk Σi mi |x_ik − r_ik|² ) / sqrt( Σk Σi mi |r_ik − X_i|² ), the mass-weighted RMS of
+/// the nodal position difference over the samples relative to the reference's RMS displacement.
+/// A uniform offset ε on every node of every sample gives ε / rms_displacement(reference).
+/// Throws stab::Error when the sample counts or sizes differ or the reference never moves.
+double trajectory_error(const Trajectory& run, const Trajectory& reference, std::span<const double> rest,
+                        std::span<const double> mass);
+
+/// Final-state error: the same ratio at the last sample alone,
+/// sqrt( Σi mi |x_iN − r_iN|² ) / sqrt( Σi mi |r_iN − X_i|² ).
+double final_error(const Trajectory& run, const Trajectory& reference, std::span<const double> rest,
+                   std::span<const double> mass);
+
+/// Energy drift: max_k |E_k − E_0| / max_k (kinetic_k + elastic_k), E = kinetic + elastic +
+/// potential (J, per sample). The potential (−Σ f·x) depends on the origin; the drift does not,
+/// and it is measured against the energy that actually moves in the run. 0 when nothing moves.
+double energy_drift(std::span<const double> kinetic, std::span<const double> elastic,
+                    std::span<const double> potential);
+
+/// Elements with a non-positive signed volume in at least one sample (tets: #tets × 4).
+std::size_t inverted_count(const Trajectory& run, std::span<const std::int32_t> tets);
+
+/// Per element, 1 when its signed volume is ≤ 0 at `positions` (#nodes × 3); ORed into `flags`
+/// (#tets). The streaming form of inverted_count, for runs that do not keep their samples.
+void mark_inverted(std::span<const double> positions, std::span<const std::int32_t> tets,
+                   std::vector<std::uint8_t>& flags);
+
+// ---------------------------------------------------------------------------------------------
+// Global λmax(M⁻¹K)
+
+/// Lanczos settings (Spectra's SymEigsSolver, one wanted eigenvalue).
+struct LanczosSettings {
+    double tolerance = 1e-10;  ///< relative residual of the Ritz pair; 1e-10 gives λ to ~1e-12 or better
+    int subspace = 30;         ///< Krylov subspace size (Spectra's ncv); capped at the free DOF count
+    int max_restarts = 1000;   ///< Spectra's maxit
+};
+
+/// Result of a global estimate.
+struct LambdaMax {
+    double lambda_max = 0;      ///< 1/s², largest eigenvalue of M⁻¹K over the free DOFs
+    std::size_t free_dofs = 0;  ///< 3 × free nodes
+    int restarts = 0;           ///< Spectra's iterations (0 for the dense route)
+    bool converged = true;      ///< false: Spectra stopped at max_restarts (the value is its best)
+};
+
+/// λmax(M⁻¹K) of the linear (rest-frame) stiffness of `model` with its node masses: Ke from the
+/// rest positions and material for unfiltered elements, the stored K'e for filtered ones (so the
+/// estimate of a baked model is λmax(M⁻¹K')). Nodes with fixed[i] != 0 (#nodes, or empty: none)
+/// are removed. Spectra's Lanczos on M^-1/2 K M^-1/2; below 3 free DOFs the dense route.
+/// Throws stab::Error when there is no free node or Spectra fails outright.
+LambdaMax global_lambda_max(const cache::Model& model, std::span<const std::uint8_t> fixed,
+                            const LanczosSettings& settings = {});
+
+/// The same value from a dense eigensolver (Eigen's SelfAdjointEigenSolver): for tests and small
+/// meshes only (O(n³) in the free DOF count).
+double global_lambda_max_dense(const cache::Model& model, std::span<const std::uint8_t> fixed);
+
+// ---------------------------------------------------------------------------------------------
+// Steps
+
+/// Critical step of a mode of ω² (1/s²) for `integrator` with mass-proportional damping α
+/// (1/s): the Δt at which ω Δt = safety · c(α, Δt), found by bisection on the runtime's own
+/// stability_radius (s). With α = 0 it is safety · 2 / ω.
+double stable_step(double omega2, Integrator integrator, double damping, double safety = 1.0);
+
+// ---------------------------------------------------------------------------------------------
+// Mass scaling
+
+/// What mass scaling did to a model.
+struct MassScaling {
+    std::size_t scaled_elements = 0;  ///< elements whose corner mass was raised
+    double added_mass = 0;            ///< kg, total over the nodes
+    double added_mass_percent = 0;    ///< 100 · added / original total mass
+};
+
+/// Mass scaling to the limit ω²_limit (1/s²), the rule of docs/stab-bench.md: each element
+/// with ω²e > limit gets the corner mass me' = me · ω²e / limit, and every node receives the
+/// sum of its tets' added corner masses (me' − me). Then each element keeps its own corner
+/// share me' of its nodes' masses, so the element bound with the scaled masses, λmax(Ke)/me',
+/// is rigorous and ≤ limit for every element; `model.omega2` is set to it, so the runtime
+/// certifies the scaled model without force_dt. The model must be unfiltered; throws otherwise.
+MassScaling scale_mass(cache::Model& model, double omega2_limit);
+
+/// An unfiltered copy of a baked model: filtered elements, their stiffness and all constraints
+/// removed (the runtime then computes every element from its rest shape and the material).
+cache::Model unfiltered(const cache::Model& model);
+
+}  // namespace stab::bench

@@ -1,0 +1,474 @@
+// stab-bench: error against run time for the variants of a scene (DESIGN.md section 7).
+//
+//   stab-bench samples/wedges/wedges.scene                    # bench.csv, bench.md, bench.svg
+//   stab-bench samples/wedges/wedges.scene --quick --duration 0.2 --output-dir /tmp/b
+//
+// Every variant is a row of `variant_kinds` below: which steps it runs at and how its model and
+// runtime scene are built. The reference and every other run are sampled at common times and
+// compared with the metrics of bench_core.hpp. docs/stab-bench.md has the formulas and columns.
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <functional>
+#include <iostream>
+#include <map>
+#include <mutex>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "../common/prepare.hpp"
+#include "../common/run_scene.hpp"
+#include "../common/scene.hpp"
+#include "../common/terminal.hpp"
+#include "bench_core.hpp"
+#include "report.hpp"
+#include "stab/bake/bake.hpp"
+#include "stab/config.hpp"
+#include "stab/core/error.hpp"
+#include "stab/runtime/simulation.hpp"
+
+namespace fs = std::filesystem;
+using namespace stab;
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+// ---------------------------------------------------------------------------------------------
+// What every variant can use
+
+struct Context {
+    tools::Scene scene;
+    tools::Prepared prepared;        ///< the mesh and its bake at the requested Δt
+    cache::Model unfiltered_model;   ///< the same mesh with nothing filtered
+    runtime::Scene base_scene;       ///< the runtime scene of the tool's scene
+    std::vector<std::uint8_t> fixed; ///< the runtime's fixed mask
+    double omega2_element = 0;       ///< max ω²e (1/s²)
+    bench::LambdaMax global;         ///< λmax(M⁻¹K) of the unfiltered model
+    double dt_element_critical = 0;  ///< c / √max ω²e (s)
+    double dt_global_critical = 0;   ///< c / √λmax (s)
+    double dt_element_step = 0;      ///< the element-bound step with the safety factor (s)
+    double dt_global_step = 0;       ///< the global step with the safety factor (s)
+    double dt_reference = 0;         ///< s
+    double dt_requested = 0;         ///< s
+    std::vector<double> sweep;       ///< factors of dt_element_step
+    std::map<double, cache::Model> baked;  ///< bakes by Δt (with constraints)
+    tools::ProgressBar* bar = nullptr;
+
+    const cache::Model& baked_at(double dt) {
+        if (std::abs(dt - dt_requested) <= 1e-12 * dt_requested) return prepared.model;
+        auto it = baked.find(dt);
+        if (it != baked.end()) return it->second;
+        auto settings = tools::bake_settings(scene);
+        settings.dt = dt;
+        return baked.emplace(dt, bake::bake(prepared.mesh, settings)).first->second;
+    }
+};
+
+/// One Δt a variant kind runs at.
+struct StepChoice {
+    std::string suffix;   ///< appended to the kind's name ("" or "_x5")
+    double dt = 0;        ///< s
+    double factor = bench::not_available;  ///< of dt_element_step, for sweep entries
+};
+
+/// What a variant runs: a model and a runtime scene.
+struct Built {
+    cache::Model model;
+    runtime::Scene scene;
+    double added_mass_percent = bench::not_available;
+};
+
+/// A row of the variant table. To add a variant, add a row (and its two functions).
+struct VariantKind {
+    const char* name;
+    const char* description;
+    std::vector<StepChoice> (*steps)(const Context&);
+    Built (*build)(Context&, double dt);
+    bool timed_repeats;  ///< false: run once (the reference runs; their time is reported but not repeated)
+};
+
+runtime::Scene scene_at(const Context& c, double dt, bool force) {
+    runtime::Scene s = c.base_scene;
+    s.dt = dt;
+    s.force_dt = force;
+    return s;
+}
+
+std::vector<StepChoice> at_requested_and_sweep(const Context& c) {
+    std::vector<StepChoice> v{{"", c.dt_requested}};
+    for (double f : c.sweep) {
+        const double dt = f * c.dt_element_step;
+        if (std::abs(dt - c.dt_requested) <= 1e-9 * dt) {
+            v.front().factor = f;
+            continue;
+        }
+        char buf[32];
+        std::snprintf(buf, sizeof buf, "_x%g", f);
+        v.push_back({buf, dt, f});
+    }
+    return v;
+}
+
+Built unfiltered_forced(Context& c, double dt) { return {c.unfiltered_model, scene_at(c, dt, true)}; }
+Built unfiltered_certified(Context& c, double dt) { return {c.unfiltered_model, scene_at(c, dt, false)}; }
+
+Built method(Context& c, double dt) { return {c.baked_at(dt), scene_at(c, dt, false)}; }
+
+Built no_projection(Context& c, double dt) {
+    Built b{c.baked_at(dt), scene_at(c, dt, false)};
+    b.scene.filtered_treatment = runtime::FilteredTreatmentKind::none;
+    return b;
+}
+
+Built mass_scaling(Context& c, double dt) {
+    Built b{c.unfiltered_model, scene_at(c, dt, false)};
+    const double limit = std::pow(c.scene.safety * runtime::stability_radius(c.scene.integrator, c.scene.damping, dt) / dt, 2);
+    b.added_mass_percent = bench::scale_mass(b.model, limit).added_mass_percent;
+    return b;
+}
+
+const VariantKind variant_kinds[] = {
+    {"reference", "unfiltered at Δt_ref, well below every other step (the truth)",
+     [](const Context& c) { return std::vector<StepChoice>{{"", c.dt_reference}}; }, unfiltered_forced, false},
+    {"reference_half", "unfiltered at Δt_ref / 2: its error is the reference's convergence check",
+     [](const Context& c) { return std::vector<StepChoice>{{"", 0.5 * c.dt_reference}}; }, unfiltered_forced, false},
+    {"unfiltered_global", "unfiltered at its own largest stable Δt (global λmax, safety factor; forced)",
+     [](const Context& c) { return std::vector<StepChoice>{{"", c.dt_global_step}}; }, unfiltered_forced, true},
+    {"unfiltered_element", "unfiltered at the element-bound step (certified; what stab-prep allows)",
+     [](const Context& c) { return std::vector<StepChoice>{{"", c.dt_element_step, 1.0}}; }, unfiltered_certified, true},
+    {"unfiltered_method_dt", "unfiltered at the method's Δt (forced; expected to diverge)",
+     [](const Context& c) { return std::vector<StepChoice>{{"", c.dt_requested}}; }, unfiltered_forced, true},
+    {"method", "the paper: modal filter + class constraints by fast projection", at_requested_and_sweep, method, true},
+    {"no_projection", "the filter alone, no constraints (ablation)", at_requested_and_sweep, no_projection, true},
+    {"mass_scaling", "unfiltered, mass added to too-stiff elements until their bound fits Δt", at_requested_and_sweep,
+     mass_scaling, true},
+};
+
+// ---------------------------------------------------------------------------------------------
+// Running one variant
+
+struct RunOutput {
+    runtime::StepStatus status = runtime::StepStatus::ok;
+    std::string error;               ///< create() refused
+    long long steps = 0;
+    double stepping_seconds = 0;     ///< wall time inside step()/advance()
+    bench::Trajectory trajectory;
+    std::vector<double> kinetic, elastic, potential;
+    std::vector<std::uint8_t> inverted;
+    double max_violation = 0;
+    bool has_constraints = false;
+    long long projection_iterations = 0;
+    long long projection_not_converged = 0;
+};
+
+/// Runs `b` over `times` (ascending, times[0] = 0). With `record`, the positions at each
+/// sample time are interpolated linearly between the two steps around it, and energies,
+/// inversions and violations are read at the step that reaches it.
+RunOutput run_variant(const Built& b, const std::vector<double>& times, bool record, const std::function<void()>& tick) {
+    RunOutput o;
+    auto created = runtime::Simulation::create(b.model, b.scene);
+    if (!created) {
+        o.error = std::string(runtime::error_code_name(created.error().code)) + ": " + created.error().message;
+        return o;
+    }
+    runtime::Simulation sim = std::move(created).value();
+    const double dt = sim.dt();
+    const std::size_t t = sim.tet_count();
+    o.has_constraints = sim.constraint_count() > 0;
+    std::vector<double> violation(t), prev, sample(3 * sim.node_count());
+    auto observe = [&] {
+        const auto e = sim.energy();
+        o.kinetic.push_back(e.kinetic);
+        o.elastic.push_back(e.elastic);
+        o.potential.push_back(e.potential);
+        bench::mark_inverted(sim.positions(), sim.model().tets, o.inverted);
+        if (o.has_constraints && sim.element_violation(violation))
+            for (double v : violation) o.max_violation = std::max(o.max_violation, v);
+    };
+    auto timed = [&](auto&& f) {
+        const auto t0 = Clock::now();
+        o.status = f();
+        o.stepping_seconds += std::chrono::duration<double>(Clock::now() - t0).count();
+    };
+    if (record) {
+        o.trajectory.push(0, sim.positions());
+        observe();
+    }
+    long long done = 0;
+    for (std::size_t k = 1; k < times.size(); ++k) {
+        const long long target = static_cast<long long>(std::ceil(times[k] / dt - 1e-9));
+        if (target > done) {
+            if (target - 1 > done) timed([&] { return sim.advance(target - 1 - done); });
+            if (runtime::is_failure(o.status)) break;
+            if (record) prev.assign(sim.positions().begin(), sim.positions().end());
+            timed([&] { return sim.step(); });
+            done = target;
+            if (runtime::is_failure(o.status)) break;
+        }
+        if (record) {
+            const double w = (times[k] - static_cast<double>(done - 1) * dt) / dt;
+            const auto x = sim.positions();
+            for (std::size_t i = 0; i < x.size(); ++i) sample[i] = prev[i] + w * (x[i] - prev[i]);
+            o.trajectory.push(times[k], sample);
+            observe();
+        }
+        if (tick) tick();
+    }
+    o.steps = sim.totals().steps;
+    o.max_violation = std::max(o.max_violation, sim.totals().max_violation);
+    o.projection_iterations = sim.totals().projection_iterations;
+    o.projection_not_converged = sim.totals().projection_not_converged;
+    return o;
+}
+
+/// stderr as the other tools, without the runtime's warnings about forced steps and diverged
+/// runs (intended here, and reported in the table) unless --verbose.
+void install_log(bool verbose) {
+    set_log_sink([verbose](LogLevel level, std::string_view message) {
+        static std::mutex mutex;
+        if (!verbose && (level == LogLevel::debug || message.starts_with("stab::runtime:"))) return;
+        const char* tag = level == LogLevel::error ? "error: " : level == LogLevel::warning ? "warning: " : "";
+        std::lock_guard lock(mutex);
+        std::cerr << "stab-bench: " << tag << message << '\n';
+    });
+}
+
+double median(std::vector<double> v) {
+    if (v.empty()) return bench::not_available;
+    std::sort(v.begin(), v.end());
+    const std::size_t n = v.size();
+    return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+std::string fmt(const char* f, double v) {
+    char buf[64];
+    std::snprintf(buf, sizeof buf, f, v);
+    return buf;
+}
+
+// ---------------------------------------------------------------------------------------------
+
+int run(int argc, char** argv) {
+    std::string positional;
+    const auto parsed = tools::parse_command_line(tools::Tool::bench, argc, argv, positional);
+    if (!parsed) return tools::exit_ok;
+    Context c;
+    c.scene = *parsed;
+    tools::Scene& scene = c.scene;
+    install_log(scene.verbose);
+    if (!positional.empty()) throw tools::UsageError("stab-bench takes a scene file (.scene), not '" + positional + "'");
+    if (scene.scene_file.empty() && scene.mesh.empty())
+        throw tools::UsageError("no scene given: stab-bench scene-file [options] (see stab-bench --help)");
+    if (!(scene.dt > 0)) throw tools::UsageError("stab-bench needs the method's step: set [time] dt or --dt");
+    if (scene.bench_quick) {
+        scene.bench_repeats = 1;
+        if (!scene.duration_on_command_line) scene.duration = std::min(scene.duration, 0.25);
+        if (scene.bench_sweep.empty()) scene.bench_sweep = {2, 10};
+    }
+    if (scene.bench_sweep.empty()) scene.bench_sweep = {1, 2, 5, 10, 20};
+    const fs::path base = scene.scene_file.empty() ? scene.mesh : scene.scene_file;
+    const std::string object = base.stem().string();
+    const fs::path dir = scene.output_dir.empty() ? base.parent_path() / (object + "_bench") : scene.output_dir;
+
+    // The model at the requested step, its unfiltered twin, and the steps that follow from them.
+    {
+        tools::ProgressBar bar("baking");
+        c.prepared = tools::prepare(scene, bar.sink());
+    }
+    c.unfiltered_model = bench::unfiltered(c.prepared.model);
+    c.base_scene = tools::runtime_scene(scene);
+    c.dt_requested = scene.dt;
+    {
+        auto probe = runtime::Simulation::create(c.unfiltered_model, scene_at(c, c.dt_requested, true));
+        if (!probe) throw Error(std::string(runtime::error_code_name(probe.error().code)) + ": " + probe.error().message);
+        const auto mask = probe.value().fixed_mask();
+        c.fixed.assign(mask.begin(), mask.end());
+    }
+    for (double w : c.unfiltered_model.omega2) c.omega2_element = std::max(c.omega2_element, w);
+    c.global = bench::global_lambda_max(c.unfiltered_model, c.fixed);
+    if (!c.global.converged) log(LogLevel::warning, "the Lanczos estimate did not converge; its best value is used");
+    const auto integ = scene.integrator;
+    c.dt_element_critical = bench::stable_step(c.omega2_element, integ, scene.damping, 1.0);
+    c.dt_global_critical = bench::stable_step(c.global.lambda_max, integ, scene.damping, 1.0);
+    c.dt_element_step = bench::stable_step(c.omega2_element, integ, scene.damping, scene.safety);
+    c.dt_global_step = bench::stable_step(c.global.lambda_max, integ, scene.damping, scene.safety);
+    c.sweep = scene.bench_sweep;
+    // The reference is finer than the global critical step and than every other variant.
+    double smallest = std::min({c.dt_global_critical, c.dt_global_step, c.dt_element_step, c.dt_requested});
+    for (double f : c.sweep) smallest = std::min(smallest, f * c.dt_element_step);
+    c.dt_reference = scene.bench_reference_fraction * smallest;
+
+    // Common sample times.
+    std::vector<double> times(static_cast<std::size_t>(scene.bench_samples) + 1);
+    for (std::size_t k = 0; k < times.size(); ++k)
+        times[k] = scene.duration * static_cast<double>(k) / static_cast<double>(scene.bench_samples);
+
+    struct Planned {
+        const VariantKind* kind;
+        StepChoice step;
+    };
+    std::vector<Planned> plan;
+    for (const auto& k : variant_kinds)
+        for (const auto& s : k.steps(c)) plan.push_back({&k, s});
+    std::size_t total_ticks = 0, ticks = 0;
+    for (const auto& p : plan) total_ticks += (p.kind->timed_repeats ? scene.bench_repeats : 1) * (times.size() - 1);
+
+    std::vector<bench::Row> rows;
+    std::vector<RunOutput> outputs;
+    {
+        tools::ProgressBar bar("benchmarking", std::chrono::milliseconds(300));
+        auto tick = [&] { bar.update(++ticks, total_ticks); };
+        for (const auto& p : plan) {
+            bench::Row r;
+            r.variant = std::string(p.kind->name) + p.step.suffix;
+            r.kind = p.kind->name;
+            r.description = p.kind->description;
+            r.sweep_factor = p.step.factor;
+            r.dt = p.step.dt;
+            r.dt_over_element_critical = r.dt / c.dt_element_critical;
+            r.dt_over_global_critical = r.dt / c.dt_global_critical;
+            const std::size_t ticks_before = ticks;
+            Built b = p.kind->build(c, r.dt);
+            r.added_mass_percent = b.added_mass_percent;
+            r.filtered_elements = static_cast<long long>(b.model.filtered.size());
+            RunOutput first = run_variant(b, times, true, tick);
+            std::vector<double> per_step;
+            const int repeats = p.kind->timed_repeats ? scene.bench_repeats : 1;
+            const bool failed = !first.error.empty() || runtime::is_failure(first.status);
+            if (first.steps > 0) per_step.push_back(first.stepping_seconds / static_cast<double>(first.steps));
+            for (int i = 1; i < repeats && !failed; ++i) {
+                const RunOutput again = run_variant(b, times, false, tick);
+                if (again.steps > 0) per_step.push_back(again.stepping_seconds / static_cast<double>(again.steps));
+            }
+            ticks = ticks_before + static_cast<std::size_t>(repeats) * (times.size() - 1);
+            bar.update(ticks, total_ticks);
+            r.repeats = static_cast<int>(per_step.size());
+            r.seconds_per_step = median(per_step);
+            r.seconds_per_simulated_second = r.seconds_per_step / r.dt;
+            r.steps = first.steps;
+            r.constraints = static_cast<long long>(b.model.edge_rest.size() + b.model.height_rest.size() + b.model.volume_rest.size());
+            r.projection_iterations_per_step =
+                first.steps > 0 ? static_cast<double>(first.projection_iterations) / static_cast<double>(first.steps) : 0;
+            r.projection_not_converged_steps = first.projection_not_converged;
+            if (!first.error.empty()) {
+                r.status = "refused";
+                r.detail = first.error;
+            } else if (runtime::is_failure(first.status)) {
+                r.status = "diverged";
+                r.detail = std::string(runtime::step_status_name(first.status)) + " at t = " +
+                           fmt("%.4g", static_cast<double>(first.steps) * r.dt) + " s";
+            } else {
+                r.status = "ok";
+                r.detail = std::string(runtime::step_status_name(first.status));
+                r.energy_drift = bench::energy_drift(first.kinetic, first.elastic, first.potential);
+                r.inverted_elements = std::count(first.inverted.begin(), first.inverted.end(), std::uint8_t{1});
+                if (first.has_constraints) r.max_violation = first.max_violation;
+            }
+            rows.push_back(std::move(r));
+            outputs.push_back(std::move(first));
+        }
+        bar.done();
+    }
+
+    // Errors against the reference (rows[0]).
+    const auto& rest = c.unfiltered_model.rest_positions;
+    const auto& mass = c.unfiltered_model.node_mass;
+    if (rows[0].status != "ok")
+        throw Error("the reference run failed (" + rows[0].detail + "): lower --reference-fraction");
+    const bench::Trajectory& ref = outputs[0].trajectory;
+    for (std::size_t i = 1; i < rows.size(); ++i) {
+        if (rows[i].status != "ok") continue;
+        rows[i].trajectory_error = bench::trajectory_error(outputs[i].trajectory, ref, rest, mass);
+        rows[i].final_error = bench::final_error(outputs[i].trajectory, ref, rest, mass);
+    }
+    auto find = [&](const char* name) -> const bench::Row* {
+        for (const auto& r : rows)
+            if (r.variant == name && r.status == "ok") return &r;
+        return nullptr;
+    };
+    const bench::Row* ug = find("unfiltered_global");
+    const bench::Row* ue = find("unfiltered_element");
+    for (auto& r : rows) {
+        if (r.status != "ok") continue;
+        if (ug) r.speedup_vs_unfiltered_global = ug->seconds_per_simulated_second / r.seconds_per_simulated_second;
+        if (ue) r.speedup_vs_unfiltered_element = ue->seconds_per_simulated_second / r.seconds_per_simulated_second;
+    }
+
+    // The reference check: halving Δt_ref against the errors of the other variants. An error is
+    // resolved when it is at least ten times the change.
+    const bench::Row* half = find("reference_half");
+    std::ostringstream check;
+    bool converged = false;
+    if (half) {
+        std::size_t measured = 0, resolved = 0;
+        std::string unresolved;
+        for (const auto& r : rows) {
+            if (r.kind == "reference" || r.kind == "reference_half" || !std::isfinite(r.trajectory_error)) continue;
+            ++measured;
+            if (r.trajectory_error >= 10 * half->trajectory_error) ++resolved;
+            else unresolved += (unresolved.empty() ? "" : ", ") + r.variant + " " + fmt("%.3g", 100 * r.trajectory_error) + " %";
+        }
+        converged = resolved == measured;
+        check << "Reference check: halving Δt_ref changes the trajectory by " << fmt("%.3g", 100 * half->trajectory_error)
+              << " % and the final state by " << fmt("%.3g", 100 * half->final_error) << " % (for this first-order "
+              << "integrator about the reference's own error). " << resolved << " of " << measured
+              << " trajectory errors are at least 10 times larger";
+        if (converged) check << ": the reference resolves every error in the table.";
+        else check << "; not resolved (of the order of the reference's own error): " << unresolved
+                   << ". Lower --reference-fraction to resolve them.";
+    } else {
+        check << "Reference check: the run at Δt_ref / 2 failed; the reference is not checked.";
+    }
+
+    std::ostringstream header;
+    header << "# stab-bench: " << object << "\n\n"
+           << "Scene `" << base.string() << "`: " << c.prepared.summary.tets << " tets, " << c.prepared.summary.nodes
+           << " nodes (" << std::count(c.fixed.begin(), c.fixed.end(), std::uint8_t{1}) << " fixed), "
+           << fmt("%.4g", scene.duration) << " s simulated, " << scene.bench_samples << " samples, "
+           << "median of " << scene.bench_repeats << " timed runs, integrator " << tools::integrator_name(scene.integrator)
+           << ", damping " << fmt("%g", scene.damping) << " /s, safety " << fmt("%g", scene.safety) << ".\n\n"
+           << "Critical steps: element bound " << fmt("%.4g", c.dt_element_critical) << " s (max ω²e = "
+           << fmt("%.4g", c.omega2_element) << " /s²), global " << fmt("%.4g", c.dt_global_critical)
+           << " s (Lanczos λmax(M⁻¹K) = " << fmt("%.4g", c.global.lambda_max) << " /s² over " << c.global.free_dofs
+           << " free DOFs; the element bound is " << fmt("%.3g", c.omega2_element / c.global.lambda_max)
+           << " times the true value). Element-bound step with safety: " << fmt("%.4g", c.dt_element_step)
+           << " s; the sweep multiplies it. Δt_ref = " << fmt("%.4g", c.dt_reference)
+           << " s (reference-fraction × the smallest of the global critical step and every variant's Δt).\n\n"
+           << check.str() << "\n\n"
+           << "Errors are mass-weighted RMS position differences to the reference, relative to the reference's RMS "
+              "displacement from rest (docs/stab-bench.md).\n\n";
+
+    fs::create_directories(dir);
+    bench::write_csv(dir / "bench.csv", rows);
+    bench::write_markdown(dir / "bench.md", object, header.str(), rows);
+    bench::write_svg(dir / "bench.svg", "stab-bench: " + object + " (error against run time)", rows);
+
+    if (scene.json) {
+        std::cout << "{\"csv\": \"" << (dir / "bench.csv").string() << "\", \"reference_converged\": "
+                  << (converged ? "true" : "false") << "}\n";
+    } else if (!scene.quiet) {
+        std::printf("stab-bench %s: %s\n\n", STAB_VERSION, base.string().c_str());
+        std::cout << header.str() << bench::markdown_table(object, rows) << '\n';
+        std::printf("wrote %s, bench.md, bench.svg\n", (dir / "bench.csv").string().c_str());
+    }
+    return tools::exit_ok;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    try {
+        return run(argc, argv);
+    } catch (const tools::UsageError& e) {
+        std::cerr << "stab-bench: error: " << e.what() << '\n';
+        return tools::exit_usage;
+    } catch (const std::exception& e) {
+        std::cerr << "stab-bench: error: " << e.what() << '\n';
+        return tools::exit_failure;
+    }
+}

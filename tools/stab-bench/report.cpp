@@ -1,0 +1,261 @@
+#include "report.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <map>
+#include <sstream>
+
+#include "stab/core/error.hpp"
+
+namespace stab::bench {
+namespace {
+
+std::string num(double v, const char* fmt = "%.6g") {
+    if (!std::isfinite(v)) return {};
+    char buf[64];
+    std::snprintf(buf, sizeof buf, fmt, v);
+    return buf;
+}
+
+std::string csv_field(const std::string& s) {
+    if (s.find_first_of(",\"\n") == std::string::npos) return s;
+    std::string q = "\"";
+    for (char c : s) q += c == '"' ? std::string("\"\"") : std::string(1, c == '\n' ? ' ' : c);
+    return q + "\"";
+}
+
+std::ofstream open(const std::filesystem::path& file) {
+    std::ofstream out(file);
+    if (!out) throw Error(file.string() + ": cannot write (check the output folder's permissions)");
+    return out;
+}
+
+void close(std::ofstream& out, const std::filesystem::path& file) {
+    out.close();
+    if (!out) throw Error(file.string() + ": write failed (disk full?)");
+}
+
+/// "0.7 ms", "12 µs", "1.3 s".
+std::string seconds(double s) {
+    if (!std::isfinite(s)) return "–";
+    if (s >= 1) return num(s, "%.3g") + " s";
+    if (s >= 1e-3) return num(s * 1e3, "%.3g") + " ms";
+    return num(s * 1e6, "%.3g") + " µs";
+}
+
+std::string percent(double v) { return std::isfinite(v) ? num(100 * v, "%.3g") + " %" : "–"; }
+
+}  // namespace
+
+const std::vector<std::string>& csv_columns() {
+    static const std::vector<std::string> c = {
+        "variant", "kind", "sweep_factor", "dt_s", "dt_over_element_critical", "dt_over_global_critical",
+        "status", "detail", "steps", "trajectory_error", "final_error", "energy_drift", "max_violation",
+        "inverted_elements", "filtered_elements", "constraints", "projection_iterations_per_step",
+        "projection_not_converged_steps", "added_mass_percent", "seconds_per_step",
+        "seconds_per_simulated_second", "speedup_vs_unfiltered_global", "speedup_vs_unfiltered_element", "repeats"};
+    return c;
+}
+
+void write_csv(const std::filesystem::path& file, const std::vector<Row>& rows) {
+    auto out = open(file);
+    const auto& cols = csv_columns();
+    for (std::size_t i = 0; i < cols.size(); ++i) out << (i ? "," : "") << cols[i];
+    out << '\n';
+    for (const Row& r : rows) {
+        const std::vector<std::string> f = {
+            csv_field(r.variant), csv_field(r.kind), num(r.sweep_factor), num(r.dt, "%.9g"),
+            num(r.dt_over_element_critical), num(r.dt_over_global_critical), r.status, csv_field(r.detail),
+            std::to_string(r.steps), num(r.trajectory_error), num(r.final_error), num(r.energy_drift),
+            num(r.max_violation), std::to_string(r.inverted_elements), std::to_string(r.filtered_elements),
+            std::to_string(r.constraints), num(r.projection_iterations_per_step),
+            std::to_string(r.projection_not_converged_steps), num(r.added_mass_percent), num(r.seconds_per_step),
+            num(r.seconds_per_simulated_second), num(r.speedup_vs_unfiltered_global),
+            num(r.speedup_vs_unfiltered_element), std::to_string(r.repeats)};
+        for (std::size_t i = 0; i < f.size(); ++i) out << (i ? "," : "") << f[i];
+        out << '\n';
+    }
+    close(out, file);
+}
+
+std::string markdown_table(const std::string& object, const std::vector<Row>& rows) {
+    std::ostringstream os;
+    os << "| Object | Variant | Δt | Δt / Δt_elem | Δt / Δt_glob | t_timestep | t_second | speed-up vs unfiltered_global | "
+          "trajectory error | final error | energy drift | max violation | inverted | filtered | constraints | "
+          "added mass | status |\n";
+    os << "|---|---|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|---|\n";
+    for (const Row& r : rows) {
+        const bool ok = r.status == "ok";
+        os << "| " << object << " | " << r.variant << " | " << seconds(r.dt) << " | "
+           << num(r.dt_over_element_critical, "%.3g") << " | " << num(r.dt_over_global_critical, "%.3g") << " | "
+           << (ok ? seconds(r.seconds_per_step) : "–") << " | " << (ok ? seconds(r.seconds_per_simulated_second) : "–")
+           << " | " << (ok && std::isfinite(r.speedup_vs_unfiltered_global) ? num(r.speedup_vs_unfiltered_global, "%.3g") : "–")
+           << " | " << (ok ? percent(r.trajectory_error) : "–") << " | " << (ok ? percent(r.final_error) : "–")
+           << " | " << (ok ? percent(r.energy_drift) : "–") << " | "
+           << (std::isfinite(r.max_violation) ? num(r.max_violation, "%.2g") : "–") << " | " << r.inverted_elements
+           << " | " << r.filtered_elements << " | " << r.constraints << " | "
+           << (std::isfinite(r.added_mass_percent) ? num(r.added_mass_percent, "%.3g") + " %" : "–") << " | "
+           << r.status << (r.status == "ok" || r.detail.empty() ? "" : " (" + r.detail + ")") << " |\n";
+    }
+    return os.str();
+}
+
+void write_markdown(const std::filesystem::path& file, const std::string& object, const std::string& header,
+                    const std::vector<Row>& rows) {
+    auto out = open(file);
+    out << header << '\n' << markdown_table(object, rows);
+    close(out, file);
+}
+
+// ---------------------------------------------------------------------------------------------
+// SVG
+
+namespace {
+
+struct Axis {
+    int lo = 0, hi = 1;  ///< decades: 10^lo .. 10^hi
+    double px0 = 0, px1 = 1;
+    double map(double v) const { return px0 + (std::log10(v) - lo) / (hi - lo) * (px1 - px0); }
+};
+
+Axis decades(const std::vector<double>& v, double px0, double px1) {
+    double mn = 1e300, mx = -1e300;
+    for (double x : v)
+        if (x > 0 && std::isfinite(x)) mn = std::min(mn, x), mx = std::max(mx, x);
+    Axis a;
+    a.px0 = px0;
+    a.px1 = px1;
+    if (mn > mx) return a;
+    a.lo = static_cast<int>(std::floor(std::log10(mn)));
+    a.hi = static_cast<int>(std::ceil(std::log10(mx)));
+    if (a.hi <= a.lo) a.hi = a.lo + 1;
+    return a;
+}
+
+std::string esc(const std::string& s) {
+    std::string o;
+    for (char c : s) o += c == '<' ? "&lt;" : c == '>' ? "&gt;" : c == '&' ? "&amp;" : std::string(1, c);
+    return o;
+}
+
+const char* palette[] = {"#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf", "#7f7f7f"};
+const char* shapes[] = {"circle", "square", "diamond", "triangle"};
+
+std::string marker(const char* shape, double x, double y, const char* colour, bool filled) {
+    std::ostringstream os;
+    const std::string style = std::string("stroke=\"") + colour + "\" stroke-width=\"1.5\" fill=\"" +
+                              (filled ? colour : "white") + "\"";
+    const double r = 4.5;
+    if (std::string(shape) == "circle")
+        os << "<circle cx=\"" << x << "\" cy=\"" << y << "\" r=\"" << r << "\" " << style << "/>";
+    else if (std::string(shape) == "square")
+        os << "<rect x=\"" << x - r << "\" y=\"" << y - r << "\" width=\"" << 2 * r << "\" height=\"" << 2 * r << "\" " << style << "/>";
+    else if (std::string(shape) == "diamond")
+        os << "<polygon points=\"" << x << ',' << y - r * 1.3 << ' ' << x + r * 1.3 << ',' << y << ' ' << x << ','
+           << y + r * 1.3 << ' ' << x - r * 1.3 << ',' << y << "\" " << style << "/>";
+    else
+        os << "<polygon points=\"" << x << ',' << y - r * 1.3 << ' ' << x + r * 1.2 << ',' << y + r << ' ' << x - r * 1.2
+           << ',' << y + r << "\" " << style << "/>";
+    return os.str();
+}
+
+}  // namespace
+
+void write_svg(const std::filesystem::path& file, const std::string& title, const std::vector<Row>& rows) {
+    // Plotted: variants that finished with an error value; grouped by kind, in table order.
+    std::vector<std::string> kinds;
+    std::map<std::string, std::vector<const Row*>> by_kind;
+    std::vector<double> xs, ys;
+    std::vector<std::string> left_out;
+    for (const Row& r : rows) {
+        const bool plotted = r.status == "ok" && std::isfinite(r.seconds_per_simulated_second) &&
+                             r.seconds_per_simulated_second > 0 && std::isfinite(r.trajectory_error) &&
+                             r.trajectory_error > 0;
+        if (!plotted) {
+            left_out.push_back(r.variant + (r.status == "ok" ? "" : " (" + r.status + ")"));
+            continue;
+        }
+        if (!by_kind.count(r.kind)) kinds.push_back(r.kind);
+        by_kind[r.kind].push_back(&r);
+        xs.push_back(r.seconds_per_simulated_second);
+        ys.push_back(r.trajectory_error);
+        if (std::isfinite(r.final_error) && r.final_error > 0) ys.push_back(r.final_error);
+    }
+    const double width = 820, height = 560, left = 90, right = 600, top = 50, bottom = 480;
+    const Axis ax = decades(xs, left, right), ay = decades(ys, bottom, top);
+
+    std::ostringstream os;
+    os << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << width << "\" height=\"" << height
+       << "\" viewBox=\"0 0 " << width << ' ' << height << "\" font-family=\"sans-serif\" font-size=\"13\">\n";
+    os << "<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n";
+    os << "<text x=\"" << (left + right) / 2 << "\" y=\"28\" text-anchor=\"middle\" font-size=\"15\">" << esc(title) << "</text>\n";
+    // Grid, ticks and labels: a line per decade, light minor ticks at 2..9.
+    for (int d = ax.lo; d <= ax.hi; ++d) {
+        const double x = ax.map(std::pow(10.0, d));
+        os << "<line x1=\"" << x << "\" y1=\"" << top << "\" x2=\"" << x << "\" y2=\"" << bottom << "\" stroke=\"#ddd\"/>\n";
+        os << "<line x1=\"" << x << "\" y1=\"" << bottom << "\" x2=\"" << x << "\" y2=\"" << bottom + 6 << "\" stroke=\"black\"/>\n";
+        os << "<text x=\"" << x << "\" y=\"" << bottom + 22 << "\" text-anchor=\"middle\">10<tspan dy=\"-6\" font-size=\"10\">" << d
+           << "</tspan></text>\n";
+        for (int m = 2; m <= 9 && d < ax.hi; ++m) {
+            const double xm = ax.map(m * std::pow(10.0, d));
+            os << "<line x1=\"" << xm << "\" y1=\"" << bottom << "\" x2=\"" << xm << "\" y2=\"" << bottom + 3 << "\" stroke=\"black\"/>\n";
+        }
+    }
+    for (int d = ay.lo; d <= ay.hi; ++d) {
+        const double y = ay.map(std::pow(10.0, d));
+        os << "<line x1=\"" << left << "\" y1=\"" << y << "\" x2=\"" << right << "\" y2=\"" << y << "\" stroke=\"#ddd\"/>\n";
+        os << "<line x1=\"" << left - 6 << "\" y1=\"" << y << "\" x2=\"" << left << "\" y2=\"" << y << "\" stroke=\"black\"/>\n";
+        os << "<text x=\"" << left - 10 << "\" y=\"" << y + 4 << "\" text-anchor=\"end\">10<tspan dy=\"-6\" font-size=\"10\">" << d
+           << "</tspan></text>\n";
+        for (int m = 2; m <= 9 && d < ay.hi; ++m) {
+            const double ym = ay.map(m * std::pow(10.0, d));
+            os << "<line x1=\"" << left - 3 << "\" y1=\"" << ym << "\" x2=\"" << left << "\" y2=\"" << ym << "\" stroke=\"black\"/>\n";
+        }
+    }
+    os << "<rect x=\"" << left << "\" y=\"" << top << "\" width=\"" << right - left << "\" height=\"" << bottom - top
+       << "\" fill=\"none\" stroke=\"black\"/>\n";
+    os << "<text x=\"" << (left + right) / 2 << "\" y=\"" << bottom + 45
+       << "\" text-anchor=\"middle\">run time per simulated second (s, median of repeats)</text>\n";
+    os << "<text transform=\"translate(28 " << (top + bottom) / 2
+       << ") rotate(-90)\" text-anchor=\"middle\">error relative to the reference's RMS displacement</text>\n";
+
+    // Curves and markers, one colour and shape per kind.
+    for (std::size_t k = 0; k < kinds.size(); ++k) {
+        const char* colour = palette[k % std::size(palette)];
+        const char* shape = shapes[k % std::size(shapes)];
+        auto pts = by_kind[kinds[k]];
+        std::stable_sort(pts.begin(), pts.end(), [](const Row* a, const Row* b) { return a->dt < b->dt; });
+        if (pts.size() > 1) {
+            os << "<polyline fill=\"none\" stroke=\"" << colour << "\" stroke-width=\"1.5\" points=\"";
+            for (const Row* r : pts) os << ax.map(r->seconds_per_simulated_second) << ',' << ay.map(r->trajectory_error) << ' ';
+            os << "\"/>\n";
+        }
+        for (const Row* r : pts) {
+            const double x = ax.map(r->seconds_per_simulated_second);
+            os << marker(shape, x, ay.map(r->trajectory_error), colour, true) << "<title>" << esc(r->variant)
+               << " trajectory error</title>\n";
+            if (std::isfinite(r->final_error) && r->final_error > 0)
+                os << marker(shape, x, ay.map(r->final_error), colour, false) << "\n";
+        }
+        const double ly = top + 10 + 22.0 * static_cast<double>(k);
+        os << marker(shape, right + 25, ly, colour, true) << "\n<text x=\"" << right + 40 << "\" y=\"" << ly + 4 << "\">"
+           << esc(kinds[k]) << "</text>\n";
+    }
+    double ly = top + 20 + 22.0 * static_cast<double>(kinds.size());
+    os << "<text x=\"" << right + 20 << "\" y=\"" << ly << "\" font-size=\"11\">filled: trajectory error</text>\n";
+    os << "<text x=\"" << right + 20 << "\" y=\"" << ly + 15 << "\" font-size=\"11\">hollow: final-state error</text>\n";
+    if (!left_out.empty()) {
+        os << "<text x=\"" << right + 20 << "\" y=\"" << ly + 40 << "\" font-size=\"11\">not plotted:</text>\n";
+        for (std::size_t i = 0; i < left_out.size(); ++i)
+            os << "<text x=\"" << right + 20 << "\" y=\"" << ly + 55 + 14.0 * static_cast<double>(i) << "\" font-size=\"11\">"
+               << esc(left_out[i]) << "</text>\n";
+    }
+    os << "</svg>\n";
+    auto out = open(file);
+    out << os.str();
+    close(out, file);
+}
+
+}  // namespace stab::bench

@@ -1,0 +1,58 @@
+#pragma once
+// stab-bench's outputs: one Row per variant, written as bench.csv, bench.md (the paper's
+// Table 1 with the errors added) and bench.svg (log-log error against run time).
+// The column names are fixed and documented in docs/stab-bench.md; tests check them.
+
+#include <filesystem>
+#include <limits>
+#include <string>
+#include <vector>
+
+namespace stab::bench {
+
+inline constexpr double not_available = std::numeric_limits<double>::quiet_NaN();
+
+/// One measured variant. NaN marks a value that does not apply (written as an empty CSV field).
+struct Row {
+    std::string variant;        ///< unique name: "method_x5"
+    std::string kind;           ///< the variant table's entry: "method"
+    std::string description;    ///< one line for the Markdown table
+    double sweep_factor = not_available;  ///< Δt / element-bound step, for sweep entries
+    double dt = 0;              ///< s
+    double dt_over_element_critical = 0;
+    double dt_over_global_critical = 0;
+    std::string status;         ///< ok | diverged | refused
+    std::string detail;         ///< the runtime's step status or error message
+    long long steps = 0;        ///< steps run (in the recorded run)
+    double trajectory_error = not_available;
+    double final_error = not_available;
+    double energy_drift = not_available;
+    double max_violation = not_available;
+    long long inverted_elements = 0;
+    long long filtered_elements = 0;
+    long long constraints = 0;
+    double projection_iterations_per_step = 0;
+    long long projection_not_converged_steps = 0;
+    double added_mass_percent = not_available;
+    double seconds_per_step = not_available;
+    double seconds_per_simulated_second = not_available;
+    double speedup_vs_unfiltered_global = not_available;
+    double speedup_vs_unfiltered_element = not_available;
+    int repeats = 0;
+};
+
+/// The CSV header, in column order.
+const std::vector<std::string>& csv_columns();
+
+void write_csv(const std::filesystem::path& file, const std::vector<Row>& rows);
+
+/// Header lines (Markdown paragraphs) go before the table.
+void write_markdown(const std::filesystem::path& file, const std::string& object, const std::string& header,
+                    const std::vector<Row>& rows);
+std::string markdown_table(const std::string& object, const std::vector<Row>& rows);
+
+/// Log-log plot: x seconds per simulated second, y error (filled: trajectory, hollow: final
+/// state); the entries of one kind joined in order of Δt.
+void write_svg(const std::filesystem::path& file, const std::string& title, const std::vector<Row>& rows);
+
+}  // namespace stab::bench
