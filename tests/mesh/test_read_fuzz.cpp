@@ -11,6 +11,9 @@
 #include "stab/config.hpp"
 #include "stab/core/error.hpp"
 #include "stab/mesh/read.hpp"
+#if STAB_WITH_VTK
+#include "stab/mesh/write.hpp"
+#endif
 
 namespace {
 
@@ -69,6 +72,22 @@ TEST(ReadMeshFuzz, DamagedVtkFiles) {
     TempDir dir;
     fuzz(dir / "f.vtu", vtu_text(), 300, 6);
     fuzz(dir / "f.vtk", legacy_vtk_text(), 300, 7);
+}
+
+TEST(ReadMeshFuzz, DamagedCompressedVtu) {
+    TempDir dir;
+    // a binary, appended, zlib-compressed file as write_classified_vtu() writes it
+    TetMesh cube = cube_mesh();
+    cache::Model model;
+    for (const auto& t : cube.tets) model.tets.insert(model.tets.end(), t.begin(), t.end());
+    model.shape_class.assign(6, 1);
+    model.omega2.assign(6, 4.0);
+    model.filtered_modes.assign(6, 0);
+    model.constraint_kind.assign(6, 0);
+    const ElementMeasures measures{std::vector<double>(6, 1.0 / 6), std::vector<double>(6, 45.0),
+                                   std::vector<double>(6, 90.0), std::vector<double>(6, 0.7)};
+    mesh::write_classified_vtu(dir / "c.vtu", cube, model, measures);
+    fuzz(dir / "f.vtu", read_text(dir / "c.vtu"), 400, 8);
 }
 #endif
 

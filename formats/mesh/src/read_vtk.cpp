@@ -10,9 +10,11 @@
 #include <cctype>
 #include <cmath>
 #include <fstream>
+#include <initializer_list>
 #include <limits>
 #include <new>
 #include <optional>
+#include <stdexcept>
 #include <string>
 
 #include <vtkAlgorithm.h>
@@ -138,13 +140,133 @@ std::optional<std::int64_t> number_after(std::string_view text, std::string_view
     return value;
 }
 
-constexpr std::size_t header_scan_bytes = 1 << 16;
+/// How much of a file the pre-checks read: all of the XML of an appended file, and the start
+/// of a large inline (ASCII or base64) one, whose later arrays are left to VTK.
+constexpr std::size_t header_scan_bytes = std::size_t{16} << 20;
+
+/// The value of `name="..."` in `tag`, if present.
+std::optional<std::string_view> attribute(std::string_view tag, std::string_view name) {
+    std::string key(1, ' ');
+    key += name;
+    key += "=\"";
+    const auto at = tag.find(key);
+    if (at == std::string_view::npos) return std::nullopt;
+    const auto begin = at + key.size();
+    const auto end = tag.find('"', begin);
+    if (end == std::string_view::npos) return std::string_view{};
+    return tag.substr(begin, end - begin);
+}
+
+/// "<name>", spelled so that GCC 12 raises no false -Wrestrict warning.
+std::string bracketed(std::string_view name) {
+    std::string s(1, '<');
+    s += name;
+    s += '>';
+    return s;
+}
+
+/// Refuse attribute values that vtkXMLReader does not check before it relies on them: VTK 9.1
+/// dereferences a null pointer on an unknown compressor class or array type.
+void check_xml_attributes(const std::filesystem::path& file, std::string_view head) {
+    const auto check = [&](std::string_view tag, std::string_view element, std::string_view name,
+                           std::initializer_list<std::string_view> allowed) {
+        const auto value = attribute(tag, name);
+        if (!value) return;
+        for (const auto a : allowed)
+            if (*value == a) return;
+        fail(file, bracketed(element) + " has " + std::string(name) + "=" + printable(*value) +
+                       ", which VTK cannot read (corrupt file?)");
+    };
+    if (const auto at = head.find("<VTKFile"); at != std::string_view::npos) {
+        const std::string_view tag = head.substr(at, head.find('>', at) - at);
+        check(tag, "VTKFile", "compressor", {"vtkZLibDataCompressor", "vtkLZ4DataCompressor", "vtkLZMADataCompressor"});
+        check(tag, "VTKFile", "header_type", {"UInt32", "UInt64"});
+        check(tag, "VTKFile", "byte_order", {"LittleEndian", "BigEndian"});
+    }
+    for (const std::string_view element : {"<DataArray", "<Array"}) {
+        for (auto at = head.find(element); at != std::string_view::npos; at = head.find(element, at + 1)) {
+            const std::string_view tag = head.substr(at, head.find('>', at) - at);
+            const std::string_view name = element.substr(1);
+            check(tag, name, "type", {"Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64", "UInt64",
+                                      "Float32", "Float64", "String", "Bit"});
+            check(tag, name, "format", {"ascii", "binary", "appended"});
+            const auto components = number_after(tag, "NumberOfComponents=\"");
+            if (components && (*components < 1 || *components > 1000000))
+                fail(file, bracketed(name) + " has NumberOfComponents " + std::to_string(*components) +
+                               " (corrupt file?)");
+            const auto tuples = number_after(tag, "NumberOfTuples=\"");
+            if (tuples && *tuples < 0) fail(file, bracketed(name) + " has a negative NumberOfTuples");
+            const auto offset = number_after(tag, " offset=\"");
+            if (offset && *offset < 0) fail(file, bracketed(name) + " has a negative offset");
+        }
+    }
+}
+
+/// Check the block headers of zlib/LZ4/LZMA-compressed raw appended arrays before VTK divides
+/// by their block size (a zero block size makes VTK 9.1 die of SIGFPE). Header words are
+/// UInt32 unless header_type says UInt64, in the file's byte order.
+void check_compressed_blocks(const std::filesystem::path& file, std::string_view head) {
+    const auto root_at = head.find("<VTKFile");
+    if (root_at == std::string_view::npos) return;
+    const std::string_view root = head.substr(root_at, head.find('>', root_at) - root_at);
+    if (!attribute(root, "compressor")) return;
+    const std::size_t word = attribute(root, "header_type") == std::optional<std::string_view>("UInt64") ? 8 : 4;
+    const bool big_endian = attribute(root, "byte_order") == std::optional<std::string_view>("BigEndian");
+    const auto appended_at = head.find("<AppendedData");
+    if (appended_at == std::string_view::npos) return;
+    const std::string_view appended = head.substr(appended_at, head.find('>', appended_at) - appended_at);
+    if (attribute(appended, "encoding") != std::optional<std::string_view>("raw")) return;
+    const auto underscore = head.find('_', appended_at + appended.size());
+    if (underscore == std::string_view::npos) return;
+    const std::uint64_t data_start = underscore + 1;
+    const std::uint64_t size = std::filesystem::file_size(file);
+    std::ifstream in(file, std::ios::binary);
+    const auto read_word = [&](std::uint64_t pos) -> std::uint64_t {
+        unsigned char b[8] = {};
+        in.seekg(static_cast<std::streamoff>(pos));
+        in.read(reinterpret_cast<char*>(b), static_cast<std::streamsize>(word));
+        std::uint64_t v = 0;
+        for (std::size_t i = 0; i < word; ++i) v |= std::uint64_t(b[big_endian ? word - 1 - i : i]) << (8 * i);
+        return v;
+    };
+    const std::string_view xml = head.substr(0, appended_at);
+    for (const std::string_view element : {"<DataArray", "<Array"}) {
+        for (auto at = xml.find(element); at != std::string_view::npos; at = xml.find(element, at + 1)) {
+            const std::string_view tag = xml.substr(at, xml.find('>', at) - at);
+            if (attribute(tag, "format") != std::optional<std::string_view>("appended")) continue;
+            const auto offset = number_after(tag, " offset=\"");
+            if (!offset || *offset < 0) continue;
+            const std::uint64_t pos = data_start + static_cast<std::uint64_t>(*offset);
+            const auto corrupt = [&](const char* what) {
+                fail(file, "appended array at offset " + std::to_string(*offset) + ": " + what +
+                               " (truncated or corrupt file?)");
+            };
+            if (pos > size || size - pos < 3 * word) corrupt("compression header past the end of the file");
+            const std::uint64_t blocks = read_word(pos);
+            const std::uint64_t block_size = read_word(pos + word);
+            const std::uint64_t last_size = read_word(pos + 2 * word);
+            if (blocks == 0) continue;
+            if (block_size == 0) corrupt("zero compression block size");
+            if (last_size > block_size) corrupt("last block larger than the block size");
+            if (blocks > (size - pos) / word - 3) corrupt("more compressed blocks than the file holds");
+            std::uint64_t total = 0;
+            for (std::uint64_t b = 0; b < blocks; ++b) {
+                total += read_word(pos + (3 + b) * word);
+                if (total > size) corrupt("compressed blocks longer than the file");
+            }
+        }
+    }
+}
 
 /// Refuse NumberOfPoints / NumberOfCells that no file of this size could hold. Compressed
 /// arrays can be small, so the bound is loose (10⁵ : 1 on 12 bytes a point, 6 a cell): it stops
 /// absurd counts from a corrupt header, not merely large ones.
 void check_xml_counts(const std::filesystem::path& file) {
     const std::string head = head_of(file, header_scan_bytes);
+    std::string_view xml = head;
+    xml = xml.substr(0, xml.find("<AppendedData"));  // the binary data after it is not XML
+    check_xml_attributes(file, xml);
+    check_compressed_blocks(file, head);
     const auto size = static_cast<double>(std::filesystem::file_size(file));
     for (std::size_t at = head.find("<Piece"); at != std::string::npos; at = head.find("<Piece", at + 1)) {
         const std::string_view tag = std::string_view(head).substr(at, head.find('>', at) - at);
@@ -246,12 +368,15 @@ void check_legacy_cells(const std::filesystem::path& file) {
     if (used != size) bad(cells - 1);
 }
 
-/// reader->Update(), with VTK's errors and a failed allocation turned into stab::Error.
+/// reader->Update(), with VTK's errors and the exceptions it lets through (a failed allocation,
+/// std::length_error from corrupt compressed blocks) turned into stab::Error.
 void update(vtkAlgorithm* reader, const VtkMessageCapture& capture, const std::filesystem::path& file) {
     try {
         reader->Update();
     } catch (const std::bad_alloc&) {
         fail(file, "out of memory while reading (does the header declare absurd counts?)");
+    } catch (const std::exception& e) {  // VTK throws std::length_error on some corrupt data
+        fail(file, std::string("cannot read (corrupt file?): VTK failed with ") + e.what());
     }
     if (capture.has_error())
         fail(file, "cannot read (truncated or corrupt file?): " + capture.first_error());

@@ -85,7 +85,12 @@ void write_grid(vtkUnstructuredGrid* grid, const fs::path& tmp, const fs::path& 
     writer->SetHeaderTypeToUInt64();
     writer->SetCompressorTypeToZLib();
     writer->SetCompressionLevel(compression_level);
-    const int ok = writer->Write();
+    int ok = 0;
+    try {
+        ok = writer->Write();
+    } catch (const std::exception& e) {
+        fail(out, std::string("cannot write: ") + e.what());
+    }
     if (!ok || writer->GetErrorCode() != 0 || capture.has_error()) {
         std::string why = capture.first_error();
         if (why.empty() && writer->GetErrorCode() != 0) why = std::strerror(static_cast<int>(writer->GetErrorCode()));
