@@ -91,6 +91,7 @@ void run_steps(benchmark::State& state, runtime::Simulation& sim, std::size_t te
     state.counters["forces_share"] = forces / total;
     state.counters["projection_share"] = treatment / total;
     state.counters["proj_iters"] = static_cast<double>(iterations) / n;
+    state.counters["factorizations"] = static_cast<double>(sim.totals().projection_factorizations) / static_cast<double>(sim.totals().steps);
     if (runtime::is_failure(sim.last_step().status)) state.SkipWithError("the simulation failed");
 }
 
@@ -129,6 +130,7 @@ void BM_Projection(benchmark::State& state) {
     state.counters["proj_iters"] = static_cast<double>(iterations) / static_cast<double>(state.iterations());
     state.counters["ns_per_constraint_iter"] = iterations > 0 ? 1e9 * treatment / (m * static_cast<double>(iterations)) : 0;
     state.counters["projection_share"] = treatment / total;
+    state.counters["factorizations"] = static_cast<double>(sim.totals().projection_factorizations) / static_cast<double>(sim.totals().steps);
 }
 
 // Phase skipping on the jittered cube: args {n, variant}:
