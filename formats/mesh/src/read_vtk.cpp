@@ -187,6 +187,8 @@ void check_xml_attributes(const std::filesystem::path& file, std::string_view he
         for (auto at = head.find(element); at != std::string_view::npos; at = head.find(element, at + 1)) {
             const std::string_view tag = head.substr(at, head.find('>', at) - at);
             const std::string_view name = element.substr(1);
+            if (!attribute(tag, "type"))
+                fail(file, bracketed(name) + " without a type attribute, which VTK cannot read (corrupt file?)");
             check(tag, name, "type", {"Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64", "UInt64",
                                       "Float32", "Float64", "String", "Bit"});
             check(tag, name, "format", {"ascii", "binary", "appended"});
