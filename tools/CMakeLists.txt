@@ -33,3 +33,11 @@ add_executable(stab-bench stab-bench/main.cpp stab-bench/report.cpp)
 target_link_libraries(stab-bench PRIVATE stab_bench_core stab_tools_common stab::bake stab::runtime)
 stab_warnings(stab-bench)
 install(TARGETS stab-bench RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+
+# stab-mesh's CGAL Mesh_3 kinds (image, implicit, surface): one translation unit, only with CGAL.
+if(STAB_WITH_CGAL)
+  find_package(CGAL REQUIRED COMPONENTS ImageIO)
+  target_sources(stab-mesh PRIVATE stab-mesh/cgal_mesh.cpp)
+  target_compile_definitions(stab-mesh PRIVATE STAB_MESH_WITH_CGAL=1)
+  target_link_libraries(stab-mesh PRIVATE CGAL::CGAL CGAL::CGAL_ImageIO)
+endif()
