@@ -113,3 +113,14 @@ TEST(BenchMetrics, InvertedElementsCountedOnceOverSamples) {
 }
 
 }  // namespace
+
+namespace {
+
+TEST(BenchMetrics, EnergyDriftAgainstAGivenScale) {
+    // A run that freezes keeps almost no moving energy: measured against the reference's scale.
+    const std::vector<double> kin = {1e-12, 0.0}, ela = {0.0, 0.0}, pot = {0.0, -0.5};
+    EXPECT_NEAR(stab::bench::energy_drift(kin, ela, pot, 2.0), 0.25, 1e-12);
+    EXPECT_NEAR(stab::bench::moving_energy(std::vector<double>{1.0, 0.5}, std::vector<double>{0.0, 0.7}), 1.2, 1e-15);
+}
+
+}  // namespace

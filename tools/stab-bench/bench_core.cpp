@@ -91,16 +91,22 @@ double final_error(const Trajectory& run, const Trajectory& ref, std::span<const
     return ratio(weighted_sq(run.at(k), ref.at(k), mass), weighted_sq(ref.at(k), rest, mass), "last sample");
 }
 
-double energy_drift(std::span<const double> kinetic, std::span<const double> elastic, std::span<const double> potential) {
+double moving_energy(std::span<const double> kinetic, std::span<const double> elastic) {
+    if (elastic.size() != kinetic.size()) throw Error("moving_energy: the energy series differ in length");
+    double scale = 0;
+    for (std::size_t k = 0; k < kinetic.size(); ++k) scale = std::max(scale, kinetic[k] + elastic[k]);
+    return scale;
+}
+
+double energy_drift(std::span<const double> kinetic, std::span<const double> elastic, std::span<const double> potential,
+                    double scale) {
     const std::size_t n = kinetic.size();
     if (elastic.size() != n || potential.size() != n) throw Error("energy_drift: the energy series differ in length");
     if (n == 0) return 0;
+    if (!(scale > 0)) scale = moving_energy(kinetic, elastic);
     const double e0 = kinetic[0] + elastic[0] + potential[0];
-    double drift = 0, scale = 0;
-    for (std::size_t k = 0; k < n; ++k) {
-        drift = std::max(drift, std::abs(kinetic[k] + elastic[k] + potential[k] - e0));
-        scale = std::max(scale, kinetic[k] + elastic[k]);
-    }
+    double drift = 0;
+    for (std::size_t k = 0; k < n; ++k) drift = std::max(drift, std::abs(kinetic[k] + elastic[k] + potential[k] - e0));
     return scale > 0 ? drift / scale : 0.0;
 }
 

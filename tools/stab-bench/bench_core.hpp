@@ -54,11 +54,16 @@ double trajectory_error(const Trajectory& run, const Trajectory& reference, std:
 double final_error(const Trajectory& run, const Trajectory& reference, std::span<const double> rest,
                    std::span<const double> mass);
 
-/// Energy drift: max_k |E_k − E_0| / max_k (kinetic_k + elastic_k), E = kinetic + elastic +
-/// potential (J, per sample). The potential (−Σ f·x) depends on the origin; the drift does not,
-/// and it is measured against the energy that actually moves in the run. 0 when nothing moves.
+/// Energy drift: max_k |E_k − E_0| / scale, E = kinetic + elastic + potential (J, per sample).
+/// `scale` (J) is the energy that moves: stab-bench passes the reference's max_k (kinetic_k +
+/// elastic_k) so that every variant is measured against the same energy (a variant that freezes
+/// would otherwise divide by almost nothing); 0 uses the run's own maximum. The potential
+/// (−Σ f·x) depends on the origin; the drift does not. 0 when nothing moves.
 double energy_drift(std::span<const double> kinetic, std::span<const double> elastic,
-                    std::span<const double> potential);
+                    std::span<const double> potential, double scale = 0);
+
+/// max_k (kinetic_k + elastic_k), J: the scale of energy_drift.
+double moving_energy(std::span<const double> kinetic, std::span<const double> elastic);
 
 /// Elements with a non-positive signed volume in at least one sample (tets: #tets × 4).
 std::size_t inverted_count(const Trajectory& run, std::span<const std::int32_t> tets);

@@ -295,7 +295,9 @@ int run(int argc, char** argv) {
     const auto integ = scene.integrator;
     c.dt_element_critical = bench::stable_step(c.omega2_element, integ, scene.damping, 1.0);
     c.dt_global_critical = bench::stable_step(c.global.lambda_max, integ, scene.damping, 1.0);
-    c.dt_element_step = bench::stable_step(c.omega2_element, integ, scene.damping, scene.safety);
+    // A hair below the bound, so that the sweep's factor 1 filters nothing even where many
+    // elements share the largest ω²e (a mesh of congruent tets).
+    c.dt_element_step = (1 - 1e-9) * bench::stable_step(c.omega2_element, integ, scene.damping, scene.safety);
     c.dt_global_step = bench::stable_step(c.global.lambda_max, integ, scene.damping, scene.safety);
     c.sweep = scene.bench_sweep;
     // The reference is finer than the global critical step and than every other variant.
@@ -365,7 +367,6 @@ int run(int argc, char** argv) {
             } else {
                 r.status = "ok";
                 r.detail = std::string(runtime::step_status_name(first.status));
-                r.energy_drift = bench::energy_drift(first.kinetic, first.elastic, first.potential);
                 r.inverted_elements = std::count(first.inverted.begin(), first.inverted.end(), std::uint8_t{1});
                 if (first.has_constraints) r.max_violation = first.max_violation;
             }
@@ -381,8 +382,11 @@ int run(int argc, char** argv) {
     if (rows[0].status != "ok")
         throw Error("the reference run failed (" + rows[0].detail + "): lower --reference-fraction");
     const bench::Trajectory& ref = outputs[0].trajectory;
-    for (std::size_t i = 1; i < rows.size(); ++i) {
+    const double energy_scale = bench::moving_energy(outputs[0].kinetic, outputs[0].elastic);
+    for (std::size_t i = 0; i < rows.size(); ++i) {
         if (rows[i].status != "ok") continue;
+        rows[i].energy_drift = bench::energy_drift(outputs[i].kinetic, outputs[i].elastic, outputs[i].potential, energy_scale);
+        if (i == 0) continue;
         rows[i].trajectory_error = bench::trajectory_error(outputs[i].trajectory, ref, rest, mass);
         rows[i].final_error = bench::final_error(outputs[i].trajectory, ref, rest, mass);
     }
