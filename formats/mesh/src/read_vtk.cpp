@@ -251,10 +251,13 @@ void check_compressed_blocks(const std::filesystem::path& file, std::string_view
             if (block_size == 0) corrupt("zero compression block size");
             if (last_size > block_size) corrupt("last block larger than the block size");
             if (blocks > (size - pos) / word - 3) corrupt("more compressed blocks than the file holds");
+            const std::uint64_t room = size - pos - (3 + blocks) * word;
             std::uint64_t total = 0;
             for (std::uint64_t b = 0; b < blocks; ++b) {
-                total += read_word(pos + (3 + b) * word);
-                if (total > size) corrupt("compressed blocks longer than the file");
+                const std::uint64_t compressed = read_word(pos + (3 + b) * word);
+                if (compressed == 0) corrupt("an empty compressed block");
+                total += compressed;
+                if (total > room) corrupt("compressed blocks longer than the file");
             }
         }
     }
