@@ -162,7 +162,7 @@ void BM_WedgeStep(benchmark::State& state) {
     runtime::Scene scene;
     runtime::FixedSet ring;
     ring.selection = runtime::Selection::nodes;
-    ring.nodes = {8, 9, 10, 11, 12, 13};
+    ring.nodes = {10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21};  // the outer tets hold the stack (as in the tests)
     scene.fixed.push_back(ring);
     scene.gravity = {0, 0, -9.81};
     scene.initial_velocity = {0.2, -0.1, 1.0};

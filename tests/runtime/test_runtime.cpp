@@ -300,7 +300,7 @@ Scene wedge_scene() {
     ring.nodes = {10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21};  // the outer tets hold the stack
     scene.fixed.push_back(ring);
     scene.gravity = {0, 0, -9.81};
-    scene.initial_velocity = {0.2, -0.1, 1.0};  // something happens: the core swings against the ring
+    scene.initial_velocity = {0.2, -0.1, 1.0};  // something happens: the core swings inside its shell
     return scene;
 }
 
@@ -325,6 +325,24 @@ TEST(Runtime, WedgeStackFilteredAt20xRuns1e5StepsUnfilteredDivergesAndIsReported
     EXPECT_EQ(sim.totals().steps, 100000);
     EXPECT_LT(peak, work_scale) << "energy must stay bounded";
     EXPECT_EQ(sim.totals().projection_not_converged, 0);
+
+    // At 20× the element bound filters every element, so held by its outer tets the stack is
+    // rigid and fixed. Held by its bottom apex alone it is a rigid body that topples and swings
+    // about a point under gravity: large rotations through the constraints, 10⁵ steps.
+    Scene pivot = wedge_scene();
+    pivot.fixed[0].nodes = {9};
+    Simulation swing = make(filtered.model, pivot);
+    const auto s0 = swing.energy();
+    double top = 0, moved = 0;
+    for (int chunk = 0; chunk < 100; ++chunk) {
+        const StepStatus s = swing.advance(1000);
+        ASSERT_FALSE(runtime::is_failure(s)) << runtime::step_status_name(s) << " at step " << swing.totals().steps;
+        const auto e = swing.energy();
+        top = std::max(top, e.kinetic + e.elastic + e.potential - (s0.kinetic + s0.elastic + s0.potential));
+        moved = std::max(moved, std::abs(swing.positions()[3 * 8 + 2] - filtered.model.rest_positions[3 * 8 + 2]));
+    }
+    EXPECT_GT(moved, 0.1) << "the top apex moves (m)";
+    EXPECT_LT(top, 0.1 * (s0.kinetic + 1e-3)) << "mechanical energy (with gravity) must not grow";
 
     // The unfiltered model at the same Δt: refused unless forced, then diverges and says so.
     Baked plain = unfiltered(mesh, wedge_material);
