@@ -105,7 +105,13 @@ std::string markdown_table(const std::string& object, const std::vector<Row>& ro
 void write_markdown(const std::filesystem::path& file, const std::string& object, const std::string& header,
                     const std::vector<Row>& rows) {
     auto out = open(file);
-    out << header << '\n' << markdown_table(object, rows);
+    out << header << '\n' << markdown_table(object, rows) << "\nVariants (a suffix _xF: F times the element-bound step):\n\n";
+    std::vector<std::string> seen;
+    for (const Row& r : rows) {
+        if (std::find(seen.begin(), seen.end(), r.kind) != seen.end()) continue;
+        seen.push_back(r.kind);
+        out << "- `" << r.kind << "`: " << r.description << '\n';
+    }
     close(out, file);
 }
 
