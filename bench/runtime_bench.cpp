@@ -4,7 +4,7 @@
 // projection's share of a step in the paper's wedge scene.
 //
 //   stab_bench_runtime                      # 10³..10⁵ tets
-//   STAB_BENCH_LARGE=1 stab_bench_runtime   # adds 10⁶ tets (bakes for about a minute)
+//   STAB_BENCH_LARGE=1 stab_bench_runtime   # adds 10⁶ tets (about 20 s more)
 
 #include <cmath>
 #include <cstdlib>
