@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <numbers>
@@ -568,6 +569,21 @@ TEST(Runtime, TwoThreadsGiveTheSameTrajectory) {
     for (std::size_t i = 0; i < one.positions().size(); ++i) EXPECT_NEAR(one.positions()[i], two.positions()[i], 1e-12);
 }
 #endif
+
+TEST(Runtime, SameInputsGiveBitIdenticalStates) {
+    const TetMesh mesh = bake::wedge_stack();
+    Baked filtered = bake_mesh(mesh, wedge_material, 20 * critical_step(mesh, wedge_material));
+    Scene scene = wedge_scene();
+    scene.fixed[0].nodes = {9};
+    auto run = [&] {
+        Simulation sim = make(filtered.model, scene);
+        EXPECT_EQ(sim.advance(2000), StepStatus::ok);
+        return std::vector<double>(sim.positions().begin(), sim.positions().end());
+    };
+    const std::vector<double> a = run(), b = run();
+    ASSERT_EQ(a.size(), b.size());
+    EXPECT_EQ(std::memcmp(a.data(), b.data(), a.size() * sizeof(double)), 0);
+}
 
 TEST(Runtime, DamagedCacheGivesAnErrorStatusNotAThrow) {
     Baked b = unfiltered(bake::cube_mesh(2, 0.2), soft);

@@ -169,9 +169,8 @@ public:
     const cache::Model& model() const noexcept;
     const Scene& scene() const noexcept;
 
-    struct Impl;
-
 private:
+    struct Impl;
     explicit Simulation(std::unique_ptr<Impl> impl) noexcept;
     std::unique_ptr<Impl> m_impl;
 };
