@@ -180,7 +180,7 @@ void write_svg(const std::filesystem::path& file, const std::string& title, cons
                              r.seconds_per_simulated_second > 0 && std::isfinite(r.trajectory_error) &&
                              r.trajectory_error > 0;
         if (!plotted) {
-            left_out.push_back(r.variant + (r.status == "ok" ? "" : " (" + r.status + ")"));
+            left_out.push_back(r.variant + (r.status != "ok" ? " (" + r.status + ")" : r.kind == "reference" ? " (the truth)" : ""));
             continue;
         }
         if (!by_kind.count(r.kind)) kinds.push_back(r.kind);
