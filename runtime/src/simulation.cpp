@@ -418,8 +418,9 @@ std::string Simulation::Impl::setup() {
             if (auto it = tuple_of.find(key); it != tuple_of.end())
                 element_constraints[i].insert(element_constraints[i].end(), it->second.begin(), it->second.end());
         }
+        phases.projection = true;
+        phases.cholmod = !p->dense();
         treatment = std::make_unique<detail::RigidProjection>(std::move(p));
-        phases.projection = phases.cholmod = true;
     } else {
         treatment = std::make_unique<detail::FilteredTreatment>();
     }

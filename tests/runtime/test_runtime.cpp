@@ -519,8 +519,11 @@ TEST(Runtime, EachPhaseIsSkippedWhenNotNeeded) {
         Simulation sim = make(filtered.model, wedge_scene());
         EXPECT_TRUE(sim.phases().filtered_forces);
         EXPECT_TRUE(sim.phases().projection);
-        EXPECT_TRUE(sim.phases().cholmod);
+        EXPECT_FALSE(sim.phases().cholmod) << "a few dozen constraints: dense factorisation";
         EXPECT_GT(sim.constraint_count(), 0u);
+        Scene sparse = wedge_scene();
+        sparse.projection.factorization = runtime::Factorization::simplicial;
+        EXPECT_TRUE(make(filtered.model, sparse).phases().cholmod);
     }
     {
         Scene scene = wedge_scene();

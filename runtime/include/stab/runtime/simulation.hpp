@@ -54,7 +54,7 @@ struct Phases {
     bool damping = false;           ///< mass-proportional damping
     bool prescribed_motion = false; ///< fixed nodes moving along a path
     bool projection = false;        ///< fast projection (constraints present and the rigid treatment chosen)
-    bool cholmod = false;           ///< CHOLMOD set up (only with projection)
+    bool cholmod = false;           ///< CHOLMOD set up (only with projection, and not for a dense factorisation)
     bool threads = false;           ///< the force loop runs on more than one thread
 };
 
