@@ -77,16 +77,14 @@ void BM_Pipeline(benchmark::State& state) {
         // is a plain unstructured grid with extra cell arrays, which the reader ignores).
         ElementMeasures measures;
         const auto model = bake::bake(source, s, nullptr, &measures);
-        mesh::write_classified_vtu(input, source, model,
-                                   {measures.volume, measures.min_dihedral_deg, measures.max_dihedral_deg, measures.edge_ratio});
+        mesh::write_classified_vtu(input, source, model, measures);
     }
     for (auto _ : state) {
         TetMesh mesh = mesh::read_mesh(input);
         bake::validate(mesh);
         ElementMeasures measures;
         const auto model = bake::bake(mesh, s, nullptr, &measures);
-        mesh::write_classified_vtu(dir / "out.classified.vtu", mesh, model,
-                                   {measures.volume, measures.min_dihedral_deg, measures.max_dihedral_deg, measures.edge_ratio});
+        mesh::write_classified_vtu(dir / "out.classified.vtu", mesh, model, measures);
         cache::write(dir / "out.stab", model);
     }
     state.counters["tets"] = static_cast<double>(source.tets.size());

@@ -152,9 +152,7 @@ int run(int argc, char** argv) {
     fs::path vtu_path;
 #if STAB_WITH_VTK
     vtu_path = dir / (stem(scene.mesh) + ".classified.vtu");
-    mesh::ElementMeasures vtu_measures{measures.volume, measures.min_dihedral_deg, measures.max_dihedral_deg,
-                                       measures.edge_ratio};
-    mesh::write_classified_vtu(vtu_path, mesh, model, vtu_measures);
+    mesh::write_classified_vtu(vtu_path, mesh, model, measures);
     lap("write classified .vtu");
 #else
     log(LogLevel::warning, "built without VTK: no classified .vtu written");
