@@ -257,7 +257,7 @@ void block_rotations(ElementBlocks& blocks, const double* x, int iterations) noe
 }
 
 namespace {
-void filtered_rotation(FilteredElements& fe, std::size_t e, const double* x, int iterations, double r[9]) {
+STAB_INLINE void filtered_rotation(FilteredElements& fe, std::size_t e, const double* x, int iterations, double r[9]) {
     const std::int32_t* nd = &fe.nodes[e * 4];
     double xc[4][3];
     for (int c = 0; c < 4; ++c)
@@ -269,10 +269,8 @@ void filtered_rotation(FilteredElements& fe, std::size_t e, const double* x, int
     renormalize(q);
     quat_to_matrix(q, r);
 }
-}  // namespace
 
-double filtered_forces(FilteredElements& fe, const double* x, double* fout, bool corotational,
-                       int iterations) noexcept {
+STAB_INLINE double filtered_impl(FilteredElements& fe, const double* x, double* fout, bool corotational, int iterations) {
     double energy = 0;
     for (std::size_t e = 0; e < fe.count; ++e) {
         const std::int32_t* nd = &fe.nodes[e * 4];
@@ -301,6 +299,25 @@ double filtered_forces(FilteredElements& fe, const double* x, double* fout, bool
         }
     }
     return energy;
+}
+
+double filtered_baseline(FilteredElements& fe, const double* x, double* f, bool corot, int it) {
+    return filtered_impl(fe, x, f, corot, it);
+}
+#if defined(STAB_HAVE_AVX2_CLONE)
+__attribute__((target("avx2,fma"))) double filtered_avx2(FilteredElements& fe, const double* x, double* f, bool corot,
+                                                         int it) {
+    return filtered_impl(fe, x, f, corot, it);
+}
+#endif
+}  // namespace
+
+double filtered_forces(FilteredElements& fe, const double* x, double* fout, bool corotational,
+                       int iterations) noexcept {
+#if defined(STAB_HAVE_AVX2_CLONE)
+    if (use_avx2()) return filtered_avx2(fe, x, fout, corotational, iterations);
+#endif
+    return filtered_baseline(fe, x, fout, corotational, iterations);
 }
 
 void filtered_rotations(FilteredElements& fe, const double* x, int iterations) noexcept {
