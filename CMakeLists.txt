@@ -51,4 +51,5 @@ if(STAB_BUILD_SAMPLES)
   add_subdirectory(samples)
 endif()
 
+include(StabDependencyRules)
 include(StabInstall)

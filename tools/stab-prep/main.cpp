@@ -130,6 +130,7 @@ int run(int argc, char** argv) {
         return tools::exit_usage;
     }
     const auto start = std::chrono::steady_clock::now();
+    log(LogLevel::debug, "effective options:\n" + tools::describe(scene));
 
     auto lap = [last = start](const char* what) mutable {
         const auto now = std::chrono::steady_clock::now();
