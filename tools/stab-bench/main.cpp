@@ -132,6 +132,7 @@ Built mass_scaling(Context& c, double dt) {
     return b;
 }
 
+// The reference must stay first: every later row is compared with it.
 const VariantKind variant_kinds[] = {
     {"reference", "unfiltered at Δt_ref, well below every other step (the truth)",
      [](const Context& c) { return std::vector<StepChoice>{{"", c.dt_reference}}; }, unfiltered_forced, false},
@@ -320,8 +321,13 @@ int run(int argc, char** argv) {
     std::size_t total_ticks = 0, ticks = 0;
     for (const auto& p : plan) total_ticks += (p.kind->timed_repeats ? scene.bench_repeats : 1) * (times.size() - 1);
 
+    // The reference runs first; every other run is compared with it as soon as it ends, so that
+    // only the reference's samples are kept (#samples × #nodes × 3 doubles each).
+    const auto& rest = c.unfiltered_model.rest_positions;
+    const auto& mass = c.unfiltered_model.node_mass;
     std::vector<bench::Row> rows;
-    std::vector<RunOutput> outputs;
+    bench::Trajectory ref;
+    double energy_scale = 0;
     {
         tools::ProgressBar bar("benchmarking", std::chrono::milliseconds(300));
         auto tick = [&] { bar.update(++ticks, total_ticks); };
@@ -370,26 +376,21 @@ int run(int argc, char** argv) {
                 r.inverted_elements = std::count(first.inverted.begin(), first.inverted.end(), std::uint8_t{1});
                 if (first.has_constraints) r.max_violation = first.max_violation;
             }
+            if (rows.empty()) {
+                if (r.status != "ok")
+                    throw Error("the reference run failed (" + r.detail + "): lower --reference-fraction");
+                ref = std::move(first.trajectory);
+                energy_scale = bench::moving_energy(first.kinetic, first.elastic);
+            } else if (r.status == "ok") {
+                r.trajectory_error = bench::trajectory_error(first.trajectory, ref, rest, mass);
+                r.final_error = bench::final_error(first.trajectory, ref, rest, mass);
+            }
+            if (r.status == "ok") r.energy_drift = bench::energy_drift(first.kinetic, first.elastic, first.potential, energy_scale);
             rows.push_back(std::move(r));
-            outputs.push_back(std::move(first));
         }
         bar.done();
     }
 
-    // Errors against the reference (rows[0]).
-    const auto& rest = c.unfiltered_model.rest_positions;
-    const auto& mass = c.unfiltered_model.node_mass;
-    if (rows[0].status != "ok")
-        throw Error("the reference run failed (" + rows[0].detail + "): lower --reference-fraction");
-    const bench::Trajectory& ref = outputs[0].trajectory;
-    const double energy_scale = bench::moving_energy(outputs[0].kinetic, outputs[0].elastic);
-    for (std::size_t i = 0; i < rows.size(); ++i) {
-        if (rows[i].status != "ok") continue;
-        rows[i].energy_drift = bench::energy_drift(outputs[i].kinetic, outputs[i].elastic, outputs[i].potential, energy_scale);
-        if (i == 0) continue;
-        rows[i].trajectory_error = bench::trajectory_error(outputs[i].trajectory, ref, rest, mass);
-        rows[i].final_error = bench::final_error(outputs[i].trajectory, ref, rest, mass);
-    }
     auto find = [&](const char* name) -> const bench::Row* {
         for (const auto& r : rows)
             if (r.variant == name && r.status == "ok") return &r;
