@@ -139,6 +139,7 @@ struct Simulation::Impl {
     double energy0 = 0;
     double work = 0;
 
+    ErrorCode setup_error = ErrorCode::invalid_model;  // the code of a failed setup()
     std::string setup();
     std::string setup_fixed();
     void reset_rotations();
@@ -391,7 +392,10 @@ std::string Simulation::Impl::setup() {
     const std::size_t constraints = model.edge_rest.size() + model.height_rest.size() + model.volume_rest.size();
     if (constraints > 0 && scene.filtered_treatment == FilteredTreatmentKind::rigid_projection) {
         auto p = std::make_unique<detail::FastProjection>();
-        if (auto e = p->build(model, inv_mass, scene.projection); !e.empty()) return "projection: " + e;
+        if (auto e = p->build(model, inv_mass, scene.projection); !e.empty()) {
+            setup_error = ErrorCode::solver;
+            return "projection: " + e;
+        }
         // Constraints of each filtered element: those on its edges or on its four nodes.
         std::unordered_map<std::uint64_t, std::int32_t> edge_of;
         std::map<std::array<std::int32_t, 4>, std::vector<std::int32_t>> tuple_of;
@@ -686,7 +690,7 @@ Result<Simulation> Simulation::create(cache::Model model, const Scene& scene) no
             stab::log(LogLevel::warning, "stab::runtime: " + msg + " (forced)");
         }
         impl->model = std::move(model);
-        if (auto e = impl->setup(); !e.empty()) return Error{ErrorCode::invalid_model, e};
+        if (auto e = impl->setup(); !e.empty()) return Error{impl->setup_error, e};
         impl->reset_rotations();
         return Simulation(std::move(impl));
     } catch (const std::bad_alloc&) {
