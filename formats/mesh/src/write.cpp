@@ -1,7 +1,7 @@
 // Classified .vtu and .pvd series writers.
 //
 // Both build one vtkUnstructuredGrid whose connectivity is handed to VTK as a fixed-size cell
-// array (one allocation, no per-cell insertion), and write it as appended raw binary with zlib
+// array (one allocation, no per-cell insertion), and write it as appended raw binary with LZ4
 // compression. Every file goes to a temporary name in the target directory first and is
 // renamed into place, so readers (ParaView polling a running series included) never see a
 // half-written file and a failure leaves the previous file untouched.
@@ -69,11 +69,11 @@ void write_atomically(const fs::path& out, const std::function<void(const fs::pa
     }
 }
 
-// zlib's fastest level: on 10⁶ tets it writes about 4× faster than the default level 6 for a
-// file a few per cent larger.
+// LZ4 (VTK's vtkLZ4DataCompressor; ParaView reads it): on 10⁶ tets it writes faster than
+// zlib's fastest level, for a somewhat larger file.
 constexpr int compression_level = 1;
 
-/// Write `grid` to `tmp` (reported as `out`) as appended, zlib-compressed binary.
+/// Write `grid` to `tmp` (reported as `out`) as appended, LZ4-compressed binary.
 void write_grid(vtkUnstructuredGrid* grid, const fs::path& tmp, const fs::path& out) {
     auto writer = vtkSmartPointer<vtkXMLUnstructuredGridWriter>::New();
     detail::VtkMessageCapture capture(writer);
@@ -83,7 +83,7 @@ void write_grid(vtkUnstructuredGrid* grid, const fs::path& tmp, const fs::path& 
     writer->SetDataModeToAppended();
     writer->EncodeAppendedDataOff();
     writer->SetHeaderTypeToUInt64();
-    writer->SetCompressorTypeToZLib();
+    writer->SetCompressorTypeToLZ4();
     writer->SetCompressionLevel(compression_level);
     int ok = 0;
     try {

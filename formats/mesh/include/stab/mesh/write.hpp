@@ -2,7 +2,7 @@
 /// Writers for ParaView: the classified mesh of a bake and the time series of a run.
 /// Present only in builds with STAB_WITH_VTK (see stab/config.hpp).
 ///
-/// Why VTK XML (.vtu, appended raw binary, zlib-compressed): ParaView opens it with
+/// Why VTK XML (.vtu, appended raw binary, LZ4-compressed): ParaView opens it with
 /// vtkXMLUnstructuredGridReader without plugins, it is compact, and it keeps the exact doubles.
 /// The classified file is written atomically (temporary file in the same directory, then a
 /// rename), so a failed write never leaves a half-written file nor touches an existing one.
