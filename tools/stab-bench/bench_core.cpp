@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <string>
 
 #include "stab/core/error.hpp"
@@ -156,13 +157,14 @@ Operator assemble(const cache::Model& m, std::span<const std::uint8_t> fixed) {
     for (std::size_t i = 0; i < n; ++i)
         if (fixed.empty() || !fixed[i]) dof[i] = free++;
     if (free == 0) throw Error("global_lambda_max: every node is fixed");
+    if (3 * free > std::numeric_limits<int>::max()) throw Error("global_lambda_max: too many nodes for 32-bit indices");
     std::vector<double> inv_sqrt_m(n);
     for (std::size_t i = 0; i < n; ++i) inv_sqrt_m[i] = 1.0 / std::sqrt(m.node_mass[i]);
 
     std::vector<std::int64_t> slot(m.tet_count(), -1);
     for (std::size_t s = 0; s < m.filtered.size(); ++s) slot[static_cast<std::size_t>(m.filtered[s])] = static_cast<std::int64_t>(s);
 
-    std::vector<Eigen::Triplet<double, std::int64_t>> triplets;
+    std::vector<Eigen::Triplet<double>> triplets;  // int indices: 16 bytes each, 144 per element
     triplets.reserve(m.tet_count() * 144);
     const Material& mat = m.info.material;
     for (std::size_t e = 0; e < m.tet_count(); ++e) {
@@ -181,7 +183,8 @@ Operator assemble(const cache::Model& m, std::span<const std::uint8_t> fixed) {
                 const double s = inv_sqrt_m[na] * inv_sqrt_m[nb];
                 for (int i = 0; i < 3; ++i)
                     for (int j = 0; j < 3; ++j)
-                        triplets.emplace_back(3 * dof[na] + i, 3 * dof[nb] + j, s * k(3 * a + i, 3 * b + j));
+                        triplets.emplace_back(static_cast<int>(3 * dof[na] + i), static_cast<int>(3 * dof[nb] + j),
+                                              s * k(3 * a + i, 3 * b + j));
             }
         }
     }
