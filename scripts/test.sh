@@ -19,7 +19,15 @@ cmake --install build/release --prefix build/release-install >/dev/null
 cmake -S samples/embed -B build/embed -G Ninja -DCMAKE_BUILD_TYPE=Release \
   -DCMAKE_PREFIX_PATH="$PWD/build/release-install" >/dev/null
 cmake --build build/embed -j"$jobs"
-ctest --test-dir build/embed --output-on-failure
+mkdir -p build/embed/run
+build/release/tools/stab-prep -q --scene samples/wedges/wedges.scene --output-dir build/embed/run
+build/embed/stab_embed build/embed/run/wedge_stack.stab 1000
+
+echo "== samples: stab-run on every scene whose mesh ships (samples/liver-large is generated)"
+for scene in samples/wedges/wedges.scene samples/cube/cube.scene samples/liver/liver.scene; do
+  [[ -f "$scene" ]] || continue
+  build/release/tools/stab-run -q --duration 0.2 --scene "$scene" --output-dir "build/samples-run/$(basename "$scene" .scene)"
+done
 
 echo "== runtime-only build (VTK and CGAL off) and its tests"
 cmake --preset runtime-only >/dev/null
