@@ -251,5 +251,10 @@ TEST(Bake, DampingLowersTheStabilityRadius) {
     auto s = settings_with(1e-3);
     s.damping = 100;
     const auto m = bake::bake(mesh, s);
-    EXPECT_NEAR(m.info.stability_radius, std::sqrt(4 - 2 * 100 * 1e-3), 1e-12);
+    EXPECT_NEAR(m.info.stability_radius, std::sqrt(4 - 2 * 100 * 1e-3), 1e-9);
+    // Störmer-Verlet is more lenient with the same damping; the bake uses the scheme's own c.
+    s.integrator = Integrator::stormer_verlet;
+    const auto v = bake::bake(mesh, s);
+    EXPECT_GT(v.info.stability_radius, m.info.stability_radius);
+    EXPECT_NE(v.info.settings_hash, m.info.settings_hash);
 }

@@ -15,6 +15,7 @@ bake::Settings bake_settings(const Scene& scene) {
     s.dt = scene.dt;
     s.safety = scene.safety;
     s.damping = scene.damping;
+    s.integrator = scene.integrator;
     s.auto_step.filtered_fraction = scene.auto_filtered_fraction;
     s.constraints = scene.constraints;
     s.threads = scene.threads;

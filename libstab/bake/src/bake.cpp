@@ -10,6 +10,7 @@
 
 #include "stab/cache/cache.hpp"
 #include "stab/config.hpp"
+#include "stab/core/stability.hpp"
 #include "stab/core/error.hpp"
 
 #if STAB_WITH_TBB
@@ -85,8 +86,6 @@ void check_settings(const Settings& s) {
     if (!(m.density > 0) || !std::isfinite(m.density)) fail("density", m.density, "must be positive (kg/m³)");
     if (!(s.damping >= 0) || !std::isfinite(s.damping)) fail("damping", s.damping, "must be >= 0 (1/s)");
     if (!(s.dt >= 0) || !std::isfinite(s.dt)) fail("dt", s.dt, "must be positive (seconds), or 0 to choose one");
-    if (!(s.stability_radius > 0) || !std::isfinite(s.stability_radius))
-        fail("stability radius", s.stability_radius, "must be positive (2 for symplectic Euler and Verlet)");
     if (!(s.safety > 0 && s.safety <= 1)) fail("safety", s.safety, "must lie in (0, 1]");
     if (!(s.auto_step.filtered_fraction >= 0 && s.auto_step.filtered_fraction < 1))
         fail("auto-filtered-fraction", s.auto_step.filtered_fraction, "must lie in [0, 1)");
@@ -158,12 +157,13 @@ cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summar
     }
 
     // The step: given, or the one at which the requested fraction of elements is filtered.
-    // With damping, c depends on Δt (c = √(c0² − 2αΔt)); the fixed point of Δt = s·c(Δt)/ω is
-    // reached by a few substitutions since c decreases with Δt.
-    const double c0 = settings.stability_radius, safety = settings.safety, alpha = settings.damping;
+    // With damping, c depends on Δt (c = √(4 − 2αΔt) for symplectic Euler); the fixed point of
+    // Δt = s·c(Δt)/ω is reached by a few substitutions since c decreases with Δt.
+    const double safety = settings.safety, alpha = settings.damping;
+    auto radius = [&](double h) { return stab::stability_radius(settings.integrator, alpha, h); };
     auto step_for = [&](double omega2, double s) {
-        double h = c0 / std::sqrt(omega2);
-        for (int i = 0; i < 50; ++i) h = s * damped_stability_radius(c0, alpha, h) / std::sqrt(omega2);
+        double h = 2.0 / std::sqrt(omega2);
+        for (int i = 0; i < 50; ++i) h = s * radius(h) / std::sqrt(omega2);
         return h;
     };
     const double omega2_worst = *std::max_element(model.omega2.begin(), model.omega2.end());
@@ -178,7 +178,7 @@ cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summar
         omega2_at_fraction = sorted[k];
         dt = step_for(sorted[k], safety);
     }
-    const double c = damped_stability_radius(c0, alpha, dt);
+    const double c = radius(dt);
     if (!(c > 0))
         throw Error("damping = " + std::to_string(alpha) + " /s is too strong for dt = " + std::to_string(dt) +
                     " s: no mode is stable when damping × dt >= 2");
@@ -282,7 +282,8 @@ cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summar
         const auto& th = settings.thresholds;
         const double extra[] = {th.short_edge_ratio, th.flat_dihedral_deg, th.sharp_dihedral_deg,
                                 th.small_size_ratio, settings.constraints ? 1.0 : 0.0, automatic ? 1.0 : 0.0,
-                                settings.auto_step.filtered_fraction};
+                                settings.auto_step.filtered_fraction, static_cast<double>(settings.integrator),
+                                settings.damping};
         info.settings_hash = cache::settings_hash(info, std::span<const double>(extra));
     }
 

@@ -27,8 +27,8 @@ struct AutoStep {
 struct Settings {
     Material material;                          ///< E, ν, ρ
     double dt = 0;                              ///< s; 0 picks one by `auto_step`
-    double stability_radius = 2.0;              ///< undamped c of the integrator: 2 for symplectic Euler / Störmer-Verlet
-    double damping = 0;                         ///< mass-proportional damping α, 1/s; lowers c (damped_stability_radius)
+    Integrator integrator = Integrator::symplectic_euler;  ///< the scheme the model is filtered for (c = 2 undamped)
+    double damping = 0;                         ///< mass-proportional damping α, 1/s; lowers c (stab::stability_radius)
     double safety = 0.9;                        ///< keep ω² ≤ (safety·c/Δt)²; 0.9 as in explicit crash codes
     AutoStep auto_step;                         ///< used when dt == 0
     element::ClassifyThresholds thresholds;     ///< shape-class rule

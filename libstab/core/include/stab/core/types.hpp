@@ -83,13 +83,4 @@ enum class Integrator : std::uint8_t {
     stormer_verlet = 1,    ///< velocity Verlet (kick-drift-kick)
 };
 
-/// Stability radius c of symplectic Euler / Störmer-Verlet with mass-proportional damping
-/// f = −α M v applied explicitly: the step is stable when Δt·ω ≤ c for every mode ω, with
-/// c = √(c0² − 2αΔt) (c0 = 2 undamped; from the trace and determinant of the 2 × 2 update
-/// matrix of one mode, Jury's criterion). Returns 0 when αΔt is so large that no ω is stable.
-inline double damped_stability_radius(double c0, double alpha, double dt) {
-    const double c2 = c0 * c0 - 2.0 * alpha * dt;
-    return c2 > 0 ? __builtin_sqrt(c2) : 0.0;
-}
-
 }  // namespace stab
