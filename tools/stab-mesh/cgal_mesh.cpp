@@ -27,6 +27,7 @@
 #include <cmath>
 #include <functional>
 #include <limits>
+#include <sstream>
 #include <unordered_map>
 
 #include "stab/core/error.hpp"
@@ -75,22 +76,30 @@ TetMesh mesh_domain(const Domain& domain, const Box& box, const std::string& sou
     report.facet_distance = o.facet_distance > 0 ? o.facet_distance : report.cell_size / 8;
     const double diag_m = box.diagonal() * scale;
     if (!(diag_m > 0)) throw Error(source + ": the domain is empty (a zero-size bounding box)");
-    if (diag_m / std::min(report.cell_size, report.facet_size) > max_sizes_across)
-        throw Error(source + ": cell or facet size " + std::to_string(std::min(report.cell_size, report.facet_size)) +
-                    " m is too small for a domain of diagonal " + std::to_string(diag_m) +
-                    " m (more than 2000 sizes across); give a larger --cell-size / --facet-size");
+    if (diag_m / std::min(report.cell_size, report.facet_size) > max_sizes_across) {
+        std::ostringstream msg;
+        msg << source << ": a cell or facet size of " << std::min(report.cell_size, report.facet_size)
+            << " m is too small for a domain of diagonal " << diag_m << " m (more than " << max_sizes_across
+            << " sizes across); give a larger --cell-size / --facet-size";
+        throw Error(msg.str());
+    }
 
     const FacetCriteria facet(o.facet_angle, report.facet_size / scale, report.facet_distance / scale);
     const CellCriteria cell(o.cell_radius_edge_ratio, report.cell_size / scale);
     const Criteria criteria(facet, cell);
 
-    // Mesh_3's initial points and the perturber draw from CGAL's default generator.
+    // Mesh_3's initial points and the perturber draw from CGAL's default generator. Without an
+    // explicit time limit, make_mesh_3 limits perturbation and exudation to the refinement's wall
+    // time, which makes the result depend on the machine's load: 0 means no limit. The
+    // perturber's target angle bounds its work instead (CGAL's own target is 12 degrees).
     CGAL::get_default_random() = CGAL::Random(o.seed);
+    namespace p = CGAL::parameters;
     const auto t0 = std::chrono::steady_clock::now();
     const C3t3 c3t3 = CGAL::make_mesh_3<C3t3>(domain, criteria,
-                                              o.slivers ? CGAL::parameters::perturb() : CGAL::parameters::no_perturb(),
-                                              o.slivers ? CGAL::parameters::exude() : CGAL::parameters::no_exude(),
-                                              CGAL::parameters::no_lloyd(), CGAL::parameters::no_odt());
+                                              o.slivers ? p::perturb(p::time_limit = 0.0, p::sliver_bound = o.sliver_bound)
+                                                        : p::no_perturb(),
+                                              o.slivers ? p::exude(p::time_limit = 0.0) : p::no_exude(), p::no_lloyd(),
+                                              p::no_odt());
     report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     report.triangulation_vertices = c3t3.triangulation().number_of_vertices();
     report.surface_facets = c3t3.number_of_facets_in_complex();

@@ -26,7 +26,8 @@ struct MeshOptions {
     double facet_distance = 0;          ///< m, surface facet to surface distance bound; 0: cell_size / 8
     double facet_angle = 25;            ///< degrees, lower bound on surface facet angles (CGAL allows ≤ 30)
     double cell_radius_edge_ratio = 3;  ///< circumradius / shortest edge bound (≥ 2 is guaranteed to end)
-    bool slivers = true;                ///< true: exude and perturb slivers; false: leave them (no_exude, no_perturb)
+    bool slivers = true;                ///< true: perturb and exude slivers; false: leave them (no_perturb, no_exude)
+    double sliver_bound = 10;           ///< degrees, the dihedral angle the perturber aims for (its work grows fast with it)
     unsigned seed = 0;                  ///< seed of every random generator Mesh_3 uses
     double scale = 0;                   ///< metres per input length unit; 0: 1e-3 for images (mm), 1 otherwise
 };

@@ -93,6 +93,8 @@ cgal::MeshOptions mesh_options(const po::variables_map& vm, const std::string& k
     const std::string slivers = vm["slivers"].as<std::string>();
     if (slivers != "on" && slivers != "off") throw tools::UsageError("--slivers takes on or off, not '" + slivers + "'");
     o.slivers = slivers == "on";
+    o.sliver_bound = vm["sliver-bound"].as<double>();
+    if (!(o.sliver_bound > 0 && o.sliver_bound < 90)) throw tools::UsageError("--sliver-bound must be in (0, 90) degrees");
     const long long seed = vm["seed"].as<long long>();
     if (seed < 0 || seed > 0xffffffffLL) throw tools::UsageError("--seed must be in 0 .. 4294967295");
     o.seed = static_cast<unsigned>(seed);
@@ -102,6 +104,12 @@ cgal::MeshOptions mesh_options(const po::variables_map& vm, const std::string& k
         if (!(o.scale > 0) || !std::isfinite(o.scale)) throw tools::UsageError("--scale must be a positive factor (metres per input unit)");
     }
     return o;
+}
+
+std::string format_number(double v) {
+    std::ostringstream os;
+    os << v;
+    return os.str();
 }
 
 void report_cgal(const std::string& what, const cgal::MeshOptions& o, const cgal::MeshReport& r, const TetMesh& m) {
@@ -116,7 +124,8 @@ void report_cgal(const std::string& what, const cgal::MeshOptions& o, const cgal
     }
     std::cout << "stab-mesh: " << what << ": cell size " << r.cell_size << " m, facet size " << r.facet_size
               << " m, facet distance " << r.facet_distance << " m, facet angle " << o.facet_angle
-              << " deg, radius-edge ratio " << o.cell_radius_edge_ratio << ", slivers " << (o.slivers ? "on" : "off")
+              << " deg, radius-edge ratio " << o.cell_radius_edge_ratio << ", slivers "
+              << (o.slivers ? "on (perturb to " + format_number(o.sliver_bound) + " deg, exude)" : std::string("off"))
               << ", seed " << o.seed << ", scale " << r.scale << " m/unit\n"
               << "stab-mesh: meshed in " << r.seconds << " s: " << m.tets.size() << " tets, " << m.points.size()
               << " nodes, " << r.surface_facets << " surface facets; dihedral angles " << lo << " .. " << hi << " deg\n";
@@ -142,7 +151,8 @@ int run(int argc, char** argv) {
         "facet-distance", po::value<double>(), "surface approximation bound, m (default: cell size / 8)")(
         "facet-angle", po::value<double>()->default_value(25.0), "lower bound on surface facet angles, degrees")(
         "cell-radius-edge-ratio", po::value<double>()->default_value(3.0), "bound on circumradius / shortest edge")(
-        "slivers", po::value<std::string>()->default_value("on"), "on: exude and perturb slivers; off: keep them")(
+        "slivers", po::value<std::string>()->default_value("on"), "on: perturb and exude slivers; off: keep them")(
+        "sliver-bound", po::value<double>()->default_value(10.0), "slivers on: dihedral angle the perturber aims for, degrees")(
         "seed", po::value<long long>()->default_value(0), "seed of Mesh_3's random generators (same seed, same file)")(
         "scale", po::value<double>(), "metres per input length unit (default: 0.001 for images, in mm; 1 for surfaces)");
     po::options_description hidden;
