@@ -7,7 +7,7 @@ set -euo pipefail
 packages=(
   build-essential cmake ninja-build pkg-config git
   libeigen3-dev libsuitesparse-dev libopenblas-dev
-  libcgal-dev libvtk9-dev libboost-program-options-dev
+  libcgal-dev libcgal-demo libvtk9-dev libboost-program-options-dev
   libgtest-dev libgmock-dev libbenchmark-dev libtbb-dev libspectra-dev libxxhash-dev
   nlohmann-json3-dev libfmt-dev
 )
