@@ -144,7 +144,7 @@ int run(int argc, char** argv) {
         "size", po::value<double>()->default_value(1.0),
         "cube: side length; implicit: sphere radius, ellipsoid's longest semi-axis, torus major radius; m")(
         "cells", po::value<std::vector<int>>()->multitoken(), "box: cells along x y z")(
-        "cell", po::value<double>()->default_value(0.1), "box: cell edge, m");
+        "cell", po::value<double>()->default_value(0.1, "0.1"), "box: cell edge, m");
     po::options_description cgal_opts("Mesh_3 options (image, implicit, surface)");
     cgal_opts.add_options()("cell-size", po::value<double>(), "upper bound on tet circumradius, m (default: bbox diagonal / 20)")(
         "facet-size", po::value<double>(), "upper bound on surface facet radius, m (default: cell size)")(
