@@ -56,4 +56,23 @@ ProgressSink ProgressBar::sink() {
     return [this](std::size_t d, std::size_t t) { update(d, t); };
 }
 
+int guarded_main(const char* tool, int (*body)(int, char**), int argc, char** argv) noexcept {
+    try {
+        try {
+            return body(argc, argv);
+        } catch (const UsageError& e) {
+            std::cerr << tool << ": error: " << e.what() << '\n';
+            return exit_usage;
+        } catch (const std::bad_alloc&) {
+            std::cerr << tool << ": error: out of memory\n";
+            return exit_failure;
+        } catch (const std::exception& e) {
+            std::cerr << tool << ": error: " << e.what() << '\n';
+            return exit_failure;
+        }
+    } catch (...) {  // writing the message itself failed
+        return exit_failure;
+    }
+}
+
 }  // namespace stab::tools

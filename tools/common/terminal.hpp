@@ -55,4 +55,8 @@ private:
 /// True when stderr is a terminal.
 bool stderr_is_terminal();
 
+/// A tool's main: runs `body(argc, argv)` and maps what escapes it to a message on stderr
+/// ("<tool>: error: ...") and an exit code (UsageError: exit_usage; anything else: exit_failure).
+int guarded_main(const char* tool, int (*body)(int, char**), int argc, char** argv) noexcept;
+
 }  // namespace stab::tools

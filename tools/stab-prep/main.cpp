@@ -171,20 +171,4 @@ int run(int argc, char** argv) {
 
 }  // namespace
 
-int main(int argc, char** argv) {
-    try {
-        return run(argc, argv);
-    } catch (const tools::UsageError& e) {
-        std::cerr << "stab-prep: error: " << e.what() << '\n';
-        return tools::exit_usage;
-    } catch (const Error& e) {
-        std::cerr << "stab-prep: error: " << e.what() << '\n';
-        return tools::exit_failure;
-    } catch (const std::bad_alloc&) {
-        std::cerr << "stab-prep: error: out of memory\n";
-        return tools::exit_failure;
-    } catch (const std::exception& e) {
-        std::cerr << "stab-prep: error: " << e.what() << '\n';
-        return tools::exit_failure;
-    }
-}
+int main(int argc, char** argv) { return stab::tools::guarded_main("stab-prep", run, argc, argv); }

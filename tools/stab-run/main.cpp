@@ -144,14 +144,4 @@ int run(int argc, char** argv) {
 
 }  // namespace
 
-int main(int argc, char** argv) {
-    try {
-        return run(argc, argv);
-    } catch (const tools::UsageError& e) {
-        std::cerr << "stab-run: error: " << e.what() << '\n';
-        return tools::exit_usage;
-    } catch (const std::exception& e) {
-        std::cerr << "stab-run: error: " << e.what() << '\n';
-        return tools::exit_failure;
-    }
-}
+int main(int argc, char** argv) { return stab::tools::guarded_main("stab-run", run, argc, argv); }
