@@ -247,14 +247,4 @@ int run(int argc, char** argv) {
 
 }  // namespace
 
-int main(int argc, char** argv) {
-    try {
-        return run(argc, argv);
-    } catch (const tools::UsageError& e) {
-        std::cerr << "stab-mesh: " << e.what() << " (see stab-mesh --help)\n";
-        return tools::exit_usage;
-    } catch (const std::exception& e) {
-        std::cerr << "stab-mesh: error: " << e.what() << '\n';
-        return tools::exit_failure;
-    }
-}
+int main(int argc, char** argv) { return stab::tools::guarded_main("stab-mesh", run, argc, argv); }
