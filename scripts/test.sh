@@ -24,7 +24,7 @@ build/release/tools/stab-prep -q --scene samples/wedges/wedges.scene --output-di
 build/embed/stab_embed build/embed/run/wedge_stack.stab 1000
 
 echo "== samples: stab-run on every scene whose mesh ships (samples/liver-large is generated)"
-for scene in samples/wedges/wedges.scene samples/cube/cube.scene samples/liver/liver.scene; do
+for scene in samples/wedges/wedges.scene samples/cube/cube.scene samples/cube/cut-cube.scene samples/liver/liver.scene; do
   [[ -f "$scene" ]] || continue
   build/release/tools/stab-run -q --duration 0.2 --scene "$scene" --output-dir "build/samples-run/$(basename "$scene" .scene)"
 done

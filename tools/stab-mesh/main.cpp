@@ -2,6 +2,7 @@
 //
 //   stab-mesh wedges wedge_stack.msh [--edge-ratio 19] [--edge 1]   # the paper's stack of wedges
 //   stab-mesh cube cube.msh [--n 10] [--size 1]                      # 6 n³ congruent Kuhn tets
+//   stab-mesh cut-cube cut_cube.msh [--n 6] [--size 1] [--plane "nx ny nz d"]  # a cube split by a plane
 //   stab-mesh box box.msh --cells 20 4 4 --cell 0.05                 # a beam of Kuhn tets
 // With CGAL (STAB_WITH_CGAL), Mesh_3 meshes of a domain (docs/stab-mesh.md):
 //   stab-mesh image liver.inr.gz liver.msh --cell-size 0.012         # every non-zero label is inside
@@ -13,6 +14,7 @@
 #include <boost/program_options.hpp>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -140,11 +142,13 @@ int run(int argc, char** argv) {
     opts.add_options()("help,h", "show this help")("version", "show the version")(
         "edge-ratio", po::value<double>()->default_value(19.0), "wedges: longest / short edge")(
         "edge", po::value<double>()->default_value(1.0), "wedges: long edge length, m")(
-        "n", po::value<int>()->default_value(10), "cube: cells per axis")(
+        "n", po::value<int>(), "cube, cut-cube: cells per axis (default: 10 for cube, 6 for cut-cube)")(
         "size", po::value<double>()->default_value(1.0),
-        "cube: side length; implicit: sphere radius, ellipsoid's longest semi-axis, torus major radius; m")(
+        "cube, cut-cube: side length; implicit: sphere radius, ellipsoid's longest semi-axis, torus major radius; m")(
         "cells", po::value<std::vector<int>>()->multitoken(), "box: cells along x y z")(
-        "cell", po::value<double>()->default_value(0.1, "0.1"), "box: cell edge, m");
+        "cell", po::value<double>()->default_value(0.1, "0.1"), "box: cell edge, m")(
+        "plane", po::value<std::string>(),
+        "cut-cube: the plane nx*x + ny*y + nz*z = d as \"nx ny nz d\" (default: \"0.061 0.037 1 0.5607\" times the size for d)");
     po::options_description cgal_opts("Mesh_3 options (image, implicit, surface)");
     cgal_opts.add_options()("cell-size", po::value<double>(), "upper bound on tet circumradius, m (default: bbox diagonal / 20)")(
         "facet-size", po::value<double>(), "upper bound on surface facet radius, m (default: cell size)")(
@@ -170,7 +174,7 @@ int run(int argc, char** argv) {
         return tools::exit_usage;
     }
     if (vm.count("help")) {
-        std::cout << "usage: stab-mesh (wedges | cube | box) output.msh [options]\n"
+        std::cout << "usage: stab-mesh (wedges | cube | cut-cube | box) output.msh [options]\n"
                      "       stab-mesh image input.inr[.gz] output.msh [options]\n"
                      "       stab-mesh implicit (sphere | ellipsoid | torus) output.msh [options]\n"
                      "       stab-mesh surface input.off output.msh [options]\n"
@@ -189,7 +193,7 @@ int run(int argc, char** argv) {
     }
     const std::vector<std::string> args = vm.count("args") ? vm["args"].as<std::vector<std::string>>() : std::vector<std::string>{};
     if (!vm.count("kind") || args.empty()) {
-        std::cerr << "stab-mesh: need a kind (wedges, cube, box, image, implicit, surface) and an output file (see stab-mesh --help)\n";
+        std::cerr << "stab-mesh: need a kind (wedges, cube, cut-cube, box, image, implicit, surface) and an output file (see stab-mesh --help)\n";
         return tools::exit_usage;
     }
     const std::string kind = vm["kind"].as<std::string>();
@@ -204,7 +208,22 @@ int run(int argc, char** argv) {
     if (kind == "wedges") {
         mesh = bake::wedge_stack(vm["edge-ratio"].as<double>(), vm["edge"].as<double>());
     } else if (kind == "cube") {
-        mesh = bake::cube_mesh(vm["n"].as<int>(), vm["size"].as<double>());
+        mesh = bake::cube_mesh(vm.count("n") ? vm["n"].as<int>() : 10, vm["size"].as<double>());
+    } else if (kind == "cut-cube") {
+        const double size = vm["size"].as<double>();
+        std::array<double, 4> plane = bake::default_cut_plane;
+        plane[3] *= size;
+        if (vm.count("plane")) {
+            std::istringstream is(vm["plane"].as<std::string>());
+            std::string extra;
+            for (double& c : plane)
+                if (!(is >> c) || !std::isfinite(c))
+                    throw tools::UsageError("--plane takes four numbers \"nx ny nz d\", not '" + vm["plane"].as<std::string>() + "'");
+            if (is >> extra)
+                throw tools::UsageError("--plane takes four numbers \"nx ny nz d\", not '" + vm["plane"].as<std::string>() + "'");
+            if (plane[0] == 0 && plane[1] == 0 && plane[2] == 0) throw tools::UsageError("--plane needs a non-zero normal");
+        }
+        mesh = bake::cut_cube_mesh(vm.count("n") ? vm["n"].as<int>() : 6, size, plane);
     } else if (kind == "box") {
         if (!vm.count("cells") || vm["cells"].as<std::vector<int>>().size() != 3) {
             std::cerr << "stab-mesh: box needs --cells nx ny nz\n";
@@ -236,7 +255,7 @@ int run(int argc, char** argv) {
         return tools::exit_usage;
 #endif
     } else {
-        std::cerr << "stab-mesh: unknown kind '" << kind << "' (wedges, cube, box, image, implicit, surface)\n";
+        std::cerr << "stab-mesh: unknown kind '" << kind << "' (wedges, cube, cut-cube, box, image, implicit, surface)\n";
         return tools::exit_usage;
     }
     write_msh(out, mesh);

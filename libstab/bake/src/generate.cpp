@@ -1,8 +1,11 @@
 #include "stab/bake/generate.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <map>
 #include <numbers>
 #include <utility>
+#include <vector>
 
 #include "stab/core/error.hpp"
 
@@ -59,6 +62,111 @@ TetMesh box_mesh(int nx, int ny, int nz, double cell) {
 }
 
 TetMesh cube_mesh(int n, double size) { return box_mesh(n, n, n, size / n); }
+
+TetMesh cut_cube_mesh(int n, double size, std::array<double, 4> plane) {
+    TetMesh m = cube_mesh(n, size);  // checks n and size
+    m.source = "generated cut cube";
+    for (double c : plane)
+        if (!std::isfinite(c)) throw Error("cut_cube_mesh: the plane's coefficients must be finite numbers");
+    const double norm = std::sqrt(plane[0] * plane[0] + plane[1] * plane[1] + plane[2] * plane[2]);
+    if (!(norm > 0)) throw Error("cut_cube_mesh: the plane needs a non-zero normal");
+    // Signed distance of each original node to the plane; within the snap distance it is on it.
+    const double snap = 1e-9 * size;
+    const std::size_t original = m.points.size();
+    std::vector<double> dist(original);
+    std::vector<int> side(original);
+    for (std::size_t i = 0; i < original; ++i) {
+        const auto& x = m.points[i];
+        dist[i] = (plane[0] * x[0] + plane[1] * x[1] + plane[2] * x[2] - plane[3]) / norm;
+        side[i] = std::abs(dist[i]) <= snap ? 0 : (dist[i] > 0 ? 1 : -1);
+    }
+    // One new node per crossed edge, keyed by the edge's node pair.
+    std::map<std::pair<std::int32_t, std::int32_t>, std::int32_t> edge_node;
+    auto cut = [&](std::int32_t a, std::int32_t b) {
+        if (a > b) std::swap(a, b);
+        const auto [it, added] = edge_node.try_emplace({a, b}, static_cast<std::int32_t>(m.points.size()));
+        if (added) {
+            const double t = dist[static_cast<std::size_t>(a)] / (dist[static_cast<std::size_t>(a)] - dist[static_cast<std::size_t>(b)]);
+            const auto pa = m.points[static_cast<std::size_t>(a)];
+            const auto pb = m.points[static_cast<std::size_t>(b)];
+            m.points.push_back({pa[0] + t * (pb[0] - pa[0]), pa[1] + t * (pb[1] - pa[1]), pa[2] + t * (pb[2] - pa[2])});
+        }
+        return it->second;
+    };
+    std::vector<std::array<std::int32_t, 4>> out;
+    out.reserve(m.tets.size() * 2);
+    // A piece: positively oriented, dropped when flatter than validate accepts.
+    auto emit = [&](std::array<std::int32_t, 4> t) {
+        const double v6 = orient(m, t);
+        double longest = 0;
+        for (int i = 0; i < 4; ++i)
+            for (int j = i + 1; j < 4; ++j) {
+                const auto& p = m.points[static_cast<std::size_t>(t[i])];
+                const auto& q = m.points[static_cast<std::size_t>(t[j])];
+                longest = std::max(longest, std::hypot(p[0] - q[0], p[1] - q[1], p[2] - q[2]));
+            }
+        if (!(std::abs(v6) > 6e-13 * longest * longest * longest)) return;
+        if (v6 < 0) std::swap(t[2], t[3]);
+        out.push_back(t);
+    };
+    // Pyramid: apex and a quad in cyclic order; the diagonal through the quad's smallest index.
+    auto pyramid = [&](std::int32_t apex, std::array<std::int32_t, 4> q) {
+        const int k = static_cast<int>(std::min_element(q.begin(), q.end()) - q.begin());
+        emit({apex, q[k], q[(k + 1) % 4], q[(k + 2) % 4]});
+        emit({apex, q[k], q[(k + 2) % 4], q[(k + 3) % 4]});
+    };
+    // Prism: triangles (v0 v1 v2) and (v3 v4 v5), vi opposite vi+3. Each quad's diagonal goes
+    // through its smallest index (Dompierre et al. 1999), which always gives three tets.
+    auto prism = [&](const std::array<std::int32_t, 6>& v) {
+        constexpr int rotate[6][6] = {{0, 1, 2, 3, 4, 5}, {1, 2, 0, 4, 5, 3}, {2, 0, 1, 5, 3, 4},
+                                      {3, 5, 4, 0, 2, 1}, {4, 3, 5, 1, 0, 2}, {5, 4, 3, 2, 1, 0}};
+        const int k = static_cast<int>(std::min_element(v.begin(), v.end()) - v.begin());
+        std::array<std::int32_t, 6> w{};
+        for (int i = 0; i < 6; ++i) w[i] = v[rotate[k][i]];
+        if (std::min(w[1], w[5]) < std::min(w[2], w[4])) {
+            emit({w[0], w[1], w[2], w[5]});
+            emit({w[0], w[1], w[5], w[4]});
+        } else {
+            emit({w[0], w[1], w[2], w[4]});
+            emit({w[0], w[4], w[2], w[5]});
+        }
+        emit({w[0], w[4], w[5], w[3]});
+    };
+    for (const auto& t : m.tets) {
+        std::vector<std::int32_t> pos, neg, on;
+        for (auto v : t) {
+            const int s = side[static_cast<std::size_t>(v)];
+            (s > 0 ? pos : s < 0 ? neg : on).push_back(v);
+        }
+        if (pos.empty() || neg.empty()) {
+            out.push_back(t);  // not crossed: kept as it is (already positive)
+            continue;
+        }
+        if (pos.size() > neg.size()) std::swap(pos, neg);  // pos: the smaller side
+        if (pos.size() == 1 && neg.size() == 1) {           // two corners on the plane
+            const auto c = cut(pos[0], neg[0]);
+            emit({pos[0], c, on[0], on[1]});
+            emit({c, neg[0], on[0], on[1]});
+        } else if (pos.size() == 1 && neg.size() == 2) {    // one corner on the plane
+            const auto s = pos[0], a = neg[0], b = neg[1];
+            const auto ca = cut(s, a), cb = cut(s, b);
+            emit({s, ca, cb, on[0]});
+            pyramid(on[0], {a, b, cb, ca});
+        } else if (pos.size() == 1) {                       // 1 | 3: a tet and a prism
+            const auto s = pos[0], a = neg[0], b = neg[1], c = neg[2];
+            const auto ca = cut(s, a), cb = cut(s, b), cc = cut(s, c);
+            emit({s, ca, cb, cc});
+            prism({a, b, c, ca, cb, cc});
+        } else {                                            // 2 | 2: two prisms
+            const auto a = pos[0], b = pos[1], c = neg[0], d = neg[1];
+            const auto ac = cut(a, c), ad = cut(a, d), bc = cut(b, c), bd = cut(b, d);
+            prism({a, ac, ad, b, bc, bd});
+            prism({c, ac, bc, d, ad, bd});
+        }
+    }
+    m.tets = std::move(out);
+    return m;
+}
 
 TetMesh wedge_stack(double edge_ratio, double edge) {
     if (!(edge_ratio >= 1) || !(edge > 0))

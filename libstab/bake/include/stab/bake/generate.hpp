@@ -2,6 +2,8 @@
 /// Mesh generators for samples, tests and benchmarks: meshes whose shape we know exactly.
 /// Every generated tet is positively oriented.
 
+#include <array>
+
 #include "stab/core/types.hpp"
 
 namespace stab::bake {
@@ -13,6 +15,26 @@ TetMesh cube_mesh(int n, double size = 1.0);
 
 /// A box with nx × ny × nz cells of edge `cell` (m), same subdivision as cube_mesh.
 TetMesh box_mesh(int nx, int ny, int nz, double cell);
+
+/// The default plane of cut_cube_mesh for a unit cube: n·x = d with n = (0.061, 0.037, 1),
+/// d = 0.5607 (= 0.5 + 0.049, the tilt's drop at the centre, + 0.0117): slightly tilted, through
+/// the cube's middle, about a hundredth of a metre above the node layer z = 0.5 at the centre, so
+/// that it passes close to many nodes (the closest at 0.0003 m). Scale d by the size for another.
+inline constexpr std::array<double, 4> default_cut_plane{0.061, 0.037, 1.0, 0.5607};
+
+/// cube_mesh(n, size) carrying the elements a cut produces, without separating anything:
+/// every tet that the plane n·x = d (plane = {nx, ny, nz, d}, n need not be unit) crosses is
+/// split along it. The plane's intersections with the crossed edges become new nodes, one per
+/// edge (shared by every tet around the edge, so the mesh stays conforming); a tet with one
+/// vertex on one side becomes a tet and a prism of 3 tets, one with two on each side two prisms
+/// of 3 tets each, and one with vertices on the plane the corresponding smaller split. Prisms
+/// and pyramids are split with the smallest-global-index rule (each quad's diagonal through its
+/// smallest node index), so neighbouring faces match. Snap: a node within 1e-9·size of the
+/// plane is taken to lie on it (its edges are not cut), so no new node comes within 1e-9·size
+/// of an existing one. Pieces flatter than validate accepts (|V| ≤ 1e-13 · longest edge³,
+/// possible only for a plane that passes just beyond the snap distance of a node) are dropped.
+/// Every tet is positively oriented. Nodes 0 .. (n+1)³-1 are cube_mesh's, then the new ones.
+TetMesh cut_cube_mesh(int n = 6, double size = 1.0, std::array<double, 4> plane = default_cut_plane);
 
 /// The stack of wedges of the paper's section 6.1: six wedge tets around one short vertical
 /// edge (length `edge / edge_ratio`, centred at the origin), their five other edges about
