@@ -110,6 +110,16 @@ Model make_model(const ModelShape& s, unsigned seed = 7) {
     }
     if (s.fixed)
         for (int i = 0; i < s.nodes; ++i) m.fixed.push_back(i % 7 == 0 ? 1 : 0);
+    if (s.filtered) {  // two modal constraints on each of the first two filtered elements
+        m.info.treatment = Treatment::modal_constraints;
+        m.info.selection = FilterSelection::certified;
+        m.info.certified_lambda = 0.5 * m.info.omega2_limit;
+        for (std::size_t f = 0; f < 2 && f < m.filtered.size(); ++f)
+            for (int k = 0; k < 2; ++k) {
+                m.modal_element.push_back(m.filtered[f]);
+                for (int j = 0; j < 12; ++j) m.modal_vectors.push_back(unit(rng) - 0.5);
+            }
+    }
     m.info.mesh_hash = mesh_hash(m.rest_positions, m.tets);
     m.info.settings_hash = settings_hash(m.info);
     return m;
@@ -130,6 +140,11 @@ void expect_same(const Model& a, const Model& b) {
     EXPECT_TRUE(bits_equal(a.info.safety, b.info.safety));
     EXPECT_TRUE(bits_equal(a.info.omega2_limit, b.info.omega2_limit));
     EXPECT_TRUE(bits_equal(a.info.typical_edge, b.info.typical_edge));
+    EXPECT_EQ(a.info.treatment, b.info.treatment);
+    EXPECT_EQ(a.info.selection, b.info.selection);
+    EXPECT_TRUE(bits_equal(a.info.certified_lambda, b.info.certified_lambda));
+    EXPECT_TRUE(bits_equal(a.modal_element, b.modal_element));
+    EXPECT_TRUE(bits_equal(a.modal_vectors, b.modal_vectors));
     EXPECT_EQ(a.info.mesh_hash, b.info.mesh_hash);
     EXPECT_EQ(a.info.settings_hash, b.info.settings_hash);
     EXPECT_TRUE(bits_equal(a.rest_positions, b.rest_positions));
@@ -400,6 +415,25 @@ TEST(Cache, EveryBitFlipIsRefused) {
     EXPECT_GT(count[static_cast<int>(LoadStatus::bad_checksum)], 0u);
     EXPECT_GT(count[static_cast<int>(LoadStatus::bad_magic)], 0u);
     EXPECT_GT(count[static_cast<int>(LoadStatus::bad_section)], 0u);  // padding bytes
+}
+
+TEST(Cache, TreatmentAndSelectionCodesAreChecked) {
+    // Bytes 136 and 137 of the header hold the Treatment and Selection codes (version 2).
+    const auto good = serialize(make_model({}));
+    EXPECT_EQ(static_cast<int>(good[136]), static_cast<int>(Treatment::modal_constraints));
+    EXPECT_EQ(static_cast<int>(good[137]), static_cast<int>(FilterSelection::certified));
+    for (const auto& [offset, code] : {std::pair{136, treatment_count}, std::pair{137, selection_count}}) {
+        auto b = good;
+        b[static_cast<std::size_t>(offset)] = std::byte{static_cast<unsigned char>(code)};
+        reseal(b);
+        const LoadResult r = load(b);
+        EXPECT_EQ(r.status, LoadStatus::inconsistent) << r.message;
+        EXPECT_NE(r.message.find("out of range"), std::string::npos) << r.message;
+    }
+    // A modal constraint on an unfiltered element is refused by the writer.
+    Model m = make_model({});
+    m.modal_element[0] = 0;  // element 0 is unfiltered (t % 5 != 2)
+    EXPECT_THROW(serialize(m), Error);
 }
 
 TEST(Cache, WrongMagicIsRefused) {

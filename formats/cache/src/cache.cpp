@@ -64,7 +64,10 @@ constexpr std::size_t off_tet_count = 48;
 constexpr std::size_t off_info = 56;  // 8 × binary64
 constexpr std::size_t off_mesh_hash = 120;
 constexpr std::size_t off_settings_hash = 128;
-constexpr std::size_t off_reserved = 136;  // 16 zero bytes
+constexpr std::size_t off_treatment = 136;        // u8, Treatment
+constexpr std::size_t off_selection = 137;        // u8, Selection
+constexpr std::size_t off_reserved = 138;         // 6 zero bytes
+constexpr std::size_t off_certified_lambda = 144; // binary64
 constexpr std::size_t off_header_checksum = 152;
 
 // Section table entry field offsets.
@@ -117,8 +120,10 @@ enum SectionId : std::uint32_t {
     sec_volume_nodes = 14,
     sec_volume_rest = 15,
     sec_fixed = 16,
+    sec_modal_element = 17,
+    sec_modal_vectors = 18,
 };
-constexpr std::uint32_t section_id_count = 16;
+constexpr std::uint32_t section_id_count = 18;
 
 struct SectionSpec {
     std::uint32_t id;
@@ -144,6 +149,8 @@ constexpr std::array<SectionSpec, section_id_count> section_specs = {{
     {sec_volume_nodes, "volume_nodes", ScalarType::i32, false},
     {sec_volume_rest, "volume_rest", ScalarType::f64, false},
     {sec_fixed, "fixed", ScalarType::u8, false},
+    {sec_modal_element, "modal_element", ScalarType::i32, false},
+    {sec_modal_vectors, "modal_vectors", ScalarType::f64, false},
 }};
 
 const SectionSpec* find_spec(std::uint32_t id) {
@@ -173,6 +180,8 @@ template <class M, class F> void visit_sections(M& m, F&& f) {
     f(sec_volume_nodes, m.volume_nodes);
     f(sec_volume_rest, m.volume_rest);
     f(sec_fixed, m.fixed);
+    f(sec_modal_element, m.modal_element);
+    f(sec_modal_vectors, m.modal_vectors);
 }
 
 /// The bake settings of the header, in stored order.
@@ -338,6 +347,15 @@ std::optional<Problem> check_model(const Model& m) {
         return p;
     if (!m.fixed.empty())
         if (auto p = check_count(sec_fixed, m.fixed.size(), nodes, "#nodes (or none)")) return p;
+    if (auto p = check_count(sec_modal_vectors, m.modal_vectors.size(), m.modal_element.size() * 12,
+                             "#modal_element × 12"))
+        return p;
+    if (static_cast<unsigned>(m.info.treatment) >= static_cast<unsigned>(treatment_count))
+        return problem(0, "treatment code " + std::to_string(static_cast<unsigned>(m.info.treatment)) + " out of range");
+    if (static_cast<unsigned>(m.info.selection) >= static_cast<unsigned>(selection_count))
+        return problem(0, "selection code " + std::to_string(static_cast<unsigned>(m.info.selection)) + " out of range");
+    if (!(m.info.certified_lambda >= 0) || !std::isfinite(m.info.certified_lambda))
+        return problem(0, "certified_lambda is negative or not finite");
 
     if (auto p = check_values(sec_rest_positions, m.rest_positions, Sign::any)) return p;
     if (auto p = check_indices(sec_tets, m.tets, nodes, "#nodes")) return p;
@@ -385,6 +403,16 @@ std::optional<Problem> check_model(const Model& m) {
     if (auto p = check_distinct(sec_volume_nodes, m.volume_nodes, 4)) return p;
     if (auto p = check_values(sec_volume_rest, m.volume_rest, Sign::positive)) return p;
     if (auto p = check_codes(sec_fixed, m.fixed, 2, "fixed flag")) return p;
+    for (std::size_t i = 0; i < m.modal_element.size(); ++i) {
+        const std::int32_t e = m.modal_element[i];
+        if (e < 0 || static_cast<std::size_t>(e) >= tets)
+            return problem_at(sec_modal_element, i,
+                              "element " + std::to_string(e) + " out of range [0, " + std::to_string(tets) + ")");
+        if (i > 0 && e < m.modal_element[i - 1]) return problem_at(sec_modal_element, i, "elements not ascending");
+        if (m.filtered_modes[static_cast<std::size_t>(e)] == 0)
+            return problem_at(sec_modal_element, i, "element " + std::to_string(e) + " is not filtered");
+    }
+    if (auto p = check_values(sec_modal_vectors, m.modal_vectors, Sign::any)) return p;
     return std::nullopt;
 }
 
@@ -439,6 +467,9 @@ Layout make_layout(const Model& m, const std::filesystem::path& path) {
     for (std::size_t i = 0; i < info.size(); ++i) put<double>(b, off_info + 8 * i, info[i]);
     put<std::uint64_t>(b, off_mesh_hash, m.info.mesh_hash);
     put<std::uint64_t>(b, off_settings_hash, m.info.settings_hash);
+    put<std::uint8_t>(b, off_treatment, static_cast<std::uint8_t>(m.info.treatment));
+    put<std::uint8_t>(b, off_selection, static_cast<std::uint8_t>(m.info.selection));
+    put<double>(b, off_certified_lambda, m.info.certified_lambda);
 
     std::uint64_t end = l.head.size();
     std::size_t k = 0;
@@ -703,9 +734,22 @@ private:
         if (size > file_size)
             return refuse_at(LoadStatus::bad_section, file_size,
                              std::to_string(size - file_size) + " bytes after the end the header gives");
-        for (std::size_t i = off_reserved; i < off_header_checksum; ++i)
+        for (std::size_t i = off_reserved; i < off_certified_lambda; ++i)
             if (h[i] != std::byte{0})
                 return refuse_at(LoadStatus::bad_section, i, "reserved header byte is not zero");
+        const auto treatment = get<std::uint8_t>(h.data(), off_treatment);
+        if (treatment >= treatment_count)
+            return refuse_at(LoadStatus::inconsistent, off_treatment,
+                             "treatment code " + std::to_string(treatment) + " out of range [0, " +
+                                 std::to_string(treatment_count) + ")");
+        const auto selection = get<std::uint8_t>(h.data(), off_selection);
+        if (selection >= selection_count)
+            return refuse_at(LoadStatus::inconsistent, off_selection,
+                             "selection code " + std::to_string(selection) + " out of range [0, " +
+                                 std::to_string(selection_count) + ")");
+        model.info.treatment = static_cast<Treatment>(treatment);
+        model.info.selection = static_cast<FilterSelection>(selection);
+        model.info.certified_lambda = get<double>(h.data(), off_certified_lambda);
 
         std::array<double, 8> info{};
         for (std::size_t i = 0; i < info.size(); ++i) info[i] = get<double>(h.data(), off_info + 8 * i);

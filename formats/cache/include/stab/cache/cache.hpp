@@ -24,7 +24,7 @@ namespace stab::cache {
 
 /// Version of the file layout written by write(); read() accepts this version only.
 /// A bump only means "re-run stab-prep": the cache is never a primary format.
-inline constexpr std::uint32_t format_version = 1;
+inline constexpr std::uint32_t format_version = 2;
 
 /// Why a load failed. The numeric values are not stored anywhere and may be extended.
 enum class LoadStatus : std::uint8_t {

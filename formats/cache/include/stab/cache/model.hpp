@@ -22,6 +22,12 @@ struct BakeInfo {
     double safety = 0.9;            ///< the filter keeps ω² ≤ (safety · c / Δt)²
     double omega2_limit = 0;        ///< (safety · c / dt)², 1/s²: the clamp limit divided by me
     double typical_edge = 0;        ///< m, the edge length the `small` class is measured against
+    Treatment treatment = Treatment::class_constraints;  ///< what replaces the removed stiffness ΔK
+    FilterSelection selection = FilterSelection::element_bound;      ///< which elements were filtered
+    /// 1/s²: with FilterSelection::certified, the Lanczos estimate of λmax of the certificate operator
+    /// (M⁻¹K' for an explicit treatment, M⁻¹(K' + (1 − c²/2)ΔK) for the implicit one) that the
+    /// bake accepted; 0 with the element bound (the runtime then certifies by max ω²e).
+    double certified_lambda = 0;
     std::uint64_t mesh_hash = 0;    ///< xxh64 of rest positions and tets (see mesh_hash())
     std::uint64_t settings_hash = 0;///< xxh64 of the fields above and the bake options
 };
@@ -52,6 +58,11 @@ struct Model {
     std::vector<double> height_rest;          ///< #height constraints, h0², m²
     std::vector<std::int32_t> volume_nodes;   ///< #volume constraints × 4, a positively oriented tet
     std::vector<double> volume_rest;          ///< #volume constraints, 6 V0, m³
+
+    // Modal constraints (Treatment::modal_constraints): one per clamped mode,
+    // C = φᵀ(Reᵀ xe − x0e) with φ the unit mode in the element's rest frame
+    std::vector<std::int32_t> modal_element;  ///< #modal constraints, filtered element indices, ascending
+    std::vector<double> modal_vectors;        ///< #modal constraints × 12, φ (corner by corner, x y z)
 
     // Scene data baked in (optional)
     std::vector<std::uint8_t> fixed;          ///< #nodes or empty: 1 where the node is fixed

@@ -68,6 +68,35 @@ constexpr std::string_view constraint_kind_name(ConstraintKind k) {
     return i < constraint_kind_count ? names[i] : std::string_view{"unknown"};
 }
 
+/// What replaces the stiffness that the filter removed from the filtered elements
+/// (ΔKe = Ke − K'e, DESIGN.md section 3). Stored in caches: never renumber.
+enum class Treatment : std::uint8_t {
+    class_constraints = 0,  ///< the paper: constraints chosen by shape class, fast projection
+    modal_constraints = 1,  ///< one constraint per clamped mode, fast projection (beyond the paper)
+    implicit = 2,           ///< ΔK integrated linearly implicitly (beyond the paper)
+    none = 3,               ///< nothing: the filter alone (the ablation)
+};
+inline constexpr int treatment_count = 4;
+
+constexpr std::string_view treatment_name(Treatment t) {
+    constexpr std::string_view names[] = {"class-constraints", "modal-constraints", "implicit", "none"};
+    const auto i = static_cast<unsigned>(t);
+    return i < treatment_count ? names[i] : std::string_view{"unknown"};
+}
+
+/// Which elements are filtered. Stored in caches: never renumber.
+enum class FilterSelection : std::uint8_t {
+    element_bound = 0,  ///< the paper: every element whose own bound ω²e exceeds the limit
+    certified = 1,      ///< the fewest, in decreasing ω²e, for which a global Lanczos estimate certifies Δt
+};
+inline constexpr int selection_count = 2;
+
+constexpr std::string_view selection_name(FilterSelection s) {
+    constexpr std::string_view names[] = {"element-bound", "certified"};
+    const auto i = static_cast<unsigned>(s);
+    return i < selection_count ? names[i] : std::string_view{"unknown"};
+}
+
 /// Per-element geometric measures the classified mesh shows (DESIGN.md section 6), computed by
 /// the bake from the rest positions. Every vector is #tets long, in the mesh's element order.
 struct ElementMeasures {
