@@ -173,7 +173,7 @@ TEST(Bake, NoConstraintsWhenSwitchedOff) {
     const auto mesh = jittered_cube(2, 0.35, 3);
     const auto probe = bake::bake(mesh, settings_with(0));
     auto s = settings_with(20 / std::sqrt(*std::max_element(probe.omega2.begin(), probe.omega2.end())));
-    s.constraints = false;
+    s.treatment = Treatment::none;
     bake::Summary sum;
     const auto m = bake::bake(mesh, s, &sum);
     EXPECT_GT(sum.filtered_elements, 0u);

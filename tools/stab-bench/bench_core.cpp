@@ -2,7 +2,6 @@
 
 #include <Eigen/Eigenvalues>
 #include <Eigen/SparseCore>
-#include <Spectra/SymEigsSolver.h>
 
 #include <algorithm>
 #include <cmath>
@@ -135,11 +134,6 @@ std::size_t inverted_count(const Trajectory& run, std::span<const std::int32_t> 
 
 namespace {
 
-/// A = M^-1/2 K M^-1/2 over the free DOFs, assembled once.
-struct Operator {
-    Eigen::SparseMatrix<double> a;
-};
-
 element::Corners corners(const cache::Model& m, std::size_t e) {
     element::Corners c;
     for (int j = 0; j < 4; ++j) {
@@ -149,101 +143,27 @@ element::Corners corners(const cache::Model& m, std::size_t e) {
     return c;
 }
 
-Operator assemble(const cache::Model& m, std::span<const std::uint8_t> fixed) {
-    const std::size_t n = m.node_count();
-    if (!fixed.empty() && fixed.size() != n) throw Error("global_lambda_max: the fixed mask has the wrong size");
-    std::vector<std::int64_t> dof(n, -1);
-    std::int64_t free = 0;
-    for (std::size_t i = 0; i < n; ++i)
-        if (fixed.empty() || !fixed[i]) dof[i] = free++;
-    if (free == 0) throw Error("global_lambda_max: every node is fixed");
-    if (3 * free > std::numeric_limits<int>::max()) throw Error("global_lambda_max: too many nodes for 32-bit indices");
-    std::vector<double> inv_sqrt_m(n);
-    for (std::size_t i = 0; i < n; ++i) inv_sqrt_m[i] = 1.0 / std::sqrt(m.node_mass[i]);
-
+/// M^-1/2 K' M^-1/2 of a baked model: K'e for filtered elements, Ke from the rest shape otherwise.
+bake::ScaledStiffness operator_of(const cache::Model& m, std::span<const std::uint8_t> fixed) {
+    if (!fixed.empty() && fixed.size() != m.node_count()) throw Error("global_lambda_max: the fixed mask has the wrong size");
     std::vector<std::int64_t> slot(m.tet_count(), -1);
     for (std::size_t s = 0; s < m.filtered.size(); ++s) slot[static_cast<std::size_t>(m.filtered[s])] = static_cast<std::int64_t>(s);
-
-    std::vector<Eigen::Triplet<double>> triplets;  // int indices: 16 bytes each, 144 per element
-    triplets.reserve(m.tet_count() * 144);
-    const Material& mat = m.info.material;
-    for (std::size_t e = 0; e < m.tet_count(); ++e) {
-        element::Mat12 k;
+    return bake::ScaledStiffness(m.tets, m.node_mass, fixed, [&](std::size_t e) -> element::Mat12 {
         if (slot[e] >= 0)
-            k = Eigen::Map<const Eigen::Matrix<double, 12, 12, Eigen::RowMajor>>(
+            return Eigen::Map<const Eigen::Matrix<double, 12, 12, Eigen::RowMajor>>(
                 m.filtered_stiffness.data() + 144 * static_cast<std::size_t>(slot[e]));
-        else
-            k = element::stiffness(corners(m, e), mat);
-        for (int a = 0; a < 4; ++a) {
-            const auto na = static_cast<std::size_t>(m.tets[4 * e + static_cast<std::size_t>(a)]);
-            if (dof[na] < 0) continue;
-            for (int b = 0; b < 4; ++b) {
-                const auto nb = static_cast<std::size_t>(m.tets[4 * e + static_cast<std::size_t>(b)]);
-                if (dof[nb] < 0) continue;
-                const double s = inv_sqrt_m[na] * inv_sqrt_m[nb];
-                for (int i = 0; i < 3; ++i)
-                    for (int j = 0; j < 3; ++j)
-                        triplets.emplace_back(static_cast<int>(3 * dof[na] + i), static_cast<int>(3 * dof[nb] + j),
-                                              s * k(3 * a + i, 3 * b + j));
-            }
-        }
-    }
-    Operator op;
-    op.a.resize(3 * free, 3 * free);
-    op.a.setFromTriplets(triplets.begin(), triplets.end());
-    return op;
+        return element::stiffness(corners(m, e), m.info.material);
+    });
 }
-
-/// The matrix product Spectra calls (its OpType concept).
-class SparseProduct {
-public:
-    using Scalar = double;
-    explicit SparseProduct(const Eigen::SparseMatrix<double>& a) : m_a(a) {}
-    Eigen::Index rows() const { return m_a.rows(); }
-    Eigen::Index cols() const { return m_a.cols(); }
-    void perform_op(const double* in, double* out) const {
-        Eigen::Map<const Eigen::VectorXd> x(in, m_a.cols());
-        Eigen::Map<Eigen::VectorXd> y(out, m_a.rows());
-        y.noalias() = m_a * x;
-    }
-
-private:
-    const Eigen::SparseMatrix<double>& m_a;
-};
 
 }  // namespace
 
 LambdaMax global_lambda_max(const cache::Model& model, std::span<const std::uint8_t> fixed, const LanczosSettings& s) {
-    const Operator op = assemble(model, fixed);
-    LambdaMax r;
-    r.free_dofs = static_cast<std::size_t>(op.a.rows());
-    if (op.a.rows() < 3) {
-        r.lambda_max = global_lambda_max_dense(model, fixed);
-        return r;
-    }
-    SparseProduct prod(op.a);
-    const Eigen::Index ncv = std::min<Eigen::Index>(std::max(s.subspace, 3), op.a.rows());
-    Spectra::SymEigsSolver<SparseProduct> eigs(prod, 1, ncv);
-    eigs.init();
-    const Eigen::Index found = eigs.compute(Spectra::SortRule::LargestAlge, s.max_restarts, s.tolerance);
-    r.restarts = static_cast<int>(eigs.num_iterations());
-    r.converged = eigs.info() == Spectra::CompInfo::Successful;
-    if (found < 1 && !r.converged) {
-        // Spectra returns no value when it did not converge; its Ritz values are not exposed, so
-        // fall back to the dense solver where that is affordable.
-        if (op.a.rows() > 6000)
-            throw Error("global_lambda_max: Lanczos did not converge in " + std::to_string(s.max_restarts) +
-                        " restarts (raise LanczosSettings::max_restarts or subspace)");
-        r.lambda_max = global_lambda_max_dense(model, fixed);
-        return r;
-    }
-    r.lambda_max = eigs.eigenvalues()(0);
-    return r;
+    return bake::lambda_max(operator_of(model, fixed), s);
 }
 
 double global_lambda_max_dense(const cache::Model& model, std::span<const std::uint8_t> fixed) {
-    const Operator op = assemble(model, fixed);
-    const Eigen::MatrixXd a(op.a);
+    const Eigen::MatrixXd a = operator_of(model, fixed).dense();
     Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(a, Eigen::EigenvaluesOnly);
     if (es.info() != Eigen::Success) throw Error("global_lambda_max_dense: the eigensolver failed");
     return es.eigenvalues().maxCoeff();
@@ -298,6 +218,11 @@ cache::Model unfiltered(const cache::Model& model) {
     m.height_rest.clear();
     m.volume_nodes.clear();
     m.volume_rest.clear();
+    m.modal_element.clear();
+    m.modal_vectors.clear();
+    m.info.selection = FilterSelection::element_bound;
+    m.info.certified_lambda = 0;
+    m.info.treatment = Treatment::none;
     return m;
 }
 

@@ -16,6 +16,7 @@
 #include <span>
 #include <vector>
 
+#include "stab/bake/spectrum.hpp"
 #include "stab/cache/model.hpp"
 #include "stab/core/types.hpp"
 
@@ -76,20 +77,9 @@ void mark_inverted(std::span<const double> positions, std::span<const std::int32
 // ---------------------------------------------------------------------------------------------
 // Global λmax(M⁻¹K)
 
-/// Lanczos settings (Spectra's SymEigsSolver, one wanted eigenvalue).
-struct LanczosSettings {
-    double tolerance = 1e-10;  ///< relative residual of the Ritz pair; 1e-10 gives λ to ~1e-12 or better
-    int subspace = 30;         ///< Krylov subspace size (Spectra's ncv); capped at the free DOF count
-    int max_restarts = 1000;   ///< Spectra's maxit
-};
-
-/// Result of a global estimate.
-struct LambdaMax {
-    double lambda_max = 0;      ///< 1/s², largest eigenvalue of M⁻¹K over the free DOFs
-    std::size_t free_dofs = 0;  ///< 3 × free nodes
-    int restarts = 0;           ///< Spectra's iterations (0 for the dense route)
-    bool converged = true;      ///< false: Spectra stopped at max_restarts (the value is its best)
-};
+/// Spectra's Lanczos, shared with the bake's certified selection (stab/bake/spectrum.hpp).
+using LanczosSettings = bake::LanczosSettings;
+using LambdaMax = bake::LambdaMax;
 
 /// λmax(M⁻¹K) of the linear (rest-frame) stiffness of `model` with its node masses: Ke from the
 /// rest positions and material for unfiltered elements, the stored K'e for filtered ones (so the

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <cmath>
 #include <span>
 #include <mutex>
@@ -90,6 +91,11 @@ void check_settings(const Settings& s) {
     if (!(s.auto_step.filtered_fraction >= 0 && s.auto_step.filtered_fraction < 1))
         fail("auto-filtered-fraction", s.auto_step.filtered_fraction, "must lie in [0, 1)");
     if (s.threads < 0) fail("threads", s.threads, "must be 0 (all) or a positive count");
+    if (static_cast<unsigned>(s.treatment) >= static_cast<unsigned>(treatment_count))
+        fail("treatment", static_cast<double>(s.treatment), "unknown treatment code");
+    if (static_cast<unsigned>(s.selection) >= static_cast<unsigned>(selection_count))
+        fail("selection", static_cast<double>(s.selection), "unknown selection code");
+    if (!(s.certify_margin >= 0 && s.certify_margin < 1)) fail("certify-margin", s.certify_margin, "must lie in [0, 1)");
 }
 
 cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summary, ElementMeasures* measures) {
@@ -207,34 +213,138 @@ cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summar
     model.filtered_modes.assign(nt, 0);
     model.constraint_kind.assign(nt, static_cast<std::uint8_t>(ConstraintKind::none));
 
+    // Candidates: every element above the element bound, in decreasing ω²e (ties by index).
+    std::vector<std::int32_t> candidates;
     for (std::size_t t = 0; t < nt; ++t)
-        if (model.omega2[t] > omega2_limit) model.filtered.push_back(static_cast<std::int32_t>(t));
-    const std::size_t nf = model.filtered.size();
+        if (model.omega2[t] > omega2_limit) candidates.push_back(static_cast<std::int32_t>(t));
+    std::stable_sort(candidates.begin(), candidates.end(), [&](std::int32_t a, std::int32_t b) {
+        return model.omega2[static_cast<std::size_t>(a)] > model.omega2[static_cast<std::size_t>(b)];
+    });
+    const std::size_t nc = candidates.size();
 
-    // Pass 2: filter the elements above the limit.
+    // Pass 2: filter every candidate (written by candidate position).
+    std::vector<element::Filtered> filtered_of(nc);
+    std::vector<element::Geometry> geometry_of(nc);
+    parallel_chunks(nc, settings.threads, settings.progress, 0, nc, [&](std::size_t b, std::size_t e) {
+        for (std::size_t f = b; f < e; ++f) {
+            const auto t = static_cast<std::size_t>(candidates[f]);
+            const Corners x = corners(mesh, t);
+            geometry_of[f] = element::measure(x);
+            filtered_of[f] = element::filter_stiffness(
+                element::stiffness(x, settings.material),
+                element::corner_mass(volume[t], settings.material.density) * omega2_limit);
+        }
+    });
+
+    // The certified selection: the fewest candidates, in decreasing ω²e, for which the Lanczos
+    // estimate of λmax of the certificate operator is at most (1 − margin)·limit. Filtering one
+    // more element lowers that operator in the Loewner order (ΔKe ⪰ 0), so its λmax does not
+    // grow with k and a bisection finds the smallest k. The operator is K − γ Σ ΔKe with γ = 1
+    // for an explicit treatment (K') and γ = c²/2 for the implicit one (K' + (1 − c²/2)ΔK).
+    const bool implicit = settings.treatment == Treatment::implicit;
+    if (implicit && c * c < 2)
+        throw Error("treatment = implicit needs a stability radius c >= sqrt(2) for its certificate, but damping = " +
+                    std::to_string(alpha) + " /s at dt = " + std::to_string(dt) + " s gives c = " + std::to_string(c) +
+                    ": lower dt or the damping, or use another treatment");
+    std::size_t selected = nc;
+    double certified_lambda = 0, lambda_unfiltered = 0;
+    int lanczos_runs = 0;
+    double certify_seconds = 0;
+    if (settings.selection == FilterSelection::certified) {
+        const auto t0 = std::chrono::steady_clock::now();
+        std::vector<element::Mat12> full(nt);
+        parallel_chunks(nt, settings.threads, {}, 0, nt, [&](std::size_t b, std::size_t e) {
+            for (std::size_t t = b; t < e; ++t) full[t] = element::stiffness(corners(mesh, t), settings.material);
+        });
+        std::vector<std::uint8_t> fixed = mesh.fixed;
+        if (!fixed.empty() && fixed.size() != nn) fixed.clear();
+        ScaledStiffness op(model.tets, model.node_mass, fixed,
+                           [&](std::size_t t) { return full[t]; });
+        full.clear();
+        full.shrink_to_fit();
+        const double gamma = implicit ? c * c / 2 : 1.0;
+        std::vector<element::Mat12> corrections(nc);
+        for (std::size_t f = 0; f < nc; ++f) {
+            const element::Filtered& fe = filtered_of[f];
+            // ΔKe = Ke − K'e = Φ (Λ − Λ') Φᵀ, from the eigenpairs (exactly ⪰ 0).
+            element::Vec12 removed = element::Vec12::Zero();
+            const double limit_e = element::corner_mass(volume[static_cast<std::size_t>(candidates[f])],
+                                                        settings.material.density) * omega2_limit;
+            for (int i = 0; i < 12; ++i) removed(i) = std::max(0.0, fe.eigenvalues(i) - limit_e);
+            corrections[f] = -gamma * (fe.eigenvectors * removed.asDiagonal() * fe.eigenvectors.transpose());
+        }
+        op.set_corrections(candidates, std::move(corrections));
+        const double accept = (1 - settings.certify_margin) * omega2_limit;
+        Eigen::VectorXd vec;
+        auto estimate = [&](std::size_t k) {
+            op.set_active(k);
+            ++lanczos_runs;
+            const LambdaMax r = lambda_max(op, settings.lanczos, &vec);
+            return r.lambda_max;
+        };
+        lambda_unfiltered = estimate(0);
+        if (lambda_unfiltered <= accept) {
+            selected = 0;
+            certified_lambda = lambda_unfiltered;
+        } else {
+            std::size_t lo = 0, hi = nc;  // λ(lo) fails; λ(hi) is certified (checked below)
+            double lambda_hi = estimate(nc);
+            if (!(lambda_hi <= accept))
+                throw Error("certified selection: with every element above the element bound filtered the estimate " +
+                            std::to_string(lambda_hi) + " 1/s^2 is above the accepted " + std::to_string(accept) +
+                            " 1/s^2 (margin " + std::to_string(settings.certify_margin) +
+                            "): lower the margin or use selection = element-bound");
+            while (hi - lo > 1) {
+                const std::size_t half = lo + (hi - lo) / 2;
+                const double l = estimate(half);
+                if (l <= accept) {
+                    hi = half;
+                    lambda_hi = l;
+                } else {
+                    lo = half;
+                }
+            }
+            selected = hi;
+            certified_lambda = lambda_hi;
+        }
+        certify_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    }
+
+    // The filtered elements, ascending, with their filter results.
+    std::vector<std::size_t> order(selected);
+    for (std::size_t f = 0; f < selected; ++f) order[f] = f;
+    std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return candidates[a] < candidates[b]; });
+    const std::size_t nf = selected;
+    model.filtered.resize(nf);
     model.filtered_stiffness.resize(nf * 144);
     std::vector<element::LocalConstraints> local(nf);
     std::vector<element::Geometry> filtered_geometry(nf);
-    parallel_chunks(nf, settings.threads, settings.progress, 0, nf, [&](std::size_t b, std::size_t e) {
-        for (std::size_t f = b; f < e; ++f) {
-            const auto t = static_cast<std::size_t>(model.filtered[f]);
-            const Corners x = corners(mesh, t);
-            filtered_geometry[f] = element::measure(x);
-            const auto filtered = element::filter_stiffness(
-                element::stiffness(x, settings.material),
-                element::corner_mass(volume[t], settings.material.density) * omega2_limit);
-            for (int r = 0; r < 12; ++r)
-                for (int col = 0; col < 12; ++col)
-                    model.filtered_stiffness[144 * f + static_cast<std::size_t>(12 * r + col)] = filtered.stiffness(r, col);
-            const int modes = std::max(1, filtered.clamped_modes);
-            model.filtered_modes[t] = static_cast<std::uint8_t>(std::min(modes, 255));
-            if (settings.constraints) {
-                const auto kind = element::constraint_kind_for(static_cast<ShapeClass>(model.shape_class[t]), modes);
-                local[f] = element::local_constraints(kind, filtered_geometry[f]);
-                model.constraint_kind[t] = static_cast<std::uint8_t>(local[f].kind);
+    for (std::size_t f = 0; f < nf; ++f) {
+        const std::size_t src = order[f];
+        const auto t = static_cast<std::size_t>(candidates[src]);
+        model.filtered[f] = candidates[src];
+        const element::Filtered& fe = filtered_of[src];
+        filtered_geometry[f] = geometry_of[src];
+        for (int r = 0; r < 12; ++r)
+            for (int col = 0; col < 12; ++col)
+                model.filtered_stiffness[144 * f + static_cast<std::size_t>(12 * r + col)] = fe.stiffness(r, col);
+        const int modes = std::max(1, fe.clamped_modes);
+        model.filtered_modes[t] = static_cast<std::uint8_t>(std::min(modes, 255));
+        if (settings.treatment == Treatment::class_constraints) {
+            const auto kind = element::constraint_kind_for(static_cast<ShapeClass>(model.shape_class[t]), modes);
+            local[f] = element::local_constraints(kind, filtered_geometry[f]);
+            model.constraint_kind[t] = static_cast<std::uint8_t>(local[f].kind);
+        } else if (settings.treatment == Treatment::modal_constraints) {
+            // One constraint per clamped mode: the top `modes` eigenvectors (ascending order).
+            model.constraint_kind[t] = static_cast<std::uint8_t>(ConstraintKind::modal);
+            for (int k = 0; k < modes; ++k) {
+                model.modal_element.push_back(static_cast<std::int32_t>(t));
+                const auto phi = fe.eigenvectors.col(11 - k);
+                for (int i = 0; i < 12; ++i) model.modal_vectors.push_back(phi(i));
             }
         }
-    });
+    }
+    filtered_of.clear();
 
     // Constraint set: edges shared by several filtered elements are stored once.
     std::vector<std::pair<std::int32_t, std::int32_t>> edges;
@@ -272,6 +382,9 @@ cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summar
         }
         model.edge_rest.push_back(l2);
     }
+    info.treatment = settings.treatment;
+    info.selection = settings.selection;
+    info.certified_lambda = certified_lambda;
     if (!mesh.fixed.empty()) {
         model.fixed = mesh.fixed;
         if (std::none_of(model.fixed.begin(), model.fixed.end(), [](auto f) { return f != 0; })) model.fixed.clear();
@@ -281,9 +394,10 @@ cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summar
     {
         const auto& th = settings.thresholds;
         const double extra[] = {th.short_edge_ratio, th.flat_dihedral_deg, th.sharp_dihedral_deg,
-                                th.small_size_ratio, settings.constraints ? 1.0 : 0.0, automatic ? 1.0 : 0.0,
+                                th.small_size_ratio, static_cast<double>(settings.treatment), automatic ? 1.0 : 0.0,
                                 settings.auto_step.filtered_fraction, static_cast<double>(settings.integrator),
-                                settings.damping};
+                                settings.damping, static_cast<double>(settings.selection),
+                                settings.selection == FilterSelection::certified ? settings.certify_margin : 0.0};
         info.settings_hash = cache::settings_hash(info, std::span<const double>(extra));
     }
 
@@ -307,6 +421,14 @@ cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summar
         s.dt_critical_unfiltered = dt_crit;
         s.gain = dt / dt_crit;
         s.omega2_limit = omega2_limit;
+        s.treatment = settings.treatment;
+        s.selection = settings.selection;
+        s.candidates = nc;
+        s.modal_constraints = model.modal_element.size();
+        s.certified_lambda = certified_lambda;
+        s.global_lambda_unfiltered = lambda_unfiltered;
+        s.lanczos_runs = lanczos_runs;
+        s.certify_seconds = certify_seconds;
         *summary = s;
     }
     return model;

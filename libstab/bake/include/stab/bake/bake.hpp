@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "stab/bake/spectrum.hpp"
 #include "stab/cache/model.hpp"
 #include "stab/core/log.hpp"
 #include "stab/core/types.hpp"
@@ -32,7 +33,15 @@ struct Settings {
     double safety = 0.9;                        ///< keep ω² ≤ (safety·c/Δt)²; 0.9 as in explicit crash codes
     AutoStep auto_step;                         ///< used when dt == 0
     element::ClassifyThresholds thresholds;     ///< shape-class rule
-    bool constraints = true;                    ///< choose constraints for filtered elements (the paper's method)
+    /// What replaces the removed stiffness (docs/accuracy.md): the paper's class constraints,
+    /// modal constraints, the implicit treatment, or nothing.
+    Treatment treatment = Treatment::class_constraints;
+    /// Which elements are filtered: the paper's element bound, or the fewest (in decreasing ω²e)
+    /// that a global Lanczos estimate certifies (docs/accuracy.md).
+    FilterSelection selection = FilterSelection::element_bound;
+    /// Certified selection: accept when the Lanczos estimate is ≤ (1 − margin)·(safety·c/Δt)².
+    double certify_margin = 0.01;
+    LanczosSettings lanczos;                    ///< the certified selection's eigensolver
     int threads = 0;                            ///< 0: all hardware threads
     ProgressSink progress;                      ///< called with elements done / total; may be empty
 };
@@ -53,10 +62,20 @@ struct Summary {
     double dt_critical_unfiltered = 0;  ///< min over elements of c/√ω²e (element bound), s
     double gain = 0;                    ///< dt / dt_critical_unfiltered
     double omega2_limit = 0;            ///< (safety·c/dt)², 1/s²
+    Treatment treatment = Treatment::class_constraints;
+    FilterSelection selection = FilterSelection::element_bound;
+    std::size_t candidates = 0;         ///< elements above the element bound (all filtered with FilterSelection::element_bound)
+    std::size_t modal_constraints = 0;
+    double certified_lambda = 0;        ///< 1/s², the accepted Lanczos estimate (certified selection)
+    double global_lambda_unfiltered = 0;///< 1/s², Lanczos λmax(M⁻¹K) of the unfiltered model (certified selection)
+    int lanczos_runs = 0;               ///< estimates the selection needed
+    double certify_seconds = 0;         ///< wall time of the certified selection
 };
 
 /// Bake `mesh` with `settings`. The mesh must have passed validate(); throws stab::Error with
 /// the element index on a problem found while baking (for example a non-finite stiffness).
+/// `mesh.fixed` (when given) is baked in and, with the certified selection, removed from the
+/// spectrum (a scene may fix more nodes, never fewer: the runtime checks).
 /// The result does not depend on the thread count (byte-identical caches).
 cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summary = nullptr,
                   ElementMeasures* measures = nullptr);

@@ -1,0 +1,172 @@
+#include "stab/bake/spectrum.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <random>
+#include <string>
+
+#include <Spectra/SymEigsSolver.h>
+
+#include "stab/core/error.hpp"
+
+namespace stab::bake {
+
+ScaledStiffness::ScaledStiffness(std::span<const std::int32_t> tets, std::span<const double> node_mass,
+                                 std::span<const std::uint8_t> fixed,
+                                 const std::function<element::Mat12(std::size_t)>& element_matrix)
+    : m_tets(tets.begin(), tets.end()) {
+    const std::size_t n = node_mass.size();
+    if (tets.size() % 4 != 0) throw Error("ScaledStiffness: tets is not a multiple of 4");
+    if (!fixed.empty() && fixed.size() != n) throw Error("ScaledStiffness: the fixed mask has the wrong size");
+    m_dof.assign(n, -1);
+    std::int64_t free = 0;
+    for (std::size_t i = 0; i < n; ++i)
+        if (fixed.empty() || !fixed[i]) m_dof[i] = free++;
+    if (free == 0) throw Error("global lambda_max: every node is fixed");
+    if (3 * free > std::numeric_limits<int>::max()) throw Error("global lambda_max: too many nodes for 32-bit indices");
+    m_inv_sqrt_mass.resize(n);
+    for (std::size_t i = 0; i < n; ++i) {
+        if (!(node_mass[i] > 0)) throw Error("global lambda_max: node " + std::to_string(i) + " has no mass");
+        m_inv_sqrt_mass[i] = 1.0 / std::sqrt(node_mass[i]);
+    }
+    for (std::int32_t v : m_tets)
+        if (v < 0 || static_cast<std::size_t>(v) >= n) throw Error("ScaledStiffness: node index out of range");
+
+    const std::size_t nt = m_tets.size() / 4;
+    std::vector<Eigen::Triplet<double>> triplets;  // 16 bytes each, 144 per element
+    triplets.reserve(nt * 144);
+    for (std::size_t e = 0; e < nt; ++e) {
+        const element::Mat12 k = element_matrix(e);
+        for (int a = 0; a < 4; ++a) {
+            const auto na = static_cast<std::size_t>(m_tets[4 * e + static_cast<std::size_t>(a)]);
+            if (m_dof[na] < 0) continue;
+            for (int b = 0; b < 4; ++b) {
+                const auto nb = static_cast<std::size_t>(m_tets[4 * e + static_cast<std::size_t>(b)]);
+                if (m_dof[nb] < 0) continue;
+                const double s = m_inv_sqrt_mass[na] * m_inv_sqrt_mass[nb];
+                for (int i = 0; i < 3; ++i)
+                    for (int j = 0; j < 3; ++j)
+                        triplets.emplace_back(static_cast<int>(3 * m_dof[na] + i), static_cast<int>(3 * m_dof[nb] + j),
+                                              s * k(3 * a + i, 3 * b + j));
+            }
+        }
+    }
+    m_base.resize(static_cast<Eigen::Index>(3 * free), static_cast<Eigen::Index>(3 * free));
+    m_base.setFromTriplets(triplets.begin(), triplets.end());
+}
+
+void ScaledStiffness::set_corrections(std::vector<std::int32_t> elements, std::vector<element::Mat12> matrices) {
+    if (elements.size() != matrices.size()) throw Error("ScaledStiffness: one correction per element");
+    for (std::int32_t e : elements)
+        if (e < 0 || static_cast<std::size_t>(e) >= m_tets.size() / 4) throw Error("ScaledStiffness: element out of range");
+    m_elements = std::move(elements);
+    m_matrices = std::move(matrices);
+    m_active = 0;
+}
+
+void ScaledStiffness::set_active(std::size_t k) {
+    if (k > m_elements.size()) throw Error("ScaledStiffness: more active corrections than there are");
+    m_active = k;
+}
+
+void ScaledStiffness::apply(const double* x, double* y) const {
+    Eigen::Map<const Eigen::VectorXd> xv(x, m_base.cols());
+    Eigen::Map<Eigen::VectorXd> yv(y, m_base.rows());
+    yv.noalias() = m_base * xv;
+    for (std::size_t c = 0; c < m_active; ++c) {
+        const auto e = static_cast<std::size_t>(m_elements[c]);
+        element::Vec12 u = element::Vec12::Zero();
+        std::int64_t dof[4];
+        double s[4];
+        for (int a = 0; a < 4; ++a) {
+            const auto node = static_cast<std::size_t>(m_tets[4 * e + static_cast<std::size_t>(a)]);
+            dof[a] = m_dof[node];
+            s[a] = m_inv_sqrt_mass[node];
+            if (dof[a] >= 0)
+                for (int i = 0; i < 3; ++i) u(3 * a + i) = s[a] * x[3 * dof[a] + i];
+        }
+        const element::Vec12 w = m_matrices[c] * u;
+        for (int a = 0; a < 4; ++a)
+            if (dof[a] >= 0)
+                for (int i = 0; i < 3; ++i) y[3 * dof[a] + i] += s[a] * w(3 * a + i);
+    }
+}
+
+Eigen::MatrixXd ScaledStiffness::dense() const {
+    const Eigen::Index n = size();
+    Eigen::MatrixXd a(n, n);
+    Eigen::VectorXd unit = Eigen::VectorXd::Zero(n);
+    for (Eigen::Index j = 0; j < n; ++j) {
+        unit(j) = 1;
+        apply(unit.data(), a.col(j).data());
+        unit(j) = 0;
+    }
+    return 0.5 * (a + a.transpose());
+}
+
+namespace {
+
+/// The matrix product Spectra calls (its OpType concept).
+class Product {
+public:
+    using Scalar = double;
+    explicit Product(const ScaledStiffness& a) : m_a(a) {}
+    Eigen::Index rows() const { return m_a.size(); }
+    Eigen::Index cols() const { return m_a.size(); }
+    void perform_op(const double* in, double* out) const { m_a.apply(in, out); }
+
+private:
+    const ScaledStiffness& m_a;
+};
+
+double dense_lambda_max(const ScaledStiffness& a, Eigen::VectorXd* vector) {
+    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(a.dense());
+    if (es.info() != Eigen::Success) throw Error("global lambda_max: the dense eigensolver failed");
+    const Eigen::Index top = es.eigenvalues().size() - 1;
+    if (vector) *vector = es.eigenvectors().col(top);
+    return es.eigenvalues()(top);
+}
+
+}  // namespace
+
+LambdaMax lambda_max(const ScaledStiffness& a, const LanczosSettings& s, Eigen::VectorXd* vector) {
+    LambdaMax r;
+    r.free_dofs = static_cast<std::size_t>(a.size());
+    if (a.size() < 3) {
+        r.lambda_max = dense_lambda_max(a, vector);
+        return r;
+    }
+    Product prod(a);
+    const Eigen::Index ncv = std::min<Eigen::Index>(std::max(s.subspace, 3), a.size());
+    Spectra::SymEigsSolver<Product> eigs(prod, 1, ncv);
+    if (vector && vector->size() == a.size() && vector->norm() > 0) {
+        // Warm start: the last Ritz vector plus a little deterministic noise, so that a direction
+        // the previous operator lacked is still present.
+        Eigen::VectorXd start = vector->normalized();
+        std::mt19937_64 rng(12345);
+        std::uniform_real_distribution<double> unit(-1.0, 1.0);
+        const double scale = 1e-3 / std::sqrt(static_cast<double>(a.size()));
+        for (Eigen::Index i = 0; i < start.size(); ++i) start(i) += scale * unit(rng);
+        eigs.init(start.data());
+    } else {
+        eigs.init();
+    }
+    const Eigen::Index found = eigs.compute(Spectra::SortRule::LargestAlge, s.max_restarts, s.tolerance);
+    r.restarts = static_cast<int>(eigs.num_iterations());
+    r.converged = eigs.info() == Spectra::CompInfo::Successful;
+    if (found < 1 || !r.converged) {
+        // Spectra returns no value when it did not converge; fall back to the dense solver where
+        // that is affordable.
+        if (a.size() > 6000)
+            throw Error("global lambda_max: Lanczos did not converge in " + std::to_string(s.max_restarts) +
+                        " restarts (raise LanczosSettings::max_restarts or subspace)");
+        r.lambda_max = dense_lambda_max(a, vector);
+        return r;
+    }
+    r.lambda_max = eigs.eigenvalues()(0);
+    if (vector) *vector = eigs.eigenvectors().col(0);
+    return r;
+}
+
+}  // namespace stab::bake

@@ -1,0 +1,205 @@
+// The certified selection (issue 5): it filters the fewest elements, in decreasing ω²e, for which
+// the global spectrum of the certificate operator is under the limit; checked against a dense
+// eigensolver (certificate holds, one element fewer breaks it), on the wedge stack, jittered and
+// cut cubes, and through Lanczos on larger meshes. Modal vectors are the clamped modes.
+#include <gtest/gtest.h>
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <random>
+
+#include "stab/bake/bake.hpp"
+#include "stab/bake/generate.hpp"
+#include "stab/bake/spectrum.hpp"
+#include "stab/bake/validate.hpp"
+#include "stab/core/error.hpp"
+
+using namespace stab;
+
+namespace {
+
+element::Corners corners(const cache::Model& m, std::size_t e) {
+    element::Corners c;
+    for (int k = 0; k < 4; ++k)
+        for (int a = 0; a < 3; ++a) c(a, k) = m.rest_positions[3 * static_cast<std::size_t>(m.tets[4 * e + k]) + a];
+    return c;
+}
+
+/// The certificate operator M^-1/2 (K − γ Σ_{e in set} ΔKe) M^-1/2, with ΔKe = Ke − K'e where
+/// K'e is the filter at the model's limit.
+bake::ScaledStiffness certificate(const cache::Model& m, std::span<const std::uint8_t> fixed,
+                                  const std::vector<std::int32_t>& set, double gamma) {
+    std::vector<std::uint8_t> in(m.tet_count(), 0);
+    for (auto e : set) in[static_cast<std::size_t>(e)] = 1;
+    return bake::ScaledStiffness(m.tets, m.node_mass, fixed, [&](std::size_t e) -> element::Mat12 {
+        const element::Mat12 k = element::stiffness(corners(m, e), m.info.material);
+        if (!in[e]) return k;
+        const double me = element::corner_mass(element::signed_volume(corners(m, e)), m.info.material.density);
+        const element::Mat12 kp = element::filter_stiffness(k, me * m.info.omega2_limit).stiffness;
+        return k - gamma * (k - kp);
+    });
+}
+
+double dense_lambda(const bake::ScaledStiffness& op) {
+    return Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(op.dense(), Eigen::EigenvaluesOnly).eigenvalues().maxCoeff();
+}
+
+cache::Model bake_with(const TetMesh& mesh, double dt, Treatment t, FilterSelection sel, bake::Summary* sum,
+                       double damping = 0) {
+    bake::Settings s;
+    s.material = {1e4, 0.3, 0.05};
+    s.dt = dt;
+    s.damping = damping;
+    s.threads = 1;
+    s.treatment = t;
+    s.selection = sel;
+    return bake::bake(mesh, s, sum);
+}
+
+/// The element-bound candidates of a model baked at its dt, in decreasing ω²e (ties by index).
+std::vector<std::int32_t> candidates(const cache::Model& m) {
+    std::vector<std::int32_t> c;
+    for (std::size_t e = 0; e < m.tet_count(); ++e)
+        if (m.omega2[e] > m.info.omega2_limit) c.push_back(static_cast<std::int32_t>(e));
+    std::stable_sort(c.begin(), c.end(), [&](auto a, auto b) { return m.omega2[static_cast<std::size_t>(a)] > m.omega2[static_cast<std::size_t>(b)]; });
+    return c;
+}
+
+/// Checks a certified model against a dense solver: the filtered set is the top k candidates,
+/// the certificate holds, and filtering one element fewer breaks it.
+void check_certified(const TetMesh& mesh, double dt, Treatment t, const char* what) {
+    bake::Summary sum, bound_sum;
+    const cache::Model m = bake_with(mesh, dt, t, FilterSelection::certified, &sum);
+    bake_with(mesh, dt, t, FilterSelection::element_bound, &bound_sum);
+    SCOPED_TRACE(what);
+    EXPECT_EQ(m.info.selection, FilterSelection::certified);
+    EXPECT_EQ(sum.candidates, bound_sum.filtered_elements);
+    EXPECT_LE(sum.filtered_elements, sum.candidates);
+    const double gamma = t == Treatment::implicit ? m.info.stability_radius * m.info.stability_radius / 2 : 1.0;
+    const double accept = (1 - 0.01) * m.info.omega2_limit;
+    const auto cand = candidates(m);
+    ASSERT_EQ(cand.size(), sum.candidates);
+    const std::size_t k = sum.filtered_elements;
+    std::vector<std::int32_t> top(cand.begin(), cand.begin() + static_cast<std::ptrdiff_t>(k));
+    std::vector<std::int32_t> sorted_top = top;
+    std::sort(sorted_top.begin(), sorted_top.end());
+    EXPECT_EQ(sorted_top, m.filtered);
+    const std::vector<std::uint8_t> fixed = mesh.fixed;
+    const double lambda = dense_lambda(certificate(m, fixed, top, gamma));
+    EXPECT_LE(lambda, accept * (1 + 1e-8));
+    EXPECT_NEAR(m.info.certified_lambda, lambda, 1e-6 * lambda);
+    if (k > 0) {
+        top.pop_back();
+        EXPECT_GT(dense_lambda(certificate(m, fixed, top, gamma)), accept * (1 - 1e-8)) << "one fewer must fail";
+    }
+}
+
+}  // namespace
+
+TEST(Certified, WedgeStackFiltersFewerAndHoldsExplicitAndImplicit) {
+    TetMesh mesh = bake::wedge_stack();
+    mesh.fixed.assign(mesh.points.size(), 0);
+    for (int i = 10; i <= 21; ++i) mesh.fixed[static_cast<std::size_t>(i)] = 1;
+    bake::Summary probe;
+    bake_with(mesh, 1e-9, Treatment::none, FilterSelection::element_bound, &probe);
+    for (double f : {5.0, 10.0, 20.0}) {
+        check_certified(mesh, f * probe.dt_critical_unfiltered, Treatment::class_constraints, "explicit");
+        check_certified(mesh, f * probe.dt_critical_unfiltered, Treatment::implicit, "implicit");
+    }
+    bake::Summary a, b;
+    bake_with(mesh, 10 * probe.dt_critical_unfiltered, Treatment::implicit, FilterSelection::certified, &a);
+    bake_with(mesh, 10 * probe.dt_critical_unfiltered, Treatment::implicit, FilterSelection::element_bound, &b);
+    EXPECT_LT(a.filtered_elements, b.filtered_elements);
+}
+
+TEST(Certified, JitteredAndCutCubes) {
+    auto jitter = bake::cube_mesh(3);
+    std::mt19937 rng(4);
+    std::uniform_real_distribution<double> u(-0.3, 0.3);
+    for (auto& p : jitter.points)
+        for (auto& c : p) c += u(rng) / 3;
+    bake::ValidateOptions o;
+    o.reorient = true;
+    bake::validate(jitter, o);
+    bake::Summary probe;
+    bake_with(jitter, 1e-9, Treatment::none, FilterSelection::element_bound, &probe);
+    check_certified(jitter, 4 * probe.dt_critical_unfiltered, Treatment::class_constraints, "jittered explicit");
+    check_certified(jitter, 4 * probe.dt_critical_unfiltered, Treatment::implicit, "jittered implicit");
+}
+
+TEST(Certified, NothingFilteredBelowTheGlobalCriticalStep) {
+    // Well-shaped cubes: the element bound is pessimistic, so a step above it but below the
+    // global critical step needs no filtering at all.
+    const TetMesh mesh = bake::cube_mesh(3);
+    bake::Summary probe, sum;
+    bake_with(mesh, 1e-9, Treatment::none, FilterSelection::element_bound, &probe);
+    const cache::Model m = bake_with(mesh, 1.2 * probe.dt_critical_unfiltered, Treatment::class_constraints,
+                                     FilterSelection::certified, &sum);
+    EXPECT_GT(sum.candidates, 0u);
+    EXPECT_EQ(sum.filtered_elements, 0u);
+    EXPECT_TRUE(m.filtered.empty());
+    EXPECT_LE(m.info.certified_lambda, m.info.omega2_limit);
+    EXPECT_EQ(sum.lanczos_runs, 1);
+}
+
+TEST(Certified, ImplicitNeedsAStabilityRadiusOfAtLeastSqrt2) {
+    const TetMesh mesh = bake::wedge_stack();
+    bake::Summary probe;
+    bake_with(mesh, 1e-9, Treatment::none, FilterSelection::element_bound, &probe);
+    const double dt = 10 * probe.dt_critical_unfiltered;
+    // Symplectic Euler with damping α: c = √(4 − 2αΔt) < √2 once αΔt > 1.
+    try {
+        bake_with(mesh, dt, Treatment::implicit, FilterSelection::element_bound, nullptr, 1.5 / dt);
+        FAIL() << "expected a refusal";
+    } catch (const Error& e) {
+        EXPECT_NE(std::string(e.what()).find("sqrt(2)"), std::string::npos) << e.what();
+    }
+}
+
+TEST(Certified, LanczosAgreesWithTheDenseSolver) {
+    const TetMesh mesh = bake::cut_cube_mesh(3);
+    bake::Summary probe;
+    const cache::Model m = bake_with(mesh, 1e-9, Treatment::none, FilterSelection::element_bound, &probe);
+    const auto op = certificate(m, {}, {}, 1.0);
+    Eigen::VectorXd warm;
+    const bake::LambdaMax cold = bake::lambda_max(op, {}, &warm);
+    const double dense = dense_lambda(op);
+    EXPECT_NEAR(cold.lambda_max, dense, 1e-8 * dense);
+    EXPECT_LE(cold.lambda_max, dense * (1 + 1e-12)) << "a Ritz value never exceeds λmax";
+    const bake::LambdaMax again = bake::lambda_max(op, {}, &warm);  // warm start from the Ritz vector
+    EXPECT_NEAR(again.lambda_max, dense, 1e-8 * dense);
+    EXPECT_LE(again.restarts, cold.restarts);
+}
+
+TEST(Certified, ModalVectorsAreTheClampedModes) {
+    const TetMesh mesh = bake::wedge_stack();
+    bake::Summary probe, sum;
+    bake_with(mesh, 1e-9, Treatment::none, FilterSelection::element_bound, &probe);
+    const cache::Model m =
+        bake_with(mesh, 10 * probe.dt_critical_unfiltered, Treatment::modal_constraints, FilterSelection::element_bound, &sum);
+    ASSERT_EQ(m.modal_element.size(), sum.filtered_modes);
+    ASSERT_GT(m.modal_element.size(), 0u);
+    EXPECT_TRUE(m.edge_rest.empty());
+    for (std::size_t j = 0; j < m.modal_element.size(); ++j) {
+        const auto e = static_cast<std::size_t>(m.modal_element[j]);
+        EXPECT_EQ(static_cast<ConstraintKind>(m.constraint_kind[e]), ConstraintKind::modal);
+        const element::Vec12 phi = Eigen::Map<const element::Vec12>(&m.modal_vectors[12 * j]);
+        EXPECT_NEAR(phi.norm(), 1.0, 1e-12);
+        const element::Corners x = corners(m, e);
+        const element::Mat12 k = element::stiffness(x, m.info.material);
+        const double me = element::corner_mass(element::signed_volume(x), m.info.material.density);
+        // An eigenvector of Ke whose eigenvalue the filter clamped.
+        const double rayleigh = phi.dot(k * phi);
+        EXPECT_GT(rayleigh, me * m.info.omega2_limit);
+        EXPECT_LT((k * phi - rayleigh * phi).norm(), 1e-8 * rayleigh);
+        // Orthogonal to the rigid modes: translations and infinitesimal rotations.
+        for (int a = 0; a < 3; ++a) {
+            element::Vec12 t = element::Vec12::Zero();
+            for (int c = 0; c < 4; ++c) t(3 * c + a) = 1;
+            EXPECT_NEAR(phi.dot(t), 0, 1e-9);
+            element::Vec12 r;
+            for (int c = 0; c < 4; ++c) r.segment<3>(3 * c) = element::Vec3::Unit(a).cross(x.col(c) - x.rowwise().mean());
+            EXPECT_NEAR(phi.dot(r), 0, 1e-9 * r.norm());
+        }
+    }
+}
