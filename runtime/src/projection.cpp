@@ -1,5 +1,7 @@
 #include "projection.hpp"
 
+#include "forces.hpp"
+
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -46,11 +48,15 @@ FastProjection::FastProjection() = default;
 FastProjection::~FastProjection() = default;
 
 std::string FastProjection::build(const cache::Model& model, std::span<const double> inv_mass,
-                                  const ProjectionSettings& s) {
+                                  const ProjectionSettings& s, const FilteredElements* filtered) {
     m_inv_mass = inv_mass;
     m_settings = s;
+    m_filtered = filtered;
     const std::size_t ne = model.edge_rest.size(), nh = model.height_rest.size(), nv = model.volume_rest.size();
-    const std::size_t m = ne + nh + nv;
+    const std::size_t nm = model.modal_element.size();
+    if (nm > 0 && (!filtered || filtered->count != model.filtered.size()))
+        return "modal constraints need the filtered elements' rotations";
+    const std::size_t m = ne + nh + nv + nm;
     m_kind.assign(m, 0);
     m_nodes.assign(4 * m, -1);
     m_rest.assign(m, 0);
@@ -72,6 +78,33 @@ std::string FastProjection::build(const cache::Model& model, std::span<const dou
         m_kind[k] = 2;
         for (int a = 0; a < 4; ++a) m_nodes[4 * k + a] = model.volume_nodes[4 * j + a];
         m_rest[k] = model.volume_rest[j];
+    }
+    m_modal_slot.assign(m, -1);
+    m_phi.assign(12 * nm, 0.0);
+    m_modal_filtered.assign(nm, -1);
+    for (std::size_t j = 0; j < nm; ++j) {
+        const std::size_t k = ne + nh + nv + j;
+        const std::int32_t e = model.modal_element[j];
+        const auto it = std::lower_bound(model.filtered.begin(), model.filtered.end(), e);
+        if (it == model.filtered.end() || *it != e) return "modal constraint " + std::to_string(j) + " is on an unfiltered element";
+        m_kind[k] = 3;
+        m_modal_slot[k] = static_cast<std::int32_t>(j);
+        m_modal_filtered[j] = static_cast<std::int32_t>(it - model.filtered.begin());
+        double longest = 0;
+        for (int a = 0; a < 4; ++a) {
+            m_nodes[4 * k + a] = model.tets[4 * static_cast<std::size_t>(e) + static_cast<std::size_t>(a)];
+            for (int b = a + 1; b < 4; ++b) {
+                double d2 = 0;
+                for (int c = 0; c < 3; ++c) {
+                    const double d = model.rest_positions[3 * static_cast<std::size_t>(model.tets[4 * static_cast<std::size_t>(e) + static_cast<std::size_t>(b)]) + static_cast<std::size_t>(c)] -
+                                     model.rest_positions[3 * static_cast<std::size_t>(model.tets[4 * static_cast<std::size_t>(e) + static_cast<std::size_t>(a)]) + static_cast<std::size_t>(c)];
+                    d2 += d * d;
+                }
+                longest = std::max(longest, d2);
+            }
+        }
+        m_rest[k] = std::sqrt(longest);
+        for (int i = 0; i < 12; ++i) m_phi[12 * j + static_cast<std::size_t>(i)] = model.modal_vectors[12 * j + static_cast<std::size_t>(i)];
     }
     m_active.assign(m, 0);
     m_inactive = 0;
@@ -210,7 +243,25 @@ double FastProjection::evaluate(std::span<const double> x, bool gradients) const
         const std::int32_t* nd = &m_nodes[4 * k];
         double* g = &m_grad[12 * k];
         double c = 0;
-        if (m_kind[k] == 0) {
+        if (m_kind[k] == 3) {
+            // C = φᵀ(Rᵀxe − x0e), ∇_a C = R φ_a, with R frozen at the last force pass.
+            const auto j = static_cast<std::size_t>(m_modal_slot[k]);
+            const auto f = static_cast<std::size_t>(m_modal_filtered[j]);
+            const double* r = &m_filtered->rotation[9 * f];
+            const double* x0 = &m_filtered->rest[12 * f];
+            const double* phi = &m_phi[12 * j];
+            for (int b = 0; b < 4; ++b) {
+                const double* p = &x[3 * static_cast<std::size_t>(nd[b])];
+                for (int a = 0; a < 3; ++a) {
+                    // (Rᵀ p)_a = Σ_i R_ia p_i
+                    const double local = r[a] * p[0] + r[3 + a] * p[1] + r[6 + a] * p[2];
+                    c += phi[3 * b + a] * (local - x0[3 * b + a]);
+                }
+                if (gradients)
+                    for (int i = 0; i < 3; ++i)
+                        g[3 * b + i] = r[3 * i] * phi[3 * b] + r[3 * i + 1] * phi[3 * b + 1] + r[3 * i + 2] * phi[3 * b + 2];
+            }
+        } else if (m_kind[k] == 0) {
             Vec3 dx, dy;
             c = element::edge_constraint(pos(nd[0]), pos(nd[1]), m_rest[k], gradients ? &dx : nullptr,
                                          gradients ? &dy : nullptr);

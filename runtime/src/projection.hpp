@@ -25,6 +25,8 @@
 
 namespace stab::runtime::detail {
 
+struct FilteredElements;
+
 struct ProjectionReport {
     int iterations = 0;         ///< solves (Newton or chord iterations)
     int factorizations = 0;     ///< numeric factorisations (≤ iterations)
@@ -41,8 +43,11 @@ public:
     FastProjection& operator=(const FastProjection&) = delete;
 
     /// Build constraints, pattern and the symbolic factorisation. Returns an empty string on
-    /// success, else a message. `inv_mass` (#nodes) is kept by reference.
-    std::string build(const cache::Model& model, std::span<const double> inv_mass, const ProjectionSettings& s);
+    /// success, else a message. `inv_mass` (#nodes) is kept by reference; so is `filtered`, whose
+    /// rotations (of the last force pass) the modal constraints read, frozen during a projection:
+    /// C = φᵀ(Rᵀxe − x0e) is then linear in x and one solve meets it.
+    std::string build(const cache::Model& model, std::span<const double> inv_mass, const ProjectionSettings& s,
+                      const FilteredElements* filtered = nullptr);
 
     /// Project x (#nodes × 3) in place.
     ProjectionReport project(std::span<double> x) noexcept;
@@ -56,7 +61,7 @@ public:
     std::size_t constraint_count() const noexcept { return m_kind.size(); }
     std::size_t inactive_count() const noexcept { return m_inactive; }
     /// Corner nodes of constraint k (2 for an edge, 4 otherwise; -1 padded), and its kind
-    /// (0 edge, 1 height, 2 volume).
+    /// (0 edge, 1 height, 2 volume, 3 modal).
     const std::int32_t* nodes(std::size_t k) const noexcept { return &m_nodes[4 * k]; }
     std::uint8_t kind(std::size_t k) const noexcept { return m_kind[k]; }
     /// Nodes touched by some constraint, ascending.
@@ -86,7 +91,11 @@ private:
 
     std::vector<std::uint8_t> m_kind;      // #constraints
     std::vector<std::int32_t> m_nodes;     // #constraints × 4
-    std::vector<double> m_rest;            // #constraints (l0², h0², 6V0)
+    std::vector<double> m_rest;            // #constraints (l0², h0², 6V0; modal: the element's longest edge)
+    std::vector<double> m_phi;             // #modal × 12: φ of modal constraint j (rest frame)
+    std::vector<std::int32_t> m_modal_slot;// #constraints: modal j, or -1
+    std::vector<std::int32_t> m_modal_filtered;  // #modal: position of its element in FilteredElements
+    const FilteredElements* m_filtered = nullptr;
     std::vector<double> m_inv_scale;       // #constraints
     std::vector<std::uint8_t> m_active;    // #constraints: some free node can change it
     std::size_t m_inactive = 0;

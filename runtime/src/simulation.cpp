@@ -19,6 +19,7 @@
 
 #include "forces.hpp"
 #include "projection.hpp"
+#include "implicit.hpp"
 #include "treatment.hpp"
 
 #if STAB_WITH_TBB
@@ -104,6 +105,7 @@ struct Simulation::Impl {
     ErrorCode setup_error = ErrorCode::invalid_model;  // the code of a failed setup()
     std::string setup();
     std::string setup_fixed();
+    std::string finish_setup();
     void reset_rotations();
     double internal(double* out, int iterations);  // internal forces into out (zeroed here)
     void forces();
@@ -350,11 +352,36 @@ std::string Simulation::Impl::setup() {
         filtered.rotation[9 * i] = filtered.rotation[9 * i + 4] = filtered.rotation[9 * i + 8] = 1.0;
     }
 
-    // Constraints and their treatment.
-    const std::size_t constraints = model.edge_rest.size() + model.height_rest.size() + model.volume_rest.size();
-    if (constraints > 0 && scene.filtered_treatment == FilteredTreatmentKind::rigid_projection) {
+    // The treatment of the removed stiffness.
+    const detail::TreatmentChoice choice = detail::effective_treatment(scene.filtered_treatment, model.info.treatment);
+    if (choice == FilteredTreatmentKind::implicit && filtered.count > 0) {
+        // The forces use the full Ke (ΔKe = Ke − K'e is added back implicitly after the kick).
+        std::vector<double> removed(144 * filtered.count);
+        for (std::size_t i = 0; i < filtered.count; ++i) {
+            const element::Mat12 k = element::stiffness(corners(static_cast<std::size_t>(model.filtered[i])), mat);
+            for (int r = 0; r < 12; ++r)
+                for (int col = 0; col < 12; ++col) {
+                    const std::size_t q = 144 * i + static_cast<std::size_t>(12 * r + col);
+                    removed[q] = k(r, col) - model.filtered_stiffness[q];
+                    filtered.stiffness[q] = k(r, col);
+                }
+        }
+        std::string err;
+        auto imp = detail::ImplicitRemovedStiffness::create(filtered, std::move(removed), mass, inv_mass, scene.implicit, err);
+        if (!imp) {
+            setup_error = ErrorCode::solver;
+            return err;
+        }
+        phases.implicit = true;
+        phases.cholmod = imp->uses_cholmod();
+        treatment = std::move(imp);
+        return finish_setup();
+    }
+    const std::size_t constraints = model.edge_rest.size() + model.height_rest.size() + model.volume_rest.size() +
+                                    model.modal_element.size();
+    if (constraints > 0 && choice == FilteredTreatmentKind::rigid_projection) {
         auto p = std::make_unique<detail::FastProjection>();
-        if (auto e = p->build(model, inv_mass, scene.projection); !e.empty()) {
+        if (auto e = p->build(model, inv_mass, scene.projection, &filtered); !e.empty()) {
             setup_error = ErrorCode::solver;
             return "projection: " + e;
         }
@@ -390,7 +417,10 @@ std::string Simulation::Impl::setup() {
     } else {
         treatment = std::make_unique<detail::FilteredTreatment>();
     }
+    return finish_setup();
+}
 
+std::string Simulation::Impl::finish_setup() {
     // Threads: contiguous block ranges, one force buffer per extra thread.
     threads = scene.threads;
 #if STAB_WITH_TBB
@@ -635,13 +665,30 @@ Result<Simulation> Simulation::create(cache::Model model, const Scene& scene) no
             return Error{ErrorCode::invalid_scene, "scene: dt is 0 and the model records no baked dt"};
         impl->radius = runtime::stability_radius(scene.integrator, scene.damping, impl->dt);
 
-        // Certificate: λmax(M⁻¹K') ≤ max over elements of their (filtered) bound.
+        // Certificate: λmax(M⁻¹K') ≤ max over elements of their (filtered) bound; with the
+        // certified selection, the bake's Lanczos estimate of the certificate operator, which
+        // holds for the treatment it was baked for (an explicit one covers every treatment; the
+        // implicit one only itself) and for the baked fixed nodes (a scene may fix more).
         double bound = 0;
-        std::vector<std::uint8_t> is_filtered(model.tet_count(), 0);
-        for (std::int32_t e : model.filtered) is_filtered[static_cast<std::size_t>(e)] = 1;
-        for (std::size_t e = 0; e < model.tet_count(); ++e)
-            if (!is_filtered[e]) bound = std::max(bound, model.omega2[e]);
-        if (!model.filtered.empty()) bound = std::max(bound, model.info.omega2_limit);
+        const auto choice = detail::effective_treatment(scene.filtered_treatment, model.info.treatment);
+        if (model.info.selection == FilterSelection::certified) {
+            bound = model.info.certified_lambda;
+            std::string why;
+            if (model.info.treatment == Treatment::implicit && choice != FilteredTreatmentKind::implicit)
+                why = "the model was certified for the implicit treatment only";
+            if (!why.empty()) {
+                if (!scene.force_dt) return Error{ErrorCode::unstable_step, "scene: " + why + "; re-bake or set force_dt"};
+                stab::log(LogLevel::warning, "stab::runtime: " + why + " (forced)");
+                bound = 0;
+                for (double w2 : model.omega2) bound = std::max(bound, w2);
+            }
+        } else {
+            std::vector<std::uint8_t> is_filtered(model.tet_count(), 0);
+            for (std::int32_t e : model.filtered) is_filtered[static_cast<std::size_t>(e)] = 1;
+            for (std::size_t e = 0; e < model.tet_count(); ++e)
+                if (!is_filtered[e]) bound = std::max(bound, model.omega2[e]);
+            if (!model.filtered.empty()) bound = std::max(bound, model.info.omega2_limit);
+        }
         const double need = std::sqrt(bound) * impl->dt;
         if (!(need <= impl->radius)) {
             const std::string msg = "Δt = " + std::to_string(impl->dt) + " s gives ω_max Δt = " + std::to_string(need) +
@@ -653,6 +700,17 @@ Result<Simulation> Simulation::create(cache::Model model, const Scene& scene) no
         }
         impl->model = std::move(model);
         if (auto e = impl->setup(); !e.empty()) return Error{impl->setup_error, e};
+        if (impl->model.info.selection == FilterSelection::certified && !impl->model.fixed.empty()) {
+            // The certificate removed the baked fixed nodes from the spectrum: fixing fewer breaks it.
+            for (std::size_t i = 0; i < impl->model.fixed.size(); ++i)
+                if (impl->model.fixed[i] && !impl->fixed[i]) {
+                    const std::string msg = "node " + std::to_string(i) +
+                                            " is fixed in the bake, whose certified selection relies on it, but free in the scene";
+                    if (!scene.force_dt) return Error{ErrorCode::unstable_step, "scene: " + msg + "; re-bake or set force_dt"};
+                    stab::log(LogLevel::warning, "stab::runtime: " + msg + " (forced)");
+                    break;
+                }
+        }
         impl->reset_rotations();
         return Simulation(std::move(impl));
     } catch (const std::bad_alloc&) {
@@ -819,7 +877,7 @@ std::size_t Simulation::node_count() const noexcept { return m_impl->n; }
 std::size_t Simulation::tet_count() const noexcept { return m_impl->model.tet_count(); }
 std::size_t Simulation::constraint_count() const noexcept {
     const auto& m = m_impl->model;
-    return m.edge_rest.size() + m.height_rest.size() + m.volume_rest.size();
+    return m.edge_rest.size() + m.height_rest.size() + m.volume_rest.size() + m.modal_element.size();
 }
 const cache::Model& Simulation::model() const noexcept { return m_impl->model; }
 const Scene& Simulation::scene() const noexcept { return m_impl->scene; }

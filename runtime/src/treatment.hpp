@@ -14,8 +14,23 @@
 
 #include "forces.hpp"
 #include "projection.hpp"
+#include "stab/runtime/scene.hpp"
 
 namespace stab::runtime::detail {
+
+using TreatmentChoice = FilteredTreatmentKind;
+
+/// The treatment a scene runs: its own choice, or the one the model was baked for.
+constexpr FilteredTreatmentKind effective_treatment(FilteredTreatmentKind scene, Treatment baked) noexcept {
+    if (scene != FilteredTreatmentKind::baked) return scene;
+    switch (baked) {
+        case Treatment::class_constraints:
+        case Treatment::modal_constraints: return FilteredTreatmentKind::rigid_projection;
+        case Treatment::implicit: return FilteredTreatmentKind::implicit;
+        case Treatment::none: return FilteredTreatmentKind::none;
+    }
+    return FilteredTreatmentKind::none;
+}
 
 /// What a treatment may read and change during one step.
 struct StepState {

@@ -1,3 +1,3 @@
 stab_test(test_runtime
-  SOURCES test_runtime.cpp
+  SOURCES test_runtime.cpp test_implicit.cpp
   LIBS stab::runtime stab::bake stab::cache stab::element)

@@ -53,11 +53,27 @@ struct NodalLoad {
     Vec3d force{0, 0, 0};     ///< N
 };
 
-/// How the runtime treats the filtered elements' removed stiffness (DESIGN.md section 3).
-/// One replaceable phase of the step; issue 5 adds a linearly implicit treatment here.
+/// How the runtime treats the filtered elements' removed stiffness ΔKe = Ke − K'e
+/// (DESIGN.md section 3, docs/accuracy.md). One replaceable phase of the step.
 enum class FilteredTreatmentKind : std::uint8_t {
-    rigid_projection = 0,  ///< the paper: constraints enforced by fast projection (default)
-    none = 1,              ///< filter only, no constraints (ablation; stable but the filtered modes are soft)
+    baked = 0,             ///< what the model was baked for (cache::BakeInfo::treatment): the default
+    rigid_projection = 1,  ///< the model's constraints (class or modal) enforced by fast projection
+    none = 2,              ///< filter only, no constraints (ablation; stable but the filtered modes are soft)
+    implicit = 3,          ///< full Ke in the forces, ΔK linearly implicit (beyond the paper)
+};
+
+/// Solver of the implicit treatment's (M + Δt²ΔK_rot) v⁺ = M v* on the filtered elements' nodes.
+enum class ImplicitSolver : std::uint8_t {
+    automatic = 0,  ///< CHOLMOD (the faster one in docs/accuracy.md's measurements)
+    cholmod = 1,    ///< sparse Cholesky: symbolic analysis once, numeric refactorisation per step
+    cg = 2,         ///< conjugate gradient, warm-started from v*, block-Jacobi preconditioned
+};
+
+/// Settings of the implicit treatment.
+struct ImplicitSettings {
+    ImplicitSolver solver = ImplicitSolver::automatic;
+    double cg_tolerance = 1e-10;   ///< CG: stop when |r| ≤ tolerance · |b| (M-weighted)
+    int cg_max_iterations = 200;   ///< CG: cap; reaching it is reported like a projection that did not converge
 };
 
 /// Factorisation of the projection's J M⁻¹ Jᵀ (docs/runtime.md has the measurements).
@@ -108,7 +124,8 @@ struct Scene {
     Vec3d initial_angular_velocity{0, 0, 0};  ///< rad/s about the centre of mass, added to initial_velocity
     bool corotational = true;             ///< warped stiffness; false: linear (small-deformation) forces, no rotations
     int rotation_iterations = 1;          ///< warm-started rotation-extraction iterations per step (Newton steps); 1..4
-    FilteredTreatmentKind filtered_treatment = FilteredTreatmentKind::rigid_projection;  ///< see FilteredTreatmentKind
+    FilteredTreatmentKind filtered_treatment = FilteredTreatmentKind::baked;  ///< see FilteredTreatmentKind
+    ImplicitSettings implicit;            ///< the implicit treatment's solver
     ProjectionSettings projection;        ///< fast projection
     HealthSettings health;                ///< divergence detection
     int threads = 1;                      ///< worker threads for the force loop; 0: all hardware threads (needs STAB_WITH_TBB)

@@ -54,7 +54,8 @@ struct Phases {
     bool damping = false;           ///< mass-proportional damping
     bool prescribed_motion = false; ///< fixed nodes moving along a path
     bool projection = false;        ///< fast projection (constraints present and the rigid treatment chosen)
-    bool cholmod = false;           ///< CHOLMOD set up (only with projection, and not for a dense factorisation)
+    bool implicit = false;          ///< the implicit treatment of the removed stiffness (filtered elements present)
+    bool cholmod = false;           ///< CHOLMOD set up (projection with a sparse factorisation, or the implicit treatment's solver)
     bool threads = false;           ///< the force loop runs on more than one thread
 };
 
@@ -165,7 +166,7 @@ public:
     double stability_radius() const noexcept;   ///< c of the scene's integrator and damping at dt()
     std::size_t node_count() const noexcept;
     std::size_t tet_count() const noexcept;
-    std::size_t constraint_count() const noexcept;  ///< edge + height + volume constraints
+    std::size_t constraint_count() const noexcept;  ///< edge + height + volume + modal constraints of the model
     const cache::Model& model() const noexcept;
     const Scene& scene() const noexcept;
 

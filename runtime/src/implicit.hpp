@@ -1,0 +1,64 @@
+#pragma once
+// The implicit treatment of the removed stiffness (issue 5, docs/accuracy.md).
+//
+// Why: the filter splits each filtered element's stiffness into Ke = K'e + ΔKe with
+// ΔKe = Φ(Λ − Λ')Φᵀ ⪰ 0. The paper replaces ΔKe by rigid constraints, which over-stiffens;
+// here the force pass keeps the full Ke (so equilibrium, and the static answer, are exact) and
+// only ΔK is taken linearly implicitly: after the kick v* = v + Δt M⁻¹(f(xₙ) + f_ext − damping),
+//     (M + Δt² ΔK_rot) v⁺ = M v*,   x⁺ = xₙ + Δt v⁺,
+// with ΔK_rot = Σe Re ΔKe Reᵀ over the filtered elements (rotations of the force pass at xₙ).
+// The system lives on the filtered elements' free nodes only. With frozen rotations the scheme
+// is central differences with mass M + ½Δt²ΔK and a dissipative Δt ΔK term, stable when
+// λmax(M⁻¹(K' − ΔK)) ≤ (2/Δt)² (docs/accuracy.md derives it).
+//
+// Two solvers: CHOLMOD (pattern analysed once, numeric refactorisation per step) and a
+// warm-started conjugate gradient with a block-Jacobi (3×3 per node) preconditioner,
+// matrix-free over the filtered elements. Both are measured in docs/accuracy.md.
+
+#include <memory>
+#include <span>
+#include <vector>
+
+#include "stab/cache/model.hpp"
+#include "stab/runtime/scene.hpp"
+#include "treatment.hpp"
+
+namespace stab::runtime::detail {
+
+class ImplicitRemovedStiffness final : public FilteredTreatment {
+public:
+    /// `removed` holds ΔKe (count × 144, rest frame, row-major) of the filtered elements of
+    /// `filtered` (same order). `inv_mass` (#nodes) marks fixed nodes with 0. Returns the object,
+    /// or nullptr and sets `error`.
+    static std::unique_ptr<ImplicitRemovedStiffness> create(const FilteredElements& filtered, std::vector<double> removed,
+                                                            std::span<const double> mass, std::span<const double> inv_mass,
+                                                            const ImplicitSettings& settings, std::string& error);
+    ~ImplicitRemovedStiffness() override;
+
+    void after_kick(StepState& s, ProjectionReport& r) noexcept override;
+
+    /// Free nodes in the implicit system.
+    std::size_t node_count() const noexcept { return m_nodes.size(); }
+    bool uses_cholmod() const noexcept { return m_cholmod != nullptr; }
+
+private:
+    ImplicitRemovedStiffness() = default;
+    bool solve_cholmod(StepState& s) noexcept;
+    bool solve_cg(StepState& s, int& iterations) noexcept;
+    void rotated_blocks(const StepState& s) noexcept;  // m_rot ← Δt² R ΔK Rᵀ per element
+
+    struct Cholmod;
+    std::unique_ptr<Cholmod> m_cholmod;
+    ImplicitSettings m_settings;
+    const FilteredElements* m_filtered = nullptr;
+    std::vector<double> m_removed;           // count × 144, ΔKe rest frame
+    std::vector<double> m_rot;               // count × 144, Δt² Re ΔKe Reᵀ
+    std::vector<std::int32_t> m_local;       // count × 4: local free node, or -1 (fixed)
+    std::vector<std::int32_t> m_nodes;       // local → global node
+    std::vector<double> m_mass;              // local, kg
+    std::vector<std::int32_t> m_slot;        // count × 144: CHOLMOD value slot (upper triangle), or -1
+    std::vector<std::int32_t> m_diag_slot;   // 3 × local
+    std::vector<double> m_rhs, m_sol, m_r, m_z, m_p, m_q, m_prec;  // 3 × local
+};
+
+}  // namespace stab::runtime::detail

@@ -1,0 +1,294 @@
+// Tests of the treatments beyond the paper (issue 5): the implicit removed stiffness converges to
+// the unfiltered model as Δt → 0 and keeps the exact static answer; its certificate and the
+// explicit one are sharp (a long run just inside stays bounded, just outside diverges); modal
+// constraints are met by the projection; the certified selection's model is accepted and runs.
+
+#include <algorithm>
+#include <cmath>
+#include <random>
+#include <stdexcept>
+#include <vector>
+
+#include <Eigen/Dense>
+#include <Eigen/Sparse>
+#include <gtest/gtest.h>
+
+#include "stab/bake/bake.hpp"
+#include "stab/bake/generate.hpp"
+#include "stab/bake/spectrum.hpp"
+#include "stab/element/element.hpp"
+#include "stab/runtime/simulation.hpp"
+
+namespace {
+
+using namespace stab;
+using runtime::Scene;
+using runtime::Simulation;
+using runtime::StepStatus;
+
+const Material wedge_material{1e4, 0.3, 0.05};
+
+cache::Model bake_as(const TetMesh& mesh, const Material& mat, double dt, Treatment t,
+                     FilterSelection sel = FilterSelection::element_bound, bake::Summary* summary = nullptr,
+                     double damping = 0) {
+    bake::Settings s;
+    s.material = mat;
+    s.dt = dt;
+    s.damping = damping;
+    s.threads = 1;
+    s.treatment = t;
+    s.selection = sel;
+    return bake::bake(mesh, s, summary);
+}
+
+double element_critical_step(const TetMesh& mesh, const Material& mat) {
+    bake::Summary sum;
+    bake_as(mesh, mat, 1e-9, Treatment::none, FilterSelection::element_bound, &sum);
+    return sum.dt_critical_unfiltered;
+}
+
+Simulation make(cache::Model model, const Scene& scene) {
+    auto r = Simulation::create(std::move(model), scene);
+    if (!r.ok()) throw std::runtime_error("create failed: " + r.error().message);
+    return std::move(r).value();
+}
+
+Scene wedge_scene() {
+    Scene scene;
+    runtime::FixedSet ring;
+    ring.selection = runtime::Selection::nodes;
+    ring.nodes = {10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21};  // the outer tets hold the stack
+    scene.fixed.push_back(ring);
+    scene.gravity = {0, 0, -9.81};
+    scene.initial_velocity = {0.2, -0.1, 1.0};
+    return scene;
+}
+
+std::vector<double> positions_at(cache::Model model, Scene scene, double dt, double t_end) {
+    scene.dt = dt;
+    scene.force_dt = true;
+    Simulation sim = make(std::move(model), scene);
+    const auto steps = static_cast<std::int64_t>(std::llround(t_end / dt));
+    EXPECT_EQ(sim.advance(steps), StepStatus::ok);
+    return {sim.positions().begin(), sim.positions().end()};
+}
+
+double distance(const std::vector<double>& a, const std::vector<double>& b) {
+    double s = 0;
+    for (std::size_t i = 0; i < a.size(); ++i) s += (a[i] - b[i]) * (a[i] - b[i]);
+    return std::sqrt(s);
+}
+
+// λmax over the free DOFs of M⁻¹(K − γ ΣΔKe) (γ = 1: M⁻¹K'; γ = 2: M⁻¹(K' − ΔK)), dense.
+double certificate_lambda(const cache::Model& m, std::span<const std::uint8_t> fixed, double gamma) {
+    auto corners = [&](std::size_t e) {
+        element::Corners c;
+        for (int k = 0; k < 4; ++k)
+            for (int a = 0; a < 3; ++a) c(a, k) = m.rest_positions[3 * static_cast<std::size_t>(m.tets[4 * e + k]) + a];
+        return c;
+    };
+    std::vector<std::int64_t> slot(m.tet_count(), -1);
+    for (std::size_t i = 0; i < m.filtered.size(); ++i) slot[static_cast<std::size_t>(m.filtered[i])] = static_cast<std::int64_t>(i);
+    bake::ScaledStiffness op(m.tets, m.node_mass, fixed, [&](std::size_t e) -> element::Mat12 {
+        const element::Mat12 k = element::stiffness(corners(e), m.info.material);
+        if (slot[e] < 0) return k;
+        const element::Mat12 kp = Eigen::Map<const Eigen::Matrix<double, 12, 12, Eigen::RowMajor>>(
+            m.filtered_stiffness.data() + 144 * static_cast<std::size_t>(slot[e]));
+        return k - gamma * (k - kp);
+    });
+    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(op.dense(), Eigen::EigenvaluesOnly);
+    return es.eigenvalues().maxCoeff();
+}
+
+// ---------------------------------------------------------------------------------------------
+
+TEST(Implicit, SplitReproducesTheUnfilteredTrajectoryAsDtShrinks) {
+    const TetMesh mesh = bake::wedge_stack();
+    const double h = element_critical_step(mesh, wedge_material);
+    const double dt0 = 10 * h;
+    const cache::Model implicit = bake_as(mesh, wedge_material, dt0, Treatment::implicit);
+    const cache::Model none = bake_as(mesh, wedge_material, dt0, Treatment::none);
+    const cache::Model plain = bake_as(mesh, wedge_material, 0.5 * h, Treatment::none);
+    ASSERT_FALSE(implicit.filtered.empty());
+    ASSERT_TRUE(plain.filtered.empty());
+    const double t_end = 80 * dt0;
+    const Scene scene = wedge_scene();
+    const auto ref = positions_at(plain, scene, 0.05 * h, t_end);
+    const auto start = positions_at(plain, scene, 0.05 * h, 0.0);
+    const double motion = distance(ref, start);
+    ASSERT_GT(motion, 1e-3);
+
+    // The filtered elements' ΔK enters as Δt²ΔK: as Δt → 0 the split is the unfiltered model.
+    double previous = 0;
+    for (double f : {1.0, 0.5, 0.25, 0.125}) {
+        const double e = distance(positions_at(implicit, scene, f * dt0, t_end), ref) / motion;
+        if (previous > 0) {
+            EXPECT_LT(e, 0.75 * previous) << "at " << f << " dt0";
+        }
+        previous = e;
+    }
+    EXPECT_LT(previous, 0.05);
+    // The filter without a treatment is another model: its error does not vanish with Δt.
+    const double e_none = distance(positions_at(none, scene, 0.125 * dt0, t_end), ref) / motion;
+    EXPECT_GT(e_none, 3 * previous);
+}
+
+TEST(Implicit, StaticAnswerIsExact) {
+    // A damped cantilever of jittered cubes, with filtered elements, settles to the unfiltered
+    // linear static solution under the implicit treatment (full K in the forces); the filter alone
+    // settles elsewhere.
+    const TetMesh mesh = bake::box_mesh(8, 2, 2, 0.05);
+    const Material mat{1e6, 0.3, 1000};
+    const double h = element_critical_step(mesh, mat);
+    Scene scene;
+    scene.corotational = false;
+    scene.gravity = {0, 0, -9.81};
+    runtime::FixedSet wall;
+    wall.selection = runtime::Selection::half_space;
+    wall.a = {1e-9, 0, 0};
+    wall.b = {1, 0, 0};
+    scene.fixed.push_back(wall);
+    const double damping = 40;  // about critical for the first bending mode
+    scene.damping = damping;
+    auto settle = [&](const cache::Model& m, double dt) {
+        Scene s = scene;
+        s.dt = dt;
+        Simulation sim = make(m, s);
+        const auto steps = static_cast<std::int64_t>(std::llround(3.0 / dt));
+        EXPECT_EQ(sim.advance(steps), StepStatus::ok);
+        return std::vector<double>(sim.positions().begin(), sim.positions().end());
+    };
+    bake::Summary sum;
+    const double dt = 3 * h;
+    const cache::Model imp = bake_as(mesh, mat, dt, Treatment::implicit, FilterSelection::element_bound, &sum, damping);
+    ASSERT_GT(sum.filtered_elements, 0u);
+    const auto exact = settle(bake_as(mesh, mat, 0.5 * h, Treatment::none, FilterSelection::element_bound, nullptr, damping), 0.5 * h);
+    std::vector<double> rest(imp.rest_positions);
+    const double tip = distance(exact, rest);
+    ASSERT_GT(tip, 0);
+    EXPECT_LT(distance(settle(imp, dt), exact), 1e-6 * tip);
+    EXPECT_GT(distance(settle(bake_as(mesh, mat, dt, Treatment::none, FilterSelection::element_bound, nullptr, damping), dt), exact),
+              1e-3 * tip);
+}
+
+// A long linear, undamped run from random velocities at `factor` × the certificate's critical step.
+StepStatus run_at(const cache::Model& m, runtime::FilteredTreatmentKind kind, double dt, std::int64_t steps,
+                  double* growth) {
+    Scene scene = wedge_scene();
+    scene.gravity = {0, 0, 0};
+    scene.initial_velocity = {0, 0, 0};
+    scene.corotational = false;  // frozen rotations: where the certificate is a theorem
+    scene.filtered_treatment = kind;
+    scene.dt = dt;
+    scene.force_dt = true;
+    Simulation sim = make(m, scene);
+    std::mt19937 rng(3);
+    std::uniform_real_distribution<double> u(-1e-3, 1e-3);
+    std::vector<double> v(3 * sim.node_count());
+    for (std::size_t i = 0; i < v.size(); ++i) v[i] = sim.fixed_mask()[i / 3] ? 0.0 : u(rng);
+    EXPECT_TRUE(sim.set_velocities(v));
+    const auto e0 = sim.energy();
+    const double initial = e0.kinetic + e0.elastic;
+    double peak = initial;
+    StepStatus s = StepStatus::ok;
+    for (std::int64_t done = 0; done < steps && !runtime::is_failure(s); done += 1000) {
+        s = sim.advance(1000);
+        const auto e = sim.energy();
+        if (std::isfinite(e.kinetic + e.elastic)) peak = std::max(peak, e.kinetic + e.elastic);
+    }
+    *growth = peak / initial;
+    return s;
+}
+
+TEST(Implicit, CertificatesAreSharpInLongRuns) {
+    const TetMesh mesh = bake::wedge_stack();
+    const double dt0 = 10 * element_critical_step(mesh, wedge_material);
+    const cache::Model m = bake_as(mesh, wedge_material, dt0, Treatment::implicit);
+    std::vector<std::uint8_t> fixed(m.node_count(), 0);
+    for (int i = 10; i <= 21; ++i) fixed[static_cast<std::size_t>(i)] = 1;
+
+    struct Case {
+        runtime::FilteredTreatmentKind kind;
+        double gamma;  // certificate operator K − γ ΣΔKe
+    };
+    for (const Case& c : {Case{runtime::FilteredTreatmentKind::implicit, 2.0}, Case{runtime::FilteredTreatmentKind::none, 1.0}}) {
+        const double lambda = certificate_lambda(m, fixed, c.gamma);
+        ASSERT_GT(lambda, 0);
+        const double dt_c = 2 / std::sqrt(lambda);  // undamped: c = 2
+        double inside = 0, outside = 0;
+        const StepStatus in = run_at(m, c.kind, 0.98 * dt_c, 100000, &inside);
+        EXPECT_EQ(in, StepStatus::ok) << "gamma " << c.gamma;
+        EXPECT_LT(inside, 10) << "energy bounded over 1e5 steps just inside (gamma " << c.gamma << ")";
+        const StepStatus out = run_at(m, c.kind, 1.03 * dt_c, 100000, &outside);
+        EXPECT_TRUE(runtime::is_failure(out)) << "just outside must diverge (gamma " << c.gamma << "), energy grew " << outside;
+    }
+}
+
+TEST(Implicit, BothSolversGiveTheSameTrajectory) {
+    const TetMesh mesh = bake::wedge_stack();
+    const double dt0 = 10 * element_critical_step(mesh, wedge_material);
+    const cache::Model m = bake_as(mesh, wedge_material, dt0, Treatment::implicit);
+    Scene a = wedge_scene();
+    a.implicit.solver = runtime::ImplicitSolver::cholmod;
+    Scene b = a;
+    b.implicit.solver = runtime::ImplicitSolver::cg;
+    b.implicit.cg_tolerance = 1e-13;
+    Simulation sa = make(m, a), sb = make(m, b);
+    EXPECT_TRUE(sa.phases().implicit);
+    EXPECT_TRUE(sa.phases().cholmod);
+    EXPECT_FALSE(sb.phases().cholmod);
+    EXPECT_FALSE(sa.phases().projection);
+    ASSERT_EQ(sa.advance(500), StepStatus::ok);
+    ASSERT_EQ(sb.advance(500), StepStatus::ok);
+    const std::vector<double> xa(sa.positions().begin(), sa.positions().end()), xb(sb.positions().begin(), sb.positions().end());
+    const std::vector<double> rest(m.rest_positions);
+    EXPECT_LT(distance(xa, xb), 1e-8 * distance(xa, rest));
+}
+
+TEST(Implicit, ModalConstraintsAreMetByTheProjection) {
+    const TetMesh mesh = bake::wedge_stack();
+    const double dt0 = 10 * element_critical_step(mesh, wedge_material);
+    bake::Summary sum;
+    const cache::Model m = bake_as(mesh, wedge_material, dt0, Treatment::modal_constraints, FilterSelection::element_bound, &sum);
+    ASSERT_GT(sum.modal_constraints, 0u);
+    EXPECT_EQ(sum.modal_constraints, sum.filtered_modes);
+    Scene scene = wedge_scene();
+    scene.projection.tolerance = 1e-8;
+    Simulation sim = make(m, scene);
+    EXPECT_TRUE(sim.phases().projection);
+    EXPECT_EQ(sim.constraint_count(), sum.modal_constraints);
+    for (int i = 0; i < 20; ++i) {
+        ASSERT_EQ(sim.advance(500), StepStatus::ok);
+        EXPECT_LT(sim.last_step().max_violation, 1e-8);
+    }
+    EXPECT_EQ(sim.totals().projection_not_converged, 0);
+}
+
+TEST(Implicit, CertifiedModelsAreAcceptedOnlyForTheirTreatment) {
+    const TetMesh mesh = bake::wedge_stack();
+    const double dt0 = 10 * element_critical_step(mesh, wedge_material);
+    TetMesh held = mesh;
+    held.fixed.assign(mesh.points.size(), 0);
+    for (int i = 10; i <= 21; ++i) held.fixed[static_cast<std::size_t>(i)] = 1;
+    bake::Summary sum;
+    const cache::Model m = bake_as(held, wedge_material, dt0, Treatment::implicit, FilterSelection::certified, &sum);
+    EXPECT_LT(sum.filtered_elements, sum.candidates);
+    Scene scene = wedge_scene();
+    Simulation sim = make(m, scene);
+    EXPECT_EQ(sim.advance(2000), StepStatus::ok);
+
+    Scene other = scene;
+    other.filtered_treatment = runtime::FilteredTreatmentKind::none;
+    auto refused = Simulation::create(m, other);
+    ASSERT_FALSE(refused.ok());
+    EXPECT_EQ(refused.error().code, runtime::ErrorCode::unstable_step);
+    EXPECT_NE(refused.error().message.find("implicit"), std::string::npos) << refused.error().message;
+
+    Scene fewer = scene;
+    fewer.fixed[0].nodes.pop_back();  // frees a node the certificate held fixed
+    auto refused2 = Simulation::create(m, fewer);
+    ASSERT_FALSE(refused2.ok());
+    EXPECT_NE(refused2.error().message.find("fixed in the bake"), std::string::npos) << refused2.error().message;
+}
+
+}  // namespace
