@@ -17,7 +17,9 @@ bake::Settings bake_settings(const Scene& scene) {
     s.damping = scene.damping;
     s.integrator = scene.integrator;
     s.auto_step.filtered_fraction = scene.auto_filtered_fraction;
-    s.constraints = scene.constraints;
+    s.treatment = scene.treatment;
+    s.selection = scene.selection;
+    s.certify_margin = scene.certify_margin;
     s.threads = scene.threads;
     try {
         bake::check_settings(s);

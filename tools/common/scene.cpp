@@ -38,7 +38,9 @@ const Key keys[] = {
     {"time.safety", "safety", "safety factor on the stable step, in (0, 1] (default 0.9)"},
     {"time.duration", "duration", "simulated time, s (default 1)"},
     {"bake.auto-filtered-fraction", "auto-filtered-fraction", "without dt: fraction of elements to filter (default 0.01)"},
-    {"bake.constraints", "constraints", "paper | none: the paper's class constraints, or none (default paper)"},
+    {"bake.treatment", "treatment", "class-constraints | modal-constraints | implicit | none: what replaces the filtered stiffness (default class-constraints, the paper)"},
+    {"bake.selection", "selection", "element-bound | certified: which elements are filtered (default element-bound, the paper)"},
+    {"bake.certify-margin", "certify-margin", "certified selection: accept a Lanczos estimate up to (1 - margin) x the limit (default 0.01)"},
     {"bake.reorient", "reorient", "true: swap two vertices of inverted tets instead of failing (default false)"},
     {"loads.gravity", "gravity", "gravity 'gx gy gz', m/s^2 (default 0 0 0)"},
     {"loads.force", "force", "nodal force 'node fx fy fz', N (repeatable)", true},
@@ -54,6 +56,7 @@ const Key keys[] = {
     {"output.every", "output-every", "stab-run: a frame every N steps (default: 60 frames per simulated second)"},
     {"run.threads", "threads", "threads (default 0: all)"},
     {"bench.sweep", "sweep", "stab-bench: multiples of the element-bound step for the method's sweep (default '1 2 5 10 20')"},
+    {"bench.variants", "variants", "stab-bench: variant kinds to run, e.g. 'method implicit_certified' (default: all; the reference and the unfiltered runs always run)"},
     {"bench.repeats", "repeats", "stab-bench: timed runs per variant, median reported (default 3)"},
     {"bench.samples", "samples", "stab-bench: common sample times over the duration (default 100)"},
     {"bench.reference-fraction", "reference-fraction", "stab-bench: reference dt / global critical step (default 0.25)"},
@@ -224,11 +227,18 @@ std::optional<Scene> parse_command_line(Tool tool, int argc, const char* const* 
             s.duration_on_command_line = where == "command line";
         }
         else if (name == "bake.auto-filtered-fraction") s.auto_filtered_fraction = to_double(where, name, v);
-        else if (name == "bake.constraints") {
-            if (v == "paper") s.constraints = true;
-            else if (v == "none") s.constraints = false;
-            else bad(where, name, v, "expected paper or none");
-        } else if (name == "bake.reorient") s.reorient = to_bool(where, name, v);
+        else if (name == "bake.treatment") {
+            if (v == "class-constraints") s.treatment = Treatment::class_constraints;
+            else if (v == "modal-constraints") s.treatment = Treatment::modal_constraints;
+            else if (v == "implicit") s.treatment = Treatment::implicit;
+            else if (v == "none") s.treatment = Treatment::none;
+            else bad(where, name, v, "expected class-constraints, modal-constraints, implicit or none");
+        } else if (name == "bake.selection") {
+            if (v == "element-bound") s.selection = FilterSelection::element_bound;
+            else if (v == "certified") s.selection = FilterSelection::certified;
+            else bad(where, name, v, "expected element-bound or certified");
+        } else if (name == "bake.certify-margin") s.certify_margin = to_double(where, name, v);
+        else if (name == "bake.reorient") s.reorient = to_bool(where, name, v);
         else if (name == "loads.gravity") s.gravity = to_array<3>(where, name, v);
         else if (name == "loads.initial-velocity") s.initial_velocity = to_array<3>(where, name, v);
         else if (name == "fixed.box") s.fixed_box = to_array<6>(where, name, v);
@@ -259,6 +269,12 @@ std::optional<Scene> parse_command_line(Tool tool, int argc, const char* const* 
                 s.bench_sweep.push_back(f);
             }
             if (s.bench_sweep.empty()) bad(where, name, v, "expected at least one factor");
+        } else if (name == "bench.variants") {
+            std::istringstream is(v);
+            std::string tok;
+            s.bench_variants.clear();
+            while (is >> tok) s.bench_variants.push_back(tok);
+            if (s.bench_variants.empty()) bad(where, name, v, "expected at least one variant kind");
         } else if (name == "bench.repeats") s.bench_repeats = to_int(where, name, v);
         else if (name == "bench.samples") s.bench_samples = to_int(where, name, v);
         else if (name == "bench.reference-fraction") s.bench_reference_fraction = to_double(where, name, v);
@@ -304,7 +320,9 @@ std::string describe(const Scene& s) {
        << "time.safety = " << s.safety << '\n'
        << "time.duration = " << s.duration << '\n'
        << "bake.auto-filtered-fraction = " << s.auto_filtered_fraction << '\n'
-       << "bake.constraints = " << (s.constraints ? "paper" : "none") << '\n'
+       << "bake.treatment = " << treatment_name(s.treatment) << '\n'
+       << "bake.selection = " << selection_name(s.selection) << '\n'
+       << "bake.certify-margin = " << s.certify_margin << '\n'
        << "bake.reorient = " << (s.reorient ? "true" : "false") << '\n'
        << "loads.gravity = " << v3(s.gravity) << '\n'
        << "model.corotational = " << (s.corotational ? "true" : "false") << '\n'

@@ -35,7 +35,9 @@ struct Scene {
     double safety = 0.9;                            ///< [time] safety factor on the stable step
     double duration = 1.0;                          ///< [time] duration, s (stab-run, stab-bench)
     double auto_filtered_fraction = 0.01;           ///< [bake] auto-filtered-fraction
-    bool constraints = true;                        ///< [bake] constraints = paper | none
+    Treatment treatment = Treatment::class_constraints;  ///< [bake] treatment
+    FilterSelection selection = FilterSelection::element_bound;      ///< [bake] selection
+    double certify_margin = 0.01;                        ///< [bake] certify-margin
     bool reorient = false;                          ///< [bake] reorient inverted tets instead of failing
     std::array<double, 3> gravity{0, 0, 0};         ///< [loads] gravity, m/s²
     std::vector<NodalLoad> loads;                   ///< [loads] force = node fx fy fz (repeatable)
@@ -54,6 +56,7 @@ struct Scene {
     int bench_repeats = 3;                          ///< [bench] repeats: timed runs per variant, median reported (stab-bench)
     int bench_samples = 100;                        ///< [bench] samples: common sample times over the duration (stab-bench)
     double bench_reference_fraction = 0.25;         ///< [bench] reference-fraction: Δt_ref / global critical step (stab-bench)
+    std::vector<std::string> bench_variants;        ///< [bench] variants: kinds to run (stab-bench; empty: all)
     bool bench_quick = false;                       ///< --quick only (stab-bench): 1 repeat, short duration, small sweep
     bool duration_on_command_line = false;          ///< true when --duration was given (stab-bench --quick keeps it)
     bool json = false;                              ///< --json only

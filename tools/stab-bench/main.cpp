@@ -18,6 +18,7 @@
 #include <mutex>
 #include <sstream>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include "../common/prepare.hpp"
@@ -56,16 +57,20 @@ struct Context {
     double dt_reference = 0;         ///< s
     double dt_requested = 0;         ///< s
     std::vector<double> sweep;       ///< factors of dt_element_step
-    std::map<double, cache::Model> baked;  ///< bakes by Δt (with constraints)
+    /// Bakes by (Δt, treatment, selection).
+    std::map<std::tuple<double, Treatment, FilterSelection>, cache::Model> baked;
     tools::ProgressBar* bar = nullptr;
 
-    const cache::Model& baked_at(double dt) {
-        if (std::abs(dt - dt_requested) <= 1e-12 * dt_requested) return prepared.model;
-        auto it = baked.find(dt);
+    const cache::Model& baked_at(double dt, Treatment treatment = Treatment::class_constraints,
+                                 FilterSelection selection = FilterSelection::element_bound) {
+        const auto key = std::tuple{dt, treatment, selection};
+        auto it = baked.find(key);
         if (it != baked.end()) return it->second;
         auto settings = tools::bake_settings(scene);
         settings.dt = dt;
-        return baked.emplace(dt, bake::bake(prepared.mesh, settings)).first->second;
+        settings.treatment = treatment;
+        settings.selection = selection;
+        return baked.emplace(key, bake::bake(prepared.mesh, settings)).first->second;
     }
 };
 
@@ -125,6 +130,11 @@ Built no_projection(Context& c, double dt) {
     return b;
 }
 
+/// A variant baked with `treatment` and `selection` and run as baked.
+template <Treatment T, FilterSelection S> Built baked_as(Context& c, double dt) {
+    return {c.baked_at(dt, T, S), scene_at(c, dt, false)};
+}
+
 Built mass_scaling(Context& c, double dt) {
     Built b{c.unfiltered_model, scene_at(c, dt, false)};
     const double limit = std::pow(c.scene.safety * runtime::stability_radius(c.scene.integrator, c.scene.damping, dt) / dt, 2);
@@ -148,6 +158,16 @@ const VariantKind variant_kinds[] = {
     {"no_projection", "the filter alone, no constraints (ablation)", at_requested_and_sweep, no_projection, true},
     {"mass_scaling", "unfiltered, mass added to too-stiff elements until their bound fits Δt", at_requested_and_sweep,
      mass_scaling, true},
+    {"method_certified", "class constraints on the certified selection (fewest filtered, Lanczos-certified)",
+     at_requested_and_sweep, baked_as<Treatment::class_constraints, FilterSelection::certified>, true},
+    {"modal", "modal constraints (one per clamped mode) on the element-bound selection", at_requested_and_sweep,
+     baked_as<Treatment::modal_constraints, FilterSelection::element_bound>, true},
+    {"modal_certified", "modal constraints on the certified selection", at_requested_and_sweep,
+     baked_as<Treatment::modal_constraints, FilterSelection::certified>, true},
+    {"implicit", "removed stiffness linearly implicit, element-bound selection", at_requested_and_sweep,
+     baked_as<Treatment::implicit, FilterSelection::element_bound>, true},
+    {"implicit_certified", "removed stiffness linearly implicit, certified selection", at_requested_and_sweep,
+     baked_as<Treatment::implicit, FilterSelection::certified>, true},
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -316,8 +336,24 @@ int run(int argc, char** argv) {
         StepChoice step;
     };
     std::vector<Planned> plan;
+    for (const auto& name : scene.bench_variants) {
+        bool known = false;
+        std::string names;
+        for (const auto& k : variant_kinds) {
+            known = known || name == k.name;
+            names += std::string(names.empty() ? "" : ", ") + k.name;
+        }
+        if (!known) throw tools::UsageError("unknown variant '" + name + "' in bench.variants (known: " + names + ")");
+    }
+    auto wanted = [&](const VariantKind& k) {
+        const std::string n = k.name;
+        if (scene.bench_variants.empty() || n == "reference" || n == "reference_half" || n.starts_with("unfiltered_"))
+            return true;
+        return std::find(scene.bench_variants.begin(), scene.bench_variants.end(), n) != scene.bench_variants.end();
+    };
     for (const auto& k : variant_kinds)
-        for (const auto& s : k.steps(c)) plan.push_back({&k, s});
+        if (wanted(k))
+            for (const auto& s : k.steps(c)) plan.push_back({&k, s});
     std::size_t total_ticks = 0, ticks = 0;
     for (const auto& p : plan) total_ticks += (p.kind->timed_repeats ? scene.bench_repeats : 1) * (times.size() - 1);
 
@@ -359,7 +395,8 @@ int run(int argc, char** argv) {
             r.seconds_per_step = median(per_step);
             r.seconds_per_simulated_second = r.seconds_per_step / r.dt;
             r.steps = first.steps;
-            r.constraints = static_cast<long long>(b.model.edge_rest.size() + b.model.height_rest.size() + b.model.volume_rest.size());
+            r.constraints = static_cast<long long>(b.model.edge_rest.size() + b.model.height_rest.size() +
+                                                   b.model.volume_rest.size() + b.model.modal_element.size());
             r.projection_iterations_per_step =
                 first.steps > 0 ? static_cast<double>(first.projection_iterations) / static_cast<double>(first.steps) : 0;
             r.projection_not_converged_steps = first.projection_not_converged;

@@ -73,7 +73,19 @@ nlohmann::json summary_json(const bake::Summary& s, const cache::Model& m, const
     j["classes"] = classes;
     j["filtered_elements"] = s.filtered_elements;
     j["filtered_modes"] = s.filtered_modes;
-    j["constraints"] = {{"edge", s.edge_constraints}, {"height", s.height_constraints}, {"volume", s.volume_constraints}};
+    j["constraints"] = {{"edge", s.edge_constraints},
+                        {"height", s.height_constraints},
+                        {"volume", s.volume_constraints},
+                        {"modal", s.modal_constraints}};
+    j["treatment"] = std::string(treatment_name(s.treatment));
+    j["selection"] = std::string(selection_name(s.selection));
+    j["candidates"] = s.candidates;
+    if (s.selection == FilterSelection::certified)
+        j["certified"] = {{"lambda", s.certified_lambda},
+                          {"lambda_unfiltered", s.global_lambda_unfiltered},
+                          {"omega2_limit", s.omega2_limit},
+                          {"lanczos_runs", s.lanczos_runs},
+                          {"seconds", s.certify_seconds}};
     j["cache"] = cache_path.string();
     j["classified"] = vtu_path.string();
     j["mesh_hash"] = m.info.mesh_hash;
@@ -110,8 +122,22 @@ void print_summary(std::ostream& os, const bake::Summary& s, const cache::Model&
     std::snprintf(line, sizeof line, "  filtered      %zu elements (%.3g%%), %zu modes\n", s.filtered_elements,
                   s.tets ? 100.0 * static_cast<double>(s.filtered_elements) / static_cast<double>(s.tets) : 0.0, s.filtered_modes);
     os << line;
-    std::snprintf(line, sizeof line, "  constraints   %zu edge, %zu height, %zu volume\n", s.edge_constraints, s.height_constraints,
-                  s.volume_constraints);
+    std::snprintf(line, sizeof line, "  treatment     %s, selection %s\n", std::string(treatment_name(s.treatment)).c_str(),
+                  std::string(selection_name(s.selection)).c_str());
+    os << line;
+    if (s.selection == FilterSelection::certified) {
+        std::snprintf(line, sizeof line,
+                      "  certified     %zu of %zu elements above the element bound filtered: Lanczos lambda_max %.4g 1/s^2 <= limit %.4g"
+                      " (unfiltered %.4g; %d estimates, %.2f s)\n",
+                      s.filtered_elements, s.candidates, s.certified_lambda, s.omega2_limit, s.global_lambda_unfiltered,
+                      s.lanczos_runs, s.certify_seconds);
+        os << line;
+    }
+    if (s.treatment == Treatment::modal_constraints)
+        std::snprintf(line, sizeof line, "  constraints   %zu modal\n", s.modal_constraints);
+    else
+        std::snprintf(line, sizeof line, "  constraints   %zu edge, %zu height, %zu volume\n", s.edge_constraints,
+                      s.height_constraints, s.volume_constraints);
     os << line;
     os << "  wrote         " << cache_path.string() << '\n';
     if (!vtu_path.empty()) os << "                " << vtu_path.string() << '\n';
