@@ -41,7 +41,7 @@ std::unique_ptr<ImplicitRemovedStiffness> ImplicitRemovedStiffness::create(const
                                                                            std::span<const double> mass,
                                                                            std::span<const double> inv_mass,
                                                                            const ImplicitSettings& settings,
-                                                                           std::string& error) {
+                                                                           double stability_radius, std::string& error) {
     std::unique_ptr<ImplicitRemovedStiffness> t(new ImplicitRemovedStiffness());
     const std::size_t ne = filtered.count;
     if (removed.size() != 144 * ne) {
@@ -49,9 +49,19 @@ std::unique_ptr<ImplicitRemovedStiffness> ImplicitRemovedStiffness::create(const
         return nullptr;
     }
     t->m_settings = settings;
+    const double c = stability_radius;
+    if (settings.scheme != ImplicitScheme::trapezoidal && !(c * c >= 2)) {
+        error = "implicit treatment: the midpoint and backward schemes need a stability radius c >= sqrt(2) (c = " +
+                std::to_string(c) + " with this damping and dt); use the trapezoidal scheme";
+        return nullptr;
+    }
+    t->m_sigma = settings.scheme == ImplicitScheme::trapezoidal ? 1.0 / (c * c)
+                 : settings.scheme == ImplicitScheme::midpoint  ? 0.5
+                                                                : 1.0;
     t->m_filtered = &filtered;
     t->m_removed = std::move(removed);
     t->m_rot.assign(144 * ne, 0.0);
+    t->m_vold.assign(12 * ne, 0.0);
     t->m_local.assign(4 * ne, -1);
 
     // Local numbering of the free nodes of the filtered elements, in ascending global order.
@@ -145,9 +155,18 @@ std::unique_ptr<ImplicitRemovedStiffness> ImplicitRemovedStiffness::create(const
     return t;
 }
 
+void ImplicitRemovedStiffness::before_kick(StepState& s) noexcept {
+    if (m_settings.scheme == ImplicitScheme::backward || m_have_old) return;
+    m_have_old = true;
+    const FilteredElements& f = *s.filtered;
+    for (std::size_t i = 0; i < 4 * f.count; ++i)
+        for (int a = 0; a < 3; ++a)
+            m_vold[3 * i + static_cast<std::size_t>(a)] = s.v[3 * static_cast<std::size_t>(f.nodes[i]) + static_cast<std::size_t>(a)];
+}
+
 void ImplicitRemovedStiffness::rotated_blocks(const StepState& s) noexcept {
     const FilteredElements& f = *s.filtered;
-    const double h2 = s.dt * s.dt;
+    const double h2 = m_sigma * s.dt * s.dt;
     for (std::size_t e = 0; e < f.count; ++e) {
         const double* r = &f.rotation[9 * e];  // row-major
         const double* d = &m_removed[144 * e];
@@ -179,26 +198,37 @@ void ImplicitRemovedStiffness::after_kick(StepState& s, ProjectionReport& rep) n
     rotated_blocks(s);
     const FilteredElements& f = *s.filtered;
 
-    // b = M v* − Δt² ΔK_fp v_p (fixed nodes keep their prescribed velocity).
+    // b = M v* + B v₋ − B_·p v⁺_p, B = σΔt²ΔK_rot (the v₋ term not for the backward scheme;
+    // fixed nodes keep their prescribed velocity v⁺_p).
+    const bool midpoint = m_settings.scheme != ImplicitScheme::backward;
     for (std::size_t i = 0; i < nl; ++i)
         for (int a = 0; a < 3; ++a)
             m_rhs[3 * i + static_cast<std::size_t>(a)] = m_mass[i] * s.v[3 * static_cast<std::size_t>(m_nodes[i]) + static_cast<std::size_t>(a)];
-    for (std::size_t e = 0; e < f.count; ++e)
+    for (std::size_t e = 0; e < f.count; ++e) {
+        double w[12];
+        bool any = false;
         for (int b = 0; b < 4; ++b) {
-            if (m_local[4 * e + static_cast<std::size_t>(b)] >= 0) continue;
+            const bool prescribed = m_local[4 * e + static_cast<std::size_t>(b)] < 0;
             const auto nb = static_cast<std::size_t>(f.nodes[4 * e + static_cast<std::size_t>(b)]);
-            const double* vp = &s.v[3 * nb];
-            if (vp[0] == 0 && vp[1] == 0 && vp[2] == 0) continue;
-            for (int a = 0; a < 4; ++a) {
-                const std::int32_t la = m_local[4 * e + static_cast<std::size_t>(a)];
-                if (la < 0) continue;
-                const double* blk = &m_rot[144 * e];
-                for (int i = 0; i < 3; ++i)
-                    for (int j = 0; j < 3; ++j)
-                        m_rhs[3 * static_cast<std::size_t>(la) + static_cast<std::size_t>(i)] -=
-                            blk[12 * (3 * a + i) + 3 * b + j] * vp[j];
+            for (int j = 0; j < 3; ++j) {
+                double value = midpoint ? m_vold[12 * e + static_cast<std::size_t>(3 * b + j)] : 0.0;
+                if (prescribed) value -= s.v[3 * nb + static_cast<std::size_t>(j)];
+                w[3 * b + j] = value;
+                any = any || value != 0;
             }
         }
+        if (!any) continue;
+        const double* blk = &m_rot[144 * e];
+        for (int a = 0; a < 4; ++a) {
+            const std::int32_t la = m_local[4 * e + static_cast<std::size_t>(a)];
+            if (la < 0) continue;
+            for (int i = 0; i < 3; ++i) {
+                double sum = 0;
+                for (int q = 0; q < 12; ++q) sum += blk[12 * (3 * a + i) + q] * w[q];
+                m_rhs[3 * static_cast<std::size_t>(la) + static_cast<std::size_t>(i)] += sum;
+            }
+        }
+    }
 
     bool ok;
     int iterations = 1;
@@ -212,11 +242,18 @@ void ImplicitRemovedStiffness::after_kick(StepState& s, ProjectionReport& rep) n
     if (!ok) {
         rep.failed = m_cholmod != nullptr;
         rep.converged = false;
-        if (m_cholmod) return;  // v keeps v*: the health checks see what follows
+        if (m_cholmod) {  // v keeps v*: the health checks see what follows
+            m_have_old = false;
+            return;
+        }
     }
     for (std::size_t i = 0; i < nl; ++i)
         for (int a = 0; a < 3; ++a)
             s.v[3 * static_cast<std::size_t>(m_nodes[i]) + static_cast<std::size_t>(a)] = m_sol[3 * i + static_cast<std::size_t>(a)];
+    if (midpoint)
+        for (std::size_t i = 0; i < 4 * f.count; ++i)
+            for (int a = 0; a < 3; ++a)
+                m_vold[3 * i + static_cast<std::size_t>(a)] = s.v[3 * static_cast<std::size_t>(f.nodes[i]) + static_cast<std::size_t>(a)];
 }
 
 bool ImplicitRemovedStiffness::solve_cholmod(StepState& s) noexcept {

@@ -32,9 +32,12 @@ public:
     /// or nullptr and sets `error`.
     static std::unique_ptr<ImplicitRemovedStiffness> create(const FilteredElements& filtered, std::vector<double> removed,
                                                             std::span<const double> mass, std::span<const double> inv_mass,
-                                                            const ImplicitSettings& settings, std::string& error);
+                                                            const ImplicitSettings& settings, double stability_radius,
+                                                            std::string& error);
     ~ImplicitRemovedStiffness() override;
 
+    void before_kick(StepState& s) noexcept override;
+    void state_changed() noexcept override { m_have_old = false; }
     void after_kick(StepState& s, ProjectionReport& r) noexcept override;
 
     /// Free nodes in the implicit system.
@@ -52,7 +55,13 @@ private:
     ImplicitSettings m_settings;
     const FilteredElements* m_filtered = nullptr;
     std::vector<double> m_removed;           // count × 144, ΔKe rest frame
-    std::vector<double> m_rot;               // count × 144, Δt² Re ΔKe Reᵀ
+    std::vector<double> m_rot;               // count × 144, σ Δt² Re ΔKe Reᵀ
+    double m_sigma = 0.25;                   // σ of the scheme
+    // count × 12: corner velocities v_{n-1/2}, the corrected velocity of the last step (for
+    // symplectic Euler that is vₙ; for Störmer-Verlet the half-step one, before the closing
+    // explicit half kick). After creation or a state change: the velocity at the step's start.
+    std::vector<double> m_vold;
+    bool m_have_old = false;
     std::vector<std::int32_t> m_local;       // count × 4: local free node, or -1 (fixed)
     std::vector<std::int32_t> m_nodes;       // local → global node
     std::vector<double> m_mass;              // local, kg

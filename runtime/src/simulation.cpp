@@ -367,7 +367,8 @@ std::string Simulation::Impl::setup() {
                 }
         }
         std::string err;
-        auto imp = detail::ImplicitRemovedStiffness::create(filtered, std::move(removed), mass, inv_mass, scene.implicit, err);
+        auto imp = detail::ImplicitRemovedStiffness::create(filtered, std::move(removed), mass, inv_mass, scene.implicit,
+                                                            radius, err);
         if (!imp) {
             setup_error = ErrorCode::solver;
             return err;
@@ -541,6 +542,10 @@ StepStatus Simulation::Impl::do_step() {
     const bool verlet = scene.integrator == Integrator::stormer_verlet;
 
     auto tp = Clock::now();
+    treatment->before_kick(state);
+    st.times.treatment += seconds_since(tp);
+
+    tp = Clock::now();
     if (!verlet || !forces_valid) forces();
     st.times.forces += seconds_since(tp);
     const double elastic_n = elastic;
@@ -666,22 +671,12 @@ Result<Simulation> Simulation::create(cache::Model model, const Scene& scene) no
         impl->radius = runtime::stability_radius(scene.integrator, scene.damping, impl->dt);
 
         // Certificate: λmax(M⁻¹K') ≤ max over elements of their (filtered) bound; with the
-        // certified selection, the bake's Lanczos estimate of the certificate operator, which
-        // holds for the treatment it was baked for (an explicit one covers every treatment; the
-        // implicit one only itself) and for the baked fixed nodes (a scene may fix more).
+        // certified selection, the bake's Lanczos estimate of λmax(M⁻¹K'), which holds for the
+        // baked fixed nodes (a scene may fix more). Every treatment is stable under it (the
+        // implicit schemes: docs/accuracy.md).
         double bound = 0;
-        const auto choice = detail::effective_treatment(scene.filtered_treatment, model.info.treatment);
         if (model.info.selection == FilterSelection::certified) {
             bound = model.info.certified_lambda;
-            std::string why;
-            if (model.info.treatment == Treatment::implicit && choice != FilteredTreatmentKind::implicit)
-                why = "the model was certified for the implicit treatment only";
-            if (!why.empty()) {
-                if (!scene.force_dt) return Error{ErrorCode::unstable_step, "scene: " + why + "; re-bake or set force_dt"};
-                stab::log(LogLevel::warning, "stab::runtime: " + why + " (forced)");
-                bound = 0;
-                for (double w2 : model.omega2) bound = std::max(bound, w2);
-            }
         } else {
             std::vector<std::uint8_t> is_filtered(model.tet_count(), 0);
             for (std::int32_t e : model.filtered) is_filtered[static_cast<std::size_t>(e)] = 1;
@@ -771,6 +766,7 @@ bool Simulation::set_positions(std::span<const double> x) noexcept {
         for (int a = 0; a < 3; ++a) s.moving_base[3 * k + a] = x[3 * i + a] - o[a];
     }
     s.reset_rotations();
+    s.treatment->state_changed();
     s.forces_valid = false;
     s.energy_reference = false;
     s.work = 0;
@@ -784,6 +780,7 @@ bool Simulation::set_velocities(std::span<const double> v) noexcept {
     for (double d : v)
         if (!std::isfinite(d)) return false;
     std::copy(v.begin(), v.end(), s.v.begin());
+    s.treatment->state_changed();
     s.energy_reference = false;
     s.work = 0;
     s.failure = StepStatus::ok;

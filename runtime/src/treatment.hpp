@@ -45,6 +45,10 @@ struct StepState {
 class FilteredTreatment {
 public:
     virtual ~FilteredTreatment() = default;
+    /// At the start of the step, before the force pass and the kick (s.x = xₙ, s.v = vₙ).
+    virtual void before_kick(StepState&) noexcept {}
+    /// The user replaced positions or velocities: forget what was kept from the last step.
+    virtual void state_changed() noexcept {}
     /// After the kick, before the drift.
     virtual void after_kick(StepState&, ProjectionReport&) noexcept {}
     /// After the drift.

@@ -45,7 +45,7 @@ double dense_lambda(const bake::ScaledStiffness& op) {
 }
 
 cache::Model bake_with(const TetMesh& mesh, double dt, Treatment t, FilterSelection sel, bake::Summary* sum,
-                       double damping = 0) {
+                       double damping = 0.0) {
     bake::Settings s;
     s.material = {1e4, 0.3, 0.05};
     s.dt = dt;
@@ -75,7 +75,7 @@ void check_certified(const TetMesh& mesh, double dt, Treatment t, const char* wh
     EXPECT_EQ(m.info.selection, FilterSelection::certified);
     EXPECT_EQ(sum.candidates, bound_sum.filtered_elements);
     EXPECT_LE(sum.filtered_elements, sum.candidates);
-    const double gamma = t == Treatment::implicit ? m.info.stability_radius * m.info.stability_radius / 2 : 1.0;
+    const double gamma = 1.0;  // the certificate operator is M⁻¹K' for every treatment
     const double accept = (1 - 0.01) * m.info.omega2_limit;
     const auto cand = candidates(m);
     ASSERT_EQ(cand.size(), sum.candidates);
@@ -107,8 +107,8 @@ TEST(Certified, WedgeStackFiltersFewerAndHoldsExplicitAndImplicit) {
         check_certified(mesh, f * probe.dt_critical_unfiltered, Treatment::implicit, "implicit");
     }
     bake::Summary a, b;
-    bake_with(mesh, 10 * probe.dt_critical_unfiltered, Treatment::implicit, FilterSelection::certified, &a);
-    bake_with(mesh, 10 * probe.dt_critical_unfiltered, Treatment::implicit, FilterSelection::element_bound, &b);
+    bake_with(mesh, 5 * probe.dt_critical_unfiltered, Treatment::implicit, FilterSelection::certified, &a);
+    bake_with(mesh, 5 * probe.dt_critical_unfiltered, Treatment::implicit, FilterSelection::element_bound, &b);
     EXPECT_LT(a.filtered_elements, b.filtered_elements);
 }
 
@@ -140,20 +140,6 @@ TEST(Certified, NothingFilteredBelowTheGlobalCriticalStep) {
     EXPECT_TRUE(m.filtered.empty());
     EXPECT_LE(m.info.certified_lambda, m.info.omega2_limit);
     EXPECT_EQ(sum.lanczos_runs, 1);
-}
-
-TEST(Certified, ImplicitNeedsAStabilityRadiusOfAtLeastSqrt2) {
-    const TetMesh mesh = bake::wedge_stack();
-    bake::Summary probe;
-    bake_with(mesh, 1e-9, Treatment::none, FilterSelection::element_bound, &probe);
-    const double dt = 10 * probe.dt_critical_unfiltered;
-    // Symplectic Euler with damping α: c = √(4 − 2αΔt) < √2 once αΔt > 1.
-    try {
-        bake_with(mesh, dt, Treatment::implicit, FilterSelection::element_bound, nullptr, 1.5 / dt);
-        FAIL() << "expected a refusal";
-    } catch (const Error& e) {
-        EXPECT_NE(std::string(e.what()).find("sqrt(2)"), std::string::npos) << e.what();
-    }
 }
 
 TEST(Certified, LanczosAgreesWithTheDenseSolver) {

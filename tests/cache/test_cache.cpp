@@ -110,7 +110,7 @@ Model make_model(const ModelShape& s, unsigned seed = 7) {
     }
     if (s.fixed)
         for (int i = 0; i < s.nodes; ++i) m.fixed.push_back(i % 7 == 0 ? 1 : 0);
-    if (s.filtered) {  // two modal constraints on each of the first two filtered elements
+    if (s.filtered && s.constraints) {  // two modal constraints on each of the first two filtered elements
         m.info.treatment = Treatment::modal_constraints;
         m.info.selection = FilterSelection::certified;
         m.info.certified_lambda = 0.5 * m.info.omega2_limit;
@@ -268,7 +268,7 @@ TEST(Cache, RoundTripAllSections) {
     ASSERT_TRUE(r.model.has_value());
     EXPECT_TRUE(r.message.empty());
     expect_same(m, *r.model);
-    EXPECT_EQ(entries(slurp(p)).size(), 16u);
+    EXPECT_EQ(entries(slurp(p)).size(), 18u);
     EXPECT_EQ(dir.names(), std::vector<std::string>{"model.stab"});
 }
 
@@ -616,7 +616,7 @@ TEST(Cache, CraftedSectionTablesAreRefused) {
     }
     {
         auto b = good;  // an id this loader does not know, not flagged optional
-        put<std::uint32_t>(b, es.back().at, 17);
+        put<std::uint32_t>(b, es.back().at, 99);
         expect_bad(b, "unknown id");
     }
     {
@@ -625,16 +625,20 @@ TEST(Cache, CraftedSectionTablesAreRefused) {
         expect_bad(b, "section count");
     }
     {
-        auto b = good;  // a byte of padding that is not zero
-        const std::size_t pad = es[0].offset - 1;
-        ASSERT_LT(header_size + es.size() * entry_size, pad + 1);
+        auto b = good;  // a byte of padding that is not zero (before the first section that has some)
+        std::size_t i = 1;
+        while (i < es.size() && es[i].offset == es[i - 1].offset + es[i - 1].byte_size) ++i;
+        ASSERT_LT(i, es.size());
+        const std::size_t pad = es[i].offset - 1;
         b[pad] = std::byte{1};
         expect_bad(b, "padding");
     }
 }
 
 TEST(Cache, UnknownOptionalSectionIsSkipped) {
-    const Model m = make_model({});
+    Model m = make_model({});
+    m.modal_element.clear();
+    m.modal_vectors.clear();
     auto b = serialize(m);
     const auto es = entries(b);
     put<std::uint32_t>(b, es.back().at, 40);    // the `fixed` section renamed to a future optional id
@@ -644,6 +648,21 @@ TEST(Cache, UnknownOptionalSectionIsSkipped) {
     ASSERT_TRUE(r.ok()) << r.message;
     EXPECT_TRUE(r.model->fixed.empty());
     EXPECT_TRUE(bits_equal(r.model->filtered_stiffness, m.filtered_stiffness));
+    {
+        // An optional f64 section (count ≠ byte size) is skipped without reading past its buffer.
+        Model n = make_model({.fixed = false});
+        n.modal_element.clear();
+        n.modal_vectors.clear();
+        auto wide = serialize(n);
+        const auto ws = entries(wide);
+        ASSERT_EQ(ws.back().id, 15u);  // volume_rest, f64
+        put<std::uint32_t>(wide, ws.back().at, 41);
+        put<std::uint8_t>(wide, ws.back().at + 5, 1);
+        reseal(wide);
+        const LoadResult w = load(wide);
+        EXPECT_FALSE(w.ok());  // the model then lacks its volume rest values: refused, not crashed
+        EXPECT_EQ(w.status, LoadStatus::inconsistent) << w.message;
+    }
 
     put<std::uint8_t>(b, es.back().at + 5, 0);  // the same, required: refused
     reseal(b);

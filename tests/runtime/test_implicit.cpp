@@ -172,13 +172,14 @@ TEST(Implicit, StaticAnswerIsExact) {
 }
 
 // A long linear, undamped run from random velocities at `factor` × the certificate's critical step.
-StepStatus run_at(const cache::Model& m, runtime::FilteredTreatmentKind kind, double dt, std::int64_t steps,
-                  double* growth) {
+StepStatus run_at(const cache::Model& m, runtime::FilteredTreatmentKind kind, runtime::ImplicitScheme scheme, double dt,
+                  std::int64_t steps, double* growth) {
     Scene scene = wedge_scene();
     scene.gravity = {0, 0, 0};
     scene.initial_velocity = {0, 0, 0};
     scene.corotational = false;  // frozen rotations: where the certificate is a theorem
     scene.filtered_treatment = kind;
+    scene.implicit.scheme = scheme;
     scene.dt = dt;
     scene.force_dt = true;
     Simulation sim = make(m, scene);
@@ -187,16 +188,19 @@ StepStatus run_at(const cache::Model& m, runtime::FilteredTreatmentKind kind, do
     std::vector<double> v(3 * sim.node_count());
     for (std::size_t i = 0; i < v.size(); ++i) v[i] = sim.fixed_mask()[i / 3] ? 0.0 : u(rng);
     EXPECT_TRUE(sim.set_velocities(v));
-    const auto e0 = sim.energy();
-    const double initial = e0.kinetic + e0.elastic;
-    double peak = initial;
+    // Growth: the peak of kinetic + elastic energy over the second half of the run against the
+    // first half. (The schemes conserve a modified energy with the mass M + σΔt²ΔK, so the
+    // physical one swings within a bounded band; a bounded run does not grow from half to half.)
+    double first = 0, second = 0;
     StepStatus s = StepStatus::ok;
     for (std::int64_t done = 0; done < steps && !runtime::is_failure(s); done += 1000) {
         s = sim.advance(1000);
         const auto e = sim.energy();
-        if (std::isfinite(e.kinetic + e.elastic)) peak = std::max(peak, e.kinetic + e.elastic);
+        const double total = e.kinetic + e.elastic;
+        if (!std::isfinite(total)) continue;
+        (done < steps / 2 ? first : second) = std::max(done < steps / 2 ? first : second, total);
     }
-    *growth = peak / initial;
+    *growth = first > 0 ? second / first : 0;
     return s;
 }
 
@@ -209,19 +213,38 @@ TEST(Implicit, CertificatesAreSharpInLongRuns) {
 
     struct Case {
         runtime::FilteredTreatmentKind kind;
-        double gamma;  // certificate operator K − γ ΣΔKe
+        runtime::ImplicitScheme scheme;
+        double gamma;  // the certificate operator is K − γ ΣΔKe, γ = σc²
     };
-    for (const Case& c : {Case{runtime::FilteredTreatmentKind::implicit, 2.0}, Case{runtime::FilteredTreatmentKind::none, 1.0}}) {
+    using K = runtime::FilteredTreatmentKind;
+    using S = runtime::ImplicitScheme;
+    for (const Case& c : {Case{K::implicit, S::trapezoidal, 1.0}, Case{K::implicit, S::midpoint, 2.0},
+                          Case{K::implicit, S::backward, 2.0}, Case{K::none, S::trapezoidal, 1.0}}) {
         const double lambda = certificate_lambda(m, fixed, c.gamma);
         ASSERT_GT(lambda, 0);
         const double dt_c = 2 / std::sqrt(lambda);  // undamped: c = 2
+        SCOPED_TRACE("scheme " + std::to_string(static_cast<int>(c.scheme)) + ", gamma " + std::to_string(c.gamma));
         double inside = 0, outside = 0;
-        const StepStatus in = run_at(m, c.kind, 0.98 * dt_c, 100000, &inside);
-        EXPECT_EQ(in, StepStatus::ok) << "gamma " << c.gamma;
-        EXPECT_LT(inside, 10) << "energy bounded over 1e5 steps just inside (gamma " << c.gamma << ")";
-        const StepStatus out = run_at(m, c.kind, 1.03 * dt_c, 100000, &outside);
-        EXPECT_TRUE(runtime::is_failure(out)) << "just outside must diverge (gamma " << c.gamma << "), energy grew " << outside;
+        const StepStatus in = run_at(m, c.kind, c.scheme, 0.98 * dt_c, 100000, &inside);
+        EXPECT_EQ(in, StepStatus::ok);
+        EXPECT_LT(inside, 1.5) << "energy does not grow over 1e5 steps just inside";
+        const StepStatus out = run_at(m, c.kind, c.scheme, 1.03 * dt_c, 100000, &outside);
+        EXPECT_TRUE(runtime::is_failure(out)) << "just outside must diverge, energy grew " << outside;
     }
+}
+
+TEST(Implicit, MidpointAndBackwardNeedAStabilityRadiusOfAtLeastSqrt2) {
+    const TetMesh mesh = bake::wedge_stack();
+    const double h = element_critical_step(mesh, wedge_material);
+    const double dt = 10 * h, damping = 1.5 / dt;  // symplectic Euler: c = √(4 − 2αΔt) = 1 < √2
+    const cache::Model m = bake_as(mesh, wedge_material, dt, Treatment::implicit, FilterSelection::element_bound, nullptr, damping);
+    Scene scene = wedge_scene();
+    scene.damping = damping;
+    EXPECT_TRUE(Simulation::create(m, scene).ok()) << "the trapezoidal scheme has no such limit";
+    scene.implicit.scheme = runtime::ImplicitScheme::midpoint;
+    auto r = Simulation::create(m, scene);
+    ASSERT_FALSE(r.ok());
+    EXPECT_NE(r.error().message.find("sqrt(2)"), std::string::npos) << r.error().message;
 }
 
 TEST(Implicit, BothSolversGiveTheSameTrajectory) {
@@ -264,9 +287,9 @@ TEST(Implicit, ModalConstraintsAreMetByTheProjection) {
     EXPECT_EQ(sim.totals().projection_not_converged, 0);
 }
 
-TEST(Implicit, CertifiedModelsAreAcceptedOnlyForTheirTreatment) {
+TEST(Implicit, CertifiedModelsRunEveryTreatmentButNeedTheirFixedNodes) {
     const TetMesh mesh = bake::wedge_stack();
-    const double dt0 = 10 * element_critical_step(mesh, wedge_material);
+    const double dt0 = 5 * element_critical_step(mesh, wedge_material);
     TetMesh held = mesh;
     held.fixed.assign(mesh.points.size(), 0);
     for (int i = 10; i <= 21; ++i) held.fixed[static_cast<std::size_t>(i)] = 1;
@@ -274,21 +297,17 @@ TEST(Implicit, CertifiedModelsAreAcceptedOnlyForTheirTreatment) {
     const cache::Model m = bake_as(held, wedge_material, dt0, Treatment::implicit, FilterSelection::certified, &sum);
     EXPECT_LT(sum.filtered_elements, sum.candidates);
     Scene scene = wedge_scene();
-    Simulation sim = make(m, scene);
-    EXPECT_EQ(sim.advance(2000), StepStatus::ok);
-
-    Scene other = scene;
-    other.filtered_treatment = runtime::FilteredTreatmentKind::none;
-    auto refused = Simulation::create(m, other);
+    for (auto kind : {runtime::FilteredTreatmentKind::baked, runtime::FilteredTreatmentKind::none}) {
+        scene.filtered_treatment = kind;
+        Simulation sim = make(m, scene);
+        EXPECT_EQ(sim.advance(5000), StepStatus::ok);
+    }
+    Scene fewer = wedge_scene();
+    fewer.fixed[0].nodes.pop_back();  // frees a node the certificate held fixed
+    auto refused = Simulation::create(m, fewer);
     ASSERT_FALSE(refused.ok());
     EXPECT_EQ(refused.error().code, runtime::ErrorCode::unstable_step);
-    EXPECT_NE(refused.error().message.find("implicit"), std::string::npos) << refused.error().message;
-
-    Scene fewer = scene;
-    fewer.fixed[0].nodes.pop_back();  // frees a node the certificate held fixed
-    auto refused2 = Simulation::create(m, fewer);
-    ASSERT_FALSE(refused2.ok());
-    EXPECT_NE(refused2.error().message.find("fixed in the bake"), std::string::npos) << refused2.error().message;
+    EXPECT_NE(refused.error().message.find("fixed in the bake"), std::string::npos) << refused.error().message;
 }
 
 }  // namespace

@@ -11,6 +11,8 @@ runtime::Scene runtime_scene(const Scene& s) {
     r.initial_velocity = s.initial_velocity;
     r.corotational = s.corotational;
     r.projection.tolerance = s.projection_tolerance;
+    r.implicit.scheme = s.implicit_scheme;
+    r.implicit.solver = s.implicit_solver;
     r.projection.max_iterations = s.projection_iterations;
     r.threads = s.threads;
     runtime::Path path;

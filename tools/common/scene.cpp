@@ -50,6 +50,8 @@ const Key keys[] = {
     {"fixed.nodes", "fixed-nodes", "fix these node indices: 'i j k ...'"},
     {"fixed.velocity", "fixed-velocity", "fixed nodes move with this velocity 'vx vy vz', m/s (default 0 0 0)"},
     {"model.corotational", "corotational", "true: warped (corotational) stiffness; false: linear (default true)"},
+    {"implicit.scheme", "implicit-scheme", "implicit treatment: trapezoidal | midpoint | backward (default trapezoidal; docs/accuracy.md)"},
+    {"implicit.solver", "implicit-solver", "implicit treatment: cholmod | cg (default cholmod)"},
     {"projection.tolerance", "projection-tolerance", "fast projection: largest relative violation (default 1e-6)"},
     {"projection.max-iterations", "projection-iterations", "fast projection: iteration cap (default 20)"},
     {"output.dir", "output-dir", "output folder (default: next to the input)"},
@@ -253,6 +255,16 @@ std::optional<Scene> parse_command_line(Tool tool, int argc, const char* const* 
             }
         } else if (name == "fixed.velocity") s.fixed_velocity = to_array<3>(where, name, v);
         else if (name == "model.corotational") s.corotational = to_bool(where, name, v);
+        else if (name == "implicit.scheme") {
+            if (v == "trapezoidal") s.implicit_scheme = runtime::ImplicitScheme::trapezoidal;
+            else if (v == "midpoint") s.implicit_scheme = runtime::ImplicitScheme::midpoint;
+            else if (v == "backward") s.implicit_scheme = runtime::ImplicitScheme::backward;
+            else bad(where, name, v, "expected trapezoidal, midpoint or backward");
+        } else if (name == "implicit.solver") {
+            if (v == "cholmod") s.implicit_solver = runtime::ImplicitSolver::cholmod;
+            else if (v == "cg") s.implicit_solver = runtime::ImplicitSolver::cg;
+            else bad(where, name, v, "expected cholmod or cg");
+        }
         else if (name == "projection.tolerance") s.projection_tolerance = to_double(where, name, v);
         else if (name == "projection.max-iterations") s.projection_iterations = to_int(where, name, v);
         else if (name == "output.dir") {

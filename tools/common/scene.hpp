@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "stab/core/types.hpp"
+#include "stab/runtime/scene.hpp"
 
 namespace stab::tools {
 
@@ -47,6 +48,8 @@ struct Scene {
     std::vector<std::int32_t> fixed_nodes;          ///< [fixed] nodes = i j k ...
     std::array<double, 3> fixed_velocity{0, 0, 0};  ///< [fixed] velocity, m/s: fixed nodes move along this
     bool corotational = true;                       ///< [model] corotational = true | false (linear)
+    runtime::ImplicitScheme implicit_scheme = runtime::ImplicitScheme::trapezoidal;  ///< [implicit] scheme
+    runtime::ImplicitSolver implicit_solver = runtime::ImplicitSolver::automatic;    ///< [implicit] solver
     double projection_tolerance = 1e-6;             ///< [projection] tolerance (relative violation)
     int projection_iterations = 20;                 ///< [projection] max-iterations
     std::filesystem::path output_dir;               ///< [output] dir; empty: next to the input

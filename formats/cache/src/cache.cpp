@@ -893,8 +893,11 @@ private:
             });
             if (!ok) return false;
             if (!known) {  // an optional section of a newer writer: verified, then skipped
+                // Read as bytes: its scalar type may be wider than one byte (count ≠ byte_size).
+                Entry bytes = e;
+                bytes.count = e.byte_size;
                 std::vector<std::byte> skipped;
-                if (!read_section(e, skipped)) return false;
+                if (!read_section(bytes, skipped)) return false;
             }
             end = e.offset + e.byte_size;
         }

@@ -237,15 +237,10 @@ cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summar
     });
 
     // The certified selection: the fewest candidates, in decreasing ω²e, for which the Lanczos
-    // estimate of λmax of the certificate operator is at most (1 − margin)·limit. Filtering one
-    // more element lowers that operator in the Loewner order (ΔKe ⪰ 0), so its λmax does not
-    // grow with k and a bisection finds the smallest k. The operator is K − γ Σ ΔKe with γ = 1
-    // for an explicit treatment (K') and γ = c²/2 for the implicit one (K' + (1 − c²/2)ΔK).
-    const bool implicit = settings.treatment == Treatment::implicit;
-    if (implicit && c * c < 2)
-        throw Error("treatment = implicit needs a stability radius c >= sqrt(2) for its certificate, but damping = " +
-                    std::to_string(alpha) + " /s at dt = " + std::to_string(dt) + " s gives c = " + std::to_string(c) +
-                    ": lower dt or the damping, or use another treatment");
+    // estimate of λmax(M⁻¹K') is at most (1 − margin)·limit. Filtering one more element lowers
+    // K' in the Loewner order (ΔKe ⪰ 0), so λmax does not grow with k and a bisection finds the
+    // smallest k. The operator is K − Σ ΔKe over the first k candidates. Every treatment is
+    // stable under this certificate (the implicit schemes: docs/accuracy.md).
     std::size_t selected = nc;
     double certified_lambda = 0, lambda_unfiltered = 0;
     int lanczos_runs = 0;
@@ -262,7 +257,6 @@ cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summar
                            [&](std::size_t t) { return full[t]; });
         full.clear();
         full.shrink_to_fit();
-        const double gamma = implicit ? c * c / 2 : 1.0;
         std::vector<element::Mat12> corrections(nc);
         for (std::size_t f = 0; f < nc; ++f) {
             const element::Filtered& fe = filtered_of[f];
@@ -271,7 +265,7 @@ cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summar
             const double limit_e = element::corner_mass(volume[static_cast<std::size_t>(candidates[f])],
                                                         settings.material.density) * omega2_limit;
             for (int i = 0; i < 12; ++i) removed(i) = std::max(0.0, fe.eigenvalues(i) - limit_e);
-            corrections[f] = -gamma * (fe.eigenvectors * removed.asDiagonal() * fe.eigenvectors.transpose());
+            corrections[f] = -(fe.eigenvectors * removed.asDiagonal() * fe.eigenvectors.transpose());
         }
         op.set_corrections(candidates, std::move(corrections));
         const double accept = (1 - settings.certify_margin) * omega2_limit;

@@ -69,8 +69,18 @@ enum class ImplicitSolver : std::uint8_t {
     cg = 2,         ///< conjugate gradient, warm-started from v*, block-Jacobi preconditioned
 };
 
+/// How the removed stiffness enters the implicit step (docs/accuracy.md): the filtered elements'
+/// velocities solve (M + σΔt²ΔK_rot)(v⁺ − v₋) = Δt f(xₙ) with the full force f and v₋ the last
+/// step's corrected velocity: central differences with the mass M + σΔt²ΔK. Stable when
+/// λmax(M⁻¹(K' + (1 − σc²)ΔK)) ≤ (c/Δt)².
+enum class ImplicitScheme : std::uint8_t {
+    trapezoidal = 0,  ///< σ = 1/c² (Newmark's average acceleration on ΔK for c = 2): the certificate is the filter's own, λmax(M⁻¹K') ≤ (c/Δt)²; least added inertia (default)
+    midpoint = 1,     ///< σ = ½: certificate λmax(M⁻¹(K' + (1 − c²/2)ΔK)) ≤ (c/Δt)², looser, twice the added inertia; needs c ≥ √2
+    backward = 2,     ///< DESIGN.md's (M + Δt²ΔK) v⁺ = M vₙ + Δt f: the midpoint certificate plus the damping Δt ΔK; needs c ≥ √2
+};
 /// Settings of the implicit treatment.
 struct ImplicitSettings {
+    ImplicitScheme scheme = ImplicitScheme::trapezoidal;
     ImplicitSolver solver = ImplicitSolver::automatic;
     double cg_tolerance = 1e-10;   ///< CG: stop when |r| ≤ tolerance · |b| (M-weighted)
     int cg_max_iterations = 200;   ///< CG: cap; reaching it is reported like a projection that did not converge
