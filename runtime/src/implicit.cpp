@@ -84,7 +84,9 @@ std::unique_ptr<ImplicitRemovedStiffness> ImplicitRemovedStiffness::create(const
     t->m_prec.assign(9 * nl, 0.0);
     if (nl == 0) return t;
 
-    if (settings.solver == ImplicitSolver::cg) return t;
+    // Automatic: the conjugate gradient, measured faster than CHOLMOD's per-step refactorisation
+    // on every sample (docs/accuracy.md).
+    if (settings.solver != ImplicitSolver::cholmod) return t;
 
     // CHOLMOD: the upper triangle of the 3×3-block pattern of node pairs sharing an element,
     // in compressed columns with sorted rows; a slot per (element, row, column) entry.

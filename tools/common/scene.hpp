@@ -36,7 +36,10 @@ struct Scene {
     double safety = 0.9;                            ///< [time] safety factor on the stable step
     double duration = 1.0;                          ///< [time] duration, s (stab-run, stab-bench)
     double auto_filtered_fraction = 0.01;           ///< [bake] auto-filtered-fraction
-    Treatment treatment = Treatment::class_constraints;  ///< [bake] treatment
+    /// [bake] treatment: the tools default to the implicit treatment, which stab-bench measured
+    /// the most accurate on every sample (docs/accuracy.md); the library's bake::Settings keeps
+    /// the paper's class constraints as its default.
+    Treatment treatment = Treatment::implicit;
     FilterSelection selection = FilterSelection::element_bound;      ///< [bake] selection
     double certify_margin = 0.01;                        ///< [bake] certify-margin
     bool reorient = false;                          ///< [bake] reorient inverted tets instead of failing

@@ -347,7 +347,8 @@ int run(int argc, char** argv) {
     }
     auto wanted = [&](const VariantKind& k) {
         const std::string n = k.name;
-        if (scene.bench_variants.empty() || n == "reference" || n == "reference_half" || n.starts_with("unfiltered_"))
+        if (scene.bench_variants.empty() || n == "reference" || n == "reference_half" || n == "unfiltered_global" ||
+            n == "unfiltered_method_dt")
             return true;
         return std::find(scene.bench_variants.begin(), scene.bench_variants.end(), n) != scene.bench_variants.end();
     };

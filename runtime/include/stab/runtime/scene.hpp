@@ -64,7 +64,7 @@ enum class FilteredTreatmentKind : std::uint8_t {
 
 /// Solver of the implicit treatment's (M + Δt²ΔK_rot) v⁺ = M v* on the filtered elements' nodes.
 enum class ImplicitSolver : std::uint8_t {
-    automatic = 0,  ///< CHOLMOD (the faster one in docs/accuracy.md's measurements)
+    automatic = 0,  ///< the conjugate gradient (the faster one in docs/accuracy.md's measurements)
     cholmod = 1,    ///< sparse Cholesky: symbolic analysis once, numeric refactorisation per step
     cg = 2,         ///< conjugate gradient, warm-started from v*, block-Jacobi preconditioned
 };
