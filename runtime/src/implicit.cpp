@@ -50,14 +50,16 @@ std::unique_ptr<ImplicitRemovedStiffness> ImplicitRemovedStiffness::create(const
     }
     t->m_settings = settings;
     const double c = stability_radius;
-    if (settings.scheme != ImplicitScheme::trapezoidal && !(c * c >= 2)) {
+    if (settings.scheme == ImplicitScheme::automatic)
+        t->m_settings.scheme = c * c >= 2 ? ImplicitScheme::midpoint : ImplicitScheme::trapezoidal;
+    if (t->m_settings.scheme != ImplicitScheme::trapezoidal && !(c * c >= 2)) {
         error = "implicit treatment: the midpoint and backward schemes need a stability radius c >= sqrt(2) (c = " +
                 std::to_string(c) + " with this damping and dt); use the trapezoidal scheme";
         return nullptr;
     }
-    t->m_sigma = settings.scheme == ImplicitScheme::trapezoidal ? 1.0 / (c * c)
-                 : settings.scheme == ImplicitScheme::midpoint  ? 0.5
-                                                                : 1.0;
+    t->m_sigma = t->m_settings.scheme == ImplicitScheme::trapezoidal ? 1.0 / (c * c)
+                 : t->m_settings.scheme == ImplicitScheme::midpoint  ? 0.5
+                                                                     : 1.0;
     t->m_filtered = &filtered;
     t->m_removed = std::move(removed);
     t->m_rot.assign(144 * ne, 0.0);

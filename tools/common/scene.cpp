@@ -50,7 +50,7 @@ const Key keys[] = {
     {"fixed.nodes", "fixed-nodes", "fix these node indices: 'i j k ...'"},
     {"fixed.velocity", "fixed-velocity", "fixed nodes move with this velocity 'vx vy vz', m/s (default 0 0 0)"},
     {"model.corotational", "corotational", "true: warped (corotational) stiffness; false: linear (default true)"},
-    {"implicit.scheme", "implicit-scheme", "implicit treatment: trapezoidal | midpoint | backward (default trapezoidal; docs/accuracy.md)"},
+    {"implicit.scheme", "implicit-scheme", "implicit treatment: automatic | midpoint | trapezoidal | backward (default automatic: midpoint when c >= sqrt(2), else trapezoidal; docs/accuracy.md)"},
     {"implicit.solver", "implicit-solver", "implicit treatment: cg | cholmod (default cg, measured faster)"},
     {"projection.tolerance", "projection-tolerance", "fast projection: largest relative violation (default 1e-6)"},
     {"projection.max-iterations", "projection-iterations", "fast projection: iteration cap (default 20)"},
@@ -256,10 +256,11 @@ std::optional<Scene> parse_command_line(Tool tool, int argc, const char* const* 
         } else if (name == "fixed.velocity") s.fixed_velocity = to_array<3>(where, name, v);
         else if (name == "model.corotational") s.corotational = to_bool(where, name, v);
         else if (name == "implicit.scheme") {
-            if (v == "trapezoidal") s.implicit_scheme = runtime::ImplicitScheme::trapezoidal;
+            if (v == "automatic") s.implicit_scheme = runtime::ImplicitScheme::automatic;
+            else if (v == "trapezoidal") s.implicit_scheme = runtime::ImplicitScheme::trapezoidal;
             else if (v == "midpoint") s.implicit_scheme = runtime::ImplicitScheme::midpoint;
             else if (v == "backward") s.implicit_scheme = runtime::ImplicitScheme::backward;
-            else bad(where, name, v, "expected trapezoidal, midpoint or backward");
+            else bad(where, name, v, "expected automatic, midpoint, trapezoidal or backward");
         } else if (name == "implicit.solver") {
             if (v == "cholmod") s.implicit_solver = runtime::ImplicitSolver::cholmod;
             else if (v == "cg") s.implicit_solver = runtime::ImplicitSolver::cg;

@@ -51,7 +51,7 @@ struct Scene {
     std::vector<std::int32_t> fixed_nodes;          ///< [fixed] nodes = i j k ...
     std::array<double, 3> fixed_velocity{0, 0, 0};  ///< [fixed] velocity, m/s: fixed nodes move along this
     bool corotational = true;                       ///< [model] corotational = true | false (linear)
-    runtime::ImplicitScheme implicit_scheme = runtime::ImplicitScheme::trapezoidal;  ///< [implicit] scheme
+    runtime::ImplicitScheme implicit_scheme = runtime::ImplicitScheme::automatic;  ///< [implicit] scheme
     runtime::ImplicitSolver implicit_solver = runtime::ImplicitSolver::automatic;    ///< [implicit] solver
     double projection_tolerance = 1e-6;             ///< [projection] tolerance (relative violation)
     int projection_iterations = 20;                 ///< [projection] max-iterations

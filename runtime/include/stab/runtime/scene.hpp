@@ -74,13 +74,15 @@ enum class ImplicitSolver : std::uint8_t {
 /// step's corrected velocity: central differences with the mass M + σΔt²ΔK. Stable when
 /// λmax(M⁻¹(K' + (1 − σc²)ΔK)) ≤ (c/Δt)².
 enum class ImplicitScheme : std::uint8_t {
-    trapezoidal = 0,  ///< σ = 1/c² (Newmark's average acceleration on ΔK for c = 2): the certificate is the filter's own, λmax(M⁻¹K') ≤ (c/Δt)²; least added inertia (default)
-    midpoint = 1,     ///< σ = ½: certificate λmax(M⁻¹(K' + (1 − c²/2)ΔK)) ≤ (c/Δt)², looser, twice the added inertia; needs c ≥ √2
-    backward = 2,     ///< DESIGN.md's (M + Δt²ΔK) v⁺ = M vₙ + Δt f: the midpoint certificate plus the damping Δt ΔK; needs c ≥ √2
+    automatic = 0,    ///< midpoint when c ≥ √2 (every undamped or moderately damped scene), else trapezoidal (default)
+    midpoint = 1,     ///< σ = ½: certificate λmax(M⁻¹(K' + (1 − c²/2)ΔK)) ≤ (c/Δt)², implied by the filter's own; the stiff modes keep a margin (ω̃Δt → √2); needs c ≥ √2
+    trapezoidal = 2,  ///< σ = 1/c² (Newmark's average acceleration on ΔK for c = 2): certificate exactly the filter's λmax(M⁻¹K') ≤ (c/Δt)²; half the added inertia, but very stiff modes sit on the stability boundary (ω̃Δt → c), which corotation's lagged rotations can break
+    backward = 3,     ///< DESIGN.md's (M + Δt²ΔK) v⁺ = M vₙ + Δt f: the midpoint certificate plus the damping Δt ΔK; needs c ≥ √2
 };
+
 /// Settings of the implicit treatment.
 struct ImplicitSettings {
-    ImplicitScheme scheme = ImplicitScheme::trapezoidal;
+    ImplicitScheme scheme = ImplicitScheme::automatic;
     ImplicitSolver solver = ImplicitSolver::automatic;
     double cg_tolerance = 1e-10;   ///< CG: stop when |r| ≤ tolerance · |b| (M-weighted)
     int cg_max_iterations = 200;   ///< CG: cap; reaching it is reported like a projection that did not converge
