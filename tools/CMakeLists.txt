@@ -21,15 +21,16 @@ target_link_libraries(stab-run PRIVATE stab_tools_common stab::runtime stab::mes
 stab_warnings(stab-run)
 install(TARGETS stab-run RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 
-# stab-bench: error against run time (docs/stab-bench.md). The metrics and the Lanczos estimate
-# live in stab_bench_core so that tests/bench_tool can check them.
+# stab-bench: error against run time (docs/stab-bench.md). The metrics, the Lanczos estimate and
+# the report (CSV, Markdown, SVG, speed-ups) live in stab_bench_core so that tests/bench_tool can
+# check them.
 find_package(Spectra 1.0 REQUIRED CONFIG)
-add_library(stab_bench_core STATIC stab-bench/bench_core.cpp)
+add_library(stab_bench_core STATIC stab-bench/bench_core.cpp stab-bench/report.cpp)
 target_include_directories(stab_bench_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/stab-bench)
 target_link_libraries(stab_bench_core PUBLIC stab::cache stab::core PRIVATE stab::element stab::runtime Spectra::Spectra Eigen3::Eigen)
 stab_warnings(stab_bench_core)
 
-add_executable(stab-bench stab-bench/main.cpp stab-bench/report.cpp)
+add_executable(stab-bench stab-bench/main.cpp)
 target_link_libraries(stab-bench PRIVATE stab_bench_core stab_tools_common stab::bake stab::runtime)
 stab_warnings(stab-bench)
 install(TARGETS stab-bench RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -72,6 +72,26 @@ TEST_F(StabBench, QuickRunOnTheWedgeSample) {
     EXPECT_EQ(rows["mass_scaling"]["status"], "ok");
     EXPECT_GT(std::stod(rows["mass_scaling"]["added_mass_percent"]), 0.0);
 
+    // The speed-up columns are the baselines' time per simulated second over the row's (both
+    // columns printed to 6 significant digits, so equal to about 1e-5).
+    const double element = std::stod(rows["unfiltered_element"]["seconds_per_simulated_second"]);
+    const double global = std::stod(rows["unfiltered_global"]["seconds_per_simulated_second"]);
+    std::size_t checked = 0;
+    for (auto& [name, row] : rows) {
+        if (row["status"] != "ok") {
+            EXPECT_EQ(row["speedup_vs_unfiltered_element"], "") << name;
+            EXPECT_EQ(row["speedup_vs_unfiltered_global"], "") << name;
+            continue;
+        }
+        const double t = std::stod(row["seconds_per_simulated_second"]);
+        EXPECT_NEAR(std::stod(row["speedup_vs_unfiltered_element"]), element / t, 2e-5 * element / t) << name;
+        EXPECT_NEAR(std::stod(row["speedup_vs_unfiltered_global"]), global / t, 2e-5 * global / t) << name;
+        ++checked;
+    }
+    EXPECT_GE(checked, 8u);
+    EXPECT_NE(r.out.find("Speed-up per simulated second"), std::string::npos) << r.out;
+    EXPECT_NE(r.out.find("| method ÷ elem | method ÷ glob |"), std::string::npos) << r.out;
+
     for (const char* f : {"bench.md", "bench.svg"}) EXPECT_TRUE(std::filesystem::exists(dir() / f)) << f;
     std::ifstream svg(dir() / "bench.svg");
     std::stringstream ss;
@@ -80,11 +100,32 @@ TEST_F(StabBench, QuickRunOnTheWedgeSample) {
     EXPECT_NE(ss.str().find("</svg>"), std::string::npos);
 }
 
+TEST_F(StabBench, ReferenceBasisGlobalTakesAFractionOfTheGlobalCriticalStep) {
+    const std::string scene = std::string(STAB_SOURCE_DIR) + "/samples/wedges/wedges.scene";
+    const auto r = run_tool(STAB_BENCH_EXE, "'" + scene + "' --quick --duration 0.05 --samples 10 --sweep 10 --threads 1 "
+                                                "--reference-basis global --reference-fraction 0.1 --output-dir '" +
+                                                dir().string() + "'");
+    ASSERT_EQ(r.status, 0) << r.err << r.out;
+    EXPECT_NE(r.out.find("reference-fraction × the global critical step"), std::string::npos) << r.out;
+    std::ifstream in(dir() / "bench.csv");
+    std::string line;
+    ASSERT_TRUE(std::getline(in, line));
+    ASSERT_TRUE(std::getline(in, line));
+    const auto f = split_csv_line(line);
+    ASSERT_EQ(f.size(), documented.size());
+    EXPECT_EQ(f[0], "reference");
+    EXPECT_NEAR(std::stod(f[5]), 0.1, 1e-6);  // dt_over_global_critical
+    EXPECT_EQ(f[6], "ok");
+}
+
 TEST_F(StabBench, BadOptionsExitWithUsage) {
     const std::string scene = std::string(STAB_SOURCE_DIR) + "/samples/wedges/wedges.scene";
     EXPECT_EQ(run_tool(STAB_BENCH_EXE, "'" + scene + "' --repeats 0").status, 2);
     EXPECT_EQ(run_tool(STAB_BENCH_EXE, "'" + scene + "' --sweep '2 -1'").status, 2);
     EXPECT_EQ(run_tool(STAB_BENCH_EXE, "").status, 2);
+    const auto basis = run_tool(STAB_BENCH_EXE, "'" + scene + "' --reference-basis element");
+    EXPECT_EQ(basis.status, 2);
+    EXPECT_NE(basis.err.find("expected smallest or global"), std::string::npos) << basis.err;
 }
 
 }  // namespace

@@ -56,7 +56,9 @@ const Key keys[] = {
     {"bench.sweep", "sweep", "stab-bench: multiples of the element-bound step for the method's sweep (default '1 2 5 10 20')"},
     {"bench.repeats", "repeats", "stab-bench: timed runs per variant, median reported (default 3)"},
     {"bench.samples", "samples", "stab-bench: common sample times over the duration (default 100)"},
-    {"bench.reference-fraction", "reference-fraction", "stab-bench: reference dt / global critical step (default 0.25)"},
+    {"bench.reference-fraction", "reference-fraction", "stab-bench: reference dt / the reference basis (default 0.25)"},
+    {"bench.reference-basis", "reference-basis",
+     "stab-bench: smallest (the smallest of the global critical step and every variant's dt) | global (the global critical step alone; for meshes whose element bound is tiny) (default smallest)"},
 };
 
 [[noreturn]] void bad(const std::string& where, const std::string& key, const std::string& value, const std::string& why) {
@@ -262,6 +264,11 @@ std::optional<Scene> parse_command_line(Tool tool, int argc, const char* const* 
         } else if (name == "bench.repeats") s.bench_repeats = to_int(where, name, v);
         else if (name == "bench.samples") s.bench_samples = to_int(where, name, v);
         else if (name == "bench.reference-fraction") s.bench_reference_fraction = to_double(where, name, v);
+        else if (name == "bench.reference-basis") {
+            if (v == "smallest") s.bench_reference_global = false;
+            else if (v == "global") s.bench_reference_global = true;
+            else bad(where, name, v, "expected smallest or global");
+        }
     }
     if (s.bench_repeats < 1) bad("scene", "bench.repeats", std::to_string(s.bench_repeats), "must be >= 1");
     if (s.bench_samples < 2) bad("scene", "bench.samples", std::to_string(s.bench_samples), "must be >= 2");

@@ -53,7 +53,8 @@ struct Scene {
     std::vector<double> bench_sweep;                ///< [bench] sweep: multiples of the element-bound step (stab-bench; empty: 1 2 5 10 20)
     int bench_repeats = 3;                          ///< [bench] repeats: timed runs per variant, median reported (stab-bench)
     int bench_samples = 100;                        ///< [bench] samples: common sample times over the duration (stab-bench)
-    double bench_reference_fraction = 0.25;         ///< [bench] reference-fraction: Δt_ref / global critical step (stab-bench)
+    double bench_reference_fraction = 0.25;         ///< [bench] reference-fraction: Δt_ref / the reference basis (stab-bench)
+    bool bench_reference_global = false;            ///< [bench] reference-basis = smallest | global: Δt_ref relative to the smallest step or the global critical step
     bool bench_quick = false;                       ///< --quick only (stab-bench): 1 repeat, short duration, small sweep
     bool duration_on_command_line = false;          ///< true when --duration was given (stab-bench --quick keeps it)
     bool json = false;                              ///< --json only

@@ -301,10 +301,12 @@ int run(int argc, char** argv) {
     c.dt_element_step = (1 - 1e-9) * bench::stable_step(c.omega2_element, integ, scene.damping, scene.safety);
     c.dt_global_step = bench::stable_step(c.global.lambda_max, integ, scene.damping, scene.safety);
     c.sweep = scene.bench_sweep;
-    // The reference is finer than the global critical step and than every other variant.
+    // The reference is finer than the global critical step and than every other variant, or
+    // (reference-basis = global, for meshes whose element bound is tiny) a fraction of the
+    // global critical step alone; the halving check says whether it resolves the errors.
     double smallest = std::min({c.dt_global_critical, c.dt_global_step, c.dt_element_step, c.dt_requested});
     for (double f : c.sweep) smallest = std::min(smallest, f * c.dt_element_step);
-    c.dt_reference = scene.bench_reference_fraction * smallest;
+    c.dt_reference = scene.bench_reference_fraction * (scene.bench_reference_global ? c.dt_global_critical : smallest);
 
     // Common sample times.
     std::vector<double> times(static_cast<std::size_t>(scene.bench_samples) + 1);
@@ -391,18 +393,12 @@ int run(int argc, char** argv) {
         bar.done();
     }
 
+    bench::add_speedups(rows);
     auto find = [&](const char* name) -> const bench::Row* {
         for (const auto& r : rows)
             if (r.variant == name && r.status == "ok") return &r;
         return nullptr;
     };
-    const bench::Row* ug = find("unfiltered_global");
-    const bench::Row* ue = find("unfiltered_element");
-    for (auto& r : rows) {
-        if (r.status != "ok") continue;
-        if (ug) r.speedup_vs_unfiltered_global = ug->seconds_per_simulated_second / r.seconds_per_simulated_second;
-        if (ue) r.speedup_vs_unfiltered_element = ue->seconds_per_simulated_second / r.seconds_per_simulated_second;
-    }
 
     // The reference check: halving Δt_ref against the errors of the other variants. An error is
     // resolved when it is at least ten times the change.
@@ -443,7 +439,8 @@ int run(int argc, char** argv) {
            << " free DOFs; the element bound is " << fmt("%.3g", c.omega2_element / c.global.lambda_max)
            << " times the true value). Element-bound step with safety: " << fmt("%.4g", c.dt_element_step)
            << " s; the sweep multiplies it. Δt_ref = " << fmt("%.4g", c.dt_reference)
-           << " s (reference-fraction × the smallest of the global critical step and every variant's Δt).\n\n"
+           << (scene.bench_reference_global ? " s (reference-fraction × the global critical step).\n\n"
+                                            : " s (reference-fraction × the smallest of the global critical step and every variant's Δt).\n\n")
            << check.str() << "\n\n"
            << "Errors are mass-weighted RMS position differences to the reference, relative to the reference's RMS "
               "displacement from rest (docs/stab-bench.md).\n\n";
@@ -458,7 +455,7 @@ int run(int argc, char** argv) {
                   << (converged ? "true" : "false") << "}\n";
     } else if (!scene.quiet) {
         std::printf("stab-bench %s: %s\n\n", STAB_VERSION, base.string().c_str());
-        std::cout << header.str() << bench::markdown_table(object, rows) << '\n';
+        std::cout << header.str() << bench::markdown_table(object, rows) << '\n' << bench::speedup_table(rows) << '\n';
         std::printf("wrote %s, bench.md, bench.svg\n", (dir / "bench.csv").string().c_str());
     }
     return tools::exit_ok;

@@ -80,6 +80,84 @@ void write_csv(const std::filesystem::path& file, const std::vector<Row>& rows) 
     close(out, file);
 }
 
+void add_speedups(std::vector<Row>& rows) {
+    auto baseline = [&](const char* name) {
+        for (const Row& r : rows)
+            if (r.variant == name && r.status == "ok" && r.seconds_per_simulated_second > 0) return r.seconds_per_simulated_second;
+        return not_available;
+    };
+    const double element = baseline(baseline_element), global = baseline(baseline_global);
+    for (Row& r : rows) {
+        const bool ok = r.status == "ok" && r.seconds_per_simulated_second > 0;
+        r.speedup_vs_unfiltered_element = ok ? element / r.seconds_per_simulated_second : not_available;
+        r.speedup_vs_unfiltered_global = ok ? global / r.seconds_per_simulated_second : not_available;
+    }
+}
+
+namespace {
+
+bool is_baseline_kind(const std::string& kind) { return kind.starts_with("reference") || kind.starts_with("unfiltered"); }
+
+const Row* find_ok(const std::vector<Row>& rows, const char* variant) {
+    for (const Row& r : rows)
+        if (r.variant == variant && r.status == "ok") return &r;
+    return nullptr;
+}
+
+std::string speedup_cell(const Row* r, double speedup) {
+    if (!r) return "";
+    if (r->status != "ok") return r->status;
+    return std::isfinite(speedup) ? num(speedup, "%.3g") + " ×" : "–";
+}
+
+}  // namespace
+
+std::string speedup_table(const std::vector<Row>& rows) {
+    std::vector<std::string> kinds;
+    std::vector<double> steps;
+    for (const Row& r : rows) {
+        if (is_baseline_kind(r.kind)) continue;
+        if (std::find(kinds.begin(), kinds.end(), r.kind) == kinds.end()) kinds.push_back(r.kind);
+        if (std::none_of(steps.begin(), steps.end(), [&](double dt) { return std::abs(dt - r.dt) <= 1e-9 * dt; }))
+            steps.push_back(r.dt);
+    }
+    std::sort(steps.begin(), steps.end());
+    const Row* element = find_ok(rows, baseline_element);
+    const Row* global = find_ok(rows, baseline_global);
+    auto baseline_text = [](const Row* b, const char* name) {
+        return b ? "`" + std::string(name) + "` (Δt = " + seconds(b->dt) + ", " + seconds(b->seconds_per_simulated_second) +
+                       " per simulated second)"
+                 : "`" + std::string(name) + "` (did not finish: no speed-up)";
+    };
+    std::ostringstream os;
+    os << "Speed-up per simulated second (the baseline's t_second / the variant's) over the unfiltered model at "
+          "its element-bound step, "
+       << baseline_text(element, baseline_element) << ", and at its global stable step, "
+       << baseline_text(global, baseline_global) << ":\n\n";
+    os << "| Δt | Δt / Δt_elem | Δt / Δt_glob |";
+    for (const auto& k : kinds) os << ' ' << k << " ÷ elem | " << k << " ÷ glob |";
+    os << "\n|--:|--:|--:|";
+    for (std::size_t i = 0; i < kinds.size(); ++i) os << "--:|--:|";
+    os << '\n';
+    for (double dt : steps) {
+        const Row* any = nullptr;
+        std::vector<const Row*> at(kinds.size(), nullptr);
+        for (const Row& r : rows) {
+            if (is_baseline_kind(r.kind) || std::abs(r.dt - dt) > 1e-9 * dt) continue;
+            const auto k = static_cast<std::size_t>(std::find(kinds.begin(), kinds.end(), r.kind) - kinds.begin());
+            if (!at[k]) at[k] = &r;
+            if (!any) any = &r;
+        }
+        os << "| " << seconds(dt) << " | " << num(any->dt_over_element_critical, "%.3g") << " | "
+           << num(any->dt_over_global_critical, "%.3g") << " |";
+        for (const Row* r : at)
+            os << ' ' << speedup_cell(r, r ? r->speedup_vs_unfiltered_element : not_available) << " | "
+               << speedup_cell(r, r ? r->speedup_vs_unfiltered_global : not_available) << " |";
+        os << '\n';
+    }
+    return os.str();
+}
+
 std::string markdown_table(const std::string& object, const std::vector<Row>& rows) {
     std::ostringstream os;
     os << "| Object | Variant | Δt | Δt / Δt_elem | Δt / Δt_glob | t_timestep | t_second | speed-up vs unfiltered_global | "
@@ -105,7 +183,7 @@ std::string markdown_table(const std::string& object, const std::vector<Row>& ro
 void write_markdown(const std::filesystem::path& file, const std::string& object, const std::string& header,
                     const std::vector<Row>& rows) {
     auto out = open(file);
-    out << header << '\n' << markdown_table(object, rows) << "\nVariants (a suffix _xF: F times the element-bound step):\n\n";
+    out << header << '\n' << markdown_table(object, rows) << '\n' << speedup_table(rows) << "\nVariants (a suffix _xF: F times the element-bound step):\n\n";
     std::vector<std::string> seen;
     for (const Row& r : rows) {
         if (std::find(seen.begin(), seen.end(), r.kind) != seen.end()) continue;

@@ -41,12 +41,27 @@ struct Row {
     int repeats = 0;
 };
 
+/// The two baselines of the speed-ups: the unfiltered model at its element-bound step (what
+/// the paper compares against) and at its global (Lanczos) stable step.
+inline constexpr const char* baseline_element = "unfiltered_element";
+inline constexpr const char* baseline_global = "unfiltered_global";
+
+/// Sets speedup_vs_unfiltered_element and speedup_vs_unfiltered_global of every finished row:
+/// the baseline's seconds per simulated second divided by the row's. A row that did not finish
+/// (diverged, refused), or whose baseline did not, keeps NaN.
+void add_speedups(std::vector<Row>& rows);
+
+/// The speed-up per simulated second at each Δt of the sweep, as a Markdown section: a line per
+/// Δt (ascending) of the stabilised variants (every kind that is not a reference or an
+/// unfiltered baseline), two columns per kind: its speed-up over each baseline.
+std::string speedup_table(const std::vector<Row>& rows);
+
 /// The CSV header, in column order.
 const std::vector<std::string>& csv_columns();
 
 void write_csv(const std::filesystem::path& file, const std::vector<Row>& rows);
 
-/// Header lines (Markdown paragraphs) go before the table.
+/// Header lines (Markdown paragraphs) go before the table; the speed-up table follows it.
 void write_markdown(const std::filesystem::path& file, const std::string& object, const std::string& header,
                     const std::vector<Row>& rows);
 std::string markdown_table(const std::string& object, const std::vector<Row>& rows);
