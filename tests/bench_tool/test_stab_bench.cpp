@@ -98,6 +98,12 @@ TEST_F(StabBench, QuickRunOnTheWedgeSample) {
     ss << svg.rdbuf();
     EXPECT_NE(ss.str().find("<svg"), std::string::npos);
     EXPECT_NE(ss.str().find("</svg>"), std::string::npos);
+    // Hollow (final-state) markers are unfilled, so that a filled one at the same place shows:
+    // the only white fill is the background.
+    const std::string text = ss.str();
+    std::size_t whites = 0;
+    for (auto at = text.find("fill=\"white\""); at != std::string::npos; at = text.find("fill=\"white\"", at + 1)) ++whites;
+    EXPECT_EQ(whites, 1u);
 }
 
 TEST_F(StabBench, ReferenceBasisGlobalTakesAFractionOfTheGlobalCriticalStep) {

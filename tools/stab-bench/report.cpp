@@ -230,7 +230,7 @@ const char* shapes[] = {"circle", "square", "diamond", "triangle"};
 std::string marker(const char* shape, double x, double y, const char* colour, bool filled) {
     std::ostringstream os;
     const std::string style = std::string("stroke=\"") + colour + "\" stroke-width=\"1.5\" fill=\"" +
-                              (filled ? colour : "white") + "\"";
+                              (filled ? colour : "none") + "\"";
     const double r = 4.5;
     if (std::string(shape) == "circle")
         os << "<circle cx=\"" << x << "\" cy=\"" << y << "\" r=\"" << r << "\" " << style << "/>";
