@@ -38,7 +38,7 @@ const Key keys[] = {
     {"time.safety", "safety", "safety factor on the stable step, in (0, 1] (default 0.9)"},
     {"time.duration", "duration", "simulated time, s (default 1)"},
     {"bake.auto-filtered-fraction", "auto-filtered-fraction", "without dt: fraction of elements to filter (default 0.01)"},
-    {"bake.treatment", "treatment", "class-constraints | modal-constraints | implicit | none: what replaces the filtered stiffness (default class-constraints, the paper)"},
+    {"bake.treatment", "treatment", "implicit | class-constraints | modal-constraints | none: what replaces the filtered stiffness (default implicit; class-constraints is the paper's)"},
     {"bake.selection", "selection", "element-bound | certified: which elements are filtered (default element-bound, the paper)"},
     {"bake.certify-margin", "certify-margin", "certified selection: accept a Lanczos estimate up to (1 - margin) x the limit (default 0.01)"},
     {"bake.reorient", "reorient", "true: swap two vertices of inverted tets instead of failing (default false)"},
@@ -50,15 +50,15 @@ const Key keys[] = {
     {"fixed.nodes", "fixed-nodes", "fix these node indices: 'i j k ...'"},
     {"fixed.velocity", "fixed-velocity", "fixed nodes move with this velocity 'vx vy vz', m/s (default 0 0 0)"},
     {"model.corotational", "corotational", "true: warped (corotational) stiffness; false: linear (default true)"},
-    {"implicit.scheme", "implicit-scheme", "implicit treatment: trapezoidal | midpoint | backward (default trapezoidal; docs/accuracy.md)"},
-    {"implicit.solver", "implicit-solver", "implicit treatment: cholmod | cg (default cholmod)"},
+    {"implicit.scheme", "implicit-scheme", "implicit treatment: automatic | midpoint | trapezoidal | backward (default automatic: midpoint when c >= sqrt(2), else trapezoidal; docs/accuracy.md)"},
+    {"implicit.solver", "implicit-solver", "implicit treatment: cg | cholmod (default cg, measured faster)"},
     {"projection.tolerance", "projection-tolerance", "fast projection: largest relative violation (default 1e-6)"},
     {"projection.max-iterations", "projection-iterations", "fast projection: iteration cap (default 20)"},
     {"output.dir", "output-dir", "output folder (default: next to the input)"},
     {"output.every", "output-every", "stab-run: a frame every N steps (default: 60 frames per simulated second)"},
     {"run.threads", "threads", "threads (default 0: all)"},
     {"bench.sweep", "sweep", "stab-bench: multiples of the element-bound step for the method's sweep (default '1 2 5 10 20')"},
-    {"bench.variants", "variants", "stab-bench: variant kinds to run, e.g. 'method implicit_certified' (default: all; the reference and the unfiltered runs always run)"},
+    {"bench.variants", "variants", "stab-bench: variant kinds to run, e.g. 'method implicit_certified' (default: all; reference, reference_half, unfiltered_global and unfiltered_method_dt always run)"},
     {"bench.repeats", "repeats", "stab-bench: timed runs per variant, median reported (default 3)"},
     {"bench.samples", "samples", "stab-bench: common sample times over the duration (default 100)"},
     {"bench.reference-fraction", "reference-fraction", "stab-bench: reference dt / the reference basis (default 0.25)"},
@@ -258,10 +258,11 @@ std::optional<Scene> parse_command_line(Tool tool, int argc, const char* const* 
         } else if (name == "fixed.velocity") s.fixed_velocity = to_array<3>(where, name, v);
         else if (name == "model.corotational") s.corotational = to_bool(where, name, v);
         else if (name == "implicit.scheme") {
-            if (v == "trapezoidal") s.implicit_scheme = runtime::ImplicitScheme::trapezoidal;
+            if (v == "automatic") s.implicit_scheme = runtime::ImplicitScheme::automatic;
+            else if (v == "trapezoidal") s.implicit_scheme = runtime::ImplicitScheme::trapezoidal;
             else if (v == "midpoint") s.implicit_scheme = runtime::ImplicitScheme::midpoint;
             else if (v == "backward") s.implicit_scheme = runtime::ImplicitScheme::backward;
-            else bad(where, name, v, "expected trapezoidal, midpoint or backward");
+            else bad(where, name, v, "expected automatic, midpoint, trapezoidal or backward");
         } else if (name == "implicit.solver") {
             if (v == "cholmod") s.implicit_solver = runtime::ImplicitSolver::cholmod;
             else if (v == "cg") s.implicit_solver = runtime::ImplicitSolver::cg;

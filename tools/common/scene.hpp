@@ -36,7 +36,10 @@ struct Scene {
     double safety = 0.9;                            ///< [time] safety factor on the stable step
     double duration = 1.0;                          ///< [time] duration, s (stab-run, stab-bench)
     double auto_filtered_fraction = 0.01;           ///< [bake] auto-filtered-fraction
-    Treatment treatment = Treatment::class_constraints;  ///< [bake] treatment
+    /// [bake] treatment: the tools default to the implicit treatment, which stab-bench measured
+    /// the most accurate on every sample (docs/accuracy.md); the library's bake::Settings keeps
+    /// the paper's class constraints as its default.
+    Treatment treatment = Treatment::implicit;
     FilterSelection selection = FilterSelection::element_bound;      ///< [bake] selection
     double certify_margin = 0.01;                        ///< [bake] certify-margin
     bool reorient = false;                          ///< [bake] reorient inverted tets instead of failing
@@ -48,7 +51,7 @@ struct Scene {
     std::vector<std::int32_t> fixed_nodes;          ///< [fixed] nodes = i j k ...
     std::array<double, 3> fixed_velocity{0, 0, 0};  ///< [fixed] velocity, m/s: fixed nodes move along this
     bool corotational = true;                       ///< [model] corotational = true | false (linear)
-    runtime::ImplicitScheme implicit_scheme = runtime::ImplicitScheme::trapezoidal;  ///< [implicit] scheme
+    runtime::ImplicitScheme implicit_scheme = runtime::ImplicitScheme::automatic;  ///< [implicit] scheme
     runtime::ImplicitSolver implicit_solver = runtime::ImplicitSolver::automatic;    ///< [implicit] solver
     double projection_tolerance = 1e-6;             ///< [projection] tolerance (relative violation)
     int projection_iterations = 20;                 ///< [projection] max-iterations
