@@ -5,34 +5,13 @@
 #include <map>
 #include <string>
 
-#include <cholmod.h>
+#include "cholmod_workspace.hpp"
 
 #include "forces.hpp"
 
 namespace stab::runtime::detail {
 
-struct ImplicitRemovedStiffness::Cholmod {
-    cholmod_common c{};
-    cholmod_sparse* a = nullptr;
-    cholmod_factor* l = nullptr;
-    cholmod_dense* b = nullptr;
-    cholmod_dense* x = nullptr;
-    cholmod_dense* y = nullptr;
-    cholmod_dense* e = nullptr;
-    Cholmod() {
-        cholmod_start(&c);
-        c.print = 0;
-    }
-    ~Cholmod() {
-        cholmod_free_dense(&b, &c);
-        cholmod_free_dense(&x, &c);
-        cholmod_free_dense(&y, &c);
-        cholmod_free_dense(&e, &c);
-        cholmod_free_factor(&l, &c);
-        cholmod_free_sparse(&a, &c);
-        cholmod_finish(&c);
-    }
-};
+struct ImplicitRemovedStiffness::Cholmod : CholmodWorkspace {};
 
 ImplicitRemovedStiffness::~ImplicitRemovedStiffness() = default;
 
@@ -92,40 +71,30 @@ std::unique_ptr<ImplicitRemovedStiffness> ImplicitRemovedStiffness::create(const
 
     // CHOLMOD: the upper triangle of the 3×3-block pattern of node pairs sharing an element,
     // in compressed columns with sorted rows; a slot per (element, row, column) entry.
-    std::map<std::pair<std::int32_t, std::int32_t>, std::int32_t> entry;  // (col, row) → slot
-    for (std::size_t e = 0; e < ne; ++e)
-        for (int a = 0; a < 4; ++a) {
-            const std::int32_t la = t->m_local[4 * e + static_cast<std::size_t>(a)];
-            if (la < 0) continue;
-            for (int b = 0; b < 4; ++b) {
-                const std::int32_t lb = t->m_local[4 * e + static_cast<std::size_t>(b)];
-                if (lb < 0) continue;
-                for (int i = 0; i < 3; ++i)
-                    for (int j = 0; j < 3; ++j) {
-                        const std::int32_t row = 3 * la + i, col = 3 * lb + j;
-                        if (row <= col) entry.emplace(std::pair{col, row}, 0);
-                    }
+    // Visits every upper-triangle entry (row ≤ col) of every element's free-free blocks.
+    auto for_each_entry = [&](auto&& f) {
+        for (std::size_t e = 0; e < ne; ++e)
+            for (int a = 0; a < 4; ++a) {
+                const std::int32_t la = t->m_local[4 * e + static_cast<std::size_t>(a)];
+                if (la < 0) continue;
+                for (int b = 0; b < 4; ++b) {
+                    const std::int32_t lb = t->m_local[4 * e + static_cast<std::size_t>(b)];
+                    if (lb < 0) continue;
+                    for (int i = 0; i < 3; ++i)
+                        for (int j = 0; j < 3; ++j) {
+                            const std::int32_t row = 3 * la + i, col = 3 * lb + j;
+                            if (row <= col) f(e, static_cast<std::size_t>(12 * (3 * a + i) + 3 * b + j), col, row);
+                        }
+                }
             }
-        }
+    };
+    std::map<std::pair<std::int32_t, std::int32_t>, std::int32_t> entry;  // (col, row) → slot
+    for_each_entry([&](std::size_t, std::size_t, std::int32_t col, std::int32_t row) { entry.emplace(std::pair{col, row}, 0); });
     for (std::size_t i = 0; i < n3; ++i) entry.emplace(std::pair{static_cast<std::int32_t>(i), static_cast<std::int32_t>(i)}, 0);
     std::int32_t next = 0;
     for (auto& [key, slot] : entry) slot = next++;
     t->m_slot.assign(144 * ne, -1);
-    for (std::size_t e = 0; e < ne; ++e)
-        for (int a = 0; a < 4; ++a) {
-            const std::int32_t la = t->m_local[4 * e + static_cast<std::size_t>(a)];
-            if (la < 0) continue;
-            for (int b = 0; b < 4; ++b) {
-                const std::int32_t lb = t->m_local[4 * e + static_cast<std::size_t>(b)];
-                if (lb < 0) continue;
-                for (int i = 0; i < 3; ++i)
-                    for (int j = 0; j < 3; ++j) {
-                        const std::int32_t row = 3 * la + i, col = 3 * lb + j;
-                        if (row <= col)
-                            t->m_slot[144 * e + static_cast<std::size_t>(12 * (3 * a + i) + 3 * b + j)] = entry[{col, row}];
-                    }
-            }
-        }
+    for_each_entry([&](std::size_t e, std::size_t q, std::int32_t col, std::int32_t row) { t->m_slot[144 * e + q] = entry[{col, row}]; });
     t->m_diag_slot.resize(n3);
     for (std::size_t i = 0; i < n3; ++i)
         t->m_diag_slot[i] = entry[{static_cast<std::int32_t>(i), static_cast<std::int32_t>(i)}];

@@ -10,31 +10,13 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
-#include <cholmod.h>
+#include "cholmod_workspace.hpp"
 
 #include "stab/element/element.hpp"
 
 namespace stab::runtime::detail {
 
-struct FastProjection::Cholmod {
-    cholmod_common c{};
-    cholmod_sparse* a = nullptr;
-    cholmod_factor* l = nullptr;
-    cholmod_dense* b = nullptr;
-    cholmod_dense* x = nullptr;
-    cholmod_dense* y = nullptr;
-    cholmod_dense* e = nullptr;
-    Cholmod() { cholmod_start(&c); c.print = 0; }
-    ~Cholmod() {
-        cholmod_free_dense(&b, &c);
-        cholmod_free_dense(&x, &c);
-        cholmod_free_dense(&y, &c);
-        cholmod_free_dense(&e, &c);
-        cholmod_free_factor(&l, &c);
-        cholmod_free_sparse(&a, &c);
-        cholmod_finish(&c);
-    }
-};
+struct FastProjection::Cholmod : CholmodWorkspace {};
 
 // Small sets: a dense LLᵀ of the whole matrix beats CHOLMOD's per-call overhead.
 struct FastProjection::Dense {
