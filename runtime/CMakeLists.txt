@@ -11,6 +11,8 @@ stab_library(runtime
     src/simulation.cpp
     src/forces.cpp
     src/projection.cpp
+    src/cut.cpp
+    src/element_store.cpp
   PUBLIC_DEPS stab::core stab::cache stab::element Eigen3::Eigen
   PRIVATE_DEPS CHOLMOD::CHOLMOD $<$<BOOL:${STAB_WITH_TBB}>:TBB::tbb>
   INCLUDE ${CMAKE_CURRENT_SOURCE_DIR}/include)

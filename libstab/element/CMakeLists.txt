@@ -6,5 +6,8 @@ stab_library(element
     src/classify.cpp
     src/constraints.cpp
     src/rotation.cpp
+    src/predicates.cpp
+    src/split.cpp
+    src/bake_element.cpp
   PUBLIC_DEPS stab::core Eigen3::Eigen
   INCLUDE ${CMAKE_CURRENT_SOURCE_DIR}/include)

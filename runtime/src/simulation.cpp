@@ -17,6 +17,8 @@
 #include "stab/core/log.hpp"
 #include "stab/element/element.hpp"
 
+#include "cut.hpp"
+#include "element_store.hpp"
 #include "forces.hpp"
 #include "projection.hpp"
 #include "treatment.hpp"
@@ -35,6 +37,7 @@ std::string_view step_status_name(StepStatus s) noexcept {
         case StepStatus::projection_failed: return "projection_failed";
         case StepStatus::non_finite: return "non_finite";
         case StepStatus::energy_blow_up: return "energy_blow_up";
+        case StepStatus::cut_failed: return "cut_failed";
     }
     return "unknown";
 }
@@ -104,6 +107,17 @@ struct Simulation::Impl {
     ErrorCode setup_error = ErrorCode::invalid_model;  // the code of a failed setup()
     std::string setup();
     std::string setup_fixed();
+    std::string build_treatment();
+    void partition_blocks();
+
+    // Cutting (docs/cutting.md): the cut's own state, built at the first cut, and the
+    // scheduled cuts not yet made.
+    std::unique_ptr<detail::CutState> cut_state;
+    std::vector<CutReport> cut_reports;
+    std::size_t next_cut = 0;
+    std::size_t next_blade = 1;
+    Result<CutReport> cut(const detail::CutSurface& surface) noexcept;
+    StepStatus scheduled_cuts() noexcept;
     void reset_rotations();
     double internal(double* out, int iterations);  // internal forces into out (zeroed here)
     void forces();
@@ -151,6 +165,21 @@ std::string check_model(const cache::Model& m) {
     return {};
 }
 
+std::string check_cuts(const Scene& s) {
+    if (!(s.cut.snap >= 0 && s.cut.snap <= 0.1)) return "cut.snap must be in [0, 0.1], got " + std::to_string(s.cut.snap);
+    for (std::size_t k = 0; k < s.cuts.size(); ++k) {
+        const CutPlane& p = s.cuts[k].plane;
+        if (!std::isfinite(s.cuts[k].time) || (k > 0 && s.cuts[k].time < s.cuts[k - 1].time)) return "cut times must be finite and in increasing order";
+        if (!finite3(p.normal) || !std::isfinite(p.offset) || !finite3(p.box_min) || !finite3(p.box_max)) return "cut " + std::to_string(k) + " has non-finite values";
+        if (p.normal == Vec3d{0, 0, 0}) return "cut " + std::to_string(k) + " has a zero normal";
+    }
+    for (std::size_t k = 0; k < s.blade.size(); ++k)
+        if (!std::isfinite(s.blade[k].time) || !finite3(s.blade[k].a) || !finite3(s.blade[k].b) ||
+            (k > 0 && !(s.blade[k].time > s.blade[k - 1].time)))
+            return "blade sample " + std::to_string(k) + ": times must be finite and strictly increasing, points finite";
+    return {};
+}
+
 std::string check_scene(const Scene& s, std::size_t n) {
     if (!(s.dt >= 0) || !std::isfinite(s.dt)) return "dt must be >= 0 (0: the model's), got " + std::to_string(s.dt);
     if (!(s.damping >= 0) || !std::isfinite(s.damping)) return "damping must be >= 0 1/s";
@@ -165,6 +194,7 @@ std::string check_scene(const Scene& s, std::size_t n) {
     if (s.threads < 0) return "threads must be >= 0";
     for (const NodalLoad& l : s.loads)
         if (l.node < 0 || static_cast<std::size_t>(l.node) >= n || !finite3(l.force)) return "a nodal load refers to node " + std::to_string(l.node) + " or is not finite";
+    if (auto e = check_cuts(s); !e.empty()) return e;
     for (const FixedSet& fs : s.fixed) {
         for (std::int32_t i : fs.nodes)
             if (fs.selection == Selection::nodes && (i < 0 || static_cast<std::size_t>(i) >= n)) return "a fixed node index " + std::to_string(i) + " is out of range";
@@ -297,12 +327,6 @@ std::string Simulation::Impl::setup() {
     // Elements: filtered ones scalar from K'e, the others in SIMD blocks.
     std::vector<std::uint8_t> is_filtered(t, 0);
     for (std::int32_t e : model.filtered) is_filtered[static_cast<std::size_t>(e)] = 1;
-    auto corners = [&](std::size_t e) {
-        element::Corners c;
-        for (int k = 0; k < 4; ++k)
-            for (int a = 0; a < 3; ++a) c(a, k) = model.rest_positions[3 * static_cast<std::size_t>(model.tets[4 * e + k]) + a];
-        return c;
-    };
     const std::size_t nu = t - model.filtered.size();
     blocks.block_count = (nu + detail::lanes - 1) / detail::lanes;
     const std::size_t bl = blocks.block_count * detail::lanes;
@@ -314,16 +338,7 @@ std::string Simulation::Impl::setup() {
     std::size_t slot = 0;
     for (std::size_t e = 0; e < t; ++e) {
         if (is_filtered[e]) continue;
-        const element::Corners c = corners(e);
-        const double vol = element::signed_volume(c);
-        if (!(vol > 0)) return "element " + std::to_string(e) + " has a non-positive rest volume";
-        const Eigen::Matrix<double, 4, 3> g = element::shape_gradients(c);
-        const std::size_t b = slot / detail::lanes, l = slot % detail::lanes;
-        for (int k = 0; k < 4; ++k) blocks.nodes[(b * 4 + k) * detail::lanes + l] = model.tets[4 * e + k];
-        for (int i = 0; i < 3; ++i)
-            for (int a = 0; a < 3; ++a) blocks.grad[(b * 9 + 3 * i + a) * detail::lanes + l] = g(i + 1, a);
-        blocks.volume[b * detail::lanes + l] = vol;
-        blocks.element[b * detail::lanes + l] = static_cast<std::int32_t>(e);
+        if (!detail::fill_lane(blocks, slot, model, e)) return "element " + std::to_string(e) + " has a non-positive rest volume";
         ++slot;
     }
     for (std::size_t b = 0; b < blocks.block_count; ++b)
@@ -337,20 +352,46 @@ std::string Simulation::Impl::setup() {
     filtered.quat.assign(4 * filtered.count, 0.0);
     filtered.rotation.assign(9 * filtered.count, 0.0);
     for (std::size_t i = 0; i < filtered.count; ++i) {
-        const auto e = static_cast<std::size_t>(model.filtered[i]);
-        const element::Corners c = corners(e);
-        const Eigen::Matrix<double, 4, 3> g = element::shape_gradients(c);
-        for (int k = 0; k < 4; ++k) {
-            filtered.nodes[4 * i + k] = model.tets[4 * e + k];
-            for (int a = 0; a < 3; ++a) filtered.rest[12 * i + 3 * k + a] = c(a, k);
-        }
-        for (int r = 0; r < 3; ++r)
-            for (int a = 0; a < 3; ++a) filtered.grad[9 * i + 3 * r + a] = g(r + 1, a);
+        detail::fill_filtered(filtered, i, model, static_cast<std::size_t>(model.filtered[i]));
         filtered.quat[4 * i] = 1.0;
         filtered.rotation[9 * i] = filtered.rotation[9 * i + 4] = filtered.rotation[9 * i + 8] = 1.0;
     }
 
-    // Constraints and their treatment.
+    if (auto e = build_treatment(); !e.empty()) return e;
+
+    // Threads: contiguous block ranges, one force buffer per extra thread.
+    threads = scene.threads;
+#if STAB_WITH_TBB
+    if (threads == 0) threads = tbb::this_task_arena::max_concurrency();
+#else
+    if (threads != 1) {
+        stab::log(LogLevel::warning, "stab::runtime: built without TBB, the force loop runs on one thread");
+        threads = 1;
+    }
+#endif
+    threads = static_cast<int>(std::max<std::size_t>(1, std::min<std::size_t>(static_cast<std::size_t>(threads), blocks.block_count)));
+    partition_blocks();
+#if STAB_WITH_TBB
+    if (threads > 1) arena = std::make_unique<tbb::task_arena>(threads);
+#endif
+
+    phases.rotation = scene.corotational;
+    phases.matrix_free_forces = blocks.block_count > 0;
+    phases.filtered_forces = filtered.count > 0;
+    phases.external_forces = gravity != Vec3d{0, 0, 0} || !loads.empty();
+    phases.damping = scene.damping > 0;
+    phases.prescribed_motion = !moving_nodes.empty();
+    phases.threads = threads > 1;
+    return {};
+}
+
+// The one path that (re)builds the filtered treatment from the model's filtered elements and
+// constraints: creation calls it, and so does a cut after changing them (docs/cutting.md). A
+// treatment that needs per-element data (K'e, ΔKe, modes) reads it from `model` and `filtered`.
+std::string Simulation::Impl::build_treatment() {
+    element_constraints.clear();
+    phases.projection = false;
+    phases.cholmod = false;
     const std::size_t constraints = model.edge_rest.size() + model.height_rest.size() + model.volume_rest.size();
     if (constraints > 0 && scene.filtered_treatment == FilteredTreatmentKind::rigid_projection) {
         auto p = std::make_unique<detail::FastProjection>();
@@ -391,33 +432,15 @@ std::string Simulation::Impl::setup() {
         treatment = std::make_unique<detail::FilteredTreatment>();
     }
 
-    // Threads: contiguous block ranges, one force buffer per extra thread.
-    threads = scene.threads;
-#if STAB_WITH_TBB
-    if (threads == 0) threads = tbb::this_task_arena::max_concurrency();
-#else
-    if (threads != 1) {
-        stab::log(LogLevel::warning, "stab::runtime: built without TBB, the force loop runs on one thread");
-        threads = 1;
-    }
-#endif
-    threads = static_cast<int>(std::max<std::size_t>(1, std::min<std::size_t>(static_cast<std::size_t>(threads), blocks.block_count)));
+    return {};
+}
+
+// Contiguous block ranges, one per thread, and a force buffer per extra thread.
+void Simulation::Impl::partition_blocks() {
     partition.resize(static_cast<std::size_t>(threads) + 1);
     for (int i = 0; i <= threads; ++i) partition[static_cast<std::size_t>(i)] = blocks.block_count * static_cast<std::size_t>(i) / static_cast<std::size_t>(threads);
     thread_force.assign(static_cast<std::size_t>(threads - 1), std::vector<double>(3 * n, 0.0));
     thread_energy.assign(static_cast<std::size_t>(threads), 0.0);
-#if STAB_WITH_TBB
-    if (threads > 1) arena = std::make_unique<tbb::task_arena>(threads);
-#endif
-
-    phases.rotation = scene.corotational;
-    phases.matrix_free_forces = blocks.block_count > 0;
-    phases.filtered_forces = filtered.count > 0;
-    phases.external_forces = gravity != Vec3d{0, 0, 0} || !loads.empty();
-    phases.damping = scene.damping > 0;
-    phases.prescribed_motion = !moving_nodes.empty();
-    phases.threads = threads > 1;
-    return {};
 }
 
 void Simulation::Impl::reset_rotations() {
@@ -617,6 +640,128 @@ StepStatus Simulation::Impl::do_step() {
 }
 
 // ---------------------------------------------------------------------------------------------
+// Cutting (docs/cutting.md; the work is in cut.cpp)
+
+Result<CutReport> Simulation::Impl::cut(const detail::CutSurface& surface) noexcept {
+    try {
+        if (!cut_state) cut_state = std::make_unique<detail::CutState>(model, blocks);
+        // The clamp limit the model was filtered against, certified at this Δt.
+        double limit = (model.info.safety * radius / dt) * (model.info.safety * radius / dt);
+        if (model.info.omega2_limit > 0) limit = std::min(limit, model.info.omega2_limit);
+        CutReport r;
+        detail::SimulationState state{model, x, v, f, mass, inv_mass, fixed, fixed_path_of, moving_nodes, moving_path,
+                                      moving_base, moving_target, moving_velocity, blocks, filtered};
+        const double* inv_mass_before = inv_mass.data();
+        bool rebuild = detail::apply_cut(*cut_state, state, surface, scene.cut, limit, r);
+        n = model.node_count();
+        const auto t0 = Clock::now();
+        // The treatment keeps views of the masses: rebuild it when they moved, too.
+        if (rebuild || inv_mass.data() != inv_mass_before) {
+            if (auto e = build_treatment(); !e.empty()) {
+                failure = StepStatus::cut_failed;
+                return Error{ErrorCode::solver, "cut: " + e};
+            }
+            r.treatment_rebuilt = true;
+        }
+        partition_blocks();
+        phases.matrix_free_forces = blocks.block_count > 0;
+        phases.filtered_forces = filtered.count > 0;
+        phases.prescribed_motion = !moving_nodes.empty();
+        r.constraints = model.edge_rest.size() + model.height_rest.size() + model.volume_rest.size();
+        r.seconds_treatment = seconds_since(t0);
+        forces_valid = false;
+        energy_reference = false;  // masses and elastic energy changed: restart the health reference
+        work = 0;
+        cut_reports.push_back(r);
+        return r;
+    } catch (const std::bad_alloc&) {
+        failure = StepStatus::cut_failed;
+        return Error{ErrorCode::out_of_memory, "out of memory while cutting"};
+    } catch (const std::exception& e) {
+        failure = StepStatus::cut_failed;
+        return Error{ErrorCode::invalid_model, std::string("cut: ") + e.what()};
+    }
+}
+
+namespace {
+detail::CutSurface plane_surface(const CutPlane& p) {
+    detail::CutSurface s;
+    s.kind = p.bounded ? detail::CutSurface::Kind::bounded_plane : detail::CutSurface::Kind::plane;
+    s.normal = p.normal;
+    s.offset = p.offset;
+    s.box_min = p.box_min;
+    s.box_max = p.box_max;
+    return s;
+}
+// False for a degenerate triangle (zero or non-finite area).
+bool triangle_surface(const CutTriangle& t, detail::CutSurface& s) {
+    s.kind = detail::CutSurface::Kind::triangle;
+    s.triangle = {t.a, t.b, t.c};
+    const Vec3d u{t.b[0] - t.a[0], t.b[1] - t.a[1], t.b[2] - t.a[2]}, w{t.c[0] - t.a[0], t.c[1] - t.a[1], t.c[2] - t.a[2]};
+    s.normal = {u[1] * w[2] - u[2] * w[1], u[2] * w[0] - u[0] * w[2], u[0] * w[1] - u[1] * w[0]};
+    const double area2 = s.normal[0] * s.normal[0] + s.normal[1] * s.normal[1] + s.normal[2] * s.normal[2];
+    const double scale = u[0] * u[0] + u[1] * u[1] + u[2] * u[2] + w[0] * w[0] + w[1] * w[1] + w[2] * w[2];
+    return std::isfinite(area2) && area2 > 1e-24 * scale * scale;
+}
+}  // namespace
+
+// Cuts due before the middle of the coming step.
+StepStatus Simulation::Impl::scheduled_cuts() noexcept {
+    const double due = time + 0.5 * dt;
+    auto fail = [&](const Error& e) {
+        stab::log(LogLevel::error, "stab::runtime: scheduled cut at t = " + std::to_string(time) + " s failed: " + e.message);
+        failure = StepStatus::cut_failed;
+        return failure;
+    };
+    for (; next_cut < scene.cuts.size() && scene.cuts[next_cut].time <= due; ++next_cut)
+        if (auto r = cut(plane_surface(scene.cuts[next_cut].plane)); !r.ok()) return fail(r.error());
+    for (; next_blade < scene.blade.size() && scene.blade[next_blade].time <= due; ++next_blade) {
+        const BladeSample& p = scene.blade[next_blade - 1];
+        const BladeSample& q = scene.blade[next_blade];
+        for (const CutTriangle& t : {CutTriangle{p.a, p.b, q.b}, CutTriangle{p.a, q.b, q.a}}) {
+            detail::CutSurface s;
+            if (!triangle_surface(t, s)) continue;  // the blade did not sweep there
+            if (auto r = cut(s); !r.ok()) return fail(r.error());
+        }
+    }
+    return StepStatus::ok;
+}
+
+Result<CutReport> Simulation::cut(const CutPlane& plane) noexcept {
+    if (is_failure(m_impl->failure)) return Error{ErrorCode::invalid_scene, "the simulation has failed; no cut"};
+    if (!finite3(plane.normal) || !std::isfinite(plane.offset) || plane.normal == Vec3d{0, 0, 0})
+        return Error{ErrorCode::invalid_scene, "cut: the plane needs a finite, non-zero normal and a finite offset"};
+    return m_impl->cut(plane_surface(plane));
+}
+
+Result<CutReport> Simulation::cut(const CutTriangle& triangle) noexcept {
+    if (is_failure(m_impl->failure)) return Error{ErrorCode::invalid_scene, "the simulation has failed; no cut"};
+    detail::CutSurface s;
+    if (!finite3(triangle.a) || !finite3(triangle.b) || !finite3(triangle.c) || !triangle_surface(triangle, s))
+        return Error{ErrorCode::invalid_scene, "cut: the blade triangle is degenerate or not finite"};
+    return m_impl->cut(s);
+}
+
+std::span<const CutReport> Simulation::cut_reports() const noexcept { return m_impl->cut_reports; }
+
+Result<double> Simulation::set_dt(double dt) noexcept {
+    Impl& s = *m_impl;
+    if (!(dt > 0) || !std::isfinite(dt)) return Error{ErrorCode::invalid_scene, "set_dt: dt must be positive"};
+    double bound = 0;
+    for (std::size_t b = 0; b < s.blocks.block_count * detail::lanes; ++b)
+        if (s.blocks.element[b] >= 0) bound = std::max(bound, s.model.omega2[static_cast<std::size_t>(s.blocks.element[b])]);
+    if (!s.model.filtered.empty()) bound = std::max(bound, s.model.info.omega2_limit);
+    const double radius = runtime::stability_radius(s.scene.integrator, s.scene.damping, dt);
+    if (!(std::sqrt(bound) * dt <= radius) && !s.scene.force_dt)
+        return Error{ErrorCode::unstable_step, "set_dt: Δt = " + std::to_string(dt) + " s breaks the certificate (largest stable: " +
+                                                   std::to_string(radius / std::sqrt(bound)) + " s)"};
+    s.dt = dt;
+    s.radius = radius;
+    s.forces_valid = false;
+    return dt;
+}
+
+// ---------------------------------------------------------------------------------------------
 // Public API
 
 Simulation::Simulation(std::unique_ptr<Impl> impl) noexcept : m_impl(std::move(impl)) {}
@@ -679,6 +824,7 @@ Result<Simulation> Simulation::load(const std::filesystem::path& path, const Sce
 
 StepStatus Simulation::step() noexcept {
     if (is_failure(m_impl->failure)) return m_impl->failure;
+    if (const StepStatus c = m_impl->scheduled_cuts(); is_failure(c)) return c;
     return m_impl->do_step();
 }
 

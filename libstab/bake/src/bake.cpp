@@ -12,6 +12,7 @@
 #include "stab/config.hpp"
 #include "stab/core/stability.hpp"
 #include "stab/core/error.hpp"
+#include "stab/element/bake_element.hpp"
 
 #if STAB_WITH_TBB
 #include <tbb/blocked_range.h>
@@ -128,12 +129,12 @@ cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summar
     std::atomic<std::size_t> bad_element{nt};
     parallel_chunks(nt, settings.threads, settings.progress, 0, nt, [&](std::size_t b, std::size_t e) {
         for (std::size_t t = b; t < e; ++t) {
-            const Corners x = corners(mesh, t);
-            const element::Geometry g = element::measure(x);
+            const element::ElementBound eb = element::bound_element(corners(mesh, t), settings.material, typical_edge, settings.thresholds);
+            const element::Geometry& g = eb.geometry;
             volume[t] = g.volume;
-            model.shape_class[t] = static_cast<std::uint8_t>(element::classify(g, typical_edge, settings.thresholds));
-            const double me = element::corner_mass(g.volume, settings.material.density);
-            const double w2 = element::stiffness_lambda_max(x, settings.material) / me;
+            model.shape_class[t] = static_cast<std::uint8_t>(eb.shape_class);
+            const double me = eb.corner_mass;
+            const double w2 = eb.omega2;
             model.omega2[t] = w2;
             if (measures) {
                 measures->volume[t] = g.volume;
@@ -211,66 +212,35 @@ cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summar
         if (model.omega2[t] > omega2_limit) model.filtered.push_back(static_cast<std::int32_t>(t));
     const std::size_t nf = model.filtered.size();
 
-    // Pass 2: filter the elements above the limit.
+    // Pass 2: filter the elements above the limit (the same per-element call as a runtime cut).
     model.filtered_stiffness.resize(nf * 144);
-    std::vector<element::LocalConstraints> local(nf);
-    std::vector<element::Geometry> filtered_geometry(nf);
+    std::vector<element::ElementConstraints> local(nf);
+    std::vector<std::array<std::int32_t, 4>> filtered_tets(nf);
     parallel_chunks(nf, settings.threads, settings.progress, 0, nf, [&](std::size_t b, std::size_t e) {
         for (std::size_t f = b; f < e; ++f) {
             const auto t = static_cast<std::size_t>(model.filtered[f]);
             const Corners x = corners(mesh, t);
-            filtered_geometry[f] = element::measure(x);
-            const auto filtered = element::filter_stiffness(
-                element::stiffness(x, settings.material),
-                element::corner_mass(volume[t], settings.material.density) * omega2_limit);
+            const element::ElementBound eb = element::bound_element(x, settings.material, typical_edge, settings.thresholds);
+            const element::ElementFilter filtered = element::filter_element(x, eb, settings.material, omega2_limit, settings.constraints);
             for (int r = 0; r < 12; ++r)
                 for (int col = 0; col < 12; ++col)
                     model.filtered_stiffness[144 * f + static_cast<std::size_t>(12 * r + col)] = filtered.stiffness(r, col);
-            const int modes = std::max(1, filtered.clamped_modes);
-            model.filtered_modes[t] = static_cast<std::uint8_t>(std::min(modes, 255));
-            if (settings.constraints) {
-                const auto kind = element::constraint_kind_for(static_cast<ShapeClass>(model.shape_class[t]), modes);
-                local[f] = element::local_constraints(kind, filtered_geometry[f]);
-                model.constraint_kind[t] = static_cast<std::uint8_t>(local[f].kind);
-            }
+            model.filtered_modes[t] = static_cast<std::uint8_t>(std::min(filtered.clamped_modes, 255));
+            local[f] = filtered.constraints;
+            model.constraint_kind[t] = static_cast<std::uint8_t>(local[f].local.kind);
+            filtered_tets[f] = mesh.tets[t];
         }
     });
 
     // Constraint set: edges shared by several filtered elements are stored once.
-    std::vector<std::pair<std::int32_t, std::int32_t>> edges;
-    for (std::size_t f = 0; f < nf; ++f) {
-        const auto t = static_cast<std::size_t>(model.filtered[f]);
-        const auto& v = mesh.tets[t];
-        const auto& lc = local[f];
-        for (int k = 0; k < lc.edge_count; ++k) {
-            const auto a = v[element::edge_nodes[lc.edges[k]][0]], bnode = v[element::edge_nodes[lc.edges[k]][1]];
-            edges.emplace_back(std::min(a, bnode), std::max(a, bnode));
-        }
-        if (lc.kind == ConstraintKind::shortest_height) {
-            const int w = lc.apex;
-            std::array<std::int32_t, 3> face{};
-            int n = 0;
-            for (int i = 0; i < 4; ++i)
-                if (i != w) face[n++] = v[i];
-            model.height_nodes.insert(model.height_nodes.end(), {face[0], face[1], face[2], v[w]});
-            const double h = filtered_geometry[f].height[w];
-            model.height_rest.push_back(h * h);
-        } else if (lc.kind == ConstraintKind::volume) {
-            model.volume_nodes.insert(model.volume_nodes.end(), v.begin(), v.end());
-            model.volume_rest.push_back(6.0 * volume[t]);
-        }
-    }
-    std::sort(edges.begin(), edges.end());
-    edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
-    for (const auto& [a, b] : edges) {
-        model.edge_nodes.push_back(a);
-        model.edge_nodes.push_back(b);
-        double l2 = 0;
-        for (int k = 0; k < 3; ++k) {
-            const double d = mesh.points[static_cast<std::size_t>(b)][k] - mesh.points[static_cast<std::size_t>(a)][k];
-            l2 += d * d;
-        }
-        model.edge_rest.push_back(l2);
+    {
+        element::ConstraintSet cs = element::build_constraint_set(filtered_tets, local, model.rest_positions);
+        model.edge_nodes = std::move(cs.edge_nodes);
+        model.edge_rest = std::move(cs.edge_rest);
+        model.height_nodes = std::move(cs.height_nodes);
+        model.height_rest = std::move(cs.height_rest);
+        model.volume_nodes = std::move(cs.volume_nodes);
+        model.volume_rest = std::move(cs.volume_rest);
     }
     if (!mesh.fixed.empty()) {
         model.fixed = mesh.fixed;

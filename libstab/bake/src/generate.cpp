@@ -8,6 +8,9 @@
 #include <vector>
 
 #include "stab/core/error.hpp"
+#include "stab/element/element.hpp"
+#include "stab/element/predicates.hpp"
+#include "stab/element/split.hpp"
 
 namespace stab::bake {
 namespace {
@@ -78,7 +81,7 @@ TetMesh cut_cube_mesh(int n, double size, std::array<double, 4> plane) {
     for (std::size_t i = 0; i < original; ++i) {
         const auto& x = m.points[i];
         dist[i] = (plane[0] * x[0] + plane[1] * x[1] + plane[2] * x[2] - plane[3]) / norm;
-        side[i] = std::abs(dist[i]) <= snap ? 0 : (dist[i] > 0 ? 1 : -1);
+        side[i] = std::abs(dist[i]) <= snap ? 0 : element::plane_side({plane[0], plane[1], plane[2]}, plane[3], x);
     }
     // One new node per crossed edge, keyed by the edge's node pair.
     std::map<std::pair<std::int32_t, std::int32_t>, std::int32_t> edge_node;
@@ -93,75 +96,32 @@ TetMesh cut_cube_mesh(int n, double size, std::array<double, 4> plane) {
         }
         return it->second;
     };
-    std::vector<std::array<std::int32_t, 4>> out;
+    // Each crossed tet is split by successive bisection at its edges' points (the scheme the
+    // runtime's cut uses, stab/element/split.hpp): neighbours stay conforming, pieces keep the
+    // tet's orientation.
+    std::vector<std::array<std::int32_t, 4>> out, pieces;
     out.reserve(m.tets.size() * 2);
-    // A piece: positively oriented, dropped when flatter than validate accepts.
-    auto emit = [&](std::array<std::int32_t, 4> t) {
-        const double v6 = orient(m, t);
-        double longest = 0;
-        for (int i = 0; i < 4; ++i)
-            for (int j = i + 1; j < 4; ++j) {
-                const auto& p = m.points[static_cast<std::size_t>(t[i])];
-                const auto& q = m.points[static_cast<std::size_t>(t[j])];
-                longest = std::max(longest, std::hypot(p[0] - q[0], p[1] - q[1], p[2] - q[2]));
-            }
-        if (!(std::abs(v6) > 6e-13 * longest * longest * longest)) return;
-        if (v6 < 0) std::swap(t[2], t[3]);
-        out.push_back(t);
-    };
-    // Pyramid: apex and a quad in cyclic order; the diagonal through the quad's smallest index.
-    auto pyramid = [&](std::int32_t apex, std::array<std::int32_t, 4> q) {
-        const int k = static_cast<int>(std::min_element(q.begin(), q.end()) - q.begin());
-        emit({apex, q[k], q[(k + 1) % 4], q[(k + 2) % 4]});
-        emit({apex, q[k], q[(k + 2) % 4], q[(k + 3) % 4]});
-    };
-    // Prism: triangles (v0 v1 v2) and (v3 v4 v5), vi opposite vi+3. Each quad's diagonal goes
-    // through its smallest index (Dompierre et al. 1999), which always gives three tets.
-    auto prism = [&](const std::array<std::int32_t, 6>& v) {
-        constexpr int rotate[6][6] = {{0, 1, 2, 3, 4, 5}, {1, 2, 0, 4, 5, 3}, {2, 0, 1, 5, 3, 4},
-                                      {3, 5, 4, 0, 2, 1}, {4, 3, 5, 1, 0, 2}, {5, 4, 3, 2, 1, 0}};
-        const int k = static_cast<int>(std::min_element(v.begin(), v.end()) - v.begin());
-        std::array<std::int32_t, 6> w{};
-        for (int i = 0; i < 6; ++i) w[i] = v[rotate[k][i]];
-        if (std::min(w[1], w[5]) < std::min(w[2], w[4])) {
-            emit({w[0], w[1], w[2], w[5]});
-            emit({w[0], w[1], w[5], w[4]});
-        } else {
-            emit({w[0], w[1], w[2], w[4]});
-            emit({w[0], w[4], w[2], w[5]});
-        }
-        emit({w[0], w[4], w[5], w[3]});
-    };
+    std::vector<element::EdgePoint> points;
     for (const auto& t : m.tets) {
-        std::vector<std::int32_t> pos, neg, on;
-        for (auto v : t) {
-            const int s = side[static_cast<std::size_t>(v)];
-            (s > 0 ? pos : s < 0 ? neg : on).push_back(v);
+        points.clear();
+        for (const auto& e : element::edge_nodes) {
+            const auto a = t[static_cast<std::size_t>(e[0])], b = t[static_cast<std::size_t>(e[1])];
+            if (side[static_cast<std::size_t>(a)] * side[static_cast<std::size_t>(b)] < 0) points.push_back({a, b, cut(a, b)});
         }
-        if (pos.empty() || neg.empty()) {
-            out.push_back(t);  // not crossed: kept as it is (already positive)
-            continue;
-        }
-        if (pos.size() > neg.size()) std::swap(pos, neg);  // pos: the smaller side
-        if (pos.size() == 1 && neg.size() == 1) {           // two corners on the plane
-            const auto c = cut(pos[0], neg[0]);
-            emit({pos[0], c, on[0], on[1]});
-            emit({c, neg[0], on[0], on[1]});
-        } else if (pos.size() == 1 && neg.size() == 2) {    // one corner on the plane
-            const auto s = pos[0], a = neg[0], b = neg[1];
-            const auto ca = cut(s, a), cb = cut(s, b);
-            emit({s, ca, cb, on[0]});
-            pyramid(on[0], {a, b, cb, ca});
-        } else if (pos.size() == 1) {                       // 1 | 3: a tet and a prism
-            const auto s = pos[0], a = neg[0], b = neg[1], c = neg[2];
-            const auto ca = cut(s, a), cb = cut(s, b), cc = cut(s, c);
-            emit({s, ca, cb, cc});
-            prism({a, b, c, ca, cb, cc});
-        } else {                                            // 2 | 2: two prisms
-            const auto a = pos[0], b = pos[1], c = neg[0], d = neg[1];
-            const auto ac = cut(a, c), ad = cut(a, d), bc = cut(b, c), bd = cut(b, d);
-            prism({a, ac, ad, b, bc, bd});
-            prism({c, ac, bc, d, ad, bd});
+        pieces.clear();
+        element::split_tet(t, points, pieces);
+        // A piece flatter than validate accepts (possible only for a plane just beyond the
+        // snap distance of a node) is dropped.
+        for (const auto& piece : pieces) {
+            const double v6 = orient(m, piece);
+            double longest = 0;
+            for (int i = 0; i < 4; ++i)
+                for (int j = i + 1; j < 4; ++j) {
+                    const auto& p = m.points[static_cast<std::size_t>(piece[static_cast<std::size_t>(i)])];
+                    const auto& q = m.points[static_cast<std::size_t>(piece[static_cast<std::size_t>(j)])];
+                    longest = std::max(longest, std::hypot(p[0] - q[0], p[1] - q[1], p[2] - q[2]));
+                }
+            if (std::abs(v6) > 6e-13 * longest * longest * longest) out.push_back(piece);
         }
     }
     m.tets = std::move(out);

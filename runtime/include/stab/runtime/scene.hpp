@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "stab/core/types.hpp"
+#include "stab/runtime/cut.hpp"
 
 namespace stab::runtime {
 
@@ -91,6 +92,21 @@ struct HealthSettings {
     int check_interval = 1;         ///< steps between energy checks (finiteness is checked every step)
 };
 
+/// A plane cut at a simulated time (docs/cutting.md).
+struct ScheduledCut {
+    double time = 0;  ///< s: made before the first step that starts after time − Δt/2
+    CutPlane plane;   ///< rest coordinates
+};
+
+/// A sample of a cutting blade: the straight blade from `a` to `b` at `time` (rest coordinates).
+/// Between two samples the blade sweeps the quad (a₀, b₀, b₁, a₁), cut as the two triangles
+/// (a₀, b₀, b₁) and (a₀, b₁, a₁) at the later sample's time.
+struct BladeSample {
+    double time = 0;     ///< s, strictly increasing along the blade path
+    Vec3d a{0, 0, 0};    ///< m
+    Vec3d b{0, 0, 0};    ///< m
+};
+
 /// Everything a scene adds to a model. A default Scene steps the free, undamped body with the
 /// model's baked Δt and symplectic Euler.
 struct Scene {
@@ -112,6 +128,9 @@ struct Scene {
     ProjectionSettings projection;        ///< fast projection
     HealthSettings health;                ///< divergence detection
     int threads = 1;                      ///< worker threads for the force loop; 0: all hardware threads (needs STAB_WITH_TBB)
+    std::vector<ScheduledCut> cuts;       ///< plane cuts, in order of time
+    std::vector<BladeSample> blade;       ///< a blade path (at least two samples to cut anything)
+    CutSettings cut;                      ///< snap and filtering of every cut, scheduled or by hand
 };
 
 /// Stability radius c of `integrator` with mass-proportional damping α (1/s) at step Δt (s):

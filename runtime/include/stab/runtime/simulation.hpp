@@ -35,6 +35,7 @@ enum class StepStatus : std::uint8_t {
     projection_failed,         ///< CHOLMOD could not factorise J M⁻¹ Jᵀ (positions left unprojected)
     non_finite,                ///< a position or velocity became NaN or infinite
     energy_blow_up,            ///< kinetic + elastic energy broke the bound of HealthSettings
+    cut_failed,                ///< a scheduled cut could not be made (out of memory, or its projection could not be analysed)
 };
 
 /// Name of a step status ("energy_blow_up").
@@ -159,6 +160,24 @@ public:
         double potential = 0;
     };
     Energy energy() noexcept;
+
+    /// Cut the body along a plane (optionally bounded by a box) or a blade triangle, in rest
+    /// coordinates (docs/cutting.md): the crossed tets are split, the parts separate along the
+    /// cut, and only the new and changed elements are bounded, classified, filtered and
+    /// constrained again, against the same clamp limit: Δt does not change. Scheduled cuts
+    /// (Scene::cuts, Scene::blade) are made by step(). Never throws. Errors: `invalid_scene`
+    /// (a zero normal or a degenerate triangle), `out_of_memory`, `solver` (the rebuilt
+    /// projection could not be analysed; the simulation is then failed with cut_failed).
+    [[nodiscard]] Result<CutReport> cut(const CutPlane& plane) noexcept;
+    [[nodiscard]] Result<CutReport> cut(const CutTriangle& triangle) noexcept;
+
+    /// Reports of the cuts made so far, scheduled and by hand, in order.
+    std::span<const CutReport> cut_reports() const noexcept;
+
+    /// Change the step (s) for the steps that follow. Checked against the certificate like
+    /// create() (the largest unfiltered element bound and the clamp limit), unless the scene
+    /// forces Δt. For references that lower Δt after a cut; the paper's method never needs it.
+    [[nodiscard]] Result<double> set_dt(double dt) noexcept;
 
     double dt() const noexcept;                 ///< s
     double time() const noexcept;               ///< s simulated since creation

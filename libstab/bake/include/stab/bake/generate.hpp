@@ -25,11 +25,11 @@ inline constexpr std::array<double, 4> default_cut_plane{0.061, 0.037, 1.0, 0.56
 /// cube_mesh(n, size) carrying the elements a cut produces, without separating anything:
 /// every tet that the plane n·x = d (plane = {nx, ny, nz, d}, n need not be unit) crosses is
 /// split along it. The plane's intersections with the crossed edges become new nodes, one per
-/// edge (shared by every tet around the edge, so the mesh stays conforming); a tet with one
-/// vertex on one side becomes a tet and a prism of 3 tets, one with two on each side two prisms
-/// of 3 tets each, and one with vertices on the plane the corresponding smaller split. Prisms
-/// and pyramids are split with the smallest-global-index rule (each quad's diagonal through its
-/// smallest node index), so neighbouring faces match. Snap: a node within 1e-9·size of the
+/// edge (shared by every tet around the edge, so the mesh stays conforming); each crossed tet
+/// is split by successive bisection at its edges' points (stab/element/split.hpp, the scheme
+/// of the runtime's cut): a tet with one vertex on one side becomes 4 tets, one with two on
+/// each side 6, one with vertices on the plane 3 or 2; neighbouring faces match. Sides come
+/// from the exact predicate element::plane_side. Snap: a node within 1e-9·size of the
 /// plane is taken to lie on it (its edges are not cut), so no new node comes within 1e-9·size
 /// of an existing one. Pieces flatter than validate accepts (|V| ≤ 1e-13 · longest edge³,
 /// possible only for a plane that passes just beyond the snap distance of a node) are dropped.

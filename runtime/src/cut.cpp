@@ -1,0 +1,722 @@
+#include "cut.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <unordered_map>
+#include <unordered_set>
+
+#include "stab/element/predicates.hpp"
+#include "stab/element/split.hpp"
+
+#include "element_store.hpp"
+
+namespace stab::runtime::detail {
+namespace {
+
+using P3 = std::array<double, 3>;
+
+P3 rest_point(const cache::Model& m, std::int32_t i) {
+    const auto k = 3 * static_cast<std::size_t>(i);
+    return {m.rest_positions[k], m.rest_positions[k + 1], m.rest_positions[k + 2]};
+}
+
+double dot(const P3& a, const P3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+P3 sub(const P3& a, const P3& b) { return {a[0] - b[0], a[1] - b[1], a[2] - b[2]}; }
+P3 cross(const P3& a, const P3& b) { return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]}; }
+
+std::uint64_t edge_key(std::int32_t a, std::int32_t b) {
+    if (a > b) std::swap(a, b);
+    return (static_cast<std::uint64_t>(static_cast<std::uint32_t>(a)) << 32) | static_cast<std::uint32_t>(b);
+}
+
+using FaceKey = std::array<std::int32_t, 3>;
+struct FaceHash {
+    std::size_t operator()(const FaceKey& f) const noexcept {
+        std::uint64_t h = 1469598103934665603ull;
+        for (auto v : f) h = (h ^ static_cast<std::uint32_t>(v)) * 1099511628211ull;
+        return static_cast<std::size_t>(h);
+    }
+};
+FaceKey face_key(std::int32_t a, std::int32_t b, std::int32_t c) {
+    FaceKey f{a, b, c};
+    std::sort(f.begin(), f.end());
+    return f;
+}
+
+const std::int32_t* tet_of(const cache::Model& m, std::int32_t t) { return &m.tets[4 * static_cast<std::size_t>(t)]; }
+bool has_node(const cache::Model& m, std::int32_t t, std::int32_t v) {
+    const auto* c = tet_of(m, t);
+    return c[0] == v || c[1] == v || c[2] == v || c[3] == v;
+}
+
+// Signed distance (m) of a rest point to the surface's plane, and the exact side.
+double plane_distance(const CutSurface& s, const P3& x) {
+    const double len = std::sqrt(dot(s.normal, s.normal));
+    if (s.kind == CutSurface::Kind::triangle) return dot(sub(x, s.triangle[0]), s.normal) / len;
+    return (dot(s.normal, x) - s.offset) / len;
+}
+int exact_side(const CutSurface& s, const P3& x) {
+    if (s.kind == CutSurface::Kind::triangle) return element::orient3d(s.triangle[0], s.triangle[1], s.triangle[2], x);
+    return element::plane_side(s.normal, s.offset, x);
+}
+
+// Does the convex hull of `pts` (points on the surface's plane, rest coordinates) meet the
+// surface's patch? Unbounded plane: always; bounded: the points' box meets the box (with the
+// snap as slack); triangle: a 2-D separating-axis test in the plane (the axes of all point
+// pairs contain the hull's edges).
+bool meets_patch(const CutSurface& s, const std::vector<P3>& pts, double slack) {
+    if (pts.empty()) return false;
+    if (s.kind == CutSurface::Kind::plane) return true;
+    if (s.kind == CutSurface::Kind::bounded_plane) {
+        for (int a = 0; a < 3; ++a) {
+            double lo = pts[0][static_cast<std::size_t>(a)], hi = lo;
+            for (const auto& p : pts) {
+                lo = std::min(lo, p[static_cast<std::size_t>(a)]);
+                hi = std::max(hi, p[static_cast<std::size_t>(a)]);
+            }
+            if (hi < s.box_min[static_cast<std::size_t>(a)] - slack || lo > s.box_max[static_cast<std::size_t>(a)] + slack) return false;
+        }
+        return true;
+    }
+    const P3& o = s.triangle[0];
+    const P3 u = sub(s.triangle[1], o);
+    const P3 w = cross(s.normal, u);
+    const double lu = std::sqrt(dot(u, u)), lw = std::sqrt(dot(w, w));
+    auto to2 = [&](const P3& p) {
+        const P3 d = sub(p, o);
+        return std::array<double, 2>{dot(d, u) / lu, dot(d, w) / lw};
+    };
+    std::vector<std::array<double, 2>> a, b;
+    for (const auto& p : pts) a.push_back(to2(p));
+    for (const auto& p : s.triangle) b.push_back(to2(p));
+    auto separated_along = [&](const std::array<double, 2>& p, const std::array<double, 2>& q) {
+        const double nx = -(q[1] - p[1]), ny = q[0] - p[0];
+        const double len = std::hypot(nx, ny);
+        if (!(len > 0)) return false;
+        double alo = 1e300, ahi = -1e300, blo = 1e300, bhi = -1e300;
+        for (const auto& r : a) {
+            const double t = (r[0] * nx + r[1] * ny) / len;
+            alo = std::min(alo, t);
+            ahi = std::max(ahi, t);
+        }
+        for (const auto& r : b) {
+            const double t = (r[0] * nx + r[1] * ny) / len;
+            blo = std::min(blo, t);
+            bhi = std::max(bhi, t);
+        }
+        return ahi < blo - slack || bhi < alo - slack;
+    };
+    for (std::size_t i = 0; i < a.size(); ++i)
+        for (std::size_t j = i + 1; j < a.size(); ++j)
+            if (separated_along(a[i], a[j])) return false;
+    for (std::size_t i = 0; i < 3; ++i)
+        if (separated_along(b[i], b[(i + 1) % 3])) return false;
+    return true;
+}
+
+}  // namespace
+
+Cutter::Cutter(const cache::Model& model) {
+    const std::size_t n = model.node_count(), nt = model.tet_count();
+    m_star.resize(n);
+    for (std::size_t t = 0; t < nt; ++t)
+        for (std::size_t k = 0; k < 4; ++k) m_star[static_cast<std::size_t>(model.tets[4 * t + k])].push_back(static_cast<std::int32_t>(t));
+    P3 lo{1e300, 1e300, 1e300}, hi{-1e300, -1e300, -1e300};
+    for (std::size_t i = 0; i < n; ++i)
+        for (std::size_t a = 0; a < 3; ++a) {
+            lo[a] = std::min(lo[a], model.rest_positions[3 * i + a]);
+            hi[a] = std::max(hi[a], model.rest_positions[3 * i + a]);
+        }
+    // About eight tets per cell, at most 256 cells per axis.
+    const P3 span{hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]};
+    const double volume = std::max(span[0], 1e-300) * std::max(span[1], 1e-300) * std::max(span[2], 1e-300);
+    m_cell = std::cbrt(volume / std::max<double>(1.0, static_cast<double>(nt) / 8.0));
+    for (std::size_t a = 0; a < 3; ++a) m_cell = std::max(m_cell, span[a] / 256.0);
+    if (!(m_cell > 0)) m_cell = 1;
+    for (std::size_t a = 0; a < 3; ++a) m_dims[a] = std::max(1, static_cast<int>(std::ceil(span[a] / m_cell)));
+    m_origin = lo;
+    m_cells.resize(static_cast<std::size_t>(m_dims[0]) * static_cast<std::size_t>(m_dims[1]) * static_cast<std::size_t>(m_dims[2]));
+    for (std::size_t t = 0; t < nt; ++t) add_to_grid(model, static_cast<std::int32_t>(t));
+}
+
+void Cutter::add_to_grid(const cache::Model& model, std::int32_t t) {
+    std::array<int, 3> c0{}, c1{};
+    for (std::size_t a = 0; a < 3; ++a) {
+        double lo = 1e300, hi = -1e300;
+        for (std::size_t k = 0; k < 4; ++k) {
+            const double x = model.rest_positions[3 * static_cast<std::size_t>(tet_of(model, t)[k]) + a];
+            lo = std::min(lo, x);
+            hi = std::max(hi, x);
+        }
+        c0[a] = std::clamp(static_cast<int>(std::floor((lo - m_origin[a]) / m_cell)), 0, m_dims[a] - 1);
+        c1[a] = std::clamp(static_cast<int>(std::floor((hi - m_origin[a]) / m_cell)), 0, m_dims[a] - 1);
+    }
+    for (int k = c0[2]; k <= c1[2]; ++k)
+        for (int j = c0[1]; j <= c1[1]; ++j)
+            for (int i = c0[0]; i <= c1[0]; ++i)
+                m_cells[(static_cast<std::size_t>(k) * static_cast<std::size_t>(m_dims[1]) + static_cast<std::size_t>(j)) * static_cast<std::size_t>(m_dims[0]) + static_cast<std::size_t>(i)].push_back(t);
+}
+
+TopologyChange Cutter::cut(cache::Model& m, const CutSurface& s, double snap) {
+    TopologyChange ch;
+    ch.old_nodes = m.node_count();
+    ch.old_tets = m.tet_count();
+    if (++m_stamp == 0) {  // wrapped: restart the stamps
+        std::fill(m_tet_stamp.begin(), m_tet_stamp.end(), 0u);
+        std::fill(m_node_stamp.begin(), m_node_stamp.end(), 0u);
+        m_stamp = 1;
+    }
+    m_tet_stamp.resize(m.tet_count(), 0u);
+    m_node_stamp.resize(m.node_count(), 0u);
+    m_side.resize(m.node_count(), 0);
+    m_distance.resize(m.node_count(), 0.0);
+
+    // 1. Candidate tets: those listed in the grid cells that the plane passes through (within
+    // the patch's box).
+    std::array<int, 3> c0{0, 0, 0}, c1{m_dims[0] - 1, m_dims[1] - 1, m_dims[2] - 1};
+    auto clamp_range = [&](const P3& lo, const P3& hi) {
+        for (std::size_t a = 0; a < 3; ++a) {
+            c0[a] = std::max(c0[a], static_cast<int>(std::floor((lo[a] - snap - m_origin[a]) / m_cell)));
+            c1[a] = std::min(c1[a], static_cast<int>(std::floor((hi[a] + snap - m_origin[a]) / m_cell)));
+        }
+    };
+    if (s.kind == CutSurface::Kind::bounded_plane) clamp_range(s.box_min, s.box_max);
+    if (s.kind == CutSurface::Kind::triangle) {
+        P3 lo = s.triangle[0], hi = s.triangle[0];
+        for (const auto& p : s.triangle)
+            for (std::size_t a = 0; a < 3; ++a) {
+                lo[a] = std::min(lo[a], p[a]);
+                hi[a] = std::max(hi[a], p[a]);
+            }
+        clamp_range(lo, hi);
+    }
+    std::vector<std::int32_t> candidates;
+    for (int k = std::max(0, c0[2]); k <= c1[2]; ++k)
+        for (int j = std::max(0, c0[1]); j <= c1[1]; ++j)
+            for (int i = std::max(0, c0[0]); i <= c1[0]; ++i) {
+                double dlo = 1e300, dhi = -1e300;
+                for (int corner = 0; corner < 8; ++corner) {
+                    const P3 p{m_origin[0] + (i + (corner & 1)) * m_cell, m_origin[1] + (j + ((corner >> 1) & 1)) * m_cell,
+                               m_origin[2] + (k + ((corner >> 2) & 1)) * m_cell};
+                    const double d = plane_distance(s, p);
+                    dlo = std::min(dlo, d);
+                    dhi = std::max(dhi, d);
+                }
+                // Tets may stick out of their cells by up to a cell: widen by one cell.
+                if (dlo > snap + m_cell * 1.75 || dhi < -snap - m_cell * 1.75) continue;
+                for (std::int32_t t : m_cells[(static_cast<std::size_t>(k) * static_cast<std::size_t>(m_dims[1]) + static_cast<std::size_t>(j)) * static_cast<std::size_t>(m_dims[0]) + static_cast<std::size_t>(i)]) {
+                    if (m_tet_stamp[static_cast<std::size_t>(t)] == m_stamp) continue;
+                    m_tet_stamp[static_cast<std::size_t>(t)] = m_stamp;
+                    candidates.push_back(t);
+                }
+            }
+    std::sort(candidates.begin(), candidates.end());
+
+    // 2. Sides of their nodes: exact predicate, snapped within `snap`.
+    auto side = [&](std::int32_t v) -> int {
+        const auto i = static_cast<std::size_t>(v);
+        if (m_node_stamp[i] != m_stamp) {
+            m_node_stamp[i] = m_stamp;
+            const P3 x = rest_point(m, v);
+            m_distance[i] = plane_distance(s, x);
+            m_side[i] = static_cast<signed char>(std::abs(m_distance[i]) <= snap ? 0 : exact_side(s, x));
+        }
+        return m_side[i];
+    };
+
+    // 3. Selected tets: crossed (corners strictly on both sides) or with a face on the plane,
+    // and their section meets the patch. Their crossed edges get a new node each.
+    std::unordered_map<std::uint64_t, std::int32_t> edge_point;
+    std::vector<std::int32_t> selected;
+    std::vector<P3> section;
+    for (std::int32_t t : candidates) {
+        const auto* c = tet_of(m, t);
+        int pos = 0, neg = 0, zero = 0;
+        for (int k = 0; k < 4; ++k) {
+            const int sd = side(c[k]);
+            (sd > 0 ? pos : sd < 0 ? neg : zero)++;
+        }
+        if (!((pos > 0 && neg > 0) || zero >= 3)) continue;
+        section.clear();
+        for (int k = 0; k < 4; ++k)
+            if (side(c[k]) == 0) section.push_back(rest_point(m, c[k]));
+        for (const auto& e : element::edge_nodes) {
+            const auto a = c[e[0]], b = c[e[1]];
+            if (side(a) * side(b) < 0) {
+                const double da = m_distance[static_cast<std::size_t>(a)], db = m_distance[static_cast<std::size_t>(b)];
+                const double w = da / (da - db);
+                const P3 pa = rest_point(m, a), pb = rest_point(m, b);
+                section.push_back({pa[0] + w * (pb[0] - pa[0]), pa[1] + w * (pb[1] - pa[1]), pa[2] + w * (pb[2] - pa[2])});
+            }
+        }
+        if (!meets_patch(s, section, snap)) continue;
+        selected.push_back(t);
+        for (const auto& e : element::edge_nodes) {
+            const auto a = c[e[0]], b = c[e[1]];
+            if (side(a) * side(b) >= 0) continue;
+            const auto [it, added] = edge_point.try_emplace(edge_key(a, b), static_cast<std::int32_t>(m.node_count()));
+            if (!added) continue;
+            const auto lo = std::min(a, b), hi = std::max(a, b);
+            const double dl = m_distance[static_cast<std::size_t>(lo)], dh = m_distance[static_cast<std::size_t>(hi)];
+            const double w = dl / (dl - dh);  // in [snap/|edge|, 1 − snap/|edge|]
+            const P3 pl = rest_point(m, lo), ph = rest_point(m, hi);
+            for (std::size_t q = 0; q < 3; ++q) m.rest_positions.push_back(pl[q] + w * (ph[q] - pl[q]));
+            m.node_mass.push_back(0.0);
+            if (!m.fixed.empty()) m.fixed.push_back(m.fixed[static_cast<std::size_t>(lo)] && m.fixed[static_cast<std::size_t>(hi)] ? 1 : 0);
+            m_star.emplace_back();
+            ch.new_nodes.push_back({lo, hi, w});
+        }
+    }
+    ch.edge_nodes = ch.new_nodes.size();
+    m_node_stamp.resize(m.node_count(), m_stamp);  // new nodes lie on the plane
+    m_side.resize(m.node_count(), 0);
+    m_distance.resize(m.node_count(), 0.0);
+
+    // 4. Split every tet that has a crossed edge with a new node: the selected ones and, at the
+    // front of a partial cut, their neighbours around those edges (bisected at those points
+    // only, so the mesh stays conforming).
+    std::vector<std::int32_t> to_split;
+    for (const auto& [key, point] : edge_point) {
+        const auto a = static_cast<std::int32_t>(key >> 32), b = static_cast<std::int32_t>(key & 0xffffffffu);
+        for (std::int32_t t : m_star[static_cast<std::size_t>(a)])
+            if (has_node(m, t, b)) to_split.push_back(t);
+    }
+    std::sort(to_split.begin(), to_split.end());
+    to_split.erase(std::unique(to_split.begin(), to_split.end()), to_split.end());
+    ch.crossed = to_split.size();
+    std::vector<std::int32_t> split_pieces;  // every piece of the split tets
+    std::vector<element::EdgePoint> points;
+    std::vector<element::TetNodes> pieces;
+    auto star_remove = [&](std::int32_t v, std::int32_t t) {
+        auto& st = m_star[static_cast<std::size_t>(v)];
+        st.erase(std::find(st.begin(), st.end(), t));
+    };
+    for (std::int32_t t : to_split) {
+        const element::TetNodes tet{tet_of(m, t)[0], tet_of(m, t)[1], tet_of(m, t)[2], tet_of(m, t)[3]};
+        points.clear();
+        for (const auto& e : element::edge_nodes) {
+            const auto a = tet[static_cast<std::size_t>(e[0])], b = tet[static_cast<std::size_t>(e[1])];
+            if (auto it = edge_point.find(edge_key(a, b)); it != edge_point.end()) points.push_back({a, b, it->second});
+        }
+        pieces.clear();
+        element::split_tet(tet, points, pieces);
+        for (auto v : tet) star_remove(v, t);
+        for (std::size_t p = 0; p < pieces.size(); ++p) {
+            std::int32_t id = t;
+            if (p > 0) {
+                id = static_cast<std::int32_t>(m.tet_count());
+                m.tets.insert(m.tets.end(), pieces[p].begin(), pieces[p].end());
+                ch.parent.push_back(t);
+            } else {
+                std::copy(pieces[p].begin(), pieces[p].end(), m.tets.begin() + 4 * static_cast<std::ptrdiff_t>(t));
+            }
+            for (auto v : pieces[p]) m_star[static_cast<std::size_t>(v)].push_back(id);
+            if (p > 0) add_to_grid(m, id);
+            split_pieces.push_back(id);
+        }
+        ch.changed.push_back(t);
+    }
+
+    // 5. Faces to separate: faces with all corners on the plane between two tets whose other
+    // corners lie strictly on opposite sides, where the face meets the patch.
+    std::vector<std::int32_t> face_tets = split_pieces;
+    for (std::int32_t t : selected)
+        if (!std::binary_search(to_split.begin(), to_split.end(), t)) face_tets.push_back(t);
+    auto tet_side = [&](std::int32_t t) {
+        int pos = 0, neg = 0;
+        double sum = 0;
+        for (int k = 0; k < 4; ++k) {
+            const auto v = tet_of(m, t)[k];
+            const int sd = side(v);
+            pos += sd > 0;
+            neg += sd < 0;
+            sum += m_distance[static_cast<std::size_t>(v)];
+        }
+        if (pos > 0 && neg > 0) return 0;   // spans the plane (front of a partial cut): never separated
+        if (pos > 0) return 1;
+        if (neg > 0) return -1;
+        return sum < 0 ? -1 : 1;            // a sliver lying in the plane goes with its thicker side
+    };
+    std::unordered_set<FaceKey, FaceHash> cut_faces;
+    std::vector<std::int32_t> cut_nodes;
+    for (std::int32_t t : face_tets) {
+        const auto* c = tet_of(m, t);
+        for (const auto& f : element::face_corners) {
+            const auto a = c[f[0]], b = c[f[1]], d = c[f[2]];
+            if (side(a) != 0 || side(b) != 0 || side(d) != 0) continue;
+            const FaceKey key = face_key(a, b, d);
+            if (cut_faces.count(key)) continue;
+            std::int32_t other = -1;
+            for (std::int32_t u : m_star[static_cast<std::size_t>(a)])
+                if (u != t && has_node(m, u, b) && has_node(m, u, d)) other = u;
+            if (other < 0) continue;
+            const int st = tet_side(t), so = tet_side(other);
+            if (st == 0 || so == 0 || st == so) continue;
+            if (!meets_patch(s, {rest_point(m, a), rest_point(m, b), rest_point(m, d)}, 0.0)) continue;
+            cut_faces.insert(key);
+            cut_nodes.insert(cut_nodes.end(), {a, b, d});
+        }
+    }
+    ch.separated_faces = cut_faces.size();
+    std::sort(cut_nodes.begin(), cut_nodes.end());
+    cut_nodes.erase(std::unique(cut_nodes.begin(), cut_nodes.end()), cut_nodes.end());
+
+    // 6. Separate: around each node on a cut face, the tets connected through faces that are
+    // not cut keep one copy of the node each (the component with the smallest tet the original).
+    struct Copy {
+        std::int32_t node;
+        std::vector<std::int32_t> tets;
+    };
+    std::vector<Copy> copies;
+    for (std::int32_t v : cut_nodes) {
+        const auto& st = m_star[static_cast<std::size_t>(v)];
+        std::vector<std::int32_t> root(st.size());
+        std::iota(root.begin(), root.end(), 0);
+        auto find = [&](std::int32_t i) {
+            while (root[static_cast<std::size_t>(i)] != i) i = root[static_cast<std::size_t>(i)] = root[static_cast<std::size_t>(root[static_cast<std::size_t>(i)])];
+            return i;
+        };
+        std::vector<std::pair<FaceKey, std::int32_t>> faces;
+        for (std::size_t i = 0; i < st.size(); ++i) {
+            const auto* c = tet_of(m, st[i]);
+            for (const auto& f : element::face_corners) {
+                const auto a = c[f[0]], b = c[f[1]], d = c[f[2]];
+                if (a != v && b != v && d != v) continue;
+                faces.emplace_back(face_key(a, b, d), static_cast<std::int32_t>(i));
+            }
+        }
+        std::sort(faces.begin(), faces.end());
+        for (std::size_t i = 1; i < faces.size(); ++i)
+            if (faces[i].first == faces[i - 1].first && !cut_faces.count(faces[i].first)) {
+                const auto ra = find(faces[i].second), rb = find(faces[i - 1].second);
+                if (ra != rb) root[static_cast<std::size_t>(std::max(ra, rb))] = std::min(ra, rb);
+            }
+        std::unordered_map<std::int32_t, std::vector<std::int32_t>> groups;
+        for (std::size_t i = 0; i < st.size(); ++i) groups[find(static_cast<std::int32_t>(i))].push_back(st[i]);
+        if (groups.size() < 2) continue;
+        std::vector<std::vector<std::int32_t>> comps;
+        for (auto& [r, g] : groups) {
+            std::sort(g.begin(), g.end());
+            comps.push_back(std::move(g));
+        }
+        std::sort(comps.begin(), comps.end());  // by smallest tet: the first keeps the node
+        for (std::size_t k = 1; k < comps.size(); ++k) copies.push_back({v, std::move(comps[k])});
+    }
+    std::vector<std::int32_t> renamed;
+    for (auto& cp : copies) {
+        const auto id = static_cast<std::int32_t>(m.node_count());
+        const P3 x = rest_point(m, cp.node);
+        m.rest_positions.insert(m.rest_positions.end(), x.begin(), x.end());
+        m.node_mass.push_back(0.0);
+        if (!m.fixed.empty()) m.fixed.push_back(m.fixed[static_cast<std::size_t>(cp.node)]);
+        m_star.emplace_back();
+        ch.new_nodes.push_back({cp.node, cp.node, 0.0});
+        for (std::int32_t t : cp.tets) {
+            auto* c = &m.tets[4 * static_cast<std::size_t>(t)];
+            for (int k = 0; k < 4; ++k)
+                if (c[k] == cp.node) c[k] = id;
+            star_remove(cp.node, t);
+            m_star[static_cast<std::size_t>(id)].push_back(t);
+            renamed.push_back(t);
+        }
+        ch.reweighed.push_back(cp.node);
+    }
+    std::sort(renamed.begin(), renamed.end());
+    renamed.erase(std::unique(renamed.begin(), renamed.end()), renamed.end());
+    for (std::int32_t t : renamed)
+        if (static_cast<std::size_t>(t) < ch.old_tets && !std::binary_search(ch.changed.begin(), ch.changed.end(), t))
+            ch.renumbered.push_back(t);
+
+    // 7. Lumped masses ρV/4 of every node whose star changed, summed afresh over its star.
+    std::vector<std::int32_t> touched;
+    auto touch_tet = [&](std::int32_t t) {
+        for (int k = 0; k < 4; ++k) touched.push_back(tet_of(m, t)[k]);
+    };
+    for (std::int32_t t : split_pieces) touch_tet(t);
+    for (std::int32_t t : renamed) touch_tet(t);
+    for (const auto& cp : copies) touched.push_back(cp.node);
+    std::sort(touched.begin(), touched.end());
+    touched.erase(std::unique(touched.begin(), touched.end()), touched.end());
+    const double rho = m.info.material.density;
+    for (std::int32_t v : touched) {
+        double mass = 0;
+        for (std::int32_t t : m_star[static_cast<std::size_t>(v)]) mass += element::corner_mass(element::signed_volume(rest_corners(m, static_cast<std::size_t>(t))), rho);
+        m.node_mass[static_cast<std::size_t>(v)] = mass;
+        if (static_cast<std::size_t>(v) < ch.old_nodes) ch.reweighed.push_back(v);
+    }
+    std::sort(ch.reweighed.begin(), ch.reweighed.end());
+    ch.reweighed.erase(std::unique(ch.reweighed.begin(), ch.reweighed.end()), ch.reweighed.end());
+
+    const std::size_t nt = m.tet_count();
+    m.omega2.resize(nt, 0.0);
+    m.shape_class.resize(nt, 0);
+    m.filtered_modes.resize(nt, 0);
+    m.constraint_kind.resize(nt, 0);
+    return ch;
+}
+
+// ---------------------------------------------------------------------------------------------
+
+FilteredConstraints baked_constraints(const cache::Model& model) {
+    FilteredConstraints c;
+    c.of_filtered.reserve(model.filtered.size());
+    for (std::int32_t e : model.filtered)
+        c.of_filtered.push_back(element::element_constraints(rest_corners(model, static_cast<std::size_t>(e)),
+                                                             static_cast<ConstraintKind>(model.constraint_kind[static_cast<std::size_t>(e)])));
+    return c;
+}
+
+
+bool rebake(cache::Model& model, const TopologyChange& change, double omega2_limit, bool filter,
+            ElementBlocks& blocks, FilteredElements& filtered, FilteredConstraints& constraints,
+            std::vector<std::int32_t>& lane_of, std::vector<std::int32_t>& free_lanes, CutReport& report) {
+    const std::size_t nt = model.tet_count();
+    lane_of.resize(nt, -1);
+    auto filtered_position = [&](std::int32_t e) -> std::ptrdiff_t {
+        const auto it = std::lower_bound(model.filtered.begin(), model.filtered.end(), e);
+        return it != model.filtered.end() && *it == e ? it - model.filtered.begin() : -1;
+    };
+    // The elements to re-bake, each with its parent's rotation as warm start (a piece has its
+    // parent's deformation gradient: new nodes were interpolated linearly along the edges).
+    std::vector<std::int32_t> rebaked = change.changed, parents = change.changed;
+    for (std::size_t k = 0; k < change.parent.size(); ++k) {
+        rebaked.push_back(static_cast<std::int32_t>(change.old_tets + k));
+        parents.push_back(change.parent[k]);
+    }
+    std::vector<std::array<double, 4>> quat(rebaked.size());
+    for (std::size_t k = 0; k < rebaked.size(); ++k) {
+        const auto p = parents[k];
+        if (const auto lane = lane_of[static_cast<std::size_t>(p)]; lane >= 0) {
+            const std::size_t b = static_cast<std::size_t>(lane) / lanes, l = static_cast<std::size_t>(lane) % lanes;
+            for (std::size_t i = 0; i < 4; ++i) quat[k][i] = blocks.quat[(b * 4 + i) * lanes + l];
+        } else if (const auto f = filtered_position(p); f >= 0) {
+            for (std::size_t i = 0; i < 4; ++i) quat[k][i] = filtered.quat[4 * static_cast<std::size_t>(f) + i];
+        } else {
+            quat[k] = {1, 0, 0, 0};
+        }
+    }
+
+    // Kernels of the re-baked elements: the bake's own per-element calls.
+    const Material& mat = model.info.material;
+    const bool with_constraints = model.filtered.empty() || !model.edge_rest.empty() || !model.height_rest.empty() || !model.volume_rest.empty();
+    struct NewFiltered {
+        std::int32_t e;
+        std::size_t k;  // index into rebaked
+        element::ElementFilter f;
+    };
+    std::vector<NewFiltered> now_filtered;
+    std::vector<std::uint8_t> was_filtered(rebaked.size(), 0);
+    for (std::size_t k = 0; k < rebaked.size(); ++k) {
+        const auto e = static_cast<std::size_t>(rebaked[k]);
+        was_filtered[k] = e < change.old_tets && filtered_position(rebaked[k]) >= 0;
+        const element::Corners x = rest_corners(model, e);
+        const element::ElementBound b = element::bound_element(x, mat, model.info.typical_edge, {});
+        model.omega2[e] = b.omega2;
+        model.shape_class[e] = static_cast<std::uint8_t>(b.shape_class);
+        model.filtered_modes[e] = 0;
+        model.constraint_kind[e] = static_cast<std::uint8_t>(ConstraintKind::none);
+        if (filter && b.omega2 > omega2_limit) {
+            NewFiltered nf{rebaked[k], k, element::filter_element(x, b, mat, omega2_limit, with_constraints)};
+            model.filtered_modes[e] = static_cast<std::uint8_t>(std::min(nf.f.clamped_modes, 255));
+            model.constraint_kind[e] = static_cast<std::uint8_t>(nf.f.constraints.local.kind);
+            now_filtered.push_back(std::move(nf));
+        }
+    }
+    report.rebaked_elements = rebaked.size();
+    report.newly_filtered = now_filtered.size();
+
+    // The filtered list: the old entries that were not re-baked, merged with the new ones
+    // (ascending). Renamed corners are refreshed from the model's tets.
+    bool renumbered_filtered = false;
+    for (std::int32_t e : change.renumbered) renumbered_filtered = renumbered_filtered || filtered_position(e) >= 0;
+    const bool any_was_filtered = std::any_of(was_filtered.begin(), was_filtered.end(), [](std::uint8_t w) { return w != 0; });
+    const bool list_changed = !now_filtered.empty() || any_was_filtered;
+    if (list_changed || renumbered_filtered) {
+        std::vector<std::int32_t> removed;
+        for (std::size_t k = 0; k < rebaked.size(); ++k)
+            if (was_filtered[k]) removed.push_back(rebaked[k]);
+        std::sort(removed.begin(), removed.end());
+        std::sort(now_filtered.begin(), now_filtered.end(), [](const NewFiltered& a, const NewFiltered& b) { return a.e < b.e; });
+        const std::size_t count = model.filtered.size() - removed.size() + now_filtered.size();
+        std::vector<std::int32_t> list;
+        std::vector<double> stiffness;
+        FilteredElements fe;
+        FilteredConstraints fc;
+        list.reserve(count);
+        stiffness.reserve(144 * count);
+        fe.count = count;
+        fe.nodes.reserve(4 * count);
+        fe.grad.reserve(9 * count);
+        fe.rest.reserve(12 * count);
+        fe.quat.reserve(4 * count);
+        fe.rotation.reserve(9 * count);
+        fc.of_filtered.reserve(count);
+        std::size_t i = 0, j = 0;
+        while (i < model.filtered.size() || j < now_filtered.size()) {
+            const bool take_old = j == now_filtered.size() || (i < model.filtered.size() && model.filtered[i] < now_filtered[j].e);
+            if (take_old) {
+                const std::int32_t e = model.filtered[i];
+                if (!std::binary_search(removed.begin(), removed.end(), e)) {
+                    list.push_back(e);
+                    stiffness.insert(stiffness.end(), model.filtered_stiffness.begin() + 144 * static_cast<std::ptrdiff_t>(i),
+                                     model.filtered_stiffness.begin() + 144 * static_cast<std::ptrdiff_t>(i + 1));
+                    for (std::size_t q = 0; q < 4; ++q) fe.nodes.push_back(model.tets[4 * static_cast<std::size_t>(e) + q]);
+                    fe.grad.insert(fe.grad.end(), filtered.grad.begin() + 9 * static_cast<std::ptrdiff_t>(i), filtered.grad.begin() + 9 * static_cast<std::ptrdiff_t>(i + 1));
+                    fe.rest.insert(fe.rest.end(), filtered.rest.begin() + 12 * static_cast<std::ptrdiff_t>(i), filtered.rest.begin() + 12 * static_cast<std::ptrdiff_t>(i + 1));
+                    fe.quat.insert(fe.quat.end(), filtered.quat.begin() + 4 * static_cast<std::ptrdiff_t>(i), filtered.quat.begin() + 4 * static_cast<std::ptrdiff_t>(i + 1));
+                    fe.rotation.insert(fe.rotation.end(), filtered.rotation.begin() + 9 * static_cast<std::ptrdiff_t>(i), filtered.rotation.begin() + 9 * static_cast<std::ptrdiff_t>(i + 1));
+                    fc.of_filtered.push_back(constraints.of_filtered[i]);
+                }
+                ++i;
+            } else {
+                const NewFiltered& nf = now_filtered[j++];
+                const std::size_t at = list.size();
+                list.push_back(nf.e);
+                for (int r = 0; r < 12; ++r)
+                    for (int c = 0; c < 12; ++c) stiffness.push_back(nf.f.stiffness(r, c));
+                fe.nodes.resize(4 * (at + 1));
+                fe.grad.resize(9 * (at + 1));
+                fe.rest.resize(12 * (at + 1));
+                fill_filtered(fe, at, model, static_cast<std::size_t>(nf.e));
+                const auto& q = quat[nf.k];
+                fe.quat.insert(fe.quat.end(), q.begin(), q.end());
+                const Eigen::Matrix3d r = Eigen::Quaterniond(q[0], q[1], q[2], q[3]).normalized().toRotationMatrix();
+                for (int a = 0; a < 3; ++a)
+                    for (int b = 0; b < 3; ++b) fe.rotation.push_back(r(a, b));
+                fc.of_filtered.push_back(nf.f.constraints);
+            }
+        }
+        fe.stiffness = stiffness;
+        model.filtered = std::move(list);
+        model.filtered_stiffness = std::move(stiffness);
+        filtered = std::move(fe);
+        constraints = std::move(fc);
+    }
+    report.filtered_elements = model.filtered.size();
+
+    // Lanes of the unfiltered elements: re-baked ones rewritten (or moved out when filtered),
+    // renumbered ones refreshed, new ones in free lanes or a new block.
+    auto take_lane = [&]() {
+        if (free_lanes.empty()) {
+            const std::size_t b = blocks.block_count++;
+            blocks.nodes.resize(4 * lanes * blocks.block_count, 0);
+            blocks.grad.resize(9 * lanes * blocks.block_count, 0.0);
+            blocks.volume.resize(lanes * blocks.block_count, 0.0);
+            blocks.quat.resize(4 * lanes * blocks.block_count, 0.0);
+            blocks.element.resize(lanes * blocks.block_count, -1);
+            for (std::size_t l = lanes; l-- > 0;) {
+                blocks.quat[b * 4 * lanes + l] = 1.0;
+                free_lanes.push_back(static_cast<std::int32_t>(b * lanes + l));
+            }
+        }
+        const auto lane = free_lanes.back();
+        free_lanes.pop_back();
+        return lane;
+    };
+    std::vector<std::uint8_t> filtered_now(rebaked.size(), 0);
+    for (const auto& nf : now_filtered) filtered_now[nf.k] = 1;
+    for (std::size_t k = 0; k < rebaked.size(); ++k) {
+        const auto e = static_cast<std::size_t>(rebaked[k]);
+        if (filtered_now[k]) {
+            if (lane_of[e] >= 0) {
+                clear_lane(blocks, static_cast<std::size_t>(lane_of[e]));
+                free_lanes.push_back(lane_of[e]);
+                lane_of[e] = -1;
+            }
+            continue;
+        }
+        if (lane_of[e] < 0) lane_of[e] = take_lane();
+        const auto lane = static_cast<std::size_t>(lane_of[e]);
+        fill_lane(blocks, lane, model, e);
+        const std::size_t b = lane / lanes, l = lane % lanes;
+        for (std::size_t i = 0; i < 4; ++i) blocks.quat[(b * 4 + i) * lanes + l] = quat[k][i];
+    }
+    for (std::int32_t e : change.renumbered)
+        if (const auto lane = lane_of[static_cast<std::size_t>(e)]; lane >= 0) fill_lane(blocks, static_cast<std::size_t>(lane), model, static_cast<std::size_t>(e));
+
+    double w2 = 0;
+    for (std::size_t b = 0; b < blocks.block_count * lanes; ++b)
+        if (blocks.element[b] >= 0) w2 = std::max(w2, model.omega2[static_cast<std::size_t>(blocks.element[b])]);
+    report.omega2_max_unfiltered = w2;
+
+    // The constraint set of the filtered elements, built as the bake builds it. The filtered
+    // treatment is rebuilt whenever the filtered elements changed (their K'e, corners or
+    // constraints).
+    if (!(list_changed || renumbered_filtered)) return false;
+    std::vector<std::array<std::int32_t, 4>> tets(model.filtered.size());
+    for (std::size_t f = 0; f < model.filtered.size(); ++f)
+        for (std::size_t q = 0; q < 4; ++q) tets[f][q] = model.tets[4 * static_cast<std::size_t>(model.filtered[f]) + q];
+    element::ConstraintSet cs = element::build_constraint_set(tets, constraints.of_filtered, model.rest_positions);
+    model.edge_nodes = std::move(cs.edge_nodes);
+    model.edge_rest = std::move(cs.edge_rest);
+    model.height_nodes = std::move(cs.height_nodes);
+    model.height_rest = std::move(cs.height_rest);
+    model.volume_nodes = std::move(cs.volume_nodes);
+    model.volume_rest = std::move(cs.volume_rest);
+    return true;
+}
+
+CutState::CutState(const cache::Model& model, const ElementBlocks& blocks)
+    : cutter(model), constraints(baked_constraints(model)), lane_of(model.tet_count(), -1) {
+    for (std::size_t slot = 0; slot < blocks.block_count * lanes; ++slot) {
+        if (blocks.element[slot] >= 0) lane_of[static_cast<std::size_t>(blocks.element[slot])] = static_cast<std::int32_t>(slot);
+        else free_lanes.push_back(static_cast<std::int32_t>(slot));
+    }
+}
+
+bool apply_cut(CutState& cs, SimulationState& s, const CutSurface& surface, const CutSettings& settings, double omega2_limit,
+               CutReport& report) {
+    cache::Model& m = s.model;
+    double typical = m.info.typical_edge;
+    if (!(typical > 0)) {  // no baked typical edge: the edge of a tet of the mean volume
+        double volume = 0;
+        for (std::size_t t = 0; t < m.tet_count(); ++t) volume += std::abs(element::signed_volume(rest_corners(m, t)));
+        typical = std::cbrt(6.0 * std::sqrt(2.0) * volume / static_cast<double>(m.tet_count()));
+    }
+    const TopologyChange ch = cs.cutter.cut(m, surface, settings.snap * typical);
+    const std::size_t n = m.node_count();
+    report.crossed_elements = ch.crossed;
+    report.new_elements = m.tet_count() - ch.old_tets;
+    report.edge_nodes = ch.edge_nodes;
+    report.duplicated_nodes = ch.new_nodes.size() - ch.edge_nodes;
+    report.separated_faces = ch.separated_faces;
+
+    // State of the new nodes: interpolated along their edge (or copied), current frame.
+    s.x.resize(3 * n, 0.0);
+    s.v.resize(3 * n, 0.0);
+    s.f.resize(3 * n, 0.0);
+    s.mass.resize(n, 0.0);
+    s.inv_mass.resize(n, 0.0);
+    s.fixed.resize(n, 0);
+    s.fixed_path_of.resize(n, -1);
+    for (std::size_t k = 0; k < ch.new_nodes.size(); ++k) {
+        const auto& nn = ch.new_nodes[k];
+        const std::size_t i = ch.old_nodes + k, a = static_cast<std::size_t>(nn.a), b = static_cast<std::size_t>(nn.b);
+        for (std::size_t q = 0; q < 3; ++q) {
+            s.x[3 * i + q] = (1 - nn.t) * s.x[3 * a + q] + nn.t * s.x[3 * b + q];
+            s.v[3 * i + q] = (1 - nn.t) * s.v[3 * a + q] + nn.t * s.v[3 * b + q];
+        }
+        s.fixed[i] = s.fixed[a] && s.fixed[b] ? 1 : 0;
+        // A fixed node on a path: the new node keeps its offset from the first end's path.
+        if (s.fixed[i] && s.fixed_path_of[a] >= 0) {
+            const auto j = static_cast<std::size_t>(s.fixed_path_of[a]);
+            s.fixed_path_of[i] = static_cast<std::int32_t>(s.moving_nodes.size());
+            s.moving_nodes.push_back(static_cast<std::int32_t>(i));
+            s.moving_path.push_back(s.moving_path[j]);
+            for (std::size_t q = 0; q < 3; ++q) s.moving_base.push_back(s.moving_base[3 * j + q] + s.x[3 * i + q] - s.x[3 * a + q]);
+            s.moving_target.insert(s.moving_target.end(), 3, 0.0);
+            s.moving_velocity.insert(s.moving_velocity.end(), 3, 0.0);
+        }
+    }
+    auto set_mass = [&](std::size_t i) {
+        s.mass[i] = m.node_mass[i];
+        s.inv_mass[i] = s.fixed[i] ? 0.0 : 1.0 / s.mass[i];
+    };
+    for (std::int32_t i : ch.reweighed) set_mass(static_cast<std::size_t>(i));
+    for (std::size_t i = ch.old_nodes; i < n; ++i) set_mass(i);
+
+    return rebake(m, ch, omega2_limit, settings.filter, s.blocks, s.filtered, cs.constraints, cs.lane_of, cs.free_lanes, report);
+}
+
+}  // namespace stab::runtime::detail

@@ -1,0 +1,27 @@
+#pragma once
+// Writing one element into the force loop's stores (SIMD lanes for unfiltered elements, the
+// scalar list for filtered ones): used at creation and again for the elements a cut changes.
+
+#include <cstddef>
+
+#include "stab/cache/model.hpp"
+#include "stab/element/element.hpp"
+
+#include "forces.hpp"
+
+namespace stab::runtime::detail {
+
+/// Rest corners of element e of the model (3 × 4, m).
+element::Corners rest_corners(const cache::Model& model, std::size_t e);
+
+/// Write element e into lane `slot` (block slot / lanes, lane slot % lanes): corners, ∇N1..3,
+/// volume. The quaternion is left alone. False (nothing written) for a non-positive rest volume.
+bool fill_lane(ElementBlocks& blocks, std::size_t slot, const cache::Model& model, std::size_t e);
+
+/// Make lane `slot` a padding lane (zero volume and gradients, node 0, identity rotation).
+void clear_lane(ElementBlocks& blocks, std::size_t slot);
+
+/// Write element e as filtered element i: corners, ∇N1..3, rest corners (not K'e, not the rotation).
+void fill_filtered(FilteredElements& filtered, std::size_t i, const cache::Model& model, std::size_t e);
+
+}  // namespace stab::runtime::detail
