@@ -31,6 +31,19 @@ runtime::Scene runtime_scene(const Scene& s) {
     }
     if (!s.fixed_nodes.empty()) add({.selection = runtime::Selection::nodes, .nodes = s.fixed_nodes});
     for (const auto& l : s.loads) r.loads.push_back({l.node, l.force});
+    for (const auto& c : s.cuts) {
+        runtime::ScheduledCut sc;
+        sc.time = c.time;
+        sc.plane.normal = {c.plane[0], c.plane[1], c.plane[2]};
+        sc.plane.offset = c.plane[3];
+        sc.plane.bounded = c.bounded;
+        sc.plane.box_min = {c.box[0], c.box[1], c.box[2]};
+        sc.plane.box_max = {c.box[3], c.box[4], c.box[5]};
+        r.cuts.push_back(sc);
+    }
+    for (const auto& b : s.blade)
+        r.blade.push_back({b.time, {b.segment[0], b.segment[1], b.segment[2]}, {b.segment[3], b.segment[4], b.segment[5]}});
+    r.cut.snap = s.cut_snap;
     return r;
 }
 

@@ -53,6 +53,10 @@ const Key keys[] = {
     {"output.dir", "output-dir", "output folder (default: next to the input)"},
     {"output.every", "output-every", "stab-run: a frame every N steps (default: 60 frames per simulated second)"},
     {"run.threads", "threads", "threads (default 0: all)"},
+    {"cut.plane", "cut-plane", "cut along a plane at a time: 't nx ny nz d' (n.X = d, rest coordinates; repeatable)", true},
+    {"cut.plane-box", "cut-plane-box", "cut along a plane inside a box: 't nx ny nz d xmin ymin zmin xmax ymax zmax' (repeatable)", true},
+    {"cut.blade", "cut-blade", "blade sample: 't ax ay az bx by bz', the blade segment at time t (repeatable, times increasing)", true},
+    {"cut.snap", "cut-snap", "snap distance relative to the typical edge, in [0, 0.1] (default 1e-3)"},
     {"bench.sweep", "sweep", "stab-bench: multiples of the element-bound step for the method's sweep (default '1 2 5 10 20')"},
     {"bench.repeats", "repeats", "stab-bench: timed runs per variant, median reported (default 3)"},
     {"bench.samples", "samples", "stab-bench: common sample times over the duration (default 100)"},
@@ -196,9 +200,32 @@ std::optional<Scene> parse_command_line(Tool tool, int argc, const char* const* 
                 values.insert(values.end(), v.begin(), v.end());
             }
             for (const auto& v : values) {
-                const auto a = to_array<4>("scene", name, v);
-                if (a[0] < 0 || a[0] != std::floor(a[0])) bad("scene", name, v, "the node must be a non-negative integer");
-                s.loads.push_back({static_cast<std::int32_t>(a[0]), {a[1], a[2], a[3]}});
+                if (name == "loads.force") {
+                    const auto a = to_array<4>("scene", name, v);
+                    if (a[0] < 0 || a[0] != std::floor(a[0])) bad("scene", name, v, "the node must be a non-negative integer");
+                    s.loads.push_back({static_cast<std::int32_t>(a[0]), {a[1], a[2], a[3]}});
+                } else if (name == "cut.plane" || name == "cut.plane-box") {
+                    PlaneCut c;
+                    if (name == "cut.plane") {
+                        const auto a = to_array<5>("scene", name, v);
+                        c.time = a[0];
+                        c.plane = {a[1], a[2], a[3], a[4]};
+                    } else {
+                        const auto a = to_array<11>("scene", name, v);
+                        c.time = a[0];
+                        c.plane = {a[1], a[2], a[3], a[4]};
+                        c.bounded = true;
+                        c.box = {a[5], a[6], a[7], a[8], a[9], a[10]};
+                        if (!(c.box[0] <= c.box[3] && c.box[1] <= c.box[4] && c.box[2] <= c.box[5])) bad("scene", name, v, "the box's minimum exceeds its maximum");
+                    }
+                    if (c.plane[0] == 0 && c.plane[1] == 0 && c.plane[2] == 0) bad("scene", name, v, "the plane's normal must not be zero");
+                    if (!s.cuts.empty() && c.time < s.cuts.back().time) bad("scene", name, v, "cuts must be given in order of time");
+                    s.cuts.push_back(c);
+                } else {  // cut.blade
+                    const auto a = to_array<7>("scene", name, v);
+                    if (!s.blade.empty() && !(a[0] > s.blade.back().time)) bad("scene", name, v, "blade sample times must increase strictly");
+                    s.blade.push_back({a[0], {a[1], a[2], a[3], a[4], a[5], a[6]}});
+                }
             }
             continue;
         }
@@ -250,6 +277,10 @@ std::optional<Scene> parse_command_line(Tool tool, int argc, const char* const* 
             s.output_dir = (where != "command line" && p.is_relative()) ? base / p : p;
         } else if (name == "output.every") s.output_every = to_int(where, name, v);
         else if (name == "run.threads") s.threads = to_int(where, name, v);
+        else if (name == "cut.snap") {
+            s.cut_snap = to_double(where, name, v);
+            if (!(s.cut_snap >= 0 && s.cut_snap <= 0.1)) bad(where, name, v, "must be in [0, 0.1]");
+        }
         else if (name == "bench.sweep") {
             std::istringstream is(v);
             std::string tok;
@@ -309,6 +340,18 @@ std::string describe(const Scene& s) {
        << "loads.gravity = " << v3(s.gravity) << '\n'
        << "model.corotational = " << (s.corotational ? "true" : "false") << '\n'
        << "run.threads = " << s.threads << '\n';
+    for (const auto& c : s.cuts) {
+        os << (c.bounded ? "cut.plane-box = " : "cut.plane = ") << c.time << ' ' << c.plane[0] << ' ' << c.plane[1] << ' ' << c.plane[2] << ' ' << c.plane[3];
+        if (c.bounded)
+            for (double b : c.box) os << ' ' << b;
+        os << '\n';
+    }
+    for (const auto& b : s.blade) {
+        os << "cut.blade = " << b.time;
+        for (double x : b.segment) os << ' ' << x;
+        os << '\n';
+    }
+    if (!s.cuts.empty() || !s.blade.empty()) os << "cut.snap = " << s.cut_snap << '\n';
     return os.str();
 }
 

@@ -23,6 +23,20 @@ struct NodalLoad {
     std::array<double, 3> force{};  ///< N
 };
 
+/// A plane cut at a time: [cut] plane = t nx ny nz d, or plane-box = t nx ny nz d xmin ymin zmin xmax ymax zmax.
+struct PlaneCut {
+    double time = 0;                  ///< s
+    std::array<double, 4> plane{};    ///< n·X = d, rest coordinates (n not zero)
+    bool bounded = false;             ///< plane-box: only inside `box`
+    std::array<double, 6> box{};      ///< xmin ymin zmin xmax ymax zmax, m
+};
+
+/// A blade sample: [cut] blade = t ax ay az bx by bz (the blade segment a–b at time t).
+struct BladeSample {
+    double time = 0;                  ///< s, strictly increasing
+    std::array<double, 6> segment{};  ///< a then b, m, rest coordinates
+};
+
 /// Everything a scene file can say. Defaults are those documented in docs/scene-files.md.
 struct Scene {
     std::filesystem::path scene_file;               ///< the file read, if any
@@ -50,6 +64,9 @@ struct Scene {
     std::filesystem::path output_dir;               ///< [output] dir; empty: next to the input
     int output_every = 0;                           ///< [output] every: write a frame every N steps (0: 60 frames/s)
     int threads = 0;                                ///< [run] threads; 0: all
+    std::vector<PlaneCut> cuts;                     ///< [cut] plane / plane-box (repeatable), in time order
+    std::vector<BladeSample> blade;                 ///< [cut] blade (repeatable), in time order
+    double cut_snap = 1e-3;                         ///< [cut] snap: relative to the typical edge (docs/cutting.md)
     std::vector<double> bench_sweep;                ///< [bench] sweep: multiples of the element-bound step (stab-bench; empty: 1 2 5 10 20)
     int bench_repeats = 3;                          ///< [bench] repeats: timed runs per variant, median reported (stab-bench)
     int bench_samples = 100;                        ///< [bench] samples: common sample times over the duration (stab-bench)

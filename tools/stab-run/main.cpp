@@ -70,7 +70,14 @@ int run(int argc, char** argv) {
 #if STAB_WITH_VTK
     mesh::PvdSeriesWriter writer(dir, input.stem().string(), sim.model());
     std::vector<double> displacement(3 * sim.node_count()), violation(sim.tet_count());
+    std::size_t cuts_seen = 0;
     auto frame = [&] {
+        if (sim.cut_reports().size() != cuts_seen) {  // a cut changed the mesh: new topology from here on
+            cuts_seen = sim.cut_reports().size();
+            writer.set_mesh(sim.model().tets, sim.node_count());
+            displacement.resize(3 * sim.node_count());
+            violation.resize(sim.tet_count());
+        }
         const auto x = sim.positions();
         const auto& rest = sim.model().rest_positions;
         for (std::size_t i = 0; i < x.size(); ++i) displacement[i] = x[i] - rest[i];
@@ -116,6 +123,9 @@ int run(int argc, char** argv) {
         j["projection_not_converged"] = tot.projection_not_converged;
         j["max_violation"] = tot.max_violation;
         j["status"] = std::string(runtime::step_status_name(status));
+        j["cuts"] = sim.cut_reports().size();
+        j["tets"] = sim.tet_count();
+        j["filtered"] = sim.model().filtered.size();
 #if STAB_WITH_VTK
         j["pvd"] = pvd.string();
 #endif
@@ -129,6 +139,17 @@ int run(int argc, char** argv) {
         std::printf("  projection    %lld iterations, %lld steps at the cap, worst violation %.3g\n",
                     static_cast<long long>(tot.projection_iterations), static_cast<long long>(tot.projection_not_converged),
                     tot.max_violation);
+        if (!sim.cut_reports().empty()) {
+            std::size_t rebaked = 0, filtered_new = 0;
+            double seconds = 0;
+            for (const auto& c : sim.cut_reports()) {
+                rebaked += c.rebaked_elements;
+                filtered_new += c.newly_filtered;
+                seconds += c.seconds_topology + c.seconds_kernels + c.seconds_treatment;
+            }
+            std::printf("  cuts          %zu: %zu elements re-baked, %zu of them filtered, %.3g ms in all; dt unchanged\n",
+                        sim.cut_reports().size(), rebaked, filtered_new, 1e3 * seconds);
+        }
         std::printf("  status        %s\n", std::string(runtime::step_status_name(status)).c_str());
 #if STAB_WITH_VTK
         std::printf("  wrote         %s (%zu frames)\n", pvd.string().c_str(), writer.frame_count());

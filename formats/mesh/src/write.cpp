@@ -314,6 +314,28 @@ PvdSeriesWriter::PvdSeriesWriter(const fs::path& dir, std::string basename,
 PvdSeriesWriter::PvdSeriesWriter(const fs::path& dir, std::string basename, const cache::Model& model)
     : PvdSeriesWriter(dir, std::move(basename), model.tets, model.rest_positions.size() / 3) {}
 
+void PvdSeriesWriter::set_mesh(std::span<const std::int32_t> tets, std::size_t node_count) {
+    Impl& s = *m_impl;
+    const fs::path pvd = pvd_path();
+    if (tets.size() % 4 != 0) fail(pvd, "tets must be #tets × 4 indices");
+    if (node_count == 0) fail(pvd, "a series needs at least one node");
+    detail::VtkMessageCapture capture;
+    auto cells = make_tets(tets, node_count, pvd);  // checks the indices before anything changes
+    s.node_count = node_count;
+    s.tet_count = tets.size() / 4;
+    s.positions->SetNumberOfTuples(static_cast<vtkIdType>(node_count));
+    s.positions->FillValue(0.0);
+    s.grid->GetPoints()->Modified();
+    s.grid->SetCells(VTK_TETRA, cells);
+    // The frame arrays have the old lengths: made again by the next frame.
+    for (const char* name : {"displacement", "velocity"}) s.grid->GetPointData()->RemoveArray(name);
+    for (const char* name : {"shape_class", "constraint_violation"}) s.grid->GetCellData()->RemoveArray(name);
+    s.displacement = nullptr;
+    s.velocity = nullptr;
+    s.shape_class = nullptr;
+    s.violation = nullptr;
+}
+
 PvdSeriesWriter::~PvdSeriesWriter() {
     if (m_impl && !m_impl->finished && !m_impl->frames.empty()) {
         try {

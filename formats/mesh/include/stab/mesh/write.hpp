@@ -76,6 +76,10 @@ public:
                      std::span<const std::uint8_t> shape_class,
                      std::span<const double> constraint_violation);
 
+    /// Change the mesh for the frames that follow (a cut adds nodes and tets; each frame is its
+    /// own .vtu, so the series may change topology). Same checks as the constructor.
+    void set_mesh(std::span<const std::int32_t> tets, std::size_t node_count);
+
     /// Write (atomically) the .pvd collection of the frames so far; returns its path. May be
     /// called again after more frames. Throws stab::Error when the file cannot be written.
     std::filesystem::path finish();
