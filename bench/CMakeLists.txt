@@ -11,3 +11,9 @@ stab_warnings(stab_bench_runtime)
 add_executable(stab_bench_bake bake_bench.cpp)
 target_link_libraries(stab_bench_bake PRIVATE stab::bake stab::mesh_io stab::cache benchmark::benchmark)
 stab_warnings(stab_bench_bake)
+
+# ---- cut: the cost of one cut against the mesh size at a fixed cut size (docs/cutting.md) -----
+# Run: build/bench/stab_bench_cut
+add_executable(stab_bench_cut cut_bench.cpp)
+target_link_libraries(stab_bench_cut PRIVATE stab::runtime stab::bake benchmark::benchmark)
+stab_warnings(stab_bench_cut)

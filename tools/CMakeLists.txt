@@ -24,7 +24,7 @@ install(TARGETS stab-run RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 # stab-bench: error against run time (docs/stab-bench.md). The metrics and the Lanczos estimate
 # live in stab_bench_core so that tests/bench_tool can check them.
 find_package(Spectra 1.0 REQUIRED CONFIG)
-add_library(stab_bench_core STATIC stab-bench/bench_core.cpp)
+add_library(stab_bench_core STATIC stab-bench/bench_core.cpp stab-bench/cuts.cpp)
 target_include_directories(stab_bench_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/stab-bench)
 target_link_libraries(stab_bench_core PUBLIC stab::cache stab::core PRIVATE stab::element stab::runtime Spectra::Spectra Eigen3::Eigen)
 stab_warnings(stab_bench_core)

@@ -1,6 +1,7 @@
 #include "cut.hpp"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <numeric>
 #include <unordered_map>
@@ -636,8 +637,8 @@ bool rebake(cache::Model& model, const TopologyChange& change, double omega2_lim
         if (const auto lane = lane_of[static_cast<std::size_t>(e)]; lane >= 0) fill_lane(blocks, static_cast<std::size_t>(lane), model, static_cast<std::size_t>(e));
 
     double w2 = 0;
-    for (std::size_t b = 0; b < blocks.block_count * lanes; ++b)
-        if (blocks.element[b] >= 0) w2 = std::max(w2, model.omega2[static_cast<std::size_t>(blocks.element[b])]);
+    for (std::size_t k = 0; k < rebaked.size(); ++k)
+        if (!filtered_now[k]) w2 = std::max(w2, model.omega2[static_cast<std::size_t>(rebaked[k])]);
     report.omega2_max_unfiltered = w2;
 
     // The constraint set of the filtered elements, built as the bake builds it. The filtered
@@ -674,6 +675,8 @@ bool apply_cut(CutState& cs, SimulationState& s, const CutSurface& surface, cons
         for (std::size_t t = 0; t < m.tet_count(); ++t) volume += std::abs(element::signed_volume(rest_corners(m, t)));
         typical = std::cbrt(6.0 * std::sqrt(2.0) * volume / static_cast<double>(m.tet_count()));
     }
+    using Clock = std::chrono::steady_clock;
+    const auto t0 = Clock::now();
     const TopologyChange ch = cs.cutter.cut(m, surface, settings.snap * typical);
     const std::size_t n = m.node_count();
     report.crossed_elements = ch.crossed;
@@ -716,7 +719,11 @@ bool apply_cut(CutState& cs, SimulationState& s, const CutSurface& surface, cons
     for (std::int32_t i : ch.reweighed) set_mass(static_cast<std::size_t>(i));
     for (std::size_t i = ch.old_nodes; i < n; ++i) set_mass(i);
 
-    return rebake(m, ch, omega2_limit, settings.filter, s.blocks, s.filtered, cs.constraints, cs.lane_of, cs.free_lanes, report);
+    const auto t1 = Clock::now();
+    const bool rebuild = rebake(m, ch, omega2_limit, settings.filter, s.blocks, s.filtered, cs.constraints, cs.lane_of, cs.free_lanes, report);
+    report.seconds_topology = std::chrono::duration<double>(t1 - t0).count();
+    report.seconds_kernels = std::chrono::duration<double>(Clock::now() - t1).count();
+    return rebuild;
 }
 
 }  // namespace stab::runtime::detail

@@ -25,6 +25,7 @@
 #include "../common/scene.hpp"
 #include "../common/terminal.hpp"
 #include "bench_core.hpp"
+#include "cuts.hpp"
 #include "report.hpp"
 #include "stab/bake/bake.hpp"
 #include "stab/config.hpp"
@@ -81,6 +82,7 @@ struct Built {
     cache::Model model;
     runtime::Scene scene;
     double added_mass_percent = bench::not_available;
+    bench::CutPolicy cuts;  ///< scenes with cuts: what the run does after each (cuts.hpp)
 };
 
 /// A row of the variant table. To add a variant, add a row (and its two functions).
@@ -114,8 +116,16 @@ std::vector<StepChoice> at_requested_and_sweep(const Context& c) {
     return v;
 }
 
-Built unfiltered_forced(Context& c, double dt) { return {c.unfiltered_model, scene_at(c, dt, true)}; }
-Built unfiltered_certified(Context& c, double dt) { return {c.unfiltered_model, scene_at(c, dt, false)}; }
+// Unfiltered runs cut without filtering and keep their ratio to the global critical step
+// through the cuts (cuts.hpp).
+Built unfiltered_run(Context& c, double dt, bool force) {
+    Built b{c.unfiltered_model, scene_at(c, dt, force)};
+    b.scene.cut.filter = false;
+    b.cuts = {bench::has_cuts(b.scene), dt / c.dt_global_critical};
+    return b;
+}
+Built unfiltered_forced(Context& c, double dt) { return unfiltered_run(c, dt, true); }
+Built unfiltered_certified(Context& c, double dt) { return unfiltered_run(c, dt, false); }
 
 Built method(Context& c, double dt) { return {c.baked_at(dt), scene_at(c, dt, false)}; }
 
@@ -165,7 +175,50 @@ struct RunOutput {
     bool has_constraints = false;
     long long projection_iterations = 0;
     long long projection_not_converged = 0;
+    double time = 0;                 ///< s simulated at the end (Δt may change at a cut)
 };
+
+/// run_variant for scenes with cuts: step by step (Δt may change at a cut), the samples over
+/// the nodes of the uncut mesh (cuts.hpp).
+template <class Observe>
+RunOutput run_with_cuts(runtime::Simulation& sim, const bench::CutPolicy& policy, const std::vector<double>& times,
+                        bool record, const std::function<void()>& tick, RunOutput& o, Observe& observe) {
+    const std::size_t values = 3 * sim.node_count();
+    std::vector<double> prev(values), sample(values);
+    std::size_t cuts_seen = 0;
+    double t_prev = 0;
+    if (record) {
+        o.trajectory = {};
+        o.trajectory.push(0, sim.positions().first(values));
+    }
+    for (std::size_t k = 1; k < times.size() && !runtime::is_failure(o.status); ++k) {
+        while (sim.time() < times[k] - 1e-9 * sim.dt()) {
+            if (record) std::copy_n(sim.positions().begin(), values, prev.begin());
+            t_prev = sim.time();
+            const auto t0 = Clock::now();
+            o.status = sim.step();
+            std::string error;
+            if (!bench::follow_cuts(sim, policy, cuts_seen, error)) o.error = error;
+            o.stepping_seconds += std::chrono::duration<double>(Clock::now() - t0).count();
+            if (runtime::is_failure(o.status) || !o.error.empty()) break;
+        }
+        if (runtime::is_failure(o.status) || !o.error.empty()) break;
+        if (record) {
+            const double w = (times[k] - t_prev) / (sim.time() - t_prev);
+            const auto x = sim.positions();
+            for (std::size_t i = 0; i < values; ++i) sample[i] = prev[i] + w * (x[i] - prev[i]);
+            o.trajectory.push(times[k], sample);
+            observe();
+        }
+        if (tick) tick();
+    }
+    o.steps = sim.totals().steps;
+    o.time = sim.time();
+    o.max_violation = std::max(o.max_violation, sim.totals().max_violation);
+    o.projection_iterations = sim.totals().projection_iterations;
+    o.projection_not_converged = sim.totals().projection_not_converged;
+    return o;
+}
 
 /// Runs `b` over `times` (ascending, times[0] = 0). With `record`, the positions at each
 /// sample time are interpolated linearly between the two steps around it, and energies,
@@ -200,6 +253,7 @@ RunOutput run_variant(const Built& b, const std::vector<double>& times, bool rec
         o.trajectory.push(0, sim.positions());
         observe();
     }
+    if (bench::has_cuts(b.scene)) return run_with_cuts(sim, b.cuts, times, record, tick, o, observe);
     long long done = 0;
     for (std::size_t k = 1; k < times.size(); ++k) {
         const long long target = static_cast<long long>(std::ceil(times[k] / dt - 1e-9));
@@ -221,6 +275,7 @@ RunOutput run_variant(const Built& b, const std::vector<double>& times, bool rec
         if (tick) tick();
     }
     o.steps = sim.totals().steps;
+    o.time = sim.time();
     o.max_violation = std::max(o.max_violation, sim.totals().max_violation);
     o.projection_iterations = sim.totals().projection_iterations;
     o.projection_not_converged = sim.totals().projection_not_converged;
@@ -369,7 +424,7 @@ int run(int argc, char** argv) {
             } else if (runtime::is_failure(first.status)) {
                 r.status = "diverged";
                 r.detail = std::string(runtime::step_status_name(first.status)) + " at t = " +
-                           fmt("%.4g", static_cast<double>(first.steps) * r.dt) + " s";
+                           fmt("%.4g", first.time) + " s";
             } else {
                 r.status = "ok";
                 r.detail = std::string(runtime::step_status_name(first.status));

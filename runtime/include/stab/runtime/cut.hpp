@@ -59,10 +59,10 @@ struct CutReport {
     std::size_t filtered_elements = 0;  ///< filtered elements after the cut
     std::size_t constraints = 0;        ///< constraints after the cut
     bool treatment_rebuilt = false;     ///< the filtered treatment (projection) was rebuilt
-    double omega2_max_unfiltered = 0;   ///< 1/s², largest bound of the unfiltered elements after the cut
+    double omega2_max_unfiltered = 0;   ///< 1/s², largest bound of the re-baked elements left unfiltered (≤ the clamp limit when filtering)
     double seconds_topology = 0;        ///< s: search, split, separation, masses
-    double seconds_kernels = 0;         ///< s: element kernels of the new and changed elements
-    double seconds_treatment = 0;       ///< s: element stores, constraint set, projection rebuild
+    double seconds_kernels = 0;         ///< s: element kernels of the new and changed elements, and the element stores
+    double seconds_treatment = 0;       ///< s: rebuilding the filtered treatment (constraints, CHOLMOD analysis)
 };
 
 }  // namespace stab::runtime
