@@ -49,6 +49,7 @@ void run(benchmark::State& state, bool first) {
     const int n = static_cast<int>(state.range(0));
     const double c = 0.05 * n;
     runtime::CutReport last;
+    double topology = 0, kernels = 0, treatment = 0;
     for (auto _ : state) {
         state.PauseTiming();
         auto sim = std::move(runtime::Simulation::create(model(n))).value();
@@ -58,16 +59,22 @@ void run(benchmark::State& state, bool first) {
         benchmark::DoNotOptimize(r);
         state.PauseTiming();
         if (!r.ok()) state.SkipWithError(r.error().message.c_str());
-        else last = r.value();
+        else {
+            last = r.value();
+            topology += last.seconds_topology;
+            kernels += last.seconds_kernels;
+            treatment += last.seconds_treatment;
+        }
         state.ResumeTiming();
     }
     state.counters["tets"] = static_cast<double>(model(n).tet_count());
     state.counters["crossed"] = static_cast<double>(last.crossed_elements);
     state.counters["rebaked"] = static_cast<double>(last.rebaked_elements);
     state.counters["filtered"] = static_cast<double>(last.newly_filtered);
-    state.counters["topology_us"] = 1e6 * last.seconds_topology;
-    state.counters["kernels_us"] = 1e6 * last.seconds_kernels;
-    state.counters["treatment_us"] = 1e6 * last.seconds_treatment;
+    // Seconds per cut, averaged over the iterations (shown in s; ×1e6 for µs).
+    state.counters["topology"] = benchmark::Counter(topology, benchmark::Counter::kAvgIterations);
+    state.counters["kernels"] = benchmark::Counter(kernels, benchmark::Counter::kAvgIterations);
+    state.counters["treatment"] = benchmark::Counter(treatment, benchmark::Counter::kAvgIterations);
 }
 
 void First(benchmark::State& state) { run(state, true); }
