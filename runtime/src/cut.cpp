@@ -648,13 +648,7 @@ bool rebake(cache::Model& model, const TopologyChange& change, double omega2_lim
     std::vector<std::array<std::int32_t, 4>> tets(model.filtered.size());
     for (std::size_t f = 0; f < model.filtered.size(); ++f)
         for (std::size_t q = 0; q < 4; ++q) tets[f][q] = model.tets[4 * static_cast<std::size_t>(model.filtered[f]) + q];
-    element::ConstraintSet cs = element::build_constraint_set(tets, constraints.of_filtered, model.rest_positions);
-    model.edge_nodes = std::move(cs.edge_nodes);
-    model.edge_rest = std::move(cs.edge_rest);
-    model.height_nodes = std::move(cs.height_nodes);
-    model.height_rest = std::move(cs.height_rest);
-    model.volume_nodes = std::move(cs.volume_nodes);
-    model.volume_rest = std::move(cs.volume_rest);
+    element::build_constraint_set(tets, constraints.of_filtered, model.rest_positions, model);
     return true;
 }
 

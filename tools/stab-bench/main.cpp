@@ -82,7 +82,7 @@ struct Built {
     cache::Model model;
     runtime::Scene scene;
     double added_mass_percent = bench::not_available;
-    bench::CutPolicy cuts;  ///< scenes with cuts: what the run does after each (cuts.hpp)
+    bench::CutPolicy cuts = {};  ///< scenes with cuts: what the run does after each (cuts.hpp)
 };
 
 /// A row of the variant table. To add a variant, add a row (and its two functions).
@@ -178,6 +178,16 @@ struct RunOutput {
     double time = 0;                 ///< s simulated at the end (Δt may change at a cut)
 };
 
+/// The run's totals into `o`.
+RunOutput& finish(const runtime::Simulation& sim, RunOutput& o) {
+    o.steps = sim.totals().steps;
+    o.time = sim.time();
+    o.max_violation = std::max(o.max_violation, sim.totals().max_violation);
+    o.projection_iterations = sim.totals().projection_iterations;
+    o.projection_not_converged = sim.totals().projection_not_converged;
+    return o;
+}
+
 /// run_variant for scenes with cuts: step by step (Δt may change at a cut), the samples over
 /// the nodes of the uncut mesh (cuts.hpp).
 template <class Observe>
@@ -212,12 +222,7 @@ RunOutput run_with_cuts(runtime::Simulation& sim, const bench::CutPolicy& policy
         }
         if (tick) tick();
     }
-    o.steps = sim.totals().steps;
-    o.time = sim.time();
-    o.max_violation = std::max(o.max_violation, sim.totals().max_violation);
-    o.projection_iterations = sim.totals().projection_iterations;
-    o.projection_not_converged = sim.totals().projection_not_converged;
-    return o;
+    return finish(sim, o);
 }
 
 /// Runs `b` over `times` (ascending, times[0] = 0). With `record`, the positions at each
@@ -274,12 +279,7 @@ RunOutput run_variant(const Built& b, const std::vector<double>& times, bool rec
         }
         if (tick) tick();
     }
-    o.steps = sim.totals().steps;
-    o.time = sim.time();
-    o.max_violation = std::max(o.max_violation, sim.totals().max_violation);
-    o.projection_iterations = sim.totals().projection_iterations;
-    o.projection_not_converged = sim.totals().projection_not_converged;
-    return o;
+    return finish(sim, o);
 }
 
 /// stderr as the other tools, without the runtime's warnings about forced steps and diverged

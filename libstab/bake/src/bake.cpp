@@ -233,15 +233,7 @@ cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summar
     });
 
     // Constraint set: edges shared by several filtered elements are stored once.
-    {
-        element::ConstraintSet cs = element::build_constraint_set(filtered_tets, local, model.rest_positions);
-        model.edge_nodes = std::move(cs.edge_nodes);
-        model.edge_rest = std::move(cs.edge_rest);
-        model.height_nodes = std::move(cs.height_nodes);
-        model.height_rest = std::move(cs.height_rest);
-        model.volume_nodes = std::move(cs.volume_nodes);
-        model.volume_rest = std::move(cs.volume_rest);
-    }
+    element::build_constraint_set(filtered_tets, local, model.rest_positions, model);
     if (!mesh.fixed.empty()) {
         model.fixed = mesh.fixed;
         if (std::none_of(model.fixed.begin(), model.fixed.end(), [](auto f) { return f != 0; })) model.fixed.clear();

@@ -41,42 +41,4 @@ ElementFilter filter_element(const Corners& x, const ElementBound& bound, const 
     return f;
 }
 
-ConstraintSet build_constraint_set(std::span<const std::array<std::int32_t, 4>> tets,
-                                   std::span<const ElementConstraints> constraints,
-                                   std::span<const double> rest_positions) {
-    ConstraintSet s;
-    std::vector<std::pair<std::int32_t, std::int32_t>> edges;
-    for (std::size_t f = 0; f < tets.size(); ++f) {
-        const auto& v = tets[f];
-        const auto& lc = constraints[f].local;
-        for (int k = 0; k < lc.edge_count; ++k) {
-            const auto a = v[static_cast<std::size_t>(edge_nodes[lc.edges[static_cast<std::size_t>(k)]][0])];
-            const auto b = v[static_cast<std::size_t>(edge_nodes[lc.edges[static_cast<std::size_t>(k)]][1])];
-            edges.emplace_back(std::min(a, b), std::max(a, b));
-        }
-        if (lc.kind == ConstraintKind::shortest_height) {
-            for (int i = 0; i < 4; ++i)
-                if (i != lc.apex) s.height_nodes.push_back(v[static_cast<std::size_t>(i)]);
-            s.height_nodes.push_back(v[static_cast<std::size_t>(lc.apex)]);
-            s.height_rest.push_back(constraints[f].height_squared);
-        } else if (lc.kind == ConstraintKind::volume) {
-            s.volume_nodes.insert(s.volume_nodes.end(), v.begin(), v.end());
-            s.volume_rest.push_back(constraints[f].six_volume);
-        }
-    }
-    std::sort(edges.begin(), edges.end());
-    edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
-    for (const auto& [a, b] : edges) {
-        s.edge_nodes.push_back(a);
-        s.edge_nodes.push_back(b);
-        double l2 = 0;
-        for (std::size_t k = 0; k < 3; ++k) {
-            const double d = rest_positions[3 * static_cast<std::size_t>(b) + k] - rest_positions[3 * static_cast<std::size_t>(a) + k];
-            l2 += d * d;
-        }
-        s.edge_rest.push_back(l2);
-    }
-    return s;
-}
-
 }  // namespace stab::element

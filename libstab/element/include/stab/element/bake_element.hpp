@@ -7,7 +7,10 @@
 /// which the caller builds from every filtered element's constraints with
 /// `build_constraint_set` (shared edges stored once).
 
+#include <algorithm>
+#include <array>
 #include <cstdint>
+#include <utility>
 #include <span>
 #include <vector>
 
@@ -51,21 +54,54 @@ ElementFilter filter_element(const Corners& x, const ElementBound& bound, const 
 /// filter_element chose for it.
 ElementConstraints element_constraints(const Corners& x, ConstraintKind kind);
 
-/// A constraint set in the layout of the baked model (stab::cache::Model).
-struct ConstraintSet {
-    std::vector<std::int32_t> edge_nodes;    ///< #edges × 2, a < b, ascending pairs
-    std::vector<double> edge_rest;           ///< #edges, l0², m²
-    std::vector<std::int32_t> height_nodes;  ///< #heights × 4: face x, y, z, then apex w
-    std::vector<double> height_rest;         ///< #heights, h0², m²
-    std::vector<std::int32_t> volume_nodes;  ///< #volumes × 4
-    std::vector<double> volume_rest;         ///< #volumes, 6 V0, m³
-};
-
 /// The constraint set of the filtered elements `tets` (node indices) with their constraints
-/// `constraints` (same length): edge constraints shared by several elements are stored once,
-/// sorted by node pair; heights and volumes in element order. `rest_positions`: #nodes × 3, m.
-ConstraintSet build_constraint_set(std::span<const std::array<std::int32_t, 4>> tets,
-                                   std::span<const ElementConstraints> constraints,
-                                   std::span<const double> rest_positions);
+/// `constraints` (same length), written into `out`'s arrays edge_nodes (#edges × 2, a < b),
+/// edge_rest (l0², m²), height_nodes (#heights × 4: face x, y, z, then apex w), height_rest
+/// (h0², m²), volume_nodes (#volumes × 4), volume_rest (6 V0, m³) — the layout of the baked
+/// model (stab::cache::Model), which is what both callers pass. Edge constraints shared by
+/// several elements are stored once, sorted by node pair; heights and volumes in element order.
+/// `rest_positions`: #nodes × 3, m.
+template <class ConstraintArrays>
+void build_constraint_set(std::span<const std::array<std::int32_t, 4>> tets,
+                          std::span<const ElementConstraints> constraints, std::span<const double> rest_positions,
+                          ConstraintArrays& out) {
+    out.edge_nodes.clear();
+    out.edge_rest.clear();
+    out.height_nodes.clear();
+    out.height_rest.clear();
+    out.volume_nodes.clear();
+    out.volume_rest.clear();
+    std::vector<std::pair<std::int32_t, std::int32_t>> edges;
+    for (std::size_t f = 0; f < tets.size(); ++f) {
+        const auto& v = tets[f];
+        const auto& lc = constraints[f].local;
+        for (int k = 0; k < lc.edge_count; ++k) {
+            const auto a = v[static_cast<std::size_t>(edge_nodes[lc.edges[static_cast<std::size_t>(k)]][0])];
+            const auto b = v[static_cast<std::size_t>(edge_nodes[lc.edges[static_cast<std::size_t>(k)]][1])];
+            edges.emplace_back(std::min(a, b), std::max(a, b));
+        }
+        if (lc.kind == ConstraintKind::shortest_height) {
+            for (int i = 0; i < 4; ++i)
+                if (i != lc.apex) out.height_nodes.push_back(v[static_cast<std::size_t>(i)]);
+            out.height_nodes.push_back(v[static_cast<std::size_t>(lc.apex)]);
+            out.height_rest.push_back(constraints[f].height_squared);
+        } else if (lc.kind == ConstraintKind::volume) {
+            out.volume_nodes.insert(out.volume_nodes.end(), v.begin(), v.end());
+            out.volume_rest.push_back(constraints[f].six_volume);
+        }
+    }
+    std::sort(edges.begin(), edges.end());
+    edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
+    for (const auto& [a, b] : edges) {
+        out.edge_nodes.push_back(a);
+        out.edge_nodes.push_back(b);
+        double l2 = 0;
+        for (std::size_t k = 0; k < 3; ++k) {
+            const double d = rest_positions[3 * static_cast<std::size_t>(b) + k] - rest_positions[3 * static_cast<std::size_t>(a) + k];
+            l2 += d * d;
+        }
+        out.edge_rest.push_back(l2);
+    }
+}
 
 }  // namespace stab::element
