@@ -21,6 +21,7 @@
 #include "element_store.hpp"
 #include "forces.hpp"
 #include "projection.hpp"
+#include "implicit.hpp"
 #include "treatment.hpp"
 
 #if STAB_WITH_TBB
@@ -118,6 +119,7 @@ struct Simulation::Impl {
     std::size_t next_blade = 1;
     Result<CutReport> cut(const detail::CutSurface& surface) noexcept;
     StepStatus scheduled_cuts() noexcept;
+    std::string finish_setup();
     void reset_rotations();
     double internal(double* out, int iterations);  // internal forces into out (zeroed here)
     void forces();
@@ -358,44 +360,51 @@ std::string Simulation::Impl::setup() {
     }
 
     if (auto e = build_treatment(); !e.empty()) return e;
-
-    // Threads: contiguous block ranges, one force buffer per extra thread.
-    threads = scene.threads;
-#if STAB_WITH_TBB
-    if (threads == 0) threads = tbb::this_task_arena::max_concurrency();
-#else
-    if (threads != 1) {
-        stab::log(LogLevel::warning, "stab::runtime: built without TBB, the force loop runs on one thread");
-        threads = 1;
-    }
-#endif
-    threads = static_cast<int>(std::max<std::size_t>(1, std::min<std::size_t>(static_cast<std::size_t>(threads), blocks.block_count)));
-    partition_blocks();
-#if STAB_WITH_TBB
-    if (threads > 1) arena = std::make_unique<tbb::task_arena>(threads);
-#endif
-
-    phases.rotation = scene.corotational;
-    phases.matrix_free_forces = blocks.block_count > 0;
-    phases.filtered_forces = filtered.count > 0;
-    phases.external_forces = gravity != Vec3d{0, 0, 0} || !loads.empty();
-    phases.damping = scene.damping > 0;
-    phases.prescribed_motion = !moving_nodes.empty();
-    phases.threads = threads > 1;
-    return {};
+    return finish_setup();
 }
 
-// The one path that (re)builds the filtered treatment from the model's filtered elements and
-// constraints: creation calls it, and so does a cut after changing them (docs/cutting.md). A
-// treatment that needs per-element data (K'e, ΔKe, modes) reads it from `model` and `filtered`.
+// The one path that (re)builds the filtered treatment from the model's filtered elements, K'e
+// and constraints: creation calls it, and so does a cut after changing them (docs/cutting.md,
+// "The hook for filtered treatments"). Every treatment is made here from those arrays, so a cut
+// rebuilds whichever is active without code of its own.
 std::string Simulation::Impl::build_treatment() {
     element_constraints.clear();
     phases.projection = false;
+    phases.implicit = false;
     phases.cholmod = false;
-    const std::size_t constraints = model.edge_rest.size() + model.height_rest.size() + model.volume_rest.size();
-    if (constraints > 0 && scene.filtered_treatment == FilteredTreatmentKind::rigid_projection) {
+    filtered.stiffness = model.filtered_stiffness;  // K'e; the implicit treatment puts Ke back
+    const Material& mat = model.info.material;
+    // The treatment of the removed stiffness.
+    const detail::TreatmentChoice choice = detail::effective_treatment(scene.filtered_treatment, model.info.treatment);
+    if (choice == FilteredTreatmentKind::implicit && filtered.count > 0) {
+        // The forces use the full Ke (ΔKe = Ke − K'e is added back implicitly after the kick).
+        std::vector<double> removed(144 * filtered.count);
+        for (std::size_t i = 0; i < filtered.count; ++i) {
+            const element::Mat12 k = element::stiffness(detail::rest_corners(model, static_cast<std::size_t>(model.filtered[i])), mat);
+            for (int r = 0; r < 12; ++r)
+                for (int col = 0; col < 12; ++col) {
+                    const std::size_t q = 144 * i + static_cast<std::size_t>(12 * r + col);
+                    removed[q] = k(r, col) - model.filtered_stiffness[q];
+                    filtered.stiffness[q] = k(r, col);
+                }
+        }
+        std::string err;
+        auto imp = detail::ImplicitRemovedStiffness::create(filtered, std::move(removed), mass, inv_mass, scene.implicit,
+                                                            radius, err);
+        if (!imp) {
+            setup_error = ErrorCode::solver;
+            return err;
+        }
+        phases.implicit = true;
+        phases.cholmod = imp->uses_cholmod();
+        treatment = std::move(imp);
+        return {};
+    }
+    const std::size_t constraints = model.edge_rest.size() + model.height_rest.size() + model.volume_rest.size() +
+                                    model.modal_element.size();
+    if (constraints > 0 && choice == FilteredTreatmentKind::rigid_projection) {
         auto p = std::make_unique<detail::FastProjection>();
-        if (auto e = p->build(model, inv_mass, scene.projection); !e.empty()) {
+        if (auto e = p->build(model, inv_mass, scene.projection, &filtered); !e.empty()) {
             setup_error = ErrorCode::solver;
             return "projection: " + e;
         }
@@ -431,7 +440,33 @@ std::string Simulation::Impl::build_treatment() {
     } else {
         treatment = std::make_unique<detail::FilteredTreatment>();
     }
+    return {};
+}
 
+std::string Simulation::Impl::finish_setup() {
+    // Threads: contiguous block ranges, one force buffer per extra thread.
+    threads = scene.threads;
+#if STAB_WITH_TBB
+    if (threads == 0) threads = tbb::this_task_arena::max_concurrency();
+#else
+    if (threads != 1) {
+        stab::log(LogLevel::warning, "stab::runtime: built without TBB, the force loop runs on one thread");
+        threads = 1;
+    }
+#endif
+    threads = static_cast<int>(std::max<std::size_t>(1, std::min<std::size_t>(static_cast<std::size_t>(threads), blocks.block_count)));
+    partition_blocks();
+#if STAB_WITH_TBB
+    if (threads > 1) arena = std::make_unique<tbb::task_arena>(threads);
+#endif
+
+    phases.rotation = scene.corotational;
+    phases.matrix_free_forces = blocks.block_count > 0;
+    phases.filtered_forces = filtered.count > 0;
+    phases.external_forces = gravity != Vec3d{0, 0, 0} || !loads.empty();
+    phases.damping = scene.damping > 0;
+    phases.prescribed_motion = !moving_nodes.empty();
+    phases.threads = threads > 1;
     return {};
 }
 
@@ -534,6 +569,10 @@ StepStatus Simulation::Impl::do_step() {
     const bool verlet = scene.integrator == Integrator::stormer_verlet;
 
     auto tp = Clock::now();
+    treatment->before_kick(state);
+    st.times.treatment += seconds_since(tp);
+
+    tp = Clock::now();
     if (!verlet || !forces_valid) forces();
     st.times.forces += seconds_since(tp);
     const double elastic_n = elastic;
@@ -655,8 +694,9 @@ Result<CutReport> Simulation::Impl::cut(const detail::CutSurface& surface) noexc
         bool rebuild = detail::apply_cut(*cut_state, state, surface, scene.cut, limit, r);
         n = model.node_count();
         const auto t0 = Clock::now();
-        // The treatment keeps views of the masses: rebuild it when they moved, too.
-        if (rebuild || inv_mass.data() != inv_mass_before) {
+        // The treatment keeps views of the masses: rebuild it when they moved, too, and the
+        // implicit one, which factorises M + Δt²ΔK with the masses the cut changed.
+        if (rebuild || inv_mass.data() != inv_mass_before || phases.implicit) {
             if (auto e = build_treatment(); !e.empty()) {
                 failure = StepStatus::cut_failed;
                 return Error{ErrorCode::solver, "cut: " + e};
@@ -780,13 +820,20 @@ Result<Simulation> Simulation::create(cache::Model model, const Scene& scene) no
             return Error{ErrorCode::invalid_scene, "scene: dt is 0 and the model records no baked dt"};
         impl->radius = runtime::stability_radius(scene.integrator, scene.damping, impl->dt);
 
-        // Certificate: λmax(M⁻¹K') ≤ max over elements of their (filtered) bound.
+        // Certificate: λmax(M⁻¹K') ≤ max over elements of their (filtered) bound; with the
+        // certified selection, the bake's Lanczos estimate of λmax(M⁻¹K'), which holds for the
+        // baked fixed nodes (a scene may fix more). Every treatment is stable under it (the
+        // implicit schemes: docs/accuracy.md).
         double bound = 0;
-        std::vector<std::uint8_t> is_filtered(model.tet_count(), 0);
-        for (std::int32_t e : model.filtered) is_filtered[static_cast<std::size_t>(e)] = 1;
-        for (std::size_t e = 0; e < model.tet_count(); ++e)
-            if (!is_filtered[e]) bound = std::max(bound, model.omega2[e]);
-        if (!model.filtered.empty()) bound = std::max(bound, model.info.omega2_limit);
+        if (model.info.selection == FilterSelection::certified) {
+            bound = model.info.certified_lambda;
+        } else {
+            std::vector<std::uint8_t> is_filtered(model.tet_count(), 0);
+            for (std::int32_t e : model.filtered) is_filtered[static_cast<std::size_t>(e)] = 1;
+            for (std::size_t e = 0; e < model.tet_count(); ++e)
+                if (!is_filtered[e]) bound = std::max(bound, model.omega2[e]);
+            if (!model.filtered.empty()) bound = std::max(bound, model.info.omega2_limit);
+        }
         const double need = std::sqrt(bound) * impl->dt;
         if (!(need <= impl->radius)) {
             const std::string msg = "Δt = " + std::to_string(impl->dt) + " s gives ω_max Δt = " + std::to_string(need) +
@@ -798,6 +845,17 @@ Result<Simulation> Simulation::create(cache::Model model, const Scene& scene) no
         }
         impl->model = std::move(model);
         if (auto e = impl->setup(); !e.empty()) return Error{impl->setup_error, e};
+        if (impl->model.info.selection == FilterSelection::certified && !impl->model.fixed.empty()) {
+            // The certificate removed the baked fixed nodes from the spectrum: fixing fewer breaks it.
+            for (std::size_t i = 0; i < impl->model.fixed.size(); ++i)
+                if (impl->model.fixed[i] && !impl->fixed[i]) {
+                    const std::string msg = "node " + std::to_string(i) +
+                                            " is fixed in the bake, whose certified selection relies on it, but free in the scene";
+                    if (!scene.force_dt) return Error{ErrorCode::unstable_step, "scene: " + msg + "; re-bake or set force_dt"};
+                    stab::log(LogLevel::warning, "stab::runtime: " + msg + " (forced)");
+                    break;
+                }
+        }
         impl->reset_rotations();
         return Simulation(std::move(impl));
     } catch (const std::bad_alloc&) {
@@ -859,6 +917,7 @@ bool Simulation::set_positions(std::span<const double> x) noexcept {
         for (int a = 0; a < 3; ++a) s.moving_base[3 * k + a] = x[3 * i + a] - o[a];
     }
     s.reset_rotations();
+    s.treatment->state_changed();
     s.forces_valid = false;
     s.energy_reference = false;
     s.work = 0;
@@ -872,6 +931,7 @@ bool Simulation::set_velocities(std::span<const double> v) noexcept {
     for (double d : v)
         if (!std::isfinite(d)) return false;
     std::copy(v.begin(), v.end(), s.v.begin());
+    s.treatment->state_changed();
     s.energy_reference = false;
     s.work = 0;
     s.failure = StepStatus::ok;
@@ -965,7 +1025,7 @@ std::size_t Simulation::node_count() const noexcept { return m_impl->n; }
 std::size_t Simulation::tet_count() const noexcept { return m_impl->model.tet_count(); }
 std::size_t Simulation::constraint_count() const noexcept {
     const auto& m = m_impl->model;
-    return m.edge_rest.size() + m.height_rest.size() + m.volume_rest.size();
+    return m.edge_rest.size() + m.height_rest.size() + m.volume_rest.size() + m.modal_element.size();
 }
 const cache::Model& Simulation::model() const noexcept { return m_impl->model; }
 const Scene& Simulation::scene() const noexcept { return m_impl->scene; }
