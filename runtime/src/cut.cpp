@@ -500,11 +500,13 @@ bool rebake(cache::Model& model, const TopologyChange& change, double omega2_lim
 
     // Kernels of the re-baked elements: the bake's own per-element calls.
     const Material& mat = model.info.material;
-    const bool with_constraints = model.filtered.empty() || !model.edge_rest.empty() || !model.height_rest.empty() || !model.volume_rest.empty();
+    const Treatment treatment = model.info.treatment;
     struct NewFiltered {
         std::int32_t e;
         std::size_t k;  // index into rebaked
-        element::ElementFilter f;
+        element::Filtered f;
+        element::ElementConstraints c;
+        int modes = 1;
     };
     std::vector<NewFiltered> now_filtered;
     std::vector<std::uint8_t> was_filtered(rebaked.size(), 0);
@@ -518,9 +520,11 @@ bool rebake(cache::Model& model, const TopologyChange& change, double omega2_lim
         model.filtered_modes[e] = 0;
         model.constraint_kind[e] = static_cast<std::uint8_t>(ConstraintKind::none);
         if (filter && b.omega2 > omega2_limit) {
-            NewFiltered nf{rebaked[k], k, element::filter_element(x, b, mat, omega2_limit, with_constraints)};
-            model.filtered_modes[e] = static_cast<std::uint8_t>(std::min(nf.f.clamped_modes, 255));
-            model.constraint_kind[e] = static_cast<std::uint8_t>(nf.f.constraints.local.kind);
+            NewFiltered nf{rebaked[k], k, element::filter_element(x, b, mat, omega2_limit), {}, 1};
+            nf.modes = std::max(1, nf.f.clamped_modes);
+            if (treatment == Treatment::class_constraints) nf.c = element::class_constraints(b.geometry, b.shape_class, nf.modes);
+            model.filtered_modes[e] = static_cast<std::uint8_t>(std::min(nf.modes, 255));
+            model.constraint_kind[e] = static_cast<std::uint8_t>(treatment == Treatment::modal_constraints ? ConstraintKind::modal : nf.c.local.kind);
             now_filtered.push_back(std::move(nf));
         }
     }
@@ -585,10 +589,32 @@ bool rebake(cache::Model& model, const TopologyChange& change, double omega2_lim
                 const Eigen::Matrix3d r = Eigen::Quaterniond(q[0], q[1], q[2], q[3]).normalized().toRotationMatrix();
                 for (int a = 0; a < 3; ++a)
                     for (int b = 0; b < 3; ++b) fe.rotation.push_back(r(a, b));
-                fc.of_filtered.push_back(nf.f.constraints);
+                fc.of_filtered.push_back(nf.c);
             }
         }
         fe.stiffness = stiffness;
+        if (treatment == Treatment::modal_constraints) {
+            // Modal constraints: those of the elements kept, and the clamped modes of the new ones.
+            std::vector<std::pair<std::int32_t, std::size_t>> order;  // element, source (old index or ~new index)
+            for (std::size_t j = 0; j < model.modal_element.size(); ++j)
+                if (!std::binary_search(removed.begin(), removed.end(), model.modal_element[j])) order.emplace_back(model.modal_element[j], j);
+            std::vector<double> added;
+            for (const NewFiltered& nf : now_filtered)
+                for (int q = 0; q < nf.modes; ++q) {
+                    order.emplace_back(nf.e, ~(added.size() / 12));
+                    for (int i = 0; i < 12; ++i) added.push_back(nf.f.eigenvectors(i, 11 - q));
+                }
+            std::stable_sort(order.begin(), order.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+            std::vector<std::int32_t> elements;
+            std::vector<double> vectors;
+            for (const auto& [e, src] : order) {
+                elements.push_back(e);
+                const double* phi = src < model.modal_element.size() ? &model.modal_vectors[12 * src] : &added[12 * ~src];
+                vectors.insert(vectors.end(), phi, phi + 12);
+            }
+            model.modal_element = std::move(elements);
+            model.modal_vectors = std::move(vectors);
+        }
         model.filtered = std::move(list);
         model.filtered_stiffness = std::move(stiffness);
         filtered = std::move(fe);

@@ -35,8 +35,9 @@ const Material material{1e5, 0.3, 1000};
 // A cube of n³ Kuhn cells (edge 1 m) baked at 0.3 of its critical step: nothing filtered
 // before a cut, so whatever is filtered afterwards was made by the cut (pieces smaller than
 // about a third of a cell).
-cache::Model cube_model(int n, bake::Summary* summary = nullptr) {
+cache::Model cube_model(int n, bake::Summary* summary = nullptr, Treatment treatment = Treatment::class_constraints) {
     bake::Settings s;
+    s.treatment = treatment;
     s.material = material;
     s.threads = 1;
     s.dt = 1e-9;
@@ -272,6 +273,36 @@ TEST(Cut, TiltedCutMakesSliversFiltersThemAndKeepsTheStep) {
     // After 10⁴ steps (≥ 1 s) of free fall the lower part dropped metres; the top sags little.
     EXPECT_LT(bottom_highest, -1.0);
     EXPECT_GT(top_lowest, -0.2);
+}
+
+// Whichever treatment the model was baked for is rebuilt after the cut (build_treatment):
+// the implicit removed stiffness and the modal constraints keep the step stable too.
+TEST(Cut, EveryTreatmentIsRebuiltAfterTheCut) {
+    for (Treatment t : {Treatment::implicit, Treatment::modal_constraints}) {
+        Scene scene;
+        scene.gravity = {0, 0, -9.81};
+        scene.damping = 2;
+        scene.fixed.push_back({.selection = runtime::Selection::box, .a = {-1, -1, 0.999}, .b = {2, 2, 1.001}, .nodes = {}, .path = {}});
+        Simulation sim = make(cube_model(3, nullptr, t), scene);
+        const auto& pl = bake::default_cut_plane;
+        auto r = sim.cut(CutPlane{.normal = {pl[0], pl[1], pl[2]}, .offset = pl[3]});
+        ASSERT_TRUE(r.ok()) << r.error().message;
+        ASSERT_GT(r.value().newly_filtered, 0u);
+        EXPECT_TRUE(r.value().treatment_rebuilt);
+        if (t == Treatment::implicit) EXPECT_TRUE(sim.phases().implicit);
+        if (t == Treatment::modal_constraints) {
+            EXPECT_TRUE(sim.phases().projection);
+            // One modal constraint per clamped mode of every filtered element, element order.
+            std::size_t modes = 0;
+            for (std::int32_t e : sim.model().filtered) modes += sim.model().filtered_modes[static_cast<std::size_t>(e)];
+            EXPECT_EQ(sim.model().modal_element.size(), modes);
+            EXPECT_TRUE(std::is_sorted(sim.model().modal_element.begin(), sim.model().modal_element.end()));
+        }
+        expect_within_bound(sim);
+        StepStatus st = StepStatus::ok;
+        for (int i = 0; i < 2000 && !runtime::is_failure(st); ++i) st = sim.step();
+        EXPECT_FALSE(runtime::is_failure(st)) << treatment_name(t) << ": " << runtime::step_status_name(st);
+    }
 }
 
 TEST(Cut, BoundedCutStaysConformingAndConnected) {

@@ -15,30 +15,27 @@ ElementBound bound_element(const Corners& x, const Material& material, double ty
     return b;
 }
 
-ElementConstraints element_constraints(const Corners& x, ConstraintKind kind) {
+namespace {
+ElementConstraints with_rest_values(const LocalConstraints& local, const Geometry& g) {
     ElementConstraints c;
-    const Geometry g = measure(x);
-    c.local = local_constraints(kind, g);
-    if (c.local.kind == ConstraintKind::shortest_height) c.height_squared = g.height[c.local.apex] * g.height[c.local.apex];
-    if (c.local.kind == ConstraintKind::volume) c.six_volume = 6.0 * g.volume;
+    c.local = local;
+    if (local.kind == ConstraintKind::shortest_height) c.height_squared = g.height[local.apex] * g.height[local.apex];
+    if (local.kind == ConstraintKind::volume) c.six_volume = 6.0 * g.volume;
     return c;
 }
+}  // namespace
 
-ElementFilter filter_element(const Corners& x, const ElementBound& bound, const Material& material,
-                             double omega2_limit, bool constraints) {
-    ElementFilter f;
-    const Filtered filtered = filter_stiffness(stiffness(x, material), bound.corner_mass * omega2_limit);
-    f.stiffness = filtered.stiffness;
-    f.clamped_modes = std::max(1, filtered.clamped_modes);
-    if (constraints) {
-        const ConstraintKind kind = constraint_kind_for(bound.shape_class, f.clamped_modes);
-        f.constraints.local = local_constraints(kind, bound.geometry);
-        const int w = f.constraints.local.apex;
-        if (f.constraints.local.kind == ConstraintKind::shortest_height)
-            f.constraints.height_squared = bound.geometry.height[w] * bound.geometry.height[w];
-        if (f.constraints.local.kind == ConstraintKind::volume) f.constraints.six_volume = 6.0 * bound.geometry.volume;
-    }
-    return f;
+ElementConstraints element_constraints(const Corners& x, ConstraintKind kind) {
+    const Geometry g = measure(x);
+    return with_rest_values(local_constraints(kind, g), g);
+}
+
+Filtered filter_element(const Corners& x, const ElementBound& bound, const Material& material, double omega2_limit) {
+    return filter_stiffness(stiffness(x, material), bound.corner_mass * omega2_limit);
+}
+
+ElementConstraints class_constraints(const Geometry& geometry, ShapeClass shape_class, int clamped_modes) {
+    return with_rest_values(local_constraints(constraint_kind_for(shape_class, clamped_modes), geometry), geometry);
 }
 
 }  // namespace stab::element

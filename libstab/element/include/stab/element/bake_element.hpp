@@ -2,10 +2,10 @@
 /// What the bake computes for one element, as one call: shared by the mesh bake
 /// (stab::bake::bake) and by the runtime, which re-bakes the elements a cut creates or changes.
 ///
-/// Why two steps: the bake measures and bounds every element (step 1), then filters only those
-/// above the clamp limit (step 2), and the set of filtered elements decides the constraint set,
-/// which the caller builds from every filtered element's constraints with
-/// `build_constraint_set` (shared edges stored once).
+/// Why separate steps: the bake measures and bounds every element (step 1), filters those above
+/// the clamp limit (step 2), selects which of them to keep filtered, and only then chooses their
+/// constraints (step 3, for the class treatment); the constraint set follows from every filtered
+/// element's constraints with `build_constraint_set` (shared edges stored once).
 
 #include <algorithm>
 #include <array>
@@ -38,17 +38,13 @@ struct ElementConstraints {
     double six_volume = 0;    ///< 6 V0 (volume), m³
 };
 
-/// Step 2: the filtered stiffness and the constraint choice of an element above the limit.
-struct ElementFilter {
-    Mat12 stiffness;              ///< K'e, N/m, rest frame
-    int clamped_modes = 0;        ///< ≥ 1 (an element is filtered because its bound is above the limit)
-    ElementConstraints constraints;  ///< kind none when `constraints` is false
-};
+/// Step 2: clamp Ke's modes above me·omega2_limit (omega2_limit in 1/s²): K'e with Ke's
+/// eigenpairs (what the treatments build on: ΔKe, modal constraint vectors).
+Filtered filter_element(const Corners& x, const ElementBound& bound, const Material& material, double omega2_limit);
 
-/// Clamp Ke's modes above me·omega2_limit (omega2_limit in 1/s²) and choose the constraints
-/// (the paper's class rule) when `constraints` is true.
-ElementFilter filter_element(const Corners& x, const ElementBound& bound, const Material& material,
-                             double omega2_limit, bool constraints);
+/// Step 3 of the class treatment (the paper's rule): the constraints of a filtered element of
+/// class `shape_class` with `clamped_modes` (≥ 1) clamped modes, from its geometry.
+ElementConstraints class_constraints(const Geometry& geometry, ShapeClass shape_class, int clamped_modes);
 
 /// The constraints of a filtered element of kind `kind` (as baked), from its corners: what
 /// filter_element chose for it.
