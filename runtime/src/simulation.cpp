@@ -784,6 +784,11 @@ Result<CutReport> Simulation::cut(const CutTriangle& triangle) noexcept {
 
 std::span<const CutReport> Simulation::cut_reports() const noexcept { return m_impl->cut_reports; }
 
+StepStatus Simulation::make_due_cuts() noexcept {
+    if (is_failure(m_impl->failure)) return m_impl->failure;
+    return m_impl->scheduled_cuts();
+}
+
 Result<double> Simulation::set_dt(double dt) noexcept {
     Impl& s = *m_impl;
     if (!(dt > 0) || !std::isfinite(dt)) return Error{ErrorCode::invalid_scene, "set_dt: dt must be positive"};

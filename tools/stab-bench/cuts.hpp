@@ -25,8 +25,8 @@ struct CutPolicy {
 /// True when the scene cuts (planes or a blade path with at least two samples).
 bool has_cuts(const runtime::Scene& scene);
 
-/// Call after every step: when a cut was made since the last call (`cuts_seen` counts them),
-/// apply the policy. Returns false when the lowered step was refused (the message in `error`).
+/// Call after Simulation::make_due_cuts() and before the step: when a cut was made since the
+/// last call (`cuts_seen` counts them), apply the policy. Returns false when the lowered step was refused (the message in `error`).
 bool follow_cuts(runtime::Simulation& sim, const CutPolicy& policy, std::size_t& cuts_seen, std::string& error);
 
 }  // namespace stab::bench

@@ -226,9 +226,10 @@ RunOutput run_with_cuts(runtime::Simulation& sim, const bench::CutPolicy& policy
             if (record) std::copy_n(sim.positions().begin(), values, prev.begin());
             t_prev = sim.time();
             const auto t0 = Clock::now();
-            o.status = sim.step();
-            std::string error;
+            std::string error;  // the cuts due now first, so that Δt is lowered before the step
+            o.status = sim.make_due_cuts();
             if (!bench::follow_cuts(sim, policy, cuts_seen, error)) o.error = error;
+            if (!runtime::is_failure(o.status) && o.error.empty()) o.status = sim.step();
             o.stepping_seconds += std::chrono::duration<double>(Clock::now() - t0).count();
             if (runtime::is_failure(o.status) || !o.error.empty()) break;
         }

@@ -172,6 +172,11 @@ public:
     [[nodiscard]] Result<CutReport> cut(const CutPlane& plane) noexcept;
     [[nodiscard]] Result<CutReport> cut(const CutTriangle& triangle) noexcept;
 
+    /// Make the scheduled cuts due before the coming step now (step() does it itself first), so
+    /// that a host can react to the new mesh before stepping it (stab-bench's unfiltered
+    /// references lower Δt here). Returns cut_failed when a cut failed, else ok.
+    StepStatus make_due_cuts() noexcept;
+
     /// Reports of the cuts made so far, scheduled and by hand, in order.
     std::span<const CutReport> cut_reports() const noexcept;
 
