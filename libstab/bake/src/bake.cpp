@@ -13,6 +13,7 @@
 #include "stab/config.hpp"
 #include "stab/core/stability.hpp"
 #include "stab/core/error.hpp"
+#include "stab/element/bake_element.hpp"
 
 #if STAB_WITH_TBB
 #include <tbb/blocked_range.h>
@@ -134,12 +135,12 @@ cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summar
     std::atomic<std::size_t> bad_element{nt};
     parallel_chunks(nt, settings.threads, settings.progress, 0, nt, [&](std::size_t b, std::size_t e) {
         for (std::size_t t = b; t < e; ++t) {
-            const Corners x = corners(mesh, t);
-            const element::Geometry g = element::measure(x);
+            const element::ElementBound eb = element::bound_element(corners(mesh, t), settings.material, typical_edge, settings.thresholds);
+            const element::Geometry& g = eb.geometry;
             volume[t] = g.volume;
-            model.shape_class[t] = static_cast<std::uint8_t>(element::classify(g, typical_edge, settings.thresholds));
-            const double me = element::corner_mass(g.volume, settings.material.density);
-            const double w2 = element::stiffness_lambda_max(x, settings.material) / me;
+            model.shape_class[t] = static_cast<std::uint8_t>(eb.shape_class);
+            const double me = eb.corner_mass;
+            const double w2 = eb.omega2;
             model.omega2[t] = w2;
             if (measures) {
                 measures->volume[t] = g.volume;
@@ -229,10 +230,10 @@ cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summar
         for (std::size_t f = b; f < e; ++f) {
             const auto t = static_cast<std::size_t>(candidates[f]);
             const Corners x = corners(mesh, t);
-            geometry_of[f] = element::measure(x);
-            filtered_of[f] = element::filter_stiffness(
-                element::stiffness(x, settings.material),
-                element::corner_mass(volume[t], settings.material.density) * omega2_limit);
+            // The same per-element calls as a runtime cut (stab/element/bake_element.hpp).
+            const element::ElementBound eb = element::bound_element(x, settings.material, typical_edge, settings.thresholds);
+            geometry_of[f] = eb.geometry;
+            filtered_of[f] = element::filter_element(x, eb, settings.material, omega2_limit);
         }
     });
 
@@ -311,12 +312,14 @@ cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summar
     const std::size_t nf = selected;
     model.filtered.resize(nf);
     model.filtered_stiffness.resize(nf * 144);
-    std::vector<element::LocalConstraints> local(nf);
+    std::vector<element::ElementConstraints> local(nf);
+    std::vector<std::array<std::int32_t, 4>> filtered_tets(nf);
     std::vector<element::Geometry> filtered_geometry(nf);
     for (std::size_t f = 0; f < nf; ++f) {
         const std::size_t src = order[f];
         const auto t = static_cast<std::size_t>(candidates[src]);
         model.filtered[f] = candidates[src];
+        filtered_tets[f] = mesh.tets[t];
         const element::Filtered& fe = filtered_of[src];
         filtered_geometry[f] = geometry_of[src];
         for (int r = 0; r < 12; ++r)
@@ -325,9 +328,8 @@ cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summar
         const int modes = std::max(1, fe.clamped_modes);
         model.filtered_modes[t] = static_cast<std::uint8_t>(std::min(modes, 255));
         if (settings.treatment == Treatment::class_constraints) {
-            const auto kind = element::constraint_kind_for(static_cast<ShapeClass>(model.shape_class[t]), modes);
-            local[f] = element::local_constraints(kind, filtered_geometry[f]);
-            model.constraint_kind[t] = static_cast<std::uint8_t>(local[f].kind);
+            local[f] = element::class_constraints(filtered_geometry[f], static_cast<ShapeClass>(model.shape_class[t]), modes);
+            model.constraint_kind[t] = static_cast<std::uint8_t>(local[f].local.kind);
         } else if (settings.treatment == Treatment::modal_constraints) {
             // One constraint per clamped mode: the top `modes` eigenvectors (ascending order).
             model.constraint_kind[t] = static_cast<std::uint8_t>(ConstraintKind::modal);
@@ -341,41 +343,7 @@ cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summar
     filtered_of.clear();
 
     // Constraint set: edges shared by several filtered elements are stored once.
-    std::vector<std::pair<std::int32_t, std::int32_t>> edges;
-    for (std::size_t f = 0; f < nf; ++f) {
-        const auto t = static_cast<std::size_t>(model.filtered[f]);
-        const auto& v = mesh.tets[t];
-        const auto& lc = local[f];
-        for (int k = 0; k < lc.edge_count; ++k) {
-            const auto a = v[element::edge_nodes[lc.edges[k]][0]], bnode = v[element::edge_nodes[lc.edges[k]][1]];
-            edges.emplace_back(std::min(a, bnode), std::max(a, bnode));
-        }
-        if (lc.kind == ConstraintKind::shortest_height) {
-            const int w = lc.apex;
-            std::array<std::int32_t, 3> face{};
-            int n = 0;
-            for (int i = 0; i < 4; ++i)
-                if (i != w) face[n++] = v[i];
-            model.height_nodes.insert(model.height_nodes.end(), {face[0], face[1], face[2], v[w]});
-            const double h = filtered_geometry[f].height[w];
-            model.height_rest.push_back(h * h);
-        } else if (lc.kind == ConstraintKind::volume) {
-            model.volume_nodes.insert(model.volume_nodes.end(), v.begin(), v.end());
-            model.volume_rest.push_back(6.0 * volume[t]);
-        }
-    }
-    std::sort(edges.begin(), edges.end());
-    edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
-    for (const auto& [a, b] : edges) {
-        model.edge_nodes.push_back(a);
-        model.edge_nodes.push_back(b);
-        double l2 = 0;
-        for (int k = 0; k < 3; ++k) {
-            const double d = mesh.points[static_cast<std::size_t>(b)][k] - mesh.points[static_cast<std::size_t>(a)][k];
-            l2 += d * d;
-        }
-        model.edge_rest.push_back(l2);
-    }
+    element::build_constraint_set(filtered_tets, local, model.rest_positions, model);
     info.treatment = settings.treatment;
     info.selection = settings.selection;
     info.certified_lambda = certified_lambda;
