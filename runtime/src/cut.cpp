@@ -596,13 +596,13 @@ bool rebake(cache::Model& model, const TopologyChange& change, double omega2_lim
         if (treatment == Treatment::modal_constraints) {
             // Modal constraints: those of the elements kept, and the clamped modes of the new ones.
             std::vector<std::pair<std::int32_t, std::size_t>> order;  // element, source (old index or ~new index)
-            for (std::size_t j = 0; j < model.modal_element.size(); ++j)
-                if (!std::binary_search(removed.begin(), removed.end(), model.modal_element[j])) order.emplace_back(model.modal_element[j], j);
+            for (std::size_t m = 0; m < model.modal_element.size(); ++m)
+                if (!std::binary_search(removed.begin(), removed.end(), model.modal_element[m])) order.emplace_back(model.modal_element[m], m);
             std::vector<double> added;
             for (const NewFiltered& nf : now_filtered)
                 for (int q = 0; q < nf.modes; ++q) {
                     order.emplace_back(nf.e, ~(added.size() / 12));
-                    for (int i = 0; i < 12; ++i) added.push_back(nf.f.eigenvectors(i, 11 - q));
+                    for (int row = 0; row < 12; ++row) added.push_back(nf.f.eigenvectors(row, 11 - q));
                 }
             std::stable_sort(order.begin(), order.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
             std::vector<std::int32_t> elements;

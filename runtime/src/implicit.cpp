@@ -118,7 +118,7 @@ std::unique_ptr<ImplicitRemovedStiffness> ImplicitRemovedStiffness::create(const
         ++colp[static_cast<std::size_t>(key.first) + 1];
         rowi[k++] = key.second;
     }
-    for (std::size_t c = 0; c < n3; ++c) colp[c + 1] += colp[c];
+    for (std::size_t col = 0; col < n3; ++col) colp[col + 1] += colp[col];
     std::fill_n(static_cast<double*>(ch.a->x), entry.size(), 1.0);
     ch.l = cholmod_analyze(ch.a, &ch.c);
     if (!ch.l || ch.c.status < CHOLMOD_OK) {

@@ -289,7 +289,9 @@ TEST(Cut, EveryTreatmentIsRebuiltAfterTheCut) {
         ASSERT_TRUE(r.ok()) << r.error().message;
         ASSERT_GT(r.value().newly_filtered, 0u);
         EXPECT_TRUE(r.value().treatment_rebuilt);
-        if (t == Treatment::implicit) EXPECT_TRUE(sim.phases().implicit);
+        if (t == Treatment::implicit) {
+            EXPECT_TRUE(sim.phases().implicit);
+        }
         if (t == Treatment::modal_constraints) {
             EXPECT_TRUE(sim.phases().projection);
             // One modal constraint per clamped mode of every filtered element, element order.

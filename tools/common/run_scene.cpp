@@ -22,16 +22,31 @@ runtime::Scene runtime_scene(const Scene& s) {
         r.fixed.push_back(std::move(f));
     };
     // The model's mask holds what stab-prep baked (scene sets and the mesh's own `fixed` array).
-    add({.selection = runtime::Selection::model_mask});
+    auto set = [](runtime::Selection sel) {
+        runtime::FixedSet f;
+        f.selection = sel;
+        return f;
+    };
+    add(set(runtime::Selection::model_mask));
     if (s.fixed_box) {
         const auto& b = *s.fixed_box;
-        add({.selection = runtime::Selection::box, .a = {b[0], b[1], b[2]}, .b = {b[3], b[4], b[5]}});
+        auto f = set(runtime::Selection::box);
+        f.a = {b[0], b[1], b[2]};
+        f.b = {b[3], b[4], b[5]};
+        add(f);
     }
     if (s.fixed_plane) {
         const auto& p = *s.fixed_plane;
-        add({.selection = runtime::Selection::half_space, .a = {p[0], p[1], p[2]}, .b = {p[3], p[4], p[5]}});
+        auto f = set(runtime::Selection::half_space);
+        f.a = {p[0], p[1], p[2]};
+        f.b = {p[3], p[4], p[5]};
+        add(f);
     }
-    if (!s.fixed_nodes.empty()) add({.selection = runtime::Selection::nodes, .nodes = s.fixed_nodes});
+    if (!s.fixed_nodes.empty()) {
+        auto f = set(runtime::Selection::nodes);
+        f.nodes = s.fixed_nodes;
+        add(f);
+    }
     for (const auto& l : s.loads) r.loads.push_back({l.node, l.force});
     for (const auto& c : s.cuts) {
         runtime::ScheduledCut sc;
