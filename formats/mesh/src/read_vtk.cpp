@@ -16,6 +16,7 @@
 #include <optional>
 #include <stdexcept>
 #include <string>
+#include <utility>
 
 #include <vtkAlgorithm.h>
 #include <vtkCellArray.h>
@@ -204,61 +205,247 @@ void check_xml_attributes(const std::filesystem::path& file, std::string_view he
     }
 }
 
-/// Check the block headers of zlib/LZ4/LZMA-compressed raw appended arrays before VTK divides
-/// by their block size (a zero block size makes VTK 9.1 die of SIGFPE). Header words are
-/// UInt32 unless header_type says UInt64, in the file's byte order.
-void check_compressed_blocks(const std::filesystem::path& file, std::string_view head) {
-    const auto root_at = head.find("<VTKFile");
-    if (root_at == std::string_view::npos) return;
-    const std::string_view root = head.substr(root_at, head.find('>', root_at) - root_at);
-    if (!attribute(root, "compressor")) return;
-    const std::size_t word = attribute(root, "header_type") == std::optional<std::string_view>("UInt64") ? 8 : 4;
-    const bool big_endian = attribute(root, "byte_order") == std::optional<std::string_view>("BigEndian");
-    const auto appended_at = head.find("<AppendedData");
-    if (appended_at == std::string_view::npos) return;
-    const std::string_view appended = head.substr(appended_at, head.find('>', appended_at) - appended_at);
-    if (attribute(appended, "encoding") != std::optional<std::string_view>("raw")) return;
-    const auto underscore = head.find('_', appended_at + appended.size());
-    if (underscore == std::string_view::npos) return;
-    const std::uint64_t data_start = underscore + 1;
-    const std::uint64_t size = std::filesystem::file_size(file);
-    std::ifstream in(file, std::ios::binary);
-    const auto read_word = [&](std::uint64_t pos) -> std::uint64_t {
+/// Largest uncompressed : compressed ratio each of VTK's compressors can reach, with room to
+/// spare (deflate stops at 1032 : 1, LZ4 near 255 : 1; LZMA on constant data near 7000 : 1).
+std::uint64_t max_expansion(std::string_view compressor) {
+    if (compressor == "vtkZLibDataCompressor") return 1040;
+    if (compressor == "vtkLZ4DataCompressor") return 260;
+    return 16384;
+}
+
+/// Bytes of one element's value in a VTK array, 0 when unknown (String, Bit or missing).
+std::uint64_t type_bytes(std::optional<std::string_view> type) {
+    if (!type) return 0;
+    for (const auto& [name, bytes] : {std::pair<std::string_view, std::uint64_t>{"Int8", 1}, {"UInt8", 1},
+                                      {"Int16", 2}, {"UInt16", 2}, {"Int32", 4}, {"UInt32", 4}, {"Int64", 8},
+                                      {"UInt64", 8}, {"Float32", 4}, {"Float64", 8}})
+        if (*type == name) return bytes;
+    return 0;
+}
+
+/// Decoded bytes of a base64 text, read lazily from `text` (whitespace before it is skipped;
+/// the first byte that is not base64 ends it).
+class Base64Bytes {
+public:
+    explicit Base64Bytes(std::string_view text) {
+        std::size_t i = 0;
+        while (i < text.size() && std::isspace(static_cast<unsigned char>(text[i]))) ++i;
+        std::size_t j = i;
+        while (j < text.size() && value(text[j]) != -1) ++j;
+        m_text = text.substr(i, j - i);
+    }
+    /// Decoded bytes available (padding excluded).
+    std::uint64_t size() const {
+        std::uint64_t n = m_text.size() / 4 * 3;
+        if (m_text.size() >= 4 && m_text[m_text.size() - 1] == '=') --n;
+        if (m_text.size() >= 4 && m_text[m_text.size() - 2] == '=') --n;
+        return n;
+    }
+    /// `n` bytes from byte `at`; false when the text is shorter.
+    bool read(std::uint64_t at, unsigned char* out, std::size_t n) const {
+        if (at + n > size()) return false;
+        for (std::size_t k = 0; k < n; ++k) {
+            const std::uint64_t b = at + k, group = b / 3;
+            const int v0 = value(m_text[4 * group]), v1 = value(m_text[4 * group + 1]);
+            const int v2 = value(m_text[4 * group + 2]), v3 = value(m_text[4 * group + 3]);
+            const std::uint32_t bits = std::uint32_t(v0) << 18 | std::uint32_t(v1) << 12 |
+                                       std::uint32_t(v2 < 0 ? 0 : v2) << 6 | std::uint32_t(v3 < 0 ? 0 : v3);
+            out[k] = static_cast<unsigned char>(bits >> (16 - 8 * (b % 3)));
+        }
+        return true;
+    }
+
+private:
+    static int value(char c) {
+        if (c >= 'A' && c <= 'Z') return c - 'A';
+        if (c >= 'a' && c <= 'z') return c - 'a' + 26;
+        if (c >= '0' && c <= '9') return c - '0' + 52;
+        if (c == '+') return 62;
+        if (c == '/') return 63;
+        if (c == '=') return -2;  // padding: part of the text, no value
+        return -1;
+    }
+    std::string_view m_text;
+};
+
+/// What the XML says about one compressed array: where it is, and how many bytes it holds
+/// when the file says so (0: unknown).
+struct CompressedArray {
+    std::string where;           ///< "appended array at offset 96", "array 'types'", ...
+    std::uint64_t expected = 0;  ///< uncompressed bytes the XML declares, 0 when unknown
+};
+
+/// Check one compression header: NumberOfBlocks, BlockUncompressedSize,
+/// PartialLastBlockUncompressedSize, then one compressed size per block (words of `word`
+/// bytes). `read(pos, out, n)` reads the header; `room` is the number of bytes of the header
+/// and the blocks that the file holds from its start. VTK 9.1 allocates each block's
+/// uncompressed size and the block table as they stand, so every size is bounded here by what
+/// its compressed bytes can expand to and by the array's declared size.
+template <class Read>
+void check_compression_header(const std::filesystem::path& file, const CompressedArray& array, std::size_t word,
+                              bool big_endian, std::uint64_t expansion, std::uint64_t room, const Read& read) {
+    const auto corrupt = [&](const std::string& what) {
+        fail(file, array.where + ": " + what + " (truncated or corrupt file?)");
+    };
+    const auto word_at = [&](std::uint64_t index) -> std::uint64_t {
         unsigned char b[8] = {};
-        in.seekg(static_cast<std::streamoff>(pos));
-        in.read(reinterpret_cast<char*>(b), static_cast<std::streamsize>(word));
+        if (!read(index * word, b, word)) corrupt("compression header past the end of the data");
         std::uint64_t v = 0;
         for (std::size_t i = 0; i < word; ++i) v |= std::uint64_t(b[big_endian ? word - 1 - i : i]) << (8 * i);
         return v;
     };
+    if (room < 3 * word) corrupt("compression header past the end of the data");
+    const std::uint64_t blocks = word_at(0);
+    const std::uint64_t block_size = word_at(1);
+    const std::uint64_t last_size = word_at(2);
+    if (blocks == 0) {
+        if (array.expected) corrupt("no compressed blocks for " + std::to_string(array.expected) + " declared bytes");
+        return;
+    }
+    if (block_size == 0) corrupt("zero compression block size");
+    if (last_size > block_size) corrupt("last block larger than the block size");
+    if (blocks > room / word - 3) corrupt("more compressed blocks (" + std::to_string(blocks) + ") than the data holds");
+    std::uint64_t left = room - (3 + blocks) * word;
+    std::uint64_t total = 0;  // uncompressed bytes
+    for (std::uint64_t b = 0; b < blocks; ++b) {
+        const std::uint64_t compressed = word_at(3 + b);
+        if (compressed == 0) corrupt("block " + std::to_string(b) + " is empty");
+        if (compressed > left) corrupt("compressed blocks longer than the data");
+        left -= compressed;
+        const std::uint64_t uncompressed = (b + 1 == blocks && last_size != 0) ? last_size : block_size;
+        if (uncompressed > expansion * compressed + 64)
+            corrupt("block " + std::to_string(b) + " claims " + std::to_string(uncompressed) + " bytes from " +
+                    std::to_string(compressed) + " compressed ones, more than the compressor can produce");
+        total += uncompressed;
+        if (array.expected && total > array.expected + block_size)
+            corrupt("the compressed blocks hold more than the " + std::to_string(array.expected) + " bytes declared");
+    }
+    if (array.expected && total != array.expected)
+        corrupt("the compressed blocks hold " + std::to_string(total) + " bytes, the array declares " +
+                std::to_string(array.expected));
+}
+
+/// The compressed arrays' block headers (zlib, LZ4 or LZMA; inline binary, appended raw or
+/// appended base64), checked before VTK relies on them: a zero block size makes VTK 9.1 die
+/// of SIGFPE, and absurd block sizes or counts make it allocate exabytes. Header words are
+/// UInt32 unless header_type says UInt64, in the file's byte order. Inline arrays past the
+/// first header_scan_bytes of the file are left to VTK.
+void check_compressed_blocks(const std::filesystem::path& file, std::string_view head) {
+    const auto root_at = head.find("<VTKFile");
+    if (root_at == std::string_view::npos) return;
+    const std::string_view root = head.substr(root_at, head.find('>', root_at) - root_at);
+    const auto compressor = attribute(root, "compressor");
+    if (!compressor) return;
+    const std::uint64_t expansion = max_expansion(*compressor);
+    const std::size_t word = attribute(root, "header_type") == std::optional<std::string_view>("UInt64") ? 8 : 4;
+    const bool big_endian = attribute(root, "byte_order") == std::optional<std::string_view>("BigEndian");
+    const std::uint64_t size = std::filesystem::file_size(file);
+
+    // The appended section, if any: raw bytes or base64 text from just after its '_'.
+    const auto appended_at = head.find("<AppendedData");
+    bool appended_raw = false;
+    std::uint64_t data_start = 0;
+    if (appended_at != std::string_view::npos) {
+        const std::string_view appended = head.substr(appended_at, head.find('>', appended_at) - appended_at);
+        const auto underscore = head.find('_', appended_at + appended.size());
+        if (underscore != std::string_view::npos) {
+            data_start = underscore + 1;
+            appended_raw = attribute(appended, "encoding") == std::optional<std::string_view>("raw");
+        }
+    }
+    std::ifstream in(file, std::ios::binary);
     const std::string_view xml = head.substr(0, appended_at);
-    for (const std::string_view element : {"<DataArray", "<Array"}) {
-        for (auto at = xml.find(element); at != std::string_view::npos; at = xml.find(element, at + 1)) {
-            const std::string_view tag = xml.substr(at, xml.find('>', at) - at);
-            if (attribute(tag, "format") != std::optional<std::string_view>("appended")) continue;
-            const auto offset = number_after(tag, " offset=\"");
-            if (!offset || *offset < 0) continue;
-            const std::uint64_t pos = data_start + static_cast<std::uint64_t>(*offset);
-            const auto corrupt = [&](const char* what) {
-                fail(file, "appended array at offset " + std::to_string(*offset) + ": " + what +
-                               " (truncated or corrupt file?)");
-            };
-            if (pos > size || size - pos < 3 * word) corrupt("compression header past the end of the file");
-            const std::uint64_t blocks = read_word(pos);
-            const std::uint64_t block_size = read_word(pos + word);
-            const std::uint64_t last_size = read_word(pos + 2 * word);
-            if (blocks == 0) continue;
-            if (block_size == 0) corrupt("zero compression block size");
-            if (last_size > block_size) corrupt("last block larger than the block size");
-            if (blocks > (size - pos) / word - 3) corrupt("more compressed blocks than the file holds");
-            const std::uint64_t room = size - pos - (3 + blocks) * word;
-            std::uint64_t total = 0;
-            for (std::uint64_t b = 0; b < blocks; ++b) {
-                const std::uint64_t compressed = read_word(pos + (3 + b) * word);
-                if (compressed == 0) corrupt("an empty compressed block");
-                total += compressed;
-                if (total > room) corrupt("compressed blocks longer than the file");
+
+    std::int64_t points = -1, cells = -1;
+    std::string_view section;  // the enclosing <Points>, <PointData>, <CellData>, <Cells> or <FieldData>
+    for (std::size_t at = xml.find('<'); at != std::string_view::npos; at = xml.find('<', at + 1)) {
+        const std::size_t close = xml.find('>', at);
+        if (close == std::string_view::npos) break;
+        const std::string_view tag = xml.substr(at, close - at);
+        const auto is = [&](std::string_view name) {
+            return tag.size() > name.size() && tag.compare(0, name.size(), name) == 0 &&
+                   (tag[name.size()] == ' ' || tag[name.size()] == '/' || tag[name.size()] == '\n' ||
+                    tag[name.size()] == '\t' || tag[name.size()] == '\r');
+        };
+        const auto is_exact = [&](std::string_view name) { return tag == name || is(name); };
+        if (is("<Piece")) {
+            points = number_after(tag, "NumberOfPoints=\"").value_or(-1);
+            cells = number_after(tag, "NumberOfCells=\"").value_or(-1);
+            continue;
+        }
+        bool entered = false;
+        for (const std::string_view s : {"<Points", "<PointData", "<CellData", "<Cells", "<FieldData"})
+            if (is_exact(s)) {
+                section = s;
+                entered = true;
             }
+        if (entered) continue;
+        if (tag.size() > 1 && tag[1] == '/' && !section.empty() && tag.substr(2) == section.substr(1)) {
+            section = {};
+            continue;
+        }
+        if (!is("<DataArray") && !is("<Array")) continue;
+        const auto format = attribute(tag, "format");
+        if (format != std::optional<std::string_view>("binary") && format != std::optional<std::string_view>("appended"))
+            continue;
+        if (format == std::optional<std::string_view>("appended") && data_start == 0) continue;
+
+        // Declared size in bytes, when the XML gives it.
+        const auto name = attribute(tag, "Name");
+        CompressedArray array;
+        array.where = name ? "array '" + std::string(*name) + "'" : std::string("an array");
+        std::int64_t tuples = number_after(tag, "NumberOfTuples=\"").value_or(-1);
+        if (tuples < 0) {
+            if (section == "<Points" || section == "<PointData") tuples = points;
+            else if (section == "<CellData" || (section == "<Cells" && name == std::optional<std::string_view>("types")))
+                tuples = cells;
+        }
+        const std::int64_t components = number_after(tag, "NumberOfComponents=\"").value_or(1);
+        const std::uint64_t value_bytes = type_bytes(attribute(tag, "type"));
+        if (tuples >= 0 && components >= 1 && value_bytes) {
+            const long double declared = static_cast<long double>(tuples) * components * value_bytes;
+            if (declared > static_cast<long double>(size) * expansion)
+                fail(file, array.where + " declares " + std::to_string(tuples) + " tuples, more than a file of " +
+                               std::to_string(size) + " bytes can hold (corrupt header?)");
+            array.expected = static_cast<std::uint64_t>(declared);
+        }
+
+        if (format == std::optional<std::string_view>("binary")) {
+            // The data is the element's text: before its child elements (VTK writes an
+            // InformationKey after the data of Points) or, if there is none there, after them.
+            const std::size_t end_tag = xml.find(is("<DataArray") ? "</DataArray" : "</Array", close);
+            if (end_tag == std::string_view::npos) continue;  // past the scanned head, or unterminated: VTK's to report
+            std::size_t start = close + 1, end = xml.find('<', start);
+            if (xml.substr(start, end - start).find_first_not_of(" \t\r\n") == std::string_view::npos) {
+                start = xml.rfind('>', end_tag) + 1;
+                end = end_tag;
+            }
+            const Base64Bytes text(xml.substr(start, end - start));
+            check_compression_header(file, array, word, big_endian, expansion, text.size(),
+                                     [&](std::uint64_t pos, unsigned char* out, std::size_t n) {
+                                         return text.read(pos, out, n);
+                                     });
+            continue;
+        }
+        const auto offset = number_after(tag, " offset=\"");
+        if (!offset || *offset < 0) continue;
+        array.where = "appended " + array.where + " at offset " + std::to_string(*offset);
+        const std::uint64_t pos = data_start + static_cast<std::uint64_t>(*offset);
+        if (pos > size) fail(file, array.where + ": the offset is past the end of the file (truncated or corrupt file?)");
+        if (appended_raw) {
+            check_compression_header(file, array, word, big_endian, expansion, size - pos,
+                                     [&](std::uint64_t from, unsigned char* out, std::size_t n) {
+                                         in.clear();
+                                         in.seekg(static_cast<std::streamoff>(pos + from));
+                                         in.read(reinterpret_cast<char*>(out), static_cast<std::streamsize>(n));
+                                         return in.gcount() == static_cast<std::streamsize>(n);
+                                     });
+        } else if (pos < head.size()) {
+            const Base64Bytes text(head.substr(pos));
+            check_compression_header(file, array, word, big_endian, expansion, text.size(),
+                                     [&](std::uint64_t p, unsigned char* out, std::size_t n) {
+                                         return text.read(p, out, n);
+                                     });
         }
     }
 }
