@@ -7,7 +7,7 @@ if(STAB_WITH_VTK)
   find_package(VTK REQUIRED COMPONENTS IOXML CommonDataModel CommonCore)
   list(APPEND _stab_tools_test_libs VTK::IOXML VTK::CommonDataModel VTK::CommonCore)
 endif()
-stab_test(test_tools SOURCES test_stab_prep.cpp test_stab_run.cpp LIBS ${_stab_tools_test_libs})
+stab_test(test_tools SOURCES test_stab_prep.cpp test_stab_run.cpp test_bad_input_catalogue.cpp LIBS ${_stab_tools_test_libs})
 target_compile_definitions(test_tools PRIVATE
   STAB_PREP_EXE="$<TARGET_FILE:stab-prep>" STAB_MESH_EXE="$<TARGET_FILE:stab-mesh>"
   STAB_RUN_EXE="$<TARGET_FILE:stab-run>")

@@ -153,13 +153,40 @@ int run(int argc, char** argv) {
     fs::path vtu_path;
 #if STAB_WITH_VTK
     vtu_path = dir / (stem(scene.mesh) + ".classified.vtu");
-    mesh::write_classified_vtu(vtu_path, mesh, model, measures);
-    lap("write classified .vtu");
-#else
-    log(LogLevel::warning, "built without VTK: no classified .vtu written");
 #endif
-    cache::write(cache_path, model);
-    lap("write cache");
+    // Both outputs are written to temporaries beside them and renamed into place only when both
+    // are complete, so that a failure (a folder in the way, a full disk) leaves an earlier run's
+    // outputs as they were and creates nothing.
+    for (const auto& p : {cache_path, vtu_path}) {
+        std::error_code ec;
+        if (!p.empty() && fs::is_directory(p, ec)) throw Error(p.string() + ": is a folder, cannot write the output there");
+    }
+    const std::string tag = ".tmp-" + std::to_string(::getpid()) + "-";
+    const fs::path cache_tmp = dir / (tag + cache_path.filename().string());
+    const fs::path vtu_tmp = vtu_path.empty() ? fs::path() : dir / (tag + vtu_path.filename().string());
+    const auto remove_temporaries = [&] {
+        std::error_code ec;
+        fs::remove(cache_tmp, ec);
+        if (!vtu_tmp.empty()) fs::remove(vtu_tmp, ec);
+    };
+    try {
+#if STAB_WITH_VTK
+        mesh::write_classified_vtu(vtu_tmp, mesh, model, measures);
+        lap("write classified .vtu");
+#else
+        log(LogLevel::warning, "built without VTK: no classified .vtu written");
+#endif
+        cache::write(cache_tmp, model);
+        lap("write cache");
+        if (!vtu_tmp.empty()) fs::rename(vtu_tmp, vtu_path);
+        fs::rename(cache_tmp, cache_path);
+    } catch (const fs::filesystem_error& e) {
+        remove_temporaries();
+        throw Error(e.path1().string() + ": cannot write the output: " + e.code().message());
+    } catch (...) {
+        remove_temporaries();
+        throw;
+    }
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 
     if (scene.json)

@@ -180,6 +180,8 @@ ValidateReport validate(TetMesh& mesh, const ValidateOptions& options) {
                                 ")");
         Problems inverted(mesh, "inverted tetrahedra (negative orientation; stab-prep --reorient swaps two "
                                 "vertices of each)");
+        Problems out_of_range(mesh, "tetrahedra too large or too small for double precision (the volume or the "
+                                    "longest edge cubed overflows or underflows: rescale the mesh, e.g. to metres)");
         for (std::size_t t = 0; t < mesh.tets.size(); ++t) {
             auto& v = mesh.tets[t];
             const auto& a = mesh.points[v[0]];
@@ -200,8 +202,13 @@ ValidateReport validate(TetMesh& mesh, const ValidateOptions& options) {
             const double w2[3] = {d[0] - a[0], d[1] - a[1], d[2] - a[2]};
             const double six_v = u[0] * (w1[1] * w2[2] - w1[2] * w2[1]) - u[1] * (w1[0] * w2[2] - w1[2] * w2[0]) +
                                  u[2] * (w1[0] * w2[1] - w1[1] * w2[0]);
-            const double rel = std::abs(six_v) / 6.0 / (longest2 * std::sqrt(longest2));
-            if (sign == 0 || !(rel >= options.min_relative_volume)) {
+            const double longest3 = longest2 * std::sqrt(longest2);
+            const double rel = std::abs(six_v) / 6.0 / longest3;
+            if (sign != 0 && (!std::isnormal(longest3) || !std::isfinite(six_v) || !std::isfinite(longest2))) {
+                std::ostringstream os;
+                os << tet_string(t, v) << ": longest edge³ = " << longest3 << " m³, 6V = " << six_v << " m³";
+                out_of_range.add(os.str());
+            } else if (sign == 0 || !(rel >= options.min_relative_volume)) {
                 std::ostringstream os;
                 os << tet_string(t, v) << ": " << (sign == 0 ? flat_words : "V / longest edge³ = ");
                 if (sign != 0) os << rel;
@@ -215,6 +222,7 @@ ValidateReport validate(TetMesh& mesh, const ValidateOptions& options) {
                 }
             }
         }
+        out_of_range.throw_if_any();
         flat.throw_if_any();
         inverted.throw_if_any();
     }
