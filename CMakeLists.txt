@@ -14,6 +14,10 @@ option(STAB_BUILD_TOOLS "Build stab-prep, stab-run, stab-bench" ${STAB_TOP_LEVEL
 option(STAB_BUILD_BENCH "Build the Google Benchmark programs in bench/" ${STAB_TOP_LEVEL})
 option(STAB_BUILD_SAMPLES "Build the samples" ${STAB_TOP_LEVEL})
 option(STAB_WARNINGS_AS_ERRORS "Treat compiler warnings as errors" OFF)
+option(STAB_BUILD_FUZZ "Build the libFuzzer targets in tests/fuzz (clang only; the fuzz preset, scripts/fuzz.sh)" OFF)
+if(STAB_BUILD_FUZZ AND NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+  message(FATAL_ERROR "STAB_BUILD_FUZZ needs clang (libFuzzer): configure with -DCMAKE_CXX_COMPILER=clang++ or the fuzz preset")
+endif()
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)

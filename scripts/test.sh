@@ -1,19 +1,30 @@
 #!/usr/bin/env bash
 # The second of the README's two commands (and what .ci/run calls): install what is missing,
 # build everything (Release), run the whole test suite, build the embed sample against the
-# installed package, and build and test the runtime alone (no VTK, no CGAL).
+# installed package, build and test the runtime alone (no VTK, no CGAL), then the whole suite
+# under AddressSanitizer + UndefinedBehaviorSanitizer and each fuzz target for 60 s
+# (docs/robustness.md). Each stage prints its wall time; STAB_SANITIZERS=0 / STAB_FUZZ_SECONDS=0
+# skip the last two (they are CI's, and take most of its time).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 jobs=${STAB_JOBS:-2}
+stage_start=$SECONDS
+stage_name=""
+stage() {
+  if [[ -n "$stage_name" ]]; then echo "== time: $stage_name $((SECONDS - stage_start)) s"; fi
+  stage_name=$1
+  stage_start=$SECONDS
+  echo "== $1"
+}
 
 scripts/install-deps.sh
 
-echo "== release build and tests"
+stage "release build and tests"
 cmake --preset release >/dev/null
 cmake --build --preset release -j"$jobs"
 ctest --preset release -j"$jobs"
 
-echo "== install, then build samples/embed against the installed package"
+stage "install, then build samples/embed against the installed package"
 rm -rf build/release-install build/embed
 cmake --install build/release --prefix build/release-install >/dev/null
 cmake -S samples/embed -B build/embed -G Ninja -DCMAKE_BUILD_TYPE=Release \
@@ -23,13 +34,29 @@ mkdir -p build/embed/run
 build/release/tools/stab-prep -q --scene samples/wedges/wedges.scene --output-dir build/embed/run
 build/embed/stab_embed build/embed/run/wedge_stack.stab 1000
 
-echo "== samples: stab-run on every scene whose mesh ships (samples/liver-large is generated)"
+stage "samples: stab-run on every scene whose mesh ships (samples/liver-large is generated)"
 for scene in samples/wedges/wedges.scene samples/cube/cube.scene samples/cube/cut-cube.scene samples/liver/liver.scene; do
   [[ -f "$scene" ]] || continue
   build/release/tools/stab-run -q --duration 0.2 --scene "$scene" --output-dir "build/samples-run/$(basename "$scene" .scene)"
 done
 
-echo "== runtime-only build (VTK and CGAL off) and its tests"
+stage "runtime-only build (VTK and CGAL off) and its tests"
 cmake --preset runtime-only >/dev/null
 cmake --build --preset runtime-only -j"$jobs"
 ctest --preset runtime-only -j"$jobs"
+
+if [[ "${STAB_SANITIZERS:-1}" != 0 ]]; then
+  # No benchmarks, samples or Mesh_3 kinds of stab-mesh (CMakePresets.json); the slow tests
+  # run a lighter mode under the sanitizers (docs/robustness.md).
+  stage "sanitizers: ASan + UBSan build and the whole test suite"
+  cmake --preset sanitizers >/dev/null
+  cmake --build --preset sanitizers -j"$jobs"
+  ctest --preset sanitizers -j"$jobs"
+fi
+
+if [[ "${STAB_FUZZ_SECONDS:-60}" != 0 ]]; then
+  stage "fuzz: each libFuzzer target for ${STAB_FUZZ_SECONDS:-60} s"
+  scripts/fuzz.sh "${STAB_FUZZ_SECONDS:-60}"
+fi
+stage "done"
+echo "== total $SECONDS s"

@@ -35,7 +35,9 @@ stab_warnings(stab-bench)
 install(TARGETS stab-bench RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 
 # stab-mesh's CGAL Mesh_3 kinds (image, implicit, surface): one translation unit, only with CGAL.
-if(STAB_WITH_CGAL)
+# STAB_MESH_WITH_MESH3=OFF leaves them out (the sanitizer build: cgal_mesh.cpp is its slowest file).
+option(STAB_MESH_WITH_MESH3 "stab-mesh with the CGAL Mesh_3 kinds (image, implicit, surface)" ON)
+if(STAB_WITH_CGAL AND STAB_MESH_WITH_MESH3)
   find_package(CGAL REQUIRED COMPONENTS ImageIO)
   target_sources(stab-mesh PRIVATE stab-mesh/cgal_mesh.cpp)
   target_compile_definitions(stab-mesh PRIVATE STAB_MESH_WITH_CGAL=1)

@@ -1,0 +1,48 @@
+#!/usr/bin/env bash
+# Build the libFuzzer targets (tests/fuzz: the .stab loader and each mesh reader) with clang,
+# AddressSanitizer and UndefinedBehaviorSanitizer in their own build folder (the `fuzz` preset:
+# build/fuzz), then run each for the given number of seconds (default 60) on a working copy of
+# its checked-in seed corpus (tests/fuzz/corpus/<target>/).
+#
+#   scripts/fuzz.sh          # 60 s each
+#   scripts/fuzz.sh 600 vtu  # 10 min of the .vtu reader alone
+#
+# A crash, a sanitizer report, a leak of the contract (fuzz_bodies.hpp), an input slower than
+# 10 s or a single allocation above 2 GiB fails the target: its input is left in
+# build/fuzz/artifacts/<target>/ and the script exits 1. Minimise it (fuzz_<target> -minimize_crash=1
+# -runs=10000 <input>), add it to tests/fuzz/regressions/<target>/, fix the code: ctest replays it
+# (test_fuzz_corpus). docs/robustness.md has the details.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+seconds=${1:-60}
+shift || true
+jobs=${STAB_JOBS:-2}
+all=(cache msh tetgen medit vtu vtk)
+targets=("${@:-${all[@]}}")
+
+STAB_DEPS_EXTRA="clang libclang-rt-14-dev ${STAB_DEPS_EXTRA:-}" scripts/install-deps.sh
+
+start=$SECONDS
+cmake --preset fuzz >/dev/null
+cmake --build --preset fuzz -j"$jobs" --target $(printf 'fuzz_%s ' "${targets[@]}")
+echo "fuzz: built in $((SECONDS - start)) s"
+
+status=0
+for t in "${targets[@]}"; do
+  exe=build/fuzz/tests/fuzz/fuzz_$t
+  work=build/fuzz/corpus/$t
+  artifacts=build/fuzz/artifacts/$t
+  mkdir -p "$work" "$artifacts"
+  log=build/fuzz/fuzz_$t.log
+  # VTK keeps caches alive until exit: leak reports there are not ours.
+  if ASAN_OPTIONS=detect_leaks=0:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+     "$exe" -max_total_time="$seconds" -max_len=16384 -timeout=10 -rss_limit_mb=2048 -malloc_limit_mb=2048 \
+            -print_final_stats=1 -artifact_prefix="$artifacts/" "$work" "tests/fuzz/corpus/$t" >"$log" 2>&1; then
+    echo "fuzz_$t: $(grep -E '^stat::number_of_executed_units' "$log" | awk '{print $2}') inputs in ${seconds} s, no failure"
+  else
+    status=1
+    echo "fuzz_$t: FAILED; input in $artifacts/, log $log:"
+    tail -n 40 "$log"
+  fi
+done
+exit $status
