@@ -1,6 +1,8 @@
 #include "forces.hpp"
 
+#include <cstdlib>
 #include <cstring>
+#include <string_view>
 
 namespace stab::runtime::detail {
 namespace {
@@ -223,8 +225,14 @@ __attribute__((target("avx2,fma"))) double blocks_avx2(ElementBlocks& eb, std::s
 __attribute__((target("avx2,fma"))) void rotations_avx2(ElementBlocks& eb, const double* x, int it) {
     rotations_impl(eb, x, it);
 }
+/// The AVX2+FMA clone when the CPU has it, unless STAB_RUNTIME_KERNEL=baseline (read once):
+/// FMA rounds differently, so bit-exact comparisons across machines pin the baseline kernel.
 bool use_avx2() noexcept {
-    static const bool yes = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+    static const bool yes = [] {
+        const char* forced = std::getenv("STAB_RUNTIME_KERNEL");
+        if (forced && std::string_view(forced) == "baseline") return false;
+        return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+    }();
     return yes;
 }
 #endif

@@ -215,6 +215,7 @@ cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summar
     model.filtered_stiffness.resize(nf * 144);
     std::vector<element::LocalConstraints> local(nf);
     std::vector<element::Geometry> filtered_geometry(nf);
+    std::vector<std::uint8_t> reclamped(nf, 0);  // K' was rounding noise (filter_stiffness)
     parallel_chunks(nf, settings.threads, settings.progress, 0, nf, [&](std::size_t b, std::size_t e) {
         for (std::size_t f = b; f < e; ++f) {
             const auto t = static_cast<std::size_t>(model.filtered[f]);
@@ -222,7 +223,8 @@ cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summar
             filtered_geometry[f] = element::measure(x);
             const auto filtered = element::filter_stiffness(
                 element::stiffness(x, settings.material),
-                element::corner_mass(volume[t], settings.material.density) * omega2_limit);
+                element::corner_mass(volume[t], settings.material.density) * omega2_limit, x);
+            reclamped[f] = filtered.reclamped ? 1 : 0;
             for (int r = 0; r < 12; ++r)
                 for (int col = 0; col < 12; ++col)
                     model.filtered_stiffness[144 * f + static_cast<std::size_t>(12 * r + col)] = filtered.stiffness(r, col);
@@ -235,6 +237,14 @@ cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summar
             }
         }
     });
+
+    if (const auto n = std::count(reclamped.begin(), reclamped.end(), std::uint8_t{1}); n > 0) {
+        std::size_t first = 0;
+        while (!reclamped[first]) ++first;
+        stab::log(LogLevel::warning, std::to_string(n) + " filtered elements (first: tet " + std::to_string(model.filtered[first]) +
+                                   ") are stiffer than double precision resolves at this step (λmax(Ke) / limit > 7e10): "
+                                   "their kept modes were rounding noise and were clamped again");
+    }
 
     // Constraint set: edges shared by several filtered elements are stored once.
     std::vector<std::pair<std::int32_t, std::int32_t>> edges;

@@ -115,6 +115,7 @@ struct Filtered {
     Vec12 eigenvalues;                 ///< Λ of Ke, ascending, N/m
     Mat12 eigenvectors;                ///< Φ, orthonormal columns matching `eigenvalues`
     int clamped_modes = 0;             ///< eigenvalues that were above the limit
+    bool reclamped = false;            ///< the rest-shape overload found K' to be rounding noise and clamped it again
 };
 
 /// Clamp every eigenvalue of `k` above `lambda_limit` (N/m; me·(c/Δt)² for the element bound) to
@@ -123,6 +124,14 @@ struct Filtered {
 /// Symmetric by construction (the result is symmetrised exactly); the eigenvalues of K' are at
 /// most the limit up to rounding of size ε·λmax(Ke).
 Filtered filter_stiffness(const Mat12& k, double lambda_limit);
+
+/// The same, robust where double precision cannot resolve the element: when the rounding of
+/// the clamp (64 ε λmax(Ke)) exceeds 10⁻³ × the limit (λmax(Ke) / limit above ~7·10¹⁰, e.g. a
+/// 10⁻¹² L³ sliver at a large step), the retained modes of K' are rounding noise that can stand
+/// far above the limit. Then the exact rigid motions of `rest` are projected out, the
+/// spectrum is clamped again and `reclamped` is set: the eigenvalues of K' are ≤ the limit up
+/// to ε × the limit and its rigid motions are exact. Otherwise bit for bit the plain filter.
+Filtered filter_stiffness(const Mat12& k, double lambda_limit, const Corners& rest);
 
 // ---------------------------------------------------------------------------------------------
 // Shape classes and constraint choice (DESIGN.md section 4)

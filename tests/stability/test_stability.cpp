@@ -1,0 +1,384 @@
+// Stability on stiff and extreme cases (docs/stability.md). Each case is a unit cube of six
+// well-shaped tets with extreme elements glued to its boundary, in a material from the corners
+// of the range E ∈ [1 kPa, 200 GPa], ν ∈ [0.3, 0.499], ρ ∈ [0.05, 10⁴] kg/m³, baked at the
+// step of the cube's own elements (so every extreme element is above the limit). For each:
+//   - the filtered model runs 10⁵ steps (10⁴ under the sanitizers) from random velocities with
+//     bounded energy: kinetic + elastic stays below the runtime's own blow-up factor (100 × the
+//     initial energy) and does not grow (its maximum over the second half of the run is at
+//     most 1.5 × that over the first half). The table also shows the maximum against the
+//     initial energy: for a linear system symplectic Euler keeps it below 1 / (1 − safety²) =
+//     5.3 for modes at safety × c; above that, the nonlinear (corotational) forces and the
+//     projection of the rigidified elements exchange energy;
+//   - Spectra's Lanczos estimate of λmax(M⁻¹K') over the whole model is ≤ (c/Δt)²;
+//   - the unfiltered model at the same Δt has λmax(M⁻¹K) > (c/Δt)² and diverges (the runtime
+//     reports energy_blow_up or non_finite), the step at which it does is reported.
+// STAB_STABILITY_TABLE=<file> writes the Markdown table of docs/stability.md.
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <map>
+#include <random>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "bench_core.hpp"
+#include "stab/bake/bake.hpp"
+#include "stab/bake/generate.hpp"
+#include "stab/bake/validate.hpp"
+#include "stab/core/stability.hpp"
+#include "stab/element/element.hpp"
+#include "stab/runtime/simulation.hpp"
+
+#if defined(__SANITIZE_ADDRESS__)
+#define STAB_SANITIZED 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define STAB_SANITIZED 1
+#endif
+#endif
+
+namespace {
+
+using namespace stab;
+using Point = std::array<double, 3>;
+
+#ifdef STAB_SANITIZED
+constexpr std::int64_t filtered_steps = 10000;  // the sanitizers run ~10x slower: a lighter mode
+#else
+constexpr std::int64_t filtered_steps = 100000;
+#endif
+
+element::Corners corners(const TetMesh& m, const std::array<std::int32_t, 4>& t) {
+    element::Corners x;
+    for (int k = 0; k < 4; ++k)
+        for (int d = 0; d < 3; ++d) x(d, k) = m.points[static_cast<std::size_t>(t[static_cast<std::size_t>(k)])][static_cast<std::size_t>(d)];
+    return x;
+}
+
+/// Append a tet, oriented positively.
+void add_tet(TetMesh& m, std::array<std::int32_t, 4> t) {
+    if (element::signed_volume(corners(m, t)) < 0) std::swap(t[2], t[3]);
+    m.tets.push_back(t);
+}
+
+std::int32_t add_point(TetMesh& m, Point p) {
+    m.points.push_back(p);
+    return static_cast<std::int32_t>(m.points.size() - 1);
+}
+
+Point sub(Point a, Point b) { return {a[0] - b[0], a[1] - b[1], a[2] - b[2]}; }
+Point add(Point a, Point b, double s = 1) { return {a[0] + s * b[0], a[1] + s * b[1], a[2] + s * b[2]}; }
+double dot(Point a, Point b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+
+/// A boundary face of the cube: its three nodes (the right angle at b) and outward unit normal.
+struct Face {
+    std::int32_t a, b, c;
+    Point normal;
+};
+
+/// The boundary faces of `m` on the planes of the unit cube, in a fixed order.
+std::vector<Face> cube_boundary(const TetMesh& m) {
+    std::map<std::array<std::int32_t, 3>, int> count;
+    for (const auto& t : m.tets)
+        for (int i = 0; i < 4; ++i) {
+            std::array<std::int32_t, 3> f;
+            int n = 0;
+            for (int k = 0; k < 4; ++k)
+                if (k != i) f[static_cast<std::size_t>(n++)] = t[static_cast<std::size_t>(k)];
+            std::sort(f.begin(), f.end());
+            ++count[f];
+        }
+    std::vector<Face> faces;
+    for (const auto& [f, n] : count) {
+        if (n != 1) continue;
+        for (int axis = 0; axis < 3; ++axis)
+            for (const double side : {0.0, 1.0}) {
+                if (std::all_of(f.begin(), f.end(), [&](auto v) { return m.points[std::size_t(v)][std::size_t(axis)] == side; })) {
+                    Face face{f[0], f[1], f[2], {0, 0, 0}};
+                    face.normal[std::size_t(axis)] = side == 0 ? -1 : 1;
+                    // put the right angle at b
+                    for (int r = 0; r < 3; ++r) {
+                        const Point pa = m.points[std::size_t(face.a)], pb = m.points[std::size_t(face.b)],
+                                    pc = m.points[std::size_t(face.c)];
+                        if (std::abs(dot(sub(pa, pb), sub(pc, pb))) < 1e-12) break;
+                        std::swap(face.a, face.b);
+                        std::swap(face.b, face.c);
+                    }
+                    faces.push_back(face);
+                }
+            }
+    }
+    return faces;
+}
+
+/// A cap on `f`: apex above the face's centroid at the height that makes the largest dihedral
+/// angle 179.99°.
+void add_cap(TetMesh& m, const Face& f) {
+    const Point centroid = {(m.points[std::size_t(f.a)][0] + m.points[std::size_t(f.b)][0] + m.points[std::size_t(f.c)][0]) / 3,
+                            (m.points[std::size_t(f.a)][1] + m.points[std::size_t(f.b)][1] + m.points[std::size_t(f.c)][1]) / 3,
+                            (m.points[std::size_t(f.a)][2] + m.points[std::size_t(f.b)][2] + m.points[std::size_t(f.c)][2]) / 3};
+    const double target = (180.0 - 0.01) * M_PI / 180.0;
+    double lo = 1e-12, hi = 0.1;  // apex height: the dihedral falls as it grows
+    TetMesh probe = m;
+    const auto p = add_point(probe, centroid);
+    for (int it = 0; it < 200; ++it) {
+        const double h = std::sqrt(lo * hi);
+        probe.points[std::size_t(p)] = add(centroid, f.normal, h);
+        const auto g = element::measure(corners(probe, {f.a, f.b, f.c, p}));
+        (g.max_dihedral > target ? lo : hi) = h;
+    }
+    const auto q = add_point(m, add(centroid, f.normal, std::sqrt(lo * hi)));
+    add_tet(m, {f.a, f.b, f.c, q});
+}
+
+/// A needle on `f`: apex 10⁻⁵ × the longest edge from corner a, outside: edge ratio 10⁻⁵.
+void add_needle(TetMesh& m, const Face& f) {
+    const double longest = std::sqrt(2.0);  // the face's hypotenuse a-c
+    const Point pa = m.points[std::size_t(f.a)];
+    const Point pb = m.points[std::size_t(f.b)];
+    Point dir = add(sub(pb, pa), f.normal);  // along a-b and out of the cube
+    const double n = std::sqrt(dot(dir, dir));
+    const auto q = add_point(m, add(pa, dir, 1e-5 * longest / n));
+    add_tet(m, {f.a, f.b, f.c, q});
+}
+
+/// A sliver on `f`: the fourth corner of the face's square, moved out by δ so that
+/// V = 10⁻¹² × (longest edge)³.
+void add_sliver(TetMesh& m, const Face& f) {
+    const Point pa = m.points[std::size_t(f.a)], pb = m.points[std::size_t(f.b)], pc = m.points[std::size_t(f.c)];
+    const Point corner = sub(add(pa, pc), pb);
+    const double longest = std::sqrt(2.0);
+    const double delta = 6e-12 * longest * longest * longest;  // V = area · δ / 3 = δ / 6 on the unit right triangle
+    const auto q = add_point(m, add(corner, f.normal, delta));
+    add_tet(m, {f.a, f.b, f.c, q});
+}
+
+/// Four tets of edge 10⁻¹ .. 10⁻⁴ on four corners of the cube, pointing out of it.
+void add_small_tets(TetMesh& m) {
+    const std::array<Point, 4> cube_corner = {Point{0, 0, 0}, Point{1, 1, 0}, Point{1, 0, 1}, Point{0, 1, 1}};
+    for (int k = 0; k < 4; ++k) {
+        const Point v = cube_corner[std::size_t(k)];
+        std::int32_t shared = -1;
+        for (std::size_t i = 0; i < m.points.size(); ++i)
+            if (m.points[i] == v) shared = static_cast<std::int32_t>(i);
+        const double s = std::pow(10.0, -(k + 1));
+        std::array<std::int32_t, 4> t{shared, 0, 0, 0};
+        for (int d = 0; d < 3; ++d) {
+            Point p = v;
+            p[std::size_t(d)] += v[std::size_t(d)] == 0 ? -s : s;
+            t[std::size_t(d + 1)] = add_point(m, p);
+        }
+        add_tet(m, t);
+    }
+}
+
+struct MeshCase {
+    std::string name;
+    TetMesh mesh;
+    std::size_t well = 0;  ///< the first `well` tets are the cube's
+};
+
+std::vector<MeshCase> meshes() {
+    const TetMesh cube = bake::cube_mesh(1, 1.0);
+    const auto faces = cube_boundary(cube);
+    std::vector<MeshCase> v;
+    auto with = [&](std::string name, auto&& extend) {
+        MeshCase c{std::move(name), cube, cube.tets.size()};
+        extend(c.mesh);
+        c.mesh.source = c.name;
+        v.push_back(std::move(c));
+    };
+    with("cap 179.99°", [&](TetMesh& m) { add_cap(m, faces[0]); });
+    with("needle 1e-5", [&](TetMesh& m) { add_needle(m, faces[2]); });
+    with("sliver 1e-12", [&](TetMesh& m) { add_sliver(m, faces[4]); });
+    with("sizes 1..1e-4", [&](TetMesh& m) { add_small_tets(m); });
+    with("mixed", [&](TetMesh& m) {
+        add_cap(m, faces[0]);
+        add_needle(m, faces[2]);
+        add_sliver(m, faces[4]);
+        add_small_tets(m);
+    });
+    return v;
+}
+
+struct Outcome {
+    double dt = 0, gain = 0;
+    std::size_t filtered = 0;
+    double lambda_ratio = 0;           ///< λmax(M⁻¹K') Δt² / c²
+    double energy_ratio = 0;           ///< max (kinetic + elastic) / initial
+    double growth = 0;                 ///< max over the second half / max over the first half
+    std::int64_t steps = 0;
+    runtime::StepStatus status = runtime::StepStatus::ok;
+    double unfiltered_lambda_ratio = 0;
+    std::int64_t diverged_at = -1;     ///< step of the unfiltered run's failure, -1 if none
+    runtime::StepStatus unfiltered_status = runtime::StepStatus::ok;
+};
+
+/// Random velocities (seeded), scaled so that the largest is `speed`.
+std::vector<double> random_velocities(std::size_t nodes, double speed) {
+    std::mt19937 rng(42);
+    std::uniform_real_distribution<double> u(-1, 1);
+    std::vector<double> v(3 * nodes);
+    for (auto& x : v) x = speed * u(rng);
+    return v;
+}
+
+Outcome run_case(const MeshCase& mc, const Material& mat) {
+    Outcome o;
+    TetMesh mesh = mc.mesh;
+    bake::validate(mesh);
+    // Δt: the step of the cube's own elements (their element bound), so that every extreme
+    // element is above the limit.
+    double well_omega2 = 0;
+    for (std::size_t e = 0; e < mc.well; ++e)
+        well_omega2 = std::max(well_omega2, element::omega2_bound(corners(mesh, mesh.tets[e]), mat));
+    bake::Settings s;
+    s.material = mat;
+    s.safety = 0.9;
+    s.dt = s.safety * 2.0 / std::sqrt(well_omega2);
+    s.threads = 1;
+    bake::Summary summary;
+    const cache::Model model = bake::bake(mesh, s, &summary);
+    o.dt = summary.dt;
+    o.gain = summary.gain;
+    o.filtered = summary.filtered_elements;
+    const double c = stability_radius(Integrator::symplectic_euler, 0.0, o.dt);
+    const double limit = (c / o.dt) * (c / o.dt);
+
+    const auto lz = bench::global_lambda_max(model, {});
+    o.lambda_ratio = lz.lambda_max / limit;
+    const cache::Model plain = bench::unfiltered(model);
+    o.unfiltered_lambda_ratio = bench::global_lambda_max(plain, {}).lambda_max / limit;
+
+    // A speed that moves the cube's nodes by about 10⁻⁴ of its size in a period of its own
+    // elements; the projection converged far below that (its default 10⁻⁴ relative tolerance
+    // would leave violations as large as the motion and pump energy into it).
+    const double speed = 1e-4 * std::sqrt(well_omega2);
+    const auto v0 = random_velocities(mesh.points.size(), speed);
+    {
+        runtime::Scene scene;
+        scene.projection.tolerance = 1e-8;
+        auto created = runtime::Simulation::create(model, scene);
+        EXPECT_TRUE(created.ok()) << created.error().message;
+        if (!created.ok()) return o;
+        auto& sim = created.value();
+        EXPECT_TRUE(sim.set_velocities(v0));
+        const auto e0 = sim.energy();
+        const double initial = e0.kinetic + e0.elastic;
+        double peak[2] = {initial, 0};  // over the first and the second half of the run
+        for (o.steps = 0; o.steps < filtered_steps; ++o.steps) {
+            o.status = sim.step();
+            if (runtime::is_failure(o.status)) break;
+            double& p = peak[2 * o.steps < filtered_steps ? 0 : 1];
+            p = std::max(p, sim.last_step().kinetic_energy + sim.last_step().elastic_energy);
+            if (!std::isfinite(p)) break;
+        }
+        o.energy_ratio = std::max(peak[0], peak[1]) / initial;
+        o.growth = peak[1] / peak[0];
+    }
+    {
+        runtime::Scene scene;
+        scene.force_dt = true;
+        scene.dt = o.dt;
+        auto created = runtime::Simulation::create(plain, scene);
+        EXPECT_TRUE(created.ok()) << created.error().message;
+        if (!created.ok()) return o;
+        auto& sim = created.value();
+        EXPECT_TRUE(sim.set_velocities(v0));
+        for (std::int64_t k = 0; k < filtered_steps; ++k) {
+            o.unfiltered_status = sim.step();
+            if (runtime::is_failure(o.unfiltered_status)) {
+                o.diverged_at = k + 1;
+                break;
+            }
+        }
+    }
+    return o;
+}
+
+std::string fmt(const char* f, double v) {
+    char b[64];
+    std::snprintf(b, sizeof b, f, v);
+    return b;
+}
+
+TEST(Stability, ExtremeElementsAndMaterialsStayBoundedFilteredAndDivergeUnfiltered) {
+    const std::vector<double> young = {1e3, 2e11}, poisson = {0.3, 0.499}, density = {0.05, 1e4};
+    std::ostringstream table;
+    table << "| mesh | E (Pa) | ν | ρ (kg/m³) | Δt (s) | gain | filtered | λmax(M⁻¹K′)Δt²/c² | energy max/initial ("
+          << filtered_steps << " steps) | growth | unfiltered λmaxΔt²/c² | unfiltered diverges at step |\n"
+          << "|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+    const char* only = std::getenv("STAB_STABILITY_MESH");  // one mesh, by name prefix (for experiments)
+    for (const auto& mc : meshes()) {
+        if (only && mc.name.rfind(only, 0) != 0) continue;
+        for (const double E : young)
+            for (const double nu : poisson)
+                for (const double rho : density) {
+                    // every corner of the material range on the mixed mesh; two opposite
+                    // corners (soft, incompressible, heavy; stiff, compressible, light) on the others
+                    const bool corner_a = E == young[0] && nu == poisson[1] && rho == density[1];
+                    const bool corner_b = E == young[1] && nu == poisson[0] && rho == density[0];
+                    if (mc.name != "mixed" && !corner_a && !corner_b) continue;
+                    const Material mat{E, nu, rho};
+                    SCOPED_TRACE(mc.name + " E=" + std::to_string(E) + " nu=" + std::to_string(nu) + " rho=" + std::to_string(rho));
+                    const Outcome o = run_case(mc, mat);
+                    EXPECT_GT(o.filtered, 0u);
+                    EXPECT_EQ(o.steps, filtered_steps) << runtime::step_status_name(o.status);
+                    EXPECT_LE(o.energy_ratio, 100.0);
+                    EXPECT_LE(o.growth, 1.5);
+                    EXPECT_LE(o.lambda_ratio, 1.0 + 1e-9);
+                    EXPECT_GT(o.unfiltered_lambda_ratio, 1.0);
+                    EXPECT_GT(o.diverged_at, 0) << "the unfiltered model should diverge at this step";
+                    EXPECT_TRUE(o.unfiltered_status == runtime::StepStatus::energy_blow_up ||
+                                o.unfiltered_status == runtime::StepStatus::non_finite);
+                    table << "| " << mc.name << " | " << fmt("%.0e", E) << " | " << nu << " | " << fmt("%g", rho) << " | "
+                          << fmt("%.3g", o.dt) << " | " << fmt("%.3g", o.gain) << " | " << o.filtered << " | "
+                          << fmt("%.4f", o.lambda_ratio) << " | " << fmt("%.3f", o.energy_ratio) << " | " << fmt("%.3f", o.growth) << " | "
+                          << fmt("%.3g", o.unfiltered_lambda_ratio) << " | " << o.diverged_at << " ("
+                          << runtime::step_status_name(o.unfiltered_status) << ") |\n";
+                }
+    }
+    std::cout << table.str();
+    if (const char* out = std::getenv("STAB_STABILITY_TABLE")) std::ofstream(out) << table.str();
+}
+
+TEST(Stability, TheExtremeElementsHaveTheShapesTheyClaim) {
+    for (const auto& mc : meshes()) {
+        SCOPED_TRACE(mc.name);
+        ASSERT_NO_THROW({
+            TetMesh m = mc.mesh;
+            bake::validate(m);
+        });
+        const auto& m = mc.mesh;
+        double max_dihedral = 0, min_ratio = 1, min_rel_volume = 1, min_edge = 1e9, max_edge = 0;
+        for (std::size_t e = mc.well; e < m.tets.size(); ++e) {
+            const auto g = element::measure(corners(m, m.tets[e]));
+            max_dihedral = std::max(max_dihedral, g.max_dihedral);
+            min_ratio = std::min(min_ratio, g.edge_ratio);
+            const double longest = *std::max_element(g.edge_length.begin(), g.edge_length.end());
+            min_rel_volume = std::min(min_rel_volume, g.volume / (longest * longest * longest));
+            min_edge = std::min(min_edge, *std::min_element(g.edge_length.begin(), g.edge_length.end()));
+            max_edge = std::max(max_edge, longest);
+        }
+        if (mc.name.rfind("cap", 0) == 0) {
+            EXPECT_NEAR(max_dihedral * 180 / M_PI, 179.99, 1e-6);
+        } else if (mc.name.rfind("needle", 0) == 0) {
+            EXPECT_NEAR(min_ratio, 1e-5, 1e-7);
+        } else if (mc.name.rfind("sliver", 0) == 0) {
+            EXPECT_NEAR(min_rel_volume, 1e-12, 1e-15);
+        } else if (mc.name.rfind("sizes", 0) == 0) {
+            EXPECT_NEAR(min_edge, 1e-4, 1e-15);  // the cube's edges are 1 .. 1.73
+        } else {
+            EXPECT_EQ(m.tets.size(), mc.well + 3 + 4);  // the cap, the needle, the sliver, four small tets
+        }
+    }
+}
+
+}  // namespace
