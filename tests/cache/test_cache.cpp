@@ -110,6 +110,16 @@ Model make_model(const ModelShape& s, unsigned seed = 7) {
     }
     if (s.fixed)
         for (int i = 0; i < s.nodes; ++i) m.fixed.push_back(i % 7 == 0 ? 1 : 0);
+    if (s.filtered && s.constraints) {  // two modal constraints on each of the first two filtered elements
+        m.info.treatment = Treatment::modal_constraints;
+        m.info.selection = FilterSelection::certified;
+        m.info.certified_lambda = 0.5 * m.info.omega2_limit;
+        for (std::size_t f = 0; f < 2 && f < m.filtered.size(); ++f)
+            for (int k = 0; k < 2; ++k) {
+                m.modal_element.push_back(m.filtered[f]);
+                for (int j = 0; j < 12; ++j) m.modal_vectors.push_back(unit(rng) - 0.5);
+            }
+    }
     m.info.mesh_hash = mesh_hash(m.rest_positions, m.tets);
     m.info.settings_hash = settings_hash(m.info);
     return m;
@@ -130,6 +140,11 @@ void expect_same(const Model& a, const Model& b) {
     EXPECT_TRUE(bits_equal(a.info.safety, b.info.safety));
     EXPECT_TRUE(bits_equal(a.info.omega2_limit, b.info.omega2_limit));
     EXPECT_TRUE(bits_equal(a.info.typical_edge, b.info.typical_edge));
+    EXPECT_EQ(a.info.treatment, b.info.treatment);
+    EXPECT_EQ(a.info.selection, b.info.selection);
+    EXPECT_TRUE(bits_equal(a.info.certified_lambda, b.info.certified_lambda));
+    EXPECT_TRUE(bits_equal(a.modal_element, b.modal_element));
+    EXPECT_TRUE(bits_equal(a.modal_vectors, b.modal_vectors));
     EXPECT_EQ(a.info.mesh_hash, b.info.mesh_hash);
     EXPECT_EQ(a.info.settings_hash, b.info.settings_hash);
     EXPECT_TRUE(bits_equal(a.rest_positions, b.rest_positions));
@@ -253,7 +268,7 @@ TEST(Cache, RoundTripAllSections) {
     ASSERT_TRUE(r.model.has_value());
     EXPECT_TRUE(r.message.empty());
     expect_same(m, *r.model);
-    EXPECT_EQ(entries(slurp(p)).size(), 16u);
+    EXPECT_EQ(entries(slurp(p)).size(), 18u);
     EXPECT_EQ(dir.names(), std::vector<std::string>{"model.stab"});
 }
 
@@ -400,6 +415,25 @@ TEST(Cache, EveryBitFlipIsRefused) {
     EXPECT_GT(count[static_cast<int>(LoadStatus::bad_checksum)], 0u);
     EXPECT_GT(count[static_cast<int>(LoadStatus::bad_magic)], 0u);
     EXPECT_GT(count[static_cast<int>(LoadStatus::bad_section)], 0u);  // padding bytes
+}
+
+TEST(Cache, TreatmentAndSelectionCodesAreChecked) {
+    // Bytes 136 and 137 of the header hold the Treatment and Selection codes (version 2).
+    const auto good = serialize(make_model({}));
+    EXPECT_EQ(static_cast<int>(good[136]), static_cast<int>(Treatment::modal_constraints));
+    EXPECT_EQ(static_cast<int>(good[137]), static_cast<int>(FilterSelection::certified));
+    for (const auto& [offset, code] : {std::pair{136, treatment_count}, std::pair{137, selection_count}}) {
+        auto b = good;
+        b[static_cast<std::size_t>(offset)] = std::byte{static_cast<unsigned char>(code)};
+        reseal(b);
+        const LoadResult r = load(b);
+        EXPECT_EQ(r.status, LoadStatus::inconsistent) << r.message;
+        EXPECT_NE(r.message.find("out of range"), std::string::npos) << r.message;
+    }
+    // A modal constraint on an unfiltered element is refused by the writer.
+    Model m = make_model({});
+    m.modal_element[0] = 0;  // element 0 is unfiltered (t % 5 != 2)
+    EXPECT_THROW(serialize(m), Error);
 }
 
 TEST(Cache, WrongMagicIsRefused) {
@@ -582,7 +616,7 @@ TEST(Cache, CraftedSectionTablesAreRefused) {
     }
     {
         auto b = good;  // an id this loader does not know, not flagged optional
-        put<std::uint32_t>(b, es.back().at, 17);
+        put<std::uint32_t>(b, es.back().at, 99);
         expect_bad(b, "unknown id");
     }
     {
@@ -591,16 +625,20 @@ TEST(Cache, CraftedSectionTablesAreRefused) {
         expect_bad(b, "section count");
     }
     {
-        auto b = good;  // a byte of padding that is not zero
-        const std::size_t pad = es[0].offset - 1;
-        ASSERT_LT(header_size + es.size() * entry_size, pad + 1);
+        auto b = good;  // a byte of padding that is not zero (before the first section that has some)
+        std::size_t i = 1;
+        while (i < es.size() && es[i].offset == es[i - 1].offset + es[i - 1].byte_size) ++i;
+        ASSERT_LT(i, es.size());
+        const std::size_t pad = es[i].offset - 1;
         b[pad] = std::byte{1};
         expect_bad(b, "padding");
     }
 }
 
 TEST(Cache, UnknownOptionalSectionIsSkipped) {
-    const Model m = make_model({});
+    Model m = make_model({});
+    m.modal_element.clear();
+    m.modal_vectors.clear();
     auto b = serialize(m);
     const auto es = entries(b);
     put<std::uint32_t>(b, es.back().at, 40);    // the `fixed` section renamed to a future optional id
@@ -610,6 +648,21 @@ TEST(Cache, UnknownOptionalSectionIsSkipped) {
     ASSERT_TRUE(r.ok()) << r.message;
     EXPECT_TRUE(r.model->fixed.empty());
     EXPECT_TRUE(bits_equal(r.model->filtered_stiffness, m.filtered_stiffness));
+    {
+        // An optional f64 section (count ≠ byte size) is skipped without reading past its buffer.
+        Model n = make_model({.fixed = false});
+        n.modal_element.clear();
+        n.modal_vectors.clear();
+        auto wide = serialize(n);
+        const auto ws = entries(wide);
+        ASSERT_EQ(ws.back().id, 15u);  // volume_rest, f64
+        put<std::uint32_t>(wide, ws.back().at, 41);
+        put<std::uint8_t>(wide, ws.back().at + 5, 1);
+        reseal(wide);
+        const LoadResult w = load(wide);
+        EXPECT_FALSE(w.ok());  // the model then lacks its volume rest values: refused, not crashed
+        EXPECT_EQ(w.status, LoadStatus::inconsistent) << w.message;
+    }
 
     put<std::uint8_t>(b, es.back().at + 5, 0);  // the same, required: refused
     reseal(b);

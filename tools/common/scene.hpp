@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "stab/core/types.hpp"
+#include "stab/runtime/scene.hpp"
 
 namespace stab::tools {
 
@@ -35,7 +36,12 @@ struct Scene {
     double safety = 0.9;                            ///< [time] safety factor on the stable step
     double duration = 1.0;                          ///< [time] duration, s (stab-run, stab-bench)
     double auto_filtered_fraction = 0.01;           ///< [bake] auto-filtered-fraction
-    bool constraints = true;                        ///< [bake] constraints = paper | none
+    /// [bake] treatment: the tools default to the implicit treatment, which stab-bench measured
+    /// the most accurate on every sample (docs/accuracy.md); the library's bake::Settings keeps
+    /// the paper's class constraints as its default.
+    Treatment treatment = Treatment::implicit;
+    FilterSelection selection = FilterSelection::element_bound;      ///< [bake] selection
+    double certify_margin = 0.01;                        ///< [bake] certify-margin
     bool reorient = false;                          ///< [bake] reorient inverted tets instead of failing
     std::array<double, 3> gravity{0, 0, 0};         ///< [loads] gravity, m/s²
     std::vector<NodalLoad> loads;                   ///< [loads] force = node fx fy fz (repeatable)
@@ -45,6 +51,8 @@ struct Scene {
     std::vector<std::int32_t> fixed_nodes;          ///< [fixed] nodes = i j k ...
     std::array<double, 3> fixed_velocity{0, 0, 0};  ///< [fixed] velocity, m/s: fixed nodes move along this
     bool corotational = true;                       ///< [model] corotational = true | false (linear)
+    runtime::ImplicitScheme implicit_scheme = runtime::ImplicitScheme::trapezoidal;  ///< [implicit] scheme
+    runtime::ImplicitSolver implicit_solver = runtime::ImplicitSolver::automatic;    ///< [implicit] solver
     double projection_tolerance = 1e-6;             ///< [projection] tolerance (relative violation)
     int projection_iterations = 20;                 ///< [projection] max-iterations
     std::filesystem::path output_dir;               ///< [output] dir; empty: next to the input
@@ -54,6 +62,7 @@ struct Scene {
     int bench_repeats = 3;                          ///< [bench] repeats: timed runs per variant, median reported (stab-bench)
     int bench_samples = 100;                        ///< [bench] samples: common sample times over the duration (stab-bench)
     double bench_reference_fraction = 0.25;         ///< [bench] reference-fraction: Δt_ref / global critical step (stab-bench)
+    std::vector<std::string> bench_variants;        ///< [bench] variants: kinds to run (stab-bench; empty: all)
     bool bench_quick = false;                       ///< --quick only (stab-bench): 1 repeat, short duration, small sweep
     bool duration_on_command_line = false;          ///< true when --duration was given (stab-bench --quick keeps it)
     bool json = false;                              ///< --json only

@@ -53,11 +53,37 @@ struct NodalLoad {
     Vec3d force{0, 0, 0};     ///< N
 };
 
-/// How the runtime treats the filtered elements' removed stiffness (DESIGN.md section 3).
-/// One replaceable phase of the step; issue 5 adds a linearly implicit treatment here.
+/// How the runtime treats the filtered elements' removed stiffness ΔKe = Ke − K'e
+/// (DESIGN.md section 3, docs/accuracy.md). One replaceable phase of the step.
 enum class FilteredTreatmentKind : std::uint8_t {
-    rigid_projection = 0,  ///< the paper: constraints enforced by fast projection (default)
-    none = 1,              ///< filter only, no constraints (ablation; stable but the filtered modes are soft)
+    baked = 0,             ///< what the model was baked for (cache::BakeInfo::treatment): the default
+    rigid_projection = 1,  ///< the model's constraints (class or modal) enforced by fast projection
+    none = 2,              ///< filter only, no constraints (ablation; stable but the filtered modes are soft)
+    implicit = 3,          ///< full Ke in the forces, ΔK linearly implicit (beyond the paper)
+};
+
+/// Solver of the implicit treatment's (M + Δt²ΔK_rot) v⁺ = M v* on the filtered elements' nodes.
+enum class ImplicitSolver : std::uint8_t {
+    automatic = 0,  ///< the conjugate gradient (the faster one in docs/accuracy.md's measurements)
+    cholmod = 1,    ///< sparse Cholesky: symbolic analysis once, numeric refactorisation per step
+    cg = 2,         ///< conjugate gradient, warm-started from v*, block-Jacobi preconditioned
+};
+
+/// How the removed stiffness enters the implicit step (docs/accuracy.md): the filtered elements'
+/// velocities solve (M + σΔt²ΔK_rot)(v⁺ − v₋) = Δt f(xₙ) with the full force f and v₋ the last
+/// step's corrected velocity: central differences with the mass M + σΔt²ΔK. Stable when
+/// λmax(M⁻¹(K' + (1 − σc²)ΔK)) ≤ (c/Δt)².
+enum class ImplicitScheme : std::uint8_t {
+    trapezoidal = 0,  ///< σ = 1/c² (Newmark's average acceleration on ΔK for c = 2): the certificate is the filter's own, λmax(M⁻¹K') ≤ (c/Δt)²; least added inertia (default)
+    midpoint = 1,     ///< σ = ½: certificate λmax(M⁻¹(K' + (1 − c²/2)ΔK)) ≤ (c/Δt)², looser, twice the added inertia; needs c ≥ √2
+    backward = 2,     ///< DESIGN.md's (M + Δt²ΔK) v⁺ = M vₙ + Δt f: the midpoint certificate plus the damping Δt ΔK; needs c ≥ √2
+};
+/// Settings of the implicit treatment.
+struct ImplicitSettings {
+    ImplicitScheme scheme = ImplicitScheme::trapezoidal;
+    ImplicitSolver solver = ImplicitSolver::automatic;
+    double cg_tolerance = 1e-10;   ///< CG: stop when |r| ≤ tolerance · |b| (M-weighted)
+    int cg_max_iterations = 200;   ///< CG: cap; reaching it is reported like a projection that did not converge
 };
 
 /// Factorisation of the projection's J M⁻¹ Jᵀ (docs/runtime.md has the measurements).
@@ -108,7 +134,8 @@ struct Scene {
     Vec3d initial_angular_velocity{0, 0, 0};  ///< rad/s about the centre of mass, added to initial_velocity
     bool corotational = true;             ///< warped stiffness; false: linear (small-deformation) forces, no rotations
     int rotation_iterations = 1;          ///< warm-started rotation-extraction iterations per step (Newton steps); 1..4
-    FilteredTreatmentKind filtered_treatment = FilteredTreatmentKind::rigid_projection;  ///< see FilteredTreatmentKind
+    FilteredTreatmentKind filtered_treatment = FilteredTreatmentKind::baked;  ///< see FilteredTreatmentKind
+    ImplicitSettings implicit;            ///< the implicit treatment's solver
     ProjectionSettings projection;        ///< fast projection
     HealthSettings health;                ///< divergence detection
     int threads = 1;                      ///< worker threads for the force loop; 0: all hardware threads (needs STAB_WITH_TBB)
