@@ -17,6 +17,7 @@
 #include <vtkXMLUnstructuredGridWriter.h>
 
 #include "mesh_files.hpp"
+#include "sanitizers.hpp"
 #include "stab/core/error.hpp"
 #include "stab/mesh/read.hpp"
 
@@ -73,11 +74,15 @@ void write_cube(const fs::path& file, const Variant& v) {
     ASSERT_EQ(writer->Write(), 1);
 }
 
+/// Every layout; under the sanitizers (slow VTK reads) each layout with one compressor and
+/// header size, so that every compressor and both header sizes still appear.
 std::vector<Variant> variants() {
     std::vector<Variant> all;
+    int n = 0;
     for (const auto l : {Layout::inline_binary, Layout::appended_raw, Layout::appended_base64})
         for (const auto c : {Compressor::zlib, Compressor::lz4, Compressor::lzma})
-            for (const bool h : {false, true}) all.push_back({l, c, h});
+            for (const bool h : {false, true})
+                if (!test::sanitized || n++ % 5 == 0) all.push_back({l, c, h});
     return all;
 }
 
@@ -197,7 +202,7 @@ TEST(ReadCompressedVtu, EveryLayoutReadsBack) {
         ASSERT_EQ(mesh.tets.size(), 6u);
         for (int i = 0; i < 8; ++i) EXPECT_EQ(mesh.points[std::size_t(i)], cube_point(i));
         EXPECT_EQ(mesh.tets, cube_tets());
-        // 8 points × 3 Float64 = 192 bytes in 64-byte blocks: three blocks.
+        // 8 points × 3 Float64 = 192 bytes in 64-byte blocks: three blocks
         const PointsHeader h(read_text(file), v);
         EXPECT_EQ(h.blocks(), 3u);
         EXPECT_EQ(h.get(1), 64u);

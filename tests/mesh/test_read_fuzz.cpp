@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 
 #include "mesh_files.hpp"
+#include "sanitizers.hpp"
 #include "stab/config.hpp"
 #include "stab/core/error.hpp"
 #include "stab/mesh/read.hpp"
@@ -39,6 +40,7 @@ std::string mutate(const std::string& text, std::mt19937& rng) {
 }
 
 void fuzz(const fs::path& file, const std::string& text, int rounds, unsigned seed) {
+    rounds = lighter(rounds, 5);  // under the sanitizers: a fifth of the rounds
     std::mt19937 rng(seed);
     int refused = 0;
     for (int r = 0; r < rounds; ++r) {

@@ -3,12 +3,12 @@
 // of the range E ∈ [1 kPa, 200 GPa], ν ∈ [0.3, 0.499], ρ ∈ [0.05, 10⁴] kg/m³, baked at the
 // step of the cube's own elements (so every extreme element is above the limit). For each:
 //   - the filtered model runs 10⁵ steps (10⁴ under the sanitizers) from random velocities with
-//     bounded energy: kinetic + elastic stays below the runtime's own blow-up factor (100 × the
-//     initial energy) and does not grow (its maximum over the second half of the run is at
-//     most 1.5 × that over the first half). The table also shows the maximum against the
-//     initial energy: for a linear system symplectic Euler keeps it below 1 / (1 − safety²) =
-//     5.3 for modes at safety × c; above that, the nonlinear (corotational) forces and the
-//     projection of the rigidified elements exchange energy;
+//     bounded energy. With linear forces, where the spectral bound below implies it, kinetic +
+//     elastic stays below 1 / (1 − safety²) = 5.3 × the initial energy (symplectic Euler's
+//     energy oscillation for a mode at safety × c) and does not grow (its maximum over the
+//     second half of the run is at most 1.5 × that over the first). With the runtime's default
+//     corotational forces the run must complete without the runtime's health check firing
+//     (100 × the initial energy); its growth is reported, not asserted (docs/stability.md);
 //   - Spectra's Lanczos estimate of λmax(M⁻¹K') over the whole model is ≤ (c/Δt)²;
 //   - the unfiltered model at the same Δt has λmax(M⁻¹K) > (c/Δt)² and diverges (the runtime
 //     reports energy_blow_up or non_finite), the step at which it does is reported.
@@ -36,24 +36,14 @@
 #include "stab/element/element.hpp"
 #include "stab/runtime/simulation.hpp"
 
-#if defined(__SANITIZE_ADDRESS__)
-#define STAB_SANITIZED 1
-#elif defined(__has_feature)
-#if __has_feature(address_sanitizer)
-#define STAB_SANITIZED 1
-#endif
-#endif
+#include "sanitizers.hpp"
 
 namespace {
 
 using namespace stab;
 using Point = std::array<double, 3>;
 
-#ifdef STAB_SANITIZED
-constexpr std::int64_t filtered_steps = 10000;  // the sanitizers run ~10x slower: a lighter mode
-#else
-constexpr std::int64_t filtered_steps = 100000;
-#endif
+constexpr std::int64_t filtered_steps = test::sanitized ? 10000 : 100000;  // the sanitizers run ~10x slower
 
 element::Corners corners(const TetMesh& m, const std::array<std::int32_t, 4>& t) {
     element::Corners x;
@@ -208,14 +198,19 @@ std::vector<MeshCase> meshes() {
     return v;
 }
 
+/// One run of the filtered model.
+struct Run {
+    std::int64_t steps = 0;
+    runtime::StepStatus status = runtime::StepStatus::ok;
+    double energy_ratio = 0;  ///< max (kinetic + elastic) / initial
+    double growth = 0;        ///< max over the second half / max over the first half
+};
+
 struct Outcome {
     double dt = 0, gain = 0;
     std::size_t filtered = 0;
     double lambda_ratio = 0;           ///< λmax(M⁻¹K') Δt² / c²
-    double energy_ratio = 0;           ///< max (kinetic + elastic) / initial
-    double growth = 0;                 ///< max over the second half / max over the first half
-    std::int64_t steps = 0;
-    runtime::StepStatus status = runtime::StepStatus::ok;
+    Run linear, corotational;          ///< the filtered model with linear and with corotational forces
     double unfiltered_lambda_ratio = 0;
     std::int64_t diverged_at = -1;     ///< step of the unfiltered run's failure, -1 if none
     runtime::StepStatus unfiltered_status = runtime::StepStatus::ok;
@@ -262,9 +257,12 @@ Outcome run_case(const MeshCase& mc, const Material& mat) {
     // would leave violations as large as the motion and pump energy into it).
     const double speed = 1e-4 * std::sqrt(well_omega2);
     const auto v0 = random_velocities(mesh.points.size(), speed);
-    {
+    // The filtered model: linear forces (where λmax(M⁻¹K′) ≤ (c/Δt)² implies bounded energy),
+    // then the runtime's default corotational forces.
+    for (const bool corotational : {false, true}) {
         runtime::Scene scene;
         scene.projection.tolerance = 1e-8;
+        scene.corotational = corotational;
         auto created = runtime::Simulation::create(model, scene);
         EXPECT_TRUE(created.ok()) << created.error().message;
         if (!created.ok()) return o;
@@ -273,15 +271,20 @@ Outcome run_case(const MeshCase& mc, const Material& mat) {
         const auto e0 = sim.energy();
         const double initial = e0.kinetic + e0.elastic;
         double peak[2] = {initial, 0};  // over the first and the second half of the run
-        for (o.steps = 0; o.steps < filtered_steps; ++o.steps) {
-            o.status = sim.step();
-            if (runtime::is_failure(o.status)) break;
-            double& p = peak[2 * o.steps < filtered_steps ? 0 : 1];
+        std::int64_t steps = 0;
+        runtime::StepStatus status = runtime::StepStatus::ok;
+        for (; steps < filtered_steps; ++steps) {
+            status = sim.step();
+            if (runtime::is_failure(status)) break;
+            double& p = peak[2 * steps < filtered_steps ? 0 : 1];
             p = std::max(p, sim.last_step().kinetic_energy + sim.last_step().elastic_energy);
             if (!std::isfinite(p)) break;
         }
-        o.energy_ratio = std::max(peak[0], peak[1]) / initial;
-        o.growth = peak[1] / peak[0];
+        Run& r = corotational ? o.corotational : o.linear;
+        r.steps = steps;
+        r.status = status;
+        r.energy_ratio = std::max(peak[0], peak[1]) / initial;
+        r.growth = peak[1] / peak[0];
     }
     {
         runtime::Scene scene;
@@ -311,9 +314,10 @@ std::string fmt(const char* f, double v) {
 
 TEST(Stability, ExtremeElementsAndMaterialsStayBoundedFilteredAndDivergeUnfiltered) {
     const std::vector<double> young = {1e3, 2e11}, poisson = {0.3, 0.499}, density = {0.05, 1e4};
+    const double linear_bound = 1.0 / (1.0 - 0.9 * 0.9);  // symplectic Euler's energy oscillation at 0.9 c
     std::ostringstream table;
-    table << "| mesh | E (Pa) | ν | ρ (kg/m³) | Δt (s) | gain | filtered | λmax(M⁻¹K′)Δt²/c² | energy max/initial ("
-          << filtered_steps << " steps) | growth | unfiltered λmaxΔt²/c² | unfiltered diverges at step |\n"
+    table << "| mesh | E (Pa) | ν | ρ (kg/m³) | Δt (s) | gain | filtered | λmax(M⁻¹K′)Δt²/c² | linear: energy max/initial, growth | "
+             "corotational: energy max/initial, growth | unfiltered λmaxΔt²/c² | unfiltered diverges at step |\n"
           << "|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     const char* only = std::getenv("STAB_STABILITY_MESH");  // one mesh, by name prefix (for experiments)
     for (const auto& mc : meshes()) {
@@ -330,9 +334,11 @@ TEST(Stability, ExtremeElementsAndMaterialsStayBoundedFilteredAndDivergeUnfilter
                     SCOPED_TRACE(mc.name + " E=" + std::to_string(E) + " nu=" + std::to_string(nu) + " rho=" + std::to_string(rho));
                     const Outcome o = run_case(mc, mat);
                     EXPECT_GT(o.filtered, 0u);
-                    EXPECT_EQ(o.steps, filtered_steps) << runtime::step_status_name(o.status);
-                    EXPECT_LE(o.energy_ratio, 100.0);
-                    EXPECT_LE(o.growth, 1.5);
+                    EXPECT_EQ(o.linear.steps, filtered_steps) << runtime::step_status_name(o.linear.status);
+                    EXPECT_LE(o.linear.energy_ratio, linear_bound);
+                    EXPECT_LE(o.linear.growth, 1.5);
+                    EXPECT_EQ(o.corotational.steps, filtered_steps) << runtime::step_status_name(o.corotational.status);
+                    EXPECT_LE(o.corotational.energy_ratio, 100.0);  // the runtime's own blow-up factor
                     EXPECT_LE(o.lambda_ratio, 1.0 + 1e-9);
                     EXPECT_GT(o.unfiltered_lambda_ratio, 1.0);
                     EXPECT_GT(o.diverged_at, 0) << "the unfiltered model should diverge at this step";
@@ -340,7 +346,9 @@ TEST(Stability, ExtremeElementsAndMaterialsStayBoundedFilteredAndDivergeUnfilter
                                 o.unfiltered_status == runtime::StepStatus::non_finite);
                     table << "| " << mc.name << " | " << fmt("%.0e", E) << " | " << nu << " | " << fmt("%g", rho) << " | "
                           << fmt("%.3g", o.dt) << " | " << fmt("%.3g", o.gain) << " | " << o.filtered << " | "
-                          << fmt("%.4f", o.lambda_ratio) << " | " << fmt("%.3f", o.energy_ratio) << " | " << fmt("%.3f", o.growth) << " | "
+                          << fmt("%.4f", o.lambda_ratio) << " | " << fmt("%.3f", o.linear.energy_ratio) << ", "
+                          << fmt("%.2f", o.linear.growth) << " | " << fmt("%.3f", o.corotational.energy_ratio) << ", "
+                          << fmt("%.2f", o.corotational.growth) << " | "
                           << fmt("%.3g", o.unfiltered_lambda_ratio) << " | " << o.diverged_at << " ("
                           << runtime::step_status_name(o.unfiltered_status) << ") |\n";
                 }

@@ -122,7 +122,7 @@ std::vector<Case> catalogue() {
         {"msh-repeated-vertex", "a tet repeats a vertex", "m.msh", msh(tet_nodes, "1 4 0 1 2 2 4\n"), {"m.msh", "tet 0", "repeat"}},
         {"msh-duplicate-tag", "two nodes with the same tag", "m.msh", msh("1 0 0 0\n2 1 0 0\n2 0 1 0\n4 0 0 1\n", tet_element), {"m.msh", "2"}},
         {"msh-zero-volume", "flat tet (zero volume)", "m.msh", two_tets("0"), {"m.msh", "tet 1"}},
-        {"msh-near-zero-volume", "volume 6e-16 of the longest edge cubed", "m.msh", two_tets("-1e-14"), {"m.msh", "tet 1", "V / longest edge³ = 5.9"}},
+        {"msh-near-zero-volume", "volume 6e-16 of the longest edge cubed", "m.msh", two_tets("-1e-14"), {"m.msh", "tet 1", "V / longest edge³ = 5.89"}},
         {"msh-inverted", "inverted tet (negative volume)", "m.msh", msh(tet_nodes, "1 4 0 1 3 2 4\n"), {"m.msh", "tet 0", "inverted"}},
         {"msh-hexahedron", "a hexahedron among the tets (mixed cell types)", "m.msh",
          msh(tet_nodes + "5 1 1 0\n6 1 1 1\n7 0 1 1\n8 1 0 1\n", tet_element + "2 5 0 1 2 5 3 4 8 6 7\n", 8, 2), {"m.msh:18:", "hexahedron"}},
