@@ -33,8 +33,8 @@ using namespace stab;
 // Before main(): the runtime reads the variable once, at its first force pass.
 const bool baseline_forced = [] { return ::setenv("STAB_RUNTIME_KERNEL", "baseline", 1) == 0; }();
 
-constexpr std::uint64_t pinned_cache_hash = 0x0ULL;  // samples/wedges, wedges.scene settings
-constexpr std::uint64_t pinned_steps_hash = 0x0ULL;  // 1000 steps of wedges.scene, baseline kernel
+constexpr std::uint64_t pinned_cache_hash = 0xbf75f87f1a178494ULL;  // samples/wedges, wedges.scene settings
+constexpr std::uint64_t pinned_steps_hash = 0xd8706db521c84347ULL;  // 1000 steps of wedges.scene, baseline kernel
 
 cache::Model bake_wedges(int threads) {
     TetMesh mesh = mesh::read_mesh(std::filesystem::path(STAB_SOURCE_DIR) / "samples/wedges/wedge_stack.msh");
