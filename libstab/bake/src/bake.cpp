@@ -315,12 +315,14 @@ cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summar
     std::vector<element::ElementConstraints> local(nf);
     std::vector<std::array<std::int32_t, 4>> filtered_tets(nf);
     std::vector<element::Geometry> filtered_geometry(nf);
+    std::vector<std::int32_t> reclamped;  // elements whose K' was rounding noise (filter_stiffness)
     for (std::size_t f = 0; f < nf; ++f) {
         const std::size_t src = order[f];
         const auto t = static_cast<std::size_t>(candidates[src]);
         model.filtered[f] = candidates[src];
         filtered_tets[f] = mesh.tets[t];
         const element::Filtered& fe = filtered_of[src];
+        if (fe.reclamped) reclamped.push_back(model.filtered[f]);
         filtered_geometry[f] = geometry_of[src];
         for (int r = 0; r < 12; ++r)
             for (int col = 0; col < 12; ++col)
@@ -341,6 +343,13 @@ cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summar
         }
     }
     filtered_of.clear();
+
+    if (!reclamped.empty()) {
+        const std::size_t n = reclamped.size();
+        stab::log(LogLevel::warning, std::to_string(n) + " filtered elements (first: tet " + std::to_string(reclamped.front()) +
+                                   ") are stiffer than double precision resolves at this step (λmax(Ke) / limit > 7e10): "
+                                   "their kept modes were rounding noise and were clamped again");
+    }
 
     // Constraint set: edges shared by several filtered elements are stored once.
     element::build_constraint_set(filtered_tets, local, model.rest_positions, model);

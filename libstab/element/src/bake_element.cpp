@@ -31,7 +31,9 @@ ElementConstraints element_constraints(const Corners& x, ConstraintKind kind) {
 }
 
 Filtered filter_element(const Corners& x, const ElementBound& bound, const Material& material, double omega2_limit) {
-    return filter_stiffness(stiffness(x, material), bound.corner_mass * omega2_limit);
+    // The overload with the rest corners re-clamps an element whose kept modes are rounding
+    // noise (a near-degenerate sliver; docs/stability.md).
+    return filter_stiffness(stiffness(x, material), bound.corner_mass * omega2_limit, x);
 }
 
 ElementConstraints class_constraints(const Geometry& geometry, ShapeClass shape_class, int clamped_modes) {
