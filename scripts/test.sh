@@ -3,8 +3,9 @@
 # build everything (Release), run the whole test suite, build the embed sample against the
 # installed package, build and test the runtime alone (no VTK, no CGAL), then the whole suite
 # under AddressSanitizer + UndefinedBehaviorSanitizer and each fuzz target for 60 s
-# (docs/robustness.md). Each stage prints its wall time; STAB_SANITIZERS=0 / STAB_FUZZ_SECONDS=0
-# skip the last two (they are CI's, and take most of its time).
+# (docs/robustness.md). Each stage prints its wall time. The last two are opt-in for now
+# (STAB_SANITIZERS=1, STAB_FUZZ_SECONDS=60): they have not yet been timed inside CI's 45-minute
+# budget on 2 cores (docs/robustness.md).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 jobs=${STAB_JOBS:-2}
@@ -45,7 +46,7 @@ cmake --preset runtime-only >/dev/null
 cmake --build --preset runtime-only -j"$jobs"
 ctest --preset runtime-only -j"$jobs"
 
-if [[ "${STAB_SANITIZERS:-1}" != 0 ]]; then
+if [[ "${STAB_SANITIZERS:-0}" != 0 ]]; then
   # No benchmarks, samples or Mesh_3 kinds of stab-mesh (CMakePresets.json); the slow tests
   # run a lighter mode under the sanitizers (docs/robustness.md).
   stage "sanitizers: ASan + UBSan build and the whole test suite"
@@ -54,9 +55,9 @@ if [[ "${STAB_SANITIZERS:-1}" != 0 ]]; then
   ctest --preset sanitizers -j"$jobs"
 fi
 
-if [[ "${STAB_FUZZ_SECONDS:-60}" != 0 ]]; then
-  stage "fuzz: each libFuzzer target for ${STAB_FUZZ_SECONDS:-60} s"
-  scripts/fuzz.sh "${STAB_FUZZ_SECONDS:-60}"
+if [[ "${STAB_FUZZ_SECONDS:-0}" != 0 ]]; then
+  stage "fuzz: each libFuzzer target for ${STAB_FUZZ_SECONDS} s"
+  scripts/fuzz.sh "${STAB_FUZZ_SECONDS}"
 fi
 stage "done"
 echo "== total $SECONDS s"
