@@ -88,7 +88,9 @@ void write(const fs::path& file, const char* data, std::size_t size) {
     std::ofstream(file, std::ios::binary).write(data, static_cast<std::streamsize>(size));
 }
 
-bool read_as(const fs::path& file) {
+/// `also`: another file whose name a message may start with (the other file of a TetGen pair,
+/// which is where the problem may be).
+bool read_as(const fs::path& file, const fs::path& also = {}) {
     try {
         TetMesh mesh = mesh::read_mesh(file);
         for (const auto& t : mesh.tets)
@@ -98,7 +100,8 @@ bool read_as(const fs::path& file) {
         bake::validate(mesh);
         if (mesh.points.empty() || mesh.tets.empty()) return false;  // an empty mesh must be refused
     } catch (const Error& e) {
-        return std::string_view(e.what()).rfind(file.string(), 0) == 0;
+        const std::string_view what(e.what());
+        return what.rfind(file.string(), 0) == 0 || (!also.empty() && what.rfind(also.string(), 0) == 0);
     } catch (...) {
         return false;
     }
@@ -119,7 +122,8 @@ bool tetgen_one(const std::uint8_t* data, std::size_t size) {
         write(node, text.data(), split + 1);
         write(ele, text.data() + split + 6, text.size() - split - 6);
     }
-    return read_as(size % 2 ? ele : node);  // either name reads the pair
+    // Either name reads the pair; a message names whichever of the two files is wrong.
+    return size % 2 ? read_as(ele, node) : read_as(node, ele);
 }
 
 bool mesh_one(Target t, const std::uint8_t* data, std::size_t size) {
