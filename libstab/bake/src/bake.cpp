@@ -248,16 +248,11 @@ cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summar
     double certify_seconds = 0;
     if (settings.selection == FilterSelection::certified) {
         const auto t0 = std::chrono::steady_clock::now();
-        std::vector<element::Mat12> full(nt);
-        parallel_chunks(nt, settings.threads, {}, 0, nt, [&](std::size_t b, std::size_t e) {
-            for (std::size_t t = b; t < e; ++t) full[t] = element::stiffness(corners(mesh, t), settings.material);
-        });
         std::vector<std::uint8_t> fixed = mesh.fixed;
         if (!fixed.empty() && fixed.size() != nn) fixed.clear();
+        // Ke is formed as the operator is assembled: no #tets × 144 array beside the sparse matrix.
         ScaledStiffness op(model.tets, model.node_mass, fixed,
-                           [&](std::size_t t) { return full[t]; });
-        full.clear();
-        full.shrink_to_fit();
+                           [&](std::size_t t) { return element::stiffness(corners(mesh, t), settings.material); });
         std::vector<element::Mat12> corrections(nc);
         for (std::size_t f = 0; f < nc; ++f) {
             const element::Filtered& fe = filtered_of[f];
