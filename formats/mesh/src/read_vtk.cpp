@@ -6,7 +6,12 @@
 // VTK allocates its arrays from the counts in the file's header, so those counts are checked
 // against the file size first (and an allocation failure is reported, not thrown on).
 
+#include <algorithm>
 #include <charconv>
+#include <cstdio>
+#include <cstdlib>
+#include <iomanip>
+#include <sstream>
 #include <cctype>
 #include <cmath>
 #include <fstream>
@@ -22,6 +27,15 @@
 #include <vtkCellArray.h>
 #include <vtkCellTypes.h>
 #include <vtkDataArray.h>
+#include <vtkInformationDoubleKey.h>
+#include <vtkInformationDoubleVectorKey.h>
+#include <vtkInformationIdTypeKey.h>
+#include <vtkInformationIntegerKey.h>
+#include <vtkInformationIntegerVectorKey.h>
+#include <vtkInformationKeyLookup.h>
+#include <vtkInformationStringKey.h>
+#include <vtkInformationStringVectorKey.h>
+#include <vtkInformationUnsignedLongKey.h>
 #include <vtkPointData.h>
 #include <vtkPoints.h>
 #include <vtkSmartPointer.h>
@@ -560,6 +574,371 @@ void check_legacy_cells(const std::filesystem::path& file) {
     if (used != size) bad(cells - 1);
 }
 
+/// Walk a legacy file as vtkDataReader 9.1 reads it and bound, before VTK sees them, every count
+/// it allocates or loops from: FIELD array counts, each array's tuples x components, the
+/// length prefix of each binary string, CELLS / CELL_TYPES / LOOKUP_TABLE sizes, the lengths of
+/// vector INFORMATION keys. Each is checked against the bytes left in the file from where its
+/// data starts (binary: the exact byte count; ASCII: a value takes at least 2 bytes, a string a
+/// line), and ASCII arrays must hold as many values as they declare. The walk stops, leaving the
+/// message to VTK, at anything VTK itself refuses without allocating (an unknown keyword or
+/// type, a malformed number).
+class LegacyWalk {
+public:
+    LegacyWalk(const std::filesystem::path& file, std::string_view text) : m_file(file), m_text(text) {}
+
+    void run() {
+        std::string_view first;
+        if (!line(first) || !skip_line() || !line(m_format)) return;
+        const auto version = first.find("Version");
+        if (version != std::string_view::npos) {
+            std::int64_t major = 0;
+            std::string_view v = first.substr(version + 7);
+            while (!v.empty() && v.front() == ' ') v.remove_prefix(1);
+            std::from_chars(v.data(), v.data() + v.size(), major);
+            m_new_cells = major >= 5;
+        }
+        m_binary = lower(m_format).rfind("binary", 0) == 0;
+        if (lower(token()).rfind("dataset", 0) != 0) return;
+        token();  // UNSTRUCTURED_GRID (checked by the caller)
+        while (true) {
+            const std::size_t at = skip_space();
+            const std::string key = lower(token());
+            if (key.empty()) return;
+            if (key.rfind("field", 0) == 0) {
+                if (!field(at)) return;
+            } else if (key.rfind("points", 0) == 0) {
+                std::int64_t n = 0;
+                if (!integer(n)) return;
+                if (!array(at, "POINTS", std::string(token()), n, 3)) return;
+            } else if (key.rfind("cells", 0) == 0) {
+                if (!cells(at)) return;
+            } else if (key.rfind("cell_types", 0) == 0) {
+                std::int64_t n = 0;
+                if (!integer(n)) return;
+                if (!array(at, "CELL_TYPES", "int", n, 1, false)) return;
+            } else if (key.rfind("cell_data", 0) == 0 || key.rfind("point_data", 0) == 0) {
+                attributes(at, key.rfind("cell_data", 0) == 0);
+                return;
+            } else {
+                return;  // VTK: "Unrecognized keyword"
+            }
+        }
+    }
+
+private:
+    static std::string lower(std::string_view s) {
+        std::string out(s);
+        for (char& c : out) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+        return out;
+    }
+    std::size_t left() const { return m_text.size() - m_pos; }
+    std::size_t line_of(std::size_t at) const {
+        return 1 + static_cast<std::size_t>(std::count(m_text.begin(), m_text.begin() + static_cast<std::ptrdiff_t>(std::min(at, m_text.size())), '\n'));
+    }
+    [[noreturn]] void fail_here(std::size_t at, const std::string& what) const { fail_at(m_file, line_of(at), what); }
+
+    std::size_t skip_space() {
+        while (m_pos < m_text.size() && std::isspace(static_cast<unsigned char>(m_text[m_pos]))) ++m_pos;
+        return m_pos;
+    }
+    /// istream >> char[256]: up to 255 non-space bytes.
+    std::string_view token() {
+        skip_space();
+        const std::size_t begin = m_pos;
+        while (m_pos < m_text.size() && m_pos - begin < 255 && !std::isspace(static_cast<unsigned char>(m_text[m_pos])))
+            ++m_pos;
+        return m_text.substr(begin, m_pos - begin);
+    }
+    /// istream >> integer; false where VTK's read fails.
+    bool integer(std::int64_t& value) {
+        skip_space();
+        std::size_t p = m_pos;
+        if (p < m_text.size() && m_text[p] == '+') ++p;
+        const auto [ptr, ec] = std::from_chars(m_text.data() + p, m_text.data() + m_text.size(), value);
+        if (ec != std::errc()) return false;
+        m_pos = static_cast<std::size_t>(ptr - m_text.data());
+        return true;
+    }
+    /// getline: the rest of the current line, '\r' dropped; false at the end of the file.
+    bool line(std::string_view& out) {
+        if (m_pos >= m_text.size()) return false;
+        const std::size_t eol = std::min(m_text.find('\n', m_pos), m_text.size());
+        out = m_text.substr(m_pos, eol - m_pos);
+        if (!out.empty() && out.back() == '\r') out.remove_suffix(1);
+        m_pos = std::min(eol + 1, m_text.size());
+        return true;
+    }
+    bool skip_line() {
+        std::string_view ignored;
+        return line(ignored);
+    }
+
+    [[noreturn]] void too_big(std::size_t at, const std::string& where, const std::string& what, long double need) const {
+        std::ostringstream s;
+        s << where << ": " << what << " need" << (need == 1 ? "s " : " ") << std::setprecision(20) << need
+          << " bytes, more than the " << left() << " bytes left in the file (truncated or corrupt file?)";
+        fail_here(at, s.str());
+    }
+
+    /// vtkDataReader::ReadArray(type, tuples, components), then the METADATA block after it.
+    bool array(std::size_t at, const std::string& where, const std::string& type_text, std::int64_t tuples,
+               std::int64_t components, bool with_metadata = true) {
+        const std::string type = lower(type_text);
+        if (tuples < 0 || components < 0)
+            fail_here(at, where + ": negative size (" + std::to_string(tuples) + " tuples of " +
+                              std::to_string(components) + " components)");
+        if (components == 0 && tuples > 0) fail_here(at, where + ": " + std::to_string(tuples) + " tuples of no components");
+        const long double values = static_cast<long double>(tuples) * static_cast<long double>(components);
+        const std::string count = std::to_string(tuples) + " x " + std::to_string(components) + " " + type + " values";
+        std::uint64_t bytes = 0;  // binary: bytes per value; 0: bits, strings, variants
+        bool bits = false, strings = false, variants = false;
+        if (type.rfind("bit", 0) == 0) bits = true;
+        else if (type == "char" || type == "signed_char" || type.rfind("unsigned_char", 0) == 0) bytes = 1;
+        else if (type.rfind("short", 0) == 0 || type.rfind("unsigned_short", 0) == 0) bytes = 2;
+        else if (type.rfind("vtkidtype", 0) == 0 || type.rfind("int", 0) == 0 || type.rfind("unsigned_int", 0) == 0) bytes = 4;
+        else if (type.rfind("long", 0) == 0 || type.rfind("unsigned_long", 0) == 0 || type.rfind("vtktypeint64", 0) == 0 ||
+                 type.rfind("vtktypeuint64", 0) == 0) bytes = 8;
+        else if (type.rfind("float", 0) == 0) bytes = 4;
+        else if (type.rfind("double", 0) == 0) bytes = 8;
+        else if (type.rfind("string", 0) == 0 || type.rfind("utf8_string", 0) == 0) strings = true;
+        else if (type.rfind("variant", 0) == 0) variants = true;
+        else return false;  // VTK: "Unsupported data type"
+
+        if (strings && m_binary) {
+            skip_line();
+            if (values > static_cast<long double>(left())) too_big(at, where, count, values);
+            for (std::int64_t k = 0; k < static_cast<std::int64_t>(values); ++k) {
+                if (left() < 1) too_big(at, where, "string " + std::to_string(k + 1) + " of " + count, 1);
+                const auto first = static_cast<unsigned char>(m_text[m_pos]);
+                const std::size_t header = (first >> 6) == 3 ? 1 : (first >> 6) == 2 ? 2 : (first >> 6) == 1 ? 4 : 8;
+                if (left() < header)
+                    too_big(at, where, "the length of string " + std::to_string(k + 1) + " of " + count, header);
+                std::uint64_t length = 0;
+                for (std::size_t b = 0; b < header; ++b)
+                    length = length << 8 | static_cast<unsigned char>(m_text[m_pos + b]);
+                if (header < 8) length &= (std::uint64_t{1} << (8 * header - 2)) - 1;
+                m_pos += header;
+                if (length > left())
+                    fail_here(at, where + ": string " + std::to_string(k + 1) + " of " + count + " declares " +
+                                      std::to_string(length) + " bytes, more than the " + std::to_string(left()) +
+                                      " bytes left in the file (truncated or corrupt file?)");
+                m_pos += static_cast<std::size_t>(length);
+            }
+        } else if (strings) {
+            skip_line();
+            const auto lines = static_cast<long double>(std::count(m_text.begin() + static_cast<std::ptrdiff_t>(m_pos), m_text.end(), '\n') + 1);
+            if (values > lines)
+                fail_here(at, where + ": " + count + " need a line each, more than the " +
+                                  std::to_string(static_cast<std::int64_t>(lines)) +
+                                  " lines left in the file (truncated or corrupt file?)");
+            for (std::int64_t k = 0; k < static_cast<std::int64_t>(values); ++k) skip_line();
+        } else if (m_binary && !variants) {
+            if (values > 0) {
+                skip_line();
+                const long double need = bits ? std::ceil(values / 8) : values * static_cast<long double>(bytes);
+                if (need > static_cast<long double>(left())) too_big(at, where, count, need);
+                m_pos += static_cast<std::size_t>(need);
+            }
+        } else {
+            const long double tokens = variants ? 2 * values : values;
+            if (tokens > static_cast<long double>(left() + 1) / 2) too_big(at, where, count, 2 * tokens - 1);
+            for (std::int64_t k = 0; k < static_cast<std::int64_t>(tokens); ++k)
+                if (token().empty())
+                    fail_here(at, where + ": the file ends after " + std::to_string(k) + " of the " +
+                                      std::to_string(static_cast<std::int64_t>(tokens)) + " values of " + count +
+                                      " (truncated file or wrong count)");
+        }
+        return !with_metadata || metadata(components);
+    }
+
+    /// The blank lines and the optional METADATA block after an array (ReadArray's tail).
+    bool metadata(std::int64_t components) {
+        while (true) {
+            std::size_t p = m_pos;
+            while (p < m_text.size() && (m_text[p] == ' ' || m_text[p] == '\r')) ++p;
+            if (p < m_text.size() && m_text[p] == '\n') {
+                m_pos = p + 1;
+                continue;
+            }
+            break;
+        }
+        if (left() < 8 || lower(m_text.substr(m_pos, 8)) != "metadata") return true;
+        skip_line();
+        std::string_view l;
+        while (line(l)) {
+            const std::string low = lower(l);
+            if (low.empty()) break;
+            if (low.rfind("component_names", 0) == 0) {
+                for (std::int64_t i = 0; i < components && skip_line(); ++i) {
+                }
+                continue;
+            }
+            int keys = 0;
+            if (low.rfind("information", 0) == 0 && std::sscanf(low.c_str(), "information %d", &keys) == 1)
+                if (!information(keys)) return false;
+        }
+        return true;
+    }
+
+    /// vtkDataReader::ReadInformation: the key classes say how each DATA block is laid out.
+    bool information(int keys) {
+        for (int k = 0; k < keys; ++k) {
+            std::string_view l;
+            std::size_t at = m_pos;
+            do {
+                at = m_pos;
+                if (!line(l)) return false;
+            } while (l.empty());
+            if (l.rfind("NAME ", 0) != 0) continue;
+            char name[256] = {}, location[256] = {};
+            const std::string text(l.substr(0, 255));
+            if (std::sscanf(text.c_str(), "NAME %255s LOCATION %255s", name, location) != 2) continue;
+            vtkInformationKey* key = vtkInformationKeyLookup::Find(name, location);
+            if (!key) continue;
+            const bool numbers = vtkInformationDoubleVectorKey::SafeDownCast(key) || vtkInformationIntegerVectorKey::SafeDownCast(key);
+            const bool lines = vtkInformationStringVectorKey::SafeDownCast(key) != nullptr;
+            if (vtkInformationStringKey::SafeDownCast(key)) {
+                skip_line();
+            } else if (numbers || lines) {
+                std::int64_t length = 0;
+                if (lower(token()) != "data" || !integer(length)) return false;
+                const std::string where = std::string("INFORMATION key ") + name;
+                if (length < 0) fail_here(at, where + ": negative length " + std::to_string(length));
+                if (numbers) {
+                    if (static_cast<long double>(length) > static_cast<long double>(left() + 1) / 2)
+                        too_big(at, where, std::to_string(length) + " values", 2.0L * length - 1);
+                    for (std::int64_t i = 0; i < length; ++i) token();
+                    skip_line();
+                } else {
+                    skip_line();
+                    for (std::int64_t i = 0; i < length && skip_line(); ++i) {
+                    }
+                }
+            } else if (vtkInformationDoubleKey::SafeDownCast(key) || vtkInformationIdTypeKey::SafeDownCast(key) ||
+                       vtkInformationIntegerKey::SafeDownCast(key) || vtkInformationUnsignedLongKey::SafeDownCast(key)) {
+                token();
+                token();
+                skip_line();
+            }
+        }
+        return true;
+    }
+
+    /// FIELD name numArrays, then each array: name components tuples type data (or NULL_ARRAY).
+    bool field(std::size_t at) {
+        const std::string name(token());
+        std::int64_t arrays = 0;
+        if (!integer(arrays)) return false;
+        const std::string where = "FIELD " + printable(name);
+        if (arrays < 0) fail_here(at, where + ": negative number of arrays " + std::to_string(arrays));
+        // Each array takes at least a NULL_ARRAY line; VTK allocates a table of them first.
+        if (static_cast<long double>(arrays) * 11 > static_cast<long double>(left()) + 11)
+            too_big(at, where, std::to_string(arrays) + " arrays", 11.0L * arrays);
+        for (std::int64_t i = 0; i < arrays; ++i) {
+            const std::size_t array_at = skip_space();
+            const std::string_view array_name = token();
+            if (array_name == "NULL_ARRAY") continue;
+            std::int64_t components = 0, tuples = 0;
+            if (!integer(components) || !integer(tuples)) return false;
+            const std::string type(token());
+            if (!array(array_at, where + " array " + printable(array_name), type, tuples, components)) return false;
+        }
+        return true;
+    }
+
+    bool cells(std::size_t at) {
+        std::int64_t first = 0, second = 0;
+        if (!integer(first) || !integer(second)) return false;
+        if (m_new_cells) {  // CELLS offsets connectivity, OFFSETS type data, CONNECTIVITY type data
+            if (first < 1) return true;
+            if (lower(token()) != "offsets") return false;
+            if (!array(at, "CELLS offsets", std::string(token()), first, 1)) return false;
+            const std::size_t connectivity_at = skip_space();
+            if (lower(token()) != "connectivity") return false;
+            return array(connectivity_at, "CELLS connectivity", std::string(token()), second, 1);
+        }
+        if (first < 0 || second < 0) fail_here(at, "CELLS: negative counts");
+        if (first > second)
+            fail_here(at, "CELLS " + std::to_string(first) + " " + std::to_string(second) +
+                              ": more cells than list values (corrupt file?)");
+        return array(at, "CELLS", "int", second, 1, false);
+    }
+
+    /// POINT_DATA / CELL_DATA n, then attributes of n tuples until the end of the file.
+    void attributes(std::size_t at, bool cell_data) {
+        std::int64_t n = 0;
+        if (!integer(n)) return;
+        std::string section = cell_data ? "CELL_DATA" : "POINT_DATA";
+        if (n < 0) fail_here(at, section + ": negative count " + std::to_string(n));
+        while (true) {
+            const std::size_t key_at = skip_space();
+            const std::string key = lower(token());
+            if (key.empty()) return;
+            const auto named = [&](const std::string& what) { return section + " " + what + " " + printable(token()); };
+            bool ok = true;
+            if (key.rfind("scalars", 0) == 0) {
+                const std::string where = named("SCALARS");
+                const std::string type(token());
+                std::string word = lower(token());
+                std::int64_t components = 1;
+                if (word != "lookup_table") {
+                    components = std::atoi(word.c_str());
+                    if (components < 1) return;
+                    word = lower(token());
+                    if (word != "lookup_table") return;
+                }
+                token();  // the table's name
+                ok = array(key_at, where, type, n, components);
+            } else if (key.rfind("vectors", 0) == 0 || key.rfind("normals", 0) == 0) {
+                const std::string where = named(key.rfind("vectors", 0) == 0 ? "VECTORS" : "NORMALS");
+                ok = array(key_at, where, std::string(token()), n, 3);
+            } else if (key.rfind("tensors6", 0) == 0) {
+                const std::string where = named("TENSORS6");
+                ok = array(key_at, where, std::string(token()), n, 6);
+            } else if (key.rfind("tensors", 0) == 0) {
+                const std::string where = named("TENSORS");
+                ok = array(key_at, where, std::string(token()), n, 9);
+            } else if (key.rfind("texture_coordinates", 0) == 0) {
+                const std::string where = named("TEXTURE_COORDINATES");
+                std::int64_t dim = 0;
+                if (!integer(dim) || dim < 1 || dim > 3) return;
+                ok = array(key_at, where, std::string(token()), n, dim);
+            } else if (key.rfind("global_ids", 0) == 0 || key.rfind("pedigree_ids", 0) == 0 ||
+                       key.rfind("edge_flags", 0) == 0) {
+                const std::string where = named(key.rfind("global_ids", 0) == 0 ? "GLOBAL_IDS" : key.rfind("pedigree_ids", 0) == 0 ? "PEDIGREE_IDS" : "EDGE_FLAGS");
+                ok = array(key_at, where, std::string(token()), n, 1);
+            } else if (key.rfind("color_scalars", 0) == 0) {
+                const std::string where = named("COLOR_SCALARS");
+                std::int64_t components = 0;
+                if (!integer(components)) return;
+                ok = array(key_at, where, m_binary ? "unsigned_char" : "float", n, components);
+            } else if (key.rfind("lookup_table", 0) == 0) {
+                const std::string where = named("LOOKUP_TABLE");
+                std::int64_t size = 0;
+                if (!integer(size)) return;
+                if (size < 0) fail_here(key_at, where + ": negative size " + std::to_string(size));
+                ok = array(key_at, where, m_binary ? "unsigned_char" : "float", size, 4, false);
+            } else if (key.rfind("field", 0) == 0) {
+                ok = field(key_at);
+            } else if (key.rfind("cell_data", 0) == 0 || key.rfind("point_data", 0) == 0) {
+                section = key.rfind("cell_data", 0) == 0 ? "CELL_DATA" : "POINT_DATA";
+                if (!integer(n)) return;
+                if (n < 0) fail_here(key_at, section + ": negative count " + std::to_string(n));
+            } else {
+                return;  // VTK: "Unsupported point attribute type"
+            }
+            if (!ok) return;
+        }
+    }
+
+    const std::filesystem::path& m_file;
+    std::string_view m_text;
+    std::size_t m_pos = 0;
+    std::string_view m_format;
+    bool m_binary = false;
+    bool m_new_cells = false;
+};
+
 /// reader->Update(), with VTK's errors and the exceptions it lets through (a failed allocation,
 /// std::length_error from corrupt compressed blocks) turned into stab::Error.
 void update(vtkAlgorithm* reader, const VtkMessageCapture& capture, const std::filesystem::path& file) {
@@ -600,6 +979,8 @@ TetMesh read_vtk_legacy(const std::filesystem::path& file) {
                        (capture.has_error() ? ": " + capture.first_error() : std::string()));
     check_legacy_counts(file);
     check_legacy_cells(file);
+    const std::string text = read_file(file);
+    LegacyWalk(file, text).run();
     reader->ReadAllScalarsOn();
     reader->ReadAllFieldsOn();
     update(reader, capture, file);
