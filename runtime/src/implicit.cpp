@@ -2,8 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
-#include <map>
 #include <string>
+
+#include <Eigen/Eigenvalues>
 
 #include "cholmod_workspace.hpp"
 
@@ -40,8 +41,37 @@ std::unique_ptr<ImplicitRemovedStiffness> ImplicitRemovedStiffness::create(const
                  : t->m_settings.scheme == ImplicitScheme::midpoint  ? 0.5
                                                                      : 1.0;
     t->m_filtered = &filtered;
-    t->m_removed = std::move(removed);
-    t->m_rot.assign(144 * ne, 0.0);
+    // ΔKe = Φ(Λ − Λ')Φᵀ has the rank of the clamped eigenvalues (often 1 or 2 of 12): keep it as
+    // We Weᵀ, We = Φk (Λ − Λ')k^½ (12 × k), which makes every product with the system 144/(24k)
+    // times cheaper and a sixth or less of the memory traffic. Eigenvalues at or below 1e-12 of
+    // the element's largest are the rounding of Ke − K'e, not removed stiffness, and are dropped.
+    t->m_wofs.assign(ne + 1, 0);
+    t->m_w.clear();
+    t->m_w.reserve(12 * 2 * ne);
+    for (std::size_t e = 0; e < ne; ++e) {
+        Eigen::Matrix<double, 12, 12> d;
+        for (int i = 0; i < 12; ++i)
+            for (int j = 0; j < 12; ++j)
+                d(i, j) = 0.5 * (removed[144 * e + static_cast<std::size_t>(12 * i + j)] +
+                                 removed[144 * e + static_cast<std::size_t>(12 * j + i)]);
+        const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 12, 12>> eig(d);
+        if (eig.info() != Eigen::Success) {
+            error = "implicit treatment: the eigen-decomposition of filtered element " + std::to_string(e) +
+                    "'s removed stiffness failed";
+            return nullptr;
+        }
+        const double top = eig.eigenvalues()(11);
+        std::uint32_t k = 0;
+        for (int m = 11; m >= 0; --m) {
+            const double mu = eig.eigenvalues()(m);
+            if (!(mu > 1e-12 * top)) break;
+            const double scale = std::sqrt(mu);
+            for (int i = 0; i < 12; ++i) t->m_w.push_back(scale * eig.eigenvectors()(i, m));
+            ++k;
+        }
+        t->m_wofs[e + 1] = t->m_wofs[e] + k;
+    }
+    t->m_u.assign(t->m_w.size(), 0.0);
     t->m_vold.assign(12 * ne, 0.0);
     t->m_local.assign(4 * ne, -1);
 
@@ -61,7 +91,7 @@ std::unique_ptr<ImplicitRemovedStiffness> ImplicitRemovedStiffness::create(const
     const std::size_t nl = nodes.size(), n3 = 3 * nl;
     t->m_mass.resize(nl);
     for (std::size_t i = 0; i < nl; ++i) t->m_mass[i] = mass[static_cast<std::size_t>(nodes[i])];
-    for (auto* v : {&t->m_rhs, &t->m_sol, &t->m_r, &t->m_z, &t->m_p, &t->m_q}) v->assign(n3, 0.0);
+    for (auto* v : {&t->m_rhs, &t->m_sol, &t->m_r, &t->m_z, &t->m_p, &t->m_q, &t->m_vstar, &t->m_correction}) v->assign(n3, 0.0);
     t->m_prec.assign(9 * nl, 0.0);
     if (nl == 0) return t;
 
@@ -88,16 +118,19 @@ std::unique_ptr<ImplicitRemovedStiffness> ImplicitRemovedStiffness::create(const
                 }
             }
     };
-    std::map<std::pair<std::int32_t, std::int32_t>, std::int32_t> entry;  // (col, row) → slot
-    for_each_entry([&](std::size_t, std::size_t, std::int32_t col, std::int32_t row) { entry.emplace(std::pair{col, row}, 0); });
-    for (std::size_t i = 0; i < n3; ++i) entry.emplace(std::pair{static_cast<std::int32_t>(i), static_cast<std::int32_t>(i)}, 0);
-    std::int32_t next = 0;
-    for (auto& [key, slot] : entry) slot = next++;
+    // The (col, row) keys of every entry, sorted and unique: each one's slot is its rank.
+    std::vector<std::pair<std::int32_t, std::int32_t>> entry;
+    for_each_entry([&](std::size_t, std::size_t, std::int32_t col, std::int32_t row) { entry.emplace_back(col, row); });
+    for (std::size_t i = 0; i < n3; ++i) entry.emplace_back(static_cast<std::int32_t>(i), static_cast<std::int32_t>(i));
+    std::sort(entry.begin(), entry.end());
+    entry.erase(std::unique(entry.begin(), entry.end()), entry.end());
+    auto slot_of = [&](std::int32_t col, std::int32_t row) {
+        return static_cast<std::int32_t>(std::lower_bound(entry.begin(), entry.end(), std::pair{col, row}) - entry.begin());
+    };
     t->m_slot.assign(144 * ne, -1);
-    for_each_entry([&](std::size_t e, std::size_t q, std::int32_t col, std::int32_t row) { t->m_slot[144 * e + q] = entry[{col, row}]; });
+    for_each_entry([&](std::size_t e, std::size_t q, std::int32_t col, std::int32_t row) { t->m_slot[144 * e + q] = slot_of(col, row); });
     t->m_diag_slot.resize(n3);
-    for (std::size_t i = 0; i < n3; ++i)
-        t->m_diag_slot[i] = entry[{static_cast<std::int32_t>(i), static_cast<std::int32_t>(i)}];
+    for (std::size_t i = 0; i < n3; ++i) t->m_diag_slot[i] = slot_of(static_cast<std::int32_t>(i), static_cast<std::int32_t>(i));
 
     t->m_cholmod = std::make_unique<Cholmod>();
     Cholmod& ch = *t->m_cholmod;
@@ -114,9 +147,9 @@ std::unique_ptr<ImplicitRemovedStiffness> ImplicitRemovedStiffness::create(const
     auto* rowi = static_cast<int*>(ch.a->i);
     std::fill_n(colp, n3 + 1, 0);
     std::size_t k = 0;
-    for (const auto& [key, slot] : entry) {
-        ++colp[static_cast<std::size_t>(key.first) + 1];
-        rowi[k++] = key.second;
+    for (const auto& [col, row] : entry) {
+        ++colp[static_cast<std::size_t>(col) + 1];
+        rowi[k++] = row;
     }
     for (std::size_t col = 0; col < n3; ++col) colp[col + 1] += colp[col];
     std::fill_n(static_cast<double*>(ch.a->x), entry.size(), 1.0);
@@ -137,30 +170,26 @@ void ImplicitRemovedStiffness::before_kick(StepState& s) noexcept {
             m_vold[3 * i + static_cast<std::size_t>(a)] = s.v[3 * static_cast<std::size_t>(f.nodes[i]) + static_cast<std::size_t>(a)];
 }
 
-void ImplicitRemovedStiffness::rotated_blocks(const StepState& s) noexcept {
+void ImplicitRemovedStiffness::rotated_modes(const StepState& s) noexcept {
     const FilteredElements& f = *s.filtered;
-    const double h2 = m_sigma * s.dt * s.dt;
+    const double h = std::sqrt(m_sigma) * s.dt;
     for (std::size_t e = 0; e < f.count; ++e) {
         const double* r = &f.rotation[9 * e];  // row-major
-        const double* d = &m_removed[144 * e];
-        double* out = &m_rot[144 * e];
-        // Block (a, b): R D_ab Rᵀ.
-        for (int a = 0; a < 4; ++a)
-            for (int b = 0; b < 4; ++b) {
-                double t[9];  // D_ab Rᵀ
-                for (int i = 0; i < 3; ++i)
-                    for (int j = 0; j < 3; ++j) {
-                        double sum = 0;
-                        for (int k = 0; k < 3; ++k) sum += d[12 * (3 * a + i) + 3 * b + k] * r[3 * j + k];
-                        t[3 * i + j] = sum;
-                    }
-                for (int i = 0; i < 3; ++i)
-                    for (int j = 0; j < 3; ++j) {
-                        double sum = 0;
-                        for (int k = 0; k < 3; ++k) sum += r[3 * i + k] * t[3 * k + j];
-                        out[12 * (3 * a + i) + 3 * b + j] = h2 * sum;
-                    }
-            }
+        for (std::uint32_t m = m_wofs[e]; m < m_wofs[e + 1]; ++m) {
+            const double* w = &m_w[12 * m];
+            double* u = &m_u[12 * m];
+            for (int a = 0; a < 4; ++a)
+                for (int i = 0; i < 3; ++i) u[3 * a + i] = h * (r[3 * i] * w[3 * a] + r[3 * i + 1] * w[3 * a + 1] + r[3 * i + 2] * w[3 * a + 2]);
+        }
+    }
+}
+
+void ImplicitRemovedStiffness::apply_removed(std::size_t e, const double* x, double* y) const noexcept {
+    for (std::uint32_t m = m_wofs[e]; m < m_wofs[e + 1]; ++m) {
+        const double* u = &m_u[12 * m];
+        double t = 0;
+        for (int q = 0; q < 12; ++q) t += u[q] * x[q];
+        for (int q = 0; q < 12; ++q) y[q] += t * u[q];
     }
 }
 
@@ -168,7 +197,7 @@ void ImplicitRemovedStiffness::after_kick(StepState& s, ProjectionReport& rep) n
     rep = {};
     const std::size_t nl = m_nodes.size();
     if (nl == 0) return;
-    rotated_blocks(s);
+    rotated_modes(s);
     const FilteredElements& f = *s.filtered;
 
     // b = M v* + B v₋ − B_·p v⁺_p, B = σΔt²ΔK_rot (the v₋ term not for the backward scheme;
@@ -191,15 +220,12 @@ void ImplicitRemovedStiffness::after_kick(StepState& s, ProjectionReport& rep) n
             }
         }
         if (!any) continue;
-        const double* blk = &m_rot[144 * e];
+        double bw[12] = {};
+        apply_removed(e, w, bw);
         for (int a = 0; a < 4; ++a) {
             const std::int32_t la = m_local[4 * e + static_cast<std::size_t>(a)];
             if (la < 0) continue;
-            for (int i = 0; i < 3; ++i) {
-                double sum = 0;
-                for (int q = 0; q < 12; ++q) sum += blk[12 * (3 * a + i) + q] * w[q];
-                m_rhs[3 * static_cast<std::size_t>(la) + static_cast<std::size_t>(i)] += sum;
-            }
+            for (int i = 0; i < 3; ++i) m_rhs[3 * static_cast<std::size_t>(la) + static_cast<std::size_t>(i)] += bw[3 * a + i];
         }
     }
 
@@ -238,9 +264,12 @@ bool ImplicitRemovedStiffness::solve_cholmod(StepState& s) noexcept {
         for (int a = 0; a < 3; ++a) ax[m_diag_slot[3 * i + static_cast<std::size_t>(a)]] += m_mass[i];
     for (std::size_t e = 0; e < f.count; ++e) {
         const std::int32_t* slot = &m_slot[144 * e];
-        const double* blk = &m_rot[144 * e];
-        for (int q = 0; q < 144; ++q)
-            if (slot[q] >= 0) ax[slot[q]] += blk[q];
+        for (std::uint32_t m = m_wofs[e]; m < m_wofs[e + 1]; ++m) {
+            const double* u = &m_u[12 * m];
+            for (int p = 0; p < 12; ++p)
+                for (int q = 0; q < 12; ++q)
+                    if (slot[12 * p + q] >= 0) ax[slot[12 * p + q]] += u[p] * u[q];
+        }
     }
     if (!cholmod_factorize(ch.a, ch.l, &ch.c) || ch.c.status == CHOLMOD_NOT_POSDEF) return false;
     std::copy(m_rhs.begin(), m_rhs.end(), static_cast<double*>(ch.b->x));
@@ -256,23 +285,19 @@ bool ImplicitRemovedStiffness::solve_cholmod(StepState& s) noexcept {
 bool ImplicitRemovedStiffness::solve_cg(StepState& s, int& iterations) noexcept {
     const FilteredElements& f = *s.filtered;
     const std::size_t nl = m_nodes.size(), n3 = 3 * nl;
-    // y = (M + Δt² ΔK_rot) x over the free local nodes.
+    // y = (M + σΔt² ΔK_rot) x over the free local nodes.
     auto apply = [&](const std::vector<double>& x, std::vector<double>& y) {
         for (std::size_t i = 0; i < nl; ++i)
             for (int a = 0; a < 3; ++a) y[3 * i + static_cast<std::size_t>(a)] = m_mass[i] * x[3 * i + static_cast<std::size_t>(a)];
         for (std::size_t e = 0; e < f.count; ++e) {
-            const double* blk = &m_rot[144 * e];
             const std::int32_t* loc = &m_local[4 * e];
-            double u[12];
+            double u[12], v[12] = {};
             for (int b = 0; b < 4; ++b)
                 for (int j = 0; j < 3; ++j) u[3 * b + j] = loc[b] >= 0 ? x[3 * static_cast<std::size_t>(loc[b]) + static_cast<std::size_t>(j)] : 0.0;
+            apply_removed(e, u, v);
             for (int a = 0; a < 4; ++a) {
                 if (loc[a] < 0) continue;
-                for (int i = 0; i < 3; ++i) {
-                    double sum = 0;
-                    for (int q = 0; q < 12; ++q) sum += blk[12 * (3 * a + i) + q] * u[q];
-                    y[3 * static_cast<std::size_t>(loc[a]) + static_cast<std::size_t>(i)] += sum;
-                }
+                for (int i = 0; i < 3; ++i) y[3 * static_cast<std::size_t>(loc[a]) + static_cast<std::size_t>(i)] += v[3 * a + i];
             }
         }
     };
@@ -281,12 +306,15 @@ bool ImplicitRemovedStiffness::solve_cg(StepState& s, int& iterations) noexcept 
     for (std::size_t i = 0; i < nl; ++i)
         for (int a = 0; a < 3; ++a) m_prec[9 * i + static_cast<std::size_t>(4 * a)] = m_mass[i];
     for (std::size_t e = 0; e < f.count; ++e) {
-        const double* blk = &m_rot[144 * e];
         for (int a = 0; a < 4; ++a) {
             const std::int32_t la = m_local[4 * e + static_cast<std::size_t>(a)];
             if (la < 0) continue;
-            for (int i = 0; i < 3; ++i)
-                for (int j = 0; j < 3; ++j) m_prec[9 * static_cast<std::size_t>(la) + static_cast<std::size_t>(3 * i + j)] += blk[12 * (3 * a + i) + 3 * a + j];
+            double* pb = &m_prec[9 * static_cast<std::size_t>(la)];
+            for (std::uint32_t m = m_wofs[e]; m < m_wofs[e + 1]; ++m) {
+                const double* u = &m_u[12 * m + static_cast<std::size_t>(3 * a)];
+                for (int i = 0; i < 3; ++i)
+                    for (int j = 0; j < 3; ++j) pb[3 * i + j] += u[i] * u[j];
+            }
         }
     }
     for (std::size_t i = 0; i < nl; ++i) {
@@ -310,9 +338,13 @@ bool ImplicitRemovedStiffness::solve_cg(StepState& s, int& iterations) noexcept 
         return sum;
     };
 
-    // Warm start from v*.
+    // Warm start from v* plus the last step's correction v⁺ − v* (zero after a state change).
     for (std::size_t i = 0; i < nl; ++i)
-        for (int a = 0; a < 3; ++a) m_sol[3 * i + static_cast<std::size_t>(a)] = s.v[3 * static_cast<std::size_t>(m_nodes[i]) + static_cast<std::size_t>(a)];
+        for (int a = 0; a < 3; ++a) {
+            const std::size_t q = 3 * i + static_cast<std::size_t>(a);
+            m_vstar[q] = s.v[3 * static_cast<std::size_t>(m_nodes[i]) + static_cast<std::size_t>(a)];
+            m_sol[q] = m_vstar[q] + (m_have_correction ? m_correction[q] : 0.0);
+        }
     apply(m_sol, m_q);
     for (std::size_t i = 0; i < n3; ++i) m_r[i] = m_rhs[i] - m_q[i];
     precondition(m_r, m_z);
@@ -341,6 +373,8 @@ bool ImplicitRemovedStiffness::solve_cg(StepState& s, int& iterations) noexcept 
         for (std::size_t i = 0; i < n3; ++i) m_p[i] = m_z[i] + beta * m_p[i];
         ++iterations;
     }
+    for (std::size_t i = 0; i < n3; ++i) m_correction[i] = m_sol[i] - m_vstar[i];
+    m_have_correction = true;
     return true;
 }
 

@@ -37,7 +37,7 @@ public:
     ~ImplicitRemovedStiffness() override;
 
     void before_kick(StepState& s) noexcept override;
-    void state_changed() noexcept override { m_have_old = false; }
+    void state_changed() noexcept override { m_have_old = m_have_correction = false; }
     void after_kick(StepState& s, ProjectionReport& r) noexcept override;
 
     /// Free nodes in the implicit system.
@@ -48,14 +48,18 @@ private:
     ImplicitRemovedStiffness() = default;
     bool solve_cholmod(StepState& s) noexcept;
     bool solve_cg(StepState& s, int& iterations) noexcept;
-    void rotated_blocks(const StepState& s) noexcept;  // m_rot ← Δt² R ΔK Rᵀ per element
+    void rotated_modes(const StepState& s) noexcept;  // m_u ← √σ Δt Re We per element
+    // y (12) += Ue Ueᵀ x (12): filtered element e's σΔt² Re ΔKe Reᵀ applied to its corners.
+    void apply_removed(std::size_t e, const double* x, double* y) const noexcept;
 
     struct Cholmod;
     std::unique_ptr<Cholmod> m_cholmod;
     ImplicitSettings m_settings;
     const FilteredElements* m_filtered = nullptr;
-    std::vector<double> m_removed;           // count × 144, ΔKe rest frame
-    std::vector<double> m_rot;               // count × 144, σ Δt² Re ΔKe Reᵀ
+    // ΔKe = We Weᵀ: the columns of We (12 each, rest frame) of element e are m_wofs[e] .. m_wofs[e + 1].
+    std::vector<double> m_w;
+    std::vector<std::uint32_t> m_wofs;       // count + 1
+    std::vector<double> m_u;                 // like m_w: Ue = √σ Δt Re We, so σΔt² Re ΔKe Reᵀ = Ue Ueᵀ
     double m_sigma = 0.25;                   // σ of the scheme
     // count × 12: corner velocities v_{n-1/2}, the corrected velocity of the last step (for
     // symplectic Euler that is vₙ; for Störmer-Verlet the half-step one, before the closing
@@ -68,6 +72,8 @@ private:
     std::vector<std::int32_t> m_slot;        // count × 144: CHOLMOD value slot (upper triangle), or -1
     std::vector<std::int32_t> m_diag_slot;   // 3 × local
     std::vector<double> m_rhs, m_sol, m_r, m_z, m_p, m_q, m_prec;  // 3 × local
+    std::vector<double> m_vstar, m_correction;  // 3 × local: this step's v*, the last step's v⁺ − v* (CG's warm start)
+    bool m_have_correction = false;
 };
 
 }  // namespace stab::runtime::detail

@@ -36,6 +36,17 @@ TEST_F(StabRun, WedgeSceneRunsAndWritesASeries) {
     EXPECT_EQ(j["steps"].get<int>(), 286);  // ⌈0.2 / 7e-4⌉
     EXPECT_GT(j["projection_iterations"].get<int>(), 0);
     EXPECT_LT(j["max_violation"].get<double>(), 1e-6);
+    // Time per simulated second is the mean step over Δt; the phases are parts of that mean.
+    const double mean = j["seconds_per_step_mean"].get<double>();
+    EXPECT_DOUBLE_EQ(j["seconds_per_simulated_second"].get<double>(), mean / 7e-4);
+    double phases = 0;
+    for (const char* p : {"forces", "integrate", "treatment", "health"}) {
+        const double t = j["phase_seconds_per_step"][p].get<double>();
+        EXPECT_GE(t, 0.0) << p;
+        phases += t;
+    }
+    EXPECT_LE(phases, mean * (1 + 1e-12));
+    EXPECT_GT(mean, 0.0);
     const fs::path pvd = j["pvd"].get<std::string>();
     ASSERT_TRUE(fs::exists(pvd));
     std::ifstream in(pvd);
@@ -85,4 +96,25 @@ TEST_F(StabRun, AStepAboveTheCertificateIsRefused) {
     const auto r = run_tool(STAB_RUN_EXE, "--dt 7e-4 '" + (dir() / "w.stab").string() + "'");
     EXPECT_EQ(r.status, 1);
     EXPECT_NE(r.err.find("unstable_step"), std::string::npos) << r.err;
+}
+
+TEST_F(StabRun, ImplicitSolverSettingsAreChecked) {
+    const fs::path scene = fs::path(STAB_SOURCE_DIR) / "samples/wedges/wedges.scene";
+    const std::string base = "-q --duration 0.01 --output-dir '" + dir().string() + "' --scene '" + scene.string() + "' ";
+    for (const char* bad : {"--implicit-cg-tolerance 0", "--implicit-cg-tolerance 1", "--implicit-cg-tolerance nan",
+                            "--implicit-cg-iterations 0"}) {
+        const auto r = run_tool(STAB_RUN_EXE, base + bad);
+        EXPECT_NE(r.status, 0) << bad;
+        EXPECT_NE(r.err.find(std::string(bad).find("iterations") != std::string::npos ? "implicit.cg-max-iterations"
+                                                                                      : "implicit.cg-tolerance"),
+                  std::string::npos)
+            << bad << ": " << r.err;
+    }
+    // A loose tolerance still runs the implicit treatment to the end; its iterations are reported.
+    const auto r = run_tool(STAB_RUN_EXE, "--json --duration 0.05 --treatment implicit --implicit-cg-tolerance 1e-6 --output-dir '" +
+                                              dir().string() + "' --scene '" + scene.string() + "'");
+    ASSERT_EQ(r.status, 0) << r.err;
+    const auto j = nlohmann::json::parse(r.out);
+    EXPECT_EQ(j["status"], "ok");
+    EXPECT_GT(j["projection_iterations"].get<int>(), 0);
 }

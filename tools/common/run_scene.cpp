@@ -13,6 +13,8 @@ runtime::Scene runtime_scene(const Scene& s) {
     r.projection.tolerance = s.projection_tolerance;
     r.implicit.scheme = s.implicit_scheme;
     r.implicit.solver = s.implicit_solver;
+    r.implicit.cg_tolerance = s.implicit_cg_tolerance;
+    r.implicit.cg_max_iterations = s.implicit_cg_iterations;
     r.projection.max_iterations = s.projection_iterations;
     r.threads = s.threads;
     runtime::Path path;

@@ -52,6 +52,8 @@ const Key keys[] = {
     {"model.corotational", "corotational", "true: warped (corotational) stiffness; false: linear (default true)"},
     {"implicit.scheme", "implicit-scheme", "implicit treatment: automatic | midpoint | trapezoidal | backward (default automatic: midpoint when c >= sqrt(2), else trapezoidal; docs/accuracy.md)"},
     {"implicit.solver", "implicit-solver", "implicit treatment: cg | cholmod (default cg, measured faster)"},
+    {"implicit.cg-tolerance", "implicit-cg-tolerance", "implicit treatment, CG: stop at this residual relative to the right-hand side's (default 1e-10)"},
+    {"implicit.cg-max-iterations", "implicit-cg-iterations", "implicit treatment, CG: iteration cap per step (default 200)"},
     {"projection.tolerance", "projection-tolerance", "fast projection: largest relative violation (default 1e-6)"},
     {"projection.max-iterations", "projection-iterations", "fast projection: iteration cap (default 20)"},
     {"output.dir", "output-dir", "output folder (default: next to the input)"},
@@ -295,6 +297,8 @@ std::optional<Scene> parse_command_line(Tool tool, int argc, const char* const* 
             else if (v == "cg") s.implicit_solver = runtime::ImplicitSolver::cg;
             else bad(where, name, v, "expected cholmod or cg");
         }
+        else if (name == "implicit.cg-tolerance") s.implicit_cg_tolerance = to_double(where, name, v);
+        else if (name == "implicit.cg-max-iterations") s.implicit_cg_iterations = to_int(where, name, v);
         else if (name == "projection.tolerance") s.projection_tolerance = to_double(where, name, v);
         else if (name == "projection.max-iterations") s.projection_iterations = to_int(where, name, v);
         else if (name == "output.dir") {
@@ -338,6 +342,9 @@ std::optional<Scene> parse_command_line(Tool tool, int argc, const char* const* 
     if (s.realtime_step_cost < 0) bad("scene", "time.realtime-step-cost", std::to_string(s.realtime_step_cost), "must be >= 0");
     if (!(s.duration > 0)) bad("scene", "time.duration", std::to_string(s.duration), "must be positive");
     if (s.projection_iterations < 1) bad("scene", "projection.max-iterations", std::to_string(s.projection_iterations), "must be >= 1");
+    if (!(s.implicit_cg_tolerance > 0 && s.implicit_cg_tolerance < 1))
+        bad("scene", "implicit.cg-tolerance", std::to_string(s.implicit_cg_tolerance), "must be in (0, 1)");
+    if (s.implicit_cg_iterations < 1) bad("scene", "implicit.cg-max-iterations", std::to_string(s.implicit_cg_iterations), "must be >= 1");
     if (!(s.projection_tolerance > 0)) bad("scene", "projection.tolerance", std::to_string(s.projection_tolerance), "must be positive");
     if (s.output_every < 0) bad("scene", "output.every", std::to_string(s.output_every), "must be >= 0");
     if (s.threads < 0) bad("scene", "run.threads", std::to_string(s.threads), "must be >= 0");

@@ -67,6 +67,8 @@ struct Scene {
     bool corotational = true;                       ///< [model] corotational = true | false (linear)
     runtime::ImplicitScheme implicit_scheme = runtime::ImplicitScheme::automatic;  ///< [implicit] scheme
     runtime::ImplicitSolver implicit_solver = runtime::ImplicitSolver::automatic;    ///< [implicit] solver
+    double implicit_cg_tolerance = 1e-10;           ///< [implicit] cg-tolerance
+    int implicit_cg_iterations = 200;               ///< [implicit] cg-max-iterations
     double projection_tolerance = 1e-6;             ///< [projection] tolerance (relative violation)
     int projection_iterations = 20;                 ///< [projection] max-iterations
     std::filesystem::path output_dir;               ///< [output] dir; empty: next to the input

@@ -93,11 +93,18 @@ int run(int argc, char** argv) {
     tools::ProgressBar bar("running");
     std::vector<double> step_seconds;
     step_seconds.reserve(static_cast<std::size_t>(steps));
+    runtime::PhaseTimes phase_sum;
     runtime::StepStatus status = runtime::StepStatus::ok;
     std::int64_t done = 0;
     for (; done < steps; ++done) {
         status = sim.step();
-        step_seconds.push_back(sim.last_step().times.total);
+        const runtime::PhaseTimes& t = sim.last_step().times;
+        step_seconds.push_back(t.total);
+        phase_sum.forces += t.forces;
+        phase_sum.integrate += t.integrate;
+        phase_sum.treatment += t.treatment;
+        phase_sum.health += t.health;
+        phase_sum.total += t.total;
         if (runtime::is_failure(status)) break;
         if ((done + 1) % every == 0) frame();
         bar.update(static_cast<std::size_t>(done + 1), static_cast<std::size_t>(steps));
@@ -109,6 +116,10 @@ int run(int argc, char** argv) {
     std::vector<double> sorted = step_seconds;
     std::sort(sorted.begin(), sorted.end());
     const double median = sorted.empty() ? 0 : sorted[sorted.size() / 2];
+    // The mean is what a simulated second costs (steps that refactorise are rarer and slower
+    // than the median one); the phases are means too.
+    const double per = sorted.empty() ? 0 : 1.0 / static_cast<double>(sorted.size());
+    const double mean = phase_sum.total * per;
     const auto& tot = sim.totals();
     const bool failed = runtime::is_failure(status);
 
@@ -118,7 +129,13 @@ int run(int argc, char** argv) {
         j["dt"] = dt;
         j["simulated_seconds"] = sim.time();
         j["seconds_per_step_median"] = median;
-        j["seconds_per_simulated_second"] = median / dt;
+        j["seconds_per_step_mean"] = mean;
+        j["seconds_per_simulated_second"] = mean / dt;
+        j["phase_seconds_per_step"] = {{"forces", phase_sum.forces * per},
+                                       {"integrate", phase_sum.integrate * per},
+                                       {"treatment", phase_sum.treatment * per},
+                                       {"health", phase_sum.health * per}};
+        j["factorizations"] = tot.projection_factorizations;
         j["projection_iterations"] = tot.projection_iterations;
         j["projection_not_converged"] = tot.projection_not_converged;
         j["max_violation"] = tot.max_violation;
@@ -135,10 +152,14 @@ int run(int argc, char** argv) {
         std::printf("  model         %zu tets, %zu nodes, %zu constraints\n", sim.tet_count(), sim.node_count(),
                     sim.constraint_count());
         std::printf("  steps         %lld of dt = %.4g s (%.4g s simulated)\n", static_cast<long long>(tot.steps), dt, sim.time());
-        std::printf("  time          %.4g ms per step (median), %.4g s per simulated second\n", 1e3 * median, median / dt);
-        std::printf("  projection    %lld iterations, %lld steps at the cap, worst violation %.3g\n",
-                    static_cast<long long>(tot.projection_iterations), static_cast<long long>(tot.projection_not_converged),
-                    tot.max_violation);
+        std::printf("  time          %.4g ms per step (mean; median %.4g), %.4g s per simulated second\n", 1e3 * mean,
+                    1e3 * median, mean / dt);
+        std::printf("  phases        forces %.4g, integrate %.4g, treatment %.4g, health %.4g ms per step (mean)\n",
+                    1e3 * phase_sum.forces * per, 1e3 * phase_sum.integrate * per, 1e3 * phase_sum.treatment * per,
+                    1e3 * phase_sum.health * per);
+        std::printf("  projection    %lld iterations, %lld factorisations, %lld steps at the cap, worst violation %.3g\n",
+                    static_cast<long long>(tot.projection_iterations), static_cast<long long>(tot.projection_factorizations),
+                    static_cast<long long>(tot.projection_not_converged), tot.max_violation);
         if (!sim.cut_reports().empty()) {
             std::size_t rebaked = 0, filtered_new = 0;
             double seconds = 0;
