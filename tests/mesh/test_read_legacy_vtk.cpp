@@ -1,7 +1,8 @@
 // Legacy .vtk files: VTK 9.1's reader allocates (or loops) from every count in the file: FIELD
 // array counts, each array's tuples x components, the length prefix of each binary string,
 // CELLS / CELL_TYPES / LOOKUP_TABLE sizes, the lengths of vector INFORMATION keys. A damaged
-// count made it ask for 2.5e18 bytes (found by fuzz_vtk; tests/fuzz/regressions/vtk/). The
+// count made it ask for 2.5e18 bytes, and a malformed dataset FIELD array header made it
+// dereference a null pointer (both found by fuzz_vtk; tests/fuzz/regressions/vtk/). The
 // reader now walks the file first: these cases are refused with the file, the line and what
 // is wrong, and files that VTK writes (binary and ASCII, with FIELD data, string arrays,
 // METADATA and INFORMATION blocks) still read.
@@ -174,6 +175,10 @@ TEST(ReadLegacyVtk, AbsurdCountsInBinaryFilesAreRefused) {
          {"FIELD 'FieldData' array 'dt': 4000000000 x 1 double values need 32000000000 bytes"}},
         {"dt 1 1 double", "dt 1 -1 double", {"array 'dt': negative size (-1 tuples of 1 components)"}},
         {"dt 1 1 double", "dt 0 1 double", {"array 'dt': 1 tuples of no components"}},
+        // VTK 9.1 dereferences the null field data its reader returns for these (fuzz_vtk).
+        {"dt 1 1 double", "dt 1 \f\x01 double", {"array 'dt': malformed header (expected <name> <components>"}},
+        {"dt 1 1 double", "dt 1 1 quaternion", {"array 'dt': unsupported data type 'quaternion'"}},
+        {"FIELD FieldData 2", "FIELD FieldData two", {"FIELD 'FieldData': malformed header"}},
         {"names 1 3 string", "names 1 3000000000000 string",
          {"array 'names': 3000000000000 x 1 string values need 3000000000000 bytes"}},
         {"CELLS 7 24", "CELLS 7000000000 24", {"CELLS offsets: 7000000000 x 1 vtktypeint64 values need 56000000000 bytes"}},
@@ -211,6 +216,13 @@ TEST(ReadLegacyVtk, AbsurdCountsInAsciiFilesAreRefused) {
          "DATA 2000000000 0 1\n\n",
          "NAME L2_NORM_RANGE", {"INFORMATION key L2_NORM_RANGE: 2000000000 values need 3999999999 bytes"}},
     };
+    // A FIELD that declares more arrays than the file holds.
+    {
+        const std::string damaged = text + "FIELD extra 3\nv 1 3 double\n1 2 3" + std::string(40, ' ') + "\n";
+        write_text(file, damaged);
+        expect_refused(file, line_at(damaged, damaged.size()),
+                       {"FIELD 'extra': the file ends after 1 of its 3 arrays"});
+    }
     for (const auto& c : cases) {
         SCOPED_TRACE(c.extra);
         const std::string damaged = text + c.extra;

@@ -600,7 +600,7 @@ public:
         m_binary = lower(m_format).rfind("binary", 0) == 0;
         if (lower(token()).rfind("dataset", 0) != 0) return;
         token();  // UNSTRUCTURED_GRID (checked by the caller)
-        while (true) {
+        while (!m_stop) {
             const std::size_t at = skip_space();
             const std::string key = lower(token());
             if (key.empty()) return;
@@ -748,7 +748,8 @@ private:
                                       std::to_string(static_cast<std::int64_t>(tokens)) + " values of " + count +
                                       " (truncated file or wrong count)");
         }
-        return !with_metadata || metadata(components);
+        if (with_metadata && !metadata(components)) m_stop = true;
+        return true;
     }
 
     /// The blank lines and the optional METADATA block after an array (ReadArray's tail).
@@ -825,23 +826,32 @@ private:
     }
 
     /// FIELD name numArrays, then each array: name components tuples type data (or NULL_ARRAY).
+    /// Anything VTK cannot read here is refused, not left to VTK: vtkUnstructuredGridReader 9.1
+    /// dereferences the null field data that ReadFieldData then returns (found by fuzz_vtk).
     bool field(std::size_t at) {
         const std::string name(token());
         std::int64_t arrays = 0;
-        if (!integer(arrays)) return false;
         const std::string where = "FIELD " + printable(name);
+        if (name.empty() || !integer(arrays))
+            fail_here(at, where + ": malformed header (expected FIELD <name> <number of arrays>)");
         if (arrays < 0) fail_here(at, where + ": negative number of arrays " + std::to_string(arrays));
         // Each array takes at least a NULL_ARRAY line; VTK allocates a table of them first.
         if (static_cast<long double>(arrays) * 11 > static_cast<long double>(left()) + 11)
             too_big(at, where, std::to_string(arrays) + " arrays", 11.0L * arrays);
-        for (std::int64_t i = 0; i < arrays; ++i) {
+        for (std::int64_t i = 0; i < arrays && !m_stop; ++i) {
             const std::size_t array_at = skip_space();
             const std::string_view array_name = token();
+            if (array_name.empty())
+                fail_here(array_at, where + ": the file ends after " + std::to_string(i) + " of its " +
+                                        std::to_string(arrays) + " arrays (truncated file or wrong count)");
             if (array_name == "NULL_ARRAY") continue;
+            const std::string array_where = where + " array " + printable(array_name);
             std::int64_t components = 0, tuples = 0;
-            if (!integer(components) || !integer(tuples)) return false;
+            if (!integer(components) || !integer(tuples))
+                fail_here(array_at, array_where + ": malformed header (expected <name> <components> <tuples> <type>)");
             const std::string type(token());
-            if (!array(array_at, where + " array " + printable(array_name), type, tuples, components)) return false;
+            if (!array(array_at, array_where, type, tuples, components))
+                fail_here(array_at, array_where + ": unsupported data type " + printable(type));
         }
         return true;
     }
@@ -870,7 +880,7 @@ private:
         if (!integer(n)) return;
         std::string section = cell_data ? "CELL_DATA" : "POINT_DATA";
         if (n < 0) fail_here(at, section + ": negative count " + std::to_string(n));
-        while (true) {
+        while (!m_stop) {
             const std::size_t key_at = skip_space();
             const std::string key = lower(token());
             if (key.empty()) return;
@@ -937,6 +947,7 @@ private:
     std::string_view m_format;
     bool m_binary = false;
     bool m_new_cells = false;
+    bool m_stop = false;  ///< the walk reached what VTK refuses by itself
 };
 
 /// reader->Update(), with VTK's errors and the exceptions it lets through (a failed allocation,
