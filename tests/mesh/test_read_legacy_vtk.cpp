@@ -211,6 +211,9 @@ TEST(ReadLegacyVtk, AbsurdCountsInAsciiFilesAreRefused) {
          {"FIELD 'extra' array 'v': the file ends after 3 of the 5 values of 5 x 1 double values"}},
         {"FIELD extra 1\ns 1 1000000 string\na\nb\n", "s 1 1000000",
          {"FIELD 'extra' array 's': 1000000 x 1 string values need a line each, more than the"}},
+        {"FIELD extra 1\nv 1 3 double\n1 2field00 3\n", "v 1 3",
+         {"FIELD 'extra' array 'v': value 2 of 3 x 1 double values, '2field00', is not a number"}},
+        {"FIELD extra 1\nv 1 2 int\n1 2.5\n", "v 1 2", {"value 2 of 2 x 1 int values, '2.5', is not an integer"}},
         {"VECTORS v double\n1 2 3\n", "VECTORS v", {"POINT_DATA VECTORS 'v': 8 x 3 double values need 47 bytes"}},
         {"FIELD extra 1\nv 3 1 double\n1 2 3\nMETADATA\nINFORMATION 1\nNAME L2_NORM_RANGE LOCATION vtkDataArray\n"
          "DATA 2000000000 0 1\n\n",

@@ -673,6 +673,23 @@ private:
         return line(ignored);
     }
 
+    /// Whether all of `text` is what istream >> reads as an integer, or a floating-point value.
+    static bool is_number(std::string_view text, bool integral) {
+        std::size_t i = 0;
+        if (i < text.size() && (text[i] == '+' || text[i] == '-')) ++i;
+        const std::string_view rest = text.substr(i);
+        if (rest.empty()) return false;
+        if (integral) {
+            std::uint64_t v = 0;
+            const auto [ptr, ec] = std::from_chars(rest.data(), rest.data() + rest.size(), v);
+            return ec == std::errc() && ptr == rest.data() + rest.size();
+        }
+        if (!(std::isdigit(static_cast<unsigned char>(rest[0])) || rest[0] == '.')) return false;  // no inf, nan
+        double v = 0;
+        const auto [ptr, ec] = std::from_chars(rest.data(), rest.data() + rest.size(), v);
+        return (ec == std::errc() || ec == std::errc::result_out_of_range) && ptr == rest.data() + rest.size();
+    }
+
     [[noreturn]] void too_big(std::size_t at, const std::string& where, const std::string& what, long double need) const {
         std::ostringstream s;
         s << where << ": " << what << " need" << (need == 1 ? "s " : " ") << std::setprecision(20) << need
@@ -742,11 +759,22 @@ private:
         } else {
             const long double tokens = variants ? 2 * values : values;
             if (tokens > static_cast<long double>(left() + 1) / 2) too_big(at, where, count, 2 * tokens - 1);
-            for (std::int64_t k = 0; k < static_cast<std::int64_t>(tokens); ++k)
-                if (token().empty())
+            // Each value must be a whole number of its type: VTK's stream would read a prefix
+            // ("1field00" as 1), and its Peek then clears the failure, so that the rest of the
+            // token is read as the next keyword (a "field..." there made VTK 9.1 dereference a
+            // null FIELD: fuzz_vtk).
+            const bool integral = type.rfind("float", 0) != 0 && type.rfind("double", 0) != 0;
+            for (std::int64_t k = 0; k < static_cast<std::int64_t>(tokens); ++k) {
+                const std::string_view value = token();
+                if (value.empty())
                     fail_here(at, where + ": the file ends after " + std::to_string(k) + " of the " +
                                       std::to_string(static_cast<std::int64_t>(tokens)) + " values of " + count +
                                       " (truncated file or wrong count)");
+                if (!variants && !is_number(value, integral))
+                    fail_here(at, where + ": value " + std::to_string(k + 1) + " of " + count + ", " +
+                                      printable(value) + ", is not " + (integral ? "an integer" : "a number") +
+                                      " (corrupt file?)");
+            }
         }
         if (with_metadata && !metadata(components)) m_stop = true;
         return true;
