@@ -3,9 +3,9 @@
 # build everything (Release), run the whole test suite, build the embed sample against the
 # installed package, build and test the runtime alone (no VTK, no CGAL), then the whole suite
 # under AddressSanitizer + UndefinedBehaviorSanitizer and each fuzz target for 60 s
-# (docs/robustness.md). Each stage prints its wall time. The last two are opt-in for now
-# (STAB_SANITIZERS=1, STAB_FUZZ_SECONDS=60): they have not yet been timed inside CI's 45-minute
-# budget on 2 cores (docs/robustness.md).
+# (docs/robustness.md). Each stage prints its wall time (docs/robustness.md has the measured
+# ones). STAB_SANITIZERS=0 skips the sanitizer stage, STAB_FUZZ_SECONDS=0 the fuzz stage
+# (another number of seconds runs each target that long).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 jobs=${STAB_JOBS:-2}
@@ -46,18 +46,20 @@ cmake --preset runtime-only >/dev/null
 cmake --build --preset runtime-only -j"$jobs"
 ctest --preset runtime-only -j"$jobs"
 
-if [[ "${STAB_SANITIZERS:-0}" != 0 ]]; then
-  # No benchmarks, samples or Mesh_3 kinds of stab-mesh (CMakePresets.json); the slow tests
-  # run a lighter mode under the sanitizers (docs/robustness.md).
+if [[ "${STAB_SANITIZERS:-1}" != 0 ]]; then
+  # -O1 -g1, no benchmarks, samples or Mesh_3 kinds of stab-mesh (CMakePresets.json); the slow
+  # tests run a lighter mode under the sanitizers, leak detection is on with VTK's own leaks
+  # suppressed (tests/lsan.supp; docs/robustness.md).
   stage "sanitizers: ASan + UBSan build and the whole test suite"
   cmake --preset sanitizers >/dev/null
   cmake --build --preset sanitizers -j"$jobs"
   ctest --preset sanitizers -j"$jobs"
 fi
 
-if [[ "${STAB_FUZZ_SECONDS:-0}" != 0 ]]; then
-  stage "fuzz: each libFuzzer target for ${STAB_FUZZ_SECONDS} s"
-  scripts/fuzz.sh "${STAB_FUZZ_SECONDS}"
+fuzz_seconds=${STAB_FUZZ_SECONDS:-60}
+if [[ "$fuzz_seconds" != 0 ]]; then
+  stage "fuzz: each libFuzzer target for $fuzz_seconds s"
+  scripts/fuzz.sh "$fuzz_seconds"
 fi
 stage "done"
 echo "== total $SECONDS s"
