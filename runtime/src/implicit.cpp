@@ -91,14 +91,26 @@ std::unique_ptr<ImplicitRemovedStiffness> ImplicitRemovedStiffness::create(const
     const std::size_t nl = nodes.size(), n3 = 3 * nl;
     t->m_mass.resize(nl);
     for (std::size_t i = 0; i < nl; ++i) t->m_mass[i] = mass[static_cast<std::size_t>(nodes[i])];
-    for (auto* v : {&t->m_rhs, &t->m_sol, &t->m_r, &t->m_z, &t->m_p, &t->m_q, &t->m_vstar, &t->m_correction}) v->assign(n3, 0.0);
+    for (auto* v : {&t->m_rhs, &t->m_sol, &t->m_r, &t->m_z, &t->m_p, &t->m_q, &t->m_vstar, &t->m_correction, &t->m_vminus}) v->assign(n3, 0.0);
     t->m_prec.assign(9 * nl, 0.0);
     if (nl == 0) return t;
 
     // Automatic: the conjugate gradient, measured faster than CHOLMOD's per-step refactorisation
-    // on every sample (docs/accuracy.md).
+    // on every sample (docs/accuracy.md); CHOLMOD is set up when a CG solve does not converge.
     if (settings.solver != ImplicitSolver::cholmod) return t;
 
+    std::string cholmod_error;
+    if (!t->setup_cholmod(cholmod_error)) {
+        error = cholmod_error;
+        return nullptr;
+    }
+    return t;
+}
+
+bool ImplicitRemovedStiffness::setup_cholmod(std::string& error) noexcept {
+    const std::size_t ne = m_filtered->count, n3 = 3 * m_nodes.size();
+    ImplicitRemovedStiffness* t = this;
+    try {
     // CHOLMOD: the upper triangle of the 3×3-block pattern of node pairs sharing an element,
     // in compressed columns with sorted rows; a slot per (element, row, column) entry.
     // Visits every upper-triangle entry (row ≤ col) of every element's free-free blocks.
@@ -141,7 +153,7 @@ std::unique_ptr<ImplicitRemovedStiffness> ImplicitRemovedStiffness::create(const
     ch.b = cholmod_zeros(n3, 1, CHOLMOD_REAL, &ch.c);
     if (!ch.a || !ch.b) {
         error = "implicit treatment: CHOLMOD could not allocate the matrix";
-        return nullptr;
+        return false;
     }
     auto* colp = static_cast<int*>(ch.a->p);
     auto* rowi = static_cast<int*>(ch.a->i);
@@ -156,9 +168,14 @@ std::unique_ptr<ImplicitRemovedStiffness> ImplicitRemovedStiffness::create(const
     ch.l = cholmod_analyze(ch.a, &ch.c);
     if (!ch.l || ch.c.status < CHOLMOD_OK) {
         error = "implicit treatment: CHOLMOD's analysis failed";
-        return nullptr;
+        return false;
     }
-    return t;
+    } catch (const std::bad_alloc&) {
+        error = "implicit treatment: out of memory setting up CHOLMOD";
+        m_cholmod.reset();
+        return false;
+    }
+    return true;
 }
 
 void ImplicitRemovedStiffness::before_kick(StepState& s) noexcept {
@@ -193,6 +210,28 @@ void ImplicitRemovedStiffness::apply_removed(std::size_t e, const double* x, dou
     }
 }
 
+double ImplicitRemovedStiffness::added_kinetic_energy(std::span<const double> v, double dt) const noexcept {
+    // ½ σΔt² Σe |Weᵀ Reᵀ ve|², with the rotations of the last force pass (every corner's
+    // velocity: a moving support's too).
+    const FilteredElements& f = *m_filtered;
+    double sum = 0;
+    for (std::size_t e = 0; e < f.count; ++e) {
+        const double* r = &f.rotation[9 * e];  // row-major
+        double local[12];                       // Reᵀ ve
+        for (int a = 0; a < 4; ++a) {
+            const double* va = &v[3 * static_cast<std::size_t>(f.nodes[4 * e + static_cast<std::size_t>(a)])];
+            for (int i = 0; i < 3; ++i) local[3 * a + i] = r[i] * va[0] + r[3 + i] * va[1] + r[6 + i] * va[2];
+        }
+        for (std::uint32_t m = m_wofs[e]; m < m_wofs[e + 1]; ++m) {
+            const double* w = &m_w[12 * m];
+            double t = 0;
+            for (int q = 0; q < 12; ++q) t += w[q] * local[q];
+            sum += t * t;
+        }
+    }
+    return 0.5 * m_sigma * dt * dt * sum;
+}
+
 void ImplicitRemovedStiffness::after_kick(StepState& s, ProjectionReport& rep) noexcept {
     rep = {};
     const std::size_t nl = m_nodes.size();
@@ -200,12 +239,25 @@ void ImplicitRemovedStiffness::after_kick(StepState& s, ProjectionReport& rep) n
     rotated_modes(s);
     const FilteredElements& f = *s.filtered;
 
-    // b = M v* + B v₋ − B_·p v⁺_p, B = σΔt²ΔK_rot (the v₋ term not for the backward scheme;
-    // fixed nodes keep their prescribed velocity v⁺_p).
+    // The unknown is the increment δ = v⁺ − v₋ on the free nodes (v₋ = 0 for the backward
+    // scheme): (M + B) δ = M (v* − v₋) − B_·p (v⁺_p − v₋_p), B = σΔt²ΔK_rot, fixed nodes keeping
+    // their prescribed v⁺_p. Solving for v⁺ itself would put B v₋ in the right-hand side, which
+    // for a stiff removed mode (σΔt²μ/m up to 10¹¹ for a 10⁻¹² sliver) dwarfs M v* and makes
+    // any relative stopping rule meaningless for the soft part of v⁺.
     const bool midpoint = m_settings.scheme != ImplicitScheme::backward;
+    std::fill(m_vminus.begin(), m_vminus.end(), 0.0);
+    if (midpoint)
+        for (std::size_t q = 0; q < 4 * f.count; ++q) {
+            const std::int32_t l = m_local[q];
+            if (l < 0) continue;
+            for (int a = 0; a < 3; ++a) m_vminus[3 * static_cast<std::size_t>(l) + static_cast<std::size_t>(a)] = m_vold[3 * q + static_cast<std::size_t>(a)];
+        }
     for (std::size_t i = 0; i < nl; ++i)
-        for (int a = 0; a < 3; ++a)
-            m_rhs[3 * i + static_cast<std::size_t>(a)] = m_mass[i] * s.v[3 * static_cast<std::size_t>(m_nodes[i]) + static_cast<std::size_t>(a)];
+        for (int a = 0; a < 3; ++a) {
+            const std::size_t q = 3 * i + static_cast<std::size_t>(a);
+            m_vstar[q] = s.v[3 * static_cast<std::size_t>(m_nodes[i]) + static_cast<std::size_t>(a)];
+            m_rhs[q] = m_mass[i] * (m_vstar[q] - m_vminus[q]);
+        }
     for (std::size_t e = 0; e < f.count; ++e) {
         double w[12];
         bool any = false;
@@ -213,8 +265,9 @@ void ImplicitRemovedStiffness::after_kick(StepState& s, ProjectionReport& rep) n
             const bool prescribed = m_local[4 * e + static_cast<std::size_t>(b)] < 0;
             const auto nb = static_cast<std::size_t>(f.nodes[4 * e + static_cast<std::size_t>(b)]);
             for (int j = 0; j < 3; ++j) {
-                double value = midpoint ? m_vold[12 * e + static_cast<std::size_t>(3 * b + j)] : 0.0;
-                if (prescribed) value -= s.v[3 * nb + static_cast<std::size_t>(j)];
+                double value = 0;
+                if (prescribed)
+                    value = (midpoint ? m_vold[12 * e + static_cast<std::size_t>(3 * b + j)] : 0.0) - s.v[3 * nb + static_cast<std::size_t>(j)];
                 w[3 * b + j] = value;
                 any = any || value != 0;
             }
@@ -236,6 +289,15 @@ void ImplicitRemovedStiffness::after_kick(StepState& s, ProjectionReport& rep) n
         rep.factorizations = 1;
     } else {
         ok = solve_cg(s, iterations);
+        // Automatic: a CG that does not converge (the removed modes too stiff for the block-
+        // Jacobi preconditioner, e.g. σΔt²μ/m ~ 10¹¹ for a 10⁻¹² sliver) leaves the soft part of
+        // v⁺ wrong; the direct solve takes over for this step and the following ones.
+        std::string error;
+        if (!ok && m_settings.solver == ImplicitSolver::automatic && setup_cholmod(error)) {
+            ok = solve_cholmod(s);
+            rep.factorizations = 1;
+            ++m_fallbacks;
+        }
     }
     rep.iterations = iterations;
     if (!ok) {
@@ -247,8 +309,10 @@ void ImplicitRemovedStiffness::after_kick(StepState& s, ProjectionReport& rep) n
         }
     }
     for (std::size_t i = 0; i < nl; ++i)
-        for (int a = 0; a < 3; ++a)
-            s.v[3 * static_cast<std::size_t>(m_nodes[i]) + static_cast<std::size_t>(a)] = m_sol[3 * i + static_cast<std::size_t>(a)];
+        for (int a = 0; a < 3; ++a) {
+            const std::size_t q = 3 * i + static_cast<std::size_t>(a);
+            s.v[3 * static_cast<std::size_t>(m_nodes[i]) + static_cast<std::size_t>(a)] = m_vminus[q] + m_sol[q];
+        }
     if (midpoint)
         for (std::size_t i = 0; i < 4 * f.count; ++i)
             for (int a = 0; a < 3; ++a)
@@ -338,22 +402,23 @@ bool ImplicitRemovedStiffness::solve_cg(StepState& s, int& iterations) noexcept 
         return sum;
     };
 
-    // Warm start from v* plus the last step's correction v⁺ − v* (zero after a state change).
-    for (std::size_t i = 0; i < nl; ++i)
-        for (int a = 0; a < 3; ++a) {
-            const std::size_t q = 3 * i + static_cast<std::size_t>(a);
-            m_vstar[q] = s.v[3 * static_cast<std::size_t>(m_nodes[i]) + static_cast<std::size_t>(a)];
-            m_sol[q] = m_vstar[q] + (m_have_correction ? m_correction[q] : 0.0);
-        }
+    // Warm start: v⁺ ≈ v* plus the last step's correction v⁺ − v* (zero after a state change),
+    // as the increment δ = v⁺ − v₋.
+    for (std::size_t q = 0; q < n3; ++q) m_sol[q] = m_vstar[q] - m_vminus[q] + (m_have_correction ? m_correction[q] : 0.0);
     apply(m_sol, m_q);
     for (std::size_t i = 0; i < n3; ++i) m_r[i] = m_rhs[i] - m_q[i];
     precondition(m_r, m_z);
     m_p = m_z;
     double rz = dot(m_r, m_z);
-    // Stop on the preconditioned residual relative to that of b (M-weighted for a diagonal M).
+    // Stop on the preconditioned residual relative to that of b plus the kinetic scale
+    // v*ᵀ M v* (both J): b alone vanishes when the motion is steady, and the error of δ is an
+    // error of v⁺.
     std::vector<double>& zb = m_q;
     precondition(m_rhs, zb);
-    const double bnorm = std::sqrt(std::max(dot(m_rhs, zb), 0.0));
+    double kinetic = 0;
+    for (std::size_t i = 0; i < nl; ++i)
+        for (int a = 0; a < 3; ++a) kinetic += m_mass[i] * m_vstar[3 * i + static_cast<std::size_t>(a)] * m_vstar[3 * i + static_cast<std::size_t>(a)];
+    const double bnorm = std::sqrt(std::max(dot(m_rhs, zb), 0.0) + kinetic);
     const double stop = m_settings.cg_tolerance * bnorm;
     iterations = 0;
     while (std::sqrt(std::max(rz, 0.0)) > stop) {
@@ -373,7 +438,13 @@ bool ImplicitRemovedStiffness::solve_cg(StepState& s, int& iterations) noexcept 
         for (std::size_t i = 0; i < n3; ++i) m_p[i] = m_z[i] + beta * m_p[i];
         ++iterations;
     }
-    for (std::size_t i = 0; i < n3; ++i) m_correction[i] = m_sol[i] - m_vstar[i];
+    // The recurrence's residual drifts from the true one when the system is very ill-conditioned
+    // (it then reports convergence for garbage): check the true residual, within 10× the stop.
+    apply(m_sol, m_q);
+    for (std::size_t i = 0; i < n3; ++i) m_r[i] = m_rhs[i] - m_q[i];
+    precondition(m_r, m_z);
+    if (!(std::sqrt(std::max(dot(m_r, m_z), 0.0)) <= 10 * stop)) return false;
+    for (std::size_t i = 0; i < n3; ++i) m_correction[i] = m_vminus[i] + m_sol[i] - m_vstar[i];
     m_have_correction = true;
     return true;
 }

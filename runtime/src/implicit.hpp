@@ -13,10 +13,13 @@
 //
 // Two solvers: CHOLMOD (pattern analysed once, numeric refactorisation per step) and a
 // warm-started conjugate gradient with a block-Jacobi (3×3 per node) preconditioner,
-// matrix-free over the filtered elements. Both are measured in docs/accuracy.md.
+// matrix-free over the filtered elements, on ΔKe in low-rank form We Weᵀ. Both solve for the
+// increment v⁺ − v₋; CG checks its true residual, and the automatic solver goes to CHOLMOD
+// when CG fails (docs/accuracy.md, "Robustness of the solve").
 
 #include <memory>
 #include <span>
+#include <string>
 #include <vector>
 
 #include "stab/cache/model.hpp"
@@ -39,14 +42,18 @@ public:
     void before_kick(StepState& s) noexcept override;
     void state_changed() noexcept override { m_have_old = m_have_correction = false; }
     void after_kick(StepState& s, ProjectionReport& r) noexcept override;
+    double added_kinetic_energy(std::span<const double> v, double dt) const noexcept override;
 
     /// Free nodes in the implicit system.
     std::size_t node_count() const noexcept { return m_nodes.size(); }
     bool uses_cholmod() const noexcept { return m_cholmod != nullptr; }
+    /// Times the automatic solver went from CG to CHOLMOD (0 or 1: it stays there).
+    int fallbacks() const noexcept { return m_fallbacks; }
 
 private:
     ImplicitRemovedStiffness() = default;
     bool solve_cholmod(StepState& s) noexcept;
+    bool setup_cholmod(std::string& error) noexcept;  // the pattern, its analysis, the workspace
     bool solve_cg(StepState& s, int& iterations) noexcept;
     void rotated_modes(const StepState& s) noexcept;  // m_u ← √σ Δt Re We per element
     // y (12) += Ue Ueᵀ x (12): filtered element e's σΔt² Re ΔKe Reᵀ applied to its corners.
@@ -66,6 +73,7 @@ private:
     // explicit half kick). After creation or a state change: the velocity at the step's start.
     std::vector<double> m_vold;
     bool m_have_old = false;
+    int m_fallbacks = 0;
     std::vector<std::int32_t> m_local;       // count × 4: local free node, or -1 (fixed)
     std::vector<std::int32_t> m_nodes;       // local → global node
     std::vector<double> m_mass;              // local, kg
@@ -73,6 +81,7 @@ private:
     std::vector<std::int32_t> m_diag_slot;   // 3 × local
     std::vector<double> m_rhs, m_sol, m_r, m_z, m_p, m_q, m_prec;  // 3 × local
     std::vector<double> m_vstar, m_correction;  // 3 × local: this step's v*, the last step's v⁺ − v* (CG's warm start)
+    std::vector<double> m_vminus;               // 3 × local: v₋ (0 for the backward scheme); the solve's unknown is v⁺ − v₋
     bool m_have_correction = false;
 };
 

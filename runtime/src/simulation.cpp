@@ -621,6 +621,7 @@ StepStatus Simulation::Impl::do_step() {
         nan_probe += 0.0 * (x[3 * i] + x[3 * i + 1] + x[3 * i + 2]);
     }
     ke *= 0.5;
+    const double ke_added = treatment->added_kinetic_energy(v, dt);
     double power = std::abs(gravity[0] * momentum[0] + gravity[1] * momentum[1] + gravity[2] * momentum[2]);
     for (const NodalLoad& l : loads) {
         const auto i = 3 * static_cast<std::size_t>(l.node);
@@ -638,10 +639,11 @@ StepStatus Simulation::Impl::do_step() {
     }
     work += dt * power;
     if (!energy_reference) {
-        energy0 = ke + elastic_n;
+        energy0 = ke + ke_added + elastic_n;
         energy_reference = true;
     }
     st.kinetic_energy = ke;
+    st.added_kinetic_energy = ke_added;
     st.elastic_energy = elastic_n;
     st.energy_bound = scene.health.energy_factor * (energy0 + work) + scene.health.energy_floor;
     st.projection_iterations = rep.iterations;
@@ -650,9 +652,9 @@ StepStatus Simulation::Impl::do_step() {
     st.max_violation = rep.max_violation;
 
     StepStatus status = StepStatus::ok;
-    if (!std::isfinite(ke + nan_probe + elastic_n)) status = StepStatus::non_finite;
+    if (!std::isfinite(ke + ke_added + nan_probe + elastic_n)) status = StepStatus::non_finite;
     else if (rep.failed) status = StepStatus::projection_failed;
-    else if ((totals.steps + 1) % scene.health.check_interval == 0 && ke + elastic_n > st.energy_bound)
+    else if ((totals.steps + 1) % scene.health.check_interval == 0 && ke + ke_added + elastic_n > st.energy_bound)
         status = StepStatus::energy_blow_up;
     else if (!rep.converged) status = StepStatus::projection_not_converged;
     st.times.health = seconds_since(tp);
@@ -1011,6 +1013,7 @@ Simulation::Energy Simulation::energy() noexcept {
         return e;
     }
     e.elastic = s.internal(scratch.data(), s.scene.rotation_iterations);
+    e.added_kinetic = s.treatment->added_kinetic_energy(s.v, s.dt);
     for (std::size_t i = 0; i < s.n; ++i) {
         if (s.inv_mass[i] == 0) continue;
         for (int a = 0; a < 3; ++a) {

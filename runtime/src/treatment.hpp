@@ -57,6 +57,10 @@ public:
     virtual double max_violation(std::span<const double>) const noexcept { return 0; }
     /// The constraints, when the treatment has some.
     virtual const FastProjection* projection() const noexcept { return nullptr; }
+    /// J: kinetic energy the treatment's scheme adds to ½ vᵀ M v (the implicit treatment's
+    /// ½ σΔt² vᵀ ΔK_rot v: its scheme is central differences with the mass M + σΔt²ΔK, and
+    /// what it keeps bounded is the energy with that mass). 0 for the others.
+    virtual double added_kinetic_energy(std::span<const double> /*v*/, double /*dt*/) const noexcept { return 0; }
 };
 
 /// The paper's treatment: constraints on the filtered elements, enforced by fast projection.

@@ -311,3 +311,51 @@ TEST(Implicit, CertifiedModelsRunEveryTreatmentButNeedTheirFixedNodes) {
 }
 
 }  // namespace
+
+// The health check and StepStats count the scheme's added inertia ½ σΔt² vᵀ ΔK_rot v: at rest
+// (Re = I) it is ½ · ½ Δt² Σe veᵀ (Ke − K'e) ve for the midpoint scheme, from the cache's K'e
+// and a dense Ke, whatever the low-rank form the runtime keeps.
+TEST(Implicit, AddedKineticEnergyIsTheSchemesExtraInertia) {
+    const TetMesh mesh = bake::wedge_stack();
+    const double dt0 = 10 * element_critical_step(mesh, wedge_material);
+    const cache::Model m = bake_as(mesh, wedge_material, dt0, Treatment::implicit);
+    ASSERT_GT(m.filtered.size(), 0u);
+    Scene scene;
+    scene.implicit.scheme = runtime::ImplicitScheme::midpoint;
+    Simulation sim = make(m, scene);
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<double> u(-1, 1);
+    std::vector<double> v(m.rest_positions.size());
+    for (auto& x : v) x = u(rng);
+    ASSERT_TRUE(sim.set_velocities(v));
+    double expected = 0;
+    for (std::size_t i = 0; i < m.filtered.size(); ++i) {
+        const auto e = static_cast<std::size_t>(m.filtered[i]);
+        element::Corners c;
+        Eigen::Matrix<double, 12, 1> ve;
+        for (int k = 0; k < 4; ++k) {
+            const auto node = static_cast<std::size_t>(m.tets[4 * e + static_cast<std::size_t>(k)]);
+            for (int a = 0; a < 3; ++a) {
+                c(a, k) = m.rest_positions[3 * node + static_cast<std::size_t>(a)];
+                ve(3 * k + a) = v[3 * node + static_cast<std::size_t>(a)];
+            }
+        }
+        const element::Mat12 kp = Eigen::Map<const Eigen::Matrix<double, 12, 12, Eigen::RowMajor>>(m.filtered_stiffness.data() + 144 * i);
+        expected += ve.dot((element::stiffness(c, m.info.material) - kp) * ve);
+    }
+    expected *= 0.5 * 0.5 * sim.dt() * sim.dt();
+    const auto energy = sim.energy();
+    EXPECT_GT(expected, 0.0);
+    EXPECT_NEAR(energy.added_kinetic, expected, 1e-9 * expected);
+    // A rigid translation has no removed-stiffness energy.
+    std::vector<double> rigid(v.size());
+    for (std::size_t i = 0; i < rigid.size(); ++i) rigid[i] = i % 3 == 0 ? 1.0 : 0.0;
+    ASSERT_TRUE(sim.set_velocities(rigid));
+    EXPECT_LE(sim.energy().added_kinetic, 1e-12 * expected);
+    // The other treatments add nothing.
+    Scene none = scene;
+    none.filtered_treatment = runtime::FilteredTreatmentKind::none;
+    Simulation plain = make(m, none);
+    ASSERT_TRUE(plain.set_velocities(v));
+    EXPECT_EQ(plain.energy().added_kinetic, 0.0);
+}

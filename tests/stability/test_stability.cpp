@@ -44,6 +44,9 @@ using namespace stab;
 using Point = std::array<double, 3>;
 
 constexpr std::int64_t filtered_steps = test::sanitized ? 10000 : 100000;  // the sanitizers run ~10x slower
+// The implicit treatment's runs (beside the paper's method's 10⁵ steps): the 10⁻¹² sliver's
+// solve is direct (CHOLMOD), which makes them slower.
+constexpr std::int64_t implicit_steps = filtered_steps;
 
 element::Corners corners(const TetMesh& m, const std::array<std::int32_t, 4>& t) {
     element::Corners x;
@@ -202,7 +205,7 @@ std::vector<MeshCase> meshes() {
 struct Run {
     std::int64_t steps = 0;
     runtime::StepStatus status = runtime::StepStatus::ok;
-    double energy_ratio = 0;  ///< max (kinetic + elastic) / initial
+    double energy_ratio = 0;  ///< max (kinetic + added kinetic + elastic) / initial (StepStats::added_kinetic_energy)
     double growth = 0;        ///< max over the second half / max over the first half
 };
 
@@ -210,7 +213,8 @@ struct Outcome {
     double dt = 0, gain = 0;
     std::size_t filtered = 0;
     double lambda_ratio = 0;           ///< λmax(M⁻¹K') Δt² / c²
-    Run linear, corotational;          ///< the filtered model with linear and with corotational forces
+    Run linear, corotational;          ///< the paper's method (class constraints) with linear and corotational forces
+    Run implicit_linear, implicit_corotational;  ///< the implicit treatment (the tools' default), the same two
     double unfiltered_lambda_ratio = 0;
     std::int64_t diverged_at = -1;     ///< step of the unfiltered run's failure, -1 if none
     runtime::StepStatus unfiltered_status = runtime::StepStatus::ok;
@@ -258,34 +262,41 @@ Outcome run_case(const MeshCase& mc, const Material& mat) {
     const double speed = 1e-4 * std::sqrt(well_omega2);
     const auto v0 = random_velocities(mesh.points.size(), speed);
     // The filtered model: linear forces (where λmax(M⁻¹K′) ≤ (c/Δt)² implies bounded energy),
-    // then the runtime's default corotational forces.
-    for (const bool corotational : {false, true}) {
-        runtime::Scene scene;
-        scene.projection.tolerance = 1e-8;
-        scene.corotational = corotational;
-        auto created = runtime::Simulation::create(model, scene);
-        EXPECT_TRUE(created.ok()) << created.error().message;
-        if (!created.ok()) return o;
-        auto& sim = created.value();
-        EXPECT_TRUE(sim.set_velocities(v0));
-        const auto e0 = sim.energy();
-        const double initial = e0.kinetic + e0.elastic;
-        double peak[2] = {initial, 0};  // over the first and the second half of the run
-        std::int64_t steps = 0;
-        runtime::StepStatus status = runtime::StepStatus::ok;
-        for (; steps < filtered_steps; ++steps) {
-            status = sim.step();
-            if (runtime::is_failure(status)) break;
-            double& p = peak[2 * steps < filtered_steps ? 0 : 1];
-            p = std::max(p, sim.last_step().kinetic_energy + sim.last_step().elastic_energy);
-            if (!std::isfinite(p)) break;
+    // then the runtime's default corotational forces; for the baked treatment (the paper's class
+    // constraints) and for the implicit one, whose scheme keeps the energy with the added
+    // inertia ½σΔt² vᵀΔK v bounded.
+    for (const bool implicit : {false, true})
+        for (const bool corotational : {false, true}) {
+            runtime::Scene scene;
+            scene.projection.tolerance = 1e-8;
+            scene.corotational = corotational;
+            if (implicit) scene.filtered_treatment = runtime::FilteredTreatmentKind::implicit;
+            auto created = runtime::Simulation::create(model, scene);
+            EXPECT_TRUE(created.ok()) << created.error().message;
+            if (!created.ok()) return o;
+            auto& sim = created.value();
+            EXPECT_TRUE(sim.set_velocities(v0));
+            const auto e0 = sim.energy();
+            const double initial = e0.kinetic + e0.added_kinetic + e0.elastic;
+            double peak[2] = {initial, 0};  // over the first and the second half of the run
+            std::int64_t steps = 0;
+            const std::int64_t total = implicit ? implicit_steps : filtered_steps;
+            runtime::StepStatus status = runtime::StepStatus::ok;
+            for (; steps < total; ++steps) {
+                status = sim.step();
+                if (runtime::is_failure(status)) break;
+                const auto& st = sim.last_step();
+                double& p = peak[2 * steps < total ? 0 : 1];
+                p = std::max(p, st.kinetic_energy + st.added_kinetic_energy + st.elastic_energy);
+                if (!std::isfinite(p)) break;
+            }
+            Run& r = implicit ? (corotational ? o.implicit_corotational : o.implicit_linear)
+                              : (corotational ? o.corotational : o.linear);
+            r.steps = steps;
+            r.status = status;
+            r.energy_ratio = std::max(peak[0], peak[1]) / initial;
+            r.growth = peak[1] / peak[0];
         }
-        Run& r = corotational ? o.corotational : o.linear;
-        r.steps = steps;
-        r.status = status;
-        r.energy_ratio = std::max(peak[0], peak[1]) / initial;
-        r.growth = peak[1] / peak[0];
-    }
     {
         runtime::Scene scene;
         scene.force_dt = true;
@@ -312,13 +323,20 @@ std::string fmt(const char* f, double v) {
     return b;
 }
 
+// "max, growth", or the status and the step where the run stopped.
+std::string run_cell(const Run& r) {
+    if (r.steps == implicit_steps) return fmt("%.3f", r.energy_ratio) + ", " + fmt("%.2f", r.growth);
+    return std::string(runtime::step_status_name(r.status)) + " at step " + std::to_string(r.steps + 1);
+}
+
 TEST(Stability, ExtremeElementsAndMaterialsStayBoundedFilteredAndDivergeUnfiltered) {
     const std::vector<double> young = {1e3, 2e11}, poisson = {0.3, 0.499}, density = {0.05, 1e4};
     const double linear_bound = 1.0 / (1.0 - 0.9 * 0.9);  // symplectic Euler's energy oscillation at 0.9 c
     std::ostringstream table;
     table << "| mesh | E (Pa) | ν | ρ (kg/m³) | Δt (s) | gain | filtered | λmax(M⁻¹K′)Δt²/c² | linear: energy max/initial, growth | "
-             "corotational: energy max/initial, growth | unfiltered λmaxΔt²/c² | unfiltered diverges at step |\n"
-          << "|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+             "corotational: energy max/initial, growth | implicit, linear | implicit, corotational | unfiltered λmaxΔt²/c² | "
+             "unfiltered diverges at step |\n"
+          << "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     const char* only = std::getenv("STAB_STABILITY_MESH");  // one mesh, by name prefix (for experiments)
     for (const auto& mc : meshes()) {
         if (only && mc.name.rfind(only, 0) != 0) continue;
@@ -339,6 +357,11 @@ TEST(Stability, ExtremeElementsAndMaterialsStayBoundedFilteredAndDivergeUnfilter
                     EXPECT_LE(o.linear.growth, 1.5);
                     EXPECT_EQ(o.corotational.steps, filtered_steps) << runtime::step_status_name(o.corotational.status);
                     EXPECT_LE(o.corotational.energy_ratio, 100.0);  // the runtime's own blow-up factor
+                    EXPECT_EQ(o.implicit_linear.steps, implicit_steps) << runtime::step_status_name(o.implicit_linear.status);
+                    EXPECT_LE(o.implicit_linear.energy_ratio, linear_bound);
+                    EXPECT_LE(o.implicit_linear.growth, 1.5);
+                    // The implicit treatment with corotational forces is reported, not asserted:
+                    // on these elements it is not stable (docs/stability.md, "Findings").
                     EXPECT_LE(o.lambda_ratio, 1.0 + 1e-9);
                     EXPECT_GT(o.unfiltered_lambda_ratio, 1.0);
                     EXPECT_GT(o.diverged_at, 0) << "the unfiltered model should diverge at this step";
@@ -348,13 +371,65 @@ TEST(Stability, ExtremeElementsAndMaterialsStayBoundedFilteredAndDivergeUnfilter
                           << fmt("%.3g", o.dt) << " | " << fmt("%.3g", o.gain) << " | " << o.filtered << " | "
                           << fmt("%.4f", o.lambda_ratio) << " | " << fmt("%.3f", o.linear.energy_ratio) << ", "
                           << fmt("%.2f", o.linear.growth) << " | " << fmt("%.3f", o.corotational.energy_ratio) << ", "
-                          << fmt("%.2f", o.corotational.growth) << " | "
+                          << fmt("%.2f", o.corotational.growth) << " | " << fmt("%.3f", o.implicit_linear.energy_ratio) << ", "
+                          << fmt("%.2f", o.implicit_linear.growth) << " | " << run_cell(o.implicit_corotational) << " | "
                           << fmt("%.3g", o.unfiltered_lambda_ratio) << " | " << o.diverged_at << " ("
                           << runtime::step_status_name(o.unfiltered_status) << ") |\n";
                 }
     }
     std::cout << table.str();
     if (const char* out = std::getenv("STAB_STABILITY_TABLE")) std::ofstream(out) << table.str();
+}
+
+// The 10⁻¹² sliver makes the implicit system's stiffness 10¹¹ times its mass: the block-Jacobi
+// CG reports convergence for a wrong answer there (its recurrence drifts from the true
+// residual). The solve checks the true residual, and the automatic solver goes direct.
+TEST(Stability, TheImplicitSolveOfA1e12SliverChecksItsResidualAndGoesDirect) {
+    const auto all = meshes();
+    const auto it = std::find_if(all.begin(), all.end(), [](const MeshCase& m) { return m.name.rfind("sliver", 0) == 0; });
+    ASSERT_NE(it, all.end());
+    TetMesh mesh = it->mesh;
+    bake::validate(mesh);
+    const Material mat{1e3, 0.499, 1e4};
+    double well_omega2 = 0;
+    for (std::size_t e = 0; e < it->well; ++e)
+        well_omega2 = std::max(well_omega2, element::omega2_bound(corners(mesh, mesh.tets[e]), mat));
+    bake::Settings s;
+    s.material = mat;
+    s.dt = 0.9 * 2.0 / std::sqrt(well_omega2);
+    s.threads = 1;
+    s.treatment = Treatment::implicit;
+    const cache::Model model = bake::bake(mesh, s);
+    const auto v0 = random_velocities(mesh.points.size(), 1e-4 * std::sqrt(well_omega2));
+    for (const auto solver : {runtime::ImplicitSolver::automatic, runtime::ImplicitSolver::cg}) {
+        runtime::Scene scene;
+        scene.implicit.solver = solver;
+        scene.corotational = false;  // where the energy bound holds (docs/stability.md)
+        auto created = runtime::Simulation::create(model, scene);
+        ASSERT_TRUE(created.ok()) << created.error().message;
+        auto& sim = created.value();
+        ASSERT_TRUE(sim.set_velocities(v0));
+        EXPECT_FALSE(sim.phases().cholmod);  // CG until it fails
+        const auto e0 = sim.energy();
+        const double initial = e0.kinetic + e0.added_kinetic + e0.elastic;
+        double peak = initial;
+        runtime::StepStatus status = runtime::StepStatus::ok;
+        for (int k = 0; k < 200 && !runtime::is_failure(status); ++k) {
+            status = sim.step();
+            const auto& st = sim.last_step();
+            peak = std::max(peak, st.kinetic_energy + st.added_kinetic_energy + st.elastic_energy);
+        }
+        if (solver == runtime::ImplicitSolver::automatic) {
+            EXPECT_EQ(status, runtime::StepStatus::ok) << runtime::step_status_name(status);
+            EXPECT_GT(sim.totals().projection_factorizations, 0);  // CHOLMOD took over
+            EXPECT_EQ(sim.totals().projection_not_converged, 0);
+            EXPECT_LE(peak, 1.0 / (1.0 - 0.9 * 0.9) * initial);
+        } else {
+            // CG alone cannot solve it: said at every such step, never taken as converged.
+            EXPECT_GT(sim.totals().projection_not_converged, 0);
+            EXPECT_EQ(sim.totals().projection_factorizations, 0);
+        }
+    }
 }
 
 TEST(Stability, TheExtremeElementsHaveTheShapesTheyClaim) {

@@ -77,6 +77,10 @@ struct StepStats {
     bool projection_converged = true;///< false when the cap was hit above tolerance
     double max_violation = 0;        ///< largest relative violation max |Ck|/scale_k after the step
     double kinetic_energy = 0;       ///< J, ½ vᵀ M v after the step
+    /// J, the implicit treatment's added inertia ½ σΔt² vᵀ ΔK_rot v after the step (0 for the
+    /// other treatments): its scheme keeps kinetic + this + elastic bounded, and the health
+    /// check counts it (docs/accuracy.md)
+    double added_kinetic_energy = 0;
     double elastic_energy = 0;       ///< J, Σ ½ ueᵀ K'e ue at the start of the step (from the force pass)
     double energy_bound = 0;         ///< J, the bound the health check compared against
     PhaseTimes times;                ///< s
@@ -157,6 +161,7 @@ public:
     /// potential of gravity and the loads (−Σ f·x).
     struct Energy {
         double kinetic = 0;
+        double added_kinetic = 0;  ///< the implicit treatment's ½ σΔt² vᵀ ΔK_rot v (StepStats::added_kinetic_energy)
         double elastic = 0;
         double potential = 0;
     };
