@@ -2,7 +2,7 @@
 # Build the libFuzzer targets (tests/fuzz: the .stab loader and each mesh reader) with clang,
 # AddressSanitizer and UndefinedBehaviorSanitizer in their own build folder (the `fuzz` preset:
 # build/fuzz), then run each for the given number of seconds (default 60) on a working copy of
-# its checked-in seed corpus (tests/fuzz/corpus/<target>/).
+# its checked-in seed corpus (tests/fuzz/corpus/<target>/), STAB_JOBS (2) targets at a time.
 #
 #   scripts/fuzz.sh          # 60 s each
 #   scripts/fuzz.sh 600 vtu  # 10 min of the .vtu reader alone
@@ -27,22 +27,44 @@ cmake --preset fuzz >/dev/null
 cmake --build --preset fuzz -j"$jobs" --target $(printf 'fuzz_%s ' "${targets[@]}")
 echo "fuzz: built in $((SECONDS - start)) s"
 
-status=0
-for t in "${targets[@]}"; do
-  exe=build/fuzz/tests/fuzz/fuzz_$t
-  work=build/fuzz/corpus/$t
-  artifacts=build/fuzz/artifacts/$t
+# One target: its verdict goes to build/fuzz/result_<target> (printed in order below).
+run_one() {
+  local t=$1
+  local exe=build/fuzz/tests/fuzz/fuzz_$t work=build/fuzz/corpus/$t artifacts=build/fuzz/artifacts/$t
+  local log=build/fuzz/fuzz_$t.log result=build/fuzz/result_$t
   mkdir -p "$work" "$artifacts"
-  log=build/fuzz/fuzz_$t.log
   # VTK keeps caches alive until exit: leak reports there are not ours.
   if ASAN_OPTIONS=detect_leaks=0:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
      "$exe" -max_total_time="$seconds" -max_len=16384 -timeout=10 -rss_limit_mb=2048 -malloc_limit_mb=2048 \
             -print_final_stats=1 -artifact_prefix="$artifacts/" "$work" "tests/fuzz/corpus/$t" >"$log" 2>&1; then
-    echo "fuzz_$t: $(grep -E '^stat::number_of_executed_units' "$log" | awk '{print $2}') inputs in ${seconds} s, no failure"
+    echo "fuzz_$t: $(grep -E '^stat::number_of_executed_units' "$log" | awk '{print $2}') inputs in ${seconds} s, no failure" >"$result"
   else
-    status=1
-    echo "fuzz_$t: FAILED; input in $artifacts/, log $log:"
-    tail -n 40 "$log"
+    { echo "fuzz_$t: FAILED; input in $artifacts/, log $log:"; tail -n 40 "$log"; } >"$result"
+  fi
+}
+
+# Each libFuzzer process is single-threaded: run STAB_JOBS of them at a time, each for the
+# full `seconds` (the 6 targets × 60 s take 3 minutes on 2 cores instead of 6).
+running=0
+for t in "${targets[@]}"; do
+  rm -f "build/fuzz/result_$t"
+  run_one "$t" &
+  running=$((running + 1))
+  if (( running >= jobs )); then
+    wait -n || true
+    running=$((running - 1))
   fi
 done
+wait || true
+status=0
+for t in "${targets[@]}"; do
+  if [[ -f "build/fuzz/result_$t" ]]; then
+    cat "build/fuzz/result_$t"
+    grep -q "FAILED" "build/fuzz/result_$t" && status=1
+  else
+    echo "fuzz_$t: no verdict (the run did not finish)"
+    status=1
+  fi
+done
+echo "fuzz: ran ${#targets[@]} targets, ${jobs} at a time, in $((SECONDS - start)) s"
 exit $status

@@ -329,24 +329,38 @@ std::string run_cell(const Run& r) {
     return std::string(runtime::step_status_name(r.status)) + " at step " + std::to_string(r.steps + 1);
 }
 
-TEST(Stability, ExtremeElementsAndMaterialsStayBoundedFilteredAndDivergeUnfiltered) {
-    const std::vector<double> young = {1e3, 2e11}, poisson = {0.3, 0.499}, density = {0.05, 1e4};
-    const double linear_bound = 1.0 / (1.0 - 0.9 * 0.9);  // symplectic Euler's energy oscillation at 0.9 c
-    std::ostringstream table;
-    table << "| mesh | E (Pa) | ν | ρ (kg/m³) | Δt (s) | gain | filtered | λmax(M⁻¹K′)Δt²/c² | linear: energy max/initial, growth | "
+// The table of docs/stability.md, filled by the three parts below in their order (one process
+// runs them in order when STAB_STABILITY_TABLE is set).
+std::ostringstream& stability_table() {
+    static std::ostringstream table = [] {
+        std::ostringstream t;
+        t << "| mesh | E (Pa) | ν | ρ (kg/m³) | Δt (s) | gain | filtered | λmax(M⁻¹K′)Δt²/c² | linear: energy max/initial, growth | "
              "corotational: energy max/initial, growth | implicit, linear | implicit, corotational | unfiltered λmaxΔt²/c² | "
              "unfiltered diverges at step |\n"
           << "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+        return t;
+    }();
+    return table;
+}
+
+// The cases of `meshes()` accepted by `take_mesh`, with E in `young` (the suite is split in
+// three tests so that ctest runs them side by side).
+void run_suite(bool (*take_mesh)(const std::string&), const std::vector<double>& young) {
+    const std::vector<double> poisson = {0.3, 0.499}, density = {0.05, 1e4};
+    const std::vector<double> all_young = {1e3, 2e11};
+    const double linear_bound = 1.0 / (1.0 - 0.9 * 0.9);  // symplectic Euler's energy oscillation at 0.9 c
+    std::ostringstream& table = stability_table();
     const char* only = std::getenv("STAB_STABILITY_MESH");  // one mesh, by name prefix (for experiments)
     for (const auto& mc : meshes()) {
+        if (!take_mesh(mc.name)) continue;
         if (only && mc.name.rfind(only, 0) != 0) continue;
         for (const double E : young)
             for (const double nu : poisson)
                 for (const double rho : density) {
                     // every corner of the material range on the mixed mesh; two opposite
                     // corners (soft, incompressible, heavy; stiff, compressible, light) on the others
-                    const bool corner_a = E == young[0] && nu == poisson[1] && rho == density[1];
-                    const bool corner_b = E == young[1] && nu == poisson[0] && rho == density[0];
+                    const bool corner_a = E == all_young[0] && nu == poisson[1] && rho == density[1];
+                    const bool corner_b = E == all_young[1] && nu == poisson[0] && rho == density[0];
                     if (mc.name != "mixed" && !corner_a && !corner_b) continue;
                     const Material mat{E, nu, rho};
                     SCOPED_TRACE(mc.name + " E=" + std::to_string(E) + " nu=" + std::to_string(nu) + " rho=" + std::to_string(rho));
@@ -380,6 +394,15 @@ TEST(Stability, ExtremeElementsAndMaterialsStayBoundedFilteredAndDivergeUnfilter
     std::cout << table.str();
     if (const char* out = std::getenv("STAB_STABILITY_TABLE")) std::ofstream(out) << table.str();
 }
+
+bool single_shape(const std::string& name) { return name != "mixed"; }
+bool mixed(const std::string& name) { return name == "mixed"; }
+
+TEST(Stability, ExtremeElementsAndMaterialsStayBoundedFilteredAndDivergeUnfiltered) {
+    run_suite(single_shape, {1e3, 2e11});
+}
+TEST(Stability, MixedMeshSoftMaterialsStayBoundedFilteredAndDivergeUnfiltered) { run_suite(mixed, {1e3}); }
+TEST(Stability, MixedMeshStiffMaterialsStayBoundedFilteredAndDivergeUnfiltered) { run_suite(mixed, {2e11}); }
 
 // The 10⁻¹² sliver makes the implicit system's stiffness 10¹¹ times its mass: the block-Jacobi
 // CG reports convergence for a wrong answer there (its recurrence drifts from the true
