@@ -12,11 +12,11 @@
 
 #include <vtkCellArray.h>
 #include <vtkNew.h>
-#include <vtkPoints.h>
 #include <vtkUnstructuredGrid.h>
 #include <vtkXMLUnstructuredGridWriter.h>
 
 #include "mesh_files.hpp"
+#include "vtk_cube.hpp"
 #include "sanitizers.hpp"
 #include "stab/core/error.hpp"
 #include "stab/mesh/read.hpp"
@@ -44,18 +44,7 @@ std::string name(const Variant& v) {
 
 /// The cube, written by VTK in `v`'s layout with 64-byte blocks (so that arrays span blocks).
 void write_cube(const fs::path& file, const Variant& v) {
-    vtkNew<vtkPoints> points;
-    points->SetDataTypeToDouble();
-    for (int i = 0; i < 8; ++i) {
-        const auto p = cube_point(i);
-        points->InsertNextPoint(p[0], p[1], p[2]);
-    }
-    vtkNew<vtkUnstructuredGrid> grid;
-    grid->SetPoints(points);
-    for (const auto& t : cube_tets()) {
-        const vtkIdType ids[4] = {t[0], t[1], t[2], t[3]};
-        grid->InsertNextCell(VTK_TETRA, 4, ids);
-    }
+    const auto grid = vtk_cube_grid();
     vtkNew<vtkXMLUnstructuredGridWriter> writer;
     writer->SetFileName(file.c_str());
     writer->SetInputData(grid);

@@ -18,13 +18,13 @@
 #include <vtkFieldData.h>
 #include <vtkNew.h>
 #include <vtkPointData.h>
-#include <vtkPoints.h>
 #include <vtkStringArray.h>
 #include <vtkUnsignedCharArray.h>
 #include <vtkUnstructuredGrid.h>
 #include <vtkUnstructuredGridWriter.h>
 
 #include "mesh_files.hpp"
+#include "vtk_cube.hpp"
 #include "stab/core/error.hpp"
 #include "stab/mesh/read.hpp"
 
@@ -37,18 +37,7 @@ namespace fs = std::filesystem;
 /// The cube with dataset FIELD data (a string array, a double array), the point array 'fixed'
 /// and a cell array, written by VTK (format 5.1) in binary or ASCII.
 std::string vtk_written_cube(const fs::path& file, bool binary) {
-    vtkNew<vtkPoints> points;
-    points->SetDataTypeToDouble();
-    for (int i = 0; i < 8; ++i) {
-        const auto p = cube_point(i);
-        points->InsertNextPoint(p[0], p[1], p[2]);
-    }
-    vtkNew<vtkUnstructuredGrid> grid;
-    grid->SetPoints(points);
-    for (const auto& t : cube_tets()) {
-        const vtkIdType ids[4] = {t[0], t[1], t[2], t[3]};
-        grid->InsertNextCell(VTK_TETRA, 4, ids);
-    }
+    const auto grid = vtk_cube_grid();
     vtkNew<vtkStringArray> names;
     names->SetName("names");
     for (const char* s : {"well_shaped", "needle", "sliver"}) names->InsertNextValue(s);

@@ -44,9 +44,6 @@ using namespace stab;
 using Point = std::array<double, 3>;
 
 constexpr std::int64_t filtered_steps = test::sanitized ? 10000 : 100000;  // the sanitizers run ~10x slower
-// The implicit treatment's runs (beside the paper's method's 10⁵ steps): the 10⁻¹² sliver's
-// solve is direct (CHOLMOD), which makes them slower.
-constexpr std::int64_t implicit_steps = filtered_steps;
 
 element::Corners corners(const TetMesh& m, const std::array<std::int32_t, 4>& t) {
     element::Corners x;
@@ -280,13 +277,12 @@ Outcome run_case(const MeshCase& mc, const Material& mat) {
             const double initial = e0.kinetic + e0.added_kinetic + e0.elastic;
             double peak[2] = {initial, 0};  // over the first and the second half of the run
             std::int64_t steps = 0;
-            const std::int64_t total = implicit ? implicit_steps : filtered_steps;
             runtime::StepStatus status = runtime::StepStatus::ok;
-            for (; steps < total; ++steps) {
+            for (; steps < filtered_steps; ++steps) {
                 status = sim.step();
                 if (runtime::is_failure(status)) break;
                 const auto& st = sim.last_step();
-                double& p = peak[2 * steps < total ? 0 : 1];
+                double& p = peak[2 * steps < filtered_steps ? 0 : 1];
                 p = std::max(p, st.kinetic_energy + st.added_kinetic_energy + st.elastic_energy);
                 if (!std::isfinite(p)) break;
             }
@@ -325,7 +321,7 @@ std::string fmt(const char* f, double v) {
 
 // "max, growth", or the status and the step where the run stopped.
 std::string run_cell(const Run& r) {
-    if (r.steps == implicit_steps) return fmt("%.3f", r.energy_ratio) + ", " + fmt("%.2f", r.growth);
+    if (r.steps == filtered_steps) return fmt("%.3f", r.energy_ratio) + ", " + fmt("%.2f", r.growth);
     return std::string(runtime::step_status_name(r.status)) + " at step " + std::to_string(r.steps + 1);
 }
 
@@ -371,7 +367,7 @@ void run_suite(bool (*take_mesh)(const std::string&), const std::vector<double>&
                     EXPECT_LE(o.linear.growth, 1.5);
                     EXPECT_EQ(o.corotational.steps, filtered_steps) << runtime::step_status_name(o.corotational.status);
                     EXPECT_LE(o.corotational.energy_ratio, 100.0);  // the runtime's own blow-up factor
-                    EXPECT_EQ(o.implicit_linear.steps, implicit_steps) << runtime::step_status_name(o.implicit_linear.status);
+                    EXPECT_EQ(o.implicit_linear.steps, filtered_steps) << runtime::step_status_name(o.implicit_linear.status);
                     EXPECT_LE(o.implicit_linear.energy_ratio, linear_bound);
                     EXPECT_LE(o.implicit_linear.growth, 1.5);
                     // The implicit treatment with corotational forces is reported, not asserted:
