@@ -109,67 +109,66 @@ std::unique_ptr<ImplicitRemovedStiffness> ImplicitRemovedStiffness::create(const
 
 bool ImplicitRemovedStiffness::setup_cholmod(std::string& error) noexcept {
     const std::size_t ne = m_filtered->count, n3 = 3 * m_nodes.size();
-    ImplicitRemovedStiffness* t = this;
     try {
-    // CHOLMOD: the upper triangle of the 3×3-block pattern of node pairs sharing an element,
-    // in compressed columns with sorted rows; a slot per (element, row, column) entry.
-    // Visits every upper-triangle entry (row ≤ col) of every element's free-free blocks.
-    auto for_each_entry = [&](auto&& f) {
-        for (std::size_t e = 0; e < ne; ++e)
-            for (int a = 0; a < 4; ++a) {
-                const std::int32_t la = t->m_local[4 * e + static_cast<std::size_t>(a)];
-                if (la < 0) continue;
-                for (int b = 0; b < 4; ++b) {
-                    const std::int32_t lb = t->m_local[4 * e + static_cast<std::size_t>(b)];
-                    if (lb < 0) continue;
-                    for (int i = 0; i < 3; ++i)
-                        for (int j = 0; j < 3; ++j) {
-                            const std::int32_t row = 3 * la + i, col = 3 * lb + j;
-                            if (row <= col) f(e, static_cast<std::size_t>(12 * (3 * a + i) + 3 * b + j), col, row);
-                        }
+        // CHOLMOD: the upper triangle of the 3×3-block pattern of node pairs sharing an element,
+        // in compressed columns with sorted rows; a slot per (element, row, column) entry.
+        // Visits every upper-triangle entry (row ≤ col) of every element's free-free blocks.
+        auto for_each_entry = [&](auto&& f) {
+            for (std::size_t e = 0; e < ne; ++e)
+                for (int a = 0; a < 4; ++a) {
+                    const std::int32_t la = m_local[4 * e + static_cast<std::size_t>(a)];
+                    if (la < 0) continue;
+                    for (int b = 0; b < 4; ++b) {
+                        const std::int32_t lb = m_local[4 * e + static_cast<std::size_t>(b)];
+                        if (lb < 0) continue;
+                        for (int i = 0; i < 3; ++i)
+                            for (int j = 0; j < 3; ++j) {
+                                const std::int32_t row = 3 * la + i, col = 3 * lb + j;
+                                if (row <= col) f(e, static_cast<std::size_t>(12 * (3 * a + i) + 3 * b + j), col, row);
+                            }
+                    }
                 }
-            }
-    };
-    // The (col, row) keys of every entry, sorted and unique: each one's slot is its rank.
-    std::vector<std::pair<std::int32_t, std::int32_t>> entry;
-    for_each_entry([&](std::size_t, std::size_t, std::int32_t col, std::int32_t row) { entry.emplace_back(col, row); });
-    for (std::size_t i = 0; i < n3; ++i) entry.emplace_back(static_cast<std::int32_t>(i), static_cast<std::int32_t>(i));
-    std::sort(entry.begin(), entry.end());
-    entry.erase(std::unique(entry.begin(), entry.end()), entry.end());
-    auto slot_of = [&](std::int32_t col, std::int32_t row) {
-        return static_cast<std::int32_t>(std::lower_bound(entry.begin(), entry.end(), std::pair{col, row}) - entry.begin());
-    };
-    t->m_slot.assign(144 * ne, -1);
-    for_each_entry([&](std::size_t e, std::size_t q, std::int32_t col, std::int32_t row) { t->m_slot[144 * e + q] = slot_of(col, row); });
-    t->m_diag_slot.resize(n3);
-    for (std::size_t i = 0; i < n3; ++i) t->m_diag_slot[i] = slot_of(static_cast<std::int32_t>(i), static_cast<std::int32_t>(i));
+        };
+        // The (col, row) keys of every entry, sorted and unique: each one's slot is its rank.
+        std::vector<std::pair<std::int32_t, std::int32_t>> entry;
+        for_each_entry([&](std::size_t, std::size_t, std::int32_t col, std::int32_t row) { entry.emplace_back(col, row); });
+        for (std::size_t i = 0; i < n3; ++i) entry.emplace_back(static_cast<std::int32_t>(i), static_cast<std::int32_t>(i));
+        std::sort(entry.begin(), entry.end());
+        entry.erase(std::unique(entry.begin(), entry.end()), entry.end());
+        auto slot_of = [&](std::int32_t col, std::int32_t row) {
+            return static_cast<std::int32_t>(std::lower_bound(entry.begin(), entry.end(), std::pair{col, row}) - entry.begin());
+        };
+        m_slot.assign(144 * ne, -1);
+        for_each_entry([&](std::size_t e, std::size_t q, std::int32_t col, std::int32_t row) { m_slot[144 * e + q] = slot_of(col, row); });
+        m_diag_slot.resize(n3);
+        for (std::size_t i = 0; i < n3; ++i) m_diag_slot[i] = slot_of(static_cast<std::int32_t>(i), static_cast<std::int32_t>(i));
 
-    t->m_cholmod = std::make_unique<Cholmod>();
-    Cholmod& ch = *t->m_cholmod;
-    ch.c.supernodal = CHOLMOD_AUTO;
-    ch.c.nmethods = 1;
-    ch.c.method[0].ordering = CHOLMOD_AMD;
-    ch.a = cholmod_allocate_sparse(n3, n3, entry.size(), 1, 1, 1, CHOLMOD_REAL, &ch.c);
-    ch.b = cholmod_zeros(n3, 1, CHOLMOD_REAL, &ch.c);
-    if (!ch.a || !ch.b) {
-        error = "implicit treatment: CHOLMOD could not allocate the matrix";
-        return false;
-    }
-    auto* colp = static_cast<int*>(ch.a->p);
-    auto* rowi = static_cast<int*>(ch.a->i);
-    std::fill_n(colp, n3 + 1, 0);
-    std::size_t k = 0;
-    for (const auto& [col, row] : entry) {
-        ++colp[static_cast<std::size_t>(col) + 1];
-        rowi[k++] = row;
-    }
-    for (std::size_t col = 0; col < n3; ++col) colp[col + 1] += colp[col];
-    std::fill_n(static_cast<double*>(ch.a->x), entry.size(), 1.0);
-    ch.l = cholmod_analyze(ch.a, &ch.c);
-    if (!ch.l || ch.c.status < CHOLMOD_OK) {
-        error = "implicit treatment: CHOLMOD's analysis failed";
-        return false;
-    }
+        m_cholmod = std::make_unique<Cholmod>();
+        Cholmod& ch = *m_cholmod;
+        ch.c.supernodal = CHOLMOD_AUTO;
+        ch.c.nmethods = 1;
+        ch.c.method[0].ordering = CHOLMOD_AMD;
+        ch.a = cholmod_allocate_sparse(n3, n3, entry.size(), 1, 1, 1, CHOLMOD_REAL, &ch.c);
+        ch.b = cholmod_zeros(n3, 1, CHOLMOD_REAL, &ch.c);
+        if (!ch.a || !ch.b) {
+            error = "implicit treatment: CHOLMOD could not allocate the matrix";
+            return false;
+        }
+        auto* colp = static_cast<int*>(ch.a->p);
+        auto* rowi = static_cast<int*>(ch.a->i);
+        std::fill_n(colp, n3 + 1, 0);
+        std::size_t k = 0;
+        for (const auto& [col, row] : entry) {
+            ++colp[static_cast<std::size_t>(col) + 1];
+            rowi[k++] = row;
+        }
+        for (std::size_t col = 0; col < n3; ++col) colp[col + 1] += colp[col];
+        std::fill_n(static_cast<double*>(ch.a->x), entry.size(), 1.0);
+        ch.l = cholmod_analyze(ch.a, &ch.c);
+        if (!ch.l || ch.c.status < CHOLMOD_OK) {
+            error = "implicit treatment: CHOLMOD's analysis failed";
+            return false;
+        }
     } catch (const std::bad_alloc&) {
         error = "implicit treatment: out of memory setting up CHOLMOD";
         m_cholmod.reset();
