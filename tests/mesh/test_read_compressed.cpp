@@ -2,7 +2,8 @@
 // zlib, LZ4, LZMA; UInt32 and UInt64 headers) reads back, and a damaged compression header
 // (block count, block sizes, compressed sizes) is refused before VTK allocates from it: VTK 9.1
 // otherwise allocates what the header says (exabytes: a crash under AddressSanitizer, a
-// bad_alloc in Release) or divides by a zero block size.
+// bad_alloc in Release) or divides by a zero block size. String arrays never reach VTK, which
+// writes past one that holds more strings than it declares.
 
 #include <cstdint>
 #include <string>
@@ -11,7 +12,11 @@
 #include <gtest/gtest.h>
 
 #include <vtkCellArray.h>
+#include <vtkFieldData.h>
 #include <vtkNew.h>
+#include <vtkPointData.h>
+#include <vtkStringArray.h>
+#include <vtkUnsignedCharArray.h>
 #include <vtkUnstructuredGrid.h>
 #include <vtkXMLUnstructuredGridWriter.h>
 
@@ -230,6 +235,71 @@ TEST(ReadCompressedVtu, DamagedHeadersAreRefusedBeforeVtkAllocates) {
             EXPECT_NE(message.find("array"), std::string::npos) << message;
             EXPECT_NE(message.find(d.expect), std::string::npos) << message;
         }
+    }
+}
+
+// vtkXMLReader 9.1 writes past a String array whose data hold more strings than it declares
+// (fuzz_vtu). stab needs none, so each is blanked before VTK reads the file; one where numbers
+// are needed is refused.
+TEST(ReadCompressedVtu, StringArraysNeverReachVtk) {
+    TempDir dir;
+    enum class Mode { ascii, binary, appended };
+    for (const Mode mode : {Mode::ascii, Mode::binary, Mode::appended}) {
+        SCOPED_TRACE(int(mode));
+        const auto grid = vtk_cube_grid();
+        vtkNew<vtkStringArray> names;  // FieldData, as stab-prep's classified output has
+        names->SetName("names");
+        for (const char* n : {"well_shaped", "needle", "sliver"}) names->InsertNextValue(n);
+        grid->GetFieldData()->AddArray(names);
+        vtkNew<vtkStringArray> labels;  // a point array
+        labels->SetName("labels");
+        for (const char* l : {"p0", "p1", "p2", "p3", "p4", "p5", "p6", "p7"}) labels->InsertNextValue(l);
+        grid->GetPointData()->AddArray(labels);
+        vtkNew<vtkUnsignedCharArray> fixed;
+        fixed->SetName("fixed");
+        for (const auto f : cube_fixed()) fixed->InsertNextValue(f);
+        grid->GetPointData()->AddArray(fixed);
+        const fs::path file = dir / "s.vtu";
+        vtkNew<vtkXMLUnstructuredGridWriter> writer;
+        writer->SetFileName(file.c_str());
+        writer->SetInputData(grid);
+        if (mode == Mode::ascii) writer->SetDataModeToAscii();
+        if (mode == Mode::binary) writer->SetDataModeToBinary();
+        if (mode == Mode::appended) writer->SetDataModeToAppended();
+        ASSERT_EQ(writer->Write(), 1);
+        const std::string text = read_text(file);
+        // Fewer strings declared than the data hold: read, all else intact.
+        const std::string declared = "NumberOfTuples=\"3\"";
+        const auto at = text.find(declared);
+        ASSERT_NE(at, std::string::npos);
+        std::string damaged = text;
+        damaged.replace(at, declared.size(), "NumberOfTuples=\"1\"");
+        for (const std::string& t : {text, damaged}) {
+            write_text(file, t);
+            const TetMesh mesh = mesh::read_mesh(file);
+            EXPECT_EQ(mesh.points.size(), 8u);
+            EXPECT_EQ(mesh.tets, cube_tets());
+            EXPECT_EQ(mesh.fixed, cube_fixed());
+        }
+        // A String array where VTK needs numbers: the points, or 'fixed'.
+        const auto points = text.find("<Points>");
+        ASSERT_NE(points, std::string::npos);
+        const auto type = text.find("type=\"Float64\"", points);
+        ASSERT_NE(type, std::string::npos);
+        std::string bad_points = text;
+        write_text(file, bad_points.replace(type, 14, "type=\"String\""));
+        EXPECT_NE(error_of(file).find("a String <DataArray> in <Points>: VTK reads a mesh's points and cells as numbers"),
+                  std::string::npos)
+            << error_of(file);
+        const auto fixed_at = text.find("Name=\"fixed\"");
+        ASSERT_NE(fixed_at, std::string::npos);
+        const auto fixed_type = text.rfind("type=\"UInt8\"", fixed_at);
+        ASSERT_NE(fixed_type, std::string::npos);
+        std::string bad_fixed = text;
+        write_text(file, bad_fixed.replace(fixed_type, 12, "type=\"String\""));
+        EXPECT_NE(error_of(file).find("a String <DataArray> in <PointData> named 'fixed': it must hold integers 0 or 1"),
+                  std::string::npos)
+            << error_of(file);
     }
 }
 

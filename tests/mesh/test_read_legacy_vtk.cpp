@@ -35,8 +35,9 @@ using namespace stab::test;
 namespace fs = std::filesystem;
 
 /// The cube with dataset FIELD data (a string array, a double array), the point array 'fixed'
-/// and a cell array, written by VTK (format 5.1) in binary or ASCII.
-std::string vtk_written_cube(const fs::path& file, bool binary) {
+/// and a cell array, written by VTK in binary or ASCII (format 5.1: OFFSETS / CONNECTIVITY; 4.2:
+/// one "n id..." list).
+std::string vtk_written_cube(const fs::path& file, bool binary, int version = vtkDataWriter::VTK_LEGACY_READER_VERSION_5_1) {
     const auto grid = vtk_cube_grid();
     vtkNew<vtkStringArray> names;
     names->SetName("names");
@@ -57,6 +58,7 @@ std::string vtk_written_cube(const fs::path& file, bool binary) {
     vtkNew<vtkUnstructuredGridWriter> writer;
     writer->SetFileName(file.c_str());
     writer->SetInputData(grid);
+    writer->SetFileVersion(version);
     if (binary) writer->SetFileTypeToBinary();
     else writer->SetFileTypeToASCII();
     EXPECT_EQ(writer->Write(), 1);
@@ -183,6 +185,160 @@ TEST(ReadLegacyVtk, AbsurdCountsInBinaryFilesAreRefused) {
     }
 }
 
+// VTK 9.1 reads a legacy (before 5.0) CELLS list by its per-cell counts into a buffer of the
+// declared size and writes or reads past it when the counts disagree with that size (fuzz_vtk
+// found it through a lower-case keyword and a version line without a minor number).
+TEST(ReadLegacyVtk, InconsistentCellListsAreRefused) {
+    TempDir dir;
+    const fs::path file = dir / "c.vtk";
+    const std::string text = legacy_vtk_text();
+    const std::string last = "4 0 4 6 7\n";  // cube_tets()[5]
+    ASSERT_NE(text.find(last), std::string::npos);
+    struct Case {
+        std::string from, to;  // a replacement in the text
+        std::vector<std::string> parts;
+    };
+    const std::vector<Case> cases = {
+        {last, "9 0 4 6 7\n", {"CELLS 6 30: cell 5 declares 9 points, more than the 4 values left in the list"}},
+        {"CELLS 6 30\n4", "CELLS 6 30\n-4", {"CELLS 6 30: cell 0 has a negative point count -4"}},
+        {"CELLS 6 30", "CELLS 5 30", {"CELLS 5 30: the 5 cells use 25 of the 30 list values"}},
+        {last, "2 0 4 6 7\n", {"CELLS 6 30: the 6 cells use 28 of the 30 list values"}},
+        {"CELLS 6 30", "CELLS 7 30", {"CELLS 7 30: the list ends after 6 of the 7 cells"}},
+        {last, "4000000000 0 4 6 7\n", {"CELLS: value 26 of 30 x 1 int values, '4000000000', is not a 32-bit integer"}},
+    };
+    for (const auto& c : cases) {
+        for (const std::string keyword : {"CELLS", "cells", "CeLlS"}) {
+            SCOPED_TRACE(c.to + " / " + keyword);
+            std::string damaged = replaced(text, c.from, c.to);
+            damaged = replaced(damaged, "CELLS", keyword);
+            write_text(file, damaged);
+            expect_refused(file, line_at(damaged, damaged.find(keyword + " ")), c.parts);
+        }
+    }
+    // The keyword after the last coordinate on its line, as VTK's token reader allows.
+    {
+        std::string damaged = replaced(replaced(text, last, "9 0 4 6 7\n"), "\nCELLS", " cells");
+        write_text(file, damaged);
+        expect_refused(file, line_at(damaged, damaged.find(" cells")), {"cell 5 declares 9 points"});
+    }
+    // "Version 5" without a minor number is version 0 to VTK: the old layout, checked as such.
+    {
+        std::string damaged = replaced(replaced(text, last, "9 0 4 6 7\n"), "Version 3.0", "Version 5");
+        write_text(file, damaged);
+        expect_refused(file, line_at(damaged, damaged.find("CELLS")), {"cell 5 declares 9 points"});
+        write_text(file, replaced(text, "Version 3.0", "Version 5"));
+        expect_cube(file);
+    }
+    // Binary, format 4.2: the first count of the list damaged into 2^31 - 1 and into -1.
+    const std::string binary = vtk_written_cube(file, true, vtkDataWriter::VTK_LEGACY_READER_VERSION_4_2);
+    const std::string header = "CELLS 6 30\n";
+    const std::size_t at = binary.find(header);
+    ASSERT_NE(at, std::string::npos) << "VTK wrote no 4.2 cell list";
+    ASSERT_EQ(binary.substr(at + header.size(), 4), std::string("\0\0\0\x04", 4));
+    for (const auto& [count, part] : {std::pair{std::string("\x7f\xff\xff\xff", 4), std::string("cell 0 declares 2147483647 points")},
+                                      std::pair{std::string("\xff\xff\xff\xff", 4), std::string("cell 0 has a negative point count -1")}}) {
+        SCOPED_TRACE(part);
+        const std::string damaged = binary.substr(0, at + header.size()) + count + binary.substr(at + header.size() + 4);
+        write_text(file, damaged);
+        expect_refused(file, line_at(damaged, at), {part});
+    }
+    write_text(file, binary);
+    expect_cube(file);
+}
+
+// Each of these made VTK 9.1 hang, read out of step or out of bounds; found by fuzz_vtk or by
+// reading vtkDataReader after it, each checked against VTK itself before the fix.
+TEST(ReadLegacyVtk, WhatVtkWouldMisreadIsRefused) {
+    TempDir dir;
+    const fs::path file = dir / "m.vtk";
+    const std::string text = legacy_vtk_text();
+    const std::string points = "POINTS 8 double";
+    struct Case {
+        std::string from, to;  // a replacement in the text
+        std::string at;        // the text on the line the message names
+        std::vector<std::string> parts;
+    };
+    const std::vector<Case> cases = {
+        // ReadArray's tail peeks 256 bytes at a time for a line end: VTK loops forever.
+        {points, "FIELD f 1\ndt 1 1 double\n0.5" + std::string(300, ' ') + "\n" + points, "0.5",
+         {"FIELD 'f' array 'dt': 256 or more blanks without a line end after the values"}},
+        // vtkUnstructuredGrid::SetCells reads one type per cell: VTK read past the 2 types.
+        {"CELL_TYPES 6\n10\n10\n10\n10\n10\n10\n", "CELL_TYPES 2\n10\n10\n", "CELL_TYPES 2",
+         {"CELL_TYPES: 2 types, but CELLS gave 6 cells"}},
+        // A line that begins with NUL is blank to VTK (strlen): it ends the METADATA block, the
+        // next line is the second array, whose type VTK cannot read; it then dereferenced the
+        // null FIELD (fuzz_vtk).
+        {points, "FIELD f 2\na 1 1 double\n0.5\nMETADATA\n" + std::string(1, '\0') + "x\nb 1 1 quaternion\n\n" + points,
+         "b 1 1", {"FIELD 'f' array 'b': unsupported data type 'quaternion'"}},
+        {points, "POINTZ 8 double", "POINTZ", {"unknown keyword 'POINTZ'"}},
+        {"SCALARS fixed", "SCALERS fixed", "SCALERS", {"POINT_DATA: unknown attribute 'SCALERS'"}},
+        {"POINT_DATA 8", "POINT_DATA eight", "POINT_DATA", {"POINT_DATA: malformed count 'eight'"}},
+        // Values out of the range of the type VTK's operator>> reads fail that read.
+        {points, "FIELD f 1\nv 1 1 short\n70000\n" + points, "v 1 1", {"'70000', is not a 16-bit integer"}},
+        {points, "FIELD f 1\nv 1 1 unsigned_int\n-1\n" + points, "v 1 1", {"'-1', is not an unsigned 32-bit integer"}},
+        {points, "FIELD f 1\nv 1 1 float\n1e39\n" + points, "v 1 1", {"'1e39', is not a float"}},
+        {points, "FIELD f 1\nv 1 1 double\n1e999\n" + points, "v 1 1", {"'1e999', is not a double"}},
+        {points, "FIELD f 1\nv 1 1 double\n0.5\nMETADATA\nINFORMATION 1\nNAME L2_NORM_RANGE LOCATION vtkDataArray\n"
+                 "DATA 2 0 x1\n\n" + points,
+         "NAME L2_NORM_RANGE", {"FIELD 'f' array 'v': INFORMATION key L2_NORM_RANGE: 'x1' is not a double"}},
+        // (no `from`: the file cut before POINTS, `to` appended)
+        {"", "FIELD f 1\nv 1 1 double\n0.5\nMETADATA\nINFORMATION 2\nNAME L2_NORM_RANGE LOCATION vtkDataArray\n"
+             "DATA 2 0 1\n",
+         "v 1 1", {"METADATA: the file ends after 1 of the 2 INFORMATION keys"}},
+    };
+    for (const auto& c : cases) {
+        SCOPED_TRACE(c.to);
+        const std::string damaged = c.from.empty() ? text.substr(0, text.find(points)) + c.to : replaced(text, c.from, c.to);
+        write_text(file, damaged);
+        const std::size_t at = damaged.find(c.at);
+        ASSERT_NE(at, std::string::npos);
+        expect_refused(file, line_at(damaged, at), c.parts);
+    }
+    // What VTK reads as it should still reads: 255 blanks, a METADATA block ended by a line
+    // that begins with NUL, an INFORMATION key whose block does not start with "DATA" (VTK
+    // skips the key), a "Version 5.1"-less header is covered above.
+    for (const std::string& extra : {"FIELD f 1\ndt 1 1 double\n0.5" + std::string(255, ' ') + "\n",
+                                    "FIELD f 2\na 1 1 double\n0.5\nMETADATA\n" + std::string(1, '\0') + "x\nb 1 1 double\n0.25\n",
+                                    std::string("FIELD f 1\nv 1 1 double\n0.5\nMETADATA\nINFORMATION 1\n"
+                                                "NAME L2_NORM_RANGE LOCATION vtkDataArray\ndata 2 0 1\n\n")}) {
+        SCOPED_TRACE(extra);
+        write_text(file, replaced(text, points, extra + points));
+        expect_cube(file);
+    }
+}
+
+// vtkUnstructuredGrid::SetCells walks a polyhedron's faces out of the connectivity by the
+// offsets (fuzz_vtk: damaged 5.1 offsets made it read far out of bounds): the offsets must start
+// at 0, never decrease and end at the connectivity's size, and no cell may be a polyhedron.
+TEST(ReadLegacyVtk, DamagedOffsetsAndCellTypesAreRefused) {
+    TempDir dir;
+    const fs::path file = dir / "o.vtk";
+    const std::string text = vtk_written_cube(file, false);  // 5.1, ASCII
+    const std::string offsets = "OFFSETS vtktypeint64\n0 4 8 12 16 20 24 \n";
+    const std::string types = "CELL_TYPES 6\n10\n10\n10\n10\n10\n10\n";
+    struct Case {
+        std::string from, to, at;
+        std::string part;
+    };
+    const std::vector<Case> cases = {
+        {offsets, "OFFSETS vtktypeint64\n1 4 8 12 16 20 24 \n", "CELLS", "CELLS offsets: the first offset is 1, not 0"},
+        {offsets, "OFFSETS vtktypeint64\n0 8 4 12 16 20 24 \n", "CELLS", "CELLS offsets: offset 2 (4) is less than the one before (8)"},
+        {offsets, "OFFSETS vtktypeint64\n0 4 8 12 16 20 23 \n", "CELLS",
+         "CELLS offsets: the last offset is 23, but the connectivity holds 24 values"},
+        {types, "CELL_TYPES 6\n10\n10\n10\n10\n10\n42\n", "CELL_TYPES", "CELL_TYPES: cell 5 is a polyhedron (VTK cell type 42)"},
+        {types, "CELL_TYPES 6\n10\n10\n10\n10\n10\n298\n", "CELL_TYPES", "CELL_TYPES: cell 5 has type 298, which is no VTK cell type"},
+    };
+    for (const auto& c : cases) {
+        SCOPED_TRACE(c.to);
+        const std::string damaged = replaced(text, c.from, c.to);
+        write_text(file, damaged);
+        expect_refused(file, line_at(damaged, damaged.find(c.at + " ")), {c.part});
+    }
+    // The binary file's offsets (big-endian 64-bit words) read as written.
+    write_text(file, vtk_written_cube(file, true));
+    expect_cube(file);
+}
+
 TEST(ReadLegacyVtk, AbsurdCountsInAsciiFilesAreRefused) {
     TempDir dir;
     const fs::path file = dir / "a.vtk";
@@ -201,8 +357,8 @@ TEST(ReadLegacyVtk, AbsurdCountsInAsciiFilesAreRefused) {
         {"FIELD extra 1\ns 1 1000000 string\na\nb\n", "s 1 1000000",
          {"FIELD 'extra' array 's': 1000000 x 1 string values need a line each, more than the"}},
         {"FIELD extra 1\nv 1 3 double\n1 2field00 3\n", "v 1 3",
-         {"FIELD 'extra' array 'v': value 2 of 3 x 1 double values, '2field00', is not a number"}},
-        {"FIELD extra 1\nv 1 2 int\n1 2.5\n", "v 1 2", {"value 2 of 2 x 1 int values, '2.5', is not an integer"}},
+         {"FIELD 'extra' array 'v': value 2 of 3 x 1 double values, '2field00', is not a double"}},
+        {"FIELD extra 1\nv 1 2 int\n1 2.5\n", "v 1 2", {"value 2 of 2 x 1 int values, '2.5', is not a 32-bit integer"}},
         {"VECTORS v double\n1 2 3\n", "VECTORS v", {"POINT_DATA VECTORS 'v': 8 x 3 double values need 47 bytes"}},
         {"FIELD extra 1\nv 3 1 double\n1 2 3\nMETADATA\nINFORMATION 1\nNAME L2_NORM_RANGE LOCATION vtkDataArray\n"
          "DATA 2000000000 0 1\n\n",

@@ -7,21 +7,23 @@
 // against the file size first (and an allocation failure is reported, not thrown on).
 
 #include <algorithm>
+#include <cctype>
 #include <charconv>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
-#include <iomanip>
-#include <sstream>
-#include <cctype>
-#include <cmath>
 #include <fstream>
 #include <initializer_list>
+#include <iomanip>
 #include <limits>
 #include <new>
 #include <optional>
+#include <sstream>
 #include <stdexcept>
 #include <string>
+#include <type_traits>
 #include <utility>
+#include <vector>
 
 #include <vtkAlgorithm.h>
 #include <vtkCellArray.h>
@@ -137,8 +139,12 @@ TetMesh from_grid(const std::filesystem::path& file, vtkUnstructuredGrid* grid) 
 /// The first `max_bytes` of `file`.
 std::string head_of(const std::filesystem::path& file, std::size_t max_bytes) {
     std::ifstream in(file, std::ios::binary);
-    std::string head(max_bytes, '\0');
-    in.read(head.data(), static_cast<std::streamsize>(max_bytes));
+    std::error_code ec;
+    const auto size = std::filesystem::file_size(file, ec);
+    // No more than the file holds: a zeroed 16 MiB buffer per read made each small file cost
+    // milliseconds (and the VTK fuzz targets 50 times slower).
+    std::string head(ec ? max_bytes : std::min<std::uintmax_t>(max_bytes, size), '\0');
+    in.read(head.data(), static_cast<std::streamsize>(head.size()));
     head.resize(static_cast<std::size_t>(in.gcount()));
     return head;
 }
@@ -217,6 +223,130 @@ void check_xml_attributes(const std::filesystem::path& file, std::string_view he
             if (offset && *offset < 0) fail(file, bracketed(name) + " has a negative offset");
         }
     }
+}
+
+/// The attributes of a tag (what follows its name), as XML reads them: name, '=', a value in
+/// single or double quotes, with blanks between; nothing if that is not what is there or a name
+/// repeats (the parser refuses both). Values are returned as written, entities not decoded (a
+/// type spelled with one is refused by the caller).
+std::optional<std::vector<std::pair<std::string_view, std::string_view>>> xml_attributes(std::string_view text) {
+    std::vector<std::pair<std::string_view, std::string_view>> out;
+    std::size_t i = 0;
+    const auto blanks = [&] {
+        while (i < text.size() && (text[i] == ' ' || text[i] == '\t' || text[i] == '\n' || text[i] == '\r')) ++i;
+    };
+    while (true) {
+        const std::size_t before = i;
+        blanks();
+        if (i == text.size()) return out;
+        if (i == before && !out.empty()) return std::nullopt;  // two attributes need a blank between
+        const std::size_t key_begin = i;
+        while (i < text.size() && text[i] != '=' && text[i] != ' ' && text[i] != '\t' && text[i] != '\n' && text[i] != '\r') ++i;
+        const std::string_view key = text.substr(key_begin, i - key_begin);
+        blanks();
+        if (key.empty() || i == text.size() || text[i] != '=') return std::nullopt;
+        ++i;
+        blanks();
+        if (i == text.size() || (text[i] != '"' && text[i] != '\'')) return std::nullopt;
+        const char quote = text[i++];
+        const std::size_t end = text.find(quote, i);
+        if (end == std::string_view::npos) return std::nullopt;
+        for (const auto& kv : out)
+            if (kv.first == key) return std::nullopt;
+        out.emplace_back(key, text.substr(i, end - i));
+        i = end + 1;
+    }
+}
+
+/// Walk the XML of a .vtu as vtkXMLUnstructuredGridReader sees it and return the String arrays,
+/// as byte ranges (each whole element) to blank before VTK reads the file.
+/// - Each element must be one VTK reads where it stands (VTKFile > UnstructuredGrid > FieldData,
+///   Piece > PointData, CellData, Points, Cells > DataArray or Array): vtkXMLReader 9.1
+///   dereferenced a null pointer on another element inside FieldData (found by fuzz_vtu). What
+///   an array holds (its data, InformationKey elements) is not looked into.
+/// - vtkXMLReader 9.1 writes past a String array whose data hold more strings than it declares
+///   (a heap overflow, found by fuzz_vtu); counting them would mean decoding every encoding and
+///   compressor. stab reads no string array, so none reaches VTK: those of FieldData, PointData
+///   and CellData are blanked (spaces, so every offset stays), and one where a mesh needs numbers
+///   (Points, Cells, the point array 'fixed') is refused.
+std::vector<std::pair<std::size_t, std::size_t>> scan_xml(const std::filesystem::path& file, std::string_view xml) {
+    std::vector<std::pair<std::size_t, std::size_t>> spans;
+    std::vector<std::string_view> open;  // the elements open at this point, outermost first
+    const auto parent_may_hold = [](std::string_view parent, std::string_view child) {
+        if (child == "VTKFile") return parent.empty();
+        if (child == "UnstructuredGrid" || child == "AppendedData") return parent == "VTKFile";
+        if (child == "Piece") return parent == "UnstructuredGrid";
+        if (child == "FieldData") return parent == "UnstructuredGrid" || parent == "Piece";
+        if (child == "PointData" || child == "CellData" || child == "Points" || child == "Cells") return parent == "Piece";
+        if (child == "DataArray" || child == "Array")
+            return parent == "FieldData" || parent == "PointData" || parent == "CellData" || parent == "Points" || parent == "Cells";
+        return false;
+    };
+    for (std::size_t at = xml.find('<'); at != std::string_view::npos; at = xml.find('<', at + 1)) {
+        if (xml.substr(at, 4) == "<!--") {  // a comment
+            const std::size_t end = xml.find("-->", at + 4);
+            if (end == std::string_view::npos) return spans;  // the parser refuses it
+            at = end + 2;
+            continue;
+        }
+        if (xml.substr(at, 2) == "<?") continue;  // the XML declaration
+        if (xml.substr(at, 2) == "<!") fail(file, "a <!...> declaration or CDATA section, which a VTK file does not hold");
+        const bool closing_tag = xml.substr(at, 2) == "</";
+        const std::size_t name_begin = at + (closing_tag ? 2 : 1);
+        std::size_t name_end = name_begin;
+        while (name_end < xml.size() && !std::isspace(static_cast<unsigned char>(xml[name_end])) && xml[name_end] != '>' &&
+               xml[name_end] != '/')
+            ++name_end;
+        const std::string_view name = xml.substr(name_begin, name_end - name_begin);
+        if (closing_tag) {
+            if (open.empty() || open.back() != name) return spans;  // mismatched: the parser refuses it
+            open.pop_back();
+            continue;
+        }
+        std::size_t tag_end = name_end;  // the '>' that ends the tag, outside quoted values
+        for (char quote = 0; tag_end < xml.size() && (quote || xml[tag_end] != '>'); ++tag_end)
+            if (xml[tag_end] == '"' || xml[tag_end] == '\'') quote = quote == 0 ? xml[tag_end] : quote == xml[tag_end] ? 0 : quote;
+        if (tag_end >= xml.size()) return spans;  // the parser refuses it
+        const std::string_view tag = xml.substr(at, tag_end - at);
+        const bool self_closing = tag.back() == '/';
+        const std::string_view parent = open.empty() ? std::string_view() : open.back();
+        if (!parent_may_hold(parent, name))
+            fail(file, bracketed(name) + (parent.empty() ? std::string(" as the root element") : " inside " + bracketed(parent)) +
+                           ", which a VTK UnstructuredGrid file does not hold (corrupt file?)");
+        if (name == "AppendedData") return spans;  // raw data from here on
+        if (name != "DataArray" && name != "Array") {
+            if (!self_closing) open.push_back(name);
+            at = tag_end;
+            continue;
+        }
+        std::size_t end = tag_end + 1;  // past the whole array: its data are not XML elements
+        if (!self_closing) {
+            const std::string closing = "</" + std::string(name) + ">";
+            const std::size_t close = xml.find(closing, end);
+            if (close == std::string_view::npos) return spans;  // the parser refuses it
+            end = close + closing.size();
+        }
+        const auto attributes = xml_attributes(tag.substr(name_end - at, tag.size() - (name_end - at) - (self_closing ? 1 : 0)));
+        if (!attributes) fail(file, bracketed(name) + " inside " + bracketed(parent) + ": malformed attributes (corrupt file?)");
+        const auto value_of = [&](std::string_view key) -> std::optional<std::string_view> {
+            for (const auto& [k, v] : *attributes)
+                if (k == key) return v;
+            return std::nullopt;
+        };
+        if (const auto type = value_of("type"); type && type->find('&') != std::string_view::npos)
+            fail(file, bracketed(name) + " inside " + bracketed(parent) + ": its type " + printable(*type) +
+                           " is spelled with an XML entity (corrupt file?)");
+        if (value_of("type") == std::optional<std::string_view>("String")) {
+            const std::string where = "a String " + bracketed(name) + " in " + bracketed(parent);
+            if (parent == "Points" || parent == "Cells")
+                fail(file, where + ": VTK reads a mesh's points and cells as numbers (corrupt file?)");
+            if (parent == "PointData" && value_of("Name") == std::optional<std::string_view>("fixed"))
+                fail(file, where + " named 'fixed': it must hold integers 0 or 1");
+            spans.emplace_back(at, end);
+        }
+        at = end - 1;
+    }
+    return spans;
 }
 
 /// Largest uncompressed : compressed ratio each of VTK's compressors can reach, with room to
@@ -467,11 +597,19 @@ void check_compressed_blocks(const std::filesystem::path& file, std::string_view
 /// Refuse NumberOfPoints / NumberOfCells that no file of this size could hold. Compressed
 /// arrays can be small, so the bound is loose (10⁵ : 1 on 12 bytes a point, 6 a cell): it stops
 /// absurd counts from a corrupt header, not merely large ones.
-void check_xml_counts(const std::filesystem::path& file) {
+/// Returns the String arrays to blank (scan_xml).
+std::vector<std::pair<std::size_t, std::size_t>> check_xml_counts(const std::filesystem::path& file) {
     const std::string head = head_of(file, header_scan_bytes);
     std::string_view xml = head;
     xml = xml.substr(0, xml.find("<AppendedData"));  // the binary data after it is not XML
     check_xml_attributes(file, xml);
+    std::vector<std::pair<std::size_t, std::size_t>> strings;
+    if (head.size() == std::filesystem::file_size(file) || head.find("<AppendedData") != std::string::npos) {
+        strings = scan_xml(file, xml);
+    } else {  // XML longer than the head (large inline arrays): all of it
+        const std::string text = read_file(file);
+        strings = scan_xml(file, std::string_view(text).substr(0, text.find("<AppendedData")));
+    }
     check_compressed_blocks(file, head);
     const auto size = static_cast<double>(std::filesystem::file_size(file));
     for (std::size_t at = head.find("<Piece"); at != std::string::npos; at = head.find("<Piece", at + 1)) {
@@ -486,6 +624,7 @@ void check_xml_counts(const std::filesystem::path& file) {
                            std::to_string(cells.value_or(0)) + " cells, more than a file of " +
                            std::to_string(std::int64_t(size)) + " bytes can hold (corrupt header?)");
     }
+    return strings;
 }
 
 /// Refuse POINTS / CELLS counts of a legacy file that its size cannot hold (no compression
@@ -512,115 +651,65 @@ void check_legacy_counts(const std::filesystem::path& file) {
     }
 }
 
-/// Check that the legacy (version 2-4) CELLS list is consistent before VTK reads it: VTK's
-/// reader trusts the per-cell counts and writes past its buffer when they overrun the declared
-/// list size. Files in the 5.1 layout (OFFSETS / CONNECTIVITY) are checked after the read.
-void check_legacy_cells(const std::filesystem::path& file) {
-    const std::string text = read_file(file);
-    std::size_t third_line = 0;  // "ASCII" or "BINARY"
-    for (int l = 0; l < 2 && third_line != std::string::npos; ++l) {
-        third_line = text.find('\n', third_line);
-        if (third_line != std::string::npos) ++third_line;
-    }
-    const bool binary = third_line != std::string::npos && text.compare(third_line, 6, "BINARY") == 0;
-    const std::size_t at = text.find("\nCELLS ");
-    if (at == std::string::npos) return;
-    const std::size_t eol = text.find('\n', at + 1);
-    if (eol == std::string::npos) fail(file, "truncated after CELLS");
-    const std::string_view header = std::string_view(text).substr(at + 7, eol - at - 7);
-    std::int64_t cells = -1;
-    std::int64_t size = -1;
-    {
-        const char* p = header.data();
-        const char* end = header.data() + header.size();
-        while (p < end && *p == ' ') ++p;
-        p = std::from_chars(p, end, cells).ptr;
-        while (p < end && *p == ' ') ++p;
-        std::from_chars(p, end, size);
-    }
-    if (cells < 0 || size < 0) fail(file, "malformed CELLS line");
-    std::size_t pos = eol + 1;
-    if (text.compare(pos, 7, "OFFSETS") == 0) return;
-    const auto bad = [&](std::int64_t cell) {
-        fail(file, "cell " + std::to_string(cell) + ": the CELLS list (" + std::to_string(cells) + " cells, " +
-                       std::to_string(size) + " values) is inconsistent: truncated or corrupt file");
-    };
-    std::int64_t used = 0;
-    for (std::int64_t c = 0; c < cells; ++c) {
-        std::int64_t k = 0;
-        if (binary) {
-            if (pos + 4 > text.size()) bad(c);
-            const auto* b = reinterpret_cast<const unsigned char*>(text.data() + pos);
-            k = static_cast<std::int32_t>(std::uint32_t(b[0]) << 24 | std::uint32_t(b[1]) << 16 |
-                                          std::uint32_t(b[2]) << 8 | std::uint32_t(b[3]));
-            if (k < 0 || static_cast<std::uint64_t>(k) > (text.size() - pos) / 4) bad(c);
-            pos += 4 * static_cast<std::size_t>(k + 1);
-        } else {
-            for (std::int64_t j = 0; j <= k; ++j) {
-                while (pos < text.size() && std::isspace(static_cast<unsigned char>(text[pos]))) ++pos;
-                std::int64_t value = 0;
-                const auto [ptr, ec] = std::from_chars(text.data() + pos, text.data() + text.size(), value);
-                if (ec != std::errc()) bad(c);
-                pos = static_cast<std::size_t>(ptr - text.data());
-                if (j == 0) {
-                    if (value < 0) bad(c);
-                    k = value;
-                }
-            }
-        }
-        used += 1 + k;
-        if (used > size) bad(c);
-    }
-    if (used != size) bad(cells - 1);
-}
-
 /// Walk a legacy file as vtkDataReader 9.1 reads it and bound, before VTK sees them, every count
 /// it allocates or loops from: FIELD array counts, each array's tuples x components, the
 /// length prefix of each binary string, CELLS / CELL_TYPES / LOOKUP_TABLE sizes, the lengths of
 /// vector INFORMATION keys. Each is checked against the bytes left in the file from where its
 /// data starts (binary: the exact byte count; ASCII: a value takes at least 2 bytes, a string a
-/// line), and ASCII arrays must hold as many values as they declare. The walk stops, leaving the
-/// message to VTK, at anything VTK itself refuses without allocating (an unknown keyword or
-/// type, a malformed number).
+/// line), and ASCII arrays must hold as many values as they declare. It refuses whatever it does
+/// not read as VTK would, rather than leave it to VTK: an unknown keyword or type, a malformed
+/// count or value, a read that would fail (each such failure has made VTK 9.1 read the rest of
+/// the file out of step, and dereference a null FIELD or walk past a buffer: fuzz_vtk). Where VTK
+/// compares what it read as a C string, so does the walk (a NUL byte ends a keyword or a line).
+/// The only parts it reads leniently, as VTK does, are unknown lines and keys in METADATA blocks.
 class LegacyWalk {
 public:
     LegacyWalk(const std::filesystem::path& file, std::string_view text) : m_file(file), m_text(text) {}
 
     void run() {
+        // vtkDataReader::ReadHeader: two lines (version, title), then the file type, a word.
         std::string_view first;
-        if (!line(first) || !skip_line() || !line(m_format)) return;
-        const auto version = first.find("Version");
-        if (version != std::string_view::npos) {
-            std::int64_t major = 0;
-            std::string_view v = first.substr(version + 7);
-            while (!v.empty() && v.front() == ' ') v.remove_prefix(1);
-            std::from_chars(v.data(), v.data() + v.size(), major);
+        if (!line(first) || !skip_line()) return;
+        const std::string format = lower(token());
+        // vtkDataReader::ReadHeader: "%d.%d" after the 22-byte prefix, both or the version is
+        // 0 (so "Version 5" without a minor number reads the old CELLS layout, found by fuzz_vtk).
+        const std::string_view prefix = "# vtk DataFile Version";
+        if (first.rfind(prefix, 0) == 0) {
+            const std::string rest(first.substr(prefix.size(), 255 - prefix.size()));
+            int major = 0, minor = 0;
+            if (std::sscanf(rest.c_str(), "%d.%d", &major, &minor) != 2) major = 0;
             m_new_cells = major >= 5;
         }
-        m_binary = lower(m_format).rfind("binary", 0) == 0;
-        if (lower(token()).rfind("dataset", 0) != 0) return;
-        token();  // UNSTRUCTURED_GRID (checked by the caller)
-        while (!m_stop) {
+        m_binary = format.rfind("binary", 0) == 0;
+        if (!m_binary && format.rfind("ascii", 0) != 0) return;  // VTK: "Unrecognized file type"
+        if (lower(token()).rfind("dataset", 0) != 0) return;     // checked by the caller, as
+        token();                                                  // UNSTRUCTURED_GRID is
+        while (true) {
             const std::size_t at = skip_space();
-            const std::string key = lower(token());
-            if (key.empty()) return;
+            const std::string_view key_text = token();
+            const std::string key = lower(key_text);
+            if (key.empty()) {
+                if (m_pos < m_text.size()) fail_here(at, "a keyword that begins with a NUL byte (corrupt file?)");
+                return;
+            }
             if (key.rfind("field", 0) == 0) {
-                if (!field(at)) return;
+                field(at);
             } else if (key.rfind("points", 0) == 0) {
-                std::int64_t n = 0;
-                if (!integer(n)) return;
-                if (!array(at, "POINTS", std::string(token()), n, 3)) return;
+                const std::int64_t n = count(at, "POINTS");
+                array(at, "POINTS", std::string(token()), n, 3);
             } else if (key.rfind("cells", 0) == 0) {
-                if (!cells(at)) return;
+                cells(at);
             } else if (key.rfind("cell_types", 0) == 0) {
-                std::int64_t n = 0;
-                if (!integer(n)) return;
-                if (!array(at, "CELL_TYPES", "int", n, 1, false)) return;
+                const std::int64_t n = count(at, "CELL_TYPES");
+                array(at, "CELL_TYPES", "int", n, 1, false);
+                check_types(at, last_values());
+                types_read(at, n);
             } else if (key.rfind("cell_data", 0) == 0 || key.rfind("point_data", 0) == 0) {
                 attributes(at, key.rfind("cell_data", 0) == 0);
                 return;
             } else {
-                return;  // VTK: "Unrecognized keyword"
+                fail_here(at, "unknown keyword " + printable(key_text) +
+                                  " (an UNSTRUCTURED_GRID has FIELD, POINTS, CELLS, CELL_TYPES, POINT_DATA, CELL_DATA)");
             }
         }
     }
@@ -641,13 +730,34 @@ private:
         while (m_pos < m_text.size() && std::isspace(static_cast<unsigned char>(m_text[m_pos]))) ++m_pos;
         return m_pos;
     }
-    /// istream >> char[256]: up to 255 non-space bytes.
-    std::string_view token() {
+    /// istream >> char[256]: up to 255 non-space bytes, all of them.
+    std::string_view raw_token() {
         skip_space();
         const std::size_t begin = m_pos;
         while (m_pos < m_text.size() && m_pos - begin < 255 && !std::isspace(static_cast<unsigned char>(m_text[m_pos])))
             ++m_pos;
         return m_text.substr(begin, m_pos - begin);
+    }
+    /// istream >> std::string: a whole word.
+    std::string_view word() {
+        skip_space();
+        const std::size_t begin = m_pos;
+        while (m_pos < m_text.size() && !std::isspace(static_cast<unsigned char>(m_text[m_pos]))) ++m_pos;
+        return m_text.substr(begin, m_pos - begin);
+    }
+    /// raw_token() as VTK then compares it: as a C string, up to the first NUL byte.
+    std::string_view token() {
+        const std::string_view t = raw_token();
+        return t.substr(0, t.find('\0'));
+    }
+    /// A count VTK reads with operator>> (a number, then anything): refused where that read fails.
+    std::int64_t count(std::size_t at, const std::string& where) {
+        std::int64_t n = 0;
+        if (!integer(n)) fail_here(at, where + ": malformed count " + printable(raw_token()) + " (corrupt file?)");
+        return n;
+    }
+    [[noreturn]] void unsupported(std::size_t at, const std::string& where, const std::string& type) const {
+        fail_here(at, where + ": unsupported data type " + printable(type));
     }
     /// istream >> integer; false where VTK's read fails.
     bool integer(std::int64_t& value) {
@@ -664,6 +774,8 @@ private:
         if (m_pos >= m_text.size()) return false;
         const std::size_t eol = std::min(m_text.find('\n', m_pos), m_text.size());
         out = m_text.substr(m_pos, eol - m_pos);
+        out = out.substr(0, 255);                // VTK: getline into a char[256]; the rest of a
+        out = out.substr(0, out.find('\0'));    // longer line is ignored; strlen ends at a NUL
         if (!out.empty() && out.back() == '\r') out.remove_suffix(1);
         m_pos = std::min(eol + 1, m_text.size());
         return true;
@@ -673,21 +785,71 @@ private:
         return line(ignored);
     }
 
-    /// Whether all of `text` is what istream >> reads as an integer, or a floating-point value.
-    static bool is_number(std::string_view text, bool integral) {
+    /// How VTK reads one ASCII value of an array type: the C++ type its operator>> reads into.
+    enum class Value { int8, int16, uint16, int32, uint32, int64, uint64, float32, float64 };
+    static Value value_kind(const std::string& type) {
+        if (type.rfind("float", 0) == 0) return Value::float32;
+        if (type.rfind("double", 0) == 0) return Value::float64;
+        if (type.rfind("unsigned_short", 0) == 0) return Value::uint16;
+        if (type.rfind("short", 0) == 0) return Value::int16;
+        if (type.rfind("unsigned_int", 0) == 0) return Value::uint32;
+        if (type.rfind("unsigned_long", 0) == 0 || type.rfind("vtktypeuint64", 0) == 0) return Value::uint64;
+        if (type.rfind("long", 0) == 0 || type.rfind("vtktypeint64", 0) == 0 || type.rfind("vtkidtype", 0) == 0) return Value::int64;
+        if (type.rfind("int", 0) == 0) return Value::int32;
+        return Value::int8;  // bit, char, signed_char, unsigned_char: read as an int
+    }
+    /// Whether `digits` (the magnitude, sign removed) is a whole number in the range of T.
+    template <typename T>
+    static bool whole(std::string_view digits, bool negative) {
+        std::uint64_t u = 0;
+        const auto [ptr, ec] = std::from_chars(digits.data(), digits.data() + digits.size(), u);
+        if (ec != std::errc() || ptr != digits.data() + digits.size()) return false;
+        const auto max = static_cast<std::uint64_t>(std::numeric_limits<T>::max());
+        if constexpr (std::is_unsigned_v<T>) return !negative && u <= max;  // operator>> wraps "-1"
+        else return u <= max + (negative ? 1 : 0);
+    }
+    /// Whether all of `text` is a value that VTK's operator>> reads, whole and without failing,
+    /// as `kind` (out of range fails it; so do inf, nan and hexadecimal).
+    static bool is_number(std::string_view text, Value kind) {
         std::size_t i = 0;
+        const bool negative = !text.empty() && text[0] == '-';
         if (i < text.size() && (text[i] == '+' || text[i] == '-')) ++i;
         const std::string_view rest = text.substr(i);
         if (rest.empty()) return false;
-        if (integral) {
-            std::uint64_t v = 0;
-            const auto [ptr, ec] = std::from_chars(rest.data(), rest.data() + rest.size(), v);
+        if (kind == Value::float32 || kind == Value::float64) {
+            if (!(std::isdigit(static_cast<unsigned char>(rest[0])) || rest[0] == '.')) return false;  // no inf, nan
+            if (kind == Value::float32) {
+                float f = 0;
+                const auto [ptr, ec] = std::from_chars(rest.data(), rest.data() + rest.size(), f);
+                return ec == std::errc() && ptr == rest.data() + rest.size();
+            }
+            double d = 0;
+            const auto [ptr, ec] = std::from_chars(rest.data(), rest.data() + rest.size(), d);
             return ec == std::errc() && ptr == rest.data() + rest.size();
         }
-        if (!(std::isdigit(static_cast<unsigned char>(rest[0])) || rest[0] == '.')) return false;  // no inf, nan
-        double v = 0;
-        const auto [ptr, ec] = std::from_chars(rest.data(), rest.data() + rest.size(), v);
-        return (ec == std::errc() || ec == std::errc::result_out_of_range) && ptr == rest.data() + rest.size();
+        if (!std::isdigit(static_cast<unsigned char>(rest[0]))) return false;
+        switch (kind) {
+            case Value::int8:
+            case Value::int32: return whole<std::int32_t>(rest, negative);
+            case Value::int16: return whole<std::int16_t>(rest, negative);
+            case Value::uint16: return whole<std::uint16_t>(rest, negative);
+            case Value::uint32: return whole<std::uint32_t>(rest, negative);
+            case Value::int64: return whole<std::int64_t>(rest, negative);
+            case Value::uint64: return whole<std::uint64_t>(rest, negative);
+            default: return false;
+        }
+    }
+    static const char* kind_name(Value kind) {
+        switch (kind) {
+            case Value::float32: return "a float";
+            case Value::float64: return "a double";
+            case Value::uint16: return "an unsigned 16-bit integer";
+            case Value::int16: return "a 16-bit integer";
+            case Value::uint32: return "an unsigned 32-bit integer";
+            case Value::uint64: return "an unsigned 64-bit integer";
+            case Value::int64: return "a 64-bit integer";
+            default: return "a 32-bit integer";
+        }
     }
 
     [[noreturn]] void too_big(std::size_t at, const std::string& where, const std::string& what, long double need) const {
@@ -698,7 +860,7 @@ private:
     }
 
     /// vtkDataReader::ReadArray(type, tuples, components), then the METADATA block after it.
-    bool array(std::size_t at, const std::string& where, const std::string& type_text, std::int64_t tuples,
+    void array(std::size_t at, const std::string& where, const std::string& type_text, std::int64_t tuples,
                std::int64_t components, bool with_metadata = true) {
         const std::string type = lower(type_text);
         if (tuples < 0 || components < 0)
@@ -706,7 +868,9 @@ private:
                               std::to_string(components) + " components)");
         if (components == 0 && tuples > 0) fail_here(at, where + ": " + std::to_string(tuples) + " tuples of no components");
         const long double values = static_cast<long double>(tuples) * static_cast<long double>(components);
-        const std::string count = std::to_string(tuples) + " x " + std::to_string(components) + " " + type + " values";
+        const bool plain = std::all_of(type.begin(), type.end(), [](char c) { return std::isalnum(static_cast<unsigned char>(c)) || c == '_'; });
+        const std::string count = std::to_string(tuples) + " x " + std::to_string(components) + " " +
+                                  (plain ? type : printable(type_text)) + " values";
         std::uint64_t bytes = 0;  // binary: bytes per value; 0: bits, strings, variants
         bool bits = false, strings = false, variants = false;
         if (type.rfind("bit", 0) == 0) bits = true;
@@ -719,8 +883,9 @@ private:
         else if (type.rfind("double", 0) == 0) bytes = 8;
         else if (type.rfind("string", 0) == 0 || type.rfind("utf8_string", 0) == 0) strings = true;
         else if (type.rfind("variant", 0) == 0) variants = true;
-        else return false;  // VTK: "Unsupported data type"
+        else unsupported(at, where, type_text);  // VTK: "Unsupported data type"
 
+        m_data = {};
         if (strings && m_binary) {
             skip_line();
             if (values > static_cast<long double>(left())) too_big(at, where, count, values);
@@ -754,109 +919,140 @@ private:
                 skip_line();
                 const long double need = bits ? std::ceil(values / 8) : values * static_cast<long double>(bytes);
                 if (need > static_cast<long double>(left())) too_big(at, where, count, need);
+                if (!bits) m_data = {m_pos, static_cast<std::int64_t>(values), bytes, type.find("unsigned") == 0 || type.find("vtktypeuint") == 0};
                 m_pos += static_cast<std::size_t>(need);
             }
         } else {
+            m_data = {m_pos, static_cast<std::int64_t>(variants ? 0 : values), 0, false};
             const long double tokens = variants ? 2 * values : values;
             if (tokens > static_cast<long double>(left() + 1) / 2) too_big(at, where, count, 2 * tokens - 1);
             // Each value must be a whole number of its type: VTK's stream would read a prefix
             // ("1field00" as 1), and its Peek then clears the failure, so that the rest of the
             // token is read as the next keyword (a "field..." there made VTK 9.1 dereference a
             // null FIELD: fuzz_vtk).
-            const bool integral = type.rfind("float", 0) != 0 && type.rfind("double", 0) != 0;
+            // A variant is "type value": an int, then a std::string (a whole word, any length).
+            const Value kind = variants ? Value::int32 : value_kind(type);
             for (std::int64_t k = 0; k < static_cast<std::int64_t>(tokens); ++k) {
-                const std::string_view value = token();
+                const bool variant_text = variants && k % 2 == 1;
+                const std::string_view value = variant_text ? word() : raw_token();
                 if (value.empty())
                     fail_here(at, where + ": the file ends after " + std::to_string(k) + " of the " +
                                       std::to_string(static_cast<std::int64_t>(tokens)) + " values of " + count +
                                       " (truncated file or wrong count)");
-                if (!variants && !is_number(value, integral))
+                if (!variant_text && !is_number(value, kind))
                     fail_here(at, where + ": value " + std::to_string(k + 1) + " of " + count + ", " +
-                                      printable(value) + ", is not " + (integral ? "an integer" : "a number") +
-                                      " (corrupt file?)");
+                                      printable(value) + ", is not " + kind_name(kind) + " (corrupt file?)");
             }
         }
-        if (with_metadata && !metadata(components)) m_stop = true;
-        return true;
+        if (with_metadata) metadata(at, where, components);
     }
 
     /// The blank lines and the optional METADATA block after an array (ReadArray's tail).
-    bool metadata(std::int64_t components) {
+    void metadata(std::size_t at, const std::string& where, std::int64_t components) {
+        // VTK peeks 256 bytes and pops the line at each '\n' among leading ' ' and '\r'; 256 of
+        // them with no line end make its loop peek the same bytes forever.
         while (true) {
             std::size_t p = m_pos;
             while (p < m_text.size() && (m_text[p] == ' ' || m_text[p] == '\r')) ++p;
+            if (p - m_pos >= 256)
+                fail_here(m_pos, where + ": 256 or more blanks without a line end after the values "
+                                         "(VTK 9.1's reader loops forever on them; corrupt file?)");
             if (p < m_text.size() && m_text[p] == '\n') {
                 m_pos = p + 1;
                 continue;
             }
             break;
         }
-        if (left() < 8 || lower(m_text.substr(m_pos, 8)) != "metadata") return true;
+        if (left() < 8 || lower(m_text.substr(m_pos, 8)) != "metadata") return;
         skip_line();
         std::string_view l;
         while (line(l)) {
             const std::string low = lower(l);
-            if (low.empty()) break;
+            if (low.empty()) break;  // a blank line (or one that starts with NUL) ends the block
             if (low.rfind("component_names", 0) == 0) {
-                for (std::int64_t i = 0; i < components && skip_line(); ++i) {
-                }
+                for (std::int64_t i = 0; i < components; ++i)
+                    if (!skip_line())
+                        fail_here(at, where + ": METADATA: the file ends after " + std::to_string(i) + " of the " +
+                                          std::to_string(components) + " COMPONENT_NAMES (truncated file?)");
                 continue;
             }
             int keys = 0;
             if (low.rfind("information", 0) == 0 && std::sscanf(low.c_str(), "information %d", &keys) == 1)
-                if (!information(keys)) return false;
+                information(at, where, keys);
         }
-        return true;
     }
 
-    /// vtkDataReader::ReadInformation: the key classes say how each DATA block is laid out.
-    bool information(int keys) {
+    /// One value that VTK reads with operator>> into `kind`: refused unless the whole word is one
+    /// (a failed read leaves VTK's stream failing, and the rest of the file read out of step).
+    void value(std::size_t at, const std::string& where, Value kind) {
+        const std::string_view v = raw_token();
+        if (!is_number(v, kind))
+            fail_here(at, where + ": " + (v.empty() ? std::string("the file ends") : printable(v) + " is not " + kind_name(kind)) +
+                              " where VTK reads " + kind_name(kind) + " (corrupt file?)");
+    }
+
+    /// vtkDataReader::ReadInformation: the key classes say how each DATA block is laid out. A
+    /// line or key VTK does not know it skips with a warning, and so does this walk; a read that
+    /// would fail is refused.
+    void information(std::size_t block_at, const std::string& where, int keys) {
         for (int k = 0; k < keys; ++k) {
             std::string_view l;
             std::size_t at = m_pos;
             do {
                 at = m_pos;
-                if (!line(l)) return false;
+                if (!line(l))
+                    fail_here(block_at, where + ": METADATA: the file ends after " + std::to_string(k) + " of the " +
+                                            std::to_string(keys) + " INFORMATION keys (truncated file?)");
             } while (l.empty());
             if (l.rfind("NAME ", 0) != 0) continue;
             char name[256] = {}, location[256] = {};
-            const std::string text(l.substr(0, 255));
+            const std::string text(l);
             if (std::sscanf(text.c_str(), "NAME %255s LOCATION %255s", name, location) != 2) continue;
             vtkInformationKey* key = vtkInformationKeyLookup::Find(name, location);
             if (!key) continue;
-            const bool numbers = vtkInformationDoubleVectorKey::SafeDownCast(key) || vtkInformationIntegerVectorKey::SafeDownCast(key);
-            const bool lines = vtkInformationStringVectorKey::SafeDownCast(key) != nullptr;
+            const std::string key_where = where + ": INFORMATION key " + name;
             if (vtkInformationStringKey::SafeDownCast(key)) {
-                skip_line();
-            } else if (numbers || lines) {
-                std::int64_t length = 0;
-                if (lower(token()) != "data" || !integer(length)) return false;
-                const std::string where = std::string("INFORMATION key ") + name;
-                if (length < 0) fail_here(at, where + ": negative length " + std::to_string(length));
-                if (numbers) {
-                    if (static_cast<long double>(length) > static_cast<long double>(left() + 1) / 2)
-                        too_big(at, where, std::to_string(length) + " values", 2.0L * length - 1);
-                    for (std::int64_t i = 0; i < length; ++i) token();
-                    skip_line();
-                } else {
-                    skip_line();
-                    for (std::int64_t i = 0; i < length && skip_line(); ++i) {
-                    }
-                }
-            } else if (vtkInformationDoubleKey::SafeDownCast(key) || vtkInformationIdTypeKey::SafeDownCast(key) ||
-                       vtkInformationIntegerKey::SafeDownCast(key) || vtkInformationUnsignedLongKey::SafeDownCast(key)) {
-                token();
-                token();
-                skip_line();
+                skip_line();  // "DATA value"
+                continue;
             }
+            const bool doubles = vtkInformationDoubleVectorKey::SafeDownCast(key) != nullptr;
+            const bool ints = vtkInformationIntegerVectorKey::SafeDownCast(key) != nullptr;
+            const bool strings = vtkInformationStringVectorKey::SafeDownCast(key) != nullptr;
+            Value scalar = Value::int32;
+            if (vtkInformationDoubleKey::SafeDownCast(key)) scalar = Value::float64;
+            else if (vtkInformationIdTypeKey::SafeDownCast(key)) scalar = Value::int64;
+            else if (vtkInformationUnsignedLongKey::SafeDownCast(key)) scalar = Value::uint64;
+            else if (!vtkInformationIntegerKey::SafeDownCast(key) && !doubles && !ints && !strings) continue;
+            if (token().rfind("DATA", 0) != 0) continue;  // VTK: "Malformed data block", key skipped
+            if (!doubles && !ints && !strings) {
+                value(at, key_where, scalar);
+                skip_line();
+                continue;
+            }
+            std::int64_t length = 0;
+            if (!integer(length) || length > std::numeric_limits<int>::max())
+                fail_here(at, key_where + ": malformed length (corrupt file?)");
+            if (length < 0) fail_here(at, key_where + ": negative length " + std::to_string(length));
+            if (strings) {
+                skip_line();
+                for (std::int64_t i = 0; i < length; ++i)
+                    if (!skip_line())
+                        fail_here(at, key_where + ": the file ends after " + std::to_string(i) + " of its " +
+                                          std::to_string(length) + " strings (truncated file?)");
+                continue;
+            }
+            if (length == 0) continue;
+            if (static_cast<long double>(length) > static_cast<long double>(left() + 1) / 2)
+                too_big(at, key_where, std::to_string(length) + " values", 2.0L * length - 1);
+            for (std::int64_t i = 0; i < length; ++i) value(at, key_where, doubles ? Value::float64 : Value::int32);
+            skip_line();
         }
-        return true;
     }
 
     /// FIELD name numArrays, then each array: name components tuples type data (or NULL_ARRAY).
     /// Anything VTK cannot read here is refused, not left to VTK: vtkUnstructuredGridReader 9.1
     /// dereferences the null field data that ReadFieldData then returns (found by fuzz_vtk).
-    bool field(std::size_t at) {
+    void field(std::size_t at) {
         const std::string name(token());
         std::int64_t arrays = 0;
         const std::string where = "FIELD " + printable(name);
@@ -866,54 +1062,193 @@ private:
         // Each array takes at least a NULL_ARRAY line; VTK allocates a table of them first.
         if (static_cast<long double>(arrays) * 11 > static_cast<long double>(left()) + 11)
             too_big(at, where, std::to_string(arrays) + " arrays", 11.0L * arrays);
-        for (std::int64_t i = 0; i < arrays && !m_stop; ++i) {
+        for (std::int64_t i = 0; i < arrays; ++i) {
             const std::size_t array_at = skip_space();
             const std::string_view array_name = token();
             if (array_name.empty())
-                fail_here(array_at, where + ": the file ends after " + std::to_string(i) + " of its " +
-                                        std::to_string(arrays) + " arrays (truncated file or wrong count)");
+                fail_here(array_at, where + ": " + (m_pos < m_text.size() ? "array " + std::to_string(i + 1) + " has no name" : "the file ends after " + std::to_string(i) + " of its " + std::to_string(arrays) + " arrays") + " (truncated or corrupt file, or wrong count)");
             if (array_name == "NULL_ARRAY") continue;
             const std::string array_where = where + " array " + printable(array_name);
             std::int64_t components = 0, tuples = 0;
-            if (!integer(components) || !integer(tuples))
+            if (!integer(components) || !integer(tuples) || components > std::numeric_limits<int>::max())
                 fail_here(array_at, array_where + ": malformed header (expected <name> <components> <tuples> <type>)");
             const std::string type(token());
-            if (!array(array_at, array_where, type, tuples, components))
-                fail_here(array_at, array_where + ": unsupported data type " + printable(type));
+            array(array_at, array_where, type, tuples, components);
         }
-        return true;
     }
 
-    bool cells(std::size_t at) {
-        std::int64_t first = 0, second = 0;
-        if (!integer(first) || !integer(second)) return false;
+    void cells(std::size_t at) {
+        const std::int64_t first = count(at, "CELLS");
+        const std::int64_t second = count(at, "CELLS");
         if (m_new_cells) {  // CELLS offsets connectivity, OFFSETS type data, CONNECTIVITY type data
-            if (first < 1) return true;
-            if (lower(token()) != "offsets") return false;
-            if (!array(at, "CELLS offsets", std::string(token()), first, 1)) return false;
+            if (first < 1) {  // VTK: an empty cell array, and nothing more read
+                cells_read(at, 0);
+                return;
+            }
+            const std::size_t offsets_at = skip_space();
+            if (lower(token()) != "offsets") fail_here(offsets_at, "CELLS: expected OFFSETS (corrupt file?)");
+            array(at, "CELLS offsets", std::string(token()), first, 1);
+            const std::vector<std::int64_t> offsets = last_values();
             const std::size_t connectivity_at = skip_space();
-            if (lower(token()) != "connectivity") return false;
-            return array(connectivity_at, "CELLS connectivity", std::string(token()), second, 1);
+            if (lower(token()) != "connectivity") fail_here(connectivity_at, "CELLS: expected CONNECTIVITY (corrupt file?)");
+            array(connectivity_at, "CELLS connectivity", std::string(token()), second, 1);
+            check_offsets(at, offsets, second);
+            cells_read(at, first - 1);
+            return;
         }
         if (first < 0 || second < 0) fail_here(at, "CELLS: negative counts");
         if (first > second)
             fail_here(at, "CELLS " + std::to_string(first) + " " + std::to_string(second) +
                               ": more cells than list values (corrupt file?)");
-        return array(at, "CELLS", "int", second, 1, false);
+        const std::size_t list_at = m_pos;
+        array(at, "CELLS", "int", second, 1, false);
+        cell_list(at, first, second, m_binary ? m_pos - 4 * static_cast<std::size_t>(second) : list_at);
+        cells_read(at, first);
+    }
+
+    /// The integer values of the array just walked (binary: big-endian words; ASCII: the words,
+    /// already checked to be whole numbers). A value beyond int64 reads as int64's maximum.
+    std::vector<std::int64_t> last_values() const {
+        std::vector<std::int64_t> out;
+        out.reserve(static_cast<std::size_t>(m_data.count));
+        std::size_t pos = m_data.begin;
+        for (std::int64_t k = 0; k < m_data.count; ++k) {
+            if (m_data.bytes > 0) {
+                std::uint64_t u = 0;
+                for (std::uint64_t b = 0; b < m_data.bytes; ++b) u = u << 8 | static_cast<unsigned char>(m_text[pos + b]);
+                pos += m_data.bytes;
+                std::int64_t v = 0;
+                if (m_data.is_unsigned || m_data.bytes == 8) {
+                    v = m_data.is_unsigned && u > static_cast<std::uint64_t>(std::numeric_limits<std::int64_t>::max())
+                            ? std::numeric_limits<std::int64_t>::max()
+                            : static_cast<std::int64_t>(u);
+                } else {  // sign-extend
+                    const unsigned shift = static_cast<unsigned>(64 - 8 * m_data.bytes);
+                    v = static_cast<std::int64_t>(u << shift) >> shift;
+                }
+                out.push_back(v);
+            } else {
+                while (pos < m_text.size() && std::isspace(static_cast<unsigned char>(m_text[pos]))) ++pos;
+                std::size_t p = pos;
+                if (p < m_text.size() && m_text[p] == '+') ++p;
+                std::int64_t v = 0;
+                const auto [ptr, ec] = std::from_chars(m_text.data() + p, m_text.data() + m_text.size(), v);
+                out.push_back(ec == std::errc() ? v : std::numeric_limits<std::int64_t>::max());
+                pos = static_cast<std::size_t>(ptr - m_text.data());
+                while (pos < m_text.size() && !std::isspace(static_cast<unsigned char>(m_text[pos]))) ++pos;
+            }
+        }
+        return out;
+    }
+
+    /// vtkUnstructuredGrid::SetCells, called once both CELLS and CELL_TYPES are read, walks the
+    /// cells by their offsets where a type says polyhedron: the 5.1 offsets must start at 0, never
+    /// decrease and end at the connectivity's size (fuzz_vtk: VTK read far out of bounds).
+    void check_offsets(std::size_t at, const std::vector<std::int64_t>& offsets, std::int64_t connectivity) const {
+        if (offsets.empty()) return;
+        if (offsets.front() != 0) fail_here(at, "CELLS offsets: the first offset is " + std::to_string(offsets.front()) + ", not 0 (corrupt file?)");
+        for (std::size_t k = 1; k < offsets.size(); ++k)
+            if (offsets[k] < offsets[k - 1])
+                fail_here(at, "CELLS offsets: offset " + std::to_string(k) + " (" + std::to_string(offsets[k]) +
+                                  ") is less than the one before (" + std::to_string(offsets[k - 1]) + ") (corrupt file?)");
+        if (offsets.back() != connectivity)
+            fail_here(at, "CELLS offsets: the last offset is " + std::to_string(offsets.back()) + ", but the connectivity holds " +
+                              std::to_string(connectivity) + " values (corrupt file?)");
+    }
+    /// The types VTK keeps as unsigned char; a polyhedron (42) makes SetCells walk its faces out
+    /// of the connectivity, which a tetrahedral mesh has no use for.
+    void check_types(std::size_t at, const std::vector<std::int64_t>& types) const {
+        for (std::size_t k = 0; k < types.size(); ++k) {
+            if (types[k] < 0 || types[k] > 255)
+                fail_here(at, "CELL_TYPES: cell " + std::to_string(k) + " has type " + std::to_string(types[k]) +
+                                  ", which is no VTK cell type (corrupt file?)");
+            if (types[k] == 42)
+                fail_here(at, "CELL_TYPES: cell " + std::to_string(k) + " is a polyhedron (VTK cell type 42), not a tetrahedron");
+        }
+    }
+
+    /// vtkUnstructuredGrid::SetCells(types, cells), called once both are read, reads one type per
+    /// cell from the CELL_TYPES buffer: the counts must agree.
+    void cells_read(std::size_t at, std::int64_t n) {
+        m_cells = n;
+        if (m_types >= 0 && m_types != n)
+            fail_here(at, "CELLS: " + std::to_string(n) + " cells, but CELL_TYPES gave " + std::to_string(m_types) +
+                              " types (corrupt file?)");
+    }
+    void types_read(std::size_t at, std::int64_t n) {
+        m_types = n;
+        if (m_cells >= 0 && m_cells != n)
+            fail_here(at, "CELL_TYPES: " + std::to_string(n) + " types, but CELLS gave " + std::to_string(m_cells) +
+                              " cells (corrupt file?)");
+    }
+
+    /// The legacy CELLS list, "n id...", ncells times in `size` values from byte `from` (its
+    /// bounds and, in ASCII, that each value is an integer are checked already). VTK 9.1 trusts
+    /// it: in ASCII it reads cell by cell into a buffer of `size` values (a count that overruns
+    /// it writes past the buffer), then vtkCellArray::AppendLegacyFormat walks the buffer by the
+    /// counts (found by fuzz_vtk: a lower-case "cells" keyword that an earlier, line-based check
+    /// did not see). So the counts must be non-negative and use exactly `size` values.
+    void cell_list(std::size_t at, std::int64_t ncells, std::int64_t size, std::size_t from) const {
+        const std::string where = "CELLS " + std::to_string(ncells) + " " + std::to_string(size);
+        std::size_t pos = from;
+        const auto skip_ascii = [&] {
+            while (pos < m_text.size() && std::isspace(static_cast<unsigned char>(m_text[pos]))) ++pos;
+        };
+        const auto value = [&](std::int64_t index) {
+            if (m_binary) {
+                const auto* b = reinterpret_cast<const unsigned char*>(m_text.data() + from + 4 * static_cast<std::size_t>(index));
+                return static_cast<std::int64_t>(static_cast<std::int32_t>(std::uint32_t(b[0]) << 24 | std::uint32_t(b[1]) << 16 |
+                                                                           std::uint32_t(b[2]) << 8 | std::uint32_t(b[3])));
+            }
+            skip_ascii();
+            std::size_t p = pos;
+            if (p < m_text.size() && m_text[p] == '+') ++p;
+            std::int64_t v = 0;
+            const auto [ptr, ec] = std::from_chars(m_text.data() + p, m_text.data() + m_text.size(), v);
+            if (ec != std::errc()) v = std::numeric_limits<std::int64_t>::max();  // out of range: refused below
+            pos = static_cast<std::size_t>(ptr - m_text.data());
+            return v;
+        };
+        const auto skip_values = [&](std::int64_t n) {
+            if (m_binary) return;
+            for (std::int64_t k = 0; k < n; ++k) {
+                skip_ascii();
+                while (pos < m_text.size() && !std::isspace(static_cast<unsigned char>(m_text[pos]))) ++pos;
+            }
+        };
+        std::int64_t used = 0;
+        for (std::int64_t c = 0; c < ncells; ++c) {
+            if (used >= size)
+                fail_here(at, where + ": the list ends after " + std::to_string(c) + " of the " + std::to_string(ncells) +
+                                  " cells (corrupt file?)");
+            const std::int64_t n = value(used);
+            if (n < 0) fail_here(at, where + ": cell " + std::to_string(c) + " has a negative point count " + std::to_string(n) + " (corrupt file?)");
+            if (n > size - used - 1)
+                fail_here(at, where + ": cell " + std::to_string(c) + " declares " + std::to_string(n) +
+                                  " points, more than the " + std::to_string(size - used - 1) +
+                                  " values left in the list (corrupt file?)");
+            skip_values(n);
+            used += 1 + n;
+        }
+        if (used != size)
+            fail_here(at, where + ": the " + std::to_string(ncells) + " cells use " + std::to_string(used) + " of the " +
+                              std::to_string(size) + " list values (corrupt file?)");
     }
 
     /// POINT_DATA / CELL_DATA n, then attributes of n tuples until the end of the file.
     void attributes(std::size_t at, bool cell_data) {
-        std::int64_t n = 0;
-        if (!integer(n)) return;
         std::string section = cell_data ? "CELL_DATA" : "POINT_DATA";
+        std::int64_t n = count(at, section);
         if (n < 0) fail_here(at, section + ": negative count " + std::to_string(n));
-        while (!m_stop) {
+        while (true) {
             const std::size_t key_at = skip_space();
-            const std::string key = lower(token());
-            if (key.empty()) return;
+            const std::string_view key_text = token();
+            const std::string key = lower(key_text);
+            if (key.empty()) {
+                if (m_pos < m_text.size()) fail_here(key_at, section + ": an attribute keyword that begins with a NUL byte (corrupt file?)");
+                return;
+            }
             const auto named = [&](const std::string& what) { return section + " " + what + " " + printable(token()); };
-            bool ok = true;
             if (key.rfind("scalars", 0) == 0) {
                 const std::string where = named("SCALARS");
                 const std::string type(token());
@@ -921,61 +1256,66 @@ private:
                 std::int64_t components = 1;
                 if (word != "lookup_table") {
                     components = std::atoi(word.c_str());
-                    if (components < 1) return;
+                    if (components < 1) fail_here(key_at, where + ": malformed number of components " + printable(word));
                     word = lower(token());
-                    if (word != "lookup_table") return;
+                    if (word != "lookup_table") fail_here(key_at, where + ": expected LOOKUP_TABLE <name>, not " + printable(word));
                 }
-                token();  // the table's name
-                ok = array(key_at, where, type, n, components);
+                if (token().empty() && m_pos >= m_text.size()) fail_here(key_at, where + ": the file ends before the LOOKUP_TABLE name");
+                array(key_at, where, type, n, components);
             } else if (key.rfind("vectors", 0) == 0 || key.rfind("normals", 0) == 0) {
                 const std::string where = named(key.rfind("vectors", 0) == 0 ? "VECTORS" : "NORMALS");
-                ok = array(key_at, where, std::string(token()), n, 3);
+                array(key_at, where, std::string(token()), n, 3);
             } else if (key.rfind("tensors6", 0) == 0) {
                 const std::string where = named("TENSORS6");
-                ok = array(key_at, where, std::string(token()), n, 6);
+                array(key_at, where, std::string(token()), n, 6);
             } else if (key.rfind("tensors", 0) == 0) {
                 const std::string where = named("TENSORS");
-                ok = array(key_at, where, std::string(token()), n, 9);
+                array(key_at, where, std::string(token()), n, 9);
             } else if (key.rfind("texture_coordinates", 0) == 0) {
                 const std::string where = named("TEXTURE_COORDINATES");
-                std::int64_t dim = 0;
-                if (!integer(dim) || dim < 1 || dim > 3) return;
-                ok = array(key_at, where, std::string(token()), n, dim);
+                const std::int64_t dim = count(key_at, where);
+                if (dim < 1 || dim > 3) fail_here(key_at, where + ": dimension " + std::to_string(dim) + ", not 1, 2 or 3");
+                array(key_at, where, std::string(token()), n, dim);
             } else if (key.rfind("global_ids", 0) == 0 || key.rfind("pedigree_ids", 0) == 0 ||
                        key.rfind("edge_flags", 0) == 0) {
                 const std::string where = named(key.rfind("global_ids", 0) == 0 ? "GLOBAL_IDS" : key.rfind("pedigree_ids", 0) == 0 ? "PEDIGREE_IDS" : "EDGE_FLAGS");
-                ok = array(key_at, where, std::string(token()), n, 1);
+                array(key_at, where, std::string(token()), n, 1);
             } else if (key.rfind("color_scalars", 0) == 0) {
                 const std::string where = named("COLOR_SCALARS");
-                std::int64_t components = 0;
-                if (!integer(components)) return;
-                ok = array(key_at, where, m_binary ? "unsigned_char" : "float", n, components);
+                const std::int64_t components = count(key_at, where);
+                array(key_at, where, m_binary ? "unsigned_char" : "float", n, components);
             } else if (key.rfind("lookup_table", 0) == 0) {
                 const std::string where = named("LOOKUP_TABLE");
-                std::int64_t size = 0;
-                if (!integer(size)) return;
+                const std::int64_t size = count(key_at, where);
                 if (size < 0) fail_here(key_at, where + ": negative size " + std::to_string(size));
-                ok = array(key_at, where, m_binary ? "unsigned_char" : "float", size, 4, false);
+                array(key_at, where, m_binary ? "unsigned_char" : "float", size, 4, false);
             } else if (key.rfind("field", 0) == 0) {
-                ok = field(key_at);
+                field(key_at);
             } else if (key.rfind("cell_data", 0) == 0 || key.rfind("point_data", 0) == 0) {
                 section = key.rfind("cell_data", 0) == 0 ? "CELL_DATA" : "POINT_DATA";
-                if (!integer(n)) return;
+                n = count(key_at, section);
                 if (n < 0) fail_here(key_at, section + ": negative count " + std::to_string(n));
             } else {
-                return;  // VTK: "Unsupported point attribute type"
+                fail_here(key_at, section + ": unknown attribute " + printable(key_text) +
+                                      " (SCALARS, COLOR_SCALARS, LOOKUP_TABLE, VECTORS, NORMALS, TEXTURE_COORDINATES, "
+                                      "TENSORS, TENSORS6, GLOBAL_IDS, PEDIGREE_IDS, EDGE_FLAGS, FIELD)");
             }
-            if (!ok) return;
         }
     }
 
     const std::filesystem::path& m_file;
     std::string_view m_text;
     std::size_t m_pos = 0;
-    std::string_view m_format;
     bool m_binary = false;
     bool m_new_cells = false;
-    bool m_stop = false;  ///< the walk reached what VTK refuses by itself
+    struct Data {
+        std::size_t begin = 0;    ///< where the values start
+        std::int64_t count = 0;   ///< how many (0 for strings, bits, variants)
+        std::uint64_t bytes = 0;  ///< binary: bytes per value; 0: ASCII words
+        bool is_unsigned = false;
+    } m_data;                     ///< the values of the last array walked
+    std::int64_t m_cells = -1;  ///< the cells of the last CELLS, -1 before one
+    std::int64_t m_types = -1;  ///< the types of the last CELL_TYPES, -1 before one
 };
 
 /// reader->Update(), with VTK's errors and the exceptions it lets through (a failed allocation,
@@ -1001,8 +1341,15 @@ TetMesh read_vtk_xml(const std::filesystem::path& file) {
     const std::string name = file.string();
     if (!reader->CanReadFile(name.c_str()))
         fail(file, "not a VTK XML UnstructuredGrid file (.vtu)");
-    check_xml_counts(file);
-    reader->SetFileName(name.c_str());
+    const auto strings = check_xml_counts(file);
+    if (strings.empty()) {
+        reader->SetFileName(name.c_str());
+    } else {  // the same bytes with each String array blanked, read from memory
+        std::string text = read_file(file);
+        for (const auto& [begin, end] : strings) std::fill(text.begin() + static_cast<std::ptrdiff_t>(begin), text.begin() + static_cast<std::ptrdiff_t>(end), ' ');
+        reader->ReadFromInputStringOn();
+        reader->SetInputString(text);
+    }
     update(reader, capture, file);
     return from_grid(file, reader->GetOutput());
 }
@@ -1017,7 +1364,6 @@ TetMesh read_vtk_legacy(const std::filesystem::path& file) {
         fail(file, "not a legacy VTK UNSTRUCTURED_GRID file (.vtk)" +
                        (capture.has_error() ? ": " + capture.first_error() : std::string()));
     check_legacy_counts(file);
-    check_legacy_cells(file);
     const std::string text = read_file(file);
     LegacyWalk(file, text).run();
     reader->ReadAllScalarsOn();
