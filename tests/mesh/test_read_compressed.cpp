@@ -238,6 +238,34 @@ TEST(ReadCompressedVtu, DamagedHeadersAreRefusedBeforeVtkAllocates) {
     }
 }
 
+// vtkXMLDataParser takes the appended data to start after the first '_' from <AppendedData>
+// (fuzz_vtu: with the '_' gone, VTK read a block count from elsewhere and allocated 10 GB, while
+// the check, finding no '_', checked nothing).
+TEST(ReadCompressedVtu, AppendedDataWithoutItsMarkIsRefused) {
+    TempDir dir;
+    for (const auto& v : variants()) {
+        if (v.layout == Layout::inline_binary) continue;
+        SCOPED_TRACE(name(v));
+        const fs::path file = dir / "a.vtu";
+        write_cube(file, v);
+        const std::string text = read_text(file);
+        const auto tag = text.find("<AppendedData");
+        ASSERT_NE(tag, std::string::npos);
+        const auto mark = text.find('_', tag);
+        ASSERT_NE(mark, std::string::npos);
+        std::string without = text;
+        without.erase(mark, 1);
+        if (without.find('_', tag) != std::string::npos) continue;  // raw data that holds a '_' byte
+        write_text(file, without);
+        const std::string message = error_of(file);
+        EXPECT_NE(message.find("<AppendedData> without the '_' that marks the start of its data"), std::string::npos) << message;
+        std::string in_tag = text;  // a '_' in the tag's own attributes
+        in_tag.insert(tag + 13, " a_b=\"1\"");
+        write_text(file, in_tag);
+        EXPECT_NE(error_of(file).find("a '_' inside the <AppendedData> tag"), std::string::npos) << error_of(file);
+    }
+}
+
 // vtkXMLReader 9.1 writes past a String array whose data hold more strings than it declares
 // (fuzz_vtu). stab needs none, so each is blanked before VTK reads the file; one where numbers
 // are needed is refused.

@@ -491,11 +491,16 @@ void check_compressed_blocks(const std::filesystem::path& file, std::string_view
     std::uint64_t data_start = 0;
     if (appended_at != std::string_view::npos) {
         const std::string_view appended = head.substr(appended_at, head.find('>', appended_at) - appended_at);
-        const auto underscore = head.find('_', appended_at + appended.size());
-        if (underscore != std::string_view::npos) {
-            data_start = underscore + 1;
-            appended_raw = attribute(appended, "encoding") == std::optional<std::string_view>("raw");
-        }
+        // vtkXMLDataParser stops the XML at "<AppendedData" and takes the data to start after the
+        // first '_' from there. A file without one made VTK read its block counts from elsewhere
+        // (it allocated 10 GB: fuzz_vtu) while this check, finding no '_', checked nothing.
+        const auto underscore = head.find('_', appended_at);
+        if (underscore == std::string_view::npos)
+            fail(file, "<AppendedData> without the '_' that marks the start of its data (truncated or corrupt file?)");
+        if (underscore < appended_at + appended.size())
+            fail(file, "a '_' inside the <AppendedData> tag, which VTK would take for the start of the data (corrupt file?)");
+        data_start = underscore + 1;
+        appended_raw = attribute(appended, "encoding") == std::optional<std::string_view>("raw");
     }
     std::ifstream in(file, std::ios::binary);
     const std::string_view xml = head.substr(0, appended_at);
@@ -923,9 +928,9 @@ private:
                 m_pos += static_cast<std::size_t>(need);
             }
         } else {
-            m_data = {m_pos, static_cast<std::int64_t>(variants ? 0 : values), 0, false};
             const long double tokens = variants ? 2 * values : values;
             if (tokens > static_cast<long double>(left() + 1) / 2) too_big(at, where, count, 2 * tokens - 1);
+            m_data = {m_pos, static_cast<std::int64_t>(variants ? 0 : values), 0, false};
             // Each value must be a whole number of its type: VTK's stream would read a prefix
             // ("1field00" as 1), and its Peek then clears the failure, so that the rest of the
             // token is read as the next keyword (a "field..." there made VTK 9.1 dereference a
