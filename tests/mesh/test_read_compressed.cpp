@@ -240,8 +240,9 @@ TEST(ReadCompressedVtu, DamagedHeadersAreRefusedBeforeVtkAllocates) {
 
 // vtkXMLDataParser takes the appended data to start after the first '_' from <AppendedData>
 // (fuzz_vtu: with the '_' gone, VTK read a block count from elsewhere and allocated 10 GB, while
-// the check, finding no '_', checked nothing).
-TEST(ReadCompressedVtu, AppendedDataWithoutItsMarkIsRefused) {
+// the check, finding no '_', checked nothing), and each appended array from its offset (one
+// without made VTK ask for 2 GB).
+TEST(ReadCompressedVtu, AppendedDataWithoutItsMarkOrAnOffsetIsRefused) {
     TempDir dir;
     for (const auto& v : variants()) {
         if (v.layout == Layout::inline_binary) continue;
@@ -263,6 +264,13 @@ TEST(ReadCompressedVtu, AppendedDataWithoutItsMarkIsRefused) {
         in_tag.insert(tag + 13, " a_b=\"1\"");
         write_text(file, in_tag);
         EXPECT_NE(error_of(file).find("a '_' inside the <AppendedData> tag"), std::string::npos) << error_of(file);
+        // An appended array without its offset: VTK reads it from wherever it is.
+        const auto offset = text.find(" offset=\"");
+        ASSERT_NE(offset, std::string::npos);
+        std::string no_offset = text;
+        no_offset.replace(offset, 8, " offzet=");
+        write_text(file, no_offset);
+        EXPECT_NE(error_of(file).find("has format=\"appended\" but no offset"), std::string::npos) << error_of(file);
     }
 }
 

@@ -221,6 +221,11 @@ void check_xml_attributes(const std::filesystem::path& file, std::string_view he
             if (tuples && *tuples < 0) fail(file, bracketed(name) + " has a negative NumberOfTuples");
             const auto offset = number_after(tag, " offset=\"");
             if (offset && *offset < 0) fail(file, bracketed(name) + " has a negative offset");
+            // VTK reads an appended array without its offset from wherever it is (fuzz_vtu: a
+            // block count from there made it ask for 2 GB).
+            if (attribute(tag, "format") == std::optional<std::string_view>("appended") && !offset)
+                fail(file, bracketed(name) + (attribute(tag, "Name") ? " " + printable(*attribute(tag, "Name")) : std::string()) +
+                               " has format=\"appended\" but no offset (corrupt file?)");
         }
     }
 }
