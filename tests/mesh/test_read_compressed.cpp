@@ -217,7 +217,7 @@ TEST(ReadCompressedVtu, DamagedHeadersAreRefusedBeforeVtkAllocates) {
         const PointsHeader h(read_text(good), v);
         const std::uint64_t huge = v.header64 ? std::uint64_t(3) << 60 : 0xfffffff0u;
         const std::vector<Damage> damages = {
-            {1, huge, "more than the compressor can produce"},   // block size: VTK allocates it for blocks 0 and 1
+            {1, huge, "more than the data left can hold"},       // block size: VTK allocates it for its buffer
             {1, 0, "zero compression block size"},
             {2, 65, "last block larger than the block size"},
             {0, huge, "more compressed blocks"},                  // VTK allocates a table of this many sizes

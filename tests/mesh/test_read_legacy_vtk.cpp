@@ -281,6 +281,10 @@ TEST(ReadLegacyVtk, WhatVtkWouldMisreadIsRefused) {
         {points, "FIELD f 1\nv 1 1 double\n0.5\nMETADATA\nINFORMATION 1\nNAME L2_NORM_RANGE LOCATION vtkDataArray\n"
                  "DATA 2 0 x1\n\n" + points,
          "NAME L2_NORM_RANGE", {"FIELD 'f' array 'v': INFORMATION key L2_NORM_RANGE: 'x1' is not a double"}},
+        // vtkDataReader::DecodeString reads and writes past a short string with a '%' in it.
+        {points, "FIELD f 1\ns 1 2 string\n%\nab\n" + points, "%\nab", {"string 1 of 2 x 1 string values: '%' has a '%' that does not start a %XX escape"}},
+        {points, "FIELD f 1\n%4 1 1 double\n0.5\n" + points, "%4 1 1", {"FIELD 'f' array '%4': the name: '%4' has a '%'"}},
+        {"SCALARS fixed", "SCALARS x%", "SCALARS", {"POINT_DATA SCALARS 'x%': the name: 'x%' has a '%'"}},
         // (no `from`: the file cut before POINTS, `to` appended)
         {"", "FIELD f 1\nv 1 1 double\n0.5\nMETADATA\nINFORMATION 2\nNAME L2_NORM_RANGE LOCATION vtkDataArray\n"
              "DATA 2 0 1\n",
@@ -296,11 +300,12 @@ TEST(ReadLegacyVtk, WhatVtkWouldMisreadIsRefused) {
     }
     // What VTK reads as it should still reads: 255 blanks, a METADATA block ended by a line
     // that begins with NUL, an INFORMATION key whose block does not start with "DATA" (VTK
-    // skips the key), a "Version 5.1"-less header is covered above.
+    // skips the key), names and strings with %XX escapes.
     for (const std::string& extra : {"FIELD f 1\ndt 1 1 double\n0.5" + std::string(255, ' ') + "\n",
                                     "FIELD f 2\na 1 1 double\n0.5\nMETADATA\n" + std::string(1, '\0') + "x\nb 1 1 double\n0.25\n",
                                     std::string("FIELD f 1\nv 1 1 double\n0.5\nMETADATA\nINFORMATION 1\n"
-                                                "NAME L2_NORM_RANGE LOCATION vtkDataArray\ndata 2 0 1\n\n")}) {
+                                                "NAME L2_NORM_RANGE LOCATION vtkDataArray\ndata 2 0 1\n\n"),
+                                    std::string("FIELD f 1\na%20b 1 2 string\n%25\nx%41y\n")}) {
         SCOPED_TRACE(extra);
         write_text(file, replaced(text, points, extra + points));
         expect_cube(file);

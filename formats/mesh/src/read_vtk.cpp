@@ -447,6 +447,14 @@ void check_compression_header(const std::filesystem::path& file, const Compresse
     const std::uint64_t blocks = word_at(0);
     const std::uint64_t block_size = word_at(1);
     const std::uint64_t last_size = word_at(2);
+    // vtkXMLDataParser allocates a whole block for its buffer, even with no blocks or one short
+    // one (fuzz_vtu: 6.9·10¹⁸ bytes asked with a block count of 0): no block may be larger than
+    // all the data left could decompress to, give or take a MiB (a writer's nominal block size,
+    // 32 KiB by default, exceeds the data of a small array).
+    const long double most = static_cast<long double>(expansion) * static_cast<long double>(room) + (1 << 20);
+    if (static_cast<long double>(block_size) > most || static_cast<long double>(last_size) > most)
+        corrupt("a compression block of " + std::to_string(std::max(block_size, last_size)) +
+                " bytes, more than the data left can hold");
     if (blocks == 0) {
         if (array.expected) corrupt("no compressed blocks for " + std::to_string(array.expected) + " declared bytes");
         return;
@@ -862,6 +870,17 @@ private:
         }
     }
 
+    /// vtkDataReader::DecodeString turns "%XX" into a byte and, on a '%' in a string shorter than
+    /// 3 bytes, reads and writes past it (its "cc <= len - 3" wraps: fuzz_vtk). VTK writes '%'
+    /// only as the start of such an escape, so every '%' must be followed by two hex digits.
+    void decodable(std::size_t at, const std::string& where, std::string_view text) const {
+        text = text.substr(0, text.find('\0'));
+        for (std::size_t i = text.find('%'); i != std::string_view::npos; i = text.find('%', i + 1))
+            if (i + 2 >= text.size() || !std::isxdigit(static_cast<unsigned char>(text[i + 1])) ||
+                !std::isxdigit(static_cast<unsigned char>(text[i + 2])))
+                fail_here(at, where + ": " + printable(text) + " has a '%' that does not start a %XX escape (corrupt file?)");
+    }
+
     [[noreturn]] void too_big(std::size_t at, const std::string& where, const std::string& what, long double need) const {
         std::ostringstream s;
         s << where << ": " << what << " need" << (need == 1 ? "s " : " ") << std::setprecision(20) << need
@@ -923,7 +942,12 @@ private:
                 fail_here(at, where + ": " + count + " need a line each, more than the " +
                                   std::to_string(static_cast<std::int64_t>(lines)) +
                                   " lines left in the file (truncated or corrupt file?)");
-            for (std::int64_t k = 0; k < static_cast<std::int64_t>(values); ++k) skip_line();
+            for (std::int64_t k = 0; k < static_cast<std::int64_t>(values); ++k) {
+                const std::size_t line_at = m_pos;
+                const std::size_t eol = std::min(m_text.find('\n', m_pos), m_text.size());
+                decodable(line_at, where + ": string " + std::to_string(k + 1) + " of " + count, m_text.substr(m_pos, eol - m_pos));
+                skip_line();
+            }
         } else if (m_binary && !variants) {
             if (values > 0) {
                 skip_line();
@@ -945,6 +969,7 @@ private:
             for (std::int64_t k = 0; k < static_cast<std::int64_t>(tokens); ++k) {
                 const bool variant_text = variants && k % 2 == 1;
                 const std::string_view value = variant_text ? word() : raw_token();
+                if (variant_text) decodable(at, where + ": value " + std::to_string(k / 2 + 1) + " of " + count, value);
                 if (value.empty())
                     fail_here(at, where + ": the file ends after " + std::to_string(k) + " of the " +
                                       std::to_string(static_cast<std::int64_t>(tokens)) + " values of " + count +
@@ -980,10 +1005,14 @@ private:
             const std::string low = lower(l);
             if (low.empty()) break;  // a blank line (or one that starts with NUL) ends the block
             if (low.rfind("component_names", 0) == 0) {
-                for (std::int64_t i = 0; i < components; ++i)
-                    if (!skip_line())
+                for (std::int64_t i = 0; i < components; ++i) {
+                    const std::size_t name_at = m_pos;
+                    std::string_view component;
+                    if (!line(component))
                         fail_here(at, where + ": METADATA: the file ends after " + std::to_string(i) + " of the " +
                                           std::to_string(components) + " COMPONENT_NAMES (truncated file?)");
+                    decodable(name_at, where + ": METADATA: component name " + std::to_string(i + 1), component);
+                }
                 continue;
             }
             int keys = 0;
@@ -1022,7 +1051,12 @@ private:
             if (!key) continue;
             const std::string key_where = where + ": INFORMATION key " + name;
             if (vtkInformationStringKey::SafeDownCast(key)) {
-                skip_line();  // "DATA value"
+                std::string_view data;  // "DATA value"
+                if (line(data)) {
+                    char value[256] = {};
+                    const std::string data_line(data);
+                    if (std::sscanf(data_line.c_str(), "DATA %255s", value) == 1) decodable(at, key_where, value);
+                }
                 continue;
             }
             const bool doubles = vtkInformationDoubleVectorKey::SafeDownCast(key) != nullptr;
@@ -1045,10 +1079,13 @@ private:
             if (length < 0) fail_here(at, key_where + ": negative length " + std::to_string(length));
             if (strings) {
                 skip_line();
-                for (std::int64_t i = 0; i < length; ++i)
-                    if (!skip_line())
+                for (std::int64_t i = 0; i < length; ++i) {
+                    std::string_view entry;
+                    if (!line(entry))
                         fail_here(at, key_where + ": the file ends after " + std::to_string(i) + " of its " +
                                           std::to_string(length) + " strings (truncated file?)");
+                    decodable(at, key_where, entry);
+                }
                 continue;
             }
             if (length == 0) continue;
@@ -1079,6 +1116,7 @@ private:
                 fail_here(array_at, where + ": " + (m_pos < m_text.size() ? "array " + std::to_string(i + 1) + " has no name" : "the file ends after " + std::to_string(i) + " of its " + std::to_string(arrays) + " arrays") + " (truncated or corrupt file, or wrong count)");
             if (array_name == "NULL_ARRAY") continue;
             const std::string array_where = where + " array " + printable(array_name);
+            decodable(array_at, array_where + ": the name", array_name);
             std::int64_t components = 0, tuples = 0;
             if (!integer(components) || !integer(tuples) || components > std::numeric_limits<int>::max())
                 fail_here(array_at, array_where + ": malformed header (expected <name> <components> <tuples> <type>)");
@@ -1258,7 +1296,12 @@ private:
                 if (m_pos < m_text.size()) fail_here(key_at, section + ": an attribute keyword that begins with a NUL byte (corrupt file?)");
                 return;
             }
-            const auto named = [&](const std::string& what) { return section + " " + what + " " + printable(token()); };
+            const auto named = [&](const std::string& what) {
+                const std::string_view name = token();
+                const std::string where = section + " " + what + " " + printable(name);
+                decodable(key_at, where + ": the name", name);
+                return where;
+            };
             if (key.rfind("scalars", 0) == 0) {
                 const std::string where = named("SCALARS");
                 const std::string type(token());
@@ -1295,7 +1338,7 @@ private:
                 const std::int64_t components = count(key_at, where);
                 array(key_at, where, m_binary ? "unsigned_char" : "float", n, components);
             } else if (key.rfind("lookup_table", 0) == 0) {
-                const std::string where = named("LOOKUP_TABLE");
+                const std::string where = section + " LOOKUP_TABLE " + printable(token());  // a name VTK does not decode
                 const std::int64_t size = count(key_at, where);
                 if (size < 0) fail_here(key_at, where + ": negative size " + std::to_string(size));
                 array(key_at, where, m_binary ? "unsigned_char" : "float", size, 4, false);
