@@ -274,6 +274,38 @@ TEST(ReadCompressedVtu, AppendedDataWithoutItsMarkOrAnOffsetIsRefused) {
     }
 }
 
+// vtkXMLReader keeps one output array per name, and reads a second array of that name in the
+// same section into none (fuzz_vtu: a null dereference in ReadArrayForCells).
+TEST(ReadCompressedVtu, ArraysAreNamedOncePerSection) {
+    TempDir dir;
+    const auto grid = vtk_cube_grid();
+    for (const char* n : {"fixed", "other"}) {
+        vtkNew<vtkUnsignedCharArray> a;
+        a->SetName(n);
+        for (const auto f : cube_fixed()) a->InsertNextValue(f);
+        grid->GetPointData()->AddArray(a);
+    }
+    const fs::path file = dir / "n.vtu";
+    vtkNew<vtkXMLUnstructuredGridWriter> writer;
+    writer->SetFileName(file.c_str());
+    writer->SetInputData(grid);
+    writer->SetDataModeToAscii();
+    ASSERT_EQ(writer->Write(), 1);
+    const std::string text = read_text(file);
+    const auto other = text.find("Name=\"other\"");
+    ASSERT_NE(other, std::string::npos);
+    for (const std::string& renamed : {std::string("Name=\"fixed\""), std::string("Name=\"&#102;ixed\"")}) {
+        std::string twice = text;
+        write_text(file, twice.replace(other, 12, renamed));
+        EXPECT_NE(error_of(file).find("two arrays named 'fixed' in one <PointData>"), std::string::npos) << error_of(file);
+    }
+    std::string unnamed = text;
+    write_text(file, unnamed.replace(other, 12, ""));
+    EXPECT_NE(error_of(file).find("<DataArray> without a Name in <PointData>"), std::string::npos) << error_of(file);
+    write_text(file, text);
+    EXPECT_EQ(mesh::read_mesh(file).fixed, cube_fixed());
+}
+
 // vtkXMLReader 9.1 writes past a String array whose data hold more strings than it declares
 // (fuzz_vtu). stab needs none, so each is blanked before VTK reads the file; one where numbers
 // are needed is refused.

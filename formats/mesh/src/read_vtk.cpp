@@ -263,6 +263,53 @@ std::optional<std::vector<std::pair<std::string_view, std::string_view>>> xml_at
     }
 }
 
+/// An attribute value as the XML parser hands it to VTK: the five named entities and numeric
+/// character references decoded (to compare names; an unknown entity is kept as written).
+std::string xml_unescaped(std::string_view v) {
+    std::string out;
+    for (std::size_t i = 0; i < v.size(); ++i) {
+        const std::size_t semi = v[i] == '&' ? v.find(';', i) : std::string_view::npos;
+        if (semi == std::string_view::npos) {
+            out += v[i];
+            continue;
+        }
+        const std::string_view entity = v.substr(i + 1, semi - i - 1);
+        std::uint32_t code = 0;
+        bool known = true;
+        if (entity == "amp") code = '&';
+        else if (entity == "lt") code = '<';
+        else if (entity == "gt") code = '>';
+        else if (entity == "quot") code = '"';
+        else if (entity == "apos") code = '\'';
+        else if (entity.size() > 1 && entity[0] == '#') {
+            const bool hex = entity[1] == 'x' || entity[1] == 'X';
+            const std::string_view digits = entity.substr(hex ? 2 : 1);
+            const auto [ptr, ec] = std::from_chars(digits.data(), digits.data() + digits.size(), code, hex ? 16 : 10);
+            known = ec == std::errc() && ptr == digits.data() + digits.size() && !digits.empty();
+        } else {
+            known = false;
+        }
+        if (!known) {
+            out += v[i];
+            continue;
+        }
+        if (code < 0x80) {
+            out += static_cast<char>(code);
+        } else {  // UTF-8, as expat reports it
+            std::string u;
+            if (code < 0x800) u = {static_cast<char>(0xC0 | (code >> 6)), static_cast<char>(0x80 | (code & 63))};
+            else if (code < 0x10000)
+                u = {static_cast<char>(0xE0 | (code >> 12)), static_cast<char>(0x80 | ((code >> 6) & 63)), static_cast<char>(0x80 | (code & 63))};
+            else
+                u = {static_cast<char>(0xF0 | (code >> 18)), static_cast<char>(0x80 | ((code >> 12) & 63)),
+                     static_cast<char>(0x80 | ((code >> 6) & 63)), static_cast<char>(0x80 | (code & 63))};
+            out += u;
+        }
+        i = semi;
+    }
+    return out;
+}
+
 /// Walk the XML of a .vtu as vtkXMLUnstructuredGridReader sees it and return the String arrays,
 /// as byte ranges (each whole element) to blank before VTK reads the file.
 /// - Each element must be one VTK reads where it stands (VTKFile > UnstructuredGrid > FieldData,
@@ -277,6 +324,7 @@ std::optional<std::vector<std::pair<std::string_view, std::string_view>>> xml_at
 std::vector<std::pair<std::size_t, std::size_t>> scan_xml(const std::filesystem::path& file, std::string_view xml) {
     std::vector<std::pair<std::size_t, std::size_t>> spans;
     std::vector<std::string_view> open;  // the elements open at this point, outermost first
+    std::vector<std::string> section_names;  // the array names of the section open now, decoded
     const auto parent_may_hold = [](std::string_view parent, std::string_view child) {
         if (child == "VTKFile") return parent.empty();
         if (child == "UnstructuredGrid" || child == "AppendedData") return parent == "VTKFile";
@@ -320,6 +368,7 @@ std::vector<std::pair<std::size_t, std::size_t>> scan_xml(const std::filesystem:
                            ", which a VTK UnstructuredGrid file does not hold (corrupt file?)");
         if (name == "AppendedData") return spans;  // raw data from here on
         if (name != "DataArray" && name != "Array") {
+            section_names.clear();  // a new element: a new section, or none
             if (!self_closing) open.push_back(name);
             at = tag_end;
             continue;
@@ -338,6 +387,18 @@ std::vector<std::pair<std::size_t, std::size_t>> scan_xml(const std::filesystem:
                 if (k == key) return v;
             return std::nullopt;
         };
+        // vtkXMLReader keeps one output array per name: a second array of the same name in a
+        // PointData, CellData or FieldData section is read into none (fuzz_vtu: a null
+        // dereference in ReadArrayForCells). Each must be named, once.
+        if (parent == "PointData" || parent == "CellData" || parent == "FieldData") {
+            const auto array_name = value_of("Name");
+            if (!array_name || array_name->empty())
+                fail(file, bracketed(name) + " without a Name in " + bracketed(parent) + " (corrupt file?)");
+            const std::string decoded = xml_unescaped(*array_name);
+            if (std::find(section_names.begin(), section_names.end(), decoded) != section_names.end())
+                fail(file, "two arrays named " + printable(decoded) + " in one " + bracketed(parent) + " (corrupt file?)");
+            section_names.push_back(decoded);
+        }
         if (const auto type = value_of("type"); type && type->find('&') != std::string_view::npos)
             fail(file, bracketed(name) + " inside " + bracketed(parent) + ": its type " + printable(*type) +
                            " is spelled with an XML entity (corrupt file?)");
