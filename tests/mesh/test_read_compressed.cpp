@@ -238,10 +238,11 @@ TEST(ReadCompressedVtu, DamagedHeadersAreRefusedBeforeVtkAllocates) {
     }
 }
 
-// vtkXMLDataParser takes the appended data to start after the first '_' from <AppendedData>
-// (fuzz_vtu: with the '_' gone, VTK read a block count from elsewhere and allocated 10 GB, while
-// the check, finding no '_', checked nothing), and each appended array from its offset (one
-// without made VTK ask for 2 GB).
+// vtkXMLDataParser takes the appended data to start one character past the blanks after the
+// <AppendedData> tag if that character is '_', else at it (fuzz_vtu: with another character
+// there VTK read block counts out of step and allocated 4 and 10 GB, while the check, looking
+// for the '_' itself, checked elsewhere); and each appended array from its offset (one without
+// made VTK ask for 2 GB).
 TEST(ReadCompressedVtu, AppendedDataWithoutItsMarkOrAnOffsetIsRefused) {
     TempDir dir;
     for (const auto& v : variants()) {
@@ -254,16 +255,17 @@ TEST(ReadCompressedVtu, AppendedDataWithoutItsMarkOrAnOffsetIsRefused) {
         ASSERT_NE(tag, std::string::npos);
         const auto mark = text.find('_', tag);
         ASSERT_NE(mark, std::string::npos);
-        std::string without = text;
-        without.erase(mark, 1);
-        if (without.find('_', tag) != std::string::npos) continue;  // raw data that holds a '_' byte
-        write_text(file, without);
-        const std::string message = error_of(file);
-        EXPECT_NE(message.find("<AppendedData> without the '_' that marks the start of its data"), std::string::npos) << message;
-        std::string in_tag = text;  // a '_' in the tag's own attributes
-        in_tag.insert(tag + 13, " a_b=\"1\"");
-        write_text(file, in_tag);
-        EXPECT_NE(error_of(file).find("a '_' inside the <AppendedData> tag"), std::string::npos) << error_of(file);
+        ASSERT_EQ(text.find_first_not_of(" \t\r\n", text.find('>', tag) + 1), mark);
+        const std::string refused = "the data of <AppendedData> do not start with the '_' that marks them";
+        std::string without = text;  // the mark gone: VTK reads from the first byte of the data
+        write_text(file, without.erase(mark, 1));
+        EXPECT_NE(error_of(file).find(refused), std::string::npos) << error_of(file);
+        std::string other = text;  // another character before it: VTK reads from there
+        write_text(file, other.insert(mark, "("));
+        EXPECT_NE(error_of(file).find(refused), std::string::npos) << error_of(file);
+        std::string attribute = text;  // an attribute with a '_' in the tag changes nothing
+        write_text(file, attribute.insert(tag + 13, " a_b=\"1\""));
+        EXPECT_EQ(mesh::read_mesh(file).tets, cube_tets());
         // An appended array without its offset: VTK reads it from wherever it is.
         const auto offset = text.find(" offset=\"");
         ASSERT_NE(offset, std::string::npos);

@@ -565,15 +565,17 @@ void check_compressed_blocks(const std::filesystem::path& file, std::string_view
     std::uint64_t data_start = 0;
     if (appended_at != std::string_view::npos) {
         const std::string_view appended = head.substr(appended_at, head.find('>', appended_at) - appended_at);
-        // vtkXMLDataParser stops the XML at "<AppendedData" and takes the data to start after the
-        // first '_' from there. A file without one made VTK read its block counts from elsewhere
-        // (it allocated 10 GB: fuzz_vtu) while this check, finding no '_', checked nothing.
-        const auto underscore = head.find('_', appended_at);
-        if (underscore == std::string_view::npos)
-            fail(file, "<AppendedData> without the '_' that marks the start of its data (truncated or corrupt file?)");
-        if (underscore < appended_at + appended.size())
-            fail(file, "a '_' inside the <AppendedData> tag, which VTK would take for the start of the data (corrupt file?)");
-        data_start = underscore + 1;
+        // vtkXMLDataParser::FindAppendedDataPosition: from the element's start to the first '>',
+        // past the blanks after it; the data start after the next character if it is '_', else at
+        // it (with a warning). A file with another character there made VTK read its block counts
+        // out of step (it asked for 4 and 10 GB: fuzz_vtu) while this check, looking for the '_'
+        // itself, read them from elsewhere. Only the '_' VTK writes is accepted.
+        std::size_t mark = head.find('>', appended_at);
+        if (mark != std::string_view::npos) ++mark;
+        while (mark < head.size() && std::isspace(static_cast<unsigned char>(head[mark]))) ++mark;
+        if (mark >= head.size() || head[mark] != '_')
+            fail(file, "the data of <AppendedData> do not start with the '_' that marks them (truncated or corrupt file?)");
+        data_start = mark + 1;
         appended_raw = attribute(appended, "encoding") == std::optional<std::string_view>("raw");
     }
     std::ifstream in(file, std::ios::binary);
