@@ -7,10 +7,11 @@
 #   scripts/fuzz.sh          # 60 s each
 #   scripts/fuzz.sh 600 vtu  # 10 min of the .vtu reader alone
 #
-# STAB_FUZZ_SEED=N starts every target from seed N (libFuzzer's -seed), so that a run with the
-# same code and corpus tries the same inputs in the same order (what CI does: scripts/test.sh);
-# unset, each run takes a new random seed, which is what finds new bugs. Each verdict prints
-# the seed it ran with.
+# STAB_FUZZ_SEED=N starts every target from seed N (libFuzzer's -seed; CI uses 1), which makes a
+# failure easier to replay, though two runs from one seed drift apart (VTK's own state differs
+# from process to process: measured); STAB_FUZZ_RUNS=N stops each target after N inputs (or
+# the seconds, whichever comes first). Unset, each run takes a new random seed, which is what
+# finds new bugs. Each verdict prints the seed it ran with.
 #
 # A crash, a sanitizer report, a leak of the contract (fuzz_bodies.hpp), an input slower than
 # 10 s or a single allocation above 2 GiB fails the target: its input is left in
@@ -22,6 +23,11 @@ cd "$(dirname "$0")/.."
 seconds=${1:-60}
 shift || true
 jobs=${STAB_JOBS:-2}
+runs_option=()
+if [[ -n "${STAB_FUZZ_RUNS:-}" ]]; then
+  [[ "$STAB_FUZZ_RUNS" =~ ^[1-9][0-9]{0,9}$ ]] || { echo "fuzz.sh: STAB_FUZZ_RUNS must be a whole number of inputs, not '$STAB_FUZZ_RUNS'" >&2; exit 2; }
+  runs_option=(-runs="$STAB_FUZZ_RUNS")
+fi
 seed_option=()
 if [[ -n "${STAB_FUZZ_SEED:-}" ]]; then
   [[ "$STAB_FUZZ_SEED" =~ ^[1-9][0-9]{0,8}$ ]] || { echo "fuzz.sh: STAB_FUZZ_SEED must be a whole number from 1 to 999999999, not '$STAB_FUZZ_SEED'" >&2; exit 2; }
@@ -48,9 +54,9 @@ run_one() {
   mkdir -p "$work" "$artifacts"
   # VTK keeps caches alive until exit: leak reports there are not ours.
   if ASAN_OPTIONS=detect_leaks=0:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
-     "$exe" "${seed_option[@]}" -max_total_time="$seconds" -max_len=16384 -timeout=10 -rss_limit_mb=2048 -malloc_limit_mb=2048 \
+     "$exe" "${seed_option[@]}" "${runs_option[@]}" -max_total_time="$seconds" -max_len=16384 -timeout=10 -rss_limit_mb=2048 -malloc_limit_mb=2048 \
             -print_final_stats=1 -artifact_prefix="$artifacts/" "$work" "tests/fuzz/corpus/$t" >"$log" 2>&1; then
-    echo "fuzz_$t: $(grep -E '^stat::number_of_executed_units' "$log" | awk '{print $2}') inputs in ${seconds} s, seed $(seed_of "$log"), no failure" >"$result"
+    echo "fuzz_$t: $(grep -E '^stat::number_of_executed_units' "$log" | awk '{print $2}') inputs (at most ${seconds} s${STAB_FUZZ_RUNS:+ or $STAB_FUZZ_RUNS inputs}), seed $(seed_of "$log"), no failure" >"$result"
   else
     { echo "fuzz_$t: FAILED (seed $(seed_of "$log")); input in $artifacts/, log $log:"; tail -n 40 "$log"; } >"$result"
   fi

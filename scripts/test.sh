@@ -58,8 +58,9 @@ fi
 
 fuzz_seconds=${STAB_FUZZ_SECONDS:-60}
 if [[ "$fuzz_seconds" != 0 ]]; then
-  # A fixed seed (STAB_FUZZ_SEED, 1 here unless set): CI's verdict depends on the code, not on
-  # the draw; a longer run with random seeds (scripts/fuzz.sh 600) is what hunts for new bugs.
+  # From a fixed seed (STAB_FUZZ_SEED, 1 here unless set), which makes a failure easier to
+  # replay; the runs are not bit-for-bit repeatable (VTK's own state differs from process to
+  # process), so a longer run with random seeds (scripts/fuzz.sh 600) is what hunts for new bugs.
   stage "fuzz: each libFuzzer target for $fuzz_seconds s, seed ${STAB_FUZZ_SEED:-1}"
   STAB_FUZZ_SEED=${STAB_FUZZ_SEED:-1} scripts/fuzz.sh "$fuzz_seconds"
 fi

@@ -69,7 +69,11 @@ bool cache_one(const std::uint8_t* data, std::size_t size) {
 /// A folder of this process for the input files, removed at exit.
 const fs::path& scratch() {
     static const fs::path dir = [] {
-        fs::path d = fs::temp_directory_path() / ("stab_fuzz_" + std::to_string(::getpid()));
+        // A fixed-width name: the messages hold the path, and a path whose length changed from
+        // run to run would change the code paths taken, and so what a fixed seed explores.
+        std::string pid = std::to_string(::getpid());
+        pid.insert(0, 10 - std::min<std::size_t>(10, pid.size()), '0');
+        fs::path d = fs::temp_directory_path() / ("stab_fuzz_" + pid);
         fs::create_directories(d);
         return d;
     }();

@@ -213,6 +213,11 @@ void check_xml_attributes(const std::filesystem::path& file, std::string_view he
             check(tag, name, "type", {"Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64", "UInt64",
                                       "Float32", "Float64", "String", "Bit"});
             check(tag, name, "format", {"ascii", "binary", "appended"});
+            // VTK reads an array without a format as it guesses (fuzz_vtu: an appended one, past
+            // every check here, read as zlib from an LZ4 file, 4 GB asked).
+            if (!attribute(tag, "format"))
+                fail(file, bracketed(name) + (attribute(tag, "Name") ? " " + printable(*attribute(tag, "Name")) : std::string()) +
+                               " without a format attribute, which VTK cannot read (corrupt file?)");
             const auto components = number_after(tag, "NumberOfComponents=\"");
             if (components && (*components < 1 || *components > 1000000))
                 fail(file, bracketed(name) + " has NumberOfComponents " + std::to_string(*components) +
