@@ -1216,9 +1216,8 @@ private:
         if (first > second)
             fail_here(at, "CELLS " + std::to_string(first) + " " + std::to_string(second) +
                               ": more cells than list values (corrupt file?)");
-        const std::size_t list_at = m_pos;
         array(at, "CELLS", "int", second, 1, false);
-        cell_list(at, first, second, m_binary ? m_pos - 4 * static_cast<std::size_t>(second) : list_at);
+        cell_list(at, first, second);
         cells_read(at, first);
     }
 
@@ -1298,52 +1297,26 @@ private:
                               " cells (corrupt file?)");
     }
 
-    /// The legacy CELLS list, "n id...", ncells times in `size` values from byte `from` (its
-    /// bounds and, in ASCII, that each value is an integer are checked already). VTK 9.1 trusts
-    /// it: in ASCII it reads cell by cell into a buffer of `size` values (a count that overruns
-    /// it writes past the buffer), then vtkCellArray::AppendLegacyFormat walks the buffer by the
-    /// counts (found by fuzz_vtk: a lower-case "cells" keyword that an earlier, line-based check
-    /// did not see). So the counts must be non-negative and use exactly `size` values.
-    void cell_list(std::size_t at, std::int64_t ncells, std::int64_t size, std::size_t from) const {
+    /// The legacy CELLS list just walked, "n id...", ncells times in `size` values (its bounds
+    /// and, in ASCII, that each value is an integer are checked already). VTK 9.1 trusts it: in
+    /// ASCII it reads cell by cell into a buffer of `size` values (a count that overruns it writes
+    /// past the buffer), then vtkCellArray::AppendLegacyFormat walks the buffer by the counts
+    /// (found by fuzz_vtk: a lower-case "cells" keyword that an earlier, line-based check did not
+    /// see). So the counts must be non-negative and use exactly `size` values.
+    void cell_list(std::size_t at, std::int64_t ncells, std::int64_t size) const {
         const std::string where = "CELLS " + std::to_string(ncells) + " " + std::to_string(size);
-        std::size_t pos = from;
-        const auto skip_ascii = [&] {
-            while (pos < m_text.size() && std::isspace(static_cast<unsigned char>(m_text[pos]))) ++pos;
-        };
-        const auto value = [&](std::int64_t index) {
-            if (m_binary) {
-                const auto* b = reinterpret_cast<const unsigned char*>(m_text.data() + from + 4 * static_cast<std::size_t>(index));
-                return static_cast<std::int64_t>(static_cast<std::int32_t>(std::uint32_t(b[0]) << 24 | std::uint32_t(b[1]) << 16 |
-                                                                           std::uint32_t(b[2]) << 8 | std::uint32_t(b[3])));
-            }
-            skip_ascii();
-            std::size_t p = pos;
-            if (p < m_text.size() && m_text[p] == '+') ++p;
-            std::int64_t v = 0;
-            const auto [ptr, ec] = std::from_chars(m_text.data() + p, m_text.data() + m_text.size(), v);
-            if (ec != std::errc()) v = std::numeric_limits<std::int64_t>::max();  // out of range: refused below
-            pos = static_cast<std::size_t>(ptr - m_text.data());
-            return v;
-        };
-        const auto skip_values = [&](std::int64_t n) {
-            if (m_binary) return;
-            for (std::int64_t k = 0; k < n; ++k) {
-                skip_ascii();
-                while (pos < m_text.size() && !std::isspace(static_cast<unsigned char>(m_text[pos]))) ++pos;
-            }
-        };
+        const std::vector<std::int64_t> values = last_values();
         std::int64_t used = 0;
         for (std::int64_t c = 0; c < ncells; ++c) {
             if (used >= size)
                 fail_here(at, where + ": the list ends after " + std::to_string(c) + " of the " + std::to_string(ncells) +
                                   " cells (corrupt file?)");
-            const std::int64_t n = value(used);
+            const std::int64_t n = values[static_cast<std::size_t>(used)];
             if (n < 0) fail_here(at, where + ": cell " + std::to_string(c) + " has a negative point count " + std::to_string(n) + " (corrupt file?)");
             if (n > size - used - 1)
                 fail_here(at, where + ": cell " + std::to_string(c) + " declares " + std::to_string(n) +
                                   " points, more than the " + std::to_string(size - used - 1) +
                                   " values left in the list (corrupt file?)");
-            skip_values(n);
             used += 1 + n;
         }
         if (used != size)
