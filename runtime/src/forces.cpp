@@ -192,6 +192,62 @@ STAB_INLINE double blocks_impl(ElementBlocks& eb, std::size_t begin, std::size_t
     return sum;
 }
 
+// K_rot w per block: with G = Σ (w_i − w_0) ∇N_iᵀ, the linear stress of sym(Rᵀ G) rotated back,
+// (K w)_i = V R σ ∇N_i: the force kernel's arithmetic with w for x, no −I and the opposite sign.
+template <bool Corotational>
+STAB_INLINE void product_impl(const ElementBlocks& eb, std::size_t begin, std::size_t end, const double* w,
+                              double* out, Lame lame) {
+    for (std::size_t blk = begin; blk < end; ++blk) {
+        const std::int32_t* nd = &eb.nodes[blk * 4 * lanes];
+        vd wc[4][3];
+        gather(nd, w, wc);
+        vd g[9];
+        for (int k = 0; k < 9; ++k) g[k] = load(&eb.grad[(blk * 9 + k) * lanes]);
+        const vd vol = load(&eb.volume[blk * lanes]);
+        vd gw[9], r[9], s[9];
+        deformation_gradient(wc, g, gw);
+        if constexpr (Corotational) {
+            vd q[4];
+            const double* qp = &eb.quat[blk * 4 * lanes];
+            for (int i = 0; i < 4; ++i) q[i] = load(qp + i * lanes);
+            quat_to_matrix(q, r);
+            rt_times(r, gw, s);
+        } else {
+            for (int i = 0; i < 9; ++i) s[i] = gw[i];
+        }
+        const vd e00 = s[0], e11 = s[4], e22 = s[8];
+        const vd e01 = 0.5 * (s[1] + s[3]), e02 = 0.5 * (s[2] + s[6]), e12 = 0.5 * (s[5] + s[7]);
+        const vd lt = lame.lambda * (e00 + e11 + e22);
+        const double m2 = 2.0 * lame.mu;
+        const vd sg[9] = {lt + m2 * e00, m2 * e01, m2 * e02, m2 * e01, lt + m2 * e11,
+                          m2 * e12, m2 * e02, m2 * e12, lt + m2 * e22};
+        vd pm[9];
+        if constexpr (Corotational) {
+            for (int a = 0; a < 3; ++a)
+                for (int b = 0; b < 3; ++b)
+                    pm[a * 3 + b] = vol * (r[a * 3] * sg[b] + r[a * 3 + 1] * sg[3 + b] + r[a * 3 + 2] * sg[6 + b]);
+        } else {
+            for (int i = 0; i < 9; ++i) pm[i] = vol * sg[i];
+        }
+        vd kc[4][3];
+        for (int a = 0; a < 3; ++a) {
+            kc[0][a] = vd{};
+            for (int i = 1; i < 4; ++i) {
+                const int gi = (i - 1) * 3;
+                kc[i][a] = pm[a * 3] * g[gi] + pm[a * 3 + 1] * g[gi + 1] + pm[a * 3 + 2] * g[gi + 2];
+                kc[0][a] -= kc[i][a];
+            }
+        }
+        for (int l = 0; l < lanes; ++l)
+            for (int c = 0; c < 4; ++c) {
+                double* p = out + 3 * static_cast<std::size_t>(nd[c * lanes + l]);
+                p[0] += kc[c][0][l];
+                p[1] += kc[c][1][l];
+                p[2] += kc[c][2][l];
+            }
+    }
+}
+
 STAB_INLINE void rotations_impl(ElementBlocks& eb, const double* x, int iterations) {
     for (std::size_t blk = 0; blk < eb.block_count; ++blk) {
         const std::int32_t* nd = &eb.nodes[blk * 4 * lanes];
@@ -215,6 +271,10 @@ double blocks_baseline(ElementBlocks& eb, std::size_t b, std::size_t e, const do
     return corot ? blocks_impl<true>(eb, b, e, x, f, l, it) : blocks_impl<false>(eb, b, e, x, f, l, it);
 }
 void rotations_baseline(ElementBlocks& eb, const double* x, int it) { rotations_impl(eb, x, it); }
+void product_baseline(const ElementBlocks& eb, std::size_t b, std::size_t e, const double* w, double* out, Lame l,
+                      bool corot) {
+    corot ? product_impl<true>(eb, b, e, w, out, l) : product_impl<false>(eb, b, e, w, out, l);
+}
 
 #if (defined(__x86_64__) || defined(__i386__)) && !defined(STAB_NATIVE_BUILD)
 #define STAB_HAVE_AVX2_CLONE 1
@@ -224,6 +284,10 @@ __attribute__((target("avx2,fma"))) double blocks_avx2(ElementBlocks& eb, std::s
 }
 __attribute__((target("avx2,fma"))) void rotations_avx2(ElementBlocks& eb, const double* x, int it) {
     rotations_impl(eb, x, it);
+}
+__attribute__((target("avx2,fma"))) void product_avx2(const ElementBlocks& eb, std::size_t b, std::size_t e,
+                                                      const double* w, double* out, Lame l, bool corot) {
+    corot ? product_impl<true>(eb, b, e, w, out, l) : product_impl<false>(eb, b, e, w, out, l);
 }
 /// The AVX2+FMA clone when the CPU has it, unless STAB_RUNTIME_KERNEL=baseline (read once):
 /// FMA rounds differently, so bit-exact comparisons across machines pin the baseline kernel.
@@ -262,6 +326,14 @@ void block_rotations(ElementBlocks& blocks, const double* x, int iterations) noe
     if (use_avx2()) return rotations_avx2(blocks, x, iterations);
 #endif
     rotations_baseline(blocks, x, iterations);
+}
+
+void block_product(const ElementBlocks& blocks, std::size_t begin, std::size_t end, const double* w, double* out,
+                   Lame lame, bool corotational) noexcept {
+#if defined(STAB_HAVE_AVX2_CLONE)
+    if (use_avx2()) return product_avx2(blocks, begin, end, w, out, lame, corotational);
+#endif
+    product_baseline(blocks, begin, end, w, out, lame, corotational);
 }
 
 namespace {
@@ -326,6 +398,30 @@ double filtered_forces(FilteredElements& fe, const double* x, double* fout, bool
     if (use_avx2()) return filtered_avx2(fe, x, fout, corotational, iterations);
 #endif
     return filtered_baseline(fe, x, fout, corotational, iterations);
+}
+
+void filtered_product(const FilteredElements& fe, const double* w, double* out, bool corotational) noexcept {
+    for (std::size_t e = 0; e < fe.count; ++e) {
+        const std::int32_t* nd = &fe.nodes[e * 4];
+        const double* r = &fe.rotation[e * 9];
+        double u[12];  // Reᵀ we
+        for (int c = 0; c < 4; ++c) {
+            const double* p = w + 3 * static_cast<std::size_t>(nd[c]);
+            for (int a = 0; a < 3; ++a) u[c * 3 + a] = corotational ? r[a] * p[0] + r[3 + a] * p[1] + r[6 + a] * p[2] : p[a];
+        }
+        const double* k = &fe.stiffness[e * 144];
+        double g[12];
+        for (int i = 0; i < 12; ++i) {
+            double sum = 0;
+            for (int j = 0; j < 12; ++j) sum += k[i * 12 + j] * u[j];
+            g[i] = sum;
+        }
+        for (int c = 0; c < 4; ++c) {
+            double* p = out + 3 * static_cast<std::size_t>(nd[c]);
+            const double* gc = g + 3 * c;
+            for (int a = 0; a < 3; ++a) p[a] += corotational ? r[a * 3] * gc[0] + r[a * 3 + 1] * gc[1] + r[a * 3 + 2] * gc[2] : gc[a];
+        }
+    }
 }
 
 void filtered_rotations(FilteredElements& fe, const double* x, int iterations) noexcept {

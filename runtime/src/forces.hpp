@@ -65,6 +65,17 @@ void block_rotations(ElementBlocks& blocks, const double* x, int iterations) noe
 double filtered_forces(FilteredElements& elements, const double* x, double* f, bool corotational,
                        int iterations) noexcept;
 
+/// Accumulate K_rot w of blocks [begin, end) into out (#nodes × 3): each element's linear
+/// stiffness in the frame of the rotation its last force pass left (Re Ke Reᵀ, no refinement;
+/// Ke itself when not corotational), applied to the nodal vector w. The fourth-order
+/// integrator's correction (docs/accuracy.md).
+void block_product(const ElementBlocks& blocks, std::size_t begin, std::size_t end, const double* w, double* out,
+                   Lame lame, bool corotational) noexcept;
+
+/// Accumulate Re K'e Reᵀ w of the filtered elements (their stored stiffness, the rotation of the
+/// last force pass) into out.
+void filtered_product(const FilteredElements& elements, const double* w, double* out, bool corotational) noexcept;
+
 /// Refine the filtered elements' rotations without computing forces.
 void filtered_rotations(FilteredElements& elements, const double* x, int iterations) noexcept;
 

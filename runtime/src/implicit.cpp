@@ -91,7 +91,8 @@ std::unique_ptr<ImplicitRemovedStiffness> ImplicitRemovedStiffness::create(const
     const std::size_t nl = nodes.size(), n3 = 3 * nl;
     t->m_mass.resize(nl);
     for (std::size_t i = 0; i < nl; ++i) t->m_mass[i] = mass[static_cast<std::size_t>(nodes[i])];
-    for (auto* v : {&t->m_rhs, &t->m_sol, &t->m_r, &t->m_z, &t->m_p, &t->m_q, &t->m_vstar, &t->m_correction, &t->m_vminus}) v->assign(n3, 0.0);
+    for (auto* v : {&t->m_rhs, &t->m_sol, &t->m_r, &t->m_z, &t->m_p, &t->m_q, &t->m_vstar, &t->m_correction, &t->m_vminus, &t->m_acc_correction})
+        v->assign(n3, 0.0);
     t->m_prec.assign(9 * nl, 0.0);
     if (nl == 0) return t;
 
@@ -232,7 +233,6 @@ double ImplicitRemovedStiffness::added_kinetic_energy(std::span<const double> v,
 }
 
 void ImplicitRemovedStiffness::after_kick(StepState& s, ProjectionReport& rep) noexcept {
-    rep = {};
     const std::size_t nl = m_nodes.size();
     if (nl == 0) return;
     rotated_modes(s);
@@ -281,24 +281,8 @@ void ImplicitRemovedStiffness::after_kick(StepState& s, ProjectionReport& rep) n
         }
     }
 
-    bool ok;
-    int iterations = 1;
-    if (m_cholmod) {
-        ok = solve_cholmod(s);
-        rep.factorizations = 1;
-    } else {
-        ok = solve_cg(s, iterations);
-        // Automatic: a CG that does not converge (the removed modes too stiff for the block-
-        // Jacobi preconditioner, e.g. σΔt²μ/m ~ 10¹¹ for a 10⁻¹² sliver) leaves the soft part of
-        // v⁺ wrong; the direct solve takes over for this step and the following ones.
-        std::string error;
-        if (!ok && m_settings.solver == ImplicitSolver::automatic && setup_cholmod(error)) {
-            ok = solve_cholmod(s);
-            rep.factorizations = 1;
-            ++m_fallbacks;
-        }
-    }
-    rep.iterations = iterations;
+    const bool ok = solve(s, rep, true);
+    m_factor_current = false;
     if (!ok) {
         rep.failed = m_cholmod != nullptr;
         rep.converged = false;
@@ -318,23 +302,70 @@ void ImplicitRemovedStiffness::after_kick(StepState& s, ProjectionReport& rep) n
                 m_vold[3 * i + static_cast<std::size_t>(a)] = s.v[3 * static_cast<std::size_t>(f.nodes[i]) + static_cast<std::size_t>(a)];
 }
 
+bool ImplicitRemovedStiffness::solve(StepState& s, ProjectionReport& rep, bool velocity) noexcept {
+    bool ok;
+    int iterations = 1;
+    if (m_cholmod) {
+        if (!m_factor_current) ++rep.factorizations;
+        ok = solve_cholmod(s);
+    } else {
+        ok = solve_cg(s, iterations, velocity);
+        // Automatic: a CG that does not converge (the removed modes too stiff for the block-
+        // Jacobi preconditioner, e.g. σΔt²μ/m ~ 10¹¹ for a 10⁻¹² sliver) leaves the soft part of
+        // v⁺ wrong; the direct solve takes over for this step and the following ones.
+        std::string error;
+        if (!ok && m_settings.solver == ImplicitSolver::automatic && setup_cholmod(error)) {
+            m_factor_current = false;
+            ok = solve_cholmod(s);
+            ++rep.factorizations;
+            ++m_fallbacks;
+        }
+    }
+    rep.iterations += iterations;
+    return ok;
+}
+
+bool ImplicitRemovedStiffness::solve_added_mass(StepState& s, std::span<double> acc, ProjectionReport& rep) noexcept {
+    const std::size_t nl = m_nodes.size();
+    if (nl == 0) return true;
+    rotated_modes(s);
+    m_factor_current = false;
+    std::fill(m_vminus.begin(), m_vminus.end(), 0.0);
+    for (std::size_t i = 0; i < nl; ++i)
+        for (int a = 0; a < 3; ++a) {
+            const std::size_t q = 3 * i + static_cast<std::size_t>(a);
+            m_vstar[q] = acc[3 * static_cast<std::size_t>(m_nodes[i]) + static_cast<std::size_t>(a)];
+            m_rhs[q] = m_mass[i] * m_vstar[q];
+        }
+    if (!solve(s, rep, false)) return false;
+    if (m_cholmod) m_factor_current = true;  // the velocity solve of this force pass reuses it
+    for (std::size_t i = 0; i < nl; ++i)
+        for (int a = 0; a < 3; ++a) {
+            const std::size_t q = 3 * i + static_cast<std::size_t>(a);
+            acc[3 * static_cast<std::size_t>(m_nodes[i]) + static_cast<std::size_t>(a)] = m_sol[q];
+        }
+    return true;
+}
+
 bool ImplicitRemovedStiffness::solve_cholmod(StepState& s) noexcept {
     Cholmod& ch = *m_cholmod;
     const FilteredElements& f = *s.filtered;
-    auto* ax = static_cast<double*>(ch.a->x);
-    std::fill_n(ax, ch.a->nzmax, 0.0);
-    for (std::size_t i = 0; i < m_nodes.size(); ++i)
-        for (int a = 0; a < 3; ++a) ax[m_diag_slot[3 * i + static_cast<std::size_t>(a)]] += m_mass[i];
-    for (std::size_t e = 0; e < f.count; ++e) {
-        const std::int32_t* slot = &m_slot[144 * e];
-        for (std::uint32_t m = m_wofs[e]; m < m_wofs[e + 1]; ++m) {
-            const double* u = &m_u[12 * m];
-            for (int p = 0; p < 12; ++p)
-                for (int q = 0; q < 12; ++q)
-                    if (slot[12 * p + q] >= 0) ax[slot[12 * p + q]] += u[p] * u[q];
+    if (!m_factor_current) {  // the rotations changed: assemble M + σΔt²ΔK_rot and refactorise
+        auto* ax = static_cast<double*>(ch.a->x);
+        std::fill_n(ax, ch.a->nzmax, 0.0);
+        for (std::size_t i = 0; i < m_nodes.size(); ++i)
+            for (int a = 0; a < 3; ++a) ax[m_diag_slot[3 * i + static_cast<std::size_t>(a)]] += m_mass[i];
+        for (std::size_t e = 0; e < f.count; ++e) {
+            const std::int32_t* slot = &m_slot[144 * e];
+            for (std::uint32_t m = m_wofs[e]; m < m_wofs[e + 1]; ++m) {
+                const double* u = &m_u[12 * m];
+                for (int p = 0; p < 12; ++p)
+                    for (int q = 0; q < 12; ++q)
+                        if (slot[12 * p + q] >= 0) ax[slot[12 * p + q]] += u[p] * u[q];
+            }
         }
+        if (!cholmod_factorize(ch.a, ch.l, &ch.c) || ch.c.status == CHOLMOD_NOT_POSDEF) return false;
     }
-    if (!cholmod_factorize(ch.a, ch.l, &ch.c) || ch.c.status == CHOLMOD_NOT_POSDEF) return false;
     std::copy(m_rhs.begin(), m_rhs.end(), static_cast<double*>(ch.b->x));
     if (!cholmod_solve2(CHOLMOD_A, ch.l, ch.b, nullptr, &ch.x, nullptr, &ch.y, &ch.e, &ch.c)) return false;
     const auto* xs = static_cast<const double*>(ch.x->x);
@@ -345,7 +376,7 @@ bool ImplicitRemovedStiffness::solve_cholmod(StepState& s) noexcept {
     return true;
 }
 
-bool ImplicitRemovedStiffness::solve_cg(StepState& s, int& iterations) noexcept {
+bool ImplicitRemovedStiffness::solve_cg(StepState& s, int& iterations, bool velocity) noexcept {
     const FilteredElements& f = *s.filtered;
     const std::size_t nl = m_nodes.size(), n3 = 3 * nl;
     // y = (M + σΔt² ΔK_rot) x over the free local nodes.
@@ -403,7 +434,9 @@ bool ImplicitRemovedStiffness::solve_cg(StepState& s, int& iterations) noexcept 
 
     // Warm start: v⁺ ≈ v* plus the last step's correction v⁺ − v* (zero after a state change),
     // as the increment δ = v⁺ − v₋.
-    for (std::size_t q = 0; q < n3; ++q) m_sol[q] = m_vstar[q] - m_vminus[q] + (m_have_correction ? m_correction[q] : 0.0);
+    const bool warm = velocity ? m_have_correction : m_have_acc_correction;
+    const std::vector<double>& kept = velocity ? m_correction : m_acc_correction;
+    for (std::size_t q = 0; q < n3; ++q) m_sol[q] = m_vstar[q] - m_vminus[q] + (warm ? kept[q] : 0.0);
     apply(m_sol, m_q);
     for (std::size_t i = 0; i < n3; ++i) m_r[i] = m_rhs[i] - m_q[i];
     precondition(m_r, m_z);
@@ -443,8 +476,9 @@ bool ImplicitRemovedStiffness::solve_cg(StepState& s, int& iterations) noexcept 
     for (std::size_t i = 0; i < n3; ++i) m_r[i] = m_rhs[i] - m_q[i];
     precondition(m_r, m_z);
     if (!(std::sqrt(std::max(dot(m_r, m_z), 0.0)) <= 10 * stop)) return false;
-    for (std::size_t i = 0; i < n3; ++i) m_correction[i] = m_vminus[i] + m_sol[i] - m_vstar[i];
-    m_have_correction = true;
+    std::vector<double>& keep = velocity ? m_correction : m_acc_correction;
+    for (std::size_t i = 0; i < n3; ++i) keep[i] = m_vminus[i] + m_sol[i] - m_vstar[i];
+    (velocity ? m_have_correction : m_have_acc_correction) = true;
     return true;
 }
 

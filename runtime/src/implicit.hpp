@@ -40,8 +40,10 @@ public:
     ~ImplicitRemovedStiffness() override;
 
     void before_kick(StepState& s) noexcept override;
-    void state_changed() noexcept override { m_have_old = m_have_correction = false; }
+    void state_changed() noexcept override { m_have_old = m_have_correction = m_have_acc_correction = m_factor_current = false; }
     void after_kick(StepState& s, ProjectionReport& r) noexcept override;
+    /// (M + σΔt²ΔK_rot) y = M acc on the filtered elements' free nodes (fixed corners 0); acc ← y.
+    bool solve_added_mass(StepState& s, std::span<double> acc, ProjectionReport& r) noexcept override;
     double added_kinetic_energy(std::span<const double> v, double dt) const noexcept override;
 
     /// Free nodes in the implicit system.
@@ -52,9 +54,12 @@ public:
 
 private:
     ImplicitRemovedStiffness() = default;
-    bool solve_cholmod(StepState& s) noexcept;
+    bool solve_cholmod(StepState& s) noexcept;        // refactorises unless m_factor_current
     bool setup_cholmod(std::string& error) noexcept;  // the pattern, its analysis, the workspace
-    bool solve_cg(StepState& s, int& iterations) noexcept;
+    // m_vstar − m_vminus (+ the kept correction) is the start; `velocity`: the step's solve for v⁺
+    // (keeps m_correction), else the fourth-order integrator's acceleration solve (m_acc_correction).
+    bool solve_cg(StepState& s, int& iterations, bool velocity = true) noexcept;
+    bool solve(StepState& s, ProjectionReport& rep, bool velocity) noexcept;  // CG or CHOLMOD, with the fallback
     void rotated_modes(const StepState& s) noexcept;  // m_u ← √σ Δt Re We per element
     // y (12) += Ue Ueᵀ x (12): filtered element e's σΔt² Re ΔKe Reᵀ applied to its corners.
     void apply_removed(std::size_t e, const double* x, double* y) const noexcept;
@@ -83,6 +88,9 @@ private:
     std::vector<double> m_vstar, m_correction;  // 3 × local: this step's v*, the last step's v⁺ − v* (CG's warm start)
     std::vector<double> m_vminus;               // 3 × local: v₋ (0 for the backward scheme); the solve's unknown is v⁺ − v₋
     bool m_have_correction = false;
+    std::vector<double> m_acc_correction;       // 3 × local: the last acceleration solve's y − acc
+    bool m_have_acc_correction = false;
+    bool m_factor_current = false;              // CHOLMOD's factor is that of this force pass's rotations
 };
 
 }  // namespace stab::runtime::detail

@@ -122,6 +122,16 @@ struct Simulation::Impl {
     std::string finish_setup();
     void reset_rotations();
     double internal(double* out, int iterations);  // internal forces into out (zeroed here)
+    void stiffness_product(const double* w, double* out);  // out = K_rot w (the last force pass's rotations)
+    // Fourth-order integrator: corr ← −(Δt²/12) M⁻¹ K_rot M̃⁻¹ (f + M g) on free nodes; false when
+    // the treatment's solve failed (corr is then 0).
+    bool fourth_order_correction(detail::StepState& state, detail::ProjectionReport& rep);
+    std::vector<double> corr, corr_work;             // #nodes × 3, fourth-order integrator
+    void damp();                                     // fourth-order: v ← e^(−αΔt/2) v on free nodes
+    // Fourth-order: v is a true velocity (at creation, after set_positions/velocities, set_dt, a
+    // cut), not yet the scheme's own; the next step starts with start_correction().
+    bool start_velocity = true;
+    void start_correction();                         // v ← v − (Δt²/6) M⁻¹ K_rot v on free nodes
     void forces();
     void kick(double h);
     void prescribe(double t_end);
@@ -185,6 +195,8 @@ std::string check_cuts(const Scene& s) {
 std::string check_scene(const Scene& s, std::size_t n) {
     if (!(s.dt >= 0) || !std::isfinite(s.dt)) return "dt must be >= 0 (0: the model's), got " + std::to_string(s.dt);
     if (!(s.damping >= 0) || !std::isfinite(s.damping)) return "damping must be >= 0 1/s";
+    if (static_cast<int>(s.integrator) > static_cast<int>(Integrator::fourth_order))
+        return "integrator " + std::to_string(static_cast<int>(s.integrator)) + " is not one of the runtime's";
     if (!finite3(s.gravity) || !finite3(s.initial_velocity) || !finite3(s.initial_angular_velocity)) return "gravity and initial velocities must be finite";
     if (s.rotation_iterations < 1 || s.rotation_iterations > 16) return "rotation_iterations must be in 1..16";
     if (!(s.projection.tolerance > 0)) return "projection.tolerance must be > 0";
@@ -377,6 +389,11 @@ std::string Simulation::Impl::build_treatment() {
     // The treatment of the removed stiffness.
     const detail::TreatmentChoice choice = detail::effective_treatment(scene.filtered_treatment, model.info.treatment);
     if (choice == FilteredTreatmentKind::implicit && filtered.count > 0) {
+        if (scene.integrator == Integrator::fourth_order && scene.implicit.scheme == ImplicitScheme::backward) {
+            setup_error = ErrorCode::invalid_scene;
+            return "implicit treatment: the fourth-order integrator needs the midpoint or trapezoidal scheme (backward "
+                   "drops the last step's velocity, which the fourth-order step is built on)";
+        }
         // The forces use the full Ke (ΔKe = Ke − K'e is added back implicitly after the kick).
         std::vector<double> removed(144 * filtered.count);
         for (std::size_t i = 0; i < filtered.count; ++i) {
@@ -526,8 +543,95 @@ void Simulation::Impl::forces() {
     forces_valid = true;
 }
 
-// v ← v + h (M⁻¹f + g − α v) on free nodes.
+void Simulation::Impl::stiffness_product(const double* w, double* out) {
+    const bool corot = scene.corotational;
+    std::fill_n(out, 3 * n, 0.0);
+    if (threads == 1) {
+        detail::block_product(blocks, 0, blocks.block_count, w, out, lame, corot);
+    } else {
+#if STAB_WITH_TBB
+        arena->execute([&] {
+            tbb::parallel_for(0, threads, [&](int i) {
+                double* buf = i == 0 ? out : thread_force[static_cast<std::size_t>(i - 1)].data();
+                if (i > 0) std::fill_n(buf, 3 * n, 0.0);
+                const auto k = static_cast<std::size_t>(i);
+                detail::block_product(blocks, partition[k], partition[k + 1], w, buf, lame, corot);
+            }, tbb::static_partitioner());
+            const std::size_t len = 3 * n;
+            tbb::parallel_for(0, threads, [&](int i) {
+                const std::size_t b = len * static_cast<std::size_t>(i) / static_cast<std::size_t>(threads);
+                const std::size_t e = len * static_cast<std::size_t>(i + 1) / static_cast<std::size_t>(threads);
+                for (const auto& buf : thread_force)
+                    for (std::size_t j = b; j < e; ++j) out[j] += buf[j];
+            }, tbb::static_partitioner());
+        });
+#endif
+    }
+    detail::filtered_product(filtered, w, out, corot);
+}
+
+// The modified-equation correction of central differences: the exact step of ü = −Au + b
+// satisfies δ²u = Δt² ü + (Δt⁴/12) u + O(Δt⁶) with u = −A ü, so kicking with
+// â = ü − (Δt²/12) A ü makes the scheme fourth order (docs/accuracy.md). With the implicit
+// treatment the kick's mass is M̃ = M + σΔt²ΔK_rot, so ü is M̃⁻¹r and the correction force
+// −(Δt²/12) K M̃⁻¹ r: then the step reads M̃ δ²u = Δt²(r − (Δt²/12) K M̃⁻¹ r), symmetric in
+// M̃^(-1/2) K M̃^(-1/2) and stable while λmax(M̃⁻¹K) Δt² ≤ 12.
+bool Simulation::Impl::fourth_order_correction(detail::StepState& state, detail::ProjectionReport& rep) {
+    corr.resize(3 * n);
+    corr_work.resize(3 * n);
+    for (std::size_t i = 0; i < n; ++i) {
+        const double w = inv_mass[i];
+        for (int a = 0; a < 3; ++a) corr_work[3 * i + a] = w == 0 ? 0.0 : w * f[3 * i + a] + gravity[a];
+    }
+    const bool ok = treatment->solve_added_mass(state, corr_work, rep);
+    if (!ok) {
+        rep.converged = false;
+        std::fill(corr.begin(), corr.end(), 0.0);
+        return false;
+    }
+    stiffness_product(corr_work.data(), corr.data());
+    const double c = -dt * dt / 12.0;
+    for (std::size_t i = 0; i < n; ++i) {
+        const double w = inv_mass[i];
+        for (int a = 0; a < 3; ++a) corr[3 * i + a] *= c * w;
+    }
+    return true;
+}
+
+// The scheme's positions satisfy M̃ δ²x = Δt²(…) from x₀ and x₁, so x₁ must be right to O(Δt⁵):
+// x₁ = x₀ + Δt v₀ + ½Δt² â₀ + (Δt³/6) ȧ₀ with ȧ₀ = −M⁻¹K v₀ (the ½Δt²â₀ term already holds the
+// Δt⁴ one). Without the Δt³ term the start alone makes the run second order. The stored velocity
+// after a step is the scheme's (vₙ₋½ + ½Δt âₙ), which the next step continues exactly.
+void Simulation::Impl::start_correction() {
+    corr_work.resize(3 * n);
+    stiffness_product(v.data(), corr_work.data());
+    const double c = -dt * dt / 6.0;
+    for (std::size_t i = 0; i < n; ++i) {
+        const double w = inv_mass[i];
+        if (w == 0) continue;
+        for (int a = 0; a < 3; ++a) v[3 * i + a] += c * w * corr_work[3 * i + a];
+    }
+}
+
+void Simulation::Impl::damp() {
+    const double d = std::exp(-0.5 * dt * scene.damping);
+    for (std::size_t i = 0; i < n; ++i)
+        if (inv_mass[i] != 0)
+            for (int a = 0; a < 3; ++a) v[3 * i + a] *= d;
+}
+
+// v ← v + h (M⁻¹f + g − α v) on free nodes; the fourth-order integrator adds its correction and
+// leaves damping to damp().
 void Simulation::Impl::kick(double h) {
+    const bool fourth = scene.integrator == Integrator::fourth_order;
+    if (fourth) {
+        for (std::size_t i = 0; i < n; ++i) {
+            const double w = inv_mass[i];
+            if (w == 0) continue;
+            for (int a = 0; a < 3; ++a) v[3 * i + a] += h * (w * f[3 * i + a] + gravity[a] + corr[3 * i + a]);
+        }
+        return;
+    }
     const double keep = 1.0 - h * scene.damping;
     const double g0 = h * gravity[0], g1 = h * gravity[1], g2 = h * gravity[2];
     for (std::size_t i = 0; i < n; ++i) {
@@ -566,18 +670,27 @@ StepStatus Simulation::Impl::do_step() {
     StepStats st;
     detail::ProjectionReport rep;
     detail::StepState state{x, v, mass, inv_mass, &filtered, dt};
-    const bool verlet = scene.integrator == Integrator::stormer_verlet;
+    const bool fourth = scene.integrator == Integrator::fourth_order;
+    const bool verlet = scene.integrator == Integrator::stormer_verlet || fourth;
 
     auto tp = Clock::now();
     treatment->before_kick(state);
     st.times.treatment += seconds_since(tp);
 
     tp = Clock::now();
-    if (!verlet || !forces_valid) forces();
+    if (!verlet || !forces_valid) {
+        forces();
+        if (fourth) fourth_order_correction(state, rep);
+    }
     st.times.forces += seconds_since(tp);
     const double elastic_n = elastic;
 
     tp = Clock::now();
+    if (fourth) {
+        damp();
+        if (start_velocity) start_correction();
+        start_velocity = false;
+    }
     kick(verlet ? 0.5 * dt : dt);
     if (!moving_nodes.empty()) prescribe(time + dt);
     st.times.integrate += seconds_since(tp);
@@ -598,9 +711,11 @@ StepStatus Simulation::Impl::do_step() {
     if (verlet) {
         tp = Clock::now();
         forces();
+        if (fourth) fourth_order_correction(state, rep);
         st.times.forces += seconds_since(tp);
         tp = Clock::now();
         kick(0.5 * dt);
+        if (fourth) damp();
         st.times.integrate += seconds_since(tp);
     } else {
         forces_valid = false;
@@ -712,6 +827,7 @@ Result<CutReport> Simulation::Impl::cut(const detail::CutSurface& surface) noexc
         r.constraints = model.edge_rest.size() + model.height_rest.size() + model.volume_rest.size();
         r.seconds_treatment = seconds_since(t0);
         forces_valid = false;
+        start_velocity = true;
         energy_reference = false;  // masses and elastic energy changed: restart the health reference
         work = 0;
         cut_reports.push_back(r);
@@ -805,6 +921,7 @@ Result<double> Simulation::set_dt(double dt) noexcept {
     s.dt = dt;
     s.radius = radius;
     s.forces_valid = false;
+    s.start_velocity = true;
     return dt;
 }
 
@@ -926,6 +1043,7 @@ bool Simulation::set_positions(std::span<const double> x) noexcept {
     s.reset_rotations();
     s.treatment->state_changed();
     s.forces_valid = false;
+    s.start_velocity = true;
     s.energy_reference = false;
     s.work = 0;
     s.failure = StepStatus::ok;
@@ -939,6 +1057,7 @@ bool Simulation::set_velocities(std::span<const double> v) noexcept {
         if (!std::isfinite(d)) return false;
     std::copy(v.begin(), v.end(), s.v.begin());
     s.treatment->state_changed();
+    s.start_velocity = true;
     s.energy_reference = false;
     s.work = 0;
     s.failure = StepStatus::ok;

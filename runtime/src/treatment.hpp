@@ -53,6 +53,11 @@ public:
     virtual void after_kick(StepState&, ProjectionReport&) noexcept {}
     /// After the drift.
     virtual void after_drift(StepState&, ProjectionReport&) noexcept {}
+    /// The fourth-order integrator's first solve: acc (#nodes × 3, accelerations M⁻¹r on free
+    /// nodes, 0 on fixed ones) ← M̃⁻¹ M acc, with M̃ the mass of the treatment's scheme at the
+    /// rotations of the last force pass (M for every treatment but the implicit one, which leaves
+    /// acc as it is). False when the solve failed (acc is then left as it was).
+    virtual bool solve_added_mass(StepState&, std::span<double> /*acc*/, ProjectionReport&) noexcept { return true; }
     /// Largest relative constraint violation at x (0 when the treatment has none).
     virtual double max_violation(std::span<const double>) const noexcept { return 0; }
     /// The constraints, when the treatment has some.

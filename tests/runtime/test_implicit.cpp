@@ -30,8 +30,9 @@ const Material wedge_material{1e4, 0.3, 0.05};
 
 cache::Model bake_as(const TetMesh& mesh, const Material& mat, double dt, Treatment t,
                      FilterSelection sel = FilterSelection::element_bound, bake::Summary* summary = nullptr,
-                     double damping = 0) {
+                     double damping = 0, Integrator integrator = Integrator::symplectic_euler) {
     bake::Settings s;
+    s.integrator = integrator;
     s.material = mat;
     s.dt = dt;
     s.damping = damping;
@@ -112,22 +113,28 @@ TEST(Implicit, SplitReproducesTheUnfilteredTrajectoryAsDtShrinks) {
     ASSERT_FALSE(implicit.filtered.empty());
     ASSERT_TRUE(plain.filtered.empty());
     const double t_end = 80 * dt0;
-    const Scene scene = wedge_scene();
+    Scene scene = wedge_scene();
     const auto ref = positions_at(plain, scene, 0.05 * h, t_end);
     const auto start = positions_at(plain, scene, 0.05 * h, 0.0);
     const double motion = distance(ref, start);
     ASSERT_GT(motion, 1e-3);
 
-    // The filtered elements' ΔK enters as Δt²ΔK: as Δt → 0 the split is the unfiltered model.
+    // The filtered elements' ΔK enters as Δt²ΔK: as Δt → 0 the split is the unfiltered model,
+    // with either integrator (the fourth-order one's correction does not change that).
     double previous = 0;
-    for (double f : {1.0, 0.5, 0.25, 0.125}) {
-        const double e = distance(positions_at(implicit, scene, f * dt0, t_end), ref) / motion;
-        if (previous > 0) {
-            EXPECT_LT(e, 0.75 * previous) << "at " << f << " dt0";
+    for (Integrator integrator : {Integrator::fourth_order, Integrator::symplectic_euler}) {
+        scene.integrator = integrator;
+        SCOPED_TRACE("integrator " + std::to_string(static_cast<int>(integrator)));
+        previous = 0;
+        for (double f : {1.0, 0.5, 0.25, 0.125}) {
+            const double e = distance(positions_at(implicit, scene, f * dt0, t_end), ref) / motion;
+            if (previous > 0) {
+                EXPECT_LT(e, 0.75 * previous) << "at " << f << " dt0";
+            }
+            previous = e;
         }
-        previous = e;
+        EXPECT_LT(previous, 0.05);
     }
-    EXPECT_LT(previous, 0.05);
     // The filter without a treatment is another model: its error does not vanish with Δt.
     const double e_none = distance(positions_at(none, scene, 0.125 * dt0, t_end), ref) / motion;
     EXPECT_GT(e_none, 3 * previous);
@@ -173,8 +180,9 @@ TEST(Implicit, StaticAnswerIsExact) {
 
 // A long linear, undamped run from random velocities at `factor` × the certificate's critical step.
 StepStatus run_at(const cache::Model& m, runtime::FilteredTreatmentKind kind, runtime::ImplicitScheme scheme, double dt,
-                  std::int64_t steps, double* growth) {
+                  std::int64_t steps, double* growth, Integrator integrator = Integrator::symplectic_euler) {
     Scene scene = wedge_scene();
+    scene.integrator = integrator;
     scene.gravity = {0, 0, 0};
     scene.initial_velocity = {0, 0, 0};
     scene.corotational = false;  // frozen rotations: where the certificate is a theorem
@@ -251,21 +259,28 @@ TEST(Implicit, BothSolversGiveTheSameTrajectory) {
     const TetMesh mesh = bake::wedge_stack();
     const double dt0 = 10 * element_critical_step(mesh, wedge_material);
     const cache::Model m = bake_as(mesh, wedge_material, dt0, Treatment::implicit);
-    Scene a = wedge_scene();
-    a.implicit.solver = runtime::ImplicitSolver::cholmod;
-    Scene b = a;
-    b.implicit.solver = runtime::ImplicitSolver::cg;
-    b.implicit.cg_tolerance = 1e-13;
-    Simulation sa = make(m, a), sb = make(m, b);
-    EXPECT_TRUE(sa.phases().implicit);
-    EXPECT_TRUE(sa.phases().cholmod);
-    EXPECT_FALSE(sb.phases().cholmod);
-    EXPECT_FALSE(sa.phases().projection);
-    ASSERT_EQ(sa.advance(500), StepStatus::ok);
-    ASSERT_EQ(sb.advance(500), StepStatus::ok);
-    const std::vector<double> xa(sa.positions().begin(), sa.positions().end()), xb(sb.positions().begin(), sb.positions().end());
-    const std::vector<double> rest(m.rest_positions);
-    EXPECT_LT(distance(xa, xb), 1e-8 * distance(xa, rest));
+    // The fourth-order integrator solves twice a step, CHOLMOD reusing the factor of the force pass.
+    for (Integrator integrator : {Integrator::symplectic_euler, Integrator::fourth_order}) {
+        SCOPED_TRACE("integrator " + std::to_string(static_cast<int>(integrator)));
+        Scene a = wedge_scene();
+        a.integrator = integrator;
+        a.implicit.solver = runtime::ImplicitSolver::cholmod;
+        Scene b = a;
+        b.implicit.solver = runtime::ImplicitSolver::cg;
+        b.implicit.cg_tolerance = 1e-13;
+        Simulation sa = make(m, a), sb = make(m, b);
+        EXPECT_TRUE(sa.phases().implicit);
+        EXPECT_TRUE(sa.phases().cholmod);
+        EXPECT_FALSE(sb.phases().cholmod);
+        EXPECT_FALSE(sa.phases().projection);
+        ASSERT_EQ(sa.advance(500), StepStatus::ok);
+        ASSERT_EQ(sb.advance(500), StepStatus::ok);
+        // One factorisation a force pass, whichever integrator (Verlet's form: one pass more than steps).
+        EXPECT_EQ(sa.totals().projection_factorizations, integrator == Integrator::fourth_order ? 501 : 500);
+        const std::vector<double> xa(sa.positions().begin(), sa.positions().end()), xb(sb.positions().begin(), sb.positions().end());
+        const std::vector<double> rest(m.rest_positions);
+        EXPECT_LT(distance(xa, xb), 1e-8 * distance(xa, rest));
+    }
 }
 
 TEST(Implicit, ModalConstraintsAreMetByTheProjection) {
@@ -310,7 +325,6 @@ TEST(Implicit, CertifiedModelsRunEveryTreatmentButNeedTheirFixedNodes) {
     EXPECT_NE(refused.error().message.find("fixed in the bake"), std::string::npos) << refused.error().message;
 }
 
-}  // namespace
 
 // The health check and StepStats count the scheme's added inertia ½ σΔt² vᵀ ΔK_rot v: at rest
 // (Re = I) it is ½ · ½ Δt² Σe veᵀ (Ke − K'e) ve for the midpoint scheme, from the cache's K'e
@@ -359,3 +373,140 @@ TEST(Implicit, AddedKineticEnergyIsTheSchemesExtraInertia) {
     ASSERT_TRUE(plain.set_velocities(v));
     EXPECT_EQ(plain.energy().added_kinetic, 0.0);
 }
+
+// ---------------------------------------------------------------------------------------------
+// The fourth-order integrator (docs/accuracy.md, "Fourth-order integrator").
+
+TEST(FourthOrder, StabilityRadiusIsSqrt12AndDampingDoesNotLowerIt) {
+    EXPECT_NEAR(runtime::stability_radius(Integrator::fourth_order, 0, 1e-3), std::sqrt(12.0), 1e-6);
+    for (double damping : {1.0, 100.0, 1000.0})
+        EXPECT_GE(runtime::stability_radius(Integrator::fourth_order, damping, 1e-3), std::sqrt(12.0) - 1e-6) << damping;
+}
+
+// Trajectory of the plain (unfiltered, linear) wedge stack at dt, as positions every `every` steps.
+std::vector<std::vector<double>> trajectory(const cache::Model& m, Scene scene, double dt, double t_end, int every) {
+    scene.dt = dt;
+    scene.force_dt = true;
+    Simulation sim = make(m, scene);
+    std::vector<std::vector<double>> out{{sim.positions().begin(), sim.positions().end()}};
+    const auto samples = static_cast<std::int64_t>(std::llround(t_end / (dt * every)));
+    for (std::int64_t k = 0; k < samples; ++k) {
+        EXPECT_EQ(sim.advance(every), StepStatus::ok);
+        out.emplace_back(sim.positions().begin(), sim.positions().end());
+    }
+    return out;
+}
+
+// DESIGN.md section 7's error: mass-weighted RMS of the position difference over the trajectory,
+// relative to the reference's RMS displacement.
+double trajectory_error(const std::vector<std::vector<double>>& a, const std::vector<std::vector<double>>& ref,
+                        const std::vector<double>& mass) {
+    double num = 0, den = 0;
+    const std::size_t n = std::min(a.size(), ref.size());
+    for (std::size_t t = 0; t < n; ++t)
+        for (std::size_t j = 0; j < a[t].size(); ++j) {
+            const double m = mass[j / 3], d = a[t][j] - ref[t][j], u = ref[t][j] - ref[0][j];
+            num += m * d * d;
+            den += m * u * u;
+        }
+    return std::sqrt(num / den);
+}
+
+TEST(FourthOrder, ConvergesAtFourthOrderWhereVerletConvergesAtSecond) {
+    const TetMesh mesh = bake::wedge_stack();
+    const double h = element_critical_step(mesh, wedge_material);
+    const cache::Model plain = bake_as(mesh, wedge_material, 0.5 * h, Treatment::none);
+    ASSERT_TRUE(plain.filtered.empty());
+    Scene scene = wedge_scene();
+    scene.corotational = false;  // linear: the orders are theorems there
+    const double dt = 0.8 * h, t_end = 200 * dt;
+    scene.integrator = Integrator::fourth_order;
+    const auto ref = trajectory(plain, scene, dt / 32, t_end, 32);
+    for (Integrator integrator : {Integrator::fourth_order, Integrator::stormer_verlet}) {
+        scene.integrator = integrator;
+        const double e1 = trajectory_error(trajectory(plain, scene, dt, t_end, 1), ref, plain.node_mass);
+        const double e2 = trajectory_error(trajectory(plain, scene, dt / 2, t_end, 2), ref, plain.node_mass);
+        ASSERT_GT(e2, 0);
+        const double ratio = e1 / e2;  // 16 for fourth order, 4 for second
+        if (integrator == Integrator::fourth_order) {
+            EXPECT_GT(ratio, 12) << "fourth order: halving Δt divides the error by about 16 (" << e1 << " -> " << e2 << ")";
+        } else {
+            EXPECT_GT(ratio, 3);
+            EXPECT_LT(ratio, 5) << "Störmer-Verlet is second order (" << e1 << " -> " << e2 << ")";
+        }
+    }
+}
+
+TEST(FourthOrder, CertificatesAreSharpInLongRuns) {
+    // λmax(M̃⁻¹K) Δt² ≤ 12 with M̃ = M + σΔt²ΔK, i.e. λmax(M⁻¹(K − 12σ ΣΔKe)) ≤ 12/Δt²:
+    // γ = 12σ = 1 for trapezoidal (σ = 1/c² = 1/12: the filter's own certificate), 6 for midpoint.
+    const TetMesh mesh = bake::wedge_stack();
+    const double dt0 = 10 * element_critical_step(mesh, wedge_material);
+    const cache::Model m = bake_as(mesh, wedge_material, dt0, Treatment::implicit, FilterSelection::element_bound, nullptr, 0,
+                                   Integrator::fourth_order);
+    ASSERT_FALSE(m.filtered.empty());
+    std::vector<std::uint8_t> fixed(m.node_count(), 0);
+    for (int i = 10; i <= 21; ++i) fixed[static_cast<std::size_t>(i)] = 1;
+    using K = runtime::FilteredTreatmentKind;
+    using S = runtime::ImplicitScheme;
+    struct Case {
+        K kind;
+        S scheme;
+        double gamma;
+    };
+    for (const Case& c : {Case{K::implicit, S::trapezoidal, 1.0}, Case{K::implicit, S::midpoint, 6.0}, Case{K::none, S::trapezoidal, 1.0}}) {
+        const double lambda = certificate_lambda(m, fixed, c.gamma);
+        ASSERT_GT(lambda, 0);
+        const double dt_c = std::sqrt(12.0 / lambda);
+        SCOPED_TRACE("scheme " + std::to_string(static_cast<int>(c.scheme)) + ", gamma " + std::to_string(c.gamma));
+        double inside = 0, outside = 0;
+        EXPECT_EQ(run_at(m, c.kind, c.scheme, 0.98 * dt_c, 100000, &inside, Integrator::fourth_order), StepStatus::ok);
+        EXPECT_LT(inside, 1.5) << "energy does not grow over 1e5 steps just inside";
+        const StepStatus out = run_at(m, c.kind, c.scheme, 1.03 * dt_c, 100000, &outside, Integrator::fourth_order);
+        EXPECT_TRUE(runtime::is_failure(out)) << "just outside must diverge, energy grew " << outside;
+    }
+}
+
+TEST(FourthOrder, WedgeStackAtThePapersStepIsWithinThreePercent) {
+    // Issue 5's bound: the damped stack hanging under gravity at the paper's 0.7 ms (2.25× the
+    // unfiltered global step with c = 2), with the implicit treatment. Störmer-Verlet's own
+    // dispersion of the resolved modes is above it; the fourth-order correction removes it.
+    const TetMesh mesh = bake::wedge_stack();
+    const double dt = 7e-4, damping = 5, t_end = 2;
+    Scene scene = wedge_scene();
+    scene.initial_velocity = {0, 0, 0};
+    scene.damping = damping;
+    const cache::Model plain = bake_as(mesh, wedge_material, 1e-5, Treatment::none, FilterSelection::element_bound, nullptr, damping,
+                                       Integrator::fourth_order);
+    ASSERT_TRUE(plain.filtered.empty());
+    scene.integrator = Integrator::fourth_order;
+    const auto ref = trajectory(plain, scene, dt / 28, t_end, 28);
+    double error[2] = {};
+    int k = 0;
+    for (Integrator integrator : {Integrator::fourth_order, Integrator::stormer_verlet}) {
+        const cache::Model m = bake_as(mesh, wedge_material, dt, Treatment::implicit, FilterSelection::element_bound, nullptr,
+                                       damping, integrator);
+        ASSERT_FALSE(m.filtered.empty());
+        scene.integrator = integrator;
+        error[k++] = trajectory_error(trajectory(m, scene, dt, t_end, 1), ref, plain.node_mass);
+    }
+    EXPECT_LT(error[0], 0.03) << "fourth order";
+    EXPECT_LT(5 * error[0], error[1]) << "fourth order " << error[0] << ", Störmer-Verlet " << error[1];
+}
+
+TEST(FourthOrder, BackwardSchemeIsRefusedWithIt) {
+    const TetMesh mesh = bake::wedge_stack();
+    const double dt = 10 * element_critical_step(mesh, wedge_material);
+    const cache::Model m = bake_as(mesh, wedge_material, dt, Treatment::implicit, FilterSelection::element_bound, nullptr, 0,
+                                   Integrator::fourth_order);
+    Scene scene = wedge_scene();
+    scene.integrator = Integrator::fourth_order;
+    EXPECT_TRUE(Simulation::create(m, scene).ok());
+    scene.implicit.scheme = runtime::ImplicitScheme::backward;
+    auto r = Simulation::create(m, scene);
+    ASSERT_FALSE(r.ok());
+    EXPECT_EQ(r.error().code, runtime::ErrorCode::invalid_scene);
+    EXPECT_NE(r.error().message.find("fourth-order"), std::string::npos) << r.error().message;
+}
+
+}  // namespace

@@ -33,7 +33,7 @@ const Key keys[] = {
     {"material.density", "density", "density rho, kg/m^3 (default 1000)"},
     {"time.dt", "dt", "time step, s (default: the step at which auto-filtered-fraction of the elements is filtered)"},
     {"time.realtime-step-cost", "realtime-step-cost", "expected compute time per step, s: for real time dt = this"},
-    {"time.integrator", "integrator", "symplectic-euler | stormer-verlet (default symplectic-euler; both c = 2)"},
+    {"time.integrator", "integrator", "symplectic-euler | stormer-verlet | fourth-order (default symplectic-euler; c = 2, 2, sqrt(12); fourth-order: two stiffness products a step, docs/accuracy.md)"},
     {"time.damping", "damping", "mass-proportional damping alpha, 1/s (default 0)"},
     {"time.safety", "safety", "safety factor on the stable step, in (0, 1] (default 0.9)"},
     {"time.duration", "duration", "simulated time, s (default 1)"},
@@ -110,7 +110,12 @@ bool to_bool(const std::string& where, const std::string& key, const std::string
 }  // namespace
 
 std::string integrator_name(Integrator i) {
-    return i == Integrator::stormer_verlet ? "stormer-verlet" : "symplectic-euler";
+    switch (i) {
+        case Integrator::stormer_verlet: return "stormer-verlet";
+        case Integrator::fourth_order: return "fourth-order";
+        case Integrator::symplectic_euler: break;
+    }
+    return "symplectic-euler";
 }
 
 std::optional<Scene> parse_command_line(Tool tool, int argc, const char* const* argv, std::string& positional) {
@@ -252,7 +257,8 @@ std::optional<Scene> parse_command_line(Tool tool, int argc, const char* const* 
         else if (name == "time.integrator") {
             if (v == "symplectic-euler") s.integrator = Integrator::symplectic_euler;
             else if (v == "stormer-verlet") s.integrator = Integrator::stormer_verlet;
-            else bad(where, name, v, "expected symplectic-euler or stormer-verlet");
+            else if (v == "fourth-order") s.integrator = Integrator::fourth_order;
+            else bad(where, name, v, "expected symplectic-euler, stormer-verlet or fourth-order");
         } else if (name == "time.damping") s.damping = to_double(where, name, v);
         else if (name == "time.safety") s.safety = to_double(where, name, v);
         else if (name == "time.duration") {

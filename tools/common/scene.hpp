@@ -45,7 +45,7 @@ struct Scene {
     Material material;                              ///< [material] young-modulus (Pa), poisson-ratio, density (kg/m³)
     double dt = 0;                                  ///< [time] dt, s; 0: choose one (stab-prep's rule)
     double realtime_step_cost = 0;                  ///< [time] realtime-step-cost, s: expected compute per step; sets dt for real time
-    Integrator integrator = Integrator::symplectic_euler;  ///< [time] integrator: symplectic-euler | stormer-verlet
+    Integrator integrator = Integrator::symplectic_euler;  ///< [time] integrator: symplectic-euler | stormer-verlet | fourth-order
     double damping = 0;                             ///< [time] damping, 1/s (mass-proportional)
     double safety = 0.9;                            ///< [time] safety factor on the stable step
     double duration = 1.0;                          ///< [time] duration, s (stab-run, stab-bench)
@@ -102,7 +102,7 @@ std::optional<Scene> parse_command_line(Tool tool, int argc, const char* const* 
 /// The effective options as "key = value" lines, the way a scene file would hold them.
 std::string describe(const Scene& scene);
 
-/// Name used in scene files: "symplectic-euler", "stormer-verlet".
+/// Name used in scene files: "symplectic-euler", "stormer-verlet", "fourth-order".
 std::string integrator_name(Integrator integrator);
 
 /// Per-node fixed mask from the scene's box, plane and node list over `points` (#nodes × 3);

@@ -12,6 +12,13 @@ double amplification(Integrator integ, double s, double d) {
         if (integ == Integrator::symplectic_euler) {
             vo = v + (-s * s * x - d * v);
             xo = x + vo;
+        } else if (integ == Integrator::fourth_order) {
+            // Damping by the exact decay e^(−d/2) before and after; the kicks use the modified
+            // acceleration â = −s²(1 − s²/12) x, damping left out (as the runtime does).
+            const double decay = std::exp(-0.5 * d), k = s * s * (1.0 - s * s / 12.0);
+            const double vh = decay * v + 0.5 * (-k * x);
+            xo = x + vh;
+            vo = decay * (vh + 0.5 * (-k * xo));
         } else {
             const double vh = v + 0.5 * (-s * s * x - d * v);
             xo = x + vh;

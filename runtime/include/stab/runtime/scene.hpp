@@ -138,7 +138,7 @@ struct BladeSample {
 /// Everything a scene adds to a model. A default Scene steps the free, undamped body with the
 /// model's baked Δt and symplectic Euler.
 struct Scene {
-    Integrator integrator = Integrator::symplectic_euler;  ///< both have c = 2 undamped
+    Integrator integrator = Integrator::symplectic_euler;  ///< c = 2 undamped (fourth_order: √12, two stiffness products a step)
     double dt = 0;                        ///< s; 0: the model's baked Δt (recommended)
     /// Accept a Δt that breaks the model's certificate ω²_limit Δt² ≤ c(α, Δt)². Off by default:
     /// create() returns ErrorCode::unstable_step. Unfiltered models are certified by their

@@ -62,7 +62,7 @@ struct Phases {
 
 /// Wall time of the phases of one step, seconds.
 struct PhaseTimes {
-    double forces = 0;      ///< internal + external forces
+    double forces = 0;      ///< internal + external forces (and the fourth-order integrator's correction)
     double integrate = 0;   ///< kicks, drift, prescribed motion
     double treatment = 0;   ///< filtered treatment (projection)
     double health = 0;      ///< energy and finiteness checks

@@ -106,10 +106,16 @@ struct ElementMeasures {
     std::vector<double> edge_ratio;        ///< shortest / longest edge, in (0, 1]
 };
 
-/// Explicit integrators of the runtime; each has stability radius c = 2 when undamped.
+/// Explicit integrators of the runtime. The first two have stability radius c = 2 when
+/// undamped; the fourth-order one c = √12 at two stiffness products a step.
 enum class Integrator : std::uint8_t {
     symplectic_euler = 0,  ///< v += Δt M⁻¹f(x); x += Δt v
     stormer_verlet = 1,    ///< velocity Verlet (kick-drift-kick)
+    /// Velocity Verlet on the modified acceleration â = a − (Δt²/12) M⁻¹K a (the modified-
+    /// equation correction of central differences, Dablain 1986): fourth order for undamped
+    /// linear motion, c = √12; mass damping by exact decay factors around the step
+    /// (docs/accuracy.md, "Fourth-order integrator").
+    fourth_order = 2,
 };
 
 }  // namespace stab
