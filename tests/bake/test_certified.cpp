@@ -1,4 +1,5 @@
-// The certified selection (issue 5): it filters the fewest elements, in decreasing ω²e, for which
+// The certified selection (issue 5): it filters the fewest elements, in decreasing global key
+// λmax(De^-1/2 Ke De^-1/2) (assembled corner masses), for which
 // the global spectrum of the certificate operator is under the limit; checked against a dense
 // eigensolver (certificate holds, one element fewer breaks it), on the wedge stack, jittered and
 // cut cubes, and through Lanczos on larger meshes. Modal vectors are the clamped modes.
@@ -6,6 +7,7 @@
 
 #include <Eigen/Dense>
 #include <algorithm>
+#include <cmath>
 #include <random>
 
 #include "stab/bake/bake.hpp"
@@ -56,12 +58,34 @@ cache::Model bake_with(const TetMesh& mesh, double dt, Treatment t, FilterSelect
     return bake::bake(mesh, s, sum);
 }
 
-/// The element-bound candidates of a model baked at its dt, in decreasing ω²e (ties by index).
-std::vector<std::int32_t> candidates(const cache::Model& m) {
+/// The selection's rank key, computed here from scratch: λmax of De^-1/2 Ke De^-1/2 over the
+/// element's free DOFs, De the assembled corner masses (a lower bound on λmax(M⁻¹K) while e is
+/// unfiltered), rounded to 30 significant bits as the bake does.
+double global_key(const cache::Model& m, std::span<const std::uint8_t> fixed, std::size_t e) {
+    const element::Mat12 k = element::stiffness(corners(m, e), m.info.material);
+    element::Vec12 w;
+    for (int a = 0; a < 4; ++a) {
+        const auto node = static_cast<std::size_t>(m.tets[4 * e + static_cast<std::size_t>(a)]);
+        const bool is_fixed = !fixed.empty() && fixed[node];
+        for (int c = 0; c < 3; ++c) w(3 * a + c) = is_fixed ? 0.0 : 1 / std::sqrt(m.node_mass[node]);
+    }
+    const element::Mat12 scaled = w.asDiagonal() * k * w.asDiagonal();
+    const double top = Eigen::SelfAdjointEigenSolver<element::Mat12>(scaled, Eigen::EigenvaluesOnly).eigenvalues()(11);
+    int exponent = 0;
+    const double mantissa = std::frexp(top, &exponent);
+    return std::ldexp(std::round(std::ldexp(mantissa, 30)), exponent - 30);
+}
+
+/// The element-bound candidates of a model baked at its dt, in decreasing global key (ties in
+/// decreasing ω²e, then by index).
+std::vector<std::int32_t> candidates(const cache::Model& m, std::span<const std::uint8_t> fixed) {
     std::vector<std::int32_t> c;
     for (std::size_t e = 0; e < m.tet_count(); ++e)
         if (m.omega2[e] > m.info.omega2_limit) c.push_back(static_cast<std::int32_t>(e));
     std::stable_sort(c.begin(), c.end(), [&](auto a, auto b) { return m.omega2[static_cast<std::size_t>(a)] > m.omega2[static_cast<std::size_t>(b)]; });
+    std::vector<double> key(m.tet_count(), 0.0);
+    for (auto e : c) key[static_cast<std::size_t>(e)] = global_key(m, fixed, static_cast<std::size_t>(e));
+    std::stable_sort(c.begin(), c.end(), [&](auto a, auto b) { return key[static_cast<std::size_t>(a)] > key[static_cast<std::size_t>(b)]; });
     return c;
 }
 
@@ -77,14 +101,23 @@ void check_certified(const TetMesh& mesh, double dt, Treatment t, const char* wh
     EXPECT_LE(sum.filtered_elements, sum.candidates);
     const double gamma = 1.0;  // the certificate operator is M⁻¹K' for every treatment
     const double accept = (1 - 0.01) * m.info.omega2_limit;
-    const auto cand = candidates(m);
+    const std::vector<std::uint8_t> fixed = mesh.fixed;
+    const auto cand = candidates(m, fixed);
     ASSERT_EQ(cand.size(), sum.candidates);
     const std::size_t k = sum.filtered_elements;
+    // The floor: every candidate whose own key exceeds the limit is filtered, and counted.
+    std::size_t necessary = 0;
+    for (auto e : cand)
+        if (global_key(m, fixed, static_cast<std::size_t>(e)) > m.info.omega2_limit) {
+            ++necessary;
+            EXPECT_TRUE(std::binary_search(m.filtered.begin(), m.filtered.end(), e)) << "element " << e << " must be filtered";
+        }
+    EXPECT_EQ(sum.necessary, necessary);
+    EXPECT_LE(necessary, k);
     std::vector<std::int32_t> top(cand.begin(), cand.begin() + static_cast<std::ptrdiff_t>(k));
     std::vector<std::int32_t> sorted_top = top;
     std::sort(sorted_top.begin(), sorted_top.end());
     EXPECT_EQ(sorted_top, m.filtered);
-    const std::vector<std::uint8_t> fixed = mesh.fixed;
     const double lambda = dense_lambda(certificate(m, fixed, top, gamma));
     EXPECT_LE(lambda, accept * (1 + 1e-8));
     EXPECT_NEAR(m.info.certified_lambda, lambda, 1e-6 * lambda);

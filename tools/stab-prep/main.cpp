@@ -82,6 +82,7 @@ nlohmann::json summary_json(const bake::Summary& s, const cache::Model& m, const
     j["candidates"] = s.candidates;
     if (s.selection == FilterSelection::certified)
         j["certified"] = {{"lambda", s.certified_lambda},
+                          {"necessary", s.necessary},
                           {"lambda_unfiltered", s.global_lambda_unfiltered},
                           {"omega2_limit", s.omega2_limit},
                           {"lanczos_runs", s.lanczos_runs},
@@ -131,6 +132,11 @@ void print_summary(std::ostream& os, const bake::Summary& s, const cache::Model&
                       " (unfiltered %.4g; %d estimates, %.2f s)\n",
                       s.filtered_elements, s.candidates, s.certified_lambda, s.omega2_limit, s.global_lambda_unfiltered,
                       s.lanczos_runs, s.certify_seconds);
+        os << line;
+        std::snprintf(line, sizeof line,
+                      "                %zu of them must be filtered in any certified model at this dt (each one's own share of\n"
+                      "                the spectrum, its stiffness over its corners' assembled masses, is above the limit)\n",
+                      s.necessary);
         os << line;
     }
     if (s.treatment == Treatment::modal_constraints)

@@ -1,5 +1,7 @@
 #include "stab/bake/bake.hpp"
 
+#include <Eigen/Eigenvalues>
+
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -237,7 +239,59 @@ cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summar
         }
     });
 
-    // The certified selection: the fewest candidates, in decreasing ω²e, for which the Lanczos
+    // The certified selection ranks the candidates by what they cost the assembled operator, not
+    // by their own bound: μe = λmax(De^-1/2 Ke De^-1/2) over the element's free DOFs, De the
+    // assembled (lumped) masses of its corners. Any vector on those DOFs has a Rayleigh quotient
+    // of M⁻¹K at least its quotient for Ke alone (the other elements add ⪰ 0), so λmax(M⁻¹K') ≥ μe
+    // while e is unfiltered: every candidate with μe above the limit must be filtered, whatever
+    // the rest, and these come first. ω²e uses the element's own corner mass and ranks a tiny
+    // element whose corners carry big neighbours' mass far above what it costs globally.
+    // (The bisection below is correct for any fixed order: filtering a prefix only lowers K'.)
+    std::vector<std::uint8_t> free_mask;
+    std::size_t necessary = 0;
+    if (settings.selection == FilterSelection::certified && nc > 0) {
+        free_mask.assign(nn, 1);
+        if (mesh.fixed.size() == nn)
+            for (std::size_t i = 0; i < nn; ++i) free_mask[i] = mesh.fixed[i] ? 0 : 1;
+        std::vector<double> key(nc);
+        parallel_chunks(nc, settings.threads, {}, 0, nc, [&](std::size_t b, std::size_t e) {
+            for (std::size_t f = b; f < e; ++f) {
+                const auto t = static_cast<std::size_t>(candidates[f]);
+                element::Vec12 scale;
+                for (int a = 0; a < 4; ++a) {
+                    const auto node = static_cast<std::size_t>(mesh.tets[t][a]);
+                    const double w = free_mask[node] ? 1 / std::sqrt(model.node_mass[node]) : 0.0;
+                    for (int k = 0; k < 3; ++k) scale(3 * a + k) = w;
+                }
+                const element::Filtered& fe = filtered_of[f];
+                const element::Mat12 phi = scale.asDiagonal() * fe.eigenvectors;
+                const element::Mat12 scaled = phi * fe.eigenvalues.asDiagonal() * phi.transpose();
+                const Eigen::SelfAdjointEigenSolver<element::Mat12> es(scaled, Eigen::EigenvaluesOnly);
+                // Rounded to 30 significant bits, so that mirror-image elements tie exactly and
+                // keep their ω²e order rather than an order their rounding picks.
+                int exponent = 0;
+                const double mantissa = std::frexp(es.eigenvalues()(11), &exponent);
+                key[f] = std::ldexp(std::round(std::ldexp(mantissa, 30)), exponent - 30);
+            }
+        });
+        for (std::size_t f = 0; f < nc; ++f) necessary += key[f] > omega2_limit ? 1 : 0;
+        std::vector<std::size_t> perm(nc);
+        for (std::size_t f = 0; f < nc; ++f) perm[f] = f;
+        std::stable_sort(perm.begin(), perm.end(), [&](std::size_t a, std::size_t b) { return key[a] > key[b]; });
+        std::vector<std::int32_t> c2(nc);
+        std::vector<element::Filtered> f2(nc);
+        std::vector<element::Geometry> g2(nc);
+        for (std::size_t f = 0; f < nc; ++f) {
+            c2[f] = candidates[perm[f]];
+            f2[f] = std::move(filtered_of[perm[f]]);
+            g2[f] = std::move(geometry_of[perm[f]]);
+        }
+        candidates = std::move(c2);
+        filtered_of = std::move(f2);
+        geometry_of = std::move(g2);
+    }
+
+    // The certified selection: the fewest candidates, in decreasing μe, for which the Lanczos
     // estimate of λmax(M⁻¹K') is at most (1 − margin)·limit. Filtering one more element lowers
     // K' in the Loewner order (ΔKe ⪰ 0), so λmax does not grow with k and a bisection finds the
     // smallest k. The operator is K − Σ ΔKe over the first k candidates. Every treatment is
@@ -390,6 +444,7 @@ cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summar
         s.treatment = settings.treatment;
         s.selection = settings.selection;
         s.candidates = nc;
+        s.necessary = necessary;
         s.modal_constraints = model.modal_element.size();
         s.certified_lambda = certified_lambda;
         s.global_lambda_unfiltered = lambda_unfiltered;

@@ -36,8 +36,9 @@ struct Settings {
     /// What replaces the removed stiffness (docs/accuracy.md): the paper's class constraints,
     /// modal constraints, the implicit treatment, or nothing.
     Treatment treatment = Treatment::class_constraints;
-    /// Which elements are filtered: the paper's element bound, or the fewest (in decreasing ω²e)
-    /// that a global Lanczos estimate certifies (docs/accuracy.md).
+    /// Which elements are filtered: the paper's element bound, or the fewest (in decreasing μe,
+    /// λmax of Ke scaled by its corners' assembled masses) that a global Lanczos estimate
+    /// certifies (docs/accuracy.md).
     FilterSelection selection = FilterSelection::element_bound;
     /// Certified selection: accept when the Lanczos estimate is ≤ (1 − margin)·(safety·c/Δt)².
     double certify_margin = 0.01;
@@ -66,6 +67,10 @@ struct Summary {
     FilterSelection selection = FilterSelection::element_bound;
     std::size_t candidates = 0;         ///< elements above the element bound (all filtered with FilterSelection::element_bound)
     std::size_t modal_constraints = 0;
+    /// Certified selection: candidates whose μe (λmax of Ke scaled by its corners' assembled
+    /// masses) alone exceeds ω²_limit. Each must be filtered in any certified model at this Δt:
+    /// leaving one unfiltered keeps λmax(M⁻¹K') ≥ μe. A floor for every element-wise treatment.
+    std::size_t necessary = 0;
     double certified_lambda = 0;        ///< 1/s², the accepted Lanczos estimate (certified selection)
     double global_lambda_unfiltered = 0;///< 1/s², Lanczos λmax(M⁻¹K) of the unfiltered model (certified selection)
     int lanczos_runs = 0;               ///< estimates the selection needed

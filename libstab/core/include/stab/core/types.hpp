@@ -87,7 +87,7 @@ constexpr std::string_view treatment_name(Treatment t) {
 /// Which elements are filtered. Stored in caches: never renumber.
 enum class FilterSelection : std::uint8_t {
     element_bound = 0,  ///< the paper: every element whose own bound ω²e exceeds the limit
-    certified = 1,      ///< the fewest, in decreasing ω²e, for which a global Lanczos estimate certifies Δt
+    certified = 1,      ///< the fewest, in decreasing global cost μe, for which a global Lanczos estimate certifies Δt
 };
 inline constexpr int selection_count = 2;
 
