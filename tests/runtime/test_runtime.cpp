@@ -563,13 +563,19 @@ TEST(Runtime, TwoThreadsGiveTheSameTrajectory) {
     Scene scene;
     scene.gravity = {0, 0, -9.81};
     scene.initial_angular_velocity = {0, 2, 1};
-    Simulation one = make(b.model, scene);
-    scene.threads = 2;
-    Simulation two = make(b.model, scene);
-    EXPECT_TRUE(two.phases().threads);
-    ASSERT_EQ(one.advance(200), StepStatus::ok);
-    ASSERT_EQ(two.advance(200), StepStatus::ok);
-    for (std::size_t i = 0; i < one.positions().size(); ++i) EXPECT_NEAR(one.positions()[i], two.positions()[i], 1e-12);
+    // The fourth-order integrator's stiffness product runs on the same threads as the forces.
+    for (Integrator integrator : {Integrator::symplectic_euler, Integrator::fourth_order}) {
+        SCOPED_TRACE("integrator " + std::to_string(static_cast<int>(integrator)));
+        scene.integrator = integrator;
+        scene.threads = 1;
+        Simulation one = make(b.model, scene);
+        scene.threads = 2;
+        Simulation two = make(b.model, scene);
+        EXPECT_TRUE(two.phases().threads);
+        ASSERT_EQ(one.advance(200), StepStatus::ok);
+        ASSERT_EQ(two.advance(200), StepStatus::ok);
+        for (std::size_t i = 0; i < one.positions().size(); ++i) EXPECT_NEAR(one.positions()[i], two.positions()[i], 1e-12);
+    }
 }
 #endif
 
