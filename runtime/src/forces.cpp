@@ -125,6 +125,53 @@ STAB_INLINE void gather(const std::int32_t* nd, const double* x, vd xc[4][3]) {
         for (int a = 0; a < 3; ++a) xc[c][a] = load(buf[c][a]);
 }
 
+// Linear stress σ = λ tr(ε) I + 2μ ε of the small strain ε = sym(S) − offset·I (offset 1 for the
+// strain of a deformation gradient in the element frame, 0 for that of a displacement gradient),
+// and 2 × its energy density, σ : ε.
+template <class T>
+STAB_INLINE void small_strain_stress(const T s[9], double offset, Lame lame, T sg[9], T& twice_energy_density) {
+    const T e00 = s[0] - offset, e11 = s[4] - offset, e22 = s[8] - offset;
+    const T e01 = 0.5 * (s[1] + s[3]), e02 = 0.5 * (s[2] + s[6]), e12 = 0.5 * (s[5] + s[7]);
+    const T tr = e00 + e11 + e22;
+    const T lt = lame.lambda * tr;
+    const double m2 = 2.0 * lame.mu;
+    sg[0] = lt + m2 * e00; sg[1] = m2 * e01;      sg[2] = m2 * e02;
+    sg[3] = m2 * e01;      sg[4] = lt + m2 * e11; sg[5] = m2 * e12;
+    sg[6] = m2 * e02;      sg[7] = m2 * e12;      sg[8] = lt + m2 * e22;
+    twice_energy_density = lt * tr + m2 * (e00 * e00 + e11 * e11 + e22 * e22 + 2.0 * (e01 * e01 + e02 * e02 + e12 * e12));
+}
+
+// Corner vectors sign · P ∇N_i with P = V R σ (V σ when not corotational), corner 0 the negated
+// sum, added into out at the block's corners, lane by lane.
+template <bool Corotational>
+STAB_INLINE void scatter_corners(const vd r[9], const vd sg[9], vd vol, const vd g[9], double sign, const std::int32_t* nd,
+                                 double* out) {
+    vd pm[9];
+    if constexpr (Corotational) {
+        for (int a = 0; a < 3; ++a)
+            for (int b = 0; b < 3; ++b)
+                pm[a * 3 + b] = vol * (r[a * 3] * sg[b] + r[a * 3 + 1] * sg[3 + b] + r[a * 3 + 2] * sg[6 + b]);
+    } else {
+        for (int i = 0; i < 9; ++i) pm[i] = vol * sg[i];
+    }
+    vd fc[4][3];
+    for (int a = 0; a < 3; ++a) {
+        fc[0][a] = vd{};
+        for (int i = 1; i < 4; ++i) {
+            const int gi = (i - 1) * 3;
+            fc[i][a] = sign * (pm[a * 3] * g[gi] + pm[a * 3 + 1] * g[gi + 1] + pm[a * 3 + 2] * g[gi + 2]);
+            fc[0][a] -= fc[i][a];
+        }
+    }
+    for (int l = 0; l < lanes; ++l)
+        for (int c = 0; c < 4; ++c) {
+            double* p = out + 3 * static_cast<std::size_t>(nd[c * lanes + l]);
+            p[0] += fc[c][0][l];
+            p[1] += fc[c][1][l];
+            p[2] += fc[c][2][l];
+        }
+}
+
 template <bool Corotational>
 STAB_INLINE double blocks_impl(ElementBlocks& eb, std::size_t begin, std::size_t end, const double* x,
                                double* fout, Lame lame, int iterations) {
@@ -151,41 +198,11 @@ STAB_INLINE double blocks_impl(ElementBlocks& eb, std::size_t begin, std::size_t
         } else {
             for (int i = 0; i < 9; ++i) s[i] = f[i];
         }
-        // Small strain in the element frame and its stress.
-        const vd e00 = s[0] - 1.0, e11 = s[4] - 1.0, e22 = s[8] - 1.0;
-        const vd e01 = 0.5 * (s[1] + s[3]), e02 = 0.5 * (s[2] + s[6]), e12 = 0.5 * (s[5] + s[7]);
-        const vd tr = e00 + e11 + e22;
-        const vd lt = lame.lambda * tr;
-        const double m2 = 2.0 * lame.mu;
-        const vd sg[9] = {lt + m2 * e00, m2 * e01, m2 * e02, m2 * e01, lt + m2 * e11,
-                          m2 * e12, m2 * e02, m2 * e12, lt + m2 * e22};
-        energy += 0.5 * vol * (lt * tr + m2 * (e00 * e00 + e11 * e11 + e22 * e22 +
-                                                 2.0 * (e01 * e01 + e02 * e02 + e12 * e12)));
-        // P = V R σ; f_i = −P ∇N_i, f_0 = −(f_1 + f_2 + f_3).
-        vd pm[9];
-        if constexpr (Corotational) {
-            for (int a = 0; a < 3; ++a)
-                for (int b = 0; b < 3; ++b)
-                    pm[a * 3 + b] = vol * (r[a * 3] * sg[b] + r[a * 3 + 1] * sg[3 + b] + r[a * 3 + 2] * sg[6 + b]);
-        } else {
-            for (int i = 0; i < 9; ++i) pm[i] = vol * sg[i];
-        }
-        vd fc[4][3];
-        for (int a = 0; a < 3; ++a) {
-            fc[0][a] = vd{};
-            for (int i = 1; i < 4; ++i) {
-                const int gi = (i - 1) * 3;
-                fc[i][a] = -(pm[a * 3] * g[gi] + pm[a * 3 + 1] * g[gi + 1] + pm[a * 3 + 2] * g[gi + 2]);
-                fc[0][a] -= fc[i][a];
-            }
-        }
-        for (int l = 0; l < lanes; ++l)
-            for (int c = 0; c < 4; ++c) {
-                double* p = fout + 3 * static_cast<std::size_t>(nd[c * lanes + l]);
-                p[0] += fc[c][0][l];
-                p[1] += fc[c][1][l];
-                p[2] += fc[c][2][l];
-            }
+        // Small strain in the element frame and its stress; f_i = −P ∇N_i, f_0 = −(f_1 + f_2 + f_3).
+        vd sg[9], twice_density;
+        small_strain_stress(s, 1.0, lame, sg, twice_density);
+        energy += 0.5 * vol * twice_density;
+        scatter_corners<Corotational>(r, sg, vol, g, -1.0, nd, fout);
     }
     double sum = 0;
     for (int l = 0; l < lanes; ++l) sum += energy[l];
@@ -215,36 +232,9 @@ STAB_INLINE void product_impl(const ElementBlocks& eb, std::size_t begin, std::s
         } else {
             for (int i = 0; i < 9; ++i) s[i] = gw[i];
         }
-        const vd e00 = s[0], e11 = s[4], e22 = s[8];
-        const vd e01 = 0.5 * (s[1] + s[3]), e02 = 0.5 * (s[2] + s[6]), e12 = 0.5 * (s[5] + s[7]);
-        const vd lt = lame.lambda * (e00 + e11 + e22);
-        const double m2 = 2.0 * lame.mu;
-        const vd sg[9] = {lt + m2 * e00, m2 * e01, m2 * e02, m2 * e01, lt + m2 * e11,
-                          m2 * e12, m2 * e02, m2 * e12, lt + m2 * e22};
-        vd pm[9];
-        if constexpr (Corotational) {
-            for (int a = 0; a < 3; ++a)
-                for (int b = 0; b < 3; ++b)
-                    pm[a * 3 + b] = vol * (r[a * 3] * sg[b] + r[a * 3 + 1] * sg[3 + b] + r[a * 3 + 2] * sg[6 + b]);
-        } else {
-            for (int i = 0; i < 9; ++i) pm[i] = vol * sg[i];
-        }
-        vd kc[4][3];
-        for (int a = 0; a < 3; ++a) {
-            kc[0][a] = vd{};
-            for (int i = 1; i < 4; ++i) {
-                const int gi = (i - 1) * 3;
-                kc[i][a] = pm[a * 3] * g[gi] + pm[a * 3 + 1] * g[gi + 1] + pm[a * 3 + 2] * g[gi + 2];
-                kc[0][a] -= kc[i][a];
-            }
-        }
-        for (int l = 0; l < lanes; ++l)
-            for (int c = 0; c < 4; ++c) {
-                double* p = out + 3 * static_cast<std::size_t>(nd[c * lanes + l]);
-                p[0] += kc[c][0][l];
-                p[1] += kc[c][1][l];
-                p[2] += kc[c][2][l];
-            }
+        vd sg[9], unused;
+        small_strain_stress(s, 0.0, lame, sg, unused);
+        scatter_corners<Corotational>(r, sg, vol, g, 1.0, nd, out);
     }
 }
 
@@ -350,33 +340,39 @@ STAB_INLINE void filtered_rotation(FilteredElements& fe, std::size_t e, const do
     quat_to_matrix(q, r);
 }
 
+// Element e's stored stiffness applied in its frame: u = Reᵀ ve − x0e (no x0e when `rest` is
+// null; Re = I when not corotational), g = K u, and sign · Re g added into out at its corners;
+// ½ uᵀ g is added to energy.
+STAB_INLINE void filtered_apply(const FilteredElements& fe, std::size_t e, const double* v, const double* rest,
+                                bool corotational, double sign, double* out, double& energy) {
+    const std::int32_t* nd = &fe.nodes[e * 4];
+    const double* r = &fe.rotation[e * 9];
+    double u[12];
+    for (int c = 0; c < 4; ++c) {
+        const double* p = v + 3 * static_cast<std::size_t>(nd[c]);
+        for (int a = 0; a < 3; ++a)
+            u[c * 3 + a] = (corotational ? r[a] * p[0] + r[3 + a] * p[1] + r[6 + a] * p[2] : p[a]) - (rest ? rest[c * 3 + a] : 0.0);
+    }
+    const double* k = &fe.stiffness[e * 144];
+    double g[12];
+    for (int i = 0; i < 12; ++i) {
+        double sum = 0;
+        for (int j = 0; j < 12; ++j) sum += k[i * 12 + j] * u[j];
+        g[i] = sum;
+        energy += 0.5 * u[i] * sum;
+    }
+    for (int c = 0; c < 4; ++c) {
+        double* p = out + 3 * static_cast<std::size_t>(nd[c]);
+        const double* gc = g + 3 * c;
+        for (int a = 0; a < 3; ++a) p[a] += sign * (corotational ? r[a * 3] * gc[0] + r[a * 3 + 1] * gc[1] + r[a * 3 + 2] * gc[2] : gc[a]);
+    }
+}
+
 STAB_INLINE double filtered_impl(FilteredElements& fe, const double* x, double* fout, bool corotational, int iterations) {
     double energy = 0;
     for (std::size_t e = 0; e < fe.count; ++e) {
-        const std::int32_t* nd = &fe.nodes[e * 4];
-        const double* x0 = &fe.rest[e * 12];
-        double* r = &fe.rotation[e * 9];
-        if (corotational) filtered_rotation(fe, e, x, iterations, r);
-        double u[12];
-        for (int c = 0; c < 4; ++c) {
-            const double* p = x + 3 * static_cast<std::size_t>(nd[c]);
-            for (int a = 0; a < 3; ++a)
-                u[c * 3 + a] = (corotational ? r[a] * p[0] + r[3 + a] * p[1] + r[6 + a] * p[2] : p[a]) - x0[c * 3 + a];
-        }
-        const double* k = &fe.stiffness[e * 144];
-        double g[12];
-        for (int i = 0; i < 12; ++i) {
-            double sum = 0;
-            for (int j = 0; j < 12; ++j) sum += k[i * 12 + j] * u[j];
-            g[i] = sum;
-            energy += 0.5 * u[i] * sum;
-        }
-        for (int c = 0; c < 4; ++c) {
-            double* p = fout + 3 * static_cast<std::size_t>(nd[c]);
-            const double* gc = g + 3 * c;
-            for (int a = 0; a < 3; ++a)
-                p[a] -= corotational ? r[a * 3] * gc[0] + r[a * 3 + 1] * gc[1] + r[a * 3 + 2] * gc[2] : gc[a];
-        }
+        if (corotational) filtered_rotation(fe, e, x, iterations, &fe.rotation[e * 9]);
+        filtered_apply(fe, e, x, &fe.rest[e * 12], corotational, -1.0, fout, energy);
     }
     return energy;
 }
@@ -401,27 +397,8 @@ double filtered_forces(FilteredElements& fe, const double* x, double* fout, bool
 }
 
 void filtered_product(const FilteredElements& fe, const double* w, double* out, bool corotational) noexcept {
-    for (std::size_t e = 0; e < fe.count; ++e) {
-        const std::int32_t* nd = &fe.nodes[e * 4];
-        const double* r = &fe.rotation[e * 9];
-        double u[12];  // Reᵀ we
-        for (int c = 0; c < 4; ++c) {
-            const double* p = w + 3 * static_cast<std::size_t>(nd[c]);
-            for (int a = 0; a < 3; ++a) u[c * 3 + a] = corotational ? r[a] * p[0] + r[3 + a] * p[1] + r[6 + a] * p[2] : p[a];
-        }
-        const double* k = &fe.stiffness[e * 144];
-        double g[12];
-        for (int i = 0; i < 12; ++i) {
-            double sum = 0;
-            for (int j = 0; j < 12; ++j) sum += k[i * 12 + j] * u[j];
-            g[i] = sum;
-        }
-        for (int c = 0; c < 4; ++c) {
-            double* p = out + 3 * static_cast<std::size_t>(nd[c]);
-            const double* gc = g + 3 * c;
-            for (int a = 0; a < 3; ++a) p[a] += corotational ? r[a * 3] * gc[0] + r[a * 3 + 1] * gc[1] + r[a * 3 + 2] * gc[2] : gc[a];
-        }
-    }
+    double unused = 0;
+    for (std::size_t e = 0; e < fe.count; ++e) filtered_apply(fe, e, w, nullptr, corotational, 1.0, out, unused);
 }
 
 void filtered_rotations(FilteredElements& fe, const double* x, int iterations) noexcept {

@@ -434,9 +434,9 @@ bool ImplicitRemovedStiffness::solve_cg(StepState& s, int& iterations, bool velo
 
     // Warm start: v⁺ ≈ v* plus the last step's correction v⁺ − v* (zero after a state change),
     // as the increment δ = v⁺ − v₋.
-    const bool warm = velocity ? m_have_correction : m_have_acc_correction;
-    const std::vector<double>& kept = velocity ? m_correction : m_acc_correction;
-    for (std::size_t q = 0; q < n3; ++q) m_sol[q] = m_vstar[q] - m_vminus[q] + (warm ? kept[q] : 0.0);
+    std::vector<double>& kept = velocity ? m_correction : m_acc_correction;
+    bool& have_kept = velocity ? m_have_correction : m_have_acc_correction;
+    for (std::size_t q = 0; q < n3; ++q) m_sol[q] = m_vstar[q] - m_vminus[q] + (have_kept ? kept[q] : 0.0);
     apply(m_sol, m_q);
     for (std::size_t i = 0; i < n3; ++i) m_r[i] = m_rhs[i] - m_q[i];
     precondition(m_r, m_z);
@@ -476,9 +476,8 @@ bool ImplicitRemovedStiffness::solve_cg(StepState& s, int& iterations, bool velo
     for (std::size_t i = 0; i < n3; ++i) m_r[i] = m_rhs[i] - m_q[i];
     precondition(m_r, m_z);
     if (!(std::sqrt(std::max(dot(m_r, m_z), 0.0)) <= 10 * stop)) return false;
-    std::vector<double>& keep = velocity ? m_correction : m_acc_correction;
-    for (std::size_t i = 0; i < n3; ++i) keep[i] = m_vminus[i] + m_sol[i] - m_vstar[i];
-    (velocity ? m_have_correction : m_have_acc_correction) = true;
+    for (std::size_t i = 0; i < n3; ++i) kept[i] = m_vminus[i] + m_sol[i] - m_vstar[i];
+    have_kept = true;
     return true;
 }
 

@@ -121,11 +121,16 @@ struct Simulation::Impl {
     StepStatus scheduled_cuts() noexcept;
     std::string finish_setup();
     void reset_rotations();
+    // kernel(thread, first block, end block, buffer) over the blocks, one contiguous range per
+    // thread, into out (zeroed here): thread 0 writes out, the others their own buffer, which
+    // are then added into out by node range.
+    template <class Kernel>
+    void over_blocks(double* out, Kernel&& kernel);
     double internal(double* out, int iterations);  // internal forces into out (zeroed here)
     void stiffness_product(const double* w, double* out);  // out = K_rot w (the last force pass's rotations)
-    // Fourth-order integrator: corr ← −(Δt²/12) M⁻¹ K_rot M̃⁻¹ (f + M g) on free nodes; false when
-    // the treatment's solve failed (corr is then 0).
-    bool fourth_order_correction(detail::StepState& state, detail::ProjectionReport& rep);
+    // Fourth-order integrator: corr ← −(Δt²/12) M⁻¹ K_rot M̃⁻¹ (f + M g) on free nodes (0 when the
+    // treatment's solve failed, which marks the step not converged).
+    void fourth_order_correction(detail::StepState& state, detail::ProjectionReport& rep);
     std::vector<double> corr, corr_work;             // #nodes × 3, fourth-order integrator
     void damp();                                     // fourth-order: v ← e^(−αΔt/2) v on free nodes
     // Fourth-order: v is a true velocity (at creation, after set_positions/velocities, set_dt, a
@@ -506,12 +511,12 @@ void Simulation::Impl::reset_rotations() {
     detail::filtered_rotations(filtered, x.data(), 40);
 }
 
-double Simulation::Impl::internal(double* out, int iterations) {
-    const bool corot = scene.corotational;
+template <class Kernel>
+void Simulation::Impl::over_blocks(double* out, Kernel&& kernel) {
     if (threads == 1) {
         std::fill_n(out, 3 * n, 0.0);
-        double e = detail::block_forces(blocks, 0, blocks.block_count, x.data(), out, lame, corot, iterations);
-        return e + detail::filtered_forces(filtered, x.data(), out, corot, iterations);
+        kernel(std::size_t{0}, std::size_t{0}, blocks.block_count, out);
+        return;
     }
 #if STAB_WITH_TBB
     arena->execute([&] {
@@ -519,7 +524,7 @@ double Simulation::Impl::internal(double* out, int iterations) {
             double* buf = i == 0 ? out : thread_force[static_cast<std::size_t>(i - 1)].data();
             std::fill_n(buf, 3 * n, 0.0);
             const auto k = static_cast<std::size_t>(i);
-            thread_energy[k] = detail::block_forces(blocks, partition[k], partition[k + 1], x.data(), buf, lame, corot, iterations);
+            kernel(k, partition[k], partition[k + 1], buf);
         }, tbb::static_partitioner());
         // Reduce the buffers into out, in node ranges.
         const std::size_t len = 3 * n;
@@ -531,6 +536,13 @@ double Simulation::Impl::internal(double* out, int iterations) {
         }, tbb::static_partitioner());
     });
 #endif
+}
+
+double Simulation::Impl::internal(double* out, int iterations) {
+    const bool corot = scene.corotational;
+    over_blocks(out, [&](std::size_t k, std::size_t begin, std::size_t end, double* buf) {
+        thread_energy[k] = detail::block_forces(blocks, begin, end, x.data(), buf, lame, corot, iterations);
+    });
     double e = 0;
     for (double te : thread_energy) e += te;
     return e + detail::filtered_forces(filtered, x.data(), out, corot, iterations);
@@ -545,49 +557,29 @@ void Simulation::Impl::forces() {
 
 void Simulation::Impl::stiffness_product(const double* w, double* out) {
     const bool corot = scene.corotational;
-    std::fill_n(out, 3 * n, 0.0);
-    if (threads == 1) {
-        detail::block_product(blocks, 0, blocks.block_count, w, out, lame, corot);
-    } else {
-#if STAB_WITH_TBB
-        arena->execute([&] {
-            tbb::parallel_for(0, threads, [&](int i) {
-                double* buf = i == 0 ? out : thread_force[static_cast<std::size_t>(i - 1)].data();
-                if (i > 0) std::fill_n(buf, 3 * n, 0.0);
-                const auto k = static_cast<std::size_t>(i);
-                detail::block_product(blocks, partition[k], partition[k + 1], w, buf, lame, corot);
-            }, tbb::static_partitioner());
-            const std::size_t len = 3 * n;
-            tbb::parallel_for(0, threads, [&](int i) {
-                const std::size_t b = len * static_cast<std::size_t>(i) / static_cast<std::size_t>(threads);
-                const std::size_t e = len * static_cast<std::size_t>(i + 1) / static_cast<std::size_t>(threads);
-                for (const auto& buf : thread_force)
-                    for (std::size_t j = b; j < e; ++j) out[j] += buf[j];
-            }, tbb::static_partitioner());
-        });
-#endif
-    }
+    over_blocks(out, [&](std::size_t, std::size_t begin, std::size_t end, double* buf) {
+        detail::block_product(blocks, begin, end, w, buf, lame, corot);
+    });
     detail::filtered_product(filtered, w, out, corot);
 }
 
 // The modified-equation correction of central differences: the exact step of ü = −Au + b
-// satisfies δ²u = Δt² ü + (Δt⁴/12) u + O(Δt⁶) with u = −A ü, so kicking with
+// satisfies δ²u = Δt² ü + (Δt⁴/12) u⁽⁴⁾ + O(Δt⁶) with u⁽⁴⁾ = −A ü, so kicking with
 // â = ü − (Δt²/12) A ü makes the scheme fourth order (docs/accuracy.md). With the implicit
 // treatment the kick's mass is M̃ = M + σΔt²ΔK_rot, so ü is M̃⁻¹r and the correction force
 // −(Δt²/12) K M̃⁻¹ r: then the step reads M̃ δ²u = Δt²(r − (Δt²/12) K M̃⁻¹ r), symmetric in
 // M̃^(-1/2) K M̃^(-1/2) and stable while λmax(M̃⁻¹K) Δt² ≤ 12.
-bool Simulation::Impl::fourth_order_correction(detail::StepState& state, detail::ProjectionReport& rep) {
+void Simulation::Impl::fourth_order_correction(detail::StepState& state, detail::ProjectionReport& rep) {
     corr.resize(3 * n);
     corr_work.resize(3 * n);
     for (std::size_t i = 0; i < n; ++i) {
         const double w = inv_mass[i];
         for (int a = 0; a < 3; ++a) corr_work[3 * i + a] = w == 0 ? 0.0 : w * f[3 * i + a] + gravity[a];
     }
-    const bool ok = treatment->solve_added_mass(state, corr_work, rep);
-    if (!ok) {
+    if (!treatment->solve_added_mass(state, corr_work, rep)) {
         rep.converged = false;
         std::fill(corr.begin(), corr.end(), 0.0);
-        return false;
+        return;
     }
     stiffness_product(corr_work.data(), corr.data());
     const double c = -dt * dt / 12.0;
@@ -595,7 +587,6 @@ bool Simulation::Impl::fourth_order_correction(detail::StepState& state, detail:
         const double w = inv_mass[i];
         for (int a = 0; a < 3; ++a) corr[3 * i + a] *= c * w;
     }
-    return true;
 }
 
 // The scheme's positions satisfy M̃ δ²x = Δt²(…) from x₀ and x₁, so x₁ must be right to O(Δt⁵):

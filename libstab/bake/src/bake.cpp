@@ -247,12 +247,11 @@ cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summar
     // the rest, and these come first. ω²e uses the element's own corner mass and ranks a tiny
     // element whose corners carry big neighbours' mass far above what it costs globally.
     // (The bisection below is correct for any fixed order: filtering a prefix only lowers K'.)
-    std::vector<std::uint8_t> free_mask;
+    // The fixed nodes the certificate leaves out of the spectrum (none unless the mesh marks each node).
+    std::vector<std::uint8_t> fixed;
+    if (settings.selection == FilterSelection::certified && mesh.fixed.size() == nn) fixed = mesh.fixed;
     std::size_t necessary = 0;
     if (settings.selection == FilterSelection::certified && nc > 0) {
-        free_mask.assign(nn, 1);
-        if (mesh.fixed.size() == nn)
-            for (std::size_t i = 0; i < nn; ++i) free_mask[i] = mesh.fixed[i] ? 0 : 1;
         std::vector<double> key(nc);
         parallel_chunks(nc, settings.threads, {}, 0, nc, [&](std::size_t b, std::size_t e) {
             for (std::size_t f = b; f < e; ++f) {
@@ -260,7 +259,7 @@ cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summar
                 element::Vec12 scale;
                 for (int a = 0; a < 4; ++a) {
                     const auto node = static_cast<std::size_t>(mesh.tets[t][a]);
-                    const double w = free_mask[node] ? 1 / std::sqrt(model.node_mass[node]) : 0.0;
+                    const double w = !fixed.empty() && fixed[node] ? 0.0 : 1 / std::sqrt(model.node_mass[node]);
                     for (int k = 0; k < 3; ++k) scale(3 * a + k) = w;
                 }
                 const element::Filtered& fe = filtered_of[f];
@@ -302,8 +301,6 @@ cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summar
     double certify_seconds = 0;
     if (settings.selection == FilterSelection::certified) {
         const auto t0 = std::chrono::steady_clock::now();
-        std::vector<std::uint8_t> fixed = mesh.fixed;
-        if (!fixed.empty() && fixed.size() != nn) fixed.clear();
         // Ke is formed as the operator is assembled: no #tets × 144 array beside the sparse matrix.
         ScaledStiffness op(model.tets, model.node_mass, fixed,
                            [&](std::size_t t) { return element::stiffness(corners(mesh, t), settings.material); });
