@@ -14,6 +14,7 @@ stab_library(runtime
     src/cut.cpp
     src/element_store.cpp
     src/implicit.cpp
+    src/selective_mass.cpp
   PUBLIC_DEPS stab::core stab::cache stab::element Eigen3::Eigen
   PRIVATE_DEPS CHOLMOD::CHOLMOD $<$<BOOL:${STAB_WITH_TBB}>:TBB::tbb>
   INCLUDE ${CMAKE_CURRENT_SOURCE_DIR}/include)

@@ -26,7 +26,9 @@ install(TARGETS stab-run RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 # check them.
 add_library(stab_bench_core STATIC stab-bench/bench_core.cpp stab-bench/report.cpp stab-bench/cuts.cpp)
 target_include_directories(stab_bench_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/stab-bench)
-target_link_libraries(stab_bench_core PUBLIC stab::cache stab::core stab::bake PRIVATE stab::element stab::runtime Eigen3::Eigen)
+find_package(Spectra 1.0 REQUIRED CONFIG)
+target_link_libraries(stab_bench_core PUBLIC stab::cache stab::core stab::bake stab::runtime PRIVATE stab::element Eigen3::Eigen
+                      Spectra::Spectra)
 stab_warnings(stab_bench_core)
 
 add_executable(stab-bench stab-bench/main.cpp)

@@ -22,6 +22,8 @@
 #include "forces.hpp"
 #include "projection.hpp"
 #include "implicit.hpp"
+#include "pcg.hpp"
+#include "selective_mass.hpp"
 #include "treatment.hpp"
 
 #if STAB_WITH_TBB
@@ -139,6 +141,17 @@ struct Simulation::Impl {
     void start_correction();                         // v ← v − (Δt²/6) M⁻¹ K_rot v on free nodes
     void forces();
     void kick(double h);
+    // Selective mass scaling (scene.selective_mass): the kick's acceleration solves
+    // (M + Λ) a = f + M g on the scaled elements' nodes; one solve per force pass.
+    std::unique_ptr<detail::SelectiveMass> selective;
+    std::vector<double> sms_acc;           // #nodes × 3: the accelerations of the last solve
+    long long force_passes = 0, sms_pass = -1;
+    void selective_kick(double h, detail::ProjectionReport& rep);
+    // Linearly implicit backward Euler (Integrator::backward_euler): one Newton step a step.
+    std::vector<double> be_inv_diag, be_rhs, be_dv, be_work, be_product;
+    std::size_t be_diag_cuts = static_cast<std::size_t>(-1);  // cut count the diagonal was made for
+    void backward_euler_diagonal();
+    void backward_euler_kick(detail::ProjectionReport& rep);
     void prescribe(double t_end);
     void finish_prescribed();
     StepStatus do_step();
@@ -200,7 +213,7 @@ std::string check_cuts(const Scene& s) {
 std::string check_scene(const Scene& s, std::size_t n) {
     if (!(s.dt >= 0) || !std::isfinite(s.dt)) return "dt must be >= 0 (0: the model's), got " + std::to_string(s.dt);
     if (!(s.damping >= 0) || !std::isfinite(s.damping)) return "damping must be >= 0 1/s";
-    if (static_cast<int>(s.integrator) > static_cast<int>(Integrator::fourth_order))
+    if (static_cast<int>(s.integrator) > static_cast<int>(Integrator::backward_euler))
         return "integrator " + std::to_string(static_cast<int>(s.integrator)) + " is not one of the runtime's";
     if (!finite3(s.gravity) || !finite3(s.initial_velocity) || !finite3(s.initial_angular_velocity)) return "gravity and initial velocities must be finite";
     if (s.rotation_iterations < 1 || s.rotation_iterations > 16) return "rotation_iterations must be in 1..16";
@@ -211,6 +224,14 @@ std::string check_scene(const Scene& s, std::size_t n) {
     if (s.projection.dense_limit < 0) return "projection.dense_limit must be >= 0";
     if (!(s.health.energy_factor > 1) || !(s.health.energy_floor >= 0) || s.health.check_interval < 1) return "health settings out of range";
     if (s.threads < 0) return "threads must be >= 0";
+    if (!(s.backward_euler.cg_tolerance > 0) || s.backward_euler.cg_max_iterations < 1)
+        return "backward_euler.cg_tolerance must be > 0 and cg_max_iterations >= 1";
+    if (!s.selective_mass.elements.empty() && s.integrator != Integrator::symplectic_euler &&
+        s.integrator != Integrator::stormer_verlet)
+        return "selective mass scaling runs with symplectic Euler or Störmer-Verlet only";
+    if (!s.selective_mass.elements.empty() && (!s.cuts.empty() || s.blade.size() >= 2))
+        return "selective mass scaling cannot be cut (its added mass is attached to the uncut elements): remove the "
+               "scheduled cuts or the blade";
     for (const NodalLoad& l : s.loads)
         if (l.node < 0 || static_cast<std::size_t>(l.node) >= n || !finite3(l.force)) return "a nodal load refers to node " + std::to_string(l.node) + " or is not finite";
     if (auto e = check_cuts(s); !e.empty()) return e;
@@ -377,6 +398,20 @@ std::string Simulation::Impl::setup() {
     }
 
     if (auto e = build_treatment(); !e.empty()) return e;
+    if (!scene.selective_mass.elements.empty()) {
+        if (filtered.count > 0 &&
+            detail::effective_treatment(scene.filtered_treatment, model.info.treatment) != FilteredTreatmentKind::none) {
+            setup_error = ErrorCode::invalid_scene;
+            return "selective mass scaling needs a model without filtered elements (or the treatment none): it replaces "
+                   "the filter";
+        }
+        std::string err;
+        selective = detail::SelectiveMass::create(model, scene.selective_mass, mass, inv_mass, err);
+        if (!selective) {
+            setup_error = ErrorCode::invalid_scene;
+            return err;
+        }
+    }
     return finish_setup();
 }
 
@@ -394,6 +429,11 @@ std::string Simulation::Impl::build_treatment() {
     // The treatment of the removed stiffness.
     const detail::TreatmentChoice choice = detail::effective_treatment(scene.filtered_treatment, model.info.treatment);
     if (choice == FilteredTreatmentKind::implicit && filtered.count > 0) {
+        if (scene.integrator == Integrator::backward_euler) {
+            setup_error = ErrorCode::invalid_scene;
+            return "implicit treatment: backward Euler already integrates every element implicitly; run the unfiltered "
+                   "model, or a filtered one with the treatment none";
+        }
         if (scene.integrator == Integrator::fourth_order && scene.implicit.scheme == ImplicitScheme::backward) {
             setup_error = ErrorCode::invalid_scene;
             return "implicit treatment: the fourth-order integrator needs the midpoint or trapezoidal scheme (backward "
@@ -550,6 +590,7 @@ double Simulation::Impl::internal(double* out, int iterations) {
 
 void Simulation::Impl::forces() {
     elastic = internal(f.data(), scene.rotation_iterations);
+    ++force_passes;
     for (const NodalLoad& l : loads)
         for (int a = 0; a < 3; ++a) f[3 * static_cast<std::size_t>(l.node) + a] += l.force[a];
     forces_valid = true;
@@ -625,6 +666,7 @@ void Simulation::Impl::kick(double h) {
     }
     const double keep = 1.0 - h * scene.damping;
     const double g0 = h * gravity[0], g1 = h * gravity[1], g2 = h * gravity[2];
+    // (Selective mass scaling adds its correction after this loop: selective_kick.)
     for (std::size_t i = 0; i < n; ++i) {
         const double w = inv_mass[i];
         if (w == 0) continue;
@@ -633,6 +675,91 @@ void Simulation::Impl::kick(double h) {
         v[3 * i + 1] = keep * v[3 * i + 1] + hw * f[3 * i + 1] + g1;
         v[3 * i + 2] = keep * v[3 * i + 2] + hw * f[3 * i + 2] + g2;
     }
+}
+
+// kick() added h (M⁻¹f + g); on the nodes that selective mass scaling couples, the kick is
+// h a with (M + Λ) a = f + M g instead. Störmer–Verlet's two half kicks around one force pass
+// share one solve.
+void Simulation::Impl::selective_kick(double h, detail::ProjectionReport& rep) {
+    if (!selective) return;
+    if (sms_pass != force_passes) {
+        sms_acc.resize(3 * n);
+        for (std::size_t i = 0; i < n; ++i) {
+            const double w = inv_mass[i];
+            for (int a = 0; a < 3; ++a) sms_acc[3 * i + a] = w == 0 ? 0.0 : w * f[3 * i + a] + gravity[a];
+        }
+        int iterations = 0;
+        if (!selective->solve(sms_acc, iterations)) rep.converged = false;
+        rep.iterations += iterations;
+        sms_pass = force_passes;
+    }
+    for (std::size_t i = 0; i < n; ++i) {
+        const double w = inv_mass[i];
+        if (w == 0) continue;
+        for (int a = 0; a < 3; ++a) v[3 * i + a] += h * (sms_acc[3 * i + a] - (w * f[3 * i + a] + gravity[a]));
+    }
+}
+
+// Backward Euler's Jacobi preconditioner: (1 + αΔt) mᵢ + Δt² kᵢ per free node, with kᵢ a third
+// of the trace of node i's diagonal 3×3 block of K. The trace does not change under rotation
+// (tr R B Rᵀ = tr B), so the rest-frame value serves every step; it is remade after a cut or
+// a change of Δt.
+void Simulation::Impl::backward_euler_diagonal() {
+    std::vector<double> k(n, 0.0);
+    std::vector<std::int64_t> slot(model.tet_count(), -1);
+    for (std::size_t i = 0; i < model.filtered.size(); ++i) slot[static_cast<std::size_t>(model.filtered[i])] = static_cast<std::int64_t>(i);
+    const Material& mat = model.info.material;
+    for (std::size_t e = 0; e < model.tet_count(); ++e) {
+        element::Mat12 ke;
+        if (slot[e] >= 0) {
+            for (int r = 0; r < 12; ++r)
+                for (int c = 0; c < 12; ++c) ke(r, c) = filtered.stiffness[144 * static_cast<std::size_t>(slot[e]) + static_cast<std::size_t>(12 * r + c)];
+        } else {
+            ke = element::stiffness(detail::rest_corners(model, e), mat);
+        }
+        for (int j = 0; j < 4; ++j)
+            k[static_cast<std::size_t>(model.tets[4 * e + static_cast<std::size_t>(j)])] +=
+                (ke(3 * j, 3 * j) + ke(3 * j + 1, 3 * j + 1) + ke(3 * j + 2, 3 * j + 2)) / 3.0;
+    }
+    const double s1 = 1.0 + dt * scene.damping, h2 = dt * dt;
+    be_inv_diag.assign(3 * n, 0.0);
+    for (std::size_t i = 0; i < n; ++i)
+        if (inv_mass[i] != 0)
+            for (int a = 0; a < 3; ++a) be_inv_diag[3 * i + a] = 1.0 / (s1 * mass[i] + h2 * k[i]);
+    be_dv.assign(3 * n, 0.0);
+    be_diag_cuts = cut_reports.size();
+}
+
+// One Newton step of implicit Euler, M(v⁺ − v) = Δt (f(x⁺) − αMv⁺ + Mg), x⁺ = x + Δt v⁺, with
+// f(x⁺) ≈ f(x) − Δt K_rot v⁺ on the tangent of the force pass just made (its rotations held):
+//     (M(1 + αΔt) + Δt²K_rot) Δv = Δt (f − Δt K_rot v − αMv + Mg),   v⁺ = v + Δv.
+// Moving supports already carry their prescribed velocity in v; Δv is 0 on every fixed node.
+void Simulation::Impl::backward_euler_kick(detail::ProjectionReport& rep) {
+    if (be_diag_cuts != cut_reports.size() || be_inv_diag.size() != 3 * n) backward_euler_diagonal();
+    const double h = dt, s1 = 1.0 + h * scene.damping, h2 = h * h;
+    be_rhs.resize(3 * n);
+    be_product.resize(3 * n);
+    stiffness_product(v.data(), be_product.data());
+    for (std::size_t i = 0; i < n; ++i)
+        for (int a = 0; a < 3; ++a) {
+            const std::size_t j = 3 * i + static_cast<std::size_t>(a);
+            if (inv_mass[i] == 0) {
+                be_rhs[j] = 0;
+                be_dv[j] = 0;
+                continue;
+            }
+            be_rhs[j] = h * (f[j] - h * be_product[j] - scene.damping * mass[i] * v[j] + mass[i] * gravity[a]);
+        }
+    const auto apply = [&](const double* p, double* q) {
+        stiffness_product(p, q);
+        for (std::size_t i = 0; i < n; ++i)
+            for (std::size_t a = 0; a < 3; ++a) q[3 * i + a] = s1 * mass[i] * p[3 * i + a] + h2 * q[3 * i + a];
+    };
+    const detail::PcgResult r = detail::pcg(apply, be_inv_diag, be_rhs, be_dv, scene.backward_euler.cg_tolerance,
+                                            scene.backward_euler.cg_max_iterations, be_work);
+    rep.iterations += r.iterations;
+    if (!r.converged) rep.converged = false;
+    for (std::size_t j = 0; j < 3 * n; ++j) v[j] += be_dv[j];
 }
 
 // Moving fixed nodes get the velocity that takes them to their path's position at t_end.
@@ -663,6 +790,7 @@ StepStatus Simulation::Impl::do_step() {
     detail::StepState state{x, v, mass, inv_mass, &filtered, dt};
     const bool fourth = scene.integrator == Integrator::fourth_order;
     const bool verlet = scene.integrator == Integrator::stormer_verlet || fourth;
+    const bool backward = scene.integrator == Integrator::backward_euler;
 
     auto tp = Clock::now();
     treatment->before_kick(state);
@@ -682,8 +810,14 @@ StepStatus Simulation::Impl::do_step() {
         if (start_velocity) start_correction();
         start_velocity = false;
     }
-    kick(verlet ? 0.5 * dt : dt);
-    if (!moving_nodes.empty()) prescribe(time + dt);
+    if (backward) {
+        if (!moving_nodes.empty()) prescribe(time + dt);
+        backward_euler_kick(rep);
+    } else {
+        kick(verlet ? 0.5 * dt : dt);
+        selective_kick(verlet ? 0.5 * dt : dt, rep);
+        if (!moving_nodes.empty()) prescribe(time + dt);
+    }
     st.times.integrate += seconds_since(tp);
 
     tp = Clock::now();
@@ -706,6 +840,7 @@ StepStatus Simulation::Impl::do_step() {
         st.times.forces += seconds_since(tp);
         tp = Clock::now();
         kick(0.5 * dt);
+        selective_kick(0.5 * dt, rep);
         if (fourth) damp();
         st.times.integrate += seconds_since(tp);
     } else {
@@ -727,7 +862,7 @@ StepStatus Simulation::Impl::do_step() {
         nan_probe += 0.0 * (x[3 * i] + x[3 * i + 1] + x[3 * i + 2]);
     }
     ke *= 0.5;
-    const double ke_added = treatment->added_kinetic_energy(v, dt);
+    const double ke_added = treatment->added_kinetic_energy(v, dt) + (selective ? selective->added_kinetic_energy(v) : 0.0);
     double power = std::abs(gravity[0] * momentum[0] + gravity[1] * momentum[1] + gravity[2] * momentum[2]);
     for (const NodalLoad& l : loads) {
         const auto i = 3 * static_cast<std::size_t>(l.node);
@@ -790,6 +925,9 @@ StepStatus Simulation::Impl::do_step() {
 // Cutting (docs/cutting.md; the work is in cut.cpp)
 
 Result<CutReport> Simulation::Impl::cut(const detail::CutSurface& surface) noexcept {
+    if (selective)
+        return Error{ErrorCode::invalid_scene, "cut: a simulation with selective mass scaling cannot be cut (its "
+                                               "added mass is attached to the uncut elements)"};
     try {
         if (!cut_state) cut_state = std::make_unique<detail::CutState>(model, blocks);
         // The clamp limit the model was filtered against, certified at this Δt.
@@ -911,6 +1049,7 @@ Result<double> Simulation::set_dt(double dt) noexcept {
                                                    std::to_string(radius / std::sqrt(bound)) + " s)"};
     s.dt = dt;
     s.radius = radius;
+    s.be_inv_diag.clear();  // backward Euler's preconditioner depends on Δt
     s.forces_valid = false;
     s.start_velocity = true;
     return dt;
@@ -1033,6 +1172,7 @@ bool Simulation::set_positions(std::span<const double> x) noexcept {
     }
     s.reset_rotations();
     s.treatment->state_changed();
+    if (s.selective) s.selective->state_changed();
     s.forces_valid = false;
     s.start_velocity = true;
     s.energy_reference = false;
@@ -1048,6 +1188,7 @@ bool Simulation::set_velocities(std::span<const double> v) noexcept {
         if (!std::isfinite(d)) return false;
     std::copy(v.begin(), v.end(), s.v.begin());
     s.treatment->state_changed();
+    if (s.selective) s.selective->state_changed();
     s.start_velocity = true;
     s.energy_reference = false;
     s.work = 0;
@@ -1123,7 +1264,7 @@ Simulation::Energy Simulation::energy() noexcept {
         return e;
     }
     e.elastic = s.internal(scratch.data(), s.scene.rotation_iterations);
-    e.added_kinetic = s.treatment->added_kinetic_energy(s.v, s.dt);
+    e.added_kinetic = s.treatment->added_kinetic_energy(s.v, s.dt) + (s.selective ? s.selective->added_kinetic_energy(s.v) : 0.0);
     for (std::size_t i = 0; i < s.n; ++i) {
         if (s.inv_mass[i] == 0) continue;
         for (int a = 0; a < 3; ++a) {

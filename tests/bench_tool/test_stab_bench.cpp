@@ -36,7 +36,8 @@ const std::vector<std::string> documented = {
     "status", "detail", "steps", "trajectory_error", "final_error", "energy_drift", "max_violation",
     "inverted_elements", "filtered_elements", "constraints", "projection_iterations_per_step",
     "projection_not_converged_steps", "added_mass_percent", "seconds_per_step",
-    "seconds_per_simulated_second", "speedup_vs_unfiltered_global", "speedup_vs_unfiltered_element", "repeats"};
+    "seconds_per_simulated_second", "speedup_vs_unfiltered_global", "speedup_vs_unfiltered_element", "repeats",
+    "seconds_per_step_min", "seconds_per_step_max", "certificate", "on_front"};
 
 class StabBench : public stab::test::TempDirTest {};
 
@@ -71,6 +72,21 @@ TEST_F(StabBench, QuickRunOnTheWedgeSample) {
     EXPECT_FALSE(rows["method"]["trajectory_error"].empty());
     EXPECT_EQ(rows["mass_scaling"]["status"], "ok");
     EXPECT_GT(std::stod(rows["mass_scaling"]["added_mass_percent"]), 0.0);
+    // Every rival finishes at the scene's Δt, and the mass-scaling ones are certified by Lanczos.
+    for (const char* rival : {"mass_scaling", "mass_scaling_weighted", "selective_mass_scaling", "backward_euler"}) {
+        EXPECT_EQ(rows[rival]["status"], "ok") << rival << ": " << rows[rival]["detail"];
+        EXPECT_FALSE(rows[rival]["trajectory_error"].empty()) << rival;
+    }
+    for (const char* rival : {"mass_scaling", "mass_scaling_weighted", "selective_mass_scaling"})
+        EXPECT_LE(std::stod(rows[rival]["certificate"]), 1.0 + 1e-9) << rival;
+    EXPECT_GT(std::stod(rows["selective_mass_scaling"]["projection_iterations_per_step"]), 0.0);
+    EXPECT_GT(std::stod(rows["backward_euler"]["projection_iterations_per_step"]), 0.0);
+    std::size_t on_front = 0;
+    for (auto& [name, row] : rows) {
+        on_front += row["on_front"] == "1";
+        if (row["on_front"] == "1") EXPECT_EQ(row["status"], "ok") << name;
+    }
+    EXPECT_GE(on_front, 1u);
 
     // The speed-up columns are the baselines' time per simulated second over the row's (both
     // columns printed to 6 significant digits, so equal to about 1e-5).

@@ -113,6 +113,7 @@ std::string integrator_name(Integrator i) {
     switch (i) {
         case Integrator::stormer_verlet: return "stormer-verlet";
         case Integrator::fourth_order: return "fourth-order";
+        case Integrator::backward_euler: return "backward-euler";
         case Integrator::symplectic_euler: break;
     }
     return "symplectic-euler";

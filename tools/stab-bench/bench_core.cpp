@@ -1,7 +1,9 @@
 #include "bench_core.hpp"
 
 #include <Eigen/Eigenvalues>
+#include <Eigen/SparseCholesky>
 #include <Eigen/SparseCore>
+#include <Spectra/SymEigsSolver.h>
 
 #include <algorithm>
 #include <cmath>
@@ -144,11 +146,13 @@ element::Corners corners(const cache::Model& m, std::size_t e) {
 }
 
 /// M^-1/2 K' M^-1/2 of a baked model: K'e for filtered elements, Ke from the rest shape otherwise.
-bake::ScaledStiffness operator_of(const cache::Model& m, std::span<const std::uint8_t> fixed) {
+/// With `mass` given (#nodes), those masses instead of the model's (all ones: K itself).
+bake::ScaledStiffness operator_of(const cache::Model& m, std::span<const std::uint8_t> fixed,
+                                  std::span<const double> mass = {}) {
     if (!fixed.empty() && fixed.size() != m.node_count()) throw Error("global_lambda_max: the fixed mask has the wrong size");
     std::vector<std::int64_t> slot(m.tet_count(), -1);
     for (std::size_t s = 0; s < m.filtered.size(); ++s) slot[static_cast<std::size_t>(m.filtered[s])] = static_cast<std::int64_t>(s);
-    return bake::ScaledStiffness(m.tets, m.node_mass, fixed, [&](std::size_t e) -> element::Mat12 {
+    return bake::ScaledStiffness(m.tets, mass.empty() ? std::span<const double>(m.node_mass) : mass, fixed, [&](std::size_t e) -> element::Mat12 {
         if (slot[e] >= 0)
             return Eigen::Map<const Eigen::Matrix<double, 12, 12, Eigen::RowMajor>>(
                 m.filtered_stiffness.data() + 144 * static_cast<std::size_t>(slot[e]));
@@ -160,6 +164,127 @@ bake::ScaledStiffness operator_of(const cache::Model& m, std::span<const std::ui
 
 LambdaMax global_lambda_max(const cache::Model& model, std::span<const std::uint8_t> fixed, const LanczosSettings& s) {
     return bake::lambda_max(operator_of(model, fixed), s);
+}
+
+Eigen::SparseMatrix<double> selective_mass_matrix(const cache::Model& m, std::span<const std::uint8_t> fixed,
+                                                  const SelectiveScaling& sms) {
+    const std::size_t n = m.node_count();
+    std::vector<std::int64_t> dof(n, -1);
+    std::int64_t free = 0;
+    for (std::size_t i = 0; i < n; ++i)
+        if (fixed.empty() || !fixed[i]) dof[i] = free++;
+    std::vector<Eigen::Triplet<double>> t;
+    for (std::size_t i = 0; i < n; ++i)
+        if (dof[i] >= 0)
+            for (int a = 0; a < 3; ++a) t.emplace_back(static_cast<int>(3 * dof[i] + a), static_cast<int>(3 * dof[i] + a), m.node_mass[i]);
+    const double rho = m.info.material.density;
+    for (std::size_t k = 0; k < sms.elements.size(); ++k) {
+        const auto e = static_cast<std::size_t>(sms.elements[k]);
+        const double w = sms.beta[k] * element::corner_mass(std::abs(element::signed_volume(corners(m, e))), rho);
+        for (int p = 0; p < 4; ++p)
+            for (int q = 0; q < 4; ++q) {
+                const auto np = static_cast<std::size_t>(m.tets[4 * e + static_cast<std::size_t>(p)]);
+                const auto nq = static_cast<std::size_t>(m.tets[4 * e + static_cast<std::size_t>(q)]);
+                if (dof[np] < 0 || dof[nq] < 0) continue;
+                const double v = w * ((p == q ? 1.0 : 0.0) - 0.25);
+                for (int a = 0; a < 3; ++a) t.emplace_back(static_cast<int>(3 * dof[np] + a), static_cast<int>(3 * dof[nq] + a), v);
+            }
+    }
+    Eigen::SparseMatrix<double> b(3 * free, 3 * free);
+    b.setFromTriplets(t.begin(), t.end());
+    return b;
+}
+
+namespace {
+
+/// y = L⁻¹ K L⁻ᵀ x with M + Λ = L Lᵀ: the spectrum of (M + Λ)⁻¹K, symmetric (Spectra's OpType).
+class SelectiveProduct {
+public:
+    using Scalar = double;
+    using Cholesky = Eigen::SimplicialLLT<Eigen::SparseMatrix<double>, Eigen::Lower, Eigen::NaturalOrdering<int>>;
+    SelectiveProduct(const bake::ScaledStiffness& k, const Cholesky& llt) : m_k(k), m_llt(llt), m_t(k.size()), m_u(k.size()) {}
+    Eigen::Index rows() const { return m_k.size(); }
+    Eigen::Index cols() const { return m_k.size(); }
+    void perform_op(const double* in, double* out) const {
+        m_t = m_llt.matrixU().solve(Eigen::Map<const Eigen::VectorXd>(in, m_k.size()));
+        m_k.apply(m_t.data(), m_u.data());
+        Eigen::Map<Eigen::VectorXd>(out, m_k.size()) = m_llt.matrixL().solve(m_u);
+    }
+
+private:
+    const bake::ScaledStiffness& m_k;
+    const Cholesky& m_llt;
+    mutable Eigen::VectorXd m_t, m_u;
+};
+
+}  // namespace
+
+SelectiveScaling selective_mass(cache::Model& m, double limit) {
+    if (!m.filtered.empty()) throw Error("selective_mass: the model has filtered elements; scale an unfiltered model");
+    if (!(limit > 0)) throw Error("selective_mass: the limit must be positive");
+    SelectiveScaling r;
+    double total = 0;
+    for (double v : m.node_mass) total += v;
+    const double rho = m.info.material.density;
+    double added = 0;
+    for (std::size_t e = 0; e < m.tet_count(); ++e) {
+        if (!(m.omega2[e] > limit)) continue;
+        const double beta = m.omega2[e] / limit - 1.0;
+        const double me = element::corner_mass(std::abs(element::signed_volume(corners(m, e))), rho);
+        r.elements.push_back(static_cast<std::int32_t>(e));
+        r.beta.push_back(beta);
+        added += 3.0 * beta * me;  // trace of βe me (I₄ − 1·1ᵀ/4): the mass per direction the deformation modes gain
+        m.omega2[e] = limit;
+    }
+    r.added_mass_percent = total > 0 ? 100.0 * added / total : 0.0;
+    return r;
+}
+
+void gravity_on_physical_mass(runtime::Scene& scene, std::span<const double> physical_mass,
+                               std::span<const std::uint8_t> fixed) {
+    const runtime::Vec3d g = scene.gravity;
+    if (g == runtime::Vec3d{0, 0, 0}) return;
+    if (!fixed.empty() && fixed.size() != physical_mass.size())
+        throw Error("gravity_on_physical_mass: the fixed mask has the wrong size");
+    for (std::size_t i = 0; i < physical_mass.size(); ++i)
+        if (fixed.empty() || !fixed[i]) {
+            const double m = physical_mass[i];
+            scene.loads.push_back({static_cast<std::int32_t>(i), {m * g[0], m * g[1], m * g[2]}});
+        }
+    scene.gravity = {0, 0, 0};
+}
+
+LambdaMax selective_lambda_max(const cache::Model& model, std::span<const std::uint8_t> fixed,
+                               const SelectiveScaling& sms, const LanczosSettings& s) {
+    const std::vector<double> ones(model.node_count(), 1.0);
+    const bake::ScaledStiffness k = operator_of(model, fixed, ones);
+    SelectiveProduct::Cholesky llt(selective_mass_matrix(model, fixed, sms));
+    if (llt.info() != Eigen::Success) throw Error("selective_lambda_max: M + Λ is not positive definite");
+    SelectiveProduct prod(k, llt);
+    LambdaMax r;
+    r.free_dofs = static_cast<std::size_t>(k.size());
+    const Eigen::Index ncv = std::min<Eigen::Index>(std::max(s.subspace, 3), k.size());
+    if (k.size() < 3 || ncv >= k.size()) {
+        r.lambda_max = selective_lambda_max_dense(model, fixed, sms);
+        return r;
+    }
+    Spectra::SymEigsSolver<SelectiveProduct> eigs(prod, 1, ncv);
+    eigs.init();
+    const Eigen::Index found = eigs.compute(Spectra::SortRule::LargestAlge, s.max_restarts, s.tolerance);
+    r.restarts = static_cast<int>(eigs.num_iterations());
+    r.converged = found >= 1 && eigs.info() == Spectra::CompInfo::Successful;
+    if (!r.converged) throw Error("selective_lambda_max: Lanczos did not converge");
+    r.lambda_max = eigs.eigenvalues()(0);
+    return r;
+}
+
+double selective_lambda_max_dense(const cache::Model& model, std::span<const std::uint8_t> fixed, const SelectiveScaling& sms) {
+    const std::vector<double> ones(model.node_count(), 1.0);
+    const Eigen::MatrixXd k = operator_of(model, fixed, ones).dense();
+    const Eigen::MatrixXd b = Eigen::MatrixXd(selective_mass_matrix(model, fixed, sms));
+    Eigen::GeneralizedSelfAdjointEigenSolver<Eigen::MatrixXd> es(k, b, Eigen::EigenvaluesOnly);
+    if (es.info() != Eigen::Success) throw Error("selective_lambda_max_dense: the eigensolver failed");
+    return es.eigenvalues().maxCoeff();
 }
 
 double global_lambda_max_dense(const cache::Model& model, std::span<const std::uint8_t> fixed) {

@@ -19,6 +19,7 @@
 #include "stab/bake/spectrum.hpp"
 #include "stab/cache/model.hpp"
 #include "stab/core/types.hpp"
+#include "stab/runtime/scene.hpp"
 
 namespace stab::bench {
 
@@ -118,6 +119,40 @@ struct MassScaling {
 /// is rigorous and ≤ limit for every element; `model.omega2` is set to it, so the runtime
 /// certifies the scaled model without force_dt. The model must be unfiltered; throws otherwise.
 MassScaling scale_mass(cache::Model& model, double omega2_limit);
+
+/// Selective mass scaling to the limit ω²_limit (1/s²): each element with ω²e > limit gets
+/// βe = ω²e / limit − 1, the added mass Λe = βe·me·(I₄ − 1·1ᵀ/4) ⊗ I₃ (me its corner mass), and
+/// `model.omega2[e]` = limit, its bound with M + Λ (docs/stab-bench.md derives it). The node
+/// masses do not change. The model must be unfiltered; throws otherwise.
+struct SelectiveScaling {
+    std::vector<std::int32_t> elements;  ///< scaled tets, ascending
+    std::vector<double> beta;            ///< βe per scaled tet
+    /// 100 · Σ 3βe·me / total mass: the mass per direction the deformation modes gain (the trace
+    /// of Λ over three), where conventional scaling would add Σ 4βe·me of real mass.
+    double added_mass_percent = 0;
+};
+SelectiveScaling selective_mass(cache::Model& model, double omega2_limit);
+
+/// M + Λ over the free DOFs (fixed nodes removed; free nodes in index order, three DOFs each,
+/// x y z), with Λ = Σe βe·me·(I₄ − 1·1ᵀ/4) ⊗ I₃ of `sms`.
+Eigen::SparseMatrix<double> selective_mass_matrix(const cache::Model& model, std::span<const std::uint8_t> fixed,
+                                                  const SelectiveScaling& sms);
+
+/// Mass scaling with physical loads: replaces the scene's gravity (an acceleration, which the
+/// runtime applies to the scaled mass) by the nodal forces mᵢ·g with the physical masses
+/// `physical_mass` (#nodes, kg) on every node not fixed in `fixed` (#nodes, or empty: none).
+/// The added mass then carries no load, and the static answer is the unscaled model's.
+void gravity_on_physical_mass(runtime::Scene& scene, std::span<const double> physical_mass,
+                              std::span<const std::uint8_t> fixed);
+
+/// λmax((M + Λ)⁻¹K) of the unfiltered `model` with the selective scaling `sms`, fixed nodes
+/// removed: Spectra's Lanczos on L⁻¹KL⁻ᵀ with M + Λ = LLᵀ (sparse Cholesky). The certificate of
+/// the scaled model: Δt is stable when √λmax · Δt ≤ c.
+LambdaMax selective_lambda_max(const cache::Model& model, std::span<const std::uint8_t> fixed,
+                               const SelectiveScaling& sms, const LanczosSettings& settings = {});
+/// The same from a dense generalized eigensolver (tests, small meshes).
+double selective_lambda_max_dense(const cache::Model& model, std::span<const std::uint8_t> fixed,
+                                  const SelectiveScaling& sms);
 
 /// An unfiltered copy of a baked model: filtered elements, their stiffness and all constraints
 /// removed (the runtime then computes every element from its rest shape and the material).

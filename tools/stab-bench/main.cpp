@@ -87,6 +87,7 @@ struct Built {
     cache::Model model;
     runtime::Scene scene;
     double added_mass_percent = bench::not_available;
+    double certificate = bench::not_available;  ///< √λmax(M̃⁻¹K) Δt / c by Lanczos, for the mass-scaling rivals
     bench::CutPolicy cuts = {};  ///< scenes with cuts: what the run does after each (cuts.hpp)
 };
 
@@ -145,10 +146,51 @@ template <Treatment T, FilterSelection S> Built baked_as(Context& c, double dt) 
     return {c.baked_at(dt, T, S), scene_at(c, dt, false)};
 }
 
-Built mass_scaling(Context& c, double dt) {
+/// The clamp limit ω²_limit = (safety · c / Δt)² of the scene's integrator at Δt (1/s²).
+double limit_at(const Context& c, double dt) {
+    return std::pow(c.scene.safety * runtime::stability_radius(c.scene.integrator, c.scene.damping, dt) / dt, 2);
+}
+
+/// √λ Δt / c: the certificate's margin (≤ 1 is stable) of a global estimate λ at Δt.
+double margin(const Context& c, double lambda, double dt) {
+    return std::sqrt(lambda) * dt / runtime::stability_radius(c.scene.integrator, c.scene.damping, dt);
+}
+
+// Mass scaling as crash codes do it: body loads act on the scaled mass (Scene::gravity is an
+// acceleration), so free fall stays exact and the static sag grows with the added mass.
+Built mass_scaling_weighted(Context& c, double dt) {
     Built b{c.unfiltered_model, scene_at(c, dt, false)};
-    const double limit = std::pow(c.scene.safety * runtime::stability_radius(c.scene.integrator, c.scene.damping, dt) / dt, 2);
-    b.added_mass_percent = bench::scale_mass(b.model, limit).added_mass_percent;
+    b.added_mass_percent = bench::scale_mass(b.model, limit_at(c, dt)).added_mass_percent;
+    b.certificate = margin(c, bench::global_lambda_max(b.model, c.fixed).lambda_max, dt);
+    return b;
+}
+
+// Mass scaling with physical loads: the added mass carries no gravity (gravity becomes the
+// nodal forces m_physical · g on the free nodes), so the static answer stays exact.
+Built mass_scaling(Context& c, double dt) {
+    Built b = mass_scaling_weighted(c, dt);
+    bench::gravity_on_physical_mass(b.scene, c.unfiltered_model.node_mass, c.fixed);
+    return b;
+}
+
+// Selective mass scaling: mass on the deformation modes of the too-stiff elements only, solved
+// by PCG at every kick; gravity on the physical mass (translations keep their mass).
+Built selective_mass_scaling(Context& c, double dt) {
+    Built b{c.unfiltered_model, scene_at(c, dt, false)};
+    const bench::SelectiveScaling sms = bench::selective_mass(b.model, limit_at(c, dt));
+    b.added_mass_percent = sms.added_mass_percent;
+    b.scene.selective_mass.elements = sms.elements;
+    b.scene.selective_mass.beta = sms.beta;
+    b.certificate = margin(c, bench::selective_lambda_max(b.model, c.fixed, sms).lambda_max, dt);
+    return b;
+}
+
+// Linearly implicit backward Euler on the unfiltered model (SOFA's and Vega FEM's choice):
+// stable at any step, so it runs at every Δt of the sweep.
+Built backward_euler(Context& c, double dt) {
+    Built b{c.unfiltered_model, scene_at(c, dt, false)};
+    b.scene.integrator = Integrator::backward_euler;
+    b.scene.cut.filter = false;
     return b;
 }
 
@@ -166,8 +208,14 @@ const VariantKind variant_kinds[] = {
      [](const Context& c) { return std::vector<StepChoice>{{"", c.dt_requested}}; }, unfiltered_forced, true},
     {"method", "the paper: modal filter + class constraints by fast projection", at_requested_and_sweep, method, true},
     {"no_projection", "the filter alone, no constraints (ablation)", at_requested_and_sweep, no_projection, true},
-    {"mass_scaling", "unfiltered, mass added to too-stiff elements until their bound fits Δt", at_requested_and_sweep,
-     mass_scaling, true},
+    {"mass_scaling", "unfiltered, mass added to too-stiff elements until their bound fits Δt; loads on the physical mass (statics exact)",
+     at_requested_and_sweep, mass_scaling, true},
+    {"mass_scaling_weighted", "mass scaling with body loads on the scaled mass, as crash codes do (free fall exact)",
+     at_requested_and_sweep, mass_scaling_weighted, true},
+    {"selective_mass_scaling", "unfiltered, mass added to the deformation modes of too-stiff elements only (PCG on M + Λ each kick)",
+     at_requested_and_sweep, selective_mass_scaling, true},
+    {"backward_euler", "unfiltered, linearly implicit backward Euler (one Newton step, warm-started Jacobi-PCG; stable at any Δt)",
+     at_requested_and_sweep, backward_euler, true},
     {"method_certified", "class constraints on the certified selection (fewest filtered, Lanczos-certified)",
      at_requested_and_sweep, baked_as<Treatment::class_constraints, FilterSelection::certified>, true},
     {"modal", "modal constraints (one per clamped mode) on the element-bound selection", at_requested_and_sweep,
@@ -452,6 +500,11 @@ int run(int argc, char** argv) {
             bar.update(ticks, total_ticks);
             r.repeats = static_cast<int>(per_step.size());
             r.seconds_per_step = median(per_step);
+            if (!per_step.empty()) {
+                r.seconds_per_step_min = *std::min_element(per_step.begin(), per_step.end());
+                r.seconds_per_step_max = *std::max_element(per_step.begin(), per_step.end());
+            }
+            r.certificate = b.certificate;
             r.seconds_per_simulated_second = r.seconds_per_step / r.dt;
             r.steps = first.steps;
             r.constraints = static_cast<long long>(b.model.edge_rest.size() + b.model.height_rest.size() +
@@ -466,6 +519,13 @@ int run(int argc, char** argv) {
                 r.status = "diverged";
                 r.detail = std::string(runtime::step_status_name(first.status)) + " at t = " +
                            fmt("%.4g", first.time) + " s";
+            } else if (first.projection_not_converged > 0) {
+                // A projection or solve that hit its cap is not a finished run at this cost.
+                r.status = "capped";
+                r.detail = std::to_string(first.projection_not_converged) + " of " + std::to_string(first.steps) +
+                           " steps hit the projection or solver cap";
+                r.inverted_elements = std::count(first.inverted.begin(), first.inverted.end(), std::uint8_t{1});
+                if (first.has_constraints) r.max_violation = first.max_violation;
             } else {
                 r.status = "ok";
                 r.detail = std::string(runtime::step_status_name(first.status));
@@ -477,17 +537,18 @@ int run(int argc, char** argv) {
                     throw Error("the reference run failed (" + r.detail + "): lower --reference-fraction");
                 ref = std::move(first.trajectory);
                 energy_scale = bench::moving_energy(first.kinetic, first.elastic);
-            } else if (r.status == "ok") {
+            } else if (r.status == "ok" || r.status == "capped") {
                 r.trajectory_error = bench::trajectory_error(first.trajectory, ref, rest, mass);
                 r.final_error = bench::final_error(first.trajectory, ref, rest, mass);
             }
-            if (r.status == "ok") r.energy_drift = bench::energy_drift(first.kinetic, first.elastic, first.potential, energy_scale);
+            if (r.status == "ok" || r.status == "capped") r.energy_drift = bench::energy_drift(first.kinetic, first.elastic, first.potential, energy_scale);
             rows.push_back(std::move(r));
         }
         bar.done();
     }
 
     bench::add_speedups(rows);
+    bench::mark_front(rows);
     auto find = [&](const char* name) -> const bench::Row* {
         for (const auto& r : rows)
             if (r.variant == name && r.status == "ok") return &r;
@@ -549,7 +610,7 @@ int run(int argc, char** argv) {
                   << (converged ? "true" : "false") << "}\n";
     } else if (!scene.quiet) {
         std::printf("stab-bench %s: %s\n\n", STAB_VERSION, base.string().c_str());
-        std::cout << header.str() << bench::markdown_table(object, rows) << '\n' << bench::speedup_table(rows) << '\n';
+        std::cout << header.str() << bench::front_summary(rows) << '\n' << bench::markdown_table(object, rows) << '\n' << bench::speedup_table(rows) << '\n';
         std::printf("wrote %s, bench.md, bench.svg\n", (dir / "bench.csv").string().c_str());
     }
     return tools::exit_ok;

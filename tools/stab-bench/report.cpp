@@ -55,7 +55,8 @@ const std::vector<std::string>& csv_columns() {
         "status", "detail", "steps", "trajectory_error", "final_error", "energy_drift", "max_violation",
         "inverted_elements", "filtered_elements", "constraints", "projection_iterations_per_step",
         "projection_not_converged_steps", "added_mass_percent", "seconds_per_step",
-        "seconds_per_simulated_second", "speedup_vs_unfiltered_global", "speedup_vs_unfiltered_element", "repeats"};
+        "seconds_per_simulated_second", "speedup_vs_unfiltered_global", "speedup_vs_unfiltered_element", "repeats",
+        "seconds_per_step_min", "seconds_per_step_max", "certificate", "on_front"};
     return c;
 }
 
@@ -73,7 +74,8 @@ void write_csv(const std::filesystem::path& file, const std::vector<Row>& rows) 
             std::to_string(r.constraints), num(r.projection_iterations_per_step),
             std::to_string(r.projection_not_converged_steps), num(r.added_mass_percent), num(r.seconds_per_step),
             num(r.seconds_per_simulated_second), num(r.speedup_vs_unfiltered_global),
-            num(r.speedup_vs_unfiltered_element), std::to_string(r.repeats)};
+            num(r.speedup_vs_unfiltered_element), std::to_string(r.repeats), num(r.seconds_per_step_min),
+            num(r.seconds_per_step_max), num(r.certificate), r.on_front ? "1" : "0"};
         for (std::size_t i = 0; i < f.size(); ++i) out << (i ? "," : "") << f[i];
         out << '\n';
     }
@@ -92,6 +94,76 @@ void add_speedups(std::vector<Row>& rows) {
         r.speedup_vs_unfiltered_element = ok ? element / r.seconds_per_simulated_second : not_available;
         r.speedup_vs_unfiltered_global = ok ? global / r.seconds_per_simulated_second : not_available;
     }
+}
+
+bool is_rival_kind(const std::string& kind) {
+    return kind == "mass_scaling" || kind == "mass_scaling_weighted" || kind == "selective_mass_scaling" ||
+           kind == "backward_euler" || kind == baseline_global;
+}
+
+namespace {
+
+bool front_candidate(const Row& r) {
+    return r.status == "ok" && !r.kind.starts_with("reference") && std::isfinite(r.trajectory_error) &&
+           std::isfinite(r.seconds_per_simulated_second) && r.seconds_per_simulated_second > 0;
+}
+
+}  // namespace
+
+void mark_front(std::vector<Row>& rows) {
+    for (Row& r : rows) {
+        r.on_front = false;
+        if (!front_candidate(r)) continue;
+        bool dominated = false;
+        for (const Row& o : rows) {
+            if (&o == &r || !front_candidate(o)) continue;
+            const bool no_worse = o.seconds_per_simulated_second <= r.seconds_per_simulated_second &&
+                                  o.trajectory_error <= r.trajectory_error;
+            const bool better = o.seconds_per_simulated_second < r.seconds_per_simulated_second ||
+                                o.trajectory_error < r.trajectory_error;
+            if (no_worse && better) {
+                dominated = true;
+                break;
+            }
+        }
+        r.on_front = !dominated;
+    }
+}
+
+namespace {
+
+/// The fastest finished run with trajectory error ≤ bound among those `take` accepts.
+template <class Take> const Row* fastest_within(const std::vector<Row>& rows, double bound, Take take) {
+    const Row* best = nullptr;
+    for (const Row& r : rows)
+        if (front_candidate(r) && r.trajectory_error <= bound && take(r) &&
+            (!best || r.seconds_per_simulated_second < best->seconds_per_simulated_second))
+            best = &r;
+    return best;
+}
+
+}  // namespace
+
+std::string front_summary(const std::vector<Row>& rows) {
+    std::ostringstream os;
+    auto speedup = [](const Row* r) {
+        return r && std::isfinite(r->speedup_vs_unfiltered_global) ? num(r->speedup_vs_unfiltered_global, "%.3g") + " ×" : "–";
+    };
+    auto name = [](const Row* r) { return r ? "`" + r->variant + "`" : std::string("none"); };
+    auto err = [](const Row* r) { return r ? percent(r->trajectory_error) : std::string("–"); };
+    os << "| trajectory error | fastest run | its error | speed-up vs unfiltered_global | fastest rival | its error | "
+          "speed-up vs unfiltered_global |\n|---|---|--:|--:|---|--:|--:|\n";
+    for (double bound : {0.01, 0.001}) {
+        const Row* best = fastest_within(rows, bound, [](const Row&) { return true; });
+        const Row* rival = fastest_within(rows, bound, [](const Row& r) { return is_rival_kind(r.kind); });
+        os << "| ≤ " << num(100 * bound, "%g") << " % | " << name(best) << " | " << err(best) << " | " << speedup(best)
+           << " | " << name(rival) << " | " << err(rival) << " | " << speedup(rival) << " |\n";
+    }
+    os << "\nThe rivals are mass scaling (both load conventions), selective mass scaling, backward Euler and the "
+          "unfiltered model at its global stable step. Only finished runs count: a capped run (a projection or solve "
+          "at its cap) is not one. The runs on the front of error against run time are marked `on_front` in bench.csv "
+          "and ★ below.\n";
+    return os.str();
 }
 
 namespace {
@@ -160,15 +232,15 @@ std::string speedup_table(const std::vector<Row>& rows) {
 
 std::string markdown_table(const std::string& object, const std::vector<Row>& rows) {
     std::ostringstream os;
-    os << "| Object | Variant | Δt | Δt / Δt_elem | Δt / Δt_glob | t_timestep | t_second | speed-up vs unfiltered_global | "
+    os << "| Object | Variant | Δt | Δt / Δt_elem | Δt / Δt_glob | t_timestep, median (min–max) | t_second | speed-up vs unfiltered_global | "
           "trajectory error | final error | energy drift | max violation | inverted | filtered | constraints | "
           "added mass | status |\n";
     os << "|---|---|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|---|\n";
     for (const Row& r : rows) {
-        const bool ok = r.status == "ok";
-        os << "| " << object << " | " << r.variant << " | " << seconds(r.dt) << " | "
+        const bool ok = r.status == "ok" || r.status == "capped";  // a capped run's numbers are shown, its status says capped
+        os << "| " << object << " | " << r.variant << (r.on_front ? " ★" : "") << " | " << seconds(r.dt) << " | "
            << num(r.dt_over_element_critical, "%.3g") << " | " << num(r.dt_over_global_critical, "%.3g") << " | "
-           << (ok ? seconds(r.seconds_per_step) : "–") << " | " << (ok ? seconds(r.seconds_per_simulated_second) : "–")
+           << (ok ? seconds(r.seconds_per_step) + (r.repeats > 1 ? " (" + seconds(r.seconds_per_step_min) + "–" + seconds(r.seconds_per_step_max) + ")" : "") : "–") << " | " << (ok ? seconds(r.seconds_per_simulated_second) : "–")
            << " | " << (ok && std::isfinite(r.speedup_vs_unfiltered_global) ? num(r.speedup_vs_unfiltered_global, "%.3g") : "–")
            << " | " << (ok ? percent(r.trajectory_error) : "–") << " | " << (ok ? percent(r.final_error) : "–")
            << " | " << (ok ? percent(r.energy_drift) : "–") << " | "
@@ -183,7 +255,10 @@ std::string markdown_table(const std::string& object, const std::vector<Row>& ro
 void write_markdown(const std::filesystem::path& file, const std::string& object, const std::string& header,
                     const std::vector<Row>& rows) {
     auto out = open(file);
-    out << header << '\n' << markdown_table(object, rows) << '\n' << speedup_table(rows) << "\nVariants (a suffix _xF: F times the element-bound step):\n\n";
+    // The title, then the summary of the front, then the rest of the header.
+    const std::size_t title_end = header.find("\n\n");
+    const std::string title = title_end == std::string::npos ? std::string() : header.substr(0, title_end + 2);
+    out << title << front_summary(rows) << '\n' << header.substr(title.size()) << '\n' << markdown_table(object, rows) << '\n' << speedup_table(rows) << "\nVariants (a suffix _xF: F times the element-bound step):\n\n";
     std::vector<std::string> seen;
     for (const Row& r : rows) {
         if (std::find(seen.begin(), seen.end(), r.kind) != seen.end()) continue;
@@ -327,9 +402,25 @@ void write_svg(const std::filesystem::path& file, const std::string& title, cons
         os << marker(shape, right + 25, ly, colour, true) << "\n<text x=\"" << right + 40 << "\" y=\"" << ly + 4 << "\">"
            << esc(kinds[k]) << "</text>\n";
     }
+    // The front: the Pareto-optimal runs joined in order of time, dashed.
+    std::vector<const Row*> front;
+    for (const auto& k : kinds)
+        for (const Row* r : by_kind[k])
+            if (r->on_front) front.push_back(r);
+    std::sort(front.begin(), front.end(), [](const Row* a, const Row* b) { return a->seconds_per_simulated_second < b->seconds_per_simulated_second; });
+    if (!front.empty()) {
+        os << "<polyline fill=\"none\" stroke=\"black\" stroke-width=\"1\" stroke-dasharray=\"5,4\" points=\"";
+        for (const Row* r : front) os << ax.map(r->seconds_per_simulated_second) << ',' << ay.map(r->trajectory_error) << ' ';
+        os << "\"/>\n";
+        for (const Row* r : front)
+            os << "<circle cx=\"" << ax.map(r->seconds_per_simulated_second) << "\" cy=\"" << ay.map(r->trajectory_error)
+               << "\" r=\"8\" fill=\"none\" stroke=\"black\"><title>" << esc(r->variant) << " on the front</title></circle>\n";
+    }
     double ly = top + 20 + 22.0 * static_cast<double>(kinds.size());
     os << "<text x=\"" << right + 20 << "\" y=\"" << ly << "\" font-size=\"11\">filled: trajectory error</text>\n";
     os << "<text x=\"" << right + 20 << "\" y=\"" << ly + 15 << "\" font-size=\"11\">hollow: final-state error</text>\n";
+    os << "<text x=\"" << right + 20 << "\" y=\"" << ly + 30 << "\" font-size=\"11\">ringed, dashed: the front</text>\n";
+    ly += 15;
     if (!left_out.empty()) {
         os << "<text x=\"" << right + 20 << "\" y=\"" << ly + 40 << "\" font-size=\"11\">not plotted:</text>\n";
         for (std::size_t i = 0; i < left_out.size(); ++i)

@@ -21,7 +21,7 @@ struct Row {
     double dt = 0;              ///< s
     double dt_over_element_critical = 0;
     double dt_over_global_critical = 0;
-    std::string status;         ///< ok | diverged | refused
+    std::string status;         ///< ok | capped (a projection or solve hit its cap at some step) | diverged | refused
     std::string detail;         ///< the runtime's step status or error message
     long long steps = 0;        ///< steps run (in the recorded run)
     double trajectory_error = not_available;
@@ -39,7 +39,25 @@ struct Row {
     double speedup_vs_unfiltered_global = not_available;
     double speedup_vs_unfiltered_element = not_available;
     int repeats = 0;
+    double seconds_per_step_min = not_available;  ///< fastest of the timed runs
+    double seconds_per_step_max = not_available;  ///< slowest of the timed runs
+    /// √λmax(M̃⁻¹K) Δt / c by Lanczos for the mass-scaling rivals (≤ 1: the scaled model is stable).
+    double certificate = not_available;
+    bool on_front = false;      ///< Pareto-optimal in (t_second, trajectory error): mark_front
 };
+
+/// The rivals a user would pick instead of stab (the front summary compares against them).
+bool is_rival_kind(const std::string& kind);
+
+/// Sets on_front: among the finished runs ("ok", finite positive time per simulated second and
+/// finite trajectory error; the references excluded), those that no other run matches or beats
+/// in both time and error while beating it in one. Capped, diverged and refused runs are never on it.
+void mark_front(std::vector<Row>& rows);
+
+/// The Markdown summary that opens bench.md: for trajectory error ≤ 1 % and ≤ 0.1 %, the fastest
+/// run and its speed-up over the unfiltered model at its global step, then the fastest rival
+/// (is_rival_kind) at that error and its speed-up.
+std::string front_summary(const std::vector<Row>& rows);
 
 /// The two baselines of the speed-ups: the unfiltered model at its element-bound step (what
 /// the paper compares against) and at its global (Lanczos) stable step.

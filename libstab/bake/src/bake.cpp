@@ -89,6 +89,9 @@ void check_settings(const Settings& s) {
         fail("poisson-ratio", m.poisson_ratio, "must lie in (-1, 0.5)");
     if (!(m.density > 0) || !std::isfinite(m.density)) fail("density", m.density, "must be positive (kg/m³)");
     if (!(s.damping >= 0) || !std::isfinite(s.damping)) fail("damping", s.damping, "must be >= 0 (1/s)");
+    if (s.integrator == Integrator::backward_euler)
+        throw Error("integrator backward-euler is stable at every step, so there is nothing to filter: bake for the "
+                    "explicit integrator the model will run with (backward Euler can step any model at run time)");
     if (!(s.dt >= 0) || !std::isfinite(s.dt)) fail("dt", s.dt, "must be positive (seconds), or 0 to choose one");
     if (!(s.safety > 0 && s.safety <= 1)) fail("safety", s.safety, "must lie in (0, 1]");
     if (!(s.auto_step.filtered_fraction >= 0 && s.auto_step.filtered_fraction < 1))

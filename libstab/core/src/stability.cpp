@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 namespace stab {
 namespace {
@@ -40,6 +41,8 @@ double amplification(Integrator integ, double s, double d) {
 }  // namespace
 
 double stability_radius(Integrator integrator, double damping, double dt) noexcept {
+    // Implicit Euler's amplification 1/|1 + iωΔt + …| is below 1 at every ωΔt (A-stable).
+    if (integrator == Integrator::backward_euler) return std::numeric_limits<double>::infinity();
     const double d = damping * dt;
     auto stable = [&](double s) { return amplification(integrator, s, d) <= 1.0 + 1e-12; };
     if (!(d >= 0) || !stable(1e-6)) return 0;

@@ -89,6 +89,28 @@ struct ImplicitSettings {
     int cg_max_iterations = 200;   ///< CG: cap; reaching it is reported like a projection that did not converge
 };
 
+/// Selective mass scaling (Olovsson, Simonsson & Unosson 2005): added mass on the deformation
+/// modes of chosen elements only. Element e gets Λe = βe·me·(I₄ − 1·1ᵀ/4) ⊗ I₃ on its corners
+/// (me its corner mass ρVe/4), which leaves rigid translations unchanged, so the total mass,
+/// the linear momentum, free fall and the static answer under gravity stay exact. Its own bound
+/// becomes ω²e/(1 + βe) (docs/stab-bench.md derives it). The mass matrix M + Λ is not diagonal:
+/// every kick solves (M + Λ) a = f + M g by a warm-started, Jacobi-preconditioned CG on the
+/// scaled elements' free nodes (iterations reported as the step's solver iterations). Damping
+/// stays the decay −αv of every velocity. Runs with symplectic Euler and Störmer–Verlet on a
+/// model without filtered elements (or with the treatment `none`).
+struct SelectiveMassScaling {
+    std::vector<std::int32_t> elements;  ///< tets that get added mass (each at most once)
+    std::vector<double> beta;            ///< βe ≥ 0 per listed tet, dimensionless
+    double cg_tolerance = 1e-12;         ///< stop when |r| ≤ tolerance · |b| (M⁻¹-weighted)
+    int cg_max_iterations = 200;         ///< cap; reaching it marks the step not converged
+};
+
+/// Settings of Integrator::backward_euler's linear solve (one Newton step a time step).
+struct BackwardEulerSettings {
+    double cg_tolerance = 1e-8;          ///< stop when |r| ≤ tolerance · |b| (M⁻¹-weighted)
+    int cg_max_iterations = 1000;        ///< cap; reaching it marks the step not converged
+};
+
 /// Factorisation of the projection's J M⁻¹ Jᵀ (docs/runtime.md has the measurements).
 enum class Factorization : std::uint8_t {
     automatic = 0,   ///< dense below `dense_limit` constraints, else CHOLMOD's own choice (simplicial here)
@@ -154,6 +176,8 @@ struct Scene {
     int rotation_iterations = 1;          ///< warm-started rotation-extraction iterations per step (Newton steps); 1..4
     FilteredTreatmentKind filtered_treatment = FilteredTreatmentKind::baked;  ///< see FilteredTreatmentKind
     ImplicitSettings implicit;            ///< the implicit treatment's solver
+    SelectiveMassScaling selective_mass;  ///< added mass on deformation modes; empty: none
+    BackwardEulerSettings backward_euler; ///< Integrator::backward_euler's CG
     ProjectionSettings projection;        ///< fast projection
     HealthSettings health;                ///< divergence detection
     int threads = 1;                      ///< worker threads for the force loop; 0: all hardware threads (needs STAB_WITH_TBB)

@@ -13,7 +13,8 @@ namespace stab {
 /// scheme exactly as the runtime implements it: 2 undamped for the first two schemes;
 /// √(4 − 2αΔt) for symplectic Euler (Jury's criterion on its 2 × 2 update); somewhat above that
 /// for Störmer-Verlet; √12 undamped for the fourth-order scheme (its modified acceleration
-/// changes sign above it). Returns 0 when no mode is stable (αΔt ≥ 2 for symplectic Euler).
+/// changes sign above it); +∞ for linearly implicit backward Euler. Returns 0 when no mode is
+/// stable (αΔt ≥ 2 for symplectic Euler).
 double stability_radius(Integrator integrator, double damping, double dt) noexcept;
 
 }  // namespace stab

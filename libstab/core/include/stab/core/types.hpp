@@ -116,6 +116,12 @@ enum class Integrator : std::uint8_t {
     /// linear motion, c = √12; mass damping by exact decay factors around the step
     /// (docs/accuracy.md, "Fourth-order integrator").
     fourth_order = 2,
+    /// Linearly implicit backward Euler: one Newton step of implicit Euler a step on the
+    /// warped-stiffness tangent R K Rᵀ at the step's start, (M(1 + αΔt) + Δt²K_rot) Δv =
+    /// Δt (f − Δt K_rot v − αM v + M g), solved by a warm-started, Jacobi-preconditioned CG;
+    /// what SOFA's EulerImplicitSolver and Vega FEM's ImplicitBackwardEuler do. Stable at any
+    /// step (c = ∞) and dissipative: first order, its damping shows as error (docs/stab-bench.md).
+    backward_euler = 3,
 };
 
 }  // namespace stab

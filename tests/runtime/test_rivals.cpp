@@ -1,0 +1,230 @@
+// The runtime's two rival schemes: linearly implicit backward Euler (Integrator::backward_euler)
+// against its closed form, and selective mass scaling (Scene::selective_mass) against the
+// invariants it must keep: total mass, linear momentum and free fall exact, translations free.
+#include <gtest/gtest.h>
+
+#include <Eigen/Dense>
+
+#include <cmath>
+#include <random>
+#include <vector>
+
+#include "stab/bake/bake.hpp"
+#include "stab/bake/generate.hpp"
+#include "stab/core/error.hpp"
+#include "stab/element/element.hpp"
+#include "stab/runtime/simulation.hpp"
+
+namespace {
+
+using namespace stab;
+using runtime::Scene;
+using runtime::Simulation;
+using runtime::StepStatus;
+
+const Material material{1e5, 0.3, 1000};
+
+cache::Model unfiltered(const TetMesh& mesh, double dt = 1e-3) {
+    bake::Settings s;
+    s.material = material;
+    s.dt = dt;
+    s.threads = 1;
+    s.treatment = Treatment::none;
+    cache::Model m = bake::bake(mesh, s);
+    // Nothing filtered: the unfiltered model (the tests force their steps).
+    m.filtered.clear();
+    m.filtered_stiffness.clear();
+    std::fill(m.filtered_modes.begin(), m.filtered_modes.end(), std::uint8_t{0});
+    return m;
+}
+
+Simulation make(cache::Model model, const Scene& scene) {
+    auto r = Simulation::create(std::move(model), scene);
+    if (!r.ok()) throw std::runtime_error("create failed: " + r.error().message);
+    return std::move(r).value();
+}
+
+TetMesh one_tet() {
+    TetMesh m;
+    m.points = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0.3, 0.2, 0.9}};
+    m.tets = {{0, 1, 2, 3}};
+    return m;
+}
+
+// One tet with three corners fixed: the free corner is a 3-DOF linear oscillator with mass m4 and
+// stiffness K44, the 3×3 corner block of Ke. Displaced along an eigenvector of K44 (eigenvalue
+// k = m4 ω²), one step of backward Euler gives v⁺ = (v − hω²x)/(1 + h²ω²) along it, x⁺ = x + h v⁺.
+TEST(BackwardEuler, OneStepOfTheOscillatorMatchesTheClosedForm) {
+    const TetMesh mesh = one_tet();
+    cache::Model model = unfiltered(mesh);
+    element::Corners c;
+    for (int j = 0; j < 4; ++j) c.col(j) = element::Vec3(mesh.points[j][0], mesh.points[j][1], mesh.points[j][2]);
+    const element::Mat12 ke = element::stiffness(c, material);
+    const Eigen::Matrix3d k44 = ke.block<3, 3>(9, 9);
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(k44);
+    const double m4 = model.node_mass[3];
+    for (int mode = 0; mode < 3; ++mode) {
+        const Eigen::Vector3d u = es.eigenvectors().col(mode);
+        const double omega2 = es.eigenvalues()(mode) / m4;
+        const double x0 = 1e-3, v0 = -0.02;  // displacement and velocity along u
+        Scene scene;
+        scene.integrator = Integrator::backward_euler;
+        scene.corotational = false;
+        scene.dt = 0.05 / std::sqrt(omega2);  // any step: backward Euler is stable at all of them
+        for (double factor : {1.0, 40.0}) {
+            scene.dt = factor * 0.05 / std::sqrt(omega2);
+            scene.backward_euler.cg_tolerance = 1e-14;
+            runtime::FixedSet base;
+            base.selection = runtime::Selection::nodes;
+            base.nodes = {0, 1, 2};
+            scene.fixed = {base};
+            Simulation sim = make(model, scene);
+            std::vector<double> x(sim.positions().begin(), sim.positions().end()), v(12, 0.0);
+            for (int a = 0; a < 3; ++a) {
+                x[9 + a] += x0 * u(a);
+                v[9 + a] = v0 * u(a);
+            }
+            ASSERT_TRUE(sim.set_positions(x));
+            ASSERT_TRUE(sim.set_velocities(v));
+            ASSERT_EQ(sim.step(), StepStatus::ok);
+            const double h = scene.dt;
+            const double v1 = (v0 - h * omega2 * x0) / (1 + h * h * omega2), x1 = x0 + h * v1;
+            for (int a = 0; a < 3; ++a) {
+                EXPECT_NEAR(sim.velocities()[9 + a], v1 * u(a), 1e-10 * std::abs(v0)) << "mode " << mode << ", factor " << factor;
+                EXPECT_NEAR(sim.positions()[9 + a] - mesh.points[3][a], x1 * u(a), 1e-10 * x0) << "mode " << mode;
+            }
+            EXPECT_GE(sim.last_step().projection_iterations, 1);
+        }
+    }
+}
+
+// Implicit Euler on a linear system never gains energy: ½vᵀMv + ½uᵀKu falls at every step, at
+// any Δt. Corotated, the tangent lags the rotations, so the claim is weaker: bounded, and
+// dissipative over the run (measured: docs/stab-bench.md).
+TEST(BackwardEuler, IsStableAtAHundredTimesTheCriticalStepAndLosesEnergy) {
+    cache::Model model = unfiltered(bake::cube_mesh(3));
+    double omega2 = 0;
+    for (double w : model.omega2) omega2 = std::max(omega2, w);
+    for (bool corotational : {false, true}) {
+        Scene scene;
+        scene.integrator = Integrator::backward_euler;
+        scene.corotational = corotational;
+        scene.dt = 100 * 2 / std::sqrt(omega2);
+        if (corotational) scene.initial_angular_velocity = {0, 0, 0.05 / scene.dt};  // 0.05 rad a step
+        Simulation sim = make(model, scene);
+        std::vector<double> v(sim.velocities().begin(), sim.velocities().end());
+        std::mt19937 rng(7);
+        std::normal_distribution<double> noise(0, 0.05);
+        for (double& x : v) x += noise(rng);
+        ASSERT_TRUE(sim.set_velocities(v));
+        const auto e0 = sim.energy();
+        const double start = e0.kinetic + e0.elastic;
+        double previous = start, peak = start;
+        for (int k = 0; k < 200; ++k) {
+            ASSERT_EQ(sim.step(), StepStatus::ok) << "step " << k << (corotational ? ", corotational" : ", linear");
+            const auto e = sim.energy();
+            const double now = e.kinetic + e.elastic;
+            if (!corotational) EXPECT_LE(now, previous * (1 + 1e-9)) << "step " << k;
+            previous = now;
+            peak = std::max(peak, now);
+        }
+        EXPECT_LT(previous, start) << (corotational ? "corotational" : "linear");  // dissipative over the run
+        if (corotational) EXPECT_LT(peak, 2 * start);
+    }
+}
+
+TEST(BackwardEuler, RefusesTheImplicitTreatmentAndTheBakeSaysWhy) {
+    bake::Settings s;
+    s.material = material;
+    s.dt = 1e-3;
+    s.integrator = Integrator::backward_euler;
+    try {
+        bake::bake(bake::cube_mesh(2), s);
+        FAIL() << "the bake accepted backward Euler";
+    } catch (const Error& e) {
+        EXPECT_NE(std::string(e.what()).find("backward-euler"), std::string::npos) << e.what();
+    }
+}
+
+// Selective mass scaling on every element of a free cube with random β: the added mass carries
+// no translation, so free fall is exact (every node at g) and the momentum of a body moving
+// under internal forces alone does not change.
+runtime::SelectiveMassScaling every_element(const cache::Model& m, unsigned seed) {
+    runtime::SelectiveMassScaling s;
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<double> beta(0, 50);
+    for (std::size_t e = 0; e < m.tet_count(); ++e) {
+        s.elements.push_back(static_cast<std::int32_t>(e));
+        s.beta.push_back(beta(rng));
+    }
+    return s;
+}
+
+TEST(SelectiveMassScaling, FreeFallIsExact) {
+    cache::Model model = unfiltered(bake::cube_mesh(2));
+    Scene scene;
+    scene.dt = 1e-3;
+    scene.force_dt = true;
+    scene.gravity = {0, 0, -9.81};
+    scene.selective_mass = every_element(model, 1);
+    for (auto integ : {Integrator::symplectic_euler, Integrator::stormer_verlet}) {
+        scene.integrator = integ;
+        Simulation sim = make(model, scene);
+        ASSERT_EQ(sim.advance(50), StepStatus::ok);
+        const double t = sim.time();
+        for (std::size_t i = 0; i < sim.node_count(); ++i) {
+            EXPECT_NEAR(sim.velocities()[3 * i + 2], -9.81 * t, 1e-9 * 9.81 * t) << "node " << i;
+            EXPECT_NEAR(sim.velocities()[3 * i], 0.0, 1e-9 * 9.81 * t);
+        }
+    }
+}
+
+TEST(SelectiveMassScaling, KeepsLinearMomentumAndReportsItsIterations) {
+    cache::Model model = unfiltered(bake::cube_mesh(3));
+    Scene scene;
+    scene.dt = 1e-4;
+    scene.force_dt = true;
+    scene.selective_mass = every_element(model, 2);
+    Simulation sim = make(model, scene);
+    std::vector<double> v(3 * sim.node_count());
+    std::mt19937 rng(3);
+    std::normal_distribution<double> noise(0, 0.1);
+    for (double& x : v) x = noise(rng);
+    ASSERT_TRUE(sim.set_velocities(v));
+    auto momentum = [&] {
+        Eigen::Vector3d p = Eigen::Vector3d::Zero();
+        for (std::size_t i = 0; i < sim.node_count(); ++i)
+            for (int a = 0; a < 3; ++a) p(a) += model.node_mass[i] * sim.velocities()[3 * i + static_cast<std::size_t>(a)];
+        return p;
+    };
+    double total = 0;
+    for (double m : model.node_mass) total += m;
+    const Eigen::Vector3d p0 = momentum();
+    ASSERT_EQ(sim.advance(100), StepStatus::ok);
+    // 1ᵀ(M + Λ) = 1ᵀM: the lumped momentum is the consistent one, and internal forces sum to 0.
+    EXPECT_LT((momentum() - p0).norm(), 1e-10 * total * 0.1);
+    EXPECT_GT(sim.totals().projection_iterations, 0);  // the PCG's iterations are reported
+    EXPECT_EQ(sim.totals().projection_not_converged, 0);
+}
+
+TEST(SelectiveMassScaling, RefusesBadSettingsWithAMessage) {
+    cache::Model model = unfiltered(bake::cube_mesh(2));
+    Scene scene;
+    scene.selective_mass.elements = {0, 0};
+    scene.selective_mass.beta = {1, 1};
+    auto r = Simulation::create(model, scene);
+    ASSERT_FALSE(r.ok());
+    EXPECT_NE(r.error().message.find("listed twice"), std::string::npos) << r.error().message;
+    scene.selective_mass.elements = {0};
+    scene.selective_mass.beta = {-1};
+    r = Simulation::create(model, scene);
+    ASSERT_FALSE(r.ok());
+    EXPECT_NE(r.error().message.find("beta"), std::string::npos) << r.error().message;
+    scene.selective_mass.beta = {1};
+    scene.integrator = Integrator::fourth_order;
+    r = Simulation::create(model, scene);
+    ASSERT_FALSE(r.ok());
+    EXPECT_NE(r.error().message.find("selective mass scaling"), std::string::npos) << r.error().message;
+}
+
+}  // namespace
