@@ -44,7 +44,10 @@ set(STAB_PYTHON_INSTALL_DIR "lib/python${Python3_VERSION_MAJOR}.${Python3_VERSIO
   "Where `cmake --install` puts the Python module, relative to the prefix")
 install(TARGETS stab_python LIBRARY DESTINATION ${STAB_PYTHON_INSTALL_DIR})
 
-if(STAB_BUILD_TESTS)
+execute_process(COMMAND ${Python3_EXECUTABLE} -c "import pytest" RESULT_VARIABLE _stab_pytest OUTPUT_QUIET ERROR_QUIET)
+if(STAB_BUILD_TESTS AND NOT _stab_pytest EQUAL 0)
+  message(STATUS "stab Python module: its tests are off (${Python3_EXECUTABLE} cannot import pytest: python3-pytest)")
+elseif(STAB_BUILD_TESTS)
   # pytest from the build tree: the module from here, stab-prep for the byte comparison.
   add_test(NAME python_pytest
     COMMAND ${Python3_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/tests)

@@ -10,6 +10,7 @@ packages=(
   libcgal-dev libcgal-demo libvtk9-dev libboost-program-options-dev
   libgtest-dev libgmock-dev libbenchmark-dev libtbb-dev libspectra-dev libxxhash-dev
   nlohmann-json3-dev libfmt-dev
+  pybind11-dev python3-dev python3-numpy python3-pytest
 )
 if [[ "${STAB_DEPS_EXTRA:-}" != "" ]]; then
   read -r -a extra <<<"${STAB_DEPS_EXTRA}"

@@ -611,6 +611,7 @@ runtime::StepStatus advance(Simulation& self, std::int64_t count) {
             st = self.get().advance(n);
         }
         done += n;
+        flush_warnings();
         if (runtime::is_failure(st)) return st;
         if (st == runtime::StepStatus::projection_not_converged) result = st;
         if (done < count && PyErr_CheckSignals() != 0) throw py::error_already_set();
@@ -863,8 +864,13 @@ void define_module(py::module_& m) {
              [](Simulation& s) {
                  Simulation::Guard guard(s);
                  if (s.scheduled_cuts) s.refuse_cut_with_views("step (the scene schedules cuts)");
-                 py::gil_scoped_release release;
-                 return s.get().step();
+                 runtime::StepStatus st;
+                 {
+                     py::gil_scoped_release release;
+                     st = s.get().step();
+                 }
+                 flush_warnings();
+                 return st;
              },
              "One step; returns its StepStatus")
         .def("advance", &advance, py::arg("count"),
@@ -908,6 +914,7 @@ void define_module(py::module_& m) {
              [](Simulation& s, double dt) {
                  Simulation::Guard guard(s);
                  const auto r = s.get().set_dt(dt);
+                 flush_warnings();
                  if (!r.ok()) throw Error(runtime_message(r.error()));
                  return r.value();
              },
