@@ -28,6 +28,9 @@ ctest --preset release -j"$jobs"
 stage "install, then build samples/embed against the installed package"
 rm -rf build/release-install build/embed
 cmake --install build/release --prefix build/release-install >/dev/null
+for site in build/release-install/lib/python3*/site-packages; do  # the Python module, when built
+  if [[ -d "$site" ]]; then PYTHONPATH="$site" python3 -c "import stab; print('installed stab', stab.__version__, stab.__file__)"; fi
+done
 cmake -S samples/embed -B build/embed -G Ninja -DCMAKE_BUILD_TYPE=Release \
   -DCMAKE_PREFIX_PATH="$PWD/build/release-install" >/dev/null
 cmake --build build/embed -j"$jobs"
