@@ -18,6 +18,7 @@
 #include <mutex>
 #include <optional>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "prepare.hpp"
@@ -224,6 +225,25 @@ std::string_view implicit_solver_text(runtime::ImplicitSolver k) {
     return "unknown";
 }
 
+template <class T>
+const char* type_text() {
+    if constexpr (std::is_same_v<T, bool>) return "True or False";
+    else if constexpr (std::is_same_v<T, std::string>) return "a string";
+    else if constexpr (std::is_integral_v<T>) return "an integer";
+    else if constexpr (std::is_floating_point_v<T>) return "a number";
+    else return "a list of node indices";
+}
+
+/// kwargs[key] as T, or a stab.Error naming the setting.
+template <class T>
+T setting(const py::kwargs& kw, const std::string& what, const char* key) {
+    try {
+        return kw[key].cast<T>();
+    } catch (const py::cast_error&) {
+        throw Error(what + ": " + key + " = " + py::repr(kw[key]).cast<std::string>() + ", expected " + type_text<T>());
+    }
+}
+
 std::string path_text(const py::handle& obj) {
     return py::str(py::module_::import("os").attr("fspath")(obj)).cast<std::string>();
 }
@@ -342,19 +362,19 @@ std::shared_ptr<Model> bake_arrays(const py::handle& points_obj, const py::handl
     tools::Scene scene;
     try {
     scene.material = {young_modulus, poisson_ratio, density};
-    if (given("dt")) scene.dt = options["dt"].cast<double>();
+    if (given("dt")) scene.dt = setting<double>(options, "bake", "dt");
     if (given("treatment"))
-        scene.treatment = parse_enum("bake: treatment", options["treatment"].cast<std::string>(), treatment_name, treatment_count);
+        scene.treatment = parse_enum("bake: treatment", setting<std::string>(options, "bake", "treatment"), treatment_name, treatment_count);
     if (given("selection"))
-        scene.selection = parse_enum("bake: selection", options["selection"].cast<std::string>(), selection_name, selection_count);
+        scene.selection = parse_enum("bake: selection", setting<std::string>(options, "bake", "selection"), selection_name, selection_count);
     if (given("integrator"))
-        scene.integrator = parse_enum("bake: integrator", options["integrator"].cast<std::string>(), integrator_text, 3);
-    if (given("damping")) scene.damping = options["damping"].cast<double>();
-    if (given("safety")) scene.safety = options["safety"].cast<double>();
-    if (given("auto_filtered_fraction")) scene.auto_filtered_fraction = options["auto_filtered_fraction"].cast<double>();
-    if (given("certify_margin")) scene.certify_margin = options["certify_margin"].cast<double>();
-    if (given("reorient")) scene.reorient = options["reorient"].cast<bool>();
-    if (given("threads")) scene.threads = options["threads"].cast<int>();
+        scene.integrator = parse_enum("bake: integrator", setting<std::string>(options, "bake", "integrator"), integrator_text, 3);
+    if (given("damping")) scene.damping = setting<double>(options, "bake", "damping");
+    if (given("safety")) scene.safety = setting<double>(options, "bake", "safety");
+    if (given("auto_filtered_fraction")) scene.auto_filtered_fraction = setting<double>(options, "bake", "auto_filtered_fraction");
+    if (given("certify_margin")) scene.certify_margin = setting<double>(options, "bake", "certify_margin");
+    if (given("reorient")) scene.reorient = setting<bool>(options, "bake", "reorient");
+    if (given("threads")) scene.threads = setting<int>(options, "bake", "threads");
     } catch (const py::cast_error& e) {
         throw Error(std::string("bake: an option has the wrong type: ") + e.what());
     }
@@ -495,40 +515,46 @@ runtime::Scene make_scene(const py::object& scene_file, const py::kwargs& kw) {
     auto get = [&](const char* k) { return kw[k]; };
     try {
         if (given("integrator"))
-            r.integrator = parse_enum("Simulation: integrator", get("integrator").cast<std::string>(), integrator_text, 3);
-        if (given("dt")) r.dt = get("dt").cast<double>();
-        if (given("force_dt")) r.force_dt = get("force_dt").cast<bool>();
-        if (given("damping")) r.damping = get("damping").cast<double>();
+            r.integrator = parse_enum("Simulation: integrator", setting<std::string>(kw, "Simulation", "integrator"), integrator_text, 3);
+        if (given("dt")) r.dt = setting<double>(kw, "Simulation", "dt");
+        if (given("force_dt")) r.force_dt = setting<bool>(kw, "Simulation", "force_dt");
+        if (given("damping")) r.damping = setting<double>(kw, "Simulation", "damping");
         if (given("gravity")) r.gravity = vec3(get("gravity"), "gravity");
         if (given("initial_velocity")) r.initial_velocity = vec3(get("initial_velocity"), "initial_velocity");
         if (given("initial_angular_velocity"))
             r.initial_angular_velocity = vec3(get("initial_angular_velocity"), "initial_angular_velocity");
-        if (given("corotational")) r.corotational = get("corotational").cast<bool>();
-        if (given("rotation_iterations")) r.rotation_iterations = get("rotation_iterations").cast<int>();
+        if (given("corotational")) r.corotational = setting<bool>(kw, "Simulation", "corotational");
+        if (given("rotation_iterations")) r.rotation_iterations = setting<int>(kw, "Simulation", "rotation_iterations");
         if (given("filtered_treatment"))
-            r.filtered_treatment = parse_enum("Simulation: filtered_treatment", get("filtered_treatment").cast<std::string>(),
+            r.filtered_treatment = parse_enum("Simulation: filtered_treatment", setting<std::string>(kw, "Simulation", "filtered_treatment"),
                                               filtered_treatment_text, 4);
-        if (given("threads")) r.threads = get("threads").cast<int>();
-        if (given("projection_tolerance")) r.projection.tolerance = get("projection_tolerance").cast<double>();
-        if (given("projection_max_iterations")) r.projection.max_iterations = get("projection_max_iterations").cast<int>();
+        if (given("threads")) r.threads = setting<int>(kw, "Simulation", "threads");
+        if (given("projection_tolerance")) r.projection.tolerance = setting<double>(kw, "Simulation", "projection_tolerance");
+        if (given("projection_max_iterations")) r.projection.max_iterations = setting<int>(kw, "Simulation", "projection_max_iterations");
         if (given("implicit_scheme"))
-            r.implicit.scheme = parse_enum("Simulation: implicit_scheme", get("implicit_scheme").cast<std::string>(),
+            r.implicit.scheme = parse_enum("Simulation: implicit_scheme", setting<std::string>(kw, "Simulation", "implicit_scheme"),
                                            implicit_scheme_text, 4);
         if (given("implicit_solver"))
-            r.implicit.solver = parse_enum("Simulation: implicit_solver", get("implicit_solver").cast<std::string>(),
+            r.implicit.solver = parse_enum("Simulation: implicit_solver", setting<std::string>(kw, "Simulation", "implicit_solver"),
                                            implicit_solver_text, 3);
-        if (given("implicit_cg_tolerance")) r.implicit.cg_tolerance = get("implicit_cg_tolerance").cast<double>();
-        if (given("implicit_cg_max_iterations")) r.implicit.cg_max_iterations = get("implicit_cg_max_iterations").cast<int>();
-        if (given("cut_snap")) r.cut.snap = get("cut_snap").cast<double>();
-        if (given("cut_filter")) r.cut.filter = get("cut_filter").cast<bool>();
-        if (given("energy_factor")) r.health.energy_factor = get("energy_factor").cast<double>();
-        if (given("check_interval")) r.health.check_interval = get("check_interval").cast<int>();
+        if (given("implicit_cg_tolerance")) r.implicit.cg_tolerance = setting<double>(kw, "Simulation", "implicit_cg_tolerance");
+        if (given("implicit_cg_max_iterations")) r.implicit.cg_max_iterations = setting<int>(kw, "Simulation", "implicit_cg_max_iterations");
+        if (given("cut_snap")) r.cut.snap = setting<double>(kw, "Simulation", "cut_snap");
+        if (given("cut_filter")) r.cut.filter = setting<bool>(kw, "Simulation", "cut_filter");
+        if (given("energy_factor")) r.health.energy_factor = setting<double>(kw, "Simulation", "energy_factor");
+        if (given("check_interval")) r.health.check_interval = setting<int>(kw, "Simulation", "check_interval");
         if (given("loads")) {
             r.loads.clear();
             for (const auto& l : get("loads")) {
                 const auto pair = py::reinterpret_borrow<py::sequence>(l);
                 if (pair.size() != 2) throw Error("loads: each load is (node, (fx, fy, fz))");
-                r.loads.push_back({pair[0].cast<std::int32_t>(), vec3(pair[1], "loads: force")});
+                std::int32_t node = 0;
+                try {
+                    node = pair[0].cast<std::int32_t>();
+                } catch (const py::cast_error&) {
+                    throw Error("loads: node " + py::repr(pair[0]).cast<std::string>() + " is not a node index");
+                }
+                r.loads.push_back({node, vec3(pair[1], "loads: force")});
             }
         }
         if (given("fixed_box") || given("fixed_plane") || given("fixed_nodes")) {
@@ -561,7 +587,7 @@ runtime::Scene make_scene(const py::object& scene_file, const py::kwargs& kw) {
             if (given("fixed_nodes")) {
                 runtime::FixedSet f;
                 f.selection = runtime::Selection::nodes;
-                f.nodes = get("fixed_nodes").cast<std::vector<std::int32_t>>();
+                f.nodes = setting<std::vector<std::int32_t>>(kw, "Simulation", "fixed_nodes");
                 f.path = path;
                 r.fixed.push_back(f);
             }

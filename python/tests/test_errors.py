@@ -78,7 +78,7 @@ def test_bad_options_name_the_option(box):
         stab.bake(*box, young_modulus=1e4, poisson_ratio=0.5, density=1000.0)
     with pytest.raises(stab.Error, match="dt"):
         stab.bake(*box, **MATERIAL, dt=-1.0)
-    with pytest.raises(stab.Error, match="wrong type"):
+    with pytest.raises(stab.Error, match="bake: dt = 'soon', expected a number"):
         stab.bake(*box, **MATERIAL, dt="soon")
     with pytest.raises(TypeError):
         stab.bake(*box)  # the material is required
@@ -122,6 +122,12 @@ def test_bad_scene_settings_and_state(box):
         stab.Simulation(model, gravity=(0, -9.81))
     with pytest.raises(stab.Error, match="gravity: entry 2 is not finite"):
         stab.Simulation(model, gravity=(0, 0, np.nan))
+    with pytest.raises(stab.Error, match=r"threads = 1.5, expected an integer"):
+        stab.Simulation(model, threads=1.5)
+    with pytest.raises(stab.Error, match="invalid_scene.*fixed node index 100 is out of range"):
+        stab.Simulation(model, fixed_nodes=[100])
+    with pytest.raises(stab.Error, match="loads: node 1099511627776 is not a node index"):
+        stab.Simulation(model, loads=[(2**40, (0, 0, 1))])
     with pytest.raises(stab.Error, match="integrator: 'leapfrog' is not one of"):
         stab.Simulation(model, integrator="leapfrog")
     sim = stab.Simulation(model)
