@@ -155,18 +155,12 @@ def test_advance_from_two_threads_gives_each_ones_single_thread_trajectory():
 
 def test_advance_releases_the_gil(cube_model):
     sim = hanging(cube_model, G)
-    done = threading.Event()
     seen = []
-
-    def run():
-        sim.advance(200_000)
-        done.set()
-
-    t = threading.Thread(target=run)
+    t = threading.Thread(target=sim.advance, args=(200_000,))
     t.start()
     # While advance() runs without the GIL this thread runs Python, and the simulation tells it
     # that it is busy; with the GIL held it could only run after advance() returned.
-    while not done.is_set():
+    while t.is_alive():
         try:
             sim.time
         except stab.Error as e:
