@@ -95,6 +95,21 @@ def test_a_cut_splits_the_body_and_is_refused_while_a_view_lives(cube_model):
     assert sim.advance(10) == stab.StepStatus.ok
 
 
+def test_a_scheduled_cut_is_made_by_advance_but_not_under_a_live_view():
+    scene = SOURCE_DIR / "samples/cube/cube-cut.scene"  # a plane cut at 0.3 s
+    model = stab.bake_scene(scene)
+    sim = stab.Simulation(model, scene)
+    x = sim.positions
+    with pytest.raises(stab.Error, match="schedules cuts.*view"):
+        sim.step()
+    assert sim.totals.steps == 0
+    del x
+    nodes = sim.node_count
+    assert sim.advance(int(round(0.35 / sim.dt))) == stab.StepStatus.ok
+    assert len(sim.cut_reports) == 1 and sim.node_count > nodes
+    assert sim.positions.shape == (sim.node_count, 3)
+
+
 def test_a_scene_file_is_read_as_stab_run_reads_it():
     scene = SOURCE_DIR / "samples/wedges/wedges.scene"
     model = stab.bake_scene(scene)
