@@ -1,0 +1,42 @@
+#!/usr/bin/env bash
+# Reruns every stab-bench table of README.md and docs/, one bench at a time, one thread, under
+# nice, into build/bench-readme/<name>/ (bench.csv, bench.md, bench.svg). The commands are the
+# ones README.md prints above each table. Long: about an hour and a half on a 2-core machine
+# (the 10^5-tet liver alone about 40 min); name benches to run a few:
+#   bench/readme-benches.sh camel armadillo
+# Needs build/release (scripts/quickstart.sh or scripts/test.sh) and the generated meshes
+# (scripts/make-samples.sh).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bench=build/release/tools/stab-bench
+[[ -x $bench ]] || { echo "readme-benches: build the release preset first (scripts/quickstart.sh)" >&2; exit 1; }
+# A private copy: a rebuild during the run does not change the binary under it.
+mkdir -p build/bench-readme
+cp "$bench" build/bench-readme/stab-bench
+bench=build/bench-readme/stab-bench
+rivals="unfiltered_element mass_scaling mass_scaling_weighted selective_mass_scaling backward_euler"
+ours="method no_projection implicit implicit_certified"
+
+declare -A args=(
+  [wedges-damped]="samples/wedges/wedges-damped.scene --reference-fraction 0.05 --repeats 15"
+  [wedges]="samples/wedges/wedges.scene --reference-fraction 0.05 --repeats 15"
+  [cube]="samples/cube/cube.scene --reference-fraction 0.05 --repeats 9"
+  [cut-cube]="samples/cube/cut-cube.scene --repeats 5 --sweep '1 2 5 10'"
+  [liver]="samples/liver/liver.scene --repeats 5 --sweep '1 2 5 10 20'"
+  [camel]="samples/camel/camel.scene --repeats 5 --duration 0.05"
+  [armadillo]="samples/armadillo/armadillo.scene --repeats 5 --duration 0.05"
+  [liver-large]="samples/liver-large/liver-large.scene --repeats 1 --duration 0.03"
+)
+order=(wedges-damped wedges cube cut-cube liver camel armadillo liver-large)
+names=("${@:-${order[@]}}")
+for name in "${names[@]}"; do
+  [[ -n "${args[$name]:-}" ]] || { echo "readme-benches: unknown bench '$name' (known: ${order[*]})" >&2; exit 2; }
+done
+for name in "${names[@]}"; do
+  variants="$rivals $ours"
+  # liver-large: its element-bound step (1 µs) would take 40 min alone; the global baseline is the fair one.
+  [[ $name == liver-large ]] && variants="${variants/unfiltered_element /}"
+  start=$SECONDS
+  eval nice "$bench" "${args[$name]}" --threads 1 --variants "'$variants'" -q --output-dir "build/bench-readme/$name"
+  echo "readme-benches: $name in $((SECONDS - start)) s (build/bench-readme/$name/bench.md)"
+done
