@@ -133,6 +133,40 @@ TEST(BackwardEuler, IsStableAtAHundredTimesTheCriticalStepAndLosesEnergy) {
     }
 }
 
+// A damped hanging cube settles where the explicit integrator settles: backward Euler's step is
+// exact at equilibrium (f + Mg = 0 gives Δv = 0), corotated or not.
+TEST(BackwardEuler, SettlesAtTheExplicitIntegratorsStaticState) {
+    TetMesh mesh = bake::cube_mesh(3);
+    cache::Model model = unfiltered(mesh);
+    double omega2 = 0;
+    for (double w : model.omega2) omega2 = std::max(omega2, w);
+    for (bool corotational : {false, true}) {
+        Scene scene;
+        scene.corotational = corotational;
+        scene.gravity = {0, 0, -9.81};
+        scene.damping = 20;
+        runtime::FixedSet top;
+        top.a = {-1, -1, 0.999};
+        top.b = {2, 2, 1.001};
+        scene.fixed = {top};
+        scene.dt = 0.9 * std::sqrt(4 - 2 * scene.damping * 0.9 * 2 / std::sqrt(omega2)) / std::sqrt(omega2);
+        Simulation explicit_run = make(model, scene);
+        const auto steps = static_cast<std::int64_t>(std::ceil(3.0 / scene.dt));
+        ASSERT_EQ(explicit_run.advance(steps), StepStatus::ok);
+        scene.integrator = Integrator::backward_euler;
+        scene.dt *= 10;
+        Simulation implicit_run = make(model, scene);
+        ASSERT_EQ(implicit_run.advance(steps / 10 + 1), StepStatus::ok);
+        double sag = 0, diff = 0;
+        for (std::size_t j = 0; j < explicit_run.positions().size(); ++j) {
+            sag = std::max(sag, std::abs(explicit_run.positions()[j] - model.rest_positions[j]));
+            diff = std::max(diff, std::abs(explicit_run.positions()[j] - implicit_run.positions()[j]));
+        }
+        ASSERT_GT(sag, 1e-4);
+        EXPECT_LT(diff, 1e-6 * sag) << (corotational ? "corotational" : "linear") << ": sag " << sag;
+    }
+}
+
 TEST(BackwardEuler, RefusesTheImplicitTreatmentAndTheBakeSaysWhy) {
     bake::Settings s;
     s.material = material;
