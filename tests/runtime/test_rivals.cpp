@@ -151,7 +151,7 @@ TEST(BackwardEuler, SettlesAtTheExplicitIntegratorsStaticState) {
         scene.fixed = {top};
         scene.dt = 0.9 * std::sqrt(4 - 2 * scene.damping * 0.9 * 2 / std::sqrt(omega2)) / std::sqrt(omega2);
         Simulation explicit_run = make(model, scene);
-        const auto steps = static_cast<std::int64_t>(std::ceil(3.0 / scene.dt));
+        const auto steps = static_cast<std::int64_t>(std::ceil(12.0 / scene.dt));  // settled to ~1e-9 of the sag
         ASSERT_EQ(explicit_run.advance(steps), StepStatus::ok);
         scene.integrator = Integrator::backward_euler;
         scene.dt *= 10;
