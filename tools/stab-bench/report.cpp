@@ -234,8 +234,8 @@ std::string markdown_table(const std::string& object, const std::vector<Row>& ro
     std::ostringstream os;
     os << "| Object | Variant | Δt | Δt / Δt_elem | Δt / Δt_glob | t_timestep, median (min–max) | t_second | speed-up vs unfiltered_global | "
           "trajectory error | final error | energy drift | max violation | inverted | filtered | constraints | "
-          "added mass | status |\n";
-    os << "|---|---|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|---|\n";
+          "added mass | iterations / step | status |\n";
+    os << "|---|---|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|---|\n";
     for (const Row& r : rows) {
         const bool ok = r.status == "ok" || r.status == "capped";  // a capped run's numbers are shown, its status says capped
         os << "| " << object << " | " << r.variant << (r.on_front ? " ★" : "") << " | " << seconds(r.dt) << " | "
@@ -247,6 +247,7 @@ std::string markdown_table(const std::string& object, const std::vector<Row>& ro
            << (std::isfinite(r.max_violation) ? num(r.max_violation, "%.2g") : "–") << " | " << r.inverted_elements
            << " | " << r.filtered_elements << " | " << r.constraints << " | "
            << (std::isfinite(r.added_mass_percent) ? num(r.added_mass_percent, "%.3g") + " %" : "–") << " | "
+           << (r.projection_iterations_per_step > 0 ? num(r.projection_iterations_per_step, "%.3g") : "–") << " | "
            << r.status << (r.status == "ok" || r.detail.empty() ? "" : " (" + r.detail + ")") << " |\n";
     }
     return os.str();
