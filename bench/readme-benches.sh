@@ -12,8 +12,10 @@ bench=build/release/tools/stab-bench
 [[ -x $bench ]] || { echo "readme-benches: build the release preset first (scripts/quickstart.sh)" >&2; exit 1; }
 # A private copy: a rebuild during the run does not change the binary under it.
 mkdir -p build/bench-readme
-cp "$bench" build/bench-readme/stab-bench
-bench=build/bench-readme/stab-bench
+copy=build/bench-readme/stab-bench.$$
+cp "$bench" "$copy"
+trap 'rm -f "$copy"' EXIT
+bench=$copy
 rivals="unfiltered_element mass_scaling mass_scaling_weighted selective_mass_scaling backward_euler"
 ours="method no_projection implicit implicit_certified"
 
@@ -25,9 +27,11 @@ declare -A args=(
   [liver]="samples/liver/liver.scene --repeats 5 --sweep '1 2 5 10 20'"
   [camel]="samples/camel/camel.scene --repeats 5 --duration 0.05"
   [armadillo]="samples/armadillo/armadillo.scene --repeats 5 --duration 0.05"
-  [liver-large]="samples/liver-large/liver-large.scene --repeats 1 --duration 0.03"
+  [wedges-fourth-hanging]="samples/wedges/wedges-damped.scene --reference-fraction 0.05 --repeats 5 --sweep '5 20' --integrator fourth-order --initial-velocity '0 0 0'"
+  [wedges-fourth-kicked]="samples/wedges/wedges-damped.scene --reference-fraction 0.05 --repeats 5 --sweep '5 20' --integrator fourth-order"
+  [liver-large]="samples/liver-large/liver-large.scene --repeats 1 --duration 0.03 --sweep '10 20'"
 )
-order=(wedges-damped wedges cube cut-cube liver camel armadillo liver-large)
+order=(wedges-damped wedges wedges-fourth-hanging wedges-fourth-kicked cube cut-cube liver camel armadillo liver-large)
 names=("${@:-${order[@]}}")
 for name in "${names[@]}"; do
   [[ -n "${args[$name]:-}" ]] || { echo "readme-benches: unknown bench '$name' (known: ${order[*]})" >&2; exit 2; }
@@ -37,6 +41,7 @@ for name in "${names[@]}"; do
   # liver-large: its element-bound step (1 µs) would take 40 min alone; the global baseline is the fair one.
   [[ $name == liver-large ]] && variants="${variants/unfiltered_element /}"
   start=$SECONDS
+  echo "readme-benches: $name: stab-bench ${args[$name]} --threads 1 --variants '$variants'"
   eval nice "$bench" "${args[$name]}" --threads 1 --variants "'$variants'" -q --output-dir "build/bench-readme/$name"
   echo "readme-benches: $name in $((SECONDS - start)) s (build/bench-readme/$name/bench.md)"
 done
