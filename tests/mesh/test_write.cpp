@@ -55,7 +55,7 @@ mesh::ElementMeasures measures_of(std::size_t nt) {
         m.volume.push_back(1.0 / 6 + double(e));
         m.min_dihedral_deg.push_back(30 + double(e));
         m.max_dihedral_deg.push_back(120 + double(e));
-        m.edge_ratio.push_back(0.5 + 0.01 * double(e));
+        m.edge_ratio.push_back(1.5 + 0.25 * double(e));
     }
     return m;
 }

@@ -3,13 +3,16 @@
 #include <gtest/gtest.h>
 
 #include <array>
+#include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <limits>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
 #include "run_tool.hpp"
 #include "shared_data.hpp"
+#include "stab/bake/generate.hpp"
 #include "stab/cache/cache.hpp"
 #include "stab/config.hpp"
 #include "stab/core/types.hpp"
@@ -228,3 +231,46 @@ TEST_F(StabPrep, SceneFileAndCommandLineOverride) {
     EXPECT_EQ(r.status, 2);
     EXPECT_NE(r.err.find("bad.scene"), std::string::npos) << r.err;
 }
+
+#if STAB_WITH_VTK
+TEST_F(StabPrep, EdgeRatioIsLongestOverShortestEdge) {
+    // Verdict's edge ratio (ParaView's Mesh Quality): >= 1, about 19 on the sample's wedges.
+    const auto r = run("-q --scene '" + (fs::path(STAB_SOURCE_DIR) / "samples/wedges/wedges.scene").string() +
+                       "' --output-dir '" + m_dir.string() + "'");
+    ASSERT_EQ(r.status, 0) << r.err;
+    vtkNew<vtkXMLUnstructuredGridReader> reader;
+    reader->SetFileName((m_dir / "wedge_stack.classified.vtu").c_str());
+    reader->Update();
+    vtkUnstructuredGrid* g = reader->GetOutput();
+    vtkDataArray* ratio = g->GetCellData()->GetArray("edge_ratio");
+    vtkDataArray* cls = g->GetCellData()->GetArray("shape_class");
+    ASSERT_NE(ratio, nullptr);
+    ASSERT_NE(cls, nullptr);
+    int wedges = 0;
+    for (vtkIdType c = 0; c < g->GetNumberOfCells(); ++c) {
+        vtkIdType n = 0;
+        const vtkIdType* ids = nullptr;
+        g->GetCellPoints(c, n, ids);
+        ASSERT_EQ(n, 4);
+        double lmin = 1e300, lmax = 0;
+        for (int i = 0; i < 4; ++i)
+            for (int j = i + 1; j < 4; ++j) {
+                double p[3], q[3];
+                g->GetPoint(ids[i], p);
+                g->GetPoint(ids[j], q);
+                const double l = std::sqrt((p[0] - q[0]) * (p[0] - q[0]) + (p[1] - q[1]) * (p[1] - q[1]) + (p[2] - q[2]) * (p[2] - q[2]));
+                lmin = std::min(lmin, l);
+                lmax = std::max(lmax, l);
+            }
+        EXPECT_GE(ratio->GetTuple1(c), 1.0) << c;
+        EXPECT_NEAR(ratio->GetTuple1(c), lmax / lmin, 1e-12 * lmax / lmin) << c;
+        if (cls->GetTuple1(c) == static_cast<double>(stab::ShapeClass::wedge)) {
+            ++wedges;
+            EXPECT_NEAR(ratio->GetTuple1(c), 19.0, 0.05 * 19.0) << c;
+        } else {
+            EXPECT_LT(ratio->GetTuple1(c), 2.0) << c;  // the well-shaped tets around them
+        }
+    }
+    EXPECT_EQ(wedges, 6);
+}
+#endif

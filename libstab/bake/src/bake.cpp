@@ -6,6 +6,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <span>
 #include <mutex>
 #include <sstream>
@@ -148,7 +149,9 @@ cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summar
                 measures->volume[t] = g.volume;
                 measures->min_dihedral_deg[t] = g.min_dihedral * deg;
                 measures->max_dihedral_deg[t] = g.max_dihedral * deg;
-                measures->edge_ratio[t] = g.edge_ratio;
+                // Verdict's (ParaView's Mesh Quality) edge ratio: longest / shortest, >= 1.
+                const auto [lmin, lmax] = std::minmax_element(g.edge_length.begin(), g.edge_length.end());
+                measures->edge_ratio[t] = *lmin > 0 ? *lmax / *lmin : std::numeric_limits<double>::max();
             }
             if (!(w2 > 0) || !std::isfinite(w2) || !(me > 0)) {
                 std::size_t cur = bad_element.load();

@@ -103,7 +103,7 @@ struct ElementMeasures {
     std::vector<double> volume;            ///< m³, positive for a positively oriented tet
     std::vector<double> min_dihedral_deg;  ///< smallest of the six dihedral angles, degrees
     std::vector<double> max_dihedral_deg;  ///< largest of the six dihedral angles, degrees
-    std::vector<double> edge_ratio;        ///< shortest / longest edge, in (0, 1]
+    std::vector<double> edge_ratio;        ///< longest / shortest edge, >= 1 (Verdict's and ParaView's edge ratio)
 };
 
 /// Explicit integrators of the runtime. The first two have stability radius c = 2 when
