@@ -194,7 +194,7 @@ TEST(Bake, MassIsLumpedAndConserved) {
 }
 
 TEST(Bake, ByteIdenticalForOneAndTwoThreads) {
-    const auto mesh = jittered_cube(12, 0.3, 5);  // > one work chunk of elements
+    const auto mesh = jittered_cube(12, 0.15, 5);  // > one work chunk of elements (0.3 folds tets: refused)
     auto s = settings_with(0);
     s.auto_step.filtered_fraction = 0.05;
     s.threads = 1;

@@ -165,3 +165,64 @@ TEST(Validate, ListsSeveralOffendersAndCountsTheRest) {
     EXPECT_NE(e.find(std::to_string(m.tets.size()) + " inverted"), std::string::npos) << e;
     EXPECT_NE(e.find("more"), std::string::npos) << e;
 }
+
+namespace {
+
+/// The unit tet and a second tet on its face 0 1 2 with its apex at (0.3, 0.3, z): below the
+/// face (z < 0) the two meet from opposite sides, above it (z > 0) they overlap.
+TetMesh two_tets_on_a_face(double z) {
+    TetMesh m = unit_tet();
+    m.points.push_back({0.3, 0.3, z});
+    if (z < 0)
+        m.tets.push_back({0, 2, 1, 4});  // positively oriented below the face
+    else
+        m.tets.push_back({0, 1, 2, 4});
+    return m;
+}
+
+}  // namespace
+
+TEST(Validate, TwoTetsOnOppositeSidesOfAFaceAreAccepted) {
+    auto m = two_tets_on_a_face(-0.5);
+    EXPECT_NO_THROW(bake::validate(m));
+    // Reoriented tets take part in the test with their new orientation.
+    auto r = two_tets_on_a_face(-0.5);
+    std::swap(r.tets[1][1], r.tets[1][2]);  // inverted; --reorient swaps it back
+    bake::ValidateOptions o;
+    o.reorient = true;
+    EXPECT_NO_THROW(bake::validate(r, o));
+    EXPECT_EQ(error_of(r, o), "");
+}
+
+TEST(Validate, AFoldIsRefusedNamingBothTetsAndTheFace) {
+    const auto e = error_of(two_tets_on_a_face(0.5));
+    EXPECT_NE(e.find("unit.vtu"), std::string::npos) << e;
+    EXPECT_NE(e.find("1 interior faces whose two tetrahedra lie on the same side"), std::string::npos) << e;
+    EXPECT_NE(e.find("face (nodes 0 1 2)"), std::string::npos) << e;
+    EXPECT_NE(e.find("tet 0 (nodes 0 1 2 3) and tet 1 (nodes 0 1 2 4)"), std::string::npos) << e;
+    EXPECT_NE(e.find("corners 3 and 4 are on the same side"), std::string::npos) << e;
+    // The same fold with the corners listed in another (even) order, and a tet given twice.
+    auto rotated = two_tets_on_a_face(0.5);
+    rotated.tets[1] = {1, 2, 0, 4};
+    EXPECT_NE(error_of(rotated).find("face (nodes 0 1 2)"), std::string::npos);
+    auto twice = unit_tet();
+    twice.tets.push_back(twice.tets[0]);
+    const auto t = error_of(twice);
+    EXPECT_NE(t.find("4 interior faces"), std::string::npos) << t;  // all four faces of the pair
+}
+
+TEST(Validate, AFaceOfThreeTetsIsRefusedNamingThemAll) {
+    auto m = two_tets_on_a_face(-0.5);
+    m.points.push_back({0.2, 0.2, 0.4});
+    m.tets.push_back({0, 1, 2, 5});
+    const auto e = error_of(m);
+    EXPECT_NE(e.find("1 faces shared by more than two tetrahedra"), std::string::npos) << e;
+    EXPECT_NE(e.find("face (nodes 0 1 2) of tet 0 (nodes 0 1 2 3), tet 1 (nodes 0 2 1 4) and tet 2 (nodes 0 1 2 5)"),
+              std::string::npos)
+        << e;
+}
+
+TEST(Validate, GeneratedMeshesHaveNoFolds) {
+    // Every interior face of these meshes is shared from opposite sides.
+    for (auto m : {bake::cube_mesh(4), bake::wedge_stack(), bake::cut_cube_mesh(4)}) EXPECT_NO_THROW(bake::validate(m));
+}

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <numeric>
 #include <sstream>
+#include <tuple>
 #include <utility>
 
 #include "stab/config.hpp"
@@ -78,6 +79,84 @@ int orientation_sign(const std::array<double, 3>& a, const std::array<double, 3>
     if (det < -bound) return 1;
     return 0;
 #endif
+}
+
+/// Folds and overlaps, once every tet is known to be positively oriented. A positively oriented
+/// tet lies on the positive side of each of its faces taken in the order below; two tets that
+/// share a face lie on opposite sides of it exactly when they take the face in opposite orders.
+/// So the test is combinatorial, and as exact as the orientation test before it: a face shared
+/// by two tets in the same order is a fold (both tets on one side, overlapping), and a face
+/// shared by more than two tets is an overlap.
+void check_faces(const TetMesh& mesh) {
+    // The face opposite corner i, ordered so that corner i is on its positive side.
+    constexpr int face_of[4][3] = {{1, 3, 2}, {0, 2, 3}, {0, 3, 1}, {0, 1, 2}};
+    struct Face {
+        std::int32_t mid, high;  // the face's two larger nodes (the smallest is the bucket)
+        std::int32_t tet;
+        std::uint8_t parity;     // 0: the sorted order is the face's own orientation
+        std::uint8_t corner;     // the corner of `tet` opposite the face
+    };
+    const std::size_t nn = mesh.points.size(), nt = mesh.tets.size();
+    // Bucket the 4·#tets faces by their smallest node (a counting sort), then sort each bucket.
+    std::vector<std::size_t> start(nn + 1, 0);
+    auto sorted_face = [&](std::size_t t, int i, std::array<std::int32_t, 3>& f) {
+        const auto& v = mesh.tets[t];
+        f = {v[face_of[i][0]], v[face_of[i][1]], v[face_of[i][2]]};
+        std::uint8_t parity = 0;  // bubble sort of three: each swap flips the orientation
+        if (f[0] > f[1]) std::swap(f[0], f[1]), parity ^= 1;
+        if (f[1] > f[2]) std::swap(f[1], f[2]), parity ^= 1;
+        if (f[0] > f[1]) std::swap(f[0], f[1]), parity ^= 1;
+        return parity;
+    };
+    std::array<std::int32_t, 3> f{};
+    for (std::size_t t = 0; t < nt; ++t)
+        for (int i = 0; i < 4; ++i) {
+            (void)sorted_face(t, i, f);
+            ++start[static_cast<std::size_t>(f[0]) + 1];
+        }
+    for (std::size_t i = 0; i < nn; ++i) start[i + 1] += start[i];
+    std::vector<Face> faces(4 * nt);
+    {
+        std::vector<std::size_t> next(start.begin(), start.end() - 1);
+        for (std::size_t t = 0; t < nt; ++t)
+            for (int i = 0; i < 4; ++i) {
+                const std::uint8_t parity = sorted_face(t, i, f);
+                faces[next[static_cast<std::size_t>(f[0])]++] = {f[1], f[2], static_cast<std::int32_t>(t), parity,
+                                                                 static_cast<std::uint8_t>(i)};
+            }
+    }
+    Problems folds(mesh, "interior faces whose two tetrahedra lie on the same side (the mesh folds over itself "
+                         "there: the tetrahedra overlap)");
+    Problems crowded(mesh, "faces shared by more than two tetrahedra (the mesh overlaps itself there)");
+    for (std::size_t low = 0; low < nn; ++low) {
+        const auto b = faces.begin() + static_cast<std::ptrdiff_t>(start[low]);
+        const auto e = faces.begin() + static_cast<std::ptrdiff_t>(start[low + 1]);
+        std::sort(b, e, [](const Face& x, const Face& y) {
+            return std::tie(x.mid, x.high, x.tet) < std::tie(y.mid, y.high, y.tet);
+        });
+        for (auto i = b; i != e;) {
+            auto j = i + 1;
+            while (j != e && j->mid == i->mid && j->high == i->high) ++j;
+            const auto n = j - i;
+            if (n > 2 || (n == 2 && i->parity == (i + 1)->parity)) {
+                std::ostringstream os;
+                os << "face (nodes " << low << ' ' << i->mid << ' ' << i->high << ") of ";
+                for (auto k = i; k != j; ++k)
+                    os << (k == i ? "" : (k + 1 == j ? " and " : ", "))
+                       << tet_string(static_cast<std::size_t>(k->tet), mesh.tets[static_cast<std::size_t>(k->tet)]);
+                if (n > 2) {
+                    crowded.add(os.str());
+                } else {
+                    os << ": their corners " << mesh.tets[static_cast<std::size_t>(i->tet)][i->corner] << " and "
+                       << mesh.tets[static_cast<std::size_t>((i + 1)->tet)][(i + 1)->corner] << " are on the same side";
+                    folds.add(os.str());
+                }
+            }
+            i = j;
+        }
+    }
+    crowded.throw_if_any();
+    folds.throw_if_any();
 }
 
 }  // namespace
@@ -226,6 +305,7 @@ ValidateReport validate(TetMesh& mesh, const ValidateOptions& options) {
         flat.throw_if_any();
         inverted.throw_if_any();
     }
+    check_faces(mesh);
     return report;
 }
 

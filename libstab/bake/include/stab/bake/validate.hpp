@@ -3,6 +3,8 @@
 /// the file, the cell or point index and what is wrong. Orientation and degeneracy are decided
 /// with CGAL's exact predicates when STAB_WITH_CGAL is on; without CGAL, a floating-point
 /// orientation test with a forward error bound is used and a tet it cannot decide is an error.
+/// Folds (two tets on the same side of the face they share) and faces of more than two tets are
+/// errors too, found combinatorially from the faces of the positively oriented tets.
 
 #include <string>
 #include <vector>
