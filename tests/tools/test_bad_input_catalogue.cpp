@@ -188,6 +188,8 @@ std::vector<Case> catalogue() {
         // options
         {"option-dt", "a negative --dt", "m.msh", msh(tet_nodes, tet_element), {"dt"}, 2, "--dt -1"},
         {"option-poisson", "--poisson-ratio 0.5", "m.msh", msh(tet_nodes, tet_element), {"poisson"}, 2, "--poisson-ratio 0.5"},
+        {"option-dt-overflow", "--dt 1e-300: the filter limit overflows", "m.msh", msh(tet_nodes, tet_element),
+         {"--dt", "overflow", "must lie in"}, 2, "--dt 1e-300"},
     };
     return c;
 }

@@ -232,6 +232,50 @@ TEST_F(StabPrep, SceneFileAndCommandLineOverride) {
     EXPECT_NE(r.err.find("bad.scene"), std::string::npos) << r.err;
 }
 
+TEST_F(StabPrep, AStepWhoseFilterLimitOverflowsIsRefusedBeforeTheBake) {
+    const fs::path mesh = m_dir / "w.msh";
+    ASSERT_EQ(run("wedges '" + mesh.string() + "'", STAB_MESH_EXE).status, 0);
+    // The range that works, from the corner masses ρV/4 of the same mesh: ω²limit·me within the
+    // normal doubles, ω²limit = (0.9 · 2 / dt)² (symplectic Euler, undamped).
+    const auto w = stab::bake::wedge_stack();
+    double lo = 1e300, hi = 0;
+    for (const auto& t : w.tets) {
+        const auto& a = w.points[t[0]];
+        double e[3][3];
+        for (int k = 0; k < 3; ++k)
+            for (int d = 0; d < 3; ++d) e[k][d] = w.points[t[k + 1]][d] - a[d];
+        const double v = std::abs(e[0][0] * (e[1][1] * e[2][2] - e[1][2] * e[2][1]) - e[0][1] * (e[1][0] * e[2][2] - e[1][2] * e[2][0]) +
+                                  e[0][2] * (e[1][0] * e[2][1] - e[1][1] * e[2][0])) / 6;
+        lo = std::min(lo, 0.05 * v / 4);
+        hi = std::max(hi, 0.05 * v / 4);
+    }
+    ASSERT_LT(hi, 1.0);
+    const double dt_min = 1.8 / std::sqrt(std::numeric_limits<double>::max());
+    const double dt_max = 1.8 * std::sqrt(lo) / std::sqrt(std::numeric_limits<double>::min());
+    const std::string base = "--density 0.05 --output-dir '" + (m_dir / "out").string() + "' ";
+    for (const char* dt : {"1e-300", "1e300"}) {
+        const auto r = run(base + "--dt " + dt + " '" + mesh.string() + "'");
+        EXPECT_EQ(r.status, 2) << r.err;
+        EXPECT_NE(r.err.find("--dt"), std::string::npos) << r.err;
+        EXPECT_NE(r.err.find(std::string(dt[2] == '-' ? "overflow" : "underflow")), std::string::npos) << r.err;
+        const auto at = r.err.find("must lie in [");
+        ASSERT_NE(at, std::string::npos) << r.err;
+        double a = 0, b = 0;
+        ASSERT_EQ(std::sscanf(r.err.c_str() + at, "must lie in [%lf, %lf]", &a, &b), 2) << r.err;
+        EXPECT_NEAR(a, dt_min, 1e-5 * dt_min);
+        EXPECT_NEAR(b, dt_max, 1e-5 * dt_max);
+        EXPECT_FALSE(fs::exists(m_dir / "out"));  // nothing written, not even the folder
+    }
+    // Just inside the range the bake works; just outside it is refused.
+    char arg[64];
+    for (const auto& [dt, status] : std::vector<std::pair<double, int>>{
+             {dt_min * 1.001, 0}, {dt_min * 0.999, 2}, {dt_max * 0.999, 0}, {dt_max * 1.001, 2}}) {
+        std::snprintf(arg, sizeof arg, "--dt %.17g ", dt);
+        const auto r = run(base + "-q " + arg + "'" + mesh.string() + "'");
+        EXPECT_EQ(r.status, status) << arg << '\n' << r.err;
+    }
+}
+
 #if STAB_WITH_VTK
 TEST_F(StabPrep, EdgeRatioIsLongestOverShortestEdge) {
     // Verdict's edge ratio (ParaView's Mesh Quality): >= 1, about 19 on the sample's wedges.

@@ -42,6 +42,11 @@ Prepared prepare(const Scene& scene, const ProgressSink& progress) {
     std::vector<double> pts(3 * p.mesh.points.size());
     for (std::size_t i = 0; i < p.mesh.points.size(); ++i)
         for (int k = 0; k < 3; ++k) pts[3 * i + static_cast<std::size_t>(k)] = p.mesh.points[i][k];
+    try {  // a step at which the filter limit over- or underflows is a bad option: refused now
+        bake::check_step(p.mesh, settings);
+    } catch (const Error& e) {
+        throw UsageError(e.what());
+    }
     const auto mask = fixed_mask(scene, pts, p.mesh.fixed);
     if (std::any_of(mask.begin(), mask.end(), [](auto f) { return f != 0; })) p.mesh.fixed = mask;
     p.model = bake::bake(p.mesh, settings, &p.summary, &p.measures);

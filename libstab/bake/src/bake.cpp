@@ -102,8 +102,57 @@ void check_settings(const Settings& s) {
     if (!(s.certify_margin >= 0 && s.certify_margin < 1)) fail("certify-margin", s.certify_margin, "must lie in [0, 1)");
 }
 
+namespace {
+
+/// The smallest and largest corner mass ρ|Ve|/4 of the mesh's elements.
+std::pair<double, double> corner_mass_range(const TetMesh& mesh, double density) {
+    double lo = std::numeric_limits<double>::infinity(), hi = 0;
+    for (std::size_t t = 0; t < mesh.tets.size(); ++t) {
+        const Corners x = corners(mesh, t);
+        const double v = std::abs((x.col(1) - x.col(0)).cross(x.col(2) - x.col(0)).dot(x.col(3) - x.col(0))) / 6;
+        const double me = element::corner_mass(v, density);
+        lo = std::min(lo, me);
+        hi = std::max(hi, me);
+    }
+    return {lo, hi};
+}
+
+}  // namespace
+
+StepRange representable_steps(const TetMesh& mesh, const Settings& settings) {
+    // ω²limit·me within [DBL_MIN, DBL_MAX] for me in [lo, hi], and ω²limit itself too (me = 1):
+    // Δt = safety·c/√ω²limit in [safety·c·√max(1, hi)/√DBL_MAX, safety·c·√min(1, lo)/√DBL_MIN].
+    const auto [lo, hi] = corner_mass_range(mesh, settings.material.density);
+    const double sc = settings.safety * stab::stability_radius(settings.integrator, 0.0, 1.0);
+    StepRange r;
+    r.min = sc * std::sqrt(std::max(1.0, hi)) / std::sqrt(std::numeric_limits<double>::max());
+    r.max = sc * std::sqrt(std::min(1.0, lo)) / std::sqrt(std::numeric_limits<double>::min());
+    return r;
+}
+
+void check_step(const TetMesh& mesh, const Settings& settings) {
+    const double dt = settings.dt;
+    if (!(dt > 0) || mesh.tets.empty()) return;  // automatic, or check_settings' and bake's errors
+    const auto [lo, hi] = corner_mass_range(mesh, settings.material.density);
+    const double c = stab::stability_radius(settings.integrator, settings.damping, dt);
+    if (!(c > 0)) return;  // bake() names the damping
+    const double root = settings.safety * c / dt, limit = root * root;
+    const double smallest = std::numeric_limits<double>::min(), largest = std::numeric_limits<double>::max();
+    const bool over = !(limit <= largest) || !(limit * hi <= largest);
+    const bool under = !(limit >= smallest) || !(limit * lo >= smallest);
+    if (!over && !under) return;
+    const StepRange r = representable_steps(mesh, settings);
+    std::ostringstream os;
+    os << "invalid dt = " << dt << " s (--dt): the filter limit omega2_limit = (safety·c/dt)² = " << limit
+       << " 1/s² and the elements' me·omega2_limit (me " << lo << " to " << hi << " kg) "
+       << (over ? "overflow" : "underflow") << " double precision; for this mesh and material --dt must lie in ["
+       << r.min << ", " << r.max << "] s";
+    throw Error(os.str());
+}
+
 cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summary, ElementMeasures* measures) {
     check_settings(settings);
+    check_step(mesh, settings);
     const std::size_t nt = mesh.tets.size(), nn = mesh.points.size();
     if (nt == 0) throw Error((mesh.source.empty() ? "mesh" : mesh.source) + ": no tetrahedra to bake");
 

@@ -88,4 +88,18 @@ cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summar
 /// Check the settings before any work; throws stab::Error naming the option and its value.
 void check_settings(const Settings& settings);
 
+/// The steps Δt at which the filter's limits are normal, finite doubles for `mesh` and the
+/// settings' material: ω²limit = (safety·c/Δt)² and every element's me·ω²limit (me = ρVe/4, the
+/// eigenvalue bound its modes are clamped to). Outside [min, max] the limit over- or underflows.
+/// c is the undamped stability radius. `mesh` must have passed validate().
+struct StepRange {
+    double min = 0, max = 0;  ///< s
+};
+StepRange representable_steps(const TetMesh& mesh, const Settings& settings);
+
+/// Refuse a given step (settings.dt > 0) outside representable_steps() before any work: throws
+/// stab::Error naming dt (`--dt`) and the range. bake() calls it; the tools call it first to
+/// report it as a bad option.
+void check_step(const TetMesh& mesh, const Settings& settings);
+
 }  // namespace stab::bake
