@@ -190,6 +190,8 @@ std::vector<Case> catalogue() {
         {"option-poisson", "--poisson-ratio 0.5", "m.msh", msh(tet_nodes, tet_element), {"poisson"}, 2, "--poisson-ratio 0.5"},
         {"option-dt-overflow", "--dt 1e-300: the filter limit overflows", "m.msh", msh(tet_nodes, tet_element),
          {"--dt", "overflow", "must lie in"}, 2, "--dt 1e-300"},
+        {"option-vector-count", "--gravity with two numbers", "m.msh", msh(tet_nodes, tet_element),
+         {"--gravity", "expected 3 finite numbers, got 2"}, 2, "--gravity 0 -9.81"},
     };
     return c;
 }

@@ -232,6 +232,59 @@ TEST_F(StabPrep, SceneFileAndCommandLineOverride) {
     EXPECT_NE(r.err.find("bad.scene"), std::string::npos) << r.err;
 }
 
+TEST_F(StabPrep, VectorOptionsTakeSeveralTokensOrOneQuotedString) {
+    const fs::path mesh = m_dir / "w.msh";
+    ASSERT_EQ(run("wedges '" + mesh.string() + "'", STAB_MESH_EXE).status, 0);
+    fs::create_directories(m_dir / "tokens");
+    fs::create_directories(m_dir / "quoted");
+    fs::create_directories(m_dir / "free");
+    const std::string base = "-v --dt 7e-4 --density 0.05 ";
+    // Negative numbers are values, not options; the mesh after the numbers is the positional.
+    auto tokens = run(base + "--output-dir '" + (m_dir / "tokens").string() +
+                      "' --fixed-box -1 -1 -1 0.1 0.1 0.1 --gravity 0 0 -9.81 --fixed-nodes 10 11 '" + mesh.string() + "'");
+    ASSERT_EQ(tokens.status, 0) << tokens.err;
+    auto quoted = run(base + "--output-dir '" + (m_dir / "quoted").string() +
+                      "' --fixed-box '-1 -1 -1 0.1 0.1 0.1' --gravity='0 0 -9.81' --fixed-nodes '10 11' '" + mesh.string() + "'");
+    ASSERT_EQ(quoted.status, 0) << quoted.err;
+    for (const auto* r : {&tokens, &quoted})
+        EXPECT_NE(r->err.find("loads.gravity = 0 0 -9.81"), std::string::npos) << r->err;  // -v: the effective options
+    // The fixed nodes are baked: the same cache both ways, another one without them.
+    ASSERT_EQ(run("-q --dt 7e-4 --density 0.05 --output-dir '" + (m_dir / "free").string() + "' '" + mesh.string() + "'").status, 0);
+    const auto a = slurp(m_dir / "tokens" / "w.stab"), b = slurp(m_dir / "quoted" / "w.stab"), c = slurp(m_dir / "free" / "w.stab");
+    EXPECT_FALSE(a.empty());
+    EXPECT_TRUE(a == b);
+    EXPECT_FALSE(a == c);
+    const auto loaded = stab::cache::read(m_dir / "tokens" / "w.stab");
+    ASSERT_TRUE(loaded.ok()) << loaded.message;
+    // Fixed: the nodes inside the box and nodes 10 and 11.
+    const auto& fixed = loaded.model->fixed;
+    const auto w = stab::bake::wedge_stack();
+    ASSERT_EQ(fixed.size(), w.points.size());
+    std::size_t count = 0;
+    for (std::size_t i = 0; i < w.points.size(); ++i) {
+        const auto& x = w.points[i];
+        const bool in_box = x[0] >= -1 && x[1] >= -1 && x[2] >= -1 && x[0] <= 0.1 && x[1] <= 0.1 && x[2] <= 0.1;
+        EXPECT_EQ(fixed[i], (in_box || i == 10 || i == 11) ? 1 : 0) << i;
+        count += fixed[i];
+    }
+    EXPECT_GT(count, 2u);
+    EXPECT_LT(count, w.points.size());
+
+    // A wrong count names the option as given and the count it expects.
+    struct Bad {
+        std::string args, option, count;
+    };
+    for (const Bad& bad : std::vector<Bad>{{"--gravity 0 0", "--gravity", "expected 3 finite numbers, got 2"},
+                                           {"--gravity '0 0 -9.81 1'", "--gravity", "expected 3 finite numbers, got 4"},
+                                           {"--fixed-box -1 -1 -1 0.1 0.1", "--fixed-box", "expected 6 finite numbers, got 5"},
+                                           {"--initial-velocity 1 nan 2", "--initial-velocity", "expected 3 finite numbers: 'nan' is not one"}}) {
+        const auto r = run(bad.args + " '" + mesh.string() + "'");
+        EXPECT_EQ(r.status, 2) << bad.args << '\n' << r.err;
+        EXPECT_NE(r.err.find(bad.option), std::string::npos) << r.err;
+        EXPECT_NE(r.err.find(bad.count), std::string::npos) << r.err;
+    }
+}
+
 TEST_F(StabPrep, AStepWhoseFilterLimitOverflowsIsRefusedBeforeTheBake) {
     const fs::path mesh = m_dir / "w.msh";
     ASSERT_EQ(run("wedges '" + mesh.string() + "'", STAB_MESH_EXE).status, 0);

@@ -5,9 +5,11 @@
 #include <boost/program_options.hpp>
 
 #include <cmath>
+#include <cstdlib>
 #include <fstream>
 #include <iostream>
 #include <sstream>
+#include <string_view>
 
 #include "stab/config.hpp"
 #include "stab/core/error.hpp"
@@ -73,7 +75,12 @@ const Key keys[] = {
 };
 
 [[noreturn]] void bad(const std::string& where, const std::string& key, const std::string& value, const std::string& why) {
-    throw UsageError(where + ": " + key + " = '" + value + "': " + why);
+    // On the command line the option as typed comes first: `--gravity (loads.gravity)`.
+    std::string shown = key;
+    if (where == "command line")
+        for (const auto& k : keys)
+            if (key == k.file) shown = "--" + std::string(k.cli) + " (" + key + ")";
+    throw UsageError(where + ": " + shown + " = '" + value + "': " + why);
 }
 
 double to_double(const std::string& where, const std::string& key, const std::string& text) {
@@ -86,13 +93,72 @@ double to_double(const std::string& where, const std::string& key, const std::st
 
 template <std::size_t N>
 std::array<double, N> to_array(const std::string& where, const std::string& key, const std::string& text) {
-    std::istringstream is(text);
+    std::istringstream words(text);
+    std::vector<std::string> tokens;
+    for (std::string w; words >> w;) tokens.push_back(w);
+    const std::string expected = "expected " + std::to_string(N) + " finite numbers";
+    if (tokens.size() != N) bad(where, key, text, expected + ", got " + std::to_string(tokens.size()) + " values");
     std::array<double, N> a{};
-    for (auto& x : a)
-        if (!(is >> x) || !std::isfinite(x)) bad(where, key, text, "expected " + std::to_string(N) + " finite numbers");
-    std::string rest;
-    if (is >> rest) bad(where, key, text, "expected " + std::to_string(N) + " numbers, got more");
+    for (std::size_t i = 0; i < N; ++i) {
+        std::istringstream is(tokens[i]);
+        std::string rest;
+        if (!(is >> a[i]) || (is >> rest) || !std::isfinite(a[i])) bad(where, key, text, expected + ": '" + tokens[i] + "' is not one");
+    }
     return a;
+}
+
+/// True when `text` is one or more whitespace-separated numbers (a value of a vector option).
+bool numbers_only(const std::string& text) {
+    std::istringstream words(text);
+    std::size_t count = 0;
+    for (std::string w; words >> w; ++count) {
+        char* end = nullptr;
+        (void)std::strtod(w.c_str(), &end);
+        if (end == w.c_str() || *end != '\0') return false;
+    }
+    return count > 0;
+}
+
+/// The options whose value is a list of numbers: on the command line each may take several
+/// tokens (`--gravity 0 0 -9.81`) as well as one quoted string (`--gravity "0 0 -9.81"`).
+bool is_vector_option(std::string_view cli) {
+    for (const char* name : {"gravity", "initial-velocity", "fixed-box", "fixed-plane", "fixed-nodes", "fixed-velocity",
+                             "force", "cut-plane", "cut-plane-box", "cut-blade", "sweep"})
+        if (cli == name) return true;
+    return false;
+}
+
+/// argv without the program name, each vector option's value tokens joined into one
+/// `--name=v1 v2 ...` argument. Boost's multitoken values cannot do this: a negative number
+/// (`-9.81`) reads as a short option there. The value is the token after the option (unless it
+/// is another `--option`), then every following token made of numbers only.
+std::vector<std::string> join_vector_values(int argc, const char* const* argv) {
+    std::vector<std::string> out;
+    for (int i = 1; i < argc; ++i) {
+        const std::string arg = argv[i];
+        const auto eq = arg.find('=');
+        const std::string name = arg.rfind("--", 0) == 0 ? arg.substr(2, eq == std::string::npos ? std::string::npos : eq - 2) : "";
+        if (name.empty() || !is_vector_option(name)) {
+            out.push_back(arg);
+            continue;
+        }
+        std::string value;
+        bool have = false;
+        if (eq != std::string::npos) {
+            value = arg.substr(eq + 1);
+            have = true;
+        } else if (i + 1 < argc && std::string_view(argv[i + 1]).rfind("--", 0) != 0) {
+            value = argv[++i];
+            have = true;
+        }
+        if (!have) {  // Boost reports the missing value
+            out.push_back(arg);
+            continue;
+        }
+        while (i + 1 < argc && numbers_only(argv[i + 1])) value += std::string(" ") + argv[++i];
+        out.push_back("--" + name + "=" + value);
+    }
+    return out;
 }
 
 int to_int(const std::string& where, const std::string& key, const std::string& text) {
@@ -146,7 +212,7 @@ std::optional<Scene> parse_command_line(Tool tool, int argc, const char* const* 
 
     po::variables_map cli;
     try {
-        po::store(po::command_line_parser(argc, argv).options(all).positional(pos).run(), cli);
+        po::store(po::command_line_parser(join_vector_values(argc, argv)).options(all).positional(pos).run(), cli);
         po::notify(cli);
     } catch (const po::error& e) {
         throw UsageError(std::string("command line: ") + e.what() + " (see " + tool_name + " --help)");
@@ -204,40 +270,40 @@ std::optional<Scene> parse_command_line(Tool tool, int argc, const char* const* 
         const std::string name = k.file;
         std::string where;
         if (k.multiple) {
-            std::vector<std::string> values;
-            if (file.count(k.file)) {
-                auto v = file[k.file].as<std::vector<std::string>>();
-                values.insert(values.end(), v.begin(), v.end());
-            }
-            if (cli.count(k.cli)) {
-                auto v = cli[k.cli].as<std::vector<std::string>>();
-                values.insert(values.end(), v.begin(), v.end());
-            }
-            for (const auto& v : values) {
+            struct Value {
+                std::string text, where;  // where: the scene file or the command line
+            };
+            std::vector<Value> values;
+            if (file.count(k.file))
+                for (const auto& v : file[k.file].as<std::vector<std::string>>()) values.push_back({v, scene_path.string()});
+            if (cli.count(k.cli))
+                for (const auto& v : cli[k.cli].as<std::vector<std::string>>())
+                    values.push_back({v, "command line"});
+            for (const auto& [v, at] : values) {
                 if (name == "loads.force") {
-                    const auto a = to_array<4>("scene", name, v);
-                    if (a[0] < 0 || a[0] != std::floor(a[0])) bad("scene", name, v, "the node must be a non-negative integer");
+                    const auto a = to_array<4>(at, name, v);
+                    if (a[0] < 0 || a[0] != std::floor(a[0])) bad(at, name, v, "the node must be a non-negative integer");
                     s.loads.push_back({static_cast<std::int32_t>(a[0]), {a[1], a[2], a[3]}});
                 } else if (name == "cut.plane" || name == "cut.plane-box") {
                     PlaneCut c;
                     if (name == "cut.plane") {
-                        const auto a = to_array<5>("scene", name, v);
+                        const auto a = to_array<5>(at, name, v);
                         c.time = a[0];
                         c.plane = {a[1], a[2], a[3], a[4]};
                     } else {
-                        const auto a = to_array<11>("scene", name, v);
+                        const auto a = to_array<11>(at, name, v);
                         c.time = a[0];
                         c.plane = {a[1], a[2], a[3], a[4]};
                         c.bounded = true;
                         c.box = {a[5], a[6], a[7], a[8], a[9], a[10]};
-                        if (!(c.box[0] <= c.box[3] && c.box[1] <= c.box[4] && c.box[2] <= c.box[5])) bad("scene", name, v, "the box's minimum exceeds its maximum");
+                        if (!(c.box[0] <= c.box[3] && c.box[1] <= c.box[4] && c.box[2] <= c.box[5])) bad(at, name, v, "the box's minimum exceeds its maximum");
                     }
-                    if (c.plane[0] == 0 && c.plane[1] == 0 && c.plane[2] == 0) bad("scene", name, v, "the plane's normal must not be zero");
-                    if (!s.cuts.empty() && c.time < s.cuts.back().time) bad("scene", name, v, "cuts must be given in order of time");
+                    if (c.plane[0] == 0 && c.plane[1] == 0 && c.plane[2] == 0) bad(at, name, v, "the plane's normal must not be zero");
+                    if (!s.cuts.empty() && c.time < s.cuts.back().time) bad(at, name, v, "cuts must be given in order of time");
                     s.cuts.push_back(c);
                 } else {  // cut.blade
-                    const auto a = to_array<7>("scene", name, v);
-                    if (!s.blade.empty() && !(a[0] > s.blade.back().time)) bad("scene", name, v, "blade sample times must increase strictly");
+                    const auto a = to_array<7>(at, name, v);
+                    if (!s.blade.empty() && !(a[0] > s.blade.back().time)) bad(at, name, v, "blade sample times must increase strictly");
                     s.blade.push_back({a[0], {a[1], a[2], a[3], a[4], a[5], a[6]}});
                 }
             }
