@@ -2,17 +2,24 @@
 // diverging run are reported with exit code 1.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
+#include <utility>
+#include <vector>
 
 #include "run_tool.hpp"
 #include "stab/config.hpp"
 
 #if STAB_WITH_VTK
+#include <vtkCellData.h>
 #include <vtkDataArray.h>
+#include <vtkFieldData.h>
 #include <vtkNew.h>
 #include <vtkPointData.h>
+#include <vtkSmartPointer.h>
+#include <vtkStringArray.h>
 #include <vtkUnstructuredGrid.h>
 #include <vtkXMLUnstructuredGridReader.h>
 #endif
@@ -117,4 +124,70 @@ TEST_F(StabRun, ImplicitSolverSettingsAreChecked) {
     const auto j = nlohmann::json::parse(r.out);
     EXPECT_EQ(j["status"], "ok");
     EXPECT_GT(j["projection_iterations"].get<int>(), 0);
+}
+
+namespace {
+
+/// The (time, file) of each frame of a .pvd.
+std::vector<std::pair<double, std::string>> pvd_frames(const fs::path& pvd) {
+    std::ifstream in(pvd);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    const std::string xml = ss.str();
+    std::vector<std::pair<double, std::string>> frames;
+    for (auto p = xml.find("<DataSet"); p != std::string::npos; p = xml.find("<DataSet", p + 1)) {
+        const auto t = xml.find("timestep=\"", p) + 10, f = xml.find("file=\"", p) + 6;
+        frames.emplace_back(std::stod(xml.substr(t, xml.find('"', t) - t)), xml.substr(f, xml.find('"', f) - f));
+    }
+    return frames;
+}
+
+}  // namespace
+
+TEST_F(StabRun, TheLastFrameIsTheFinalStateAtTheEndTime) {
+    // 0.0105 s is 15 steps of 0.7 ms: a frame every 4 steps gives 0, 4, 8, 12, and the final 15
+    // must follow; every 5 steps ends on a frame of the loop (0, 5, 10, 15), the reference.
+    const fs::path scene = fs::path(STAB_SOURCE_DIR) / "samples/wedges/wedges.scene";
+    for (const char* every : {"4", "5"}) {
+        const auto r = run_tool(STAB_RUN_EXE, std::string("-q --threads 1 --duration 0.0105 --output-every ") + every +
+                                                  " --output-dir '" + (dir() / every).string() + "' --scene '" + scene.string() + "'");
+        ASSERT_EQ(r.status, 0) << r.err;
+    }
+    const auto four = pvd_frames(dir() / "4" / "wedge_stack.pvd"), five = pvd_frames(dir() / "5" / "wedge_stack.pvd");
+    ASSERT_EQ(four.size(), 5u);
+    ASSERT_EQ(five.size(), 4u);
+    const double expected[] = {0, 4 * 7e-4, 8 * 7e-4, 12 * 7e-4, 15 * 7e-4};
+    for (std::size_t f = 0; f < four.size(); ++f) EXPECT_DOUBLE_EQ(four[f].first, expected[f]) << f;
+    EXPECT_EQ(four.back().first, 0.0105);  // the frame times are step counts times dt, exactly
+    EXPECT_EQ(five.back().first, 0.0105);
+#if STAB_WITH_VTK
+    // The extra frame is the state the run ended in: the same positions as the loop's frame at 15.
+    auto read = [](const fs::path& file) {
+        vtkNew<vtkXMLUnstructuredGridReader> reader;
+        reader->SetFileName(file.c_str());
+        reader->Update();
+        vtkSmartPointer<vtkUnstructuredGrid> g = reader->GetOutput();
+        return g;
+    };
+    const auto a = read(dir() / "4" / four.back().second), b = read(dir() / "5" / five.back().second);
+    const auto before = read(dir() / "4" / four[3].second);
+    ASSERT_EQ(a->GetNumberOfPoints(), 22);
+    ASSERT_EQ(b->GetNumberOfPoints(), 22);
+    double moved = 0;
+    for (vtkIdType i = 0; i < 22; ++i)
+        for (int k = 0; k < 3; ++k) {
+            EXPECT_EQ(a->GetPoint(i)[k], b->GetPoint(i)[k]) << i;
+            moved = std::max(moved, std::abs(a->GetPoint(i)[k] - before->GetPoint(i)[k]));
+        }
+    EXPECT_GT(moved, 0.0);  // and not a copy of the frame at 12 steps
+    // Every frame carries the filtered elements and the class names (ParaView's categories).
+    vtkDataArray* modes = a->GetCellData()->GetArray("filtered_modes");
+    ASSERT_NE(modes, nullptr);
+    int filtered = 0;
+    for (vtkIdType c = 0; c < modes->GetNumberOfTuples(); ++c) filtered += modes->GetTuple1(c) > 0;
+    EXPECT_EQ(filtered, 6);
+    auto* names = vtkStringArray::SafeDownCast(a->GetFieldData()->GetAbstractArray("shape_class_names"));
+    ASSERT_NE(names, nullptr);
+    EXPECT_EQ(names->GetValue(3), "wedge");
+#endif
 }

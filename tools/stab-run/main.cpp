@@ -71,10 +71,13 @@ int run(int argc, char** argv) {
     mesh::PvdSeriesWriter writer(dir, input.stem().string(), sim.model());
     std::vector<double> displacement(3 * sim.node_count()), violation(sim.tet_count());
     std::size_t cuts_seen = 0;
-    auto frame = [&] {
+    // A frame's time is its step count times dt: the runtime's clock sums dt step by step, and
+    // its rounding would show in the .pvd (0.010499999999999997 after 15 steps of 0.7 ms).
+    auto frame = [&](std::int64_t step) {
         if (sim.cut_reports().size() != cuts_seen) {  // a cut changed the mesh: new topology from here on
             cuts_seen = sim.cut_reports().size();
             writer.set_mesh(sim.model().tets, sim.node_count());
+            writer.set_filtered_modes(sim.model().filtered_modes);
             displacement.resize(3 * sim.node_count());
             violation.resize(sim.tet_count());
         }
@@ -82,12 +85,13 @@ int run(int argc, char** argv) {
         const auto& rest = sim.model().rest_positions;
         for (std::size_t i = 0; i < x.size(); ++i) displacement[i] = x[i] - rest[i];
         (void)sim.element_violation(violation);
-        writer.write_frame(sim.time(), x, displacement, sim.velocities(), sim.model().shape_class, violation);
+        writer.write_frame(static_cast<double>(step) * dt, x, displacement, sim.velocities(), sim.model().shape_class,
+                           violation);
     };
-    frame();
+    frame(0);
 #else
     log(LogLevel::warning, "built without VTK: no .pvd series written");
-    auto frame = [] {};
+    auto frame = [](std::int64_t) {};
 #endif
 
     tools::ProgressBar bar("running");
@@ -106,10 +110,14 @@ int run(int argc, char** argv) {
         phase_sum.health += t.health;
         phase_sum.total += t.total;
         if (runtime::is_failure(status)) break;
-        if ((done + 1) % every == 0) frame();
+        if ((done + 1) % every == 0) frame(done + 1);
         bar.update(static_cast<std::size_t>(done + 1), static_cast<std::size_t>(steps));
     }
     bar.done();
+    // The last frame is always the state the run ended in, at its end time, also when
+    // --output-every does not divide the number of steps (a failed run ends at the failing step).
+    if (done < steps) frame(done + 1);
+    else if (steps % every != 0) frame(steps);
 #if STAB_WITH_VTK
     const fs::path pvd = writer.finish();
 #endif

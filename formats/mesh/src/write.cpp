@@ -231,6 +231,7 @@ struct PvdSeriesWriter::Impl {
     vtkSmartPointer<vtkDoubleArray> velocity;
     vtkSmartPointer<vtkUnsignedCharArray> shape_class;
     vtkSmartPointer<vtkDoubleArray> violation;
+    vtkSmartPointer<vtkUnsignedCharArray> filtered_modes;
     std::vector<std::pair<double, std::string>> frames;  // time, file name relative to dir
     bool finished = false;
 };
@@ -309,10 +310,22 @@ PvdSeriesWriter::PvdSeriesWriter(const fs::path& dir, std::string basename,
     points->SetData(s.positions);
     s.grid->SetPoints(points);
     s.grid->SetCells(VTK_TETRA, make_tets(tets, node_count, pvd));
+    // The names of the shape_class codes, as in the classified mesh (ParaView's categories).
+    s.grid->GetFieldData()->AddArray(make_names("shape_class_names", shape_class_count,
+                                                [](int i) { return shape_class_name(static_cast<ShapeClass>(i)); }));
 }
 
 PvdSeriesWriter::PvdSeriesWriter(const fs::path& dir, std::string basename, const cache::Model& model)
-    : PvdSeriesWriter(dir, std::move(basename), model.tets, model.rest_positions.size() / 3) {}
+    : PvdSeriesWriter(dir, std::move(basename), model.tets, model.rest_positions.size() / 3) {
+    if (!model.filtered_modes.empty()) set_filtered_modes(model.filtered_modes);
+}
+
+void PvdSeriesWriter::set_filtered_modes(std::span<const std::uint8_t> filtered_modes) {
+    Impl& s = *m_impl;
+    detail::VtkMessageCapture capture;
+    set_frame_array(s.filtered_modes, s.grid->GetCellData(), "filtered_modes", filtered_modes, s.tet_count, 1,
+                    pvd_path());
+}
 
 void PvdSeriesWriter::set_mesh(std::span<const std::int32_t> tets, std::size_t node_count) {
     Impl& s = *m_impl;
@@ -329,11 +342,12 @@ void PvdSeriesWriter::set_mesh(std::span<const std::int32_t> tets, std::size_t n
     s.grid->SetCells(VTK_TETRA, cells);
     // The frame arrays have the old lengths: made again by the next frame.
     for (const char* name : {"displacement", "velocity"}) s.grid->GetPointData()->RemoveArray(name);
-    for (const char* name : {"shape_class", "constraint_violation"}) s.grid->GetCellData()->RemoveArray(name);
+    for (const char* name : {"shape_class", "constraint_violation", "filtered_modes"}) s.grid->GetCellData()->RemoveArray(name);
     s.displacement = nullptr;
     s.velocity = nullptr;
     s.shape_class = nullptr;
     s.violation = nullptr;
+    s.filtered_modes = nullptr;
 }
 
 PvdSeriesWriter::~PvdSeriesWriter() {

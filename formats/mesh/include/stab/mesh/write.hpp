@@ -52,7 +52,8 @@ public:
     PvdSeriesWriter(const std::filesystem::path& dir, std::string basename,
                     std::span<const std::int32_t> tets, std::size_t node_count);
 
-    /// The series of a baked model (its rest positions and tets).
+    /// The series of a baked model (its rest positions and tets); every frame also holds the
+    /// model's filtered_modes (see set_filtered_modes()).
     PvdSeriesWriter(const std::filesystem::path& dir, std::string basename,
                     const cache::Model& model);
 
@@ -79,6 +80,12 @@ public:
     /// Change the mesh for the frames that follow (a cut adds nodes and tets; each frame is its
     /// own .vtu, so the series may change topology). Same checks as the constructor.
     void set_mesh(std::span<const std::int32_t> tets, std::size_t node_count);
+
+    /// Per-tet count of filtered modes (#tets, 0: unfiltered), written as the cell array
+    /// `filtered_modes` in every frame from now on, until set_mesh() drops it (call this again
+    /// after set_mesh()). Every frame also holds the field data `shape_class_names`. Throws
+    /// stab::Error on a wrong length.
+    void set_filtered_modes(std::span<const std::uint8_t> filtered_modes);
 
     /// Write (atomically) the .pvd collection of the frames so far; returns its path. May be
     /// called again after more frames. Throws stab::Error when the file cannot be written.
