@@ -14,4 +14,5 @@ echo
 echo "== stab-prep on samples/wedges/wedge_stack.msh (the paper's stack of wedges)"
 build/release/tools/stab-prep --scene samples/wedges/wedges.scene --output-dir "$out"
 echo
-echo "Open $out/wedge_stack.classified.vtu in ParaView and colour it by shape_class (docs/mesh-formats.md)."
+echo "Open $out/wedge_stack.classified.vtu in ParaView with the summary's 'view' line (pvpython stab_view.py:"
+echo "shape classes by name, filtered elements opaque; README.md, docs/mesh-formats.md)."

@@ -5,7 +5,8 @@
 # under AddressSanitizer + UndefinedBehaviorSanitizer and each fuzz target for 60 s
 # (docs/robustness.md). Each stage prints its wall time (docs/robustness.md has the measured
 # ones). STAB_SANITIZERS=0 skips the sanitizer stage, STAB_FUZZ_SECONDS=0 the fuzz stage
-# (another number of seconds runs each target that long).
+# (another number of seconds runs each target that long). STAB_PARAVIEW=1 adds a stage that
+# unpacks ParaView (scripts/paraview-local.sh) and runs the stab_view.py test in it.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 jobs=${STAB_JOBS:-2}
@@ -24,6 +25,15 @@ stage "release build and tests"
 cmake --preset release >/dev/null
 cmake --build --preset release -j"$jobs"
 ctest --preset release -j"$jobs"
+
+if [[ "${STAB_PARAVIEW:-0}" != 0 ]]; then
+  # Opt-in: ParaView 5.11 unpacked into a private folder by scripts/paraview-local.sh (never the
+  # paraview package: it removes libvtk9-dev), then stab_view.py's test in that pvpython. Without
+  # this stage the test skips unless a pvpython is already there.
+  stage "paraview: stab_view.py in the real client (pvpython under Xvfb)"
+  pvpython=$(scripts/paraview-local.sh)
+  STAB_PVPYTHON=$pvpython ctest --preset release -R '^paraview[.]'
+fi
 
 stage "install, then build samples/embed against the installed package"
 rm -rf build/release-install build/embed

@@ -19,7 +19,7 @@ function(stab_test name)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
 endfunction()
 
-set(STAB_TEST_SUBDIRS "core;element;bake;cache;mesh;runtime;cut;tools;mesh_tool;bench_tool;fuzz;stability" CACHE STRING
+set(STAB_TEST_SUBDIRS "core;element;bake;cache;mesh;runtime;cut;tools;mesh_tool;bench_tool;fuzz;stability;paraview" CACHE STRING
   "Test folders to build (all by default; a subset speeds up work on one module)")
 foreach(dir IN LISTS STAB_TEST_SUBDIRS)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)

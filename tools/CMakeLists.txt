@@ -43,3 +43,9 @@ if(STAB_WITH_CGAL AND STAB_MESH_WITH_MESH3)
   target_compile_definitions(stab-mesh PRIVATE STAB_MESH_WITH_CGAL=1)
   target_link_libraries(stab-mesh PRIVATE CGAL::CGAL CGAL::CGAL_ImageIO)
 endif()
+
+# The ParaView script that shows a classified mesh or a stab-run series with named shape classes
+# (pvpython stab_view.py FILE): copied into the build tree with the installed layout, so that
+# stab-prep finds it as ../share/stab/paraview/ beside its own folder in both.
+configure_file(paraview/stab_view.py ${PROJECT_BINARY_DIR}/share/stab/paraview/stab_view.py COPYONLY)
+install(FILES paraview/stab_view.py DESTINATION ${CMAKE_INSTALL_DATADIR}/stab/paraview)

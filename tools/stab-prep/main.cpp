@@ -48,6 +48,19 @@ fs::path output_dir(const tools::Scene& scene, const fs::path& mesh, bool create
     return dir;
 }
 
+/// The ParaView script that shows the classified mesh (stab_view.py), installed beside the
+/// tools as ../share/stab/paraview/ (the build tree has the same layout); relative to the
+/// working folder when it lies below it, empty when it is not there.
+fs::path view_script() {
+    std::error_code ec;
+    const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+    if (ec) return {};
+    const fs::path script = (exe.parent_path().parent_path() / "share/stab/paraview/stab_view.py").lexically_normal();
+    if (!fs::is_regular_file(script, ec)) return {};
+    const fs::path relative = script.lexically_relative(fs::current_path(ec));
+    return !ec && !relative.empty() && *relative.begin() != ".." ? relative : script;
+}
+
 /// The name outputs are derived from: liver.vtu -> liver; tetgen's mesh.1.ele -> mesh.1.
 std::string stem(const fs::path& mesh) { return mesh.stem().string(); }
 
@@ -147,6 +160,10 @@ void print_summary(std::ostream& os, const bake::Summary& s, const cache::Model&
     os << line;
     os << "  wrote         " << cache_path.string() << '\n';
     if (!vtu_path.empty()) os << "                " << vtu_path.string() << '\n';
+    if (!vtu_path.empty()) {
+        const fs::path script = view_script();
+        if (!script.empty()) os << "  view          pvpython " << script.string() << ' ' << vtu_path.string() << '\n';
+    }
     std::snprintf(line, sizeof line, "  time          %.3f s\n", seconds);
     os << line;
 }
