@@ -329,6 +329,42 @@ TEST_F(StabPrep, AStepWhoseFilterLimitOverflowsIsRefusedBeforeTheBake) {
     }
 }
 
+TEST_F(StabPrep, QuickstartOutputInTheReadmeIsWhatStabPrepPrints) {
+    // The README's block after "The quickstart prints" against a run of the quickstart's
+    // command (scripts/quickstart.sh), from the repository root; times and paths aside.
+    const std::string readme = slurp(fs::path(STAB_SOURCE_DIR) / "README.md");
+    const auto intro = readme.find("The quickstart prints");
+    ASSERT_NE(intro, std::string::npos);
+    const auto open = readme.find("```\n", intro);
+    const auto close = readme.find("```\n", open + 4);
+    ASSERT_NE(close, std::string::npos);
+    const std::string block = readme.substr(open + 4, close - open - 4);
+    const auto r = stab::test::run_tool("/bin/sh", "-c \"cd '" + std::string(STAB_SOURCE_DIR) + "' && '" + STAB_PREP_EXE +
+                                           "' --scene samples/wedges/wedges.scene --output-dir '" + m_dir.string() + "'\"");
+    ASSERT_EQ(r.status, 0) << r.err;
+    // A word with a '/' is a path: only its file name counts; the time line's number is dropped.
+    const auto normalised = [](const std::string& text) {
+        std::istringstream in(text);
+        std::string out, line;
+        while (std::getline(in, line)) {
+            std::istringstream words(line);
+            std::string word, kept;
+            bool time_line = false;
+            for (int i = 0; words >> word; ++i) {
+                if (i == 0 && word == "time") time_line = true;
+                if (time_line && i == 1) word = "<seconds>";
+                if (word.find('/') != std::string::npos) word = fs::path(word).filename().string();
+                if (!kept.empty()) kept += ' ';
+                kept += word;
+            }
+            out += line.substr(0, line.find_first_not_of(' ')) + kept + '\n';
+        }
+        return out;
+    };
+    EXPECT_EQ(normalised(r.out), normalised(block)) << "update the README's quickstart block to what stab-prep prints";
+    EXPECT_NE(r.out.find("stab_view.py"), std::string::npos) << r.out;  // how to open it in ParaView
+}
+
 #if STAB_WITH_VTK
 TEST_F(StabPrep, EdgeRatioIsLongestOverShortestEdge) {
     // Verdict's edge ratio (ParaView's Mesh Quality): >= 1, about 19 on the sample's wedges.
