@@ -39,14 +39,28 @@ vtu=$work/prep/wedge_stack.classified.vtu
 pvd=$work/run/wedge_stack.pvd
 
 fail() { echo "FAILED: $*"; exit 1; }
-"${pv[@]}" "$script" "$vtu" --screenshot "$work/vtu.png" >"$work/vtu.out" 2>&1 ||
-  { cat "$work/vtu.out"; fail "stab_view.py on the classified .vtu exited non-zero"; }
-cat "$work/vtu.out"
-"${pv[@]}" "$script" "$pvd" --time last --screenshot "$work/pvd.png" >"$work/pvd.out" 2>&1 ||
-  { cat "$work/pvd.out"; fail "stab_view.py on the .pvd exited non-zero"; }
-cat "$work/pvd.out"
+# pvrun OUT ARGS...: pvpython ARGS with its output in OUT (and shown). Here ParaView's window
+# now and then cannot connect to a running Xvfb ("bad X server connection", 1 to 4 runs in 10
+# on this machine under load, also with a long-lived Xvfb); that, and only that, is tried again,
+# up to six runs in all.
+pvrun() {
+  local out=$1 attempt
+  shift
+  for attempt in 1 2 3 4 5 6; do
+    if "${pv[@]}" "$@" >"$out" 2>&1; then cat "$out"; return 0; fi
+    grep -q "bad X server connection" "$out" || break
+    echo "pvpython: the X server was not reachable (attempt $attempt)"
+  done
+  cat "$out"
+  return 1
+}
+pvrun "$work/vtu.out" "$script" "$vtu" --screenshot "$work/vtu.png" ||
+  fail "stab_view.py on the classified .vtu exited non-zero"
+pvrun "$work/pvd.out" "$script" "$pvd" --time last --screenshot "$work/pvd.png" ||
+  fail "stab_view.py on the .pvd exited non-zero"
 for out in "$work/vtu.out" "$work/pvd.out"; do
   grep -q '^  0: well_shaped$' "$out" || fail "$out: no '0: well_shaped' category printed"
   grep -q '^  3: wedge$' "$out" || fail "$out: no '3: wedge' category printed"
 done
-"${pv[@]}" "$here/check_stab_view.py" "$script" "$vtu" "$pvd" 0.0105 "$work/vtu.png" "$work/pvd.png"
+pvrun "$work/check.out" "$here/check_stab_view.py" "$script" "$vtu" "$pvd" 0.0105 "$work/vtu.png" "$work/pvd.png" ||
+  fail "check_stab_view.py"

@@ -152,6 +152,7 @@ TEST_F(StabRun, TheLastFrameIsTheFinalStateAtTheEndTime) {
         const auto r = run_tool(STAB_RUN_EXE, std::string("-q --threads 1 --duration 0.0105 --output-every ") + every +
                                                   " --output-dir '" + (dir() / every).string() + "' --scene '" + scene.string() + "'");
         ASSERT_EQ(r.status, 0) << r.err;
+        EXPECT_EQ(r.err.find('\r'), std::string::npos) << "a progress bar with stderr not a terminal";
     }
     const auto four = pvd_frames(dir() / "4" / "wedge_stack.pvd"), five = pvd_frames(dir() / "5" / "wedge_stack.pvd");
     ASSERT_EQ(four.size(), 5u);
