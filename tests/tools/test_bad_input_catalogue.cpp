@@ -124,6 +124,12 @@ std::vector<Case> catalogue() {
         {"msh-zero-volume", "flat tet (zero volume)", "m.msh", two_tets("0"), {"m.msh", "tet 1"}},
         {"msh-near-zero-volume", "volume 6e-16 of the longest edge cubed", "m.msh", two_tets("-1e-14"), {"m.msh", "tet 1", "V / longest edge³ = 5.89"}},
         {"msh-inverted", "inverted tet (negative volume)", "m.msh", msh(tet_nodes, "1 4 0 1 3 2 4\n"), {"m.msh", "tet 0", "inverted"}},
+        {"msh-fold", "two tets on the same side of the face they share (a fold: they overlap)", "m.msh",
+         msh(tet_nodes + "5 0.3 0.3 0.5\n", tet_element + "2 4 0 1 2 3 5\n", 5, 2),
+         {"m.msh", "same side", "face (nodes 0 1 2)", "tet 0 (nodes 0 1 2 3) and tet 1 (nodes 0 1 2 4)"}},
+        {"msh-face-of-three-tets", "a face shared by three tets (an overlap)", "m.msh",
+         msh(tet_nodes + "5 0.3 0.3 -0.5\n6 0.2 0.2 0.4\n", tet_element + "2 4 0 1 3 2 5\n3 4 0 1 2 3 6\n", 6, 3),
+         {"m.msh", "more than two", "face (nodes 0 1 2)", "tet 0 (nodes 0 1 2 3), tet 1 (nodes 0 2 1 4) and tet 2 (nodes 0 1 2 5)"}},
         {"msh-hexahedron", "a hexahedron among the tets (mixed cell types)", "m.msh",
          msh(tet_nodes + "5 1 1 0\n6 1 1 1\n7 0 1 1\n8 1 0 1\n", tet_element + "2 5 0 1 2 5 3 4 8 6 7\n", 8, 2), {"m.msh:18:", "hexahedron"}},
         {"msh-no-tets", "only triangles: no tetrahedra", "m.msh", msh(tet_nodes, "1 2 0 1 2 3\n"), {"m.msh", "tetrahedr"}},
@@ -182,6 +188,10 @@ std::vector<Case> catalogue() {
         // options
         {"option-dt", "a negative --dt", "m.msh", msh(tet_nodes, tet_element), {"dt"}, 2, "--dt -1"},
         {"option-poisson", "--poisson-ratio 0.5", "m.msh", msh(tet_nodes, tet_element), {"poisson"}, 2, "--poisson-ratio 0.5"},
+        {"option-dt-overflow", "--dt 1e-300: the filter limit overflows", "m.msh", msh(tet_nodes, tet_element),
+         {"--dt", "overflow", "must lie in"}, 2, "--dt 1e-300"},
+        {"option-vector-count", "--gravity with two numbers", "m.msh", msh(tet_nodes, tet_element),
+         {"--gravity", "expected 3 finite numbers, got 2"}, 2, "--gravity 0 -9.81"},
     };
     return c;
 }

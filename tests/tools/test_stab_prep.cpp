@@ -3,13 +3,16 @@
 #include <gtest/gtest.h>
 
 #include <array>
+#include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <limits>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
 #include "run_tool.hpp"
 #include "shared_data.hpp"
+#include "stab/bake/generate.hpp"
 #include "stab/cache/cache.hpp"
 #include "stab/config.hpp"
 #include "stab/core/types.hpp"
@@ -228,3 +231,179 @@ TEST_F(StabPrep, SceneFileAndCommandLineOverride) {
     EXPECT_EQ(r.status, 2);
     EXPECT_NE(r.err.find("bad.scene"), std::string::npos) << r.err;
 }
+
+TEST_F(StabPrep, VectorOptionsTakeSeveralTokensOrOneQuotedString) {
+    const fs::path mesh = m_dir / "w.msh";
+    ASSERT_EQ(run("wedges '" + mesh.string() + "'", STAB_MESH_EXE).status, 0);
+    fs::create_directories(m_dir / "tokens");
+    fs::create_directories(m_dir / "quoted");
+    fs::create_directories(m_dir / "free");
+    const std::string base = "-v --dt 7e-4 --density 0.05 ";
+    // Negative numbers are values, not options; the mesh after the numbers is the positional.
+    auto tokens = run(base + "--output-dir '" + (m_dir / "tokens").string() +
+                      "' --fixed-box -1 -1 -1 0.1 0.1 0.1 --gravity 0 0 -9.81 --fixed-nodes 10 11 '" + mesh.string() + "'");
+    ASSERT_EQ(tokens.status, 0) << tokens.err;
+    auto quoted = run(base + "--output-dir '" + (m_dir / "quoted").string() +
+                      "' --fixed-box '-1 -1 -1 0.1 0.1 0.1' --gravity='0 0 -9.81' --fixed-nodes '10 11' '" + mesh.string() + "'");
+    ASSERT_EQ(quoted.status, 0) << quoted.err;
+    for (const auto* r : {&tokens, &quoted})
+        EXPECT_NE(r->err.find("loads.gravity = 0 0 -9.81"), std::string::npos) << r->err;  // -v: the effective options
+    // The fixed nodes are baked: the same cache both ways, another one without them.
+    ASSERT_EQ(run("-q --dt 7e-4 --density 0.05 --output-dir '" + (m_dir / "free").string() + "' '" + mesh.string() + "'").status, 0);
+    const auto a = slurp(m_dir / "tokens" / "w.stab"), b = slurp(m_dir / "quoted" / "w.stab"), c = slurp(m_dir / "free" / "w.stab");
+    EXPECT_FALSE(a.empty());
+    EXPECT_TRUE(a == b);
+    EXPECT_FALSE(a == c);
+    const auto loaded = stab::cache::read(m_dir / "tokens" / "w.stab");
+    ASSERT_TRUE(loaded.ok()) << loaded.message;
+    // Fixed: the nodes inside the box and nodes 10 and 11.
+    const auto& fixed = loaded.model->fixed;
+    const auto w = stab::bake::wedge_stack();
+    ASSERT_EQ(fixed.size(), w.points.size());
+    std::size_t count = 0;
+    for (std::size_t i = 0; i < w.points.size(); ++i) {
+        const auto& x = w.points[i];
+        const bool in_box = x[0] >= -1 && x[1] >= -1 && x[2] >= -1 && x[0] <= 0.1 && x[1] <= 0.1 && x[2] <= 0.1;
+        EXPECT_EQ(fixed[i], (in_box || i == 10 || i == 11) ? 1 : 0) << i;
+        count += fixed[i];
+    }
+    EXPECT_GT(count, 2u);
+    EXPECT_LT(count, w.points.size());
+
+    // A wrong count names the option as given and the count it expects.
+    struct Bad {
+        std::string args, option, count;
+    };
+    for (const Bad& bad : std::vector<Bad>{{"--gravity 0 0", "--gravity", "expected 3 finite numbers, got 2"},
+                                           {"--gravity '0 0 -9.81 1'", "--gravity", "expected 3 finite numbers, got 4"},
+                                           {"--fixed-box -1 -1 -1 0.1 0.1", "--fixed-box", "expected 6 finite numbers, got 5"},
+                                           {"--initial-velocity 1 nan 2", "--initial-velocity", "expected 3 finite numbers: 'nan' is not one"}}) {
+        const auto r = run(bad.args + " '" + mesh.string() + "'");
+        EXPECT_EQ(r.status, 2) << bad.args << '\n' << r.err;
+        EXPECT_NE(r.err.find(bad.option), std::string::npos) << r.err;
+        EXPECT_NE(r.err.find(bad.count), std::string::npos) << r.err;
+    }
+}
+
+TEST_F(StabPrep, AStepWhoseFilterLimitOverflowsIsRefusedBeforeTheBake) {
+    const fs::path mesh = m_dir / "w.msh";
+    ASSERT_EQ(run("wedges '" + mesh.string() + "'", STAB_MESH_EXE).status, 0);
+    // The range that works, from the corner masses ρV/4 of the same mesh: ω²limit·me within the
+    // normal doubles, ω²limit = (0.9 · 2 / dt)² (symplectic Euler, undamped).
+    const auto w = stab::bake::wedge_stack();
+    double lo = 1e300, hi = 0;
+    for (const auto& t : w.tets) {
+        const auto& a = w.points[t[0]];
+        double e[3][3];
+        for (int k = 0; k < 3; ++k)
+            for (int d = 0; d < 3; ++d) e[k][d] = w.points[t[k + 1]][d] - a[d];
+        const double v = std::abs(e[0][0] * (e[1][1] * e[2][2] - e[1][2] * e[2][1]) - e[0][1] * (e[1][0] * e[2][2] - e[1][2] * e[2][0]) +
+                                  e[0][2] * (e[1][0] * e[2][1] - e[1][1] * e[2][0])) / 6;
+        lo = std::min(lo, 0.05 * v / 4);
+        hi = std::max(hi, 0.05 * v / 4);
+    }
+    ASSERT_LT(hi, 1.0);
+    const double dt_min = 1.8 / std::sqrt(std::numeric_limits<double>::max());
+    const double dt_max = 1.8 * std::sqrt(lo) / std::sqrt(std::numeric_limits<double>::min());
+    const std::string base = "--density 0.05 --output-dir '" + (m_dir / "out").string() + "' ";
+    for (const char* dt : {"1e-300", "1e300"}) {
+        const auto r = run(base + "--dt " + dt + " '" + mesh.string() + "'");
+        EXPECT_EQ(r.status, 2) << r.err;
+        EXPECT_NE(r.err.find("--dt"), std::string::npos) << r.err;
+        EXPECT_NE(r.err.find(std::string(dt[2] == '-' ? "overflow" : "underflow")), std::string::npos) << r.err;
+        const auto at = r.err.find("must lie in [");
+        ASSERT_NE(at, std::string::npos) << r.err;
+        double a = 0, b = 0;
+        ASSERT_EQ(std::sscanf(r.err.c_str() + at, "must lie in [%lf, %lf]", &a, &b), 2) << r.err;
+        EXPECT_NEAR(a, dt_min, 1e-5 * dt_min);
+        EXPECT_NEAR(b, dt_max, 1e-5 * dt_max);
+        EXPECT_FALSE(fs::exists(m_dir / "out"));  // nothing written, not even the folder
+    }
+    // Just inside the range the bake works; just outside it is refused.
+    char arg[64];
+    for (const auto& [dt, status] : std::vector<std::pair<double, int>>{
+             {dt_min * 1.001, 0}, {dt_min * 0.999, 2}, {dt_max * 0.999, 0}, {dt_max * 1.001, 2}}) {
+        std::snprintf(arg, sizeof arg, "--dt %.17g ", dt);
+        const auto r = run(base + "-q " + arg + "'" + mesh.string() + "'");
+        EXPECT_EQ(r.status, status) << arg << '\n' << r.err;
+    }
+}
+
+TEST_F(StabPrep, QuickstartOutputInTheReadmeIsWhatStabPrepPrints) {
+    // The README's block after "The quickstart prints" against a run of the quickstart's
+    // command (scripts/quickstart.sh), from the repository root; times and paths aside.
+    const std::string readme = slurp(fs::path(STAB_SOURCE_DIR) / "README.md");
+    const auto intro = readme.find("The quickstart prints");
+    ASSERT_NE(intro, std::string::npos);
+    const auto open = readme.find("```\n", intro);
+    const auto close = readme.find("```\n", open + 4);
+    ASSERT_NE(close, std::string::npos);
+    const std::string block = readme.substr(open + 4, close - open - 4);
+    const auto r = stab::test::run_tool("/bin/sh", "-c \"cd '" + std::string(STAB_SOURCE_DIR) + "' && '" + STAB_PREP_EXE +
+                                           "' --scene samples/wedges/wedges.scene --output-dir '" + m_dir.string() + "'\"");
+    ASSERT_EQ(r.status, 0) << r.err;
+    // A word with a '/' is a path: only its file name counts; the time line's number is dropped.
+    const auto normalised = [](const std::string& text) {
+        std::istringstream in(text);
+        std::string out, line;
+        while (std::getline(in, line)) {
+            std::istringstream words(line);
+            std::string word, kept;
+            bool time_line = false;
+            for (int i = 0; words >> word; ++i) {
+                if (i == 0 && word == "time") time_line = true;
+                if (time_line && i == 1) word = "<seconds>";
+                if (word.find('/') != std::string::npos) word = fs::path(word).filename().string();
+                if (!kept.empty()) kept += ' ';
+                kept += word;
+            }
+            out += line.substr(0, line.find_first_not_of(' ')) + kept + '\n';
+        }
+        return out;
+    };
+    EXPECT_EQ(normalised(r.out), normalised(block)) << "update the README's quickstart block to what stab-prep prints";
+    EXPECT_NE(r.out.find("stab_view.py"), std::string::npos) << r.out;  // how to open it in ParaView
+}
+
+#if STAB_WITH_VTK
+TEST_F(StabPrep, EdgeRatioIsLongestOverShortestEdge) {
+    // Verdict's edge ratio (ParaView's Mesh Quality): >= 1, about 19 on the sample's wedges.
+    const auto r = run("-q --scene '" + (fs::path(STAB_SOURCE_DIR) / "samples/wedges/wedges.scene").string() +
+                       "' --output-dir '" + m_dir.string() + "'");
+    ASSERT_EQ(r.status, 0) << r.err;
+    vtkNew<vtkXMLUnstructuredGridReader> reader;
+    reader->SetFileName((m_dir / "wedge_stack.classified.vtu").c_str());
+    reader->Update();
+    vtkUnstructuredGrid* g = reader->GetOutput();
+    vtkDataArray* ratio = g->GetCellData()->GetArray("edge_ratio");
+    vtkDataArray* cls = g->GetCellData()->GetArray("shape_class");
+    ASSERT_NE(ratio, nullptr);
+    ASSERT_NE(cls, nullptr);
+    int wedges = 0;
+    for (vtkIdType c = 0; c < g->GetNumberOfCells(); ++c) {
+        vtkIdType n = 0;
+        const vtkIdType* ids = nullptr;
+        g->GetCellPoints(c, n, ids);
+        ASSERT_EQ(n, 4);
+        double lmin = 1e300, lmax = 0;
+        for (int i = 0; i < 4; ++i)
+            for (int j = i + 1; j < 4; ++j) {
+                double p[3], q[3];
+                g->GetPoint(ids[i], p);
+                g->GetPoint(ids[j], q);
+                const double l = std::sqrt((p[0] - q[0]) * (p[0] - q[0]) + (p[1] - q[1]) * (p[1] - q[1]) + (p[2] - q[2]) * (p[2] - q[2]));
+                lmin = std::min(lmin, l);
+                lmax = std::max(lmax, l);
+            }
+        EXPECT_GE(ratio->GetTuple1(c), 1.0) << c;
+        EXPECT_NEAR(ratio->GetTuple1(c), lmax / lmin, 1e-12 * lmax / lmin) << c;
+        if (cls->GetTuple1(c) == static_cast<double>(stab::ShapeClass::wedge)) {
+            ++wedges;
+            EXPECT_NEAR(ratio->GetTuple1(c), 19.0, 0.05 * 19.0) << c;
+        } else {
+            EXPECT_LT(ratio->GetTuple1(c), 2.0) << c;  // the well-shaped tets around them
+        }
+    }
+    EXPECT_EQ(wedges, 6);
+}
+#endif
