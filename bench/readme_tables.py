@@ -3,6 +3,7 @@
 
     bench/readme_tables.py build/bench-readme            # every bench found there
     bench/readme_tables.py build/bench-readme camel      # one
+    bench/readme_tables.py --summary build/bench-readme wedges camel   # a line per bench
 
 For each bench: the front summary (fastest run and fastest rival at trajectory error <= 1 % and
 <= 0.1 %), then one line per step with, for each variant kind, its speed-up over the unfiltered
@@ -137,20 +138,56 @@ def render(name, rows):
     return "\n".join(out)
 
 
+def fastest(rows, bound, kinds=None):
+    best = None
+    for r in rows:
+        if r["status"] != "ok" or r["kind"].startswith("reference") or (kinds and r["kind"] not in kinds):
+            continue
+        e, t = num(r["trajectory_error"]), num(r["seconds_per_simulated_second"])
+        if e is None or t is None or t <= 0 or e > bound:
+            continue
+        if best is None or t < num(best["seconds_per_simulated_second"]):
+            best = r
+    return best
+
+
+def summary(benches):
+    """One line per bench: at each error bound, the fastest run and the fastest rival."""
+    out = ["| scene | ≤ 1 %: fastest run | fastest rival | ≤ 0.1 %: fastest run | fastest rival |",
+           "|---|---|---|---|---|"]
+    for name, rows in benches:
+        base = next((r for r in rows if r["variant"] == "unfiltered_global" and r["status"] == "ok"), None)
+        cells = []
+        for bound in (0.01, 0.001):
+            for kinds in (None, RIVALS):
+                r = fastest(rows, bound, kinds)
+                cells.append("none" if r is None else f"`{r['variant']}`: {cell(r, base)}")
+        out.append(f"| {name} | " + " | ".join(cells) + " |")
+    return "\n".join(out)
+
+
 def main():
-    if len(sys.argv) < 2:
+    args = sys.argv[1:]
+    want_summary = "--summary" in args
+    args = [a for a in args if a != "--summary"]
+    if not args:
         print(__doc__.strip(), file=sys.stderr)
         return 2
-    root = sys.argv[1]
-    names = sys.argv[2:] or sorted(d for d in os.listdir(root) if os.path.isfile(os.path.join(root, d, "bench.csv")))
+    root = args[0]
+    names = args[1:] or sorted(d for d in os.listdir(root) if os.path.isfile(os.path.join(root, d, "bench.csv")))
+    benches = []
     for name in names:
         path = os.path.join(root, name, "bench.csv")
         try:
             with open(path, newline="") as f:
-                rows = list(csv.DictReader(f))
+                benches.append((name, list(csv.DictReader(f))))
         except OSError as e:
             print(f"readme_tables: {path}: {e.strerror}", file=sys.stderr)
             return 1
+    if want_summary:
+        print(summary(benches))
+        return 0
+    for name, rows in benches:
         print(render(name, rows))
         print()
     return 0
