@@ -19,8 +19,8 @@ namespace {
 
 using namespace stab;
 
-const cache::Model& model(int n) {
-    static std::map<int, cache::Model> models;
+const stab::Model& model(int n) {
+    static std::map<int, stab::Model> models;
     auto it = models.find(n);
     if (it != models.end()) return it->second;
     bake::Settings s;

@@ -26,8 +26,8 @@ using namespace stab;
 const Material material{1e5, 0.3, 1000};
 
 // Unfiltered cube of 6 n³ tets baked at 0.8 of its critical step (cached per n).
-const cache::Model& cube_model(int n) {
-    static std::map<int, cache::Model> models;
+const stab::Model& cube_model(int n) {
+    static std::map<int, stab::Model> models;
     auto it = models.find(n);
     if (it != models.end()) return it->second;
     const TetMesh mesh = bake::cube_mesh(n, 1.0);
@@ -42,8 +42,8 @@ const cache::Model& cube_model(int n) {
 
 // A cube with jittered interior nodes, baked so that `fraction` of its elements are filtered:
 // a realistic mix of constraints for the projection.
-const cache::Model& jittered_model(int n, double fraction) {
-    static std::map<std::pair<int, double>, cache::Model> models;
+const stab::Model& jittered_model(int n, double fraction) {
+    static std::map<std::pair<int, double>, stab::Model> models;
     auto key = std::make_pair(n, fraction);
     auto it = models.find(key);
     if (it != models.end()) return it->second;
@@ -97,7 +97,7 @@ void run_steps(benchmark::State& state, runtime::Simulation& sim, std::size_t te
 
 // Step of an unfiltered cube: args {n, corotational, threads}.
 void BM_Step(benchmark::State& state) {
-    const cache::Model& model = cube_model(static_cast<int>(state.range(0)));
+    const stab::Model& model = cube_model(static_cast<int>(state.range(0)));
     runtime::Scene scene = moving_scene();
     scene.corotational = state.range(1) != 0;
     scene.threads = static_cast<int>(state.range(2));
@@ -108,7 +108,7 @@ void BM_Step(benchmark::State& state) {
 
 // Projection cost per constraint per iteration: args {n, factorization}.
 void BM_Projection(benchmark::State& state) {
-    const cache::Model& model = jittered_model(static_cast<int>(state.range(0)), 0.05);
+    const stab::Model& model = jittered_model(static_cast<int>(state.range(0)), 0.05);
     runtime::Scene scene = moving_scene();
     scene.projection.factorization = static_cast<runtime::Factorization>(state.range(1));
     scene.projection.tolerance = 1e-8;  // at least one iteration every step
@@ -137,7 +137,7 @@ void BM_Projection(benchmark::State& state) {
 // 0 full (corotational + projection), 1 no projection (filter only), 2 linear + projection,
 // 3 linear, no projection.
 void BM_Phases(benchmark::State& state) {
-    const cache::Model& model = jittered_model(static_cast<int>(state.range(0)), 0.05);
+    const stab::Model& model = jittered_model(static_cast<int>(state.range(0)), 0.05);
     runtime::Scene scene = moving_scene();
     const auto v = state.range(1);
     scene.corotational = v == 0 || v == 1;
@@ -149,7 +149,7 @@ void BM_Phases(benchmark::State& state) {
 
 // The paper's wedge stack at 20 times its unfiltered critical step.
 void BM_WedgeStep(benchmark::State& state) {
-    static const cache::Model model = [] {
+    static const stab::Model model = [] {
         const TetMesh mesh = bake::wedge_stack();
         bake::Settings s;
         s.material = {1e4, 0.3, 0.05};

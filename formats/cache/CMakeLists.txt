@@ -1,5 +1,6 @@
-# stab::cache: the .stab binary cache (docs/cache-format.md). Standard library and the
-# header-only use of xxHash (XXH_INLINE_ALL in src/cache.cpp): consumers need no extra library.
+# stab::cache: the .stab binary cache (docs/cache-format.md), serialisation only: the model and
+# its rules are stab::core's. Standard library and the header-only use of xxHash (XXH_INLINE_ALL
+# in src/cache.cpp, for the section checksums): consumers need no extra library.
 find_path(XXHASH_INCLUDE_DIR xxhash.h REQUIRED)
 mark_as_advanced(XXHASH_INCLUDE_DIR)
 

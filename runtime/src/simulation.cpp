@@ -162,39 +162,6 @@ struct Simulation::Impl {
 
 namespace {
 
-std::string check_model(const cache::Model& m) {
-    const std::size_t n = m.node_mass.size();
-    const std::size_t t = m.tets.size() / 4;
-    if (n == 0 || t == 0) return "the model has no nodes or no tets";
-    if (m.rest_positions.size() != 3 * n) return "rest_positions has " + std::to_string(m.rest_positions.size()) + " values, expected 3 × " + std::to_string(n);
-    if (m.tets.size() != 4 * t) return "tets is not a multiple of 4";
-    for (std::int32_t i : m.tets)
-        if (i < 0 || static_cast<std::size_t>(i) >= n) return "a tet refers to node " + std::to_string(i) + " of " + std::to_string(n);
-    for (std::size_t i = 0; i < n; ++i)
-        if (!(m.node_mass[i] > 0) || !std::isfinite(m.node_mass[i])) return "node " + std::to_string(i) + " has a non-positive mass";
-    for (double p : m.rest_positions)
-        if (!std::isfinite(p)) return "a rest position is not finite";
-    if (m.omega2.size() != t) return "omega2 has " + std::to_string(m.omega2.size()) + " values for " + std::to_string(t) + " tets";
-    if (m.filtered_stiffness.size() != 144 * m.filtered.size()) return "filtered_stiffness does not hold 144 values per filtered element";
-    for (std::size_t i = 0; i < m.filtered.size(); ++i) {
-        const std::int32_t e = m.filtered[i];
-        if (e < 0 || static_cast<std::size_t>(e) >= t || (i > 0 && e <= m.filtered[i - 1])) return "the filtered element list is not ascending within range";
-    }
-    for (double k : m.filtered_stiffness)
-        if (!std::isfinite(k)) return "a filtered stiffness is not finite";
-    auto nodes_ok = [&](const std::vector<std::int32_t>& v, std::size_t per, std::size_t count) {
-        if (v.size() != per * count) return false;
-        for (std::int32_t i : v)
-            if (i < 0 || static_cast<std::size_t>(i) >= n) return false;
-        return true;
-    };
-    if (!nodes_ok(m.edge_nodes, 2, m.edge_rest.size())) return "edge constraints are inconsistent";
-    if (!nodes_ok(m.height_nodes, 4, m.height_rest.size())) return "height constraints are inconsistent";
-    if (!nodes_ok(m.volume_nodes, 4, m.volume_rest.size())) return "volume constraints are inconsistent";
-    if (!m.fixed.empty() && m.fixed.size() != n) return "the fixed mask has the wrong size";
-    return {};
-}
-
 std::string check_cuts(const Scene& s) {
     if (!(s.cut.snap >= 0 && s.cut.snap <= 0.1)) return "cut.snap must be in [0, 0.1], got " + std::to_string(s.cut.snap);
     for (std::size_t k = 0; k < s.cuts.size(); ++k) {
@@ -1065,7 +1032,7 @@ Simulation::~Simulation() = default;
 
 Result<Simulation> Simulation::create(cache::Model model, const Scene& scene) noexcept {
     try {
-        if (auto e = check_model(model); !e.empty()) return Error{ErrorCode::invalid_model, "model: " + e};
+        if (auto p = stab::check_model(model)) return Error{ErrorCode::invalid_model, "model: " + describe(*p)};
         if (auto e = check_scene(scene, model.node_count()); !e.empty()) return Error{ErrorCode::invalid_scene, "scene: " + e};
         auto impl = std::make_unique<Impl>();
         impl->scene = scene;

@@ -18,7 +18,7 @@ using namespace stab;
 namespace {
 
 /// Dense global stiffness from per-element 12×12 matrices (stored K'e for filtered elements).
-Eigen::MatrixXd assemble(const cache::Model& m, bool filtered) {
+Eigen::MatrixXd assemble(const stab::Model& m, bool filtered) {
     const auto n = static_cast<Eigen::Index>(m.node_count());
     Eigen::MatrixXd k = Eigen::MatrixXd::Zero(3 * n, 3 * n);
     std::vector<std::int32_t> slot(m.tet_count(), -1);
@@ -41,7 +41,7 @@ Eigen::MatrixXd assemble(const cache::Model& m, bool filtered) {
 }
 
 /// λmax(M⁻¹K) through the symmetric M^-1/2 K M^-1/2.
-double global_lambda_max(const cache::Model& m, bool filtered) {
+double global_lambda_max(const stab::Model& m, bool filtered) {
     const Eigen::MatrixXd k = assemble(m, filtered);
     Eigen::VectorXd s(k.rows());
     for (Eigen::Index i = 0; i < k.rows(); ++i) s[i] = 1.0 / std::sqrt(m.node_mass[static_cast<std::size_t>(i / 3)]);

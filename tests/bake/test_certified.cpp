@@ -20,7 +20,7 @@ using namespace stab;
 
 namespace {
 
-element::Corners corners(const cache::Model& m, std::size_t e) {
+element::Corners corners(const stab::Model& m, std::size_t e) {
     element::Corners c;
     for (int k = 0; k < 4; ++k)
         for (int a = 0; a < 3; ++a) c(a, k) = m.rest_positions[3 * static_cast<std::size_t>(m.tets[4 * e + k]) + a];
@@ -29,7 +29,7 @@ element::Corners corners(const cache::Model& m, std::size_t e) {
 
 /// The certificate operator M^-1/2 (K − γ Σ_{e in set} ΔKe) M^-1/2, with ΔKe = Ke − K'e where
 /// K'e is the filter at the model's limit.
-bake::ScaledStiffness certificate(const cache::Model& m, std::span<const std::uint8_t> fixed,
+bake::ScaledStiffness certificate(const stab::Model& m, std::span<const std::uint8_t> fixed,
                                   const std::vector<std::int32_t>& set, double gamma) {
     std::vector<std::uint8_t> in(m.tet_count(), 0);
     for (auto e : set) in[static_cast<std::size_t>(e)] = 1;
@@ -46,7 +46,7 @@ double dense_lambda(const bake::ScaledStiffness& op) {
     return Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(op.dense(), Eigen::EigenvaluesOnly).eigenvalues().maxCoeff();
 }
 
-cache::Model bake_with(const TetMesh& mesh, double dt, Treatment t, FilterSelection sel, bake::Summary* sum,
+stab::Model bake_with(const TetMesh& mesh, double dt, Treatment t, FilterSelection sel, bake::Summary* sum,
                        double damping = 0.0) {
     bake::Settings s;
     s.material = {1e4, 0.3, 0.05};
@@ -61,7 +61,7 @@ cache::Model bake_with(const TetMesh& mesh, double dt, Treatment t, FilterSelect
 /// The selection's rank key, computed here from scratch: λmax of De^-1/2 Ke De^-1/2 over the
 /// element's free DOFs, De the assembled corner masses (a lower bound on λmax(M⁻¹K) while e is
 /// unfiltered), rounded to 30 significant bits as the bake does.
-double global_key(const cache::Model& m, std::span<const std::uint8_t> fixed, std::size_t e) {
+double global_key(const stab::Model& m, std::span<const std::uint8_t> fixed, std::size_t e) {
     const element::Mat12 k = element::stiffness(corners(m, e), m.info.material);
     element::Vec12 w;
     for (int a = 0; a < 4; ++a) {
@@ -78,7 +78,7 @@ double global_key(const cache::Model& m, std::span<const std::uint8_t> fixed, st
 
 /// The element-bound candidates of a model baked at its dt, in decreasing global key (ties in
 /// decreasing ω²e, then by index).
-std::vector<std::int32_t> candidates(const cache::Model& m, std::span<const std::uint8_t> fixed) {
+std::vector<std::int32_t> candidates(const stab::Model& m, std::span<const std::uint8_t> fixed) {
     std::vector<std::int32_t> c;
     for (std::size_t e = 0; e < m.tet_count(); ++e)
         if (m.omega2[e] > m.info.omega2_limit) c.push_back(static_cast<std::int32_t>(e));
@@ -93,7 +93,7 @@ std::vector<std::int32_t> candidates(const cache::Model& m, std::span<const std:
 /// the certificate holds, and filtering one element fewer breaks it.
 void check_certified(const TetMesh& mesh, double dt, Treatment t, const char* what) {
     bake::Summary sum, bound_sum;
-    const cache::Model m = bake_with(mesh, dt, t, FilterSelection::certified, &sum);
+    const stab::Model m = bake_with(mesh, dt, t, FilterSelection::certified, &sum);
     bake_with(mesh, dt, t, FilterSelection::element_bound, &bound_sum);
     SCOPED_TRACE(what);
     EXPECT_EQ(m.info.selection, FilterSelection::certified);
@@ -166,7 +166,7 @@ TEST(Certified, NothingFilteredBelowTheGlobalCriticalStep) {
     const TetMesh mesh = bake::cube_mesh(3);
     bake::Summary probe, sum;
     bake_with(mesh, 1e-9, Treatment::none, FilterSelection::element_bound, &probe);
-    const cache::Model m = bake_with(mesh, 1.2 * probe.dt_critical_unfiltered, Treatment::class_constraints,
+    const stab::Model m = bake_with(mesh, 1.2 * probe.dt_critical_unfiltered, Treatment::class_constraints,
                                      FilterSelection::certified, &sum);
     EXPECT_GT(sum.candidates, 0u);
     EXPECT_EQ(sum.filtered_elements, 0u);
@@ -178,7 +178,7 @@ TEST(Certified, NothingFilteredBelowTheGlobalCriticalStep) {
 TEST(Certified, LanczosAgreesWithTheDenseSolver) {
     const TetMesh mesh = bake::cut_cube_mesh(3);
     bake::Summary probe;
-    const cache::Model m = bake_with(mesh, 1e-9, Treatment::none, FilterSelection::element_bound, &probe);
+    const stab::Model m = bake_with(mesh, 1e-9, Treatment::none, FilterSelection::element_bound, &probe);
     const auto op = certificate(m, {}, {}, 1.0);
     Eigen::VectorXd warm;
     const bake::LambdaMax cold = bake::lambda_max(op, {}, &warm);
@@ -194,7 +194,7 @@ TEST(Certified, ModalVectorsAreTheClampedModes) {
     const TetMesh mesh = bake::wedge_stack();
     bake::Summary probe, sum;
     bake_with(mesh, 1e-9, Treatment::none, FilterSelection::element_bound, &probe);
-    const cache::Model m =
+    const stab::Model m =
         bake_with(mesh, 10 * probe.dt_critical_unfiltered, Treatment::modal_constraints, FilterSelection::element_bound, &sum);
     ASSERT_EQ(m.modal_element.size(), sum.filtered_modes);
     ASSERT_GT(m.modal_element.size(), 0u);

@@ -61,7 +61,7 @@ void check(const Case& c) {
     s.treatment = Treatment::implicit;
     s.selection = FilterSelection::certified;
     bake::Summary sum;
-    const cache::Model m = bake::bake(mesh, s, &sum);
+    const stab::Model m = bake::bake(mesh, s, &sum);
     EXPECT_GT(sum.candidates, 0u);
     EXPECT_LT(sum.filtered_elements, sum.candidates) << "the certified selection filters fewer";
 

@@ -11,7 +11,7 @@
 
 namespace {
 
-stab::cache::Model bake_at(stab::TetMesh mesh, double dt, const stab::Material& mat) {
+stab::Model bake_at(stab::TetMesh mesh, double dt, const stab::Material& mat) {
     stab::bake::Settings s;
     s.material = mat;
     s.dt = dt;
@@ -19,7 +19,7 @@ stab::cache::Model bake_at(stab::TetMesh mesh, double dt, const stab::Material& 
     return stab::bake::bake(mesh, s);
 }
 
-double max_omega2(const stab::cache::Model& m) { return *std::max_element(m.omega2.begin(), m.omega2.end()); }
+double max_omega2(const stab::Model& m) { return *std::max_element(m.omega2.begin(), m.omega2.end()); }
 
 TEST(BenchLanczos, MatchesDenseOnAClampedCube) {
     auto mesh = stab::bake::cube_mesh(3, 1.0);

@@ -10,7 +10,7 @@
 
 namespace {
 
-stab::bench::Trajectory run(const stab::cache::Model& model, double dt, double duration, int samples) {
+stab::bench::Trajectory run(const stab::Model& model, double dt, double duration, int samples) {
     stab::runtime::Scene scene;
     scene.dt = dt;
     scene.force_dt = true;

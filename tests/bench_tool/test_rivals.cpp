@@ -28,7 +28,7 @@ const Material material{1e5, 0.3, 1000};
 
 /// The unfiltered model of a 3×3×3 Kuhn cube, its bottom face (z = 0) fixed when `clamped`. Its
 /// tets are congruent, so a limit below max ω²e scales every one of them.
-cache::Model cube(bool clamped) {
+stab::Model cube(bool clamped) {
     TetMesh mesh = bake::cube_mesh(3, 1.0);
     if (clamped) {
         mesh.fixed.assign(mesh.points.size(), 0);
@@ -39,21 +39,21 @@ cache::Model cube(bool clamped) {
     s.dt = 1e-6;
     s.threads = 1;
     s.treatment = Treatment::none;
-    cache::Model m = bake::bake(mesh, s);
+    stab::Model m = bake::bake(mesh, s);
     EXPECT_TRUE(m.filtered.empty());
     return m;
 }
 
-double max_omega2(const cache::Model& m) { return *std::max_element(m.omega2.begin(), m.omega2.end()); }
+double max_omega2(const stab::Model& m) { return *std::max_element(m.omega2.begin(), m.omega2.end()); }
 
-runtime::Simulation make(cache::Model model, const runtime::Scene& scene) {
+runtime::Simulation make(stab::Model model, const runtime::Scene& scene) {
     auto r = runtime::Simulation::create(std::move(model), scene);
     if (!r.ok()) throw std::runtime_error("create failed: " + r.error().message);
     return std::move(r).value();
 }
 
 /// The static displacement of the unscaled, linear model under gravity: K u = M g on the free DOFs.
-std::vector<double> static_displacement(const cache::Model& m, const runtime::Vec3d& g) {
+std::vector<double> static_displacement(const stab::Model& m, const runtime::Vec3d& g) {
     const std::vector<double> ones(m.node_count(), 1.0);
     const bake::ScaledStiffness k(m.tets, ones, m.fixed, [&](std::size_t e) {
         element::Corners c;
@@ -79,7 +79,7 @@ std::vector<double> static_displacement(const cache::Model& m, const runtime::Ve
 }
 
 /// Largest change of position over `steps` steps of `model` started at rest at rest + u.
-double drift_from(cache::Model model, runtime::Scene scene, const std::vector<double>& u, int steps) {
+double drift_from(stab::Model model, runtime::Scene scene, const std::vector<double>& u, int steps) {
     runtime::Simulation sim = make(std::move(model), scene);
     std::vector<double> x(sim.positions().begin(), sim.positions().end());
     for (std::size_t j = 0; j < x.size(); ++j) x[j] += u[j];
@@ -91,14 +91,14 @@ double drift_from(cache::Model model, runtime::Scene scene, const std::vector<do
 }
 
 TEST(MassScalingPhysicalLoads, HangsAtTheUnscaledStaticDeflection) {
-    const cache::Model m = cube(true);
+    const stab::Model m = cube(true);
     const runtime::Vec3d g{0, 0, -9.81};
     const std::vector<double> u = static_displacement(m, g);
     double umax = 0;
     for (double v : u) umax = std::max(umax, std::abs(v));
     ASSERT_GT(umax, 0);
 
-    cache::Model scaled = m;
+    stab::Model scaled = m;
     const auto ms = bench::scale_mass(scaled, 0.3 * max_omega2(m));
     ASSERT_GT(ms.added_mass_percent, 1.0);
     runtime::Scene scene;
@@ -116,7 +116,7 @@ TEST(MassScalingPhysicalLoads, HangsAtTheUnscaledStaticDeflection) {
 }
 
 TEST(MassScalingWeightedLoads, FallsAtExactlyG) {
-    cache::Model m = cube(false);
+    stab::Model m = cube(false);
     const double limit = 0.3 * max_omega2(m);
     ASSERT_GT(bench::scale_mass(m, limit).added_mass_percent, 1.0);
     runtime::Scene scene;
@@ -129,9 +129,9 @@ TEST(MassScalingWeightedLoads, FallsAtExactlyG) {
 }
 
 TEST(SelectiveMassScaling, AddedMassIsPsdWithTranslationsInItsNullSpaceAndKeepsTheTotal) {
-    cache::Model m = cube(false);
+    stab::Model m = cube(false);
     const double limit = 0.3 * max_omega2(m);
-    const cache::Model original = m;
+    const stab::Model original = m;
     const bench::SelectiveScaling sms = bench::selective_mass(m, limit);
     ASSERT_FALSE(sms.elements.empty());
     EXPECT_EQ(m.node_mass, original.node_mass);  // no node gains mass
@@ -160,7 +160,7 @@ TEST(SelectiveMassScaling, AddedMassIsPsdWithTranslationsInItsNullSpaceAndKeepsT
 }
 
 TEST(SelectiveMassScaling, LanczosCertificateMatchesDenseAndTheElementBound) {
-    cache::Model m = cube(true);
+    stab::Model m = cube(true);
     const double limit = 0.2 * max_omega2(m);
     const bench::SelectiveScaling sms = bench::selective_mass(m, limit);
     const auto lz = bench::selective_lambda_max(m, m.fixed, sms);

@@ -35,7 +35,7 @@ const Material material{1e5, 0.3, 1000};
 // A cube of n³ Kuhn cells (edge 1 m) baked at 0.3 of its critical step: nothing filtered
 // before a cut, so whatever is filtered afterwards was made by the cut (pieces smaller than
 // about a third of a cell).
-cache::Model cube_model(int n, bake::Summary* summary = nullptr, Treatment treatment = Treatment::class_constraints) {
+stab::Model cube_model(int n, bake::Summary* summary = nullptr, Treatment treatment = Treatment::class_constraints) {
     bake::Settings s;
     s.treatment = treatment;
     s.material = material;
@@ -44,31 +44,31 @@ cache::Model cube_model(int n, bake::Summary* summary = nullptr, Treatment treat
     bake::Summary probe;
     (void)bake::bake(bake::cube_mesh(n), s, &probe);
     s.dt = 0.3 * probe.dt_critical_unfiltered;
-    cache::Model m = bake::bake(bake::cube_mesh(n), s, summary);
+    stab::Model m = bake::bake(bake::cube_mesh(n), s, summary);
     EXPECT_TRUE(m.filtered.empty());
     return m;
 }
 
-Simulation make(cache::Model model, Scene scene = {}) {
+Simulation make(stab::Model model, Scene scene = {}) {
     auto r = Simulation::create(std::move(model), scene);
     EXPECT_TRUE(r.ok()) << r.error().message;
     return std::move(r).value();
 }
 
-element::Corners corners(const cache::Model& m, std::size_t t) {
+element::Corners corners(const stab::Model& m, std::size_t t) {
     element::Corners c;
     for (int k = 0; k < 4; ++k)
         for (int a = 0; a < 3; ++a) c(a, k) = m.rest_positions[3 * static_cast<std::size_t>(m.tets[4 * t + static_cast<std::size_t>(k)]) + static_cast<std::size_t>(a)];
     return c;
 }
 
-double total_volume(const cache::Model& m) {
+double total_volume(const stab::Model& m) {
     double v = 0;
     for (std::size_t t = 0; t < m.tet_count(); ++t) v += element::signed_volume(corners(m, t));
     return v;
 }
 
-double total_mass(const cache::Model& m) { return std::accumulate(m.node_mass.begin(), m.node_mass.end(), 0.0); }
+double total_mass(const stab::Model& m) { return std::accumulate(m.node_mass.begin(), m.node_mass.end(), 0.0); }
 
 std::array<std::int32_t, 3> sorted_face(const std::int32_t* t, int f) {
     std::array<std::int32_t, 3> k{t[element::face_corners[f][0]], t[element::face_corners[f][1]], t[element::face_corners[f][2]]};
@@ -77,7 +77,7 @@ std::array<std::int32_t, 3> sorted_face(const std::int32_t* t, int f) {
 }
 
 // Connected parts: tets joined through shared faces.
-int parts(const cache::Model& m) {
+int parts(const stab::Model& m) {
     std::vector<std::size_t> root(m.tet_count());
     std::iota(root.begin(), root.end(), 0);
     auto find = [&](std::size_t i) {
@@ -98,7 +98,7 @@ int parts(const cache::Model& m) {
 
 // Every face is shared by at most two tets, and the boundary's area is `area` (conforming,
 // no hanging nodes: a hanging node leaves boundary faces inside the body).
-void expect_conforming(const cache::Model& m, double area) {
+void expect_conforming(const stab::Model& m, double area) {
     std::map<std::array<std::int32_t, 3>, int> count;
     for (std::size_t t = 0; t < m.tet_count(); ++t)
         for (int f = 0; f < 4; ++f) ++count[sorted_face(&m.tets[4 * t], f)];
@@ -117,7 +117,7 @@ void expect_conforming(const cache::Model& m, double area) {
 }
 
 // Largest side on each side of the plane: no tet has corners beyond `tolerance` on both.
-void expect_one_sided(const cache::Model& m, const CutPlane& p, double tolerance) {
+void expect_one_sided(const stab::Model& m, const CutPlane& p, double tolerance) {
     const double len = std::sqrt(p.normal[0] * p.normal[0] + p.normal[1] * p.normal[1] + p.normal[2] * p.normal[2]);
     for (std::size_t t = 0; t < m.tet_count(); ++t) {
         bool pos = false, neg = false;
@@ -134,7 +134,7 @@ void expect_one_sided(const cache::Model& m, const CutPlane& p, double tolerance
 // Every element is bounded at the unchanged Δt: unfiltered ones below the clamp limit with a
 // bound equal to the kernel's, filtered ones clamped (λmax(K'e)/me at the limit).
 void expect_within_bound(const Simulation& sim) {
-    const cache::Model& m = sim.model();
+    const stab::Model& m = sim.model();
     const double limit = m.info.omega2_limit;
     std::vector<std::int64_t> slot(m.tet_count(), -1);
     for (std::size_t i = 0; i < m.filtered.size(); ++i) slot[static_cast<std::size_t>(m.filtered[i])] = static_cast<std::int64_t>(i);
@@ -184,7 +184,7 @@ TEST(Cut, AlongAFaceLayerSeparatesWithoutNewElements) {
 
 TEST(Cut, AlongAnEdgeAndThroughAVertex) {
     const int n = 4;
-    const cache::Model base = cube_model(n);
+    const stab::Model base = cube_model(n);
     const double mass = total_mass(base), volume = total_volume(base);
     // x = y is a union of Kuhn faces (every cell on it has its main diagonal there): a face
     // cut, nothing to split.
@@ -338,7 +338,7 @@ TEST(Cut, RebakeEqualsAFreshBakeOfTheCutMesh) {
     Simulation sim = make(cube_model(5, &summary));
     const auto& pl = bake::default_cut_plane;
     ASSERT_TRUE(sim.cut(CutPlane{.normal = {pl[0], pl[1], pl[2]}, .offset = pl[3]}).ok());
-    const cache::Model& m = sim.model();
+    const stab::Model& m = sim.model();
     TetMesh mesh;
     for (std::size_t i = 0; i < m.node_count(); ++i) mesh.points.push_back({m.rest_positions[3 * i], m.rest_positions[3 * i + 1], m.rest_positions[3 * i + 2]});
     for (std::size_t t = 0; t < m.tet_count(); ++t) mesh.tets.push_back({m.tets[4 * t], m.tets[4 * t + 1], m.tets[4 * t + 2], m.tets[4 * t + 3]});
@@ -346,7 +346,7 @@ TEST(Cut, RebakeEqualsAFreshBakeOfTheCutMesh) {
     s.material = material;
     s.threads = 1;
     s.dt = summary.dt;
-    const cache::Model fresh = bake::bake(mesh, s);
+    const stab::Model fresh = bake::bake(mesh, s);
     ASSERT_EQ(fresh.filtered, m.filtered);
     for (std::size_t t = 0; t < m.tet_count(); ++t) ASSERT_NEAR(fresh.omega2[t], m.omega2[t], 1e-12 * m.omega2[t]);
     for (std::size_t k = 0; k < m.filtered_stiffness.size(); ++k)

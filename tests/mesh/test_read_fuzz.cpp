@@ -80,7 +80,7 @@ TEST(ReadMeshFuzz, DamagedCompressedVtu) {
     TempDir dir;
     // a binary, appended, zlib-compressed file as write_classified_vtu() writes it
     TetMesh cube = cube_mesh();
-    cache::Model model;
+    stab::Model model;
     for (const auto& t : cube.tets) model.tets.insert(model.tets.end(), t.begin(), t.end());
     model.shape_class.assign(6, 1);
     model.omega2.assign(6, 4.0);

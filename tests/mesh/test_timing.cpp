@@ -42,7 +42,7 @@ TEST(MeshTiming, DISABLED_MillionTets) {
     TempDir dir;
     const TetMesh mesh = block(55);
     const std::size_t nt = mesh.tets.size();
-    cache::Model model;
+    stab::Model model;
     for (const auto& t : mesh.tets) model.tets.insert(model.tets.end(), t.begin(), t.end());
     for (std::size_t e = 0; e < nt; ++e) {
         model.shape_class.push_back(static_cast<std::uint8_t>(e % 7));

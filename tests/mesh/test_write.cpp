@@ -29,8 +29,8 @@ using namespace stab::test;
 namespace fs = std::filesystem;
 
 /// A model of `mesh` with distinct per-element values.
-cache::Model model_of(const TetMesh& mesh) {
-    cache::Model model;
+stab::Model model_of(const TetMesh& mesh) {
+    stab::Model model;
     model.info.dt = 1e-3;
     model.info.stability_radius = 2;
     model.info.omega2_limit = std::pow(0.9 * 2 / 1e-3, 2);
@@ -71,7 +71,7 @@ vtkSmartPointer<vtkUnstructuredGrid> read_vtu(const fs::path& file) {
 TEST(WriteClassified, ReadBackEveryArrayWithLengthTypeAndNames) {
     TempDir dir;
     const TetMesh mesh = cube_mesh();
-    const cache::Model model = model_of(mesh);
+    const stab::Model model = model_of(mesh);
     const auto measures = measures_of(mesh.tets.size());
     const fs::path out = dir / "cube.classified.vtu";
     mesh::write_classified_vtu(out, mesh, model, measures);
@@ -158,7 +158,7 @@ TEST(WriteClassified, TruncatedBinaryFileIsAReadError) {
 TEST(WriteClassified, NoFixedArrayWithoutFixedNodes) {
     TempDir dir;
     const TetMesh mesh = cube_mesh();
-    cache::Model model = model_of(mesh);
+    stab::Model model = model_of(mesh);
     model.fixed.clear();
     mesh::write_classified_vtu(dir / "c.vtu", mesh, model, measures_of(6));
     EXPECT_EQ(read_vtu(dir / "c.vtu")->GetPointData()->GetArray("fixed"), nullptr);
@@ -175,12 +175,12 @@ TEST(WriteClassified, FailedWriteLeavesExistingFileIntact) {
     const fs::path out = dir / "keep.vtu";
     write_text(out, "previous contents");
     const TetMesh mesh = cube_mesh();
-    const cache::Model model = model_of(mesh);
+    const stab::Model model = model_of(mesh);
 
     // inconsistent input: refused before anything is written
     auto short_measures = measures_of(5);
     EXPECT_THROW(mesh::write_classified_vtu(out, mesh, model, short_measures), Error);
-    cache::Model short_model = model;
+    stab::Model short_model = model;
     short_model.omega2.pop_back();
     try {
         mesh::write_classified_vtu(out, mesh, short_model, measures_of(6));
@@ -202,7 +202,7 @@ TEST(WriteClassified, FailedWriteLeavesExistingFileIntact) {
         }
         for (const auto& t : cube_tets()) big.tets.push_back({t[0] + base, t[1] + base, t[2] + base, t[3] + base});
     }
-    const cache::Model big_model = model_of(big);
+    const stab::Model big_model = model_of(big);
     const auto big_measures = measures_of(big.tets.size());
     rlimit old{};
     ASSERT_EQ(::getrlimit(RLIMIT_FSIZE, &old), 0);
@@ -237,7 +237,7 @@ TEST(WriteClassified, FailedWriteLeavesExistingFileIntact) {
 TEST(PvdSeries, FramesReadableAndCollectionListsEveryFrame) {
     TempDir dir;
     const TetMesh mesh = cube_mesh();
-    const cache::Model model = model_of(mesh);
+    const stab::Model model = model_of(mesh);
     const fs::path out = dir / "run";
     mesh::PvdSeriesWriter series(out, "cube", model);
     const double times[] = {0.0, 0.01, 0.02};
@@ -300,7 +300,7 @@ TEST(PvdSeries, FramesReadableAndCollectionListsEveryFrame) {
 TEST(PvdSeries, WrongLengthsAreErrors) {
     TempDir dir;
     const TetMesh mesh = cube_mesh();
-    const cache::Model model = model_of(mesh);
+    const stab::Model model = model_of(mesh);
     mesh::PvdSeriesWriter series(dir.path(), "s", model);
     std::vector<double> x = model.rest_positions;
     EXPECT_THROW(series.write_frame(0, std::span<const double>(x).first(9), {}, {}, {}, {}), Error);
@@ -318,7 +318,7 @@ TEST(PvdSeries, WrongLengthsAreErrors) {
 
 TEST(PvdSeries, DestructorWritesTheCollection) {
     TempDir dir;
-    const cache::Model model = model_of(cube_mesh());
+    const stab::Model model = model_of(cube_mesh());
     {
         mesh::PvdSeriesWriter series(dir.path(), "auto", model);
         series.write_frame(0.5, model.rest_positions, {}, {}, {}, {});

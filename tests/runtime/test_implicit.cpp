@@ -28,7 +28,7 @@ using runtime::StepStatus;
 
 const Material wedge_material{1e4, 0.3, 0.05};
 
-cache::Model bake_as(const TetMesh& mesh, const Material& mat, double dt, Treatment t,
+stab::Model bake_as(const TetMesh& mesh, const Material& mat, double dt, Treatment t,
                      FilterSelection sel = FilterSelection::element_bound, bake::Summary* summary = nullptr,
                      double damping = 0, Integrator integrator = Integrator::symplectic_euler) {
     bake::Settings s;
@@ -48,7 +48,7 @@ double element_critical_step(const TetMesh& mesh, const Material& mat) {
     return sum.dt_critical_unfiltered;
 }
 
-Simulation make(cache::Model model, const Scene& scene) {
+Simulation make(stab::Model model, const Scene& scene) {
     auto r = Simulation::create(std::move(model), scene);
     if (!r.ok()) throw std::runtime_error("create failed: " + r.error().message);
     return std::move(r).value();
@@ -65,7 +65,7 @@ Scene wedge_scene() {
     return scene;
 }
 
-std::vector<double> positions_at(cache::Model model, Scene scene, double dt, double t_end) {
+std::vector<double> positions_at(stab::Model model, Scene scene, double dt, double t_end) {
     scene.dt = dt;
     scene.force_dt = true;
     Simulation sim = make(std::move(model), scene);
@@ -81,7 +81,7 @@ double distance(const std::vector<double>& a, const std::vector<double>& b) {
 }
 
 // λmax over the free DOFs of M⁻¹(K − γ ΣΔKe) (γ = 1: M⁻¹K'; γ = 2: M⁻¹(K' − ΔK)), dense.
-double certificate_lambda(const cache::Model& m, std::span<const std::uint8_t> fixed, double gamma) {
+double certificate_lambda(const stab::Model& m, std::span<const std::uint8_t> fixed, double gamma) {
     auto corners = [&](std::size_t e) {
         element::Corners c;
         for (int k = 0; k < 4; ++k)
@@ -107,9 +107,9 @@ TEST(Implicit, SplitReproducesTheUnfilteredTrajectoryAsDtShrinks) {
     const TetMesh mesh = bake::wedge_stack();
     const double h = element_critical_step(mesh, wedge_material);
     const double dt0 = 10 * h;
-    const cache::Model implicit = bake_as(mesh, wedge_material, dt0, Treatment::implicit);
-    const cache::Model none = bake_as(mesh, wedge_material, dt0, Treatment::none);
-    const cache::Model plain = bake_as(mesh, wedge_material, 0.5 * h, Treatment::none);
+    const stab::Model implicit = bake_as(mesh, wedge_material, dt0, Treatment::implicit);
+    const stab::Model none = bake_as(mesh, wedge_material, dt0, Treatment::none);
+    const stab::Model plain = bake_as(mesh, wedge_material, 0.5 * h, Treatment::none);
     ASSERT_FALSE(implicit.filtered.empty());
     ASSERT_TRUE(plain.filtered.empty());
     const double t_end = 80 * dt0;
@@ -157,7 +157,7 @@ TEST(Implicit, StaticAnswerIsExact) {
     scene.fixed.push_back(wall);
     const double damping = 40;  // about critical for the first bending mode
     scene.damping = damping;
-    auto settle = [&](const cache::Model& m, double dt) {
+    auto settle = [&](const stab::Model& m, double dt) {
         Scene s = scene;
         s.dt = dt;
         Simulation sim = make(m, s);
@@ -167,7 +167,7 @@ TEST(Implicit, StaticAnswerIsExact) {
     };
     bake::Summary sum;
     const double dt = 3 * h;
-    const cache::Model imp = bake_as(mesh, mat, dt, Treatment::implicit, FilterSelection::element_bound, &sum, damping);
+    const stab::Model imp = bake_as(mesh, mat, dt, Treatment::implicit, FilterSelection::element_bound, &sum, damping);
     ASSERT_GT(sum.filtered_elements, 0u);
     const auto exact = settle(bake_as(mesh, mat, 0.5 * h, Treatment::none, FilterSelection::element_bound, nullptr, damping), 0.5 * h);
     std::vector<double> rest(imp.rest_positions);
@@ -179,7 +179,7 @@ TEST(Implicit, StaticAnswerIsExact) {
 }
 
 // A long linear, undamped run from random velocities at `factor` × the certificate's critical step.
-StepStatus run_at(const cache::Model& m, runtime::FilteredTreatmentKind kind, runtime::ImplicitScheme scheme, double dt,
+StepStatus run_at(const stab::Model& m, runtime::FilteredTreatmentKind kind, runtime::ImplicitScheme scheme, double dt,
                   std::int64_t steps, double* growth, Integrator integrator = Integrator::symplectic_euler) {
     Scene scene = wedge_scene();
     scene.integrator = integrator;
@@ -215,7 +215,7 @@ StepStatus run_at(const cache::Model& m, runtime::FilteredTreatmentKind kind, ru
 TEST(Implicit, CertificatesAreSharpInLongRuns) {
     const TetMesh mesh = bake::wedge_stack();
     const double dt0 = 10 * element_critical_step(mesh, wedge_material);
-    const cache::Model m = bake_as(mesh, wedge_material, dt0, Treatment::implicit);
+    const stab::Model m = bake_as(mesh, wedge_material, dt0, Treatment::implicit);
     std::vector<std::uint8_t> fixed(m.node_count(), 0);
     for (int i = 10; i <= 21; ++i) fixed[static_cast<std::size_t>(i)] = 1;
 
@@ -245,7 +245,7 @@ TEST(Implicit, MidpointAndBackwardNeedAStabilityRadiusOfAtLeastSqrt2) {
     const TetMesh mesh = bake::wedge_stack();
     const double h = element_critical_step(mesh, wedge_material);
     const double dt = 10 * h, damping = 1.5 / dt;  // symplectic Euler: c = √(4 − 2αΔt) = 1 < √2
-    const cache::Model m = bake_as(mesh, wedge_material, dt, Treatment::implicit, FilterSelection::element_bound, nullptr, damping);
+    const stab::Model m = bake_as(mesh, wedge_material, dt, Treatment::implicit, FilterSelection::element_bound, nullptr, damping);
     Scene scene = wedge_scene();
     scene.damping = damping;
     EXPECT_TRUE(Simulation::create(m, scene).ok()) << "the trapezoidal scheme has no such limit";
@@ -258,7 +258,7 @@ TEST(Implicit, MidpointAndBackwardNeedAStabilityRadiusOfAtLeastSqrt2) {
 TEST(Implicit, BothSolversGiveTheSameTrajectory) {
     const TetMesh mesh = bake::wedge_stack();
     const double dt0 = 10 * element_critical_step(mesh, wedge_material);
-    const cache::Model m = bake_as(mesh, wedge_material, dt0, Treatment::implicit);
+    const stab::Model m = bake_as(mesh, wedge_material, dt0, Treatment::implicit);
     // The fourth-order integrator solves twice a step, CHOLMOD reusing the factor of the force pass.
     for (Integrator integrator : {Integrator::symplectic_euler, Integrator::fourth_order}) {
         SCOPED_TRACE("integrator " + std::to_string(static_cast<int>(integrator)));
@@ -287,7 +287,7 @@ TEST(Implicit, ModalConstraintsAreMetByTheProjection) {
     const TetMesh mesh = bake::wedge_stack();
     const double dt0 = 10 * element_critical_step(mesh, wedge_material);
     bake::Summary sum;
-    const cache::Model m = bake_as(mesh, wedge_material, dt0, Treatment::modal_constraints, FilterSelection::element_bound, &sum);
+    const stab::Model m = bake_as(mesh, wedge_material, dt0, Treatment::modal_constraints, FilterSelection::element_bound, &sum);
     ASSERT_GT(sum.modal_constraints, 0u);
     EXPECT_EQ(sum.modal_constraints, sum.filtered_modes);
     Scene scene = wedge_scene();
@@ -309,7 +309,7 @@ TEST(Implicit, CertifiedModelsRunEveryTreatmentButNeedTheirFixedNodes) {
     held.fixed.assign(mesh.points.size(), 0);
     for (int i = 10; i <= 21; ++i) held.fixed[static_cast<std::size_t>(i)] = 1;
     bake::Summary sum;
-    const cache::Model m = bake_as(held, wedge_material, dt0, Treatment::implicit, FilterSelection::certified, &sum);
+    const stab::Model m = bake_as(held, wedge_material, dt0, Treatment::implicit, FilterSelection::certified, &sum);
     EXPECT_LT(sum.filtered_elements, sum.candidates);
     Scene scene = wedge_scene();
     for (auto kind : {runtime::FilteredTreatmentKind::baked, runtime::FilteredTreatmentKind::none}) {
@@ -332,7 +332,7 @@ TEST(Implicit, CertifiedModelsRunEveryTreatmentButNeedTheirFixedNodes) {
 TEST(Implicit, AddedKineticEnergyIsTheSchemesExtraInertia) {
     const TetMesh mesh = bake::wedge_stack();
     const double dt0 = 10 * element_critical_step(mesh, wedge_material);
-    const cache::Model m = bake_as(mesh, wedge_material, dt0, Treatment::implicit);
+    const stab::Model m = bake_as(mesh, wedge_material, dt0, Treatment::implicit);
     ASSERT_GT(m.filtered.size(), 0u);
     Scene scene;
     scene.implicit.scheme = runtime::ImplicitScheme::midpoint;
@@ -384,7 +384,7 @@ TEST(FourthOrder, StabilityRadiusIsSqrt12AndDampingDoesNotLowerIt) {
 }
 
 // Trajectory of the plain (unfiltered, linear) wedge stack at dt, as positions every `every` steps.
-std::vector<std::vector<double>> trajectory(const cache::Model& m, Scene scene, double dt, double t_end, int every) {
+std::vector<std::vector<double>> trajectory(const stab::Model& m, Scene scene, double dt, double t_end, int every) {
     scene.dt = dt;
     scene.force_dt = true;
     Simulation sim = make(m, scene);
@@ -415,7 +415,7 @@ double trajectory_error(const std::vector<std::vector<double>>& a, const std::ve
 TEST(FourthOrder, ConvergesAtFourthOrderWhereVerletConvergesAtSecond) {
     const TetMesh mesh = bake::wedge_stack();
     const double h = element_critical_step(mesh, wedge_material);
-    const cache::Model plain = bake_as(mesh, wedge_material, 0.5 * h, Treatment::none);
+    const stab::Model plain = bake_as(mesh, wedge_material, 0.5 * h, Treatment::none);
     ASSERT_TRUE(plain.filtered.empty());
     Scene scene = wedge_scene();
     scene.corotational = false;  // linear: the orders are theorems there
@@ -442,7 +442,7 @@ TEST(FourthOrder, CertificatesAreSharpInLongRuns) {
     // γ = 12σ = 1 for trapezoidal (σ = 1/c² = 1/12: the filter's own certificate), 6 for midpoint.
     const TetMesh mesh = bake::wedge_stack();
     const double dt0 = 10 * element_critical_step(mesh, wedge_material);
-    const cache::Model m = bake_as(mesh, wedge_material, dt0, Treatment::implicit, FilterSelection::element_bound, nullptr, 0,
+    const stab::Model m = bake_as(mesh, wedge_material, dt0, Treatment::implicit, FilterSelection::element_bound, nullptr, 0,
                                    Integrator::fourth_order);
     ASSERT_FALSE(m.filtered.empty());
     std::vector<std::uint8_t> fixed(m.node_count(), 0);
@@ -476,7 +476,7 @@ TEST(FourthOrder, WedgeStackAtThePapersStepIsWithinThreePercent) {
     Scene scene = wedge_scene();
     scene.initial_velocity = {0, 0, 0};
     scene.damping = damping;
-    const cache::Model plain = bake_as(mesh, wedge_material, 1e-5, Treatment::none, FilterSelection::element_bound, nullptr, damping,
+    const stab::Model plain = bake_as(mesh, wedge_material, 1e-5, Treatment::none, FilterSelection::element_bound, nullptr, damping,
                                        Integrator::fourth_order);
     ASSERT_TRUE(plain.filtered.empty());
     scene.integrator = Integrator::fourth_order;
@@ -484,7 +484,7 @@ TEST(FourthOrder, WedgeStackAtThePapersStepIsWithinThreePercent) {
     double error[2] = {};
     int k = 0;
     for (Integrator integrator : {Integrator::fourth_order, Integrator::stormer_verlet}) {
-        const cache::Model m = bake_as(mesh, wedge_material, dt, Treatment::implicit, FilterSelection::element_bound, nullptr,
+        const stab::Model m = bake_as(mesh, wedge_material, dt, Treatment::implicit, FilterSelection::element_bound, nullptr,
                                        damping, integrator);
         ASSERT_FALSE(m.filtered.empty());
         scene.integrator = integrator;
@@ -497,7 +497,7 @@ TEST(FourthOrder, WedgeStackAtThePapersStepIsWithinThreePercent) {
 TEST(FourthOrder, BackwardSchemeIsRefusedWithIt) {
     const TetMesh mesh = bake::wedge_stack();
     const double dt = 10 * element_critical_step(mesh, wedge_material);
-    const cache::Model m = bake_as(mesh, wedge_material, dt, Treatment::implicit, FilterSelection::element_bound, nullptr, 0,
+    const stab::Model m = bake_as(mesh, wedge_material, dt, Treatment::implicit, FilterSelection::element_bound, nullptr, 0,
                                    Integrator::fourth_order);
     Scene scene = wedge_scene();
     scene.integrator = Integrator::fourth_order;

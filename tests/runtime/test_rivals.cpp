@@ -24,13 +24,13 @@ using runtime::StepStatus;
 
 const Material material{1e5, 0.3, 1000};
 
-cache::Model unfiltered(const TetMesh& mesh, double dt = 1e-3) {
+stab::Model unfiltered(const TetMesh& mesh, double dt = 1e-3) {
     bake::Settings s;
     s.material = material;
     s.dt = dt;
     s.threads = 1;
     s.treatment = Treatment::none;
-    cache::Model m = bake::bake(mesh, s);
+    stab::Model m = bake::bake(mesh, s);
     // Nothing filtered: the unfiltered model (the tests force their steps).
     m.filtered.clear();
     m.filtered_stiffness.clear();
@@ -38,7 +38,7 @@ cache::Model unfiltered(const TetMesh& mesh, double dt = 1e-3) {
     return m;
 }
 
-Simulation make(cache::Model model, const Scene& scene) {
+Simulation make(stab::Model model, const Scene& scene) {
     auto r = Simulation::create(std::move(model), scene);
     if (!r.ok()) throw std::runtime_error("create failed: " + r.error().message);
     return std::move(r).value();
@@ -56,7 +56,7 @@ TetMesh one_tet() {
 // k = m4 ω²), one step of backward Euler gives v⁺ = (v − hω²x)/(1 + h²ω²) along it, x⁺ = x + h v⁺.
 TEST(BackwardEuler, OneStepOfTheOscillatorMatchesTheClosedForm) {
     const TetMesh mesh = one_tet();
-    cache::Model model = unfiltered(mesh);
+    stab::Model model = unfiltered(mesh);
     element::Corners c;
     for (int j = 0; j < 4; ++j) c.col(j) = element::Vec3(mesh.points[j][0], mesh.points[j][1], mesh.points[j][2]);
     const element::Mat12 ke = element::stiffness(c, material);
@@ -102,7 +102,7 @@ TEST(BackwardEuler, OneStepOfTheOscillatorMatchesTheClosedForm) {
 // any Δt. Corotated, the tangent lags the rotations, so the claim is weaker: bounded, and
 // dissipative over the run (measured: docs/stab-bench.md).
 TEST(BackwardEuler, IsStableAtAHundredTimesTheCriticalStepAndLosesEnergy) {
-    cache::Model model = unfiltered(bake::cube_mesh(3));
+    stab::Model model = unfiltered(bake::cube_mesh(3));
     double omega2 = 0;
     for (double w : model.omega2) omega2 = std::max(omega2, w);
     for (bool corotational : {false, true}) {
@@ -137,7 +137,7 @@ TEST(BackwardEuler, IsStableAtAHundredTimesTheCriticalStepAndLosesEnergy) {
 // exact at equilibrium (f + Mg = 0 gives Δv = 0), corotated or not.
 TEST(BackwardEuler, SettlesAtTheExplicitIntegratorsStaticState) {
     TetMesh mesh = bake::cube_mesh(3);
-    cache::Model model = unfiltered(mesh);
+    stab::Model model = unfiltered(mesh);
     double omega2 = 0;
     for (double w : model.omega2) omega2 = std::max(omega2, w);
     for (bool corotational : {false, true}) {
@@ -183,7 +183,7 @@ TEST(BackwardEuler, RefusesTheImplicitTreatmentAndTheBakeSaysWhy) {
 // Selective mass scaling on every element of a free cube with random β: the added mass carries
 // no translation, so free fall is exact (every node at g) and the momentum of a body moving
 // under internal forces alone does not change.
-runtime::SelectiveMassScaling every_element(const cache::Model& m, unsigned seed) {
+runtime::SelectiveMassScaling every_element(const stab::Model& m, unsigned seed) {
     runtime::SelectiveMassScaling s;
     std::mt19937 rng(seed);
     std::uniform_real_distribution<double> beta(0, 50);
@@ -195,7 +195,7 @@ runtime::SelectiveMassScaling every_element(const cache::Model& m, unsigned seed
 }
 
 TEST(SelectiveMassScaling, FreeFallIsExact) {
-    cache::Model model = unfiltered(bake::cube_mesh(2));
+    stab::Model model = unfiltered(bake::cube_mesh(2));
     Scene scene;
     scene.dt = 1e-3;
     scene.force_dt = true;
@@ -214,7 +214,7 @@ TEST(SelectiveMassScaling, FreeFallIsExact) {
 }
 
 TEST(SelectiveMassScaling, KeepsLinearMomentumAndReportsItsIterations) {
-    cache::Model model = unfiltered(bake::cube_mesh(3));
+    stab::Model model = unfiltered(bake::cube_mesh(3));
     Scene scene;
     scene.dt = 1e-4;
     scene.force_dt = true;
@@ -242,7 +242,7 @@ TEST(SelectiveMassScaling, KeepsLinearMomentumAndReportsItsIterations) {
 }
 
 TEST(SelectiveMassScaling, RefusesBadSettingsWithAMessage) {
-    cache::Model model = unfiltered(bake::cube_mesh(2));
+    stab::Model model = unfiltered(bake::cube_mesh(2));
     Scene scene;
     scene.selective_mass.elements = {0, 0};
     scene.selective_mass.beta = {1, 1};

@@ -31,7 +31,7 @@ using runtime::Simulation;
 using runtime::StepStatus;
 
 struct Baked {
-    cache::Model model;
+    stab::Model model;
     bake::Summary summary;
 };
 
@@ -57,7 +57,7 @@ Baked unfiltered(const TetMesh& mesh, const Material& mat, double fraction = 0.8
     return b;
 }
 
-Simulation make(cache::Model model, const Scene& scene = {}) {
+Simulation make(stab::Model model, const Scene& scene = {}) {
     auto r = Simulation::create(std::move(model), scene);
     EXPECT_TRUE(r.ok()) << (r.ok() ? "" : r.error().message);
     return std::move(r).value();
@@ -411,7 +411,7 @@ TEST(Runtime, ProjectionMeetsToleranceWithinCap) {
 
 TEST(Runtime, RedundantConstraintsAreHandled) {
     Baked b = unfiltered(bake::cube_mesh(1, 1.0), soft);
-    cache::Model m = b.model;
+    stab::Model m = b.model;
     // Tet 0: all six edges, the same edge twice, and its volume; plus an edge between two fixed nodes.
     const std::int32_t* t = &m.tets[0];
     auto rest_sq = [&](std::int32_t i, std::int32_t j) {
@@ -540,7 +540,7 @@ TEST(Runtime, EachPhaseIsSkippedWhenNotNeeded) {
 
 TEST(Runtime, FixedNodesFromTheModelMaskAndMovedByHand) {
     Baked b = unfiltered(bake::cube_mesh(2, 0.2), soft);
-    cache::Model m = b.model;
+    stab::Model m = b.model;
     m.fixed.assign(m.node_count(), 0);
     m.fixed[0] = m.fixed[1] = 1;
     Simulation sim = make(m);  // no fixed set in the scene: the model's mask applies

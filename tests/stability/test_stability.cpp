@@ -241,7 +241,7 @@ Outcome run_case(const MeshCase& mc, const Material& mat) {
     s.dt = s.safety * 2.0 / std::sqrt(well_omega2);
     s.threads = 1;
     bake::Summary summary;
-    const cache::Model model = bake::bake(mesh, s, &summary);
+    const stab::Model model = bake::bake(mesh, s, &summary);
     o.dt = summary.dt;
     o.gain = summary.gain;
     o.filtered = summary.filtered_elements;
@@ -250,7 +250,7 @@ Outcome run_case(const MeshCase& mc, const Material& mat) {
 
     const auto lz = bench::global_lambda_max(model, {});
     o.lambda_ratio = lz.lambda_max / limit;
-    const cache::Model plain = bench::unfiltered(model);
+    const stab::Model plain = bench::unfiltered(model);
     o.unfiltered_lambda_ratio = bench::global_lambda_max(plain, {}).lambda_max / limit;
 
     // A speed that moves the cube's nodes by about 10⁻⁴ of its size in a period of its own
@@ -418,7 +418,7 @@ TEST(Stability, TheImplicitSolveOfA1e12SliverChecksItsResidualAndGoesDirect) {
     s.dt = 0.9 * 2.0 / std::sqrt(well_omega2);
     s.threads = 1;
     s.treatment = Treatment::implicit;
-    const cache::Model model = bake::bake(mesh, s);
+    const stab::Model model = bake::bake(mesh, s);
     const auto v0 = random_velocities(mesh.points.size(), 1e-4 * std::sqrt(well_omega2));
     for (const auto solver : {runtime::ImplicitSolver::automatic, runtime::ImplicitSolver::cg}) {
         runtime::Scene scene;

@@ -4,8 +4,8 @@
 /// as a size, an offset or an index, with arithmetic that cannot overflow, so that a truncated,
 /// corrupted or hostile file is refused instead of crashing the host. It never allocates more
 /// than the file's own size. Sections are read straight into the Model's vectors (no second
-/// copy of a large file). The writer runs the same model checks, so that it never produces a
-/// file the loader refuses.
+/// copy of a large file). The writer runs the same model checks (stab::check_model), so that it
+/// never produces a file the loader refuses.
 
 #include "stab/cache/cache.hpp"
 
@@ -157,6 +157,13 @@ const SectionSpec* find_spec(std::uint32_t id) {
     return id >= 1 && id <= section_id_count ? &section_specs[id - 1] : nullptr;
 }
 
+/// The section id of a Model array's name (check_model() names the array); 0 for none.
+std::uint32_t section_of(std::string_view array) {
+    for (const SectionSpec& s : section_specs)
+        if (array == s.name) return s.id;
+    return 0;
+}
+
 const char* section_name(std::uint32_t id) {
     const SectionSpec* s = find_spec(id);
     return s ? s->name : "unknown";
@@ -201,9 +208,6 @@ void set_info_values(BakeInfo& i, const std::array<double, 8>& v) {
     i.typical_edge = v[7];
 }
 
-constexpr const char* info_names[8] = {"young_modulus", "poisson_ratio", "density",      "dt",
-                                       "stability_radius", "safety",     "omega2_limit", "typical_edge"};
-
 // ---------------------------------------------------------------------------------------------
 // Byte helpers (native byte order; the endianness marker records it).
 
@@ -219,201 +223,10 @@ constexpr std::uint64_t align_up(std::uint64_t x) { return (x + alignment - 1) /
 
 std::uint64_t xxh64(const void* data, std::size_t n) { return XXH64(data, n, 0); }
 
-/// Feeds values to an xxh64 state as little-endian bytes, whatever the host's byte order.
-template <class T> void update_le(XXH64_state_t& state, std::span<const T> values) {
-    if constexpr (std::endian::native == std::endian::little || sizeof(T) == 1) {
-        if (!values.empty()) XXH64_update(&state, values.data(), values.size_bytes());
-    } else {
-        std::array<unsigned char, 4096> chunk;
-        constexpr std::size_t per_chunk = chunk.size() / sizeof(T);
-        for (std::size_t i = 0; i < values.size(); i += per_chunk) {
-            const std::size_t n = std::min(per_chunk, values.size() - i);
-            for (std::size_t k = 0; k < n; ++k) {
-                unsigned char b[sizeof(T)];
-                std::memcpy(b, &values[i + k], sizeof(T));
-                for (std::size_t j = 0; j < sizeof(T); ++j) chunk[k * sizeof(T) + j] = b[sizeof(T) - 1 - j];
-            }
-            XXH64_update(&state, chunk.data(), n * sizeof(T));
-        }
-    }
-}
-
 std::string hex(std::uint64_t v) {
     char buf[19];
     std::snprintf(buf, sizeof buf, "0x%016llx", static_cast<unsigned long long>(v));
     return buf;
-}
-
-// ---------------------------------------------------------------------------------------------
-// Model checks shared by the writer and the loader.
-
-/// Where a model check failed: a section, an index into its flat array (or none), and what.
-struct Problem {
-    std::uint32_t section = 0;  ///< 0: the header
-    std::uint64_t index = 0;    ///< flat index into the section's array
-    bool has_index = false;
-    std::string what;
-};
-
-Problem problem(std::uint32_t section, std::string what) { return {section, 0, false, std::move(what)}; }
-
-Problem problem_at(std::uint32_t section, std::uint64_t index, std::string what) {
-    return {section, index, true, std::move(what)};
-}
-
-std::optional<Problem> check_count(std::uint32_t section, std::size_t actual, std::size_t expected,
-                                   const char* expected_text) {
-    if (actual == expected) return std::nullopt;
-    return problem(section, std::to_string(actual) + " entries, expected " + expected_text + " = " +
-                                std::to_string(expected));
-}
-
-std::optional<Problem> check_indices(std::uint32_t section, const std::vector<std::int32_t>& v,
-                                     std::size_t limit, const char* limit_name) {
-    for (std::size_t i = 0; i < v.size(); ++i) {
-        if (v[i] < 0 || static_cast<std::size_t>(v[i]) >= limit)
-            return problem_at(section, i,
-                              "index " + std::to_string(v[i]) + " out of range [0, " + std::to_string(limit) +
-                                  ") of " + limit_name);
-    }
-    return std::nullopt;
-}
-
-/// Every group of `group` indices must be pairwise distinct.
-std::optional<Problem> check_distinct(std::uint32_t section, const std::vector<std::int32_t>& v,
-                                      std::size_t group) {
-    for (std::size_t g = 0; g + group <= v.size(); g += group)
-        for (std::size_t a = 0; a < group; ++a)
-            for (std::size_t b = a + 1; b < group; ++b)
-                if (v[g + a] == v[g + b])
-                    return problem_at(section, g + b,
-                                      "entry " + std::to_string(g / group) + " repeats node " +
-                                          std::to_string(v[g + b]));
-    return std::nullopt;
-}
-
-enum class Sign { any, non_negative, positive };
-
-std::optional<Problem> check_values(std::uint32_t section, const std::vector<double>& v, Sign sign) {
-    for (std::size_t i = 0; i < v.size(); ++i) {
-        const double x = v[i];
-        if (!std::isfinite(x)) return problem_at(section, i, "value is not finite");
-        if (sign == Sign::non_negative && x < 0)
-            return problem_at(section, i, "negative value " + std::to_string(x));
-        if (sign == Sign::positive && !(x > 0))
-            return problem_at(section, i, "value " + std::to_string(x) + " is not positive");
-    }
-    return std::nullopt;
-}
-
-std::optional<Problem> check_codes(std::uint32_t section, const std::vector<std::uint8_t>& v, unsigned limit,
-                                   const char* what) {
-    for (std::size_t i = 0; i < v.size(); ++i)
-        if (v[i] >= limit)
-            return problem_at(section, i,
-                              std::string(what) + " code " + std::to_string(v[i]) + " out of range [0, " +
-                                  std::to_string(limit) + ")");
-    return std::nullopt;
-}
-
-/// The loader's rules on a whole model (counts, ranges, codes, finiteness), cheapest first.
-std::optional<Problem> check_model(const Model& m) {
-    const auto info = info_values(m.info);
-    for (std::size_t i = 0; i < info.size(); ++i)
-        if (!std::isfinite(info[i])) return problem(0, std::string("bake setting ") + info_names[i] + " is not finite");
-
-    if (m.rest_positions.empty() || m.rest_positions.size() % 3 != 0)
-        return problem(sec_rest_positions, std::to_string(m.rest_positions.size()) +
-                                               " entries, expected a positive multiple of 3 (#nodes × 3)");
-    const std::size_t nodes = m.rest_positions.size() / 3;
-    if (nodes > static_cast<std::size_t>(std::numeric_limits<std::int32_t>::max()))
-        return problem(sec_rest_positions, std::to_string(nodes) + " nodes, more than int32 indices can address");
-    if (m.tets.empty() || m.tets.size() % 4 != 0)
-        return problem(sec_tets, std::to_string(m.tets.size()) + " entries, expected a positive multiple of 4 (#tets × 4)");
-    const std::size_t tets = m.tets.size() / 4;
-
-    if (auto p = check_count(sec_node_mass, m.node_mass.size(), nodes, "#nodes")) return p;
-    if (auto p = check_count(sec_shape_class, m.shape_class.size(), tets, "#tets")) return p;
-    if (auto p = check_count(sec_omega2, m.omega2.size(), tets, "#tets")) return p;
-    if (auto p = check_count(sec_filtered_modes, m.filtered_modes.size(), tets, "#tets")) return p;
-    if (auto p = check_count(sec_constraint_kind, m.constraint_kind.size(), tets, "#tets")) return p;
-    const std::size_t filtered = m.filtered.size();
-    if (auto p = check_count(sec_filtered_stiffness, m.filtered_stiffness.size(), filtered * 144, "#filtered × 144"))
-        return p;
-    if (auto p = check_count(sec_edge_nodes, m.edge_nodes.size(), m.edge_rest.size() * 2, "#edge_rest × 2")) return p;
-    if (auto p = check_count(sec_height_nodes, m.height_nodes.size(), m.height_rest.size() * 4, "#height_rest × 4"))
-        return p;
-    if (auto p = check_count(sec_volume_nodes, m.volume_nodes.size(), m.volume_rest.size() * 4, "#volume_rest × 4"))
-        return p;
-    if (!m.fixed.empty())
-        if (auto p = check_count(sec_fixed, m.fixed.size(), nodes, "#nodes (or none)")) return p;
-    if (auto p = check_count(sec_modal_vectors, m.modal_vectors.size(), m.modal_element.size() * 12,
-                             "#modal_element × 12"))
-        return p;
-    if (static_cast<unsigned>(m.info.treatment) >= static_cast<unsigned>(treatment_count))
-        return problem(0, "treatment code " + std::to_string(static_cast<unsigned>(m.info.treatment)) + " out of range");
-    if (static_cast<unsigned>(m.info.selection) >= static_cast<unsigned>(selection_count))
-        return problem(0, "selection code " + std::to_string(static_cast<unsigned>(m.info.selection)) + " out of range");
-    if (!(m.info.certified_lambda >= 0) || !std::isfinite(m.info.certified_lambda))
-        return problem(0, "certified_lambda is negative or not finite");
-
-    if (auto p = check_values(sec_rest_positions, m.rest_positions, Sign::any)) return p;
-    if (auto p = check_indices(sec_tets, m.tets, nodes, "#nodes")) return p;
-    if (auto p = check_distinct(sec_tets, m.tets, 4)) return p;
-    if (auto p = check_values(sec_node_mass, m.node_mass, Sign::non_negative)) return p;
-    if (auto p = check_codes(sec_shape_class, m.shape_class, shape_class_count, "shape class")) return p;
-    if (auto p = check_values(sec_omega2, m.omega2, Sign::non_negative)) return p;
-    if (auto p = check_codes(sec_filtered_modes, m.filtered_modes, 7, "filtered mode count")) return p;
-    if (auto p = check_codes(sec_constraint_kind, m.constraint_kind, constraint_kind_count, "constraint kind"))
-        return p;
-
-    // `filtered` lists exactly the elements with clamped modes, ascending; only those carry constraints.
-    std::size_t next = 0;
-    for (std::size_t e = 0; e < tets; ++e) {
-        const bool listed = next < filtered && m.filtered[next] == static_cast<std::int32_t>(e);
-        if (next < filtered && (m.filtered[next] < 0 || static_cast<std::size_t>(m.filtered[next]) >= tets))
-            return problem_at(sec_filtered, next,
-                              "element " + std::to_string(m.filtered[next]) + " out of range [0, " +
-                                  std::to_string(tets) + ")");
-        if (next < filtered && m.filtered[next] < static_cast<std::int32_t>(e))
-            return problem_at(sec_filtered, next, "element indices not strictly ascending");
-        if (listed != (m.filtered_modes[e] > 0))
-            return problem_at(sec_filtered_modes, e,
-                              "element " + std::to_string(e) + " has " + std::to_string(m.filtered_modes[e]) +
-                                  " filtered modes but is " + (listed ? "" : "not ") + "in `filtered`");
-        if (m.filtered_modes[e] == 0 && m.constraint_kind[e] != static_cast<std::uint8_t>(ConstraintKind::none))
-            return problem_at(sec_constraint_kind, e,
-                              "unfiltered element " + std::to_string(e) + " has a constraint kind");
-        if (listed) ++next;
-    }
-    if (next < filtered)
-        return problem_at(sec_filtered, next,
-                          "element " + std::to_string(m.filtered[next]) + " out of range or not ascending");
-    if (auto p = check_values(sec_filtered_stiffness, m.filtered_stiffness, Sign::any)) return p;
-
-    if (auto p = check_indices(sec_edge_nodes, m.edge_nodes, nodes, "#nodes")) return p;
-    for (std::size_t i = 0; i + 2 <= m.edge_nodes.size(); i += 2)
-        if (!(m.edge_nodes[i] < m.edge_nodes[i + 1]))
-            return problem_at(sec_edge_nodes, i, "edge " + std::to_string(i / 2) + " not stored as a < b");
-    if (auto p = check_values(sec_edge_rest, m.edge_rest, Sign::positive)) return p;
-    if (auto p = check_indices(sec_height_nodes, m.height_nodes, nodes, "#nodes")) return p;
-    if (auto p = check_distinct(sec_height_nodes, m.height_nodes, 4)) return p;
-    if (auto p = check_values(sec_height_rest, m.height_rest, Sign::positive)) return p;
-    if (auto p = check_indices(sec_volume_nodes, m.volume_nodes, nodes, "#nodes")) return p;
-    if (auto p = check_distinct(sec_volume_nodes, m.volume_nodes, 4)) return p;
-    if (auto p = check_values(sec_volume_rest, m.volume_rest, Sign::positive)) return p;
-    if (auto p = check_codes(sec_fixed, m.fixed, 2, "fixed flag")) return p;
-    for (std::size_t i = 0; i < m.modal_element.size(); ++i) {
-        const std::int32_t e = m.modal_element[i];
-        if (e < 0 || static_cast<std::size_t>(e) >= tets)
-            return problem_at(sec_modal_element, i,
-                              "element " + std::to_string(e) + " out of range [0, " + std::to_string(tets) + ")");
-        if (i > 0 && e < m.modal_element[i - 1]) return problem_at(sec_modal_element, i, "elements not ascending");
-        if (m.filtered_modes[static_cast<std::size_t>(e)] == 0)
-            return problem_at(sec_modal_element, i, "element " + std::to_string(e) + " is not filtered");
-    }
-    if (auto p = check_values(sec_modal_vectors, m.modal_vectors, Sign::any)) return p;
-    return std::nullopt;
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -438,14 +251,15 @@ struct Layout {
 
 Layout make_layout(const Model& m, const std::filesystem::path& path) {
     if (auto p = check_model(m)) {
-        std::string where = p->section ? std::string("section '") + section_name(p->section) + "'" : "header";
+        const std::uint32_t section = section_of(p->array);
+        std::string where = section ? std::string("section '") + section_name(section) + "'" : "header";
         if (p->has_index) where += ", entry " + std::to_string(p->index);
         fail(path, "invalid model: " + where + ": " + p->what);
     }
     const std::uint64_t h = mesh_hash(m.rest_positions, m.tets);
     if (h != m.info.mesh_hash)
         fail(path, "info.mesh_hash " + hex(m.info.mesh_hash) + " is not mesh_hash(rest_positions, tets) = " + hex(h) +
-                       " (set it with stab::cache::mesh_hash)");
+                       " (set it with stab::mesh_hash)");
 
     Layout l;
     std::uint32_t count = 0;
@@ -780,13 +594,14 @@ private:
                                  std::to_string(model.tets.size()) + " indices");
 
         if (auto p = check_model(model)) {
-            if (p->section == 0) return refuse_at(LoadStatus::inconsistent, off_info, p->what);
-            const Entry* e = entry_of(p->section);
+            const std::uint32_t section = section_of(p->array);
+            if (section == 0) return refuse_at(LoadStatus::inconsistent, off_info, p->what);
+            const Entry* e = entry_of(section);
             const std::uint64_t base = e ? e->offset : 0;
             const std::uint64_t at = base + (p->has_index ? p->index * scalar_bytes(static_cast<ScalarType>(e ? e->type : 1)) : 0);
             std::string what = p->what;
             if (p->has_index) what = "entry " + std::to_string(p->index) + ": " + what;
-            return refuse_section(LoadStatus::inconsistent, p->section, at, what);
+            return refuse_section(LoadStatus::inconsistent, section, at, what);
         }
         const std::uint64_t h_mesh = mesh_hash(model.rest_positions, model.tets);
         if (h_mesh != model.info.mesh_hash)
@@ -955,34 +770,6 @@ std::string_view load_status_name(LoadStatus status) noexcept {
         case LoadStatus::out_of_memory: return "out_of_memory";
     }
     return "unknown";
-}
-
-std::uint64_t mesh_hash(std::span<const double> rest_positions, std::span<const std::int32_t> tets) noexcept {
-    XXH64_state_t state;
-    XXH64_reset(&state, 0);
-    const std::array<std::uint64_t, 2> sizes = {rest_positions.size(), tets.size()};
-    update_le<std::uint64_t>(state, sizes);
-    update_le(state, rest_positions);
-    update_le(state, tets);
-    return XXH64_digest(&state);
-}
-
-std::uint64_t settings_hash(const BakeInfo& info, std::span<const double> extra) noexcept {
-    XXH64_state_t state;
-    XXH64_reset(&state, 0);
-    const auto values = info_values(info);
-    update_le<double>(state, values);
-    update_le(state, extra);
-    return XXH64_digest(&state);
-}
-
-std::uint64_t settings_hash(const BakeInfo& info, std::span<const std::byte> extra) noexcept {
-    XXH64_state_t state;
-    XXH64_reset(&state, 0);
-    const auto values = info_values(info);
-    update_le<double>(state, values);
-    if (!extra.empty()) XXH64_update(&state, extra.data(), extra.size());
-    return XXH64_digest(&state);
 }
 
 std::vector<std::byte> serialize(const Model& model) {

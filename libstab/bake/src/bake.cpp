@@ -11,7 +11,6 @@
 #include <sstream>
 #include <thread>
 
-#include "stab/cache/cache.hpp"
 #include "stab/config.hpp"
 #include "stab/core/stability.hpp"
 #include "stab/core/error.hpp"
@@ -104,7 +103,7 @@ void check_settings(const Settings& s) {
     if (!(s.certify_margin >= 0 && s.certify_margin < 1)) fail("certify-margin", s.certify_margin, "must lie in [0, 1)");
 }
 
-cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summary, ElementMeasures* measures) {
+Model bake(const TetMesh& mesh, const Settings& settings, Summary* summary, ElementMeasures* measures) {
     check_settings(settings);
     const std::size_t nt = mesh.tets.size(), nn = mesh.points.size();
     if (nt == 0) throw Error((mesh.source.empty() ? "mesh" : mesh.source) + ": no tetrahedra to bake");
@@ -126,7 +125,7 @@ cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summar
 
     // Pass 1: geometry, class and modal bound of every element, written by element index. Only
     // what later passes need is kept; the few filtered elements are measured again in pass 2.
-    cache::Model model;
+    Model model;
     model.omega2.resize(nt);
     model.shape_class.resize(nt);
     std::vector<double> volume(nt);
@@ -173,11 +172,7 @@ cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summar
     // Δt = s·c(Δt)/ω is reached by a few substitutions since c decreases with Δt.
     const double safety = settings.safety, alpha = settings.damping;
     auto radius = [&](double h) { return stab::stability_radius(settings.integrator, alpha, h); };
-    auto step_for = [&](double omega2, double s) {
-        double h = 2.0 / std::sqrt(omega2);
-        for (int i = 0; i < 50; ++i) h = s * radius(h) / std::sqrt(omega2);
-        return h;
-    };
+    auto step_for = [&](double omega2, double s) { return stab::largest_stable_dt(settings.integrator, alpha, omega2, s); };
     const double omega2_worst = *std::max_element(model.omega2.begin(), model.omega2.end());
     double dt = settings.dt;
     const bool automatic = dt == 0;
@@ -410,7 +405,7 @@ cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summar
         if (std::none_of(model.fixed.begin(), model.fixed.end(), [](auto f) { return f != 0; })) model.fixed.clear();
     }
 
-    info.mesh_hash = cache::mesh_hash(model.rest_positions, model.tets);
+    info.mesh_hash = mesh_hash(model.rest_positions, model.tets);
     {
         const auto& th = settings.thresholds;
         const double extra[] = {th.short_edge_ratio, th.flat_dihedral_deg, th.sharp_dihedral_deg,
@@ -418,7 +413,7 @@ cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summar
                                 settings.auto_step.filtered_fraction, static_cast<double>(settings.integrator),
                                 settings.damping, static_cast<double>(settings.selection),
                                 settings.selection == FilterSelection::certified ? settings.certify_margin : 0.0};
-        info.settings_hash = cache::settings_hash(info, std::span<const double>(extra));
+        info.settings_hash = settings_hash(info, std::span<const double>(extra));
     }
 
     if (summary) {

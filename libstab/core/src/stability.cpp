@@ -62,4 +62,31 @@ double stability_radius(Integrator integrator, double damping, double dt) noexce
     return lo;
 }
 
+double certified_omega2(const Model& model) noexcept {
+    if (model.info.selection == FilterSelection::certified) return model.info.certified_lambda;
+    double bound = 0;
+    std::size_t next = 0;  // `filtered` is ascending
+    for (std::size_t e = 0; e < model.omega2.size(); ++e) {
+        if (next < model.filtered.size() && static_cast<std::size_t>(model.filtered[next]) == e) {
+            ++next;
+            continue;
+        }
+        bound = std::max(bound, model.omega2[e]);
+    }
+    if (!model.filtered.empty()) bound = std::max(bound, model.info.omega2_limit);
+    return bound;
+}
+
+bool step_is_stable(Integrator integrator, double damping, double omega2, double dt) noexcept {
+    return std::sqrt(omega2) * dt <= stability_radius(integrator, damping, dt);
+}
+
+double largest_stable_dt(Integrator integrator, double damping, double omega2, double safety) noexcept {
+    if (integrator == Integrator::backward_euler || !(omega2 > 0)) return std::numeric_limits<double>::infinity();
+    const double omega = std::sqrt(omega2);
+    double h = 2.0 / omega;
+    for (int i = 0; i < 50; ++i) h = safety * stability_radius(integrator, damping, h) / omega;
+    return h;
+}
+
 }  // namespace stab

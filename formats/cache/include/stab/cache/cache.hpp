@@ -1,6 +1,7 @@
 #pragma once
-/// The `.stab` cache: a derived, rebuildable binary copy of a baked Model (DESIGN.md section 6).
-/// The format is documented byte by byte in docs/cache-format.md.
+/// The `.stab` cache: a derived, rebuildable binary copy of a baked Model (stab/core/model.hpp).
+/// The format is documented byte by byte in docs/cache-format.md. This library is serialisation
+/// only: the model, its rules (check_model) and its hashes belong to libstab/core.
 ///
 /// Why two error regimes in one header: write() runs offline (stab-prep) and throws
 /// stab::Error like the rest of the offline code; read() runs inside the embedding program's
@@ -63,7 +64,7 @@ struct LoadResult {
 };
 
 /// Write `model` to `path` atomically: a temporary file in the same directory, fsync, rename.
-/// The model is checked first with the loader's rules (a file read() would refuse is never
+/// The model is checked first with check_model() (a file read() would refuse is never
 /// written); `model.info.mesh_hash` must equal mesh_hash(rest_positions, tets).
 /// Throws stab::Error naming the path and the reason; on failure an existing file at `path`
 /// is left untouched and no temporary file remains. The same model gives the same bytes.
@@ -80,19 +81,7 @@ void write(const std::filesystem::path& path, const Model& model);
 /// The bytes write() would put in a file for `model` (same checks, same exceptions).
 std::vector<std::byte> serialize(const Model& model);
 
-/// xxh64 (seed 0) identifying a mesh, independent of the machine's byte order: the hash of
-/// rest_positions.size() and tets.size() as little-endian uint64, then the positions as
-/// little-endian IEEE-754 binary64, then the tets as little-endian int32.
-/// rest_positions: #nodes × 3, m; tets: #tets × 4, node indices.
-std::uint64_t mesh_hash(std::span<const double> rest_positions, std::span<const std::int32_t> tets) noexcept;
-
-/// xxh64 (seed 0) of the bake settings in `info` (E, ν, ρ, dt, stability_radius, safety,
-/// omega2_limit, typical_edge, in this order, as little-endian binary64) followed by `extra`
-/// (further bake options, as little-endian binary64: encode flags and integers as doubles).
-/// `info.mesh_hash` and `info.settings_hash` are not part of it.
-std::uint64_t settings_hash(const BakeInfo& info, std::span<const double> extra = {}) noexcept;
-
-/// As above with `extra` taken as raw bytes (the caller fixes their byte order).
-std::uint64_t settings_hash(const BakeInfo& info, std::span<const std::byte> extra) noexcept;
+// mesh_hash() and settings_hash(), which the header records, are stab::mesh_hash and
+// stab::settings_hash (stab/core/model.hpp), also reachable as stab::cache::mesh_hash.
 
 }  // namespace stab::cache

@@ -12,7 +12,7 @@
 #include <vector>
 
 #include "stab/bake/spectrum.hpp"
-#include "stab/cache/model.hpp"
+#include "stab/core/model.hpp"
 #include "stab/core/log.hpp"
 #include "stab/core/types.hpp"
 #include "stab/element/element.hpp"
@@ -82,7 +82,7 @@ struct Summary {
 /// `mesh.fixed` (when given) is baked in and, with the certified selection, removed from the
 /// spectrum (a scene may fix more nodes, never fewer: the runtime checks).
 /// The result does not depend on the thread count (byte-identical caches).
-cache::Model bake(const TetMesh& mesh, const Settings& settings, Summary* summary = nullptr,
+Model bake(const TetMesh& mesh, const Settings& settings, Summary* summary = nullptr,
                   ElementMeasures* measures = nullptr);
 
 /// Check the settings before any work; throws stab::Error naming the option and its value.

@@ -54,7 +54,7 @@ ElementConstraints element_constraints(const Corners& x, ConstraintKind kind);
 /// `constraints` (same length), written into `out`'s arrays edge_nodes (#edges × 2, a < b),
 /// edge_rest (l0², m²), height_nodes (#heights × 4: face x, y, z, then apex w), height_rest
 /// (h0², m²), volume_nodes (#volumes × 4), volume_rest (6 V0, m³) — the layout of the baked
-/// model (stab::cache::Model), which is what both callers pass. Edge constraints shared by
+/// model (stab::Model), which is what both callers pass. Edge constraints shared by
 /// several elements are stored once, sorted by node pair; heights and volumes in element order.
 /// `rest_positions`: #nodes × 3, m.
 template <class ConstraintArrays>
