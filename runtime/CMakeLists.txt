@@ -9,6 +9,12 @@ option(STAB_NATIVE "Compile the runtime with -march=native (binaries for this CP
 stab_library(runtime
   SOURCES
     src/simulation.cpp
+    src/setup.cpp
+    src/force_loop.cpp
+    src/integrators.cpp
+    src/prescribed_motion.cpp
+    src/health.cpp
+    src/cut_schedule.cpp
     src/forces.cpp
     src/projection.cpp
     src/cut.cpp

@@ -17,7 +17,7 @@ namespace {
 
 using P3 = std::array<double, 3>;
 
-P3 rest_point(const cache::Model& m, std::int32_t i) {
+P3 rest_point(const Model& m, std::int32_t i) {
     const auto k = 3 * static_cast<std::size_t>(i);
     return {m.rest_positions[k], m.rest_positions[k + 1], m.rest_positions[k + 2]};
 }
@@ -45,8 +45,8 @@ FaceKey face_key(std::int32_t a, std::int32_t b, std::int32_t c) {
     return f;
 }
 
-const std::int32_t* tet_of(const cache::Model& m, std::int32_t t) { return &m.tets[4 * static_cast<std::size_t>(t)]; }
-bool has_node(const cache::Model& m, std::int32_t t, std::int32_t v) {
+const std::int32_t* tet_of(const Model& m, std::int32_t t) { return &m.tets[4 * static_cast<std::size_t>(t)]; }
+bool has_node(const Model& m, std::int32_t t, std::int32_t v) {
     const auto* c = tet_of(m, t);
     return c[0] == v || c[1] == v || c[2] == v || c[3] == v;
 }
@@ -118,7 +118,7 @@ bool meets_patch(const CutSurface& s, const std::vector<P3>& pts, double slack) 
 
 }  // namespace
 
-Cutter::Cutter(const cache::Model& model) {
+Cutter::Cutter(const Model& model) {
     const std::size_t n = model.node_count(), nt = model.tet_count();
     m_star.resize(n);
     for (std::size_t t = 0; t < nt; ++t)
@@ -141,7 +141,7 @@ Cutter::Cutter(const cache::Model& model) {
     for (std::size_t t = 0; t < nt; ++t) add_to_grid(model, static_cast<std::int32_t>(t));
 }
 
-void Cutter::add_to_grid(const cache::Model& model, std::int32_t t) {
+void Cutter::add_to_grid(const Model& model, std::int32_t t) {
     std::array<int, 3> c0{}, c1{};
     for (std::size_t a = 0; a < 3; ++a) {
         double lo = 1e300, hi = -1e300;
@@ -159,7 +159,7 @@ void Cutter::add_to_grid(const cache::Model& model, std::int32_t t) {
                 m_cells[(static_cast<std::size_t>(k) * static_cast<std::size_t>(m_dims[1]) + static_cast<std::size_t>(j)) * static_cast<std::size_t>(m_dims[0]) + static_cast<std::size_t>(i)].push_back(t);
 }
 
-TopologyChange Cutter::cut(cache::Model& m, const CutSurface& s, double snap) {
+TopologyChange Cutter::cut(Model& m, const CutSurface& s, double snap) {
     TopologyChange ch;
     ch.old_nodes = m.node_count();
     ch.old_tets = m.tet_count();
@@ -459,7 +459,7 @@ TopologyChange Cutter::cut(cache::Model& m, const CutSurface& s, double snap) {
 
 // ---------------------------------------------------------------------------------------------
 
-FilteredConstraints baked_constraints(const cache::Model& model) {
+FilteredConstraints baked_constraints(const Model& model) {
     FilteredConstraints c;
     c.of_filtered.reserve(model.filtered.size());
     for (std::int32_t e : model.filtered)
@@ -469,7 +469,7 @@ FilteredConstraints baked_constraints(const cache::Model& model) {
 }
 
 
-bool rebake(cache::Model& model, const TopologyChange& change, double omega2_limit, bool filter,
+bool rebake(Model& model, const TopologyChange& change, double omega2_limit, bool filter,
             ElementBlocks& blocks, FilteredElements& filtered, FilteredConstraints& constraints,
             std::vector<std::int32_t>& lane_of, std::vector<std::int32_t>& free_lanes, CutReport& report) {
     const std::size_t nt = model.tet_count();
@@ -678,7 +678,7 @@ bool rebake(cache::Model& model, const TopologyChange& change, double omega2_lim
     return true;
 }
 
-CutState::CutState(const cache::Model& model, const ElementBlocks& blocks)
+CutState::CutState(const Model& model, const ElementBlocks& blocks)
     : cutter(model), constraints(baked_constraints(model)), lane_of(model.tet_count(), -1) {
     for (std::size_t slot = 0; slot < blocks.block_count * lanes; ++slot) {
         if (blocks.element[slot] >= 0) lane_of[static_cast<std::size_t>(blocks.element[slot])] = static_cast<std::int32_t>(slot);
@@ -688,7 +688,7 @@ CutState::CutState(const cache::Model& model, const ElementBlocks& blocks)
 
 bool apply_cut(CutState& cs, SimulationState& s, const CutSurface& surface, const CutSettings& settings, double omega2_limit,
                CutReport& report) {
-    cache::Model& m = s.model;
+    Model& m = s.model;
     double typical = m.info.typical_edge;
     if (!(typical > 0)) {  // no baked typical edge: the edge of a tet of the mean volume
         double volume = 0;

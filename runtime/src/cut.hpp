@@ -13,7 +13,7 @@
 #include <string>
 #include <vector>
 
-#include "stab/cache/model.hpp"
+#include "stab/core/model.hpp"
 #include "stab/element/bake_element.hpp"
 #include "stab/runtime/cut.hpp"
 
@@ -51,12 +51,12 @@ struct TopologyChange {
 class Cutter {
 public:
     /// Stars and grid of the model's rest mesh: O(#tets), once.
-    explicit Cutter(const cache::Model& model);
+    explicit Cutter(const Model& model);
 
     /// Split and separate along `surface`: appends nodes and tets to `model` (rest positions,
     /// tets, node masses, the fixed mask when present, and the per-tet arrays grown with
     /// zeros), changes the split tets in place. `snap` in m.
-    TopologyChange cut(cache::Model& model, const CutSurface& surface, double snap);
+    TopologyChange cut(Model& model, const CutSurface& surface, double snap);
 
 private:
     std::vector<std::vector<std::int32_t>> m_star;   // per node: tets around it
@@ -69,7 +69,7 @@ private:
     std::vector<signed char> m_side;   // per node, valid where m_node_stamp == m_stamp
     std::vector<double> m_distance;    // signed distance to the plane, m
 
-    void add_to_grid(const cache::Model& model, std::int32_t t);
+    void add_to_grid(const Model& model, std::int32_t t);
 };
 
 /// Element data the cut keeps between cuts: the constraints of each filtered element, in the
@@ -79,7 +79,7 @@ struct FilteredConstraints {
 };
 
 /// The constraints of the model's filtered elements as baked.
-FilteredConstraints baked_constraints(const cache::Model& model);
+FilteredConstraints baked_constraints(const Model& model);
 
 /// Re-bake the new and changed elements of `change` (kernels: bound, class, filter, constraint
 /// choice) against `omega2_limit` (1/s²), update the model's per-element arrays, its filtered
@@ -87,13 +87,13 @@ FilteredConstraints baked_constraints(const cache::Model& model);
 /// and `free_lanes`) and `filtered` (rotations carried over from the parents), `constraints`
 /// and the model's constraint set. Returns true when the filtered elements changed, so that
 /// the filtered treatment must be rebuilt. Counts into `report`.
-bool rebake(cache::Model& model, const TopologyChange& change, double omega2_limit, bool filter,
+bool rebake(Model& model, const TopologyChange& change, double omega2_limit, bool filter,
             ElementBlocks& blocks, FilteredElements& filtered, FilteredConstraints& constraints,
             std::vector<std::int32_t>& lane_of, std::vector<std::int32_t>& free_lanes, CutReport& report);
 
 /// What a cut changes in a simulation, by reference.
 struct SimulationState {
-    cache::Model& model;
+    Model& model;
     std::vector<double>& x;
     std::vector<double>& v;
     std::vector<double>& f;
@@ -112,7 +112,7 @@ struct SimulationState {
 
 /// What the cut keeps between cuts of one simulation (built at the first cut).
 struct CutState {
-    CutState(const cache::Model& model, const ElementBlocks& blocks);
+    CutState(const Model& model, const ElementBlocks& blocks);
     Cutter cutter;
     FilteredConstraints constraints;
     std::vector<std::int32_t> lane_of;     // per tet: its lane, or -1 (filtered)

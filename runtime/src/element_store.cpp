@@ -2,7 +2,7 @@
 
 namespace stab::runtime::detail {
 
-element::Corners rest_corners(const cache::Model& model, std::size_t e) {
+element::Corners rest_corners(const Model& model, std::size_t e) {
     element::Corners c;
     for (int k = 0; k < 4; ++k)
         for (int a = 0; a < 3; ++a)
@@ -10,7 +10,7 @@ element::Corners rest_corners(const cache::Model& model, std::size_t e) {
     return c;
 }
 
-bool fill_lane(ElementBlocks& blocks, std::size_t slot, const cache::Model& model, std::size_t e) {
+bool fill_lane(ElementBlocks& blocks, std::size_t slot, const Model& model, std::size_t e) {
     const element::Corners c = rest_corners(model, e);
     const double vol = element::signed_volume(c);
     if (!(vol > 0)) return false;
@@ -34,7 +34,7 @@ void clear_lane(ElementBlocks& blocks, std::size_t slot) {
     for (std::size_t i = 0; i < 4; ++i) blocks.quat[(b * 4 + i) * lanes + l] = i == 0 ? 1.0 : 0.0;
 }
 
-void fill_filtered(FilteredElements& filtered, std::size_t i, const cache::Model& model, std::size_t e) {
+void fill_filtered(FilteredElements& filtered, std::size_t i, const Model& model, std::size_t e) {
     const element::Corners c = rest_corners(model, e);
     const Eigen::Matrix<double, 4, 3> g = element::shape_gradients(c);
     for (std::size_t k = 0; k < 4; ++k) {

@@ -4,7 +4,7 @@
 
 #include <cstddef>
 
-#include "stab/cache/model.hpp"
+#include "stab/core/model.hpp"
 #include "stab/element/element.hpp"
 
 #include "forces.hpp"
@@ -12,16 +12,16 @@
 namespace stab::runtime::detail {
 
 /// Rest corners of element e of the model (3 × 4, m).
-element::Corners rest_corners(const cache::Model& model, std::size_t e);
+element::Corners rest_corners(const Model& model, std::size_t e);
 
 /// Write element e into lane `slot` (block slot / lanes, lane slot % lanes): corners, ∇N1..3,
 /// volume. The quaternion is left alone. False (nothing written) for a non-positive rest volume.
-bool fill_lane(ElementBlocks& blocks, std::size_t slot, const cache::Model& model, std::size_t e);
+bool fill_lane(ElementBlocks& blocks, std::size_t slot, const Model& model, std::size_t e);
 
 /// Make lane `slot` a padding lane (zero volume and gradients, node 0, identity rotation).
 void clear_lane(ElementBlocks& blocks, std::size_t slot);
 
 /// Write element e as filtered element i: corners, ∇N1..3, rest corners (not K'e, not the rotation).
-void fill_filtered(FilteredElements& filtered, std::size_t i, const cache::Model& model, std::size_t e);
+void fill_filtered(FilteredElements& filtered, std::size_t i, const Model& model, std::size_t e);
 
 }  // namespace stab::runtime::detail

@@ -1,5 +1,5 @@
 #pragma once
-// The implicit treatment of the removed stiffness (issue 5, docs/accuracy.md).
+// The implicit treatment of the removed stiffness (docs/accuracy.md).
 //
 // Why: the filter splits each filtered element's stiffness into Ke = K'e + ΔKe with
 // ΔKe = Φ(Λ − Λ')Φᵀ ⪰ 0. The paper replaces ΔKe by rigid constraints, which over-stiffens;
@@ -22,7 +22,7 @@
 #include <string>
 #include <vector>
 
-#include "stab/cache/model.hpp"
+#include "stab/core/model.hpp"
 #include "stab/runtime/scene.hpp"
 #include "treatment.hpp"
 

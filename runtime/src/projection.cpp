@@ -29,7 +29,7 @@ struct FastProjection::Dense {
 FastProjection::FastProjection() = default;
 FastProjection::~FastProjection() = default;
 
-std::string FastProjection::build(const cache::Model& model, std::span<const double> inv_mass,
+std::string FastProjection::build(const Model& model, std::span<const double> inv_mass,
                                   const ProjectionSettings& s, const FilteredElements* filtered) {
     m_inv_mass = inv_mass;
     m_settings = s;

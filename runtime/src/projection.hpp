@@ -20,7 +20,7 @@
 #include <string>
 #include <vector>
 
-#include "stab/cache/model.hpp"
+#include "stab/core/model.hpp"
 #include "stab/runtime/scene.hpp"
 
 namespace stab::runtime::detail {
@@ -46,7 +46,7 @@ public:
     /// success, else a message. `inv_mass` (#nodes) is kept by reference; so is `filtered`, whose
     /// rotations (of the last force pass) the modal constraints read, frozen during a projection:
     /// C = φᵀ(Rᵀxe − x0e) is then linear in x and one solve meets it.
-    std::string build(const cache::Model& model, std::span<const double> inv_mass, const ProjectionSettings& s,
+    std::string build(const Model& model, std::span<const double> inv_mass, const ProjectionSettings& s,
                       const FilteredElements* filtered = nullptr);
 
     /// Project x (#nodes × 3) in place.

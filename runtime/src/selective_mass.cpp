@@ -8,7 +8,7 @@
 
 namespace stab::runtime::detail {
 
-std::unique_ptr<SelectiveMass> SelectiveMass::create(const cache::Model& model, const SelectiveMassScaling& s,
+std::unique_ptr<SelectiveMass> SelectiveMass::create(const Model& model, const SelectiveMassScaling& s,
                                                      std::span<const double> mass, std::span<const double> inv_mass,
                                                      std::string& error) {
     const std::size_t nt = model.tet_count(), n = model.node_count();

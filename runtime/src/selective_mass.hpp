@@ -12,7 +12,7 @@
 #include <vector>
 
 #include "pcg.hpp"
-#include "stab/cache/model.hpp"
+#include "stab/core/model.hpp"
 #include "stab/runtime/scene.hpp"
 
 namespace stab::runtime::detail {
@@ -21,7 +21,7 @@ class SelectiveMass {
 public:
     /// nullptr and `error` set when the settings do not fit the model. `inv_mass` marks fixed
     /// nodes with 0; `mass` are the lumped node masses (kg).
-    static std::unique_ptr<SelectiveMass> create(const cache::Model& model, const SelectiveMassScaling& settings,
+    static std::unique_ptr<SelectiveMass> create(const Model& model, const SelectiveMassScaling& settings,
                                                  std::span<const double> mass, std::span<const double> inv_mass,
                                                  std::string& error);
 

@@ -1,3 +1,3 @@
 stab_test(test_runtime
-  SOURCES test_runtime.cpp test_implicit.cpp test_rivals.cpp
+  SOURCES test_runtime.cpp test_implicit.cpp test_rivals.cpp test_contracts.cpp
   LIBS stab::runtime stab::bake stab::cache stab::element)

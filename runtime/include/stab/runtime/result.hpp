@@ -3,6 +3,8 @@
 /// message a user can act on. Nothing in the runtime's API throws (after Jolt's Result<T>).
 
 #include <cstdint>
+#include <cstdio>
+#include <cstdlib>
 #include <new>
 #include <string>
 #include <string_view>
@@ -43,7 +45,23 @@ struct Error {
     std::string message;
 };
 
-/// Either a value of type T or an Error. Check ok() before value().
+namespace detail {
+/// A Result read the wrong way (value() of an error, error() of a value) is a bug in the caller,
+/// not a run-time condition: the API is noexcept, so it cannot throw, and carrying on would read
+/// memory that holds no T. It says what was read and why on stderr, then aborts.
+[[noreturn]] inline void bad_result_access(const char* what, const Error* error) noexcept {
+    if (error)
+        std::fprintf(stderr, "stab::runtime: %s of a failed Result (%.*s: %s)\n", what,
+                     static_cast<int>(error_code_name(error->code).size()), error_code_name(error->code).data(),
+                     error->message.c_str());
+    else
+        std::fprintf(stderr, "stab::runtime: %s of a Result that holds a value\n", what);
+    std::abort();
+}
+}  // namespace detail
+
+/// Either a value of type T or an Error. Check ok() before value(): value() of an error (and
+/// error() of a value) aborts with a message on stderr (detail::bad_result_access).
 template <class T>
 class [[nodiscard]] Result {
 public:
@@ -54,15 +72,25 @@ public:
     bool ok() const noexcept { return m_state.index() == 0; }
     explicit operator bool() const noexcept { return ok(); }
 
-    /// The value; only when ok().
-    T& value() & noexcept { return *std::get_if<0>(&m_state); }
-    const T& value() const& noexcept { return *std::get_if<0>(&m_state); }
-    T&& value() && noexcept { return std::move(*std::get_if<0>(&m_state)); }
+    /// The value; only when ok(), else aborts.
+    T& value() & noexcept { return *checked_value(); }
+    const T& value() const& noexcept { return *checked_value(); }
+    T&& value() && noexcept { return std::move(*checked_value()); }
 
-    /// The error; only when !ok().
-    const Error& error() const noexcept { return *std::get_if<1>(&m_state); }
+    /// The error; only when !ok(), else aborts.
+    const Error& error() const noexcept {
+        const Error* e = std::get_if<1>(&m_state);
+        if (!e) detail::bad_result_access("error()", nullptr);
+        return *e;
+    }
 
 private:
+    T* checked_value() const noexcept {
+        const T* v = std::get_if<0>(&m_state);
+        if (!v) detail::bad_result_access("value()", std::get_if<1>(&m_state));
+        return const_cast<T*>(v);
+    }
+
     std::variant<T, Error> m_state;
 };
 

@@ -6,10 +6,12 @@
 
 #include <array>
 #include <cstdint>
+#include <span>
 #include <vector>
 
 #include "stab/core/types.hpp"
 #include "stab/runtime/cut.hpp"
+#include "stab/runtime/result.hpp"
 
 namespace stab::runtime {
 
@@ -48,6 +50,15 @@ struct FixedSet {
     Path path;                             ///< prescribed motion; default: at rest
 };
 
+/// The nodes `set` selects at the rest positions `rest_positions` (#nodes × 3, m), in the order
+/// the runtime fixes them: ascending for a box, a half-space and the mask, the given order for
+/// Selection::nodes. `model_mask` (#nodes or empty) is what Selection::model_mask reads. The one
+/// selection of fixed nodes: the runtime's scene setup uses it, and so may a tool that bakes
+/// a box or a plane into Model::fixed. Errors (invalid_scene): a node index out of range, a
+/// mask of the wrong size, non-finite corners or normal; out_of_memory.
+Result<std::vector<std::int32_t>> select_fixed(std::span<const double> rest_positions, const FixedSet& set,
+                                               std::span<const std::uint8_t> model_mask = {}) noexcept;
+
 /// A constant force on one node (added to gravity).
 struct NodalLoad {
     std::int32_t node = 0;    ///< node index
@@ -55,9 +66,9 @@ struct NodalLoad {
 };
 
 /// How the runtime treats the filtered elements' removed stiffness ΔKe = Ke − K'e
-/// (DESIGN.md section 3, docs/accuracy.md). One replaceable phase of the step.
+/// (docs/design.md, docs/accuracy.md). One replaceable phase of the step.
 enum class FilteredTreatmentKind : std::uint8_t {
-    baked = 0,             ///< what the model was baked for (cache::BakeInfo::treatment): the default
+    baked = 0,             ///< what the model was baked for (BakeInfo::treatment): the default
     rigid_projection = 1,  ///< the model's constraints (class or modal) enforced by fast projection
     none = 2,              ///< filter only, no constraints (ablation; stable but the filtered modes are soft)
     implicit = 3,          ///< full Ke in the forces, ΔK linearly implicit (beyond the paper)
@@ -78,7 +89,7 @@ enum class ImplicitScheme : std::uint8_t {
     automatic = 0,    ///< midpoint when c ≥ √2 (every undamped or moderately damped scene), else trapezoidal (default)
     midpoint = 1,     ///< σ = ½: certificate λmax(M⁻¹(K' + (1 − c²/2)ΔK)) ≤ (c/Δt)², implied by the filter's own; the stiff modes keep a margin (ω̃Δt → √2); needs c ≥ √2
     trapezoidal = 2,  ///< σ = 1/c² (Newmark's average acceleration on ΔK for c = 2): certificate exactly the filter's λmax(M⁻¹K') ≤ (c/Δt)²; half the added inertia, but very stiff modes sit on the stability boundary (ω̃Δt → c), which corotation's lagged rotations can break
-    backward = 3,     ///< DESIGN.md's (M + Δt²ΔK) v⁺ = M vₙ + Δt f: the midpoint certificate plus the damping Δt ΔK; needs c ≥ √2
+    backward = 3,     ///< the scheme (M + Δt²ΔK) v⁺ = M vₙ + Δt f: the midpoint certificate plus the damping Δt ΔK; needs c ≥ √2
 };
 
 /// Settings of the implicit treatment.

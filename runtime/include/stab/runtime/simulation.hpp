@@ -21,7 +21,7 @@
 #include <span>
 #include <string_view>
 
-#include "stab/cache/model.hpp"
+#include "stab/core/model.hpp"
 #include "stab/runtime/result.hpp"
 #include "stab/runtime/scene.hpp"
 
@@ -101,8 +101,9 @@ struct RunStats {
 class Simulation {
 public:
     /// Build a simulation from a model (taken by value: move it in) and a scene. Checks the
-    /// model's arrays, the scene, and the step against the model's certificate.
-    [[nodiscard]] static Result<Simulation> create(cache::Model model, const Scene& scene = {}) noexcept;
+    /// model's arrays (stab::check_model, the cache's rules), the scene, and the step against
+    /// the model's certificate (stab::certified_omega2).
+    [[nodiscard]] static Result<Simulation> create(Model model, const Scene& scene = {}) noexcept;
 
     /// Load a `.stab` cache and create(). A damaged or mismatching file gives
     /// ErrorCode::corrupt_cache (or io) with the cache loader's message.
@@ -149,7 +150,8 @@ public:
 
     /// Internal elastic forces at the current positions (#nodes × 3, N): −Σ R K'e (Rᵀx − x0)
     /// (linear mode: −Σ K'e (x − x0)), rotations converged from the current warm start.
-    /// False on a size mismatch.
+    /// False on a size mismatch. An observer: the stored rotations are left as they were, so the
+    /// next step is the same bits whether this was called or not.
     bool internal_forces(std::span<double> out) noexcept;
 
     /// Relative constraint violation per element (#tets): the largest |Ck|/scale_k over the
@@ -158,7 +160,8 @@ public:
     bool element_violation(std::span<double> out) const noexcept;
 
     /// Mechanical energy now, J: kinetic, elastic (at the current positions), and the
-    /// potential of gravity and the loads (−Σ f·x).
+    /// potential of gravity and the loads (−Σ f·x). Like internal_forces(), leaves the state
+    /// (the stored rotations included) as it was.
     struct Energy {
         double kinetic = 0;
         double added_kinetic = 0;  ///< the implicit treatment's ½ σΔt² vᵀ ΔK_rot v (StepStats::added_kinetic_energy)
@@ -185,9 +188,10 @@ public:
     /// Reports of the cuts made so far, scheduled and by hand, in order.
     std::span<const CutReport> cut_reports() const noexcept;
 
-    /// Change the step (s) for the steps that follow. Checked against the certificate like
-    /// create() (the largest unfiltered element bound and the clamp limit), unless the scene
-    /// forces Δt. For references that lower Δt after a cut; the paper's method never needs it.
+    /// Change the step (s) for the steps that follow. Checked against the certificate by the
+    /// same rule as create() (stab::certified_omega2: the certified λmax of a certified
+    /// selection, else the largest unfiltered element bound and the clamp limit), unless the
+    /// scene forces Δt; the error gives the largest stable step (stab::largest_stable_dt). For references that lower Δt after a cut; the paper's method never needs it.
     [[nodiscard]] Result<double> set_dt(double dt) noexcept;
 
     double dt() const noexcept;                 ///< s
@@ -196,7 +200,7 @@ public:
     std::size_t node_count() const noexcept;
     std::size_t tet_count() const noexcept;
     std::size_t constraint_count() const noexcept;  ///< edge + height + volume + modal constraints of the model
-    const cache::Model& model() const noexcept;
+    const Model& model() const noexcept;
     const Scene& scene() const noexcept;
 
 private:
