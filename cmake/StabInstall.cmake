@@ -1,6 +1,6 @@
 # Install rules and the exported package config.
 #
-#   find_package(stab CONFIG COMPONENTS runtime)   # core, element, cache, runtime: Eigen + CHOLMOD
+#   find_package(stab CONFIG COMPONENTS runtime)   # core, element, cache, runtime: Eigen (+ CHOLMOD with STAB_WITH_CHOLMOD)
 #   find_package(stab CONFIG COMPONENTS offline)   # adds bake and mesh_io (VTK, CGAL as built)
 #
 # The runtime component never pulls in VTK, CGAL or Boost.

@@ -1,6 +1,16 @@
-# stab::runtime: load a baked model and step it (DESIGN.md sections 2, 3, 5).
-# Links the cache format, the element kernels, Eigen and CHOLMOD only: never VTK, CGAL or Boost.
-find_package(CHOLMOD REQUIRED)
+# stab::runtime: load a baked model and step it (docs/design.md, docs/runtime.md).
+# Links the core publicly (its public headers need stab/core only) and the cache format, the
+# element kernels, Eigen and CHOLMOD privately: never VTK, CGAL or Boost. STAB_WITH_CHOLMOD=OFF
+# leaves CHOLMOD out: the dense projection and the CG solvers remain, and a scene that names a
+# CHOLMOD factorisation or solver gets an error from create().
+set(_stab_runtime_private stab::cache stab::element Eigen3::Eigen)
+if(STAB_WITH_CHOLMOD)
+  find_package(CHOLMOD REQUIRED)
+  list(APPEND _stab_runtime_private CHOLMOD::CHOLMOD)
+endif()
+if(STAB_WITH_TBB)
+  list(APPEND _stab_runtime_private TBB::tbb)
+endif()
 
 # The force kernel is compiled for the x86-64 baseline and for AVX2+FMA and dispatched at run
 # time, so the library stays portable. STAB_NATIVE compiles the whole runtime for this CPU.
@@ -21,8 +31,8 @@ stab_library(runtime
     src/element_store.cpp
     src/implicit.cpp
     src/selective_mass.cpp
-  PUBLIC_DEPS stab::core stab::cache stab::element Eigen3::Eigen
-  PRIVATE_DEPS CHOLMOD::CHOLMOD $<$<BOOL:${STAB_WITH_TBB}>:TBB::tbb>
+  PUBLIC_DEPS stab::core
+  PRIVATE_DEPS ${_stab_runtime_private}
   INCLUDE ${CMAKE_CURRENT_SOURCE_DIR}/include)
 
 # Contract a*b+c into FMA where the target has it (the AVX2 clone); -Wno-psabi: the vector types

@@ -6,13 +6,24 @@
 
 #include <Eigen/Eigenvalues>
 
+#include "stab/config.hpp"
+
+#if STAB_WITH_CHOLMOD
 #include "cholmod_workspace.hpp"
+#endif
 
 #include "forces.hpp"
 
 namespace stab::runtime::detail {
 
+#if STAB_WITH_CHOLMOD
 struct ImplicitRemovedStiffness::Cholmod : CholmodWorkspace {};
+#else
+struct ImplicitRemovedStiffness::Cholmod {};  // never made: a build without CHOLMOD solves by CG
+constexpr const char* no_cholmod =
+    "implicit treatment: the solver cholmod needs CHOLMOD, and this runtime was built without it "
+    "(STAB_WITH_CHOLMOD=OFF): use cg or automatic";
+#endif
 
 ImplicitRemovedStiffness::~ImplicitRemovedStiffness() = default;
 
@@ -22,6 +33,12 @@ std::unique_ptr<ImplicitRemovedStiffness> ImplicitRemovedStiffness::create(const
                                                                            std::span<const double> inv_mass,
                                                                            const ImplicitSettings& settings,
                                                                            double stability_radius, std::string& error) {
+#if !STAB_WITH_CHOLMOD
+    if (settings.solver == ImplicitSolver::cholmod) {
+        error = no_cholmod;
+        return nullptr;
+    }
+#endif
     std::unique_ptr<ImplicitRemovedStiffness> t(new ImplicitRemovedStiffness());
     const std::size_t ne = filtered.count;
     if (removed.size() != 144 * ne) {
@@ -109,6 +126,10 @@ std::unique_ptr<ImplicitRemovedStiffness> ImplicitRemovedStiffness::create(const
 }
 
 bool ImplicitRemovedStiffness::setup_cholmod(std::string& error) noexcept {
+#if !STAB_WITH_CHOLMOD
+    error = no_cholmod;  // the automatic solver stays with CG
+    return false;
+#else
     const std::size_t ne = m_filtered->count, n3 = 3 * m_nodes.size();
     try {
         // CHOLMOD: the upper triangle of the 3×3-block pattern of node pairs sharing an element,
@@ -176,6 +197,7 @@ bool ImplicitRemovedStiffness::setup_cholmod(std::string& error) noexcept {
         return false;
     }
     return true;
+#endif
 }
 
 void ImplicitRemovedStiffness::before_kick(StepState& s) noexcept {
@@ -348,6 +370,10 @@ bool ImplicitRemovedStiffness::solve_added_mass(StepState& s, std::span<double> 
 }
 
 bool ImplicitRemovedStiffness::solve_cholmod(StepState& s) noexcept {
+#if !STAB_WITH_CHOLMOD
+    (void)s;
+    return false;
+#else
     Cholmod& ch = *m_cholmod;
     const FilteredElements& f = *s.filtered;
     if (!m_factor_current) {  // the rotations changed: assemble M + σΔt²ΔK_rot and refactorise
@@ -374,6 +400,7 @@ bool ImplicitRemovedStiffness::solve_cholmod(StepState& s) noexcept {
         m_sol[i] = xs[i];
     }
     return true;
+#endif
 }
 
 bool ImplicitRemovedStiffness::solve_cg(StepState& s, int& iterations, bool velocity) noexcept {

@@ -10,13 +10,21 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
-#include "cholmod_workspace.hpp"
 
+#include "stab/config.hpp"
 #include "stab/element/element.hpp"
+
+#if STAB_WITH_CHOLMOD
+#include "cholmod_workspace.hpp"
+#endif
 
 namespace stab::runtime::detail {
 
+#if STAB_WITH_CHOLMOD
 struct FastProjection::Cholmod : CholmodWorkspace {};
+#else
+struct FastProjection::Cholmod {};  // never made: a build without CHOLMOD factorises densely
+#endif
 
 // Small sets: a dense LLᵀ of the whole matrix beats CHOLMOD's per-call overhead.
 struct FastProjection::Dense {
@@ -153,8 +161,16 @@ std::string FastProjection::build(const Model& model, std::span<const double> in
     }
     std::partial_sum(colp.begin(), colp.end(), colp.begin());
 
+#if STAB_WITH_CHOLMOD
     const bool dense = s.factorization == Factorization::dense ||
                        (s.factorization == Factorization::automatic && m <= static_cast<std::size_t>(std::max(s.dense_limit, 0)));
+#else
+    // Without CHOLMOD the automatic choice is dense at any size; naming CHOLMOD is an error.
+    if (s.factorization == Factorization::simplicial || s.factorization == Factorization::supernodal)
+        return std::string("the factorization ") + (s.factorization == Factorization::simplicial ? "simplicial" : "supernodal") +
+               " needs CHOLMOD, and this runtime was built without it (STAB_WITH_CHOLMOD=OFF): use dense or automatic";
+    const bool dense = true;
+#endif
     if (dense) {
         m_dense = std::make_unique<Dense>(m);
         m_values.assign(rows.size(), 0.0);
@@ -164,6 +180,7 @@ std::string FastProjection::build(const Model& model, std::span<const double> in
                 m_dense->index[static_cast<std::size_t>(k)] = static_cast<int>(col * m) + rows[static_cast<std::size_t>(k)];
         return {};
     }
+#if STAB_WITH_CHOLMOD
     m_cholmod = std::make_unique<Cholmod>();
     Cholmod& ch = *m_cholmod;
     switch (s.factorization) {
@@ -184,6 +201,7 @@ std::string FastProjection::build(const Model& model, std::span<const double> in
     if (!ch.l || ch.c.status < CHOLMOD_OK)
         return "CHOLMOD could not analyse the constraint matrix (status " + std::to_string(ch.c.status) + ")";
     m_supernodal = ch.l->is_super != 0;
+#endif
     return {};
 }
 
@@ -194,8 +212,12 @@ bool FastProjection::factorize(const double* values) noexcept {
         d.llt.compute(d.a);
         return d.llt.info() == Eigen::Success;
     }
+#if STAB_WITH_CHOLMOD
     Cholmod& ch = *m_cholmod;
     return cholmod_factorize(ch.a, ch.l, &ch.c) && ch.c.status >= CHOLMOD_OK && ch.c.status != CHOLMOD_NOT_POSDEF;
+#else
+    return false;
+#endif
 }
 
 bool FastProjection::solve() noexcept {
@@ -206,11 +228,15 @@ bool FastProjection::solve() noexcept {
         m_dense->llt.solveInPlace(out);
         return true;
     }
+#if STAB_WITH_CHOLMOD
     Cholmod& ch = *m_cholmod;
     std::copy(m_value.begin(), m_value.end(), static_cast<double*>(ch.b->x));
     if (!cholmod_solve2(CHOLMOD_A, ch.l, ch.b, nullptr, &ch.x, nullptr, &ch.y, &ch.e, &ch.c)) return false;
     std::copy_n(static_cast<const double*>(ch.x->x), m, m_lambda.data());
     return true;
+#else
+    return false;
+#endif
 }
 
 double FastProjection::evaluate(std::span<const double> x, bool gradients) const noexcept {
@@ -277,7 +303,11 @@ ProjectionReport FastProjection::project(std::span<double> x) noexcept {
     ProjectionReport rep;
     if (m_chord_skip > 0) --m_chord_skip;
     const std::size_t m = m_kind.size();
+#if STAB_WITH_CHOLMOD
     double* ax = m_dense ? m_values.data() : static_cast<double*>(m_cholmod->a->x);
+#else
+    double* ax = m_values.data();  // always dense
+#endif
     const std::size_t nnz = m_slot.empty() ? 0 : static_cast<std::size_t>(m_slot.back()) + 1;
     double previous = std::numeric_limits<double>::infinity();
     bool chord = false;  // the last update used a factor from an earlier iterate

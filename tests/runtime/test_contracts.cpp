@@ -15,6 +15,7 @@
 #include "stab/bake/bake.hpp"
 #include "stab/bake/generate.hpp"
 #include "stab/cache/cache.hpp"
+#include "stab/config.hpp"
 #include "stab/core/error.hpp"
 #include "stab/core/model.hpp"
 #include "stab/core/stability.hpp"
@@ -255,6 +256,66 @@ TEST(Contracts, SelectFixedIsTheSelectionTheRuntimeApplies) {
     ASSERT_FALSE(r.ok());
     EXPECT_EQ(r.error().code, ErrorCode::invalid_scene);
     EXPECT_NE(r.error().message.find("out of range"), std::string::npos) << r.error().message;
+}
+
+// CHOLMOD is optional (STAB_WITH_CHOLMOD): a scene that names it works with it and gets a clear
+// error from create() without it, while the automatic choices run on the dense and CG paths.
+TEST(Contracts, CholmodIsNeededOnlyWhereTheSceneNamesIt) {
+    const TetMesh mesh = bake::wedge_stack();
+    const double dt = 20 * critical_step(mesh, wedge_material);
+    const Model constrained = bake_model(mesh, wedge_material, dt, FilterSelection::element_bound);
+    ASSERT_GT(constrained.edge_rest.size() + constrained.height_rest.size() + constrained.volume_rest.size(), 0u);
+    bake::Settings s;
+    s.material = wedge_material;
+    s.dt = dt;
+    s.threads = 1;
+    s.treatment = Treatment::implicit;
+    const Model implicit = bake::bake(mesh, s);
+    ASSERT_FALSE(implicit.filtered.empty());
+
+    Scene scene;
+    runtime::FixedSet ring;
+    ring.selection = runtime::Selection::nodes;
+    ring.nodes = {10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21};
+    scene.fixed.push_back(ring);
+    scene.gravity = {0, 0, -9.81};
+
+    struct Case {
+        const char* name;
+        const Model* model;
+        Scene scene;
+        bool needs_cholmod;
+    };
+    std::vector<Case> cases;
+    for (runtime::Factorization f : {runtime::Factorization::automatic, runtime::Factorization::dense,
+                                     runtime::Factorization::simplicial, runtime::Factorization::supernodal}) {
+        Case c{"projection", &constrained, scene, f == runtime::Factorization::simplicial || f == runtime::Factorization::supernodal};
+        c.scene.projection.factorization = f;
+        c.scene.projection.dense_limit = 0;  // automatic: CHOLMOD when there is one
+        cases.push_back(c);
+    }
+    for (runtime::ImplicitSolver solver : {runtime::ImplicitSolver::automatic, runtime::ImplicitSolver::cg,
+                                           runtime::ImplicitSolver::cholmod}) {
+        Case c{"implicit", &implicit, scene, solver == runtime::ImplicitSolver::cholmod};
+        c.scene.implicit.solver = solver;
+        cases.push_back(c);
+    }
+    for (const Case& c : cases) {
+        SCOPED_TRACE(std::string(c.name) + " factorization " + std::to_string(static_cast<int>(c.scene.projection.factorization)) +
+                     " solver " + std::to_string(static_cast<int>(c.scene.implicit.solver)));
+        auto r = Simulation::create(*c.model, c.scene);
+        if (STAB_WITH_CHOLMOD || !c.needs_cholmod) {
+            ASSERT_TRUE(r.ok()) << r.error().message;
+            const bool automatic_projection =
+                c.model == &constrained && c.scene.projection.factorization == runtime::Factorization::automatic;
+            EXPECT_EQ(r.value().phases().cholmod, STAB_WITH_CHOLMOD && (c.needs_cholmod || automatic_projection));
+            EXPECT_EQ(r.value().advance(20), StepStatus::ok);
+        } else {
+            ASSERT_FALSE(r.ok());
+            EXPECT_EQ(r.error().code, ErrorCode::solver);
+            EXPECT_NE(r.error().message.find("STAB_WITH_CHOLMOD=OFF"), std::string::npos) << r.error().message;
+        }
+    }
 }
 
 // Reading a Result the wrong way is a caller's bug: it aborts with the error on stderr instead

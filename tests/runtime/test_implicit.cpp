@@ -17,6 +17,7 @@
 #include "stab/bake/generate.hpp"
 #include "stab/bake/spectrum.hpp"
 #include "stab/element/element.hpp"
+#include "stab/config.hpp"
 #include "stab/runtime/simulation.hpp"
 
 namespace {
@@ -256,6 +257,7 @@ TEST(Implicit, MidpointAndBackwardNeedAStabilityRadiusOfAtLeastSqrt2) {
 }
 
 TEST(Implicit, BothSolversGiveTheSameTrajectory) {
+    if (!STAB_WITH_CHOLMOD) GTEST_SKIP() << "built without CHOLMOD: the CG solver alone";
     const TetMesh mesh = bake::wedge_stack();
     const double dt0 = 10 * element_critical_step(mesh, wedge_material);
     const stab::Model m = bake_as(mesh, wedge_material, dt0, Treatment::implicit);

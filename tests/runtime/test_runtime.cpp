@@ -366,6 +366,7 @@ TEST(Runtime, ProjectionMeetsToleranceWithinCap) {
     using runtime::Factorization;
     for (Factorization fact : {Factorization::dense, Factorization::simplicial, Factorization::supernodal})
         for (bool reuse : {true, false}) {
+            if (!STAB_WITH_CHOLMOD && fact != Factorization::dense) continue;  // a build without CHOLMOD
             SCOPED_TRACE(testing::Message() << "factorization " << static_cast<int>(fact) << " reuse " << reuse);
             Scene scene = wedge_scene();
             scene.projection.tolerance = 1e-10;
@@ -452,6 +453,7 @@ TEST(Runtime, RedundantConstraintsAreHandled) {
     m.edge_rest.push_back(rest_sq(fixed_nodes[0], fixed_nodes[1]));
 
     for (auto fact : {runtime::Factorization::simplicial, runtime::Factorization::dense}) {
+    if (!STAB_WITH_CHOLMOD && fact != runtime::Factorization::dense) continue;  // a build without CHOLMOD
     scene.projection.factorization = fact;
     Simulation sim = make(m, scene);
     ASSERT_TRUE(sim.phases().projection);
@@ -521,9 +523,11 @@ TEST(Runtime, EachPhaseIsSkippedWhenNotNeeded) {
         EXPECT_TRUE(sim.phases().projection);
         EXPECT_FALSE(sim.phases().cholmod) << "a few dozen constraints: dense factorisation";
         EXPECT_GT(sim.constraint_count(), 0u);
-        Scene sparse = wedge_scene();
-        sparse.projection.factorization = runtime::Factorization::simplicial;
-        EXPECT_TRUE(make(filtered.model, sparse).phases().cholmod);
+        if (STAB_WITH_CHOLMOD) {
+            Scene sparse = wedge_scene();
+            sparse.projection.factorization = runtime::Factorization::simplicial;
+            EXPECT_TRUE(make(filtered.model, sparse).phases().cholmod);
+        }
     }
     {
         Scene scene = wedge_scene();

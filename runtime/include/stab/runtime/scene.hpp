@@ -76,8 +76,8 @@ enum class FilteredTreatmentKind : std::uint8_t {
 
 /// Solver of the implicit treatment's (M + Δt²ΔK_rot) v⁺ = M v* on the filtered elements' nodes.
 enum class ImplicitSolver : std::uint8_t {
-    automatic = 0,  ///< the conjugate gradient (the faster one in docs/accuracy.md's measurements)
-    cholmod = 1,    ///< sparse Cholesky: symbolic analysis once, numeric refactorisation per step
+    automatic = 0,  ///< the conjugate gradient (the faster one in docs/accuracy.md's measurements); CHOLMOD if CG fails (not in a build without CHOLMOD)
+    cholmod = 1,    ///< sparse Cholesky: symbolic analysis once, numeric refactorisation per step (an error from create() without STAB_WITH_CHOLMOD)
     cg = 2,         ///< conjugate gradient, warm-started from v*, block-Jacobi preconditioned
 };
 
@@ -124,9 +124,9 @@ struct BackwardEulerSettings {
 
 /// Factorisation of the projection's J M⁻¹ Jᵀ (docs/runtime.md has the measurements).
 enum class Factorization : std::uint8_t {
-    automatic = 0,   ///< dense below `dense_limit` constraints, else CHOLMOD's own choice (simplicial here)
-    simplicial = 1,  ///< CHOLMOD up-looking LDLᵀ: best for sparse constraint sets of any size
-    supernodal = 2,  ///< CHOLMOD dense BLAS blocks: only for large, well-connected sets with a fast BLAS
+    automatic = 0,   ///< dense below `dense_limit` constraints, else CHOLMOD's own choice (simplicial here); dense at any size without STAB_WITH_CHOLMOD
+    simplicial = 1,  ///< CHOLMOD up-looking LDLᵀ: best for sparse constraint sets of any size (needs STAB_WITH_CHOLMOD)
+    supernodal = 2,  ///< CHOLMOD dense BLAS blocks: only for large, well-connected sets with a fast BLAS (needs STAB_WITH_CHOLMOD)
     dense = 3,       ///< Eigen dense LLᵀ: no CHOLMOD at all; best for a few dozen constraints
 };
 
