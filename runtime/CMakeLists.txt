@@ -28,6 +28,7 @@ stab_library(runtime
     src/forces.cpp
     src/projection.cpp
     src/cut.cpp
+    src/cut_rebake.cpp
     src/element_store.cpp
     src/implicit.cpp
     src/selective_mass.cpp
