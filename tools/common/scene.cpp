@@ -412,17 +412,18 @@ std::vector<std::uint8_t> fixed_mask(const Scene& s, std::span<const double> poi
     std::vector<std::uint8_t> mask(n, 0);
     if (file_mask.size() == n)
         for (std::size_t i = 0; i < n; ++i) mask[i] = file_mask[i] ? 1 : 0;
-    for (std::size_t i = 0; i < n; ++i) {
-        const double* x = &points[3 * i];
-        if (s.fixed_box) {
-            const auto& b = *s.fixed_box;
-            if (x[0] >= b[0] && x[1] >= b[1] && x[2] >= b[2] && x[0] <= b[3] && x[1] <= b[4] && x[2] <= b[5]) mask[i] = 1;
-        }
-        if (s.fixed_plane) {
-            const auto& p = *s.fixed_plane;
-            if ((x[0] - p[0]) * p[3] + (x[1] - p[1]) * p[4] + (x[2] - p[2]) * p[5] <= 0) mask[i] = 1;
-        }
-    }
+    // The box and the plane are selected by the runtime's own rule (runtime::select_fixed).
+    auto select = [&](runtime::Selection how, const std::array<double, 6>& v) {
+        runtime::FixedSet set;
+        set.selection = how;
+        set.a = {v[0], v[1], v[2]};
+        set.b = {v[3], v[4], v[5]};
+        auto picked = runtime::select_fixed(points, set);
+        if (!picked.ok()) throw Error("scene: fixed: " + picked.error().message);
+        for (std::int32_t i : picked.value()) mask[static_cast<std::size_t>(i)] = 1;
+    };
+    if (s.fixed_box) select(runtime::Selection::box, *s.fixed_box);
+    if (s.fixed_plane) select(runtime::Selection::half_space, *s.fixed_plane);
     for (auto i : s.fixed_nodes) {
         if (static_cast<std::size_t>(i) >= n)
             throw Error("scene: fixed.nodes names node " + std::to_string(i) + " but the mesh has " + std::to_string(n) + " nodes");
