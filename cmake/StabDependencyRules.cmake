@@ -1,4 +1,4 @@
-# The dependency table of DESIGN.md section 2, enforced at configure time: the runtime half
+# The layering of docs/design.md, enforced at configure time: the runtime half
 # (core, element, cache, runtime) must not link VTK, CGAL or Boost, directly or through another
 # target; element kernels and the cache format no I/O library either.
 function(_stab_collect_links target out)
@@ -38,7 +38,7 @@ function(stab_check_forbidden_links target)
   _stab_collect_links(${target} links)
   foreach(lib IN LISTS links)
     if(lib MATCHES "^(VTK::|vtk|CGAL|Boost::|boost_)")
-      message(FATAL_ERROR "${target} links ${lib}: the runtime half must not depend on VTK, CGAL or Boost (DESIGN.md section 2)")
+      message(FATAL_ERROR "${target} links ${lib}: the runtime half must not depend on VTK, CGAL or Boost (docs/design.md)")
     endif()
   endforeach()
 endfunction()
