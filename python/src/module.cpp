@@ -285,12 +285,12 @@ Mesh read_mesh(const py::object& path) {
 }
 
 struct Model {
-    cache::Model model;
+    stab::Model model;
     std::optional<bake::Summary> summary;
     ElementMeasures measures;
     std::vector<double> dt_crit;
 
-    explicit Model(cache::Model m) : model(std::move(m)) {
+    explicit Model(stab::Model m) : model(std::move(m)) {
         // c/√ω²e as in the classified mesh's `dt_crit` (docs/mesh-formats.md)
         const double c = model.info.stability_radius;
         dt_crit.resize(model.omega2.size());
@@ -392,7 +392,7 @@ std::shared_ptr<Model> bake_arrays(const py::handle& points_obj, const py::handl
 
     bake::Summary summary;
     ElementMeasures measures;
-    cache::Model model;
+    stab::Model model;
     {
         py::gil_scoped_release release;
         bake::ValidateOptions vopt;
