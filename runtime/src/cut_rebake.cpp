@@ -25,50 +25,60 @@ FilteredConstraints baked_constraints(const Model& model) {
 }
 
 
-bool rebake(Model& model, const TopologyChange& change, double omega2_limit, bool filter,
-            ElementBlocks& blocks, FilteredElements& filtered, FilteredConstraints& constraints,
-            std::vector<std::int32_t>& lane_of, std::vector<std::int32_t>& free_lanes, CutReport& report) {
-    const std::size_t nt = model.tet_count();
-    lane_of.resize(nt, -1);
-    auto filtered_position = [&](std::int32_t e) -> std::ptrdiff_t {
-        const auto it = std::lower_bound(model.filtered.begin(), model.filtered.end(), e);
-        return it != model.filtered.end() && *it == e ? it - model.filtered.begin() : -1;
-    };
-    // The elements to re-bake, each with its parent's rotation as warm start (a piece has its
-    // parent's deformation gradient: new nodes were interpolated linearly along the edges).
-    std::vector<std::int32_t> rebaked = change.changed, parents = change.changed;
+namespace {
+
+// A re-baked element that the filter clamps: its K'e, constraints and clamped-mode count.
+struct NewFiltered {
+    std::int32_t e;
+    std::size_t k;  // index into the re-baked list
+    element::Filtered f;
+    element::ElementConstraints c;
+    int modes = 1;
+};
+
+// Position of element e in model.filtered, or −1.
+std::ptrdiff_t filtered_position(const Model& model, std::int32_t e) {
+    const auto it = std::lower_bound(model.filtered.begin(), model.filtered.end(), e);
+    return it != model.filtered.end() && *it == e ? it - model.filtered.begin() : -1;
+}
+
+// The elements to re-bake (the changed ones, then the new), each with its parent's rotation as
+// warm start (a piece has its parent's deformation gradient: new nodes were interpolated
+// linearly along the edges).
+void warm_starts(const Model& model, const TopologyChange& change, const ElementBlocks& blocks,
+                 const FilteredElements& filtered, const std::vector<std::int32_t>& lane_of,
+                 std::vector<std::int32_t>& rebaked, std::vector<std::array<double, 4>>& quat) {
+    rebaked = change.changed;
+    std::vector<std::int32_t> parents = change.changed;
     for (std::size_t k = 0; k < change.parent.size(); ++k) {
         rebaked.push_back(static_cast<std::int32_t>(change.old_tets + k));
         parents.push_back(change.parent[k]);
     }
-    std::vector<std::array<double, 4>> quat(rebaked.size());
+    quat.resize(rebaked.size());
     for (std::size_t k = 0; k < rebaked.size(); ++k) {
         const auto p = parents[k];
         if (const auto lane = lane_of[static_cast<std::size_t>(p)]; lane >= 0) {
             const std::size_t b = static_cast<std::size_t>(lane) / lanes, l = static_cast<std::size_t>(lane) % lanes;
             for (std::size_t i = 0; i < 4; ++i) quat[k][i] = blocks.quat[(b * 4 + i) * lanes + l];
-        } else if (const auto f = filtered_position(p); f >= 0) {
+        } else if (const auto f = filtered_position(model, p); f >= 0) {
             for (std::size_t i = 0; i < 4; ++i) quat[k][i] = filtered.quat[4 * static_cast<std::size_t>(f) + i];
         } else {
             quat[k] = {1, 0, 0, 0};
         }
     }
+}
 
-    // Kernels of the re-baked elements: the bake's own per-element calls.
+// Kernels of the re-baked elements: the bake's own per-element calls. Records which of them
+// were filtered before (was_filtered) and which the filter clamps now (now_filtered).
+void rebake_kernels(Model& model, const TopologyChange& change, const std::vector<std::int32_t>& rebaked,
+                    double omega2_limit, bool filter, std::vector<NewFiltered>& now_filtered,
+                    std::vector<std::uint8_t>& was_filtered) {
     const Material& mat = model.info.material;
     const Treatment treatment = model.info.treatment;
-    struct NewFiltered {
-        std::int32_t e;
-        std::size_t k;  // index into rebaked
-        element::Filtered f;
-        element::ElementConstraints c;
-        int modes = 1;
-    };
-    std::vector<NewFiltered> now_filtered;
-    std::vector<std::uint8_t> was_filtered(rebaked.size(), 0);
+    was_filtered.assign(rebaked.size(), 0);
     for (std::size_t k = 0; k < rebaked.size(); ++k) {
         const auto e = static_cast<std::size_t>(rebaked[k]);
-        was_filtered[k] = e < change.old_tets && filtered_position(rebaked[k]) >= 0;
+        was_filtered[k] = e < change.old_tets && filtered_position(model, rebaked[k]) >= 0;
         const element::Corners x = rest_corners(model, e);
         const element::ElementBound b = element::bound_element(x, mat, model.info.typical_edge, {});
         model.omega2[e] = b.omega2;
@@ -84,102 +94,107 @@ bool rebake(Model& model, const TopologyChange& change, double omega2_limit, boo
             now_filtered.push_back(std::move(nf));
         }
     }
-    report.rebaked_elements = rebaked.size();
-    report.newly_filtered = now_filtered.size();
+}
 
-    // The filtered list: the old entries that were not re-baked, merged with the new ones
-    // (ascending). Renamed corners are refreshed from the model's tets.
-    bool renumbered_filtered = false;
-    for (std::int32_t e : change.renumbered) renumbered_filtered = renumbered_filtered || filtered_position(e) >= 0;
-    const bool any_was_filtered = std::any_of(was_filtered.begin(), was_filtered.end(), [](std::uint8_t w) { return w != 0; });
-    const bool list_changed = !now_filtered.empty() || any_was_filtered;
-    if (list_changed || renumbered_filtered) {
-        std::vector<std::int32_t> removed;
-        for (std::size_t k = 0; k < rebaked.size(); ++k)
-            if (was_filtered[k]) removed.push_back(rebaked[k]);
-        std::sort(removed.begin(), removed.end());
-        std::sort(now_filtered.begin(), now_filtered.end(), [](const NewFiltered& a, const NewFiltered& b) { return a.e < b.e; });
-        const std::size_t count = model.filtered.size() - removed.size() + now_filtered.size();
-        std::vector<std::int32_t> list;
-        std::vector<double> stiffness;
-        FilteredElements fe;
-        FilteredConstraints fc;
-        list.reserve(count);
-        stiffness.reserve(144 * count);
-        fe.count = count;
-        fe.nodes.reserve(4 * count);
-        fe.grad.reserve(9 * count);
-        fe.rest.reserve(12 * count);
-        fe.quat.reserve(4 * count);
-        fe.rotation.reserve(9 * count);
-        fc.of_filtered.reserve(count);
-        std::size_t i = 0, j = 0;
-        while (i < model.filtered.size() || j < now_filtered.size()) {
-            const bool take_old = j == now_filtered.size() || (i < model.filtered.size() && model.filtered[i] < now_filtered[j].e);
-            if (take_old) {
-                const std::int32_t e = model.filtered[i];
-                if (!std::binary_search(removed.begin(), removed.end(), e)) {
-                    list.push_back(e);
-                    stiffness.insert(stiffness.end(), model.filtered_stiffness.begin() + 144 * static_cast<std::ptrdiff_t>(i),
-                                     model.filtered_stiffness.begin() + 144 * static_cast<std::ptrdiff_t>(i + 1));
-                    for (std::size_t q = 0; q < 4; ++q) fe.nodes.push_back(model.tets[4 * static_cast<std::size_t>(e) + q]);
-                    fe.grad.insert(fe.grad.end(), filtered.grad.begin() + 9 * static_cast<std::ptrdiff_t>(i), filtered.grad.begin() + 9 * static_cast<std::ptrdiff_t>(i + 1));
-                    fe.rest.insert(fe.rest.end(), filtered.rest.begin() + 12 * static_cast<std::ptrdiff_t>(i), filtered.rest.begin() + 12 * static_cast<std::ptrdiff_t>(i + 1));
-                    fe.quat.insert(fe.quat.end(), filtered.quat.begin() + 4 * static_cast<std::ptrdiff_t>(i), filtered.quat.begin() + 4 * static_cast<std::ptrdiff_t>(i + 1));
-                    fe.rotation.insert(fe.rotation.end(), filtered.rotation.begin() + 9 * static_cast<std::ptrdiff_t>(i), filtered.rotation.begin() + 9 * static_cast<std::ptrdiff_t>(i + 1));
-                    fc.of_filtered.push_back(constraints.of_filtered[i]);
-                }
-                ++i;
-            } else {
-                const NewFiltered& nf = now_filtered[j++];
-                const std::size_t at = list.size();
-                list.push_back(nf.e);
-                for (int r = 0; r < 12; ++r)
-                    for (int c = 0; c < 12; ++c) stiffness.push_back(nf.f.stiffness(r, c));
-                fe.nodes.resize(4 * (at + 1));
-                fe.grad.resize(9 * (at + 1));
-                fe.rest.resize(12 * (at + 1));
-                fill_filtered(fe, at, model, static_cast<std::size_t>(nf.e));
-                const auto& q = quat[nf.k];
-                fe.quat.insert(fe.quat.end(), q.begin(), q.end());
-                const Eigen::Matrix3d r = Eigen::Quaterniond(q[0], q[1], q[2], q[3]).normalized().toRotationMatrix();
-                for (int a = 0; a < 3; ++a)
-                    for (int b = 0; b < 3; ++b) fe.rotation.push_back(r(a, b));
-                fc.of_filtered.push_back(nf.c);
-            }
+// Modal constraints: those of the elements kept, and the clamped modes of the new ones.
+void merge_modal_constraints(Model& model, const std::vector<std::int32_t>& removed,
+                             const std::vector<NewFiltered>& now_filtered) {
+    std::vector<std::pair<std::int32_t, std::size_t>> order;  // element, source (old index or ~new index)
+    for (std::size_t m = 0; m < model.modal_element.size(); ++m)
+        if (!std::binary_search(removed.begin(), removed.end(), model.modal_element[m])) order.emplace_back(model.modal_element[m], m);
+    std::vector<double> added;
+    for (const NewFiltered& nf : now_filtered)
+        for (int q = 0; q < nf.modes; ++q) {
+            order.emplace_back(nf.e, ~(added.size() / 12));
+            for (int row = 0; row < 12; ++row) added.push_back(nf.f.eigenvectors(row, 11 - q));
         }
-        fe.stiffness = stiffness;
-        if (treatment == Treatment::modal_constraints) {
-            // Modal constraints: those of the elements kept, and the clamped modes of the new ones.
-            std::vector<std::pair<std::int32_t, std::size_t>> order;  // element, source (old index or ~new index)
-            for (std::size_t m = 0; m < model.modal_element.size(); ++m)
-                if (!std::binary_search(removed.begin(), removed.end(), model.modal_element[m])) order.emplace_back(model.modal_element[m], m);
-            std::vector<double> added;
-            for (const NewFiltered& nf : now_filtered)
-                for (int q = 0; q < nf.modes; ++q) {
-                    order.emplace_back(nf.e, ~(added.size() / 12));
-                    for (int row = 0; row < 12; ++row) added.push_back(nf.f.eigenvectors(row, 11 - q));
-                }
-            std::stable_sort(order.begin(), order.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
-            std::vector<std::int32_t> elements;
-            std::vector<double> vectors;
-            for (const auto& [e, src] : order) {
-                elements.push_back(e);
-                const double* phi = src < model.modal_element.size() ? &model.modal_vectors[12 * src] : &added[12 * ~src];
-                vectors.insert(vectors.end(), phi, phi + 12);
-            }
-            model.modal_element = std::move(elements);
-            model.modal_vectors = std::move(vectors);
-        }
-        model.filtered = std::move(list);
-        model.filtered_stiffness = std::move(stiffness);
-        filtered = std::move(fe);
-        constraints = std::move(fc);
+    std::stable_sort(order.begin(), order.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+    std::vector<std::int32_t> elements;
+    std::vector<double> vectors;
+    for (const auto& [e, src] : order) {
+        elements.push_back(e);
+        const double* phi = src < model.modal_element.size() ? &model.modal_vectors[12 * src] : &added[12 * ~src];
+        vectors.insert(vectors.end(), phi, phi + 12);
     }
-    report.filtered_elements = model.filtered.size();
+    model.modal_element = std::move(elements);
+    model.modal_vectors = std::move(vectors);
+}
 
-    // Lanes of the unfiltered elements: re-baked ones rewritten (or moved out when filtered),
-    // renumbered ones refreshed, new ones in free lanes or a new block.
+// The filtered list: the old entries that were not re-baked, merged with the new ones
+// (ascending), with their stores (K'e, corners, rotations, constraints). Renamed corners are
+// refreshed from the model's tets.
+void merge_filtered(Model& model, const std::vector<std::int32_t>& rebaked, const std::vector<std::uint8_t>& was_filtered,
+                    std::vector<NewFiltered>& now_filtered, const std::vector<std::array<double, 4>>& quat,
+                    FilteredElements& filtered, FilteredConstraints& constraints) {
+    std::vector<std::int32_t> removed;
+    for (std::size_t k = 0; k < rebaked.size(); ++k)
+        if (was_filtered[k]) removed.push_back(rebaked[k]);
+    std::sort(removed.begin(), removed.end());
+    std::sort(now_filtered.begin(), now_filtered.end(), [](const NewFiltered& a, const NewFiltered& b) { return a.e < b.e; });
+    const std::size_t count = model.filtered.size() - removed.size() + now_filtered.size();
+    std::vector<std::int32_t> list;
+    std::vector<double> stiffness;
+    FilteredElements fe;
+    FilteredConstraints fc;
+    list.reserve(count);
+    stiffness.reserve(144 * count);
+    fe.count = count;
+    fe.nodes.reserve(4 * count);
+    fe.grad.reserve(9 * count);
+    fe.rest.reserve(12 * count);
+    fe.quat.reserve(4 * count);
+    fe.rotation.reserve(9 * count);
+    fc.of_filtered.reserve(count);
+    std::size_t i = 0, j = 0;
+    while (i < model.filtered.size() || j < now_filtered.size()) {
+        const bool take_old = j == now_filtered.size() || (i < model.filtered.size() && model.filtered[i] < now_filtered[j].e);
+        if (take_old) {
+            const std::int32_t e = model.filtered[i];
+            if (!std::binary_search(removed.begin(), removed.end(), e)) {
+                list.push_back(e);
+                stiffness.insert(stiffness.end(), model.filtered_stiffness.begin() + 144 * static_cast<std::ptrdiff_t>(i),
+                                 model.filtered_stiffness.begin() + 144 * static_cast<std::ptrdiff_t>(i + 1));
+                for (std::size_t q = 0; q < 4; ++q) fe.nodes.push_back(model.tets[4 * static_cast<std::size_t>(e) + q]);
+                fe.grad.insert(fe.grad.end(), filtered.grad.begin() + 9 * static_cast<std::ptrdiff_t>(i), filtered.grad.begin() + 9 * static_cast<std::ptrdiff_t>(i + 1));
+                fe.rest.insert(fe.rest.end(), filtered.rest.begin() + 12 * static_cast<std::ptrdiff_t>(i), filtered.rest.begin() + 12 * static_cast<std::ptrdiff_t>(i + 1));
+                fe.quat.insert(fe.quat.end(), filtered.quat.begin() + 4 * static_cast<std::ptrdiff_t>(i), filtered.quat.begin() + 4 * static_cast<std::ptrdiff_t>(i + 1));
+                fe.rotation.insert(fe.rotation.end(), filtered.rotation.begin() + 9 * static_cast<std::ptrdiff_t>(i), filtered.rotation.begin() + 9 * static_cast<std::ptrdiff_t>(i + 1));
+                fc.of_filtered.push_back(constraints.of_filtered[i]);
+            }
+            ++i;
+        } else {
+            const NewFiltered& nf = now_filtered[j++];
+            const std::size_t at = list.size();
+            list.push_back(nf.e);
+            for (int r = 0; r < 12; ++r)
+                for (int c = 0; c < 12; ++c) stiffness.push_back(nf.f.stiffness(r, c));
+            fe.nodes.resize(4 * (at + 1));
+            fe.grad.resize(9 * (at + 1));
+            fe.rest.resize(12 * (at + 1));
+            fill_filtered(fe, at, model, static_cast<std::size_t>(nf.e));
+            const auto& q = quat[nf.k];
+            fe.quat.insert(fe.quat.end(), q.begin(), q.end());
+            const Eigen::Matrix3d r = Eigen::Quaterniond(q[0], q[1], q[2], q[3]).normalized().toRotationMatrix();
+            for (int a = 0; a < 3; ++a)
+                for (int b = 0; b < 3; ++b) fe.rotation.push_back(r(a, b));
+            fc.of_filtered.push_back(nf.c);
+        }
+    }
+    fe.stiffness = stiffness;
+    if (model.info.treatment == Treatment::modal_constraints) merge_modal_constraints(model, removed, now_filtered);
+    model.filtered = std::move(list);
+    model.filtered_stiffness = std::move(stiffness);
+    filtered = std::move(fe);
+    constraints = std::move(fc);
+}
+
+// Lanes of the unfiltered elements: re-baked ones rewritten (or moved out when filtered),
+// renumbered ones refreshed, new ones in free lanes or a new block. Returns, per re-baked
+// element, whether it is filtered now.
+std::vector<std::uint8_t> update_lanes(const Model& model, const TopologyChange& change, const std::vector<std::int32_t>& rebaked,
+                                       const std::vector<NewFiltered>& now_filtered,
+                                       const std::vector<std::array<double, 4>>& quat, ElementBlocks& blocks,
+                                       std::vector<std::int32_t>& lane_of, std::vector<std::int32_t>& free_lanes) {
     auto take_lane = [&]() {
         if (free_lanes.empty()) {
             const std::size_t b = blocks.block_count++;
@@ -217,7 +232,34 @@ bool rebake(Model& model, const TopologyChange& change, double omega2_limit, boo
     }
     for (std::int32_t e : change.renumbered)
         if (const auto lane = lane_of[static_cast<std::size_t>(e)]; lane >= 0) fill_lane(blocks, static_cast<std::size_t>(lane), model, static_cast<std::size_t>(e));
+    return filtered_now;
+}
 
+}  // namespace
+
+bool rebake(Model& model, const TopologyChange& change, double omega2_limit, bool filter,
+            ElementBlocks& blocks, FilteredElements& filtered, FilteredConstraints& constraints,
+            std::vector<std::int32_t>& lane_of, std::vector<std::int32_t>& free_lanes, CutReport& report) {
+    lane_of.resize(model.tet_count(), -1);
+    std::vector<std::int32_t> rebaked;
+    std::vector<std::array<double, 4>> quat;
+    warm_starts(model, change, blocks, filtered, lane_of, rebaked, quat);
+
+    std::vector<NewFiltered> now_filtered;
+    std::vector<std::uint8_t> was_filtered;
+    rebake_kernels(model, change, rebaked, omega2_limit, filter, now_filtered, was_filtered);
+    report.rebaked_elements = rebaked.size();
+    report.newly_filtered = now_filtered.size();
+
+    bool renumbered_filtered = false;
+    for (std::int32_t e : change.renumbered) renumbered_filtered = renumbered_filtered || filtered_position(model, e) >= 0;
+    const bool any_was_filtered = std::any_of(was_filtered.begin(), was_filtered.end(), [](std::uint8_t w) { return w != 0; });
+    const bool list_changed = !now_filtered.empty() || any_was_filtered;
+    if (list_changed || renumbered_filtered) merge_filtered(model, rebaked, was_filtered, now_filtered, quat, filtered, constraints);
+    report.filtered_elements = model.filtered.size();
+
+    const std::vector<std::uint8_t> filtered_now =
+        update_lanes(model, change, rebaked, now_filtered, quat, blocks, lane_of, free_lanes);
     double w2 = 0;
     for (std::size_t k = 0; k < rebaked.size(); ++k)
         if (!filtered_now[k]) w2 = std::max(w2, model.omega2[static_cast<std::size_t>(rebaked[k])]);
