@@ -1,5 +1,5 @@
 #pragma once
-/// The mesh-level bake: from a validated tetrahedral mesh to a baked model (DESIGN.md section 1).
+/// The mesh-level bake: from a validated tetrahedral mesh to a baked stab::Model (docs/design.md).
 ///
 /// Why one call: classification, the modal bound, the filter and the constraint choice all
 /// depend on the same per-element quantities; computing them in one pass over the elements
