@@ -113,8 +113,17 @@ std::string FastProjection::build(const Model& model, std::span<const double> in
     m_lambda.assign(m, 0.0);
     m_grad.assign(12 * m, 0);
 
+    std::vector<int> colp, rows;
+    build_pattern(inv_mass.size(), colp, rows);
+    return setup_factorization(colp, rows);
+}
+
+// The pattern of J M⁻¹ Jᵀ: the constraint corners at each node (CSR), the upper triangle's
+// (column, row) pairs of constraints sharing a node in compressed columns, and the scatter map
+// from corner pairs to the matrix's value slots.
+void FastProjection::build_pattern(std::size_t nn, std::vector<int>& colp, std::vector<int>& rows) {
+    const std::size_t m = m_kind.size();
     // Slots (constraint corner) per node, as CSR.
-    const std::size_t nn = inv_mass.size();
     std::vector<std::int32_t> start(nn + 1, 0);
     for (std::int32_t n : m_nodes)
         if (n >= 0) ++start[static_cast<std::size_t>(n) + 1];
@@ -142,8 +151,8 @@ std::string FastProjection::build(const Model& model, std::span<const double> in
     std::sort(pairs.begin(), pairs.end(), [](const Pair& u, const Pair& v) {
         return u.col != v.col ? u.col < v.col : u.row < v.row;
     });
-    std::vector<int> colp(m + 1, 0);
-    std::vector<int> rows;
+    colp.assign(m + 1, 0);
+    rows.clear();
     m_pair_a.resize(pairs.size());
     m_pair_b.resize(pairs.size());
     m_slot.resize(pairs.size());
@@ -160,7 +169,12 @@ std::string FastProjection::build(const Model& model, std::span<const double> in
         m_slot[i] = static_cast<std::int32_t>(rows.size() - 1);
     }
     std::partial_sum(colp.begin(), colp.end(), colp.begin());
+}
 
+// Dense (Eigen) or CHOLMOD, from the settings and the size; CHOLMOD's symbolic analysis once.
+std::string FastProjection::setup_factorization(const std::vector<int>& colp, const std::vector<int>& rows) {
+    const std::size_t m = m_kind.size();
+    const ProjectionSettings& s = m_settings;
 #if STAB_WITH_CHOLMOD
     const bool dense = s.factorization == Factorization::dense ||
                        (s.factorization == Factorization::automatic && m <= static_cast<std::size_t>(std::max(s.dense_limit, 0)));

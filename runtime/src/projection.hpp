@@ -71,6 +71,9 @@ public:
     bool supernodal() const noexcept { return m_supernodal; }
 
 private:
+    // build() gathers the constraints, then:
+    void build_pattern(std::size_t nodes, std::vector<int>& colp, std::vector<int>& rows);
+    std::string setup_factorization(const std::vector<int>& colp, const std::vector<int>& rows);
     double evaluate(std::span<const double> x, bool gradients) const noexcept;
 
     bool factorize(const double* values) noexcept;
