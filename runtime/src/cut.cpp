@@ -159,22 +159,9 @@ void Cutter::add_to_grid(const Model& model, std::int32_t t) {
                 m_cells[(static_cast<std::size_t>(k) * static_cast<std::size_t>(m_dims[1]) + static_cast<std::size_t>(j)) * static_cast<std::size_t>(m_dims[0]) + static_cast<std::size_t>(i)].push_back(t);
 }
 
-TopologyChange Cutter::cut(Model& m, const CutSurface& s, double snap) {
-    TopologyChange ch;
-    ch.old_nodes = m.node_count();
-    ch.old_tets = m.tet_count();
-    if (++m_stamp == 0) {  // wrapped: restart the stamps
-        std::fill(m_tet_stamp.begin(), m_tet_stamp.end(), 0u);
-        std::fill(m_node_stamp.begin(), m_node_stamp.end(), 0u);
-        m_stamp = 1;
-    }
-    m_tet_stamp.resize(m.tet_count(), 0u);
-    m_node_stamp.resize(m.node_count(), 0u);
-    m_side.resize(m.node_count(), 0);
-    m_distance.resize(m.node_count(), 0.0);
-
-    // 1. Candidate tets: those listed in the grid cells that the plane passes through (within
-    // the patch's box).
+// Candidate tets of a cut: those listed in the grid cells that the plane passes through (within
+// the patch's box), each once (the tet stamps), ascending.
+std::vector<std::int32_t> Cutter::candidate_tets(const CutSurface& s, double snap) {
     std::array<int, 3> c0{0, 0, 0}, c1{m_dims[0] - 1, m_dims[1] - 1, m_dims[2] - 1};
     auto clamp_range = [&](const P3& lo, const P3& hi) {
         for (std::size_t a = 0; a < 3; ++a) {
@@ -213,6 +200,39 @@ TopologyChange Cutter::cut(Model& m, const CutSurface& s, double snap) {
                 }
             }
     std::sort(candidates.begin(), candidates.end());
+    return candidates;
+}
+
+// Lumped masses ρV/4 of the nodes whose star changed, summed afresh over the star; the old
+// nodes among them are reported as reweighed.
+void Cutter::reweigh(Model& m, const std::vector<std::int32_t>& touched, TopologyChange& ch) const {
+    const double rho = m.info.material.density;
+    for (std::int32_t v : touched) {
+        double mass = 0;
+        for (std::int32_t t : m_star[static_cast<std::size_t>(v)]) mass += element::corner_mass(element::signed_volume(rest_corners(m, static_cast<std::size_t>(t))), rho);
+        m.node_mass[static_cast<std::size_t>(v)] = mass;
+        if (static_cast<std::size_t>(v) < ch.old_nodes) ch.reweighed.push_back(v);
+    }
+    std::sort(ch.reweighed.begin(), ch.reweighed.end());
+    ch.reweighed.erase(std::unique(ch.reweighed.begin(), ch.reweighed.end()), ch.reweighed.end());
+}
+
+TopologyChange Cutter::cut(Model& m, const CutSurface& s, double snap) {
+    TopologyChange ch;
+    ch.old_nodes = m.node_count();
+    ch.old_tets = m.tet_count();
+    if (++m_stamp == 0) {  // wrapped: restart the stamps
+        std::fill(m_tet_stamp.begin(), m_tet_stamp.end(), 0u);
+        std::fill(m_node_stamp.begin(), m_node_stamp.end(), 0u);
+        m_stamp = 1;
+    }
+    m_tet_stamp.resize(m.tet_count(), 0u);
+    m_node_stamp.resize(m.node_count(), 0u);
+    m_side.resize(m.node_count(), 0);
+    m_distance.resize(m.node_count(), 0.0);
+
+    // 1. Candidate tets: those listed in the grid cells that the surface passes through.
+    const std::vector<std::int32_t> candidates = candidate_tets(s, snap);
 
     // 2. Sides of their nodes: exact predicate, snapped within `snap`.
     auto side = [&](std::int32_t v) -> int {
@@ -439,15 +459,7 @@ TopologyChange Cutter::cut(Model& m, const CutSurface& s, double snap) {
     for (const auto& cp : copies) touched.push_back(cp.node);
     std::sort(touched.begin(), touched.end());
     touched.erase(std::unique(touched.begin(), touched.end()), touched.end());
-    const double rho = m.info.material.density;
-    for (std::int32_t v : touched) {
-        double mass = 0;
-        for (std::int32_t t : m_star[static_cast<std::size_t>(v)]) mass += element::corner_mass(element::signed_volume(rest_corners(m, static_cast<std::size_t>(t))), rho);
-        m.node_mass[static_cast<std::size_t>(v)] = mass;
-        if (static_cast<std::size_t>(v) < ch.old_nodes) ch.reweighed.push_back(v);
-    }
-    std::sort(ch.reweighed.begin(), ch.reweighed.end());
-    ch.reweighed.erase(std::unique(ch.reweighed.begin(), ch.reweighed.end()), ch.reweighed.end());
+    reweigh(m, touched, ch);
 
     const std::size_t nt = m.tet_count();
     m.omega2.resize(nt, 0.0);

@@ -70,6 +70,9 @@ private:
     std::vector<double> m_distance;    // signed distance to the plane, m
 
     void add_to_grid(const Model& model, std::int32_t t);
+    // Passes of cut() with a name of their own.
+    std::vector<std::int32_t> candidate_tets(const CutSurface& surface, double snap);
+    void reweigh(Model& model, const std::vector<std::int32_t>& touched, TopologyChange& change) const;
 };
 
 /// Element data the cut keeps between cuts: the constraints of each filtered element, in the
