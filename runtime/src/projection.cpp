@@ -10,13 +10,21 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
-#include "cholmod_workspace.hpp"
 
+#include "stab/config.hpp"
 #include "stab/element/element.hpp"
+
+#if STAB_WITH_CHOLMOD
+#include "cholmod_workspace.hpp"
+#endif
 
 namespace stab::runtime::detail {
 
+#if STAB_WITH_CHOLMOD
 struct FastProjection::Cholmod : CholmodWorkspace {};
+#else
+struct FastProjection::Cholmod {};  // never made: a build without CHOLMOD factorises densely
+#endif
 
 // Small sets: a dense LLᵀ of the whole matrix beats CHOLMOD's per-call overhead.
 struct FastProjection::Dense {
@@ -29,7 +37,7 @@ struct FastProjection::Dense {
 FastProjection::FastProjection() = default;
 FastProjection::~FastProjection() = default;
 
-std::string FastProjection::build(const cache::Model& model, std::span<const double> inv_mass,
+std::string FastProjection::build(const Model& model, std::span<const double> inv_mass,
                                   const ProjectionSettings& s, const FilteredElements* filtered) {
     m_inv_mass = inv_mass;
     m_settings = s;
@@ -105,8 +113,17 @@ std::string FastProjection::build(const cache::Model& model, std::span<const dou
     m_lambda.assign(m, 0.0);
     m_grad.assign(12 * m, 0);
 
+    std::vector<int> colp, rows;
+    build_pattern(inv_mass.size(), colp, rows);
+    return setup_factorization(colp, rows);
+}
+
+// The pattern of J M⁻¹ Jᵀ: the constraint corners at each node (CSR), the upper triangle's
+// (column, row) pairs of constraints sharing a node in compressed columns, and the scatter map
+// from corner pairs to the matrix's value slots.
+void FastProjection::build_pattern(std::size_t nn, std::vector<int>& colp, std::vector<int>& rows) {
+    const std::size_t m = m_kind.size();
     // Slots (constraint corner) per node, as CSR.
-    const std::size_t nn = inv_mass.size();
     std::vector<std::int32_t> start(nn + 1, 0);
     for (std::int32_t n : m_nodes)
         if (n >= 0) ++start[static_cast<std::size_t>(n) + 1];
@@ -134,8 +151,8 @@ std::string FastProjection::build(const cache::Model& model, std::span<const dou
     std::sort(pairs.begin(), pairs.end(), [](const Pair& u, const Pair& v) {
         return u.col != v.col ? u.col < v.col : u.row < v.row;
     });
-    std::vector<int> colp(m + 1, 0);
-    std::vector<int> rows;
+    colp.assign(m + 1, 0);
+    rows.clear();
     m_pair_a.resize(pairs.size());
     m_pair_b.resize(pairs.size());
     m_slot.resize(pairs.size());
@@ -152,9 +169,22 @@ std::string FastProjection::build(const cache::Model& model, std::span<const dou
         m_slot[i] = static_cast<std::int32_t>(rows.size() - 1);
     }
     std::partial_sum(colp.begin(), colp.end(), colp.begin());
+}
 
+// Dense (Eigen) or CHOLMOD, from the settings and the size; CHOLMOD's symbolic analysis once.
+std::string FastProjection::setup_factorization(const std::vector<int>& colp, const std::vector<int>& rows) {
+    const std::size_t m = m_kind.size();
+    const ProjectionSettings& s = m_settings;
+#if STAB_WITH_CHOLMOD
     const bool dense = s.factorization == Factorization::dense ||
                        (s.factorization == Factorization::automatic && m <= static_cast<std::size_t>(std::max(s.dense_limit, 0)));
+#else
+    // Without CHOLMOD the automatic choice is dense at any size; naming CHOLMOD is an error.
+    if (s.factorization == Factorization::simplicial || s.factorization == Factorization::supernodal)
+        return std::string("the factorization ") + (s.factorization == Factorization::simplicial ? "simplicial" : "supernodal") +
+               " needs CHOLMOD, and this runtime was built without it (STAB_WITH_CHOLMOD=OFF): use dense or automatic";
+    const bool dense = true;
+#endif
     if (dense) {
         m_dense = std::make_unique<Dense>(m);
         m_values.assign(rows.size(), 0.0);
@@ -164,6 +194,7 @@ std::string FastProjection::build(const cache::Model& model, std::span<const dou
                 m_dense->index[static_cast<std::size_t>(k)] = static_cast<int>(col * m) + rows[static_cast<std::size_t>(k)];
         return {};
     }
+#if STAB_WITH_CHOLMOD
     m_cholmod = std::make_unique<Cholmod>();
     Cholmod& ch = *m_cholmod;
     switch (s.factorization) {
@@ -184,6 +215,7 @@ std::string FastProjection::build(const cache::Model& model, std::span<const dou
     if (!ch.l || ch.c.status < CHOLMOD_OK)
         return "CHOLMOD could not analyse the constraint matrix (status " + std::to_string(ch.c.status) + ")";
     m_supernodal = ch.l->is_super != 0;
+#endif
     return {};
 }
 
@@ -194,8 +226,12 @@ bool FastProjection::factorize(const double* values) noexcept {
         d.llt.compute(d.a);
         return d.llt.info() == Eigen::Success;
     }
+#if STAB_WITH_CHOLMOD
     Cholmod& ch = *m_cholmod;
     return cholmod_factorize(ch.a, ch.l, &ch.c) && ch.c.status >= CHOLMOD_OK && ch.c.status != CHOLMOD_NOT_POSDEF;
+#else
+    return false;
+#endif
 }
 
 bool FastProjection::solve() noexcept {
@@ -206,11 +242,15 @@ bool FastProjection::solve() noexcept {
         m_dense->llt.solveInPlace(out);
         return true;
     }
+#if STAB_WITH_CHOLMOD
     Cholmod& ch = *m_cholmod;
     std::copy(m_value.begin(), m_value.end(), static_cast<double*>(ch.b->x));
     if (!cholmod_solve2(CHOLMOD_A, ch.l, ch.b, nullptr, &ch.x, nullptr, &ch.y, &ch.e, &ch.c)) return false;
     std::copy_n(static_cast<const double*>(ch.x->x), m, m_lambda.data());
     return true;
+#else
+    return false;
+#endif
 }
 
 double FastProjection::evaluate(std::span<const double> x, bool gradients) const noexcept {
@@ -277,7 +317,11 @@ ProjectionReport FastProjection::project(std::span<double> x) noexcept {
     ProjectionReport rep;
     if (m_chord_skip > 0) --m_chord_skip;
     const std::size_t m = m_kind.size();
+#if STAB_WITH_CHOLMOD
     double* ax = m_dense ? m_values.data() : static_cast<double*>(m_cholmod->a->x);
+#else
+    double* ax = m_values.data();  // always dense
+#endif
     const std::size_t nnz = m_slot.empty() ? 0 : static_cast<std::size_t>(m_slot.back()) + 1;
     double previous = std::numeric_limits<double>::infinity();
     bool chord = false;  // the last update used a factor from an earlier iterate

@@ -31,7 +31,7 @@ using runtime::Simulation;
 using runtime::StepStatus;
 
 struct Baked {
-    cache::Model model;
+    stab::Model model;
     bake::Summary summary;
 };
 
@@ -57,7 +57,7 @@ Baked unfiltered(const TetMesh& mesh, const Material& mat, double fraction = 0.8
     return b;
 }
 
-Simulation make(cache::Model model, const Scene& scene = {}) {
+Simulation make(stab::Model model, const Scene& scene = {}) {
     auto r = Simulation::create(std::move(model), scene);
     EXPECT_TRUE(r.ok()) << (r.ok() ? "" : r.error().message);
     return std::move(r).value();
@@ -366,6 +366,7 @@ TEST(Runtime, ProjectionMeetsToleranceWithinCap) {
     using runtime::Factorization;
     for (Factorization fact : {Factorization::dense, Factorization::simplicial, Factorization::supernodal})
         for (bool reuse : {true, false}) {
+            if (!STAB_WITH_CHOLMOD && fact != Factorization::dense) continue;  // a build without CHOLMOD
             SCOPED_TRACE(testing::Message() << "factorization " << static_cast<int>(fact) << " reuse " << reuse);
             Scene scene = wedge_scene();
             scene.projection.tolerance = 1e-10;
@@ -411,7 +412,7 @@ TEST(Runtime, ProjectionMeetsToleranceWithinCap) {
 
 TEST(Runtime, RedundantConstraintsAreHandled) {
     Baked b = unfiltered(bake::cube_mesh(1, 1.0), soft);
-    cache::Model m = b.model;
+    stab::Model m = b.model;
     // Tet 0: all six edges, the same edge twice, and its volume; plus an edge between two fixed nodes.
     const std::int32_t* t = &m.tets[0];
     auto rest_sq = [&](std::int32_t i, std::int32_t j) {
@@ -452,6 +453,7 @@ TEST(Runtime, RedundantConstraintsAreHandled) {
     m.edge_rest.push_back(rest_sq(fixed_nodes[0], fixed_nodes[1]));
 
     for (auto fact : {runtime::Factorization::simplicial, runtime::Factorization::dense}) {
+    if (!STAB_WITH_CHOLMOD && fact != runtime::Factorization::dense) continue;  // a build without CHOLMOD
     scene.projection.factorization = fact;
     Simulation sim = make(m, scene);
     ASSERT_TRUE(sim.phases().projection);
@@ -521,9 +523,11 @@ TEST(Runtime, EachPhaseIsSkippedWhenNotNeeded) {
         EXPECT_TRUE(sim.phases().projection);
         EXPECT_FALSE(sim.phases().cholmod) << "a few dozen constraints: dense factorisation";
         EXPECT_GT(sim.constraint_count(), 0u);
-        Scene sparse = wedge_scene();
-        sparse.projection.factorization = runtime::Factorization::simplicial;
-        EXPECT_TRUE(make(filtered.model, sparse).phases().cholmod);
+        if (STAB_WITH_CHOLMOD) {
+            Scene sparse = wedge_scene();
+            sparse.projection.factorization = runtime::Factorization::simplicial;
+            EXPECT_TRUE(make(filtered.model, sparse).phases().cholmod);
+        }
     }
     {
         Scene scene = wedge_scene();
@@ -540,7 +544,7 @@ TEST(Runtime, EachPhaseIsSkippedWhenNotNeeded) {
 
 TEST(Runtime, FixedNodesFromTheModelMaskAndMovedByHand) {
     Baked b = unfiltered(bake::cube_mesh(2, 0.2), soft);
-    cache::Model m = b.model;
+    stab::Model m = b.model;
     m.fixed.assign(m.node_count(), 0);
     m.fixed[0] = m.fixed[1] = 1;
     Simulation sim = make(m);  // no fixed set in the scene: the model's mask applies
