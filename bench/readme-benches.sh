@@ -40,6 +40,9 @@ for name in "${names[@]}"; do
   variants="$rivals $ours"
   # liver-large: its element-bound step (1 µs) would take 40 min alone; the global baseline is the fair one.
   [[ $name == liver-large ]] && variants="${variants/unfiltered_element /}"
+  # The sliver-rich surfaces' sweep reaches 30 times the global step, where the paper's constraints
+  # on thousands of filtered elements take minutes per run (the cut cube shows them capped).
+  [[ $name == camel || $name == armadillo ]] && variants="${variants/method /}"
   start=$SECONDS
   echo "readme-benches: $name: stab-bench ${args[$name]} --threads 1 --variants '$variants'"
   eval nice "$bench" "${args[$name]}" --threads 1 --variants "'$variants'" -q --output-dir "build/bench-readme/$name"

@@ -79,8 +79,10 @@ def cell(row, base):
     err = pct(num(row["trajectory_error"]))
     if st == "capped":
         return f"capped ({row['projection_not_converged_steps']} steps), {err}"
-    sp = speedup(row, base) if base else None
     star = " ★" if row.get("on_front") == "1" else ""
+    if base is not None and row["variant"] == base["variant"]:
+        return f"1 × (the baseline), {err}{star}"
+    sp = speedup(row, base) if base else None
     if sp is None:
         return f"{err}{star}"
     s, lo, hi = sp
