@@ -1,4 +1,4 @@
-// The whole bake of issue 2, reading and writing included, on cube meshes of 10⁴ to 10⁶ tets
+// The whole bake, reading and writing included, on cube meshes of 10⁴ to 10⁶ tets
 // (6 n³ Kuhn tets, jittered so that a realistic share of the elements is ill-shaped).
 //
 //   build/release/bench/stab_bench_bake                       # 10⁴ and 10⁵ tets

@@ -1,4 +1,4 @@
-// Runtime benchmarks (issue 3): ns per tet per step on cube meshes of 10³..10⁶ tets,
+// Runtime benchmarks: ns per tet per step on cube meshes of 10³..10⁶ tets,
 // corotational and linear, 1 and 2 threads; the projection's cost per constraint per
 // iteration (simplicial, supernodal, CHOLMOD's choice); the saving of skipped phases; and the
 // projection's share of a step in the paper's wedge scene.

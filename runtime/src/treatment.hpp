@@ -2,7 +2,7 @@
 // The replaceable phase that treats the filtered elements' removed stiffness.
 //
 // Why an interface: the paper rigidifies filtered elements with constraints after the explicit
-// update (RigidProjection, a position/velocity filter). Issue 5's linearly implicit treatment
+// update (RigidProjection, a position/velocity filter). The linearly implicit treatment
 // of ΔK = K − K' instead corrects the velocity after the kick: (M + Δt²ΔK_rot) v⁺ = M v*.
 // Both fit between the integrator's sub-steps without touching it: after_kick sees xₙ and the
 // kicked velocity v*, after_drift sees x̃ = xₙ + Δt v*. The integrator calls both hooks every

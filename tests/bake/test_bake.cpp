@@ -1,4 +1,4 @@
-// The bake: the element bound is a rigorous bound of the global spectrum (DESIGN.md section 3),
+// The bake: the element bound is a rigorous bound of the global spectrum (docs/shape-classes.md),
 // filtering brings the global spectrum under (c/Δt)², the constraint set follows the class
 // rules with shared edges stored once, and the result does not depend on the thread count.
 #include <gtest/gtest.h>

@@ -1,4 +1,4 @@
-// The certified selection (issue 5): it filters the fewest elements, in decreasing global key
+// The certified selection (docs/accuracy.md): it filters the fewest elements, in decreasing global key
 // λmax(De^-1/2 Ke De^-1/2) (assembled corner masses), for which
 // the global spectrum of the certificate operator is under the limit; checked against a dense
 // eigensolver (certificate holds, one element fewer breaks it), on the wedge stack, jittered and

@@ -1,5 +1,5 @@
 // The certified selection's certificate on the project's sample meshes and on
-// ../shared/data/liver_sofa.vtu (issue 5): an independent, cold-started Lanczos estimate with a
+// ../shared/data/liver_sofa.vtu: an independent, cold-started Lanczos estimate with a
 // larger subspace and a tighter tolerance confirms λmax(M⁻¹K') ≤ the limit, fewer elements are
 // filtered than by the element bound, and the runtime accepts the model and runs it bounded.
 #include <gtest/gtest.h>

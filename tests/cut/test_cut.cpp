@@ -1,4 +1,4 @@
-// The runtime cut (docs/cutting.md, issue 7 "Must show"): mass and volume conserved to
+// The runtime cut (docs/cutting.md): mass and volume conserved to
 // rounding, no element spanning both sides and the parts separated, cuts through a vertex,
 // along a face and along an edge, every element within the bound at the unchanged Δt (the
 // re-bake equals a fresh bake of the cut mesh), 10⁴ stable steps after cuts that make slivers,

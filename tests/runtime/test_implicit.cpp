@@ -1,4 +1,4 @@
-// Tests of the treatments beyond the paper (issue 5): the implicit removed stiffness converges to
+// Tests of the treatments beyond the paper (docs/accuracy.md): the implicit removed stiffness converges to
 // the unfiltered model as Δt → 0 and keeps the exact static answer; its certificate and the
 // explicit one are sharp (a long run just inside stays bounded, just outside diverges); modal
 // constraints are met by the projection; the certified selection's model is accepted and runs.
@@ -399,7 +399,7 @@ std::vector<std::vector<double>> trajectory(const stab::Model& m, Scene scene, d
     return out;
 }
 
-// DESIGN.md section 7's error: mass-weighted RMS of the position difference over the trajectory,
+// stab-bench's trajectory error (docs/stab-bench.md): mass-weighted RMS of the position difference over the trajectory,
 // relative to the reference's RMS displacement.
 double trajectory_error(const std::vector<std::vector<double>>& a, const std::vector<std::vector<double>>& ref,
                         const std::vector<double>& mass) {
@@ -470,7 +470,7 @@ TEST(FourthOrder, CertificatesAreSharpInLongRuns) {
 }
 
 TEST(FourthOrder, WedgeStackAtThePapersStepIsWithinThreePercent) {
-    // Issue 5's bound: the damped stack hanging under gravity at the paper's 0.7 ms (2.25× the
+    // The accuracy target of docs/accuracy.md: the damped stack hanging under gravity at the paper's 0.7 ms (2.25× the
     // unfiltered global step with c = 2), with the implicit treatment. Störmer-Verlet's own
     // dispersion of the resolved modes is above it; the fourth-order correction removes it.
     const TetMesh mesh = bake::wedge_stack();

@@ -1,4 +1,4 @@
-// Tests of the runtime (issue 3, "Must show"): energy, free fall, rigid rotation, damped
+// Tests of the runtime: energy, free fall, rigid rotation, damped
 // cantilever against a direct linear solve, projection tolerance, redundant constraints,
 // phase skipping, the paper's wedge stack (filtered stable, unfiltered diverging and reported),
 // and a damaged cache refused with a status.

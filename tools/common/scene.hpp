@@ -1,5 +1,5 @@
 #pragma once
-/// Scene files and command lines of the tools (DESIGN.md section 6).
+/// Scene files and command lines of the tools (docs/scene-files.md).
 ///
 /// A scene is a text file in Boost.Program_options' config syntax (key = value, [sections]);
 /// every key can also be given on the command line, where the command line wins. The key

@@ -1,6 +1,6 @@
 #pragma once
 /// The measuring half of stab-bench, kept apart from the tool so that tests can check it:
-/// the error metrics of DESIGN.md section 7 and the global Lanczos estimate of λmax(M⁻¹K).
+/// the error metrics of docs/stab-bench.md and the global Lanczos estimate of λmax(M⁻¹K).
 ///
 /// Why a global estimate: the element bound max ω²e is rigorous but can be far above the true
 /// λmax(M⁻¹K) (a tiny sliver whose nodes carry the mass of big neighbours), so it says little

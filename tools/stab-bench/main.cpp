@@ -1,4 +1,4 @@
-// stab-bench: error against run time for the variants of a scene (DESIGN.md section 7).
+// stab-bench: error against run time for the variants of a scene (docs/stab-bench.md).
 //
 //   stab-bench samples/wedges/wedges.scene                    # bench.csv, bench.md, bench.svg
 //   stab-bench samples/wedges/wedges.scene --quick --duration 0.2 --output-dir /tmp/b

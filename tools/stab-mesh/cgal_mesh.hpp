@@ -5,7 +5,7 @@
 ///
 /// Why the result is a plain TetMesh: the cells of the complex are all the tool writes. Nodes
 /// are compacted (only vertices of cells in the complex, numbered by first use), every tet is
-/// positively oriented (DESIGN.md section 3, decided with exact predicates on the written
+/// positively oriented (docs/shape-classes.md, decided with exact predicates on the written
 /// coordinates) and coordinates are in metres. The meshing is sequential and every random
 /// generator CGAL uses is seeded from `seed`, with no time limits on the optimisers, so the same
 /// input and options give the same file on the same build.

@@ -28,7 +28,7 @@ namespace stab::mesh {
 using ElementMeasures = stab::ElementMeasures;
 
 /// Write `mesh` with the bake's per-element results as `out` (a .vtu file), for ParaView.
-/// Cell arrays (DESIGN.md section 6, table in docs/mesh-formats.md): shape_class (UInt8),
+/// Cell arrays (the table in docs/mesh-formats.md): shape_class (UInt8),
 /// omega2_max (Float64, 1/s²), dt_crit (Float64, s, c/√omega2_max with
 /// c = model.info.stability_radius), filtered_modes (UInt8), constraint_kind (UInt8),
 /// volume (Float64, m³), min_dihedral_deg, max_dihedral_deg (Float64, degrees),

@@ -1,5 +1,5 @@
 #pragma once
-/// Validation of a tetrahedral mesh before any work (issue 2). Every problem is reported with
+/// Validation of a tetrahedral mesh before any work (docs/stab-prep.md). Every problem is reported with
 /// the file, the cell or point index and what is wrong. Orientation and degeneracy are decided
 /// with CGAL's exact predicates when STAB_WITH_CGAL is on; without CGAL, a floating-point
 /// orientation test with a forward error bound is used and a tet it cannot decide is an error.

@@ -48,7 +48,7 @@ constexpr std::string_view shape_class_name(ShapeClass c) {
     return i < shape_class_count ? names[i] : std::string_view{"unknown"};
 }
 
-/// Which constraints rigidify a filtered element (DESIGN.md section 3).
+/// Which constraints rigidify a filtered element (docs/shape-classes.md).
 /// The numeric codes are stored in caches and in the `constraint_kind` cell array: never renumber.
 enum class ConstraintKind : std::uint8_t {
     none = 0,            ///< unfiltered, or filtered with constraints switched off
@@ -69,7 +69,7 @@ constexpr std::string_view constraint_kind_name(ConstraintKind k) {
 }
 
 /// What replaces the stiffness that the filter removed from the filtered elements
-/// (ΔKe = Ke − K'e, DESIGN.md section 3). Stored in caches: never renumber.
+/// (ΔKe = Ke − K'e, docs/accuracy.md). Stored in caches: never renumber.
 enum class Treatment : std::uint8_t {
     class_constraints = 0,  ///< the paper: constraints chosen by shape class, fast projection
     modal_constraints = 1,  ///< one constraint per clamped mode, fast projection (beyond the paper)
@@ -97,7 +97,7 @@ constexpr std::string_view selection_name(FilterSelection s) {
     return i < selection_count ? names[i] : std::string_view{"unknown"};
 }
 
-/// Per-element geometric measures the classified mesh shows (DESIGN.md section 6), computed by
+/// Per-element geometric measures the classified mesh shows (docs/mesh-formats.md), computed by
 /// the bake from the rest positions. Every vector is #tets long, in the mesh's element order.
 struct ElementMeasures {
     std::vector<double> volume;            ///< m³, positive for a positively oriented tet

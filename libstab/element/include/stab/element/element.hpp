@@ -4,7 +4,7 @@
 /// Why one header of small free functions: the bake calls them once per element, the runtime
 /// calls the constraint and rotation kernels every step and the geometry/stiffness kernels again
 /// after a cut; all of them are pure functions of a tet's four corners, so they share nothing but
-/// Eigen. Conventions (DESIGN.md section 3): SI units; corners x0..x3 of a positively oriented
+/// Eigen. Conventions (docs/shape-classes.md): SI units; corners x0..x3 of a positively oriented
 /// tet satisfy (x1-x0)·((x2-x0)×(x3-x0)) > 0; degrees of freedom are ordered node by node
 /// (x0.x, x0.y, x0.z, x1.x, ...); local edges are numbered as in `edge_nodes`.
 
@@ -98,7 +98,7 @@ double stiffness_lambda_max(const Corners& x, const Material& material);
 double omega2_bound(const Corners& x, const Material& material);
 
 /// Element bound ω²e = λmax(Ke) / me (1/s²). Rigorous upper bound of λmax(M⁻¹K) over a mesh
-/// when me is the element's own corner mass (DESIGN.md section 3).
+/// when me is the element's own corner mass (docs/shape-classes.md).
 inline double omega2_bound(const Mat12& k, double me) { return lambda_max(k) / me; }
 
 /// Critical step of one element: c / √ω² (s).
@@ -134,7 +134,7 @@ Filtered filter_stiffness(const Mat12& k, double lambda_limit);
 Filtered filter_stiffness(const Mat12& k, double lambda_limit, const Corners& rest);
 
 // ---------------------------------------------------------------------------------------------
-// Shape classes and constraint choice (DESIGN.md section 4)
+// Shape classes and constraint choice (docs/shape-classes.md)
 
 /// Thresholds of the classification rule. The rule and its thresholds are documented in
 /// docs/shape-classes.md.

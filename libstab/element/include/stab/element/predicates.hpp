@@ -16,7 +16,7 @@
 namespace stab::element {
 
 /// Sign (+1, 0, -1) of the exact value of (b−a)·((c−a)×(d−a)), i.e. six times the signed
-/// volume of tet (a, b, c, d): +1 when it is positively oriented (DESIGN.md section 3).
+/// volume of tet (a, b, c, d): +1 when it is positively oriented (docs/shape-classes.md).
 int orient3d(const std::array<double, 3>& a, const std::array<double, 3>& b, const std::array<double, 3>& c,
              const std::array<double, 3>& d) noexcept;
 
