@@ -102,8 +102,7 @@ struct BackwardEuler {
 /// (M + Λ) a = f + M g on the scaled elements' nodes; one solve per force pass.
 struct SelectiveKick {
     std::unique_ptr<SelectiveMass> mass;
-    std::vector<double> acc;  ///< #nodes × 3: the accelerations of the last solve
-    long long pass = -1;      ///< the force pass `acc` was solved for
+    long long pass = -1;      ///< the force pass its last solve was for
 };
 
 /// Cutting (docs/cutting.md): the cut's own state, built at the first cut, the reports, and

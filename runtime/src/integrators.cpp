@@ -100,20 +100,18 @@ void Simulation::Impl::kick(double h) {
 void Simulation::Impl::selective_kick(double h, detail::ProjectionReport& rep) {
     if (!selective.mass) return;
     if (selective.pass != force_passes) {
-        selective.acc.resize(3 * n);
-        for (std::size_t i = 0; i < n; ++i) {
-            const double w = inv_mass[i];
-            for (int a = 0; a < 3; ++a) selective.acc[3 * i + a] = w == 0 ? 0.0 : w * f[3 * i + a] + gravity[a];
-        }
         int iterations = 0;
-        if (!selective.mass->solve(selective.acc, iterations)) rep.converged = false;
+        if (!selective.mass->solve(f, gravity, iterations)) rep.converged = false;
         rep.iterations += iterations;
         selective.pass = force_passes;
     }
-    for (std::size_t i = 0; i < n; ++i) {
+    // Only the coupled nodes: everywhere else the lumped kick is already the right one.
+    const auto nodes = selective.mass->nodes();
+    const auto acc = selective.mass->acceleration();
+    for (std::size_t k = 0; k < nodes.size(); ++k) {
+        const auto i = static_cast<std::size_t>(nodes[k]);
         const double w = inv_mass[i];
-        if (w == 0) continue;
-        for (int a = 0; a < 3; ++a) v[3 * i + a] += h * (selective.acc[3 * i + a] - (w * f[3 * i + a] + gravity[a]));
+        for (int a = 0; a < 3; ++a) v[3 * i + a] += h * (acc[3 * k + a] - (w * f[3 * i + a] + gravity[a]));
     }
 }
 

@@ -58,6 +58,7 @@ std::unique_ptr<SelectiveMass> SelectiveMass::create(const Model& model, const S
                 local[node] = static_cast<std::int32_t>(sm->m_nodes.size());
                 sm->m_nodes.push_back(static_cast<std::int32_t>(node));
                 sm->m_mass.push_back(mass[node]);
+                sm->m_inv_mass.push_back(inv_mass[node]);
             }
             el.corner[j] = local[node];
         }
@@ -94,15 +95,17 @@ void SelectiveMass::apply(const double* p, double* q) const noexcept {
     }
 }
 
-bool SelectiveMass::solve(std::span<double> acc, int& iterations) noexcept {
+bool SelectiveMass::solve(std::span<const double> f, const Vec3d& gravity, int& iterations) noexcept {
     const std::size_t nl = m_nodes.size();
     if (nl == 0) return true;
+    m_lumped.resize(3 * nl);
     for (std::size_t i = 0; i < nl; ++i) {
         const std::size_t g = 3 * static_cast<std::size_t>(m_nodes[i]);
         for (std::size_t a = 0; a < 3; ++a) {
-            m_rhs[3 * i + a] = m_mass[i] * acc[g + a];
+            m_lumped[3 * i + a] = m_inv_mass[i] * f[g + a] + gravity[a];
+            m_rhs[3 * i + a] = m_mass[i] * m_lumped[3 * i + a];
             // Warm start: the lumped acceleration plus the last step's correction.
-            m_y[3 * i + a] = acc[g + a] + (m_have_correction ? m_correction[3 * i + a] : 0.0);
+            m_y[3 * i + a] = m_lumped[3 * i + a] + (m_have_correction ? m_correction[3 * i + a] : 0.0);
         }
     }
     PcgResult r;
@@ -113,13 +116,7 @@ bool SelectiveMass::solve(std::span<double> acc, int& iterations) noexcept {
         return false;
     }
     iterations += r.iterations;
-    for (std::size_t i = 0; i < nl; ++i) {
-        const std::size_t g = 3 * static_cast<std::size_t>(m_nodes[i]);
-        for (std::size_t a = 0; a < 3; ++a) {
-            m_correction[3 * i + a] = m_y[3 * i + a] - acc[g + a];
-            acc[g + a] = m_y[3 * i + a];
-        }
-    }
+    for (std::size_t j = 0; j < 3 * nl; ++j) m_correction[j] = m_y[j] - m_lumped[j];
     m_have_correction = r.converged;
     return r.converged;
 }

@@ -25,10 +25,15 @@ public:
                                                  std::span<const double> mass, std::span<const double> inv_mass,
                                                  std::string& error);
 
-    /// acc (#nodes × 3): on entry the lumped accelerations M⁻¹f + g (0 on fixed nodes); on exit
-    /// (M + Λ)⁻¹ M acc on the coupled nodes (the others are left as they are). False when the
-    /// CG hit its cap or failed (acc then holds its last iterate). Adds the iterations to `iterations`.
-    bool solve(std::span<double> acc, int& iterations) noexcept;
+    /// (M + Λ) a = f + M g on the coupled nodes, from their lumped accelerations M⁻¹f + g
+    /// (f: #nodes × 3, N; g: m/s²); a is then acceleration(). Every other node's acceleration is
+    /// its lumped one. False when the CG hit its cap or failed (a then holds its last iterate).
+    /// Adds the iterations to `iterations`.
+    bool solve(std::span<const double> f, const Vec3d& gravity, int& iterations) noexcept;
+    /// The coupled (free) nodes, global indices; acceleration() is in their order, × 3.
+    std::span<const std::int32_t> nodes() const noexcept { return m_nodes; }
+    /// The last solve's accelerations of nodes(), m/s², local × 3.
+    std::span<const double> acceleration() const noexcept { return m_y; }
     /// ½ vᵀΛv (J): the kinetic energy the added mass carries beyond ½ vᵀMv.
     double added_kinetic_energy(std::span<const double> v) const noexcept;
     /// Forget the warm start (positions or velocities were replaced).
@@ -47,8 +52,9 @@ private:
     std::vector<std::int32_t> m_all[4];      // per element, its global corners (for the energy)
     std::vector<Element> m_elements;
     std::vector<double> m_mass;              // local, kg
+    std::vector<double> m_inv_mass;          // local, 1/kg (the runtime's own 1/m)
     std::vector<double> m_inv_diag;          // local × 3: 1 / diag(M + Λ)
-    std::vector<double> m_rhs, m_y, m_correction, m_work;
+    std::vector<double> m_lumped, m_rhs, m_y, m_correction, m_work;  // local × 3
     bool m_have_correction = false;
     double m_tolerance = 1e-12;
     int m_max_iterations = 200;

@@ -145,6 +145,11 @@ element::Corners corners(const cache::Model& m, std::size_t e) {
     return c;
 }
 
+/// Element e's corner mass ρ|Ve|/4 (kg): its share of each corner's lumped mass.
+double corner_mass(const cache::Model& m, std::size_t e) {
+    return element::corner_mass(std::abs(element::signed_volume(corners(m, e))), m.info.material.density);
+}
+
 /// M^-1/2 K' M^-1/2 of a baked model: K'e for filtered elements, Ke from the rest shape otherwise.
 /// With `mass` given (#nodes), those masses instead of the model's (all ones: K itself).
 bake::ScaledStiffness operator_of(const cache::Model& m, std::span<const std::uint8_t> fixed,
@@ -177,10 +182,9 @@ Eigen::SparseMatrix<double> selective_mass_matrix(const cache::Model& m, std::sp
     for (std::size_t i = 0; i < n; ++i)
         if (dof[i] >= 0)
             for (int a = 0; a < 3; ++a) t.emplace_back(static_cast<int>(3 * dof[i] + a), static_cast<int>(3 * dof[i] + a), m.node_mass[i]);
-    const double rho = m.info.material.density;
     for (std::size_t k = 0; k < sms.elements.size(); ++k) {
         const auto e = static_cast<std::size_t>(sms.elements[k]);
-        const double w = sms.beta[k] * element::corner_mass(std::abs(element::signed_volume(corners(m, e))), rho);
+        const double w = sms.beta[k] * corner_mass(m, e);
         for (int p = 0; p < 4; ++p)
             for (int q = 0; q < 4; ++q) {
                 const auto np = static_cast<std::size_t>(m.tets[4 * e + static_cast<std::size_t>(p)]);
@@ -225,12 +229,11 @@ SelectiveScaling selective_mass(cache::Model& m, double limit) {
     SelectiveScaling r;
     double total = 0;
     for (double v : m.node_mass) total += v;
-    const double rho = m.info.material.density;
     double added = 0;
     for (std::size_t e = 0; e < m.tet_count(); ++e) {
         if (!(m.omega2[e] > limit)) continue;
         const double beta = m.omega2[e] / limit - 1.0;
-        const double me = element::corner_mass(std::abs(element::signed_volume(corners(m, e))), rho);
+        const double me = corner_mass(m, e);
         r.elements.push_back(static_cast<std::int32_t>(e));
         r.beta.push_back(beta);
         added += 3.0 * beta * me;  // trace of βe me (I₄ − 1·1ᵀ/4): the mass per direction the deformation modes gain
@@ -317,10 +320,9 @@ MassScaling scale_mass(cache::Model& m, double limit) {
     MassScaling r;
     double before = 0;
     for (double v : m.node_mass) before += v;
-    const double rho = m.info.material.density;
     for (std::size_t e = 0; e < m.tet_count(); ++e) {
         if (!(m.omega2[e] > limit)) continue;
-        const double me = element::corner_mass(std::abs(element::signed_volume(corners(m, e))), rho);
+        const double me = corner_mass(m, e);
         const double added = me * (m.omega2[e] / limit - 1.0);
         for (int j = 0; j < 4; ++j) m.node_mass[static_cast<std::size_t>(m.tets[4 * e + static_cast<std::size_t>(j)])] += added;
         m.omega2[e] = limit;

@@ -60,6 +60,8 @@ struct Context {
     std::vector<double> sweep;       ///< factors of dt_element_step
     /// Bakes by (Δt, treatment, selection).
     std::map<std::tuple<double, Treatment, FilterSelection>, cache::Model> baked;
+    /// Lanczos λmax(M⁻¹K) of the mass-scaled model by Δt: both load conventions share the model.
+    std::map<double, double> scaled_lambda;
     tools::ProgressBar* bar = nullptr;
 
     const cache::Model& baked_at(double dt, Treatment treatment = Treatment::class_constraints,
@@ -161,7 +163,10 @@ double margin(const Context& c, double lambda, double dt) {
 Built mass_scaling_weighted(Context& c, double dt) {
     Built b{c.unfiltered_model, scene_at(c, dt, false)};
     b.added_mass_percent = bench::scale_mass(b.model, limit_at(c, dt)).added_mass_percent;
-    b.certificate = margin(c, bench::global_lambda_max(b.model, c.fixed).lambda_max, dt);
+    auto it = c.scaled_lambda.find(dt);
+    if (it == c.scaled_lambda.end())
+        it = c.scaled_lambda.emplace(dt, bench::global_lambda_max(b.model, c.fixed).lambda_max).first;
+    b.certificate = margin(c, it->second, dt);
     return b;
 }
 
