@@ -1,5 +1,8 @@
 #include "element_store.hpp"
 
+#include <algorithm>
+#include <vector>
+
 namespace stab::runtime::detail {
 
 element::Corners rest_corners(const Model& model, std::size_t e) {
@@ -43,6 +46,106 @@ void fill_filtered(FilteredElements& filtered, std::size_t i, const Model& model
     }
     for (std::size_t r = 0; r < 3; ++r)
         for (std::size_t a = 0; a < 3; ++a) filtered.grad[9 * i + 3 * r + a] = g(static_cast<int>(r) + 1, static_cast<int>(a));
+}
+
+void build_rotation_patches(FilteredElements& filtered, const Model& model) {
+    const std::size_t nn = model.node_mass.size(), nt = model.tets.size() / 4, nf = filtered.count;
+    // Elements around each node (compressed rows), and filtered elements around each node.
+    auto around_nodes = [nn](const std::int32_t* corners, std::size_t count, std::vector<std::uint32_t>& start,
+                             std::vector<std::uint32_t>& list) {
+        start.assign(nn + 1, 0);
+        for (std::size_t i = 0; i < 4 * count; ++i) ++start[static_cast<std::size_t>(corners[i]) + 1];
+        for (std::size_t i = 0; i < nn; ++i) start[i + 1] += start[i];
+        std::vector<std::uint32_t> fill(start.begin(), start.end() - 1);
+        list.resize(4 * count);
+        for (std::size_t e = 0; e < count; ++e)
+            for (std::size_t k = 0; k < 4; ++k) list[fill[static_cast<std::size_t>(corners[4 * e + k])]++] = static_cast<std::uint32_t>(e);
+    };
+    std::vector<std::uint32_t> start, around, fstart, faround;
+    around_nodes(model.tets.data(), nt, start, around);
+    around_nodes(filtered.nodes.data(), nf, fstart, faround);
+
+    // Groups: breadth-first over filtered elements sharing a node, a new group every group_cap
+    // elements, so that a piece is compact in the mesh.
+    filtered.group_of.assign(nf, -1);
+    filtered.group_offset.assign(1, 0);
+    filtered.group_member.clear();
+    std::vector<std::int32_t> queue;
+    for (std::size_t seed = 0; seed < nf; ++seed) {
+        if (filtered.group_of[seed] >= 0) continue;
+        queue.assign(1, static_cast<std::int32_t>(seed));
+        auto group = static_cast<std::int32_t>(filtered.group_offset.size() - 1);
+        std::size_t in_group = 0;
+        filtered.group_of[seed] = group;
+        for (std::size_t head = 0; head < queue.size(); ++head) {
+            const auto e = static_cast<std::size_t>(queue[head]);
+            if (in_group == group_cap) {  // close this piece; the rest of the component starts another
+                filtered.group_offset.push_back(static_cast<std::uint32_t>(filtered.group_member.size()));
+                ++group;
+                in_group = 0;
+            }
+            filtered.group_of[e] = group;
+            filtered.group_member.push_back(static_cast<std::int32_t>(e));
+            ++in_group;
+            for (std::size_t k = 0; k < 4; ++k) {
+                const auto v = static_cast<std::size_t>(filtered.nodes[4 * e + k]);
+                for (std::uint32_t j = fstart[v]; j < fstart[v + 1]; ++j) {
+                    const std::uint32_t other = faround[j];
+                    if (filtered.group_of[other] >= 0) continue;
+                    filtered.group_of[other] = group;  // queued
+                    queue.push_back(static_cast<std::int32_t>(other));
+                }
+            }
+        }
+        filtered.group_offset.push_back(static_cast<std::uint32_t>(filtered.group_member.size()));
+    }
+
+    // Each group's patch and its shape-match weights.
+    const std::size_t ng = filtered.group_offset.size() - 1;
+    filtered.patch_offset.assign(ng + 1, 0);
+    filtered.patch_node.clear();
+    filtered.patch_g.clear();
+    std::vector<std::int32_t> nodes;
+    for (std::size_t k = 0; k < ng; ++k) {
+        nodes.clear();
+        for (std::uint32_t m = filtered.group_offset[k]; m < filtered.group_offset[k + 1]; ++m) {
+            const auto e = static_cast<std::size_t>(filtered.group_member[m]);
+            for (std::size_t c = 0; c < 4; ++c) {
+                const auto v = static_cast<std::size_t>(filtered.nodes[4 * e + c]);
+                for (std::uint32_t j = start[v]; j < start[v + 1]; ++j)
+                    for (std::size_t q = 0; q < 4; ++q) nodes.push_back(model.tets[4 * static_cast<std::size_t>(around[j]) + q]);
+            }
+        }
+        std::sort(nodes.begin(), nodes.end());
+        nodes.erase(std::unique(nodes.begin(), nodes.end()), nodes.end());
+        double total = 0, centroid[3] = {0, 0, 0};
+        for (std::int32_t v : nodes) {
+            const double w = model.node_mass[static_cast<std::size_t>(v)];
+            total += w;
+            for (std::size_t a = 0; a < 3; ++a) centroid[a] += w * model.rest_positions[3 * static_cast<std::size_t>(v) + a];
+        }
+        for (double& c : centroid) c /= total;
+        double spread = 0;  // Σ w|X − C|² / 3 with normalised w
+        for (std::int32_t v : nodes) {
+            const double w = model.node_mass[static_cast<std::size_t>(v)] / total;
+            for (std::size_t a = 0; a < 3; ++a) {
+                const double d = model.rest_positions[3 * static_cast<std::size_t>(v) + a] - centroid[a];
+                spread += w * d * d;
+            }
+        }
+        spread /= 3;
+        for (std::int32_t v : nodes) {
+            const double w = model.node_mass[static_cast<std::size_t>(v)] / total;
+            filtered.patch_node.push_back(v);
+            for (std::size_t a = 0; a < 3; ++a)
+                filtered.patch_g.push_back(w * (model.rest_positions[3 * static_cast<std::size_t>(v) + a] - centroid[a]) / spread);
+        }
+        filtered.patch_offset[k + 1] = static_cast<std::uint32_t>(filtered.patch_node.size());
+        // Every member starts from the group's first member's quaternion.
+        const auto lead = static_cast<std::size_t>(filtered.group_member[filtered.group_offset[k]]);
+        for (std::uint32_t m = filtered.group_offset[k] + 1; m < filtered.group_offset[k + 1]; ++m)
+            std::copy_n(&filtered.quat[4 * lead], 4, &filtered.quat[4 * static_cast<std::size_t>(filtered.group_member[m])]);
+    }
 }
 
 }  // namespace stab::runtime::detail

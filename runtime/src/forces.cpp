@@ -1,5 +1,6 @@
 #include "forces.hpp"
 
+#include <algorithm>
 #include <cstdlib>
 #include <cstring>
 #include <string_view>
@@ -333,11 +334,42 @@ STAB_INLINE void filtered_rotation(FilteredElements& fe, std::size_t e, const do
     for (int c = 0; c < 4; ++c)
         for (int a = 0; a < 3; ++a) xc[c][a] = x[3 * static_cast<std::size_t>(nd[c]) + a];
     double f[9];
-    deformation_gradient(xc, &fe.grad[e * 9], f);
     double* q = &fe.quat[e * 4];
+    deformation_gradient(xc, &fe.grad[e * 9], f);
     for (int it = 0; it < iterations; ++it) refine(f, q);
     renormalize(q);
     quat_to_matrix(q, r);
+}
+
+// Group k's rotation from its patch's shape match A = Σ x gᵀ (Σ g = 0, so the current centroid
+// drops out), refined from its first member's quaternion, written to every member.
+STAB_INLINE void group_rotation(FilteredElements& fe, std::size_t k, const double* x, int iterations) {
+    double f[9] = {};
+    for (std::uint32_t j = fe.patch_offset[k]; j < fe.patch_offset[k + 1]; ++j) {
+        const double* p = x + 3 * static_cast<std::size_t>(fe.patch_node[j]);
+        const double* g = &fe.patch_g[3 * static_cast<std::size_t>(j)];
+        for (int a = 0; a < 3; ++a)
+            for (int b = 0; b < 3; ++b) f[a * 3 + b] += p[a] * g[b];
+    }
+    const auto lead = static_cast<std::size_t>(fe.group_member[fe.group_offset[k]]);
+    double* q = &fe.quat[lead * 4];
+    for (int it = 0; it < iterations; ++it) refine(f, q);
+    renormalize(q);
+    double r[9];
+    quat_to_matrix(q, r);
+    for (std::uint32_t j = fe.group_offset[k]; j < fe.group_offset[k + 1]; ++j) {
+        const auto e = static_cast<std::size_t>(fe.group_member[j]);
+        std::copy(q, q + 4, &fe.quat[e * 4]);
+        std::copy(r, r + 9, &fe.rotation[e * 9]);
+    }
+}
+
+STAB_INLINE void all_filtered_rotations(FilteredElements& fe, const double* x, int iterations) {
+    if (fe.group_count() > 0) {
+        for (std::size_t k = 0; k < fe.group_count(); ++k) group_rotation(fe, k, x, iterations);
+    } else {
+        for (std::size_t e = 0; e < fe.count; ++e) filtered_rotation(fe, e, x, iterations, &fe.rotation[e * 9]);
+    }
 }
 
 // Element e's stored stiffness applied in its frame: u = Reᵀ ve − x0e (no x0e when `rest` is
@@ -370,10 +402,8 @@ STAB_INLINE void filtered_apply(const FilteredElements& fe, std::size_t e, const
 
 STAB_INLINE double filtered_impl(FilteredElements& fe, const double* x, double* fout, bool corotational, int iterations) {
     double energy = 0;
-    for (std::size_t e = 0; e < fe.count; ++e) {
-        if (corotational) filtered_rotation(fe, e, x, iterations, &fe.rotation[e * 9]);
-        filtered_apply(fe, e, x, &fe.rest[e * 12], corotational, -1.0, fout, energy);
-    }
+    if (corotational) all_filtered_rotations(fe, x, iterations);
+    for (std::size_t e = 0; e < fe.count; ++e) filtered_apply(fe, e, x, &fe.rest[e * 12], corotational, -1.0, fout, energy);
     return energy;
 }
 
@@ -402,7 +432,7 @@ void filtered_product(const FilteredElements& fe, const double* w, double* out, 
 }
 
 void filtered_rotations(FilteredElements& fe, const double* x, int iterations) noexcept {
-    for (std::size_t e = 0; e < fe.count; ++e) filtered_rotation(fe, e, x, iterations, &fe.rotation[e * 9]);
+    all_filtered_rotations(fe, x, iterations);
 }
 
 }  // namespace stab::runtime::detail

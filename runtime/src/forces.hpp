@@ -43,7 +43,28 @@ struct FilteredElements {
     std::vector<double> stiffness;     ///< count × 144, K'e row-major, N/m
     std::vector<double> quat;          ///< count × 4
     std::vector<double> rotation;      ///< count × 9, R row-major after the last force pass
+    /// Where the rotations come from: with no groups, each element's own deformation gradient.
+    /// Otherwise the filtered elements are split into groups (the connected pieces of elements
+    /// sharing a node, cut to at most `group_cap` elements), and every member of a group takes
+    /// the polar rotation of the mass-weighted shape match of the group's patch: the corners of
+    /// every element that shares a node with a member (docs/stability.md, "Rotations from the
+    /// patch"). Group k is group_member[group_offset[k] .. group_offset[k + 1]); its patch is
+    /// patch_node[patch_offset[k] .. patch_offset[k + 1]), with g = w (X − C)/ρ² per node (3
+    /// each; w the normalised nodal mass, C the weighted rest centroid, ρ² = Σ w|X − C|²/3) so that
+    /// A = Σ x gᵀ is the shape-match matrix, the identity at rest. The group's quaternion is kept
+    /// in each member's `quat`.
+    std::vector<std::uint32_t> group_offset;
+    std::vector<std::int32_t> group_member;
+    std::vector<std::int32_t> group_of;  ///< count: each element's group
+    std::vector<std::uint32_t> patch_offset;
+    std::vector<std::int32_t> patch_node;
+    std::vector<double> patch_g;
+    std::size_t group_count() const { return group_offset.empty() ? 0 : group_offset.size() - 1; }
 };
+
+/// The most filtered elements one rotation group holds: a larger connected piece is split so
+/// that each part rotates nearly rigidly.
+inline constexpr std::size_t group_cap = 32;
 
 struct Lame {
     double lambda = 0;  ///< Pa

@@ -5,6 +5,7 @@
 #include <string>
 
 #include <Eigen/Eigenvalues>
+#include <Eigen/SparseCholesky>
 
 #include "stab/config.hpp"
 
@@ -24,6 +25,13 @@ constexpr const char* no_cholmod =
     "implicit treatment: the solver cholmod needs CHOLMOD, and this runtime was built without it "
     "(STAB_WITH_CHOLMOD=OFF): use cg or automatic";
 #endif
+
+struct ImplicitRemovedStiffness::RestFrame {
+    Eigen::SimplicialLLT<Eigen::SparseMatrix<double>> llt;
+    double dt = -1;  // the Δt of the factor; -1: none
+    bool ok = false;
+    mutable Eigen::VectorXd t;
+};
 
 ImplicitRemovedStiffness::~ImplicitRemovedStiffness() = default;
 
@@ -112,6 +120,11 @@ std::unique_ptr<ImplicitRemovedStiffness> ImplicitRemovedStiffness::create(const
         v->assign(n3, 0.0);
     t->m_prec.assign(9 * nl, 0.0);
     if (nl == 0) return t;
+    t->m_node_element.assign(nl, -1);
+    for (std::size_t i = 0; i < 4 * ne; ++i)
+        if (t->m_local[i] >= 0 && t->m_node_element[static_cast<std::size_t>(t->m_local[i])] < 0)
+            t->m_node_element[static_cast<std::size_t>(t->m_local[i])] = static_cast<std::int32_t>(i / 4);
+    if (settings.preconditioner == ImplicitPreconditioner::rest_frame) t->m_rest = std::make_unique<RestFrame>();
 
     // Automatic: the conjugate gradient, measured faster than CHOLMOD's per-step refactorisation
     // on every sample (docs/accuracy.md); CHOLMOD is set up when a CG solve does not converge.
@@ -403,6 +416,60 @@ bool ImplicitRemovedStiffness::solve_cholmod(StepState& s) noexcept {
 #endif
 }
 
+bool ImplicitRemovedStiffness::factor_rest_frame(double dt) noexcept {
+    RestFrame& rf = *m_rest;
+    if (rf.dt == dt) return rf.ok;
+    rf.dt = dt;
+    rf.ok = false;
+    const std::size_t nl = m_nodes.size(), n3 = 3 * nl;
+    const double h2 = m_sigma * dt * dt;
+    try {
+        std::vector<Eigen::Triplet<double>> entries;
+        entries.reserve(n3 + 144 * m_filtered->count);
+        for (std::size_t i = 0; i < nl; ++i)
+            for (int a = 0; a < 3; ++a) entries.emplace_back(static_cast<int>(3 * i) + a, static_cast<int>(3 * i) + a, m_mass[i]);
+        for (std::size_t e = 0; e < m_filtered->count; ++e)
+            for (int p = 0; p < 12; ++p) {
+                const std::int32_t lp = m_local[4 * e + static_cast<std::size_t>(p / 3)];
+                if (lp < 0) continue;
+                for (int q = 0; q < 12; ++q) {
+                    const std::int32_t lq = m_local[4 * e + static_cast<std::size_t>(q / 3)];
+                    if (lq < 0) continue;
+                    double sum = 0;
+                    for (std::uint32_t m = m_wofs[e]; m < m_wofs[e + 1]; ++m) sum += m_w[12 * m + static_cast<std::size_t>(p)] * m_w[12 * m + static_cast<std::size_t>(q)];
+                    if (sum != 0) entries.emplace_back(3 * lp + p % 3, 3 * lq + q % 3, h2 * sum);
+                }
+            }
+        Eigen::SparseMatrix<double> a(static_cast<Eigen::Index>(n3), static_cast<Eigen::Index>(n3));
+        a.setFromTriplets(entries.begin(), entries.end());
+        rf.llt.compute(a);
+        rf.ok = rf.llt.info() == Eigen::Success;
+        rf.t.resize(static_cast<Eigen::Index>(n3));
+    } catch (const std::bad_alloc&) {
+        rf.ok = false;
+    }
+    return rf.ok;
+}
+
+void ImplicitRemovedStiffness::precondition_rest_frame(const std::vector<double>& r, std::vector<double>& z) const noexcept {
+    // z = R (M + σΔt²ΔK)⁻¹ Rᵀ r, R block-diagonal with each node's frame.
+    const RestFrame& rf = *m_rest;
+    const FilteredElements& f = *m_filtered;
+    const std::size_t nl = m_nodes.size();
+    for (std::size_t i = 0; i < nl; ++i) {
+        const double* rot = &f.rotation[9 * static_cast<std::size_t>(m_node_element[i])];  // row-major
+        const double* ri = &r[3 * i];
+        for (int a = 0; a < 3; ++a)
+            rf.t(static_cast<Eigen::Index>(3 * i) + a) = rot[a] * ri[0] + rot[3 + a] * ri[1] + rot[6 + a] * ri[2];
+    }
+    const Eigen::VectorXd y = rf.llt.solve(rf.t);
+    for (std::size_t i = 0; i < nl; ++i) {
+        const double* rot = &f.rotation[9 * static_cast<std::size_t>(m_node_element[i])];
+        const double* yi = y.data() + 3 * i;
+        for (int a = 0; a < 3; ++a) z[3 * i + static_cast<std::size_t>(a)] = rot[3 * a] * yi[0] + rot[3 * a + 1] * yi[1] + rot[3 * a + 2] * yi[2];
+    }
+}
+
 bool ImplicitRemovedStiffness::solve_cg(StepState& s, int& iterations, bool velocity) noexcept {
     const FilteredElements& f = *s.filtered;
     const std::size_t nl = m_nodes.size(), n3 = 3 * nl;
@@ -422,7 +489,10 @@ bool ImplicitRemovedStiffness::solve_cg(StepState& s, int& iterations, bool velo
             }
         }
     };
-    // Block-Jacobi preconditioner: the inverse of each node's 3×3 diagonal block.
+    const bool rest_frame = m_rest && factor_rest_frame(s.dt);
+    // Block-Jacobi preconditioner: the inverse of each node's 3×3 diagonal block (also where
+    // the rest-frame factorisation failed).
+    if (!rest_frame) {
     std::fill(m_prec.begin(), m_prec.end(), 0.0);
     for (std::size_t i = 0; i < nl; ++i)
         for (int a = 0; a < 3; ++a) m_prec[9 * i + static_cast<std::size_t>(4 * a)] = m_mass[i];
@@ -446,7 +516,9 @@ bool ImplicitRemovedStiffness::solve_cg(StepState& s, int& iterations, bool velo
                                (m[3] * m[7] - m[4] * m[6]) / det, (m[1] * m[6] - m[0] * m[7]) / det, (m[0] * m[4] - m[1] * m[3]) / det};
         std::copy(inv, inv + 9, m);
     }
+    }
     auto precondition = [&](const std::vector<double>& r, std::vector<double>& z) {
+        if (rest_frame) return precondition_rest_frame(r, z);
         for (std::size_t i = 0; i < nl; ++i) {
             const double* m = &m_prec[9 * i];
             const double* ri = &r[3 * i];
@@ -463,7 +535,14 @@ bool ImplicitRemovedStiffness::solve_cg(StepState& s, int& iterations, bool velo
     // as the increment δ = v⁺ − v₋.
     std::vector<double>& kept = velocity ? m_correction : m_acc_correction;
     bool& have_kept = velocity ? m_have_correction : m_have_acc_correction;
-    for (std::size_t q = 0; q < n3; ++q) m_sol[q] = m_vstar[q] - m_vminus[q] + (have_kept ? kept[q] : 0.0);
+    // With the rest-frame preconditioner the start is its solution P b instead: exact where a
+    // piece shares one rotation, and never the warm start's v* − v₋, whose product with a stiff
+    // removed mode (10¹¹ × its mass for a 10⁻¹² sliver) cancels all the digits of the residual.
+    if (rest_frame) {
+        precondition(m_rhs, m_sol);
+        m_z0 = m_sol;  // P b, for the stopping scale below
+    } else
+        for (std::size_t q = 0; q < n3; ++q) m_sol[q] = m_vstar[q] - m_vminus[q] + (have_kept ? kept[q] : 0.0);
     apply(m_sol, m_q);
     for (std::size_t i = 0; i < n3; ++i) m_r[i] = m_rhs[i] - m_q[i];
     precondition(m_r, m_z);
@@ -473,7 +552,8 @@ bool ImplicitRemovedStiffness::solve_cg(StepState& s, int& iterations, bool velo
     // v*ᵀ M v* (both J): b alone vanishes when the motion is steady, and the error of δ is an
     // error of v⁺.
     std::vector<double>& zb = m_q;
-    precondition(m_rhs, zb);
+    if (rest_frame) zb = m_z0;
+    else precondition(m_rhs, zb);
     double kinetic = 0;
     for (std::size_t i = 0; i < nl; ++i)
         for (int a = 0; a < 3; ++a) kinetic += m_mass[i] * m_vstar[3 * i + static_cast<std::size_t>(a)] * m_vstar[3 * i + static_cast<std::size_t>(a)];
@@ -498,11 +578,14 @@ bool ImplicitRemovedStiffness::solve_cg(StepState& s, int& iterations, bool velo
         ++iterations;
     }
     // The recurrence's residual drifts from the true one when the system is very ill-conditioned
-    // (it then reports convergence for garbage): check the true residual, within 10× the stop.
-    apply(m_sol, m_q);
-    for (std::size_t i = 0; i < n3; ++i) m_r[i] = m_rhs[i] - m_q[i];
-    precondition(m_r, m_z);
-    if (!(std::sqrt(std::max(dot(m_r, m_z), 0.0)) <= 10 * stop)) return false;
+    // (it then reports convergence for garbage): check the true residual, within 10× the stop
+    // (after no iteration, the residual at hand is the true one).
+    if (iterations > 0) {
+        apply(m_sol, m_q);
+        for (std::size_t i = 0; i < n3; ++i) m_r[i] = m_rhs[i] - m_q[i];
+        precondition(m_r, m_z);
+        if (!(std::sqrt(std::max(dot(m_r, m_z), 0.0)) <= 10 * stop)) return false;
+    }
     for (std::size_t i = 0; i < n3; ++i) kept[i] = m_vminus[i] + m_sol[i] - m_vstar[i];
     have_kept = true;
     return true;

@@ -91,6 +91,14 @@ private:
     std::vector<double> m_acc_correction;       // 3 × local: the last acceleration solve's y − acc
     bool m_have_acc_correction = false;
     bool m_factor_current = false;              // CHOLMOD's factor is that of this force pass's rotations
+    // The rest-frame preconditioner: the factor of M + σΔt²ΔK (rest frame) at m_rest_dt, and each
+    // local node's frame (the filtered element whose rotation it takes).
+    struct RestFrame;
+    std::unique_ptr<RestFrame> m_rest;
+    std::vector<std::int32_t> m_node_element;   // local: a filtered element that has the node
+    std::vector<double> m_z0;                   // 3 × local: P b of the current solve
+    bool factor_rest_frame(double dt) noexcept;  // (re)factorise at this Δt; false if it failed
+    void precondition_rest_frame(const std::vector<double>& r, std::vector<double>& z) const noexcept;
 };
 
 }  // namespace stab::runtime::detail

@@ -191,6 +191,13 @@ std::string Simulation::Impl::build_treatment() {
     phases.implicit = false;
     phases.cholmod = false;
     filtered.stiffness = model.filtered_stiffness;  // K'e; the implicit treatment puts Ke back
+    if (scene.corotational && scene.filtered_rotation == FilteredRotation::patch) {
+        detail::build_rotation_patches(filtered, model);
+    } else {
+        for (auto* v : {&filtered.group_offset, &filtered.patch_offset}) v->clear();
+        for (auto* v : {&filtered.group_member, &filtered.group_of, &filtered.patch_node}) v->clear();
+        filtered.patch_g.clear();
+    }
     const Material& mat = model.info.material;
     // The treatment of the removed stiffness.
     const detail::TreatmentChoice choice = detail::effective_treatment(scene.filtered_treatment, model.info.treatment);

@@ -212,6 +212,8 @@ struct Outcome {
     double lambda_ratio = 0;           ///< λmax(M⁻¹K') Δt² / c²
     Run linear, corotational;          ///< the paper's method (class constraints) with linear and corotational forces
     Run implicit_linear, implicit_corotational;  ///< the implicit treatment (the tools' default), the same two
+    Run filter_linear, filter_corotational;      ///< the filter alone (treatment none), the same two
+    Run implicit_own_rotation;  ///< implicit, corotational, each filtered element rotated by its own F (FilteredRotation::element)
     double unfiltered_lambda_ratio = 0;
     std::int64_t diverged_at = -1;     ///< step of the unfiltered run's failure, -1 if none
     runtime::StepStatus unfiltered_status = runtime::StepStatus::ok;
@@ -262,12 +264,34 @@ Outcome run_case(const MeshCase& mc, const Material& mat) {
     // then the runtime's default corotational forces; for the baked treatment (the paper's class
     // constraints) and for the implicit one, whose scheme keeps the energy with the added
     // inertia ½σΔt² vᵀΔK v bounded.
-    for (const bool implicit : {false, true})
-        for (const bool corotational : {false, true}) {
+    using runtime::FilteredTreatmentKind;
+    struct Variant {
+        FilteredTreatmentKind treatment;
+        bool corotational;
+        runtime::FilteredRotation rotation;
+        Run* run;
+    };
+    const Variant variants[] = {
+        {FilteredTreatmentKind::baked, false, runtime::FilteredRotation::patch, &o.linear},
+        {FilteredTreatmentKind::baked, true, runtime::FilteredRotation::patch, &o.corotational},
+        {FilteredTreatmentKind::implicit, false, runtime::FilteredRotation::patch, &o.implicit_linear},
+        {FilteredTreatmentKind::implicit, true, runtime::FilteredRotation::patch, &o.implicit_corotational},
+        {FilteredTreatmentKind::none, false, runtime::FilteredRotation::patch, &o.filter_linear},
+        {FilteredTreatmentKind::none, true, runtime::FilteredRotation::patch, &o.filter_corotational},
+        {FilteredTreatmentKind::implicit, true, runtime::FilteredRotation::element, &o.implicit_own_rotation},
+    };
+    // STAB_STABILITY_ROTATION=element replaces the patch rotation (for experiments).
+    const char* rotation_env = std::getenv("STAB_STABILITY_ROTATION");
+    const runtime::FilteredRotation chosen = !rotation_env ? runtime::FilteredRotation::patch
+                                             : std::string(rotation_env) == "element" ? runtime::FilteredRotation::element
+                                                                                    : runtime::FilteredRotation::patch;
+    for (const Variant& variant : variants) {
+        {
             runtime::Scene scene;
             scene.projection.tolerance = 1e-8;
-            scene.corotational = corotational;
-            if (implicit) scene.filtered_treatment = runtime::FilteredTreatmentKind::implicit;
+            scene.corotational = variant.corotational;
+            scene.filtered_treatment = variant.treatment;
+            scene.filtered_rotation = variant.rotation == runtime::FilteredRotation::patch ? chosen : variant.rotation;
             auto created = runtime::Simulation::create(model, scene);
             EXPECT_TRUE(created.ok()) << created.error().message;
             if (!created.ok()) return o;
@@ -286,13 +310,13 @@ Outcome run_case(const MeshCase& mc, const Material& mat) {
                 p = std::max(p, st.kinetic_energy + st.added_kinetic_energy + st.elastic_energy);
                 if (!std::isfinite(p)) break;
             }
-            Run& r = implicit ? (corotational ? o.implicit_corotational : o.implicit_linear)
-                              : (corotational ? o.corotational : o.linear);
+            Run& r = *variant.run;
             r.steps = steps;
             r.status = status;
             r.energy_ratio = std::max(peak[0], peak[1]) / initial;
             r.growth = peak[1] / peak[0];
         }
+    }
     {
         runtime::Scene scene;
         scene.force_dt = true;
@@ -331,9 +355,10 @@ std::ostringstream& stability_table() {
     static std::ostringstream table = [] {
         std::ostringstream t;
         t << "| mesh | E (Pa) | ν | ρ (kg/m³) | Δt (s) | gain | filtered | λmax(M⁻¹K′)Δt²/c² | linear: energy max/initial, growth | "
-             "corotational: energy max/initial, growth | implicit, linear | implicit, corotational | unfiltered λmaxΔt²/c² | "
+             "corotational: energy max/initial, growth | implicit, linear | implicit, corotational | filter alone, linear | "
+             "filter alone, corotational | implicit, corotational, own rotation | unfiltered λmaxΔt²/c² | "
              "unfiltered diverges at step |\n"
-          << "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+          << "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
         return t;
     }();
     return table;
@@ -344,7 +369,9 @@ std::ostringstream& stability_table() {
 void run_suite(bool (*take_mesh)(const std::string&), const std::vector<double>& young) {
     const std::vector<double> poisson = {0.3, 0.499}, density = {0.05, 1e4};
     const std::vector<double> all_young = {1e3, 2e11};
-    const double linear_bound = 1.0 / (1.0 - 0.9 * 0.9);  // symplectic Euler's energy oscillation at 0.9 c
+    // Symplectic Euler from rest positions, every mode at ωΔt ≤ 0.9 c: the energy peak is at most
+    // 1/(1 − 0.9) of the initial energy (docs/stability.md, "The energy bound"; test_energy_bound.cpp).
+    const double linear_bound = 1.0 / (1.0 - 0.9);
     std::ostringstream& table = stability_table();
     const char* only = std::getenv("STAB_STABILITY_MESH");  // one mesh, by name prefix (for experiments)
     for (const auto& mc : meshes()) {
@@ -370,8 +397,20 @@ void run_suite(bool (*take_mesh)(const std::string&), const std::vector<double>&
                     EXPECT_EQ(o.implicit_linear.steps, filtered_steps) << runtime::step_status_name(o.implicit_linear.status);
                     EXPECT_LE(o.implicit_linear.energy_ratio, linear_bound);
                     EXPECT_LE(o.implicit_linear.growth, 1.5);
-                    // The implicit treatment with corotational forces is reported, not asserted:
-                    // on these elements it is not stable (docs/stability.md, "Findings").
+                    // With corotational forces and rotations from the patch, the implicit treatment
+                    // (the tools' default) and the filter alone keep the linear bound too; with each
+                    // element's own rotation the implicit one is reported, not asserted (it is not
+                    // stable on these elements: docs/stability.md, "Rotations from the patch").
+                    // Not yet on the tets that hang by one node ("sizes", and the mixed mesh that has
+                    // them): their own rigid spin is free and the patch does not see it (reported).
+                    const bool hangs_by_a_node = mc.name.rfind("sizes", 0) == 0 || mc.name == "mixed";
+                    std::vector<const Run*> bounded = {&o.filter_linear};
+                    if (!hangs_by_a_node) bounded.insert(bounded.end(), {&o.implicit_corotational, &o.filter_corotational});
+                    for (const Run* r : bounded) {
+                        EXPECT_EQ(r->steps, filtered_steps) << runtime::step_status_name(r->status);
+                        EXPECT_LE(r->energy_ratio, linear_bound);
+                        EXPECT_LE(r->growth, 1.5);
+                    }
                     EXPECT_LE(o.lambda_ratio, 1.0 + 1e-9);
                     EXPECT_GT(o.unfiltered_lambda_ratio, 1.0);
                     EXPECT_GT(o.diverged_at, 0) << "the unfiltered model should diverge at this step";
@@ -383,6 +422,8 @@ void run_suite(bool (*take_mesh)(const std::string&), const std::vector<double>&
                           << fmt("%.2f", o.linear.growth) << " | " << fmt("%.3f", o.corotational.energy_ratio) << ", "
                           << fmt("%.2f", o.corotational.growth) << " | " << fmt("%.3f", o.implicit_linear.energy_ratio) << ", "
                           << fmt("%.2f", o.implicit_linear.growth) << " | " << run_cell(o.implicit_corotational) << " | "
+                          << run_cell(o.filter_linear) << " | " << run_cell(o.filter_corotational) << " | "
+                          << run_cell(o.implicit_own_rotation) << " | "
                           << fmt("%.3g", o.unfiltered_lambda_ratio) << " | " << o.diverged_at << " ("
                           << runtime::step_status_name(o.unfiltered_status) << ") |\n";
                 }
@@ -402,7 +443,9 @@ TEST(Stability, MixedMeshStiffMaterialsStayBoundedFilteredAndDivergeUnfiltered) 
 
 // The 10⁻¹² sliver makes the implicit system's stiffness 10¹¹ times its mass: the block-Jacobi
 // CG reports convergence for a wrong answer there (its recurrence drifts from the true
-// residual). The solve checks the true residual, and the automatic solver goes direct.
+// residual). The solve checks the true residual, and the automatic solver goes direct. The
+// rest-frame preconditioner is that system's exact inverse here (linear forces, one rotation):
+// its CG converges at once, without CHOLMOD.
 TEST(Stability, TheImplicitSolveOfA1e12SliverChecksItsResidualAndGoesDirect) {
     const auto all = meshes();
     const auto it = std::find_if(all.begin(), all.end(), [](const MeshCase& m) { return m.name.rfind("sliver", 0) == 0; });
@@ -423,6 +466,7 @@ TEST(Stability, TheImplicitSolveOfA1e12SliverChecksItsResidualAndGoesDirect) {
     for (const auto solver : {runtime::ImplicitSolver::automatic, runtime::ImplicitSolver::cg}) {
         runtime::Scene scene;
         scene.implicit.solver = solver;
+        scene.implicit.preconditioner = runtime::ImplicitPreconditioner::block_jacobi;
         scene.corotational = false;  // where the energy bound holds (docs/stability.md)
         auto created = runtime::Simulation::create(model, scene);
         ASSERT_TRUE(created.ok()) << created.error().message;
@@ -442,12 +486,34 @@ TEST(Stability, TheImplicitSolveOfA1e12SliverChecksItsResidualAndGoesDirect) {
             EXPECT_EQ(status, runtime::StepStatus::ok) << runtime::step_status_name(status);
             EXPECT_GT(sim.totals().projection_factorizations, 0);  // CHOLMOD took over
             EXPECT_EQ(sim.totals().projection_not_converged, 0);
-            EXPECT_LE(peak, 1.0 / (1.0 - 0.9 * 0.9) * initial);
+            EXPECT_LE(peak, 1.0 / (1.0 - 0.9) * initial);  // symplectic Euler's peak at 0.9 c
         } else {
             // CG alone cannot solve it: said at every such step, never taken as converged.
             EXPECT_GT(sim.totals().projection_not_converged, 0);
             EXPECT_EQ(sim.totals().projection_factorizations, 0);
         }
+    }
+    {
+        runtime::Scene scene;
+        scene.implicit.solver = runtime::ImplicitSolver::cg;  // no fallback to hide behind
+        scene.corotational = false;
+        auto created = runtime::Simulation::create(model, scene);
+        ASSERT_TRUE(created.ok()) << created.error().message;
+        auto& sim = created.value();
+        ASSERT_TRUE(sim.set_velocities(v0));
+        const auto e0 = sim.energy();
+        const double initial = e0.kinetic + e0.added_kinetic + e0.elastic;
+        double peak = initial;
+        for (int k = 0; k < 200; ++k) {
+            const auto status_k = sim.step();
+            const auto& st = sim.last_step();
+            ASSERT_EQ(status_k, runtime::StepStatus::ok) << "step " << k << ": " << runtime::step_status_name(status_k);
+            EXPECT_LE(st.projection_iterations, 2) << "step " << k;
+            peak = std::max(peak, st.kinetic_energy + st.added_kinetic_energy + st.elastic_energy);
+        }
+        EXPECT_EQ(sim.totals().projection_not_converged, 0);
+        EXPECT_EQ(sim.totals().projection_factorizations, 0);
+        EXPECT_LE(peak, 1.0 / (1.0 - 0.9) * initial);
     }
 }
 

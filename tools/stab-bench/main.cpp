@@ -148,6 +148,14 @@ template <Treatment T, FilterSelection S> Built baked_as(Context& c, double dt) 
     return {c.baked_at(dt, T, S), scene_at(c, dt, false)};
 }
 
+/// The implicit treatment on the certified selection, solved by the block-Jacobi CG the runtime
+/// used before the rest-frame preconditioner (for comparison with `implicit_certified`).
+Built implicit_certified_block_jacobi(Context& c, double dt) {
+    Built b = baked_as<Treatment::implicit, FilterSelection::certified>(c, dt);
+    b.scene.implicit.preconditioner = runtime::ImplicitPreconditioner::block_jacobi;
+    return b;
+}
+
 /// The clamp limit ω²_limit = (safety · c / Δt)² of the scene's integrator at Δt (1/s²).
 double limit_at(const Context& c, double dt) {
     return std::pow(c.scene.safety * runtime::stability_radius(c.scene.integrator, c.scene.damping, dt) / dt, 2);
@@ -231,6 +239,8 @@ const VariantKind variant_kinds[] = {
      baked_as<Treatment::implicit, FilterSelection::element_bound>, true},
     {"implicit_certified", "removed stiffness linearly implicit, certified selection", at_requested_and_sweep,
      baked_as<Treatment::implicit, FilterSelection::certified>, true},
+    {"implicit_certified_block_jacobi", "implicit_certified solved by block-Jacobi CG (the rest-frame preconditioner's baseline)",
+     at_requested_and_sweep, implicit_certified_block_jacobi, true},
 };
 
 // ---------------------------------------------------------------------------------------------

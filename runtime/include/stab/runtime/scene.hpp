@@ -65,6 +65,17 @@ struct NodalLoad {
     Vec3d force{0, 0, 0};     ///< N
 };
 
+/// Where a filtered element's rotation comes from under corotational forces.
+enum class FilteredRotation : std::uint8_t {
+    /// The polar rotation of the mass-weighted shape match of its patch: the corners of every
+    /// element that shares a node with it. Its well-shaped neighbours dominate, so the rotation
+    /// does not follow the element's own stiff modes (docs/stability.md, "Rotations from the
+    /// patch"); exact for rigid motion.
+    patch = 0,
+    /// The polar rotation of its own deformation gradient, like every other element.
+    element = 1,
+};
+
 /// How the runtime treats the filtered elements' removed stiffness ΔKe = Ke − K'e
 /// (docs/design.md, docs/accuracy.md). One replaceable phase of the step.
 enum class FilteredTreatmentKind : std::uint8_t {
@@ -92,10 +103,21 @@ enum class ImplicitScheme : std::uint8_t {
     backward = 3,     ///< the scheme (M + Δt²ΔK) v⁺ = M vₙ + Δt f: the midpoint certificate plus the damping Δt ΔK; needs c ≥ √2
 };
 
+/// Preconditioner of the implicit treatment's CG.
+enum class ImplicitPreconditioner : std::uint8_t {
+    /// The rest-frame system M + σΔt²ΔK, factorised once (sparse Cholesky, Eigen) and applied in
+    /// each node's rotation frame: R (M + σΔt²ΔK)⁻¹ Rᵀ. A piece of filtered elements that shares
+    /// one rotation (FilteredRotation::patch) has exactly that system, so CG ends in one
+    /// iteration there; elsewhere the rotations differ a little and it preconditions well.
+    rest_frame = 0,
+    block_jacobi = 1,  ///< the inverse of each node's 3 × 3 diagonal block, remade every step
+};
+
 /// Settings of the implicit treatment.
 struct ImplicitSettings {
     ImplicitScheme scheme = ImplicitScheme::automatic;
     ImplicitSolver solver = ImplicitSolver::automatic;
+    ImplicitPreconditioner preconditioner = ImplicitPreconditioner::rest_frame;
     double cg_tolerance = 1e-10;   ///< CG: stop when |r| ≤ tolerance · |b| (M-weighted)
     int cg_max_iterations = 200;   ///< CG: cap; reaching it is reported like a projection that did not converge
 };
@@ -185,6 +207,7 @@ struct Scene {
     Vec3d initial_angular_velocity{0, 0, 0};  ///< rad/s about the centre of mass, added to initial_velocity
     bool corotational = true;             ///< warped stiffness; false: linear (small-deformation) forces, no rotations
     int rotation_iterations = 1;          ///< warm-started rotation-extraction iterations per step (Newton steps); 1..4
+    FilteredRotation filtered_rotation = FilteredRotation::patch;  ///< see FilteredRotation
     FilteredTreatmentKind filtered_treatment = FilteredTreatmentKind::baked;  ///< see FilteredTreatmentKind
     ImplicitSettings implicit;            ///< the implicit treatment's solver
     SelectiveMassScaling selective_mass;  ///< added mass on deformation modes; empty: none
