@@ -5,9 +5,13 @@ include(GoogleTest)
 # when the folder is absent (a user's clone has none).
 get_filename_component(STAB_SHARED_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" ABSOLUTE)
 
-# stab_test(<name> SOURCES ... LIBS ...): one test executable per target, discovered by CTest.
+# stab_test(<name> SOURCES ... LIBS ... [TIMEOUT s]): one test executable per target, discovered by
+# CTest; each test's timeout is 300 s unless TIMEOUT says otherwise.
 function(stab_test name)
-  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
+  cmake_parse_arguments(ARG "" "TIMEOUT" "SOURCES;LIBS" ${ARGN})
+  if(NOT ARG_TIMEOUT)
+    set(ARG_TIMEOUT 300)
+  endif()
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gtest_main)
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
@@ -16,7 +20,7 @@ function(stab_test name)
     STAB_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     STAB_BINARY_DIR="${PROJECT_BINARY_DIR}")
   stab_warnings(${name})
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT ${ARG_TIMEOUT})
 endfunction()
 
 set(STAB_TEST_SUBDIRS "core;element;bake;cache;mesh;runtime;cut;tools;mesh_tool;bench_tool;fuzz;stability;paraview" CACHE STRING

@@ -588,6 +588,9 @@ bool ImplicitRemovedStiffness::solve_cg(StepState& s, int& iterations, bool velo
     }
     for (std::size_t i = 0; i < n3; ++i) kept[i] = m_vminus[i] + m_sol[i] - m_vstar[i];
     have_kept = true;
+    // The rest-frame start is itself a solve (a triangular pair): it counts as one iteration, so
+    // a step whose start was already exact reports 1, as a direct solve does.
+    if (rest_frame) ++iterations;
     return true;
 }
 
