@@ -24,10 +24,10 @@ namespace stab::runtime::detail {
 /// A cut surface as the Cutter sees it: a plane, bounded or not, or a triangle.
 struct CutSurface {
     enum class Kind : std::uint8_t { plane, bounded_plane, triangle } kind = Kind::plane;
-    std::array<double, 3> normal{0, 0, 1};  // plane: n; triangle: (b − a) × (c − a)
+    Vec3d normal{0, 0, 1};                  // plane: n; triangle: (b − a) × (c − a)
     double offset = 0;                      // plane: n·X = offset
-    std::array<double, 3> box_min{}, box_max{};
-    std::array<std::array<double, 3>, 3> triangle{};
+    Vec3d box_min{}, box_max{};
+    std::array<Vec3d, 3> triangle{};
 };
 
 /// What a cut changed in the mesh, for the simulation to update its state and stores.
@@ -61,7 +61,7 @@ public:
 private:
     std::vector<std::vector<std::int32_t>> m_star;   // per node: tets around it
     std::vector<std::vector<std::int32_t>> m_cells;  // per grid cell: tets whose box meets it
-    std::array<double, 3> m_origin{};
+    Vec3d m_origin{};
     double m_cell = 1;
     std::array<int, 3> m_dims{1, 1, 1};
     std::vector<std::uint32_t> m_tet_stamp, m_node_stamp;

@@ -21,7 +21,7 @@ namespace stab::tools {
 /// A nodal load: a constant force on one node.
 struct NodalLoad {
     std::int32_t node = 0;
-    std::array<double, 3> force{};  ///< N
+    stab::Vec3d force{};            ///< N
 };
 
 /// A plane cut at a time: [cut] plane = t nx ny nz d, or plane-box = t nx ny nz d xmin ymin zmin xmax ymax zmax.
@@ -57,13 +57,13 @@ struct Scene {
     FilterSelection selection = FilterSelection::element_bound;      ///< [bake] selection
     double certify_margin = 0.01;                        ///< [bake] certify-margin
     bool reorient = false;                          ///< [bake] reorient inverted tets instead of failing
-    std::array<double, 3> gravity{0, 0, 0};         ///< [loads] gravity, m/s²
+    stab::Vec3d gravity{0, 0, 0};                   ///< [loads] gravity, m/s²
     std::vector<NodalLoad> loads;                   ///< [loads] force = node fx fy fz (repeatable)
-    std::array<double, 3> initial_velocity{0, 0, 0};///< [loads] initial-velocity, m/s
+    stab::Vec3d initial_velocity{0, 0, 0};          ///< [loads] initial-velocity, m/s
     std::optional<std::array<double, 6>> fixed_box; ///< [fixed] box = xmin ymin zmin xmax ymax zmax
     std::optional<std::array<double, 6>> fixed_plane;///< [fixed] plane = px py pz nx ny nz: nodes with (x−p)·n ≤ 0
     std::vector<std::int32_t> fixed_nodes;          ///< [fixed] nodes = i j k ...
-    std::array<double, 3> fixed_velocity{0, 0, 0};  ///< [fixed] velocity, m/s: fixed nodes move along this
+    stab::Vec3d fixed_velocity{0, 0, 0};            ///< [fixed] velocity, m/s: fixed nodes move along this
     bool corotational = true;                       ///< [model] corotational = true | false (linear)
     runtime::ImplicitScheme implicit_scheme = runtime::ImplicitScheme::automatic;  ///< [implicit] scheme
     runtime::ImplicitSolver implicit_solver = runtime::ImplicitSolver::automatic;    ///< [implicit] solver

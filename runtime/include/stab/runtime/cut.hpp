@@ -12,26 +12,26 @@
 #include <cstddef>
 #include <vector>
 
-namespace stab::runtime {
+#include "stab/core/types.hpp"
 
-using CutVec3 = std::array<double, 3>;
+namespace stab::runtime {
 
 /// A plane n·X = offset (rest coordinates), optionally bounded by a box: then only the tets
 /// whose section by the plane meets the box are cut, and the parts separate only there.
 struct CutPlane {
-    CutVec3 normal{0, 0, 1};  ///< any length, not zero
+    Vec3d normal{0, 0, 1};  ///< any length, not zero
     double offset = 0;        ///< m·|n|: the plane is normal·X = offset
     bool bounded = false;     ///< true: restrict the cut to [box_min, box_max]
-    CutVec3 box_min{0, 0, 0}; ///< m
-    CutVec3 box_max{0, 0, 0}; ///< m
+    Vec3d box_min{0, 0, 0}; ///< m
+    Vec3d box_max{0, 0, 0}; ///< m
 };
 
 /// A triangle of a swept blade (rest coordinates): the tets whose section by the triangle's
 /// plane meets the triangle are cut.
 struct CutTriangle {
-    CutVec3 a{0, 0, 0};  ///< m
-    CutVec3 b{0, 0, 0};  ///< m
-    CutVec3 c{0, 0, 0};  ///< m
+    Vec3d a{0, 0, 0};  ///< m
+    Vec3d b{0, 0, 0};  ///< m
+    Vec3d c{0, 0, 0};  ///< m
 };
 
 /// How a cut is made.

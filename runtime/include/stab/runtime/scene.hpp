@@ -15,7 +15,9 @@
 
 namespace stab::runtime {
 
-using Vec3d = std::array<double, 3>;
+/// The 3-vector of every field below is stab::Vec3d (stab/core/types.hpp); the name is kept
+/// here too, since embedders and the Python module spell it stab::runtime::Vec3d.
+using stab::Vec3d;
 
 /// A point of a piecewise-linear translation path: at `time` the nodes are displaced by
 /// `offset` from where they were at time 0.

@@ -11,10 +11,19 @@
 
 namespace stab {
 
+/// The one 3-vector of plain-data APIs: x, y, z, in the unit of the field that holds it. The
+/// core, the formats, the runtime's public headers and the tools' scenes all spell a point, a
+/// velocity or a normal so, and so do the arrays that cross into Python. Why a plain array and
+/// not Eigen's Vector3d: these headers are standard library only, so that an embedder of the
+/// runtime or a reader of a mesh file never compiles Eigen. Eigen's Vector3d (stab::element::Vec3,
+/// stab/element/element.hpp) is the element kernels' math type only and stays inside their
+/// code; it never appears in a plain-data API.
+using Vec3d = std::array<double, 3>;
+
 /// A tetrahedral mesh as read from a file. Rest positions in metres; a tet (i,j,k,l) is
 /// positively oriented when (xj-xi)·((xk-xi)×(xl-xi)) > 0.
 struct TetMesh {
-    std::vector<std::array<double, 3>> points;         ///< #points × 3, metres
+    std::vector<Vec3d> points;                         ///< #points × 3, metres
     std::vector<std::array<std::int32_t, 4>> tets;     ///< #tets × 4, indices into points
     std::vector<std::uint8_t> fixed;                   ///< #points or empty: 1 where the file marks a node fixed
     std::string source;                                ///< file the mesh came from (for messages)

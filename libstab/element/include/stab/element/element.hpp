@@ -18,6 +18,9 @@
 
 namespace stab::element {
 
+/// The element kernels' 3-vector, for their math only. Plain-data APIs (the mesh, the model,
+/// the runtime's headers) use stab::Vec3d, a std::array (stab/core/types.hpp), and convert at
+/// the kernel's edge.
 using Vec3 = Eigen::Vector3d;
 using Mat3 = Eigen::Matrix3d;
 using Vec12 = Eigen::Matrix<double, 12, 1>;
