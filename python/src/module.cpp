@@ -84,16 +84,16 @@ std::string dtype_text(const py::array& a) { return py::str(a.dtype()).cast<std:
 std::vector<double> vec3_rows(const py::handle& obj, const char* name, std::optional<py::ssize_t> rows = {}) {
     const auto a = as_array(obj);
     if (a.dtype().kind() != 'f' || a.itemsize() != 8)
-        throw Error(std::string(name) + ": dtype " + dtype_text(a) + ", expected float64");
+        throw Exception(std::string(name) + ": dtype " + dtype_text(a) + ", expected float64");
     if (a.ndim() != 2 || a.shape(1) != 3 || (rows ? a.shape(0) != *rows : a.shape(0) == 0))
-        throw Error(std::string(name) + ": shape " + shape_text(a) + ", expected (" +
+        throw Exception(std::string(name) + ": shape " + shape_text(a) + ", expected (" +
                     (rows ? std::to_string(*rows) : std::string("n > 0")) + ", 3)");
     const auto c = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(a);
     if (!c) throw py::error_already_set();
     std::vector<double> out(c.data(), c.data() + c.size());
     for (std::size_t i = 0; i < out.size(); ++i)
         if (!std::isfinite(out[i]))
-            throw Error(std::string(name) + ": row " + std::to_string(i / 3) + " is not finite (" +
+            throw Exception(std::string(name) + ": row " + std::to_string(i / 3) + " is not finite (" +
                         std::to_string(out[i]) + ")");
     return out;
 }
@@ -102,9 +102,9 @@ std::vector<double> vec3_rows(const py::handle& obj, const char* name, std::opti
 std::vector<std::array<std::int32_t, 4>> tet_rows(const py::handle& obj, std::size_t nodes) {
     const auto a = as_array(obj);
     if (a.dtype().kind() != 'i' || (a.itemsize() != 4 && a.itemsize() != 8))
-        throw Error("tets: dtype " + dtype_text(a) + ", expected int32 or int64");
+        throw Exception("tets: dtype " + dtype_text(a) + ", expected int32 or int64");
     if (a.ndim() != 2 || a.shape(1) != 4 || a.shape(0) == 0)
-        throw Error("tets: shape " + shape_text(a) + ", expected (m > 0, 4)");
+        throw Exception("tets: shape " + shape_text(a) + ", expected (m > 0, 4)");
     const auto c = py::array_t<std::int64_t, py::array::c_style | py::array::forcecast>::ensure(a);
     if (!c) throw py::error_already_set();
     std::vector<std::array<std::int32_t, 4>> out(static_cast<std::size_t>(a.shape(0)));
@@ -112,7 +112,7 @@ std::vector<std::array<std::int32_t, 4>> tet_rows(const py::handle& obj, std::si
         for (std::size_t k = 0; k < 4; ++k) {
             const auto v = c.data()[4 * e + k];
             if (v < 0 || static_cast<std::uint64_t>(v) >= nodes)
-                throw Error("tets: row " + std::to_string(e) + " refers to node " + std::to_string(v) +
+                throw Exception("tets: row " + std::to_string(e) + " refers to node " + std::to_string(v) +
                             ", but points has " + std::to_string(nodes) + " rows");
             out[e][k] = static_cast<std::int32_t>(v);
         }
@@ -124,14 +124,14 @@ std::vector<std::uint8_t> node_mask(const py::handle& obj, std::size_t nodes) {
     const auto a = as_array(obj);
     const char kind = a.dtype().kind();
     if (!(kind == 'b' || (kind == 'u' && a.itemsize() == 1)))
-        throw Error("fixed: dtype " + dtype_text(a) + ", expected a bool (or uint8) mask of the nodes");
+        throw Exception("fixed: dtype " + dtype_text(a) + ", expected a bool (or uint8) mask of the nodes");
     if (a.ndim() != 1 || static_cast<std::size_t>(a.shape(0)) != nodes)
-        throw Error("fixed: shape " + shape_text(a) + ", expected (" + std::to_string(nodes) + ",)");
+        throw Exception("fixed: shape " + shape_text(a) + ", expected (" + std::to_string(nodes) + ",)");
     const auto c = py::array_t<std::uint8_t, py::array::c_style | py::array::forcecast>::ensure(a);
     if (!c) throw py::error_already_set();
     std::vector<std::uint8_t> out(c.data(), c.data() + c.size());
     for (std::size_t i = 0; i < out.size(); ++i)
-        if (out[i] > 1) throw Error("fixed: entry " + std::to_string(i) + " is " + std::to_string(out[i]) + ", expected 0 or 1");
+        if (out[i] > 1) throw Exception("fixed: entry " + std::to_string(i) + " is " + std::to_string(out[i]) + ", expected 0 or 1");
     return out;
 }
 
@@ -140,12 +140,12 @@ std::array<double, N> fixed_values(const py::handle& obj, const std::string& nam
     const auto a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(as_array(obj));
     if (!a || a.ndim() != 1 || a.shape(0) != static_cast<py::ssize_t>(N)) {
         PyErr_Clear();
-        throw Error(name + ": expected " + std::to_string(N) + " numbers");
+        throw Exception(name + ": expected " + std::to_string(N) + " numbers");
     }
     std::array<double, N> out{};
     for (std::size_t i = 0; i < N; ++i) {
         out[i] = a.data()[i];
-        if (!std::isfinite(out[i])) throw Error(name + ": entry " + std::to_string(i) + " is not finite");
+        if (!std::isfinite(out[i])) throw Exception(name + ": entry " + std::to_string(i) + " is not finite");
     }
     return out;
 }
@@ -184,7 +184,7 @@ E parse_enum(const std::string& what, std::string text, std::string_view (*name)
         std::replace(n.begin(), n.end(), '_', '-');
         if (n == text) return static_cast<E>(i);
     }
-    throw Error(what + ": '" + text + "' is not one of " + enum_names(E{}, name, count));
+    throw Exception(what + ": '" + text + "' is not one of " + enum_names(E{}, name, count));
 }
 
 std::string_view integrator_text(Integrator i) {
@@ -240,7 +240,7 @@ T setting(const py::kwargs& kw, const std::string& what, const char* key) {
     try {
         return kw[key].cast<T>();
     } catch (const py::cast_error&) {
-        throw Error(what + ": " + key + " = " + py::repr(kw[key]).cast<std::string>() + ", expected " + type_text<T>());
+        throw Exception(what + ": " + key + " = " + py::repr(kw[key]).cast<std::string>() + ", expected " + type_text<T>());
     }
 }
 
@@ -301,13 +301,13 @@ struct Model {
 
 std::shared_ptr<Model> load_model(const py::object& path) {
     const auto file = path_text(path);
-    cache::LoadResult r;
+    std::optional<Result<stab::Model>> r;
     {
         py::gil_scoped_release release;
-        r = cache::read(file);
+        r.emplace(cache::read(file));
     }
-    if (!r.ok()) throw Error(r.message);
-    return std::make_shared<Model>(std::move(*r.model));
+    if (!r->ok()) throw Exception(r->error().message);
+    return std::make_shared<Model>(std::move(*r).value());
 }
 
 py::dict summary_dict(const bake::Summary& s) {
@@ -353,7 +353,7 @@ std::shared_ptr<Model> bake_arrays(const py::handle& points_obj, const py::handl
         if (std::none_of(std::begin(bake_options), std::end(bake_options), [&](const char* k) { return key == k; })) {
             std::string known;
             for (const char* k : bake_options) known += (known.empty() ? "" : ", ") + std::string(k);
-            throw Error("bake: unknown option '" + key + "' (options: young_modulus, poisson_ratio, density, " + known + ")");
+            throw Exception("bake: unknown option '" + key + "' (options: young_modulus, poisson_ratio, density, " + known + ")");
         }
     }
     auto given = [&](const char* k) { return options.contains(k) && !options[k].is_none(); };
@@ -376,9 +376,9 @@ std::shared_ptr<Model> bake_arrays(const py::handle& points_obj, const py::handl
     if (given("reorient")) scene.reorient = setting<bool>(options, "bake", "reorient");
     if (given("threads")) scene.threads = setting<int>(options, "bake", "threads");
     } catch (const py::cast_error& e) {
-        throw Error(std::string("bake: an option has the wrong type: ") + e.what());
+        throw Exception(std::string("bake: an option has the wrong type: ") + e.what());
     }
-    if (given("dt") && !(scene.dt > 0)) throw Error("bake: dt = " + std::to_string(scene.dt) + " s, expected > 0 (or None to choose one)");
+    if (given("dt") && !(scene.dt > 0)) throw Exception("bake: dt = " + std::to_string(scene.dt) + " s, expected > 0 (or None to choose one)");
     const auto settings = tools::bake_settings(scene);
 
     TetMesh mesh;
@@ -416,7 +416,7 @@ std::shared_ptr<Model> bake_scene(const py::object& path) {
     const char* argv[] = {"stab", "--scene", file.c_str()};
     std::string positional;
     auto scene = tools::parse_command_line(tools::Tool::prep, 3, argv, positional);
-    if (!scene) throw Error(file + ": not a scene");
+    if (!scene) throw Exception(file + ": not a scene");
     tools::Prepared p;
     {
         py::gil_scoped_release release;
@@ -458,7 +458,7 @@ struct Simulation {
         explicit Guard(Simulation& sim) : s(sim) {
             bool expected = false;
             if (!s.busy.compare_exchange_strong(expected, true))
-                throw Error("this Simulation is busy in advance() or step() on another thread; "
+                throw Exception("this Simulation is busy in advance() or step() on another thread; "
                             "a simulation is stepped by one thread at a time");
         }
         ~Guard() { s.busy.store(false); }
@@ -468,7 +468,7 @@ struct Simulation {
 
     void refuse_cut_with_views(const char* what) const {
         if (live_views > 0)
-            throw Error(std::string(what) + ": a cut reallocates the state, and " + std::to_string(live_views) +
+            throw Exception(std::string(what) + ": a cut reallocates the state, and " + std::to_string(live_views) +
                         " positions/velocities view(s) of this simulation are still alive; delete them "
                         "(or keep copies, np.array(sim.positions)) first");
     }
@@ -499,7 +499,7 @@ runtime::Scene make_scene(const py::object& scene_file, const py::kwargs& kw) {
         if (std::none_of(std::begin(scene_options), std::end(scene_options), [&](const char* k) { return key == k; })) {
             std::string known;
             for (const char* k : scene_options) known += (known.empty() ? "" : ", ") + std::string(k);
-            throw Error("Simulation: unknown scene setting '" + key + "' (settings: " + known + ")");
+            throw Exception("Simulation: unknown scene setting '" + key + "' (settings: " + known + ")");
         }
     }
     runtime::Scene r;
@@ -508,7 +508,7 @@ runtime::Scene make_scene(const py::object& scene_file, const py::kwargs& kw) {
         const char* argv[] = {"stab", "--scene", file.c_str()};
         std::string positional;
         const auto parsed = tools::parse_command_line(tools::Tool::run, 3, argv, positional);
-        if (!parsed) throw Error(file + ": not a scene");
+        if (!parsed) throw Exception(file + ": not a scene");
         r = tools::runtime_scene(*parsed);
     }
     auto given = [&](const char* k) { return kw.contains(k) && !kw[k].is_none(); };
@@ -547,12 +547,12 @@ runtime::Scene make_scene(const py::object& scene_file, const py::kwargs& kw) {
             r.loads.clear();
             for (const auto& l : get("loads")) {
                 const auto pair = py::reinterpret_borrow<py::sequence>(l);
-                if (pair.size() != 2) throw Error("loads: each load is (node, (fx, fy, fz))");
+                if (pair.size() != 2) throw Exception("loads: each load is (node, (fx, fy, fz))");
                 std::int32_t node = 0;
                 try {
                     node = pair[0].cast<std::int32_t>();
                 } catch (const py::cast_error&) {
-                    throw Error("loads: node " + py::repr(pair[0]).cast<std::string>() + " is not a node index");
+                    throw Exception("loads: node " + py::repr(pair[0]).cast<std::string>() + " is not a node index");
                 }
                 r.loads.push_back({node, vec3(pair[1], "loads: force")});
             }
@@ -592,10 +592,10 @@ runtime::Scene make_scene(const py::object& scene_file, const py::kwargs& kw) {
                 r.fixed.push_back(f);
             }
         } else if (given("fixed_velocity")) {
-            throw Error("fixed_velocity: give the fixed nodes too (fixed_box, fixed_plane or fixed_nodes)");
+            throw Exception("fixed_velocity: give the fixed nodes too (fixed_box, fixed_plane or fixed_nodes)");
         }
     } catch (const py::cast_error& e) {
-        throw Error(std::string("Simulation: a scene setting has the wrong type: ") + e.what());
+        throw Exception(std::string("Simulation: a scene setting has the wrong type: ") + e.what());
     }
     return r;
 }
@@ -617,13 +617,13 @@ void init_simulation(Simulation& self, const py::object& model_or_path, const py
         r.emplace(runtime::Simulation::load(file, scene));
     }
     flush_warnings();
-    if (!r->ok()) throw Error(runtime_message(r->error()));
+    if (!r->ok()) throw Exception(runtime_message(r->error()));
     self.sim.emplace(std::move(*r).value());
     self.scheduled_cuts = !scene.cuts.empty() || !scene.blade.empty();
 }
 
 runtime::StepStatus advance(Simulation& self, std::int64_t count) {
-    if (count < 0) throw Error("advance: count = " + std::to_string(count) + ", expected >= 0");
+    if (count < 0) throw Exception("advance: count = " + std::to_string(count) + ", expected >= 0");
     Simulation::Guard guard(self);
     if (self.scheduled_cuts) self.refuse_cut_with_views("advance (the scene schedules cuts)");
     // In chunks, so that Ctrl-C reaches a long run; the chunks return what one call would.
@@ -653,12 +653,12 @@ py::object cut(Simulation& self, const py::object& normal, double offset, const 
                const py::object& triangle) {
     Simulation::Guard guard(self);
     self.refuse_cut_with_views("cut");
-    if (normal.is_none() == triangle.is_none()) throw Error("cut: give either normal (and offset, box) or triangle");
+    if (normal.is_none() == triangle.is_none()) throw Exception("cut: give either normal (and offset, box) or triangle");
     std::optional<runtime::Result<runtime::CutReport>> r;
     if (!normal.is_none()) {
         runtime::CutPlane plane;
         plane.normal = vec3(normal, "cut: normal");
-        if (!std::isfinite(offset)) throw Error("cut: offset is not finite");
+        if (!std::isfinite(offset)) throw Exception("cut: offset is not finite");
         plane.offset = offset;
         if (!box.is_none()) {
             const auto b = fixed_values<6>(box, "cut: box");
@@ -678,7 +678,7 @@ py::object cut(Simulation& self, const py::object& normal, double offset, const 
         r.emplace(self.get().cut(t));
     }
     flush_warnings();
-    if (!r->ok()) throw Error(runtime_message(r->error()));
+    if (!r->ok()) throw Exception(runtime_message(r->error()));
     return py::cast(r->value());
 }
 
@@ -703,7 +703,7 @@ void define_module(py::module_& m) {
     m.doc() = "stab: modal filtering for explicit FEM of tetrahedral meshes (docs/python.md)";
     m.attr("__version__") = STAB_VERSION;
     install_log_sink();
-    py::register_exception<stab::Error>(m, "Error", PyExc_ValueError);
+    py::register_exception<stab::Exception>(m, "Error", PyExc_ValueError);
 
     py::enum_<runtime::StepStatus>(m, "StepStatus", "Outcome of a step (docs/runtime.md)")
         .value("ok", runtime::StepStatus::ok)
@@ -909,14 +909,14 @@ void define_module(py::module_& m) {
              [](Simulation& s, const py::object& x) {
                  Simulation::Guard guard(s);
                  const auto v = state_input(s, x, "positions");
-                 if (!s.get().set_positions(v)) throw Error("set_positions: refused by the runtime");
+                 if (!s.get().set_positions(v)) throw Exception("set_positions: refused by the runtime");
              },
              py::arg("x"))
         .def("set_velocities",
              [](Simulation& s, const py::object& x) {
                  Simulation::Guard guard(s);
                  const auto v = state_input(s, x, "velocities");
-                 if (!s.get().set_velocities(v)) throw Error("set_velocities: refused by the runtime");
+                 if (!s.get().set_velocities(v)) throw Exception("set_velocities: refused by the runtime");
              },
              py::arg("v"))
         .def("cut", &cut, py::arg("normal") = py::none(), py::arg("offset") = 0.0, py::arg("box") = py::none(),
@@ -941,7 +941,7 @@ void define_module(py::module_& m) {
                  Simulation::Guard guard(s);
                  const auto r = s.get().set_dt(dt);
                  flush_warnings();
-                 if (!r.ok()) throw Error(runtime_message(r.error()));
+                 if (!r.ok()) throw Exception(runtime_message(r.error()));
                  return r.value();
              },
              py::arg("dt"))

@@ -97,18 +97,20 @@ Result<Simulation> Simulation::create(Model model, const Scene& scene) noexcept 
 }
 
 Result<Simulation> Simulation::load(const std::filesystem::path& path, const Scene& scene) noexcept {
-    cache::LoadResult r = cache::read(path);
+    Result<Model> r = cache::read(path);
     if (!r.ok()) {
-        const ErrorCode code = r.status == cache::LoadStatus::io_error        ? ErrorCode::io
-                               : r.status == cache::LoadStatus::out_of_memory ? ErrorCode::out_of_memory
-                                                                               : ErrorCode::corrupt_cache;
+        // The runtime's API names one code for every refusal of the file's contents; the
+        // loader's own code (which check failed) stays in its message.
+        const ErrorCode loaded = r.error().code;
+        const ErrorCode code = loaded == ErrorCode::io || loaded == ErrorCode::out_of_memory ? loaded
+                                                                                               : ErrorCode::corrupt_cache;
         try {
-            return Error{code, r.message.empty() ? std::string(cache::load_status_name(r.status)) : r.message};
+            return Error{code, r.error().message.empty() ? std::string(error_code_name(loaded)) : r.error().message};
         } catch (...) {
             return Error{ErrorCode::out_of_memory, {}};
         }
     }
-    return create(std::move(*r.model), scene);
+    return create(std::move(r).value(), scene);
 }
 
 StepStatus Simulation::step() noexcept {

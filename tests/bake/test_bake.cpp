@@ -223,7 +223,7 @@ TEST(Bake, BadSettingsAreRefusedWithTheOption) {
         try {
             bake::bake(mesh, s);
             ADD_FAILURE() << option << " accepted";
-        } catch (const Error& e) {
+        } catch (const Exception& e) {
             EXPECT_NE(std::string(e.what()).find(option), std::string::npos) << e.what();
         }
     };

@@ -153,5 +153,5 @@ TEST(Generate, CutCubeThroughNodesAndAtOtherSizes) {
     expect_cut_cube(diagonal, 1.0);
     expect_cut_cube(bake::cut_cube_mesh(5, 2.5, {0.3, -0.2, 1, 1.1}), 2.5);
     expect_cut_cube(bake::cut_cube_mesh(3, 1.0, {1, 2, 3, 2.9}), 1.0);
-    EXPECT_THROW(bake::cut_cube_mesh(3, 1.0, {0, 0, 0, 1}), Error);
+    EXPECT_THROW(bake::cut_cube_mesh(3, 1.0, {0, 0, 0, 1}), Exception);
 }

@@ -24,7 +24,7 @@ TetMesh unit_tet() {
 std::string error_of(TetMesh m, bake::ValidateOptions o = {}) {
     try {
         bake::validate(m, o);
-    } catch (const Error& e) {
+    } catch (const Exception& e) {
         return e.what();
     }
     return {};

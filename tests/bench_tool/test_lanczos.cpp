@@ -78,7 +78,7 @@ TEST(BenchMassScaling, ScaledModelIsCertifiedAndTheAddedMassIsCounted) {
     EXPECT_LE(stab::bench::global_lambda_max_dense(model, {}), limit * (1 + 1e-9));
     // A filtered model is refused.
     auto filtered = bake_at(mesh, 7e-4, mat);
-    EXPECT_THROW(stab::bench::scale_mass(filtered, limit), stab::Error);
+    EXPECT_THROW(stab::bench::scale_mass(filtered, limit), stab::Exception);
 }
 
 }  // namespace

@@ -79,11 +79,11 @@ TEST(BenchMetrics, MismatchedTrajectoriesAndStillReferenceAreRefused) {
     Motion s;
     Trajectory short_run;
     short_run.push(0, s.rest);
-    EXPECT_THROW((void)stab::bench::trajectory_error(short_run, s.ref, s.rest, s.mass), stab::Error);
+    EXPECT_THROW((void)stab::bench::trajectory_error(short_run, s.ref, s.rest, s.mass), stab::Exception);
     Trajectory still;
     still.push(0, s.rest);
     still.push(1, s.rest);
-    EXPECT_THROW((void)stab::bench::trajectory_error(still, still, s.rest, s.mass), stab::Error);
+    EXPECT_THROW((void)stab::bench::trajectory_error(still, still, s.rest, s.mass), stab::Exception);
 }
 
 TEST(BenchMetrics, EnergyDriftIsRelativeToTheMovingEnergyAndOriginFree) {

@@ -12,6 +12,7 @@
 #include <fstream>
 #include <functional>
 #include <iterator>
+#include <optional>
 #include <random>
 #include <string>
 #include <vector>
@@ -252,7 +253,15 @@ private:
     fs::path m_path;
 };
 
-LoadResult load(const std::vector<std::byte>& b, const ReadOptions& o = {}) { return read_bytes(b, o, "test.stab"); }
+Result<Model> load(const std::vector<std::byte>& b, const ReadOptions& o = {}) { return read_bytes(b, o, "test.stab"); }
+
+/// The code of a refused load, none for a model: what the tests compare, also where a load that
+/// should fail succeeds (error() of a model would abort the test).
+std::optional<ErrorCode> code_of(const Result<Model>& r) {
+    return r.ok() ? std::nullopt : std::optional<ErrorCode>(r.error().code);
+}
+/// The message of a refused load, empty for a model.
+std::string message_of(const Result<Model>& r) { return r.ok() ? std::string() : r.error().message; }
 
 }  // namespace
 
@@ -263,11 +272,9 @@ TEST(Cache, RoundTripAllSections) {
     const Model m = make_model({});
     const fs::path p = dir.path() / "model.stab";
     write(p, m);
-    const LoadResult r = read(p);
-    ASSERT_TRUE(r.ok()) << r.message;
-    ASSERT_TRUE(r.model.has_value());
-    EXPECT_TRUE(r.message.empty());
-    expect_same(m, *r.model);
+    const Result<Model> r = read(p);
+    ASSERT_TRUE(r.ok()) << message_of(r);
+    expect_same(m, r.value());
     EXPECT_EQ(entries(slurp(p)).size(), 18u);
     EXPECT_EQ(dir.names(), std::vector<std::string>{"model.stab"});
 }
@@ -278,9 +285,9 @@ TEST(Cache, RoundTripOptionalSectionsEmpty) {
     ASSERT_FALSE(m.filtered.empty());
     ASSERT_TRUE(m.edge_nodes.empty() && m.fixed.empty());
     write(dir.path() / "m.stab", m);
-    const LoadResult r = read(dir.path() / "m.stab");
-    ASSERT_TRUE(r.ok()) << r.message;
-    expect_same(m, *r.model);
+    const Result<Model> r = read(dir.path() / "m.stab");
+    ASSERT_TRUE(r.ok()) << message_of(r);
+    expect_same(m, r.value());
     EXPECT_EQ(entries(slurp(dir.path() / "m.stab")).size(), 9u);  // 7 always present + filtered + stiffness
 }
 
@@ -288,17 +295,17 @@ TEST(Cache, RoundTripNoFilteredElements) {
     const Model m = make_model({.nodes = 8, .tets = 5, .filtered = false, .constraints = false, .fixed = false});
     const auto bytes = serialize(m);
     EXPECT_EQ(entries(bytes).size(), 7u);
-    const LoadResult r = load(bytes);
-    ASSERT_TRUE(r.ok()) << r.message;
-    EXPECT_TRUE(r.model->filtered.empty() && r.model->filtered_stiffness.empty());
-    expect_same(m, *r.model);
+    const Result<Model> r = load(bytes);
+    ASSERT_TRUE(r.ok()) << message_of(r);
+    EXPECT_TRUE(r.value().filtered.empty() && r.value().filtered_stiffness.empty());
+    expect_same(m, r.value());
 }
 
 TEST(Cache, RoundTripLargerModel) {
     const Model m = make_model({.nodes = 5000, .tets = 20000}, 3);
-    const LoadResult r = load(serialize(m));
-    ASSERT_TRUE(r.ok()) << r.message;
-    expect_same(m, *r.model);
+    const Result<Model> r = load(serialize(m));
+    ASSERT_TRUE(r.ok()) << message_of(r);
+    expect_same(m, r.value());
 }
 
 TEST(Cache, SectionsAlignedAndPaddingZero) {
@@ -379,10 +386,9 @@ TEST(Cache, EveryTruncationIsRefused) {
     const auto full = serialize(make_model({.nodes = 10, .tets = 8}));
     for (std::size_t n = 0; n < full.size(); ++n) {
         const std::vector<std::byte> cut(full.begin(), full.begin() + static_cast<std::ptrdiff_t>(n));
-        const LoadResult r = load(cut);
-        ASSERT_EQ(r.status, LoadStatus::truncated) << "cut at " << n << ": " << r.message;
-        ASSERT_FALSE(r.model.has_value());
-        ASSERT_NE(r.message.find("test.stab"), std::string::npos);
+        const Result<Model> r = load(cut);
+        ASSERT_EQ(code_of(r), ErrorCode::truncated) << "cut at " << n << ": " << message_of(r);
+        ASSERT_NE(message_of(r).find("test.stab"), std::string::npos);
     }
 }
 
@@ -391,30 +397,29 @@ TEST(Cache, TruncatedFileOnDisk) {
     const auto full = serialize(make_model({}));
     for (std::size_t n : {std::size_t{0}, std::size_t{5}, header_size - 1, full.size() / 2, full.size() - 1}) {
         spit(dir.path() / "t.stab", std::span(full).first(n));
-        const LoadResult r = read(dir.path() / "t.stab");
-        EXPECT_EQ(r.status, LoadStatus::truncated) << n << ": " << r.message;
+        const Result<Model> r = read(dir.path() / "t.stab");
+        EXPECT_EQ(code_of(r), ErrorCode::truncated) << n << ": " << message_of(r);
     }
 }
 
 TEST(Cache, EveryBitFlipIsRefused) {
     const auto good = serialize(make_model({.nodes = 10, .tets = 8}));
     ASSERT_TRUE(load(good).ok());
-    std::size_t count[16] = {};
+    std::size_t count[256] = {};
     auto bytes = good;
     for (std::size_t i = 0; i < bytes.size(); ++i) {
         for (int bit = 0; bit < 8; ++bit) {
             bytes[i] ^= std::byte{static_cast<unsigned char>(1u << bit)};
-            const LoadResult r = load(bytes);
+            const Result<Model> r = load(bytes);
             ASSERT_FALSE(r.ok()) << "flip of bit " << bit << " of byte " << i << " was accepted";
-            ASSERT_FALSE(r.model.has_value());
-            ASSERT_FALSE(r.message.empty());
-            ++count[static_cast<int>(r.status)];
+            ASSERT_FALSE(message_of(r).empty());
+            ++count[static_cast<int>(r.error().code)];
             bytes[i] = good[i];
         }
     }
-    EXPECT_GT(count[static_cast<int>(LoadStatus::bad_checksum)], 0u);
-    EXPECT_GT(count[static_cast<int>(LoadStatus::bad_magic)], 0u);
-    EXPECT_GT(count[static_cast<int>(LoadStatus::bad_section)], 0u);  // padding bytes
+    EXPECT_GT(count[static_cast<int>(ErrorCode::bad_checksum)], 0u);
+    EXPECT_GT(count[static_cast<int>(ErrorCode::bad_magic)], 0u);
+    EXPECT_GT(count[static_cast<int>(ErrorCode::bad_section)], 0u);  // padding bytes
 }
 
 TEST(Cache, TreatmentAndSelectionCodesAreChecked) {
@@ -426,59 +431,59 @@ TEST(Cache, TreatmentAndSelectionCodesAreChecked) {
         auto b = good;
         b[static_cast<std::size_t>(offset)] = std::byte{static_cast<unsigned char>(code)};
         reseal(b);
-        const LoadResult r = load(b);
-        EXPECT_EQ(r.status, LoadStatus::inconsistent) << r.message;
-        EXPECT_NE(r.message.find("out of range"), std::string::npos) << r.message;
+        const Result<Model> r = load(b);
+        EXPECT_EQ(code_of(r), ErrorCode::inconsistent) << message_of(r);
+        EXPECT_NE(message_of(r).find("out of range"), std::string::npos) << message_of(r);
     }
     // A modal constraint on an unfiltered element is refused by the writer.
     Model m = make_model({});
     m.modal_element[0] = 0;  // element 0 is unfiltered (t % 5 != 2)
-    EXPECT_THROW(serialize(m), Error);
+    EXPECT_THROW(serialize(m), Exception);
 }
 
 TEST(Cache, WrongMagicIsRefused) {
     auto b = serialize(make_model({}));
     b[1] = std::byte{'X'};
-    const LoadResult r = load(b);
-    EXPECT_EQ(r.status, LoadStatus::bad_magic);
-    EXPECT_NE(r.message.find("not a .stab cache"), std::string::npos) << r.message;
+    const Result<Model> r = load(b);
+    EXPECT_EQ(code_of(r), ErrorCode::bad_magic);
+    EXPECT_NE(message_of(r).find("not a .stab cache"), std::string::npos) << message_of(r);
 
     std::vector<std::byte> text(300, std::byte{'a'});
-    EXPECT_EQ(load(text).status, LoadStatus::bad_magic);
+    EXPECT_EQ(code_of(load(text)), ErrorCode::bad_magic);
 }
 
 TEST(Cache, WrongVersionIsRefused) {
     auto b = serialize(make_model({}));
     put<std::uint32_t>(b, off_version, format_version + 1);
-    const LoadResult r = load(b);
-    EXPECT_EQ(r.status, LoadStatus::bad_version);
-    EXPECT_NE(r.message.find("format version " + std::to_string(format_version + 1)), std::string::npos) << r.message;
-    EXPECT_NE(r.message.find("stab-prep"), std::string::npos) << r.message;
+    const Result<Model> r = load(b);
+    EXPECT_EQ(code_of(r), ErrorCode::bad_version);
+    EXPECT_NE(message_of(r).find("format version " + std::to_string(format_version + 1)), std::string::npos) << message_of(r);
+    EXPECT_NE(message_of(r).find("stab-prep"), std::string::npos) << message_of(r);
 }
 
 TEST(Cache, WrongEndiannessIsRefused) {
     auto b = serialize(make_model({}));
     put<std::uint32_t>(b, off_endian, 0x04030201u);
-    LoadResult r = load(b);
-    EXPECT_EQ(r.status, LoadStatus::bad_endianness);
-    EXPECT_NE(r.message.find("other byte order"), std::string::npos) << r.message;
+    Result<Model> r = load(b);
+    EXPECT_EQ(code_of(r), ErrorCode::bad_endianness);
+    EXPECT_NE(message_of(r).find("other byte order"), std::string::npos) << message_of(r);
     put<std::uint32_t>(b, off_endian, 0x12345678u);
     r = load(b);
-    EXPECT_EQ(r.status, LoadStatus::bad_endianness);
-    EXPECT_NE(r.message.find("endianness marker"), std::string::npos) << r.message;
+    EXPECT_EQ(code_of(r), ErrorCode::bad_endianness);
+    EXPECT_NE(message_of(r).find("endianness marker"), std::string::npos) << message_of(r);
 }
 
 TEST(Cache, WrongScalarSizeIsRefused) {
     auto b = serialize(make_model({}));
     put<std::uint16_t>(b, off_scalar_size, 4);
-    LoadResult r = load(b);
-    EXPECT_EQ(r.status, LoadStatus::bad_scalar_size);
-    EXPECT_NE(r.message.find("scalar size 4"), std::string::npos) << r.message;
+    Result<Model> r = load(b);
+    EXPECT_EQ(code_of(r), ErrorCode::bad_scalar_size);
+    EXPECT_NE(message_of(r).find("scalar size 4"), std::string::npos) << message_of(r);
     b = serialize(make_model({}));
     put<std::uint16_t>(b, off_scalar_size + 2, 8);  // 64-bit indices
     r = load(b);
-    EXPECT_EQ(r.status, LoadStatus::bad_scalar_size);
-    EXPECT_NE(r.message.find("index size 8"), std::string::npos) << r.message;
+    EXPECT_EQ(code_of(r), ErrorCode::bad_scalar_size);
+    EXPECT_NE(message_of(r).find("index size 8"), std::string::npos) << message_of(r);
 }
 
 TEST(Cache, MeshAndSettingsMismatchAreRefused) {
@@ -488,20 +493,20 @@ TEST(Cache, MeshAndSettingsMismatchAreRefused) {
     EXPECT_TRUE(load(b, {.expected_mesh_hash = m.info.mesh_hash, .expected_settings_hash = m.info.settings_hash}).ok());
 
     const Model other = make_model({}, 99);
-    LoadResult r = load(b, {.expected_mesh_hash = other.info.mesh_hash});
-    EXPECT_EQ(r.status, LoadStatus::mesh_mismatch);
-    EXPECT_NE(r.message.find("another mesh"), std::string::npos) << r.message;
-    EXPECT_FALSE(r.model.has_value());
+    Result<Model> r = load(b, {.expected_mesh_hash = other.info.mesh_hash});
+    EXPECT_EQ(code_of(r), ErrorCode::mesh_mismatch);
+    EXPECT_NE(message_of(r).find("another mesh"), std::string::npos) << message_of(r);
+    EXPECT_FALSE(r.ok());
 
     r = load(b, {.expected_settings_hash = m.info.settings_hash ^ 1});
-    EXPECT_EQ(r.status, LoadStatus::settings_mismatch);
-    EXPECT_NE(r.message.find("other settings"), std::string::npos) << r.message;
+    EXPECT_EQ(code_of(r), ErrorCode::settings_mismatch);
+    EXPECT_NE(message_of(r).find("other settings"), std::string::npos) << message_of(r);
 }
 
 TEST(Cache, TrailingBytesAreRefused) {
     auto b = serialize(make_model({}));
     b.push_back(std::byte{0});
-    EXPECT_EQ(load(b).status, LoadStatus::bad_section);
+    EXPECT_EQ(code_of(load(b)), ErrorCode::bad_section);
 }
 
 // --- refusals: crafted files with correct checksums ------------------------------------------
@@ -512,11 +517,11 @@ TEST(Cache, CraftedIndexOutOfRangeIsRefused) {
     const EntryView e = entry(b, 10);  // edge_nodes
     put<std::int32_t>(b, e.offset + 3 * 4, 1000);
     reseal(b);
-    const LoadResult r = load(b);
-    EXPECT_EQ(r.status, LoadStatus::inconsistent);
-    EXPECT_NE(r.message.find("'edge_nodes'"), std::string::npos) << r.message;
-    EXPECT_NE(r.message.find("at byte " + std::to_string(e.offset + 12)), std::string::npos) << r.message;
-    EXPECT_NE(r.message.find("out of range"), std::string::npos) << r.message;
+    const Result<Model> r = load(b);
+    EXPECT_EQ(code_of(r), ErrorCode::inconsistent);
+    EXPECT_NE(message_of(r).find("'edge_nodes'"), std::string::npos) << message_of(r);
+    EXPECT_NE(message_of(r).find("at byte " + std::to_string(e.offset + 12)), std::string::npos) << message_of(r);
+    EXPECT_NE(message_of(r).find("out of range"), std::string::npos) << message_of(r);
 }
 
 TEST(Cache, CraftedInconsistenciesAreRefused) {
@@ -566,20 +571,20 @@ TEST(Cache, CraftedInconsistenciesAreRefused) {
         auto b = good;
         c.patch(b, entry(b, c.section));
         reseal(b);
-        const LoadResult r = load(b);
-        EXPECT_EQ(r.status, LoadStatus::inconsistent) << c.name << ": " << r.message;
-        EXPECT_NE(r.message.find(c.expect), std::string::npos) << c.name << ": " << r.message;
-        EXPECT_FALSE(r.model.has_value());
+        const Result<Model> r = load(b);
+        EXPECT_EQ(code_of(r), ErrorCode::inconsistent) << c.name << ": " << message_of(r);
+        EXPECT_NE(message_of(r).find(c.expect), std::string::npos) << c.name << ": " << message_of(r);
+        EXPECT_FALSE(r.ok());
     }
 }
 
 TEST(Cache, CraftedSectionTablesAreRefused) {
     const auto good = serialize(make_model({}));
     const auto es = entries(good);
-    auto expect_bad = [](std::vector<std::byte> b, const char* what, LoadStatus s = LoadStatus::bad_section) {
+    auto expect_bad = [](std::vector<std::byte> b, const char* what, ErrorCode s = ErrorCode::bad_section) {
         reseal(b);
-        const LoadResult r = load(b);
-        EXPECT_EQ(r.status, s) << what << ": " << r.message;
+        const Result<Model> r = load(b);
+        EXPECT_EQ(code_of(r), s) << what << ": " << message_of(r);
     };
     {
         auto b = good;  // a count whose byte size count × 8 wraps around to 8
@@ -644,10 +649,10 @@ TEST(Cache, UnknownOptionalSectionIsSkipped) {
     put<std::uint32_t>(b, es.back().at, 40);    // the `fixed` section renamed to a future optional id
     put<std::uint8_t>(b, es.back().at + 5, 1);  // flagged optional
     reseal(b);
-    LoadResult r = load(b);
-    ASSERT_TRUE(r.ok()) << r.message;
-    EXPECT_TRUE(r.model->fixed.empty());
-    EXPECT_TRUE(bits_equal(r.model->filtered_stiffness, m.filtered_stiffness));
+    Result<Model> r = load(b);
+    ASSERT_TRUE(r.ok()) << message_of(r);
+    EXPECT_TRUE(r.value().fixed.empty());
+    EXPECT_TRUE(bits_equal(r.value().filtered_stiffness, m.filtered_stiffness));
     {
         // An optional f64 section (count ≠ byte size) is skipped without reading past its buffer.
         Model n = make_model({.fixed = false});
@@ -659,16 +664,16 @@ TEST(Cache, UnknownOptionalSectionIsSkipped) {
         put<std::uint32_t>(wide, ws.back().at, 41);
         put<std::uint8_t>(wide, ws.back().at + 5, 1);
         reseal(wide);
-        const LoadResult w = load(wide);
+        const Result<Model> w = load(wide);
         EXPECT_FALSE(w.ok());  // the model then lacks its volume rest values: refused, not crashed
-        EXPECT_EQ(w.status, LoadStatus::inconsistent) << w.message;
+        EXPECT_EQ(code_of(w), ErrorCode::inconsistent) << message_of(w);
     }
 
     put<std::uint8_t>(b, es.back().at + 5, 0);  // the same, required: refused
     reseal(b);
     r = load(b);
-    EXPECT_EQ(r.status, LoadStatus::bad_section);
-    EXPECT_NE(r.message.find("unknown required section"), std::string::npos) << r.message;
+    EXPECT_EQ(code_of(r), ErrorCode::bad_section);
+    EXPECT_NE(message_of(r).find("unknown required section"), std::string::npos) << message_of(r);
 }
 
 TEST(Cache, RandomGarbageNeverCrashes) {
@@ -679,11 +684,11 @@ TEST(Cache, RandomGarbageNeverCrashes) {
         const int changes = 1 + static_cast<int>(rng() % 8);
         for (int k = 0; k < changes; ++k) b[rng() % b.size()] = static_cast<std::byte>(rng());
         if (trial % 2) reseal(b);  // half of them reach the consistency checks
-        const LoadResult r = load(b);
+        const Result<Model> r = load(b);
         if (r.ok()) {
-            EXPECT_TRUE(r.model.has_value());
+            EXPECT_FALSE(check_model(r.value()).has_value());  // a model the loader returns obeys its rules
         } else {
-            EXPECT_FALSE(r.message.empty());
+            EXPECT_FALSE(message_of(r).empty());
         }
     }
 }
@@ -692,24 +697,24 @@ TEST(Cache, RandomGarbageNeverCrashes) {
 
 TEST(Cache, MissingFileAndDirectoryGiveIoError) {
     TempDir dir;
-    LoadResult r = read(dir.path() / "missing.stab");
-    EXPECT_EQ(r.status, LoadStatus::io_error);
-    EXPECT_NE(r.message.find("missing.stab"), std::string::npos) << r.message;
-    EXPECT_NE(r.message.find("No such file"), std::string::npos) << r.message;
+    Result<Model> r = read(dir.path() / "missing.stab");
+    EXPECT_EQ(code_of(r), ErrorCode::io);
+    EXPECT_NE(message_of(r).find("missing.stab"), std::string::npos) << message_of(r);
+    EXPECT_NE(message_of(r).find("No such file"), std::string::npos) << message_of(r);
 
     r = read(dir.path());
-    EXPECT_EQ(r.status, LoadStatus::io_error);
-    EXPECT_NE(r.message.find(dir.path().string()), std::string::npos) << r.message;
-    EXPECT_NE(r.message.find("directory"), std::string::npos) << r.message;
+    EXPECT_EQ(code_of(r), ErrorCode::io);
+    EXPECT_NE(message_of(r).find(dir.path().string()), std::string::npos) << message_of(r);
+    EXPECT_NE(message_of(r).find("directory"), std::string::npos) << message_of(r);
 
     ASSERT_EQ(::mkfifo((dir.path() / "fifo.stab").c_str(), 0600), 0);  // must not block
     r = read(dir.path() / "fifo.stab");
-    EXPECT_EQ(r.status, LoadStatus::io_error);
-    EXPECT_NE(r.message.find("not a regular file"), std::string::npos) << r.message;
+    EXPECT_EQ(code_of(r), ErrorCode::io);
+    EXPECT_NE(message_of(r).find("not a regular file"), std::string::npos) << message_of(r);
 
     spit(dir.path() / "empty.stab", {});
-    EXPECT_EQ(read(dir.path() / "empty.stab").status, LoadStatus::truncated);
-    EXPECT_EQ(load({}).status, LoadStatus::truncated);
+    EXPECT_EQ(code_of(read(dir.path() / "empty.stab")), ErrorCode::truncated);
+    EXPECT_EQ(code_of(load({})), ErrorCode::truncated);
 }
 
 TEST(Cache, WriteRefusesAnInvalidModel) {
@@ -721,16 +726,16 @@ TEST(Cache, WriteRefusesAnInvalidModel) {
     try {
         write(p, m);
         FAIL() << "no exception";
-    } catch (const Error& e) {
+    } catch (const Exception& e) {
         const std::string msg = e.what();
         EXPECT_NE(msg.find(p.string()), std::string::npos) << msg;
         EXPECT_NE(msg.find("'tets', entry 6"), std::string::npos) << msg;
     }
     Model h = make_model({});
     h.info.mesh_hash ^= 1;
-    EXPECT_THROW(write(p, h), Error);
+    EXPECT_THROW(write(p, h), Exception);
     Model empty;
-    EXPECT_THROW(write(p, empty), Error);
+    EXPECT_THROW(write(p, empty), Exception);
     EXPECT_TRUE(dir.names().empty());
 }
 
@@ -754,7 +759,7 @@ TEST(Cache, FailedWriteLeavesTheTargetIntact) {
     std::string msg;
     try {
         write(target, big);
-    } catch (const Error& e) {
+    } catch (const Exception& e) {
         threw = true;
         msg = e.what();
     }
@@ -768,12 +773,12 @@ TEST(Cache, FailedWriteLeavesTheTargetIntact) {
 
     // The target is a directory.
     fs::create_directories(dir.path() / "sub.stab");
-    EXPECT_THROW(write(dir.path() / "sub.stab", old_model), Error);
+    EXPECT_THROW(write(dir.path() / "sub.stab", old_model), Exception);
     EXPECT_TRUE(fs::is_directory(dir.path() / "sub.stab"));
     EXPECT_EQ(dir.names(), (std::vector<std::string>{"model.stab", "sub.stab"}));
 
     // The directory does not exist.
-    EXPECT_THROW(write(dir.path() / "nowhere" / "m.stab", old_model), Error);
+    EXPECT_THROW(write(dir.path() / "nowhere" / "m.stab", old_model), Exception);
 }
 
 TEST(Cache, UnwritableDirectoryLeavesTheTargetIntact) {
@@ -785,7 +790,7 @@ TEST(Cache, UnwritableDirectoryLeavesTheTargetIntact) {
                                     fs::perms::group_exec | fs::perms::others_read | fs::perms::others_exec);
     const Model next = make_model({});
     if (::geteuid() != 0) {
-        EXPECT_THROW(write(target, next), Error);
+        EXPECT_THROW(write(target, next), Exception);
     } else {
         // Root writes anywhere: try as an unprivileged user in a child process.
         const pid_t child = ::fork();
@@ -794,7 +799,7 @@ TEST(Cache, UnwritableDirectoryLeavesTheTargetIntact) {
             if (::setgid(65534) != 0 || ::setuid(65534) != 0) ::_exit(2);
             try {
                 write(target, next);
-            } catch (const Error& e) {
+            } catch (const Exception& e) {
                 ::_exit(std::string(e.what()).find("Permission denied") != std::string::npos ? 0 : 3);
             }
             ::_exit(1);
@@ -810,8 +815,9 @@ TEST(Cache, UnwritableDirectoryLeavesTheTargetIntact) {
     EXPECT_EQ(dir.names(), std::vector<std::string>{"model.stab"});
 }
 
-TEST(Cache, StatusNames) {
-    EXPECT_EQ(load_status_name(LoadStatus::ok), "ok");
-    EXPECT_EQ(load_status_name(LoadStatus::bad_checksum), "bad_checksum");
-    EXPECT_EQ(load_status_name(LoadStatus::out_of_memory), "out_of_memory");
+// A refused load read as a model is a caller's bug: value() aborts with the loader's code and
+// message on stderr (stab/core/result.hpp) instead of handing out a model that is not there.
+TEST(CacheDeathTest, ValueOfARefusedLoadAborts) {
+    GTEST_FLAG_SET(death_test_style, "threadsafe");
+    EXPECT_DEATH((void)load({}).value(), "value\\(\\) of a failed Result \\(truncated: test.stab: ");
 }

@@ -70,15 +70,17 @@ TEST(CacheOutOfMemory, ReadBytesNeverThrows) {
     bool succeeded = false;
     int failures = 0;
     for (long n = 0; n < 400 && !succeeded; ++n) {
-        LoadStatus status;
+        bool loaded = false;
+        stab::ErrorCode code = stab::ErrorCode::io;
         {
             FailAllocations fail(n);
-            LoadResult r = read_bytes(bytes);
-            status = r.status;
+            stab::Result<Model> r = read_bytes(bytes);
+            loaded = r.ok();
+            if (!loaded) code = r.error().code;
         }
-        if (status == LoadStatus::ok) succeeded = true;
+        if (loaded) succeeded = true;
         else {
-            ASSERT_EQ(status, LoadStatus::out_of_memory) << "after " << n << " allocations";
+            ASSERT_EQ(code, stab::ErrorCode::out_of_memory) << "after " << n << " allocations";
             ++failures;
         }
     }
@@ -91,14 +93,16 @@ TEST(CacheOutOfMemory, ReadNeverThrows) {
     write(path, tiny_model());
     bool succeeded = false;
     for (long n = 0; n < 400 && !succeeded; ++n) {
-        LoadStatus status;
+        bool loaded = false;
+        stab::ErrorCode code = stab::ErrorCode::io;
         {
             FailAllocations fail(n);
-            LoadResult r = read(path);
-            status = r.status;
+            stab::Result<Model> r = read(path);
+            loaded = r.ok();
+            if (!loaded) code = r.error().code;
         }
-        if (status == LoadStatus::ok) succeeded = true;
-        else ASSERT_EQ(status, LoadStatus::out_of_memory) << "after " << n << " allocations";
+        if (loaded) succeeded = true;
+        else ASSERT_EQ(code, stab::ErrorCode::out_of_memory) << "after " << n << " allocations";
     }
     EXPECT_TRUE(succeeded);
     std::filesystem::remove(path);

@@ -86,7 +86,7 @@ TEST(Filter, RigidModesNeverClampedEvenForATinyLimit) {
 
 TEST(Filter, RejectsNonPositiveLimit) {
     const Mat12 k = stiffness(regular_tet(), kMaterial);
-    EXPECT_THROW(filter_stiffness(k, 0.0), stab::Error);
-    EXPECT_THROW(filter_stiffness(k, -1.0), stab::Error);
-    EXPECT_THROW(filter_stiffness(k, std::nan("")), stab::Error);
+    EXPECT_THROW(filter_stiffness(k, 0.0), stab::Exception);
+    EXPECT_THROW(filter_stiffness(k, -1.0), stab::Exception);
+    EXPECT_THROW(filter_stiffness(k, std::nan("")), stab::Exception);
 }

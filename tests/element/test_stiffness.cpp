@@ -145,8 +145,8 @@ TEST(Stiffness, InvertedTetUsesItsVolumeMagnitude) {
 
 TEST(Stiffness, DegenerateTetThrows) {
     const Corners flat = corners({Vec3(0, 0, 0), Vec3(1, 0, 0), Vec3(0, 1, 0), Vec3(1, 1, 0)});
-    EXPECT_THROW(stiffness(flat, material(0.3)), stab::Error);
-    EXPECT_THROW(stiffness_lambda_max(flat, material(0.3)), stab::Error);
+    EXPECT_THROW(stiffness(flat, material(0.3)), stab::Exception);
+    EXPECT_THROW(stiffness_lambda_max(flat, material(0.3)), stab::Exception);
 }
 
 // Regular tet with edge a (derivation in docs/shape-classes.md, "Modal bound of a regular tet"):

@@ -37,7 +37,7 @@ template <class T> void put(std::vector<std::byte>& b, std::size_t off, T v) { s
 
 bool load_consistent(std::span<const std::byte> bytes) {
     const auto r = cache::read_bytes(bytes);
-    return r.ok() == r.model.has_value() && (r.ok() || !r.message.empty());
+    return r.ok() || !r.error().message.empty();
 }
 
 bool cache_one(const std::uint8_t* data, std::size_t size) {
@@ -64,7 +64,7 @@ bool cache_one(const std::uint8_t* data, std::size_t size) {
 // ---------------------------------------------------------------------------------------------
 // Mesh readers: the input is written to a file with the reader's extension and read as
 // stab-prep reads it (read_mesh, then validate). Every read either succeeds with indices in
-// range or throws stab::Error whose message starts with the file name.
+// range or throws stab::Exception whose message starts with the file name.
 
 /// A folder of this process for the input files, removed at exit.
 const fs::path& scratch() {
@@ -103,7 +103,7 @@ bool read_as(const fs::path& file, const fs::path& also = {}) {
         if (!mesh.fixed.empty() && mesh.fixed.size() != mesh.points.size()) return false;
         bake::validate(mesh);
         if (mesh.points.empty() || mesh.tets.empty()) return false;  // an empty mesh must be refused
-    } catch (const Error& e) {
+    } catch (const Exception& e) {
         const std::string_view what(e.what());
         return what.rfind(file.string(), 0) == 0 || (!also.empty() && what.rfind(also.string(), 0) == 0);
     } catch (...) {

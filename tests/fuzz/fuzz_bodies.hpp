@@ -2,7 +2,7 @@
 // The fuzz targets' bodies, shared by the libFuzzer programs (fuzz_main.cpp, built with
 // STAB_BUILD_FUZZ) and by the ctest replay of the seed corpus and the saved crashing inputs
 // (test_fuzz_corpus.cpp). Each returns false when the input broke a contract of the code
-// under test without crashing (an exception other than stab::Error, a result that disagrees
+// under test without crashing (an exception other than stab::Exception, a result that disagrees
 // with itself); a crash is a crash in both.
 
 #include <cstddef>

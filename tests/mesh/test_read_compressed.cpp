@@ -179,7 +179,7 @@ private:
 std::string error_of(const fs::path& file) {
     try {
         mesh::read_mesh(file);
-    } catch (const Error& e) {
+    } catch (const Exception& e) {
         return e.what();
     }
     return {};

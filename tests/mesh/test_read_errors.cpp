@@ -1,4 +1,4 @@
-// Every bad input gives a stab::Error that names the file and the line (text formats) or the
+// Every bad input gives a stab::Exception that names the file and the line (text formats) or the
 // cell / point index (VTK files), and what is wrong. Nothing crashes, nothing is printed.
 
 #include <cctype>
@@ -21,14 +21,14 @@ using namespace stab;
 using namespace stab::test;
 namespace fs = std::filesystem;
 
-/// The message of the stab::Error that reading `file` throws ("" and a failure if none).
+/// The message of the stab::Exception that reading `file` throws ("" and a failure if none).
 std::string error_of(const fs::path& file) {
     try {
         mesh::read_mesh(file);
-    } catch (const Error& e) {
+    } catch (const Exception& e) {
         return e.what();
     } catch (const std::exception& e) {
-        ADD_FAILURE() << file << ": not a stab::Error: " << e.what();
+        ADD_FAILURE() << file << ": not a stab::Exception: " << e.what();
         return e.what();
     }
     ADD_FAILURE() << file << ": read without an error";

@@ -1,4 +1,4 @@
-// Randomly damaged files: every read either succeeds or throws stab::Error naming the file;
+// Randomly damaged files: every read either succeeds or throws stab::Exception naming the file;
 // nothing crashes, hangs or throws anything else. Run under the sanitizers preset to catch
 // out-of-bounds reads as well.
 
@@ -50,7 +50,7 @@ void fuzz(const fs::path& file, const std::string& text, int rounds, unsigned se
             for (const auto& t : mesh.tets)
                 for (const auto v : t) ASSERT_TRUE(v >= 0 && static_cast<std::size_t>(v) < mesh.points.size());
             ASSERT_TRUE(mesh.fixed.empty() || mesh.fixed.size() == mesh.points.size());
-        } catch (const Error& e) {
+        } catch (const Exception& e) {
             ++refused;
             ASSERT_EQ(std::string(e.what()).rfind(file.parent_path().string(), 0), 0u) << e.what();
         }

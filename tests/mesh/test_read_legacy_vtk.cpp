@@ -85,10 +85,10 @@ void expect_refused(const fs::path& file, std::size_t line, const std::vector<st
         mesh::read_mesh(file);
         ADD_FAILURE() << file << ": read without an error";
         return;
-    } catch (const Error& e) {
+    } catch (const Exception& e) {
         message = e.what();
     } catch (const std::exception& e) {
-        ADD_FAILURE() << file << ": not a stab::Error: " << e.what();
+        ADD_FAILURE() << file << ": not a stab::Exception: " << e.what();
         return;
     }
     const std::string prefix = file.string() + ":" + std::to_string(line) + ": ";

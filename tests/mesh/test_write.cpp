@@ -149,7 +149,7 @@ TEST(WriteClassified, TruncatedBinaryFileIsAReadError) {
         try {
             mesh::read_mesh(cut);
             ADD_FAILURE() << "truncated at " << fraction << ": read without an error";
-        } catch (const Error& e) {
+        } catch (const Exception& e) {
             EXPECT_EQ(std::string(e.what()).rfind(cut.string() + ": ", 0), 0u) << e.what();
         }
     }
@@ -179,13 +179,13 @@ TEST(WriteClassified, FailedWriteLeavesExistingFileIntact) {
 
     // inconsistent input: refused before anything is written
     auto short_measures = measures_of(5);
-    EXPECT_THROW(mesh::write_classified_vtu(out, mesh, model, short_measures), Error);
+    EXPECT_THROW(mesh::write_classified_vtu(out, mesh, model, short_measures), Exception);
     stab::Model short_model = model;
     short_model.omega2.pop_back();
     try {
         mesh::write_classified_vtu(out, mesh, short_model, measures_of(6));
         ADD_FAILURE() << "no error";
-    } catch (const Error& e) {
+    } catch (const Exception& e) {
         EXPECT_NE(std::string(e.what()).find("keep.vtu: model omega2 has 5 values, expected 6"), std::string::npos)
             << e.what();
     }
@@ -213,7 +213,7 @@ TEST(WriteClassified, FailedWriteLeavesExistingFileIntact) {
     bool threw = false;
     try {
         mesh::write_classified_vtu(out, big, big_model, big_measures);
-    } catch (const Error& e) {
+    } catch (const Exception& e) {
         threw = true;
         EXPECT_NE(std::string(e.what()).find(out.string()), std::string::npos) << e.what();
     }
@@ -225,9 +225,9 @@ TEST(WriteClassified, FailedWriteLeavesExistingFileIntact) {
 
     // the target is a directory, or in a directory that does not exist
     fs::create_directories(dir / "folder.vtu");
-    EXPECT_THROW(mesh::write_classified_vtu(dir / "folder.vtu", mesh, model, measures_of(6)), Error);
+    EXPECT_THROW(mesh::write_classified_vtu(dir / "folder.vtu", mesh, model, measures_of(6)), Exception);
     EXPECT_TRUE(fs::is_directory(dir / "folder.vtu"));
-    EXPECT_THROW(mesh::write_classified_vtu(dir / "no" / "such" / "x.vtu", mesh, model, measures_of(6)), Error);
+    EXPECT_THROW(mesh::write_classified_vtu(dir / "no" / "such" / "x.vtu", mesh, model, measures_of(6)), Exception);
 
     // and the same write without the limit succeeds and replaces the file
     mesh::write_classified_vtu(out, big, big_model, big_measures);
@@ -303,17 +303,17 @@ TEST(PvdSeries, WrongLengthsAreErrors) {
     const stab::Model model = model_of(mesh);
     mesh::PvdSeriesWriter series(dir.path(), "s", model);
     std::vector<double> x = model.rest_positions;
-    EXPECT_THROW(series.write_frame(0, std::span<const double>(x).first(9), {}, {}, {}, {}), Error);
-    EXPECT_THROW(series.write_frame(0, x, std::vector<double>(3), {}, {}, {}), Error);
-    EXPECT_THROW(series.write_frame(0, x, {}, {}, std::vector<std::uint8_t>(5), {}), Error);
+    EXPECT_THROW(series.write_frame(0, std::span<const double>(x).first(9), {}, {}, {}, {}), Exception);
+    EXPECT_THROW(series.write_frame(0, x, std::vector<double>(3), {}, {}, {}), Exception);
+    EXPECT_THROW(series.write_frame(0, x, {}, {}, std::vector<std::uint8_t>(5), {}), Exception);
     EXPECT_EQ(series.frame_count(), 0u);
     series.write_frame(0, x, {}, {}, {}, {});
     EXPECT_EQ(series.frame_count(), 1u);
     const std::vector<std::int32_t> bad_tets = {0, 1, 2, 9};
-    EXPECT_THROW(mesh::PvdSeriesWriter(dir.path(), "t", bad_tets, 8), Error);
+    EXPECT_THROW(mesh::PvdSeriesWriter(dir.path(), "t", bad_tets, 8), Exception);
     write_text(dir / "a_file", "x");
-    EXPECT_THROW(mesh::PvdSeriesWriter(dir / "a_file" / "sub", "t", model), Error);
-    EXPECT_THROW(mesh::PvdSeriesWriter(dir.path(), "a/b", model), Error);
+    EXPECT_THROW(mesh::PvdSeriesWriter(dir / "a_file" / "sub", "t", model), Exception);
+    EXPECT_THROW(mesh::PvdSeriesWriter(dir.path(), "a/b", model), Exception);
 }
 
 TEST(PvdSeries, DestructorWritesTheCollection) {

@@ -205,7 +205,7 @@ TEST(Contracts, TheCacheAndTheRuntimeRefuseTheSameModels) {
         try {
             (void)cache::serialize(m);
             ADD_FAILURE() << "the cache wrote a model the runtime refuses";
-        } catch (const stab::Error& e) {
+        } catch (const stab::Exception& e) {
             EXPECT_NE(std::string(e.what()).find(c.array), std::string::npos) << e.what();
         }
     }

@@ -175,7 +175,7 @@ TEST(BackwardEuler, RefusesTheImplicitTreatmentAndTheBakeSaysWhy) {
     try {
         bake::bake(bake::cube_mesh(2), s);
         FAIL() << "the bake accepted backward Euler";
-    } catch (const Error& e) {
+    } catch (const Exception& e) {
         EXPECT_NE(std::string(e.what()).find("backward-euler"), std::string::npos) << e.what();
     }
 }

@@ -199,7 +199,7 @@ TEST(Precision, ValidateRefusesWhatDoubleCannotDecideAndNamesTheTet) {
         try {
             bake::validate(mesh);
             ADD_FAILURE() << "accepted a tet flat up to rounding (trial " << trial << ")";
-        } catch (const Error& e) {
+        } catch (const Exception& e) {
             const std::string msg = e.what();
             EXPECT_NE(msg.find("flat.msh: 1 tetrahedra of zero or near-zero volume"), std::string::npos) << msg;
             EXPECT_NE(msg.find("tet 0 (nodes 0 1 2 3)"), std::string::npos) << msg;

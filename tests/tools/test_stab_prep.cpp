@@ -86,16 +86,16 @@ TEST_F(StabPrep, LiverFromSharedData) {
 
     const fs::path cache = m_dir / "liver_sofa.stab";
     const auto loaded = stab::cache::read(cache);
-    ASSERT_TRUE(loaded.ok()) << loaded.message;
-    EXPECT_EQ(loaded.model->tet_count(), j["tets"].get<std::size_t>());
-    EXPECT_EQ(loaded.model->filtered.size(), filtered);
-    EXPECT_DOUBLE_EQ(loaded.model->info.dt, j["dt"].get<double>());
+    ASSERT_TRUE(loaded.ok()) << loaded.error().message;
+    EXPECT_EQ(loaded.value().tet_count(), j["tets"].get<std::size_t>());
+    EXPECT_EQ(loaded.value().filtered.size(), filtered);
+    EXPECT_DOUBLE_EQ(loaded.value().info.dt, j["dt"].get<double>());
 #if STAB_WITH_VTK
     vtkNew<vtkXMLUnstructuredGridReader> reader;
     reader->SetFileName((m_dir / "liver_sofa.classified.vtu").c_str());
     reader->Update();
     vtkUnstructuredGrid* g = reader->GetOutput();
-    ASSERT_EQ(static_cast<std::size_t>(g->GetNumberOfCells()), loaded.model->tet_count());
+    ASSERT_EQ(static_cast<std::size_t>(g->GetNumberOfCells()), loaded.value().tet_count());
     for (const char* name : {"shape_class", "omega2_max", "dt_crit", "filtered_modes", "constraint_kind", "volume",
                              "min_dihedral_deg", "max_dihedral_deg", "edge_ratio"}) {
         vtkDataArray* a = g->GetCellData()->GetArray(name);
@@ -110,8 +110,8 @@ TEST_F(StabPrep, LiverFromSharedData) {
     vtkDataArray* omega2 = g->GetCellData()->GetArray("omega2_max");
     vtkDataArray* modes = g->GetCellData()->GetArray("filtered_modes");
     for (vtkIdType c = 0; c < g->GetNumberOfCells(); ++c) {
-        EXPECT_DOUBLE_EQ(omega2->GetTuple1(c), loaded.model->omega2[static_cast<std::size_t>(c)]);
-        EXPECT_EQ(modes->GetTuple1(c), loaded.model->filtered_modes[static_cast<std::size_t>(c)]);
+        EXPECT_DOUBLE_EQ(omega2->GetTuple1(c), loaded.value().omega2[static_cast<std::size_t>(c)]);
+        EXPECT_EQ(modes->GetTuple1(c), loaded.value().filtered_modes[static_cast<std::size_t>(c)]);
     }
 #endif
 }
@@ -255,9 +255,9 @@ TEST_F(StabPrep, VectorOptionsTakeSeveralTokensOrOneQuotedString) {
     EXPECT_TRUE(a == b);
     EXPECT_FALSE(a == c);
     const auto loaded = stab::cache::read(m_dir / "tokens" / "w.stab");
-    ASSERT_TRUE(loaded.ok()) << loaded.message;
+    ASSERT_TRUE(loaded.ok()) << loaded.error().message;
     // Fixed: the nodes inside the box and nodes 10 and 11.
-    const auto& fixed = loaded.model->fixed;
+    const auto& fixed = loaded.value().fixed;
     const auto w = stab::bake::wedge_stack();
     ASSERT_EQ(fixed.size(), w.points.size());
     std::size_t count = 0;

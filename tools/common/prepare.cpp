@@ -23,7 +23,7 @@ bake::Settings bake_settings(const Scene& scene) {
     s.threads = scene.threads;
     try {
         bake::check_settings(s);
-    } catch (const Error& e) {
+    } catch (const Exception& e) {
         throw UsageError(e.what());
     }
     return s;
@@ -44,7 +44,7 @@ Prepared prepare(const Scene& scene, const ProgressSink& progress) {
         for (int k = 0; k < 3; ++k) pts[3 * i + static_cast<std::size_t>(k)] = p.mesh.points[i][k];
     try {  // a step at which the filter limit over- or underflows is a bad option: refused now
         bake::check_step(p.mesh, settings);
-    } catch (const Error& e) {
+    } catch (const Exception& e) {
         throw UsageError(e.what());
     }
     const auto mask = fixed_mask(scene, pts, p.mesh.fixed);

@@ -19,7 +19,7 @@ struct Prepared {
 /// The bake settings a scene asks for (threads, progress left to the caller).
 bake::Settings bake_settings(const Scene& scene);
 
-/// Read, validate and bake scene.mesh. Warnings go to stab::log. Throws stab::Error.
+/// Read, validate and bake scene.mesh. Warnings go to stab::log. Throws stab::Exception.
 Prepared prepare(const Scene& scene, const ProgressSink& progress = {});
 
 }  // namespace stab::tools

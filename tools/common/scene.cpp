@@ -245,7 +245,7 @@ std::optional<Scene> parse_command_line(Tool tool, int argc, const char* const* 
     po::variables_map file;
     if (!scene_path.empty()) {
         std::ifstream in(scene_path);
-        if (!in) throw Error(scene_path.string() + ": cannot open the scene file");
+        if (!in) throw Exception(scene_path.string() + ": cannot open the scene file");
         try {
             po::store(po::parse_config_file(in, scene_file, false), file);
             po::notify(file);
@@ -485,19 +485,19 @@ std::vector<std::uint8_t> fixed_mask(const Scene& s, std::span<const double> poi
         set.a = {v[0], v[1], v[2]};
         set.b = {v[3], v[4], v[5]};
         auto picked = runtime::select_fixed(points, set);
-        if (!picked.ok()) throw Error("scene: fixed: " + picked.error().message);
+        if (!picked.ok()) throw Exception("scene: fixed: " + picked.error().message);
         for (std::int32_t i : picked.value()) mask[static_cast<std::size_t>(i)] = 1;
     };
     if (s.fixed_box) select(runtime::Selection::box, *s.fixed_box);
     if (s.fixed_plane) select(runtime::Selection::half_space, *s.fixed_plane);
     for (auto i : s.fixed_nodes) {
         if (static_cast<std::size_t>(i) >= n)
-            throw Error("scene: fixed.nodes names node " + std::to_string(i) + " but the mesh has " + std::to_string(n) + " nodes");
+            throw Exception("scene: fixed.nodes names node " + std::to_string(i) + " but the mesh has " + std::to_string(n) + " nodes");
         mask[static_cast<std::size_t>(i)] = 1;
     }
     for (const auto& l : s.loads)
         if (static_cast<std::size_t>(l.node) >= n)
-            throw Error("scene: loads.force names node " + std::to_string(l.node) + " but the mesh has " + std::to_string(n) + " nodes");
+            throw Exception("scene: loads.force names node " + std::to_string(l.node) + " but the mesh has " + std::to_string(n) + " nodes");
     return mask;
 }
 

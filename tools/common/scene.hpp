@@ -96,7 +96,7 @@ enum class Tool { prep, run, bench };
 /// Parse argv (and the scene file it names with --scene or as the positional argument when it
 /// ends in .scene / .ini / .cfg). `positional` receives the positional argument (a mesh, a
 /// cache or a scene). Prints --help / --version itself and returns std::nullopt then.
-/// Throws stab::Error (message names the option, the file and line where known) on bad options.
+/// Throws stab::Exception (message names the option, the file and line where known) on bad options.
 std::optional<Scene> parse_command_line(Tool tool, int argc, const char* const* argv, std::string& positional);
 
 /// The effective options as "key = value" lines, the way a scene file would hold them.

@@ -21,8 +21,8 @@ enum Exit : int {
 };
 
 /// A bad command line or scene option: the tools exit with exit_usage.
-struct UsageError : Error {
-    using Error::Error;
+struct UsageError : Exception {
+    using Exception::Exception;
 };
 
 /// Connect stab's log sink to stderr ("stab-prep: warning: ..."). `verbose` shows debug lines.

@@ -18,7 +18,7 @@ namespace stab::bench {
 
 void Trajectory::push(double t, std::span<const double> positions) {
     if (nodes == 0 && x.empty()) nodes = positions.size() / 3;
-    if (positions.size() != 3 * nodes) throw Error("trajectory: a sample has the wrong size");
+    if (positions.size() != 3 * nodes) throw Exception("trajectory: a sample has the wrong size");
     times.push_back(t);
     x.insert(x.end(), positions.begin(), positions.end());
 }
@@ -27,13 +27,13 @@ namespace {
 
 void check_sizes(const Trajectory& run, std::span<const double> rest, std::span<const double> mass) {
     if (rest.size() != 3 * run.nodes || mass.size() != run.nodes)
-        throw Error("bench metrics: rest positions or masses do not match the trajectory's " +
+        throw Exception("bench metrics: rest positions or masses do not match the trajectory's " +
                     std::to_string(run.nodes) + " nodes");
 }
 
 void check_pair(const Trajectory& run, const Trajectory& ref) {
     if (run.nodes != ref.nodes || run.size() != ref.size() || run.size() == 0)
-        throw Error("bench metrics: the run has " + std::to_string(run.size()) + " samples of " +
+        throw Exception("bench metrics: the run has " + std::to_string(run.size()) + " samples of " +
                     std::to_string(run.nodes) + " nodes, the reference " + std::to_string(ref.size()) + " of " +
                     std::to_string(ref.nodes));
 }
@@ -59,7 +59,7 @@ double total(std::span<const double> mass) {
 }
 
 double ratio(double num, double den, const char* what) {
-    if (!(den > 0)) throw Error(std::string("bench metrics: the reference does not move from rest (") + what + ")");
+    if (!(den > 0)) throw Exception(std::string("bench metrics: the reference does not move from rest (") + what + ")");
     return std::sqrt(num / den);
 }
 
@@ -94,7 +94,7 @@ double final_error(const Trajectory& run, const Trajectory& ref, std::span<const
 }
 
 double moving_energy(std::span<const double> kinetic, std::span<const double> elastic) {
-    if (elastic.size() != kinetic.size()) throw Error("moving_energy: the energy series differ in length");
+    if (elastic.size() != kinetic.size()) throw Exception("moving_energy: the energy series differ in length");
     double scale = 0;
     for (std::size_t k = 0; k < kinetic.size(); ++k) scale = std::max(scale, kinetic[k] + elastic[k]);
     return scale;
@@ -103,7 +103,7 @@ double moving_energy(std::span<const double> kinetic, std::span<const double> el
 double energy_drift(std::span<const double> kinetic, std::span<const double> elastic, std::span<const double> potential,
                     double scale) {
     const std::size_t n = kinetic.size();
-    if (elastic.size() != n || potential.size() != n) throw Error("energy_drift: the energy series differ in length");
+    if (elastic.size() != n || potential.size() != n) throw Exception("energy_drift: the energy series differ in length");
     if (n == 0) return 0;
     if (!(scale > 0)) scale = moving_energy(kinetic, elastic);
     const double e0 = kinetic[0] + elastic[0] + potential[0];
@@ -154,7 +154,7 @@ double corner_mass(const cache::Model& m, std::size_t e) {
 /// With `mass` given (#nodes), those masses instead of the model's (all ones: K itself).
 bake::ScaledStiffness operator_of(const cache::Model& m, std::span<const std::uint8_t> fixed,
                                   std::span<const double> mass = {}) {
-    if (!fixed.empty() && fixed.size() != m.node_count()) throw Error("global_lambda_max: the fixed mask has the wrong size");
+    if (!fixed.empty() && fixed.size() != m.node_count()) throw Exception("global_lambda_max: the fixed mask has the wrong size");
     std::vector<std::int64_t> slot(m.tet_count(), -1);
     for (std::size_t s = 0; s < m.filtered.size(); ++s) slot[static_cast<std::size_t>(m.filtered[s])] = static_cast<std::int64_t>(s);
     return bake::ScaledStiffness(m.tets, mass.empty() ? std::span<const double>(m.node_mass) : mass, fixed, [&](std::size_t e) -> element::Mat12 {
@@ -224,8 +224,8 @@ private:
 }  // namespace
 
 SelectiveScaling selective_mass(cache::Model& m, double limit) {
-    if (!m.filtered.empty()) throw Error("selective_mass: the model has filtered elements; scale an unfiltered model");
-    if (!(limit > 0)) throw Error("selective_mass: the limit must be positive");
+    if (!m.filtered.empty()) throw Exception("selective_mass: the model has filtered elements; scale an unfiltered model");
+    if (!(limit > 0)) throw Exception("selective_mass: the limit must be positive");
     SelectiveScaling r;
     double total = 0;
     for (double v : m.node_mass) total += v;
@@ -248,7 +248,7 @@ void gravity_on_physical_mass(runtime::Scene& scene, std::span<const double> phy
     const runtime::Vec3d g = scene.gravity;
     if (g == runtime::Vec3d{0, 0, 0}) return;
     if (!fixed.empty() && fixed.size() != physical_mass.size())
-        throw Error("gravity_on_physical_mass: the fixed mask has the wrong size");
+        throw Exception("gravity_on_physical_mass: the fixed mask has the wrong size");
     for (std::size_t i = 0; i < physical_mass.size(); ++i)
         if (fixed.empty() || !fixed[i]) {
             const double m = physical_mass[i];
@@ -262,7 +262,7 @@ LambdaMax selective_lambda_max(const cache::Model& model, std::span<const std::u
     const std::vector<double> ones(model.node_count(), 1.0);
     const bake::ScaledStiffness k = operator_of(model, fixed, ones);
     SelectiveProduct::Cholesky llt(selective_mass_matrix(model, fixed, sms));
-    if (llt.info() != Eigen::Success) throw Error("selective_lambda_max: M + Λ is not positive definite");
+    if (llt.info() != Eigen::Success) throw Exception("selective_lambda_max: M + Λ is not positive definite");
     SelectiveProduct prod(k, llt);
     LambdaMax r;
     r.free_dofs = static_cast<std::size_t>(k.size());
@@ -276,7 +276,7 @@ LambdaMax selective_lambda_max(const cache::Model& model, std::span<const std::u
     const Eigen::Index found = eigs.compute(Spectra::SortRule::LargestAlge, s.max_restarts, s.tolerance);
     r.restarts = static_cast<int>(eigs.num_iterations());
     r.converged = found >= 1 && eigs.info() == Spectra::CompInfo::Successful;
-    if (!r.converged) throw Error("selective_lambda_max: Lanczos did not converge");
+    if (!r.converged) throw Exception("selective_lambda_max: Lanczos did not converge");
     r.lambda_max = eigs.eigenvalues()(0);
     return r;
 }
@@ -286,14 +286,14 @@ double selective_lambda_max_dense(const cache::Model& model, std::span<const std
     const Eigen::MatrixXd k = operator_of(model, fixed, ones).dense();
     const Eigen::MatrixXd b = Eigen::MatrixXd(selective_mass_matrix(model, fixed, sms));
     Eigen::GeneralizedSelfAdjointEigenSolver<Eigen::MatrixXd> es(k, b, Eigen::EigenvaluesOnly);
-    if (es.info() != Eigen::Success) throw Error("selective_lambda_max_dense: the eigensolver failed");
+    if (es.info() != Eigen::Success) throw Exception("selective_lambda_max_dense: the eigensolver failed");
     return es.eigenvalues().maxCoeff();
 }
 
 double global_lambda_max_dense(const cache::Model& model, std::span<const std::uint8_t> fixed) {
     const Eigen::MatrixXd a = operator_of(model, fixed).dense();
     Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(a, Eigen::EigenvaluesOnly);
-    if (es.info() != Eigen::Success) throw Error("global_lambda_max_dense: the eigensolver failed");
+    if (es.info() != Eigen::Success) throw Exception("global_lambda_max_dense: the eigensolver failed");
     return es.eigenvalues().maxCoeff();
 }
 
@@ -301,7 +301,7 @@ double global_lambda_max_dense(const cache::Model& model, std::span<const std::u
 // Steps, mass scaling
 
 double stable_step(double omega2, Integrator integrator, double damping, double safety) {
-    if (!(omega2 > 0)) throw Error("stable_step: omega^2 must be positive");
+    if (!(omega2 > 0)) throw Exception("stable_step: omega^2 must be positive");
     const double omega = std::sqrt(omega2);
     // g(Δt) = ω Δt − safety · c(α, Δt) grows with Δt (c falls with Δt); g(0) < 0.
     auto g = [&](double dt) { return omega * dt - safety * runtime::stability_radius(integrator, damping, dt); };
@@ -315,8 +315,8 @@ double stable_step(double omega2, Integrator integrator, double damping, double 
 }
 
 MassScaling scale_mass(cache::Model& m, double limit) {
-    if (!m.filtered.empty()) throw Error("scale_mass: the model has filtered elements; scale an unfiltered model");
-    if (!(limit > 0)) throw Error("scale_mass: the limit must be positive");
+    if (!m.filtered.empty()) throw Exception("scale_mass: the model has filtered elements; scale an unfiltered model");
+    if (!(limit > 0)) throw Exception("scale_mass: the limit must be positive");
     MassScaling r;
     double before = 0;
     for (double v : m.node_mass) before += v;

@@ -47,7 +47,7 @@ double rms_displacement(const Trajectory& run, std::span<const double> rest, std
 /// sqrt( Σk Σi mi |x_ik − r_ik|² ) / sqrt( Σk Σi mi |r_ik − X_i|² ), the mass-weighted RMS of
 /// the nodal position difference over the samples relative to the reference's RMS displacement.
 /// A uniform offset ε on every node of every sample gives ε / rms_displacement(reference).
-/// Throws stab::Error when the sample counts or sizes differ or the reference never moves.
+/// Throws stab::Exception when the sample counts or sizes differ or the reference never moves.
 double trajectory_error(const Trajectory& run, const Trajectory& reference, std::span<const double> rest,
                         std::span<const double> mass);
 
@@ -86,7 +86,7 @@ using LambdaMax = bake::LambdaMax;
 /// rest positions and material for unfiltered elements, the stored K'e for filtered ones (so the
 /// estimate of a baked model is λmax(M⁻¹K')). Nodes with fixed[i] != 0 (#nodes, or empty: none)
 /// are removed. Spectra's Lanczos on M^-1/2 K M^-1/2; below 3 free DOFs the dense route.
-/// Throws stab::Error when there is no free node or Spectra fails outright.
+/// Throws stab::Exception when there is no free node or Spectra fails outright.
 LambdaMax global_lambda_max(const cache::Model& model, std::span<const std::uint8_t> fixed,
                             const LanczosSettings& settings = {});
 

@@ -415,7 +415,7 @@ int run(int argc, char** argv) {
     c.dt_requested = scene.dt;
     {
         auto probe = runtime::Simulation::create(c.unfiltered_model, scene_at(c, c.dt_requested, true));
-        if (!probe) throw Error(std::string(runtime::error_code_name(probe.error().code)) + ": " + probe.error().message);
+        if (!probe) throw Exception(std::string(runtime::error_code_name(probe.error().code)) + ": " + probe.error().message);
         const auto mask = probe.value().fixed_mask();
         c.fixed.assign(mask.begin(), mask.end());
     }
@@ -539,7 +539,7 @@ int run(int argc, char** argv) {
             }
             if (rows.empty()) {
                 if (r.status != "ok")
-                    throw Error("the reference run failed (" + r.detail + "): lower --reference-fraction");
+                    throw Exception("the reference run failed (" + r.detail + "): lower --reference-fraction");
                 ref = std::move(first.trajectory);
                 energy_scale = bench::moving_energy(first.kinetic, first.elastic);
             } else if (r.status == "ok" || r.status == "capped") {

@@ -28,13 +28,13 @@ std::string csv_field(const std::string& s) {
 
 std::ofstream open(const std::filesystem::path& file) {
     std::ofstream out(file);
-    if (!out) throw Error(file.string() + ": cannot write (check the output folder's permissions)");
+    if (!out) throw Exception(file.string() + ": cannot write (check the output folder's permissions)");
     return out;
 }
 
 void close(std::ofstream& out, const std::filesystem::path& file) {
     out.close();
-    if (!out) throw Error(file.string() + ": write failed (disk full?)");
+    if (!out) throw Exception(file.string() + ": write failed (disk full?)");
 }
 
 /// "0.7 ms", "12 µs", "1.3 s".

@@ -56,8 +56,8 @@ constexpr double max_sizes_across = 2000;
 
 void require_file(const fs::path& file) {
     std::error_code ec;
-    if (!fs::exists(file, ec)) throw Error(file.string() + ": no such file");
-    if (!fs::is_regular_file(file, ec)) throw Error(file.string() + ": not a regular file");
+    if (!fs::exists(file, ec)) throw Exception(file.string() + ": no such file");
+    if (!fs::is_regular_file(file, ec)) throw Exception(file.string() + ": not a regular file");
 }
 
 template <class Domain>
@@ -75,13 +75,13 @@ TetMesh mesh_domain(const Domain& domain, const Box& box, const std::string& sou
     report.facet_size = o.facet_size > 0 ? o.facet_size : report.cell_size;
     report.facet_distance = o.facet_distance > 0 ? o.facet_distance : report.cell_size / 8;
     const double diag_m = box.diagonal() * scale;
-    if (!(diag_m > 0)) throw Error(source + ": the domain is empty (a zero-size bounding box)");
+    if (!(diag_m > 0)) throw Exception(source + ": the domain is empty (a zero-size bounding box)");
     if (diag_m / std::min(report.cell_size, report.facet_size) > max_sizes_across) {
         std::ostringstream msg;
         msg << source << ": a cell or facet size of " << std::min(report.cell_size, report.facet_size)
             << " m is too small for a domain of diagonal " << diag_m << " m (more than " << max_sizes_across
             << " sizes across); give a larger --cell-size / --facet-size";
-        throw Error(msg.str());
+        throw Exception(msg.str());
     }
 
     const FacetCriteria facet(o.facet_angle, report.facet_size / scale, report.facet_distance / scale);
@@ -135,7 +135,7 @@ TetMesh mesh_domain(const Domain& domain, const Box& box, const std::string& sou
         mesh.tets.push_back(tet);
     }
     if (mesh.tets.empty())
-        throw Error(source + ": the mesh has no tetrahedra (is the domain empty, or far smaller than --cell-size?)");
+        throw Exception(source + ": the mesh has no tetrahedra (is the domain empty, or far smaller than --cell-size?)");
     return mesh;
 }
 
@@ -163,11 +163,11 @@ TetMesh mesh_image(const fs::path& file, const MeshOptions& options, MeshReport&
     require_file(file);
     CGAL::Image_3 image;
     if (!image.read(file.string()) || !image.is_valid() || image.image()->data == nullptr)
-        throw Error(file.string() + ": not an image CGAL can read (.inr, .inr.gz, .hdr/.img, .pgm ...)");
+        throw Exception(file.string() + ": not an image CGAL can read (.inr, .inr.gz, .hdr/.img, .pgm ...)");
     const _image* im = image.image();
     if (im->vdim != 1)
-        throw Error(file.string() + ": a vector image (" + std::to_string(im->vdim) + " values per voxel); need one label per voxel");
-    if (image.xdim() == 0 || image.ydim() == 0 || image.zdim() == 0) throw Error(file.string() + ": the image has no voxels");
+        throw Exception(file.string() + ": a vector image (" + std::to_string(im->vdim) + " values per voxel); need one label per voxel");
+    if (image.xdim() == 0 || image.ydim() == 0 || image.zdim() == 0) throw Exception(file.string() + ": the image has no voxels");
 
     // The box of the non-zero voxels (a voxel is non-zero when any of its bytes is).
     const std::size_t wdim = im->wdim;
@@ -188,7 +188,7 @@ TetMesh mesh_image(const fs::path& file, const MeshOptions& options, MeshReport&
                     hi[static_cast<std::size_t>(a)] = std::max(hi[static_cast<std::size_t>(a)], ijk[static_cast<std::size_t>(a)]);
                 }
             }
-    if (inside == 0) throw Error(file.string() + ": every voxel is 0: the image labels nothing to mesh");
+    if (inside == 0) throw Exception(file.string() + ": every voxel is 0: the image labels nothing to mesh");
     const std::array<double, 3> vox{image.vx(), image.vy(), image.vz()};
     const std::array<double, 3> origin{image.tx(), image.ty(), image.tz()};
     Box box;
@@ -206,7 +206,7 @@ TetMesh mesh_image(const fs::path& file, const MeshOptions& options, MeshReport&
 }
 
 TetMesh mesh_implicit(const std::string& shape, double size, const MeshOptions& options, MeshReport& report) {
-    if (!(size > 0) || !std::isfinite(size)) throw Error("implicit " + shape + ": the size must be positive");
+    if (!(size > 0) || !std::isfinite(size)) throw Exception("implicit " + shape + ": the size must be positive");
     std::function<double(const Point&)> fn;
     Box box;
     double bound = 0;  // radius of a sphere that holds the shape with room to spare
@@ -224,7 +224,7 @@ TetMesh mesh_implicit(const std::string& shape, double size, const MeshOptions& 
         box = {{-outer, -outer, -size / 3}, {outer, outer, size / 3}};
         bound = 1.5 * size;
     } else {
-        throw Error("unknown implicit shape '" + shape + "' (" + implicit_shape_names() + ")");
+        throw Exception("unknown implicit shape '" + shape + "' (" + implicit_shape_names() + ")");
     }
     CGAL::Random rng(options.seed);
     namespace p = CGAL::parameters;
@@ -237,10 +237,10 @@ TetMesh mesh_surface(const fs::path& file, const MeshOptions& options, MeshRepor
     require_file(file);
     SurfaceMesh surface;
     if (!CGAL::IO::read_polygon_mesh(file.string(), surface) || surface.is_empty())
-        throw Error(file.string() + ": not a surface mesh CGAL can read (.off, .obj, .ply, .stl; a polygon soup "
+        throw Exception(file.string() + ": not a surface mesh CGAL can read (.off, .obj, .ply, .stl; a polygon soup "
                                     "or a non-manifold surface is refused)");
-    if (!CGAL::is_triangle_mesh(surface)) throw Error(file.string() + ": the surface has non-triangular faces; triangulate it first");
-    if (!CGAL::is_closed(surface)) throw Error(file.string() + ": the surface has holes (border edges); it must be closed");
+    if (!CGAL::is_triangle_mesh(surface)) throw Exception(file.string() + ": the surface has non-triangular faces; triangulate it first");
+    if (!CGAL::is_closed(surface)) throw Exception(file.string() + ": the surface has holes (border edges); it must be closed");
     Box box{{std::numeric_limits<double>::max(), std::numeric_limits<double>::max(), std::numeric_limits<double>::max()},
             {std::numeric_limits<double>::lowest(), std::numeric_limits<double>::lowest(), std::numeric_limits<double>::lowest()}};
     for (const auto v : surface.vertices()) {

@@ -44,13 +44,13 @@ struct MeshReport {
 };
 
 /// Mesh the inside (every non-zero label, merged into one subdomain) of the 3D image `file`
-/// (.inr, .inr.gz and the other formats CGAL's ImageIO reads). Throws stab::Error naming the
+/// (.inr, .inr.gz and the other formats CGAL's ImageIO reads). Throws stab::Exception naming the
 /// file when it is missing, not an image, or has no non-zero voxel, and when the mesh is empty.
 TetMesh mesh_image(const std::filesystem::path& file, const MeshOptions& options, MeshReport& report);
 
 /// Built-in implicit shapes, with `size` in metres: sphere (radius), ellipsoid (semi-axes size,
 /// 0.75 size, 0.5 size), torus (major radius size, minor radius size / 3), all centred at the
-/// origin. Throws stab::Error for an unknown name (implicit_shape_names() lists them).
+/// origin. Throws stab::Exception for an unknown name (implicit_shape_names() lists them).
 TetMesh mesh_implicit(const std::string& shape, double size, const MeshOptions& options, MeshReport& report);
 
 /// The names mesh_implicit() knows, comma-separated, for messages and --help.
@@ -60,7 +60,7 @@ std::string implicit_shape_names();
 bool is_implicit_shape(const std::string& shape);
 
 /// Mesh the inside of the closed triangle surface in `file` (.off, also .obj, .ply, .stl as
-/// CGAL reads them). Throws stab::Error naming the file when it is missing, unreadable, not
+/// CGAL reads them). Throws stab::Exception naming the file when it is missing, unreadable, not
 /// made of triangles, or not closed, and when the mesh is empty.
 TetMesh mesh_surface(const std::filesystem::path& file, const MeshOptions& options, MeshReport& report);
 

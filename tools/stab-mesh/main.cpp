@@ -42,11 +42,11 @@ using namespace stab;
 namespace {
 
 void write_msh(const fs::path& out, const TetMesh& m) {
-    if (out.extension() != ".msh") throw Error(out.string() + ": stab-mesh writes Gmsh .msh files; name the output *.msh");
+    if (out.extension() != ".msh") throw Exception(out.string() + ": stab-mesh writes Gmsh .msh files; name the output *.msh");
     const fs::path tmp = out.string() + ".tmp";
     {
         std::ofstream os(tmp);
-        if (!os) throw Error(out.string() + ": cannot write (is the folder there and writable?)");
+        if (!os) throw Exception(out.string() + ": cannot write (is the folder there and writable?)");
         os.precision(17);
         os << "$MeshFormat\n2.2 0 8\n$EndMeshFormat\n$Nodes\n" << m.points.size() << '\n';
         for (std::size_t i = 0; i < m.points.size(); ++i)
@@ -59,14 +59,14 @@ void write_msh(const fs::path& out, const TetMesh& m) {
         if (!os) {
             std::error_code ec;
             fs::remove(tmp, ec);
-            throw Error(out.string() + ": write failed");
+            throw Exception(out.string() + ": write failed");
         }
     }
     std::error_code ec;
     fs::rename(tmp, out, ec);
     if (ec) {
         fs::remove(tmp, ec);
-        throw Error(out.string() + ": cannot replace the file: " + ec.message());
+        throw Exception(out.string() + ": cannot replace the file: " + ec.message());
     }
 }
 

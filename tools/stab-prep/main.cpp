@@ -39,11 +39,11 @@ fs::path output_dir(const tools::Scene& scene, const fs::path& mesh, bool create
     fs::path probe = dir;
     while (!fs::exists(probe, ec) && probe.has_parent_path() && probe != probe.parent_path()) probe = probe.parent_path();
     if (!fs::exists(probe, ec)) probe = ".";
-    if (!fs::is_directory(probe, ec)) throw Error(probe.string() + ": the output path is not a folder");
-    if (::access(probe.c_str(), W_OK) != 0) throw Error(probe.string() + ": the output folder is not writable");
+    if (!fs::is_directory(probe, ec)) throw Exception(probe.string() + ": the output path is not a folder");
+    if (::access(probe.c_str(), W_OK) != 0) throw Exception(probe.string() + ": the output folder is not writable");
     if (create && !fs::exists(dir, ec)) {
         fs::create_directories(dir, ec);
-        if (ec) throw Error(dir.string() + ": cannot create the output folder: " + ec.message());
+        if (ec) throw Exception(dir.string() + ": cannot create the output folder: " + ec.message());
     }
     return dir;
 }
@@ -208,7 +208,7 @@ int run(int argc, char** argv) {
     // outputs as they were and creates nothing.
     for (const auto& p : {cache_path, vtu_path}) {
         std::error_code ec;
-        if (!p.empty() && fs::is_directory(p, ec)) throw Error(p.string() + ": is a folder, cannot write the output there");
+        if (!p.empty() && fs::is_directory(p, ec)) throw Exception(p.string() + ": is a folder, cannot write the output there");
     }
     const std::string tag = ".tmp-" + std::to_string(::getpid()) + "-";
     const fs::path cache_tmp = dir / (tag + cache_path.filename().string());
@@ -231,7 +231,7 @@ int run(int argc, char** argv) {
         fs::rename(cache_tmp, cache_path);
     } catch (const fs::filesystem_error& e) {
         remove_temporaries();
-        throw Error(e.path1().string() + ": cannot write the output: " + e.code().message());
+        throw Exception(e.path1().string() + ": cannot write the output: " + e.code().message());
     } catch (...) {
         remove_temporaries();
         throw;

@@ -42,8 +42,8 @@ int run(int argc, char** argv) {
     if (!positional.empty() && fs::path(positional).extension() == ".stab") {
         input = positional;
         auto loaded = cache::read(input);
-        if (!loaded) throw Error(loaded.message);
-        model = std::move(*loaded.model);
+        if (!loaded) throw Exception(loaded.error().message);
+        model = std::move(loaded).value();
         if (scene.dt > 0 && scene.dt != model.info.dt)
             log(LogLevel::info, "using dt = " + std::to_string(scene.dt) + " s instead of the baked " +
                                     std::to_string(model.info.dt) + " s");
@@ -64,7 +64,7 @@ int run(int argc, char** argv) {
     runtime::Scene rscene = tools::runtime_scene(scene);
     auto created = runtime::Simulation::create(std::move(model), rscene);
     if (!created)
-        throw Error(std::string(runtime::error_code_name(created.error().code)) + ": " + created.error().message);
+        throw Exception(std::string(runtime::error_code_name(created.error().code)) + ": " + created.error().message);
     runtime::Simulation sim = std::move(created).value();
 
 #if STAB_WITH_VTK

@@ -5,7 +5,7 @@
 /// corrupted or hostile file is refused instead of crashing the host. It never allocates more
 /// than the file's own size. Sections are read straight into the Model's vectors (no second
 /// copy of a large file). The writer runs the same model checks (stab::check_model), so that it
-/// never produces a file the loader refuses.
+/// never produces a file the loader refuses. A load returns a Result<Model> (stab/core/result.hpp).
 
 #include "stab/cache/cache.hpp"
 
@@ -246,7 +246,7 @@ struct Layout {
 };
 
 [[noreturn]] void fail(const std::filesystem::path& path, const std::string& what) {
-    throw Error("cannot write cache " + path.string() + ": " + what);
+    throw Exception("cannot write cache " + path.string() + ": " + what);
 }
 
 Layout make_layout(const Model& m, const std::filesystem::path& path) {
@@ -443,34 +443,31 @@ public:
     Loader(Source& src, const ReadOptions& options, std::string_view name)
         : m_src(src), m_options(options), m_name(name) {}
 
-    LoadResult run() {
+    Result<Model> run() {
         Model model;
-        if (!load(model)) return std::move(m_result);
-        m_result.status = LoadStatus::ok;
-        m_result.message.clear();
-        m_result.model.emplace(std::move(model));
-        return std::move(m_result);
+        if (!load(model)) return std::move(m_error);
+        return model;
     }
 
 private:
-    bool refuse(LoadStatus status, const std::string& what) {
-        m_result.status = status;
-        m_result.message = std::string(m_name) + ": " + what;
+    bool refuse(ErrorCode code, const std::string& what) {
+        m_error.code = code;
+        m_error.message = std::string(m_name) + ": " + what;
         return false;
     }
 
-    bool refuse_at(LoadStatus status, std::uint64_t offset, const std::string& what) {
-        return refuse(status, "at byte " + std::to_string(offset) + ": " + what);
+    bool refuse_at(ErrorCode code, std::uint64_t offset, const std::string& what) {
+        return refuse(code, "at byte " + std::to_string(offset) + ": " + what);
     }
 
-    bool refuse_section(LoadStatus status, std::uint32_t id, std::uint64_t offset, const std::string& what) {
-        return refuse(status, std::string("section '") + section_name(id) + "' (id " + std::to_string(id) +
+    bool refuse_section(ErrorCode code, std::uint32_t id, std::uint64_t offset, const std::string& what) {
+        return refuse(code, std::string("section '") + section_name(id) + "' (id " + std::to_string(id) +
                                   ") at byte " + std::to_string(offset) + ": " + what);
     }
 
     bool read_or_refuse(std::uint64_t offset, void* dst, std::size_t n) {
         if (m_src.read(offset, dst, n)) return true;
-        return refuse_at(LoadStatus::io_error, offset, "read error");
+        return refuse_at(ErrorCode::io, offset, "read error");
     }
 
     bool load(Model& model) {
@@ -481,34 +478,34 @@ private:
 
         const std::size_t magic_have = std::min(have, magic_bytes.size());
         if (std::memcmp(h.data(), magic_bytes.data(), magic_have) != 0)
-            return refuse(LoadStatus::bad_magic, "not a .stab cache (wrong magic bytes at byte 0)");
+            return refuse(ErrorCode::bad_magic, "not a .stab cache (wrong magic bytes at byte 0)");
         if (have < off_endian + 4)
-            return refuse(LoadStatus::truncated, "file of " + std::to_string(size) +
+            return refuse(ErrorCode::truncated, "file of " + std::to_string(size) +
                                                      " bytes is shorter than the " + std::to_string(header_size) +
                                                      "-byte header");
         const auto marker = get<std::uint32_t>(h.data(), off_endian);
         if (marker != endian_marker)
-            return refuse_at(LoadStatus::bad_endianness, off_endian,
+            return refuse_at(ErrorCode::bad_endianness, off_endian,
                              marker == endian_marker_swapped
                                  ? "written on a machine of the other byte order: re-run stab-prep on this one"
                                  : "unknown endianness marker " + hex(marker));
         const auto version = get<std::uint32_t>(h.data(), off_version);
         if (version != format_version)
-            return refuse_at(LoadStatus::bad_version, off_version,
+            return refuse_at(ErrorCode::bad_version, off_version,
                              "format version " + std::to_string(version) + ", this loader reads version " +
                                  std::to_string(format_version) + ": re-run stab-prep to rebuild the cache");
         if (have < off_index_size + 2)
-            return refuse(LoadStatus::truncated, "file of " + std::to_string(size) +
+            return refuse(ErrorCode::truncated, "file of " + std::to_string(size) +
                                                      " bytes is shorter than the header");
         const auto ss = get<std::uint16_t>(h.data(), off_scalar_size);
         const auto is = get<std::uint16_t>(h.data(), off_index_size);
         if (ss != scalar_size || is != index_size)
-            return refuse_at(LoadStatus::bad_scalar_size, off_scalar_size,
+            return refuse_at(ErrorCode::bad_scalar_size, off_scalar_size,
                              "scalar size " + std::to_string(ss) + " and index size " + std::to_string(is) +
                                  ", this loader needs " + std::to_string(scalar_size) + " and " +
                                  std::to_string(index_size) + ": re-run stab-prep");
         if (have < header_size)
-            return refuse(LoadStatus::truncated, "file of " + std::to_string(size) +
+            return refuse(ErrorCode::truncated, "file of " + std::to_string(size) +
                                                      " bytes is shorter than the " + std::to_string(header_size) +
                                                      "-byte header");
 
@@ -516,15 +513,15 @@ private:
         const auto es = get<std::uint32_t>(h.data(), off_entry_size);
         const auto count = get<std::uint32_t>(h.data(), off_section_count);
         if (hs != header_size || es != entry_size)
-            return refuse_at(LoadStatus::bad_section, off_header_size,
+            return refuse_at(ErrorCode::bad_section, off_header_size,
                              "header size " + std::to_string(hs) + " / table entry size " + std::to_string(es) +
                                  ", expected " + std::to_string(header_size) + " / " + std::to_string(entry_size));
         if (count > max_sections)
-            return refuse_at(LoadStatus::bad_section, off_section_count,
+            return refuse_at(ErrorCode::bad_section, off_section_count,
                              std::to_string(count) + " sections, at most " + std::to_string(max_sections));
         const std::uint64_t table_end = header_size + std::uint64_t{count} * entry_size;
         if (table_end > size)
-            return refuse(LoadStatus::truncated, "the section table (" + std::to_string(count) + " entries) ends at byte " +
+            return refuse(ErrorCode::truncated, "the section table (" + std::to_string(count) + " entries) ends at byte " +
                                                      std::to_string(table_end) + ", after the end of the file (" +
                                                      std::to_string(size) + " bytes)");
         std::vector<std::byte> table(static_cast<std::size_t>(table_end - header_size));
@@ -537,28 +534,28 @@ private:
         const std::uint64_t header_sum = XXH64_digest(&state);
         const auto stored_sum = get<std::uint64_t>(h.data(), off_header_checksum);
         if (header_sum != stored_sum)
-            return refuse_at(LoadStatus::bad_checksum, off_header_checksum,
+            return refuse_at(ErrorCode::bad_checksum, off_header_checksum,
                              "header checksum " + hex(stored_sum) + " does not match the header and section table (" +
                                  hex(header_sum) + "): the file is corrupted, re-run stab-prep");
 
         const auto file_size = get<std::uint64_t>(h.data(), off_file_size);
         if (size < file_size)
-            return refuse(LoadStatus::truncated, "file of " + std::to_string(size) + " bytes, its header says " +
+            return refuse(ErrorCode::truncated, "file of " + std::to_string(size) + " bytes, its header says " +
                                                      std::to_string(file_size));
         if (size > file_size)
-            return refuse_at(LoadStatus::bad_section, file_size,
+            return refuse_at(ErrorCode::bad_section, file_size,
                              std::to_string(size - file_size) + " bytes after the end the header gives");
         for (std::size_t i = off_reserved; i < off_certified_lambda; ++i)
             if (h[i] != std::byte{0})
-                return refuse_at(LoadStatus::bad_section, i, "reserved header byte is not zero");
+                return refuse_at(ErrorCode::bad_section, i, "reserved header byte is not zero");
         const auto treatment = get<std::uint8_t>(h.data(), off_treatment);
         if (treatment >= treatment_count)
-            return refuse_at(LoadStatus::inconsistent, off_treatment,
+            return refuse_at(ErrorCode::inconsistent, off_treatment,
                              "treatment code " + std::to_string(treatment) + " out of range [0, " +
                                  std::to_string(treatment_count) + ")");
         const auto selection = get<std::uint8_t>(h.data(), off_selection);
         if (selection >= selection_count)
-            return refuse_at(LoadStatus::inconsistent, off_selection,
+            return refuse_at(ErrorCode::inconsistent, off_selection,
                              "selection code " + std::to_string(selection) + " out of range [0, " +
                                  std::to_string(selection_count) + ")");
         model.info.treatment = static_cast<Treatment>(treatment);
@@ -571,11 +568,11 @@ private:
         model.info.mesh_hash = get<std::uint64_t>(h.data(), off_mesh_hash);
         model.info.settings_hash = get<std::uint64_t>(h.data(), off_settings_hash);
         if (m_options.expected_mesh_hash != 0 && m_options.expected_mesh_hash != model.info.mesh_hash)
-            return refuse_at(LoadStatus::mesh_mismatch, off_mesh_hash,
+            return refuse_at(ErrorCode::mesh_mismatch, off_mesh_hash,
                              "baked from another mesh (mesh hash " + hex(model.info.mesh_hash) + ", expected " +
                                  hex(m_options.expected_mesh_hash) + "): re-run stab-prep on this mesh");
         if (m_options.expected_settings_hash != 0 && m_options.expected_settings_hash != model.info.settings_hash)
-            return refuse_at(LoadStatus::settings_mismatch, off_settings_hash,
+            return refuse_at(ErrorCode::settings_mismatch, off_settings_hash,
                              "baked with other settings (settings hash " + hex(model.info.settings_hash) +
                                  ", expected " + hex(m_options.expected_settings_hash) + "): re-run stab-prep");
 
@@ -585,27 +582,27 @@ private:
         const auto node_count = get<std::uint64_t>(h.data(), off_node_count);
         const auto tet_count = get<std::uint64_t>(h.data(), off_tet_count);
         if (node_count != model.rest_positions.size() / 3 || model.rest_positions.size() % 3 != 0)
-            return refuse_at(LoadStatus::inconsistent, off_node_count,
+            return refuse_at(ErrorCode::inconsistent, off_node_count,
                              "header gives " + std::to_string(node_count) + " nodes, section 'rest_positions' has " +
                                  std::to_string(model.rest_positions.size()) + " values");
         if (tet_count != model.tets.size() / 4 || model.tets.size() % 4 != 0)
-            return refuse_at(LoadStatus::inconsistent, off_tet_count,
+            return refuse_at(ErrorCode::inconsistent, off_tet_count,
                              "header gives " + std::to_string(tet_count) + " tets, section 'tets' has " +
                                  std::to_string(model.tets.size()) + " indices");
 
         if (auto p = check_model(model)) {
             const std::uint32_t section = section_of(p->array);
-            if (section == 0) return refuse_at(LoadStatus::inconsistent, off_info, p->what);
+            if (section == 0) return refuse_at(ErrorCode::inconsistent, off_info, p->what);
             const Entry* e = entry_of(section);
             const std::uint64_t base = e ? e->offset : 0;
             const std::uint64_t at = base + (p->has_index ? p->index * scalar_bytes(static_cast<ScalarType>(e ? e->type : 1)) : 0);
             std::string what = p->what;
             if (p->has_index) what = "entry " + std::to_string(p->index) + ": " + what;
-            return refuse_section(LoadStatus::inconsistent, section, at, what);
+            return refuse_section(ErrorCode::inconsistent, section, at, what);
         }
         const std::uint64_t h_mesh = mesh_hash(model.rest_positions, model.tets);
         if (h_mesh != model.info.mesh_hash)
-            return refuse_at(LoadStatus::inconsistent, off_mesh_hash,
+            return refuse_at(ErrorCode::inconsistent, off_mesh_hash,
                              "header mesh hash " + hex(model.info.mesh_hash) +
                                  " does not match the stored rest positions and tets (" + hex(h_mesh) + ")");
         return true;
@@ -631,44 +628,44 @@ private:
                     get<std::uint64_t>(t, ent_checksum)};
             const std::string entry_text = "section table entry " + std::to_string(i) + " (id " + std::to_string(e.id) + ")";
             if (e.id <= last_id)
-                return refuse_at(LoadStatus::bad_section, at + ent_id, entry_text + ": section ids not strictly ascending");
+                return refuse_at(ErrorCode::bad_section, at + ent_id, entry_text + ": section ids not strictly ascending");
             last_id = e.id;
             if ((e.flags & ~flag_optional) != 0 || get<std::uint16_t>(t, ent_reserved0) != 0 ||
                 get<std::uint64_t>(t, ent_reserved1) != 0)
-                return refuse_at(LoadStatus::bad_section, at + ent_flags, entry_text + ": unknown flags or non-zero reserved bytes");
+                return refuse_at(ErrorCode::bad_section, at + ent_flags, entry_text + ": unknown flags or non-zero reserved bytes");
             const SectionSpec* spec = find_spec(e.id);
             if (!spec && !(e.flags & flag_optional))
-                return refuse_at(LoadStatus::bad_section, at + ent_id,
+                return refuse_at(ErrorCode::bad_section, at + ent_id,
                                  entry_text + ": unknown required section (written by a newer stab?): re-run stab-prep");
             const auto type = static_cast<ScalarType>(e.type);
             const std::uint64_t elem = scalar_bytes(type);
             if (elem == 0 || (spec && spec->type != type))
-                return refuse_at(LoadStatus::bad_section, at + ent_type,
+                return refuse_at(ErrorCode::bad_section, at + ent_type,
                                  entry_text + ": scalar type " + std::to_string(e.type) + " is wrong for this section");
             if (e.count == 0)
-                return refuse_at(LoadStatus::bad_section, at + ent_count, entry_text + ": empty sections are left out, not stored");
+                return refuse_at(ErrorCode::bad_section, at + ent_count, entry_text + ": empty sections are left out, not stored");
             if (e.count > std::numeric_limits<std::uint64_t>::max() / elem || e.byte_size != e.count * elem)
-                return refuse_at(LoadStatus::bad_section, at + ent_byte_size,
+                return refuse_at(ErrorCode::bad_section, at + ent_byte_size,
                                  entry_text + ": byte size " + std::to_string(e.byte_size) + " is not count " +
                                      std::to_string(e.count) + " × " + std::to_string(elem));
             if (e.offset != align_up(end))
-                return refuse_at(LoadStatus::bad_section, at + ent_offset,
+                return refuse_at(ErrorCode::bad_section, at + ent_offset,
                                  entry_text + ": offset " + std::to_string(e.offset) + ", expected " +
                                      std::to_string(align_up(end)) + " (sections follow each other, " +
                                      std::to_string(alignment) + "-byte aligned)");
             if (e.offset > file_size || e.byte_size > file_size - e.offset)
-                return refuse_at(LoadStatus::bad_section, at + ent_byte_size,
+                return refuse_at(ErrorCode::bad_section, at + ent_byte_size,
                                  entry_text + ": bytes " + std::to_string(e.offset) + " + " + std::to_string(e.byte_size) +
                                      " run past the end of the file (" + std::to_string(file_size) + " bytes)");
             end = e.offset + e.byte_size;
             m_entries.push_back(e);
         }
         if (end != file_size)
-            return refuse_at(LoadStatus::bad_section, end,
+            return refuse_at(ErrorCode::bad_section, end,
                              std::to_string(file_size - end) + " bytes after the last section");
         for (const SectionSpec& s : section_specs)
             if (s.required && !entry_of(s.id))
-                return refuse(LoadStatus::bad_section, std::string("required section '") + s.name + "' (id " +
+                return refuse(ErrorCode::bad_section, std::string("required section '") + s.name + "' (id " +
                                                            std::to_string(s.id) + ") is missing");
         return true;
     }
@@ -678,18 +675,18 @@ private:
         const auto n = static_cast<std::size_t>(to - from);
         if (!read_or_refuse(from, pad.data(), n)) return false;
         for (std::size_t i = 0; i < n; ++i)
-            if (pad[i] != std::byte{0}) return refuse_at(LoadStatus::bad_section, from + i, "padding byte is not zero");
+            if (pad[i] != std::byte{0}) return refuse_at(ErrorCode::bad_section, from + i, "padding byte is not zero");
         return true;
     }
 
     template <class T> bool read_section(const Entry& e, std::vector<T>& v) {
         if (e.count > std::numeric_limits<std::size_t>::max() / sizeof(T))
-            return refuse_section(LoadStatus::bad_section, e.id, e.offset, "too large for this machine");
+            return refuse_section(ErrorCode::bad_section, e.id, e.offset, "too large for this machine");
         v.resize(static_cast<std::size_t>(e.count));
         if (!read_or_refuse(e.offset, v.data(), static_cast<std::size_t>(e.byte_size))) return false;
         const std::uint64_t sum = xxh64(v.data(), static_cast<std::size_t>(e.byte_size));
         if (sum != e.checksum)
-            return refuse_section(LoadStatus::bad_checksum, e.id, e.offset,
+            return refuse_section(ErrorCode::bad_checksum, e.id, e.offset,
                                   std::to_string(e.byte_size) + " bytes, checksum " + hex(sum) + " where the table says " +
                                       hex(e.checksum) + ": the file is corrupted, re-run stab-prep");
         return true;
@@ -722,55 +719,34 @@ private:
     Source& m_src;
     const ReadOptions& m_options;
     std::string_view m_name;
-    LoadResult m_result;
+    Error m_error;  ///< the first problem found
     std::vector<Entry> m_entries;
 };
 
-/// Runs a load, turning any exception (bad_alloc above all) into a status.
-template <class F> LoadResult guarded(F&& f) noexcept {
+/// Runs a load, turning any exception (bad_alloc above all) into an Error.
+template <class F> Result<Model> guarded(F&& f) noexcept {
     try {
         return f();
     } catch (const std::bad_alloc&) {
-        LoadResult r;
-        r.status = LoadStatus::out_of_memory;
+        Error e{ErrorCode::out_of_memory, {}};
         try {
-            r.message = "out of memory while loading the cache";
+            e.message = "out of memory while loading the cache";
         } catch (...) {
         }
-        return r;
+        return e;
     } catch (...) {
-        LoadResult r;
-        r.status = LoadStatus::io_error;
+        Error e{ErrorCode::io, {}};
         try {
-            r.message = "unexpected failure while loading the cache";
+            e.message = "unexpected failure while loading the cache";
         } catch (...) {
         }
-        return r;
+        return e;
     }
 }
 
 }  // namespace
 
 // ---------------------------------------------------------------------------------------------
-
-std::string_view load_status_name(LoadStatus status) noexcept {
-    switch (status) {
-        case LoadStatus::ok: return "ok";
-        case LoadStatus::io_error: return "io_error";
-        case LoadStatus::bad_magic: return "bad_magic";
-        case LoadStatus::bad_version: return "bad_version";
-        case LoadStatus::bad_endianness: return "bad_endianness";
-        case LoadStatus::bad_scalar_size: return "bad_scalar_size";
-        case LoadStatus::truncated: return "truncated";
-        case LoadStatus::bad_checksum: return "bad_checksum";
-        case LoadStatus::bad_section: return "bad_section";
-        case LoadStatus::mesh_mismatch: return "mesh_mismatch";
-        case LoadStatus::settings_mismatch: return "settings_mismatch";
-        case LoadStatus::inconsistent: return "inconsistent";
-        case LoadStatus::out_of_memory: return "out_of_memory";
-    }
-    return "unknown";
-}
 
 std::vector<std::byte> serialize(const Model& model) {
     const Layout l = make_layout(model, "<memory>");
@@ -797,11 +773,10 @@ void write(const std::filesystem::path& path, const Model& model) {
     tmp.commit();
 }
 
-LoadResult read(const std::filesystem::path& path, const ReadOptions& options) noexcept {
-    return guarded([&]() -> LoadResult {
+Result<Model> read(const std::filesystem::path& path, const ReadOptions& options) noexcept {
+    return guarded([&]() -> Result<Model> {
         const std::string name = path.string();
-        LoadResult r;
-        r.status = LoadStatus::io_error;
+        Error r{ErrorCode::io, {}};  // every refusal before the loader's is an I/O one
         std::error_code ec;
         const auto st = std::filesystem::status(path, ec);
         if (ec || !std::filesystem::exists(st)) {
@@ -836,8 +811,8 @@ LoadResult read(const std::filesystem::path& path, const ReadOptions& options) n
     });
 }
 
-LoadResult read_bytes(std::span<const std::byte> bytes, const ReadOptions& options, std::string_view name) noexcept {
-    return guarded([&]() -> LoadResult {
+Result<Model> read_bytes(std::span<const std::byte> bytes, const ReadOptions& options, std::string_view name) noexcept {
+    return guarded([&]() -> Result<Model> {
         SpanSource src(bytes);
         return Loader(src, options, name).run();
     });

@@ -1413,7 +1413,7 @@ private:
 };
 
 /// reader->Update(), with VTK's errors and the exceptions it lets through (a failed allocation,
-/// std::length_error from corrupt compressed blocks) turned into stab::Error.
+/// std::length_error from corrupt compressed blocks) turned into stab::Exception.
 void update(vtkAlgorithm* reader, const VtkMessageCapture& capture, const std::filesystem::path& file) {
     try {
         reader->Update();

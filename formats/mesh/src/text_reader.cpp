@@ -16,11 +16,11 @@ namespace stab::mesh::detail {
 namespace fs = std::filesystem;
 
 void fail(const fs::path& file, std::string_view what) {
-    throw Error(file.string() + ": " + std::string(what));
+    throw Exception(file.string() + ": " + std::string(what));
 }
 
 void fail_at(const fs::path& file, std::size_t line, std::string_view what) {
-    throw Error(file.string() + ":" + std::to_string(line) + ": " + std::string(what));
+    throw Exception(file.string() + ":" + std::to_string(line) + ": " + std::string(what));
 }
 
 std::string printable(std::string_view token) {

@@ -18,16 +18,16 @@
 
 namespace stab::mesh::detail {
 
-/// The whole of `file`. Throws stab::Error when it is missing, not a regular file or unreadable.
+/// The whole of `file`. Throws stab::Exception when it is missing, not a regular file or unreadable.
 std::string read_file(const std::filesystem::path& file);
 
-/// Throws stab::Error unless `file` is an existing regular file that can be opened for reading.
+/// Throws stab::Exception unless `file` is an existing regular file that can be opened for reading.
 void check_input_file(const std::filesystem::path& file);
 
-/// Throws stab::Error "<file>: <what>".
+/// Throws stab::Exception "<file>: <what>".
 [[noreturn]] void fail(const std::filesystem::path& file, std::string_view what);
 
-/// Throws stab::Error "<file>:<line>: <what>".
+/// Throws stab::Exception "<file>:<line>: <what>".
 [[noreturn]] void fail_at(const std::filesystem::path& file, std::size_t line,
                           std::string_view what);
 
@@ -71,10 +71,10 @@ public:
 
     const std::filesystem::path& file() const { return m_file; }
 
-    /// Throws stab::Error at the line of the last token.
+    /// Throws stab::Exception at the line of the last token.
     [[noreturn]] void fail(std::string_view what) const;
 
-    /// Throws stab::Error at the line reached so far (the last line, after at_end()).
+    /// Throws stab::Exception at the line reached so far (the last line, after at_end()).
     [[noreturn]] void fail_here(std::string_view what) const;
 
 private:

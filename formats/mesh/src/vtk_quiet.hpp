@@ -2,7 +2,7 @@
 // Keeps VTK from printing. Libraries never print (STYLE.md), but VTK readers and writers report
 // failures through the global vtkOutputWindow (stderr) and then often return an empty or partial
 // result. VtkMessageCapture swaps in an output window that records the messages, for the
-// duration of one read or write, so that the caller can turn them into a stab::Error.
+// duration of one read or write, so that the caller can turn them into a stab::Exception.
 
 #include <string>
 

@@ -44,7 +44,7 @@ namespace fs = std::filesystem;
 namespace {
 
 [[noreturn]] void fail(const fs::path& file, const std::string& what) {
-    throw Error(file.string() + ": " + what);
+    throw Exception(file.string() + ": " + what);
 }
 
 /// Run `write(tmp)` for a temporary path next to `out`, then rename it to `out`. On any

@@ -80,7 +80,7 @@ void check_settings(const Settings& s) {
     auto fail = [](const std::string& option, double value, const std::string& why) {
         std::ostringstream os;
         os << "invalid " << option << " = " << value << ": " << why;
-        throw Error(os.str());
+        throw Exception(os.str());
     };
     const auto& m = s.material;
     if (!(m.young_modulus > 0) || !std::isfinite(m.young_modulus))
@@ -90,7 +90,7 @@ void check_settings(const Settings& s) {
     if (!(m.density > 0) || !std::isfinite(m.density)) fail("density", m.density, "must be positive (kg/m³)");
     if (!(s.damping >= 0) || !std::isfinite(s.damping)) fail("damping", s.damping, "must be >= 0 (1/s)");
     if (s.integrator == Integrator::backward_euler)
-        throw Error("integrator backward-euler is stable at every step, so there is nothing to filter: bake for the "
+        throw Exception("integrator backward-euler is stable at every step, so there is nothing to filter: bake for the "
                     "explicit integrator the model will run with (backward Euler can step any model at run time)");
     if (!(s.dt >= 0) || !std::isfinite(s.dt)) fail("dt", s.dt, "must be positive (seconds), or 0 to choose one");
     if (!(s.safety > 0 && s.safety <= 1)) fail("safety", s.safety, "must lie in (0, 1]");
@@ -149,14 +149,14 @@ void check_step(const TetMesh& mesh, const Settings& settings) {
        << " 1/s² and the elements' me·omega2_limit (me " << lo << " to " << hi << " kg) "
        << (over ? "overflow" : "underflow") << " double precision; for this mesh and material --dt must lie in ["
        << r.min << ", " << r.max << "] s";
-    throw Error(os.str());
+    throw Exception(os.str());
 }
 
 Model bake(const TetMesh& mesh, const Settings& settings, Summary* summary, ElementMeasures* measures) {
     check_settings(settings);
     check_step(mesh, settings);
     const std::size_t nt = mesh.tets.size(), nn = mesh.points.size();
-    if (nt == 0) throw Error((mesh.source.empty() ? "mesh" : mesh.source) + ": no tetrahedra to bake");
+    if (nt == 0) throw Exception((mesh.source.empty() ? "mesh" : mesh.source) + ": no tetrahedra to bake");
 
     // Pass 0: the typical edge, the median of the elements' mean edge lengths (the `small`
     // class is measured against it, so it must be known before classifying).
@@ -216,7 +216,7 @@ Model bake(const TetMesh& mesh, const Settings& settings, Summary* summary, Elem
         std::ostringstream os;
         os << "non-finite or non-positive modal bound (omega2 = " << model.omega2[t] << ", volume = " << volume[t]
            << "): is the mesh validated?";
-        throw Error(element_error(mesh, t, os.str()));
+        throw Exception(element_error(mesh, t, os.str()));
     }
 
     // The step: given, or the one at which the requested fraction of elements is filtered.
@@ -239,7 +239,7 @@ Model bake(const TetMesh& mesh, const Settings& settings, Summary* summary, Elem
     }
     const double c = radius(dt);
     if (!(c > 0))
-        throw Error("damping = " + std::to_string(alpha) + " /s is too strong for dt = " + std::to_string(dt) +
+        throw Exception("damping = " + std::to_string(alpha) + " /s is too strong for dt = " + std::to_string(dt) +
                     " s: no mode is stable when damping × dt >= 2");
     const double dt_crit = step_for(omega2_worst, 1.0);
     double omega2_limit = (safety * c / dt) * (safety * c / dt);
@@ -381,7 +381,7 @@ Model bake(const TetMesh& mesh, const Settings& settings, Summary* summary, Elem
             std::size_t lo = 0, hi = nc;  // λ(lo) fails; λ(hi) is certified (checked below)
             double lambda_hi = estimate(nc);
             if (!(lambda_hi <= accept))
-                throw Error("certified selection: with every element above the element bound filtered the estimate " +
+                throw Exception("certified selection: with every element above the element bound filtered the estimate " +
                             std::to_string(lambda_hi) + " 1/s^2 is above the accepted " + std::to_string(accept) +
                             " 1/s^2 (margin " + std::to_string(settings.certify_margin) +
                             "): lower the margin or use selection = element-bound");

@@ -36,7 +36,7 @@ void add_oriented(TetMesh& m, std::array<std::int32_t, 4> t) {
 
 TetMesh box_mesh(int nx, int ny, int nz, double cell) {
     if (nx < 1 || ny < 1 || nz < 1 || !(cell > 0))
-        throw Error("box_mesh: need at least one cell per axis and a positive cell size");
+        throw Exception("box_mesh: need at least one cell per axis and a positive cell size");
     TetMesh m;
     m.source = "generated box";
     auto id = [&](int i, int j, int k) { return static_cast<std::int32_t>((k * (ny + 1) + j) * (nx + 1) + i); };
@@ -70,9 +70,9 @@ TetMesh cut_cube_mesh(int n, double size, std::array<double, 4> plane) {
     TetMesh m = cube_mesh(n, size);  // checks n and size
     m.source = "generated cut cube";
     for (double c : plane)
-        if (!std::isfinite(c)) throw Error("cut_cube_mesh: the plane's coefficients must be finite numbers");
+        if (!std::isfinite(c)) throw Exception("cut_cube_mesh: the plane's coefficients must be finite numbers");
     const double norm = std::sqrt(plane[0] * plane[0] + plane[1] * plane[1] + plane[2] * plane[2]);
-    if (!(norm > 0)) throw Error("cut_cube_mesh: the plane needs a non-zero normal");
+    if (!(norm > 0)) throw Exception("cut_cube_mesh: the plane needs a non-zero normal");
     // Signed distance of each original node to the plane; within the snap distance it is on it.
     const double snap = 1e-9 * size;
     const std::size_t original = m.points.size();
@@ -130,7 +130,7 @@ TetMesh cut_cube_mesh(int n, double size, std::array<double, 4> plane) {
 
 TetMesh wedge_stack(double edge_ratio, double edge) {
     if (!(edge_ratio >= 1) || !(edge > 0))
-        throw Error("wedge_stack: need edge_ratio >= 1 and a positive edge length");
+        throw Exception("wedge_stack: need edge_ratio >= 1 and a positive edge length");
     TetMesh m;
     m.source = "generated wedge stack";
     const double h = edge / edge_ratio;

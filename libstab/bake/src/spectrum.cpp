@@ -17,21 +17,21 @@ ScaledStiffness::ScaledStiffness(std::span<const std::int32_t> tets, std::span<c
                                  const std::function<element::Mat12(std::size_t)>& element_matrix)
     : m_tets(tets.begin(), tets.end()) {
     const std::size_t n = node_mass.size();
-    if (tets.size() % 4 != 0) throw Error("ScaledStiffness: tets is not a multiple of 4");
-    if (!fixed.empty() && fixed.size() != n) throw Error("ScaledStiffness: the fixed mask has the wrong size");
+    if (tets.size() % 4 != 0) throw Exception("ScaledStiffness: tets is not a multiple of 4");
+    if (!fixed.empty() && fixed.size() != n) throw Exception("ScaledStiffness: the fixed mask has the wrong size");
     m_dof.assign(n, -1);
     std::int64_t free = 0;
     for (std::size_t i = 0; i < n; ++i)
         if (fixed.empty() || !fixed[i]) m_dof[i] = free++;
-    if (free == 0) throw Error("global lambda_max: every node is fixed");
-    if (3 * free > std::numeric_limits<int>::max()) throw Error("global lambda_max: too many nodes for 32-bit indices");
+    if (free == 0) throw Exception("global lambda_max: every node is fixed");
+    if (3 * free > std::numeric_limits<int>::max()) throw Exception("global lambda_max: too many nodes for 32-bit indices");
     m_inv_sqrt_mass.resize(n);
     for (std::size_t i = 0; i < n; ++i) {
-        if (!(node_mass[i] > 0)) throw Error("global lambda_max: node " + std::to_string(i) + " has no mass");
+        if (!(node_mass[i] > 0)) throw Exception("global lambda_max: node " + std::to_string(i) + " has no mass");
         m_inv_sqrt_mass[i] = 1.0 / std::sqrt(node_mass[i]);
     }
     for (std::int32_t v : m_tets)
-        if (v < 0 || static_cast<std::size_t>(v) >= n) throw Error("ScaledStiffness: node index out of range");
+        if (v < 0 || static_cast<std::size_t>(v) >= n) throw Exception("ScaledStiffness: node index out of range");
 
     const std::size_t nt = m_tets.size() / 4;
     std::vector<Eigen::Triplet<double>> triplets;  // 16 bytes each, 144 per element
@@ -57,16 +57,16 @@ ScaledStiffness::ScaledStiffness(std::span<const std::int32_t> tets, std::span<c
 }
 
 void ScaledStiffness::set_corrections(std::vector<std::int32_t> elements, std::vector<element::Mat12> matrices) {
-    if (elements.size() != matrices.size()) throw Error("ScaledStiffness: one correction per element");
+    if (elements.size() != matrices.size()) throw Exception("ScaledStiffness: one correction per element");
     for (std::int32_t e : elements)
-        if (e < 0 || static_cast<std::size_t>(e) >= m_tets.size() / 4) throw Error("ScaledStiffness: element out of range");
+        if (e < 0 || static_cast<std::size_t>(e) >= m_tets.size() / 4) throw Exception("ScaledStiffness: element out of range");
     m_elements = std::move(elements);
     m_matrices = std::move(matrices);
     m_active = 0;
 }
 
 void ScaledStiffness::set_active(std::size_t k) {
-    if (k > m_elements.size()) throw Error("ScaledStiffness: more active corrections than there are");
+    if (k > m_elements.size()) throw Exception("ScaledStiffness: more active corrections than there are");
     m_active = k;
 }
 
@@ -122,7 +122,7 @@ private:
 
 double dense_lambda_max(const ScaledStiffness& a, Eigen::VectorXd* vector) {
     Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(a.dense());
-    if (es.info() != Eigen::Success) throw Error("global lambda_max: the dense eigensolver failed");
+    if (es.info() != Eigen::Success) throw Exception("global lambda_max: the dense eigensolver failed");
     const Eigen::Index top = es.eigenvalues().size() - 1;
     if (vector) *vector = es.eigenvectors().col(top);
     return es.eigenvalues()(top);
@@ -159,7 +159,7 @@ LambdaMax lambda_max(const ScaledStiffness& a, const LanczosSettings& s, Eigen::
         // Spectra returns no value when it did not converge; fall back to the dense solver where
         // that is affordable.
         if (a.size() > 6000)
-            throw Error("global lambda_max: Lanczos did not converge in " + std::to_string(s.max_restarts) +
+            throw Exception("global lambda_max: Lanczos did not converge in " + std::to_string(s.max_restarts) +
                         " restarts (raise LanczosSettings::max_restarts or subspace)");
         r.lambda_max = dense_lambda_max(a, vector);
         return r;

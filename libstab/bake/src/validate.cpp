@@ -37,7 +37,7 @@ public:
         os << (m_mesh.source.empty() ? "mesh" : m_mesh.source) << ": " << m_count << ' ' << m_what;
         for (const auto& l : m_lines) os << "\n  " << l;
         if (m_count > m_lines.size()) os << "\n  ... and " << (m_count - m_lines.size()) << " more";
-        throw Error(os.str());
+        throw Exception(os.str());
     }
 
 private:
@@ -165,10 +165,10 @@ ValidateReport validate(TetMesh& mesh, const ValidateOptions& options) {
     ValidateReport report;
     const std::string src = mesh.source.empty() ? "mesh" : mesh.source;
     if (mesh.tets.empty() || mesh.points.empty())
-        throw Error(src + ": the mesh is empty (" + std::to_string(mesh.points.size()) + " points, " +
+        throw Exception(src + ": the mesh is empty (" + std::to_string(mesh.points.size()) + " points, " +
                     std::to_string(mesh.tets.size()) + " tetrahedra): nothing to simulate");
     if (!mesh.fixed.empty() && mesh.fixed.size() != mesh.points.size())
-        throw Error(src + ": the 'fixed' point array has " + std::to_string(mesh.fixed.size()) +
+        throw Exception(src + ": the 'fixed' point array has " + std::to_string(mesh.fixed.size()) +
                     " values for " + std::to_string(mesh.points.size()) + " points");
 
     {

@@ -19,7 +19,7 @@ Filtered filter_stiffness(const Mat12& k, double lambda_limit) {
         std::snprintf(msg, sizeof msg,
                       "element: filter limit %g N/m must be positive and finite (it is me·(c/Δt)²)",
                       lambda_limit);
-        throw Error(msg);
+        throw Exception(msg);
     }
     Eigen::SelfAdjointEigenSolver<Mat12> es(k, Eigen::ComputeEigenvectors);
     Filtered f;

@@ -88,7 +88,7 @@ Eigen::Matrix<double, 4, 3> shape_gradients(const Corners& x) {
                       "element: degenerate tetrahedron (volume %.3g m³): shape gradients are "
                       "undefined; remove or repair the element",
                       det / 6.0);
-        throw Error(msg);
+        throw Exception(msg);
     }
     Eigen::Matrix<double, 4, 3> g;
     g.row(1) = bc.transpose() / det;

@@ -2,7 +2,7 @@
 /// Mesh readers: every supported file format to one TetMesh.
 ///
 /// Why one entry point: the tools take whatever mesh a user has, so read_mesh() dispatches on
-/// the extension and every reader reports failures the same way: a stab::Error whose message
+/// the extension and every reader reports failures the same way: a stab::Exception whose message
 /// starts with the file name, then the line (text formats) or the cell / point index (VTK
 /// files), then what is wrong, e.g. `liver.msh:1207: element 88 refers to node tag 9001, which
 /// $Nodes does not define`. The readers check the syntax and the index ranges only; geometric
@@ -27,7 +27,7 @@ namespace stab::mesh {
 
 /// Read the tetrahedral mesh in `file`, choosing the reader by the (case-insensitive)
 /// extension. The result has 0-based indices, `source` set to `file`, and `fixed` either
-/// empty or #points long. Throws stab::Error (file, line or index, what is wrong) on a missing,
+/// empty or #points long. Throws stab::Exception (file, line or index, what is wrong) on a missing,
 /// unreadable or malformed file, on an unsupported extension and on non-tetrahedral cells.
 TetMesh read_mesh(const std::filesystem::path& file);
 

@@ -36,7 +36,7 @@ using ElementMeasures = stab::ElementMeasures;
 /// arrays, index = code), dt, stability_radius, safety, omega2_limit (one Float64 each).
 /// Point array fixed (UInt8) when model.fixed or, failing that, mesh.fixed is non-empty.
 /// `model` must hold the mesh's #tets (and, if given, #nodes) in the mesh's order.
-/// Throws stab::Error on mismatched sizes or a failed write; `out` is then left as it was.
+/// Throws stab::Exception on mismatched sizes or a failed write; `out` is then left as it was.
 void write_classified_vtu(const std::filesystem::path& out, const TetMesh& mesh,
                           const cache::Model& model, const ElementMeasures& measures);
 
@@ -47,7 +47,7 @@ void write_classified_vtu(const std::filesystem::path& out, const TetMesh& mesh,
 class PvdSeriesWriter {
 public:
     /// A series of a mesh with `node_count` nodes and the tets `tets` (#tets × 4, flat, node
-    /// indices). Creates `dir` if missing. Throws stab::Error on an index out of range or a
+    /// indices). Creates `dir` if missing. Throws stab::Exception on an index out of range or a
     /// directory that cannot be created.
     PvdSeriesWriter(const std::filesystem::path& dir, std::string basename,
                     std::span<const std::int32_t> tets, std::size_t node_count);
@@ -70,7 +70,7 @@ public:
     /// #nodes × 3, flat (x, y, z per node), m, m and m/s; `shape_class`: #tets ShapeClass codes;
     /// `constraint_violation`: #tets, the element's largest relative constraint violation
     /// (dimensionless, 0 where unconstrained). Any span but `positions` may be empty, and the
-    /// array is then left out of the frame. Throws stab::Error on a wrong length or a failed
+    /// array is then left out of the frame. Throws stab::Exception on a wrong length or a failed
     /// write.
     void write_frame(double time, std::span<const double> positions,
                      std::span<const double> displacement, std::span<const double> velocity,
@@ -84,11 +84,11 @@ public:
     /// Per-tet count of filtered modes (#tets, 0: unfiltered), written as the cell array
     /// `filtered_modes` in every frame from now on, until set_mesh() drops it (call this again
     /// after set_mesh()). Every frame also holds the field data `shape_class_names`. Throws
-    /// stab::Error on a wrong length.
+    /// stab::Exception on a wrong length.
     void set_filtered_modes(std::span<const std::uint8_t> filtered_modes);
 
     /// Write (atomically) the .pvd collection of the frames so far; returns its path. May be
-    /// called again after more frames. Throws stab::Error when the file cannot be written.
+    /// called again after more frames. Throws stab::Exception when the file cannot be written.
     std::filesystem::path finish();
 
     /// Frames written so far.

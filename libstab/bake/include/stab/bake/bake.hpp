@@ -77,7 +77,7 @@ struct Summary {
     double certify_seconds = 0;         ///< wall time of the certified selection
 };
 
-/// Bake `mesh` with `settings`. The mesh must have passed validate(); throws stab::Error with
+/// Bake `mesh` with `settings`. The mesh must have passed validate(); throws stab::Exception with
 /// the element index on a problem found while baking (for example a non-finite stiffness).
 /// `mesh.fixed` (when given) is baked in and, with the certified selection, removed from the
 /// spectrum (a scene may fix more nodes, never fewer: the runtime checks).
@@ -85,7 +85,7 @@ struct Summary {
 Model bake(const TetMesh& mesh, const Settings& settings, Summary* summary = nullptr,
                   ElementMeasures* measures = nullptr);
 
-/// Check the settings before any work; throws stab::Error naming the option and its value.
+/// Check the settings before any work; throws stab::Exception naming the option and its value.
 void check_settings(const Settings& settings);
 
 /// The steps Δt at which the filter's limits are normal, finite doubles for `mesh` and the
@@ -98,7 +98,7 @@ struct StepRange {
 StepRange representable_steps(const TetMesh& mesh, const Settings& settings);
 
 /// Refuse a given step (settings.dt > 0) outside representable_steps() before any work: throws
-/// stab::Error naming dt (`--dt`) and the range. bake() calls it; the tools call it first to
+/// stab::Exception naming dt (`--dt`) and the range. bake() calls it; the tools call it first to
 /// report it as a bad option.
 void check_step(const TetMesh& mesh, const Settings& settings);
 

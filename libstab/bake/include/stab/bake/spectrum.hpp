@@ -45,7 +45,7 @@ class ScaledStiffness {
 public:
     /// `element_matrix(e)` gives element e's 12×12 stiffness of the base K (N/m); masses are
     /// lumped node masses (kg, > 0); `fixed` (#nodes, or empty) removes nodes. Throws
-    /// stab::Error when no node is free or the sizes disagree.
+    /// stab::Exception when no node is free or the sizes disagree.
     ScaledStiffness(std::span<const std::int32_t> tets, std::span<const double> node_mass,
                     std::span<const std::uint8_t> fixed, const std::function<element::Mat12(std::size_t)>& element_matrix);
 
@@ -75,7 +75,7 @@ private:
 /// λmax of the operator. `vector` (size(), optional) is a start vector on entry when its norm
 /// is positive (a warm start; a little noise is added so that no direction is missing) and the
 /// Ritz vector on exit. Below 3 DOFs, or when Lanczos fails on a small operator (≤ 6000 DOFs),
-/// the dense route; throws stab::Error when Lanczos fails on a large one.
+/// the dense route; throws stab::Exception when Lanczos fails on a large one.
 LambdaMax lambda_max(const ScaledStiffness& a, const LanczosSettings& settings = {}, Eigen::VectorXd* vector = nullptr);
 
 }  // namespace stab::bake

@@ -25,7 +25,7 @@ struct ValidateReport {
     std::size_t reoriented = 0;          ///< tets whose orientation was flipped (reorient option)
 };
 
-/// Check `mesh` (and reorient it in place when asked). Throws stab::Error naming mesh.source,
+/// Check `mesh` (and reorient it in place when asked). Throws stab::Exception naming mesh.source,
 /// the index and the problem on the first error; lists the first few of each kind.
 ValidateReport validate(TetMesh& mesh, const ValidateOptions& options = {});
 

@@ -27,7 +27,7 @@ struct ElementBound {
 };
 
 /// Measure, classify (against `typical_edge`, m) and bound the tet with corners `x`.
-/// Throws stab::Error for a tet of zero volume (from the stiffness kernel).
+/// Throws stab::Exception for a tet of zero volume (from the stiffness kernel).
 ElementBound bound_element(const Corners& x, const Material& material, double typical_edge,
                            const ClassifyThresholds& thresholds);
 

@@ -69,12 +69,12 @@ Geometry measure(const Corners& x);
 Eigen::Matrix<double, 6, 6> elasticity_matrix(const Material& material);
 
 /// Gradients of the four linear shape functions (4 × 3, row i = ∇N_i, 1/m) of the tet at rest.
-/// Sum of the rows is zero. Throws stab::Error for a tet of zero volume.
+/// Sum of the rows is zero. Throws stab::Exception for a tet of zero volume.
 Eigen::Matrix<double, 4, 3> shape_gradients(const Corners& x);
 
 /// Element stiffness Ke = Ve Beᵀ D Be (12 × 12, N/m), symmetric positive semi-definite with
 /// exactly six zero eigenvalues for a non-degenerate tet; Ve = |signed volume|, so an inverted
-/// rest tet gets the stiffness of its mirror image. Exactly symmetric. Throws stab::Error for a
+/// rest tet gets the stiffness of its mirror image. Exactly symmetric. Throws stab::Exception for a
 /// tet of zero volume.
 Mat12 stiffness(const Corners& x, const Material& material);
 
@@ -93,7 +93,7 @@ double lambda_max(const Mat12& k);
 /// exact up to rounding: in the eigenbasis of S = Σi ∇Ni ∇Niᵀ the non-zero spectrum of Ke is
 /// the three shear values Ve μ (si + sj) and the spectrum of the 3 × 3 matrix
 /// Ve (λ wwᵀ + 2μ diag(s)), w = √s (derivation in docs/shape-classes.md). Two 3 × 3 Jacobi
-/// solves: the bake's route for every element. Throws stab::Error for a degenerate tet.
+/// solves: the bake's route for every element. Throws stab::Exception for a degenerate tet.
 double stiffness_lambda_max(const Corners& x, const Material& material);
 
 /// Element bound ω²e = λmax(Ke) / me (1/s²) straight from the corners, through
@@ -123,7 +123,7 @@ struct Filtered {
 
 /// Clamp every eigenvalue of `k` above `lambda_limit` (N/m; me·(c/Δt)² for the element bound) to
 /// `lambda_limit`; all other eigenpairs are left unchanged, and the six smallest (the rigid modes
-/// of a Ke, zero up to rounding) are never clamped. Throws stab::Error unless the limit is > 0.
+/// of a Ke, zero up to rounding) are never clamped. Throws stab::Exception unless the limit is > 0.
 /// Symmetric by construction (the result is symmetrised exactly); the eigenvalues of K' are at
 /// most the limit up to rounding of size ε·λmax(Ke).
 Filtered filter_stiffness(const Mat12& k, double lambda_limit);

@@ -1,0 +1,1 @@
+stab_test(test_core SOURCES test_result.cpp LIBS stab::core)
