@@ -1,388 +1,33 @@
-/// The `.stab` writer and loader. Layout: docs/cache-format.md.
+/// The `.stab` loader. Layout: layout.hpp and docs/cache-format.md.
 ///
 /// Why the loader is shaped so: every number read from the file is checked before it is used
 /// as a size, an offset or an index, with arithmetic that cannot overflow, so that a truncated,
 /// corrupted or hostile file is refused instead of crashing the host. It never allocates more
 /// than the file's own size. Sections are read straight into the Model's vectors (no second
-/// copy of a large file). The writer runs the same model checks (stab::check_model), so that it
-/// never produces a file the loader refuses. A load returns a Result<Model> (stab/core/result.hpp).
+/// copy of a large file). The checks run cheapest first, in the order the bytes come: the
+/// header's fixed prefix, the section table and the header checksum, the header's fields, the
+/// table's entries, the sections, then the model's own rules (stab::check_model).
 
 #include "stab/cache/cache.hpp"
 
 #include <algorithm>
 #include <array>
-#include <atomic>
-#include <bit>
 #include <cerrno>
-#include <chrono>
-#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <limits>
 #include <new>
+#include <string>
 #include <system_error>
-#include <type_traits>
 #include <utility>
+#include <vector>
 
-#include <fcntl.h>
-#include <sys/stat.h>
-#include <unistd.h>
-
-#define XXH_INLINE_ALL
-#include <xxhash.h>
-
-#include "stab/core/error.hpp"
+#include "layout.hpp"
 
 namespace stab::cache {
 namespace {
 
-// ---------------------------------------------------------------------------------------------
-// Layout constants (docs/cache-format.md).
-
-constexpr std::array<unsigned char, 8> magic_bytes = {0x89, 'S', 'T', 'A', 'B', 0x0D, 0x0A, 0x1A};
-constexpr std::uint32_t endian_marker = 0x01020304u;
-constexpr std::uint32_t endian_marker_swapped = 0x04030201u;
-constexpr std::uint16_t scalar_size = sizeof(double);
-constexpr std::uint16_t index_size = sizeof(std::int32_t);
-constexpr std::uint64_t header_size = 160;
-constexpr std::uint64_t entry_size = 48;
-constexpr std::uint64_t alignment = 64;
-constexpr std::uint64_t max_sections = 1024;
-
-// Header field offsets.
-constexpr std::size_t off_magic = 0;
-constexpr std::size_t off_version = 8;
-constexpr std::size_t off_endian = 12;
-constexpr std::size_t off_scalar_size = 16;
-constexpr std::size_t off_index_size = 18;
-constexpr std::size_t off_header_size = 20;
-constexpr std::size_t off_section_count = 24;
-constexpr std::size_t off_entry_size = 28;
-constexpr std::size_t off_file_size = 32;
-constexpr std::size_t off_node_count = 40;
-constexpr std::size_t off_tet_count = 48;
-constexpr std::size_t off_info = 56;  // 8 × binary64
-constexpr std::size_t off_mesh_hash = 120;
-constexpr std::size_t off_settings_hash = 128;
-constexpr std::size_t off_treatment = 136;        // u8, Treatment
-constexpr std::size_t off_selection = 137;        // u8, Selection
-constexpr std::size_t off_reserved = 138;         // 6 zero bytes
-constexpr std::size_t off_certified_lambda = 144; // binary64
-constexpr std::size_t off_header_checksum = 152;
-
-// Section table entry field offsets.
-constexpr std::size_t ent_id = 0;
-constexpr std::size_t ent_type = 4;
-constexpr std::size_t ent_flags = 5;
-constexpr std::size_t ent_reserved0 = 6;  // u16
-constexpr std::size_t ent_count = 8;
-constexpr std::size_t ent_offset = 16;
-constexpr std::size_t ent_byte_size = 24;
-constexpr std::size_t ent_checksum = 32;
-constexpr std::size_t ent_reserved1 = 40;  // u64
-
-constexpr std::uint8_t flag_optional = 1;
-
-enum class ScalarType : std::uint8_t { f64 = 1, i32 = 2, u8 = 3 };
-
-constexpr std::uint64_t scalar_bytes(ScalarType t) {
-    switch (t) {
-        case ScalarType::f64: return 8;
-        case ScalarType::i32: return 4;
-        case ScalarType::u8: return 1;
-    }
-    return 0;
-}
-
-template <class T> constexpr ScalarType scalar_type_of() {
-    if constexpr (std::is_same_v<T, double>) return ScalarType::f64;
-    else if constexpr (std::is_same_v<T, std::int32_t>) return ScalarType::i32;
-    else {
-        static_assert(std::is_same_v<T, std::uint8_t>);
-        return ScalarType::u8;
-    }
-}
-
-enum SectionId : std::uint32_t {
-    sec_rest_positions = 1,
-    sec_tets = 2,
-    sec_node_mass = 3,
-    sec_shape_class = 4,
-    sec_omega2 = 5,
-    sec_filtered_modes = 6,
-    sec_constraint_kind = 7,
-    sec_filtered = 8,
-    sec_filtered_stiffness = 9,
-    sec_edge_nodes = 10,
-    sec_edge_rest = 11,
-    sec_height_nodes = 12,
-    sec_height_rest = 13,
-    sec_volume_nodes = 14,
-    sec_volume_rest = 15,
-    sec_fixed = 16,
-    sec_modal_element = 17,
-    sec_modal_vectors = 18,
-};
-constexpr std::uint32_t section_id_count = 18;
-
-struct SectionSpec {
-    std::uint32_t id;
-    const char* name;
-    ScalarType type;
-    bool required;
-};
-
-constexpr std::array<SectionSpec, section_id_count> section_specs = {{
-    {sec_rest_positions, "rest_positions", ScalarType::f64, true},
-    {sec_tets, "tets", ScalarType::i32, true},
-    {sec_node_mass, "node_mass", ScalarType::f64, true},
-    {sec_shape_class, "shape_class", ScalarType::u8, true},
-    {sec_omega2, "omega2", ScalarType::f64, true},
-    {sec_filtered_modes, "filtered_modes", ScalarType::u8, true},
-    {sec_constraint_kind, "constraint_kind", ScalarType::u8, true},
-    {sec_filtered, "filtered", ScalarType::i32, false},
-    {sec_filtered_stiffness, "filtered_stiffness", ScalarType::f64, false},
-    {sec_edge_nodes, "edge_nodes", ScalarType::i32, false},
-    {sec_edge_rest, "edge_rest", ScalarType::f64, false},
-    {sec_height_nodes, "height_nodes", ScalarType::i32, false},
-    {sec_height_rest, "height_rest", ScalarType::f64, false},
-    {sec_volume_nodes, "volume_nodes", ScalarType::i32, false},
-    {sec_volume_rest, "volume_rest", ScalarType::f64, false},
-    {sec_fixed, "fixed", ScalarType::u8, false},
-    {sec_modal_element, "modal_element", ScalarType::i32, false},
-    {sec_modal_vectors, "modal_vectors", ScalarType::f64, false},
-}};
-
-const SectionSpec* find_spec(std::uint32_t id) {
-    return id >= 1 && id <= section_id_count ? &section_specs[id - 1] : nullptr;
-}
-
-/// The section id of a Model array's name (check_model() names the array); 0 for none.
-std::uint32_t section_of(std::string_view array) {
-    for (const SectionSpec& s : section_specs)
-        if (array == s.name) return s.id;
-    return 0;
-}
-
-const char* section_name(std::uint32_t id) {
-    const SectionSpec* s = find_spec(id);
-    return s ? s->name : "unknown";
-}
-
-/// Calls f(id, vector) for every array of the model, in section id order.
-template <class M, class F> void visit_sections(M& m, F&& f) {
-    f(sec_rest_positions, m.rest_positions);
-    f(sec_tets, m.tets);
-    f(sec_node_mass, m.node_mass);
-    f(sec_shape_class, m.shape_class);
-    f(sec_omega2, m.omega2);
-    f(sec_filtered_modes, m.filtered_modes);
-    f(sec_constraint_kind, m.constraint_kind);
-    f(sec_filtered, m.filtered);
-    f(sec_filtered_stiffness, m.filtered_stiffness);
-    f(sec_edge_nodes, m.edge_nodes);
-    f(sec_edge_rest, m.edge_rest);
-    f(sec_height_nodes, m.height_nodes);
-    f(sec_height_rest, m.height_rest);
-    f(sec_volume_nodes, m.volume_nodes);
-    f(sec_volume_rest, m.volume_rest);
-    f(sec_fixed, m.fixed);
-    f(sec_modal_element, m.modal_element);
-    f(sec_modal_vectors, m.modal_vectors);
-}
-
-/// The bake settings of the header, in stored order.
-std::array<double, 8> info_values(const BakeInfo& i) {
-    return {i.material.young_modulus, i.material.poisson_ratio, i.material.density, i.dt,
-            i.stability_radius,       i.safety,                 i.omega2_limit,     i.typical_edge};
-}
-
-void set_info_values(BakeInfo& i, const std::array<double, 8>& v) {
-    i.material.young_modulus = v[0];
-    i.material.poisson_ratio = v[1];
-    i.material.density = v[2];
-    i.dt = v[3];
-    i.stability_radius = v[4];
-    i.safety = v[5];
-    i.omega2_limit = v[6];
-    i.typical_edge = v[7];
-}
-
-// ---------------------------------------------------------------------------------------------
-// Byte helpers (native byte order; the endianness marker records it).
-
-template <class T> void put(std::byte* buf, std::size_t off, T v) { std::memcpy(buf + off, &v, sizeof(T)); }
-
-template <class T> T get(const std::byte* buf, std::size_t off) {
-    T v;
-    std::memcpy(&v, buf + off, sizeof(T));
-    return v;
-}
-
-constexpr std::uint64_t align_up(std::uint64_t x) { return (x + alignment - 1) / alignment * alignment; }
-
-std::uint64_t xxh64(const void* data, std::size_t n) { return XXH64(data, n, 0); }
-
-std::string hex(std::uint64_t v) {
-    char buf[19];
-    std::snprintf(buf, sizeof buf, "0x%016llx", static_cast<unsigned long long>(v));
-    return buf;
-}
-
-// ---------------------------------------------------------------------------------------------
-// Writer.
-
-struct Piece {
-    const std::byte* data;
-    std::uint64_t offset;
-    std::uint64_t size;
-};
-
-/// The header and section table of a model's file, and where each array goes.
-struct Layout {
-    std::vector<std::byte> head;  // header + section table
-    std::vector<Piece> pieces;    // section data, ascending offsets
-    std::uint64_t file_size = 0;
-};
-
-[[noreturn]] void fail(const std::filesystem::path& path, const std::string& what) {
-    throw Exception("cannot write cache " + path.string() + ": " + what);
-}
-
-Layout make_layout(const Model& m, const std::filesystem::path& path) {
-    if (auto p = check_model(m)) {
-        const std::uint32_t section = section_of(p->array);
-        std::string where = section ? std::string("section '") + section_name(section) + "'" : "header";
-        if (p->has_index) where += ", entry " + std::to_string(p->index);
-        fail(path, "invalid model: " + where + ": " + p->what);
-    }
-    const std::uint64_t h = mesh_hash(m.rest_positions, m.tets);
-    if (h != m.info.mesh_hash)
-        fail(path, "info.mesh_hash " + hex(m.info.mesh_hash) + " is not mesh_hash(rest_positions, tets) = " + hex(h) +
-                       " (set it with stab::mesh_hash)");
-
-    Layout l;
-    std::uint32_t count = 0;
-    visit_sections(m, [&](std::uint32_t, const auto& v) { count += v.empty() ? 0u : 1u; });
-    l.head.assign(header_size + count * entry_size, std::byte{0});
-    std::byte* b = l.head.data();
-
-    std::memcpy(b + off_magic, magic_bytes.data(), magic_bytes.size());
-    put<std::uint32_t>(b, off_version, format_version);
-    put<std::uint32_t>(b, off_endian, endian_marker);
-    put<std::uint16_t>(b, off_scalar_size, scalar_size);
-    put<std::uint16_t>(b, off_index_size, index_size);
-    put<std::uint32_t>(b, off_header_size, static_cast<std::uint32_t>(header_size));
-    put<std::uint32_t>(b, off_section_count, count);
-    put<std::uint32_t>(b, off_entry_size, static_cast<std::uint32_t>(entry_size));
-    put<std::uint64_t>(b, off_node_count, m.rest_positions.size() / 3);
-    put<std::uint64_t>(b, off_tet_count, m.tets.size() / 4);
-    const auto info = info_values(m.info);
-    for (std::size_t i = 0; i < info.size(); ++i) put<double>(b, off_info + 8 * i, info[i]);
-    put<std::uint64_t>(b, off_mesh_hash, m.info.mesh_hash);
-    put<std::uint64_t>(b, off_settings_hash, m.info.settings_hash);
-    put<std::uint8_t>(b, off_treatment, static_cast<std::uint8_t>(m.info.treatment));
-    put<std::uint8_t>(b, off_selection, static_cast<std::uint8_t>(m.info.selection));
-    put<double>(b, off_certified_lambda, m.info.certified_lambda);
-
-    std::uint64_t end = l.head.size();
-    std::size_t k = 0;
-    visit_sections(m, [&](std::uint32_t id, const auto& v) {
-        if (v.empty()) return;
-        using T = typename std::decay_t<decltype(v)>::value_type;
-        const std::uint64_t offset = align_up(end);
-        const std::uint64_t bytes = v.size() * sizeof(T);
-        std::byte* e = b + header_size + k * entry_size;
-        put<std::uint32_t>(e, ent_id, id);
-        put<std::uint8_t>(e, ent_type, static_cast<std::uint8_t>(scalar_type_of<T>()));
-        put<std::uint64_t>(e, ent_count, v.size());
-        put<std::uint64_t>(e, ent_offset, offset);
-        put<std::uint64_t>(e, ent_byte_size, bytes);
-        put<std::uint64_t>(e, ent_checksum, xxh64(v.data(), bytes));
-        l.pieces.push_back({reinterpret_cast<const std::byte*>(v.data()), offset, bytes});
-        end = offset + bytes;
-        ++k;
-    });
-    l.file_size = end;
-    put<std::uint64_t>(b, off_file_size, end);
-
-    XXH64_state_t state;
-    XXH64_reset(&state, 0);
-    XXH64_update(&state, b, off_header_checksum);
-    XXH64_update(&state, b + header_size, l.head.size() - header_size);
-    put<std::uint64_t>(b, off_header_checksum, XXH64_digest(&state));
-    return l;
-}
-
-std::string errno_text(int err) { return std::error_code(err, std::generic_category()).message(); }
-
-/// A file descriptor closed, and a temporary file removed, unless the write was committed.
-class TempFile {
-public:
-    TempFile(const std::filesystem::path& target) : m_target(target) {
-        static std::atomic<unsigned> counter{0};
-        const auto dir = target.parent_path().empty() ? std::filesystem::path(".") : target.parent_path();
-        for (int attempt = 0; attempt < 100; ++attempt) {
-            const auto stamp = static_cast<unsigned long long>(
-                std::chrono::steady_clock::now().time_since_epoch().count());
-            std::string name = target.filename().string();
-            name.insert(name.begin(), '.');
-            name += ".tmp." + std::to_string(::getpid()) + "." + std::to_string(counter.fetch_add(1)) + "." +
-                    std::to_string(stamp % 1000000007ull);
-            m_path = dir / name;
-            m_fd = ::open(m_path.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
-            if (m_fd >= 0) return;
-            if (errno != EEXIST) break;
-        }
-        const int err = errno;
-        m_path.clear();
-        fail(target, "cannot create a temporary file in " + dir.string() + ": " + errno_text(err));
-    }
-    TempFile(const TempFile&) = delete;
-    TempFile& operator=(const TempFile&) = delete;
-    ~TempFile() {
-        if (m_fd >= 0) ::close(m_fd);
-        if (!m_path.empty()) ::unlink(m_path.c_str());
-    }
-
-    void write_all(const std::byte* data, std::uint64_t size) {
-        while (size > 0) {
-            const std::size_t chunk = static_cast<std::size_t>(std::min<std::uint64_t>(size, 1u << 30));
-            const ssize_t n = ::write(m_fd, data, chunk);
-            if (n < 0) {
-                if (errno == EINTR) continue;
-                fail(m_target, "writing " + m_path.string() + ": " + errno_text(errno));
-            }
-            data += n;
-            size -= static_cast<std::uint64_t>(n);
-        }
-    }
-
-    void commit() {
-        if (::fsync(m_fd) != 0) fail(m_target, "fsync of " + m_path.string() + ": " + errno_text(errno));
-        const int fd = m_fd;
-        m_fd = -1;
-        if (::close(fd) != 0) fail(m_target, "closing " + m_path.string() + ": " + errno_text(errno));
-        if (::rename(m_path.c_str(), m_target.c_str()) != 0)
-            fail(m_target, "renaming " + m_path.string() + " to it: " + errno_text(errno));
-        m_path.clear();
-        // Make the rename itself durable; a failure here leaves a complete file, so it is not an error.
-        const auto dir = m_target.parent_path().empty() ? std::filesystem::path(".") : m_target.parent_path();
-        const int dfd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-        if (dfd >= 0) {
-            ::fsync(dfd);
-            ::close(dfd);
-        }
-    }
-
-private:
-    std::filesystem::path m_target;
-    std::filesystem::path m_path;
-    int m_fd = -1;
-};
-
-// ---------------------------------------------------------------------------------------------
-// Loader.
+using namespace detail;
 
 /// Random access to the bytes of a cache.
 class Source {
@@ -470,12 +115,28 @@ private:
         return refuse_at(ErrorCode::io, offset, "read error");
     }
 
+    using Header = std::array<std::byte, header_size>;
+
+    /// The passes, in the order the bytes come; each refuses with the first problem it finds.
     bool load(Model& model) {
         const std::uint64_t size = m_src.size();
-        std::array<std::byte, header_size> h{};
+        Header h{};
         const std::size_t have = static_cast<std::size_t>(std::min<std::uint64_t>(size, header_size));
         if (!read_or_refuse(0, h.data(), have)) return false;
+        if (!check_prefix(h, have, size)) return false;
+        std::vector<std::byte> table;
+        if (!read_table(h, size, table)) return false;
+        if (!read_header_fields(h, size, model)) return false;
+        const auto count = get<std::uint32_t>(h.data(), off_section_count);
+        const std::uint64_t table_end = header_size + std::uint64_t{count} * entry_size;
+        if (!parse_table(table, count, table_end, get<std::uint64_t>(h.data(), off_file_size))) return false;
+        if (!read_sections(model, table_end)) return false;
+        return check_contents(h, model);
+    }
 
+    /// The header's fixed prefix, before anything else can be trusted: magic, byte order,
+    /// version, scalar sizes, and a whole header.
+    bool check_prefix(const Header& h, std::size_t have, std::uint64_t size) {
         const std::size_t magic_have = std::min(have, magic_bytes.size());
         if (std::memcmp(h.data(), magic_bytes.data(), magic_have) != 0)
             return refuse(ErrorCode::bad_magic, "not a .stab cache (wrong magic bytes at byte 0)");
@@ -508,7 +169,11 @@ private:
             return refuse(ErrorCode::truncated, "file of " + std::to_string(size) +
                                                      " bytes is shorter than the " + std::to_string(header_size) +
                                                      "-byte header");
+        return true;
+    }
 
+    /// The section table, read whole, and the checksum over the header and the table.
+    bool read_table(const Header& h, std::uint64_t size, std::vector<std::byte>& table) {
         const auto hs = get<std::uint32_t>(h.data(), off_header_size);
         const auto es = get<std::uint32_t>(h.data(), off_entry_size);
         const auto count = get<std::uint32_t>(h.data(), off_section_count);
@@ -524,7 +189,7 @@ private:
             return refuse(ErrorCode::truncated, "the section table (" + std::to_string(count) + " entries) ends at byte " +
                                                      std::to_string(table_end) + ", after the end of the file (" +
                                                      std::to_string(size) + " bytes)");
-        std::vector<std::byte> table(static_cast<std::size_t>(table_end - header_size));
+        table.resize(static_cast<std::size_t>(table_end - header_size));
         if (!read_or_refuse(header_size, table.data(), table.size())) return false;
 
         XXH64_state_t state;
@@ -537,7 +202,12 @@ private:
             return refuse_at(ErrorCode::bad_checksum, off_header_checksum,
                              "header checksum " + hex(stored_sum) + " does not match the header and section table (" +
                                  hex(header_sum) + "): the file is corrupted, re-run stab-prep");
+        return true;
+    }
 
+    /// The header's fields, checksummed now: the file size, the codes, the bake settings and
+    /// the hashes the caller expects.
+    bool read_header_fields(const Header& h, std::uint64_t size, Model& model) {
         const auto file_size = get<std::uint64_t>(h.data(), off_file_size);
         if (size < file_size)
             return refuse(ErrorCode::truncated, "file of " + std::to_string(size) + " bytes, its header says " +
@@ -575,10 +245,11 @@ private:
             return refuse_at(ErrorCode::settings_mismatch, off_settings_hash,
                              "baked with other settings (settings hash " + hex(model.info.settings_hash) +
                                  ", expected " + hex(m_options.expected_settings_hash) + "): re-run stab-prep");
+        return true;
+    }
 
-        if (!parse_table(table, count, table_end, file_size)) return false;
-        if (!read_sections(model, table_end)) return false;
-
+    /// What the sections hold, read: the header's counts, the model's rules, the mesh hash.
+    bool check_contents(const Header& h, const Model& model) {
         const auto node_count = get<std::uint64_t>(h.data(), off_node_count);
         const auto tet_count = get<std::uint64_t>(h.data(), off_tet_count);
         if (node_count != model.rest_positions.size() / 3 || model.rest_positions.size() % 3 != 0)
@@ -745,33 +416,6 @@ template <class F> Result<Model> guarded(F&& f) noexcept {
 }
 
 }  // namespace
-
-// ---------------------------------------------------------------------------------------------
-
-std::vector<std::byte> serialize(const Model& model) {
-    const Layout l = make_layout(model, "<memory>");
-    std::vector<std::byte> out(static_cast<std::size_t>(l.file_size), std::byte{0});
-    std::memcpy(out.data(), l.head.data(), l.head.size());
-    for (const Piece& p : l.pieces) std::memcpy(out.data() + p.offset, p.data, static_cast<std::size_t>(p.size));
-    return out;
-}
-
-void write(const std::filesystem::path& path, const Model& model) {
-    const Layout l = make_layout(model, path);
-    std::error_code ec;
-    if (std::filesystem::is_directory(path, ec)) fail(path, "the path is a directory");
-
-    TempFile tmp(path);
-    tmp.write_all(l.head.data(), l.head.size());
-    std::uint64_t end = l.head.size();
-    const std::array<std::byte, alignment> zeros{};
-    for (const Piece& p : l.pieces) {
-        tmp.write_all(zeros.data(), p.offset - end);
-        tmp.write_all(p.data, p.size);
-        end = p.offset + p.size;
-    }
-    tmp.commit();
-}
 
 Result<Model> read(const std::filesystem::path& path, const ReadOptions& options) noexcept {
     return guarded([&]() -> Result<Model> {
