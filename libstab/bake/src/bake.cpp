@@ -152,30 +152,36 @@ void check_step(const TetMesh& mesh, const Settings& settings) {
     throw Error(os.str());
 }
 
-Model bake(const TetMesh& mesh, const Settings& settings, Summary* summary, ElementMeasures* measures) {
-    check_settings(settings);
-    check_step(mesh, settings);
-    const std::size_t nt = mesh.tets.size(), nn = mesh.points.size();
-    if (nt == 0) throw Error((mesh.source.empty() ? "mesh" : mesh.source) + ": no tetrahedra to bake");
+namespace {
 
-    // Pass 0: the typical edge, the median of the elements' mean edge lengths (the `small`
-    // class is measured against it, so it must be known before classifying).
-    std::vector<double> scratch(nt);
-    parallel_chunks(nt, settings.threads, {}, 0, nt, [&](std::size_t b, std::size_t e) {
+// The bake's passes, in the order bake() runs them. Each parallel pass writes its results by
+// element (or candidate) index, so that the model does not depend on the thread count.
+
+/// Pass 0: the typical edge, the median of the elements' mean edge lengths (the `small` class
+/// is measured against it, so it must be known before classifying).
+double typical_edge_of(const TetMesh& mesh, int threads) {
+    const std::size_t nt = mesh.tets.size();
+    std::vector<double> mean_edge(nt);
+    parallel_chunks(nt, threads, {}, 0, nt, [&](std::size_t b, std::size_t e) {
         for (std::size_t t = b; t < e; ++t) {
             const Corners x = corners(mesh, t);
             double sum = 0;
             for (const auto& edge : element::edge_nodes) sum += (x.col(edge[1]) - x.col(edge[0])).norm();
-            scratch[t] = sum / 6;
+            mean_edge[t] = sum / 6;
         }
     });
-    auto mid = scratch.begin() + static_cast<std::ptrdiff_t>(nt / 2);
-    std::nth_element(scratch.begin(), mid, scratch.end());
-    const double typical_edge = *mid;
+    auto mid = mean_edge.begin() + static_cast<std::ptrdiff_t>(nt / 2);
+    std::nth_element(mean_edge.begin(), mid, mean_edge.end());
+    return *mid;
+}
 
-    // Pass 1: geometry, class and modal bound of every element, written by element index. Only
-    // what later passes need is kept; the few filtered elements are measured again in pass 2.
-    Model model;
+/// Pass 1: geometry, class and modal bound of every element (model.omega2, model.shape_class,
+/// the measures when asked for); returns the volumes. Only what later passes need is kept; the
+/// few filtered elements are measured again in pass 2. Throws on the first element (by index)
+/// whose bound is not finite and positive.
+std::vector<double> classify_and_bound(const TetMesh& mesh, const Settings& settings, double typical_edge, Model& model,
+                                       ElementMeasures* measures) {
+    const std::size_t nt = mesh.tets.size();
     model.omega2.resize(nt);
     model.shape_class.resize(nt);
     std::vector<double> volume(nt);
@@ -218,41 +224,49 @@ Model bake(const TetMesh& mesh, const Settings& settings, Summary* summary, Elem
            << "): is the mesh validated?";
         throw Error(element_error(mesh, t, os.str()));
     }
+    return volume;
+}
 
-    // The step: given, or the one at which the requested fraction of elements is filtered.
-    // With damping, c depends on Δt (c = √(4 − 2αΔt) for symplectic Euler); the fixed point of
-    // Δt = s·c(Δt)/ω is reached by a few substitutions since c decreases with Δt.
+/// The step and the clamp limit it implies.
+struct Step {
+    double dt = 0;            ///< s
+    bool automatic = false;   ///< chosen by AutoStep
+    double radius = 0;        ///< c at dt
+    double critical = 0;      ///< the unfiltered element-bound step, s
+    double omega2_limit = 0;  ///< 1/s²
+};
+
+/// The step: given, or the one at which the requested fraction of elements is filtered.
+/// With damping, c depends on Δt (c = √(4 − 2αΔt) for symplectic Euler); the fixed point of
+/// Δt = s·c(Δt)/ω is reached by a few substitutions since c decreases with Δt.
+Step choose_step(const Settings& settings, const std::vector<double>& omega2) {
     const double safety = settings.safety, alpha = settings.damping;
-    auto radius = [&](double h) { return stab::stability_radius(settings.integrator, alpha, h); };
-    auto step_for = [&](double omega2, double s) { return stab::largest_stable_dt(settings.integrator, alpha, omega2, s); };
-    const double omega2_worst = *std::max_element(model.omega2.begin(), model.omega2.end());
-    double dt = settings.dt;
-    const bool automatic = dt == 0;
+    auto step_for = [&](double w2, double s) { return stab::largest_stable_dt(settings.integrator, alpha, w2, s); };
+    Step st;
+    st.dt = settings.dt;
+    st.automatic = st.dt == 0;
     double omega2_at_fraction = 0;
-    if (automatic) {
-        std::vector<double>& sorted = scratch;  // reuse: the edge lengths are no longer needed
-        sorted = model.omega2;
-        const auto k = static_cast<std::size_t>(std::floor(settings.auto_step.filtered_fraction * static_cast<double>(nt)));
+    if (st.automatic) {
+        std::vector<double> sorted = omega2;
+        const auto k = static_cast<std::size_t>(std::floor(settings.auto_step.filtered_fraction * static_cast<double>(omega2.size())));
         std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(k), sorted.end(), std::greater<>());
         omega2_at_fraction = sorted[k];
-        dt = step_for(sorted[k], safety);
+        st.dt = step_for(sorted[k], safety);
     }
-    const double c = radius(dt);
-    if (!(c > 0))
-        throw Error("damping = " + std::to_string(alpha) + " /s is too strong for dt = " + std::to_string(dt) +
+    st.radius = stab::stability_radius(settings.integrator, alpha, st.dt);
+    if (!(st.radius > 0))
+        throw Error("damping = " + std::to_string(alpha) + " /s is too strong for dt = " + std::to_string(st.dt) +
                     " s: no mode is stable when damping × dt >= 2");
-    const double dt_crit = step_for(omega2_worst, 1.0);
-    double omega2_limit = (safety * c / dt) * (safety * c / dt);
-    if (automatic) omega2_limit = std::max(omega2_limit, omega2_at_fraction);  // rounding must not filter one more
+    st.critical = step_for(*std::max_element(omega2.begin(), omega2.end()), 1.0);
+    st.omega2_limit = (safety * st.radius / st.dt) * (safety * st.radius / st.dt);
+    if (st.automatic) st.omega2_limit = std::max(st.omega2_limit, omega2_at_fraction);  // rounding must not filter one more
+    return st;
+}
 
-    auto& info = model.info;
-    info.material = settings.material;
-    info.dt = dt;
-    info.stability_radius = c;
-    info.safety = safety;
-    info.omega2_limit = omega2_limit;
-    info.typical_edge = typical_edge;
-
+/// The mesh's arrays in the model: rest positions, tets, lumped node masses, and the
+/// per-element filter and constraint codes, still all unfiltered.
+void copy_mesh(const TetMesh& mesh, const Settings& settings, const std::vector<double>& volume, Model& model) {
+    const std::size_t nt = mesh.tets.size(), nn = mesh.points.size();
     model.rest_positions.resize(3 * nn);
     for (std::size_t i = 0; i < nn; ++i)
         for (int k = 0; k < 3; ++k) model.rest_positions[3 * i + static_cast<std::size_t>(k)] = mesh.points[i][k];
@@ -265,168 +279,189 @@ Model bake(const TetMesh& mesh, const Settings& settings, Summary* summary, Elem
             model.node_mass[static_cast<std::size_t>(v)] += element::corner_mass(volume[t], settings.material.density);
     model.filtered_modes.assign(nt, 0);
     model.constraint_kind.assign(nt, static_cast<std::uint8_t>(ConstraintKind::none));
+}
 
-    // Candidates: every element above the element bound, in decreasing ω²e (ties by index).
-    std::vector<std::int32_t> candidates;
-    for (std::size_t t = 0; t < nt; ++t)
-        if (model.omega2[t] > omega2_limit) candidates.push_back(static_cast<std::int32_t>(t));
-    std::stable_sort(candidates.begin(), candidates.end(), [&](std::int32_t a, std::int32_t b) {
+/// The elements above the element bound with their filter results, position by position.
+struct Candidates {
+    std::vector<std::int32_t> tets;
+    std::vector<element::Filtered> filtered;
+    std::vector<element::Geometry> geometry;
+    std::size_t size() const { return tets.size(); }
+};
+
+/// Pass 2: every element above the element bound, in decreasing ω²e (ties by index), filtered.
+Candidates filter_candidates(const TetMesh& mesh, const Settings& settings, const Model& model, double typical_edge,
+                             double omega2_limit) {
+    Candidates c;
+    for (std::size_t t = 0; t < mesh.tets.size(); ++t)
+        if (model.omega2[t] > omega2_limit) c.tets.push_back(static_cast<std::int32_t>(t));
+    std::stable_sort(c.tets.begin(), c.tets.end(), [&](std::int32_t a, std::int32_t b) {
         return model.omega2[static_cast<std::size_t>(a)] > model.omega2[static_cast<std::size_t>(b)];
     });
-    const std::size_t nc = candidates.size();
-
-    // Pass 2: filter every candidate (written by candidate position).
-    std::vector<element::Filtered> filtered_of(nc);
-    std::vector<element::Geometry> geometry_of(nc);
+    const std::size_t nc = c.size();
+    c.filtered.resize(nc);
+    c.geometry.resize(nc);
     parallel_chunks(nc, settings.threads, settings.progress, 0, nc, [&](std::size_t b, std::size_t e) {
         for (std::size_t f = b; f < e; ++f) {
-            const auto t = static_cast<std::size_t>(candidates[f]);
+            const auto t = static_cast<std::size_t>(c.tets[f]);
             const Corners x = corners(mesh, t);
             // The same per-element calls as a runtime cut (stab/element/bake_element.hpp).
             const element::ElementBound eb = element::bound_element(x, settings.material, typical_edge, settings.thresholds);
-            geometry_of[f] = eb.geometry;
-            filtered_of[f] = element::filter_element(x, eb, settings.material, omega2_limit);
+            c.geometry[f] = eb.geometry;
+            c.filtered[f] = element::filter_element(x, eb, settings.material, omega2_limit);
         }
     });
+    return c;
+}
 
-    // The certified selection ranks the candidates by what they cost the assembled operator, not
-    // by their own bound: μe = λmax(De^-1/2 Ke De^-1/2) over the element's free DOFs, De the
-    // assembled (lumped) masses of its corners. Any vector on those DOFs has a Rayleigh quotient
-    // of M⁻¹K at least its quotient for Ke alone (the other elements add ⪰ 0), so λmax(M⁻¹K') ≥ μe
-    // while e is unfiltered: every candidate with μe above the limit must be filtered, whatever
-    // the rest, and these come first. ω²e uses the element's own corner mass and ranks a tiny
-    // element whose corners carry big neighbours' mass far above what it costs globally.
-    // (The bisection below is correct for any fixed order: filtering a prefix only lowers K'.)
-    // The fixed nodes the certificate leaves out of the spectrum (none unless the mesh marks each node).
-    std::vector<std::uint8_t> fixed;
-    if (settings.selection == FilterSelection::certified && mesh.fixed.size() == nn) fixed = mesh.fixed;
+/// The certified selection ranks the candidates by what they cost the assembled operator, not
+/// by their own bound: μe = λmax(De^-1/2 Ke De^-1/2) over the element's free DOFs, De the
+/// assembled (lumped) masses of its corners. Any vector on those DOFs has a Rayleigh quotient
+/// of M⁻¹K at least its quotient for Ke alone (the other elements add ⪰ 0), so λmax(M⁻¹K') ≥ μe
+/// while e is unfiltered: every candidate with μe above the limit must be filtered, whatever
+/// the rest, and these come first. ω²e uses the element's own corner mass and ranks a tiny
+/// element whose corners carry big neighbours' mass far above what it costs globally.
+/// (The bisection of `certify` is correct for any fixed order: filtering a prefix only lowers K'.)
+/// Reorders `c` by decreasing μe; returns how many have μe above the limit (Summary::necessary).
+std::size_t rank_by_global_cost(const TetMesh& mesh, const Settings& settings, const Model& model,
+                                const std::vector<std::uint8_t>& fixed, double omega2_limit, Candidates& c) {
+    const std::size_t nc = c.size();
+    std::vector<double> key(nc);
+    parallel_chunks(nc, settings.threads, {}, 0, nc, [&](std::size_t b, std::size_t e) {
+        for (std::size_t f = b; f < e; ++f) {
+            const auto t = static_cast<std::size_t>(c.tets[f]);
+            element::Vec12 scale;
+            for (int a = 0; a < 4; ++a) {
+                const auto node = static_cast<std::size_t>(mesh.tets[t][a]);
+                const double w = !fixed.empty() && fixed[node] ? 0.0 : 1 / std::sqrt(model.node_mass[node]);
+                for (int k = 0; k < 3; ++k) scale(3 * a + k) = w;
+            }
+            const element::Filtered& fe = c.filtered[f];
+            const element::Mat12 phi = scale.asDiagonal() * fe.eigenvectors;
+            const element::Mat12 scaled = phi * fe.eigenvalues.asDiagonal() * phi.transpose();
+            const Eigen::SelfAdjointEigenSolver<element::Mat12> es(scaled, Eigen::EigenvaluesOnly);
+            // Rounded to 30 significant bits, so that mirror-image elements tie exactly and
+            // keep their ω²e order rather than an order their rounding picks.
+            int exponent = 0;
+            const double mantissa = std::frexp(es.eigenvalues()(11), &exponent);
+            key[f] = std::ldexp(std::round(std::ldexp(mantissa, 30)), exponent - 30);
+        }
+    });
     std::size_t necessary = 0;
-    if (settings.selection == FilterSelection::certified && nc > 0) {
-        std::vector<double> key(nc);
-        parallel_chunks(nc, settings.threads, {}, 0, nc, [&](std::size_t b, std::size_t e) {
-            for (std::size_t f = b; f < e; ++f) {
-                const auto t = static_cast<std::size_t>(candidates[f]);
-                element::Vec12 scale;
-                for (int a = 0; a < 4; ++a) {
-                    const auto node = static_cast<std::size_t>(mesh.tets[t][a]);
-                    const double w = !fixed.empty() && fixed[node] ? 0.0 : 1 / std::sqrt(model.node_mass[node]);
-                    for (int k = 0; k < 3; ++k) scale(3 * a + k) = w;
-                }
-                const element::Filtered& fe = filtered_of[f];
-                const element::Mat12 phi = scale.asDiagonal() * fe.eigenvectors;
-                const element::Mat12 scaled = phi * fe.eigenvalues.asDiagonal() * phi.transpose();
-                const Eigen::SelfAdjointEigenSolver<element::Mat12> es(scaled, Eigen::EigenvaluesOnly);
-                // Rounded to 30 significant bits, so that mirror-image elements tie exactly and
-                // keep their ω²e order rather than an order their rounding picks.
-                int exponent = 0;
-                const double mantissa = std::frexp(es.eigenvalues()(11), &exponent);
-                key[f] = std::ldexp(std::round(std::ldexp(mantissa, 30)), exponent - 30);
-            }
-        });
-        for (std::size_t f = 0; f < nc; ++f) necessary += key[f] > omega2_limit ? 1 : 0;
-        std::vector<std::size_t> perm(nc);
-        for (std::size_t f = 0; f < nc; ++f) perm[f] = f;
-        std::stable_sort(perm.begin(), perm.end(), [&](std::size_t a, std::size_t b) { return key[a] > key[b]; });
-        std::vector<std::int32_t> c2(nc);
-        std::vector<element::Filtered> f2(nc);
-        std::vector<element::Geometry> g2(nc);
-        for (std::size_t f = 0; f < nc; ++f) {
-            c2[f] = candidates[perm[f]];
-            f2[f] = std::move(filtered_of[perm[f]]);
-            g2[f] = std::move(geometry_of[perm[f]]);
-        }
-        candidates = std::move(c2);
-        filtered_of = std::move(f2);
-        geometry_of = std::move(g2);
+    for (std::size_t f = 0; f < nc; ++f) necessary += key[f] > omega2_limit ? 1 : 0;
+    std::vector<std::size_t> perm(nc);
+    for (std::size_t f = 0; f < nc; ++f) perm[f] = f;
+    std::stable_sort(perm.begin(), perm.end(), [&](std::size_t a, std::size_t b) { return key[a] > key[b]; });
+    Candidates sorted;
+    sorted.tets.resize(nc);
+    sorted.filtered.resize(nc);
+    sorted.geometry.resize(nc);
+    for (std::size_t f = 0; f < nc; ++f) {
+        sorted.tets[f] = c.tets[perm[f]];
+        sorted.filtered[f] = std::move(c.filtered[perm[f]]);
+        sorted.geometry[f] = std::move(c.geometry[perm[f]]);
     }
+    c = std::move(sorted);
+    return necessary;
+}
 
-    // The certified selection: the fewest candidates, in decreasing μe, for which the Lanczos
-    // estimate of λmax(M⁻¹K') is at most (1 − margin)·limit. Filtering one more element lowers
-    // K' in the Loewner order (ΔKe ⪰ 0), so λmax does not grow with k and a bisection finds the
-    // smallest k. The operator is K − Σ ΔKe over the first k candidates. Every treatment is
-    // stable under this certificate (the implicit schemes: docs/accuracy.md).
-    std::size_t selected = nc;
-    double certified_lambda = 0, lambda_unfiltered = 0;
+/// What the certified selection found.
+struct Certification {
+    std::size_t selected = 0;      ///< the first `selected` candidates are filtered
+    double certified_lambda = 0;   ///< 1/s², the accepted estimate
+    double lambda_unfiltered = 0;  ///< 1/s², the estimate with nothing filtered
     int lanczos_runs = 0;
-    double certify_seconds = 0;
-    if (settings.selection == FilterSelection::certified) {
-        const auto t0 = std::chrono::steady_clock::now();
-        // Ke is formed as the operator is assembled: no #tets × 144 array beside the sparse matrix.
-        ScaledStiffness op(model.tets, model.node_mass, fixed,
-                           [&](std::size_t t) { return element::stiffness(corners(mesh, t), settings.material); });
-        std::vector<element::Mat12> corrections(nc);
-        for (std::size_t f = 0; f < nc; ++f) {
-            const element::Filtered& fe = filtered_of[f];
-            // ΔKe = Ke − K'e = Φ (Λ − Λ') Φᵀ, from the eigenpairs (exactly ⪰ 0).
-            element::Vec12 removed = element::Vec12::Zero();
-            const double limit_e = element::corner_mass(volume[static_cast<std::size_t>(candidates[f])],
-                                                        settings.material.density) * omega2_limit;
-            for (int i = 0; i < 12; ++i) removed(i) = std::max(0.0, fe.eigenvalues(i) - limit_e);
-            corrections[f] = -(fe.eigenvectors * removed.asDiagonal() * fe.eigenvectors.transpose());
-        }
-        op.set_corrections(candidates, std::move(corrections));
-        const double accept = (1 - settings.certify_margin) * omega2_limit;
-        Eigen::VectorXd vec;
-        auto estimate = [&](std::size_t k) {
-            op.set_active(k);
-            ++lanczos_runs;
-            const LambdaMax r = lambda_max(op, settings.lanczos, &vec);
-            return r.lambda_max;
-        };
-        lambda_unfiltered = estimate(0);
-        if (lambda_unfiltered <= accept) {
-            selected = 0;
-            certified_lambda = lambda_unfiltered;
-        } else {
-            std::size_t lo = 0, hi = nc;  // λ(lo) fails; λ(hi) is certified (checked below)
-            double lambda_hi = estimate(nc);
-            if (!(lambda_hi <= accept))
-                throw Error("certified selection: with every element above the element bound filtered the estimate " +
-                            std::to_string(lambda_hi) + " 1/s^2 is above the accepted " + std::to_string(accept) +
-                            " 1/s^2 (margin " + std::to_string(settings.certify_margin) +
-                            "): lower the margin or use selection = element-bound");
-            while (hi - lo > 1) {
-                const std::size_t half = lo + (hi - lo) / 2;
-                const double l = estimate(half);
-                if (l <= accept) {
-                    hi = half;
-                    lambda_hi = l;
-                } else {
-                    lo = half;
-                }
-            }
-            selected = hi;
-            certified_lambda = lambda_hi;
-        }
-        certify_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    }
+    double seconds = 0;
+};
 
-    // The filtered elements, ascending, with their filter results.
+/// The certified selection: the fewest candidates, in decreasing μe, for which the Lanczos
+/// estimate of λmax(M⁻¹K') is at most (1 − margin)·limit. Filtering one more element lowers
+/// K' in the Loewner order (ΔKe ⪰ 0), so λmax does not grow with k and a bisection finds the
+/// smallest k. The operator is K − Σ ΔKe over the first k candidates. Every treatment is
+/// stable under this certificate (the implicit schemes: docs/accuracy.md).
+Certification certify(const TetMesh& mesh, const Settings& settings, const Model& model, const std::vector<double>& volume,
+                      const std::vector<std::uint8_t>& fixed, double omega2_limit, const Candidates& c) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const std::size_t nc = c.size();
+    Certification out;
+    // Ke is formed as the operator is assembled: no #tets × 144 array beside the sparse matrix.
+    ScaledStiffness op(model.tets, model.node_mass, fixed,
+                       [&](std::size_t t) { return element::stiffness(corners(mesh, t), settings.material); });
+    std::vector<element::Mat12> corrections(nc);
+    for (std::size_t f = 0; f < nc; ++f) {
+        const element::Filtered& fe = c.filtered[f];
+        // ΔKe = Ke − K'e = Φ (Λ − Λ') Φᵀ, from the eigenpairs (exactly ⪰ 0).
+        element::Vec12 removed = element::Vec12::Zero();
+        const double limit_e = element::corner_mass(volume[static_cast<std::size_t>(c.tets[f])], settings.material.density) * omega2_limit;
+        for (int i = 0; i < 12; ++i) removed(i) = std::max(0.0, fe.eigenvalues(i) - limit_e);
+        corrections[f] = -(fe.eigenvectors * removed.asDiagonal() * fe.eigenvectors.transpose());
+    }
+    op.set_corrections(c.tets, std::move(corrections));
+    const double accept = (1 - settings.certify_margin) * omega2_limit;
+    Eigen::VectorXd vec;
+    auto estimate = [&](std::size_t k) {
+        op.set_active(k);
+        ++out.lanczos_runs;
+        const LambdaMax r = lambda_max(op, settings.lanczos, &vec);
+        return r.lambda_max;
+    };
+    out.lambda_unfiltered = estimate(0);
+    if (out.lambda_unfiltered <= accept) {
+        out.selected = 0;
+        out.certified_lambda = out.lambda_unfiltered;
+    } else {
+        std::size_t lo = 0, hi = nc;  // λ(lo) fails; λ(hi) is certified (checked below)
+        double lambda_hi = estimate(nc);
+        if (!(lambda_hi <= accept))
+            throw Error("certified selection: with every element above the element bound filtered the estimate " +
+                        std::to_string(lambda_hi) + " 1/s^2 is above the accepted " + std::to_string(accept) +
+                        " 1/s^2 (margin " + std::to_string(settings.certify_margin) +
+                        "): lower the margin or use selection = element-bound");
+        while (hi - lo > 1) {
+            const std::size_t half = lo + (hi - lo) / 2;
+            const double l = estimate(half);
+            if (l <= accept) {
+                hi = half;
+                lambda_hi = l;
+            } else {
+                lo = half;
+            }
+        }
+        out.selected = hi;
+        out.certified_lambda = lambda_hi;
+    }
+    out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return out;
+}
+
+/// The first `selected` candidates into the model, ascending by element: their filtered
+/// stiffness, clamped mode counts and the treatment's constraints (class constraints through
+/// the shared constraint set, whose edges shared by several filtered elements are stored once;
+/// modal constraints one per clamped mode).
+void store_filtered(const TetMesh& mesh, const Settings& settings, const Candidates& c, std::size_t selected, Model& model) {
     std::vector<std::size_t> order(selected);
     for (std::size_t f = 0; f < selected; ++f) order[f] = f;
-    std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return candidates[a] < candidates[b]; });
+    std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return c.tets[a] < c.tets[b]; });
     const std::size_t nf = selected;
     model.filtered.resize(nf);
     model.filtered_stiffness.resize(nf * 144);
     std::vector<element::ElementConstraints> local(nf);
     std::vector<std::array<std::int32_t, 4>> filtered_tets(nf);
-    std::vector<element::Geometry> filtered_geometry(nf);
     std::vector<std::int32_t> reclamped;  // elements whose K' was rounding noise (filter_stiffness)
     for (std::size_t f = 0; f < nf; ++f) {
         const std::size_t src = order[f];
-        const auto t = static_cast<std::size_t>(candidates[src]);
-        model.filtered[f] = candidates[src];
+        const auto t = static_cast<std::size_t>(c.tets[src]);
+        model.filtered[f] = c.tets[src];
         filtered_tets[f] = mesh.tets[t];
-        const element::Filtered& fe = filtered_of[src];
+        const element::Filtered& fe = c.filtered[src];
         if (fe.reclamped) reclamped.push_back(model.filtered[f]);
-        filtered_geometry[f] = geometry_of[src];
         for (int r = 0; r < 12; ++r)
             for (int col = 0; col < 12; ++col)
                 model.filtered_stiffness[144 * f + static_cast<std::size_t>(12 * r + col)] = fe.stiffness(r, col);
         const int modes = std::max(1, fe.clamped_modes);
         model.filtered_modes[t] = static_cast<std::uint8_t>(std::min(modes, 255));
         if (settings.treatment == Treatment::class_constraints) {
-            local[f] = element::class_constraints(filtered_geometry[f], static_cast<ShapeClass>(model.shape_class[t]), modes);
+            local[f] = element::class_constraints(c.geometry[src], static_cast<ShapeClass>(model.shape_class[t]), modes);
             model.constraint_kind[t] = static_cast<std::uint8_t>(local[f].local.kind);
         } else if (settings.treatment == Treatment::modal_constraints) {
             // One constraint per clamped mode: the top `modes` eigenvectors (ascending order).
@@ -438,67 +473,105 @@ Model bake(const TetMesh& mesh, const Settings& settings, Summary* summary, Elem
             }
         }
     }
-    filtered_of.clear();
-
     if (!reclamped.empty()) {
         const std::size_t n = reclamped.size();
         stab::log(LogLevel::warning, std::to_string(n) + " filtered elements (first: tet " + std::to_string(reclamped.front()) +
                                    ") are stiffer than double precision resolves at this step (λmax(Ke) / limit > 7e10): "
                                    "their kept modes were rounding noise and were clamped again");
     }
-
-    // Constraint set: edges shared by several filtered elements are stored once.
     element::build_constraint_set(filtered_tets, local, model.rest_positions, model);
-    info.treatment = settings.treatment;
-    info.selection = settings.selection;
-    info.certified_lambda = certified_lambda;
+}
+
+/// The model's identity: the baked fixed mask (none when it fixes nothing) and the hashes of
+/// the mesh and of every setting that shaped the bake.
+void seal(const TetMesh& mesh, const Settings& settings, bool automatic, Model& model) {
     if (!mesh.fixed.empty()) {
         model.fixed = mesh.fixed;
         if (std::none_of(model.fixed.begin(), model.fixed.end(), [](auto f) { return f != 0; })) model.fixed.clear();
     }
-
+    auto& info = model.info;
     info.mesh_hash = mesh_hash(model.rest_positions, model.tets);
-    {
-        const auto& th = settings.thresholds;
-        const double extra[] = {th.short_edge_ratio, th.flat_dihedral_deg, th.sharp_dihedral_deg,
-                                th.small_size_ratio, static_cast<double>(settings.treatment), automatic ? 1.0 : 0.0,
-                                settings.auto_step.filtered_fraction, static_cast<double>(settings.integrator),
-                                settings.damping, static_cast<double>(settings.selection),
-                                settings.selection == FilterSelection::certified ? settings.certify_margin : 0.0};
-        info.settings_hash = settings_hash(info, std::span<const double>(extra));
-    }
+    const auto& th = settings.thresholds;
+    const double extra[] = {th.short_edge_ratio, th.flat_dihedral_deg, th.sharp_dihedral_deg,
+                            th.small_size_ratio, static_cast<double>(settings.treatment), automatic ? 1.0 : 0.0,
+                            settings.auto_step.filtered_fraction, static_cast<double>(settings.integrator),
+                            settings.damping, static_cast<double>(settings.selection),
+                            settings.selection == FilterSelection::certified ? settings.certify_margin : 0.0};
+    info.settings_hash = settings_hash(info, std::span<const double>(extra));
+}
 
-    if (summary) {
-        Summary s;
-        s.nodes = nn;
-        s.tets = nt;
-        for (std::size_t t = 0; t < nt; ++t) {
-            ++s.per_class[model.shape_class[t]];
-            if (model.filtered_modes[t] > 0) {
-                ++s.filtered_per_class[model.shape_class[t]];
-                s.filtered_modes += model.filtered_modes[t];
-            }
+Summary summarize(const Model& model, const Settings& settings, const Step& step, std::size_t candidates, std::size_t necessary,
+                  const Certification& cert) {
+    Summary s;
+    s.nodes = model.node_mass.size();
+    s.tets = model.omega2.size();
+    for (std::size_t t = 0; t < s.tets; ++t) {
+        ++s.per_class[model.shape_class[t]];
+        if (model.filtered_modes[t] > 0) {
+            ++s.filtered_per_class[model.shape_class[t]];
+            s.filtered_modes += model.filtered_modes[t];
         }
-        s.filtered_elements = nf;
-        s.edge_constraints = model.edge_rest.size();
-        s.height_constraints = model.height_rest.size();
-        s.volume_constraints = model.volume_rest.size();
-        s.dt = dt;
-        s.dt_automatic = automatic;
-        s.dt_critical_unfiltered = dt_crit;
-        s.gain = dt / dt_crit;
-        s.omega2_limit = omega2_limit;
-        s.treatment = settings.treatment;
-        s.selection = settings.selection;
-        s.candidates = nc;
-        s.necessary = necessary;
-        s.modal_constraints = model.modal_element.size();
-        s.certified_lambda = certified_lambda;
-        s.global_lambda_unfiltered = lambda_unfiltered;
-        s.lanczos_runs = lanczos_runs;
-        s.certify_seconds = certify_seconds;
-        *summary = s;
     }
+    s.filtered_elements = model.filtered.size();
+    s.edge_constraints = model.edge_rest.size();
+    s.height_constraints = model.height_rest.size();
+    s.volume_constraints = model.volume_rest.size();
+    s.dt = step.dt;
+    s.dt_automatic = step.automatic;
+    s.dt_critical_unfiltered = step.critical;
+    s.gain = step.dt / step.critical;
+    s.omega2_limit = step.omega2_limit;
+    s.treatment = settings.treatment;
+    s.selection = settings.selection;
+    s.candidates = candidates;
+    s.necessary = necessary;
+    s.modal_constraints = model.modal_element.size();
+    s.certified_lambda = cert.certified_lambda;
+    s.global_lambda_unfiltered = cert.lambda_unfiltered;
+    s.lanczos_runs = cert.lanczos_runs;
+    s.certify_seconds = cert.seconds;
+    return s;
+}
+
+}  // namespace
+
+// validate → classify and bound → step → filter → (certified: rank, certify) → constraints → seal
+Model bake(const TetMesh& mesh, const Settings& settings, Summary* summary, ElementMeasures* measures) {
+    check_settings(settings);
+    check_step(mesh, settings);
+    if (mesh.tets.empty()) throw Error((mesh.source.empty() ? "mesh" : mesh.source) + ": no tetrahedra to bake");
+
+    Model model;
+    const double typical_edge = typical_edge_of(mesh, settings.threads);
+    const std::vector<double> volume = classify_and_bound(mesh, settings, typical_edge, model, measures);
+    const Step step = choose_step(settings, model.omega2);
+    auto& info = model.info;
+    info.material = settings.material;
+    info.dt = step.dt;
+    info.stability_radius = step.radius;
+    info.safety = settings.safety;
+    info.omega2_limit = step.omega2_limit;
+    info.typical_edge = typical_edge;
+    copy_mesh(mesh, settings, volume, model);
+
+    Candidates candidates = filter_candidates(mesh, settings, model, typical_edge, step.omega2_limit);
+    const std::size_t nc = candidates.size();
+    Certification cert;
+    cert.selected = nc;
+    std::size_t necessary = 0;
+    if (settings.selection == FilterSelection::certified) {
+        // The fixed nodes the certificate leaves out of the spectrum (none unless the mesh marks each node).
+        std::vector<std::uint8_t> fixed;
+        if (mesh.fixed.size() == mesh.points.size()) fixed = mesh.fixed;
+        if (nc > 0) necessary = rank_by_global_cost(mesh, settings, model, fixed, step.omega2_limit, candidates);
+        cert = certify(mesh, settings, model, volume, fixed, step.omega2_limit, candidates);
+    }
+    store_filtered(mesh, settings, candidates, cert.selected, model);
+    info.treatment = settings.treatment;
+    info.selection = settings.selection;
+    info.certified_lambda = cert.certified_lambda;
+    seal(mesh, settings, step.automatic, model);
+    if (summary) *summary = summarize(model, settings, step, nc, necessary, cert);
     return model;
 }
 

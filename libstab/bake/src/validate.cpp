@@ -159,30 +159,31 @@ void check_faces(const TetMesh& mesh) {
     folds.throw_if_any();
 }
 
-}  // namespace
+/// The mesh's checks, cheapest first; each throws with every problem of its kind listed.
 
-ValidateReport validate(TetMesh& mesh, const ValidateOptions& options) {
-    ValidateReport report;
-    const std::string src = mesh.source.empty() ? "mesh" : mesh.source;
+void check_sizes(const TetMesh& mesh, const std::string& src) {
     if (mesh.tets.empty() || mesh.points.empty())
         throw Error(src + ": the mesh is empty (" + std::to_string(mesh.points.size()) + " points, " +
                     std::to_string(mesh.tets.size()) + " tetrahedra): nothing to simulate");
     if (!mesh.fixed.empty() && mesh.fixed.size() != mesh.points.size())
         throw Error(src + ": the 'fixed' point array has " + std::to_string(mesh.fixed.size()) +
                     " values for " + std::to_string(mesh.points.size()) + " points");
+}
 
-    {
-        Problems p(mesh, "points with a non-finite coordinate (NaN or infinity)");
-        for (std::size_t i = 0; i < mesh.points.size(); ++i) {
-            const auto& x = mesh.points[i];
-            if (!std::isfinite(x[0]) || !std::isfinite(x[1]) || !std::isfinite(x[2])) {
-                std::ostringstream os;
-                os << "point " << i << " = (" << x[0] << ", " << x[1] << ", " << x[2] << ")";
-                p.add(os.str());
-            }
+void check_finite_points(const TetMesh& mesh) {
+    Problems p(mesh, "points with a non-finite coordinate (NaN or infinity)");
+    for (std::size_t i = 0; i < mesh.points.size(); ++i) {
+        const auto& x = mesh.points[i];
+        if (!std::isfinite(x[0]) || !std::isfinite(x[1]) || !std::isfinite(x[2])) {
+            std::ostringstream os;
+            os << "point " << i << " = (" << x[0] << ", " << x[1] << ", " << x[2] << ")";
+            p.add(os.str());
         }
-        p.throw_if_any();
     }
+    p.throw_if_any();
+}
+
+void check_indices(const TetMesh& mesh) {
     const auto n = static_cast<std::int64_t>(mesh.points.size());
     {
         Problems p(mesh, "tetrahedra with a node index out of range [0, " + std::to_string(n) + ")");
@@ -194,22 +195,22 @@ ValidateReport validate(TetMesh& mesh, const ValidateOptions& options) {
                 }
         p.throw_if_any();
     }
-    {
-        Problems p(mesh, "tetrahedra that repeat a vertex");
-        for (std::size_t t = 0; t < mesh.tets.size(); ++t) {
-            auto v = mesh.tets[t];
-            std::sort(v.begin(), v.end());
-            if (std::adjacent_find(v.begin(), v.end()) != v.end()) p.add(tet_string(t, mesh.tets[t]));
-        }
-        p.throw_if_any();
+    Problems p(mesh, "tetrahedra that repeat a vertex");
+    for (std::size_t t = 0; t < mesh.tets.size(); ++t) {
+        auto v = mesh.tets[t];
+        std::sort(v.begin(), v.end());
+        if (std::adjacent_find(v.begin(), v.end()) != v.end()) p.add(tet_string(t, mesh.tets[t]));
     }
+    p.throw_if_any();
+}
 
+/// Coincident points: sort by coordinates and compare neighbours exactly. Two in use crack the
+/// mesh (an error); a duplicate no tet uses is a warning. Then the points no tet uses (a warning).
+void check_points_in_use(const TetMesh& mesh, const std::string& src, ValidateReport& report) {
     std::vector<std::uint8_t> used(mesh.points.size(), 0);
     for (const auto& t : mesh.tets)
         for (auto v : t) used[static_cast<std::size_t>(v)] = 1;
-
     {
-        // Coincident points: sort by coordinates and compare neighbours exactly.
         std::vector<std::int32_t> order(mesh.points.size());
         std::iota(order.begin(), order.end(), 0);
         std::sort(order.begin(), order.end(), [&](auto a, auto b) { return mesh.points[a] < mesh.points[b]; });
@@ -239,72 +240,85 @@ ValidateReport validate(TetMesh& mesh, const ValidateOptions& options) {
         }
         cracks.throw_if_any();
     }
-    {
-        std::size_t unused = 0;
-        std::int32_t first = -1;
-        for (std::size_t i = 0; i < used.size(); ++i)
-            if (!used[i]) {
-                if (first < 0) first = static_cast<std::int32_t>(i);
-                ++unused;
-            }
-        if (unused > 0)
-            report.warnings.push_back(src + ": " + std::to_string(unused) +
-                                      " points are used by no tetrahedron (first: point " +
-                                      std::to_string(first) + "); they get no mass and stay where they are");
-    }
+    std::size_t unused = 0;
+    std::int32_t first = -1;
+    for (std::size_t i = 0; i < used.size(); ++i)
+        if (!used[i]) {
+            if (first < 0) first = static_cast<std::int32_t>(i);
+            ++unused;
+        }
+    if (unused > 0)
+        report.warnings.push_back(src + ": " + std::to_string(unused) +
+                                  " points are used by no tetrahedron (first: point " +
+                                  std::to_string(first) + "); they get no mass and stay where they are");
+}
 
-    {
-        Problems flat(mesh, "tetrahedra of zero or near-zero volume (|V| / longest edge³ < " +
-                                [&] { std::ostringstream os; os << options.min_relative_volume; return os.str(); }() +
-                                ")");
-        Problems inverted(mesh, "inverted tetrahedra (negative orientation; stab-prep --reorient swaps two "
-                                "vertices of each)");
-        Problems out_of_range(mesh, "tetrahedra too large or too small for double precision (the volume or the "
-                                    "longest edge cubed overflows or underflows: rescale the mesh, e.g. to metres)");
-        for (std::size_t t = 0; t < mesh.tets.size(); ++t) {
-            auto& v = mesh.tets[t];
-            const auto& a = mesh.points[v[0]];
-            const auto& b = mesh.points[v[1]];
-            const auto& c = mesh.points[v[2]];
-            const auto& d = mesh.points[v[3]];
-            const int sign = orientation_sign(a, b, c, d);
-            double longest2 = 0;
-            const std::array<double, 3>* pts[4] = {&a, &b, &c, &d};
-            for (int i = 0; i < 4; ++i)
-                for (int j = i + 1; j < 4; ++j) {
-                    double l2 = 0;
-                    for (int k = 0; k < 3; ++k) l2 += ((*pts[j])[k] - (*pts[i])[k]) * ((*pts[j])[k] - (*pts[i])[k]);
-                    longest2 = std::max(longest2, l2);
-                }
-            const double u[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
-            const double w1[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
-            const double w2[3] = {d[0] - a[0], d[1] - a[1], d[2] - a[2]};
-            const double six_v = u[0] * (w1[1] * w2[2] - w1[2] * w2[1]) - u[1] * (w1[0] * w2[2] - w1[2] * w2[0]) +
-                                 u[2] * (w1[0] * w2[1] - w1[1] * w2[0]);
-            const double longest3 = longest2 * std::sqrt(longest2);
-            const double rel = std::abs(six_v) / 6.0 / longest3;
-            if (sign != 0 && (!std::isnormal(longest3) || !std::isfinite(six_v) || !std::isfinite(longest2))) {
-                std::ostringstream os;
-                os << tet_string(t, v) << ": longest edge³ = " << longest3 << " m³, 6V = " << six_v << " m³";
-                out_of_range.add(os.str());
-            } else if (sign == 0 || !(rel >= options.min_relative_volume)) {
-                std::ostringstream os;
-                os << tet_string(t, v) << ": " << (sign == 0 ? flat_words : "V / longest edge³ = ");
-                if (sign != 0) os << rel;
-                flat.add(os.str());
-            } else if (sign < 0) {
-                if (options.reorient) {
-                    std::swap(v[2], v[3]);
-                    ++report.reoriented;
-                } else {
-                    inverted.add(tet_string(t, v));
-                }
+/// Volumes and orientation by the exact predicate: out of double range, flat or inverted (the
+/// inverted ones swapped back when `options.reorient`).
+void check_volumes(TetMesh& mesh, const ValidateOptions& options, ValidateReport& report) {
+    Problems flat(mesh, "tetrahedra of zero or near-zero volume (|V| / longest edge³ < " +
+                            [&] { std::ostringstream os; os << options.min_relative_volume; return os.str(); }() +
+                            ")");
+    Problems inverted(mesh, "inverted tetrahedra (negative orientation; stab-prep --reorient swaps two "
+                            "vertices of each)");
+    Problems out_of_range(mesh, "tetrahedra too large or too small for double precision (the volume or the "
+                                "longest edge cubed overflows or underflows: rescale the mesh, e.g. to metres)");
+    for (std::size_t t = 0; t < mesh.tets.size(); ++t) {
+        auto& v = mesh.tets[t];
+        const auto& a = mesh.points[v[0]];
+        const auto& b = mesh.points[v[1]];
+        const auto& c = mesh.points[v[2]];
+        const auto& d = mesh.points[v[3]];
+        const int sign = orientation_sign(a, b, c, d);
+        double longest2 = 0;
+        const std::array<double, 3>* pts[4] = {&a, &b, &c, &d};
+        for (int i = 0; i < 4; ++i)
+            for (int j = i + 1; j < 4; ++j) {
+                double l2 = 0;
+                for (int k = 0; k < 3; ++k) l2 += ((*pts[j])[k] - (*pts[i])[k]) * ((*pts[j])[k] - (*pts[i])[k]);
+                longest2 = std::max(longest2, l2);
+            }
+        const double u[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
+        const double w1[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+        const double w2[3] = {d[0] - a[0], d[1] - a[1], d[2] - a[2]};
+        const double six_v = u[0] * (w1[1] * w2[2] - w1[2] * w2[1]) - u[1] * (w1[0] * w2[2] - w1[2] * w2[0]) +
+                             u[2] * (w1[0] * w2[1] - w1[1] * w2[0]);
+        const double longest3 = longest2 * std::sqrt(longest2);
+        const double rel = std::abs(six_v) / 6.0 / longest3;
+        if (sign != 0 && (!std::isnormal(longest3) || !std::isfinite(six_v) || !std::isfinite(longest2))) {
+            std::ostringstream os;
+            os << tet_string(t, v) << ": longest edge³ = " << longest3 << " m³, 6V = " << six_v << " m³";
+            out_of_range.add(os.str());
+        } else if (sign == 0 || !(rel >= options.min_relative_volume)) {
+            std::ostringstream os;
+            os << tet_string(t, v) << ": " << (sign == 0 ? flat_words : "V / longest edge³ = ");
+            if (sign != 0) os << rel;
+            flat.add(os.str());
+        } else if (sign < 0) {
+            if (options.reorient) {
+                std::swap(v[2], v[3]);
+                ++report.reoriented;
+            } else {
+                inverted.add(tet_string(t, v));
             }
         }
-        out_of_range.throw_if_any();
-        flat.throw_if_any();
-        inverted.throw_if_any();
     }
+    out_of_range.throw_if_any();
+    flat.throw_if_any();
+    inverted.throw_if_any();
+}
+
+}  // namespace
+
+// sizes → finite points → indices → points in use → volumes and orientation → faces
+ValidateReport validate(TetMesh& mesh, const ValidateOptions& options) {
+    ValidateReport report;
+    const std::string src = mesh.source.empty() ? "mesh" : mesh.source;
+    check_sizes(mesh, src);
+    check_finite_points(mesh);
+    check_indices(mesh);
+    check_points_in_use(mesh, src, report);
+    check_volumes(mesh, options, report);
     check_faces(mesh);
     return report;
 }
