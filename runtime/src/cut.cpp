@@ -217,10 +217,43 @@ void Cutter::reweigh(Model& m, const std::vector<std::int32_t>& touched, Topolog
     ch.reweighed.erase(std::unique(ch.reweighed.begin(), ch.reweighed.end()), ch.reweighed.end());
 }
 
-TopologyChange Cutter::cut(Model& m, const CutSurface& s, double snap) {
-    TopologyChange ch;
-    ch.old_nodes = m.node_count();
-    ch.old_tets = m.tet_count();
+// What the passes of one cut hand each other.
+struct Cutter::Work {
+    const CutSurface& surface;
+    double snap;
+    std::unordered_map<std::uint64_t, std::int32_t> edge_point;  // crossed edge → its new node
+    std::vector<std::int32_t> selected;      // tets the surface crosses or lies on a face of
+    std::vector<std::int32_t> to_split;      // tets with a crossed edge, ascending
+    std::vector<std::int32_t> split_pieces;  // every piece of the split tets
+    std::unordered_set<FaceKey, FaceHash> cut_faces;
+    std::vector<std::int32_t> cut_nodes;     // corners of the cut faces, ascending
+    struct Copy {
+        std::int32_t node;
+        std::vector<std::int32_t> tets;      // the tets that take the copy
+    };
+    std::vector<Copy> copies;
+    std::vector<std::int32_t> renamed;       // tets whose corners were renamed to a copy, ascending
+};
+
+// Side of a node: the exact predicate, snapped within `snap`; computed once per cut (stamps).
+int Cutter::side(const Model& m, const Work& w, std::int32_t v) {
+    const auto i = static_cast<std::size_t>(v);
+    if (m_node_stamp[i] != m_stamp) {
+        m_node_stamp[i] = m_stamp;
+        const P3 x = rest_point(m, v);
+        m_distance[i] = plane_distance(w.surface, x);
+        m_side[i] = static_cast<signed char>(std::abs(m_distance[i]) <= w.snap ? 0 : exact_side(w.surface, x));
+    }
+    return m_side[i];
+}
+
+void Cutter::star_remove(std::int32_t v, std::int32_t t) {
+    auto& st = m_star[static_cast<std::size_t>(v)];
+    st.erase(std::find(st.begin(), st.end(), t));
+}
+
+// A new stamp for the node sides and tet candidates of this cut, and room for the model's size.
+void Cutter::start(const Model& m) {
     if (++m_stamp == 0) {  // wrapped: restart the stamps
         std::fill(m_tet_stamp.begin(), m_tet_stamp.end(), 0u);
         std::fill(m_node_stamp.begin(), m_node_stamp.end(), 0u);
@@ -230,95 +263,76 @@ TopologyChange Cutter::cut(Model& m, const CutSurface& s, double snap) {
     m_node_stamp.resize(m.node_count(), 0u);
     m_side.resize(m.node_count(), 0);
     m_distance.resize(m.node_count(), 0.0);
+}
 
-    // 1. Candidate tets: those listed in the grid cells that the surface passes through.
-    const std::vector<std::int32_t> candidates = candidate_tets(s, snap);
-
-    // 2. Sides of their nodes: exact predicate, snapped within `snap`.
-    auto side = [&](std::int32_t v) -> int {
-        const auto i = static_cast<std::size_t>(v);
-        if (m_node_stamp[i] != m_stamp) {
-            m_node_stamp[i] = m_stamp;
-            const P3 x = rest_point(m, v);
-            m_distance[i] = plane_distance(s, x);
-            m_side[i] = static_cast<signed char>(std::abs(m_distance[i]) <= snap ? 0 : exact_side(s, x));
-        }
-        return m_side[i];
-    };
-
-    // 3. Selected tets: crossed (corners strictly on both sides) or with a face on the plane,
-    // and their section meets the patch. Their crossed edges get a new node each.
-    std::unordered_map<std::uint64_t, std::int32_t> edge_point;
-    std::vector<std::int32_t> selected;
+// Selected tets: of the candidates, those crossed (corners strictly on both sides) or with a
+// face on the plane whose section meets the patch. Their crossed edges get a new node each.
+void Cutter::select_crossed(Model& m, const std::vector<std::int32_t>& candidates, Work& w, TopologyChange& ch) {
     std::vector<P3> section;
     for (std::int32_t t : candidates) {
         const auto* c = tet_of(m, t);
         int pos = 0, neg = 0, zero = 0;
         for (int k = 0; k < 4; ++k) {
-            const int sd = side(c[k]);
+            const int sd = side(m, w, c[k]);
             (sd > 0 ? pos : sd < 0 ? neg : zero)++;
         }
         if (!((pos > 0 && neg > 0) || zero >= 3)) continue;
         section.clear();
         for (int k = 0; k < 4; ++k)
-            if (side(c[k]) == 0) section.push_back(rest_point(m, c[k]));
+            if (side(m, w, c[k]) == 0) section.push_back(rest_point(m, c[k]));
         for (const auto& e : element::edge_nodes) {
             const auto a = c[e[0]], b = c[e[1]];
-            if (side(a) * side(b) < 0) {
+            if (side(m, w, a) * side(m, w, b) < 0) {
                 const double da = m_distance[static_cast<std::size_t>(a)], db = m_distance[static_cast<std::size_t>(b)];
-                const double w = da / (da - db);
+                const double f = da / (da - db);
                 const P3 pa = rest_point(m, a), pb = rest_point(m, b);
-                section.push_back({pa[0] + w * (pb[0] - pa[0]), pa[1] + w * (pb[1] - pa[1]), pa[2] + w * (pb[2] - pa[2])});
+                section.push_back({pa[0] + f * (pb[0] - pa[0]), pa[1] + f * (pb[1] - pa[1]), pa[2] + f * (pb[2] - pa[2])});
             }
         }
-        if (!meets_patch(s, section, snap)) continue;
-        selected.push_back(t);
+        if (!meets_patch(w.surface, section, w.snap)) continue;
+        w.selected.push_back(t);
         for (const auto& e : element::edge_nodes) {
             const auto a = c[e[0]], b = c[e[1]];
-            if (side(a) * side(b) >= 0) continue;
-            const auto [it, added] = edge_point.try_emplace(edge_key(a, b), static_cast<std::int32_t>(m.node_count()));
+            if (side(m, w, a) * side(m, w, b) >= 0) continue;
+            const auto [it, added] = w.edge_point.try_emplace(edge_key(a, b), static_cast<std::int32_t>(m.node_count()));
             if (!added) continue;
             const auto lo = std::min(a, b), hi = std::max(a, b);
             const double dl = m_distance[static_cast<std::size_t>(lo)], dh = m_distance[static_cast<std::size_t>(hi)];
-            const double w = dl / (dl - dh);  // in [snap/|edge|, 1 − snap/|edge|]
+            const double f = dl / (dl - dh);  // in [snap/|edge|, 1 − snap/|edge|]
             const P3 pl = rest_point(m, lo), ph = rest_point(m, hi);
-            for (std::size_t q = 0; q < 3; ++q) m.rest_positions.push_back(pl[q] + w * (ph[q] - pl[q]));
+            for (std::size_t q = 0; q < 3; ++q) m.rest_positions.push_back(pl[q] + f * (ph[q] - pl[q]));
             m.node_mass.push_back(0.0);
             if (!m.fixed.empty()) m.fixed.push_back(m.fixed[static_cast<std::size_t>(lo)] && m.fixed[static_cast<std::size_t>(hi)] ? 1 : 0);
             m_star.emplace_back();
-            ch.new_nodes.push_back({lo, hi, w});
+            ch.new_nodes.push_back({lo, hi, f});
         }
     }
     ch.edge_nodes = ch.new_nodes.size();
     m_node_stamp.resize(m.node_count(), m_stamp);  // new nodes lie on the plane
     m_side.resize(m.node_count(), 0);
     m_distance.resize(m.node_count(), 0.0);
+}
 
-    // 4. Split every tet that has a crossed edge with a new node: the selected ones and, at the
-    // front of a partial cut, their neighbours around those edges (bisected at those points
-    // only, so the mesh stays conforming).
-    std::vector<std::int32_t> to_split;
-    for (const auto& [key, point] : edge_point) {
+// Split every tet that has a crossed edge with a new node: the selected ones and, at the front
+// of a partial cut, their neighbours around those edges (bisected at those points only, so the
+// mesh stays conforming). The first piece keeps the tet's index; the others are appended.
+void Cutter::split_crossed(Model& m, Work& w, TopologyChange& ch) {
+    for (const auto& [key, point] : w.edge_point) {
         const auto a = static_cast<std::int32_t>(key >> 32), b = static_cast<std::int32_t>(key & 0xffffffffu);
         for (std::int32_t t : m_star[static_cast<std::size_t>(a)])
-            if (has_node(m, t, b)) to_split.push_back(t);
+            if (has_node(m, t, b)) w.to_split.push_back(t);
     }
-    std::sort(to_split.begin(), to_split.end());
-    to_split.erase(std::unique(to_split.begin(), to_split.end()), to_split.end());
-    ch.crossed = to_split.size();
-    std::vector<std::int32_t> split_pieces;  // every piece of the split tets
+    std::sort(w.to_split.begin(), w.to_split.end());
+    w.to_split.erase(std::unique(w.to_split.begin(), w.to_split.end()), w.to_split.end());
+    ch.crossed = w.to_split.size();
     std::vector<element::EdgePoint> points;
     std::vector<element::TetNodes> pieces;
-    auto star_remove = [&](std::int32_t v, std::int32_t t) {
-        auto& st = m_star[static_cast<std::size_t>(v)];
-        st.erase(std::find(st.begin(), st.end(), t));
-    };
-    for (std::int32_t t : to_split) {
+    for (std::int32_t t : w.to_split) {
         const element::TetNodes tet{tet_of(m, t)[0], tet_of(m, t)[1], tet_of(m, t)[2], tet_of(m, t)[3]};
         points.clear();
         for (const auto& e : element::edge_nodes) {
             const auto a = tet[static_cast<std::size_t>(e[0])], b = tet[static_cast<std::size_t>(e[1])];
-            if (auto it = edge_point.find(edge_key(a, b)); it != edge_point.end()) points.push_back({a, b, it->second});
+            if (auto it = w.edge_point.find(edge_key(a, b)); it != w.edge_point.end()) points.push_back({a, b, it->second});
         }
         pieces.clear();
         element::split_tet(tet, points, pieces);
@@ -334,22 +348,24 @@ TopologyChange Cutter::cut(Model& m, const CutSurface& s, double snap) {
             }
             for (auto v : pieces[p]) m_star[static_cast<std::size_t>(v)].push_back(id);
             if (p > 0) add_to_grid(m, id);
-            split_pieces.push_back(id);
+            w.split_pieces.push_back(id);
         }
         ch.changed.push_back(t);
     }
+}
 
-    // 5. Faces to separate: faces with all corners on the plane between two tets whose other
-    // corners lie strictly on opposite sides, where the face meets the patch.
-    std::vector<std::int32_t> face_tets = split_pieces;
-    for (std::int32_t t : selected)
-        if (!std::binary_search(to_split.begin(), to_split.end(), t)) face_tets.push_back(t);
+// Faces to separate: faces with all corners on the plane between two tets whose other corners
+// lie strictly on opposite sides, where the face meets the patch.
+void Cutter::find_cut_faces(const Model& m, Work& w, TopologyChange& ch) {
+    std::vector<std::int32_t> face_tets = w.split_pieces;
+    for (std::int32_t t : w.selected)
+        if (!std::binary_search(w.to_split.begin(), w.to_split.end(), t)) face_tets.push_back(t);
     auto tet_side = [&](std::int32_t t) {
         int pos = 0, neg = 0;
         double sum = 0;
         for (int k = 0; k < 4; ++k) {
             const auto v = tet_of(m, t)[k];
-            const int sd = side(v);
+            const int sd = side(m, w, v);
             pos += sd > 0;
             neg += sd < 0;
             sum += m_distance[static_cast<std::size_t>(v)];
@@ -359,38 +375,33 @@ TopologyChange Cutter::cut(Model& m, const CutSurface& s, double snap) {
         if (neg > 0) return -1;
         return sum < 0 ? -1 : 1;            // a sliver lying in the plane goes with its thicker side
     };
-    std::unordered_set<FaceKey, FaceHash> cut_faces;
-    std::vector<std::int32_t> cut_nodes;
     for (std::int32_t t : face_tets) {
         const auto* c = tet_of(m, t);
         for (const auto& f : element::face_corners) {
             const auto a = c[f[0]], b = c[f[1]], d = c[f[2]];
-            if (side(a) != 0 || side(b) != 0 || side(d) != 0) continue;
+            if (side(m, w, a) != 0 || side(m, w, b) != 0 || side(m, w, d) != 0) continue;
             const FaceKey key = face_key(a, b, d);
-            if (cut_faces.count(key)) continue;
+            if (w.cut_faces.count(key)) continue;
             std::int32_t other = -1;
             for (std::int32_t u : m_star[static_cast<std::size_t>(a)])
                 if (u != t && has_node(m, u, b) && has_node(m, u, d)) other = u;
             if (other < 0) continue;
             const int st = tet_side(t), so = tet_side(other);
             if (st == 0 || so == 0 || st == so) continue;
-            if (!meets_patch(s, {rest_point(m, a), rest_point(m, b), rest_point(m, d)}, 0.0)) continue;
-            cut_faces.insert(key);
-            cut_nodes.insert(cut_nodes.end(), {a, b, d});
+            if (!meets_patch(w.surface, {rest_point(m, a), rest_point(m, b), rest_point(m, d)}, 0.0)) continue;
+            w.cut_faces.insert(key);
+            w.cut_nodes.insert(w.cut_nodes.end(), {a, b, d});
         }
     }
-    ch.separated_faces = cut_faces.size();
-    std::sort(cut_nodes.begin(), cut_nodes.end());
-    cut_nodes.erase(std::unique(cut_nodes.begin(), cut_nodes.end()), cut_nodes.end());
+    ch.separated_faces = w.cut_faces.size();
+    std::sort(w.cut_nodes.begin(), w.cut_nodes.end());
+    w.cut_nodes.erase(std::unique(w.cut_nodes.begin(), w.cut_nodes.end()), w.cut_nodes.end());
+}
 
-    // 6. Separate: around each node on a cut face, the tets connected through faces that are
-    // not cut keep one copy of the node each (the component with the smallest tet the original).
-    struct Copy {
-        std::int32_t node;
-        std::vector<std::int32_t> tets;
-    };
-    std::vector<Copy> copies;
-    for (std::int32_t v : cut_nodes) {
+// Around each node on a cut face, the tets connected through faces that are not cut form one
+// component each; every component but the one with the smallest tet gets a copy of the node.
+void Cutter::find_copies(const Model& m, Work& w) const {
+    for (std::int32_t v : w.cut_nodes) {
         const auto& st = m_star[static_cast<std::size_t>(v)];
         std::vector<std::int32_t> root(st.size());
         std::iota(root.begin(), root.end(), 0);
@@ -409,7 +420,7 @@ TopologyChange Cutter::cut(Model& m, const CutSurface& s, double snap) {
         }
         std::sort(faces.begin(), faces.end());
         for (std::size_t i = 1; i < faces.size(); ++i)
-            if (faces[i].first == faces[i - 1].first && !cut_faces.count(faces[i].first)) {
+            if (faces[i].first == faces[i - 1].first && !w.cut_faces.count(faces[i].first)) {
                 const auto ra = find(faces[i].second), rb = find(faces[i - 1].second);
                 if (ra != rb) root[static_cast<std::size_t>(std::max(ra, rb))] = std::min(ra, rb);
             }
@@ -422,10 +433,14 @@ TopologyChange Cutter::cut(Model& m, const CutSurface& s, double snap) {
             comps.push_back(std::move(g));
         }
         std::sort(comps.begin(), comps.end());  // by smallest tet: the first keeps the node
-        for (std::size_t k = 1; k < comps.size(); ++k) copies.push_back({v, std::move(comps[k])});
+        for (std::size_t k = 1; k < comps.size(); ++k) w.copies.push_back({v, std::move(comps[k])});
     }
-    std::vector<std::int32_t> renamed;
-    for (auto& cp : copies) {
+}
+
+// Separate: append each copy (same rest position and fixed flag) and rename the node in the
+// tets of its component. Tets renamed but not split are reported as renumbered.
+void Cutter::separate(Model& m, Work& w, TopologyChange& ch) {
+    for (auto& cp : w.copies) {
         const auto id = static_cast<std::int32_t>(m.node_count());
         const P3 x = rest_point(m, cp.node);
         m.rest_positions.insert(m.rest_positions.end(), x.begin(), x.end());
@@ -439,27 +454,46 @@ TopologyChange Cutter::cut(Model& m, const CutSurface& s, double snap) {
                 if (c[k] == cp.node) c[k] = id;
             star_remove(cp.node, t);
             m_star[static_cast<std::size_t>(id)].push_back(t);
-            renamed.push_back(t);
+            w.renamed.push_back(t);
         }
         ch.reweighed.push_back(cp.node);
     }
-    std::sort(renamed.begin(), renamed.end());
-    renamed.erase(std::unique(renamed.begin(), renamed.end()), renamed.end());
-    for (std::int32_t t : renamed)
+    std::sort(w.renamed.begin(), w.renamed.end());
+    w.renamed.erase(std::unique(w.renamed.begin(), w.renamed.end()), w.renamed.end());
+    for (std::int32_t t : w.renamed)
         if (static_cast<std::size_t>(t) < ch.old_tets && !std::binary_search(ch.changed.begin(), ch.changed.end(), t))
             ch.renumbered.push_back(t);
+}
 
-    // 7. Lumped masses ρV/4 of every node whose star changed, summed afresh over its star.
+// The nodes whose star changed: the corners of the pieces and of the renamed tets, and the
+// nodes that gave a copy away.
+std::vector<std::int32_t> Cutter::touched_nodes(const Model& m, const Work& w) {
     std::vector<std::int32_t> touched;
     auto touch_tet = [&](std::int32_t t) {
         for (int k = 0; k < 4; ++k) touched.push_back(tet_of(m, t)[k]);
     };
-    for (std::int32_t t : split_pieces) touch_tet(t);
-    for (std::int32_t t : renamed) touch_tet(t);
-    for (const auto& cp : copies) touched.push_back(cp.node);
+    for (std::int32_t t : w.split_pieces) touch_tet(t);
+    for (std::int32_t t : w.renamed) touch_tet(t);
+    for (const auto& cp : w.copies) touched.push_back(cp.node);
     std::sort(touched.begin(), touched.end());
     touched.erase(std::unique(touched.begin(), touched.end()), touched.end());
-    reweigh(m, touched, ch);
+    return touched;
+}
+
+// candidates → sides and selection (new edge nodes) → split → cut faces → copies → separate →
+// masses. The order matters: each pass reads the stars and the sides the previous ones left.
+TopologyChange Cutter::cut(Model& m, const CutSurface& s, double snap) {
+    TopologyChange ch;
+    ch.old_nodes = m.node_count();
+    ch.old_tets = m.tet_count();
+    start(m);
+    Work w{s, snap, {}, {}, {}, {}, {}, {}, {}, {}};
+    select_crossed(m, candidate_tets(s, snap), w, ch);
+    split_crossed(m, w, ch);
+    find_cut_faces(m, w, ch);
+    find_copies(m, w);
+    separate(m, w, ch);
+    reweigh(m, touched_nodes(m, w), ch);
 
     const std::size_t nt = m.tet_count();
     m.omega2.resize(nt, 0.0);

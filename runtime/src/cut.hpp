@@ -70,8 +70,19 @@ private:
     std::vector<double> m_distance;    // signed distance to the plane, m
 
     void add_to_grid(const Model& model, std::int32_t t);
-    // Passes of cut() with a name of their own.
+    void star_remove(std::int32_t node, std::int32_t tet);
+
+    // The passes of cut(), in its order; Work (cut.cpp) is what they hand each other.
+    struct Work;
+    void start(const Model& model);
+    int side(const Model& model, const Work& work, std::int32_t node);
     std::vector<std::int32_t> candidate_tets(const CutSurface& surface, double snap);
+    void select_crossed(Model& model, const std::vector<std::int32_t>& candidates, Work& work, TopologyChange& change);
+    void split_crossed(Model& model, Work& work, TopologyChange& change);
+    void find_cut_faces(const Model& model, Work& work, TopologyChange& change);
+    void find_copies(const Model& model, Work& work) const;
+    void separate(Model& model, Work& work, TopologyChange& change);
+    static std::vector<std::int32_t> touched_nodes(const Model& model, const Work& work);
     void reweigh(Model& model, const std::vector<std::int32_t>& touched, TopologyChange& change) const;
 };
 
