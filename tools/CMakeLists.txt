@@ -1,7 +1,7 @@
 find_package(Boost 1.74 REQUIRED COMPONENTS program_options)
 find_package(nlohmann_json 3 REQUIRED)
 
-add_library(stab_tools_common STATIC common/scene.cpp common/terminal.cpp common/prepare.cpp common/run_scene.cpp)
+add_library(stab_tools_common STATIC common/scene.cpp common/scene_keys.cpp common/terminal.cpp common/prepare.cpp)
 target_link_libraries(stab_tools_common PUBLIC stab::core stab::bake stab::mesh_io stab::runtime Boost::program_options)
 target_include_directories(stab_tools_common PUBLIC ${PROJECT_BINARY_DIR}/generated)
 stab_warnings(stab_tools_common)

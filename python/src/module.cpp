@@ -22,7 +22,6 @@
 #include <vector>
 
 #include "prepare.hpp"
-#include "run_scene.hpp"
 #include "scene.hpp"
 #include "stab/bake/bake.hpp"
 #include "stab/bake/validate.hpp"
@@ -359,26 +358,26 @@ std::shared_ptr<Model> bake_arrays(const py::handle& points_obj, const py::handl
     auto given = [&](const char* k) { return options.contains(k) && !options[k].is_none(); };
 
     // stab-prep's defaults: a default tools::Scene, with what the call gives on top.
-    tools::Scene scene;
+    tools::Scene scene = tools::default_scene();
     try {
-    scene.material = {young_modulus, poisson_ratio, density};
-    if (given("dt")) scene.dt = setting<double>(options, "bake", "dt");
+    scene.bake.material = {young_modulus, poisson_ratio, density};
+    if (given("dt")) scene.bake.dt = setting<double>(options, "bake", "dt");
     if (given("treatment"))
-        scene.treatment = parse_enum("bake: treatment", setting<std::string>(options, "bake", "treatment"), treatment_name, treatment_count);
+        scene.bake.treatment = parse_enum("bake: treatment", setting<std::string>(options, "bake", "treatment"), treatment_name, treatment_count);
     if (given("selection"))
-        scene.selection = parse_enum("bake: selection", setting<std::string>(options, "bake", "selection"), selection_name, selection_count);
+        scene.bake.selection = parse_enum("bake: selection", setting<std::string>(options, "bake", "selection"), selection_name, selection_count);
     if (given("integrator"))
-        scene.integrator = parse_enum("bake: integrator", setting<std::string>(options, "bake", "integrator"), integrator_text, 3);
-    if (given("damping")) scene.damping = setting<double>(options, "bake", "damping");
-    if (given("safety")) scene.safety = setting<double>(options, "bake", "safety");
-    if (given("auto_filtered_fraction")) scene.auto_filtered_fraction = setting<double>(options, "bake", "auto_filtered_fraction");
-    if (given("certify_margin")) scene.certify_margin = setting<double>(options, "bake", "certify_margin");
-    if (given("reorient")) scene.reorient = setting<bool>(options, "bake", "reorient");
-    if (given("threads")) scene.threads = setting<int>(options, "bake", "threads");
+        scene.bake.integrator = parse_enum("bake: integrator", setting<std::string>(options, "bake", "integrator"), integrator_text, 3);
+    if (given("damping")) scene.bake.damping = setting<double>(options, "bake", "damping");
+    if (given("safety")) scene.bake.safety = setting<double>(options, "bake", "safety");
+    if (given("auto_filtered_fraction")) scene.bake.auto_step.filtered_fraction = setting<double>(options, "bake", "auto_filtered_fraction");
+    if (given("certify_margin")) scene.bake.certify_margin = setting<double>(options, "bake", "certify_margin");
+    if (given("reorient")) scene.validate.reorient = setting<bool>(options, "bake", "reorient");
+    if (given("threads")) scene.bake.threads = setting<int>(options, "bake", "threads");
     } catch (const py::cast_error& e) {
         throw Error(std::string("bake: an option has the wrong type: ") + e.what());
     }
-    if (given("dt") && !(scene.dt > 0)) throw Error("bake: dt = " + std::to_string(scene.dt) + " s, expected > 0 (or None to choose one)");
+    if (given("dt") && !(scene.bake.dt > 0)) throw Error("bake: dt = " + std::to_string(scene.bake.dt) + " s, expected > 0 (or None to choose one)");
     const auto settings = tools::bake_settings(scene);
 
     TetMesh mesh;
@@ -395,9 +394,7 @@ std::shared_ptr<Model> bake_arrays(const py::handle& points_obj, const py::handl
     stab::Model model;
     {
         py::gil_scoped_release release;
-        bake::ValidateOptions vopt;
-        vopt.reorient = scene.reorient;
-        const auto report = bake::validate(mesh, vopt);
+        const auto report = bake::validate(mesh, scene.validate);
         for (const auto& w : report.warnings) log(LogLevel::warning, w);
         if (report.reoriented) log(LogLevel::warning, std::to_string(report.reoriented) + " inverted tets reoriented");
         // as stab-prep: a mask that fixes nothing bakes no mask
@@ -509,7 +506,7 @@ runtime::Scene make_scene(const py::object& scene_file, const py::kwargs& kw) {
         std::string positional;
         const auto parsed = tools::parse_command_line(tools::Tool::run, 3, argv, positional);
         if (!parsed) throw Error(file + ": not a scene");
-        r = tools::runtime_scene(*parsed);
+        r = parsed->runtime;
     }
     auto given = [&](const char* k) { return kw.contains(k) && !kw[k].is_none(); };
     auto get = [&](const char* k) { return kw[k]; };

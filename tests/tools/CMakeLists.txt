@@ -12,3 +12,7 @@ target_compile_definitions(test_tools PRIVATE
   STAB_PREP_EXE="$<TARGET_FILE:stab-prep>" STAB_MESH_EXE="$<TARGET_FILE:stab-mesh>"
   STAB_RUN_EXE="$<TARGET_FILE:stab-run>")
 add_dependencies(test_tools stab-prep stab-mesh stab-run)
+
+# The tools' scene keys against the libraries' defaults, and the help text they print.
+stab_test(test_scene_keys SOURCES test_scene_keys.cpp LIBS stab_tools_common)
+target_include_directories(test_scene_keys PRIVATE ${PROJECT_SOURCE_DIR}/tools/common)

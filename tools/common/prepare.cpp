@@ -10,17 +10,7 @@
 namespace stab::tools {
 
 bake::Settings bake_settings(const Scene& scene) {
-    bake::Settings s;
-    s.material = scene.material;
-    s.dt = scene.dt;
-    s.safety = scene.safety;
-    s.damping = scene.damping;
-    s.integrator = scene.integrator;
-    s.auto_step.filtered_fraction = scene.auto_filtered_fraction;
-    s.treatment = scene.treatment;
-    s.selection = scene.selection;
-    s.certify_margin = scene.certify_margin;
-    s.threads = scene.threads;
+    bake::Settings s = scene.bake;
     try {
         bake::check_settings(s);
     } catch (const Error& e) {
@@ -34,9 +24,7 @@ Prepared prepare(const Scene& scene, const ProgressSink& progress) {
     settings.progress = progress;
     Prepared p;
     p.mesh = mesh::read_mesh(scene.mesh);
-    bake::ValidateOptions vopt;
-    vopt.reorient = scene.reorient;
-    const auto report = bake::validate(p.mesh, vopt);
+    const auto report = bake::validate(p.mesh, scene.validate);
     for (const auto& w : report.warnings) log(LogLevel::warning, w);
     if (report.reoriented) log(LogLevel::warning, std::to_string(report.reoriented) + " inverted tets reoriented");
     std::vector<double> pts(3 * p.mesh.points.size());

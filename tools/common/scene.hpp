@@ -3,95 +3,79 @@
 ///
 /// A scene is a text file in Boost.Program_options' config syntax (key = value, [sections]);
 /// every key can also be given on the command line, where the command line wins. The key
-/// `[material] young-modulus` in a file is `--young-modulus` on the command line; the table in
-/// docs/scene-files.md lists them all with units and defaults.
+/// `[material] young-modulus` in a file is `--young-modulus` on the command line.
+///
+/// Why the scene is made of the libraries' own settings: when the tools kept a mirror of them
+/// with defaults of their own, the two drifted apart (the help text named one default, the code
+/// used another). Now a key stores straight into `runtime::Scene`, `bake::Settings` or
+/// `bake::ValidateOptions`, a default tools scene is the libraries' defaults plus the few
+/// overrides that the key table (scene_keys.hpp) names with their reason, and the help text and
+/// the defaults it shows are printed from that table.
 
-#include <array>
+#include <cstdint>
 #include <filesystem>
 #include <optional>
 #include <span>
 #include <string>
 #include <vector>
 
+#include "stab/bake/bake.hpp"
+#include "stab/bake/validate.hpp"
 #include "stab/core/types.hpp"
 #include "stab/runtime/scene.hpp"
 
 namespace stab::tools {
 
-/// A nodal load: a constant force on one node.
-struct NodalLoad {
-    std::int32_t node = 0;
-    std::array<double, 3> force{};  ///< N
+/// Where the tools write and what they print.
+struct OutputOptions {
+    std::filesystem::path dir;  ///< [output] dir; empty: next to the input
+    int every = 0;              ///< [output] every: write a frame every N steps (0: 60 frames/s)
+    bool json = false;          ///< --json only
+    bool quiet = false;         ///< --quiet only
+    bool verbose = false;       ///< --verbose only
 };
 
-/// A plane cut at a time: [cut] plane = t nx ny nz d, or plane-box = t nx ny nz d xmin ymin zmin xmax ymax zmax.
-struct PlaneCut {
-    double time = 0;                  ///< s
-    std::array<double, 4> plane{};    ///< n·X = d, rest coordinates (n not zero)
-    bool bounded = false;             ///< plane-box: only inside `box`
-    std::array<double, 6> box{};      ///< xmin ymin zmin xmax ymax zmax, m
+/// stab-bench's own settings (docs/stab-bench.md).
+struct BenchOptions {
+    std::vector<double> sweep;         ///< [bench] sweep: multiples of the element-bound step (empty: 1 2 5 10 20)
+    int repeats = 3;                   ///< [bench] repeats: timed runs per variant, median reported
+    int samples = 100;                 ///< [bench] samples: common sample times over the duration
+    double reference_fraction = 0.25;  ///< [bench] reference-fraction: Δt_ref / the reference basis
+    bool reference_global = false;     ///< [bench] reference-basis = smallest | global
+    std::vector<std::string> variants; ///< [bench] variants: kinds to run (empty: all)
+    bool quick = false;                ///< --quick only: 1 repeat, short duration, small sweep
 };
 
-/// A blade sample: [cut] blade = t ax ay az bx by bz (the blade segment a–b at time t).
-struct BladeSample {
-    double time = 0;                  ///< s, strictly increasing
-    std::array<double, 6> segment{};  ///< a then b, m, rest coordinates
-};
-
-/// Everything a scene file can say. Defaults are those documented in docs/scene-files.md.
+/// Everything a scene file can say: the libraries' settings and the tools' own. A
+/// value-initialised Scene holds the libraries' defaults; `default_scene()` adds the tools'
+/// documented overrides, and is where parse_command_line starts.
 struct Scene {
-    std::filesystem::path scene_file;               ///< the file read, if any
-    std::filesystem::path mesh;                     ///< [mesh] file; relative to the scene file
-    Material material;                              ///< [material] young-modulus (Pa), poisson-ratio, density (kg/m³)
-    double dt = 0;                                  ///< [time] dt, s; 0: choose one (stab-prep's rule)
-    double realtime_step_cost = 0;                  ///< [time] realtime-step-cost, s: expected compute per step; sets dt for real time
-    Integrator integrator = Integrator::symplectic_euler;  ///< [time] integrator: symplectic-euler | stormer-verlet | fourth-order
-    double damping = 0;                             ///< [time] damping, 1/s (mass-proportional)
-    double safety = 0.9;                            ///< [time] safety factor on the stable step
-    double duration = 1.0;                          ///< [time] duration, s (stab-run, stab-bench)
-    double auto_filtered_fraction = 0.01;           ///< [bake] auto-filtered-fraction
-    /// [bake] treatment: the tools default to the implicit treatment, which stab-bench measured
-    /// the most accurate on every sample (docs/accuracy.md); the library's bake::Settings keeps
-    /// the paper's class constraints as its default.
-    Treatment treatment = Treatment::implicit;
-    FilterSelection selection = FilterSelection::element_bound;      ///< [bake] selection
-    double certify_margin = 0.01;                        ///< [bake] certify-margin
-    bool reorient = false;                          ///< [bake] reorient inverted tets instead of failing
-    std::array<double, 3> gravity{0, 0, 0};         ///< [loads] gravity, m/s²
-    std::vector<NodalLoad> loads;                   ///< [loads] force = node fx fy fz (repeatable)
-    std::array<double, 3> initial_velocity{0, 0, 0};///< [loads] initial-velocity, m/s
-    std::optional<std::array<double, 6>> fixed_box; ///< [fixed] box = xmin ymin zmin xmax ymax zmax
-    std::optional<std::array<double, 6>> fixed_plane;///< [fixed] plane = px py pz nx ny nz: nodes with (x−p)·n ≤ 0
-    std::vector<std::int32_t> fixed_nodes;          ///< [fixed] nodes = i j k ...
-    std::array<double, 3> fixed_velocity{0, 0, 0};  ///< [fixed] velocity, m/s: fixed nodes move along this
-    bool corotational = true;                       ///< [model] corotational = true | false (linear)
-    runtime::ImplicitScheme implicit_scheme = runtime::ImplicitScheme::automatic;  ///< [implicit] scheme
-    runtime::ImplicitSolver implicit_solver = runtime::ImplicitSolver::automatic;    ///< [implicit] solver
-    double implicit_cg_tolerance = 1e-10;           ///< [implicit] cg-tolerance
-    int implicit_cg_iterations = 200;               ///< [implicit] cg-max-iterations
-    double projection_tolerance = 1e-6;             ///< [projection] tolerance (relative violation)
-    int projection_iterations = 20;                 ///< [projection] max-iterations
-    std::filesystem::path output_dir;               ///< [output] dir; empty: next to the input
-    int output_every = 0;                           ///< [output] every: write a frame every N steps (0: 60 frames/s)
-    int threads = 0;                                ///< [run] threads; 0: all
-    std::vector<PlaneCut> cuts;                     ///< [cut] plane / plane-box (repeatable), in time order
-    std::vector<BladeSample> blade;                 ///< [cut] blade (repeatable), in time order
-    double cut_snap = 1e-3;                         ///< [cut] snap: relative to the typical edge (docs/cutting.md)
-    std::vector<double> bench_sweep;                ///< [bench] sweep: multiples of the element-bound step (stab-bench; empty: 1 2 5 10 20)
-    int bench_repeats = 3;                          ///< [bench] repeats: timed runs per variant, median reported (stab-bench)
-    int bench_samples = 100;                        ///< [bench] samples: common sample times over the duration (stab-bench)
-    double bench_reference_fraction = 0.25;         ///< [bench] reference-fraction: Δt_ref / the reference basis (stab-bench)
-    bool bench_reference_global = false;            ///< [bench] reference-basis = smallest | global: Δt_ref relative to the smallest step or the global critical step
-    std::vector<std::string> bench_variants;        ///< [bench] variants: kinds to run (stab-bench; empty: all)
-    bool bench_quick = false;                       ///< --quick only (stab-bench): 1 repeat, short duration, small sweep
-    bool duration_on_command_line = false;          ///< true when --duration was given (stab-bench --quick keeps it)
-    bool json = false;                              ///< --json only
-    bool quiet = false;                             ///< --quiet only
-    bool verbose = false;                           ///< --verbose only
+    std::filesystem::path scene_file;  ///< the file read, if any
+    std::filesystem::path mesh;        ///< [mesh] file; relative to the scene file
+    /// What the runtime steps with: integrator, dt (0: the model's), damping, loads, fixed sets
+    /// (empty unless a [fixed] key is given: then the model's mask first, then box, plane and
+    /// nodes, all on the [fixed] velocity path), implicit and projection settings, threads, cuts.
+    runtime::Scene runtime;
+    /// What the bake uses: material, dt (0: automatic), integrator, damping, safety, the
+    /// automatic step, treatment, selection, certify margin, threads.
+    bake::Settings bake;
+    bake::ValidateOptions validate;  ///< [bake] reorient
+    double realtime_step_cost = 0;   ///< [time] realtime-step-cost, s: sets dt for real time when dt is not given
+    double duration = 1.0;           ///< [time] duration, s (stab-run, stab-bench)
+    bool duration_on_command_line = false;  ///< true when --duration was given (stab-bench --quick keeps it)
+    OutputOptions output;
+    BenchOptions bench;
 };
+
+/// The tools' defaults: a value-initialised Scene with the key table's overrides applied.
+Scene default_scene();
 
 /// What a tool parses: its own extra options come first in the help text.
 enum class Tool { prep, run, bench };
+
+/// The text --help prints for `tool`: usage, the general options, then every scene key with
+/// its default (and, where a tool's default differs from the library's, both and why).
+std::string help_text(Tool tool);
 
 /// Parse argv (and the scene file it names with --scene or as the positional argument when it
 /// ends in .scene / .ini / .cfg). `positional` receives the positional argument (a mesh, a

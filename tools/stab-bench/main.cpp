@@ -22,7 +22,6 @@
 #include <vector>
 
 #include "../common/prepare.hpp"
-#include "../common/run_scene.hpp"
 #include "../common/scene.hpp"
 #include "../common/terminal.hpp"
 #include "bench_core.hpp"
@@ -150,12 +149,12 @@ template <Treatment T, FilterSelection S> Built baked_as(Context& c, double dt) 
 
 /// The clamp limit ω²_limit = (safety · c / Δt)² of the scene's integrator at Δt (1/s²).
 double limit_at(const Context& c, double dt) {
-    return std::pow(c.scene.safety * runtime::stability_radius(c.scene.integrator, c.scene.damping, dt) / dt, 2);
+    return std::pow(c.scene.bake.safety * runtime::stability_radius(c.scene.bake.integrator, c.scene.bake.damping, dt) / dt, 2);
 }
 
 /// √λ Δt / c: the certificate's margin (≤ 1 is stable) of a global estimate λ at Δt.
 double margin(const Context& c, double lambda, double dt) {
-    return std::sqrt(lambda) * dt / runtime::stability_radius(c.scene.integrator, c.scene.damping, dt);
+    return std::sqrt(lambda) * dt / runtime::stability_radius(c.scene.bake.integrator, c.scene.bake.damping, dt);
 }
 
 // Mass scaling as crash codes do it: body loads act on the scaled mass (Scene::gravity is an
@@ -390,20 +389,20 @@ int run(int argc, char** argv) {
     Context c;
     c.scene = *parsed;
     tools::Scene& scene = c.scene;
-    install_log(scene.verbose);
+    install_log(scene.output.verbose);
     if (!positional.empty()) throw tools::UsageError("stab-bench takes a scene file (.scene), not '" + positional + "'");
     if (scene.scene_file.empty() && scene.mesh.empty())
         throw tools::UsageError("no scene given: stab-bench scene-file [options] (see stab-bench --help)");
-    if (!(scene.dt > 0)) throw tools::UsageError("stab-bench needs the method's step: set [time] dt or --dt");
-    if (scene.bench_quick) {
-        scene.bench_repeats = 1;
+    if (!(scene.bake.dt > 0)) throw tools::UsageError("stab-bench needs the method's step: set [time] dt or --dt");
+    if (scene.bench.quick) {
+        scene.bench.repeats = 1;
         if (!scene.duration_on_command_line) scene.duration = std::min(scene.duration, 0.25);
-        if (scene.bench_sweep.empty()) scene.bench_sweep = {2, 10};
+        if (scene.bench.sweep.empty()) scene.bench.sweep = {2, 10};
     }
-    if (scene.bench_sweep.empty()) scene.bench_sweep = {1, 2, 5, 10, 20};
+    if (scene.bench.sweep.empty()) scene.bench.sweep = {1, 2, 5, 10, 20};
     const fs::path base = scene.scene_file.empty() ? scene.mesh : scene.scene_file;
     const std::string object = base.stem().string();
-    const fs::path dir = scene.output_dir.empty() ? base.parent_path() / (object + "_bench") : scene.output_dir;
+    const fs::path dir = scene.output.dir.empty() ? base.parent_path() / (object + "_bench") : scene.output.dir;
 
     // The model at the requested step, its unfiltered twin, and the steps that follow from them.
     {
@@ -411,8 +410,8 @@ int run(int argc, char** argv) {
         c.prepared = tools::prepare(scene, bar.sink());
     }
     c.unfiltered_model = bench::unfiltered(c.prepared.model);
-    c.base_scene = tools::runtime_scene(scene);
-    c.dt_requested = scene.dt;
+    c.base_scene = scene.runtime;
+    c.dt_requested = scene.bake.dt;
     {
         auto probe = runtime::Simulation::create(c.unfiltered_model, scene_at(c, c.dt_requested, true));
         if (!probe) throw Error(std::string(runtime::error_code_name(probe.error().code)) + ": " + probe.error().message);
@@ -422,32 +421,32 @@ int run(int argc, char** argv) {
     for (double w : c.unfiltered_model.omega2) c.omega2_element = std::max(c.omega2_element, w);
     c.global = bench::global_lambda_max(c.unfiltered_model, c.fixed);
     if (!c.global.converged) log(LogLevel::warning, "the Lanczos estimate did not converge; its best value is used");
-    const auto integ = scene.integrator;
-    c.dt_element_critical = bench::stable_step(c.omega2_element, integ, scene.damping, 1.0);
-    c.dt_global_critical = bench::stable_step(c.global.lambda_max, integ, scene.damping, 1.0);
+    const auto integ = scene.bake.integrator;
+    c.dt_element_critical = bench::stable_step(c.omega2_element, integ, scene.bake.damping, 1.0);
+    c.dt_global_critical = bench::stable_step(c.global.lambda_max, integ, scene.bake.damping, 1.0);
     // A hair below the bound, so that the sweep's factor 1 filters nothing even where many
     // elements share the largest ω²e (a mesh of congruent tets).
-    c.dt_element_step = (1 - 1e-9) * bench::stable_step(c.omega2_element, integ, scene.damping, scene.safety);
-    c.dt_global_step = bench::stable_step(c.global.lambda_max, integ, scene.damping, scene.safety);
-    c.sweep = scene.bench_sweep;
+    c.dt_element_step = (1 - 1e-9) * bench::stable_step(c.omega2_element, integ, scene.bake.damping, scene.bake.safety);
+    c.dt_global_step = bench::stable_step(c.global.lambda_max, integ, scene.bake.damping, scene.bake.safety);
+    c.sweep = scene.bench.sweep;
     // The reference is finer than the global critical step and than every other variant, or
     // (reference-basis = global, for meshes whose element bound is tiny) a fraction of the
     // global critical step alone; the halving check says whether it resolves the errors.
     double smallest = std::min({c.dt_global_critical, c.dt_global_step, c.dt_element_step, c.dt_requested});
     for (double f : c.sweep) smallest = std::min(smallest, f * c.dt_element_step);
-    c.dt_reference = scene.bench_reference_fraction * (scene.bench_reference_global ? c.dt_global_critical : smallest);
+    c.dt_reference = scene.bench.reference_fraction * (scene.bench.reference_global ? c.dt_global_critical : smallest);
 
     // Common sample times.
-    std::vector<double> times(static_cast<std::size_t>(scene.bench_samples) + 1);
+    std::vector<double> times(static_cast<std::size_t>(scene.bench.samples) + 1);
     for (std::size_t k = 0; k < times.size(); ++k)
-        times[k] = scene.duration * static_cast<double>(k) / static_cast<double>(scene.bench_samples);
+        times[k] = scene.duration * static_cast<double>(k) / static_cast<double>(scene.bench.samples);
 
     struct Planned {
         const VariantKind* kind;
         StepChoice step;
     };
     std::vector<Planned> plan;
-    for (const auto& name : scene.bench_variants) {
+    for (const auto& name : scene.bench.variants) {
         bool known = false;
         std::string names;
         for (const auto& k : variant_kinds) {
@@ -458,16 +457,16 @@ int run(int argc, char** argv) {
     }
     auto wanted = [&](const VariantKind& k) {
         const std::string n = k.name;
-        if (scene.bench_variants.empty() || n == "reference" || n == "reference_half" || n == "unfiltered_global" ||
+        if (scene.bench.variants.empty() || n == "reference" || n == "reference_half" || n == "unfiltered_global" ||
             n == "unfiltered_method_dt")
             return true;
-        return std::find(scene.bench_variants.begin(), scene.bench_variants.end(), n) != scene.bench_variants.end();
+        return std::find(scene.bench.variants.begin(), scene.bench.variants.end(), n) != scene.bench.variants.end();
     };
     for (const auto& k : variant_kinds)
         if (wanted(k))
             for (const auto& s : k.steps(c)) plan.push_back({&k, s});
     std::size_t total_ticks = 0, ticks = 0;
-    for (const auto& p : plan) total_ticks += (p.kind->timed_repeats ? scene.bench_repeats : 1) * (times.size() - 1);
+    for (const auto& p : plan) total_ticks += (p.kind->timed_repeats ? scene.bench.repeats : 1) * (times.size() - 1);
 
     // The reference runs first; every other run is compared with it as soon as it ends, so that
     // only the reference's samples are kept (#samples × #nodes × 3 doubles each).
@@ -494,7 +493,7 @@ int run(int argc, char** argv) {
             r.filtered_elements = static_cast<long long>(b.model.filtered.size());
             RunOutput first = run_variant(b, times, true, tick);
             std::vector<double> per_step;
-            const int repeats = p.kind->timed_repeats ? scene.bench_repeats : 1;
+            const int repeats = p.kind->timed_repeats ? scene.bench.repeats : 1;
             const bool failed = !first.error.empty() || runtime::is_failure(first.status);
             if (first.steps > 0) per_step.push_back(first.stepping_seconds / static_cast<double>(first.steps));
             for (int i = 1; i < repeats && !failed; ++i) {
@@ -590,16 +589,16 @@ int run(int argc, char** argv) {
     header << "# stab-bench: " << object << "\n\n"
            << "Scene `" << base.string() << "`: " << c.prepared.summary.tets << " tets, " << c.prepared.summary.nodes
            << " nodes (" << std::count(c.fixed.begin(), c.fixed.end(), std::uint8_t{1}) << " fixed), "
-           << fmt("%.4g", scene.duration) << " s simulated, " << scene.bench_samples << " samples, "
-           << "median of " << scene.bench_repeats << " timed runs, integrator " << tools::integrator_name(scene.integrator)
-           << ", damping " << fmt("%g", scene.damping) << " /s, safety " << fmt("%g", scene.safety) << ".\n\n"
+           << fmt("%.4g", scene.duration) << " s simulated, " << scene.bench.samples << " samples, "
+           << "median of " << scene.bench.repeats << " timed runs, integrator " << tools::integrator_name(scene.bake.integrator)
+           << ", damping " << fmt("%g", scene.bake.damping) << " /s, safety " << fmt("%g", scene.bake.safety) << ".\n\n"
            << "Critical steps: element bound " << fmt("%.4g", c.dt_element_critical) << " s (max ω²e = "
            << fmt("%.4g", c.omega2_element) << " /s²), global " << fmt("%.4g", c.dt_global_critical)
            << " s (Lanczos λmax(M⁻¹K) = " << fmt("%.4g", c.global.lambda_max) << " /s² over " << c.global.free_dofs
            << " free DOFs; the element bound is " << fmt("%.3g", c.omega2_element / c.global.lambda_max)
            << " times the true value). Element-bound step with safety: " << fmt("%.4g", c.dt_element_step)
            << " s; the sweep multiplies it. Δt_ref = " << fmt("%.4g", c.dt_reference)
-           << (scene.bench_reference_global ? " s (reference-fraction × the global critical step).\n\n"
+           << (scene.bench.reference_global ? " s (reference-fraction × the global critical step).\n\n"
                                             : " s (reference-fraction × the smallest of the global critical step and every variant's Δt).\n\n")
            << check.str() << "\n\n"
            << "Errors are mass-weighted RMS position differences to the reference, relative to the reference's RMS "
@@ -610,10 +609,10 @@ int run(int argc, char** argv) {
     bench::write_markdown(dir / "bench.md", object, header.str(), rows);
     bench::write_svg(dir / "bench.svg", "stab-bench: " + object + " (error against run time)", rows);
 
-    if (scene.json) {
+    if (scene.output.json) {
         std::cout << "{\"csv\": \"" << (dir / "bench.csv").string() << "\", \"reference_converged\": "
                   << (converged ? "true" : "false") << "}\n";
-    } else if (!scene.quiet) {
+    } else if (!scene.output.quiet) {
         std::printf("stab-bench %s: %s\n\n", STAB_VERSION, base.string().c_str());
         std::cout << header.str() << bench::front_summary(rows) << '\n' << bench::markdown_table(object, rows) << '\n' << bench::speedup_table(rows) << '\n';
         std::printf("wrote %s, bench.md, bench.svg\n", (dir / "bench.csv").string().c_str());

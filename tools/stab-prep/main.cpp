@@ -33,7 +33,7 @@ namespace {
 /// The output folder: checked before any work (it, or the nearest existing folder above it,
 /// must be a writable folder), created only once the bake has succeeded.
 fs::path output_dir(const tools::Scene& scene, const fs::path& mesh, bool create) {
-    fs::path dir = scene.output_dir.empty() ? mesh.parent_path() : scene.output_dir;
+    fs::path dir = scene.output.dir.empty() ? mesh.parent_path() : scene.output.dir;
     if (dir.empty()) dir = ".";
     std::error_code ec;
     fs::path probe = dir;
@@ -117,11 +117,11 @@ void print_summary(std::ostream& os, const bake::Summary& s, const cache::Model&
                   m.info.material.poisson_ratio, m.info.material.density);
     os << line;
     std::snprintf(line, sizeof line, "  integrator    %s, c = %g (damping %g /s), safety %g\n",
-                  tools::integrator_name(scene.integrator).c_str(), m.info.stability_radius, scene.damping, m.info.safety);
+                  tools::integrator_name(scene.bake.integrator).c_str(), m.info.stability_radius, scene.bake.damping, m.info.safety);
     os << line;
     if (s.dt_automatic)
         std::snprintf(line, sizeof line, "  dt            %.4g s (automatic: at most %g%% of the elements filtered; set --dt to choose)\n",
-                      s.dt, 100 * scene.auto_filtered_fraction);
+                      s.dt, 100 * scene.bake.auto_step.filtered_fraction);
     else
         std::snprintf(line, sizeof line, "  dt            %.4g s\n", s.dt);
     os << line;
@@ -173,7 +173,7 @@ int run(int argc, char** argv) {
     const auto parsed = tools::parse_command_line(tools::Tool::prep, argc, argv, positional);
     if (!parsed) return tools::exit_ok;
     tools::Scene scene = *parsed;
-    tools::install_stderr_log("stab-prep", scene.verbose);
+    tools::install_stderr_log("stab-prep", scene.output.verbose);
     if (scene.mesh.empty()) {
         std::cerr << "stab-prep: no mesh given (stab-prep mesh.vtu, or [mesh] file = ... in a scene; see --help)\n";
         return tools::exit_usage;
@@ -238,9 +238,9 @@ int run(int argc, char** argv) {
     }
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 
-    if (scene.json)
+    if (scene.output.json)
         std::cout << summary_json(summary, model, cache_path, vtu_path, seconds).dump(2) << '\n';
-    else if (!scene.quiet)
+    else if (!scene.output.quiet)
         print_summary(std::cout, summary, model, scene, cache_path, vtu_path, seconds);
     return tools::exit_ok;
 }

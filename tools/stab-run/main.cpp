@@ -13,7 +13,6 @@
 #include <nlohmann/json.hpp>
 
 #include "../common/prepare.hpp"
-#include "../common/run_scene.hpp"
 #include "../common/scene.hpp"
 #include "../common/terminal.hpp"
 #include "stab/config.hpp"
@@ -34,7 +33,7 @@ int run(int argc, char** argv) {
     const auto parsed = tools::parse_command_line(tools::Tool::run, argc, argv, positional);
     if (!parsed) return tools::exit_ok;
     tools::Scene scene = *parsed;
-    tools::install_stderr_log("stab-run", scene.verbose);
+    tools::install_stderr_log("stab-run", scene.output.verbose);
 
     // The model: a cache given on the command line, or the scene's mesh baked now.
     cache::Model model;
@@ -44,8 +43,8 @@ int run(int argc, char** argv) {
         auto loaded = cache::read(input);
         if (!loaded) throw Error(loaded.message);
         model = std::move(*loaded.model);
-        if (scene.dt > 0 && scene.dt != model.info.dt)
-            log(LogLevel::info, "using dt = " + std::to_string(scene.dt) + " s instead of the baked " +
+        if (scene.runtime.dt > 0 && scene.runtime.dt != model.info.dt)
+            log(LogLevel::info, "using dt = " + std::to_string(scene.runtime.dt) + " s instead of the baked " +
                                     std::to_string(model.info.dt) + " s");
     } else {
         if (!positional.empty()) scene.mesh = positional;
@@ -55,14 +54,13 @@ int run(int argc, char** argv) {
         tools::ProgressBar bar("baking");
         model = tools::prepare(scene, bar.sink()).model;
     }
-    const double dt = scene.dt > 0 ? scene.dt : model.info.dt;
+    const double dt = scene.runtime.dt > 0 ? scene.runtime.dt : model.info.dt;
     const auto steps = static_cast<std::int64_t>(std::ceil(scene.duration / dt - 1e-9));
-    const int every = scene.output_every > 0 ? scene.output_every
+    const int every = scene.output.every > 0 ? scene.output.every
                                              : std::max(1, static_cast<int>(std::lround(1.0 / (60.0 * dt))));
-    const fs::path dir = scene.output_dir.empty() ? input.parent_path() / (input.stem().string() + "_run") : scene.output_dir;
+    const fs::path dir = scene.output.dir.empty() ? input.parent_path() / (input.stem().string() + "_run") : scene.output.dir;
 
-    runtime::Scene rscene = tools::runtime_scene(scene);
-    auto created = runtime::Simulation::create(std::move(model), rscene);
+    auto created = runtime::Simulation::create(std::move(model), scene.runtime);
     if (!created)
         throw Error(std::string(runtime::error_code_name(created.error().code)) + ": " + created.error().message);
     runtime::Simulation sim = std::move(created).value();
@@ -131,7 +129,7 @@ int run(int argc, char** argv) {
     const auto& tot = sim.totals();
     const bool failed = runtime::is_failure(status);
 
-    if (scene.json) {
+    if (scene.output.json) {
         nlohmann::json j;
         j["steps"] = tot.steps;
         j["dt"] = dt;
@@ -155,7 +153,7 @@ int run(int argc, char** argv) {
         j["pvd"] = pvd.string();
 #endif
         std::cout << j.dump(2) << '\n';
-    } else if (!scene.quiet) {
+    } else if (!scene.output.quiet) {
         std::printf("stab-run %s: %s\n", STAB_VERSION, input.string().c_str());
         std::printf("  model         %zu tets, %zu nodes, %zu constraints\n", sim.tet_count(), sim.node_count(),
                     sim.constraint_count());
