@@ -35,7 +35,7 @@ endif()
 message(STATUS "stab Python module: on, for ${Python3_EXECUTABLE} ${Python3_VERSION}")
 
 # NO_EXTRAS: no link-time optimisation (the module is a thin layer; LTO only slowed its link)
-pybind11_add_module(stab_python MODULE NO_EXTRAS src/module.cpp)
+pybind11_add_module(stab_python MODULE NO_EXTRAS src/module.cpp src/helpers.cpp src/model.cpp src/simulation.cpp)
 set_target_properties(stab_python PROPERTIES OUTPUT_NAME stab LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
 target_include_directories(stab_python PRIVATE ${PROJECT_SOURCE_DIR}/tools/common)
 target_link_libraries(stab_python PRIVATE stab_tools_common stab::bake stab::cache stab::mesh_io stab::runtime)
