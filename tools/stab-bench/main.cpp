@@ -382,29 +382,19 @@ std::string fmt(const char* f, double v) {
 
 // ---------------------------------------------------------------------------------------------
 
-int run(int argc, char** argv) {
-    std::string positional;
-    const auto parsed = tools::parse_command_line(tools::Tool::bench, argc, argv, positional);
-    if (!parsed) return tools::exit_ok;
-    Context c;
-    c.scene = *parsed;
-    tools::Scene& scene = c.scene;
-    install_log(scene.output.verbose);
-    if (!positional.empty()) throw tools::UsageError("stab-bench takes a scene file (.scene), not '" + positional + "'");
-    if (scene.scene_file.empty() && scene.mesh.empty())
-        throw tools::UsageError("no scene given: stab-bench scene-file [options] (see stab-bench --help)");
-    if (!(scene.bake.dt > 0)) throw tools::UsageError("stab-bench needs the method's step: set [time] dt or --dt");
+/// --quick's shortcuts (unless the option they replace was given) and the default sweep.
+void settle_bench_options(tools::Scene& scene) {
     if (scene.bench.quick) {
         scene.bench.repeats = 1;
         if (!scene.duration_on_command_line) scene.duration = std::min(scene.duration, 0.25);
         if (scene.bench.sweep.empty()) scene.bench.sweep = {2, 10};
     }
     if (scene.bench.sweep.empty()) scene.bench.sweep = {1, 2, 5, 10, 20};
-    const fs::path base = scene.scene_file.empty() ? scene.mesh : scene.scene_file;
-    const std::string object = base.stem().string();
-    const fs::path dir = scene.output.dir.empty() ? base.parent_path() / (object + "_bench") : scene.output.dir;
+}
 
-    // The model at the requested step, its unfiltered twin, and the steps that follow from them.
+/// The model at the requested step, its unfiltered twin, and the steps that follow from them.
+void measure_steps(Context& c) {
+    const tools::Scene& scene = c.scene;
     {
         tools::ProgressBar bar("baking");
         c.prepared = tools::prepare(scene, bar.sink());
@@ -435,18 +425,18 @@ int run(int argc, char** argv) {
     double smallest = std::min({c.dt_global_critical, c.dt_global_step, c.dt_element_step, c.dt_requested});
     for (double f : c.sweep) smallest = std::min(smallest, f * c.dt_element_step);
     c.dt_reference = scene.bench.reference_fraction * (scene.bench.reference_global ? c.dt_global_critical : smallest);
+}
 
-    // Common sample times.
-    std::vector<double> times(static_cast<std::size_t>(scene.bench.samples) + 1);
-    for (std::size_t k = 0; k < times.size(); ++k)
-        times[k] = scene.duration * static_cast<double>(k) / static_cast<double>(scene.bench.samples);
+struct Planned {
+    const VariantKind* kind;
+    StepChoice step;
+};
 
-    struct Planned {
-        const VariantKind* kind;
-        StepChoice step;
-    };
-    std::vector<Planned> plan;
-    for (const auto& name : scene.bench.variants) {
+/// The runs, in the table's order (the reference first): every step of every kind asked for,
+/// and the kinds that always run. An unknown kind is a usage error.
+std::vector<Planned> plan_variants(const Context& c) {
+    const auto& variants = c.scene.bench.variants;
+    for (const auto& name : variants) {
         bool known = false;
         std::string names;
         for (const auto& k : variant_kinds) {
@@ -457,113 +447,125 @@ int run(int argc, char** argv) {
     }
     auto wanted = [&](const VariantKind& k) {
         const std::string n = k.name;
-        if (scene.bench.variants.empty() || n == "reference" || n == "reference_half" || n == "unfiltered_global" ||
-            n == "unfiltered_method_dt")
+        if (variants.empty() || n == "reference" || n == "reference_half" || n == "unfiltered_global" || n == "unfiltered_method_dt")
             return true;
-        return std::find(scene.bench.variants.begin(), scene.bench.variants.end(), n) != scene.bench.variants.end();
+        return std::find(variants.begin(), variants.end(), n) != variants.end();
     };
+    std::vector<Planned> plan;
     for (const auto& k : variant_kinds)
         if (wanted(k))
             for (const auto& s : k.steps(c)) plan.push_back({&k, s});
-    std::size_t total_ticks = 0, ticks = 0;
-    for (const auto& p : plan) total_ticks += (p.kind->timed_repeats ? scene.bench.repeats : 1) * (times.size() - 1);
+    return plan;
+}
 
-    // The reference runs first; every other run is compared with it as soon as it ends, so that
-    // only the reference's samples are kept (#samples × #nodes × 3 doubles each).
+/// A row's status from its first run: refused, diverged, capped (a projection or solve hit
+/// its cap: not a finished run at this cost) or ok.
+void classify_run(bench::Row& r, const RunOutput& first) {
+    if (!first.error.empty()) {
+        r.status = "refused";
+        r.detail = first.error;
+        return;
+    }
+    if (runtime::is_failure(first.status)) {
+        r.status = "diverged";
+        r.detail = std::string(runtime::step_status_name(first.status)) + " at t = " + fmt("%.4g", first.time) + " s";
+        return;
+    }
+    if (first.projection_not_converged > 0) {
+        r.status = "capped";
+        r.detail = std::to_string(first.projection_not_converged) + " of " + std::to_string(first.steps) +
+                   " steps hit the projection or solver cap";
+    } else {
+        r.status = "ok";
+        r.detail = std::string(runtime::step_status_name(first.status));
+    }
+    r.inverted_elements = std::count(first.inverted.begin(), first.inverted.end(), std::uint8_t{1});
+    if (first.has_constraints) r.max_violation = first.max_violation;
+}
+
+/// Run the plan. The reference runs first; every other run is compared with it as soon as it
+/// ends, so that only the reference's samples are kept (#samples × #nodes × 3 doubles each).
+std::vector<bench::Row> run_plan(Context& c, const std::vector<Planned>& plan, const std::vector<double>& times) {
+    const int repeats_asked = c.scene.bench.repeats;
+    std::size_t total_ticks = 0, ticks = 0;
+    for (const auto& p : plan) total_ticks += (p.kind->timed_repeats ? repeats_asked : 1) * (times.size() - 1);
     const auto& rest = c.unfiltered_model.rest_positions;
     const auto& mass = c.unfiltered_model.node_mass;
     std::vector<bench::Row> rows;
     bench::Trajectory ref;
     double energy_scale = 0;
-    {
-        tools::ProgressBar bar("benchmarking", std::chrono::milliseconds(300));
-        auto tick = [&] { bar.update(++ticks, total_ticks); };
-        for (const auto& p : plan) {
-            bench::Row r;
-            r.variant = std::string(p.kind->name) + p.step.suffix;
-            r.kind = p.kind->name;
-            r.description = p.kind->description;
-            r.sweep_factor = p.step.factor;
-            r.dt = p.step.dt;
-            r.dt_over_element_critical = r.dt / c.dt_element_critical;
-            r.dt_over_global_critical = r.dt / c.dt_global_critical;
-            const std::size_t ticks_before = ticks;
-            Built b = p.kind->build(c, r.dt);
-            r.added_mass_percent = b.added_mass_percent;
-            r.filtered_elements = static_cast<long long>(b.model.filtered.size());
-            RunOutput first = run_variant(b, times, true, tick);
-            std::vector<double> per_step;
-            const int repeats = p.kind->timed_repeats ? scene.bench.repeats : 1;
-            const bool failed = !first.error.empty() || runtime::is_failure(first.status);
-            if (first.steps > 0) per_step.push_back(first.stepping_seconds / static_cast<double>(first.steps));
-            for (int i = 1; i < repeats && !failed; ++i) {
-                const RunOutput again = run_variant(b, times, false, tick);
-                if (again.steps > 0) per_step.push_back(again.stepping_seconds / static_cast<double>(again.steps));
-            }
-            ticks = ticks_before + static_cast<std::size_t>(repeats) * (times.size() - 1);
-            bar.update(ticks, total_ticks);
-            r.repeats = static_cast<int>(per_step.size());
-            r.seconds_per_step = median(per_step);
-            if (!per_step.empty()) {
-                r.seconds_per_step_min = *std::min_element(per_step.begin(), per_step.end());
-                r.seconds_per_step_max = *std::max_element(per_step.begin(), per_step.end());
-            }
-            r.certificate = b.certificate;
-            r.seconds_per_simulated_second = r.seconds_per_step / r.dt;
-            r.steps = first.steps;
-            r.constraints = static_cast<long long>(b.model.edge_rest.size() + b.model.height_rest.size() +
-                                                   b.model.volume_rest.size() + b.model.modal_element.size());
-            r.projection_iterations_per_step =
-                first.steps > 0 ? static_cast<double>(first.projection_iterations) / static_cast<double>(first.steps) : 0;
-            r.projection_not_converged_steps = first.projection_not_converged;
-            if (!first.error.empty()) {
-                r.status = "refused";
-                r.detail = first.error;
-            } else if (runtime::is_failure(first.status)) {
-                r.status = "diverged";
-                r.detail = std::string(runtime::step_status_name(first.status)) + " at t = " +
-                           fmt("%.4g", first.time) + " s";
-            } else if (first.projection_not_converged > 0) {
-                // A projection or solve that hit its cap is not a finished run at this cost.
-                r.status = "capped";
-                r.detail = std::to_string(first.projection_not_converged) + " of " + std::to_string(first.steps) +
-                           " steps hit the projection or solver cap";
-                r.inverted_elements = std::count(first.inverted.begin(), first.inverted.end(), std::uint8_t{1});
-                if (first.has_constraints) r.max_violation = first.max_violation;
-            } else {
-                r.status = "ok";
-                r.detail = std::string(runtime::step_status_name(first.status));
-                r.inverted_elements = std::count(first.inverted.begin(), first.inverted.end(), std::uint8_t{1});
-                if (first.has_constraints) r.max_violation = first.max_violation;
-            }
-            if (rows.empty()) {
-                if (r.status != "ok")
-                    throw Error("the reference run failed (" + r.detail + "): lower --reference-fraction");
-                ref = std::move(first.trajectory);
-                energy_scale = bench::moving_energy(first.kinetic, first.elastic);
-            } else if (r.status == "ok" || r.status == "capped") {
-                r.trajectory_error = bench::trajectory_error(first.trajectory, ref, rest, mass);
-                r.final_error = bench::final_error(first.trajectory, ref, rest, mass);
-            }
-            if (r.status == "ok" || r.status == "capped") r.energy_drift = bench::energy_drift(first.kinetic, first.elastic, first.potential, energy_scale);
-            rows.push_back(std::move(r));
+    tools::ProgressBar bar("benchmarking", std::chrono::milliseconds(300));
+    auto tick = [&] { bar.update(++ticks, total_ticks); };
+    for (const auto& p : plan) {
+        bench::Row r;
+        r.variant = std::string(p.kind->name) + p.step.suffix;
+        r.kind = p.kind->name;
+        r.description = p.kind->description;
+        r.sweep_factor = p.step.factor;
+        r.dt = p.step.dt;
+        r.dt_over_element_critical = r.dt / c.dt_element_critical;
+        r.dt_over_global_critical = r.dt / c.dt_global_critical;
+        const std::size_t ticks_before = ticks;
+        Built b = p.kind->build(c, r.dt);
+        r.added_mass_percent = b.added_mass_percent;
+        r.filtered_elements = static_cast<long long>(b.model.filtered.size());
+        RunOutput first = run_variant(b, times, true, tick);
+        std::vector<double> per_step;
+        const int repeats = p.kind->timed_repeats ? repeats_asked : 1;
+        const bool failed = !first.error.empty() || runtime::is_failure(first.status);
+        if (first.steps > 0) per_step.push_back(first.stepping_seconds / static_cast<double>(first.steps));
+        for (int i = 1; i < repeats && !failed; ++i) {
+            const RunOutput again = run_variant(b, times, false, tick);
+            if (again.steps > 0) per_step.push_back(again.stepping_seconds / static_cast<double>(again.steps));
         }
-        bar.done();
+        ticks = ticks_before + static_cast<std::size_t>(repeats) * (times.size() - 1);
+        bar.update(ticks, total_ticks);
+        r.repeats = static_cast<int>(per_step.size());
+        r.seconds_per_step = median(per_step);
+        if (!per_step.empty()) {
+            r.seconds_per_step_min = *std::min_element(per_step.begin(), per_step.end());
+            r.seconds_per_step_max = *std::max_element(per_step.begin(), per_step.end());
+        }
+        r.certificate = b.certificate;
+        r.seconds_per_simulated_second = r.seconds_per_step / r.dt;
+        r.steps = first.steps;
+        r.constraints = static_cast<long long>(b.model.edge_rest.size() + b.model.height_rest.size() +
+                                               b.model.volume_rest.size() + b.model.modal_element.size());
+        r.projection_iterations_per_step =
+            first.steps > 0 ? static_cast<double>(first.projection_iterations) / static_cast<double>(first.steps) : 0;
+        r.projection_not_converged_steps = first.projection_not_converged;
+        classify_run(r, first);
+        if (rows.empty()) {
+            if (r.status != "ok") throw Error("the reference run failed (" + r.detail + "): lower --reference-fraction");
+            ref = std::move(first.trajectory);
+            energy_scale = bench::moving_energy(first.kinetic, first.elastic);
+        } else if (r.status == "ok" || r.status == "capped") {
+            r.trajectory_error = bench::trajectory_error(first.trajectory, ref, rest, mass);
+            r.final_error = bench::final_error(first.trajectory, ref, rest, mass);
+        }
+        if (r.status == "ok" || r.status == "capped") r.energy_drift = bench::energy_drift(first.kinetic, first.elastic, first.potential, energy_scale);
+        rows.push_back(std::move(r));
     }
+    bar.done();
+    return rows;
+}
 
-    bench::add_speedups(rows);
-    bench::mark_front(rows);
-    auto find = [&](const char* name) -> const bench::Row* {
-        for (const auto& r : rows)
-            if (r.variant == name && r.status == "ok") return &r;
-        return nullptr;
-    };
-
-    // The reference check: halving Δt_ref against the errors of the other variants. An error is
-    // resolved when it is at least ten times the change.
-    const bench::Row* half = find("reference_half");
-    std::ostringstream check;
+struct ReferenceCheck {
+    std::string text;
     bool converged = false;
+};
+
+/// The reference check: halving Δt_ref against the errors of the other variants. An error is
+/// resolved when it is at least ten times the change.
+ReferenceCheck check_reference(const std::vector<bench::Row>& rows) {
+    const bench::Row* half = nullptr;
+    for (const auto& r : rows)
+        if (r.variant == "reference_half" && r.status == "ok") {
+            half = &r;
+            break;
+        }
+    std::ostringstream check;
+    ReferenceCheck out;
     if (half) {
         std::size_t measured = 0, resolved = 0;
         std::string unresolved;
@@ -573,18 +575,24 @@ int run(int argc, char** argv) {
             if (r.trajectory_error >= 10 * half->trajectory_error) ++resolved;
             else unresolved += (unresolved.empty() ? "" : ", ") + r.variant + " " + fmt("%.3g", 100 * r.trajectory_error) + " %";
         }
-        converged = resolved == measured;
+        out.converged = resolved == measured;
         check << "Reference check: halving Δt_ref changes the trajectory by " << fmt("%.3g", 100 * half->trajectory_error)
               << " % and the final state by " << fmt("%.3g", 100 * half->final_error) << " % (for this first-order "
               << "integrator about the reference's own error). " << resolved << " of " << measured
               << " trajectory errors are at least 10 times larger";
-        if (converged) check << ": the reference resolves every error in the table.";
+        if (out.converged) check << ": the reference resolves every error in the table.";
         else check << "; not resolved (of the order of the reference's own error): " << unresolved
                    << ". Lower --reference-fraction to resolve them.";
     } else {
         check << "Reference check: the run at Δt_ref / 2 failed; the reference is not checked.";
     }
+    out.text = check.str();
+    return out;
+}
 
+/// The report's header: the scene, the critical steps, the reference and its check.
+std::string report_header(const Context& c, const std::string& object, const fs::path& base, const std::string& check) {
+    const tools::Scene& scene = c.scene;
     std::ostringstream header;
     header << "# stab-bench: " << object << "\n\n"
            << "Scene `" << base.string() << "`: " << c.prepared.summary.tets << " tets, " << c.prepared.summary.nodes
@@ -600,21 +608,52 @@ int run(int argc, char** argv) {
            << " s; the sweep multiplies it. Δt_ref = " << fmt("%.4g", c.dt_reference)
            << (scene.bench.reference_global ? " s (reference-fraction × the global critical step).\n\n"
                                             : " s (reference-fraction × the smallest of the global critical step and every variant's Δt).\n\n")
-           << check.str() << "\n\n"
+           << check << "\n\n"
            << "Errors are mass-weighted RMS position differences to the reference, relative to the reference's RMS "
               "displacement from rest (docs/stab-bench.md).\n\n";
+    return header.str();
+}
+
+// options → steps → plan → runs → speed-ups, front and reference check → report
+int run(int argc, char** argv) {
+    std::string positional;
+    const auto parsed = tools::parse_command_line(tools::Tool::bench, argc, argv, positional);
+    if (!parsed) return tools::exit_ok;
+    Context c;
+    c.scene = *parsed;
+    tools::Scene& scene = c.scene;
+    install_log(scene.output.verbose);
+    if (!positional.empty()) throw tools::UsageError("stab-bench takes a scene file (.scene), not '" + positional + "'");
+    if (scene.scene_file.empty() && scene.mesh.empty())
+        throw tools::UsageError("no scene given: stab-bench scene-file [options] (see stab-bench --help)");
+    if (!(scene.bake.dt > 0)) throw tools::UsageError("stab-bench needs the method's step: set [time] dt or --dt");
+    settle_bench_options(scene);
+    const fs::path base = scene.scene_file.empty() ? scene.mesh : scene.scene_file;
+    const std::string object = base.stem().string();
+    const fs::path dir = scene.output.dir.empty() ? base.parent_path() / (object + "_bench") : scene.output.dir;
+
+    measure_steps(c);
+    std::vector<double> times(static_cast<std::size_t>(scene.bench.samples) + 1);  // common sample times
+    for (std::size_t k = 0; k < times.size(); ++k)
+        times[k] = scene.duration * static_cast<double>(k) / static_cast<double>(scene.bench.samples);
+    const auto plan = plan_variants(c);
+    auto rows = run_plan(c, plan, times);
+    bench::add_speedups(rows);
+    bench::mark_front(rows);
+    const ReferenceCheck check = check_reference(rows);
+    const std::string header = report_header(c, object, base, check.text);
 
     fs::create_directories(dir);
     bench::write_csv(dir / "bench.csv", rows);
-    bench::write_markdown(dir / "bench.md", object, header.str(), rows);
+    bench::write_markdown(dir / "bench.md", object, header, rows);
     bench::write_svg(dir / "bench.svg", "stab-bench: " + object + " (error against run time)", rows);
 
     if (scene.output.json) {
         std::cout << "{\"csv\": \"" << (dir / "bench.csv").string() << "\", \"reference_converged\": "
-                  << (converged ? "true" : "false") << "}\n";
+                  << (check.converged ? "true" : "false") << "}\n";
     } else if (!scene.output.quiet) {
         std::printf("stab-bench %s: %s\n\n", STAB_VERSION, base.string().c_str());
-        std::cout << header.str() << bench::front_summary(rows) << '\n' << bench::markdown_table(object, rows) << '\n' << bench::speedup_table(rows) << '\n';
+        std::cout << header << bench::front_summary(rows) << '\n' << bench::markdown_table(object, rows) << '\n' << bench::speedup_table(rows) << '\n';
         std::printf("wrote %s, bench.md, bench.svg\n", (dir / "bench.csv").string().c_str());
     }
     return tools::exit_ok;

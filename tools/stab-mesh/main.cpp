@@ -137,8 +137,17 @@ void report_cgal(const std::string& what, const cgal::MeshOptions& o, const cgal
 }
 #endif
 
-int run(int argc, char** argv) {
-    po::options_description opts("Options");
+/// stab-mesh's options: its own, Mesh_3's, and the positional kind and files.
+struct Options {
+    po::options_description opts{"Options"};
+    po::options_description cgal_opts{"Mesh_3 options (image, implicit, surface)"};
+    po::options_description all;
+    po::positional_options_description pos;
+};
+
+void describe_options(Options& o) {
+    auto& opts = o.opts;
+    auto& cgal_opts = o.cgal_opts;
     opts.add_options()("help,h", "show this help")("version", "show the version")(
         "edge-ratio", po::value<double>()->default_value(19.0), "wedges: longest / short edge")(
         "edge", po::value<double>()->default_value(1.0), "wedges: long edge length, m")(
@@ -149,7 +158,6 @@ int run(int argc, char** argv) {
         "cell", po::value<double>()->default_value(0.1, "0.1"), "box: cell edge, m")(
         "plane", po::value<std::string>(),
         "cut-cube: the plane nx*x + ny*y + nz*z = d as \"nx ny nz d\" (default: \"0.061 0.037 1 0.5607\" times the size for d)");
-    po::options_description cgal_opts("Mesh_3 options (image, implicit, surface)");
     cgal_opts.add_options()("cell-size", po::value<double>(), "upper bound on tet circumradius, m (default: bbox diagonal / 20)")(
         "facet-size", po::value<double>(), "upper bound on surface facet radius, m (default: cell size)")(
         "facet-distance", po::value<double>(), "surface approximation bound, m (default: cell size / 8)")(
@@ -161,13 +169,34 @@ int run(int argc, char** argv) {
         "scale", po::value<double>(), "metres per input length unit (default: 0.001 for images, in mm; 1 for surfaces)");
     po::options_description hidden;
     hidden.add_options()("kind", po::value<std::string>())("args", po::value<std::vector<std::string>>());
-    po::positional_options_description pos;
-    pos.add("kind", 1).add("args", -1);
-    po::options_description all;
-    all.add(opts).add(cgal_opts).add(hidden);
+    o.pos.add("kind", 1).add("args", -1);
+    o.all.add(opts).add(cgal_opts).add(hidden);
+}
+
+/// cut-cube's plane: --plane "nx ny nz d", or the default plane with d scaled by the size.
+std::array<double, 4> cut_cube_plane(const po::variables_map& vm, double size) {
+    std::array<double, 4> plane = bake::default_cut_plane;
+    plane[3] *= size;
+    if (!vm.count("plane")) return plane;
+    std::istringstream is(vm["plane"].as<std::string>());
+    std::string extra;
+    for (double& c : plane)
+        if (!(is >> c) || !std::isfinite(c))
+            throw tools::UsageError("--plane takes four numbers \"nx ny nz d\", not '" + vm["plane"].as<std::string>() + "'");
+    if (is >> extra)
+        throw tools::UsageError("--plane takes four numbers \"nx ny nz d\", not '" + vm["plane"].as<std::string>() + "'");
+    if (plane[0] == 0 && plane[1] == 0 && plane[2] == 0) throw tools::UsageError("--plane needs a non-zero normal");
+    return plane;
+}
+
+int run(int argc, char** argv) {
+    Options o;
+    describe_options(o);
+    const auto& opts = o.opts;
+    const auto& cgal_opts = o.cgal_opts;
     po::variables_map vm;
     try {
-        po::store(po::command_line_parser(argc, argv).options(all).positional(pos).run(), vm);
+        po::store(po::command_line_parser(argc, argv).options(o.all).positional(o.pos).run(), vm);
         po::notify(vm);
     } catch (const po::error& e) {
         std::cerr << "stab-mesh: " << e.what() << " (see stab-mesh --help)\n";
@@ -211,18 +240,7 @@ int run(int argc, char** argv) {
         mesh = bake::cube_mesh(vm.count("n") ? vm["n"].as<int>() : 10, vm["size"].as<double>());
     } else if (kind == "cut-cube") {
         const double size = vm["size"].as<double>();
-        std::array<double, 4> plane = bake::default_cut_plane;
-        plane[3] *= size;
-        if (vm.count("plane")) {
-            std::istringstream is(vm["plane"].as<std::string>());
-            std::string extra;
-            for (double& c : plane)
-                if (!(is >> c) || !std::isfinite(c))
-                    throw tools::UsageError("--plane takes four numbers \"nx ny nz d\", not '" + vm["plane"].as<std::string>() + "'");
-            if (is >> extra)
-                throw tools::UsageError("--plane takes four numbers \"nx ny nz d\", not '" + vm["plane"].as<std::string>() + "'");
-            if (plane[0] == 0 && plane[1] == 0 && plane[2] == 0) throw tools::UsageError("--plane needs a non-zero normal");
-        }
+        const auto plane = cut_cube_plane(vm, size);
         mesh = bake::cut_cube_mesh(vm.count("n") ? vm["n"].as<int>() : 6, size, plane);
     } else if (kind == "box") {
         if (!vm.count("cells") || vm["cells"].as<std::vector<int>>().size() != 3) {
@@ -234,22 +252,22 @@ int run(int argc, char** argv) {
     } else if (is_cgal_kind(kind)) {
 #if STAB_MESH_WITH_CGAL
         if (out.extension() != ".msh") throw tools::UsageError(out.string() + ": stab-mesh writes Gmsh .msh files; name the output *.msh");
-        const cgal::MeshOptions o = mesh_options(vm, kind);
+        const cgal::MeshOptions mo = mesh_options(vm, kind);
         cgal::MeshReport r;
         std::string what = kind + " " + args[0];
         if (kind == "image") {
-            mesh = cgal::mesh_image(args[0], o, r);
+            mesh = cgal::mesh_image(args[0], mo, r);
         } else if (kind == "implicit") {
             if (!cgal::is_implicit_shape(args[0]))
                 throw tools::UsageError("unknown implicit shape '" + args[0] + "' (" + cgal::implicit_shape_names() + ")");
             std::ostringstream size;
             size << " (size " << vm["size"].as<double>() << " m)";
             what += size.str();
-            mesh = cgal::mesh_implicit(args[0], vm["size"].as<double>(), o, r);
+            mesh = cgal::mesh_implicit(args[0], vm["size"].as<double>(), mo, r);
         } else {
-            mesh = cgal::mesh_surface(args[0], o, r);
+            mesh = cgal::mesh_surface(args[0], mo, r);
         }
-        report_cgal(what, o, r, mesh);
+        report_cgal(what, mo, r, mesh);
 #else
         std::cerr << "stab-mesh: the kind '" << kind << "' needs CGAL Mesh_3; this build has STAB_WITH_CGAL=OFF\n";
         return tools::exit_usage;

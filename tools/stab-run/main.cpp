@@ -28,6 +28,137 @@ using namespace stab;
 
 namespace {
 
+/// The model: a cache given on the command line, or the scene's mesh baked now. `input` is
+/// the file the outputs are named after.
+cache::Model load_or_bake(tools::Scene& scene, const std::string& positional, fs::path& input) {
+    if (!positional.empty() && fs::path(positional).extension() == ".stab") {
+        input = positional;
+        auto loaded = cache::read(input);
+        if (!loaded) throw Error(loaded.message);
+        if (scene.runtime.dt > 0 && scene.runtime.dt != loaded.model->info.dt)
+            log(LogLevel::info, "using dt = " + std::to_string(scene.runtime.dt) + " s instead of the baked " +
+                                    std::to_string(loaded.model->info.dt) + " s");
+        return std::move(*loaded.model);
+    }
+    if (!positional.empty()) scene.mesh = positional;
+    if (scene.mesh.empty())
+        throw tools::UsageError("no model given: stab-run model.stab, stab-run mesh.vtu, or --scene with [mesh] file");
+    input = scene.mesh;
+    tools::ProgressBar bar("baking");
+    return tools::prepare(scene, bar.sink()).model;
+}
+
+/// What the run measured: the status it ended with, the steps done and their times.
+struct Measured {
+    runtime::StepStatus status = runtime::StepStatus::ok;
+    std::int64_t done = 0;
+    std::vector<double> step_seconds;
+    runtime::PhaseTimes phase_sum;
+    double median = 0;  ///< s per step
+    double mean = 0;    ///< s per step
+    double per = 0;     ///< 1 / steps: the phases' sums times this are their means
+};
+
+/// Step `steps` times (or to the first failure), writing a frame every `every` steps.
+template <class Frame>
+Measured step_run(runtime::Simulation& sim, std::int64_t steps, int every, Frame& frame) {
+    tools::ProgressBar bar("running");
+    Measured m;
+    m.step_seconds.reserve(static_cast<std::size_t>(steps));
+    for (; m.done < steps; ++m.done) {
+        m.status = sim.step();
+        const runtime::PhaseTimes& t = sim.last_step().times;
+        m.step_seconds.push_back(t.total);
+        m.phase_sum.forces += t.forces;
+        m.phase_sum.integrate += t.integrate;
+        m.phase_sum.treatment += t.treatment;
+        m.phase_sum.health += t.health;
+        m.phase_sum.total += t.total;
+        if (runtime::is_failure(m.status)) break;
+        if ((m.done + 1) % every == 0) frame(m.done + 1);
+        bar.update(static_cast<std::size_t>(m.done + 1), static_cast<std::size_t>(steps));
+    }
+    bar.done();
+    // The last frame is always the state the run ended in, at its end time, also when
+    // --output-every does not divide the number of steps (a failed run ends at the failing step).
+    if (m.done < steps) frame(m.done + 1);
+    else if (steps % every != 0) frame(steps);
+    std::vector<double> sorted = m.step_seconds;
+    std::sort(sorted.begin(), sorted.end());
+    m.median = sorted.empty() ? 0 : sorted[sorted.size() / 2];
+    // The mean is what a simulated second costs (steps that refactorise are rarer and slower
+    // than the median one); the phases are means too.
+    m.per = sorted.empty() ? 0 : 1.0 / static_cast<double>(sorted.size());
+    m.mean = m.phase_sum.total * m.per;
+    return m;
+}
+
+void print_json(const runtime::Simulation& sim, double dt, const Measured& m, const std::string& pvd) {
+    const auto& tot = sim.totals();
+    nlohmann::json j;
+    j["steps"] = tot.steps;
+    j["dt"] = dt;
+    j["simulated_seconds"] = sim.time();
+    j["seconds_per_step_median"] = m.median;
+    j["seconds_per_step_mean"] = m.mean;
+    j["seconds_per_simulated_second"] = m.mean / dt;
+    j["phase_seconds_per_step"] = {{"forces", m.phase_sum.forces * m.per},
+                                   {"integrate", m.phase_sum.integrate * m.per},
+                                   {"treatment", m.phase_sum.treatment * m.per},
+                                   {"health", m.phase_sum.health * m.per}};
+    j["factorizations"] = tot.projection_factorizations;
+    j["projection_iterations"] = tot.projection_iterations;
+    j["projection_not_converged"] = tot.projection_not_converged;
+    j["max_violation"] = tot.max_violation;
+    j["status"] = std::string(runtime::step_status_name(m.status));
+    j["cuts"] = sim.cut_reports().size();
+    j["tets"] = sim.tet_count();
+    j["filtered"] = sim.model().filtered.size();
+#if STAB_WITH_VTK
+    j["pvd"] = pvd;
+#else
+    (void)pvd;
+#endif
+    std::cout << j.dump(2) << '\n';
+}
+
+void print_summary(const runtime::Simulation& sim, const fs::path& input, double dt, const Measured& m, const std::string& pvd,
+                   std::size_t frames) {
+    const auto& tot = sim.totals();
+    const double per = m.per;
+    std::printf("stab-run %s: %s\n", STAB_VERSION, input.string().c_str());
+    std::printf("  model         %zu tets, %zu nodes, %zu constraints\n", sim.tet_count(), sim.node_count(),
+                sim.constraint_count());
+    std::printf("  steps         %lld of dt = %.4g s (%.4g s simulated)\n", static_cast<long long>(tot.steps), dt, sim.time());
+    std::printf("  time          %.4g ms per step (mean; median %.4g), %.4g s per simulated second\n", 1e3 * m.mean,
+                1e3 * m.median, m.mean / dt);
+    std::printf("  phases        forces %.4g, integrate %.4g, treatment %.4g, health %.4g ms per step (mean)\n",
+                1e3 * m.phase_sum.forces * per, 1e3 * m.phase_sum.integrate * per, 1e3 * m.phase_sum.treatment * per,
+                1e3 * m.phase_sum.health * per);
+    std::printf("  projection    %lld iterations, %lld factorisations, %lld steps at the cap, worst violation %.3g\n",
+                static_cast<long long>(tot.projection_iterations), static_cast<long long>(tot.projection_factorizations),
+                static_cast<long long>(tot.projection_not_converged), tot.max_violation);
+    if (!sim.cut_reports().empty()) {
+        std::size_t rebaked = 0, filtered_new = 0;
+        double seconds = 0;
+        for (const auto& c : sim.cut_reports()) {
+            rebaked += c.rebaked_elements;
+            filtered_new += c.newly_filtered;
+            seconds += c.seconds_topology + c.seconds_kernels + c.seconds_treatment;
+        }
+        std::printf("  cuts          %zu: %zu elements re-baked, %zu of them filtered, %.3g ms in all; dt unchanged\n",
+                    sim.cut_reports().size(), rebaked, filtered_new, 1e3 * seconds);
+    }
+    std::printf("  status        %s\n", std::string(runtime::step_status_name(m.status)).c_str());
+#if STAB_WITH_VTK
+    std::printf("  wrote         %s (%zu frames)\n", pvd.c_str(), frames);
+#else
+    (void)pvd;
+    (void)frames;
+#endif
+}
+
+// model → simulation → steps (and frames) → summary
 int run(int argc, char** argv) {
     std::string positional;
     const auto parsed = tools::parse_command_line(tools::Tool::run, argc, argv, positional);
@@ -35,25 +166,8 @@ int run(int argc, char** argv) {
     tools::Scene scene = *parsed;
     tools::install_stderr_log("stab-run", scene.output.verbose);
 
-    // The model: a cache given on the command line, or the scene's mesh baked now.
-    cache::Model model;
     fs::path input;
-    if (!positional.empty() && fs::path(positional).extension() == ".stab") {
-        input = positional;
-        auto loaded = cache::read(input);
-        if (!loaded) throw Error(loaded.message);
-        model = std::move(*loaded.model);
-        if (scene.runtime.dt > 0 && scene.runtime.dt != model.info.dt)
-            log(LogLevel::info, "using dt = " + std::to_string(scene.runtime.dt) + " s instead of the baked " +
-                                    std::to_string(model.info.dt) + " s");
-    } else {
-        if (!positional.empty()) scene.mesh = positional;
-        if (scene.mesh.empty())
-            throw tools::UsageError("no model given: stab-run model.stab, stab-run mesh.vtu, or --scene with [mesh] file");
-        input = scene.mesh;
-        tools::ProgressBar bar("baking");
-        model = tools::prepare(scene, bar.sink()).model;
-    }
+    cache::Model model = load_or_bake(scene, positional, input);
     const double dt = scene.runtime.dt > 0 ? scene.runtime.dt : model.info.dt;
     const auto steps = static_cast<std::int64_t>(std::ceil(scene.duration / dt - 1e-9));
     const int every = scene.output.every > 0 ? scene.output.every
@@ -92,99 +206,19 @@ int run(int argc, char** argv) {
     auto frame = [](std::int64_t) {};
 #endif
 
-    tools::ProgressBar bar("running");
-    std::vector<double> step_seconds;
-    step_seconds.reserve(static_cast<std::size_t>(steps));
-    runtime::PhaseTimes phase_sum;
-    runtime::StepStatus status = runtime::StepStatus::ok;
-    std::int64_t done = 0;
-    for (; done < steps; ++done) {
-        status = sim.step();
-        const runtime::PhaseTimes& t = sim.last_step().times;
-        step_seconds.push_back(t.total);
-        phase_sum.forces += t.forces;
-        phase_sum.integrate += t.integrate;
-        phase_sum.treatment += t.treatment;
-        phase_sum.health += t.health;
-        phase_sum.total += t.total;
-        if (runtime::is_failure(status)) break;
-        if ((done + 1) % every == 0) frame(done + 1);
-        bar.update(static_cast<std::size_t>(done + 1), static_cast<std::size_t>(steps));
-    }
-    bar.done();
-    // The last frame is always the state the run ended in, at its end time, also when
-    // --output-every does not divide the number of steps (a failed run ends at the failing step).
-    if (done < steps) frame(done + 1);
-    else if (steps % every != 0) frame(steps);
+    const Measured m = step_run(sim, steps, every, frame);
 #if STAB_WITH_VTK
-    const fs::path pvd = writer.finish();
+    const std::string pvd = writer.finish().string();
+    const std::size_t frames = writer.frame_count();
+#else
+    const std::string pvd;
+    const std::size_t frames = 0;
 #endif
-    std::vector<double> sorted = step_seconds;
-    std::sort(sorted.begin(), sorted.end());
-    const double median = sorted.empty() ? 0 : sorted[sorted.size() / 2];
-    // The mean is what a simulated second costs (steps that refactorise are rarer and slower
-    // than the median one); the phases are means too.
-    const double per = sorted.empty() ? 0 : 1.0 / static_cast<double>(sorted.size());
-    const double mean = phase_sum.total * per;
-    const auto& tot = sim.totals();
-    const bool failed = runtime::is_failure(status);
-
-    if (scene.output.json) {
-        nlohmann::json j;
-        j["steps"] = tot.steps;
-        j["dt"] = dt;
-        j["simulated_seconds"] = sim.time();
-        j["seconds_per_step_median"] = median;
-        j["seconds_per_step_mean"] = mean;
-        j["seconds_per_simulated_second"] = mean / dt;
-        j["phase_seconds_per_step"] = {{"forces", phase_sum.forces * per},
-                                       {"integrate", phase_sum.integrate * per},
-                                       {"treatment", phase_sum.treatment * per},
-                                       {"health", phase_sum.health * per}};
-        j["factorizations"] = tot.projection_factorizations;
-        j["projection_iterations"] = tot.projection_iterations;
-        j["projection_not_converged"] = tot.projection_not_converged;
-        j["max_violation"] = tot.max_violation;
-        j["status"] = std::string(runtime::step_status_name(status));
-        j["cuts"] = sim.cut_reports().size();
-        j["tets"] = sim.tet_count();
-        j["filtered"] = sim.model().filtered.size();
-#if STAB_WITH_VTK
-        j["pvd"] = pvd.string();
-#endif
-        std::cout << j.dump(2) << '\n';
-    } else if (!scene.output.quiet) {
-        std::printf("stab-run %s: %s\n", STAB_VERSION, input.string().c_str());
-        std::printf("  model         %zu tets, %zu nodes, %zu constraints\n", sim.tet_count(), sim.node_count(),
-                    sim.constraint_count());
-        std::printf("  steps         %lld of dt = %.4g s (%.4g s simulated)\n", static_cast<long long>(tot.steps), dt, sim.time());
-        std::printf("  time          %.4g ms per step (mean; median %.4g), %.4g s per simulated second\n", 1e3 * mean,
-                    1e3 * median, mean / dt);
-        std::printf("  phases        forces %.4g, integrate %.4g, treatment %.4g, health %.4g ms per step (mean)\n",
-                    1e3 * phase_sum.forces * per, 1e3 * phase_sum.integrate * per, 1e3 * phase_sum.treatment * per,
-                    1e3 * phase_sum.health * per);
-        std::printf("  projection    %lld iterations, %lld factorisations, %lld steps at the cap, worst violation %.3g\n",
-                    static_cast<long long>(tot.projection_iterations), static_cast<long long>(tot.projection_factorizations),
-                    static_cast<long long>(tot.projection_not_converged), tot.max_violation);
-        if (!sim.cut_reports().empty()) {
-            std::size_t rebaked = 0, filtered_new = 0;
-            double seconds = 0;
-            for (const auto& c : sim.cut_reports()) {
-                rebaked += c.rebaked_elements;
-                filtered_new += c.newly_filtered;
-                seconds += c.seconds_topology + c.seconds_kernels + c.seconds_treatment;
-            }
-            std::printf("  cuts          %zu: %zu elements re-baked, %zu of them filtered, %.3g ms in all; dt unchanged\n",
-                        sim.cut_reports().size(), rebaked, filtered_new, 1e3 * seconds);
-        }
-        std::printf("  status        %s\n", std::string(runtime::step_status_name(status)).c_str());
-#if STAB_WITH_VTK
-        std::printf("  wrote         %s (%zu frames)\n", pvd.string().c_str(), writer.frame_count());
-#endif
-    }
-    if (failed) {
-        std::cerr << "stab-run: error: the run failed at step " << tot.steps << " (t = " << sim.time()
-                  << " s): " << runtime::step_status_name(status) << '\n';
+    if (scene.output.json) print_json(sim, dt, m, pvd);
+    else if (!scene.output.quiet) print_summary(sim, input, dt, m, pvd, frames);
+    if (runtime::is_failure(m.status)) {
+        std::cerr << "stab-run: error: the run failed at step " << sim.totals().steps << " (t = " << sim.time()
+                  << " s): " << runtime::step_status_name(m.status) << '\n';
         return tools::exit_failure;
     }
     return tools::exit_ok;
