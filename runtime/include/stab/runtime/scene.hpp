@@ -72,9 +72,10 @@ enum class FilteredRotation : std::uint8_t {
     /// The polar rotation of the mass-weighted shape match of its patch: the corners of every
     /// element that shares a node with it. Its well-shaped neighbours dominate, so the rotation
     /// does not follow the element's own stiff modes (docs/stability.md, "Rotations from the
-    /// patch"); exact for rigid motion.
+    /// patch"); exact for rigid motion. Stabler on extreme elements under white noise, but on
+    /// the liver sample it costs accuracy (docs/stability.md), so it is not the default.
     patch = 0,
-    /// The polar rotation of its own deformation gradient, like every other element.
+    /// The polar rotation of its own deformation gradient, like every other element (default).
     element = 1,
 };
 
@@ -209,7 +210,7 @@ struct Scene {
     Vec3d initial_angular_velocity{0, 0, 0};  ///< rad/s about the centre of mass, added to initial_velocity
     bool corotational = true;             ///< warped stiffness; false: linear (small-deformation) forces, no rotations
     int rotation_iterations = 1;          ///< warm-started rotation-extraction iterations per step (Newton steps); 1..4
-    FilteredRotation filtered_rotation = FilteredRotation::patch;  ///< see FilteredRotation
+    FilteredRotation filtered_rotation = FilteredRotation::element;  ///< see FilteredRotation (patch: stabler, less accurate)
     FilteredTreatmentKind filtered_treatment = FilteredTreatmentKind::baked;  ///< see FilteredTreatmentKind
     ImplicitSettings implicit;            ///< the implicit treatment's solver
     SelectiveMassScaling selective_mass;  ///< added mass on deformation modes; empty: none
