@@ -503,6 +503,7 @@ TEST(Stability, TheImplicitSolveOfA1e12SliverChecksItsResidualAndGoesDirect) {
     {
         runtime::Scene scene;
         scene.implicit.solver = runtime::ImplicitSolver::cg;  // no fallback to hide behind
+        scene.implicit.preconditioner = runtime::ImplicitPreconditioner::rest_frame;
         scene.corotational = false;
         auto created = runtime::Simulation::create(model, scene);
         ASSERT_TRUE(created.ok()) << created.error().message;

@@ -113,14 +113,14 @@ enum class ImplicitPreconditioner : std::uint8_t {
     /// one rotation (FilteredRotation::patch) has exactly that system, so CG ends in one
     /// iteration there; elsewhere the rotations differ a little and it preconditions well.
     rest_frame = 0,
-    block_jacobi = 1,  ///< the inverse of each node's 3 × 3 diagonal block, remade every step
+    block_jacobi = 1,  ///< the inverse of each node's 3 × 3 diagonal block, remade every step (default)
 };
 
 /// Settings of the implicit treatment.
 struct ImplicitSettings {
     ImplicitScheme scheme = ImplicitScheme::automatic;
     ImplicitSolver solver = ImplicitSolver::automatic;
-    ImplicitPreconditioner preconditioner = ImplicitPreconditioner::rest_frame;
+    ImplicitPreconditioner preconditioner = ImplicitPreconditioner::block_jacobi;  ///< rest_frame: fewer iterations, slower per step on the liver (docs/accuracy.md)
     double cg_tolerance = 1e-10;   ///< CG: stop when |r| ≤ tolerance · |b| (M-weighted)
     int cg_max_iterations = 200;   ///< CG: cap; reaching it is reported like a projection that did not converge
 };
