@@ -67,16 +67,16 @@ void build_rotation_patches(FilteredElements& filtered, const Model& model) {
 
     // Groups: breadth-first over filtered elements sharing a node, a new group every group_cap
     // elements, so that a piece is compact in the mesh.
-    filtered.group_of.assign(nf, -1);
+    std::vector<std::int32_t> group_of(nf, -1);  // each element's group (-1: not reached yet)
     filtered.group_offset.assign(1, 0);
     filtered.group_member.clear();
     std::vector<std::int32_t> queue;
     for (std::size_t seed = 0; seed < nf; ++seed) {
-        if (filtered.group_of[seed] >= 0) continue;
+        if (group_of[seed] >= 0) continue;
         queue.assign(1, static_cast<std::int32_t>(seed));
         auto group = static_cast<std::int32_t>(filtered.group_offset.size() - 1);
         std::size_t in_group = 0;
-        filtered.group_of[seed] = group;
+        group_of[seed] = group;
         for (std::size_t head = 0; head < queue.size(); ++head) {
             const auto e = static_cast<std::size_t>(queue[head]);
             if (in_group == group_cap) {  // close this piece; the rest of the component starts another
@@ -84,15 +84,15 @@ void build_rotation_patches(FilteredElements& filtered, const Model& model) {
                 ++group;
                 in_group = 0;
             }
-            filtered.group_of[e] = group;
+            group_of[e] = group;
             filtered.group_member.push_back(static_cast<std::int32_t>(e));
             ++in_group;
             for (std::size_t k = 0; k < 4; ++k) {
                 const auto v = static_cast<std::size_t>(filtered.nodes[4 * e + k]);
                 for (std::uint32_t j = fstart[v]; j < fstart[v + 1]; ++j) {
                     const std::uint32_t other = faround[j];
-                    if (filtered.group_of[other] >= 0) continue;
-                    filtered.group_of[other] = group;  // queued
+                    if (group_of[other] >= 0) continue;
+                    group_of[other] = group;  // queued
                     queue.push_back(static_cast<std::int32_t>(other));
                 }
             }

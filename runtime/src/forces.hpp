@@ -55,7 +55,6 @@ struct FilteredElements {
     /// in each member's `quat`.
     std::vector<std::uint32_t> group_offset;
     std::vector<std::int32_t> group_member;
-    std::vector<std::int32_t> group_of;  ///< count: each element's group
     std::vector<std::uint32_t> patch_offset;
     std::vector<std::int32_t> patch_node;
     std::vector<double> patch_g;

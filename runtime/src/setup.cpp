@@ -195,7 +195,7 @@ std::string Simulation::Impl::build_treatment() {
         detail::build_rotation_patches(filtered, model);
     } else {
         for (auto* v : {&filtered.group_offset, &filtered.patch_offset}) v->clear();
-        for (auto* v : {&filtered.group_member, &filtered.group_of, &filtered.patch_node}) v->clear();
+        for (auto* v : {&filtered.group_member, &filtered.patch_node}) v->clear();
         filtered.patch_g.clear();
     }
     const Material& mat = model.info.material;

@@ -14,6 +14,7 @@
 #include "stab/core/error.hpp"
 #include "stab/element/element.hpp"
 #include "stab/runtime/simulation.hpp"
+#include "unfiltered_model.hpp"
 
 namespace {
 
@@ -24,19 +25,7 @@ using runtime::StepStatus;
 
 const Material material{1e5, 0.3, 1000};
 
-stab::Model unfiltered(const TetMesh& mesh, double dt = 1e-3) {
-    bake::Settings s;
-    s.material = material;
-    s.dt = dt;
-    s.threads = 1;
-    s.treatment = Treatment::none;
-    stab::Model m = bake::bake(mesh, s);
-    // Nothing filtered: the unfiltered model (the tests force their steps).
-    m.filtered.clear();
-    m.filtered_stiffness.clear();
-    std::fill(m.filtered_modes.begin(), m.filtered_modes.end(), std::uint8_t{0});
-    return m;
-}
+stab::Model unfiltered(const TetMesh& mesh, double dt = 1e-3) { return test::unfiltered_model(mesh, material, dt); }
 
 Simulation make(stab::Model model, const Scene& scene) {
     auto r = Simulation::create(std::move(model), scene);
@@ -44,12 +33,7 @@ Simulation make(stab::Model model, const Scene& scene) {
     return std::move(r).value();
 }
 
-TetMesh one_tet() {
-    TetMesh m;
-    m.points = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0.3, 0.2, 0.9}};
-    m.tets = {{0, 1, 2, 3}};
-    return m;
-}
+using test::one_tet;
 
 // One tet with three corners fixed: the free corner is a 3-DOF linear oscillator with mass m4 and
 // stiffness K44, the 3×3 corner block of Ke. Displaced along an eigenvector of K44 (eigenvalue

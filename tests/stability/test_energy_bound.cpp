@@ -18,6 +18,7 @@
 #include "stab/bake/bake.hpp"
 #include "stab/element/element.hpp"
 #include "stab/runtime/simulation.hpp"
+#include "unfiltered_model.hpp"
 
 namespace {
 
@@ -33,18 +34,8 @@ double energy_peak_bound(Integrator integrator, double s) {
 // One tet with three corners fixed: the free corner is a 3-DOF oscillator with mass m4 and
 // stiffness K44 (the corner block of Ke); excited along K44's stiffest eigenvector it is one mode.
 double measured_peak(Integrator integrator, double s) {
-    TetMesh mesh;
-    mesh.points = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0.3, 0.2, 0.9}};
-    mesh.tets = {{0, 1, 2, 3}};
-    bake::Settings settings;
-    settings.material = material;
-    settings.dt = 1e-3;
-    settings.threads = 1;
-    settings.treatment = Treatment::none;
-    stab::Model model = bake::bake(mesh, settings);
-    model.filtered.clear();
-    model.filtered_stiffness.clear();
-    std::fill(model.filtered_modes.begin(), model.filtered_modes.end(), std::uint8_t{0});
+    const TetMesh mesh = test::one_tet();
+    stab::Model model = test::unfiltered_model(mesh, material);
 
     element::Corners c;
     for (int j = 0; j < 4; ++j) c.col(j) = element::Vec3(mesh.points[j][0], mesh.points[j][1], mesh.points[j][2]);
