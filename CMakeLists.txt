@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: MIT
 cmake_minimum_required(VERSION 3.20)
 project(stab VERSION 0.1.0 DESCRIPTION "Modal filtering for explicit FEM with ill-shaped tetrahedra" LANGUAGES CXX)
 

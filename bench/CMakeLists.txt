@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: MIT
 find_package(benchmark REQUIRED)
 
 # ---- runtime: ns per tet per step, threads, projection cost, phase skipping -----------------

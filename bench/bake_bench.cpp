@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // The whole bake, reading and writing included, on cube meshes of 10⁴ to 10⁶ tets
 // (6 n³ Kuhn tets, jittered so that a realistic share of the elements is ill-shaped).
 //
@@ -32,12 +33,14 @@ namespace {
 const TetMesh& jittered_cube(int n) {
     static std::map<int, TetMesh> cache;
     auto it = cache.find(n);
-    if (it != cache.end()) return it->second;
+    if (it != cache.end())
+        return it->second;
     TetMesh m = bake::cube_mesh(n);
     std::mt19937 rng(42);
     std::uniform_real_distribution<double> u(-0.2 / n, 0.2 / n);
     for (auto& p : m.points)
-        for (auto& c : p) c += u(rng);
+        for (auto& c : p)
+            c += u(rng);
     bake::ValidateOptions o;
     o.reorient = true;
     bake::validate(m, o);
@@ -61,7 +64,8 @@ fs::path scratch_dir() {
 void BM_Bake(benchmark::State& state) {
     const TetMesh& mesh = jittered_cube(static_cast<int>(state.range(0)));
     const auto s = settings(static_cast<int>(state.range(1)));
-    for (auto _ : state) benchmark::DoNotOptimize(bake::bake(mesh, s));
+    for (auto _ : state)
+        benchmark::DoNotOptimize(bake::bake(mesh, s));
     state.counters["tets"] = static_cast<double>(mesh.tets.size());
     state.SetItemsProcessed(state.iterations() * static_cast<std::int64_t>(mesh.tets.size()));
 }
@@ -94,9 +98,11 @@ void BM_Pipeline(benchmark::State& state) {
 
 void sizes(benchmark::internal::Benchmark* b) {
     std::vector<int> ns = {12, 26};  // 10 368 and 105 456 tets
-    if (std::getenv("STAB_BENCH_LARGE")) ns.push_back(55);  // 998 250 tets
+    if (std::getenv("STAB_BENCH_LARGE"))
+        ns.push_back(55);  // 998 250 tets
     for (int n : ns)
-        for (int threads : {1, 2}) b->Args({n, threads});
+        for (int threads : {1, 2})
+            b->Args({n, threads});
     b->ArgNames({"cells", "threads"})->Unit(benchmark::kMillisecond)->UseRealTime();
 }
 

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // The cost of one cut against the mesh size at a fixed cut size (docs/cutting.md, Costs).
 //
 // Boxes of n³ Kuhn cells of 0.1 m (6n³ tets: 1.3e3 .. 1.1e5), baked at 0.3 of their critical
@@ -22,7 +23,8 @@ using namespace stab;
 const stab::Model& model(int n) {
     static std::map<int, stab::Model> models;
     auto it = models.find(n);
-    if (it != models.end()) return it->second;
+    if (it != models.end())
+        return it->second;
     bake::Settings s;
     s.material = {1e5, 0.3, 1000};
     s.threads = 1;
@@ -53,12 +55,14 @@ void run(benchmark::State& state, bool first) {
     for (auto _ : state) {
         state.PauseTiming();
         auto sim = std::move(runtime::Simulation::create(model(n))).value();
-        if (!first) (void)sim.cut(patch(c - 0.02 * n, c - 0.02 * n, c - 0.02 * n));  // builds the cut state
+        if (!first)
+            (void)sim.cut(patch(c - 0.02 * n, c - 0.02 * n, c - 0.02 * n));  // builds the cut state
         state.ResumeTiming();
         auto r = sim.cut(patch(c, c, c));
         benchmark::DoNotOptimize(r);
         state.PauseTiming();
-        if (!r.ok()) state.SkipWithError(r.error().message.c_str());
+        if (!r.ok())
+            state.SkipWithError(r.error().message.c_str());
         else {
             last = r.value();
             topology += last.seconds_topology;

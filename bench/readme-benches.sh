@@ -1,4 +1,5 @@
 #!/usr/bin/env bash
+# SPDX-License-Identifier: MIT
 # Reruns every stab-bench table of README.md and docs/, one bench at a time, one thread, under
 # nice, into build/bench-readme/<name>/ (bench.csv, bench.md, bench.svg). The commands are the
 # ones README.md prints above each table. Long: about an hour and a half on a 2-core machine

@@ -1,4 +1,5 @@
 #!/usr/bin/env python3
+# SPDX-License-Identifier: MIT
 """Renders the README's error-against-run-time tables from stab-bench's bench.csv files.
 
     bench/readme_tables.py build/bench-readme            # every bench found there

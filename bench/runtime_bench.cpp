@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // Runtime benchmarks: ns per tet per step on cube meshes of 10³..10⁶ tets,
 // corotational and linear, 1 and 2 threads; the projection's cost per constraint per
 // iteration (simplicial, supernodal, CHOLMOD's choice); the saving of skipped phases; and the
@@ -29,7 +30,8 @@ const Material material{1e5, 0.3, 1000};
 const stab::Model& cube_model(int n) {
     static std::map<int, stab::Model> models;
     auto it = models.find(n);
-    if (it != models.end()) return it->second;
+    if (it != models.end())
+        return it->second;
     const TetMesh mesh = bake::cube_mesh(n, 1.0);
     bake::Settings s;
     s.material = material;
@@ -46,16 +48,19 @@ const stab::Model& jittered_model(int n, double fraction) {
     static std::map<std::pair<int, double>, stab::Model> models;
     auto key = std::make_pair(n, fraction);
     auto it = models.find(key);
-    if (it != models.end()) return it->second;
+    if (it != models.end())
+        return it->second;
     TetMesh mesh = bake::cube_mesh(n, 1.0);
     std::mt19937 rng(1);
     const double h = 1.0 / n;
     std::uniform_real_distribution<double> u(-0.12 * h, 0.12 * h);  // keeps every tet positive
     for (auto& p : mesh.points) {
         bool interior = true;
-        for (double c : p) interior = interior && c > 1e-9 && c < 1 - 1e-9;
+        for (double c : p)
+            interior = interior && c > 1e-9 && c < 1 - 1e-9;
         if (interior)
-            for (double& c : p) c += u(rng);
+            for (double& c : p)
+                c += u(rng);
     }
     bake::Settings s;
     s.material = material;
@@ -85,14 +90,16 @@ void run_steps(benchmark::State& state, runtime::Simulation& sim, std::size_t te
     }
     const double n = static_cast<double>(state.iterations());
     state.counters["tets"] = static_cast<double>(tets);
-    state.counters["ns_per_tet"] = benchmark::Counter(static_cast<double>(state.iterations() * tets),
-                                                      benchmark::Counter::kIsRate | benchmark::Counter::kInvert,
-                                                      benchmark::Counter::kIs1000);
+    state.counters["ns_per_tet"] = benchmark::Counter(
+        static_cast<double>(state.iterations() * tets),
+        benchmark::Counter::kIsRate | benchmark::Counter::kInvert, benchmark::Counter::kIs1000);
     state.counters["forces_share"] = forces / total;
     state.counters["projection_share"] = treatment / total;
     state.counters["proj_iters"] = static_cast<double>(iterations) / n;
-    state.counters["factorizations"] = static_cast<double>(sim.totals().projection_factorizations) / static_cast<double>(sim.totals().steps);
-    if (runtime::is_failure(sim.last_step().status)) state.SkipWithError("the simulation failed");
+    state.counters["factorizations"] =
+        static_cast<double>(sim.totals().projection_factorizations) / static_cast<double>(sim.totals().steps);
+    if (runtime::is_failure(sim.last_step().status))
+        state.SkipWithError("the simulation failed");
 }
 
 // Step of an unfiltered cube: args {n, corotational, threads}.
@@ -102,7 +109,8 @@ void BM_Step(benchmark::State& state) {
     scene.corotational = state.range(1) != 0;
     scene.threads = static_cast<int>(state.range(2));
     auto sim = runtime::Simulation::create(model, scene);
-    if (!sim.ok()) return state.SkipWithError(sim.error().message.c_str());
+    if (!sim.ok())
+        return state.SkipWithError(sim.error().message.c_str());
     run_steps(state, sim.value(), model.tet_count());
 }
 
@@ -113,7 +121,8 @@ void BM_Projection(benchmark::State& state) {
     scene.projection.factorization = static_cast<runtime::Factorization>(state.range(1));
     scene.projection.tolerance = 1e-8;  // at least one iteration every step
     auto r = runtime::Simulation::create(model, scene);
-    if (!r.ok()) return state.SkipWithError(r.error().message.c_str());
+    if (!r.ok())
+        return state.SkipWithError(r.error().message.c_str());
     runtime::Simulation& sim = r.value();
     sim.advance(5);
     double treatment = 0, total = 0;
@@ -128,9 +137,11 @@ void BM_Projection(benchmark::State& state) {
     state.counters["constraints"] = m;
     state.counters["tets"] = static_cast<double>(model.tet_count());
     state.counters["proj_iters"] = static_cast<double>(iterations) / static_cast<double>(state.iterations());
-    state.counters["ns_per_constraint_iter"] = iterations > 0 ? 1e9 * treatment / (m * static_cast<double>(iterations)) : 0;
+    state.counters["ns_per_constraint_iter"] =
+        iterations > 0 ? 1e9 * treatment / (m * static_cast<double>(iterations)) : 0;
     state.counters["projection_share"] = treatment / total;
-    state.counters["factorizations"] = static_cast<double>(sim.totals().projection_factorizations) / static_cast<double>(sim.totals().steps);
+    state.counters["factorizations"] =
+        static_cast<double>(sim.totals().projection_factorizations) / static_cast<double>(sim.totals().steps);
 }
 
 // Phase skipping on the jittered cube: args {n, variant}:
@@ -141,9 +152,11 @@ void BM_Phases(benchmark::State& state) {
     runtime::Scene scene = moving_scene();
     const auto v = state.range(1);
     scene.corotational = v == 0 || v == 1;
-    if (v == 1 || v == 3) scene.filtered_treatment = runtime::FilteredTreatmentKind::none;
+    if (v == 1 || v == 3)
+        scene.filtered_treatment = runtime::FilteredTreatmentKind::none;
     auto r = runtime::Simulation::create(model, scene);
-    if (!r.ok()) return state.SkipWithError(r.error().message.c_str());
+    if (!r.ok())
+        return state.SkipWithError(r.error().message.c_str());
     run_steps(state, r.value(), model.tet_count());
 }
 
@@ -162,30 +175,37 @@ void BM_WedgeStep(benchmark::State& state) {
     runtime::Scene scene;
     runtime::FixedSet ring;
     ring.selection = runtime::Selection::nodes;
-    ring.nodes = {10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21};  // the outer tets hold the stack (as in the tests)
+    ring.nodes = {10, 11, 12, 13, 14, 15,
+                  16, 17, 18, 19, 20, 21};  // the outer tets hold the stack (as in the tests)
     scene.fixed.push_back(ring);
     scene.gravity = {0, 0, -9.81};
     scene.initial_velocity = {0.2, -0.1, 1.0};
     auto r = runtime::Simulation::create(model, scene);
-    if (!r.ok()) return state.SkipWithError(r.error().message.c_str());
+    if (!r.ok())
+        return state.SkipWithError(r.error().message.c_str());
     run_steps(state, r.value(), model.tet_count());
 }
 
 void register_all() {
     std::vector<int> sizes = {6, 12, 26};  // 1296, 10368, 105456 tets
-    if (const char* e = std::getenv("STAB_BENCH_LARGE"); e && std::string(e) == "1") sizes.push_back(55);  // 998250
+    if (const char* e = std::getenv("STAB_BENCH_LARGE"); e && std::string(e) == "1")
+        sizes.push_back(55);  // 998250
     for (int n : sizes)
         for (int corot : {1, 0})
             for (int threads : {1, 2})
-                benchmark::RegisterBenchmark(("Step/tets:" + std::to_string(6 * n * n * n) + (corot ? "/corotational" : "/linear") +
-                                              "/threads:" + std::to_string(threads)).c_str(), BM_Step)
+                benchmark::RegisterBenchmark(
+                    ("Step/tets:" + std::to_string(6 * n * n * n) + (corot ? "/corotational" : "/linear") +
+                     "/threads:" + std::to_string(threads))
+                        .c_str(),
+                    BM_Step)
                     ->Args({n, corot, threads})
                     ->Unit(benchmark::kMicrosecond)
                     ->MinTime(0.5);
     const char* fact[] = {"auto", "simplicial", "supernodal"};
     for (int n : {12, 26})
         for (int f = 0; f < 3; ++f)
-            benchmark::RegisterBenchmark(("Projection/tets:" + std::to_string(6 * n * n * n) + "/" + fact[f]).c_str(), BM_Projection)
+            benchmark::RegisterBenchmark(
+                ("Projection/tets:" + std::to_string(6 * n * n * n) + "/" + fact[f]).c_str(), BM_Projection)
                 ->Args({n, f})
                 ->Unit(benchmark::kMicrosecond)
                 ->MinTime(0.5);

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: MIT
 # FindCHOLMOD
 # -----------
 # SuiteSparse 5.x (Debian 12 ships 5.12) installs no CMake package for CHOLMOD, so we find it

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: MIT
 # The layering of docs/design.md, enforced at configure time: the runtime half
 # (core, element, cache, runtime) must not link VTK, CGAL or Boost, directly or through another
 # target; element kernels and the cache format no I/O library either.

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: MIT
 # Install rules and the exported package config.
 #
 #   find_package(stab CONFIG COMPONENTS runtime)   # core, element, cache, runtime: Eigen (+ CHOLMOD with STAB_WITH_CHOLMOD)

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: MIT
 # stab_library(<name> SOURCES ... [PUBLIC_DEPS ...] [PRIVATE_DEPS ...] INCLUDE <dir>)
 # One static library per module, with a stab:: alias, its public headers under
 # <INCLUDE>/stab/<module>/, and the project's warning flags.

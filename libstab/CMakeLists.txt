@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: MIT
 # stab::core: the vocabulary, the model and its rules (check_model, hashes, certificate). The
 # hashes use xxHash header-only (XXH_INLINE_ALL in core/src/model.cpp): no library to link.
 find_path(XXHASH_INCLUDE_DIR xxhash.h REQUIRED)

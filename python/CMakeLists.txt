@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: MIT
 # The Python module `stab` (docs/python.md): pybind11 over the bake, the cache, the mesh readers
 # and the runtime. It uses the tools' common code (stab-prep's bake defaults, stab-run's scene
 # files), so it needs the tools; it is left out, with a message, when pybind11, Python's headers

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: MIT
 # stab::runtime: load a baked model and step it (docs/design.md, docs/runtime.md).
 # Links the core publicly (its public headers need stab/core only) and the cache format, the
 # element kernels, Eigen and CHOLMOD privately: never VTK, CGAL or Boost. STAB_WITH_CHOLMOD=OFF

@@ -1,4 +1,5 @@
 #!/usr/bin/env bash
+# SPDX-License-Identifier: MIT
 # Build the libFuzzer targets (tests/fuzz: the .stab loader and each mesh reader) with clang,
 # AddressSanitizer and UndefinedBehaviorSanitizer in their own build folder (the `fuzz` preset:
 # build/fuzz), then run each for the given number of seconds (default 60) on a working copy of

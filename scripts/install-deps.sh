@@ -1,4 +1,5 @@
 #!/usr/bin/env bash
+# SPDX-License-Identifier: MIT
 # Installs the Debian 12 packages that stab's build, tests and tools need. Idempotent and
 # non-interactive: packages already present are left alone, and apt runs only when one is missing.
 # Never installs `paraview` (on Debian 12 it removes libvtk9-dev).
@@ -11,6 +12,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev libtbb-dev libspectra-dev libxxhash-dev
   nlohmann-json3-dev libfmt-dev
   pybind11-dev python3-dev python3-numpy python3-pytest
+  clang-format
 )
 if [[ "${STAB_DEPS_EXTRA:-}" != "" ]]; then
   read -r -a extra <<<"${STAB_DEPS_EXTRA}"

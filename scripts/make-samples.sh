@@ -1,4 +1,5 @@
 #!/usr/bin/env bash
+# SPDX-License-Identifier: MIT
 # Generates the sample meshes that are too large to check in, into build/samples/ (idempotent:
 # a mesh newer than both stab-mesh and its input is left alone; delete it to remake it).
 #   build/samples/liver-large/liver-large.msh   ~1e5 tets, sliver removal off (samples/liver-large)

@@ -1,4 +1,5 @@
 #!/usr/bin/env bash
+# SPDX-License-Identifier: MIT
 # A private ParaView (Debian 12's 5.11) for scripts/stab_view.py's test, without installing the
 # `paraview` package: python3-paraview conflicts with python3-vtk9, so apt would remove
 # libvtk9-dev and every build against VTK would break. Instead, only ParaView's dependencies

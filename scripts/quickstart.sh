@@ -1,4 +1,5 @@
 #!/usr/bin/env bash
+# SPDX-License-Identifier: MIT
 # The first of the README's two commands: install what is missing, build the tools (Release),
 # and run stab-prep on a sample mesh that ships with the project.
 set -euo pipefail

@@ -1,4 +1,5 @@
 #!/usr/bin/env bash
+# SPDX-License-Identifier: MIT
 # The second of the README's two commands (and what .ci/run calls): install what is missing,
 # build everything (Release), run the whole test suite, build the embed sample against the
 # installed package, build and test the runtime alone (no VTK, no CGAL), then the whole suite
@@ -20,6 +21,9 @@ stage() {
 }
 
 scripts/install-deps.sh
+
+stage "format: clang-format and SPDX lines (scripts/check-format.sh)"
+scripts/check-format.sh
 
 stage "release build and tests"
 cmake --preset release >/dev/null

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: MIT
 find_package(Boost 1.74 REQUIRED COMPONENTS program_options)
 find_package(nlohmann_json 3 REQUIRED)
 

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: MIT
 # stab::cache: the .stab binary cache (docs/cache-format.md), serialisation only: the model and
 # its rules are stab::core's. Standard library and the header-only use of xxHash (XXH_INLINE_ALL
 # in src/layout.hpp, for the section checksums): consumers need no extra library.

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: MIT
 # stab::mesh_io: mesh readers (.msh, .node/.ele, .mesh always; .vtu/.vtk with VTK) and, with
 # VTK, the classified .vtu and .pvd series writers. VTK is linked PRIVATE and never appears in
 # the public headers.

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: MIT
 set(_stab_bake_private)
 if(STAB_WITH_CGAL)
   find_package(CGAL REQUIRED)

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: MIT
 stab_library(element
   SOURCES
     src/geometry.cpp

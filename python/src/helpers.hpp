@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 // What every part of the Python module shares: log messages as Python warnings, the checks of
 // input arrays (a wrong shape, dtype or value is a stab.Error naming the argument and never
@@ -54,11 +55,11 @@ std::array<double, N> fixed_values(const py::handle& obj, const std::string& nam
     std::array<double, N> out{};
     for (std::size_t i = 0; i < N; ++i) {
         out[i] = a.data()[i];
-        if (!std::isfinite(out[i])) throw Exception(name + ": entry " + std::to_string(i) + " is not finite");
+        if (!std::isfinite(out[i]))
+            throw Exception(name + ": entry " + std::to_string(i) + " is not finite");
     }
     return out;
 }
-
 
 runtime::Vec3d vec3(const py::handle& obj, const std::string& name);
 
@@ -73,7 +74,8 @@ py::array view(const T* data, std::vector<py::ssize_t> shape, const py::handle& 
 template <class T>
 py::array view_rows(const std::vector<T>& v, py::ssize_t columns, const py::handle& owner) {
     const auto rows = static_cast<py::ssize_t>(v.size()) / columns;
-    if (columns == 1) return view(v.data(), {rows}, owner);
+    if (columns == 1)
+        return view(v.data(), {rows}, owner);
     return view(v.data(), {rows, columns}, owner);
 }
 
@@ -81,7 +83,8 @@ template <class E>
 std::string enum_names(E count_like, std::string_view (*name)(E), int count) {
     (void)count_like;
     std::string s;
-    for (int i = 0; i < count; ++i) s += (i ? ", " : "") + std::string(name(static_cast<E>(i)));
+    for (int i = 0; i < count; ++i)
+        s += (i ? ", " : "") + std::string(name(static_cast<E>(i)));
     return s;
 }
 
@@ -92,7 +95,8 @@ E parse_enum(const std::string& what, std::string text, std::string_view (*name)
     for (int i = 0; i < count; ++i) {
         std::string n(name(static_cast<E>(i)));
         std::replace(n.begin(), n.end(), '_', '-');
-        if (n == text) return static_cast<E>(i);
+        if (n == text)
+            return static_cast<E>(i);
     }
     throw Exception(what + ": '" + text + "' is not one of " + enum_names(E{}, name, count));
 }
@@ -104,11 +108,16 @@ std::string_view implicit_solver_text(runtime::ImplicitSolver k);
 
 template <class T>
 const char* type_text() {
-    if constexpr (std::is_same_v<T, bool>) return "True or False";
-    else if constexpr (std::is_same_v<T, std::string>) return "a string";
-    else if constexpr (std::is_integral_v<T>) return "an integer";
-    else if constexpr (std::is_floating_point_v<T>) return "a number";
-    else return "a list of node indices";
+    if constexpr (std::is_same_v<T, bool>)
+        return "True or False";
+    else if constexpr (std::is_same_v<T, std::string>)
+        return "a string";
+    else if constexpr (std::is_integral_v<T>)
+        return "an integer";
+    else if constexpr (std::is_floating_point_v<T>)
+        return "a number";
+    else
+        return "a list of node indices";
 }
 
 /// kwargs[key] as T, or a stab.Error naming the setting.
@@ -117,7 +126,8 @@ T setting(const py::kwargs& kw, const std::string& what, const char* key) {
     try {
         return kw[key].cast<T>();
     } catch (const py::cast_error&) {
-        throw Exception(what + ": " + key + " = " + py::repr(kw[key]).cast<std::string>() + ", expected " + type_text<T>());
+        throw Exception(what + ": " + key + " = " + py::repr(kw[key]).cast<std::string>() + ", expected " +
+                        type_text<T>());
     }
 }
 

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // The mesh, model and bake bindings. Why the bake goes through the tools' common code: a bake
 // from Python is meant to agree with stab-prep byte for byte, so it takes stab-prep's defaults
 // (a default tools scene) and, for a scene file, stab-prep's own parsing and preparation.
@@ -29,15 +30,18 @@ Mesh read_mesh(const py::object& path) {
     out.source = m.source;
     py::array_t<double> p({static_cast<py::ssize_t>(m.points.size()), py::ssize_t{3}});
     for (std::size_t i = 0; i < m.points.size(); ++i)
-        for (std::size_t k = 0; k < 3; ++k) p.mutable_data()[3 * i + k] = m.points[i][k];
+        for (std::size_t k = 0; k < 3; ++k)
+            p.mutable_data()[3 * i + k] = m.points[i][k];
     py::array_t<std::int32_t> t({static_cast<py::ssize_t>(m.tets.size()), py::ssize_t{4}});
     for (std::size_t e = 0; e < m.tets.size(); ++e)
-        for (std::size_t k = 0; k < 4; ++k) t.mutable_data()[4 * e + k] = m.tets[e][k];
+        for (std::size_t k = 0; k < 4; ++k)
+            t.mutable_data()[4 * e + k] = m.tets[e][k];
     out.points = p;
     out.tets = t;
     if (!m.fixed.empty()) {
         py::array_t<bool> f(static_cast<py::ssize_t>(m.fixed.size()));
-        for (std::size_t i = 0; i < m.fixed.size(); ++i) f.mutable_data()[i] = m.fixed[i] != 0;
+        for (std::size_t i = 0; i < m.fixed.size(); ++i)
+            f.mutable_data()[i] = m.fixed[i] != 0;
         out.fixed = f;
     } else {
         out.fixed = py::none();
@@ -52,7 +56,8 @@ std::shared_ptr<Model> load_model(const py::object& path) {
         py::gil_scoped_release release;
         r.emplace(cache::read(file));
     }
-    if (!r->ok()) throw Exception(r->error().message);
+    if (!r->ok())
+        throw Exception(r->error().message);
     return std::make_shared<Model>(std::move(*r).value());
 }
 
@@ -89,17 +94,30 @@ py::dict summary_dict(const bake::Summary& s) {
     return d;
 }
 
-const char* const bake_options[] = {"dt", "treatment", "selection", "fixed", "integrator", "damping", "safety",
-                                    "auto_filtered_fraction", "certify_margin", "reorient", "threads"};
+const char* const bake_options[] = {"dt",
+                                    "treatment",
+                                    "selection",
+                                    "fixed",
+                                    "integrator",
+                                    "damping",
+                                    "safety",
+                                    "auto_filtered_fraction",
+                                    "certify_margin",
+                                    "reorient",
+                                    "threads"};
 
-std::shared_ptr<Model> bake_arrays(const py::handle& points_obj, const py::handle& tets_obj, double young_modulus,
-                                   double poisson_ratio, double density, const py::kwargs& options) {
+std::shared_ptr<Model> bake_arrays(const py::handle& points_obj, const py::handle& tets_obj,
+                                   double young_modulus, double poisson_ratio, double density,
+                                   const py::kwargs& options) {
     for (const auto& item : options) {
         const auto key = py::str(item.first).cast<std::string>();
-        if (std::none_of(std::begin(bake_options), std::end(bake_options), [&](const char* k) { return key == k; })) {
+        if (std::none_of(std::begin(bake_options), std::end(bake_options),
+                         [&](const char* k) { return key == k; })) {
             std::string known;
-            for (const char* k : bake_options) known += (known.empty() ? "" : ", ") + std::string(k);
-            throw Exception("bake: unknown option '" + key + "' (options: young_modulus, poisson_ratio, density, " + known + ")");
+            for (const char* k : bake_options)
+                known += (known.empty() ? "" : ", ") + std::string(k);
+            throw Exception("bake: unknown option '" + key +
+                            "' (options: young_modulus, poisson_ratio, density, " + known + ")");
         }
     }
     auto given = [&](const char* k) { return options.contains(k) && !options[k].is_none(); };
@@ -107,34 +125,51 @@ std::shared_ptr<Model> bake_arrays(const py::handle& points_obj, const py::handl
     // stab-prep's defaults: a default tools::Scene, with what the call gives on top.
     tools::Scene scene = tools::default_scene();
     try {
-    scene.bake.material = {young_modulus, poisson_ratio, density};
-    if (given("dt")) scene.bake.dt = setting<double>(options, "bake", "dt");
-    if (given("treatment"))
-        scene.bake.treatment = parse_enum("bake: treatment", setting<std::string>(options, "bake", "treatment"), treatment_name, treatment_count);
-    if (given("selection"))
-        scene.bake.selection = parse_enum("bake: selection", setting<std::string>(options, "bake", "selection"), selection_name, selection_count);
-    if (given("integrator"))
-        scene.bake.integrator = parse_enum("bake: integrator", setting<std::string>(options, "bake", "integrator"), integrator_text, 3);
-    if (given("damping")) scene.bake.damping = setting<double>(options, "bake", "damping");
-    if (given("safety")) scene.bake.safety = setting<double>(options, "bake", "safety");
-    if (given("auto_filtered_fraction")) scene.bake.auto_step.filtered_fraction = setting<double>(options, "bake", "auto_filtered_fraction");
-    if (given("certify_margin")) scene.bake.certify_margin = setting<double>(options, "bake", "certify_margin");
-    if (given("reorient")) scene.validate.reorient = setting<bool>(options, "bake", "reorient");
-    if (given("threads")) scene.bake.threads = setting<int>(options, "bake", "threads");
+        scene.bake.material = {young_modulus, poisson_ratio, density};
+        if (given("dt"))
+            scene.bake.dt = setting<double>(options, "bake", "dt");
+        if (given("treatment"))
+            scene.bake.treatment =
+                parse_enum("bake: treatment", setting<std::string>(options, "bake", "treatment"),
+                           treatment_name, treatment_count);
+        if (given("selection"))
+            scene.bake.selection =
+                parse_enum("bake: selection", setting<std::string>(options, "bake", "selection"),
+                           selection_name, selection_count);
+        if (given("integrator"))
+            scene.bake.integrator = parse_enum(
+                "bake: integrator", setting<std::string>(options, "bake", "integrator"), integrator_text, 3);
+        if (given("damping"))
+            scene.bake.damping = setting<double>(options, "bake", "damping");
+        if (given("safety"))
+            scene.bake.safety = setting<double>(options, "bake", "safety");
+        if (given("auto_filtered_fraction"))
+            scene.bake.auto_step.filtered_fraction =
+                setting<double>(options, "bake", "auto_filtered_fraction");
+        if (given("certify_margin"))
+            scene.bake.certify_margin = setting<double>(options, "bake", "certify_margin");
+        if (given("reorient"))
+            scene.validate.reorient = setting<bool>(options, "bake", "reorient");
+        if (given("threads"))
+            scene.bake.threads = setting<int>(options, "bake", "threads");
     } catch (const py::cast_error& e) {
         throw Exception(std::string("bake: an option has the wrong type: ") + e.what());
     }
-    if (given("dt") && !(scene.bake.dt > 0)) throw Exception("bake: dt = " + std::to_string(scene.bake.dt) + " s, expected > 0 (or None to choose one)");
+    if (given("dt") && !(scene.bake.dt > 0))
+        throw Exception("bake: dt = " + std::to_string(scene.bake.dt) +
+                        " s, expected > 0 (or None to choose one)");
     const auto settings = tools::bake_settings(scene);
 
     TetMesh mesh;
     mesh.source = "<numpy>";
     const auto pts = vec3_rows(points_obj, "points");
     mesh.points.resize(pts.size() / 3);
-    for (std::size_t i = 0; i < mesh.points.size(); ++i) mesh.points[i] = {pts[3 * i], pts[3 * i + 1], pts[3 * i + 2]};
+    for (std::size_t i = 0; i < mesh.points.size(); ++i)
+        mesh.points[i] = {pts[3 * i], pts[3 * i + 1], pts[3 * i + 2]};
     mesh.tets = tet_rows(tets_obj, mesh.points.size());
     std::vector<std::uint8_t> mask;
-    if (given("fixed")) mask = node_mask(options["fixed"], mesh.points.size());
+    if (given("fixed"))
+        mask = node_mask(options["fixed"], mesh.points.size());
 
     bake::Summary summary;
     ElementMeasures measures;
@@ -142,10 +177,13 @@ std::shared_ptr<Model> bake_arrays(const py::handle& points_obj, const py::handl
     {
         py::gil_scoped_release release;
         const auto report = bake::validate(mesh, scene.validate);
-        for (const auto& w : report.warnings) log(LogLevel::warning, w);
-        if (report.reoriented) log(LogLevel::warning, std::to_string(report.reoriented) + " inverted tets reoriented");
+        for (const auto& w : report.warnings)
+            log(LogLevel::warning, w);
+        if (report.reoriented)
+            log(LogLevel::warning, std::to_string(report.reoriented) + " inverted tets reoriented");
         // as stab-prep: a mask that fixes nothing bakes no mask
-        if (std::any_of(mask.begin(), mask.end(), [](auto f) { return f != 0; })) mesh.fixed = mask;
+        if (std::any_of(mask.begin(), mask.end(), [](auto f) { return f != 0; }))
+            mesh.fixed = mask;
         model = bake::bake(mesh, settings, &summary, &measures);
     }
     auto out = std::make_shared<Model>(std::move(model));
@@ -160,7 +198,8 @@ std::shared_ptr<Model> bake_scene(const py::object& path) {
     const char* argv[] = {"stab", "--scene", file.c_str()};
     std::string positional;
     auto scene = tools::parse_command_line(tools::Tool::prep, 3, argv, positional);
-    if (!scene) throw Exception(file + ": not a scene");
+    if (!scene)
+        throw Exception(file + ": not a scene");
     tools::Prepared p;
     {
         py::gil_scoped_release release;
@@ -189,86 +228,132 @@ void define_mesh(py::module_& m) {
 }
 
 void define_model_class(py::module_& m) {
-    auto model_class = py::class_<Model, std::shared_ptr<Model>>(m, "Model", "A baked model (what a .stab cache holds)");
+    auto model_class =
+        py::class_<Model, std::shared_ptr<Model>>(m, "Model", "A baked model (what a .stab cache holds)");
     auto arr = [&](const char* name, auto member, py::ssize_t columns, const char* doc) {
         model_class.def_property_readonly(
-            name, [member, columns](py::object self) {
+            name,
+            [member, columns](py::object self) {
                 auto& me = self.cast<Model&>();
                 return view_rows(member(me), columns, self);
             },
             doc);
     };
-    arr("rest_positions", [](Model& me) -> auto& { return me.model.rest_positions; }, 3, "(n, 3) float64, m");
-    arr("tets", [](Model& me) -> auto& { return me.model.tets; }, 4, "(m, 4) int32");
-    arr("node_mass", [](Model& me) -> auto& { return me.model.node_mass; }, 1, "(n,) float64, kg");
-    arr("shape_class", [](Model& me) -> auto& { return me.model.shape_class; }, 1,
+    arr(
+        "rest_positions", [](Model & me) -> auto& { return me.model.rest_positions; }, 3,
+        "(n, 3) float64, m");
+    arr(
+        "tets", [](Model & me) -> auto& { return me.model.tets; }, 4, "(m, 4) int32");
+    arr(
+        "node_mass", [](Model & me) -> auto& { return me.model.node_mass; }, 1, "(n,) float64, kg");
+    arr(
+        "shape_class", [](Model & me) -> auto& { return me.model.shape_class; }, 1,
         "(m,) uint8 shape-class codes (stab.shape_class_names)");
-    arr("omega2_max", [](Model& me) -> auto& { return me.model.omega2; }, 1,
+    arr(
+        "omega2_max", [](Model & me) -> auto& { return me.model.omega2; }, 1,
         "(m,) float64, 1/s²: λmax(Ke)/me of the unfiltered element");
-    arr("dt_crit", [](Model& me) -> auto& { return me.dt_crit; }, 1, "(m,) float64, s: c/√omega2_max");
-    arr("filtered_modes", [](Model& me) -> auto& { return me.model.filtered_modes; }, 1, "(m,) uint8 clamped modes");
-    arr("constraint_kind", [](Model& me) -> auto& { return me.model.constraint_kind; }, 1,
+    arr(
+        "dt_crit", [](Model & me) -> auto& { return me.dt_crit; }, 1, "(m,) float64, s: c/√omega2_max");
+    arr(
+        "filtered_modes", [](Model & me) -> auto& { return me.model.filtered_modes; }, 1,
+        "(m,) uint8 clamped modes");
+    arr(
+        "constraint_kind", [](Model & me) -> auto& { return me.model.constraint_kind; }, 1,
         "(m,) uint8 constraint-kind codes (stab.constraint_kind_names)");
-    arr("filtered", [](Model& me) -> auto& { return me.model.filtered; }, 1, "(k,) int32 filtered element indices");
-    arr("edge_nodes", [](Model& me) -> auto& { return me.model.edge_nodes; }, 2, "(e, 2) int32");
-    arr("edge_rest", [](Model& me) -> auto& { return me.model.edge_rest; }, 1, "(e,) float64, l0², m²");
-    arr("height_nodes", [](Model& me) -> auto& { return me.model.height_nodes; }, 4, "(h, 4) int32");
-    arr("height_rest", [](Model& me) -> auto& { return me.model.height_rest; }, 1, "(h,) float64, h0², m²");
-    arr("volume_nodes", [](Model& me) -> auto& { return me.model.volume_nodes; }, 4, "(v, 4) int32");
-    arr("volume_rest", [](Model& me) -> auto& { return me.model.volume_rest; }, 1, "(v,) float64, 6 V0, m³");
-    arr("modal_element", [](Model& me) -> auto& { return me.model.modal_element; }, 1, "(q,) int32");
-    arr("modal_vectors", [](Model& me) -> auto& { return me.model.modal_vectors; }, 12, "(q, 12) float64");
-    arr("fixed", [](Model& me) -> auto& { return me.model.fixed; }, 1, "(n,) uint8 baked fixed mask, or empty");
-    arr("volume", [](Model& me) -> auto& { return me.measures.volume; }, 1, "(m,) float64, m³ (baked here; else empty)");
-    arr("min_dihedral_deg", [](Model& me) -> auto& { return me.measures.min_dihedral_deg; }, 1, "(m,) (baked here)");
-    arr("max_dihedral_deg", [](Model& me) -> auto& { return me.measures.max_dihedral_deg; }, 1, "(m,) (baked here)");
-    arr("edge_ratio", [](Model& me) -> auto& { return me.measures.edge_ratio; }, 1, "(m,) (baked here)");
+    arr(
+        "filtered", [](Model & me) -> auto& { return me.model.filtered; }, 1,
+        "(k,) int32 filtered element indices");
+    arr(
+        "edge_nodes", [](Model & me) -> auto& { return me.model.edge_nodes; }, 2, "(e, 2) int32");
+    arr(
+        "edge_rest", [](Model & me) -> auto& { return me.model.edge_rest; }, 1, "(e,) float64, l0², m²");
+    arr(
+        "height_nodes", [](Model & me) -> auto& { return me.model.height_nodes; }, 4, "(h, 4) int32");
+    arr(
+        "height_rest", [](Model & me) -> auto& { return me.model.height_rest; }, 1, "(h,) float64, h0², m²");
+    arr(
+        "volume_nodes", [](Model & me) -> auto& { return me.model.volume_nodes; }, 4, "(v, 4) int32");
+    arr(
+        "volume_rest", [](Model & me) -> auto& { return me.model.volume_rest; }, 1, "(v,) float64, 6 V0, m³");
+    arr(
+        "modal_element", [](Model & me) -> auto& { return me.model.modal_element; }, 1, "(q,) int32");
+    arr(
+        "modal_vectors", [](Model & me) -> auto& { return me.model.modal_vectors; }, 12, "(q, 12) float64");
+    arr(
+        "fixed", [](Model & me) -> auto& { return me.model.fixed; }, 1,
+        "(n,) uint8 baked fixed mask, or empty");
+    arr(
+        "volume", [](Model & me) -> auto& { return me.measures.volume; }, 1,
+        "(m,) float64, m³ (baked here; else empty)");
+    arr(
+        "min_dihedral_deg", [](Model & me) -> auto& { return me.measures.min_dihedral_deg; }, 1,
+        "(m,) (baked here)");
+    arr(
+        "max_dihedral_deg", [](Model & me) -> auto& { return me.measures.max_dihedral_deg; }, 1,
+        "(m,) (baked here)");
+    arr(
+        "edge_ratio", [](Model & me) -> auto& { return me.measures.edge_ratio; }, 1, "(m,) (baked here)");
     model_class
-        .def_property_readonly("filtered_stiffness",
-                               [](py::object self) {
-                                   auto& me = self.cast<Model&>();
-                                   const auto k = static_cast<py::ssize_t>(me.model.filtered_stiffness.size() / 144);
-                                   return view(me.model.filtered_stiffness.data(), {k, 12, 12}, self);
-                               },
-                               "(k, 12, 12) float64, K'e in the rest frame, N/m")
+        .def_property_readonly(
+            "filtered_stiffness",
+            [](py::object self) {
+                auto& me = self.cast<Model&>();
+                const auto k = static_cast<py::ssize_t>(me.model.filtered_stiffness.size() / 144);
+                return view(me.model.filtered_stiffness.data(), {k, 12, 12}, self);
+            },
+            "(k, 12, 12) float64, K'e in the rest frame, N/m")
         .def_property_readonly("node_count", [](const Model& me) { return me.model.node_count(); })
         .def_property_readonly("tet_count", [](const Model& me) { return me.model.tet_count(); })
-        .def_property_readonly("dt", [](const Model& me) { return me.model.info.dt; }, "s, the step it was filtered for")
-        .def_property_readonly("young_modulus", [](const Model& me) { return me.model.info.material.young_modulus; })
-        .def_property_readonly("poisson_ratio", [](const Model& me) { return me.model.info.material.poisson_ratio; })
+        .def_property_readonly(
+            "dt", [](const Model& me) { return me.model.info.dt; }, "s, the step it was filtered for")
+        .def_property_readonly("young_modulus",
+                               [](const Model& me) { return me.model.info.material.young_modulus; })
+        .def_property_readonly("poisson_ratio",
+                               [](const Model& me) { return me.model.info.material.poisson_ratio; })
         .def_property_readonly("density", [](const Model& me) { return me.model.info.material.density; })
-        .def_property_readonly("stability_radius", [](const Model& me) { return me.model.info.stability_radius; })
+        .def_property_readonly("stability_radius",
+                               [](const Model& me) { return me.model.info.stability_radius; })
         .def_property_readonly("safety", [](const Model& me) { return me.model.info.safety; })
-        .def_property_readonly("omega2_limit", [](const Model& me) { return me.model.info.omega2_limit; }, "1/s²")
-        .def_property_readonly("typical_edge", [](const Model& me) { return me.model.info.typical_edge; }, "m")
-        .def_property_readonly("treatment", [](const Model& me) { return std::string(treatment_name(me.model.info.treatment)); })
-        .def_property_readonly("selection", [](const Model& me) { return std::string(selection_name(me.model.info.selection)); })
-        .def_property_readonly("certified_lambda", [](const Model& me) { return me.model.info.certified_lambda; })
+        .def_property_readonly(
+            "omega2_limit", [](const Model& me) { return me.model.info.omega2_limit; }, "1/s²")
+        .def_property_readonly(
+            "typical_edge", [](const Model& me) { return me.model.info.typical_edge; }, "m")
+        .def_property_readonly(
+            "treatment", [](const Model& me) { return std::string(treatment_name(me.model.info.treatment)); })
+        .def_property_readonly(
+            "selection", [](const Model& me) { return std::string(selection_name(me.model.info.selection)); })
+        .def_property_readonly("certified_lambda",
+                               [](const Model& me) { return me.model.info.certified_lambda; })
         .def_property_readonly("mesh_hash", [](const Model& me) { return me.model.info.mesh_hash; })
         .def_property_readonly("settings_hash", [](const Model& me) { return me.model.info.settings_hash; })
-        .def_property_readonly("summary",
-                               [](const Model& me) -> py::object {
-                                   if (!me.summary) return py::none();
-                                   return summary_dict(*me.summary);
-                               },
-                               "what the bake found (as stab-prep's summary), or None for a loaded cache")
-        .def("save",
-             [](const Model& me, const py::object& path) {
-                 const auto file = path_text(path);
-                 py::gil_scoped_release release;
-                 cache::write(file, me.model);
-             },
-             py::arg("path"), "Write the .stab cache (atomically)")
-        .def("to_bytes",
-             [](const Model& me) {
-                 const auto bytes = cache::serialize(me.model);
-                 return py::bytes(reinterpret_cast<const char*>(bytes.data()), bytes.size());
-             },
-             "The bytes save() writes")
+        .def_property_readonly(
+            "summary",
+            [](const Model& me) -> py::object {
+                if (!me.summary)
+                    return py::none();
+                return summary_dict(*me.summary);
+            },
+            "what the bake found (as stab-prep's summary), or None for a loaded cache")
+        .def(
+            "save",
+            [](const Model& me, const py::object& path) {
+                const auto file = path_text(path);
+                py::gil_scoped_release release;
+                cache::write(file, me.model);
+            },
+            py::arg("path"), "Write the .stab cache (atomically)")
+        .def(
+            "to_bytes",
+            [](const Model& me) {
+                const auto bytes = cache::serialize(me.model);
+                return py::bytes(reinterpret_cast<const char*>(bytes.data()), bytes.size());
+            },
+            "The bytes save() writes")
         .def("__repr__", [](const Model& me) {
-            return "<stab.Model " + std::to_string(me.model.tet_count()) + " tets, " + std::to_string(me.model.node_count()) +
-                   " nodes, dt " + std::to_string(me.model.info.dt) + " s, " + std::to_string(me.model.filtered.size()) +
-                   " filtered, " + std::string(treatment_name(me.model.info.treatment)) + ">";
+            return "<stab.Model " + std::to_string(me.model.tet_count()) + " tets, " +
+                   std::to_string(me.model.node_count()) + " nodes, dt " + std::to_string(me.model.info.dt) +
+                   " s, " + std::to_string(me.model.filtered.size()) + " filtered, " +
+                   std::string(treatment_name(me.model.info.treatment)) + ">";
         });
 }
 
@@ -278,7 +363,8 @@ void define_model(py::module_& m) {
     define_mesh(m);
     define_model_class(m);
     py::list class_names, kind_names;
-    for (int c = 0; c < shape_class_count; ++c) class_names.append(std::string(shape_class_name(static_cast<ShapeClass>(c))));
+    for (int c = 0; c < shape_class_count; ++c)
+        class_names.append(std::string(shape_class_name(static_cast<ShapeClass>(c))));
     for (int c = 0; c < constraint_kind_count; ++c)
         kind_names.append(std::string(constraint_kind_name(static_cast<ConstraintKind>(c))));
     m.attr("shape_class_names") = py::tuple(class_names);
@@ -287,15 +373,19 @@ void define_model(py::module_& m) {
     m.def("load_model", &load_model, py::arg("path"), "Load a .stab cache");
     m.def(
         "bake",
-        [](const py::object& points, const py::object& tets, double young_modulus, double poisson_ratio, double density,
-           const py::kwargs& options) { return bake_arrays(points, tets, young_modulus, poisson_ratio, density, options); },
+        [](const py::object& points, const py::object& tets, double young_modulus, double poisson_ratio,
+           double density, const py::kwargs& options) {
+            return bake_arrays(points, tets, young_modulus, poisson_ratio, density, options);
+        },
         py::arg("points"), py::arg("tets"), py::kw_only(), py::arg("young_modulus"), py::arg("poisson_ratio"),
         py::arg("density"),
         "bake(points, tets, *, young_modulus, poisson_ratio, density, dt=None, treatment=..., selection=..., "
-        "fixed=None, integrator=..., damping=..., safety=..., auto_filtered_fraction=..., certify_margin=..., "
+        "fixed=None, integrator=..., damping=..., safety=..., auto_filtered_fraction=..., "
+        "certify_margin=..., "
         "reorient=False, threads=...)\n\nValidate and bake a mesh from numpy arrays, as stab-prep does; the "
         "options left out take stab-prep's defaults (docs/stab-prep.md).");
-    m.def("bake_scene", &bake_scene, py::arg("path"), "Bake a scene file's mesh exactly as stab-prep --scene does");
+    m.def("bake_scene", &bake_scene, py::arg("path"),
+          "Bake a scene file's mesh exactly as stab-prep --scene does");
 }
 
 }  // namespace stab::python

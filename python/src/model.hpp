@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 // The module's mesh and model types (docs/python.md): a mesh as read from a file, and a baked
 // model with what its bake found. The simulation bindings take a Model, so it is shared.
@@ -31,7 +32,8 @@ struct Model {
         const double c = model.info.stability_radius;
         dt_crit.resize(model.omega2.size());
         for (std::size_t e = 0; e < dt_crit.size(); ++e)
-            dt_crit[e] = model.omega2[e] > 0 ? c / std::sqrt(model.omega2[e]) : std::numeric_limits<double>::infinity();
+            dt_crit[e] = model.omega2[e] > 0 ? c / std::sqrt(model.omega2[e])
+                                             : std::numeric_limits<double>::infinity();
     }
 };
 

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // The Python module `stab` (docs/python.md): the bake from numpy arrays and the runtime, with
 // numpy views of the state.
 //
@@ -28,8 +29,9 @@ void define_module(py::module_& m) {
         .value("non_finite", runtime::StepStatus::non_finite)
         .value("energy_blow_up", runtime::StepStatus::energy_blow_up)
         .value("cut_failed", runtime::StepStatus::cut_failed)
-        .def_property_readonly("failed", [](runtime::StepStatus s) { return runtime::is_failure(s); },
-                               "True for the statuses after which the state can no longer be trusted");
+        .def_property_readonly(
+            "failed", [](runtime::StepStatus s) { return runtime::is_failure(s); },
+            "True for the statuses after which the state can no longer be trusted");
 
     define_model(m);
     define_runtime(m);

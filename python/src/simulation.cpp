@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // The runtime bindings: Simulation and what its calls return. Why a scene file goes through
 // the tools' common code: it means what it means to stab-run, so the module reads it with
 // stab-run's parser instead of keeping a second copy.
@@ -41,8 +42,9 @@ struct Simulation {
         explicit Guard(Simulation& sim) : s(sim) {
             bool expected = false;
             if (!s.busy.compare_exchange_strong(expected, true))
-                throw Exception("this Simulation is busy in advance() or step() on another thread; "
-                            "a simulation is stepped by one thread at a time");
+                throw Exception(
+                    "this Simulation is busy in advance() or step() on another thread; "
+                    "a simulation is stepped by one thread at a time");
         }
         ~Guard() { s.busy.store(false); }
     };
@@ -51,13 +53,16 @@ struct Simulation {
 
     void refuse_cut_with_views(const char* what) const {
         if (live_views > 0)
-            throw Exception(std::string(what) + ": a cut reallocates the state, and " + std::to_string(live_views) +
-                        " positions/velocities view(s) of this simulation are still alive; delete them "
-                        "(or keep copies, np.array(sim.positions)) first");
+            throw Exception(std::string(what) + ": a cut reallocates the state, and " +
+                            std::to_string(live_views) +
+                            " positions/velocities view(s) of this simulation are still alive; delete them "
+                            "(or keep copies, np.array(sim.positions)) first");
     }
 };
 
-StateViewOwner::StateViewOwner(py::object o, Simulation* s) : simulation(std::move(o)), sim(s) { ++sim->live_views; }
+StateViewOwner::StateViewOwner(py::object o, Simulation* s) : simulation(std::move(o)), sim(s) {
+    ++sim->live_views;
+}
 StateViewOwner::~StateViewOwner() { --sim->live_views; }
 
 py::array state_view(const py::object& self, bool velocities) {
@@ -68,20 +73,42 @@ py::array state_view(const py::object& self, bool velocities) {
     return view(span.data(), {static_cast<py::ssize_t>(span.size() / 3), py::ssize_t{3}}, owner);
 }
 
-const char* const scene_options[] = {
-    "integrator", "dt", "force_dt", "damping", "gravity", "initial_velocity", "initial_angular_velocity",
-    "corotational", "rotation_iterations", "filtered_treatment", "threads", "fixed_box", "fixed_plane",
-    "fixed_nodes", "fixed_velocity", "loads", "projection_tolerance", "projection_max_iterations",
-    "implicit_scheme", "implicit_solver", "implicit_cg_tolerance", "implicit_cg_max_iterations", "cut_snap",
-    "cut_filter", "energy_factor", "check_interval"};
+const char* const scene_options[] = {"integrator",
+                                     "dt",
+                                     "force_dt",
+                                     "damping",
+                                     "gravity",
+                                     "initial_velocity",
+                                     "initial_angular_velocity",
+                                     "corotational",
+                                     "rotation_iterations",
+                                     "filtered_treatment",
+                                     "threads",
+                                     "fixed_box",
+                                     "fixed_plane",
+                                     "fixed_nodes",
+                                     "fixed_velocity",
+                                     "loads",
+                                     "projection_tolerance",
+                                     "projection_max_iterations",
+                                     "implicit_scheme",
+                                     "implicit_solver",
+                                     "implicit_cg_tolerance",
+                                     "implicit_cg_max_iterations",
+                                     "cut_snap",
+                                     "cut_filter",
+                                     "energy_factor",
+                                     "check_interval"};
 
 /// The runtime's Scene defaults (or a scene file's settings) with the keyword arguments on top.
 runtime::Scene make_scene(const py::object& scene_file, const py::kwargs& kw) {
     for (const auto& item : kw) {
         const auto key = py::str(item.first).cast<std::string>();
-        if (std::none_of(std::begin(scene_options), std::end(scene_options), [&](const char* k) { return key == k; })) {
+        if (std::none_of(std::begin(scene_options), std::end(scene_options),
+                         [&](const char* k) { return key == k; })) {
             std::string known;
-            for (const char* k : scene_options) known += (known.empty() ? "" : ", ") + std::string(k);
+            for (const char* k : scene_options)
+                known += (known.empty() ? "" : ", ") + std::string(k);
             throw Exception("Simulation: unknown scene setting '" + key + "' (settings: " + known + ")");
         }
     }
@@ -91,51 +118,75 @@ runtime::Scene make_scene(const py::object& scene_file, const py::kwargs& kw) {
         const char* argv[] = {"stab", "--scene", file.c_str()};
         std::string positional;
         const auto parsed = tools::parse_command_line(tools::Tool::run, 3, argv, positional);
-        if (!parsed) throw Exception(file + ": not a scene");
+        if (!parsed)
+            throw Exception(file + ": not a scene");
         r = parsed->runtime;
     }
     auto given = [&](const char* k) { return kw.contains(k) && !kw[k].is_none(); };
     auto get = [&](const char* k) { return kw[k]; };
     try {
         if (given("integrator"))
-            r.integrator = parse_enum("Simulation: integrator", setting<std::string>(kw, "Simulation", "integrator"), integrator_text, 3);
-        if (given("dt")) r.dt = setting<double>(kw, "Simulation", "dt");
-        if (given("force_dt")) r.force_dt = setting<bool>(kw, "Simulation", "force_dt");
-        if (given("damping")) r.damping = setting<double>(kw, "Simulation", "damping");
-        if (given("gravity")) r.gravity = vec3(get("gravity"), "gravity");
-        if (given("initial_velocity")) r.initial_velocity = vec3(get("initial_velocity"), "initial_velocity");
+            r.integrator =
+                parse_enum("Simulation: integrator", setting<std::string>(kw, "Simulation", "integrator"),
+                           integrator_text, 3);
+        if (given("dt"))
+            r.dt = setting<double>(kw, "Simulation", "dt");
+        if (given("force_dt"))
+            r.force_dt = setting<bool>(kw, "Simulation", "force_dt");
+        if (given("damping"))
+            r.damping = setting<double>(kw, "Simulation", "damping");
+        if (given("gravity"))
+            r.gravity = vec3(get("gravity"), "gravity");
+        if (given("initial_velocity"))
+            r.initial_velocity = vec3(get("initial_velocity"), "initial_velocity");
         if (given("initial_angular_velocity"))
             r.initial_angular_velocity = vec3(get("initial_angular_velocity"), "initial_angular_velocity");
-        if (given("corotational")) r.corotational = setting<bool>(kw, "Simulation", "corotational");
-        if (given("rotation_iterations")) r.rotation_iterations = setting<int>(kw, "Simulation", "rotation_iterations");
+        if (given("corotational"))
+            r.corotational = setting<bool>(kw, "Simulation", "corotational");
+        if (given("rotation_iterations"))
+            r.rotation_iterations = setting<int>(kw, "Simulation", "rotation_iterations");
         if (given("filtered_treatment"))
-            r.filtered_treatment = parse_enum("Simulation: filtered_treatment", setting<std::string>(kw, "Simulation", "filtered_treatment"),
+            r.filtered_treatment = parse_enum("Simulation: filtered_treatment",
+                                              setting<std::string>(kw, "Simulation", "filtered_treatment"),
                                               filtered_treatment_text, 4);
-        if (given("threads")) r.threads = setting<int>(kw, "Simulation", "threads");
-        if (given("projection_tolerance")) r.projection.tolerance = setting<double>(kw, "Simulation", "projection_tolerance");
-        if (given("projection_max_iterations")) r.projection.max_iterations = setting<int>(kw, "Simulation", "projection_max_iterations");
+        if (given("threads"))
+            r.threads = setting<int>(kw, "Simulation", "threads");
+        if (given("projection_tolerance"))
+            r.projection.tolerance = setting<double>(kw, "Simulation", "projection_tolerance");
+        if (given("projection_max_iterations"))
+            r.projection.max_iterations = setting<int>(kw, "Simulation", "projection_max_iterations");
         if (given("implicit_scheme"))
-            r.implicit.scheme = parse_enum("Simulation: implicit_scheme", setting<std::string>(kw, "Simulation", "implicit_scheme"),
+            r.implicit.scheme = parse_enum("Simulation: implicit_scheme",
+                                           setting<std::string>(kw, "Simulation", "implicit_scheme"),
                                            implicit_scheme_text, 4);
         if (given("implicit_solver"))
-            r.implicit.solver = parse_enum("Simulation: implicit_solver", setting<std::string>(kw, "Simulation", "implicit_solver"),
+            r.implicit.solver = parse_enum("Simulation: implicit_solver",
+                                           setting<std::string>(kw, "Simulation", "implicit_solver"),
                                            implicit_solver_text, 3);
-        if (given("implicit_cg_tolerance")) r.implicit.cg_tolerance = setting<double>(kw, "Simulation", "implicit_cg_tolerance");
-        if (given("implicit_cg_max_iterations")) r.implicit.cg_max_iterations = setting<int>(kw, "Simulation", "implicit_cg_max_iterations");
-        if (given("cut_snap")) r.cut.snap = setting<double>(kw, "Simulation", "cut_snap");
-        if (given("cut_filter")) r.cut.filter = setting<bool>(kw, "Simulation", "cut_filter");
-        if (given("energy_factor")) r.health.energy_factor = setting<double>(kw, "Simulation", "energy_factor");
-        if (given("check_interval")) r.health.check_interval = setting<int>(kw, "Simulation", "check_interval");
+        if (given("implicit_cg_tolerance"))
+            r.implicit.cg_tolerance = setting<double>(kw, "Simulation", "implicit_cg_tolerance");
+        if (given("implicit_cg_max_iterations"))
+            r.implicit.cg_max_iterations = setting<int>(kw, "Simulation", "implicit_cg_max_iterations");
+        if (given("cut_snap"))
+            r.cut.snap = setting<double>(kw, "Simulation", "cut_snap");
+        if (given("cut_filter"))
+            r.cut.filter = setting<bool>(kw, "Simulation", "cut_filter");
+        if (given("energy_factor"))
+            r.health.energy_factor = setting<double>(kw, "Simulation", "energy_factor");
+        if (given("check_interval"))
+            r.health.check_interval = setting<int>(kw, "Simulation", "check_interval");
         if (given("loads")) {
             r.loads.clear();
             for (const auto& l : get("loads")) {
                 const auto pair = py::reinterpret_borrow<py::sequence>(l);
-                if (pair.size() != 2) throw Exception("loads: each load is (node, (fx, fy, fz))");
+                if (pair.size() != 2)
+                    throw Exception("loads: each load is (node, (fx, fy, fz))");
                 std::int32_t node = 0;
                 try {
                     node = pair[0].cast<std::int32_t>();
                 } catch (const py::cast_error&) {
-                    throw Exception("loads: node " + py::repr(pair[0]).cast<std::string>() + " is not a node index");
+                    throw Exception("loads: node " + py::repr(pair[0]).cast<std::string>() +
+                                    " is not a node index");
                 }
                 r.loads.push_back({node, vec3(pair[1], "loads: force")});
             }
@@ -143,7 +194,8 @@ runtime::Scene make_scene(const py::object& scene_file, const py::kwargs& kw) {
         if (given("fixed_box") || given("fixed_plane") || given("fixed_nodes")) {
             // as stab-run: the model's baked mask always, then the sets given here
             runtime::Path path;
-            if (given("fixed_velocity")) path.velocity = vec3(get("fixed_velocity"), "fixed_velocity");
+            if (given("fixed_velocity"))
+                path.velocity = vec3(get("fixed_velocity"), "fixed_velocity");
             r.fixed.clear();
             runtime::FixedSet mask;
             mask.selection = runtime::Selection::model_mask;
@@ -175,7 +227,8 @@ runtime::Scene make_scene(const py::object& scene_file, const py::kwargs& kw) {
                 r.fixed.push_back(f);
             }
         } else if (given("fixed_velocity")) {
-            throw Exception("fixed_velocity: give the fixed nodes too (fixed_box, fixed_plane or fixed_nodes)");
+            throw Exception(
+                "fixed_velocity: give the fixed nodes too (fixed_box, fixed_plane or fixed_nodes)");
         }
     } catch (const py::cast_error& e) {
         throw Exception(std::string("Simulation: a scene setting has the wrong type: ") + e.what());
@@ -187,7 +240,8 @@ std::string runtime_message(const runtime::Error& e) {
     return std::string(runtime::error_code_name(e.code)) + ": " + e.message;
 }
 
-void init_simulation(Simulation& self, const py::object& model_or_path, const py::object& scene_file, const py::kwargs& kw) {
+void init_simulation(Simulation& self, const py::object& model_or_path, const py::object& scene_file,
+                     const py::kwargs& kw) {
     const auto scene = make_scene(scene_file, kw);
     std::optional<runtime::Result<runtime::Simulation>> r;
     if (py::isinstance<Model>(model_or_path)) {
@@ -200,15 +254,18 @@ void init_simulation(Simulation& self, const py::object& model_or_path, const py
         r.emplace(runtime::Simulation::load(file, scene));
     }
     flush_warnings();
-    if (!r->ok()) throw Exception(runtime_message(r->error()));
+    if (!r->ok())
+        throw Exception(runtime_message(r->error()));
     self.sim.emplace(std::move(*r).value());
     self.scheduled_cuts = !scene.cuts.empty() || !scene.blade.empty();
 }
 
 runtime::StepStatus advance(Simulation& self, std::int64_t count) {
-    if (count < 0) throw Exception("advance: count = " + std::to_string(count) + ", expected >= 0");
+    if (count < 0)
+        throw Exception("advance: count = " + std::to_string(count) + ", expected >= 0");
     Simulation::Guard guard(self);
-    if (self.scheduled_cuts) self.refuse_cut_with_views("advance (the scene schedules cuts)");
+    if (self.scheduled_cuts)
+        self.refuse_cut_with_views("advance (the scene schedules cuts)");
     // In chunks, so that Ctrl-C reaches a long run; the chunks return what one call would.
     constexpr std::int64_t chunk = 1000;
     auto result = runtime::StepStatus::ok;
@@ -221,9 +278,12 @@ runtime::StepStatus advance(Simulation& self, std::int64_t count) {
         }
         done += n;
         flush_warnings();
-        if (runtime::is_failure(st)) return st;
-        if (st == runtime::StepStatus::projection_not_converged) result = st;
-        if (done < count && PyErr_CheckSignals() != 0) throw py::error_already_set();
+        if (runtime::is_failure(st))
+            return st;
+        if (st == runtime::StepStatus::projection_not_converged)
+            result = st;
+        if (done < count && PyErr_CheckSignals() != 0)
+            throw py::error_already_set();
     }
     return result;
 }
@@ -236,12 +296,14 @@ py::object cut(Simulation& self, const py::object& normal, double offset, const 
                const py::object& triangle) {
     Simulation::Guard guard(self);
     self.refuse_cut_with_views("cut");
-    if (normal.is_none() == triangle.is_none()) throw Exception("cut: give either normal (and offset, box) or triangle");
+    if (normal.is_none() == triangle.is_none())
+        throw Exception("cut: give either normal (and offset, box) or triangle");
     std::optional<runtime::Result<runtime::CutReport>> r;
     if (!normal.is_none()) {
         runtime::CutPlane plane;
         plane.normal = vec3(normal, "cut: normal");
-        if (!std::isfinite(offset)) throw Exception("cut: offset is not finite");
+        if (!std::isfinite(offset))
+            throw Exception("cut: offset is not finite");
         plane.offset = offset;
         if (!box.is_none()) {
             const auto b = fixed_values<6>(box, "cut: box");
@@ -261,7 +323,8 @@ py::object cut(Simulation& self, const py::object& normal, double offset, const 
         r.emplace(self.get().cut(t));
     }
     flush_warnings();
-    if (!r->ok()) throw Exception(runtime_message(r->error()));
+    if (!r->ok())
+        throw Exception(runtime_message(r->error()));
     return py::cast(r->value());
 }
 
@@ -331,49 +394,58 @@ void define_simulation_class(py::module_& m) {
     py::class_<StateViewOwner>(m, "_StateViewOwner");
 
     py::class_<Simulation>(m, "Simulation", "A model stepped in a scene (docs/python.md, docs/runtime.md)")
-        .def(py::init([](const py::object& model, const py::object& scene, const py::kwargs& kw) {
-                 auto s = std::make_unique<Simulation>();
-                 init_simulation(*s, model, scene, kw);
-                 return s;
-             }),
-             py::arg("model"), py::arg("scene") = py::none(),
-             "Simulation(model, scene=None, **settings): model is a stab.Model or a .stab path; scene a scene "
-             "file (read as stab-run reads it) or None (the runtime's defaults); keyword settings go on top.")
-        .def("step",
-             [](Simulation& s) {
-                 Simulation::Guard guard(s);
-                 if (s.scheduled_cuts) s.refuse_cut_with_views("step (the scene schedules cuts)");
-                 runtime::StepStatus st;
-                 {
-                     py::gil_scoped_release release;
-                     st = s.get().step();
-                 }
-                 flush_warnings();
-                 return st;
-             },
-             "One step; returns its StepStatus")
+        .def(
+            py::init([](const py::object& model, const py::object& scene, const py::kwargs& kw) {
+                auto s = std::make_unique<Simulation>();
+                init_simulation(*s, model, scene, kw);
+                return s;
+            }),
+            py::arg("model"), py::arg("scene") = py::none(),
+            "Simulation(model, scene=None, **settings): model is a stab.Model or a .stab path; scene a scene "
+            "file (read as stab-run reads it) or None (the runtime's defaults); keyword settings go on top.")
+        .def(
+            "step",
+            [](Simulation& s) {
+                Simulation::Guard guard(s);
+                if (s.scheduled_cuts)
+                    s.refuse_cut_with_views("step (the scene schedules cuts)");
+                runtime::StepStatus st;
+                {
+                    py::gil_scoped_release release;
+                    st = s.get().step();
+                }
+                flush_warnings();
+                return st;
+            },
+            "One step; returns its StepStatus")
         .def("advance", &advance, py::arg("count"),
              "count steps without the GIL; stops at the first failure and returns its status")
-        .def_property_readonly("positions", [](py::object self) { return state_view(self, false); },
-                               "(n, 3) float64 read-only view of the positions, m (no copy)")
-        .def_property_readonly("velocities", [](py::object self) { return state_view(self, true); },
-                               "(n, 3) float64 read-only view of the velocities, m/s (no copy)")
-        .def("set_positions",
-             [](Simulation& s, const py::object& x) {
-                 Simulation::Guard guard(s);
-                 const auto v = state_input(s, x, "positions");
-                 if (!s.get().set_positions(v)) throw Exception("set_positions: refused by the runtime");
-             },
-             py::arg("x"))
-        .def("set_velocities",
-             [](Simulation& s, const py::object& x) {
-                 Simulation::Guard guard(s);
-                 const auto v = state_input(s, x, "velocities");
-                 if (!s.get().set_velocities(v)) throw Exception("set_velocities: refused by the runtime");
-             },
-             py::arg("v"))
-        .def("cut", &cut, py::arg("normal") = py::none(), py::arg("offset") = 0.0, py::arg("box") = py::none(),
-             py::arg("triangle") = py::none(),
+        .def_property_readonly(
+            "positions", [](py::object self) { return state_view(self, false); },
+            "(n, 3) float64 read-only view of the positions, m (no copy)")
+        .def_property_readonly(
+            "velocities", [](py::object self) { return state_view(self, true); },
+            "(n, 3) float64 read-only view of the velocities, m/s (no copy)")
+        .def(
+            "set_positions",
+            [](Simulation& s, const py::object& x) {
+                Simulation::Guard guard(s);
+                const auto v = state_input(s, x, "positions");
+                if (!s.get().set_positions(v))
+                    throw Exception("set_positions: refused by the runtime");
+            },
+            py::arg("x"))
+        .def(
+            "set_velocities",
+            [](Simulation& s, const py::object& x) {
+                Simulation::Guard guard(s);
+                const auto v = state_input(s, x, "velocities");
+                if (!s.get().set_velocities(v))
+                    throw Exception("set_velocities: refused by the runtime");
+            },
+            py::arg("v"))
+        .def("cut", &cut, py::arg("normal") = py::none(), py::arg("offset") = 0.0,
+             py::arg("box") = py::none(), py::arg("triangle") = py::none(),
              "cut(normal, offset=0, box=None) along the plane normal·X = offset, or cut(triangle=(a, b, c)); "
              "rest coordinates; returns a CutReport")
         .def("energy",
@@ -381,42 +453,73 @@ void define_simulation_class(py::module_& m) {
                  Simulation::Guard guard(s);
                  return s.get().energy();
              })
-        .def("internal_forces",
-             [](Simulation& s) {
-                 Simulation::Guard guard(s);
-                 py::array_t<double> out({static_cast<py::ssize_t>(s.get().node_count()), py::ssize_t{3}});
-                 s.get().internal_forces({out.mutable_data(), static_cast<std::size_t>(out.size())});
-                 return out;
-             },
-             "(n, 3) internal elastic forces at the current positions, N (a new array)")
-        .def("set_dt",
-             [](Simulation& s, double dt) {
-                 Simulation::Guard guard(s);
-                 const auto r = s.get().set_dt(dt);
-                 flush_warnings();
-                 if (!r.ok()) throw Exception(runtime_message(r.error()));
-                 return r.value();
-             },
-             py::arg("dt"))
-        .def_property_readonly("last_step", [](Simulation& s) { Simulation::Guard g(s); return s.get().last_step(); })
-        .def_property_readonly("totals", [](Simulation& s) { Simulation::Guard g(s); return s.get().totals(); })
-        .def_property_readonly("phases", [](Simulation& s) { return phases_dict(s.get().phases()); })
-        .def_property_readonly("dt", [](Simulation& s) { return s.get().dt(); }, "s")
-        .def_property_readonly("time", [](Simulation& s) { Simulation::Guard g(s); return s.get().time(); }, "s")
-        .def_property_readonly("stability_radius", [](Simulation& s) { return s.get().stability_radius(); })
-        .def_property_readonly("node_count", [](Simulation& s) { Simulation::Guard g(s); return s.get().node_count(); })
-        .def_property_readonly("tet_count", [](Simulation& s) { Simulation::Guard g(s); return s.get().tet_count(); })
-        .def_property_readonly("constraint_count",
-                               [](Simulation& s) { Simulation::Guard g(s); return s.get().constraint_count(); })
-        .def_property_readonly("fixed_mask",
+        .def(
+            "internal_forces",
+            [](Simulation& s) {
+                Simulation::Guard guard(s);
+                py::array_t<double> out({static_cast<py::ssize_t>(s.get().node_count()), py::ssize_t{3}});
+                s.get().internal_forces({out.mutable_data(), static_cast<std::size_t>(out.size())});
+                return out;
+            },
+            "(n, 3) internal elastic forces at the current positions, N (a new array)")
+        .def(
+            "set_dt",
+            [](Simulation& s, double dt) {
+                Simulation::Guard guard(s);
+                const auto r = s.get().set_dt(dt);
+                flush_warnings();
+                if (!r.ok())
+                    throw Exception(runtime_message(r.error()));
+                return r.value();
+            },
+            py::arg("dt"))
+        .def_property_readonly("last_step",
                                [](Simulation& s) {
                                    Simulation::Guard g(s);
-                                   const auto f = s.get().fixed_mask();
-                                   py::array_t<bool> out(static_cast<py::ssize_t>(f.size()));
-                                   for (std::size_t i = 0; i < f.size(); ++i) out.mutable_data()[i] = f[i] != 0;
-                                   return out;
-                               },
-                               "(n,) bool, a new array")
+                                   return s.get().last_step();
+                               })
+        .def_property_readonly("totals",
+                               [](Simulation& s) {
+                                   Simulation::Guard g(s);
+                                   return s.get().totals();
+                               })
+        .def_property_readonly("phases", [](Simulation& s) { return phases_dict(s.get().phases()); })
+        .def_property_readonly(
+            "dt", [](Simulation& s) { return s.get().dt(); }, "s")
+        .def_property_readonly(
+            "time",
+            [](Simulation& s) {
+                Simulation::Guard g(s);
+                return s.get().time();
+            },
+            "s")
+        .def_property_readonly("stability_radius", [](Simulation& s) { return s.get().stability_radius(); })
+        .def_property_readonly("node_count",
+                               [](Simulation& s) {
+                                   Simulation::Guard g(s);
+                                   return s.get().node_count();
+                               })
+        .def_property_readonly("tet_count",
+                               [](Simulation& s) {
+                                   Simulation::Guard g(s);
+                                   return s.get().tet_count();
+                               })
+        .def_property_readonly("constraint_count",
+                               [](Simulation& s) {
+                                   Simulation::Guard g(s);
+                                   return s.get().constraint_count();
+                               })
+        .def_property_readonly(
+            "fixed_mask",
+            [](Simulation& s) {
+                Simulation::Guard g(s);
+                const auto f = s.get().fixed_mask();
+                py::array_t<bool> out(static_cast<py::ssize_t>(f.size()));
+                for (std::size_t i = 0; i < f.size(); ++i)
+                    out.mutable_data()[i] = f[i] != 0;
+                return out;
+            },
+            "(n,) bool, a new array")
         .def_property_readonly("cut_reports", [](Simulation& s) {
             Simulation::Guard g(s);
             const auto r = s.get().cut_reports();

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 // The runtime's bindings (simulation.cpp): Simulation, its statistics and cut reports.
 

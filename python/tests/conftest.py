@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: MIT
 """Shared fixtures of the Python tests: meshes built in numpy, stab-prep, a scratch folder."""
 import itertools
 import os

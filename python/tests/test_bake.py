@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: MIT
 """The bake from numpy: the same bytes as stab-prep, the per-element arrays, the cache round trip."""
 import subprocess
 

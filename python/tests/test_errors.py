@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: MIT
 """Bad input raises stab.Error (a ValueError) with the library's message; nothing crashes."""
 import numpy as np
 import pytest

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: MIT
 """The runtime from Python: free fall, views of the state, statuses, cuts, scene files, threads."""
 import threading
 

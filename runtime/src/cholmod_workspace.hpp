@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 // One CHOLMOD workspace: the common object, a matrix, its factor and the solve's dense vectors,
 // freed together. Shared by the fast projection and the implicit treatment; CHOLMOD's printing

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 // The runtime cut (docs/cutting.md): split the tets a cut surface crosses, separate the parts
 // along it, and re-bake only the new and changed elements.
@@ -24,8 +25,8 @@ namespace stab::runtime::detail {
 /// A cut surface as the Cutter sees it: a plane, bounded or not, or a triangle.
 struct CutSurface {
     enum class Kind : std::uint8_t { plane, bounded_plane, triangle } kind = Kind::plane;
-    Vec3d normal{0, 0, 1};                  // plane: n; triangle: (b − a) × (c − a)
-    double offset = 0;                      // plane: n·X = offset
+    Vec3d normal{0, 0, 1};  // plane: n; triangle: (b − a) × (c − a)
+    double offset = 0;      // plane: n·X = offset
     Vec3d box_min{}, box_max{};
     std::array<Vec3d, 3> triangle{};
 };
@@ -34,15 +35,17 @@ struct CutSurface {
 struct TopologyChange {
     std::size_t old_nodes = 0;
     std::size_t old_tets = 0;
-    std::vector<std::int32_t> changed;     // existing tets whose shape changed (a split keeps its first piece there)
-    std::vector<std::int32_t> renumbered;  // existing tets with the same shape whose corners were renamed (node copies)
-    std::vector<std::int32_t> parent;      // #tets − old_tets: the tet each appended piece came from
+    std::vector<std::int32_t>
+        changed;  // existing tets whose shape changed (a split keeps its first piece there)
+    std::vector<std::int32_t>
+        renumbered;  // existing tets with the same shape whose corners were renamed (node copies)
+    std::vector<std::int32_t> parent;  // #tets − old_tets: the tet each appended piece came from
     struct NewNode {
         std::int32_t a = 0, b = 0;  // state x = (1 − t) x_a + t x_b; a node copy has b == a, t == 0
         double t = 0;
     };
-    std::vector<NewNode> new_nodes;        // nodes old_nodes.. in order
-    std::vector<std::int32_t> reweighed;   // existing nodes whose lumped mass changed
+    std::vector<NewNode> new_nodes;       // nodes old_nodes.. in order
+    std::vector<std::int32_t> reweighed;  // existing nodes whose lumped mass changed
     std::size_t crossed = 0;
     std::size_t edge_nodes = 0;
     std::size_t separated_faces = 0;
@@ -66,8 +69,8 @@ private:
     std::array<int, 3> m_dims{1, 1, 1};
     std::vector<std::uint32_t> m_tet_stamp, m_node_stamp;
     std::uint32_t m_stamp = 0;
-    std::vector<signed char> m_side;   // per node, valid where m_node_stamp == m_stamp
-    std::vector<double> m_distance;    // signed distance to the plane, m
+    std::vector<signed char> m_side;  // per node, valid where m_node_stamp == m_stamp
+    std::vector<double> m_distance;   // signed distance to the plane, m
 
     void add_to_grid(const Model& model, std::int32_t t);
     void star_remove(std::int32_t node, std::int32_t tet);
@@ -77,7 +80,8 @@ private:
     void start(const Model& model);
     int side(const Model& model, const Work& work, std::int32_t node);
     std::vector<std::int32_t> candidate_tets(const CutSurface& surface, double snap);
-    void select_crossed(Model& model, const std::vector<std::int32_t>& candidates, Work& work, TopologyChange& change);
+    void select_crossed(Model& model, const std::vector<std::int32_t>& candidates, Work& work,
+                        TopologyChange& change);
     void split_crossed(Model& model, Work& work, TopologyChange& change);
     void find_cut_faces(const Model& model, Work& work, TopologyChange& change);
     void find_copies(const Model& model, Work& work) const;

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #include "element_store.hpp"
 
 #include <algorithm>
@@ -9,17 +10,21 @@ element::Corners rest_corners(const Model& model, std::size_t e) {
     element::Corners c;
     for (int k = 0; k < 4; ++k)
         for (int a = 0; a < 3; ++a)
-            c(a, k) = model.rest_positions[3 * static_cast<std::size_t>(model.tets[4 * e + static_cast<std::size_t>(k)]) + static_cast<std::size_t>(a)];
+            c(a, k) = model.rest_positions[3 * static_cast<std::size_t>(
+                                                   model.tets[4 * e + static_cast<std::size_t>(k)]) +
+                                           static_cast<std::size_t>(a)];
     return c;
 }
 
 bool fill_lane(ElementBlocks& blocks, std::size_t slot, const Model& model, std::size_t e) {
     const element::Corners c = rest_corners(model, e);
     const double vol = element::signed_volume(c);
-    if (!(vol > 0)) return false;
+    if (!(vol > 0))
+        return false;
     const Eigen::Matrix<double, 4, 3> g = element::shape_gradients(c);
     const std::size_t b = slot / lanes, l = slot % lanes;
-    for (std::size_t k = 0; k < 4; ++k) blocks.nodes[(b * 4 + k) * lanes + l] = model.tets[4 * e + k];
+    for (std::size_t k = 0; k < 4; ++k)
+        blocks.nodes[(b * 4 + k) * lanes + l] = model.tets[4 * e + k];
     for (std::size_t i = 0; i < 3; ++i)
         for (std::size_t a = 0; a < 3; ++a)
             blocks.grad[(b * 9 + 3 * i + a) * lanes + l] = g(static_cast<int>(i) + 1, static_cast<int>(a));
@@ -30,11 +35,14 @@ bool fill_lane(ElementBlocks& blocks, std::size_t slot, const Model& model, std:
 
 void clear_lane(ElementBlocks& blocks, std::size_t slot) {
     const std::size_t b = slot / lanes, l = slot % lanes;
-    for (std::size_t k = 0; k < 4; ++k) blocks.nodes[(b * 4 + k) * lanes + l] = 0;
-    for (std::size_t i = 0; i < 9; ++i) blocks.grad[(b * 9 + i) * lanes + l] = 0.0;
+    for (std::size_t k = 0; k < 4; ++k)
+        blocks.nodes[(b * 4 + k) * lanes + l] = 0;
+    for (std::size_t i = 0; i < 9; ++i)
+        blocks.grad[(b * 9 + i) * lanes + l] = 0.0;
     blocks.volume[b * lanes + l] = 0.0;
     blocks.element[b * lanes + l] = -1;
-    for (std::size_t i = 0; i < 4; ++i) blocks.quat[(b * 4 + i) * lanes + l] = i == 0 ? 1.0 : 0.0;
+    for (std::size_t i = 0; i < 4; ++i)
+        blocks.quat[(b * 4 + i) * lanes + l] = i == 0 ? 1.0 : 0.0;
 }
 
 void fill_filtered(FilteredElements& filtered, std::size_t i, const Model& model, std::size_t e) {
@@ -42,24 +50,29 @@ void fill_filtered(FilteredElements& filtered, std::size_t i, const Model& model
     const Eigen::Matrix<double, 4, 3> g = element::shape_gradients(c);
     for (std::size_t k = 0; k < 4; ++k) {
         filtered.nodes[4 * i + k] = model.tets[4 * e + k];
-        for (std::size_t a = 0; a < 3; ++a) filtered.rest[12 * i + 3 * k + a] = c(static_cast<int>(a), static_cast<int>(k));
+        for (std::size_t a = 0; a < 3; ++a)
+            filtered.rest[12 * i + 3 * k + a] = c(static_cast<int>(a), static_cast<int>(k));
     }
     for (std::size_t r = 0; r < 3; ++r)
-        for (std::size_t a = 0; a < 3; ++a) filtered.grad[9 * i + 3 * r + a] = g(static_cast<int>(r) + 1, static_cast<int>(a));
+        for (std::size_t a = 0; a < 3; ++a)
+            filtered.grad[9 * i + 3 * r + a] = g(static_cast<int>(r) + 1, static_cast<int>(a));
 }
 
 void build_rotation_patches(FilteredElements& filtered, const Model& model) {
     const std::size_t nn = model.node_mass.size(), nt = model.tets.size() / 4, nf = filtered.count;
     // Elements around each node (compressed rows), and filtered elements around each node.
-    auto around_nodes = [nn](const std::int32_t* corners, std::size_t count, std::vector<std::uint32_t>& start,
-                             std::vector<std::uint32_t>& list) {
+    auto around_nodes = [nn](const std::int32_t* corners, std::size_t count,
+                             std::vector<std::uint32_t>& start, std::vector<std::uint32_t>& list) {
         start.assign(nn + 1, 0);
-        for (std::size_t i = 0; i < 4 * count; ++i) ++start[static_cast<std::size_t>(corners[i]) + 1];
-        for (std::size_t i = 0; i < nn; ++i) start[i + 1] += start[i];
+        for (std::size_t i = 0; i < 4 * count; ++i)
+            ++start[static_cast<std::size_t>(corners[i]) + 1];
+        for (std::size_t i = 0; i < nn; ++i)
+            start[i + 1] += start[i];
         std::vector<std::uint32_t> fill(start.begin(), start.end() - 1);
         list.resize(4 * count);
         for (std::size_t e = 0; e < count; ++e)
-            for (std::size_t k = 0; k < 4; ++k) list[fill[static_cast<std::size_t>(corners[4 * e + k])]++] = static_cast<std::uint32_t>(e);
+            for (std::size_t k = 0; k < 4; ++k)
+                list[fill[static_cast<std::size_t>(corners[4 * e + k])]++] = static_cast<std::uint32_t>(e);
     };
     std::vector<std::uint32_t> start, around, fstart, faround;
     around_nodes(model.tets.data(), nt, start, around);
@@ -72,7 +85,8 @@ void build_rotation_patches(FilteredElements& filtered, const Model& model) {
     filtered.group_member.clear();
     std::vector<std::int32_t> queue;
     for (std::size_t seed = 0; seed < nf; ++seed) {
-        if (group_of[seed] >= 0) continue;
+        if (group_of[seed] >= 0)
+            continue;
         queue.assign(1, static_cast<std::int32_t>(seed));
         auto group = static_cast<std::int32_t>(filtered.group_offset.size() - 1);
         std::size_t in_group = 0;
@@ -91,7 +105,8 @@ void build_rotation_patches(FilteredElements& filtered, const Model& model) {
                 const auto v = static_cast<std::size_t>(filtered.nodes[4 * e + k]);
                 for (std::uint32_t j = fstart[v]; j < fstart[v + 1]; ++j) {
                     const std::uint32_t other = faround[j];
-                    if (group_of[other] >= 0) continue;
+                    if (group_of[other] >= 0)
+                        continue;
                     group_of[other] = group;  // queued
                     queue.push_back(static_cast<std::int32_t>(other));
                 }
@@ -113,7 +128,8 @@ void build_rotation_patches(FilteredElements& filtered, const Model& model) {
             for (std::size_t c = 0; c < 4; ++c) {
                 const auto v = static_cast<std::size_t>(filtered.nodes[4 * e + c]);
                 for (std::uint32_t j = start[v]; j < start[v + 1]; ++j)
-                    for (std::size_t q = 0; q < 4; ++q) nodes.push_back(model.tets[4 * static_cast<std::size_t>(around[j]) + q]);
+                    for (std::size_t q = 0; q < 4; ++q)
+                        nodes.push_back(model.tets[4 * static_cast<std::size_t>(around[j]) + q]);
             }
         }
         std::sort(nodes.begin(), nodes.end());
@@ -122,9 +138,11 @@ void build_rotation_patches(FilteredElements& filtered, const Model& model) {
         for (std::int32_t v : nodes) {
             const double w = model.node_mass[static_cast<std::size_t>(v)];
             total += w;
-            for (std::size_t a = 0; a < 3; ++a) centroid[a] += w * model.rest_positions[3 * static_cast<std::size_t>(v) + a];
+            for (std::size_t a = 0; a < 3; ++a)
+                centroid[a] += w * model.rest_positions[3 * static_cast<std::size_t>(v) + a];
         }
-        for (double& c : centroid) c /= total;
+        for (double& c : centroid)
+            c /= total;
         double spread = 0;  // Σ w|X − C|² / 3 with normalised w
         for (std::int32_t v : nodes) {
             const double w = model.node_mass[static_cast<std::size_t>(v)] / total;
@@ -138,13 +156,15 @@ void build_rotation_patches(FilteredElements& filtered, const Model& model) {
             const double w = model.node_mass[static_cast<std::size_t>(v)] / total;
             filtered.patch_node.push_back(v);
             for (std::size_t a = 0; a < 3; ++a)
-                filtered.patch_g.push_back(w * (model.rest_positions[3 * static_cast<std::size_t>(v) + a] - centroid[a]) / spread);
+                filtered.patch_g.push_back(
+                    w * (model.rest_positions[3 * static_cast<std::size_t>(v) + a] - centroid[a]) / spread);
         }
         filtered.patch_offset[k + 1] = static_cast<std::uint32_t>(filtered.patch_node.size());
         // Every member starts from the group's first member's quaternion.
         const auto lead = static_cast<std::size_t>(filtered.group_member[filtered.group_offset[k]]);
         for (std::uint32_t m = filtered.group_offset[k] + 1; m < filtered.group_offset[k + 1]; ++m)
-            std::copy_n(&filtered.quat[4 * lead], 4, &filtered.quat[4 * static_cast<std::size_t>(filtered.group_member[m])]);
+            std::copy_n(&filtered.quat[4 * lead], 4,
+                        &filtered.quat[4 * static_cast<std::size_t>(filtered.group_member[m])]);
     }
 }
 

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 // Writing one element into the force loop's stores (SIMD lanes for unfiltered elements, the
 // scalar list for filtered ones): used at creation and again for the elements a cut changes.

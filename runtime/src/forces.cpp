@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #include "forces.hpp"
 
 #include <algorithm>
@@ -43,16 +44,23 @@ STAB_INLINE void quat_to_matrix(const T q[4], T r[9]) {
     const T xx = 2.0 * x * x, yy = 2.0 * y * y, zz = 2.0 * z * z;
     const T xy = 2.0 * x * y, xz = 2.0 * x * z, yz = 2.0 * y * z;
     const T wx = 2.0 * w * x, wy = 2.0 * w * y, wz = 2.0 * w * z;
-    r[0] = 1.0 - (yy + zz); r[1] = xy - wz;         r[2] = xz + wy;
-    r[3] = xy + wz;         r[4] = 1.0 - (xx + zz); r[5] = yz - wx;
-    r[6] = xz - wy;         r[7] = yz + wx;         r[8] = 1.0 - (xx + yy);
+    r[0] = 1.0 - (yy + zz);
+    r[1] = xy - wz;
+    r[2] = xz + wy;
+    r[3] = xy + wz;
+    r[4] = 1.0 - (xx + zz);
+    r[5] = yz - wx;
+    r[6] = xz - wy;
+    r[7] = yz + wx;
+    r[8] = 1.0 - (xx + yy);
 }
 
 // S = Rᵀ F (row-major 3 × 3).
 template <class T>
 STAB_INLINE void rt_times(const T r[9], const T f[9], T s[9]) {
     for (int a = 0; a < 3; ++a)
-        for (int b = 0; b < 3; ++b) s[a * 3 + b] = r[a] * f[b] + r[3 + a] * f[3 + b] + r[6 + a] * f[6 + b];
+        for (int b = 0; b < 3; ++b)
+            s[a * 3 + b] = r[a] * f[b] + r[3 + a] * f[3 + b] + r[6 + a] * f[6 + b];
 }
 
 // One refinement of the unit quaternion q towards the rotation of the polar decomposition of F.
@@ -72,7 +80,8 @@ STAB_INLINE void refine(const T f[9], T q[4]) {
     const T det = h00 * c00 + h01 * c01 + h02 * c02;
     const T th = (h00 + h11 + h22) * (1.0 / 3.0);
     const T zero{};
-    const auto newton_ok = both(both(gt(th, zero), gt(h00, zero)), both(gt(c22, zero), gt(det, 1e-6 * th * th * th)));
+    const auto newton_ok =
+        both(both(gt(th, zero), gt(h00, zero)), both(gt(c22, zero), gt(det, 1e-6 * th * th * th)));
     // Where H is not safely positive definite (inverted, degenerate F): the step of
     // Müller et al. 2016, ω = b / (|tr S| + ε).
     const T w0 = sel(newton_ok, c00 * b0 + c01 * b1 + c02 * b2, b0);
@@ -100,7 +109,8 @@ template <class T>
 STAB_INLINE void renormalize(T q[4]) {
     const T n = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3];
     const T k = 0.5 * (3.0 - n);
-    for (int i = 0; i < 4; ++i) q[i] *= k;
+    for (int i = 0; i < 4; ++i)
+        q[i] *= k;
 }
 
 // Deformation gradient F = Σ_{i=1..3} (x_i − x_0) ∇N_iᵀ (row-major).
@@ -108,7 +118,8 @@ template <class T>
 STAB_INLINE void deformation_gradient(const T x[4][3], const T g[9], T f[9]) {
     for (int a = 0; a < 3; ++a) {
         const T d1 = x[1][a] - x[0][a], d2 = x[2][a] - x[0][a], d3 = x[3][a] - x[0][a];
-        for (int b = 0; b < 3; ++b) f[a * 3 + b] = d1 * g[b] + d2 * g[3 + b] + d3 * g[6 + b];
+        for (int b = 0; b < 3; ++b)
+            f[a * 3 + b] = d1 * g[b] + d2 * g[3 + b] + d3 * g[6 + b];
     }
 }
 
@@ -123,37 +134,48 @@ STAB_INLINE void gather(const std::int32_t* nd, const double* x, vd xc[4][3]) {
             buf[c][2][l] = p[2];
         }
     for (int c = 0; c < 4; ++c)
-        for (int a = 0; a < 3; ++a) xc[c][a] = load(buf[c][a]);
+        for (int a = 0; a < 3; ++a)
+            xc[c][a] = load(buf[c][a]);
 }
 
 // Linear stress σ = λ tr(ε) I + 2μ ε of the small strain ε = sym(S) − offset·I (offset 1 for the
 // strain of a deformation gradient in the element frame, 0 for that of a displacement gradient),
 // and 2 × its energy density, σ : ε.
 template <class T>
-STAB_INLINE void small_strain_stress(const T s[9], double offset, Lame lame, T sg[9], T& twice_energy_density) {
+STAB_INLINE void small_strain_stress(const T s[9], double offset, Lame lame, T sg[9],
+                                     T& twice_energy_density) {
     const T e00 = s[0] - offset, e11 = s[4] - offset, e22 = s[8] - offset;
     const T e01 = 0.5 * (s[1] + s[3]), e02 = 0.5 * (s[2] + s[6]), e12 = 0.5 * (s[5] + s[7]);
     const T tr = e00 + e11 + e22;
     const T lt = lame.lambda * tr;
     const double m2 = 2.0 * lame.mu;
-    sg[0] = lt + m2 * e00; sg[1] = m2 * e01;      sg[2] = m2 * e02;
-    sg[3] = m2 * e01;      sg[4] = lt + m2 * e11; sg[5] = m2 * e12;
-    sg[6] = m2 * e02;      sg[7] = m2 * e12;      sg[8] = lt + m2 * e22;
-    twice_energy_density = lt * tr + m2 * (e00 * e00 + e11 * e11 + e22 * e22 + 2.0 * (e01 * e01 + e02 * e02 + e12 * e12));
+    sg[0] = lt + m2 * e00;
+    sg[1] = m2 * e01;
+    sg[2] = m2 * e02;
+    sg[3] = m2 * e01;
+    sg[4] = lt + m2 * e11;
+    sg[5] = m2 * e12;
+    sg[6] = m2 * e02;
+    sg[7] = m2 * e12;
+    sg[8] = lt + m2 * e22;
+    twice_energy_density =
+        lt * tr + m2 * (e00 * e00 + e11 * e11 + e22 * e22 + 2.0 * (e01 * e01 + e02 * e02 + e12 * e12));
 }
 
 // Corner vectors sign · P ∇N_i with P = V R σ (V σ when not corotational), corner 0 the negated
 // sum, added into out at the block's corners, lane by lane.
 template <bool Corotational>
-STAB_INLINE void scatter_corners(const vd r[9], const vd sg[9], vd vol, const vd g[9], double sign, const std::int32_t* nd,
-                                 double* out) {
+STAB_INLINE void scatter_corners(const vd r[9], const vd sg[9], vd vol, const vd g[9], double sign,
+                                 const std::int32_t* nd, double* out) {
     vd pm[9];
     if constexpr (Corotational) {
         for (int a = 0; a < 3; ++a)
             for (int b = 0; b < 3; ++b)
-                pm[a * 3 + b] = vol * (r[a * 3] * sg[b] + r[a * 3 + 1] * sg[3 + b] + r[a * 3 + 2] * sg[6 + b]);
+                pm[a * 3 + b] =
+                    vol * (r[a * 3] * sg[b] + r[a * 3 + 1] * sg[3 + b] + r[a * 3 + 2] * sg[6 + b]);
     } else {
-        for (int i = 0; i < 9; ++i) pm[i] = vol * sg[i];
+        for (int i = 0; i < 9; ++i)
+            pm[i] = vol * sg[i];
     }
     vd fc[4][3];
     for (int a = 0; a < 3; ++a) {
@@ -182,7 +204,8 @@ STAB_INLINE double blocks_impl(ElementBlocks& eb, std::size_t begin, std::size_t
         vd xc[4][3];
         gather(nd, x, xc);
         vd g[9];
-        for (int k = 0; k < 9; ++k) g[k] = load(&eb.grad[(blk * 9 + k) * lanes]);
+        for (int k = 0; k < 9; ++k)
+            g[k] = load(&eb.grad[(blk * 9 + k) * lanes]);
         const vd vol = load(&eb.volume[blk * lanes]);
         vd f[9];
         deformation_gradient(xc, g, f);
@@ -190,14 +213,18 @@ STAB_INLINE double blocks_impl(ElementBlocks& eb, std::size_t begin, std::size_t
         if constexpr (Corotational) {
             vd q[4];
             double* qp = &eb.quat[blk * 4 * lanes];
-            for (int i = 0; i < 4; ++i) q[i] = load(qp + i * lanes);
-            for (int it = 0; it < iterations; ++it) refine(f, q);
+            for (int i = 0; i < 4; ++i)
+                q[i] = load(qp + i * lanes);
+            for (int it = 0; it < iterations; ++it)
+                refine(f, q);
             renormalize(q);
-            for (int i = 0; i < 4; ++i) store(qp + i * lanes, q[i]);
+            for (int i = 0; i < 4; ++i)
+                store(qp + i * lanes, q[i]);
             quat_to_matrix(q, r);
             rt_times(r, f, s);
         } else {
-            for (int i = 0; i < 9; ++i) s[i] = f[i];
+            for (int i = 0; i < 9; ++i)
+                s[i] = f[i];
         }
         // Small strain in the element frame and its stress; f_i = −P ∇N_i, f_0 = −(f_1 + f_2 + f_3).
         vd sg[9], twice_density;
@@ -206,7 +233,8 @@ STAB_INLINE double blocks_impl(ElementBlocks& eb, std::size_t begin, std::size_t
         scatter_corners<Corotational>(r, sg, vol, g, -1.0, nd, fout);
     }
     double sum = 0;
-    for (int l = 0; l < lanes; ++l) sum += energy[l];
+    for (int l = 0; l < lanes; ++l)
+        sum += energy[l];
     return sum;
 }
 
@@ -220,18 +248,21 @@ STAB_INLINE void product_impl(const ElementBlocks& eb, std::size_t begin, std::s
         vd wc[4][3];
         gather(nd, w, wc);
         vd g[9];
-        for (int k = 0; k < 9; ++k) g[k] = load(&eb.grad[(blk * 9 + k) * lanes]);
+        for (int k = 0; k < 9; ++k)
+            g[k] = load(&eb.grad[(blk * 9 + k) * lanes]);
         const vd vol = load(&eb.volume[blk * lanes]);
         vd gw[9], r[9], s[9];
         deformation_gradient(wc, g, gw);
         if constexpr (Corotational) {
             vd q[4];
             const double* qp = &eb.quat[blk * 4 * lanes];
-            for (int i = 0; i < 4; ++i) q[i] = load(qp + i * lanes);
+            for (int i = 0; i < 4; ++i)
+                q[i] = load(qp + i * lanes);
             quat_to_matrix(q, r);
             rt_times(r, gw, s);
         } else {
-            for (int i = 0; i < 9; ++i) s[i] = gw[i];
+            for (int i = 0; i < 9; ++i)
+                s[i] = gw[i];
         }
         vd sg[9], unused;
         small_strain_stress(s, 0.0, lame, sg, unused);
@@ -245,15 +276,18 @@ STAB_INLINE void rotations_impl(ElementBlocks& eb, const double* x, int iteratio
         vd xc[4][3];
         gather(nd, x, xc);
         vd g[9], f[9], q[4];
-        for (int k = 0; k < 9; ++k) g[k] = load(&eb.grad[(blk * 9 + k) * lanes]);
+        for (int k = 0; k < 9; ++k)
+            g[k] = load(&eb.grad[(blk * 9 + k) * lanes]);
         deformation_gradient(xc, g, f);
         double* qp = &eb.quat[blk * 4 * lanes];
-        for (int i = 0; i < 4; ++i) q[i] = load(qp + i * lanes);
+        for (int i = 0; i < 4; ++i)
+            q[i] = load(qp + i * lanes);
         for (int it = 0; it < iterations; ++it) {
             refine(f, q);
             renormalize(q);
         }
-        for (int i = 0; i < 4; ++i) store(qp + i * lanes, q[i]);
+        for (int i = 0; i < 4; ++i)
+            store(qp + i * lanes, q[i]);
     }
 }
 
@@ -262,15 +296,16 @@ double blocks_baseline(ElementBlocks& eb, std::size_t b, std::size_t e, const do
     return corot ? blocks_impl<true>(eb, b, e, x, f, l, it) : blocks_impl<false>(eb, b, e, x, f, l, it);
 }
 void rotations_baseline(ElementBlocks& eb, const double* x, int it) { rotations_impl(eb, x, it); }
-void product_baseline(const ElementBlocks& eb, std::size_t b, std::size_t e, const double* w, double* out, Lame l,
-                      bool corot) {
+void product_baseline(const ElementBlocks& eb, std::size_t b, std::size_t e, const double* w, double* out,
+                      Lame l, bool corot) {
     corot ? product_impl<true>(eb, b, e, w, out, l) : product_impl<false>(eb, b, e, w, out, l);
 }
 
 #if (defined(__x86_64__) || defined(__i386__)) && !defined(STAB_NATIVE_BUILD)
 #define STAB_HAVE_AVX2_CLONE 1
 __attribute__((target("avx2,fma"))) double blocks_avx2(ElementBlocks& eb, std::size_t b, std::size_t e,
-                                                       const double* x, double* f, Lame l, bool corot, int it) {
+                                                       const double* x, double* f, Lame l, bool corot,
+                                                       int it) {
     return corot ? blocks_impl<true>(eb, b, e, x, f, l, it) : blocks_impl<false>(eb, b, e, x, f, l, it);
 }
 __attribute__((target("avx2,fma"))) void rotations_avx2(ElementBlocks& eb, const double* x, int it) {
@@ -285,7 +320,8 @@ __attribute__((target("avx2,fma"))) void product_avx2(const ElementBlocks& eb, s
 bool use_avx2() noexcept {
     static const bool yes = [] {
         const char* forced = std::getenv("STAB_RUNTIME_KERNEL");
-        if (forced && std::string_view(forced) == "baseline") return false;
+        if (forced && std::string_view(forced) == "baseline")
+            return false;
         return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
     }();
     return yes;
@@ -307,36 +343,42 @@ const char* kernel_name() noexcept {
 double block_forces(ElementBlocks& blocks, std::size_t begin, std::size_t end, const double* x, double* f,
                     Lame lame, bool corotational, int iterations) noexcept {
 #if defined(STAB_HAVE_AVX2_CLONE)
-    if (use_avx2()) return blocks_avx2(blocks, begin, end, x, f, lame, corotational, iterations);
+    if (use_avx2())
+        return blocks_avx2(blocks, begin, end, x, f, lame, corotational, iterations);
 #endif
     return blocks_baseline(blocks, begin, end, x, f, lame, corotational, iterations);
 }
 
 void block_rotations(ElementBlocks& blocks, const double* x, int iterations) noexcept {
 #if defined(STAB_HAVE_AVX2_CLONE)
-    if (use_avx2()) return rotations_avx2(blocks, x, iterations);
+    if (use_avx2())
+        return rotations_avx2(blocks, x, iterations);
 #endif
     rotations_baseline(blocks, x, iterations);
 }
 
-void block_product(const ElementBlocks& blocks, std::size_t begin, std::size_t end, const double* w, double* out,
-                   Lame lame, bool corotational) noexcept {
+void block_product(const ElementBlocks& blocks, std::size_t begin, std::size_t end, const double* w,
+                   double* out, Lame lame, bool corotational) noexcept {
 #if defined(STAB_HAVE_AVX2_CLONE)
-    if (use_avx2()) return product_avx2(blocks, begin, end, w, out, lame, corotational);
+    if (use_avx2())
+        return product_avx2(blocks, begin, end, w, out, lame, corotational);
 #endif
     product_baseline(blocks, begin, end, w, out, lame, corotational);
 }
 
 namespace {
-STAB_INLINE void filtered_rotation(FilteredElements& fe, std::size_t e, const double* x, int iterations, double r[9]) {
+STAB_INLINE void filtered_rotation(FilteredElements& fe, std::size_t e, const double* x, int iterations,
+                                   double r[9]) {
     const std::int32_t* nd = &fe.nodes[e * 4];
     double xc[4][3];
     for (int c = 0; c < 4; ++c)
-        for (int a = 0; a < 3; ++a) xc[c][a] = x[3 * static_cast<std::size_t>(nd[c]) + a];
+        for (int a = 0; a < 3; ++a)
+            xc[c][a] = x[3 * static_cast<std::size_t>(nd[c]) + a];
     double f[9];
     double* q = &fe.quat[e * 4];
     deformation_gradient(xc, &fe.grad[e * 9], f);
-    for (int it = 0; it < iterations; ++it) refine(f, q);
+    for (int it = 0; it < iterations; ++it)
+        refine(f, q);
     renormalize(q);
     quat_to_matrix(q, r);
 }
@@ -349,11 +391,13 @@ STAB_INLINE void group_rotation(FilteredElements& fe, std::size_t k, const doubl
         const double* p = x + 3 * static_cast<std::size_t>(fe.patch_node[j]);
         const double* g = &fe.patch_g[3 * static_cast<std::size_t>(j)];
         for (int a = 0; a < 3; ++a)
-            for (int b = 0; b < 3; ++b) f[a * 3 + b] += p[a] * g[b];
+            for (int b = 0; b < 3; ++b)
+                f[a * 3 + b] += p[a] * g[b];
     }
     const auto lead = static_cast<std::size_t>(fe.group_member[fe.group_offset[k]]);
     double* q = &fe.quat[lead * 4];
-    for (int it = 0; it < iterations; ++it) refine(f, q);
+    for (int it = 0; it < iterations; ++it)
+        refine(f, q);
     renormalize(q);
     double r[9];
     quat_to_matrix(q, r);
@@ -366,44 +410,54 @@ STAB_INLINE void group_rotation(FilteredElements& fe, std::size_t k, const doubl
 
 STAB_INLINE void all_filtered_rotations(FilteredElements& fe, const double* x, int iterations) {
     if (fe.group_count() > 0) {
-        for (std::size_t k = 0; k < fe.group_count(); ++k) group_rotation(fe, k, x, iterations);
+        for (std::size_t k = 0; k < fe.group_count(); ++k)
+            group_rotation(fe, k, x, iterations);
     } else {
-        for (std::size_t e = 0; e < fe.count; ++e) filtered_rotation(fe, e, x, iterations, &fe.rotation[e * 9]);
+        for (std::size_t e = 0; e < fe.count; ++e)
+            filtered_rotation(fe, e, x, iterations, &fe.rotation[e * 9]);
     }
 }
 
 // Element e's stored stiffness applied in its frame: u = Reᵀ ve − x0e (no x0e when `rest` is
 // null; Re = I when not corotational), g = K u, and sign · Re g added into out at its corners;
 // ½ uᵀ g is added to energy.
-STAB_INLINE void filtered_apply(const FilteredElements& fe, std::size_t e, const double* v, const double* rest,
-                                bool corotational, double sign, double* out, double& energy) {
+STAB_INLINE void filtered_apply(const FilteredElements& fe, std::size_t e, const double* v,
+                                const double* rest, bool corotational, double sign, double* out,
+                                double& energy) {
     const std::int32_t* nd = &fe.nodes[e * 4];
     const double* r = &fe.rotation[e * 9];
     double u[12];
     for (int c = 0; c < 4; ++c) {
         const double* p = v + 3 * static_cast<std::size_t>(nd[c]);
         for (int a = 0; a < 3; ++a)
-            u[c * 3 + a] = (corotational ? r[a] * p[0] + r[3 + a] * p[1] + r[6 + a] * p[2] : p[a]) - (rest ? rest[c * 3 + a] : 0.0);
+            u[c * 3 + a] = (corotational ? r[a] * p[0] + r[3 + a] * p[1] + r[6 + a] * p[2] : p[a]) -
+                           (rest ? rest[c * 3 + a] : 0.0);
     }
     const double* k = &fe.stiffness[e * 144];
     double g[12];
     for (int i = 0; i < 12; ++i) {
         double sum = 0;
-        for (int j = 0; j < 12; ++j) sum += k[i * 12 + j] * u[j];
+        for (int j = 0; j < 12; ++j)
+            sum += k[i * 12 + j] * u[j];
         g[i] = sum;
         energy += 0.5 * u[i] * sum;
     }
     for (int c = 0; c < 4; ++c) {
         double* p = out + 3 * static_cast<std::size_t>(nd[c]);
         const double* gc = g + 3 * c;
-        for (int a = 0; a < 3; ++a) p[a] += sign * (corotational ? r[a * 3] * gc[0] + r[a * 3 + 1] * gc[1] + r[a * 3 + 2] * gc[2] : gc[a]);
+        for (int a = 0; a < 3; ++a)
+            p[a] += sign *
+                    (corotational ? r[a * 3] * gc[0] + r[a * 3 + 1] * gc[1] + r[a * 3 + 2] * gc[2] : gc[a]);
     }
 }
 
-STAB_INLINE double filtered_impl(FilteredElements& fe, const double* x, double* fout, bool corotational, int iterations) {
+STAB_INLINE double filtered_impl(FilteredElements& fe, const double* x, double* fout, bool corotational,
+                                 int iterations) {
     double energy = 0;
-    if (corotational) all_filtered_rotations(fe, x, iterations);
-    for (std::size_t e = 0; e < fe.count; ++e) filtered_apply(fe, e, x, &fe.rest[e * 12], corotational, -1.0, fout, energy);
+    if (corotational)
+        all_filtered_rotations(fe, x, iterations);
+    for (std::size_t e = 0; e < fe.count; ++e)
+        filtered_apply(fe, e, x, &fe.rest[e * 12], corotational, -1.0, fout, energy);
     return energy;
 }
 
@@ -411,8 +465,8 @@ double filtered_baseline(FilteredElements& fe, const double* x, double* f, bool 
     return filtered_impl(fe, x, f, corot, it);
 }
 #if defined(STAB_HAVE_AVX2_CLONE)
-__attribute__((target("avx2,fma"))) double filtered_avx2(FilteredElements& fe, const double* x, double* f, bool corot,
-                                                         int it) {
+__attribute__((target("avx2,fma"))) double filtered_avx2(FilteredElements& fe, const double* x, double* f,
+                                                         bool corot, int it) {
     return filtered_impl(fe, x, f, corot, it);
 }
 #endif
@@ -421,14 +475,16 @@ __attribute__((target("avx2,fma"))) double filtered_avx2(FilteredElements& fe, c
 double filtered_forces(FilteredElements& fe, const double* x, double* fout, bool corotational,
                        int iterations) noexcept {
 #if defined(STAB_HAVE_AVX2_CLONE)
-    if (use_avx2()) return filtered_avx2(fe, x, fout, corotational, iterations);
+    if (use_avx2())
+        return filtered_avx2(fe, x, fout, corotational, iterations);
 #endif
     return filtered_baseline(fe, x, fout, corotational, iterations);
 }
 
 void filtered_product(const FilteredElements& fe, const double* w, double* out, bool corotational) noexcept {
     double unused = 0;
-    for (std::size_t e = 0; e < fe.count; ++e) filtered_apply(fe, e, w, nullptr, corotational, 1.0, out, unused);
+    for (std::size_t e = 0; e < fe.count; ++e)
+        filtered_apply(fe, e, w, nullptr, corotational, 1.0, out, unused);
 }
 
 void filtered_rotations(FilteredElements& fe, const double* x, int iterations) noexcept {

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 // Internal elastic forces: the hot loop of the runtime.
 //
@@ -37,12 +38,12 @@ struct ElementBlocks {
 /// Filtered elements: stored K'e and what the rotation needs, one element after another.
 struct FilteredElements {
     std::size_t count = 0;
-    std::vector<std::int32_t> nodes;   ///< count × 4
-    std::vector<double> grad;          ///< count × 9
-    std::vector<double> rest;          ///< count × 12, rest corner positions x0e, m
-    std::vector<double> stiffness;     ///< count × 144, K'e row-major, N/m
-    std::vector<double> quat;          ///< count × 4
-    std::vector<double> rotation;      ///< count × 9, R row-major after the last force pass
+    std::vector<std::int32_t> nodes;  ///< count × 4
+    std::vector<double> grad;         ///< count × 9
+    std::vector<double> rest;         ///< count × 12, rest corner positions x0e, m
+    std::vector<double> stiffness;    ///< count × 144, K'e row-major, N/m
+    std::vector<double> quat;         ///< count × 4
+    std::vector<double> rotation;     ///< count × 9, R row-major after the last force pass
     /// Where the rotations come from: with no groups, each element's own deformation gradient.
     /// Otherwise the filtered elements are split into groups (the connected pieces of elements
     /// sharing a node, cut to at most `group_cap` elements), and every member of a group takes
@@ -75,8 +76,8 @@ const char* kernel_name() noexcept;
 
 /// Accumulate the forces of blocks [begin, end) into f (#nodes × 3) and return their elastic
 /// energy. Corotational: refine the blocks' rotations by `iterations` steps first.
-double block_forces(ElementBlocks& blocks, std::size_t begin, std::size_t end, const double* x,
-                    double* f, Lame lame, bool corotational, int iterations) noexcept;
+double block_forces(ElementBlocks& blocks, std::size_t begin, std::size_t end, const double* x, double* f,
+                    Lame lame, bool corotational, int iterations) noexcept;
 
 /// Refine the blocks' rotations by `iterations` steps without computing forces.
 void block_rotations(ElementBlocks& blocks, const double* x, int iterations) noexcept;
@@ -89,12 +90,13 @@ double filtered_forces(FilteredElements& elements, const double* x, double* f, b
 /// stiffness in the frame of the rotation its last force pass left (Re Ke Reᵀ, no refinement;
 /// Ke itself when not corotational), applied to the nodal vector w. The fourth-order
 /// integrator's correction (docs/accuracy.md).
-void block_product(const ElementBlocks& blocks, std::size_t begin, std::size_t end, const double* w, double* out,
-                   Lame lame, bool corotational) noexcept;
+void block_product(const ElementBlocks& blocks, std::size_t begin, std::size_t end, const double* w,
+                   double* out, Lame lame, bool corotational) noexcept;
 
 /// Accumulate Re K'e Reᵀ w of the filtered elements (their stored stiffness, the rotation of the
 /// last force pass) into out.
-void filtered_product(const FilteredElements& elements, const double* w, double* out, bool corotational) noexcept;
+void filtered_product(const FilteredElements& elements, const double* w, double* out,
+                      bool corotational) noexcept;
 
 /// Refine the filtered elements' rotations without computing forces.
 void filtered_rotations(FilteredElements& elements, const double* x, int iterations) noexcept;

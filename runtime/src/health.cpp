@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // Health (Impl::assess, Impl::record): after each step, finiteness of the state and, every
 // check_interval steps, the energy against its bound, factor · (E0 + work) + floor, where E0 is
 // the energy at the first step after a reset and `work` what the loads and the moving supports
@@ -25,7 +26,8 @@ StepStatus Simulation::Impl::assess(StepStats& st, const detail::ProjectionRepor
         nan_probe += 0.0 * (x[3 * i] + x[3 * i + 1] + x[3 * i + 2]);
     }
     ke *= 0.5;
-    const double ke_added = treatment->added_kinetic_energy(v, dt) + (selective.mass ? selective.mass->added_kinetic_energy(v) : 0.0);
+    const double ke_added = treatment->added_kinetic_energy(v, dt) +
+                            (selective.mass ? selective.mass->added_kinetic_energy(v) : 0.0);
     double power = std::abs(gravity[0] * momentum[0] + gravity[1] * momentum[1] + gravity[2] * momentum[2]);
     for (const NodalLoad& l : loads) {
         const auto i = 3 * static_cast<std::size_t>(l.node);
@@ -39,7 +41,8 @@ StepStatus Simulation::Impl::assess(StepStats& st, const detail::ProjectionRepor
         double* vp = &motion.velocity[3 * k];
         power += std::abs(f[i] * v[i] + f[i + 1] * v[i + 1] + f[i + 2] * v[i + 2]) +
                  std::abs(f[i] * vp[0] + f[i + 1] * vp[1] + f[i + 2] * vp[2]);
-        for (int a = 0; a < 3; ++a) vp[a] = v[i + static_cast<std::size_t>(a)];
+        for (int a = 0; a < 3; ++a)
+            vp[a] = v[i + static_cast<std::size_t>(a)];
     }
     health.work += dt * power;
     if (!health.reference) {
@@ -56,11 +59,15 @@ StepStatus Simulation::Impl::assess(StepStats& st, const detail::ProjectionRepor
     st.max_violation = rep.max_violation;
 
     StepStatus status = StepStatus::ok;
-    if (!std::isfinite(ke + ke_added + nan_probe + elastic_n)) status = StepStatus::non_finite;
-    else if (rep.failed) status = StepStatus::projection_failed;
-    else if ((totals.steps + 1) % scene.health.check_interval == 0 && ke + ke_added + elastic_n > st.energy_bound)
+    if (!std::isfinite(ke + ke_added + nan_probe + elastic_n))
+        status = StepStatus::non_finite;
+    else if (rep.failed)
+        status = StepStatus::projection_failed;
+    else if ((totals.steps + 1) % scene.health.check_interval == 0 &&
+             ke + ke_added + elastic_n > st.energy_bound)
         status = StepStatus::energy_blow_up;
-    else if (!rep.converged) status = StepStatus::projection_not_converged;
+    else if (!rep.converged)
+        status = StepStatus::projection_not_converged;
 
     return status;
 }
@@ -70,7 +77,8 @@ void Simulation::Impl::record(const StepStats& st, const detail::ProjectionRepor
     ++totals.steps;
     totals.projection_iterations += rep.iterations;
     totals.projection_factorizations += rep.factorizations;
-    if (!rep.converged) ++totals.projection_not_converged;
+    if (!rep.converged)
+        ++totals.projection_not_converged;
     totals.max_violation = std::max(totals.max_violation, rep.max_violation);
     totals.times.forces += st.times.forces;
     totals.times.integrate += st.times.integrate;
@@ -79,8 +87,9 @@ void Simulation::Impl::record(const StepStats& st, const detail::ProjectionRepor
     totals.times.total += st.times.total;
     if (is_failure(st.status)) {
         failure = st.status;
-        stab::log(LogLevel::warning, "stab::runtime: step " + std::to_string(totals.steps) + " at t = " +
-                                         std::to_string(time) + " s: " + std::string(step_status_name(st.status)));
+        stab::log(LogLevel::warning, "stab::runtime: step " + std::to_string(totals.steps) +
+                                         " at t = " + std::to_string(time) +
+                                         " s: " + std::string(step_status_name(st.status)));
     }
 }
 

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 // Simulation::Impl: the state behind the facade (simulation.cpp), made of named parts, each
 // with one purpose and its own source file (docs/design.md, "The runtime's rooms"):
@@ -40,8 +41,12 @@ namespace stab::runtime {
 namespace detail {
 
 using Clock = std::chrono::steady_clock;
-inline double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
-inline bool finite3(const Vec3d& v) { return std::isfinite(v[0]) && std::isfinite(v[1]) && std::isfinite(v[2]); }
+inline double seconds_since(Clock::time_point t0) {
+    return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+inline bool finite3(const Vec3d& v) {
+    return std::isfinite(v[0]) && std::isfinite(v[1]) && std::isfinite(v[2]);
+}
 
 /// The force loop's threads: contiguous block ranges, one per thread, and a force buffer and an
 /// energy per extra thread, added into the output by node range (the same sum for any run).
@@ -69,9 +74,9 @@ struct PrescribedMotion {
     std::vector<Path> paths;
     std::vector<std::int32_t> nodes;
     std::vector<std::int32_t> path;
-    std::vector<double> base;      ///< #moving × 3, m
-    std::vector<double> target;    ///< #moving × 3, m
-    std::vector<double> velocity;  ///< #moving × 3, m/s, in the last step
+    std::vector<double> base;            ///< #moving × 3, m
+    std::vector<double> target;          ///< #moving × 3, m
+    std::vector<double> velocity;        ///< #moving × 3, m/s, in the last step
     std::vector<std::int32_t> index_of;  ///< #nodes: index into `nodes`, or −1
 };
 
@@ -102,7 +107,7 @@ struct BackwardEuler {
 /// (M + Λ) a = f + M g on the scaled elements' nodes; one solve per force pass.
 struct SelectiveKick {
     std::unique_ptr<SelectiveMass> mass;
-    long long pass = -1;      ///< the force pass its last solve was for
+    long long pass = -1;  ///< the force pass its last solve was for
 };
 
 /// Cutting (docs/cutting.md): the cut's own state, built at the first cut, the reports, and
@@ -142,7 +147,8 @@ struct Simulation::Impl {
     detail::FilteredElements filtered;
     detail::Lame lame;
     std::unique_ptr<detail::FilteredTreatment> treatment;
-    std::vector<std::vector<std::int32_t>> element_constraints;  // per filtered element (by position in model.filtered)
+    std::vector<std::vector<std::int32_t>>
+        element_constraints;  // per filtered element (by position in model.filtered)
 
     detail::ForceLoop loop;
     detail::PrescribedMotion motion;
@@ -176,8 +182,8 @@ struct Simulation::Impl {
     // are then added into out by node range.
     template <class Kernel>
     void over_blocks(double* out, Kernel&& kernel);
-    double internal(double* out, int iterations);  // internal forces into out (zeroed here)
-    void forces();                                 // f ← f(x) + loads, one force pass
+    double internal(double* out, int iterations);          // internal forces into out (zeroed here)
+    void forces();                                         // f ← f(x) + loads, one force pass
     void stiffness_product(const double* w, double* out);  // out = K_rot w (the last force pass's rotations)
     void save_rotations(detail::RotationState& saved) const;
     void restore_rotations(const detail::RotationState& saved) noexcept;

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #include "implicit.hpp"
 
 #include <algorithm>
@@ -35,12 +36,10 @@ struct ImplicitRemovedStiffness::RestFrame {
 
 ImplicitRemovedStiffness::~ImplicitRemovedStiffness() = default;
 
-std::unique_ptr<ImplicitRemovedStiffness> ImplicitRemovedStiffness::create(const FilteredElements& filtered,
-                                                                           std::vector<double> removed,
-                                                                           std::span<const double> mass,
-                                                                           std::span<const double> inv_mass,
-                                                                           const ImplicitSettings& settings,
-                                                                           double stability_radius, std::string& error) {
+std::unique_ptr<ImplicitRemovedStiffness> ImplicitRemovedStiffness::create(
+    const FilteredElements& filtered, std::vector<double> removed, std::span<const double> mass,
+    std::span<const double> inv_mass, const ImplicitSettings& settings, double stability_radius,
+    std::string& error) {
 #if !STAB_WITH_CHOLMOD
     if (settings.solver == ImplicitSolver::cholmod) {
         error = no_cholmod;
@@ -58,8 +57,10 @@ std::unique_ptr<ImplicitRemovedStiffness> ImplicitRemovedStiffness::create(const
     if (settings.scheme == ImplicitScheme::automatic)
         t->m_settings.scheme = c * c >= 2 ? ImplicitScheme::midpoint : ImplicitScheme::trapezoidal;
     if (t->m_settings.scheme != ImplicitScheme::trapezoidal && !(c * c >= 2)) {
-        error = "implicit treatment: the midpoint and backward schemes need a stability radius c >= sqrt(2) (c = " +
-                std::to_string(c) + " with this damping and dt); use the trapezoidal scheme";
+        error =
+            "implicit treatment: the midpoint and backward schemes need a stability radius c >= sqrt(2) (c "
+            "= " +
+            std::to_string(c) + " with this damping and dt); use the trapezoidal scheme";
         return nullptr;
     }
     t->m_sigma = t->m_settings.scheme == ImplicitScheme::trapezoidal ? 1.0 / (c * c)
@@ -89,9 +90,11 @@ std::unique_ptr<ImplicitRemovedStiffness> ImplicitRemovedStiffness::create(const
         std::uint32_t k = 0;
         for (int m = 11; m >= 0; --m) {
             const double mu = eig.eigenvalues()(m);
-            if (!(mu > 1e-12 * top)) break;
+            if (!(mu > 1e-12 * top))
+                break;
             const double scale = std::sqrt(mu);
-            for (int i = 0; i < 12; ++i) t->m_w.push_back(scale * eig.eigenvectors()(i, m));
+            for (int i = 0; i < 12; ++i)
+                t->m_w.push_back(scale * eig.eigenvectors()(i, m));
             ++k;
         }
         t->m_wofs[e + 1] = t->m_wofs[e] + k;
@@ -104,31 +107,38 @@ std::unique_ptr<ImplicitRemovedStiffness> ImplicitRemovedStiffness::create(const
     std::vector<std::int32_t> nodes;
     for (std::size_t i = 0; i < 4 * ne; ++i) {
         const std::int32_t n = filtered.nodes[i];
-        if (inv_mass[static_cast<std::size_t>(n)] > 0) nodes.push_back(n);
+        if (inv_mass[static_cast<std::size_t>(n)] > 0)
+            nodes.push_back(n);
     }
     std::sort(nodes.begin(), nodes.end());
     nodes.erase(std::unique(nodes.begin(), nodes.end()), nodes.end());
     t->m_nodes = nodes;
     for (std::size_t i = 0; i < 4 * ne; ++i) {
         const auto it = std::lower_bound(nodes.begin(), nodes.end(), filtered.nodes[i]);
-        if (it != nodes.end() && *it == filtered.nodes[i]) t->m_local[i] = static_cast<std::int32_t>(it - nodes.begin());
+        if (it != nodes.end() && *it == filtered.nodes[i])
+            t->m_local[i] = static_cast<std::int32_t>(it - nodes.begin());
     }
     const std::size_t nl = nodes.size(), n3 = 3 * nl;
     t->m_mass.resize(nl);
-    for (std::size_t i = 0; i < nl; ++i) t->m_mass[i] = mass[static_cast<std::size_t>(nodes[i])];
-    for (auto* v : {&t->m_rhs, &t->m_sol, &t->m_r, &t->m_z, &t->m_p, &t->m_q, &t->m_vstar, &t->m_correction, &t->m_vminus, &t->m_acc_correction})
+    for (std::size_t i = 0; i < nl; ++i)
+        t->m_mass[i] = mass[static_cast<std::size_t>(nodes[i])];
+    for (auto* v : {&t->m_rhs, &t->m_sol, &t->m_r, &t->m_z, &t->m_p, &t->m_q, &t->m_vstar, &t->m_correction,
+                    &t->m_vminus, &t->m_acc_correction})
         v->assign(n3, 0.0);
     t->m_prec.assign(9 * nl, 0.0);
-    if (nl == 0) return t;
+    if (nl == 0)
+        return t;
     t->m_node_element.assign(nl, -1);
     for (std::size_t i = 0; i < 4 * ne; ++i)
         if (t->m_local[i] >= 0 && t->m_node_element[static_cast<std::size_t>(t->m_local[i])] < 0)
             t->m_node_element[static_cast<std::size_t>(t->m_local[i])] = static_cast<std::int32_t>(i / 4);
-    if (settings.preconditioner == ImplicitPreconditioner::rest_frame) t->m_rest = std::make_unique<RestFrame>();
+    if (settings.preconditioner == ImplicitPreconditioner::rest_frame)
+        t->m_rest = std::make_unique<RestFrame>();
 
     // Automatic: the conjugate gradient, measured faster than CHOLMOD's per-step refactorisation
     // on every sample (docs/accuracy.md); CHOLMOD is set up when a CG solve does not converge.
-    if (settings.solver != ImplicitSolver::cholmod) return t;
+    if (settings.solver != ImplicitSolver::cholmod)
+        return t;
 
     std::string cholmod_error;
     if (!t->setup_cholmod(cholmod_error)) {
@@ -152,31 +162,41 @@ bool ImplicitRemovedStiffness::setup_cholmod(std::string& error) noexcept {
             for (std::size_t e = 0; e < ne; ++e)
                 for (int a = 0; a < 4; ++a) {
                     const std::int32_t la = m_local[4 * e + static_cast<std::size_t>(a)];
-                    if (la < 0) continue;
+                    if (la < 0)
+                        continue;
                     for (int b = 0; b < 4; ++b) {
                         const std::int32_t lb = m_local[4 * e + static_cast<std::size_t>(b)];
-                        if (lb < 0) continue;
+                        if (lb < 0)
+                            continue;
                         for (int i = 0; i < 3; ++i)
                             for (int j = 0; j < 3; ++j) {
                                 const std::int32_t row = 3 * la + i, col = 3 * lb + j;
-                                if (row <= col) f(e, static_cast<std::size_t>(12 * (3 * a + i) + 3 * b + j), col, row);
+                                if (row <= col)
+                                    f(e, static_cast<std::size_t>(12 * (3 * a + i) + 3 * b + j), col, row);
                             }
                     }
                 }
         };
         // The (col, row) keys of every entry, sorted and unique: each one's slot is its rank.
         std::vector<std::pair<std::int32_t, std::int32_t>> entry;
-        for_each_entry([&](std::size_t, std::size_t, std::int32_t col, std::int32_t row) { entry.emplace_back(col, row); });
-        for (std::size_t i = 0; i < n3; ++i) entry.emplace_back(static_cast<std::int32_t>(i), static_cast<std::int32_t>(i));
+        for_each_entry([&](std::size_t, std::size_t, std::int32_t col, std::int32_t row) {
+            entry.emplace_back(col, row);
+        });
+        for (std::size_t i = 0; i < n3; ++i)
+            entry.emplace_back(static_cast<std::int32_t>(i), static_cast<std::int32_t>(i));
         std::sort(entry.begin(), entry.end());
         entry.erase(std::unique(entry.begin(), entry.end()), entry.end());
         auto slot_of = [&](std::int32_t col, std::int32_t row) {
-            return static_cast<std::int32_t>(std::lower_bound(entry.begin(), entry.end(), std::pair{col, row}) - entry.begin());
+            return static_cast<std::int32_t>(
+                std::lower_bound(entry.begin(), entry.end(), std::pair{col, row}) - entry.begin());
         };
         m_slot.assign(144 * ne, -1);
-        for_each_entry([&](std::size_t e, std::size_t q, std::int32_t col, std::int32_t row) { m_slot[144 * e + q] = slot_of(col, row); });
+        for_each_entry([&](std::size_t e, std::size_t q, std::int32_t col, std::int32_t row) {
+            m_slot[144 * e + q] = slot_of(col, row);
+        });
         m_diag_slot.resize(n3);
-        for (std::size_t i = 0; i < n3; ++i) m_diag_slot[i] = slot_of(static_cast<std::int32_t>(i), static_cast<std::int32_t>(i));
+        for (std::size_t i = 0; i < n3; ++i)
+            m_diag_slot[i] = slot_of(static_cast<std::int32_t>(i), static_cast<std::int32_t>(i));
 
         m_cholmod = std::make_unique<Cholmod>();
         Cholmod& ch = *m_cholmod;
@@ -197,7 +217,8 @@ bool ImplicitRemovedStiffness::setup_cholmod(std::string& error) noexcept {
             ++colp[static_cast<std::size_t>(col) + 1];
             rowi[k++] = row;
         }
-        for (std::size_t col = 0; col < n3; ++col) colp[col + 1] += colp[col];
+        for (std::size_t col = 0; col < n3; ++col)
+            colp[col + 1] += colp[col];
         std::fill_n(static_cast<double*>(ch.a->x), entry.size(), 1.0);
         ch.l = cholmod_analyze(ch.a, &ch.c);
         if (!ch.l || ch.c.status < CHOLMOD_OK) {
@@ -214,12 +235,14 @@ bool ImplicitRemovedStiffness::setup_cholmod(std::string& error) noexcept {
 }
 
 void ImplicitRemovedStiffness::before_kick(StepState& s) noexcept {
-    if (m_settings.scheme == ImplicitScheme::backward || m_have_old) return;
+    if (m_settings.scheme == ImplicitScheme::backward || m_have_old)
+        return;
     m_have_old = true;
     const FilteredElements& f = *s.filtered;
     for (std::size_t i = 0; i < 4 * f.count; ++i)
         for (int a = 0; a < 3; ++a)
-            m_vold[3 * i + static_cast<std::size_t>(a)] = s.v[3 * static_cast<std::size_t>(f.nodes[i]) + static_cast<std::size_t>(a)];
+            m_vold[3 * i + static_cast<std::size_t>(a)] =
+                s.v[3 * static_cast<std::size_t>(f.nodes[i]) + static_cast<std::size_t>(a)];
 }
 
 void ImplicitRemovedStiffness::rotated_modes(const StepState& s) noexcept {
@@ -231,7 +254,9 @@ void ImplicitRemovedStiffness::rotated_modes(const StepState& s) noexcept {
             const double* w = &m_w[12 * m];
             double* u = &m_u[12 * m];
             for (int a = 0; a < 4; ++a)
-                for (int i = 0; i < 3; ++i) u[3 * a + i] = h * (r[3 * i] * w[3 * a] + r[3 * i + 1] * w[3 * a + 1] + r[3 * i + 2] * w[3 * a + 2]);
+                for (int i = 0; i < 3; ++i)
+                    u[3 * a + i] =
+                        h * (r[3 * i] * w[3 * a] + r[3 * i + 1] * w[3 * a + 1] + r[3 * i + 2] * w[3 * a + 2]);
         }
     }
 }
@@ -240,8 +265,10 @@ void ImplicitRemovedStiffness::apply_removed(std::size_t e, const double* x, dou
     for (std::uint32_t m = m_wofs[e]; m < m_wofs[e + 1]; ++m) {
         const double* u = &m_u[12 * m];
         double t = 0;
-        for (int q = 0; q < 12; ++q) t += u[q] * x[q];
-        for (int q = 0; q < 12; ++q) y[q] += t * u[q];
+        for (int q = 0; q < 12; ++q)
+            t += u[q] * x[q];
+        for (int q = 0; q < 12; ++q)
+            y[q] += t * u[q];
     }
 }
 
@@ -252,15 +279,17 @@ double ImplicitRemovedStiffness::added_kinetic_energy(std::span<const double> v,
     double sum = 0;
     for (std::size_t e = 0; e < f.count; ++e) {
         const double* r = &f.rotation[9 * e];  // row-major
-        double local[12];                       // Reᵀ ve
+        double local[12];                      // Reᵀ ve
         for (int a = 0; a < 4; ++a) {
             const double* va = &v[3 * static_cast<std::size_t>(f.nodes[4 * e + static_cast<std::size_t>(a)])];
-            for (int i = 0; i < 3; ++i) local[3 * a + i] = r[i] * va[0] + r[3 + i] * va[1] + r[6 + i] * va[2];
+            for (int i = 0; i < 3; ++i)
+                local[3 * a + i] = r[i] * va[0] + r[3 + i] * va[1] + r[6 + i] * va[2];
         }
         for (std::uint32_t m = m_wofs[e]; m < m_wofs[e + 1]; ++m) {
             const double* w = &m_w[12 * m];
             double t = 0;
-            for (int q = 0; q < 12; ++q) t += w[q] * local[q];
+            for (int q = 0; q < 12; ++q)
+                t += w[q] * local[q];
             sum += t * t;
         }
     }
@@ -269,7 +298,8 @@ double ImplicitRemovedStiffness::added_kinetic_energy(std::span<const double> v,
 
 void ImplicitRemovedStiffness::after_kick(StepState& s, ProjectionReport& rep) noexcept {
     const std::size_t nl = m_nodes.size();
-    if (nl == 0) return;
+    if (nl == 0)
+        return;
     rotated_modes(s);
     const FilteredElements& f = *s.filtered;
 
@@ -283,8 +313,11 @@ void ImplicitRemovedStiffness::after_kick(StepState& s, ProjectionReport& rep) n
     if (midpoint)
         for (std::size_t q = 0; q < 4 * f.count; ++q) {
             const std::int32_t l = m_local[q];
-            if (l < 0) continue;
-            for (int a = 0; a < 3; ++a) m_vminus[3 * static_cast<std::size_t>(l) + static_cast<std::size_t>(a)] = m_vold[3 * q + static_cast<std::size_t>(a)];
+            if (l < 0)
+                continue;
+            for (int a = 0; a < 3; ++a)
+                m_vminus[3 * static_cast<std::size_t>(l) + static_cast<std::size_t>(a)] =
+                    m_vold[3 * q + static_cast<std::size_t>(a)];
         }
     for (std::size_t i = 0; i < nl; ++i)
         for (int a = 0; a < 3; ++a) {
@@ -301,18 +334,22 @@ void ImplicitRemovedStiffness::after_kick(StepState& s, ProjectionReport& rep) n
             for (int j = 0; j < 3; ++j) {
                 double value = 0;
                 if (prescribed)
-                    value = (midpoint ? m_vold[12 * e + static_cast<std::size_t>(3 * b + j)] : 0.0) - s.v[3 * nb + static_cast<std::size_t>(j)];
+                    value = (midpoint ? m_vold[12 * e + static_cast<std::size_t>(3 * b + j)] : 0.0) -
+                            s.v[3 * nb + static_cast<std::size_t>(j)];
                 w[3 * b + j] = value;
                 any = any || value != 0;
             }
         }
-        if (!any) continue;
+        if (!any)
+            continue;
         double bw[12] = {};
         apply_removed(e, w, bw);
         for (int a = 0; a < 4; ++a) {
             const std::int32_t la = m_local[4 * e + static_cast<std::size_t>(a)];
-            if (la < 0) continue;
-            for (int i = 0; i < 3; ++i) m_rhs[3 * static_cast<std::size_t>(la) + static_cast<std::size_t>(i)] += bw[3 * a + i];
+            if (la < 0)
+                continue;
+            for (int i = 0; i < 3; ++i)
+                m_rhs[3 * static_cast<std::size_t>(la) + static_cast<std::size_t>(i)] += bw[3 * a + i];
         }
     }
 
@@ -329,19 +366,22 @@ void ImplicitRemovedStiffness::after_kick(StepState& s, ProjectionReport& rep) n
     for (std::size_t i = 0; i < nl; ++i)
         for (int a = 0; a < 3; ++a) {
             const std::size_t q = 3 * i + static_cast<std::size_t>(a);
-            s.v[3 * static_cast<std::size_t>(m_nodes[i]) + static_cast<std::size_t>(a)] = m_vminus[q] + m_sol[q];
+            s.v[3 * static_cast<std::size_t>(m_nodes[i]) + static_cast<std::size_t>(a)] =
+                m_vminus[q] + m_sol[q];
         }
     if (midpoint)
         for (std::size_t i = 0; i < 4 * f.count; ++i)
             for (int a = 0; a < 3; ++a)
-                m_vold[3 * i + static_cast<std::size_t>(a)] = s.v[3 * static_cast<std::size_t>(f.nodes[i]) + static_cast<std::size_t>(a)];
+                m_vold[3 * i + static_cast<std::size_t>(a)] =
+                    s.v[3 * static_cast<std::size_t>(f.nodes[i]) + static_cast<std::size_t>(a)];
 }
 
 bool ImplicitRemovedStiffness::solve(StepState& s, ProjectionReport& rep, bool velocity) noexcept {
     bool ok;
     int iterations = 1;
     if (m_cholmod) {
-        if (!m_factor_current) ++rep.factorizations;
+        if (!m_factor_current)
+            ++rep.factorizations;
         ok = solve_cholmod(s);
     } else {
         ok = solve_cg(s, iterations, velocity);
@@ -360,9 +400,11 @@ bool ImplicitRemovedStiffness::solve(StepState& s, ProjectionReport& rep, bool v
     return ok;
 }
 
-bool ImplicitRemovedStiffness::solve_added_mass(StepState& s, std::span<double> acc, ProjectionReport& rep) noexcept {
+bool ImplicitRemovedStiffness::solve_added_mass(StepState& s, std::span<double> acc,
+                                                ProjectionReport& rep) noexcept {
     const std::size_t nl = m_nodes.size();
-    if (nl == 0) return true;
+    if (nl == 0)
+        return true;
     rotated_modes(s);
     m_factor_current = false;
     std::fill(m_vminus.begin(), m_vminus.end(), 0.0);
@@ -372,8 +414,10 @@ bool ImplicitRemovedStiffness::solve_added_mass(StepState& s, std::span<double> 
             m_vstar[q] = acc[3 * static_cast<std::size_t>(m_nodes[i]) + static_cast<std::size_t>(a)];
             m_rhs[q] = m_mass[i] * m_vstar[q];
         }
-    if (!solve(s, rep, false)) return false;
-    if (m_cholmod) m_factor_current = true;  // the velocity solve of this force pass reuses it
+    if (!solve(s, rep, false))
+        return false;
+    if (m_cholmod)
+        m_factor_current = true;  // the velocity solve of this force pass reuses it
     for (std::size_t i = 0; i < nl; ++i)
         for (int a = 0; a < 3; ++a) {
             const std::size_t q = 3 * i + static_cast<std::size_t>(a);
@@ -393,23 +437,28 @@ bool ImplicitRemovedStiffness::solve_cholmod(StepState& s) noexcept {
         auto* ax = static_cast<double*>(ch.a->x);
         std::fill_n(ax, ch.a->nzmax, 0.0);
         for (std::size_t i = 0; i < m_nodes.size(); ++i)
-            for (int a = 0; a < 3; ++a) ax[m_diag_slot[3 * i + static_cast<std::size_t>(a)]] += m_mass[i];
+            for (int a = 0; a < 3; ++a)
+                ax[m_diag_slot[3 * i + static_cast<std::size_t>(a)]] += m_mass[i];
         for (std::size_t e = 0; e < f.count; ++e) {
             const std::int32_t* slot = &m_slot[144 * e];
             for (std::uint32_t m = m_wofs[e]; m < m_wofs[e + 1]; ++m) {
                 const double* u = &m_u[12 * m];
                 for (int p = 0; p < 12; ++p)
                     for (int q = 0; q < 12; ++q)
-                        if (slot[12 * p + q] >= 0) ax[slot[12 * p + q]] += u[p] * u[q];
+                        if (slot[12 * p + q] >= 0)
+                            ax[slot[12 * p + q]] += u[p] * u[q];
             }
         }
-        if (!cholmod_factorize(ch.a, ch.l, &ch.c) || ch.c.status == CHOLMOD_NOT_POSDEF) return false;
+        if (!cholmod_factorize(ch.a, ch.l, &ch.c) || ch.c.status == CHOLMOD_NOT_POSDEF)
+            return false;
     }
     std::copy(m_rhs.begin(), m_rhs.end(), static_cast<double*>(ch.b->x));
-    if (!cholmod_solve2(CHOLMOD_A, ch.l, ch.b, nullptr, &ch.x, nullptr, &ch.y, &ch.e, &ch.c)) return false;
+    if (!cholmod_solve2(CHOLMOD_A, ch.l, ch.b, nullptr, &ch.x, nullptr, &ch.y, &ch.e, &ch.c))
+        return false;
     const auto* xs = static_cast<const double*>(ch.x->x);
     for (std::size_t i = 0; i < m_sol.size(); ++i) {
-        if (!std::isfinite(xs[i])) return false;
+        if (!std::isfinite(xs[i]))
+            return false;
         m_sol[i] = xs[i];
     }
     return true;
@@ -418,7 +467,8 @@ bool ImplicitRemovedStiffness::solve_cholmod(StepState& s) noexcept {
 
 bool ImplicitRemovedStiffness::factor_rest_frame(double dt) noexcept {
     RestFrame& rf = *m_rest;
-    if (rf.dt == dt) return rf.ok;
+    if (rf.dt == dt)
+        return rf.ok;
     rf.dt = dt;
     rf.ok = false;
     const std::size_t nl = m_nodes.size(), n3 = 3 * nl;
@@ -427,17 +477,23 @@ bool ImplicitRemovedStiffness::factor_rest_frame(double dt) noexcept {
         std::vector<Eigen::Triplet<double>> entries;
         entries.reserve(n3 + 144 * m_filtered->count);
         for (std::size_t i = 0; i < nl; ++i)
-            for (int a = 0; a < 3; ++a) entries.emplace_back(static_cast<int>(3 * i) + a, static_cast<int>(3 * i) + a, m_mass[i]);
+            for (int a = 0; a < 3; ++a)
+                entries.emplace_back(static_cast<int>(3 * i) + a, static_cast<int>(3 * i) + a, m_mass[i]);
         for (std::size_t e = 0; e < m_filtered->count; ++e)
             for (int p = 0; p < 12; ++p) {
                 const std::int32_t lp = m_local[4 * e + static_cast<std::size_t>(p / 3)];
-                if (lp < 0) continue;
+                if (lp < 0)
+                    continue;
                 for (int q = 0; q < 12; ++q) {
                     const std::int32_t lq = m_local[4 * e + static_cast<std::size_t>(q / 3)];
-                    if (lq < 0) continue;
+                    if (lq < 0)
+                        continue;
                     double sum = 0;
-                    for (std::uint32_t m = m_wofs[e]; m < m_wofs[e + 1]; ++m) sum += m_w[12 * m + static_cast<std::size_t>(p)] * m_w[12 * m + static_cast<std::size_t>(q)];
-                    if (sum != 0) entries.emplace_back(3 * lp + p % 3, 3 * lq + q % 3, h2 * sum);
+                    for (std::uint32_t m = m_wofs[e]; m < m_wofs[e + 1]; ++m)
+                        sum += m_w[12 * m + static_cast<std::size_t>(p)] *
+                               m_w[12 * m + static_cast<std::size_t>(q)];
+                    if (sum != 0)
+                        entries.emplace_back(3 * lp + p % 3, 3 * lq + q % 3, h2 * sum);
                 }
             }
         Eigen::SparseMatrix<double> a(static_cast<Eigen::Index>(n3), static_cast<Eigen::Index>(n3));
@@ -451,7 +507,8 @@ bool ImplicitRemovedStiffness::factor_rest_frame(double dt) noexcept {
     return rf.ok;
 }
 
-void ImplicitRemovedStiffness::precondition_rest_frame(const std::vector<double>& r, std::vector<double>& z) const noexcept {
+void ImplicitRemovedStiffness::precondition_rest_frame(const std::vector<double>& r,
+                                                       std::vector<double>& z) const noexcept {
     // z = R (M + σΔt²ΔK)⁻¹ Rᵀ r, R block-diagonal with each node's frame.
     const RestFrame& rf = *m_rest;
     const FilteredElements& f = *m_filtered;
@@ -460,13 +517,16 @@ void ImplicitRemovedStiffness::precondition_rest_frame(const std::vector<double>
         const double* rot = &f.rotation[9 * static_cast<std::size_t>(m_node_element[i])];  // row-major
         const double* ri = &r[3 * i];
         for (int a = 0; a < 3; ++a)
-            rf.t(static_cast<Eigen::Index>(3 * i) + a) = rot[a] * ri[0] + rot[3 + a] * ri[1] + rot[6 + a] * ri[2];
+            rf.t(static_cast<Eigen::Index>(3 * i) + a) =
+                rot[a] * ri[0] + rot[3 + a] * ri[1] + rot[6 + a] * ri[2];
     }
     const Eigen::VectorXd y = rf.llt.solve(rf.t);
     for (std::size_t i = 0; i < nl; ++i) {
         const double* rot = &f.rotation[9 * static_cast<std::size_t>(m_node_element[i])];
         const double* yi = y.data() + 3 * i;
-        for (int a = 0; a < 3; ++a) z[3 * i + static_cast<std::size_t>(a)] = rot[3 * a] * yi[0] + rot[3 * a + 1] * yi[1] + rot[3 * a + 2] * yi[2];
+        for (int a = 0; a < 3; ++a)
+            z[3 * i + static_cast<std::size_t>(a)] =
+                rot[3 * a] * yi[0] + rot[3 * a + 1] * yi[1] + rot[3 * a + 2] * yi[2];
     }
 }
 
@@ -476,16 +536,22 @@ bool ImplicitRemovedStiffness::solve_cg(StepState& s, int& iterations, bool velo
     // y = (M + σΔt² ΔK_rot) x over the free local nodes.
     auto apply = [&](const std::vector<double>& x, std::vector<double>& y) {
         for (std::size_t i = 0; i < nl; ++i)
-            for (int a = 0; a < 3; ++a) y[3 * i + static_cast<std::size_t>(a)] = m_mass[i] * x[3 * i + static_cast<std::size_t>(a)];
+            for (int a = 0; a < 3; ++a)
+                y[3 * i + static_cast<std::size_t>(a)] = m_mass[i] * x[3 * i + static_cast<std::size_t>(a)];
         for (std::size_t e = 0; e < f.count; ++e) {
             const std::int32_t* loc = &m_local[4 * e];
             double u[12], v[12] = {};
             for (int b = 0; b < 4; ++b)
-                for (int j = 0; j < 3; ++j) u[3 * b + j] = loc[b] >= 0 ? x[3 * static_cast<std::size_t>(loc[b]) + static_cast<std::size_t>(j)] : 0.0;
+                for (int j = 0; j < 3; ++j)
+                    u[3 * b + j] = loc[b] >= 0
+                                       ? x[3 * static_cast<std::size_t>(loc[b]) + static_cast<std::size_t>(j)]
+                                       : 0.0;
             apply_removed(e, u, v);
             for (int a = 0; a < 4; ++a) {
-                if (loc[a] < 0) continue;
-                for (int i = 0; i < 3; ++i) y[3 * static_cast<std::size_t>(loc[a]) + static_cast<std::size_t>(i)] += v[3 * a + i];
+                if (loc[a] < 0)
+                    continue;
+                for (int i = 0; i < 3; ++i)
+                    y[3 * static_cast<std::size_t>(loc[a]) + static_cast<std::size_t>(i)] += v[3 * a + i];
             }
         }
     };
@@ -493,41 +559,51 @@ bool ImplicitRemovedStiffness::solve_cg(StepState& s, int& iterations, bool velo
     // Block-Jacobi preconditioner: the inverse of each node's 3×3 diagonal block (also where
     // the rest-frame factorisation failed).
     if (!rest_frame) {
-    std::fill(m_prec.begin(), m_prec.end(), 0.0);
-    for (std::size_t i = 0; i < nl; ++i)
-        for (int a = 0; a < 3; ++a) m_prec[9 * i + static_cast<std::size_t>(4 * a)] = m_mass[i];
-    for (std::size_t e = 0; e < f.count; ++e) {
-        for (int a = 0; a < 4; ++a) {
-            const std::int32_t la = m_local[4 * e + static_cast<std::size_t>(a)];
-            if (la < 0) continue;
-            double* pb = &m_prec[9 * static_cast<std::size_t>(la)];
-            for (std::uint32_t m = m_wofs[e]; m < m_wofs[e + 1]; ++m) {
-                const double* u = &m_u[12 * m + static_cast<std::size_t>(3 * a)];
-                for (int i = 0; i < 3; ++i)
-                    for (int j = 0; j < 3; ++j) pb[3 * i + j] += u[i] * u[j];
+        std::fill(m_prec.begin(), m_prec.end(), 0.0);
+        for (std::size_t i = 0; i < nl; ++i)
+            for (int a = 0; a < 3; ++a)
+                m_prec[9 * i + static_cast<std::size_t>(4 * a)] = m_mass[i];
+        for (std::size_t e = 0; e < f.count; ++e) {
+            for (int a = 0; a < 4; ++a) {
+                const std::int32_t la = m_local[4 * e + static_cast<std::size_t>(a)];
+                if (la < 0)
+                    continue;
+                double* pb = &m_prec[9 * static_cast<std::size_t>(la)];
+                for (std::uint32_t m = m_wofs[e]; m < m_wofs[e + 1]; ++m) {
+                    const double* u = &m_u[12 * m + static_cast<std::size_t>(3 * a)];
+                    for (int i = 0; i < 3; ++i)
+                        for (int j = 0; j < 3; ++j)
+                            pb[3 * i + j] += u[i] * u[j];
+                }
             }
         }
-    }
-    for (std::size_t i = 0; i < nl; ++i) {
-        double* m = &m_prec[9 * i];
-        const double det = m[0] * (m[4] * m[8] - m[5] * m[7]) - m[1] * (m[3] * m[8] - m[5] * m[6]) + m[2] * (m[3] * m[7] - m[4] * m[6]);
-        const double inv[9] = {(m[4] * m[8] - m[5] * m[7]) / det, (m[2] * m[7] - m[1] * m[8]) / det, (m[1] * m[5] - m[2] * m[4]) / det,
-                               (m[5] * m[6] - m[3] * m[8]) / det, (m[0] * m[8] - m[2] * m[6]) / det, (m[2] * m[3] - m[0] * m[5]) / det,
-                               (m[3] * m[7] - m[4] * m[6]) / det, (m[1] * m[6] - m[0] * m[7]) / det, (m[0] * m[4] - m[1] * m[3]) / det};
-        std::copy(inv, inv + 9, m);
-    }
+        for (std::size_t i = 0; i < nl; ++i) {
+            double* m = &m_prec[9 * i];
+            const double det = m[0] * (m[4] * m[8] - m[5] * m[7]) - m[1] * (m[3] * m[8] - m[5] * m[6]) +
+                               m[2] * (m[3] * m[7] - m[4] * m[6]);
+            const double inv[9] = {(m[4] * m[8] - m[5] * m[7]) / det, (m[2] * m[7] - m[1] * m[8]) / det,
+                                   (m[1] * m[5] - m[2] * m[4]) / det, (m[5] * m[6] - m[3] * m[8]) / det,
+                                   (m[0] * m[8] - m[2] * m[6]) / det, (m[2] * m[3] - m[0] * m[5]) / det,
+                                   (m[3] * m[7] - m[4] * m[6]) / det, (m[1] * m[6] - m[0] * m[7]) / det,
+                                   (m[0] * m[4] - m[1] * m[3]) / det};
+            std::copy(inv, inv + 9, m);
+        }
     }
     auto precondition = [&](const std::vector<double>& r, std::vector<double>& z) {
-        if (rest_frame) return precondition_rest_frame(r, z);
+        if (rest_frame)
+            return precondition_rest_frame(r, z);
         for (std::size_t i = 0; i < nl; ++i) {
             const double* m = &m_prec[9 * i];
             const double* ri = &r[3 * i];
-            for (int a = 0; a < 3; ++a) z[3 * i + static_cast<std::size_t>(a)] = m[3 * a] * ri[0] + m[3 * a + 1] * ri[1] + m[3 * a + 2] * ri[2];
+            for (int a = 0; a < 3; ++a)
+                z[3 * i + static_cast<std::size_t>(a)] =
+                    m[3 * a] * ri[0] + m[3 * a + 1] * ri[1] + m[3 * a + 2] * ri[2];
         }
     };
     auto dot = [&](const std::vector<double>& a, const std::vector<double>& b) {
         double sum = 0;
-        for (std::size_t i = 0; i < n3; ++i) sum += a[i] * b[i];
+        for (std::size_t i = 0; i < n3; ++i)
+            sum += a[i] * b[i];
         return sum;
     };
 
@@ -542,9 +618,11 @@ bool ImplicitRemovedStiffness::solve_cg(StepState& s, int& iterations, bool velo
         precondition(m_rhs, m_sol);
         m_z0 = m_sol;  // P b, for the stopping scale below
     } else
-        for (std::size_t q = 0; q < n3; ++q) m_sol[q] = m_vstar[q] - m_vminus[q] + (have_kept ? kept[q] : 0.0);
+        for (std::size_t q = 0; q < n3; ++q)
+            m_sol[q] = m_vstar[q] - m_vminus[q] + (have_kept ? kept[q] : 0.0);
     apply(m_sol, m_q);
-    for (std::size_t i = 0; i < n3; ++i) m_r[i] = m_rhs[i] - m_q[i];
+    for (std::size_t i = 0; i < n3; ++i)
+        m_r[i] = m_rhs[i] - m_q[i];
     precondition(m_r, m_z);
     m_p = m_z;
     double rz = dot(m_r, m_z);
@@ -552,19 +630,25 @@ bool ImplicitRemovedStiffness::solve_cg(StepState& s, int& iterations, bool velo
     // v*ᵀ M v* (both J): b alone vanishes when the motion is steady, and the error of δ is an
     // error of v⁺.
     std::vector<double>& zb = m_q;
-    if (rest_frame) zb = m_z0;
-    else precondition(m_rhs, zb);
+    if (rest_frame)
+        zb = m_z0;
+    else
+        precondition(m_rhs, zb);
     double kinetic = 0;
     for (std::size_t i = 0; i < nl; ++i)
-        for (int a = 0; a < 3; ++a) kinetic += m_mass[i] * m_vstar[3 * i + static_cast<std::size_t>(a)] * m_vstar[3 * i + static_cast<std::size_t>(a)];
+        for (int a = 0; a < 3; ++a)
+            kinetic += m_mass[i] * m_vstar[3 * i + static_cast<std::size_t>(a)] *
+                       m_vstar[3 * i + static_cast<std::size_t>(a)];
     const double bnorm = std::sqrt(std::max(dot(m_rhs, zb), 0.0) + kinetic);
     const double stop = m_settings.cg_tolerance * bnorm;
     iterations = 0;
     while (std::sqrt(std::max(rz, 0.0)) > stop) {
-        if (iterations >= m_settings.cg_max_iterations) return false;
+        if (iterations >= m_settings.cg_max_iterations)
+            return false;
         apply(m_p, m_q);
         const double pq = dot(m_p, m_q);
-        if (!(pq > 0)) return false;
+        if (!(pq > 0))
+            return false;
         const double alpha = rz / pq;
         for (std::size_t i = 0; i < n3; ++i) {
             m_sol[i] += alpha * m_p[i];
@@ -574,7 +658,8 @@ bool ImplicitRemovedStiffness::solve_cg(StepState& s, int& iterations, bool velo
         const double rz_new = dot(m_r, m_z);
         const double beta = rz_new / rz;
         rz = rz_new;
-        for (std::size_t i = 0; i < n3; ++i) m_p[i] = m_z[i] + beta * m_p[i];
+        for (std::size_t i = 0; i < n3; ++i)
+            m_p[i] = m_z[i] + beta * m_p[i];
         ++iterations;
     }
     // The recurrence's residual drifts from the true one when the system is very ill-conditioned
@@ -582,15 +667,19 @@ bool ImplicitRemovedStiffness::solve_cg(StepState& s, int& iterations, bool velo
     // (after no iteration, the residual at hand is the true one).
     if (iterations > 0) {
         apply(m_sol, m_q);
-        for (std::size_t i = 0; i < n3; ++i) m_r[i] = m_rhs[i] - m_q[i];
+        for (std::size_t i = 0; i < n3; ++i)
+            m_r[i] = m_rhs[i] - m_q[i];
         precondition(m_r, m_z);
-        if (!(std::sqrt(std::max(dot(m_r, m_z), 0.0)) <= 10 * stop)) return false;
+        if (!(std::sqrt(std::max(dot(m_r, m_z), 0.0)) <= 10 * stop))
+            return false;
     }
-    for (std::size_t i = 0; i < n3; ++i) kept[i] = m_vminus[i] + m_sol[i] - m_vstar[i];
+    for (std::size_t i = 0; i < n3; ++i)
+        kept[i] = m_vminus[i] + m_sol[i] - m_vstar[i];
     have_kept = true;
     // The rest-frame start is itself a solve (a triangular pair): it counts as one iteration, so
     // a step whose start was already exact reports 1, as a direct solve does.
-    if (rest_frame) ++iterations;
+    if (rest_frame)
+        ++iterations;
     return true;
 }
 

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 // The implicit treatment of the removed stiffness (docs/accuracy.md).
 //
@@ -33,14 +34,18 @@ public:
     /// `removed` holds ΔKe (count × 144, rest frame, row-major) of the filtered elements of
     /// `filtered` (same order). `inv_mass` (#nodes) marks fixed nodes with 0. Returns the object,
     /// or nullptr and sets `error`.
-    static std::unique_ptr<ImplicitRemovedStiffness> create(const FilteredElements& filtered, std::vector<double> removed,
-                                                            std::span<const double> mass, std::span<const double> inv_mass,
-                                                            const ImplicitSettings& settings, double stability_radius,
-                                                            std::string& error);
+    static std::unique_ptr<ImplicitRemovedStiffness> create(const FilteredElements& filtered,
+                                                            std::vector<double> removed,
+                                                            std::span<const double> mass,
+                                                            std::span<const double> inv_mass,
+                                                            const ImplicitSettings& settings,
+                                                            double stability_radius, std::string& error);
     ~ImplicitRemovedStiffness() override;
 
     void before_kick(StepState& s) noexcept override;
-    void state_changed() noexcept override { m_have_old = m_have_correction = m_have_acc_correction = m_factor_current = false; }
+    void state_changed() noexcept override {
+        m_have_old = m_have_correction = m_have_acc_correction = m_factor_current = false;
+    }
     void after_kick(StepState& s, ProjectionReport& r) noexcept override;
     /// (M + σΔt²ΔK_rot) y = M acc on the filtered elements' free nodes (fixed corners 0); acc ← y.
     bool solve_added_mass(StepState& s, std::span<double> acc, ProjectionReport& r) noexcept override;
@@ -59,7 +64,8 @@ private:
     // m_vstar − m_vminus (+ the kept correction) is the start; `velocity`: the step's solve for v⁺
     // (keeps m_correction), else the fourth-order integrator's acceleration solve (m_acc_correction).
     bool solve_cg(StepState& s, int& iterations, bool velocity = true) noexcept;
-    bool solve(StepState& s, ProjectionReport& rep, bool velocity) noexcept;  // CG or CHOLMOD, with the fallback
+    bool solve(StepState& s, ProjectionReport& rep,
+               bool velocity) noexcept;               // CG or CHOLMOD, with the fallback
     void rotated_modes(const StepState& s) noexcept;  // m_u ← √σ Δt Re We per element
     // y (12) += Ue Ueᵀ x (12): filtered element e's σΔt² Re ΔKe Reᵀ applied to its corners.
     void apply_removed(std::size_t e, const double* x, double* y) const noexcept;
@@ -70,33 +76,35 @@ private:
     const FilteredElements* m_filtered = nullptr;
     // ΔKe = We Weᵀ: the columns of We (12 each, rest frame) of element e are m_wofs[e] .. m_wofs[e + 1].
     std::vector<double> m_w;
-    std::vector<std::uint32_t> m_wofs;       // count + 1
-    std::vector<double> m_u;                 // like m_w: Ue = √σ Δt Re We, so σΔt² Re ΔKe Reᵀ = Ue Ueᵀ
-    double m_sigma = 0.25;                   // σ of the scheme
+    std::vector<std::uint32_t> m_wofs;  // count + 1
+    std::vector<double> m_u;            // like m_w: Ue = √σ Δt Re We, so σΔt² Re ΔKe Reᵀ = Ue Ueᵀ
+    double m_sigma = 0.25;              // σ of the scheme
     // count × 12: corner velocities v_{n-1/2}, the corrected velocity of the last step (for
     // symplectic Euler that is vₙ; for Störmer-Verlet the half-step one, before the closing
     // explicit half kick). After creation or a state change: the velocity at the step's start.
     std::vector<double> m_vold;
     bool m_have_old = false;
     int m_fallbacks = 0;
-    std::vector<std::int32_t> m_local;       // count × 4: local free node, or -1 (fixed)
-    std::vector<std::int32_t> m_nodes;       // local → global node
-    std::vector<double> m_mass;              // local, kg
-    std::vector<std::int32_t> m_slot;        // count × 144: CHOLMOD value slot (upper triangle), or -1
-    std::vector<std::int32_t> m_diag_slot;   // 3 × local
+    std::vector<std::int32_t> m_local;      // count × 4: local free node, or -1 (fixed)
+    std::vector<std::int32_t> m_nodes;      // local → global node
+    std::vector<double> m_mass;             // local, kg
+    std::vector<std::int32_t> m_slot;       // count × 144: CHOLMOD value slot (upper triangle), or -1
+    std::vector<std::int32_t> m_diag_slot;  // 3 × local
     std::vector<double> m_rhs, m_sol, m_r, m_z, m_p, m_q, m_prec;  // 3 × local
-    std::vector<double> m_vstar, m_correction;  // 3 × local: this step's v*, the last step's v⁺ − v* (CG's warm start)
-    std::vector<double> m_vminus;               // 3 × local: v₋ (0 for the backward scheme); the solve's unknown is v⁺ − v₋
+    std::vector<double> m_vstar,
+        m_correction;  // 3 × local: this step's v*, the last step's v⁺ − v* (CG's warm start)
+    std::vector<double>
+        m_vminus;  // 3 × local: v₋ (0 for the backward scheme); the solve's unknown is v⁺ − v₋
     bool m_have_correction = false;
-    std::vector<double> m_acc_correction;       // 3 × local: the last acceleration solve's y − acc
+    std::vector<double> m_acc_correction;  // 3 × local: the last acceleration solve's y − acc
     bool m_have_acc_correction = false;
-    bool m_factor_current = false;              // CHOLMOD's factor is that of this force pass's rotations
+    bool m_factor_current = false;  // CHOLMOD's factor is that of this force pass's rotations
     // The rest-frame preconditioner: the factor of M + σΔt²ΔK (rest frame) at m_rest_dt, and each
     // local node's frame (the filtered element whose rotation it takes).
     struct RestFrame;
     std::unique_ptr<RestFrame> m_rest;
-    std::vector<std::int32_t> m_node_element;   // local: a filtered element that has the node
-    std::vector<double> m_z0;                   // 3 × local: P b of the current solve
+    std::vector<std::int32_t> m_node_element;    // local: a filtered element that has the node
+    std::vector<double> m_z0;                    // 3 × local: P b of the current solve
     bool factor_rest_frame(double dt) noexcept;  // (re)factorise at this Δt; false if it failed
     void precondition_rest_frame(const std::vector<double>& r, std::vector<double>& z) const noexcept;
 };

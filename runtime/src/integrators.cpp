@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // The integrators: one step of symplectic Euler (kick, drift), Störmer–Verlet (half kick,
 // drift, force pass, half kick), the fourth-order scheme (Störmer–Verlet with the
 // modified-equation correction, docs/accuracy.md) and linearly implicit backward Euler, with
@@ -20,7 +21,6 @@ using detail::Clock;
 using detail::finite3;
 using detail::seconds_since;
 
-
 // The modified-equation correction of central differences: the exact step of ü = −Au + b
 // satisfies δ²u = Δt² ü + (Δt⁴/12) u⁽⁴⁾ + O(Δt⁶) with u⁽⁴⁾ = −A ü, so kicking with
 // â = ü − (Δt²/12) A ü makes the scheme fourth order (docs/accuracy.md). With the implicit
@@ -32,7 +32,8 @@ void Simulation::Impl::fourth_order_correction(detail::StepState& state, detail:
     fourth.work.resize(3 * n);
     for (std::size_t i = 0; i < n; ++i) {
         const double w = inv_mass[i];
-        for (int a = 0; a < 3; ++a) fourth.work[3 * i + a] = w == 0 ? 0.0 : w * f[3 * i + a] + gravity[a];
+        for (int a = 0; a < 3; ++a)
+            fourth.work[3 * i + a] = w == 0 ? 0.0 : w * f[3 * i + a] + gravity[a];
     }
     if (!treatment->solve_added_mass(state, fourth.work, rep)) {
         rep.converged = false;
@@ -43,7 +44,8 @@ void Simulation::Impl::fourth_order_correction(detail::StepState& state, detail:
     const double c = -dt * dt / 12.0;
     for (std::size_t i = 0; i < n; ++i) {
         const double w = inv_mass[i];
-        for (int a = 0; a < 3; ++a) fourth.corr[3 * i + a] *= c * w;
+        for (int a = 0; a < 3; ++a)
+            fourth.corr[3 * i + a] *= c * w;
     }
 }
 
@@ -57,8 +59,10 @@ void Simulation::Impl::start_correction() {
     const double c = -dt * dt / 6.0;
     for (std::size_t i = 0; i < n; ++i) {
         const double w = inv_mass[i];
-        if (w == 0) continue;
-        for (int a = 0; a < 3; ++a) v[3 * i + a] += c * w * fourth.work[3 * i + a];
+        if (w == 0)
+            continue;
+        for (int a = 0; a < 3; ++a)
+            v[3 * i + a] += c * w * fourth.work[3 * i + a];
     }
 }
 
@@ -66,7 +70,8 @@ void Simulation::Impl::damp() {
     const double d = std::exp(-0.5 * dt * scene.damping);
     for (std::size_t i = 0; i < n; ++i)
         if (inv_mass[i] != 0)
-            for (int a = 0; a < 3; ++a) v[3 * i + a] *= d;
+            for (int a = 0; a < 3; ++a)
+                v[3 * i + a] *= d;
 }
 
 // v ← v + h (M⁻¹f + g − α v) on free nodes; the fourth-order integrator adds its correction and
@@ -76,8 +81,10 @@ void Simulation::Impl::kick(double h) {
     if (fourth_order) {
         for (std::size_t i = 0; i < n; ++i) {
             const double w = inv_mass[i];
-            if (w == 0) continue;
-            for (int a = 0; a < 3; ++a) v[3 * i + a] += h * (w * f[3 * i + a] + gravity[a] + fourth.corr[3 * i + a]);
+            if (w == 0)
+                continue;
+            for (int a = 0; a < 3; ++a)
+                v[3 * i + a] += h * (w * f[3 * i + a] + gravity[a] + fourth.corr[3 * i + a]);
         }
         return;
     }
@@ -86,7 +93,8 @@ void Simulation::Impl::kick(double h) {
     // (Selective mass scaling adds its correction after this loop: selective_kick.)
     for (std::size_t i = 0; i < n; ++i) {
         const double w = inv_mass[i];
-        if (w == 0) continue;
+        if (w == 0)
+            continue;
         const double hw = h * w;
         v[3 * i] = keep * v[3 * i] + hw * f[3 * i] + g0;
         v[3 * i + 1] = keep * v[3 * i + 1] + hw * f[3 * i + 1] + g1;
@@ -98,10 +106,12 @@ void Simulation::Impl::kick(double h) {
 // h a with (M + Λ) a = f + M g instead. Störmer–Verlet's two half kicks around one force pass
 // share one solve.
 void Simulation::Impl::selective_kick(double h, detail::ProjectionReport& rep) {
-    if (!selective.mass) return;
+    if (!selective.mass)
+        return;
     if (selective.pass != force_passes) {
         int iterations = 0;
-        if (!selective.mass->solve(f, gravity, iterations)) rep.converged = false;
+        if (!selective.mass->solve(f, gravity, iterations))
+            rep.converged = false;
         rep.iterations += iterations;
         selective.pass = force_passes;
     }
@@ -111,7 +121,8 @@ void Simulation::Impl::selective_kick(double h, detail::ProjectionReport& rep) {
     for (std::size_t k = 0; k < nodes.size(); ++k) {
         const auto i = static_cast<std::size_t>(nodes[k]);
         const double w = inv_mass[i];
-        for (int a = 0; a < 3; ++a) v[3 * i + a] += h * (acc[3 * k + a] - (w * f[3 * i + a] + gravity[a]));
+        for (int a = 0; a < 3; ++a)
+            v[3 * i + a] += h * (acc[3 * k + a] - (w * f[3 * i + a] + gravity[a]));
     }
 }
 
@@ -122,13 +133,16 @@ void Simulation::Impl::selective_kick(double h, detail::ProjectionReport& rep) {
 void Simulation::Impl::backward_euler_diagonal() {
     std::vector<double> k(n, 0.0);
     std::vector<std::int64_t> slot(model.tet_count(), -1);
-    for (std::size_t i = 0; i < model.filtered.size(); ++i) slot[static_cast<std::size_t>(model.filtered[i])] = static_cast<std::int64_t>(i);
+    for (std::size_t i = 0; i < model.filtered.size(); ++i)
+        slot[static_cast<std::size_t>(model.filtered[i])] = static_cast<std::int64_t>(i);
     const Material& mat = model.info.material;
     for (std::size_t e = 0; e < model.tet_count(); ++e) {
         element::Mat12 ke;
         if (slot[e] >= 0) {
             for (int r = 0; r < 12; ++r)
-                for (int c = 0; c < 12; ++c) ke(r, c) = filtered.stiffness[144 * static_cast<std::size_t>(slot[e]) + static_cast<std::size_t>(12 * r + c)];
+                for (int c = 0; c < 12; ++c)
+                    ke(r, c) = filtered.stiffness[144 * static_cast<std::size_t>(slot[e]) +
+                                                  static_cast<std::size_t>(12 * r + c)];
         } else {
             ke = element::stiffness(detail::rest_corners(model, e), mat);
         }
@@ -140,7 +154,8 @@ void Simulation::Impl::backward_euler_diagonal() {
     backward.inv_diag.assign(3 * n, 0.0);
     for (std::size_t i = 0; i < n; ++i)
         if (inv_mass[i] != 0)
-            for (int a = 0; a < 3; ++a) backward.inv_diag[3 * i + a] = 1.0 / (s1 * mass[i] + h2 * k[i]);
+            for (int a = 0; a < 3; ++a)
+                backward.inv_diag[3 * i + a] = 1.0 / (s1 * mass[i] + h2 * k[i]);
     backward.dv.assign(3 * n, 0.0);
     backward.diag_cuts = cutting.reports.size();
 }
@@ -150,7 +165,8 @@ void Simulation::Impl::backward_euler_diagonal() {
 //     (M(1 + αΔt) + Δt²K_rot) Δv = Δt (f − Δt K_rot v − αMv + Mg),   v⁺ = v + Δv.
 // Moving supports already carry their prescribed velocity in v; Δv is 0 on every fixed node.
 void Simulation::Impl::backward_euler_kick(detail::ProjectionReport& rep) {
-    if (backward.diag_cuts != cutting.reports.size() || backward.inv_diag.size() != 3 * n) backward_euler_diagonal();
+    if (backward.diag_cuts != cutting.reports.size() || backward.inv_diag.size() != 3 * n)
+        backward_euler_diagonal();
     const double h = dt, s1 = 1.0 + h * scene.damping, h2 = h * h;
     backward.rhs.resize(3 * n);
     backward.product.resize(3 * n);
@@ -163,20 +179,24 @@ void Simulation::Impl::backward_euler_kick(detail::ProjectionReport& rep) {
                 backward.dv[j] = 0;
                 continue;
             }
-            backward.rhs[j] = h * (f[j] - h * backward.product[j] - scene.damping * mass[i] * v[j] + mass[i] * gravity[a]);
+            backward.rhs[j] =
+                h * (f[j] - h * backward.product[j] - scene.damping * mass[i] * v[j] + mass[i] * gravity[a]);
         }
     const auto apply = [&](const double* p, double* q) {
         stiffness_product(p, q);
         for (std::size_t i = 0; i < n; ++i)
-            for (std::size_t a = 0; a < 3; ++a) q[3 * i + a] = s1 * mass[i] * p[3 * i + a] + h2 * q[3 * i + a];
+            for (std::size_t a = 0; a < 3; ++a)
+                q[3 * i + a] = s1 * mass[i] * p[3 * i + a] + h2 * q[3 * i + a];
     };
-    const detail::PcgResult r = detail::pcg(apply, backward.inv_diag, backward.rhs, backward.dv, scene.backward_euler.cg_tolerance,
-                                            scene.backward_euler.cg_max_iterations, backward.work);
+    const detail::PcgResult r =
+        detail::pcg(apply, backward.inv_diag, backward.rhs, backward.dv, scene.backward_euler.cg_tolerance,
+                    scene.backward_euler.cg_max_iterations, backward.work);
     rep.iterations += r.iterations;
-    if (!r.converged) rep.converged = false;
-    for (std::size_t j = 0; j < 3 * n; ++j) v[j] += backward.dv[j];
+    if (!r.converged)
+        rep.converged = false;
+    for (std::size_t j = 0; j < 3 * n; ++j)
+        v[j] += backward.dv[j];
 }
-
 
 StepStatus Simulation::Impl::do_step() {
     const auto t0 = Clock::now();
@@ -194,7 +214,8 @@ StepStatus Simulation::Impl::do_step() {
     tp = Clock::now();
     if (!verlet || !forces_valid) {
         forces();
-        if (fourth_order) fourth_order_correction(state, rep);
+        if (fourth_order)
+            fourth_order_correction(state, rep);
     }
     st.times.forces += seconds_since(tp);
     const double elastic_n = elastic;
@@ -202,16 +223,19 @@ StepStatus Simulation::Impl::do_step() {
     tp = Clock::now();
     if (fourth_order) {
         damp();
-        if (fourth.start_velocity) start_correction();
+        if (fourth.start_velocity)
+            start_correction();
         fourth.start_velocity = false;
     }
     if (implicit_euler) {
-        if (!motion.nodes.empty()) prescribe(time + dt);
+        if (!motion.nodes.empty())
+            prescribe(time + dt);
         backward_euler_kick(rep);
     } else {
         kick(verlet ? 0.5 * dt : dt);
         selective_kick(verlet ? 0.5 * dt : dt, rep);
-        if (!motion.nodes.empty()) prescribe(time + dt);
+        if (!motion.nodes.empty())
+            prescribe(time + dt);
     }
     st.times.integrate += seconds_since(tp);
 
@@ -220,8 +244,10 @@ StepStatus Simulation::Impl::do_step() {
     st.times.treatment += seconds_since(tp);
 
     tp = Clock::now();
-    for (std::size_t j = 0; j < 3 * n; ++j) x[j] += dt * v[j];
-    if (!motion.nodes.empty()) finish_prescribed();
+    for (std::size_t j = 0; j < 3 * n; ++j)
+        x[j] += dt * v[j];
+    if (!motion.nodes.empty())
+        finish_prescribed();
     st.times.integrate += seconds_since(tp);
 
     tp = Clock::now();
@@ -231,12 +257,14 @@ StepStatus Simulation::Impl::do_step() {
     if (verlet) {
         tp = Clock::now();
         forces();
-        if (fourth_order) fourth_order_correction(state, rep);
+        if (fourth_order)
+            fourth_order_correction(state, rep);
         st.times.forces += seconds_since(tp);
         tp = Clock::now();
         kick(0.5 * dt);
         selective_kick(0.5 * dt, rep);
-        if (fourth_order) damp();
+        if (fourth_order)
+            damp();
         st.times.integrate += seconds_since(tp);
     } else {
         forces_valid = false;

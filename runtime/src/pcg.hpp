@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 // A matrix-free conjugate gradient with a diagonal (Jacobi) preconditioner, shared by the solves
 // whose matrix is SPD and only available as a product: selective mass scaling's M + Λ and
@@ -33,10 +34,12 @@ PcgResult pcg(Apply&& apply, std::span<const double> inv_diag, std::span<const d
     double* p = z + n;
     double* q = p + n;
     double bnorm = 0;
-    for (std::size_t i = 0; i < n; ++i) bnorm += b[i] * b[i] * inv_diag[i];
+    for (std::size_t i = 0; i < n; ++i)
+        bnorm += b[i] * b[i] * inv_diag[i];
     PcgResult res;
     if (!(bnorm > 0)) {
-        for (std::size_t i = 0; i < n; ++i) x[i] = 0;
+        for (std::size_t i = 0; i < n; ++i)
+            x[i] = 0;
         res.converged = std::isfinite(bnorm);
         return res;
     }
@@ -64,13 +67,16 @@ PcgResult pcg(Apply&& apply, std::span<const double> inv_diag, std::span<const d
     while (res.iterations < max_iterations) {
         apply(p, q);
         double pq = 0;
-        for (std::size_t i = 0; i < n; ++i) pq += inv_diag[i] > 0 ? p[i] * q[i] : 0.0;
-        if (!(pq > 0)) break;  // not SPD on this direction, or a non-finite value
+        for (std::size_t i = 0; i < n; ++i)
+            pq += inv_diag[i] > 0 ? p[i] * q[i] : 0.0;
+        if (!(pq > 0))
+            break;  // not SPD on this direction, or a non-finite value
         const double a = rz / pq;
         double rz_new = 0;
         rr = 0;
         for (std::size_t i = 0; i < n; ++i) {
-            if (!(inv_diag[i] > 0)) continue;
+            if (!(inv_diag[i] > 0))
+                continue;
             x[i] += a * p[i];
             r[i] -= a * q[i];
             z[i] = inv_diag[i] * r[i];
@@ -78,10 +84,12 @@ PcgResult pcg(Apply&& apply, std::span<const double> inv_diag, std::span<const d
             rr += r[i] * z[i];
         }
         ++res.iterations;
-        if (rr <= goal) break;
+        if (rr <= goal)
+            break;
         const double beta = rz_new / rz;
         rz = rz_new;
-        for (std::size_t i = 0; i < n; ++i) p[i] = z[i] + beta * p[i];
+        for (std::size_t i = 0; i < n; ++i)
+            p[i] = z[i] + beta * p[i];
     }
     rr = residual();  // the true residual decides
     res.converged = rr <= 4 * goal && std::isfinite(rr);

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #include "projection.hpp"
 
 #include "forces.hpp"
@@ -31,7 +32,9 @@ struct FastProjection::Dense {
     Eigen::MatrixXd a;
     Eigen::LLT<Eigen::MatrixXd, Eigen::Upper> llt;
     std::vector<int> index;  // nonzero → position in `a` (column-major, upper triangle)
-    explicit Dense(std::size_t m) : a(Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(m), static_cast<Eigen::Index>(m))), llt(static_cast<Eigen::Index>(m)) {}
+    explicit Dense(std::size_t m)
+        : a(Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(m), static_cast<Eigen::Index>(m))),
+          llt(static_cast<Eigen::Index>(m)) {}
 };
 
 FastProjection::FastProjection() = default;
@@ -42,7 +45,8 @@ std::string FastProjection::build(const Model& model, std::span<const double> in
     m_inv_mass = inv_mass;
     m_settings = s;
     m_filtered = filtered;
-    const std::size_t ne = model.edge_rest.size(), nh = model.height_rest.size(), nv = model.volume_rest.size();
+    const std::size_t ne = model.edge_rest.size(), nh = model.height_rest.size(),
+                      nv = model.volume_rest.size();
     const std::size_t nm = model.modal_element.size();
     if (nm > 0 && (!filtered || filtered->count != model.filtered.size()))
         return "modal constraints need the filtered elements' rotations";
@@ -60,13 +64,15 @@ std::string FastProjection::build(const Model& model, std::span<const double> in
     for (std::size_t j = 0; j < nh; ++j) {
         const std::size_t k = ne + j;
         m_kind[k] = 1;
-        for (int a = 0; a < 4; ++a) m_nodes[4 * k + a] = model.height_nodes[4 * j + a];
+        for (int a = 0; a < 4; ++a)
+            m_nodes[4 * k + a] = model.height_nodes[4 * j + a];
         m_rest[k] = model.height_rest[j];
     }
     for (std::size_t j = 0; j < nv; ++j) {
         const std::size_t k = ne + nh + j;
         m_kind[k] = 2;
-        for (int a = 0; a < 4; ++a) m_nodes[4 * k + a] = model.volume_nodes[4 * j + a];
+        for (int a = 0; a < 4; ++a)
+            m_nodes[4 * k + a] = model.volume_nodes[4 * j + a];
         m_rest[k] = model.volume_rest[j];
     }
     m_modal_slot.assign(m, -1);
@@ -76,7 +82,8 @@ std::string FastProjection::build(const Model& model, std::span<const double> in
         const std::size_t k = ne + nh + nv + j;
         const std::int32_t e = model.modal_element[j];
         const auto it = std::lower_bound(model.filtered.begin(), model.filtered.end(), e);
-        if (it == model.filtered.end() || *it != e) return "modal constraint " + std::to_string(j) + " is on an unfiltered element";
+        if (it == model.filtered.end() || *it != e)
+            return "modal constraint " + std::to_string(j) + " is on an unfiltered element";
         m_kind[k] = 3;
         m_modal_slot[k] = static_cast<std::int32_t>(j);
         m_modal_filtered[j] = static_cast<std::int32_t>(it - model.filtered.begin());
@@ -86,15 +93,23 @@ std::string FastProjection::build(const Model& model, std::span<const double> in
             for (int b = a + 1; b < 4; ++b) {
                 double d2 = 0;
                 for (int c = 0; c < 3; ++c) {
-                    const double d = model.rest_positions[3 * static_cast<std::size_t>(model.tets[4 * static_cast<std::size_t>(e) + static_cast<std::size_t>(b)]) + static_cast<std::size_t>(c)] -
-                                     model.rest_positions[3 * static_cast<std::size_t>(model.tets[4 * static_cast<std::size_t>(e) + static_cast<std::size_t>(a)]) + static_cast<std::size_t>(c)];
+                    const double d = model.rest_positions[3 * static_cast<std::size_t>(
+                                                                  model.tets[4 * static_cast<std::size_t>(e) +
+                                                                             static_cast<std::size_t>(b)]) +
+                                                          static_cast<std::size_t>(c)] -
+                                     model.rest_positions[3 * static_cast<std::size_t>(
+                                                                  model.tets[4 * static_cast<std::size_t>(e) +
+                                                                             static_cast<std::size_t>(a)]) +
+                                                          static_cast<std::size_t>(c)];
                     d2 += d * d;
                 }
                 longest = std::max(longest, d2);
             }
         }
         m_rest[k] = std::sqrt(longest);
-        for (int i = 0; i < 12; ++i) m_phi[12 * j + static_cast<std::size_t>(i)] = model.modal_vectors[12 * j + static_cast<std::size_t>(i)];
+        for (int i = 0; i < 12; ++i)
+            m_phi[12 * j + static_cast<std::size_t>(i)] =
+                model.modal_vectors[12 * j + static_cast<std::size_t>(i)];
     }
     m_active.assign(m, 0);
     m_inactive = 0;
@@ -105,9 +120,11 @@ std::string FastProjection::build(const Model& model, std::span<const double> in
         m_inv_scale[k] = 1.0 / scale;
         for (int a = 0; a < 4; ++a) {
             const std::int32_t n = m_nodes[4 * k + a];
-            if (n >= 0 && inv_mass[static_cast<std::size_t>(n)] > 0) m_active[k] = 1;
+            if (n >= 0 && inv_mass[static_cast<std::size_t>(n)] > 0)
+                m_active[k] = 1;
         }
-        if (!m_active[k]) ++m_inactive;
+        if (!m_active[k])
+            ++m_inactive;
     }
     m_value.assign(m, 0);
     m_lambda.assign(m, 0.0);
@@ -126,20 +143,26 @@ void FastProjection::build_pattern(std::size_t nn, std::vector<int>& colp, std::
     // Slots (constraint corner) per node, as CSR.
     std::vector<std::int32_t> start(nn + 1, 0);
     for (std::int32_t n : m_nodes)
-        if (n >= 0) ++start[static_cast<std::size_t>(n) + 1];
+        if (n >= 0)
+            ++start[static_cast<std::size_t>(n) + 1];
     std::partial_sum(start.begin(), start.end(), start.begin());
     std::vector<std::int32_t> slots(static_cast<std::size_t>(start[nn]));
     {
         std::vector<std::int32_t> fill(start.begin(), start.end() - 1);
         for (std::size_t sl = 0; sl < m_nodes.size(); ++sl)
-            if (m_nodes[sl] >= 0) slots[static_cast<std::size_t>(fill[static_cast<std::size_t>(m_nodes[sl])]++)] = static_cast<std::int32_t>(sl);
+            if (m_nodes[sl] >= 0)
+                slots[static_cast<std::size_t>(fill[static_cast<std::size_t>(m_nodes[sl])]++)] =
+                    static_cast<std::int32_t>(sl);
     }
     m_constrained_nodes.clear();
-    struct Pair { std::int32_t col, row, a, b; };
+    struct Pair {
+        std::int32_t col, row, a, b;
+    };
     std::vector<Pair> pairs;
     for (std::size_t n = 0; n < nn; ++n) {
         const auto b0 = static_cast<std::size_t>(start[n]), b1 = static_cast<std::size_t>(start[n + 1]);
-        if (b0 == b1) continue;
+        if (b0 == b1)
+            continue;
         m_constrained_nodes.push_back(static_cast<std::int32_t>(n));
         for (std::size_t p = b0; p < b1; ++p)
             for (std::size_t q = p; q < b1; ++q) {
@@ -148,9 +171,8 @@ void FastProjection::build_pattern(std::size_t nn, std::vector<int>& colp, std::
             }
     }
     m_saved.assign(3 * m_constrained_nodes.size(), 0.0);
-    std::sort(pairs.begin(), pairs.end(), [](const Pair& u, const Pair& v) {
-        return u.col != v.col ? u.col < v.col : u.row < v.row;
-    });
+    std::sort(pairs.begin(), pairs.end(),
+              [](const Pair& u, const Pair& v) { return u.col != v.col ? u.col < v.col : u.row < v.row; });
     colp.assign(m + 1, 0);
     rows.clear();
     m_pair_a.resize(pairs.size());
@@ -162,7 +184,8 @@ void FastProjection::build_pattern(std::size_t nn, std::vector<int>& colp, std::
         if (rows.empty() || i == 0 || pairs[i - 1].col != p.col || pairs[i - 1].row != p.row) {
             rows.push_back(p.row);
             ++colp[static_cast<std::size_t>(p.col) + 1];
-            if (p.row == p.col) m_diag_slot[static_cast<std::size_t>(p.col)] = static_cast<std::int32_t>(rows.size() - 1);
+            if (p.row == p.col)
+                m_diag_slot[static_cast<std::size_t>(p.col)] = static_cast<std::int32_t>(rows.size() - 1);
         }
         m_pair_a[i] = p.a;
         m_pair_b[i] = p.b;
@@ -177,12 +200,15 @@ std::string FastProjection::setup_factorization(const std::vector<int>& colp, co
     const ProjectionSettings& s = m_settings;
 #if STAB_WITH_CHOLMOD
     const bool dense = s.factorization == Factorization::dense ||
-                       (s.factorization == Factorization::automatic && m <= static_cast<std::size_t>(std::max(s.dense_limit, 0)));
+                       (s.factorization == Factorization::automatic &&
+                        m <= static_cast<std::size_t>(std::max(s.dense_limit, 0)));
 #else
     // Without CHOLMOD the automatic choice is dense at any size; naming CHOLMOD is an error.
     if (s.factorization == Factorization::simplicial || s.factorization == Factorization::supernodal)
-        return std::string("the factorization ") + (s.factorization == Factorization::simplicial ? "simplicial" : "supernodal") +
-               " needs CHOLMOD, and this runtime was built without it (STAB_WITH_CHOLMOD=OFF): use dense or automatic";
+        return std::string("the factorization ") +
+               (s.factorization == Factorization::simplicial ? "simplicial" : "supernodal") +
+               " needs CHOLMOD, and this runtime was built without it (STAB_WITH_CHOLMOD=OFF): use dense or "
+               "automatic";
     const bool dense = true;
 #endif
     if (dense) {
@@ -191,23 +217,31 @@ std::string FastProjection::setup_factorization(const std::vector<int>& colp, co
         m_dense->index.resize(rows.size());
         for (std::size_t col = 0; col < m; ++col)
             for (int k = colp[col]; k < colp[col + 1]; ++k)
-                m_dense->index[static_cast<std::size_t>(k)] = static_cast<int>(col * m) + rows[static_cast<std::size_t>(k)];
+                m_dense->index[static_cast<std::size_t>(k)] =
+                    static_cast<int>(col * m) + rows[static_cast<std::size_t>(k)];
         return {};
     }
 #if STAB_WITH_CHOLMOD
     m_cholmod = std::make_unique<Cholmod>();
     Cholmod& ch = *m_cholmod;
     switch (s.factorization) {
-        case Factorization::automatic: ch.c.supernodal = CHOLMOD_AUTO; break;
-        case Factorization::supernodal: ch.c.supernodal = CHOLMOD_SUPERNODAL; break;
-        default: ch.c.supernodal = CHOLMOD_SIMPLICIAL; break;
+        case Factorization::automatic:
+            ch.c.supernodal = CHOLMOD_AUTO;
+            break;
+        case Factorization::supernodal:
+            ch.c.supernodal = CHOLMOD_SUPERNODAL;
+            break;
+        default:
+            ch.c.supernodal = CHOLMOD_SIMPLICIAL;
+            break;
     }
     ch.c.nmethods = 1;
     ch.c.method[0].ordering = CHOLMOD_AMD;
     ch.c.postorder = 1;
     ch.a = cholmod_allocate_sparse(m, m, rows.size(), 1, 1, 1, CHOLMOD_REAL, &ch.c);
     ch.b = cholmod_zeros(m, 1, CHOLMOD_REAL, &ch.c);
-    if (!ch.a || !ch.b) return "CHOLMOD could not allocate the constraint matrix";
+    if (!ch.a || !ch.b)
+        return "CHOLMOD could not allocate the constraint matrix";
     std::copy(colp.begin(), colp.end(), static_cast<int*>(ch.a->p));
     std::copy(rows.begin(), rows.end(), static_cast<int*>(ch.a->i));
     std::fill_n(static_cast<double*>(ch.a->x), rows.size(), 1.0);
@@ -222,13 +256,15 @@ std::string FastProjection::setup_factorization(const std::vector<int>& colp, co
 bool FastProjection::factorize(const double* values) noexcept {
     if (m_dense) {
         Dense& d = *m_dense;
-        for (std::size_t k = 0; k < m_values.size(); ++k) d.a.data()[d.index[k]] = values[k];
+        for (std::size_t k = 0; k < m_values.size(); ++k)
+            d.a.data()[d.index[k]] = values[k];
         d.llt.compute(d.a);
         return d.llt.info() == Eigen::Success;
     }
 #if STAB_WITH_CHOLMOD
     Cholmod& ch = *m_cholmod;
-    return cholmod_factorize(ch.a, ch.l, &ch.c) && ch.c.status >= CHOLMOD_OK && ch.c.status != CHOLMOD_NOT_POSDEF;
+    return cholmod_factorize(ch.a, ch.l, &ch.c) && ch.c.status >= CHOLMOD_OK &&
+           ch.c.status != CHOLMOD_NOT_POSDEF;
 #else
     return false;
 #endif
@@ -245,7 +281,8 @@ bool FastProjection::solve() noexcept {
 #if STAB_WITH_CHOLMOD
     Cholmod& ch = *m_cholmod;
     std::copy(m_value.begin(), m_value.end(), static_cast<double*>(ch.b->x));
-    if (!cholmod_solve2(CHOLMOD_A, ch.l, ch.b, nullptr, &ch.x, nullptr, &ch.y, &ch.e, &ch.c)) return false;
+    if (!cholmod_solve2(CHOLMOD_A, ch.l, ch.b, nullptr, &ch.x, nullptr, &ch.y, &ch.e, &ch.c))
+        return false;
     std::copy_n(static_cast<const double*>(ch.x->x), m, m_lambda.data());
     return true;
 #else
@@ -281,7 +318,8 @@ double FastProjection::evaluate(std::span<const double> x, bool gradients) const
                 }
                 if (gradients)
                     for (int i = 0; i < 3; ++i)
-                        g[3 * b + i] = r[3 * i] * phi[3 * b] + r[3 * i + 1] * phi[3 * b + 1] + r[3 * i + 2] * phi[3 * b + 2];
+                        g[3 * b + i] = r[3 * i] * phi[3 * b] + r[3 * i + 1] * phi[3 * b + 1] +
+                                       r[3 * i + 2] * phi[3 * b + 2];
             }
         } else if (m_kind[k] == 0) {
             Vec3 dx, dy;
@@ -302,7 +340,8 @@ double FastProjection::evaluate(std::span<const double> x, bool gradients) const
                                                gradients ? &gr : nullptr);
             if (gradients)
                 for (int b = 0; b < 4; ++b)
-                    for (int a = 0; a < 3; ++a) g[3 * b + a] = gr[static_cast<std::size_t>(b)][a];
+                    for (int a = 0; a < 3; ++a)
+                        g[3 * b + a] = gr[static_cast<std::size_t>(b)][a];
         }
         m_value[k] = c;
         if (m_active[k]) {
@@ -315,7 +354,8 @@ double FastProjection::evaluate(std::span<const double> x, bool gradients) const
 
 ProjectionReport FastProjection::project(std::span<double> x) noexcept {
     ProjectionReport rep;
-    if (m_chord_skip > 0) --m_chord_skip;
+    if (m_chord_skip > 0)
+        --m_chord_skip;
     const std::size_t m = m_kind.size();
 #if STAB_WITH_CHOLMOD
     double* ax = m_dense ? m_values.data() : static_cast<double*>(m_cholmod->a->x);
@@ -333,7 +373,8 @@ ProjectionReport FastProjection::project(std::span<double> x) noexcept {
             // constraints, amplified a direction the new J no longer annihilates): undo the
             // step and take a Newton step from the same point.
             for (std::size_t i = 0; i < nodes.size(); ++i)
-                for (std::size_t a = 0; a < 3; ++a) x[3 * static_cast<std::size_t>(nodes[i]) + a] = m_saved[3 * i + a];
+                for (std::size_t a = 0; a < 3; ++a)
+                    x[3 * static_cast<std::size_t>(nodes[i]) + a] = m_saved[3 * i + a];
             worst = evaluate(x, true);
             m_factored = false;
             // Back off: skip reuse for 2, 4, ... 64 projections while it keeps failing.
@@ -350,7 +391,8 @@ ProjectionReport FastProjection::project(std::span<double> x) noexcept {
             m_factored = false;
             return rep;
         }
-        if (worst < m_settings.tolerance) return rep;
+        if (worst < m_settings.tolerance)
+            return rep;
         if (rep.iterations >= m_settings.max_iterations) {
             rep.converged = false;
             return rep;
@@ -360,7 +402,8 @@ ProjectionReport FastProjection::project(std::span<double> x) noexcept {
         if (m_factored && m_settings.reuse_factorization && m_chord_skip == 0) {
             chord = true;
             for (std::size_t i = 0; i < nodes.size(); ++i)
-                for (std::size_t a = 0; a < 3; ++a) m_saved[3 * i + a] = x[3 * static_cast<std::size_t>(nodes[i]) + a];
+                for (std::size_t a = 0; a < 3; ++a)
+                    m_saved[3 * i + a] = x[3 * static_cast<std::size_t>(nodes[i]) + a];
         } else {
             // A = J M⁻¹ Jᵀ into the fixed pattern.
             std::fill_n(ax, nnz, 0.0);
@@ -416,11 +459,10 @@ ProjectionReport FastProjection::project(std::span<double> x) noexcept {
 
 void FastProjection::violations(std::span<const double> x, std::span<double> out) const noexcept {
     evaluate(x, false);
-    for (std::size_t k = 0; k < m_kind.size(); ++k) out[k] = std::abs(m_value[k]) * m_inv_scale[k];
+    for (std::size_t k = 0; k < m_kind.size(); ++k)
+        out[k] = std::abs(m_value[k]) * m_inv_scale[k];
 }
 
-double FastProjection::max_violation(std::span<const double> x) const noexcept {
-    return evaluate(x, false);
-}
+double FastProjection::max_violation(std::span<const double> x) const noexcept { return evaluate(x, false); }
 
 }  // namespace stab::runtime::detail

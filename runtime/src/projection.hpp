@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 // Fast projection (Goldenthal et al. 2007) of positions onto the constraint manifold.
 //
@@ -28,11 +29,11 @@ namespace stab::runtime::detail {
 struct FilteredElements;
 
 struct ProjectionReport {
-    int iterations = 0;         ///< solves (Newton or chord iterations)
-    int factorizations = 0;     ///< numeric factorisations (≤ iterations)
+    int iterations = 0;      ///< solves (Newton or chord iterations)
+    int factorizations = 0;  ///< numeric factorisations (≤ iterations)
     bool converged = true;
-    bool failed = false;        ///< CHOLMOD failed (positions left as they were after the last good iteration)
-    double max_violation = 0;   ///< after the projection, over active constraints
+    bool failed = false;       ///< CHOLMOD failed (positions left as they were after the last good iteration)
+    double max_violation = 0;  ///< after the projection, over active constraints
 };
 
 class FastProjection {
@@ -79,34 +80,34 @@ private:
     bool factorize(const double* values) noexcept;
     bool solve() noexcept;
     bool m_factored = false;
-    int m_chord_failures = 0;   // consecutive failed reuses
-    int m_chord_skip = 0;       // projections left before reuse is tried again
+    int m_chord_failures = 0;  // consecutive failed reuses
+    int m_chord_skip = 0;      // projections left before reuse is tried again
 
     struct Cholmod;
     struct Dense;
     std::unique_ptr<Cholmod> m_cholmod;
     std::unique_ptr<Dense> m_dense;
-    std::vector<double> m_values;          // nonzeros of the upper triangle (dense path)
-    std::vector<double> m_lambda;          // δλ
-    std::vector<double> m_saved;           // constrained nodes' positions before a chord step
+    std::vector<double> m_values;  // nonzeros of the upper triangle (dense path)
+    std::vector<double> m_lambda;  // δλ
+    std::vector<double> m_saved;   // constrained nodes' positions before a chord step
     std::span<const double> m_inv_mass;
     ProjectionSettings m_settings;
 
-    std::vector<std::uint8_t> m_kind;      // #constraints
-    std::vector<std::int32_t> m_nodes;     // #constraints × 4
-    std::vector<double> m_rest;            // #constraints (l0², h0², 6V0; modal: the element's longest edge)
-    std::vector<double> m_phi;             // #modal × 12: φ of modal constraint j (rest frame)
-    std::vector<std::int32_t> m_modal_slot;// #constraints: modal j, or -1
+    std::vector<std::uint8_t> m_kind;   // #constraints
+    std::vector<std::int32_t> m_nodes;  // #constraints × 4
+    std::vector<double> m_rest;         // #constraints (l0², h0², 6V0; modal: the element's longest edge)
+    std::vector<double> m_phi;          // #modal × 12: φ of modal constraint j (rest frame)
+    std::vector<std::int32_t> m_modal_slot;      // #constraints: modal j, or -1
     std::vector<std::int32_t> m_modal_filtered;  // #modal: position of its element in FilteredElements
     const FilteredElements* m_filtered = nullptr;
-    std::vector<double> m_inv_scale;       // #constraints
-    std::vector<std::uint8_t> m_active;    // #constraints: some free node can change it
+    std::vector<double> m_inv_scale;     // #constraints
+    std::vector<std::uint8_t> m_active;  // #constraints: some free node can change it
     std::size_t m_inactive = 0;
-    mutable std::vector<double> m_value;   // #constraints: C(x), scratch
-    mutable std::vector<double> m_grad;           // #constraints × 4 × 3
+    mutable std::vector<double> m_value;  // #constraints: C(x), scratch
+    mutable std::vector<double> m_grad;   // #constraints × 4 × 3
     // Scatter map: A.x[m_slot[i]] += w(node of m_pair_a[i]) * grad[m_pair_a[i]] · grad[m_pair_b[i]]
     std::vector<std::int32_t> m_pair_a, m_pair_b, m_slot;
-    std::vector<std::int32_t> m_diag_slot; // #constraints
+    std::vector<std::int32_t> m_diag_slot;  // #constraints
     std::vector<std::int32_t> m_constrained_nodes;
     bool m_supernodal = false;
 };

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #include "selective_mass.hpp"
 
 #include <algorithm>
@@ -9,8 +10,8 @@
 namespace stab::runtime::detail {
 
 std::unique_ptr<SelectiveMass> SelectiveMass::create(const Model& model, const SelectiveMassScaling& s,
-                                                     std::span<const double> mass, std::span<const double> inv_mass,
-                                                     std::string& error) {
+                                                     std::span<const double> mass,
+                                                     std::span<const double> inv_mass, std::string& error) {
     const std::size_t nt = model.tet_count(), n = model.node_count();
     if (s.beta.size() != s.elements.size()) {
         error = "selective mass scaling: " + std::to_string(s.elements.size()) + " elements but " +
@@ -30,8 +31,8 @@ std::unique_ptr<SelectiveMass> SelectiveMass::create(const Model& model, const S
     for (std::size_t k = 0; k < s.elements.size(); ++k) {
         const std::int32_t e = s.elements[k];
         if (e < 0 || static_cast<std::size_t>(e) >= nt) {
-            error = "selective mass scaling: element " + std::to_string(e) + " is out of range (the model has " +
-                    std::to_string(nt) + " tets)";
+            error = "selective mass scaling: element " + std::to_string(e) +
+                    " is out of range (the model has " + std::to_string(nt) + " tets)";
             return nullptr;
         }
         if (seen[static_cast<std::size_t>(e)]++) {
@@ -39,16 +40,19 @@ std::unique_ptr<SelectiveMass> SelectiveMass::create(const Model& model, const S
             return nullptr;
         }
         if (!(s.beta[k] >= 0) || !std::isfinite(s.beta[k])) {
-            error = "selective mass scaling: element " + std::to_string(e) + " has beta " + std::to_string(s.beta[k]) +
-                    " (must be finite and >= 0)";
+            error = "selective mass scaling: element " + std::to_string(e) + " has beta " +
+                    std::to_string(s.beta[k]) + " (must be finite and >= 0)";
             return nullptr;
         }
-        if (s.beta[k] == 0) continue;
-        const double me = element::corner_mass(std::abs(element::signed_volume(rest_corners(model, static_cast<std::size_t>(e)))), rho);
+        if (s.beta[k] == 0)
+            continue;
+        const double me = element::corner_mass(
+            std::abs(element::signed_volume(rest_corners(model, static_cast<std::size_t>(e)))), rho);
         Element el{};
         el.weight = s.beta[k] * me;
         for (int j = 0; j < 4; ++j) {
-            const auto node = static_cast<std::size_t>(model.tets[4 * static_cast<std::size_t>(e) + static_cast<std::size_t>(j)]);
+            const auto node = static_cast<std::size_t>(
+                model.tets[4 * static_cast<std::size_t>(e) + static_cast<std::size_t>(j)]);
             sm->m_all[j].push_back(static_cast<std::int32_t>(node));
             if (inv_mass[node] == 0) {
                 el.corner[j] = -1;
@@ -68,10 +72,12 @@ std::unique_ptr<SelectiveMass> SelectiveMass::create(const Model& model, const S
     std::vector<double> diag(sm->m_mass);
     for (const Element& el : sm->m_elements)
         for (int j = 0; j < 4; ++j)
-            if (el.corner[j] >= 0) diag[static_cast<std::size_t>(el.corner[j])] += 0.75 * el.weight;
+            if (el.corner[j] >= 0)
+                diag[static_cast<std::size_t>(el.corner[j])] += 0.75 * el.weight;
     sm->m_inv_diag.resize(3 * nl);
     for (std::size_t i = 0; i < nl; ++i)
-        for (int a = 0; a < 3; ++a) sm->m_inv_diag[3 * i + static_cast<std::size_t>(a)] = 1.0 / diag[i];
+        for (int a = 0; a < 3; ++a)
+            sm->m_inv_diag[3 * i + static_cast<std::size_t>(a)] = 1.0 / diag[i];
     sm->m_rhs.resize(3 * nl);
     sm->m_y.resize(3 * nl);
     sm->m_correction.assign(3 * nl, 0.0);
@@ -81,23 +87,30 @@ std::unique_ptr<SelectiveMass> SelectiveMass::create(const Model& model, const S
 void SelectiveMass::apply(const double* p, double* q) const noexcept {
     const std::size_t nl = m_nodes.size();
     for (std::size_t i = 0; i < nl; ++i)
-        for (int a = 0; a < 3; ++a) q[3 * i + static_cast<std::size_t>(a)] = m_mass[i] * p[3 * i + static_cast<std::size_t>(a)];
+        for (int a = 0; a < 3; ++a)
+            q[3 * i + static_cast<std::size_t>(a)] = m_mass[i] * p[3 * i + static_cast<std::size_t>(a)];
     for (const Element& el : m_elements) {
         double mean[3] = {0, 0, 0};
         for (int j = 0; j < 4; ++j)
             if (el.corner[j] >= 0)
-                for (int a = 0; a < 3; ++a) mean[a] += 0.25 * p[3 * static_cast<std::size_t>(el.corner[j]) + static_cast<std::size_t>(a)];
+                for (int a = 0; a < 3; ++a)
+                    mean[a] +=
+                        0.25 * p[3 * static_cast<std::size_t>(el.corner[j]) + static_cast<std::size_t>(a)];
         for (int j = 0; j < 4; ++j) {
-            if (el.corner[j] < 0) continue;
+            if (el.corner[j] < 0)
+                continue;
             const std::size_t c = 3 * static_cast<std::size_t>(el.corner[j]);
-            for (int a = 0; a < 3; ++a) q[c + static_cast<std::size_t>(a)] += el.weight * (p[c + static_cast<std::size_t>(a)] - mean[a]);
+            for (int a = 0; a < 3; ++a)
+                q[c + static_cast<std::size_t>(a)] +=
+                    el.weight * (p[c + static_cast<std::size_t>(a)] - mean[a]);
         }
     }
 }
 
 bool SelectiveMass::solve(std::span<const double> f, const Vec3d& gravity, int& iterations) noexcept {
     const std::size_t nl = m_nodes.size();
-    if (nl == 0) return true;
+    if (nl == 0)
+        return true;
     m_lumped.resize(3 * nl);
     for (std::size_t i = 0; i < nl; ++i) {
         const std::size_t g = 3 * static_cast<std::size_t>(m_nodes[i]);
@@ -116,7 +129,8 @@ bool SelectiveMass::solve(std::span<const double> f, const Vec3d& gravity, int& 
         return false;
     }
     iterations += r.iterations;
-    for (std::size_t j = 0; j < 3 * nl; ++j) m_correction[j] = m_y[j] - m_lumped[j];
+    for (std::size_t j = 0; j < 3 * nl; ++j)
+        m_correction[j] = m_y[j] - m_lumped[j];
     m_have_correction = r.converged;
     return r.converged;
 }
@@ -126,7 +140,8 @@ double SelectiveMass::added_kinetic_energy(std::span<const double> v) const noex
     for (std::size_t k = 0; k < m_elements.size(); ++k) {
         double mean[3] = {0, 0, 0};
         for (int j = 0; j < 4; ++j)
-            for (std::size_t a = 0; a < 3; ++a) mean[a] += 0.25 * v[3 * static_cast<std::size_t>(m_all[j][k]) + a];
+            for (std::size_t a = 0; a < 3; ++a)
+                mean[a] += 0.25 * v[3 * static_cast<std::size_t>(m_all[j][k]) + a];
         double s = 0;
         for (int j = 0; j < 4; ++j)
             for (std::size_t a = 0; a < 3; ++a) {

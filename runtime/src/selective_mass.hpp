@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 // Selective mass scaling (scene.hpp, SelectiveMassScaling): the mass matrix M + Λ with
 // Λ = Σe βe·me·(I₄ − 1·1ᵀ/4) ⊗ I₃ on the listed elements' corners. Λ annihilates rigid
@@ -22,8 +23,8 @@ public:
     /// nullptr and `error` set when the settings do not fit the model. `inv_mass` marks fixed
     /// nodes with 0; `mass` are the lumped node masses (kg).
     static std::unique_ptr<SelectiveMass> create(const Model& model, const SelectiveMassScaling& settings,
-                                                 std::span<const double> mass, std::span<const double> inv_mass,
-                                                 std::string& error);
+                                                 std::span<const double> mass,
+                                                 std::span<const double> inv_mass, std::string& error);
 
     /// (M + Λ) a = f + M g on the coupled nodes, from their lumped accelerations M⁻¹f + g
     /// (f: #nodes × 3, N; g: m/s²); a is then acceleration(). Every other node's acceleration is
@@ -48,12 +49,12 @@ private:
         std::int32_t corner[4];  // local node index, −1 for a fixed corner (held at 0)
         double weight;           // βe me, kg
     };
-    std::vector<std::int32_t> m_nodes;       // local → global node (free nodes of listed elements)
-    std::vector<std::int32_t> m_all[4];      // per element, its global corners (for the energy)
+    std::vector<std::int32_t> m_nodes;   // local → global node (free nodes of listed elements)
+    std::vector<std::int32_t> m_all[4];  // per element, its global corners (for the energy)
     std::vector<Element> m_elements;
-    std::vector<double> m_mass;              // local, kg
-    std::vector<double> m_inv_mass;          // local, 1/kg (the runtime's own 1/m)
-    std::vector<double> m_inv_diag;          // local × 3: 1 / diag(M + Λ)
+    std::vector<double> m_mass;                                      // local, kg
+    std::vector<double> m_inv_mass;                                  // local, 1/kg (the runtime's own 1/m)
+    std::vector<double> m_inv_diag;                                  // local × 3: 1 / diag(M + Λ)
     std::vector<double> m_lumped, m_rhs, m_y, m_correction, m_work;  // local × 3
     bool m_have_correction = false;
     double m_tolerance = 1e-12;

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 // The replaceable phase that treats the filtered elements' removed stiffness.
 //
@@ -22,24 +23,28 @@ using TreatmentChoice = FilteredTreatmentKind;
 
 /// The treatment a scene runs: its own choice, or the one the model was baked for.
 constexpr FilteredTreatmentKind effective_treatment(FilteredTreatmentKind scene, Treatment baked) noexcept {
-    if (scene != FilteredTreatmentKind::baked) return scene;
+    if (scene != FilteredTreatmentKind::baked)
+        return scene;
     switch (baked) {
         case Treatment::class_constraints:
-        case Treatment::modal_constraints: return FilteredTreatmentKind::rigid_projection;
-        case Treatment::implicit: return FilteredTreatmentKind::implicit;
-        case Treatment::none: return FilteredTreatmentKind::none;
+        case Treatment::modal_constraints:
+            return FilteredTreatmentKind::rigid_projection;
+        case Treatment::implicit:
+            return FilteredTreatmentKind::implicit;
+        case Treatment::none:
+            return FilteredTreatmentKind::none;
     }
     return FilteredTreatmentKind::none;
 }
 
 /// What a treatment may read and change during one step.
 struct StepState {
-    std::span<double> x;                   ///< #nodes × 3: xₙ in after_kick, x̃ in after_drift
-    std::span<double> v;                   ///< #nodes × 3: the kicked velocity v*
-    std::span<const double> mass;          ///< #nodes, kg
-    std::span<const double> inv_mass;      ///< #nodes, 1/kg, 0 for fixed nodes
+    std::span<double> x;                         ///< #nodes × 3: xₙ in after_kick, x̃ in after_drift
+    std::span<double> v;                         ///< #nodes × 3: the kicked velocity v*
+    std::span<const double> mass;                ///< #nodes, kg
+    std::span<const double> inv_mass;            ///< #nodes, 1/kg, 0 for fixed nodes
     const FilteredElements* filtered = nullptr;  ///< K'e and the rotations of the last force pass
-    double dt = 0;                         ///< s
+    double dt = 0;                               ///< s
 };
 
 class FilteredTreatment {
@@ -57,7 +62,9 @@ public:
     /// nodes, 0 on fixed ones) ← M̃⁻¹ M acc, with M̃ the mass of the treatment's scheme at the
     /// rotations of the last force pass (M for every treatment but the implicit one, which leaves
     /// acc as it is). False when the solve failed (acc is then left as it was).
-    virtual bool solve_added_mass(StepState&, std::span<double> /*acc*/, ProjectionReport&) noexcept { return true; }
+    virtual bool solve_added_mass(StepState&, std::span<double> /*acc*/, ProjectionReport&) noexcept {
+        return true;
+    }
     /// Largest relative constraint violation at x (0 when the treatment has none).
     virtual double max_violation(std::span<const double>) const noexcept { return 0; }
     /// The constraints, when the treatment has some.
@@ -65,7 +72,9 @@ public:
     /// J: kinetic energy the treatment's scheme adds to ½ vᵀ M v (the implicit treatment's
     /// ½ σΔt² vᵀ ΔK_rot v: its scheme is central differences with the mass M + σΔt²ΔK, and
     /// what it keeps bounded is the energy with that mass). 0 for the others.
-    virtual double added_kinetic_energy(std::span<const double> /*v*/, double /*dt*/) const noexcept { return 0; }
+    virtual double added_kinetic_energy(std::span<const double> /*v*/, double /*dt*/) const noexcept {
+        return 0;
+    }
 };
 
 /// The paper's treatment: constraints on the filtered elements, enforced by fast projection.
@@ -77,7 +86,8 @@ public:
     void after_kick(StepState& s, ProjectionReport&) noexcept override {
         const auto nodes = m_projection->constrained_nodes();
         for (std::size_t i = 0; i < nodes.size(); ++i)
-            for (int a = 0; a < 3; ++a) m_saved[3 * i + a] = s.x[3 * static_cast<std::size_t>(nodes[i]) + a];
+            for (int a = 0; a < 3; ++a)
+                m_saved[3 * i + a] = s.x[3 * static_cast<std::size_t>(nodes[i]) + a];
     }
     void after_drift(StepState& s, ProjectionReport& r) noexcept override {
         r = m_projection->project(s.x);
@@ -85,10 +95,13 @@ public:
         const double inv_dt = 1.0 / s.dt;
         for (std::size_t i = 0; i < nodes.size(); ++i) {
             const auto n = 3 * static_cast<std::size_t>(nodes[i]);
-            for (int a = 0; a < 3; ++a) s.v[n + a] = (s.x[n + a] - m_saved[3 * i + a]) * inv_dt;
+            for (int a = 0; a < 3; ++a)
+                s.v[n + a] = (s.x[n + a] - m_saved[3 * i + a]) * inv_dt;
         }
     }
-    double max_violation(std::span<const double> x) const noexcept override { return m_projection->max_violation(x); }
+    double max_violation(std::span<const double> x) const noexcept override {
+        return m_projection->max_violation(x);
+    }
     const FastProjection* projection() const noexcept override { return m_projection.get(); }
 
 private:

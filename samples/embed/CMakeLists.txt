@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: MIT
 # A program embedding the stab runtime, built against the *installed* package:
 #
 #   cmake --install build --prefix /tmp/stab

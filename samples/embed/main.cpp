@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // stab_embed: load a baked model (.stab), hang it under gravity from its lowest nodes, step it
 // and print a few numbers. The smallest complete use of the runtime's API.
 //
@@ -18,7 +19,8 @@ int main(int argc, char** argv) {
         return 2;
     }
     const long steps = argc > 2 ? std::strtol(argv[2], nullptr, 10) : 1000;
-    stab::set_log_sink([](stab::LogLevel, std::string_view m) { std::fprintf(stderr, "%.*s\n", int(m.size()), m.data()); });
+    stab::set_log_sink(
+        [](stab::LogLevel, std::string_view m) { std::fprintf(stderr, "%.*s\n", int(m.size()), m.data()); });
 
     // The scene: gravity along −z, the nodes near the bottom fixed (a box below z_min + 1%).
     stab::runtime::Scene scene;
@@ -26,7 +28,8 @@ int main(int argc, char** argv) {
     scene.damping = 1.0;
     auto loaded = stab::runtime::Simulation::load(argv[1], {});
     if (!loaded.ok()) {
-        std::fprintf(stderr, "%s: %s\n", std::string(stab::runtime::error_code_name(loaded.error().code)).c_str(),
+        std::fprintf(stderr, "%s: %s\n",
+                     std::string(stab::runtime::error_code_name(loaded.error().code)).c_str(),
                      loaded.error().message.c_str());
         return 1;
     }
@@ -56,7 +59,8 @@ int main(int argc, char** argv) {
     const auto& t = sim.totals();
     std::printf("%lld steps (%g s simulated): %s\n", static_cast<long long>(t.steps), sim.time(),
                 std::string(stab::runtime::step_status_name(status)).c_str());
-    std::printf("largest downward displacement %g m, worst constraint violation %g\n", -lowest, t.max_violation);
+    std::printf("largest downward displacement %g m, worst constraint violation %g\n", -lowest,
+                t.max_violation);
     std::printf("%.3g us per step (forces %.3g, projection %.3g)\n", 1e6 * t.times.total / double(t.steps),
                 1e6 * t.times.forces / double(t.steps), 1e6 * t.times.treatment / double(t.steps));
     return stab::runtime::is_failure(status) ? 1 : 0;

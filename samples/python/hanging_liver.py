@@ -1,4 +1,5 @@
 #!/usr/bin/env python3
+# SPDX-License-Identifier: MIT
 """The hanging liver from Python: bake samples/liver at two time steps, run both, and plot the
 trajectory of the liver's lowest node (with matplotlib if present, else print it).
 

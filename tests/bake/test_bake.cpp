@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // The bake: the element bound is a rigorous bound of the global spectrum (docs/shape-classes.md),
 // filtering brings the global spectrum under (c/Δt)², the constraint set follows the class
 // rules with shared edges stored once, and the result does not depend on the thread count.
@@ -22,15 +23,18 @@ Eigen::MatrixXd assemble(const stab::Model& m, bool filtered) {
     const auto n = static_cast<Eigen::Index>(m.node_count());
     Eigen::MatrixXd k = Eigen::MatrixXd::Zero(3 * n, 3 * n);
     std::vector<std::int32_t> slot(m.tet_count(), -1);
-    for (std::size_t f = 0; f < m.filtered.size(); ++f) slot[static_cast<std::size_t>(m.filtered[f])] = static_cast<std::int32_t>(f);
+    for (std::size_t f = 0; f < m.filtered.size(); ++f)
+        slot[static_cast<std::size_t>(m.filtered[f])] = static_cast<std::int32_t>(f);
     for (std::size_t t = 0; t < m.tet_count(); ++t) {
         element::Mat12 ke;
         if (filtered && slot[t] >= 0) {
-            ke = Eigen::Map<const Eigen::Matrix<double, 12, 12, Eigen::RowMajor>>(&m.filtered_stiffness[144 * static_cast<std::size_t>(slot[t])]);
+            ke = Eigen::Map<const Eigen::Matrix<double, 12, 12, Eigen::RowMajor>>(
+                &m.filtered_stiffness[144 * static_cast<std::size_t>(slot[t])]);
         } else {
             element::Corners x;
             for (int i = 0; i < 4; ++i)
-                for (int d = 0; d < 3; ++d) x(d, i) = m.rest_positions[3 * static_cast<std::size_t>(m.tets[4 * t + i]) + d];
+                for (int d = 0; d < 3; ++d)
+                    x(d, i) = m.rest_positions[3 * static_cast<std::size_t>(m.tets[4 * t + i]) + d];
             ke = element::stiffness(x, m.info.material);
         }
         for (int a = 0; a < 4; ++a)
@@ -44,7 +48,8 @@ Eigen::MatrixXd assemble(const stab::Model& m, bool filtered) {
 double global_lambda_max(const stab::Model& m, bool filtered) {
     const Eigen::MatrixXd k = assemble(m, filtered);
     Eigen::VectorXd s(k.rows());
-    for (Eigen::Index i = 0; i < k.rows(); ++i) s[i] = 1.0 / std::sqrt(m.node_mass[static_cast<std::size_t>(i / 3)]);
+    for (Eigen::Index i = 0; i < k.rows(); ++i)
+        s[i] = 1.0 / std::sqrt(m.node_mass[static_cast<std::size_t>(i / 3)]);
     const Eigen::MatrixXd a = s.asDiagonal() * k * s.asDiagonal();
     return Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(a, Eigen::EigenvaluesOnly).eigenvalues().maxCoeff();
 }
@@ -55,7 +60,8 @@ TetMesh jittered_cube(int n, double amount, unsigned seed) {
     std::mt19937 rng(seed);
     std::uniform_real_distribution<double> u(-amount, amount);
     for (auto& p : m.points)
-        for (auto& c : p) c += u(rng) / n;
+        for (auto& c : p)
+            c += u(rng) / n;
     bake::ValidateOptions o;
     o.reorient = true;
     bake::validate(m, o);
@@ -83,7 +89,8 @@ TEST(Bake, ElementBoundBoundsTheGlobalSpectrum) {
         EXPECT_GT(global, 0);
     }
     const auto wedges = bake::bake(bake::wedge_stack(), settings_with(0));
-    EXPECT_LE(global_lambda_max(wedges, false), *std::max_element(wedges.omega2.begin(), wedges.omega2.end()) * (1 + 1e-9));
+    EXPECT_LE(global_lambda_max(wedges, false),
+              *std::max_element(wedges.omega2.begin(), wedges.omega2.end()) * (1 + 1e-9));
 }
 
 TEST(Bake, FilteringBringsTheGlobalSpectrumUnderTheLimit) {
@@ -110,7 +117,8 @@ TEST(Bake, AutomaticStepFiltersAtMostTheRequestedFraction) {
         bake::Summary sum;
         const auto m = bake::bake(mesh, s, &sum);
         EXPECT_TRUE(sum.dt_automatic);
-        EXPECT_LE(static_cast<double>(sum.filtered_elements), fraction * static_cast<double>(sum.tets) + 1e-9);
+        EXPECT_LE(static_cast<double>(sum.filtered_elements),
+                  fraction * static_cast<double>(sum.tets) + 1e-9);
         EXPECT_NEAR(sum.gain, sum.dt / sum.dt_critical_unfiltered, 1e-12);
         if (fraction == 0.0) {
             EXPECT_EQ(sum.filtered_elements, 0u);
@@ -127,12 +135,15 @@ TEST(Bake, WedgeStackFiltersTheSixWedgesWithSharedEdgesStoredOnce) {
     // The six wedges are the stiffest elements by far.
     ASSERT_GT(w[5], 4 * w[6]);
     std::size_t wedge = 0;
-    while (probe.omega2[wedge] < w[5]) ++wedge;
+    while (probe.omega2[wedge] < w[5])
+        ++wedge;
     // The wedge's two highest modes, from its own eigenproblem.
     element::Corners x;
     for (int i = 0; i < 4; ++i)
-        for (int d = 0; d < 3; ++d) x(d, i) = mesh.points[static_cast<std::size_t>(mesh.tets[wedge][i])][d];
-    const auto ev = element::filter_stiffness(element::stiffness(x, settings_with(0).material), 1e300).eigenvalues;
+        for (int d = 0; d < 3; ++d)
+            x(d, i) = mesh.points[static_cast<std::size_t>(mesh.tets[wedge][i])][d];
+    const auto ev =
+        element::filter_stiffness(element::stiffness(x, settings_with(0).material), 1e300).eigenvalues;
     const double me = element::corner_mass(element::signed_volume(x), 1000);
     ASSERT_GT(ev[11] / me, w[6]);
 
@@ -145,8 +156,10 @@ TEST(Bake, WedgeStackFiltersTheSixWedgesWithSharedEdgesStoredOnce) {
     EXPECT_EQ(sum.filtered_elements, 6u);
     EXPECT_EQ(sum.filtered_modes, 6u);
     for (auto t : one.filtered) {
-        EXPECT_EQ(static_cast<ShapeClass>(one.shape_class[static_cast<std::size_t>(t)]), ShapeClass::wedge) << t;
-        EXPECT_EQ(static_cast<ConstraintKind>(one.constraint_kind[static_cast<std::size_t>(t)]), ConstraintKind::shortest_edge);
+        EXPECT_EQ(static_cast<ShapeClass>(one.shape_class[static_cast<std::size_t>(t)]), ShapeClass::wedge)
+            << t;
+        EXPECT_EQ(static_cast<ConstraintKind>(one.constraint_kind[static_cast<std::size_t>(t)]),
+                  ConstraintKind::shortest_edge);
     }
     ASSERT_EQ(one.edge_rest.size(), 1u);
     EXPECT_EQ(one.edge_nodes[0], 0);
@@ -163,10 +176,12 @@ TEST(Bake, WedgeStackFiltersTheSixWedgesWithSharedEdgesStoredOnce) {
     EXPECT_EQ(sum.filtered_elements, 6u);
     for (auto t : many.filtered) {
         EXPECT_GT(many.filtered_modes[static_cast<std::size_t>(t)], 1);
-        EXPECT_EQ(static_cast<ConstraintKind>(many.constraint_kind[static_cast<std::size_t>(t)]), ConstraintKind::whole_element);
+        EXPECT_EQ(static_cast<ConstraintKind>(many.constraint_kind[static_cast<std::size_t>(t)]),
+                  ConstraintKind::whole_element);
     }
     EXPECT_EQ(many.edge_rest.size(), 19u);
-    for (std::size_t e = 0; e < many.edge_rest.size(); ++e) EXPECT_LT(many.edge_nodes[2 * e], many.edge_nodes[2 * e + 1]);
+    for (std::size_t e = 0; e < many.edge_rest.size(); ++e)
+        EXPECT_LT(many.edge_nodes[2 * e], many.edge_nodes[2 * e + 1]);
 }
 
 TEST(Bake, NoConstraintsWhenSwitchedOff) {
@@ -179,7 +194,8 @@ TEST(Bake, NoConstraintsWhenSwitchedOff) {
     EXPECT_GT(sum.filtered_elements, 0u);
     EXPECT_TRUE(m.edge_rest.empty());
     EXPECT_TRUE(m.height_rest.empty());
-    for (auto k : m.constraint_kind) EXPECT_EQ(k, 0);
+    for (auto k : m.constraint_kind)
+        EXPECT_EQ(k, 0);
 }
 
 TEST(Bake, MassIsLumpedAndConserved) {
@@ -188,8 +204,10 @@ TEST(Bake, MassIsLumpedAndConserved) {
     ElementMeasures measures;
     const auto m = bake::bake(mesh, s, nullptr, &measures);
     double total = 0, volume = 0;
-    for (double v : m.node_mass) total += v;
-    for (double v : measures.volume) volume += v;
+    for (double v : m.node_mass)
+        total += v;
+    for (double v : measures.volume)
+        volume += v;
     EXPECT_NEAR(total, s.material.density * volume, 1e-9 * total);
 }
 

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // The certified selection (docs/accuracy.md): it filters the fewest elements, in decreasing global key
 // λmax(De^-1/2 Ke De^-1/2) (assembled corner masses), for which
 // the global spectrum of the certificate operator is under the limit; checked against a dense
@@ -23,7 +24,8 @@ namespace {
 element::Corners corners(const stab::Model& m, std::size_t e) {
     element::Corners c;
     for (int k = 0; k < 4; ++k)
-        for (int a = 0; a < 3; ++a) c(a, k) = m.rest_positions[3 * static_cast<std::size_t>(m.tets[4 * e + k]) + a];
+        for (int a = 0; a < 3; ++a)
+            c(a, k) = m.rest_positions[3 * static_cast<std::size_t>(m.tets[4 * e + k]) + a];
     return c;
 }
 
@@ -32,22 +34,27 @@ element::Corners corners(const stab::Model& m, std::size_t e) {
 bake::ScaledStiffness certificate(const stab::Model& m, std::span<const std::uint8_t> fixed,
                                   const std::vector<std::int32_t>& set, double gamma) {
     std::vector<std::uint8_t> in(m.tet_count(), 0);
-    for (auto e : set) in[static_cast<std::size_t>(e)] = 1;
+    for (auto e : set)
+        in[static_cast<std::size_t>(e)] = 1;
     return bake::ScaledStiffness(m.tets, m.node_mass, fixed, [&](std::size_t e) -> element::Mat12 {
         const element::Mat12 k = element::stiffness(corners(m, e), m.info.material);
-        if (!in[e]) return k;
-        const double me = element::corner_mass(element::signed_volume(corners(m, e)), m.info.material.density);
+        if (!in[e])
+            return k;
+        const double me =
+            element::corner_mass(element::signed_volume(corners(m, e)), m.info.material.density);
         const element::Mat12 kp = element::filter_stiffness(k, me * m.info.omega2_limit).stiffness;
         return k - gamma * (k - kp);
     });
 }
 
 double dense_lambda(const bake::ScaledStiffness& op) {
-    return Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(op.dense(), Eigen::EigenvaluesOnly).eigenvalues().maxCoeff();
+    return Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(op.dense(), Eigen::EigenvaluesOnly)
+        .eigenvalues()
+        .maxCoeff();
 }
 
 stab::Model bake_with(const TetMesh& mesh, double dt, Treatment t, FilterSelection sel, bake::Summary* sum,
-                       double damping = 0.0) {
+                      double damping = 0.0) {
     bake::Settings s;
     s.material = {1e4, 0.3, 0.05};
     s.dt = dt;
@@ -67,10 +74,12 @@ double global_key(const stab::Model& m, std::span<const std::uint8_t> fixed, std
     for (int a = 0; a < 4; ++a) {
         const auto node = static_cast<std::size_t>(m.tets[4 * e + static_cast<std::size_t>(a)]);
         const bool is_fixed = !fixed.empty() && fixed[node];
-        for (int c = 0; c < 3; ++c) w(3 * a + c) = is_fixed ? 0.0 : 1 / std::sqrt(m.node_mass[node]);
+        for (int c = 0; c < 3; ++c)
+            w(3 * a + c) = is_fixed ? 0.0 : 1 / std::sqrt(m.node_mass[node]);
     }
     const element::Mat12 scaled = w.asDiagonal() * k * w.asDiagonal();
-    const double top = Eigen::SelfAdjointEigenSolver<element::Mat12>(scaled, Eigen::EigenvaluesOnly).eigenvalues()(11);
+    const double top =
+        Eigen::SelfAdjointEigenSolver<element::Mat12>(scaled, Eigen::EigenvaluesOnly).eigenvalues()(11);
     int exponent = 0;
     const double mantissa = std::frexp(top, &exponent);
     return std::ldexp(std::round(std::ldexp(mantissa, 30)), exponent - 30);
@@ -81,11 +90,17 @@ double global_key(const stab::Model& m, std::span<const std::uint8_t> fixed, std
 std::vector<std::int32_t> candidates(const stab::Model& m, std::span<const std::uint8_t> fixed) {
     std::vector<std::int32_t> c;
     for (std::size_t e = 0; e < m.tet_count(); ++e)
-        if (m.omega2[e] > m.info.omega2_limit) c.push_back(static_cast<std::int32_t>(e));
-    std::stable_sort(c.begin(), c.end(), [&](auto a, auto b) { return m.omega2[static_cast<std::size_t>(a)] > m.omega2[static_cast<std::size_t>(b)]; });
+        if (m.omega2[e] > m.info.omega2_limit)
+            c.push_back(static_cast<std::int32_t>(e));
+    std::stable_sort(c.begin(), c.end(), [&](auto a, auto b) {
+        return m.omega2[static_cast<std::size_t>(a)] > m.omega2[static_cast<std::size_t>(b)];
+    });
     std::vector<double> key(m.tet_count(), 0.0);
-    for (auto e : c) key[static_cast<std::size_t>(e)] = global_key(m, fixed, static_cast<std::size_t>(e));
-    std::stable_sort(c.begin(), c.end(), [&](auto a, auto b) { return key[static_cast<std::size_t>(a)] > key[static_cast<std::size_t>(b)]; });
+    for (auto e : c)
+        key[static_cast<std::size_t>(e)] = global_key(m, fixed, static_cast<std::size_t>(e));
+    std::stable_sort(c.begin(), c.end(), [&](auto a, auto b) {
+        return key[static_cast<std::size_t>(a)] > key[static_cast<std::size_t>(b)];
+    });
     return c;
 }
 
@@ -110,7 +125,8 @@ void check_certified(const TetMesh& mesh, double dt, Treatment t, const char* wh
     for (auto e : cand)
         if (global_key(m, fixed, static_cast<std::size_t>(e)) > m.info.omega2_limit) {
             ++necessary;
-            EXPECT_TRUE(std::binary_search(m.filtered.begin(), m.filtered.end(), e)) << "element " << e << " must be filtered";
+            EXPECT_TRUE(std::binary_search(m.filtered.begin(), m.filtered.end(), e))
+                << "element " << e << " must be filtered";
         }
     EXPECT_EQ(sum.necessary, necessary);
     EXPECT_LE(necessary, k);
@@ -123,7 +139,8 @@ void check_certified(const TetMesh& mesh, double dt, Treatment t, const char* wh
     EXPECT_NEAR(m.info.certified_lambda, lambda, 1e-6 * lambda);
     if (k > 0) {
         top.pop_back();
-        EXPECT_GT(dense_lambda(certificate(m, fixed, top, gamma)), accept * (1 - 1e-8)) << "one fewer must fail";
+        EXPECT_GT(dense_lambda(certificate(m, fixed, top, gamma)), accept * (1 - 1e-8))
+            << "one fewer must fail";
     }
 }
 
@@ -132,7 +149,8 @@ void check_certified(const TetMesh& mesh, double dt, Treatment t, const char* wh
 TEST(Certified, WedgeStackFiltersFewerAndHoldsExplicitAndImplicit) {
     TetMesh mesh = bake::wedge_stack();
     mesh.fixed.assign(mesh.points.size(), 0);
-    for (int i = 10; i <= 21; ++i) mesh.fixed[static_cast<std::size_t>(i)] = 1;
+    for (int i = 10; i <= 21; ++i)
+        mesh.fixed[static_cast<std::size_t>(i)] = 1;
     bake::Summary probe;
     bake_with(mesh, 1e-9, Treatment::none, FilterSelection::element_bound, &probe);
     for (double f : {5.0, 10.0, 20.0}) {
@@ -141,7 +159,8 @@ TEST(Certified, WedgeStackFiltersFewerAndHoldsExplicitAndImplicit) {
     }
     bake::Summary a, b;
     bake_with(mesh, 5 * probe.dt_critical_unfiltered, Treatment::implicit, FilterSelection::certified, &a);
-    bake_with(mesh, 5 * probe.dt_critical_unfiltered, Treatment::implicit, FilterSelection::element_bound, &b);
+    bake_with(mesh, 5 * probe.dt_critical_unfiltered, Treatment::implicit, FilterSelection::element_bound,
+              &b);
     EXPECT_LT(a.filtered_elements, b.filtered_elements);
 }
 
@@ -150,13 +169,15 @@ TEST(Certified, JitteredAndCutCubes) {
     std::mt19937 rng(4);
     std::uniform_real_distribution<double> u(-0.3, 0.3);
     for (auto& p : jitter.points)
-        for (auto& c : p) c += u(rng) / 3;
+        for (auto& c : p)
+            c += u(rng) / 3;
     bake::ValidateOptions o;
     o.reorient = true;
     bake::validate(jitter, o);
     bake::Summary probe;
     bake_with(jitter, 1e-9, Treatment::none, FilterSelection::element_bound, &probe);
-    check_certified(jitter, 4 * probe.dt_critical_unfiltered, Treatment::class_constraints, "jittered explicit");
+    check_certified(jitter, 4 * probe.dt_critical_unfiltered, Treatment::class_constraints,
+                    "jittered explicit");
     check_certified(jitter, 4 * probe.dt_critical_unfiltered, Treatment::implicit, "jittered implicit");
 }
 
@@ -167,7 +188,7 @@ TEST(Certified, NothingFilteredBelowTheGlobalCriticalStep) {
     bake::Summary probe, sum;
     bake_with(mesh, 1e-9, Treatment::none, FilterSelection::element_bound, &probe);
     const stab::Model m = bake_with(mesh, 1.2 * probe.dt_critical_unfiltered, Treatment::class_constraints,
-                                     FilterSelection::certified, &sum);
+                                    FilterSelection::certified, &sum);
     EXPECT_GT(sum.candidates, 0u);
     EXPECT_EQ(sum.filtered_elements, 0u);
     EXPECT_TRUE(m.filtered.empty());
@@ -194,8 +215,8 @@ TEST(Certified, ModalVectorsAreTheClampedModes) {
     const TetMesh mesh = bake::wedge_stack();
     bake::Summary probe, sum;
     bake_with(mesh, 1e-9, Treatment::none, FilterSelection::element_bound, &probe);
-    const stab::Model m =
-        bake_with(mesh, 10 * probe.dt_critical_unfiltered, Treatment::modal_constraints, FilterSelection::element_bound, &sum);
+    const stab::Model m = bake_with(mesh, 10 * probe.dt_critical_unfiltered, Treatment::modal_constraints,
+                                    FilterSelection::element_bound, &sum);
     ASSERT_EQ(m.modal_element.size(), sum.filtered_modes);
     ASSERT_GT(m.modal_element.size(), 0u);
     EXPECT_TRUE(m.edge_rest.empty());
@@ -214,10 +235,12 @@ TEST(Certified, ModalVectorsAreTheClampedModes) {
         // Orthogonal to the rigid modes: translations and infinitesimal rotations.
         for (int a = 0; a < 3; ++a) {
             element::Vec12 t = element::Vec12::Zero();
-            for (int c = 0; c < 4; ++c) t(3 * c + a) = 1;
+            for (int c = 0; c < 4; ++c)
+                t(3 * c + a) = 1;
             EXPECT_NEAR(phi.dot(t), 0, 1e-9);
             element::Vec12 r;
-            for (int c = 0; c < 4; ++c) r.segment<3>(3 * c) = element::Vec3::Unit(a).cross(x.col(c) - x.rowwise().mean());
+            for (int c = 0; c < 4; ++c)
+                r.segment<3>(3 * c) = element::Vec3::Unit(a).cross(x.col(c) - x.rowwise().mean());
             EXPECT_NEAR(phi.dot(r), 0, 1e-9 * r.norm());
         }
     }

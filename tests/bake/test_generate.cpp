@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // Generators: the shapes we claim.
 #include <gtest/gtest.h>
 
@@ -18,7 +19,8 @@ namespace {
 element::Corners corners(const TetMesh& m, std::size_t t) {
     element::Corners x;
     for (int i = 0; i < 4; ++i)
-        for (int d = 0; d < 3; ++d) x(d, i) = m.points[static_cast<std::size_t>(m.tets[t][i])][d];
+        for (int d = 0; d < 3; ++d)
+            x(d, i) = m.points[static_cast<std::size_t>(m.tets[t][i])][d];
     return x;
 }
 }  // namespace
@@ -57,29 +59,36 @@ TEST(Generate, WedgeStackHasSixEnclosedWedgesOfTheRequestedRatio) {
     // Faces shared by two tets are interior; every face of the wedges must be interior.
     std::map<std::array<std::int32_t, 3>, int> face_count;
     auto faces = [](const std::array<std::int32_t, 4>& t) {
-        std::array<std::array<std::int32_t, 3>, 4> f{{{t[1], t[2], t[3]}, {t[0], t[2], t[3]}, {t[0], t[1], t[3]}, {t[0], t[1], t[2]}}};
-        for (auto& x : f) std::sort(x.begin(), x.end());
+        std::array<std::array<std::int32_t, 3>, 4> f{
+            {{t[1], t[2], t[3]}, {t[0], t[2], t[3]}, {t[0], t[1], t[3]}, {t[0], t[1], t[2]}}};
+        for (auto& x : f)
+            std::sort(x.begin(), x.end());
         return f;
     };
     for (const auto& t : m.tets)
-        for (const auto& f : faces(t)) ++face_count[f];
+        for (const auto& f : faces(t))
+            ++face_count[f];
     int wedges = 0;
     for (std::size_t t = 0; t < m.tets.size(); ++t) {
         const auto g = element::measure(corners(m, t));
         EXPECT_GT(g.volume, 0);
         const bool has_short_edge = *std::min_element(g.edge_length.begin(), g.edge_length.end()) < 0.1;
-        if (!has_short_edge) continue;
+        if (!has_short_edge)
+            continue;
         ++wedges;
         EXPECT_NEAR(1.0 / g.edge_ratio, ratio, 0.05 * ratio);
-        for (const auto& f : faces(m.tets[t])) EXPECT_EQ(face_count[f], 2) << "wedge " << t << " has a boundary face";
+        for (const auto& f : faces(m.tets[t]))
+            EXPECT_EQ(face_count[f], 2) << "wedge " << t << " has a boundary face";
     }
     EXPECT_EQ(wedges, 6);
 }
 
 namespace {
 std::array<std::array<std::int32_t, 3>, 4> sorted_faces(const std::array<std::int32_t, 4>& t) {
-    std::array<std::array<std::int32_t, 3>, 4> f{{{t[1], t[2], t[3]}, {t[0], t[2], t[3]}, {t[0], t[1], t[3]}, {t[0], t[1], t[2]}}};
-    for (auto& x : f) std::sort(x.begin(), x.end());
+    std::array<std::array<std::int32_t, 3>, 4> f{
+        {{t[1], t[2], t[3]}, {t[0], t[2], t[3]}, {t[0], t[1], t[3]}, {t[0], t[1], t[2]}}};
+    for (auto& x : f)
+        std::sort(x.begin(), x.end());
     return f;
 }
 
@@ -105,11 +114,13 @@ void expect_cut_cube(const TetMesh& m, double size) {
     EXPECT_NO_THROW(bake::validate(copy));
     std::map<std::array<std::int32_t, 3>, int> face_count;
     for (const auto& t : m.tets)
-        for (const auto& f : sorted_faces(t)) ++face_count[f];
+        for (const auto& f : sorted_faces(t))
+            ++face_count[f];
     double boundary = 0;
     for (const auto& [f, count] : face_count) {
         EXPECT_LE(count, 2);
-        if (count == 1) boundary += triangle_area(m, f);
+        if (count == 1)
+            boundary += triangle_area(m, f);
     }
     EXPECT_NEAR(boundary, 6 * size * size, 1e-12 * 6 * size * size);
 }
@@ -126,15 +137,18 @@ TEST(Generate, CutCubeIsAConformingFilledCubeWithIllShapedTets) {
     for (std::size_t t = 0; t < m.tets.size(); ++t) {
         g.push_back(element::measure(corners(m, t)));
         double s = 0;
-        for (double e : g.back().edge_length) s += e;
+        for (double e : g.back().edge_length)
+            s += e;
         mean_edge.push_back(s / 6);
     }
-    std::nth_element(mean_edge.begin(), mean_edge.begin() + static_cast<std::ptrdiff_t>(mean_edge.size() / 2), mean_edge.end());
+    std::nth_element(mean_edge.begin(), mean_edge.begin() + static_cast<std::ptrdiff_t>(mean_edge.size() / 2),
+                     mean_edge.end());
     const double typical = mean_edge[mean_edge.size() / 2];
     int ill = 0;
     double min_dihedral = 180;
     for (const auto& x : g) {
-        if (element::classify(x, typical) != ShapeClass::well_shaped) ++ill;
+        if (element::classify(x, typical) != ShapeClass::well_shaped)
+            ++ill;
         min_dihedral = std::min(min_dihedral, x.min_dihedral * 180 / std::numbers::pi);
     }
     EXPECT_GT(ill, 0);

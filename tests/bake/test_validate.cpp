@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // Validation: every kind of bad mesh is refused with a message that names the file, the index
 // and the problem; warnings for what does not break the simulation.
 #include <gtest/gtest.h>
@@ -149,8 +150,8 @@ TEST(Validate, DuplicatePointsThatCrackTheMeshAreErrors) {
 
 TEST(Validate, UnusedDuplicateAndUnreferencedPointsAreWarnings) {
     auto m = unit_tet();
-    m.points.push_back({1, 0, 0});    // duplicate of point 1, unused
-    m.points.push_back({5, 5, 5});    // unreferenced
+    m.points.push_back({1, 0, 0});  // duplicate of point 1, unused
+    m.points.push_back({5, 5, 5});  // unreferenced
     const auto r = bake::validate(m);
     ASSERT_EQ(r.warnings.size(), 2u);
     EXPECT_NE(r.warnings[0].find("duplicate"), std::string::npos) << r.warnings[0];
@@ -160,7 +161,8 @@ TEST(Validate, UnusedDuplicateAndUnreferencedPointsAreWarnings) {
 TEST(Validate, ListsSeveralOffendersAndCountsTheRest) {
     auto m = bake::cube_mesh(3);
     m.source = "many.vtu";
-    for (auto& t : m.tets) std::swap(t[0], t[1]);
+    for (auto& t : m.tets)
+        std::swap(t[0], t[1]);
     const auto e = error_of(m);
     EXPECT_NE(e.find(std::to_string(m.tets.size()) + " inverted"), std::string::npos) << e;
     EXPECT_NE(e.find("more"), std::string::npos) << e;
@@ -217,12 +219,15 @@ TEST(Validate, AFaceOfThreeTetsIsRefusedNamingThemAll) {
     m.tets.push_back({0, 1, 2, 5});
     const auto e = error_of(m);
     EXPECT_NE(e.find("1 faces shared by more than two tetrahedra"), std::string::npos) << e;
-    EXPECT_NE(e.find("face (nodes 0 1 2) of tet 0 (nodes 0 1 2 3), tet 1 (nodes 0 2 1 4) and tet 2 (nodes 0 1 2 5)"),
-              std::string::npos)
+    EXPECT_NE(
+        e.find(
+            "face (nodes 0 1 2) of tet 0 (nodes 0 1 2 3), tet 1 (nodes 0 2 1 4) and tet 2 (nodes 0 1 2 5)"),
+        std::string::npos)
         << e;
 }
 
 TEST(Validate, GeneratedMeshesHaveNoFolds) {
     // Every interior face of these meshes is shared from opposite sides.
-    for (auto m : {bake::cube_mesh(4), bake::wedge_stack(), bake::cut_cube_mesh(4)}) EXPECT_NO_THROW(bake::validate(m));
+    for (auto m : {bake::cube_mesh(4), bake::wedge_stack(), bake::cut_cube_mesh(4)})
+        EXPECT_NO_THROW(bake::validate(m));
 }

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // The certified selection's certificate on the project's sample meshes and on
 // ../shared/data/liver_sofa.vtu: an independent, cold-started Lanczos estimate with a
 // larger subspace and a tighter tolerance confirms λmax(M⁻¹K') ≤ the limit, fewer elements are
@@ -24,8 +25,8 @@ using namespace stab;
 struct Case {
     std::filesystem::path file;
     Material material;
-    double factor;                 // Δt as a multiple of the element-bound critical step
-    std::array<double, 6> box;     // fixed nodes: inside this box (relative to the bounding box, 0..1)
+    double factor;              // Δt as a multiple of the element-bound critical step
+    std::array<double, 6> box;  // fixed nodes: inside this box (relative to the bounding box, 0..1)
 };
 
 void check(const Case& c) {
@@ -95,6 +96,7 @@ TEST(CertifiedSamples, WedgeStackCutCubeAndLiver) {
 TEST(CertifiedSamples, LiverSofa) {
     STAB_REQUIRE_SHARED_DATA("liver_sofa.vtu");
     const auto ext = mesh::supported_mesh_extensions();
-    if (std::find(ext.begin(), ext.end(), ".vtu") == ext.end()) GTEST_SKIP() << "skipped: this build reads no .vtu (VTK off)";
+    if (std::find(ext.begin(), ext.end(), ".vtu") == ext.end())
+        GTEST_SKIP() << "skipped: this build reads no .vtu (VTK off)";
     check({test::shared_data("liver_sofa.vtu"), {1e4, 0.45, 1000}, 10, {0, 0, 0, 0.1, 1, 1}});
 }

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // The global Lanczos estimate against a dense eigensolver, and mass scaling's certificate.
 #include <gtest/gtest.h>
 
@@ -24,7 +25,8 @@ double max_omega2(const stab::Model& m) { return *std::max_element(m.omega2.begi
 TEST(BenchLanczos, MatchesDenseOnAClampedCube) {
     auto mesh = stab::bake::cube_mesh(3, 1.0);
     mesh.fixed.assign(mesh.points.size(), 0);
-    for (std::size_t i = 0; i < mesh.points.size(); ++i) mesh.fixed[i] = mesh.points[i][2] > 0.999 ? 1 : 0;
+    for (std::size_t i = 0; i < mesh.points.size(); ++i)
+        mesh.fixed[i] = mesh.points[i][2] > 0.999 ? 1 : 0;
     const stab::Material mat{1e5, 0.3, 1000};
     const auto model = bake_at(mesh, 1e-6, mat);
     ASSERT_TRUE(model.filtered.empty());
@@ -55,7 +57,8 @@ TEST(BenchLanczos, MatchesDenseOnTheFreeWedgeStackAndItsFilteredModel) {
 }
 
 TEST(BenchLanczos, StableStepUndampedIsSafetyTimesTwoOverOmega) {
-    EXPECT_NEAR(stab::bench::stable_step(400.0, stab::Integrator::symplectic_euler, 0.0, 0.9), 0.9 * 2 / 20.0, 1e-13);
+    EXPECT_NEAR(stab::bench::stable_step(400.0, stab::Integrator::symplectic_euler, 0.0, 0.9), 0.9 * 2 / 20.0,
+                1e-13);
     // Damping lowers the stable step.
     EXPECT_LT(stab::bench::stable_step(400.0, stab::Integrator::symplectic_euler, 5.0, 1.0), 0.1);
 }
@@ -65,12 +68,14 @@ TEST(BenchMassScaling, ScaledModelIsCertifiedAndTheAddedMassIsCounted) {
     const auto mesh = stab::bake::wedge_stack(19.0, 1.0);
     auto model = bake_at(mesh, 1e-6, mat);
     double before = 0;
-    for (double m : model.node_mass) before += m;
+    for (double m : model.node_mass)
+        before += m;
     const double limit = max_omega2(model) / 50;
     const auto r = stab::bench::scale_mass(model, limit);
     EXPECT_GE(r.scaled_elements, 6u);
     double after = 0;
-    for (double m : model.node_mass) after += m;
+    for (double m : model.node_mass)
+        after += m;
     EXPECT_NEAR(after - before, r.added_mass, 1e-12 * after);
     EXPECT_NEAR(r.added_mass_percent, 100 * (after - before) / before, 1e-9);
     EXPECT_LE(max_omega2(model), limit * (1 + 1e-12));

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // The error metrics of stab-bench on perturbations whose error is known in closed form.
 #include <gtest/gtest.h>
 
@@ -19,7 +20,8 @@ struct Motion {
     Motion() {
         for (int k = 0; k <= 5; ++k) {
             std::vector<double> x = rest;
-            for (int i = 0; i < 4; ++i) x[3 * i] += 0.01 * k * (i + 1);
+            for (int i = 0; i < 4; ++i)
+                x[3 * i] += 0.01 * k * (i + 1);
             ref.push(0.1 * k, x);
         }
     }
@@ -28,7 +30,8 @@ struct Motion {
         for (std::size_t k = 0; k < ref.size(); ++k) {
             std::vector<double> x(ref.at(k).begin(), ref.at(k).end());
             if (every_sample || k + 1 == ref.size())
-                for (int i = 0; i < 4; ++i) x[3 * i] += offset_per_node_x[static_cast<std::size_t>(i)];
+                for (int i = 0; i < 4; ++i)
+                    x[3 * i] += offset_per_node_x[static_cast<std::size_t>(i)];
             t.push(ref.times[k], x);
         }
         return t;
@@ -50,7 +53,8 @@ TEST(BenchMetrics, UniformOffsetGivesEpsilonOverRmsDisplacement) {
     // RMS displacement by hand: Σk Σi mi (0.01 k (i+1))² / (6 · 10).
     double num = 0;
     for (int k = 0; k <= 5; ++k)
-        for (int i = 0; i < 4; ++i) num += s.mass[static_cast<std::size_t>(i)] * std::pow(0.01 * k * (i + 1), 2);
+        for (int i = 0; i < 4; ++i)
+            num += s.mass[static_cast<std::size_t>(i)] * std::pow(0.01 * k * (i + 1), 2);
     EXPECT_NEAR(rms, std::sqrt(num / 60.0), 1e-15);
 }
 
@@ -59,7 +63,8 @@ TEST(BenchMetrics, OneNodeOffsetIsWeightedBySqrtOfItsMassShare) {
     const double d = 2e-3;
     const auto run = s.perturbed({0, 0, d, 0});  // node 2, m = 3 of M = 10
     const double rms = stab::bench::rms_displacement(s.ref, s.rest, s.mass);
-    EXPECT_NEAR(stab::bench::trajectory_error(run, s.ref, s.rest, s.mass), std::sqrt(3.0 / 10.0) * d / rms, 1e-12);
+    EXPECT_NEAR(stab::bench::trajectory_error(run, s.ref, s.rest, s.mass), std::sqrt(3.0 / 10.0) * d / rms,
+                1e-12);
 }
 
 TEST(BenchMetrics, FinalErrorUsesTheLastSampleOnly) {
@@ -68,11 +73,14 @@ TEST(BenchMetrics, FinalErrorUsesTheLastSampleOnly) {
     const auto run = s.perturbed({eps, eps, eps, eps}, false);
     // Last sample: reference displacement of node i is 0.05 (i+1).
     double den = 0;
-    for (int i = 0; i < 4; ++i) den += s.mass[static_cast<std::size_t>(i)] * std::pow(0.05 * (i + 1), 2);
-    EXPECT_NEAR(stab::bench::final_error(run, s.ref, s.rest, s.mass), std::sqrt(10.0 * eps * eps / den), 1e-12);
+    for (int i = 0; i < 4; ++i)
+        den += s.mass[static_cast<std::size_t>(i)] * std::pow(0.05 * (i + 1), 2);
+    EXPECT_NEAR(stab::bench::final_error(run, s.ref, s.rest, s.mass), std::sqrt(10.0 * eps * eps / den),
+                1e-12);
     // The trajectory error sees one perturbed sample of six.
     const double rms = stab::bench::rms_displacement(s.ref, s.rest, s.mass);
-    EXPECT_NEAR(stab::bench::trajectory_error(run, s.ref, s.rest, s.mass), std::sqrt(1.0 / 6.0) * eps / rms, 1e-12);
+    EXPECT_NEAR(stab::bench::trajectory_error(run, s.ref, s.rest, s.mass), std::sqrt(1.0 / 6.0) * eps / rms,
+                1e-12);
 }
 
 TEST(BenchMetrics, MismatchedTrajectoriesAndStillReferenceAreRefused) {
@@ -120,7 +128,8 @@ TEST(BenchMetrics, EnergyDriftAgainstAGivenScale) {
     // A run that freezes keeps almost no moving energy: measured against the reference's scale.
     const std::vector<double> kin = {1e-12, 0.0}, ela = {0.0, 0.0}, pot = {0.0, -0.5};
     EXPECT_NEAR(stab::bench::energy_drift(kin, ela, pot, 2.0), 0.25, 1e-12);
-    EXPECT_NEAR(stab::bench::moving_energy(std::vector<double>{1.0, 0.5}, std::vector<double>{0.0, 0.7}), 1.2, 1e-15);
+    EXPECT_NEAR(stab::bench::moving_energy(std::vector<double>{1.0, 0.5}, std::vector<double>{0.0, 0.7}), 1.2,
+                1e-15);
 }
 
 }  // namespace

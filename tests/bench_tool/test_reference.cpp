@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // The reference converges: halving Δt_ref changes the wedge stack's trajectory by far less than 1 %.
 #include <gtest/gtest.h>
 
@@ -18,7 +19,8 @@ stab::bench::Trajectory run(const stab::Model& model, double dt, double duration
     scene.initial_velocity = {0.2, -0.1, 1.0};
     stab::runtime::FixedSet outer;
     outer.selection = stab::runtime::Selection::nodes;
-    for (int i = 10; i < 22; ++i) outer.nodes.push_back(i);
+    for (int i = 10; i < 22; ++i)
+        outer.nodes.push_back(i);
     scene.fixed.push_back(outer);
     auto sim = stab::runtime::Simulation::create(model, scene);
     EXPECT_TRUE(sim.ok());
@@ -42,7 +44,8 @@ TEST(BenchReference, HalvingTheReferenceStepChangesTheWedgeStackByFarLessThanOne
     s.threads = 1;
     auto mesh = stab::bake::wedge_stack(19.0, 1.0);
     mesh.fixed.assign(mesh.points.size(), 0);
-    for (int i = 10; i < 22; ++i) mesh.fixed[static_cast<std::size_t>(i)] = 1;
+    for (int i = 10; i < 22; ++i)
+        mesh.fixed[static_cast<std::size_t>(i)] = 1;
     const auto model = stab::bake::bake(mesh, s);
     const double lambda = stab::bench::global_lambda_max(model, model.fixed).lambda_max;
     const double critical = 2.0 / std::sqrt(lambda);

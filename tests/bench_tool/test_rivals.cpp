@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // stab-bench's rivals against independent truths: mass scaling's two load conventions (statics
 // exact with physical loads, free fall exact with weighted ones), selective mass scaling's added
 // mass and certificate, and the front of error against run time.
@@ -32,7 +33,8 @@ stab::Model cube(bool clamped) {
     TetMesh mesh = bake::cube_mesh(3, 1.0);
     if (clamped) {
         mesh.fixed.assign(mesh.points.size(), 0);
-        for (std::size_t i = 0; i < mesh.points.size(); ++i) mesh.fixed[i] = mesh.points[i][2] < 1e-9 ? 1 : 0;
+        for (std::size_t i = 0; i < mesh.points.size(); ++i)
+            mesh.fixed[i] = mesh.points[i][2] < 1e-9 ? 1 : 0;
     }
     bake::Settings s;
     s.material = material;
@@ -48,7 +50,8 @@ double max_omega2(const stab::Model& m) { return *std::max_element(m.omega2.begi
 
 runtime::Simulation make(stab::Model model, const runtime::Scene& scene) {
     auto r = runtime::Simulation::create(std::move(model), scene);
-    if (!r.ok()) throw std::runtime_error("create failed: " + r.error().message);
+    if (!r.ok())
+        throw std::runtime_error("create failed: " + r.error().message);
     return std::move(r).value();
 }
 
@@ -59,7 +62,8 @@ std::vector<double> static_displacement(const stab::Model& m, const runtime::Vec
         element::Corners c;
         for (int j = 0; j < 4; ++j) {
             const auto i = static_cast<std::size_t>(m.tets[4 * e + static_cast<std::size_t>(j)]);
-            c.col(j) = element::Vec3(m.rest_positions[3 * i], m.rest_positions[3 * i + 1], m.rest_positions[3 * i + 2]);
+            c.col(j) = element::Vec3(m.rest_positions[3 * i], m.rest_positions[3 * i + 1],
+                                     m.rest_positions[3 * i + 2]);
         }
         return element::stiffness(c, m.info.material);
     });
@@ -68,13 +72,15 @@ std::vector<double> static_displacement(const stab::Model& m, const runtime::Vec
     std::size_t d = 0;
     for (std::size_t i = 0; i < m.node_count(); ++i)
         if (!m.fixed[i])
-            for (int a = 0; a < 3; ++a) f(static_cast<Eigen::Index>(d++)) = m.node_mass[i] * g[static_cast<std::size_t>(a)];
+            for (int a = 0; a < 3; ++a)
+                f(static_cast<Eigen::Index>(d++)) = m.node_mass[i] * g[static_cast<std::size_t>(a)];
     const Eigen::VectorXd uf = kd.ldlt().solve(f);
     std::vector<double> u(3 * m.node_count(), 0.0);
     d = 0;
     for (std::size_t i = 0; i < m.node_count(); ++i)
         if (!m.fixed[i])
-            for (int a = 0; a < 3; ++a) u[3 * i + static_cast<std::size_t>(a)] = uf(static_cast<Eigen::Index>(d++));
+            for (int a = 0; a < 3; ++a)
+                u[3 * i + static_cast<std::size_t>(a)] = uf(static_cast<Eigen::Index>(d++));
     return u;
 }
 
@@ -82,11 +88,13 @@ std::vector<double> static_displacement(const stab::Model& m, const runtime::Vec
 double drift_from(stab::Model model, runtime::Scene scene, const std::vector<double>& u, int steps) {
     runtime::Simulation sim = make(std::move(model), scene);
     std::vector<double> x(sim.positions().begin(), sim.positions().end());
-    for (std::size_t j = 0; j < x.size(); ++j) x[j] += u[j];
+    for (std::size_t j = 0; j < x.size(); ++j)
+        x[j] += u[j];
     EXPECT_TRUE(sim.set_positions(x));
     EXPECT_EQ(sim.advance(steps), runtime::StepStatus::ok);
     double worst = 0;
-    for (std::size_t j = 0; j < x.size(); ++j) worst = std::max(worst, std::abs(sim.positions()[j] - x[j]));
+    for (std::size_t j = 0; j < x.size(); ++j)
+        worst = std::max(worst, std::abs(sim.positions()[j] - x[j]));
     return worst;
 }
 
@@ -95,7 +103,8 @@ TEST(MassScalingPhysicalLoads, HangsAtTheUnscaledStaticDeflection) {
     const runtime::Vec3d g{0, 0, -9.81};
     const std::vector<double> u = static_displacement(m, g);
     double umax = 0;
-    for (double v : u) umax = std::max(umax, std::abs(v));
+    for (double v : u)
+        umax = std::max(umax, std::abs(v));
     ASSERT_GT(umax, 0);
 
     stab::Model scaled = m;
@@ -125,7 +134,8 @@ TEST(MassScalingWeightedLoads, FallsAtExactlyG) {
     runtime::Simulation sim = make(m, scene);
     ASSERT_EQ(sim.advance(100), runtime::StepStatus::ok);
     for (std::size_t i = 0; i < sim.node_count(); ++i)
-        EXPECT_NEAR(sim.velocities()[3 * i + 1], -9.81 * sim.time(), 1e-12 * 9.81 * sim.time()) << "node " << i;
+        EXPECT_NEAR(sim.velocities()[3 * i + 1], -9.81 * sim.time(), 1e-12 * 9.81 * sim.time())
+            << "node " << i;
 }
 
 TEST(SelectiveMassScaling, AddedMassIsPsdWithTranslationsInItsNullSpaceAndKeepsTheTotal) {
@@ -143,19 +153,23 @@ TEST(SelectiveMassScaling, AddedMassIsPsdWithTranslationsInItsNullSpaceAndKeepsT
     const Eigen::MatrixXd b = Eigen::MatrixXd(bench::selective_mass_matrix(m, {}, sms));
     Eigen::MatrixXd lambda = b;
     for (std::size_t i = 0; i < m.node_count(); ++i)
-        for (int a = 0; a < 3; ++a) lambda(static_cast<Eigen::Index>(3 * i + a), static_cast<Eigen::Index>(3 * i + a)) -= m.node_mass[i];
+        for (int a = 0; a < 3; ++a)
+            lambda(static_cast<Eigen::Index>(3 * i + a), static_cast<Eigen::Index>(3 * i + a)) -=
+                m.node_mass[i];
     const double scale = lambda.cwiseAbs().maxCoeff();
     ASSERT_GT(scale, 0);
     EXPECT_LT((lambda - lambda.transpose()).cwiseAbs().maxCoeff(), 1e-14 * scale);
     Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(lambda);
     EXPECT_GT(es.eigenvalues().minCoeff(), -1e-12 * scale);
     double total = 0;
-    for (double v : m.node_mass) total += v;
+    for (double v : m.node_mass)
+        total += v;
     for (int a = 0; a < 3; ++a) {
         Eigen::VectorXd t = Eigen::VectorXd::Zero(b.rows());
-        for (Eigen::Index i = a; i < t.size(); i += 3) t(i) = 1;
+        for (Eigen::Index i = a; i < t.size(); i += 3)
+            t(i) = 1;
         EXPECT_LT((lambda * t).cwiseAbs().maxCoeff(), 1e-12 * scale);  // a translation carries no added mass
-        EXPECT_NEAR(t.dot(b * t), total, 1e-12 * total);                   // the total mass is kept
+        EXPECT_NEAR(t.dot(b * t), total, 1e-12 * total);               // the total mass is kept
     }
 }
 
@@ -188,19 +202,20 @@ bench::Row row(const std::string& variant, const std::string& kind, double t_sec
 
 TEST(BenchFront, MarksTheParetoOptimalFinishedRuns) {
     std::vector<bench::Row> rows = {
-        row("reference", "reference", 100, 0),                      // the truth: never on the front
-        row("unfiltered_global", "unfiltered_global", 10, 1e-4),    // on: the most accurate run
-        row("implicit", "implicit", 2, 1e-3),                        // on
-        row("implicit_x2", "implicit", 3, 2e-3),                     // off: implicit is faster and better
-        row("mass_scaling", "mass_scaling", 1, 5e-3),                // on: the fastest
+        row("reference", "reference", 100, 0),                    // the truth: never on the front
+        row("unfiltered_global", "unfiltered_global", 10, 1e-4),  // on: the most accurate run
+        row("implicit", "implicit", 2, 1e-3),                     // on
+        row("implicit_x2", "implicit", 3, 2e-3),                  // off: implicit is faster and better
+        row("mass_scaling", "mass_scaling", 1, 5e-3),             // on: the fastest
         row("selective_mass_scaling", "selective_mass_scaling", 1, 5e-3),  // on: ties do not dominate
-        row("backward_euler", "backward_euler", 0.5, 0.2, "capped"), // off: capped
-        row("method", "method", 0.1, 1e-6, "diverged"),              // off: did not finish
-        row("no_projection", "no_projection", 2, 1e-3),              // on: equal to implicit
+        row("backward_euler", "backward_euler", 0.5, 0.2, "capped"),       // off: capped
+        row("method", "method", 0.1, 1e-6, "diverged"),                    // off: did not finish
+        row("no_projection", "no_projection", 2, 1e-3),                    // on: equal to implicit
     };
     bench::mark_front(rows);
     const std::vector<bool> expected = {false, true, true, false, true, true, false, false, true};
-    for (std::size_t i = 0; i < rows.size(); ++i) EXPECT_EQ(rows[i].on_front, expected[i]) << rows[i].variant;
+    for (std::size_t i = 0; i < rows.size(); ++i)
+        EXPECT_EQ(rows[i].on_front, expected[i]) << rows[i].variant;
 
     // The CSV carries the marks in its on_front column.
     const auto file = std::filesystem::temp_directory_path() / "stab_test_front.csv";
@@ -210,14 +225,17 @@ TEST(BenchFront, MarksTheParetoOptimalFinishedRuns) {
     std::getline(in, line);
     std::vector<std::string> header;
     std::stringstream hs(line);
-    for (std::string c; std::getline(hs, c, ',');) header.push_back(c);
-    const auto col = static_cast<std::size_t>(std::find(header.begin(), header.end(), "on_front") - header.begin());
+    for (std::string c; std::getline(hs, c, ',');)
+        header.push_back(c);
+    const auto col =
+        static_cast<std::size_t>(std::find(header.begin(), header.end(), "on_front") - header.begin());
     ASSERT_LT(col, header.size());
     for (std::size_t i = 0; i < rows.size(); ++i) {
         ASSERT_TRUE(std::getline(in, line));
         std::vector<std::string> f;
         std::stringstream ls(line);
-        for (std::string c; std::getline(ls, c, ',');) f.push_back(c);
+        for (std::string c; std::getline(ls, c, ',');)
+            f.push_back(c);
         ASSERT_GT(f.size(), col);
         EXPECT_EQ(f[col], expected[i] ? "1" : "0") << rows[i].variant;
     }
@@ -235,8 +253,12 @@ TEST(BenchFront, SummaryNamesTheFastestRunAndTheFastestRivalAtEachError) {
     const std::string s = bench::front_summary(rows);
     // ≤ 1 %: mass scaling is fastest and is itself the fastest rival; ≤ 0.1 %: implicit, then
     // backward Euler (4 s: 2.5 × over the 10 s of unfiltered_global).
-    EXPECT_NE(s.find("| ≤ 1 % | `mass_scaling` | 0.5 % | 10 × | `mass_scaling` | 0.5 % | 10 × |"), std::string::npos) << s;
-    EXPECT_NE(s.find("| ≤ 0.1 % | `implicit` | 0.05 % | 5 × | `backward_euler_x2` | 0.08 % | 2.5 × |"), std::string::npos) << s;
+    EXPECT_NE(s.find("| ≤ 1 % | `mass_scaling` | 0.5 % | 10 × | `mass_scaling` | 0.5 % | 10 × |"),
+              std::string::npos)
+        << s;
+    EXPECT_NE(s.find("| ≤ 0.1 % | `implicit` | 0.05 % | 5 × | `backward_euler_x2` | 0.08 % | 2.5 × |"),
+              std::string::npos)
+        << s;
 }
 
 }  // namespace

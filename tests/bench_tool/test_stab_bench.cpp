@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // stab-bench end to end: a --quick run on the wedge sample writes the documented CSV, the
 // reference is stable and the unfiltered model at the method's Δt diverges.
 #include <gtest/gtest.h>
@@ -20,31 +21,59 @@ std::vector<std::string> split_csv_line(const std::string& line) {
     for (std::size_t i = 0; i < line.size(); ++i) {
         const char c = line[i];
         if (quoted) {
-            if (c == '"' && i + 1 < line.size() && line[i + 1] == '"') f.back() += '"', ++i;
-            else if (c == '"') quoted = false;
-            else f.back() += c;
-        } else if (c == '"') quoted = true;
-        else if (c == ',') f.emplace_back();
-        else f.back() += c;
+            if (c == '"' && i + 1 < line.size() && line[i + 1] == '"')
+                f.back() += '"', ++i;
+            else if (c == '"')
+                quoted = false;
+            else
+                f.back() += c;
+        } else if (c == '"')
+            quoted = true;
+        else if (c == ',')
+            f.emplace_back();
+        else
+            f.back() += c;
     }
     return f;
 }
 
 // The documented columns of bench.csv (docs/stab-bench.md), in order.
-const std::vector<std::string> documented = {
-    "variant", "kind", "sweep_factor", "dt_s", "dt_over_element_critical", "dt_over_global_critical",
-    "status", "detail", "steps", "trajectory_error", "final_error", "energy_drift", "max_violation",
-    "inverted_elements", "filtered_elements", "constraints", "projection_iterations_per_step",
-    "projection_not_converged_steps", "added_mass_percent", "seconds_per_step",
-    "seconds_per_simulated_second", "speedup_vs_unfiltered_global", "speedup_vs_unfiltered_element", "repeats",
-    "seconds_per_step_min", "seconds_per_step_max", "certificate", "on_front"};
+const std::vector<std::string> documented = {"variant",
+                                             "kind",
+                                             "sweep_factor",
+                                             "dt_s",
+                                             "dt_over_element_critical",
+                                             "dt_over_global_critical",
+                                             "status",
+                                             "detail",
+                                             "steps",
+                                             "trajectory_error",
+                                             "final_error",
+                                             "energy_drift",
+                                             "max_violation",
+                                             "inverted_elements",
+                                             "filtered_elements",
+                                             "constraints",
+                                             "projection_iterations_per_step",
+                                             "projection_not_converged_steps",
+                                             "added_mass_percent",
+                                             "seconds_per_step",
+                                             "seconds_per_simulated_second",
+                                             "speedup_vs_unfiltered_global",
+                                             "speedup_vs_unfiltered_element",
+                                             "repeats",
+                                             "seconds_per_step_min",
+                                             "seconds_per_step_max",
+                                             "certificate",
+                                             "on_front"};
 
 class StabBench : public stab::test::TempDirTest {};
 
 TEST_F(StabBench, QuickRunOnTheWedgeSample) {
     const std::string scene = std::string(STAB_SOURCE_DIR) + "/samples/wedges/wedges.scene";
-    const auto r = run_tool(STAB_BENCH_EXE, "'" + scene + "' --quick --duration 0.1 --samples 20 --threads 1 --output-dir '" +
-                                                dir().string() + "'");
+    const auto r = run_tool(STAB_BENCH_EXE,
+                            "'" + scene + "' --quick --duration 0.1 --samples 20 --threads 1 --output-dir '" +
+                                dir().string() + "'");
     ASSERT_EQ(r.status, 0) << r.err << r.out;
     EXPECT_NE(r.out.find("Reference check"), std::string::npos) << r.out;
 
@@ -57,7 +86,8 @@ TEST_F(StabBench, QuickRunOnTheWedgeSample) {
     while (std::getline(in, line)) {
         const auto f = split_csv_line(line);
         ASSERT_EQ(f.size(), documented.size()) << line;
-        for (std::size_t i = 0; i < f.size(); ++i) rows[f[0]][documented[i]] = f[i];
+        for (std::size_t i = 0; i < f.size(); ++i)
+            rows[f[0]][documented[i]] = f[i];
     }
     ASSERT_TRUE(rows.count("reference"));
     EXPECT_EQ(rows["reference"]["status"], "ok");
@@ -73,7 +103,8 @@ TEST_F(StabBench, QuickRunOnTheWedgeSample) {
     EXPECT_EQ(rows["mass_scaling"]["status"], "ok");
     EXPECT_GT(std::stod(rows["mass_scaling"]["added_mass_percent"]), 0.0);
     // Every rival finishes at the scene's Δt, and the mass-scaling ones are certified by Lanczos.
-    for (const char* rival : {"mass_scaling", "mass_scaling_weighted", "selective_mass_scaling", "backward_euler"}) {
+    for (const char* rival :
+         {"mass_scaling", "mass_scaling_weighted", "selective_mass_scaling", "backward_euler"}) {
         EXPECT_EQ(rows[rival]["status"], "ok") << rival << ": " << rows[rival]["detail"];
         EXPECT_FALSE(rows[rival]["trajectory_error"].empty()) << rival;
     }
@@ -84,7 +115,8 @@ TEST_F(StabBench, QuickRunOnTheWedgeSample) {
     std::size_t on_front = 0;
     for (auto& [name, row] : rows) {
         on_front += row["on_front"] == "1";
-        if (row["on_front"] == "1") EXPECT_EQ(row["status"], "ok") << name;
+        if (row["on_front"] == "1")
+            EXPECT_EQ(row["status"], "ok") << name;
     }
     EXPECT_GE(on_front, 1u);
 
@@ -108,7 +140,8 @@ TEST_F(StabBench, QuickRunOnTheWedgeSample) {
     EXPECT_NE(r.out.find("Speed-up per simulated second"), std::string::npos) << r.out;
     EXPECT_NE(r.out.find("| method ÷ elem | method ÷ glob |"), std::string::npos) << r.out;
 
-    for (const char* f : {"bench.md", "bench.svg"}) EXPECT_TRUE(std::filesystem::exists(dir() / f)) << f;
+    for (const char* f : {"bench.md", "bench.svg"})
+        EXPECT_TRUE(std::filesystem::exists(dir() / f)) << f;
     std::ifstream svg(dir() / "bench.svg");
     std::stringstream ss;
     ss << svg.rdbuf();
@@ -118,15 +151,19 @@ TEST_F(StabBench, QuickRunOnTheWedgeSample) {
     // the only white fill is the background.
     const std::string text = ss.str();
     std::size_t whites = 0;
-    for (auto at = text.find("fill=\"white\""); at != std::string::npos; at = text.find("fill=\"white\"", at + 1)) ++whites;
+    for (auto at = text.find("fill=\"white\""); at != std::string::npos;
+         at = text.find("fill=\"white\"", at + 1))
+        ++whites;
     EXPECT_EQ(whites, 1u);
 }
 
 TEST_F(StabBench, ReferenceBasisGlobalTakesAFractionOfTheGlobalCriticalStep) {
     const std::string scene = std::string(STAB_SOURCE_DIR) + "/samples/wedges/wedges.scene";
-    const auto r = run_tool(STAB_BENCH_EXE, "'" + scene + "' --quick --duration 0.05 --samples 10 --sweep 10 --threads 1 "
-                                                "--reference-basis global --reference-fraction 0.1 --output-dir '" +
-                                                dir().string() + "'");
+    const auto r =
+        run_tool(STAB_BENCH_EXE, "'" + scene +
+                                     "' --quick --duration 0.05 --samples 10 --sweep 10 --threads 1 "
+                                     "--reference-basis global --reference-fraction 0.1 --output-dir '" +
+                                     dir().string() + "'");
     ASSERT_EQ(r.status, 0) << r.err << r.out;
     EXPECT_NE(r.out.find("reference-fraction × the global critical step"), std::string::npos) << r.out;
     std::ifstream in(dir() / "bench.csv");

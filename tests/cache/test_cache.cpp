@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // Tests of the .stab cache: bit-exact round trips, determinism, and a loader that refuses
 // every truncation, every single bit flip and every crafted inconsistency without crashing.
 
@@ -77,25 +78,31 @@ Model make_model(const ModelShape& s, unsigned seed = 7) {
     m.info.safety = 0.9;
     m.info.omega2_limit = std::pow(0.9 * 2.0 / 1.0e-3, 2);
     m.info.typical_edge = 0.05;
-    for (int i = 0; i < 3 * s.nodes; ++i) m.rest_positions.push_back(unit(rng) - 0.5);
-    for (int t = 0; t < s.tets; ++t) distinct4(m.tets);
-    for (int i = 0; i < s.nodes; ++i) m.node_mass.push_back(0.01 + unit(rng));
+    for (int i = 0; i < 3 * s.nodes; ++i)
+        m.rest_positions.push_back(unit(rng) - 0.5);
+    for (int t = 0; t < s.tets; ++t)
+        distinct4(m.tets);
+    for (int i = 0; i < s.nodes; ++i)
+        m.node_mass.push_back(0.01 + unit(rng));
     for (int t = 0; t < s.tets; ++t) {
         const bool filtered = s.filtered && t % 5 == 2;
         m.shape_class.push_back(static_cast<std::uint8_t>(rng() % shape_class_count));
         m.omega2.push_back(1.0e6 * unit(rng));
         m.filtered_modes.push_back(filtered ? static_cast<std::uint8_t>(1 + rng() % 6) : 0);
-        m.constraint_kind.push_back(
-            filtered && s.constraints ? static_cast<std::uint8_t>(1 + rng() % (constraint_kind_count - 1)) : 0);
+        m.constraint_kind.push_back(filtered && s.constraints
+                                        ? static_cast<std::uint8_t>(1 + rng() % (constraint_kind_count - 1))
+                                        : 0);
         if (filtered) {
             m.filtered.push_back(t);
-            for (int k = 0; k < 144; ++k) m.filtered_stiffness.push_back(1.0e3 * (unit(rng) - 0.5));
+            for (int k = 0; k < 144; ++k)
+                m.filtered_stiffness.push_back(1.0e3 * (unit(rng) - 0.5));
         }
     }
     if (s.constraints) {
         for (int k = 0; k < 9; ++k) {
             std::int32_t a = pick(s.nodes), b = pick(s.nodes);
-            while (b == a) b = pick(s.nodes);
+            while (b == a)
+                b = pick(s.nodes);
             m.edge_nodes.push_back(std::min(a, b));
             m.edge_nodes.push_back(std::max(a, b));
             m.edge_rest.push_back(0.001 + unit(rng));
@@ -110,7 +117,8 @@ Model make_model(const ModelShape& s, unsigned seed = 7) {
         }
     }
     if (s.fixed)
-        for (int i = 0; i < s.nodes; ++i) m.fixed.push_back(i % 7 == 0 ? 1 : 0);
+        for (int i = 0; i < s.nodes; ++i)
+            m.fixed.push_back(i % 7 == 0 ? 1 : 0);
     if (s.filtered && s.constraints) {  // two modal constraints on each of the first two filtered elements
         m.info.treatment = Treatment::modal_constraints;
         m.info.selection = FilterSelection::certified;
@@ -118,7 +126,8 @@ Model make_model(const ModelShape& s, unsigned seed = 7) {
         for (std::size_t f = 0; f < 2 && f < m.filtered.size(); ++f)
             for (int k = 0; k < 2; ++k) {
                 m.modal_element.push_back(m.filtered[f]);
-                for (int j = 0; j < 12; ++j) m.modal_vectors.push_back(unit(rng) - 0.5);
+                for (int j = 0; j < 12; ++j)
+                    m.modal_vectors.push_back(unit(rng) - 0.5);
             }
     }
     m.info.mesh_hash = mesh_hash(m.rest_positions, m.tets);
@@ -126,11 +135,15 @@ Model make_model(const ModelShape& s, unsigned seed = 7) {
     return m;
 }
 
-template <class T> bool bits_equal(const std::vector<T>& a, const std::vector<T>& b) {
+template <class T>
+bool bits_equal(const std::vector<T>& a, const std::vector<T>& b) {
     return a.size() == b.size() && (a.empty() || std::memcmp(a.data(), b.data(), a.size() * sizeof(T)) == 0);
 }
 
-template <class T> bool bits_equal(const T& a, const T& b) { return std::memcmp(&a, &b, sizeof(T)) == 0; }
+template <class T>
+bool bits_equal(const T& a, const T& b) {
+    return std::memcmp(&a, &b, sizeof(T)) == 0;
+}
 
 void expect_same(const Model& a, const Model& b) {
     EXPECT_TRUE(bits_equal(a.info.material.young_modulus, b.info.material.young_modulus));
@@ -170,7 +183,8 @@ std::vector<std::byte> slurp(const fs::path& p) {
     std::ifstream in(p, std::ios::binary);
     std::vector<char> c((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
     std::vector<std::byte> out(c.size());
-    if (!c.empty()) std::memcpy(out.data(), c.data(), c.size());
+    if (!c.empty())
+        std::memcpy(out.data(), c.data(), c.size());
     return out;
 }
 
@@ -179,13 +193,17 @@ void spit(const fs::path& p, std::span<const std::byte> bytes) {
     out.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
 }
 
-template <class T> T get(const std::vector<std::byte>& b, std::size_t off) {
+template <class T>
+T get(const std::vector<std::byte>& b, std::size_t off) {
     T v;
     std::memcpy(&v, b.data() + off, sizeof(T));
     return v;
 }
 
-template <class T> void put(std::vector<std::byte>& b, std::size_t off, T v) { std::memcpy(b.data() + off, &v, sizeof(T)); }
+template <class T>
+void put(std::vector<std::byte>& b, std::size_t off, T v) {
+    std::memcpy(b.data() + off, &v, sizeof(T));
+}
 
 struct EntryView {
     std::size_t at;  // byte offset of the table entry
@@ -198,16 +216,18 @@ std::vector<EntryView> entries(const std::vector<std::byte>& b) {
     const auto n = get<std::uint32_t>(b, off_section_count);
     for (std::uint32_t i = 0; i < n; ++i) {
         const std::size_t at = header_size + i * entry_size;
-        if (at + entry_size > b.size()) break;
-        out.push_back({at, get<std::uint32_t>(b, at), get<std::uint64_t>(b, at + 8), get<std::uint64_t>(b, at + 16),
-                       get<std::uint64_t>(b, at + 24)});
+        if (at + entry_size > b.size())
+            break;
+        out.push_back({at, get<std::uint32_t>(b, at), get<std::uint64_t>(b, at + 8),
+                       get<std::uint64_t>(b, at + 16), get<std::uint64_t>(b, at + 24)});
     }
     return out;
 }
 
 EntryView entry(const std::vector<std::byte>& b, std::uint32_t id) {
     for (const EntryView& e : entries(b))
-        if (e.id == id) return e;
+        if (e.id == id)
+            return e;
     ADD_FAILURE() << "no section " << id;
     return {};
 }
@@ -244,7 +264,8 @@ public:
     const fs::path& path() const { return m_path; }
     std::vector<std::string> names() const {
         std::vector<std::string> out;
-        for (const auto& e : fs::directory_iterator(m_path)) out.push_back(e.path().filename().string());
+        for (const auto& e : fs::directory_iterator(m_path))
+            out.push_back(e.path().filename().string());
         std::sort(out.begin(), out.end());
         return out;
     }
@@ -253,7 +274,9 @@ private:
     fs::path m_path;
 };
 
-Result<Model> load(const std::vector<std::byte>& b, const ReadOptions& o = {}) { return read_bytes(b, o, "test.stab"); }
+Result<Model> load(const std::vector<std::byte>& b, const ReadOptions& o = {}) {
+    return read_bytes(b, o, "test.stab");
+}
 
 /// The code of a refused load, none for a model: what the tests compare, also where a load that
 /// should fail succeeds (error() of a model would abort the test).
@@ -281,7 +304,8 @@ TEST(Cache, RoundTripAllSections) {
 
 TEST(Cache, RoundTripOptionalSectionsEmpty) {
     TempDir dir;
-    const Model m = make_model({.nodes = 12, .tets = 9, .filtered = true, .constraints = false, .fixed = false});
+    const Model m =
+        make_model({.nodes = 12, .tets = 9, .filtered = true, .constraints = false, .fixed = false});
     ASSERT_FALSE(m.filtered.empty());
     ASSERT_TRUE(m.edge_nodes.empty() && m.fixed.empty());
     write(dir.path() / "m.stab", m);
@@ -292,7 +316,8 @@ TEST(Cache, RoundTripOptionalSectionsEmpty) {
 }
 
 TEST(Cache, RoundTripNoFilteredElements) {
-    const Model m = make_model({.nodes = 8, .tets = 5, .filtered = false, .constraints = false, .fixed = false});
+    const Model m =
+        make_model({.nodes = 8, .tets = 5, .filtered = false, .constraints = false, .fixed = false});
     const auto bytes = serialize(m);
     EXPECT_EQ(entries(bytes).size(), 7u);
     const Result<Model> r = load(bytes);
@@ -314,7 +339,8 @@ TEST(Cache, SectionsAlignedAndPaddingZero) {
     for (const EntryView& e : entries(b)) {
         EXPECT_EQ(e.offset % 64, 0u) << "section " << e.id;
         EXPECT_GE(e.offset, end);
-        for (std::size_t i = end; i < e.offset; ++i) EXPECT_EQ(b[i], std::byte{0});
+        for (std::size_t i = end; i < e.offset; ++i)
+            EXPECT_EQ(b[i], std::byte{0});
         end = e.offset + e.byte_size;
     }
     EXPECT_EQ(end, b.size());
@@ -339,7 +365,8 @@ TEST(Cache, WritesAreByteIdentical) {
 TEST(Cache, MeshHashFollowsItsDefinition) {
     const std::vector<double> x = {0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1};
     const std::vector<std::int32_t> t = {0, 1, 2, 3};
-    static_assert(std::endian::native == std::endian::little, "the reference below assumes a little-endian host");
+    static_assert(std::endian::native == std::endian::little,
+                  "the reference below assumes a little-endian host");
     std::vector<std::byte> ref(16 + x.size() * 8 + t.size() * 4);
     put<std::uint64_t>(ref, 0, x.size());
     put<std::uint64_t>(ref, 8, t.size());
@@ -395,7 +422,8 @@ TEST(Cache, EveryTruncationIsRefused) {
 TEST(Cache, TruncatedFileOnDisk) {
     TempDir dir;
     const auto full = serialize(make_model({}));
-    for (std::size_t n : {std::size_t{0}, std::size_t{5}, header_size - 1, full.size() / 2, full.size() - 1}) {
+    for (std::size_t n :
+         {std::size_t{0}, std::size_t{5}, header_size - 1, full.size() / 2, full.size() - 1}) {
         spit(dir.path() / "t.stab", std::span(full).first(n));
         const Result<Model> r = read(dir.path() / "t.stab");
         EXPECT_EQ(code_of(r), ErrorCode::truncated) << n << ": " << message_of(r);
@@ -457,7 +485,8 @@ TEST(Cache, WrongVersionIsRefused) {
     put<std::uint32_t>(b, off_version, format_version + 1);
     const Result<Model> r = load(b);
     EXPECT_EQ(code_of(r), ErrorCode::bad_version);
-    EXPECT_NE(message_of(r).find("format version " + std::to_string(format_version + 1)), std::string::npos) << message_of(r);
+    EXPECT_NE(message_of(r).find("format version " + std::to_string(format_version + 1)), std::string::npos)
+        << message_of(r);
     EXPECT_NE(message_of(r).find("stab-prep"), std::string::npos) << message_of(r);
 }
 
@@ -490,7 +519,9 @@ TEST(Cache, MeshAndSettingsMismatchAreRefused) {
     const Model m = make_model({});
     const auto b = serialize(m);
     EXPECT_TRUE(load(b, {.expected_mesh_hash = m.info.mesh_hash}).ok());
-    EXPECT_TRUE(load(b, {.expected_mesh_hash = m.info.mesh_hash, .expected_settings_hash = m.info.settings_hash}).ok());
+    EXPECT_TRUE(
+        load(b, {.expected_mesh_hash = m.info.mesh_hash, .expected_settings_hash = m.info.settings_hash})
+            .ok());
 
     const Model other = make_model({}, 99);
     Result<Model> r = load(b, {.expected_mesh_hash = other.info.mesh_hash});
@@ -520,7 +551,8 @@ TEST(Cache, CraftedIndexOutOfRangeIsRefused) {
     const Result<Model> r = load(b);
     EXPECT_EQ(code_of(r), ErrorCode::inconsistent);
     EXPECT_NE(message_of(r).find("'edge_nodes'"), std::string::npos) << message_of(r);
-    EXPECT_NE(message_of(r).find("at byte " + std::to_string(e.offset + 12)), std::string::npos) << message_of(r);
+    EXPECT_NE(message_of(r).find("at byte " + std::to_string(e.offset + 12)), std::string::npos)
+        << message_of(r);
     EXPECT_NE(message_of(r).find("out of range"), std::string::npos) << message_of(r);
 }
 
@@ -534,17 +566,24 @@ TEST(Cache, CraftedInconsistenciesAreRefused) {
         const char* expect;
     };
     const std::vector<Case> cases = {
-        {"tet index", 2, [](auto& b, auto& e) { put<std::int32_t>(b, e.offset + 5 * 4, -1); }, "out of range"},
+        {"tet index", 2, [](auto& b, auto& e) { put<std::int32_t>(b, e.offset + 5 * 4, -1); },
+         "out of range"},
         {"repeated node", 2,
-         [](auto& b, auto& e) { put<std::int32_t>(b, e.offset + 4, get<std::int32_t>(b, e.offset)); }, "repeats node"},
+         [](auto& b, auto& e) { put<std::int32_t>(b, e.offset + 4, get<std::int32_t>(b, e.offset)); },
+         "repeats node"},
         {"moved node", 1, [](auto& b, auto& e) { put<double>(b, e.offset, 0.25); }, "mesh hash"},
         {"negative mass", 3, [](auto& b, auto& e) { put<double>(b, e.offset + 8, -1.0); }, "negative"},
         {"nan mass", 3, [](auto& b, auto& e) { put<double>(b, e.offset, std::nan("")); }, "not finite"},
-        {"shape class code", 4, [](auto& b, auto& e) { b[e.offset + 3] = std::byte{7}; }, "shape class code 7"},
-        {"constraint code", 7, [](auto& b, auto& e) { b[e.offset + 2] = std::byte{200}; }, "constraint kind code 200"},
-        {"constraint on unfiltered", 7, [](auto& b, auto& e) { b[e.offset] = std::byte{1}; }, "unfiltered element 0"},
-        {"modes without filtered", 6, [](auto& b, auto& e) { b[e.offset + 1] = std::byte{2}; }, "not in `filtered`"},
-        {"too many modes", 6, [](auto& b, auto& e) { b[e.offset + 2] = std::byte{9}; }, "filtered mode count code 9"},
+        {"shape class code", 4, [](auto& b, auto& e) { b[e.offset + 3] = std::byte{7}; },
+         "shape class code 7"},
+        {"constraint code", 7, [](auto& b, auto& e) { b[e.offset + 2] = std::byte{200}; },
+         "constraint kind code 200"},
+        {"constraint on unfiltered", 7, [](auto& b, auto& e) { b[e.offset] = std::byte{1}; },
+         "unfiltered element 0"},
+        {"modes without filtered", 6, [](auto& b, auto& e) { b[e.offset + 1] = std::byte{2}; },
+         "not in `filtered`"},
+        {"too many modes", 6, [](auto& b, auto& e) { b[e.offset + 2] = std::byte{9}; },
+         "filtered mode count code 9"},
         {"filtered out of order", 8,
          [](auto& b, auto& e) {
              const auto a = get<std::int32_t>(b, e.offset), c = get<std::int32_t>(b, e.offset + 4);
@@ -564,7 +603,8 @@ TEST(Cache, CraftedInconsistenciesAreRefused) {
         {"height node", 12, [](auto& b, auto& e) { put<std::int32_t>(b, e.offset, 30); }, "out of range"},
         {"volume rest", 15, [](auto& b, auto& e) { put<double>(b, e.offset, -2.0); }, "not positive"},
         {"fixed flag", 16, [](auto& b, auto& e) { b[e.offset] = std::byte{2}; }, "fixed flag code 2"},
-        {"header node count", 1, [](auto& b, auto&) { put<std::uint64_t>(b, off_node_count, 31); }, "31 nodes"},
+        {"header node count", 1, [](auto& b, auto&) { put<std::uint64_t>(b, off_node_count, 31); },
+         "31 nodes"},
         {"nan dt", 1, [](auto& b, auto&) { put<double>(b, 56 + 3 * 8, std::nan("")); }, "dt is not finite"},
     };
     for (const Case& c : cases) {
@@ -632,7 +672,8 @@ TEST(Cache, CraftedSectionTablesAreRefused) {
     {
         auto b = good;  // a byte of padding that is not zero (before the first section that has some)
         std::size_t i = 1;
-        while (i < es.size() && es[i].offset == es[i - 1].offset + es[i - 1].byte_size) ++i;
+        while (i < es.size() && es[i].offset == es[i - 1].offset + es[i - 1].byte_size)
+            ++i;
         ASSERT_LT(i, es.size());
         const std::size_t pad = es[i].offset - 1;
         b[pad] = std::byte{1};
@@ -682,8 +723,10 @@ TEST(Cache, RandomGarbageNeverCrashes) {
     for (int trial = 0; trial < 3000; ++trial) {
         auto b = good;
         const int changes = 1 + static_cast<int>(rng() % 8);
-        for (int k = 0; k < changes; ++k) b[rng() % b.size()] = static_cast<std::byte>(rng());
-        if (trial % 2) reseal(b);  // half of them reach the consistency checks
+        for (int k = 0; k < changes; ++k)
+            b[rng() % b.size()] = static_cast<std::byte>(rng());
+        if (trial % 2)
+            reseal(b);  // half of them reach the consistency checks
         const Result<Model> r = load(b);
         if (r.ok()) {
             EXPECT_FALSE(check_model(r.value()).has_value());  // a model the loader returns obeys its rules
@@ -796,7 +839,8 @@ TEST(Cache, UnwritableDirectoryLeavesTheTargetIntact) {
         const pid_t child = ::fork();
         ASSERT_GE(child, 0);
         if (child == 0) {
-            if (::setgid(65534) != 0 || ::setuid(65534) != 0) ::_exit(2);
+            if (::setgid(65534) != 0 || ::setuid(65534) != 0)
+                ::_exit(2);
             try {
                 write(target, next);
             } catch (const Exception& e) {
@@ -807,7 +851,8 @@ TEST(Cache, UnwritableDirectoryLeavesTheTargetIntact) {
         int status = 0;
         ASSERT_EQ(::waitpid(child, &status, 0), child);
         ASSERT_TRUE(WIFEXITED(status));
-        if (WEXITSTATUS(status) == 2) GTEST_SKIP() << "cannot drop privileges";
+        if (WEXITSTATUS(status) == 2)
+            GTEST_SKIP() << "cannot drop privileges";
         EXPECT_EQ(WEXITSTATUS(status), 0) << "the write did not fail with 'Permission denied'";
     }
     fs::permissions(dir.path(), fs::perms::owner_all);

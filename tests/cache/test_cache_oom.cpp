@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // The loader under allocation failure: the global operator new of this test executable can be
 // told to fail from the n-th allocation on; read() and read_bytes() must then report
 // out_of_memory (or succeed, when n is past the last allocation) and never let bad_alloc escape.
@@ -22,7 +23,8 @@ void* allocate(std::size_t n) {
     if (g_allocations_left.load(std::memory_order_relaxed) >= 0 &&
         g_allocations_left.fetch_sub(1, std::memory_order_relaxed) <= 0)
         throw std::bad_alloc();
-    if (void* p = std::malloc(n ? n : 1)) return p;
+    if (void* p = std::malloc(n ? n : 1))
+        return p;
     throw std::bad_alloc();
 }
 
@@ -76,9 +78,11 @@ TEST(CacheOutOfMemory, ReadBytesNeverThrows) {
             FailAllocations fail(n);
             stab::Result<Model> r = read_bytes(bytes);
             loaded = r.ok();
-            if (!loaded) code = r.error().code;
+            if (!loaded)
+                code = r.error().code;
         }
-        if (loaded) succeeded = true;
+        if (loaded)
+            succeeded = true;
         else {
             ASSERT_EQ(code, stab::ErrorCode::out_of_memory) << "after " << n << " allocations";
             ++failures;
@@ -89,7 +93,8 @@ TEST(CacheOutOfMemory, ReadBytesNeverThrows) {
 }
 
 TEST(CacheOutOfMemory, ReadNeverThrows) {
-    const auto path = std::filesystem::temp_directory_path() / ("stab_cache_oom_" + std::to_string(::getpid()) + ".stab");
+    const auto path =
+        std::filesystem::temp_directory_path() / ("stab_cache_oom_" + std::to_string(::getpid()) + ".stab");
     write(path, tiny_model());
     bool succeeded = false;
     for (long n = 0; n < 400 && !succeeded; ++n) {
@@ -99,10 +104,13 @@ TEST(CacheOutOfMemory, ReadNeverThrows) {
             FailAllocations fail(n);
             stab::Result<Model> r = read(path);
             loaded = r.ok();
-            if (!loaded) code = r.error().code;
+            if (!loaded)
+                code = r.error().code;
         }
-        if (loaded) succeeded = true;
-        else ASSERT_EQ(code, stab::ErrorCode::out_of_memory) << "after " << n << " allocations";
+        if (loaded)
+            succeeded = true;
+        else
+            ASSERT_EQ(code, stab::ErrorCode::out_of_memory) << "after " << n << " allocations";
     }
     EXPECT_TRUE(succeeded);
     std::filesystem::remove(path);

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // The result vocabulary (stab/core/result.hpp): a Result holds exactly one of a value and an
 // Error, and reading the one it does not hold aborts with what was read on stderr.
 
@@ -21,7 +22,8 @@ namespace {
 Result<std::vector<int>> halve_all(const std::vector<int>& v) {
     std::vector<int> out;
     for (int x : v) {
-        if (x % 2) return Error{ErrorCode::invalid_model, "entry " + std::to_string(x) + " is odd"};
+        if (x % 2)
+            return Error{ErrorCode::invalid_model, "entry " + std::to_string(x) + " is odd"};
         out.push_back(x / 2);
     }
     return out;
@@ -82,9 +84,11 @@ TEST(Result, TheExceptionIsAnotherType) {
 TEST(ResultDeathTest, ValueOfAnErrorAborts) {
     GTEST_FLAG_SET(death_test_style, "threadsafe");
     const auto failed = halve_all({1});
-    EXPECT_DEATH((void)failed.value(), "stab: value\\(\\) of a failed Result \\(invalid_model: entry 1 is odd\\)");
+    EXPECT_DEATH((void)failed.value(),
+                 "stab: value\\(\\) of a failed Result \\(invalid_model: entry 1 is odd\\)");
     auto moved = halve_all({5});
-    EXPECT_DEATH((void)std::move(moved).value(), "value\\(\\) of a failed Result \\(invalid_model: entry 5 is odd\\)");
+    EXPECT_DEATH((void)std::move(moved).value(),
+                 "value\\(\\) of a failed Result \\(invalid_model: entry 5 is odd\\)");
 }
 
 TEST(ResultDeathTest, ErrorOfAValueAborts) {

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: MIT
 # The runtime cut (docs/cutting.md): topology, conservation, the bound after a cut, stability.
 stab_test(test_cut
   SOURCES test_cut.cpp

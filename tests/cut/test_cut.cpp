@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // The runtime cut (docs/cutting.md): mass and volume conserved to
 // rounding, no element spanning both sides and the parts separated, cuts through a vertex,
 // along a face and along an edge, every element within the bound at the unchanged Δt (the
@@ -35,7 +36,8 @@ const Material material{1e5, 0.3, 1000};
 // A cube of n³ Kuhn cells (edge 1 m) baked at 0.3 of its critical step: nothing filtered
 // before a cut, so whatever is filtered afterwards was made by the cut (pieces smaller than
 // about a third of a cell).
-stab::Model cube_model(int n, bake::Summary* summary = nullptr, Treatment treatment = Treatment::class_constraints) {
+stab::Model cube_model(int n, bake::Summary* summary = nullptr,
+                       Treatment treatment = Treatment::class_constraints) {
     bake::Settings s;
     s.treatment = treatment;
     s.material = material;
@@ -58,20 +60,27 @@ Simulation make(stab::Model model, Scene scene = {}) {
 element::Corners corners(const stab::Model& m, std::size_t t) {
     element::Corners c;
     for (int k = 0; k < 4; ++k)
-        for (int a = 0; a < 3; ++a) c(a, k) = m.rest_positions[3 * static_cast<std::size_t>(m.tets[4 * t + static_cast<std::size_t>(k)]) + static_cast<std::size_t>(a)];
+        for (int a = 0; a < 3; ++a)
+            c(a, k) =
+                m.rest_positions[3 * static_cast<std::size_t>(m.tets[4 * t + static_cast<std::size_t>(k)]) +
+                                 static_cast<std::size_t>(a)];
     return c;
 }
 
 double total_volume(const stab::Model& m) {
     double v = 0;
-    for (std::size_t t = 0; t < m.tet_count(); ++t) v += element::signed_volume(corners(m, t));
+    for (std::size_t t = 0; t < m.tet_count(); ++t)
+        v += element::signed_volume(corners(m, t));
     return v;
 }
 
-double total_mass(const stab::Model& m) { return std::accumulate(m.node_mass.begin(), m.node_mass.end(), 0.0); }
+double total_mass(const stab::Model& m) {
+    return std::accumulate(m.node_mass.begin(), m.node_mass.end(), 0.0);
+}
 
 std::array<std::int32_t, 3> sorted_face(const std::int32_t* t, int f) {
-    std::array<std::int32_t, 3> k{t[element::face_corners[f][0]], t[element::face_corners[f][1]], t[element::face_corners[f][2]]};
+    std::array<std::int32_t, 3> k{t[element::face_corners[f][0]], t[element::face_corners[f][1]],
+                                  t[element::face_corners[f][2]]};
     std::sort(k.begin(), k.end());
     return k;
 }
@@ -81,7 +90,8 @@ int parts(const stab::Model& m) {
     std::vector<std::size_t> root(m.tet_count());
     std::iota(root.begin(), root.end(), 0);
     auto find = [&](std::size_t i) {
-        while (root[i] != i) i = root[i] = root[root[i]];
+        while (root[i] != i)
+            i = root[i] = root[root[i]];
         return i;
     };
     std::map<std::array<std::int32_t, 3>, std::size_t> first;
@@ -89,10 +99,12 @@ int parts(const stab::Model& m) {
         for (int f = 0; f < 4; ++f) {
             const auto key = sorted_face(&m.tets[4 * t], f);
             auto [it, added] = first.try_emplace(key, t);
-            if (!added) root[find(t)] = find(it->second);
+            if (!added)
+                root[find(t)] = find(it->second);
         }
     int count = 0;
-    for (std::size_t t = 0; t < m.tet_count(); ++t) count += find(t) == t;
+    for (std::size_t t = 0; t < m.tet_count(); ++t)
+        count += find(t) == t;
     return count;
 }
 
@@ -101,15 +113,18 @@ int parts(const stab::Model& m) {
 void expect_conforming(const stab::Model& m, double area) {
     std::map<std::array<std::int32_t, 3>, int> count;
     for (std::size_t t = 0; t < m.tet_count(); ++t)
-        for (int f = 0; f < 4; ++f) ++count[sorted_face(&m.tets[4 * t], f)];
+        for (int f = 0; f < 4; ++f)
+            ++count[sorted_face(&m.tets[4 * t], f)];
     double boundary = 0;
     for (const auto& [f, c] : count) {
         ASSERT_LE(c, 2);
         if (c == 1) {
             Eigen::Vector3d p[3];
             for (int k = 0; k < 3; ++k)
-                p[k] = Eigen::Vector3d(m.rest_positions[3 * static_cast<std::size_t>(f[static_cast<std::size_t>(k)])], m.rest_positions[3 * static_cast<std::size_t>(f[static_cast<std::size_t>(k)]) + 1],
-                                       m.rest_positions[3 * static_cast<std::size_t>(f[static_cast<std::size_t>(k)]) + 2]);
+                p[k] = Eigen::Vector3d(
+                    m.rest_positions[3 * static_cast<std::size_t>(f[static_cast<std::size_t>(k)])],
+                    m.rest_positions[3 * static_cast<std::size_t>(f[static_cast<std::size_t>(k)]) + 1],
+                    m.rest_positions[3 * static_cast<std::size_t>(f[static_cast<std::size_t>(k)]) + 2]);
             boundary += 0.5 * (p[1] - p[0]).cross(p[2] - p[0]).norm();
         }
     }
@@ -118,11 +133,13 @@ void expect_conforming(const stab::Model& m, double area) {
 
 // Largest side on each side of the plane: no tet has corners beyond `tolerance` on both.
 void expect_one_sided(const stab::Model& m, const CutPlane& p, double tolerance) {
-    const double len = std::sqrt(p.normal[0] * p.normal[0] + p.normal[1] * p.normal[1] + p.normal[2] * p.normal[2]);
+    const double len =
+        std::sqrt(p.normal[0] * p.normal[0] + p.normal[1] * p.normal[1] + p.normal[2] * p.normal[2]);
     for (std::size_t t = 0; t < m.tet_count(); ++t) {
         bool pos = false, neg = false;
         for (int k = 0; k < 4; ++k) {
-            const double* x = &m.rest_positions[3 * static_cast<std::size_t>(m.tets[4 * t + static_cast<std::size_t>(k)])];
+            const double* x =
+                &m.rest_positions[3 * static_cast<std::size_t>(m.tets[4 * t + static_cast<std::size_t>(k)])];
             const double d = (p.normal[0] * x[0] + p.normal[1] * x[1] + p.normal[2] * x[2] - p.offset) / len;
             pos = pos || d > tolerance;
             neg = neg || d < -tolerance;
@@ -137,7 +154,8 @@ void expect_within_bound(const Simulation& sim) {
     const stab::Model& m = sim.model();
     const double limit = m.info.omega2_limit;
     std::vector<std::int64_t> slot(m.tet_count(), -1);
-    for (std::size_t i = 0; i < m.filtered.size(); ++i) slot[static_cast<std::size_t>(m.filtered[i])] = static_cast<std::int64_t>(i);
+    for (std::size_t i = 0; i < m.filtered.size(); ++i)
+        slot[static_cast<std::size_t>(m.filtered[i])] = static_cast<std::int64_t>(i);
     ASSERT_TRUE(std::is_sorted(m.filtered.begin(), m.filtered.end()));
     for (std::size_t t = 0; t < m.tet_count(); ++t) {
         const element::Corners x = corners(m, t);
@@ -149,9 +167,13 @@ void expect_within_bound(const Simulation& sim) {
             ASSERT_LE(m.omega2[t], limit) << "unfiltered tet " << t;
             ASSERT_EQ(m.filtered_modes[t], 0);
         } else {
-            Eigen::Map<const Eigen::Matrix<double, 12, 12, Eigen::RowMajor>> k(&m.filtered_stiffness[144 * static_cast<std::size_t>(slot[t])]);
+            Eigen::Map<const Eigen::Matrix<double, 12, 12, Eigen::RowMajor>> k(
+                &m.filtered_stiffness[144 * static_cast<std::size_t>(slot[t])]);
             const double me = element::corner_mass(v, m.info.material.density);
-            const double lmax = Eigen::SelfAdjointEigenSolver<element::Mat12>(element::Mat12(k), Eigen::EigenvaluesOnly).eigenvalues().maxCoeff();
+            const double lmax =
+                Eigen::SelfAdjointEigenSolver<element::Mat12>(element::Mat12(k), Eigen::EigenvaluesOnly)
+                    .eigenvalues()
+                    .maxCoeff();
             ASSERT_LE(lmax / me, limit * (1 + 1e-8)) << "filtered tet " << t;
             ASSERT_GT(m.omega2[t], limit);
             ASSERT_GE(m.filtered_modes[t], 1);
@@ -217,7 +239,8 @@ TEST(Cut, AlongAnEdgeAndThroughAVertex) {
     // have one corner on the plane.
     {
         Simulation s = make(base);
-        const CutPlane p{.normal = {1, std::sqrt(2.0), std::numbers::pi}, .offset = 0.5 * (1 + std::sqrt(2.0) + std::numbers::pi)};
+        const CutPlane p{.normal = {1, std::sqrt(2.0), std::numbers::pi},
+                         .offset = 0.5 * (1 + std::sqrt(2.0) + std::numbers::pi)};
         auto r = s.cut(p);
         ASSERT_TRUE(r.ok()) << r.error().message;
         EXPECT_GE(r.value().duplicated_nodes, r.value().edge_nodes + 1);  // the centre node too
@@ -235,7 +258,11 @@ TEST(Cut, TiltedCutMakesSliversFiltersThemAndKeepsTheStep) {
     Scene scene;
     scene.gravity = {0, 0, -9.81};
     scene.damping = 2;
-    scene.fixed.push_back({.selection = runtime::Selection::box, .a = {-1, -1, 0.999}, .b = {2, 2, 1.001}, .nodes = {}, .path = {}});
+    scene.fixed.push_back({.selection = runtime::Selection::box,
+                           .a = {-1, -1, 0.999},
+                           .b = {2, 2, 1.001},
+                           .nodes = {},
+                           .path = {}});
     Simulation sim = make(cube_model(n), scene);
     const double dt = sim.dt(), mass = total_mass(sim.model()), volume = total_volume(sim.model());
     ASSERT_EQ(sim.advance(100), StepStatus::ok);
@@ -255,20 +282,25 @@ TEST(Cut, TiltedCutMakesSliversFiltersThemAndKeepsTheStep) {
     expect_within_bound(sim);
     // The unfiltered bound of the cut mesh would need a much smaller step.
     double worst = 0;
-    for (double w : sim.model().omega2) worst = std::max(worst, w);
+    for (double w : sim.model().omega2)
+        worst = std::max(worst, w);
     EXPECT_GT(std::sqrt(worst) * dt, 2.0);
     // 10⁴ stable steps: the lower half falls away, the upper half hangs.
     StepStatus st = StepStatus::ok;
-    for (int i = 0; i < 10000 && !runtime::is_failure(st); ++i) st = sim.step();
+    for (int i = 0; i < 10000 && !runtime::is_failure(st); ++i)
+        st = sim.step();
     EXPECT_FALSE(runtime::is_failure(st)) << runtime::step_status_name(st);
     const auto x = sim.positions();
     double top_lowest = 1e9, bottom_highest = -1e9;
     const auto& rest = sim.model().rest_positions;
     for (std::size_t i = 0; i < sim.node_count(); ++i) {
         ASSERT_TRUE(std::isfinite(x[3 * i + 2]));
-        const double d = p.normal[0] * rest[3 * i] + p.normal[1] * rest[3 * i + 1] + p.normal[2] * rest[3 * i + 2] - p.offset;
-        if (d > 1e-9) top_lowest = std::min(top_lowest, x[3 * i + 2] - rest[3 * i + 2]);
-        if (d < -1e-9) bottom_highest = std::max(bottom_highest, x[3 * i + 2] - rest[3 * i + 2]);
+        const double d = p.normal[0] * rest[3 * i] + p.normal[1] * rest[3 * i + 1] +
+                         p.normal[2] * rest[3 * i + 2] - p.offset;
+        if (d > 1e-9)
+            top_lowest = std::min(top_lowest, x[3 * i + 2] - rest[3 * i + 2]);
+        if (d < -1e-9)
+            bottom_highest = std::max(bottom_highest, x[3 * i + 2] - rest[3 * i + 2]);
     }
     // After 10⁴ steps (≥ 1 s) of free fall the lower part dropped metres; the top sags little.
     EXPECT_LT(bottom_highest, -1.0);
@@ -282,7 +314,11 @@ TEST(Cut, EveryTreatmentIsRebuiltAfterTheCut) {
         Scene scene;
         scene.gravity = {0, 0, -9.81};
         scene.damping = 2;
-        scene.fixed.push_back({.selection = runtime::Selection::box, .a = {-1, -1, 0.999}, .b = {2, 2, 1.001}, .nodes = {}, .path = {}});
+        scene.fixed.push_back({.selection = runtime::Selection::box,
+                               .a = {-1, -1, 0.999},
+                               .b = {2, 2, 1.001},
+                               .nodes = {},
+                               .path = {}});
         Simulation sim = make(cube_model(3, nullptr, t), scene);
         const auto& pl = bake::default_cut_plane;
         auto r = sim.cut(CutPlane{.normal = {pl[0], pl[1], pl[2]}, .offset = pl[3]});
@@ -296,13 +332,15 @@ TEST(Cut, EveryTreatmentIsRebuiltAfterTheCut) {
             EXPECT_TRUE(sim.phases().projection);
             // One modal constraint per clamped mode of every filtered element, element order.
             std::size_t modes = 0;
-            for (std::int32_t e : sim.model().filtered) modes += sim.model().filtered_modes[static_cast<std::size_t>(e)];
+            for (std::int32_t e : sim.model().filtered)
+                modes += sim.model().filtered_modes[static_cast<std::size_t>(e)];
             EXPECT_EQ(sim.model().modal_element.size(), modes);
             EXPECT_TRUE(std::is_sorted(sim.model().modal_element.begin(), sim.model().modal_element.end()));
         }
         expect_within_bound(sim);
         StepStatus st = StepStatus::ok;
-        for (int i = 0; i < 2000 && !runtime::is_failure(st); ++i) st = sim.step();
+        for (int i = 0; i < 2000 && !runtime::is_failure(st); ++i)
+            st = sim.step();
         EXPECT_FALSE(runtime::is_failure(st)) << treatment_name(t) << ": " << runtime::step_status_name(st);
     }
 }
@@ -312,7 +350,11 @@ TEST(Cut, BoundedCutStaysConformingAndConnected) {
     Simulation sim = make(cube_model(n));
     const double mass = total_mass(sim.model()), volume = total_volume(sim.model());
     // Cut only x < 0.6: a hinge is left where x > 0.6.
-    CutPlane p{.normal = {0.02, 0.03, 1}, .offset = 0.52, .bounded = true, .box_min = {-1, -1, -1}, .box_max = {0.6, 2, 2}};
+    CutPlane p{.normal = {0.02, 0.03, 1},
+               .offset = 0.52,
+               .bounded = true,
+               .box_min = {-1, -1, -1},
+               .box_max = {0.6, 2, 2}};
     auto r = sim.cut(p);
     ASSERT_TRUE(r.ok()) << r.error().message;
     EXPECT_GT(r.value().separated_faces, 0u);
@@ -324,8 +366,10 @@ TEST(Cut, BoundedCutStaysConformingAndConnected) {
     std::map<std::array<std::int32_t, 3>, int> count;
     const auto& m = sim.model();
     for (std::size_t t = 0; t < m.tet_count(); ++t)
-        for (int f = 0; f < 4; ++f) ++count[sorted_face(&m.tets[4 * t], f)];
-    for (const auto& [f, c] : count) ASSERT_LE(c, 2);
+        for (int f = 0; f < 4; ++f)
+            ++count[sorted_face(&m.tets[4 * t], f)];
+    for (const auto& [f, c] : count)
+        ASSERT_LE(c, 2);
     // The same cut unbounded separates.
     Simulation full = make(cube_model(n));
     p.bounded = false;
@@ -340,18 +384,23 @@ TEST(Cut, RebakeEqualsAFreshBakeOfTheCutMesh) {
     ASSERT_TRUE(sim.cut(CutPlane{.normal = {pl[0], pl[1], pl[2]}, .offset = pl[3]}).ok());
     const stab::Model& m = sim.model();
     TetMesh mesh;
-    for (std::size_t i = 0; i < m.node_count(); ++i) mesh.points.push_back({m.rest_positions[3 * i], m.rest_positions[3 * i + 1], m.rest_positions[3 * i + 2]});
-    for (std::size_t t = 0; t < m.tet_count(); ++t) mesh.tets.push_back({m.tets[4 * t], m.tets[4 * t + 1], m.tets[4 * t + 2], m.tets[4 * t + 3]});
+    for (std::size_t i = 0; i < m.node_count(); ++i)
+        mesh.points.push_back(
+            {m.rest_positions[3 * i], m.rest_positions[3 * i + 1], m.rest_positions[3 * i + 2]});
+    for (std::size_t t = 0; t < m.tet_count(); ++t)
+        mesh.tets.push_back({m.tets[4 * t], m.tets[4 * t + 1], m.tets[4 * t + 2], m.tets[4 * t + 3]});
     bake::Settings s;
     s.material = material;
     s.threads = 1;
     s.dt = summary.dt;
     const stab::Model fresh = bake::bake(mesh, s);
     ASSERT_EQ(fresh.filtered, m.filtered);
-    for (std::size_t t = 0; t < m.tet_count(); ++t) ASSERT_NEAR(fresh.omega2[t], m.omega2[t], 1e-12 * m.omega2[t]);
+    for (std::size_t t = 0; t < m.tet_count(); ++t)
+        ASSERT_NEAR(fresh.omega2[t], m.omega2[t], 1e-12 * m.omega2[t]);
     for (std::size_t k = 0; k < m.filtered_stiffness.size(); ++k)
         ASSERT_NEAR(fresh.filtered_stiffness[k], m.filtered_stiffness[k], 1e-9 * material.young_modulus);
-    for (std::size_t i = 0; i < m.node_count(); ++i) ASSERT_NEAR(fresh.node_mass[i], m.node_mass[i], 1e-12 * fresh.node_mass[i]);
+    for (std::size_t i = 0; i < m.node_count(); ++i)
+        ASSERT_NEAR(fresh.node_mass[i], m.node_mass[i], 1e-12 * fresh.node_mass[i]);
 }
 
 TEST(Cut, BladePathCutsDuringTheRunAndStaysStable) {
@@ -359,7 +408,11 @@ TEST(Cut, BladePathCutsDuringTheRunAndStaysStable) {
     Scene scene;
     scene.gravity = {0, 0, -9.81};
     scene.damping = 2;
-    scene.fixed.push_back({.selection = runtime::Selection::box, .a = {-1, -1, 0.999}, .b = {2, 2, 1.001}, .nodes = {}, .path = {}});
+    scene.fixed.push_back({.selection = runtime::Selection::box,
+                           .a = {-1, -1, 0.999},
+                           .b = {2, 2, 1.001},
+                           .nodes = {},
+                           .path = {}});
     // A vertical blade entering at x = 0 and sweeping through the whole cube along x, slightly
     // tilted, between t = 0.01 s and 0.05 s in 8 samples: it cuts the cube into two halves.
     for (int k = 0; k <= 8; ++k) {
@@ -369,7 +422,8 @@ TEST(Cut, BladePathCutsDuringTheRunAndStaysStable) {
     Simulation sim = make(cube_model(n), scene);
     const double mass = total_mass(sim.model());
     StepStatus st = StepStatus::ok;
-    for (int i = 0; i < 3000 && !runtime::is_failure(st); ++i) st = sim.step();
+    for (int i = 0; i < 3000 && !runtime::is_failure(st); ++i)
+        st = sim.step();
     EXPECT_FALSE(runtime::is_failure(st)) << runtime::step_status_name(st);
     EXPECT_EQ(sim.cut_reports().size(), 16u);
     EXPECT_EQ(parts(sim.model()), 2);

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // Scenes with cuts through stab-run: the sample cut cube runs, cuts once at 0.3 s and writes a
 // series whose frames change topology; bad [cut] lines are refused with the key named.
 
@@ -24,13 +25,15 @@ long cells(const std::filesystem::path& vtu) {
     std::ifstream in(vtu, std::ios::binary);
     const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
     std::smatch m;
-    if (!std::regex_search(text, m, std::regex("NumberOfCells=\"([0-9]+)\""))) return -1;
+    if (!std::regex_search(text, m, std::regex("NumberOfCells=\"([0-9]+)\"")))
+        return -1;
     return std::stol(m[1]);
 }
 
 TEST_F(CutTools, CutCubeSampleCutsOnceAndTheSeriesChangesTopology) {
-    const auto r = run_tool(STAB_RUN_EXE, "--scene '" + scene("cube-cut.scene") + "' --duration 0.35 --json --quiet --output-dir '" +
-                                              dir().string() + "'");
+    const auto r =
+        run_tool(STAB_RUN_EXE, "--scene '" + scene("cube-cut.scene") +
+                                   "' --duration 0.35 --json --quiet --output-dir '" + dir().string() + "'");
     ASSERT_EQ(r.status, 0) << r.err;
     const auto j = nlohmann::json::parse(r.out);
     EXPECT_EQ(j["cuts"].get<int>(), 1);
@@ -45,7 +48,8 @@ TEST_F(CutTools, CutCubeSampleCutsOnceAndTheSeriesChangesTopology) {
 }
 
 TEST_F(CutTools, BadCutLinesNameTheKey) {
-    const std::string base = "--scene '" + scene("cube.scene") + "' --duration 0.01 --quiet --output-dir '" + dir().string() + "' ";
+    const std::string base = "--scene '" + scene("cube.scene") + "' --duration 0.01 --quiet --output-dir '" +
+                             dir().string() + "' ";
     auto r = run_tool(STAB_RUN_EXE, base + "--cut-plane '0.1 0 0 0 1'");
     EXPECT_EQ(r.status, 2);
     EXPECT_NE(r.err.find("cut.plane"), std::string::npos) << r.err;

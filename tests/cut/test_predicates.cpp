@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // element::orient3d and element::plane_side against CGAL's exact predicates and exact numbers,
 // on random, nearly degenerate and exactly degenerate inputs.
 
@@ -18,14 +19,16 @@ using Epick = CGAL::Exact_predicates_inexact_constructions_kernel;
 using Epeck = CGAL::Exact_predicates_exact_constructions_kernel;
 
 int cgal_orient(const P& a, const P& b, const P& c, const P& d) {
-    const Epick::Point_3 pa(a[0], a[1], a[2]), pb(b[0], b[1], b[2]), pc(c[0], c[1], c[2]), pd(d[0], d[1], d[2]);
+    const Epick::Point_3 pa(a[0], a[1], a[2]), pb(b[0], b[1], b[2]), pc(c[0], c[1], c[2]),
+        pd(d[0], d[1], d[2]);
     // CGAL: POSITIVE when d lies on the positive side of the oriented plane (a, b, c), i.e.
     // when (b−a, c−a, d−a) is positively oriented: the same sign as ours.
     return static_cast<int>(CGAL::orientation(pa, pb, pc, pd));
 }
 
 int cgal_plane_side(const P& n, double offset, const P& x) {
-    const Epeck::FT v = Epeck::FT(n[0]) * x[0] + Epeck::FT(n[1]) * x[1] + Epeck::FT(n[2]) * x[2] - Epeck::FT(offset);
+    const Epeck::FT v =
+        Epeck::FT(n[0]) * x[0] + Epeck::FT(n[1]) * x[1] + Epeck::FT(n[2]) * x[2] - Epeck::FT(offset);
     return static_cast<int>(CGAL::sign(v));
 }
 
@@ -40,9 +43,11 @@ TEST(Predicates, Orient3dAgreesWithCgalOnRandomAndNearlyFlatTets) {
         } else {
             // d on the plane of a, b, c up to rounding, then moved by a few ulps.
             const double s = u(rng), t = u(rng);
-            for (int k = 0; k < 3; ++k) d[k] = a[k] + s * (b[k] - a[k]) + t * (c[k] - a[k]);
             for (int k = 0; k < 3; ++k)
-                for (int ulp = trial % 7; ulp > 0; --ulp) d[k] = std::nextafter(d[k], trial % 3 ? 2.0 : -2.0);
+                d[k] = a[k] + s * (b[k] - a[k]) + t * (c[k] - a[k]);
+            for (int k = 0; k < 3; ++k)
+                for (int ulp = trial % 7; ulp > 0; --ulp)
+                    d[k] = std::nextafter(d[k], trial % 3 ? 2.0 : -2.0);
             ++decided_exactly;
         }
         const int ours = stab::element::orient3d(a, b, c, d), cgal = cgal_orient(a, b, c, d);
@@ -71,7 +76,8 @@ TEST(Predicates, PlaneSideAgreesWithExactArithmeticNearThePlane) {
         // x on the plane n·x = offset up to rounding, then moved by 0..3 ulps in z.
         const double offset = u(rng);
         x[2] = (offset - n[0] * x[0] - n[1] * x[1]) / n[2];
-        for (int ulp = trial % 4; ulp > 0; --ulp) x[2] = std::nextafter(x[2], trial % 2 ? 5.0 : -5.0);
+        for (int ulp = trial % 4; ulp > 0; --ulp)
+            x[2] = std::nextafter(x[2], trial % 2 ? 5.0 : -5.0);
         const int ours = stab::element::plane_side(n, offset, x), exact = cgal_plane_side(n, offset, x);
         ASSERT_EQ(ours, exact) << "trial " << trial;
         nonzero_tiny += exact != 0 && std::abs(n[0] * x[0] + n[1] * x[1] + n[2] * x[2] - offset) < 1e-15;

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: MIT
 stab_test(test_element
   SOURCES
     test_geometry.cpp

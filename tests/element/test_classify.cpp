@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #include <cmath>
 #include <random>
 
@@ -41,8 +42,7 @@ TEST(Classify, InvariantUnderRotationScalingAndPermutation) {
         for (int trial = 0; trial < 20; ++trial) {
             const Corners y = random_similarity(c.x, rng);
             for (const auto& p : perms)
-                ASSERT_EQ(classify(measure(permuted(y, p)), 0.0), c.expect)
-                    << c.name << " trial " << trial;
+                ASSERT_EQ(classify(measure(permuted(y, p)), 0.0), c.expect) << c.name << " trial " << trial;
         }
     }
 }
@@ -54,7 +54,8 @@ TEST(Classify, StableUnderSmallJitter) {
         for (int trial = 0; trial < 50; ++trial) {
             Corners x = c.x;
             for (int i = 0; i < 4; ++i)
-                for (int k = 0; k < 3; ++k) x(k, i) += u(rng);
+                for (int k = 0; k < 3; ++k)
+                    x(k, i) += u(rng);
             EXPECT_EQ(classify(measure(x), 0.0), c.expect) << c.name;
         }
     }
@@ -97,8 +98,7 @@ TEST(ConstraintKind, PaperRule) {
     EXPECT_EQ(constraint_kind_for(ShapeClass::sliver, 1), ConstraintKind::whole_element);
     EXPECT_EQ(constraint_kind_for(ShapeClass::cap, 1), ConstraintKind::shortest_height);
     for (int c = 0; c < stab::shape_class_count; ++c)
-        EXPECT_EQ(constraint_kind_for(static_cast<ShapeClass>(c), 2),
-                  ConstraintKind::whole_element);
+        EXPECT_EQ(constraint_kind_for(static_cast<ShapeClass>(c), 2), ConstraintKind::whole_element);
 }
 
 TEST(LocalConstraints, PickTheShortDistances) {
@@ -112,7 +112,8 @@ TEST(LocalConstraints, PickTheShortDistances) {
             ASSERT_EQ(lc.edge_count, 3);
             int far = -1;  // the corner the needle's original corner 3 went to
             for (int i = 0; i < 4; ++i)
-                if (p[i] == 3) far = i;
+                if (p[i] == 3)
+                    far = i;
             for (int k = 0; k < 3; ++k) {
                 EXPECT_NE(edge_nodes[lc.edges[k]][0], far);
                 EXPECT_NE(edge_nodes[lc.edges[k]][1], far);
@@ -121,8 +122,7 @@ TEST(LocalConstraints, PickTheShortDistances) {
         // Wedge: the short edge joins the original corners 2 and 3.
         {
             const Corners x = permuted(random_similarity(wedge(), rng), p);
-            const LocalConstraints lc =
-                local_constraints(ConstraintKind::shortest_edge, measure(x));
+            const LocalConstraints lc = local_constraints(ConstraintKind::shortest_edge, measure(x));
             ASSERT_EQ(lc.edge_count, 1);
             const int a = p[edge_nodes[lc.edges[0]][0]], b = p[edge_nodes[lc.edges[0]][1]];
             EXPECT_EQ(std::min(a, b), 2);
@@ -131,17 +131,16 @@ TEST(LocalConstraints, PickTheShortDistances) {
         // Cap: the apex is the original corner 3.
         {
             const Corners x = permuted(random_similarity(cap(), rng), p);
-            const LocalConstraints lc =
-                local_constraints(ConstraintKind::shortest_height, measure(x));
+            const LocalConstraints lc = local_constraints(ConstraintKind::shortest_height, measure(x));
             EXPECT_EQ(lc.edge_count, 0);
             ASSERT_GE(lc.apex, 0);
             EXPECT_EQ(p[lc.apex], 3);
         }
     }
-    const LocalConstraints all =
-        local_constraints(ConstraintKind::whole_element, measure(sliver()));
+    const LocalConstraints all = local_constraints(ConstraintKind::whole_element, measure(sliver()));
     EXPECT_EQ(all.edge_count, 6);
-    for (int e = 0; e < 6; ++e) EXPECT_EQ(all.edges[e], e);
+    for (int e = 0; e < 6; ++e)
+        EXPECT_EQ(all.edges[e], e);
     EXPECT_EQ(local_constraints(ConstraintKind::none, measure(sliver())).edge_count, 0);
 }
 
@@ -156,8 +155,10 @@ TEST(Classify, DegenerateInputsGetAClass) {
     };
     for (const Corners& x : cases) {
         const Geometry g = measure(x);
-        for (double d : g.dihedral) EXPECT_TRUE(std::isfinite(d));
-        for (double h : g.height) EXPECT_TRUE(std::isfinite(h));
+        for (double d : g.dihedral)
+            EXPECT_TRUE(std::isfinite(d));
+        for (double h : g.height)
+            EXPECT_TRUE(std::isfinite(h));
         const auto c = static_cast<int>(classify(g, 1.0));
         EXPECT_GE(c, 0);
         EXPECT_LT(c, stab::shape_class_count);
@@ -171,15 +172,16 @@ TEST(Classify, DegenerateInputsGetAClass) {
 
 TEST(Classify, DocumentedBoundaries) {
     // A cap whose apex sits near a base corner has a short edge: a wedge, not a cap.
-    EXPECT_EQ(classify(measure(corners({Vec3(0, 0, 0), Vec3(1, 0, 0), Vec3(0.5, 0.87, 0),
-                                        Vec3(0.1, 0.06, 0.03)})),
-                       0.0),
-              ShapeClass::wedge);
+    EXPECT_EQ(
+        classify(measure(corners({Vec3(0, 0, 0), Vec3(1, 0, 0), Vec3(0.5, 0.87, 0), Vec3(0.1, 0.06, 0.03)})),
+                 0.0),
+        ShapeClass::wedge);
     // Four corners near one line (a spike) are a spindle.
-    EXPECT_EQ(classify(measure(corners({Vec3(0, 0, 0), Vec3(1, 0.02, 0), Vec3(2.0, 0, 0.03),
-                                        Vec3(2.1, 0.01, -0.02)})),
-                       0.0),
-              ShapeClass::spindle);
+    EXPECT_EQ(
+        classify(
+            measure(corners({Vec3(0, 0, 0), Vec3(1, 0.02, 0), Vec3(2.0, 0, 0.03), Vec3(2.1, 0.01, -0.02)})),
+            0.0),
+        ShapeClass::spindle);
     // Moving the wedge's short edge towards the line of its opposite edge turns it into a spindle.
     const auto lifted = [](double y) {
         return corners({Vec3(0, 0, 0), Vec3(1, 0, 0), Vec3(0.5, y, -0.03), Vec3(0.5, y, 0.03)});

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #include <random>
 
 #include <gtest/gtest.h>
@@ -63,10 +64,10 @@ TEST(Constraints, HeightValueAndGradient) {
             };
             const double h = 1e-5 * scale;
             double gn = 0;
-            for (const auto& v : grad) gn = std::max(gn, v.norm());
+            for (const auto& v : grad)
+                gn = std::max(gn, v.norm());
             for (int i = 0; i < 4; ++i)
-                EXPECT_LT((grad[i] - central_difference(f, p, i, h)).norm(), 1e-6 * gn)
-                    << "corner " << i;
+                EXPECT_LT((grad[i] - central_difference(f, p, i, h)).norm(), 1e-6 * gn) << "corner " << i;
             // Translation invariance: the gradients sum to zero.
             EXPECT_LT((grad[0] + grad[1] + grad[2] + grad[3]).norm(), 1e-10 * gn);
         }
@@ -78,7 +79,8 @@ TEST(Constraints, HeightOfCollapsedBaseIsZeroWithoutDirection) {
     const double c =
         height_constraint(Vec3(0, 0, 0), Vec3(1, 0, 0), Vec3(2, 0, 0), Vec3(0, 0, 1), 0.25, &grad);
     EXPECT_EQ(c, -0.25);
-    for (const auto& v : grad) EXPECT_EQ(v.norm(), 0.0);
+    for (const auto& v : grad)
+        EXPECT_EQ(v.norm(), 0.0);
 }
 
 TEST(Constraints, VolumeValueAndGradient) {
@@ -96,8 +98,7 @@ TEST(Constraints, VolumeValueAndGradient) {
             };
             const double h = 1e-5 * scale;
             for (int i = 0; i < 4; ++i)
-                EXPECT_LT((grad[i] - central_difference(f, p, i, h)).norm(), 1e-7 * grad[i].norm())
-                    << i;
+                EXPECT_LT((grad[i] - central_difference(f, p, i, h)).norm(), 1e-7 * grad[i].norm()) << i;
         }
     }
 }

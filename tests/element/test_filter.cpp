@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #include <cmath>
 #include <random>
 
@@ -21,7 +22,8 @@ Eigen::Matrix<double, 12, 6> rigid_modes(const Corners& x) {
     for (int i = 0; i < 4; ++i) {
         r.block<3, 3>(3 * i, 0).setIdentity();
         const Vec3 p = x.col(i) - c;
-        for (int a = 0; a < 3; ++a) r.block<3, 1>(3 * i, 3 + a) = Vec3::Unit(a).cross(p);
+        for (int a = 0; a < 3; ++a)
+            r.block<3, 1>(3 * i, 3 + a) = Vec3::Unit(a).cross(p);
     }
     return r;
 }
@@ -34,10 +36,12 @@ void check_filter(const Corners& x, double fraction) {
 
     EXPECT_EQ((f.stiffness - f.stiffness.transpose()).norm(), 0.0);
     int above = 0;
-    for (int i = 0; i < 12; ++i) above += f.eigenvalues(i) > limit;
+    for (int i = 0; i < 12; ++i)
+        above += f.eigenvalues(i) > limit;
     EXPECT_EQ(f.clamped_modes, above);
     EXPECT_GE(f.clamped_modes, 1);
-    for (int i = 1; i < 12; ++i) EXPECT_LE(f.eigenvalues(i - 1), f.eigenvalues(i));
+    for (int i = 1; i < 12; ++i)
+        EXPECT_LE(f.eigenvalues(i - 1), f.eigenvalues(i));
     EXPECT_LT((f.eigenvectors.transpose() * f.eigenvectors - Mat12::Identity()).norm(), 1e-12);
 
     // Every eigenvalue of K' is at most the limit.
@@ -81,7 +85,8 @@ TEST(Filter, RigidModesNeverClampedEvenForATinyLimit) {
     const Filtered f = filter_stiffness(k, 1e-20 * top);  // below the rounding noise
     EXPECT_EQ(f.clamped_modes, 6);
     Eigen::SelfAdjointEigenSolver<Mat12> es(f.stiffness, Eigen::EigenvaluesOnly);
-    for (int i = 0; i < 6; ++i) EXPECT_LT(std::abs(es.eigenvalues()(i)), 1e-11 * top);
+    for (int i = 0; i < 6; ++i)
+        EXPECT_LT(std::abs(es.eigenvalues()(i)), 1e-11 * top);
 }
 
 TEST(Filter, RejectsNonPositiveLimit) {

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #include <cmath>
 #include <numbers>
 #include <random>
@@ -106,8 +107,8 @@ TEST(Rotation, NonUnitOrZeroStartIsNormalised) {
 TEST(Rotation, EscapesHalfTurnSaddle) {
     // From the identity, a half turn has zero torque: the plain iteration would stop at once.
     for (const Vec3& axis : {Vec3(0, 0, 1), Vec3(1, 0, 0), Vec3(1, 1, 0).normalized()}) {
-        const Mat3 f = Eigen::AngleAxisd(std::numbers::pi, axis).toRotationMatrix() *
-                       Vec3(1.5, 1.0, 0.7).asDiagonal();
+        const Mat3 f =
+            Eigen::AngleAxisd(std::numbers::pi, axis).toRotationMatrix() * Vec3(1.5, 1.0, 0.7).asDiagonal();
         Eigen::Quaterniond q = Eigen::Quaterniond::Identity();
         extract_rotation(f, q, 200);
         expect_polar(f, q, 1e-8);

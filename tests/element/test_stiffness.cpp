@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #include <cmath>
 #include <random>
 
@@ -13,9 +14,7 @@ using stab::Material;
 
 namespace {
 
-Material material(double nu) {
-    return Material{2.0e5, nu, 1100.0};
-}
+Material material(double nu) { return Material{2.0e5, nu, 1100.0}; }
 
 /// Ve εᵀ D ε without D: twice the strain energy λ/2 tr(ε)² + μ ε:ε.
 double energy_twice(const Mat3& eps, double volume, const Material& m) {
@@ -28,7 +27,8 @@ Mat3 random_symmetric(std::mt19937& rng) {
     std::uniform_real_distribution<double> u(-1e-2, 1e-2);
     Mat3 a;
     for (int i = 0; i < 3; ++i)
-        for (int j = 0; j < 3; ++j) a(i, j) = u(rng);
+        for (int j = 0; j < 3; ++j)
+            a(i, j) = u(rng);
     return 0.5 * (a + a.transpose());
 }
 
@@ -39,7 +39,8 @@ TEST(Stiffness, ElasticityMatrixVoigtOrder) {
     const auto d = elasticity_matrix(m);
     const double mu = m.young_modulus / (2 * (1 + m.poisson_ratio));
     // Pure shear γyz = 1 gives σyz = μ (Voigt slot 3 = yz, engineering strain).
-    for (int i = 3; i < 6; ++i) EXPECT_NEAR(d(i, i), mu, 1e-9 * mu);
+    for (int i = 3; i < 6; ++i)
+        EXPECT_NEAR(d(i, i), mu, 1e-9 * mu);
     // Uniaxial stress: the compliance D⁻¹ has 1/E on the diagonal and −ν/E off it.
     const Eigen::Matrix<double, 6, 6> c = d.inverse();
     EXPECT_NEAR(c(0, 0) * m.young_modulus, 1.0, 1e-12);
@@ -97,9 +98,9 @@ TEST(Stiffness, SymmetricPsdWithSixRigidModes) {
             Eigen::SelfAdjointEigenSolver<Mat12> es(k);
             const Vec12 ev = es.eigenvalues();
             const double top = ev(11);
-            for (int i = 0; i < 6; ++i) EXPECT_LT(std::abs(ev(i)), 1e-10 * top) << "nu " << nu;
-            EXPECT_GT(ev(6), 1e-3 * top)
-                << "nu " << nu;  // a jittered regular tet is well conditioned
+            for (int i = 0; i < 6; ++i)
+                EXPECT_LT(std::abs(ev(i)), 1e-10 * top) << "nu " << nu;
+            EXPECT_GT(ev(6), 1e-3 * top) << "nu " << nu;  // a jittered regular tet is well conditioned
         }
     }
 }
@@ -184,15 +185,13 @@ TEST(Stiffness, OmegaScalesAsEOverRhoASquared) {
     std::mt19937 rng(17);
     const Corners x = jittered_regular(rng, 0.3);
     const Material m = material(0.3);
-    const double base =
-        omega2_bound(stiffness(x, m), corner_mass(std::abs(signed_volume(x)), m.density));
+    const double base = omega2_bound(stiffness(x, m), corner_mass(std::abs(signed_volume(x)), m.density));
     for (double s : {1e-3, 0.5, 7.0, 1e3}) {
         Material m2 = m;
         m2.young_modulus *= 3.0;
         m2.density *= 0.25;
         const Corners y = s * x;
-        const double w2 =
-            omega2_bound(stiffness(y, m2), corner_mass(std::abs(signed_volume(y)), m2.density));
+        const double w2 = omega2_bound(stiffness(y, m2), corner_mass(std::abs(signed_volume(y)), m2.density));
         EXPECT_NEAR(w2, base * 12.0 / (s * s), 1e-10 * base * 12.0 / (s * s));
     }
 }
@@ -216,8 +215,8 @@ TEST(Stiffness, FastLambdaMaxMatchesDenseSolver) {
     }
     // Extreme slivers: lifts down to 1e-6 of the edge.
     for (double h : {1e-2, 1e-4, 1e-6}) {
-        const Corners x = random_similarity(
-            corners({Vec3(1, 0, h), Vec3(0, 1, -h), Vec3(-1, 0, h), Vec3(0, -1, -h)}), rng);
+        const Corners x =
+            random_similarity(corners({Vec3(1, 0, h), Vec3(0, 1, -h), Vec3(-1, 0, h), Vec3(0, -1, -h)}), rng);
         const double dense = lambda_max(stiffness(x, material(0.3)));
         EXPECT_NEAR(stiffness_lambda_max(x, material(0.3)), dense, 1e-9 * dense) << h;
     }

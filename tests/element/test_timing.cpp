@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // Per-element cost of the kernels. Disabled by default (timings are not assertions); run with
 //   test_element --gtest_also_run_disabled_tests --gtest_filter='*Timing*'
 #include <algorithm>
@@ -20,7 +21,8 @@ double best_ns(std::size_t n, F f) {
     double best = 1e300, sink = 0;
     for (int rep = 0; rep < 7; ++rep) {
         const auto t0 = std::chrono::steady_clock::now();
-        for (std::size_t i = 0; i < n; ++i) sink += f(i);
+        for (std::size_t i = 0; i < n; ++i)
+            sink += f(i);
         const auto t1 = std::chrono::steady_clock::now();
         best = std::min(best, std::chrono::duration<double, std::nano>(t1 - t0).count() / n);
     }
@@ -43,9 +45,7 @@ TEST(DISABLED_Timing, PerElement) {
         ks.push_back(stiffness(x, m));
         gs.push_back(measure(x));
     }
-    const auto report = [](const char* what, double ns) {
-        std::printf("  %-44s %9.1f ns\n", what, ns);
-    };
+    const auto report = [](const char* what, double ns) { std::printf("  %-44s %9.1f ns\n", what, ns); };
     std::printf("per element, min of 7 passes over %zu random well-shaped tets:\n", n);
     report("measure", best_ns(n, [&](std::size_t i) { return measure(xs[i]).min_dihedral; }));
     report("classify (Geometry given)",
@@ -68,9 +68,8 @@ TEST(DISABLED_Timing, PerElement) {
     Eigen::Quaterniond q = Eigen::Quaterniond::Identity();
     const Mat3 s = Vec3(1.2, 1.0, 0.85).asDiagonal();
     report("extract_rotation, warm, 0.01 rad per call", best_ns(n, [&](std::size_t i) {
-               extract_rotation(
-                   Eigen::AngleAxisd(0.01 * double(i), Vec3(0.6, 0.8, 0)).toRotationMatrix() * s,
-                   q);
+               extract_rotation(Eigen::AngleAxisd(0.01 * double(i), Vec3(0.6, 0.8, 0)).toRotationMatrix() * s,
+                                q);
                return q.w();
            }));
 }

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 /// Canonical tetrahedra and random rigid motions shared by the element tests.
 
@@ -13,7 +14,8 @@ namespace stab::element::testing {
 /// Corners from four points given as rows.
 inline Corners corners(const std::array<Vec3, 4>& p) {
     Corners x;
-    for (int i = 0; i < 4; ++i) x.col(i) = p[i];
+    for (int i = 0; i < 4; ++i)
+        x.col(i) = p[i];
     return x;
 }
 
@@ -21,14 +23,14 @@ inline Corners corners(const std::array<Vec3, 4>& p) {
 inline Corners regular_tet(double a = 1.0) {
     const double s = a / (2.0 * std::sqrt(2.0));
     Corners x = corners({Vec3(1, 1, 1), Vec3(1, -1, -1), Vec3(-1, 1, -1), Vec3(-1, -1, 1)}) * s;
-    if (signed_volume(x) < 0) x.col(2).swap(x.col(3));
+    if (signed_volume(x) < 0)
+        x.col(2).swap(x.col(3));
     return x;
 }
 
 /// Needle: three corners within 0.05 of each other, the fourth at distance 1.
 inline Corners needle() {
-    return corners(
-        {Vec3(0, 0, 0), Vec3(0.05, 0, 0), Vec3(0.025, 0.043, 0), Vec3(0.02, 0.015, 1.0)});
+    return corners({Vec3(0, 0, 0), Vec3(0.05, 0, 0), Vec3(0.025, 0.043, 0), Vec3(0.02, 0.015, 1.0)});
 }
 
 /// Wedge: short edge (length 0.06) far from the line of its long opposite edge.
@@ -64,8 +66,10 @@ inline Corners jittered_regular(std::mt19937& rng, double jitter = 0.15) {
     std::uniform_real_distribution<double> u(-jitter, jitter);
     Corners x = regular_tet(1.0);
     for (int i = 0; i < 4; ++i)
-        for (int k = 0; k < 3; ++k) x(k, i) += u(rng);
-    if (signed_volume(x) < 0) x.col(2).swap(x.col(3));
+        for (int k = 0; k < 3; ++k)
+            x(k, i) += u(rng);
+    if (signed_volume(x) < 0)
+        x.col(2).swap(x.col(3));
     return x;
 }
 
@@ -75,7 +79,8 @@ inline Corners random_similarity(const Corners& x, std::mt19937& rng, double* sc
     const double s = std::pow(10.0, logs(rng));
     const Mat3 r = random_rotation(rng);
     const Vec3 t(shift(rng), shift(rng), shift(rng));
-    if (scale_out) *scale_out = s;
+    if (scale_out)
+        *scale_out = s;
     Corners y = s * (r * x);
     y.colwise() += s * t;
     return y;
@@ -86,14 +91,16 @@ inline std::array<std::array<int, 4>, 24> corner_permutations() {
     std::array<std::array<int, 4>, 24> all{};
     std::array<int, 4> p{0, 1, 2, 3};
     int n = 0;
-    do all[n++] = p;
+    do
+        all[n++] = p;
     while (std::next_permutation(p.begin(), p.end()));
     return all;
 }
 
 inline Corners permuted(const Corners& x, const std::array<int, 4>& p) {
     Corners y;
-    for (int i = 0; i < 4; ++i) y.col(i) = x.col(p[i]);
+    for (int i = 0; i < 4; ++i)
+        y.col(i) = x.col(p[i]);
     return y;
 }
 

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: MIT
 # The fuzz targets' bodies (fuzz_bodies.cpp): replayed on the seed corpus and the saved
 # crashing inputs by ctest (test_fuzz_corpus), and, with STAB_BUILD_FUZZ (clang only), built
 # into one libFuzzer program per target: fuzz_cache, fuzz_msh, fuzz_tetgen, fuzz_medit,

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #include "fuzz_bodies.hpp"
 
 #include <unistd.h>
@@ -27,13 +28,17 @@ namespace {
 // (docs/cache-format.md) so that mutations reach the section table and the consistency
 // checks, which random bytes almost never do past the checksums.
 
-template <class T> T get(const std::vector<std::byte>& b, std::size_t off) {
+template <class T>
+T get(const std::vector<std::byte>& b, std::size_t off) {
     T v;
     std::memcpy(&v, b.data() + off, sizeof(T));
     return v;
 }
 
-template <class T> void put(std::vector<std::byte>& b, std::size_t off, T v) { std::memcpy(b.data() + off, &v, sizeof(T)); }
+template <class T>
+void put(std::vector<std::byte>& b, std::size_t off, T v) {
+    std::memcpy(b.data() + off, &v, sizeof(T));
+}
 
 bool load_consistent(std::span<const std::byte> bytes) {
     const auto r = cache::read_bytes(bytes);
@@ -42,16 +47,20 @@ bool load_consistent(std::span<const std::byte> bytes) {
 
 bool cache_one(const std::uint8_t* data, std::size_t size) {
     std::vector<std::byte> b(size);
-    if (size) std::memcpy(b.data(), data, size);
-    if (!load_consistent(b)) return false;
+    if (size)
+        std::memcpy(b.data(), data, size);
+    if (!load_consistent(b))
+        return false;
     constexpr std::size_t header = 160, entry = 48;  // header size, section-table entry size
-    if (size < header) return true;
+    if (size < header)
+        return true;
     const auto n = get<std::uint32_t>(b, 24);
     std::size_t i = 0;
     for (; i < n && header + (i + 1) * entry <= size; ++i) {
         const std::size_t at = header + i * entry;
         const auto off = get<std::uint64_t>(b, at + 16), bytes = get<std::uint64_t>(b, at + 24);
-        if (off <= size && bytes <= size - off) put<std::uint64_t>(b, at + 32, XXH64(b.data() + off, bytes, 0));
+        if (off <= size && bytes <= size - off)
+            put<std::uint64_t>(b, at + 32, XXH64(b.data() + off, bytes, 0));
     }
     XXH64_state_t s;
     XXH64_reset(&s, 0);
@@ -99,10 +108,13 @@ bool read_as(const fs::path& file, const fs::path& also = {}) {
         TetMesh mesh = mesh::read_mesh(file);
         for (const auto& t : mesh.tets)
             for (const auto v : t)
-                if (v < 0 || static_cast<std::size_t>(v) >= mesh.points.size()) return false;
-        if (!mesh.fixed.empty() && mesh.fixed.size() != mesh.points.size()) return false;
+                if (v < 0 || static_cast<std::size_t>(v) >= mesh.points.size())
+                    return false;
+        if (!mesh.fixed.empty() && mesh.fixed.size() != mesh.points.size())
+            return false;
         bake::validate(mesh);
-        if (mesh.points.empty() || mesh.tets.empty()) return false;  // an empty mesh must be refused
+        if (mesh.points.empty() || mesh.tets.empty())
+            return false;  // an empty mesh must be refused
     } catch (const Exception& e) {
         const std::string_view what(e.what());
         return what.rfind(file.string(), 0) == 0 || (!also.empty() && what.rfind(also.string(), 0) == 0);
@@ -131,8 +143,10 @@ bool tetgen_one(const std::uint8_t* data, std::size_t size) {
 }
 
 bool mesh_one(Target t, const std::uint8_t* data, std::size_t size) {
-    if (t == Target::tetgen) return tetgen_one(data, size);
-    const fs::path file = scratch() / ("f." + std::string(target_name(t) == "medit" ? "mesh" : target_name(t)));
+    if (t == Target::tetgen)
+        return tetgen_one(data, size);
+    const fs::path file =
+        scratch() / ("f." + std::string(target_name(t) == "medit" ? "mesh" : target_name(t)));
     write(file, reinterpret_cast<const char*>(data), size);
     return read_as(file);
 }
@@ -141,12 +155,18 @@ bool mesh_one(Target t, const std::uint8_t* data, std::size_t size) {
 
 std::string_view target_name(Target t) noexcept {
     switch (t) {
-        case Target::cache: return "cache";
-        case Target::msh: return "msh";
-        case Target::tetgen: return "tetgen";
-        case Target::medit: return "medit";
-        case Target::vtu: return "vtu";
-        case Target::vtk: return "vtk";
+        case Target::cache:
+            return "cache";
+        case Target::msh:
+            return "msh";
+        case Target::tetgen:
+            return "tetgen";
+        case Target::medit:
+            return "medit";
+        case Target::vtu:
+            return "vtu";
+        case Target::vtk:
+            return "vtk";
     }
     return "unknown";
 }

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 // The fuzz targets' bodies, shared by the libFuzzer programs (fuzz_main.cpp, built with
 // STAB_BUILD_FUZZ) and by the ctest replay of the seed corpus and the saved crashing inputs

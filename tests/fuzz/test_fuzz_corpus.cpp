@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // Replays every fuzz target's checked-in seed corpus (tests/fuzz/corpus/<target>/) and the
 // inputs that once crashed or broke a contract (tests/fuzz/regressions/<target>/) through the
 // same bodies the libFuzzer programs run, so that ctest keeps the fixes fixed.
@@ -20,10 +21,12 @@ using stab::fuzz::Target;
 
 std::vector<fs::path> inputs(Target t, const char* kind) {
     std::vector<fs::path> v;
-    const fs::path dir = fs::path(STAB_SOURCE_DIR) / "tests/fuzz" / kind / std::string(stab::fuzz::target_name(t));
+    const fs::path dir =
+        fs::path(STAB_SOURCE_DIR) / "tests/fuzz" / kind / std::string(stab::fuzz::target_name(t));
     if (fs::is_directory(dir))
         for (const auto& e : fs::directory_iterator(dir))
-            if (e.is_regular_file()) v.push_back(e.path());
+            if (e.is_regular_file())
+                v.push_back(e.path());
     std::sort(v.begin(), v.end());
     return v;
 }
@@ -41,7 +44,8 @@ class FuzzCorpus : public ::testing::TestWithParam<Target> {};
 
 TEST_P(FuzzCorpus, SeedsAndRegressionsKeepTheContract) {
 #if !STAB_WITH_VTK
-    if (GetParam() == Target::vtu || GetParam() == Target::vtk) GTEST_SKIP() << "built without VTK";
+    if (GetParam() == Target::vtu || GetParam() == Target::vtk)
+        GTEST_SKIP() << "built without VTK";
 #endif
     const auto seeds = inputs(GetParam(), "corpus");
     EXPECT_FALSE(seeds.empty()) << "no seed corpus for " << stab::fuzz::target_name(GetParam());
@@ -50,8 +54,8 @@ TEST_P(FuzzCorpus, SeedsAndRegressionsKeepTheContract) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Targets, FuzzCorpus,
-                         ::testing::Values(Target::cache, Target::msh, Target::tetgen, Target::medit, Target::vtu,
-                                           Target::vtk),
+                         ::testing::Values(Target::cache, Target::msh, Target::tetgen, Target::medit,
+                                           Target::vtu, Target::vtk),
                          [](const auto& p) { return std::string(stab::fuzz::target_name(p.param)); });
 
 }  // namespace
@@ -75,7 +79,8 @@ INSTANTIATE_TEST_SUITE_P(Targets, FuzzCorpus,
 namespace {
 
 void put(Target t, const std::string& name, const std::string& bytes) {
-    const fs::path dir = fs::path(STAB_SOURCE_DIR) / "tests/fuzz/corpus" / std::string(stab::fuzz::target_name(t));
+    const fs::path dir =
+        fs::path(STAB_SOURCE_DIR) / "tests/fuzz/corpus" / std::string(stab::fuzz::target_name(t));
     fs::create_directories(dir);
     stab::test::write_text(dir / name, bytes);
 }

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: MIT
 set(_test_mesh_sources test_read.cpp test_read_errors.cpp test_read_fuzz.cpp)
 set(_test_mesh_libs stab::mesh_io)
 if(STAB_WITH_VTK)

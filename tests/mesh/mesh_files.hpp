@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 // Small mesh files the tests write themselves: the unit cube cut into six tetrahedra around
 // its diagonal 0-7, in every supported format, with the same points and tets in the same order.
@@ -23,14 +24,15 @@ inline std::array<double, 3> cube_point(int i) {
 
 /// The six tets of the cube (0-based corner indices), one per monotone path from 0 to 7.
 inline const std::vector<std::array<std::int32_t, 4>>& cube_tets() {
-    static const std::vector<std::array<std::int32_t, 4>> tets = {
-        {0, 1, 3, 7}, {0, 1, 5, 7}, {0, 2, 3, 7}, {0, 2, 6, 7}, {0, 4, 5, 7}, {0, 4, 6, 7}};
+    static const std::vector<std::array<std::int32_t, 4>> tets = {{0, 1, 3, 7}, {0, 1, 5, 7}, {0, 2, 3, 7},
+                                                                  {0, 2, 6, 7}, {0, 4, 5, 7}, {0, 4, 6, 7}};
     return tets;
 }
 
 inline TetMesh cube_mesh() {
     TetMesh mesh;
-    for (int i = 0; i < 8; ++i) mesh.points.push_back(cube_point(i));
+    for (int i = 0; i < 8; ++i)
+        mesh.points.push_back(cube_point(i));
     mesh.tets = cube_tets();
     return mesh;
 }
@@ -43,9 +45,9 @@ class TempDir {
 public:
     TempDir() {
         const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-        m_path = std::filesystem::temp_directory_path() /
-                 ("stab_test_mesh_" + std::to_string(::getpid()) + "_" + info->test_suite_name() + "_" +
-                  info->name());
+        m_path =
+            std::filesystem::temp_directory_path() / ("stab_test_mesh_" + std::to_string(::getpid()) + "_" +
+                                                      info->test_suite_name() + "_" + info->name());
         std::filesystem::remove_all(m_path);
         std::filesystem::create_directories(m_path);
     }
@@ -89,9 +91,11 @@ inline std::string coords(int i) {
 inline int msh_tag(int i) { return 1000 - 37 * i; }
 
 inline std::string msh22_text() {
-    std::string s = "$MeshFormat\n2.2 0 8\n$EndMeshFormat\n"
-                    "$PhysicalNames\n1\n3 1 \"body\"\n$EndPhysicalNames\n$Nodes\n8\n";
-    for (int i = 0; i < 8; ++i) s += std::to_string(msh_tag(i)) + " " + coords(i) + "\n";
+    std::string s =
+        "$MeshFormat\n2.2 0 8\n$EndMeshFormat\n"
+        "$PhysicalNames\n1\n3 1 \"body\"\n$EndPhysicalNames\n$Nodes\n8\n";
+    for (int i = 0; i < 8; ++i)
+        s += std::to_string(msh_tag(i)) + " " + coords(i) + "\n";
     s += "$EndNodes\n$Elements\n9\n";
     s += "3 15 2 0 1 " + std::to_string(msh_tag(0)) + "\n";
     s += "5 1 2 0 1 " + std::to_string(msh_tag(0)) + " " + std::to_string(msh_tag(1)) + "\n";
@@ -100,7 +104,8 @@ inline std::string msh22_text() {
     int id = 20;
     for (const auto& t : cube_tets()) {
         s += std::to_string(id) + " 4 2 1 1";
-        for (const auto v : t) append_number(s, std::to_string(msh_tag(v)));
+        for (const auto v : t)
+            append_number(s, std::to_string(msh_tag(v)));
         s += "\n";
         id += 3;
     }
@@ -112,14 +117,19 @@ inline std::string msh22_text() {
 inline int msh4_tag(int i) { return i < 3 ? 5 + 2 * i : 100 + 7 * i; }
 
 inline std::string msh41_text() {
-    std::string s = "$MeshFormat\n4.1 0 8\n$EndMeshFormat\n"
-                    "$Entities\n1 0 0 1\n1 0 0 0 0\n1 0 0 0 1 1 1 1 0 0\n$EndEntities\n"
-                    "$Nodes\n2 8 5 149\n0 1 0 3\n";
-    for (int i = 0; i < 3; ++i) s += std::to_string(msh4_tag(i)) + "\n";
-    for (int i = 0; i < 3; ++i) s += coords(i) + "\n";
+    std::string s =
+        "$MeshFormat\n4.1 0 8\n$EndMeshFormat\n"
+        "$Entities\n1 0 0 1\n1 0 0 0 0\n1 0 0 0 1 1 1 1 0 0\n$EndEntities\n"
+        "$Nodes\n2 8 5 149\n0 1 0 3\n";
+    for (int i = 0; i < 3; ++i)
+        s += std::to_string(msh4_tag(i)) + "\n";
+    for (int i = 0; i < 3; ++i)
+        s += coords(i) + "\n";
     s += "3 1 1 5\n";
-    for (int i = 3; i < 8; ++i) s += std::to_string(msh4_tag(i)) + "\n";
-    for (int i = 3; i < 8; ++i) s += coords(i) + " 0.5 0.5 0.5\n";
+    for (int i = 3; i < 8; ++i)
+        s += std::to_string(msh4_tag(i)) + "\n";
+    for (int i = 3; i < 8; ++i)
+        s += coords(i) + " 0.5 0.5 0.5\n";
     s += "$EndNodes\n$Elements\n3 8 1 60\n";
     s += "0 1 15 1\n1 " + std::to_string(msh4_tag(0)) + "\n";
     s += "2 1 2 1\n2 " + std::to_string(msh4_tag(0)) + " " + std::to_string(msh4_tag(1)) + " " +
@@ -128,7 +138,8 @@ inline std::string msh41_text() {
     int id = 10;
     for (const auto& t : cube_tets()) {
         s += std::to_string(id);
-        for (const auto v : t) append_number(s, std::to_string(msh4_tag(v)));
+        for (const auto v : t)
+            append_number(s, std::to_string(msh4_tag(v)));
         s += "\n";
         id += 10;
     }
@@ -150,7 +161,8 @@ inline std::string tetgen_ele_text(int base) {
     int id = base;
     for (const auto& t : cube_tets()) {
         s += std::to_string(id++);
-        for (const auto v : t) append_number(s, std::to_string(v + base));
+        for (const auto v : t)
+            append_number(s, std::to_string(v + base));
         s += " 7\n";
     }
     return s;
@@ -158,10 +170,12 @@ inline std::string tetgen_ele_text(int base) {
 
 inline std::string medit_text() {
     std::string s = "MeshVersionFormatted 2\n# a comment\nDimension\n3\nVertices\n8\n";
-    for (int i = 0; i < 8; ++i) s += coords(i) + " 0\n";
+    for (int i = 0; i < 8; ++i)
+        s += coords(i) + " 0\n";
     s += "Triangles\n1\n1 2 4 3\nTetrahedra\n6\n";
     for (const auto& t : cube_tets()) {
-        for (const auto v : t) s += std::to_string(v + 1) + " ";
+        for (const auto v : t)
+            s += std::to_string(v + 1) + " ";
         s += "1\n";
     }
     s += "End\n";
@@ -170,14 +184,17 @@ inline std::string medit_text() {
 
 /// VTK XML (ASCII) with a `fixed` point array; `cell_type` 10 is VTK_TETRA.
 inline std::string vtu_text(int last_cell_type = 10) {
-    std::string s = "<?xml version=\"1.0\"?>\n"
-                    "<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\">\n"
-                    "<UnstructuredGrid>\n<Piece NumberOfPoints=\"8\" NumberOfCells=\"6\">\n"
-                    "<PointData>\n<DataArray type=\"UInt8\" Name=\"fixed\" format=\"ascii\">\n";
-    for (const auto f : cube_fixed()) s += std::to_string(int(f)) + " ";
+    std::string s =
+        "<?xml version=\"1.0\"?>\n"
+        "<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\">\n"
+        "<UnstructuredGrid>\n<Piece NumberOfPoints=\"8\" NumberOfCells=\"6\">\n"
+        "<PointData>\n<DataArray type=\"UInt8\" Name=\"fixed\" format=\"ascii\">\n";
+    for (const auto f : cube_fixed())
+        s += std::to_string(int(f)) + " ";
     s += "\n</DataArray>\n</PointData>\n<Points>\n"
          "<DataArray type=\"Float64\" NumberOfComponents=\"3\" format=\"ascii\">\n";
-    for (int i = 0; i < 8; ++i) s += coords(i) + "\n";
+    for (int i = 0; i < 8; ++i)
+        s += coords(i) + "\n";
     s += "</DataArray>\n</Points>\n<Cells>\n"
          "<DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">\n";
     for (const auto& t : cube_tets())
@@ -186,7 +203,9 @@ inline std::string vtu_text(int last_cell_type = 10) {
     s += "</DataArray>\n<DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">\n"
          "4 8 12 16 20 24\n</DataArray>\n"
          "<DataArray type=\"UInt8\" Name=\"types\" format=\"ascii\">\n"
-         "10 10 10 10 10 " + std::to_string(last_cell_type) + "\n</DataArray>\n"
+         "10 10 10 10 10 " +
+         std::to_string(last_cell_type) +
+         "\n</DataArray>\n"
          "</Cells>\n</Piece>\n</UnstructuredGrid>\n</VTKFile>\n";
     return s;
 }
@@ -194,14 +213,16 @@ inline std::string vtu_text(int last_cell_type = 10) {
 /// Legacy VTK (ASCII) with a `fixed` point array.
 inline std::string legacy_vtk_text(int last_cell_type = 10) {
     std::string s = "# vtk DataFile Version 3.0\ncube\nASCII\nDATASET UNSTRUCTURED_GRID\nPOINTS 8 double\n";
-    for (int i = 0; i < 8; ++i) s += coords(i) + "\n";
+    for (int i = 0; i < 8; ++i)
+        s += coords(i) + "\n";
     s += "CELLS 6 30\n";
     for (const auto& t : cube_tets())
         s += "4 " + std::to_string(t[0]) + " " + std::to_string(t[1]) + " " + std::to_string(t[2]) + " " +
              std::to_string(t[3]) + "\n";
     s += "CELL_TYPES 6\n10\n10\n10\n10\n10\n" + std::to_string(last_cell_type) + "\n";
     s += "POINT_DATA 8\nSCALARS fixed unsigned_char 1\nLOOKUP_TABLE default\n";
-    for (const auto f : cube_fixed()) s += std::to_string(int(f)) + "\n";
+    for (const auto f : cube_fixed())
+        s += std::to_string(int(f)) + "\n";
     return s;
 }
 

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // Every format read from files the test writes: the same cube, the same points and tets.
 
 #include <algorithm>
@@ -22,8 +23,10 @@ void expect_cube(const TetMesh& mesh, bool with_fixed) {
     ASSERT_EQ(mesh.points.size(), cube.points.size());
     ASSERT_EQ(mesh.tets.size(), cube.tets.size());
     for (std::size_t i = 0; i < cube.points.size(); ++i)
-        for (int c = 0; c < 3; ++c) EXPECT_DOUBLE_EQ(mesh.points[i][c], cube.points[i][c]) << "point " << i;
-    for (std::size_t e = 0; e < cube.tets.size(); ++e) EXPECT_EQ(mesh.tets[e], cube.tets[e]) << "tet " << e;
+        for (int c = 0; c < 3; ++c)
+            EXPECT_DOUBLE_EQ(mesh.points[i][c], cube.points[i][c]) << "point " << i;
+    for (std::size_t e = 0; e < cube.tets.size(); ++e)
+        EXPECT_EQ(mesh.tets[e], cube.tets[e]) << "tet " << e;
     if (with_fixed)
         EXPECT_EQ(mesh.fixed, cube_fixed());
     else
@@ -48,7 +51,8 @@ TEST(ReadMesh, GmshCrlfLineEndings) {
     TempDir dir;
     std::string text;
     for (const char c : msh41_text()) {
-        if (c == '\n') text += '\r';
+        if (c == '\n')
+            text += '\r';
         text += c;
     }
     write_text(dir / "cube.msh", text);
@@ -101,17 +105,21 @@ TEST(ReadMesh, LegacyVtkBinary) {
     const auto put = [&s](auto value) {  // big-endian, as legacy VTK files are
         unsigned char bytes[sizeof value];
         std::memcpy(bytes, &value, sizeof value);
-        for (std::size_t i = sizeof value; i-- > 0;) s.push_back(static_cast<char>(bytes[i]));
+        for (std::size_t i = sizeof value; i-- > 0;)
+            s.push_back(static_cast<char>(bytes[i]));
     };
     for (int i = 0; i < 8; ++i)
-        for (const double x : cube_point(i)) put(x);
+        for (const double x : cube_point(i))
+            put(x);
     s += "\nCELLS 6 30\n";
     for (const auto& t : cube_tets()) {
         put(std::int32_t{4});
-        for (const auto v : t) put(v);
+        for (const auto v : t)
+            put(v);
     }
     s += "\nCELL_TYPES 6\n";
-    for (int i = 0; i < 6; ++i) put(std::int32_t{10});
+    for (int i = 0; i < 6; ++i)
+        put(std::int32_t{10});
     s += "\n";
     write_text(dir / "cube.vtk", s);
     expect_cube(mesh::read_mesh(dir / "cube.vtk"), false);
@@ -123,7 +131,8 @@ TEST(ReadMesh, SharedLiver) {
     EXPECT_EQ(mesh.points.size(), 181u);
     EXPECT_EQ(mesh.tets.size(), 596u);
     for (const auto& p : mesh.points)
-        for (const double x : p) EXPECT_TRUE(std::isfinite(x));
+        for (const double x : p)
+            EXPECT_TRUE(std::isfinite(x));
     std::vector<int> used(mesh.points.size(), 0);
     for (const auto& t : mesh.tets)
         for (const auto v : t) {

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // Every bad input gives a stab::Exception that names the file and the line (text formats) or the
 // cell / point index (VTK files), and what is wrong. Nothing crashes, nothing is printed.
 
@@ -40,7 +41,8 @@ void expect_line_error(const fs::path& file, std::size_t line, const std::vector
     const std::string message = error_of(file);
     const std::string prefix = file.string() + ":" + std::to_string(line) + ": ";
     EXPECT_EQ(message.rfind(prefix, 0), 0u) << "expected prefix " << prefix << "\n  got: " << message;
-    for (const auto& part : parts) EXPECT_NE(message.find(part), std::string::npos) << part << "\n  in: " << message;
+    for (const auto& part : parts)
+        EXPECT_NE(message.find(part), std::string::npos) << part << "\n  in: " << message;
 }
 
 /// The message names `file` (and a line, when `with_line`) and contains every one of `parts`.
@@ -51,17 +53,20 @@ void expect_error(const fs::path& file, const std::vector<std::string>& parts, b
         std::size_t i = file.string().size();
         bool ok = message.size() > i && message[i] == ':';
         std::size_t digits = 0;
-        for (++i; i < message.size() && std::isdigit(static_cast<unsigned char>(message[i])); ++i) ++digits;
+        for (++i; i < message.size() && std::isdigit(static_cast<unsigned char>(message[i])); ++i)
+            ++digits;
         ok = ok && digits > 0 && message.compare(i, 2, ": ") == 0;
         EXPECT_TRUE(ok) << "no line number: " << message;
     }
-    for (const auto& part : parts) EXPECT_NE(message.find(part), std::string::npos) << part << "\n  in: " << message;
+    for (const auto& part : parts)
+        EXPECT_NE(message.find(part), std::string::npos) << part << "\n  in: " << message;
 }
 
 /// `text` with its 1-based line `line` replaced by `replacement`.
 std::string replace_line(const std::string& text, std::size_t line, const std::string& replacement) {
     std::size_t begin = 0;
-    for (std::size_t l = 1; l < line; ++l) begin = text.find('\n', begin) + 1;
+    for (std::size_t l = 1; l < line; ++l)
+        begin = text.find('\n', begin) + 1;
     const std::size_t end = text.find('\n', begin);
     return text.substr(0, begin) + replacement + text.substr(end);
 }
@@ -69,7 +74,8 @@ std::string replace_line(const std::string& text, std::size_t line, const std::s
 std::string garbage(std::size_t size, unsigned seed) {
     std::mt19937 rng(seed);
     std::string s(size, '\0');
-    for (auto& c : s) c = static_cast<char>(rng() & 0xff);
+    for (auto& c : s)
+        c = static_cast<char>(rng() & 0xff);
     return s;
 }
 
@@ -146,8 +152,8 @@ TEST(ReadMeshErrors, GarbageBytes) {
     expect_error(dir / "g.ele", {}, true);
     EXPECT_EQ(error_of(dir / "g.node").rfind((dir / "g.ele").string(), 0), 0u);
     // a text file that turns binary halfway: reported at the line where it does
-    const std::string text = replace_line(msh22_text(), msh22_first_node_line + 2,
-                                          std::to_string(msh_tag(2)) + " 0 1\x01\xfe 0");
+    const std::string text =
+        replace_line(msh22_text(), msh22_first_node_line + 2, std::to_string(msh_tag(2)) + " 0 1\x01\xfe 0");
     write_text(dir / "half.msh", text);
     expect_line_error(dir / "half.msh", msh22_first_node_line + 2, {"binary data", "\\x01\\xfe"});
 }
@@ -155,7 +161,8 @@ TEST(ReadMeshErrors, GarbageBytes) {
 TEST(ReadMeshErrors, NonNumericTokens) {
     TempDir dir;
     const fs::path f = dir / "bad.msh";
-    write_text(f, replace_line(msh22_text(), msh22_first_node_line + 1, std::to_string(msh_tag(1)) + " 1 abc 0"));
+    write_text(
+        f, replace_line(msh22_text(), msh22_first_node_line + 1, std::to_string(msh_tag(1)) + " 1 abc 0"));
     expect_line_error(f, msh22_first_node_line + 1, {"node y coordinate", "'abc'"});
     write_text(f, replace_line(msh22_text(), msh22_first_node_line, std::to_string(msh_tag(0)) + " nan 0 0"));
     expect_line_error(f, msh22_first_node_line, {"finite"});
@@ -198,12 +205,14 @@ TEST(ReadMeshErrors, UnknownNodeTag) {
     TempDir dir;
     const fs::path f = dir / "bad.msh";
     write_text(f, replace_line(msh22_text(), msh22_first_tet_line + 2, "26 4 2 1 1 1000 4242 889 741"));
-    expect_line_error(f, msh22_first_tet_line + 2, {"element 26 refers to node tag 4242", "$Nodes does not define"});
+    expect_line_error(f, msh22_first_tet_line + 2,
+                      {"element 26 refers to node tag 4242", "$Nodes does not define"});
     // 4.1: the second tet (element 20) is on the line after the first
     std::string text = msh41_text();
     const std::string second = "20 " + std::to_string(msh4_tag(0));
     const std::size_t at = text.find("\n" + second) + 1;
-    const std::size_t line = static_cast<std::size_t>(std::count(text.begin(), text.begin() + static_cast<long>(at), '\n')) + 1;
+    const std::size_t line =
+        static_cast<std::size_t>(std::count(text.begin(), text.begin() + static_cast<long>(at), '\n')) + 1;
     text = replace_line(text, line, "20 5 7 777 149");
     write_text(f, text);
     expect_line_error(f, line, {"element 20 refers to node tag 777"});
@@ -220,17 +229,20 @@ TEST(ReadMeshErrors, UnknownNodeTag) {
 
 TEST(ReadMeshErrors, DuplicateNodeTag) {
     TempDir dir;
-    write_text(dir / "dup.msh", replace_line(msh22_text(), msh22_first_node_line + 1,
-                                             std::to_string(msh_tag(0)) + " 1 0 0"));
+    write_text(dir / "dup.msh",
+               replace_line(msh22_text(), msh22_first_node_line + 1, std::to_string(msh_tag(0)) + " 1 0 0"));
     expect_error(dir / "dup.msh", {"node tag " + std::to_string(msh_tag(0)) + " more than once"}, true);
 }
 
 TEST(ReadMeshErrors, NonTetElements) {
     TempDir dir;
     const fs::path f = dir / "bad.msh";
-    write_text(f, replace_line(msh22_text(), msh22_first_tet_line + 1, "99 5 2 1 1 1000 963 926 889 852 815 778 741"));
-    expect_line_error(f, msh22_first_tet_line + 1, {"element 99 is a 8-node hexahedron (type 5)", "linear tetrahedra"});
-    write_text(f, replace_line(msh22_text(), msh22_first_tet_line, "20 11 2 1 1 1000 963 926 889 852 815 778 741 1000 963"));
+    write_text(f, replace_line(msh22_text(), msh22_first_tet_line + 1,
+                               "99 5 2 1 1 1000 963 926 889 852 815 778 741"));
+    expect_line_error(f, msh22_first_tet_line + 1,
+                      {"element 99 is a 8-node hexahedron (type 5)", "linear tetrahedra"});
+    write_text(f, replace_line(msh22_text(), msh22_first_tet_line,
+                               "20 11 2 1 1 1000 963 926 889 852 815 778 741 1000 963"));
     expect_line_error(f, msh22_first_tet_line, {"element 20 is a 10-node tetrahedron (type 11)"});
     write_text(f, replace_line(msh22_text(), msh22_first_tet_line, "20 77 2 1 1 1000"));
     expect_line_error(f, msh22_first_tet_line, {"element 20 has unknown element type 77"});
@@ -239,7 +251,8 @@ TEST(ReadMeshErrors, NonTetElements) {
     write_text(dir / "t.ele", replace_line(tetgen_ele_text(1), 1, "6 10 0"));
     expect_line_error(dir / "t.ele", 1, {"10 nodes per tetrahedron"});
 
-    write_text(dir / "h.mesh", replace_line(medit_text(), medit_triangles_line, "Hexahedra\n1\n1 2 3 4 5 6 7 8 0\nTriangles"));
+    write_text(dir / "h.mesh", replace_line(medit_text(), medit_triangles_line,
+                                            "Hexahedra\n1\n1 2 3 4 5 6 7 8 0\nTriangles"));
     expect_line_error(dir / "h.mesh", medit_triangles_line + 1, {"hexahedra", "linear tetrahedra only"});
 }
 
@@ -279,12 +292,14 @@ TEST(ReadMeshErrors, FilesystemProblems) {
 }
 
 TEST(ReadMeshErrors, UnreadableFile) {
-    if (::geteuid() == 0) GTEST_SKIP() << "skipped: running as root, which can read a file without read permission";
+    if (::geteuid() == 0)
+        GTEST_SKIP() << "skipped: running as root, which can read a file without read permission";
     TempDir dir;
     for (const char* name : {"locked.msh", "locked.vtu"}) {
         write_text(dir / name, msh22_text());
         fs::permissions(dir / name, fs::perms::none);
-        if (std::string(name).ends_with(".vtu") && !STAB_WITH_VTK) continue;
+        if (std::string(name).ends_with(".vtu") && !STAB_WITH_VTK)
+            continue;
         expect_error(dir / name, {"cannot open for reading"});
     }
 }
@@ -315,11 +330,14 @@ TEST(ReadMeshErrors, VtkTruncatedAndGarbage) {
 TEST(ReadMeshErrors, VtkAbsurdHeaderCounts) {
     TempDir dir;
     const std::string vtu = vtu_text();
-    write_text(dir / "p.vtu", std::regex_replace(vtu, std::regex("NumberOfPoints=\"8\""), "NumberOfPoints=\"4000000000\""));
+    write_text(dir / "p.vtu",
+               std::regex_replace(vtu, std::regex("NumberOfPoints=\"8\""), "NumberOfPoints=\"4000000000\""));
     expect_error(dir / "p.vtu", {"declares 4000000000 points", "corrupt header"});
-    write_text(dir / "c.vtu", std::regex_replace(vtu, std::regex("NumberOfCells=\"6\""), "NumberOfCells=\"-6\""));
+    write_text(dir / "c.vtu",
+               std::regex_replace(vtu, std::regex("NumberOfCells=\"6\""), "NumberOfCells=\"-6\""));
     expect_error(dir / "c.vtu", {"negative or malformed"});
-    write_text(dir / "m.vtu", std::regex_replace(vtu, std::regex("NumberOfPoints=\"8\""), "NumberOfPoints=\"80000\""));
+    write_text(dir / "m.vtu",
+               std::regex_replace(vtu, std::regex("NumberOfPoints=\"8\""), "NumberOfPoints=\"80000\""));
     expect_error(dir / "m.vtu", {"cannot read"});
     const std::string vtk = legacy_vtk_text();
     write_text(dir / "p.vtk", std::regex_replace(vtk, std::regex("POINTS 8"), "POINTS 4000000000"));

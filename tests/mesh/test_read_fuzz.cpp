@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // Randomly damaged files: every read either succeeds or throws stab::Exception naming the file;
 // nothing crashes, hangs or throws anything else. Run under the sanitizers preset to catch
 // out-of-bounds reads as well.
@@ -29,11 +30,21 @@ std::string mutate(const std::string& text, std::mt19937& rng) {
     for (int k = 0; k < edits && !s.empty(); ++k) {
         const std::size_t at = rng() % s.size();
         switch (rng() % 5) {
-            case 0: s[at] = static_cast<char>(rng() & 0xff); break;
-            case 1: s.erase(at, 1 + rng() % 8); break;
-            case 2: s.insert(at, s.substr(at, 1 + rng() % 16)); break;
-            case 3: s[at] = static_cast<char>('0' + rng() % 10); break;
-            default: s.insert(at, rng() % 2 ? "-" : "99999999999"); break;
+            case 0:
+                s[at] = static_cast<char>(rng() & 0xff);
+                break;
+            case 1:
+                s.erase(at, 1 + rng() % 8);
+                break;
+            case 2:
+                s.insert(at, s.substr(at, 1 + rng() % 16));
+                break;
+            case 3:
+                s[at] = static_cast<char>('0' + rng() % 10);
+                break;
+            default:
+                s.insert(at, rng() % 2 ? "-" : "99999999999");
+                break;
         }
     }
     return s;
@@ -48,7 +59,8 @@ void fuzz(const fs::path& file, const std::string& text, int rounds, unsigned se
         try {
             const TetMesh mesh = mesh::read_mesh(file);
             for (const auto& t : mesh.tets)
-                for (const auto v : t) ASSERT_TRUE(v >= 0 && static_cast<std::size_t>(v) < mesh.points.size());
+                for (const auto v : t)
+                    ASSERT_TRUE(v >= 0 && static_cast<std::size_t>(v) < mesh.points.size());
             ASSERT_TRUE(mesh.fixed.empty() || mesh.fixed.size() == mesh.points.size());
         } catch (const Exception& e) {
             ++refused;
@@ -81,7 +93,8 @@ TEST(ReadMeshFuzz, DamagedCompressedVtu) {
     // a binary, appended, zlib-compressed file as write_classified_vtu() writes it
     TetMesh cube = cube_mesh();
     stab::Model model;
-    for (const auto& t : cube.tets) model.tets.insert(model.tets.end(), t.begin(), t.end());
+    for (const auto& t : cube.tets)
+        model.tets.insert(model.tets.end(), t.begin(), t.end());
     model.shape_class.assign(6, 1);
     model.omega2.assign(6, 4.0);
     model.filtered_modes.assign(6, 0);

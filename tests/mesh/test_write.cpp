@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // The classified .vtu and the .pvd series, read back through VTK as ParaView reads them.
 
 #include <cmath>
@@ -34,8 +35,10 @@ stab::Model model_of(const TetMesh& mesh) {
     model.info.dt = 1e-3;
     model.info.stability_radius = 2;
     model.info.omega2_limit = std::pow(0.9 * 2 / 1e-3, 2);
-    for (const auto& p : mesh.points) model.rest_positions.insert(model.rest_positions.end(), p.begin(), p.end());
-    for (const auto& t : mesh.tets) model.tets.insert(model.tets.end(), t.begin(), t.end());
+    for (const auto& p : mesh.points)
+        model.rest_positions.insert(model.rest_positions.end(), p.begin(), p.end());
+    for (const auto& t : mesh.tets)
+        model.tets.insert(model.tets.end(), t.begin(), t.end());
     model.node_mass.assign(mesh.points.size(), 0.5);
     const std::size_t nt = mesh.tets.size();
     for (std::size_t e = 0; e < nt; ++e) {
@@ -79,16 +82,21 @@ TEST(WriteClassified, ReadBackEveryArrayWithLengthTypeAndNames) {
     const auto grid = read_vtu(out);
     ASSERT_EQ(grid->GetNumberOfPoints(), 8);
     ASSERT_EQ(grid->GetNumberOfCells(), 6);
-    for (vtkIdType i = 0; i < 6; ++i) EXPECT_EQ(grid->GetCellType(i), VTK_TETRA);
+    for (vtkIdType i = 0; i < 6; ++i)
+        EXPECT_EQ(grid->GetCellType(i), VTK_TETRA);
 
     struct Expected {
         const char* name;
         int type;
     };
-    const Expected arrays[] = {{"shape_class", VTK_UNSIGNED_CHAR}, {"omega2_max", VTK_DOUBLE},
-                               {"dt_crit", VTK_DOUBLE},           {"filtered_modes", VTK_UNSIGNED_CHAR},
-                               {"constraint_kind", VTK_UNSIGNED_CHAR}, {"volume", VTK_DOUBLE},
-                               {"min_dihedral_deg", VTK_DOUBLE},  {"max_dihedral_deg", VTK_DOUBLE},
+    const Expected arrays[] = {{"shape_class", VTK_UNSIGNED_CHAR},
+                               {"omega2_max", VTK_DOUBLE},
+                               {"dt_crit", VTK_DOUBLE},
+                               {"filtered_modes", VTK_UNSIGNED_CHAR},
+                               {"constraint_kind", VTK_UNSIGNED_CHAR},
+                               {"volume", VTK_DOUBLE},
+                               {"min_dihedral_deg", VTK_DOUBLE},
+                               {"max_dihedral_deg", VTK_DOUBLE},
                                {"edge_ratio", VTK_DOUBLE}};
     vtkCellData* cd = grid->GetCellData();
     for (const auto& [name, type] : arrays) {
@@ -115,14 +123,17 @@ TEST(WriteClassified, ReadBackEveryArrayWithLengthTypeAndNames) {
     ASSERT_NE(fixed, nullptr);
     EXPECT_EQ(fixed->GetDataType(), VTK_UNSIGNED_CHAR);
     ASSERT_EQ(fixed->GetNumberOfTuples(), 8);
-    for (vtkIdType i = 0; i < 8; ++i) EXPECT_EQ(fixed->GetTuple1(i), model.fixed[static_cast<std::size_t>(i)]);
+    for (vtkIdType i = 0; i < 8; ++i)
+        EXPECT_EQ(fixed->GetTuple1(i), model.fixed[static_cast<std::size_t>(i)]);
 
-    auto* shape_names = vtkStringArray::SafeDownCast(grid->GetFieldData()->GetAbstractArray("shape_class_names"));
+    auto* shape_names =
+        vtkStringArray::SafeDownCast(grid->GetFieldData()->GetAbstractArray("shape_class_names"));
     ASSERT_NE(shape_names, nullptr);
     ASSERT_EQ(shape_names->GetNumberOfValues(), shape_class_count);
     for (int i = 0; i < shape_class_count; ++i)
         EXPECT_EQ(shape_names->GetValue(i), shape_class_name(static_cast<ShapeClass>(i)));
-    auto* kind_names = vtkStringArray::SafeDownCast(grid->GetFieldData()->GetAbstractArray("constraint_kind_names"));
+    auto* kind_names =
+        vtkStringArray::SafeDownCast(grid->GetFieldData()->GetAbstractArray("constraint_kind_names"));
     ASSERT_NE(kind_names, nullptr);
     ASSERT_EQ(kind_names->GetNumberOfValues(), constraint_kind_count);
     for (int i = 0; i < constraint_kind_count; ++i)
@@ -166,7 +177,8 @@ TEST(WriteClassified, NoFixedArrayWithoutFixedNodes) {
 
 bool only_file_in(const fs::path& dir, const fs::path& file) {
     for (const auto& entry : fs::directory_iterator(dir))
-        if (entry.path() != file) return false;
+        if (entry.path() != file)
+            return false;
     return true;
 }
 
@@ -186,7 +198,8 @@ TEST(WriteClassified, FailedWriteLeavesExistingFileIntact) {
         mesh::write_classified_vtu(out, mesh, short_model, measures_of(6));
         ADD_FAILURE() << "no error";
     } catch (const Exception& e) {
-        EXPECT_NE(std::string(e.what()).find("keep.vtu: model omega2 has 5 values, expected 6"), std::string::npos)
+        EXPECT_NE(std::string(e.what()).find("keep.vtu: model omega2 has 5 values, expected 6"),
+                  std::string::npos)
             << e.what();
     }
     EXPECT_EQ(read_text(out), "previous contents");
@@ -200,7 +213,8 @@ TEST(WriteClassified, FailedWriteLeavesExistingFileIntact) {
             p[0] += 2.0 * k + 1e-7 * i * k;
             big.points.push_back(p);
         }
-        for (const auto& t : cube_tets()) big.tets.push_back({t[0] + base, t[1] + base, t[2] + base, t[3] + base});
+        for (const auto& t : cube_tets())
+            big.tets.push_back({t[0] + base, t[1] + base, t[2] + base, t[3] + base});
     }
     const stab::Model big_model = model_of(big);
     const auto big_measures = measures_of(big.tets.size());
@@ -227,7 +241,8 @@ TEST(WriteClassified, FailedWriteLeavesExistingFileIntact) {
     fs::create_directories(dir / "folder.vtu");
     EXPECT_THROW(mesh::write_classified_vtu(dir / "folder.vtu", mesh, model, measures_of(6)), Exception);
     EXPECT_TRUE(fs::is_directory(dir / "folder.vtu"));
-    EXPECT_THROW(mesh::write_classified_vtu(dir / "no" / "such" / "x.vtu", mesh, model, measures_of(6)), Exception);
+    EXPECT_THROW(mesh::write_classified_vtu(dir / "no" / "such" / "x.vtu", mesh, model, measures_of(6)),
+                 Exception);
 
     // and the same write without the limit succeeds and replaces the file
     mesh::write_classified_vtu(out, big, big_model, big_measures);

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 // The cube of mesh_files.hpp as a VTK grid (8 points, 6 tets), for the tests that have VTK
 // write it in one of its formats.

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: MIT
 # stab-mesh's CGAL Mesh_3 kinds, end to end: the tool's output read back and validated.
 if(NOT STAB_BUILD_TOOLS OR NOT STAB_WITH_CGAL OR NOT STAB_MESH_WITH_MESH3)
   return()

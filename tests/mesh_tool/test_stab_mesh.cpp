@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // stab-mesh's Mesh_3 kinds end to end: the written mesh reads back, validates (every tet
 // positive, none flat), has the domain's volume; sliver removal raises the smallest dihedral
 // angle; the same seed gives the same bytes; bad input exits 1 naming the file, bad options 2.
@@ -43,7 +44,9 @@ Measures measure_mesh(const stab::TetMesh& m) {
     for (const auto& t : m.tets) {
         stab::element::Corners x;
         for (int c = 0; c < 4; ++c)
-            for (int a = 0; a < 3; ++a) x(a, c) = m.points[static_cast<std::size_t>(t[static_cast<std::size_t>(c)])][static_cast<std::size_t>(a)];
+            for (int a = 0; a < 3; ++a)
+                x(a, c) = m.points[static_cast<std::size_t>(t[static_cast<std::size_t>(c)])]
+                                  [static_cast<std::size_t>(a)];
         const auto g = stab::element::measure(x);
         r.volume += g.volume;
         r.min_dihedral = std::min(r.min_dihedral, g.min_dihedral * 180 / std::numbers::pi);
@@ -65,8 +68,8 @@ template <class F>
 void write_inr(const fs::path& file, int n, double voxel, F label) {
     std::ostringstream h;
     h << "#INRIMAGE-4#{\nXDIM=" << n << "\nYDIM=" << n << "\nZDIM=" << n
-      << "\nVDIM=1\nTYPE=unsigned fixed\nPIXSIZE=8 bits\nSCALE=2**0\nCPU=decm\nVX=" << voxel << "\nVY=" << voxel
-      << "\nVZ=" << voxel << "\n";
+      << "\nVDIM=1\nTYPE=unsigned fixed\nPIXSIZE=8 bits\nSCALE=2**0\nCPU=decm\nVX=" << voxel
+      << "\nVY=" << voxel << "\nVZ=" << voxel << "\n";
     std::string header = h.str();
     header.append(256 - 4 - header.size(), '\n');
     header += "##}\n";
@@ -74,7 +77,8 @@ void write_inr(const fs::path& file, int n, double voxel, F label) {
     os << header;
     for (int k = 0; k < n; ++k)
         for (int j = 0; j < n; ++j)
-            for (int i = 0; i < n; ++i) os.put(static_cast<char>(label(i, j, k)));
+            for (int i = 0; i < n; ++i)
+                os.put(static_cast<char>(label(i, j, k)));
 }
 
 class StabMesh : public stab::test::TempDirTest {};
@@ -91,13 +95,15 @@ TEST_F(StabMesh, ImplicitSphereIsValidAndHasTheSphereVolume) {
     const double exact = 4.0 / 3.0 * std::numbers::pi * radius * radius * radius;
     const Measures g = measure_mesh(m);
     EXPECT_NEAR(g.volume / exact, 1.0, 0.04) << "volume " << g.volume << " m³";
-    for (const auto& p : m.points) EXPECT_LE(std::hypot(p[0], p[1], p[2]), radius * 1.001);
+    for (const auto& p : m.points)
+        EXPECT_LE(std::hypot(p[0], p[1], p[2]), radius * 1.001);
 }
 
 TEST_F(StabMesh, SliverRemovalRaisesTheSmallestDihedralAngle) {
     const fs::path on = dir() / "on.msh", off = dir() / "off.msh";
     ASSERT_EQ(mesh_tool("implicit sphere '" + on.string() + "' " + sphere_args + " --slivers on").status, 0);
-    ASSERT_EQ(mesh_tool("implicit sphere '" + off.string() + "' " + sphere_args + " --slivers off").status, 0);
+    ASSERT_EQ(mesh_tool("implicit sphere '" + off.string() + "' " + sphere_args + " --slivers off").status,
+              0);
     const double with_removal = measure_mesh(read_valid(on)).min_dihedral;
     const double without = measure_mesh(read_valid(off)).min_dihedral;
     EXPECT_GE(with_removal, without);
@@ -106,8 +112,10 @@ TEST_F(StabMesh, SliverRemovalRaisesTheSmallestDihedralAngle) {
 
 TEST_F(StabMesh, SameSeedGivesTheSameBytes) {
     const fs::path a = dir() / "a.msh", b = dir() / "b.msh";
-    ASSERT_EQ(mesh_tool("implicit torus '" + a.string() + "' --size 0.1 --cell-size 0.03 --seed 7").status, 0);
-    ASSERT_EQ(mesh_tool("implicit torus '" + b.string() + "' --size 0.1 --cell-size 0.03 --seed 7").status, 0);
+    ASSERT_EQ(mesh_tool("implicit torus '" + a.string() + "' --size 0.1 --cell-size 0.03 --seed 7").status,
+              0);
+    ASSERT_EQ(mesh_tool("implicit torus '" + b.string() + "' --size 0.1 --cell-size 0.03 --seed 7").status,
+              0);
     const std::string ta = slurp(a), tb = slurp(b);
     EXPECT_FALSE(ta.empty());
     EXPECT_TRUE(ta == tb) << "two runs with seed 7 wrote different files";
@@ -116,7 +124,9 @@ TEST_F(StabMesh, SameSeedGivesTheSameBytes) {
 TEST_F(StabMesh, LabelledImageInMillimetresBecomesMetres) {
     // A 12 mm cube of label 3 inside a 20³ image of 1 mm voxels: every non-zero label is inside.
     const fs::path img = dir() / "cube.inr", out = dir() / "cube.msh";
-    write_inr(img, 20, 1.0, [](int i, int j, int k) { return (i >= 4 && i < 16 && j >= 4 && j < 16 && k >= 4 && k < 16) ? 3 : 0; });
+    write_inr(img, 20, 1.0, [](int i, int j, int k) {
+        return (i >= 4 && i < 16 && j >= 4 && j < 16 && k >= 4 && k < 16) ? 3 : 0;
+    });
     const auto r = mesh_tool("image '" + img.string() + "' '" + out.string() + "' --cell-size 0.004");
     ASSERT_EQ(r.status, 0) << r.err;
     const stab::TetMesh m = read_valid(out);

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: MIT
 # stab_view.py in the real ParaView client (pvpython): tests/paraview/test_stab_view.sh finds a
 # pvpython (STAB_PVPYTHON, pvpython on PATH, or the one scripts/paraview-local.sh unpacks) and
 # skips with a message (exit 77) when there is none.

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: MIT
 """pvpython check_stab_view.py STAB_VIEW_PY VTU PVD END_TIME VTU_PNG PVD_PNG
 
 Loads stab_view.py as a module, runs its show() on the classified .vtu and on the .pvd's last

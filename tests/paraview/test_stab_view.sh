@@ -1,4 +1,5 @@
 #!/usr/bin/env bash
+# SPDX-License-Identifier: MIT
 # stab_view.py with the real pvpython, on the wedge sample's classified .vtu and on a short
 # stab-run series: exit status, printed categories, screenshots, then check_stab_view.py checks
 # the lookup table's annotations and the threshold against the files read with VTK alone.

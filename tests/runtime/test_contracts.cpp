@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // The data contracts that have one owner (docs/design.md): the model's rules (stab::check_model)
 // refuse the same models in the cache writer and in the runtime; the certificate
 // (stab::certified_omega2, largest_stable_dt) decides create() and set_dt() alike; the fixed-node
@@ -46,7 +47,8 @@ Model bake_model(const TetMesh& mesh, const Material& mat, double dt, FilterSele
 TetMesh held_wedge_stack() {
     TetMesh mesh = bake::wedge_stack();
     mesh.fixed.assign(mesh.points.size(), 0);
-    for (int i = 10; i <= 21; ++i) mesh.fixed[static_cast<std::size_t>(i)] = 1;
+    for (int i = 10; i <= 21; ++i)
+        mesh.fixed[static_cast<std::size_t>(i)] = 1;
     return mesh;
 }
 
@@ -59,28 +61,34 @@ double critical_step(const TetMesh& mesh, const Material& mat) {
 // Largest ω²e of the elements the model leaves unfiltered: what an element-bound rule checks.
 double unfiltered_element_bound(const Model& m) {
     std::vector<std::uint8_t> is_filtered(m.tet_count(), 0);
-    for (std::int32_t e : m.filtered) is_filtered[static_cast<std::size_t>(e)] = 1;
+    for (std::int32_t e : m.filtered)
+        is_filtered[static_cast<std::size_t>(e)] = 1;
     double w2 = 0;
     for (std::size_t e = 0; e < m.tet_count(); ++e)
-        if (!is_filtered[e]) w2 = std::max(w2, m.omega2[e]);
+        if (!is_filtered[e])
+            w2 = std::max(w2, m.omega2[e]);
     return w2;
 }
 
 }  // namespace
 
 TEST(Contracts, LargestStableStepIsTheEdgeOfTheStabilityRegion) {
-    for (Integrator integ : {Integrator::symplectic_euler, Integrator::stormer_verlet, Integrator::fourth_order}) {
+    for (Integrator integ :
+         {Integrator::symplectic_euler, Integrator::stormer_verlet, Integrator::fourth_order}) {
         for (double damping : {0.0, 50.0}) {
-            SCOPED_TRACE("integrator " + std::to_string(static_cast<int>(integ)) + ", damping " + std::to_string(damping));
+            SCOPED_TRACE("integrator " + std::to_string(static_cast<int>(integ)) + ", damping " +
+                         std::to_string(damping));
             const double omega2 = 4e6;
             const double dt = largest_stable_dt(integ, damping, omega2);
             ASSERT_TRUE(dt > 0 && std::isfinite(dt));
             EXPECT_TRUE(step_is_stable(integ, damping, omega2, dt * (1 - 1e-9)));
             EXPECT_FALSE(step_is_stable(integ, damping, omega2, dt * 1.01));
-            EXPECT_NEAR(largest_stable_dt(integ, damping, omega2, 0.5), 0.5 * dt, 0.05 * dt) << "safety scales the step";
+            EXPECT_NEAR(largest_stable_dt(integ, damping, omega2, 0.5), 0.5 * dt, 0.05 * dt)
+                << "safety scales the step";
         }
     }
-    EXPECT_EQ(largest_stable_dt(Integrator::backward_euler, 0.0, 4e6), std::numeric_limits<double>::infinity());
+    EXPECT_EQ(largest_stable_dt(Integrator::backward_euler, 0.0, 4e6),
+              std::numeric_limits<double>::infinity());
     EXPECT_TRUE(step_is_stable(Integrator::backward_euler, 0.0, 4e6, 1.0));
 }
 
@@ -88,14 +96,17 @@ TEST(Contracts, LargestStableStepIsTheEdgeOfTheStabilityRegion) {
 // certified model could be created at a step that set_dt() then refused.
 TEST(Contracts, SetDtAcceptsAStepTheCertificateAllows) {
     const TetMesh mesh = held_wedge_stack();
-    const Model m = bake_model(mesh, wedge_material, 5 * critical_step(mesh, wedge_material), FilterSelection::certified);
+    const Model m =
+        bake_model(mesh, wedge_material, 5 * critical_step(mesh, wedge_material), FilterSelection::certified);
     ASSERT_EQ(m.info.selection, FilterSelection::certified);
     ASSERT_GT(m.info.certified_lambda, 0);
     const Integrator integ = Integrator::symplectic_euler;
-    const double dt_elements = largest_stable_dt(integ, 0, std::max(unfiltered_element_bound(m), m.info.omega2_limit));
+    const double dt_elements =
+        largest_stable_dt(integ, 0, std::max(unfiltered_element_bound(m), m.info.omega2_limit));
     const double dt_certified = largest_stable_dt(integ, 0, certified_omega2(m));
     EXPECT_EQ(certified_omega2(m), m.info.certified_lambda);
-    ASSERT_LT(dt_elements, dt_certified) << "the certified selection must allow more than its elements' bound";
+    ASSERT_LT(dt_elements, dt_certified)
+        << "the certified selection must allow more than its elements' bound";
     const double between = 0.5 * (dt_elements + dt_certified);
 
     Scene scene;  // the model's fixed mask applies
@@ -126,7 +137,8 @@ TEST(Contracts, SetDtAcceptsAStepTheCertificateAllows) {
 // rotations, so an observed run left the unobserved one's trajectory.
 TEST(Contracts, ReadingEnergyOrForcesLeavesTheNextStepBitIdentical) {
     const TetMesh mesh = bake::wedge_stack();
-    const Model m = bake_model(mesh, wedge_material, 20 * critical_step(mesh, wedge_material), FilterSelection::element_bound);
+    const Model m = bake_model(mesh, wedge_material, 20 * critical_step(mesh, wedge_material),
+                               FilterSelection::element_bound);
     ASSERT_FALSE(m.filtered.empty()) << "the filtered elements' rotations must be covered too";
     for (Integrator integ : {Integrator::symplectic_euler, Integrator::fourth_order}) {
         SCOPED_TRACE("integrator " + std::to_string(static_cast<int>(integ)));
@@ -139,7 +151,8 @@ TEST(Contracts, ReadingEnergyOrForcesLeavesTheNextStepBitIdentical) {
         scene.gravity = {0, 0, -9.81};
         scene.initial_velocity = {0.2, -0.1, 1.0};
         scene.initial_angular_velocity = {3, -2, 5};
-        if (integ == Integrator::fourth_order) scene.force_dt = true;  // the filtered model is certified for c = 2
+        if (integ == Integrator::fourth_order)
+            scene.force_dt = true;  // the filtered model is certified for c = 2
         Simulation quiet = std::move(Simulation::create(m, scene)).value();
         Simulation watched = std::move(Simulation::create(m, scene)).value();
         std::vector<double> forces(watched.positions().size());
@@ -152,8 +165,12 @@ TEST(Contracts, ReadingEnergyOrForcesLeavesTheNextStepBitIdentical) {
         }
         EXPECT_GT(elastic, 0) << "the body deforms: the reads had something to compute";
         ASSERT_EQ(quiet.positions().size(), watched.positions().size());
-        EXPECT_EQ(std::memcmp(quiet.positions().data(), watched.positions().data(), quiet.positions().size() * sizeof(double)), 0);
-        EXPECT_EQ(std::memcmp(quiet.velocities().data(), watched.velocities().data(), quiet.velocities().size() * sizeof(double)), 0);
+        EXPECT_EQ(std::memcmp(quiet.positions().data(), watched.positions().data(),
+                              quiet.positions().size() * sizeof(double)),
+                  0);
+        EXPECT_EQ(std::memcmp(quiet.velocities().data(), watched.velocities().data(),
+                              quiet.velocities().size() * sizeof(double)),
+                  0);
         // The reads still report the state's own values: twice in a row, the same bits.
         const double e1 = watched.energy().elastic, e2 = watched.energy().elastic;
         EXPECT_EQ(e1, e2);
@@ -181,12 +198,15 @@ TEST(Contracts, TheCacheAndTheRuntimeRefuseTheSameModels) {
         {"a negative mass", [](Model& m) { m.node_mass[2] = -1; }, "node_mass"},
         {"shape classes missing", [](Model& m) { m.shape_class.clear(); }, "shape_class"},
         {"a tet repeating a node", [](Model& m) { m.tets[1] = m.tets[0]; }, "tets"},
-        {"a non-finite rest position", [](Model& m) { m.rest_positions[4] = std::nan(""); }, "rest_positions"},
+        {"a non-finite rest position", [](Model& m) { m.rest_positions[4] = std::nan(""); },
+         "rest_positions"},
         {"a fixed mask of the wrong size", [](Model& m) { m.fixed.assign(m.node_count() + 1, 0); }, "fixed"},
-        {"a filtered element without modes", [](Model& m) {
+        {"a filtered element without modes",
+         [](Model& m) {
              m.filtered = {0};
              m.filtered_stiffness.assign(144, 0.0);
-         }, "filtered_modes"},
+         },
+         "filtered_modes"},
     };
     for (const Case& c : cases) {
         SCOPED_TRACE(c.name);
@@ -232,14 +252,17 @@ TEST(Contracts, SelectFixedIsTheSelectionTheRuntimeApplies) {
         ASSERT_TRUE(picked.ok()) << picked.error().message;
         ASSERT_FALSE(picked.value().empty());
         std::vector<std::uint8_t> expect(m.node_count(), 0);
-        for (std::int32_t i : picked.value()) expect[static_cast<std::size_t>(i)] = 1;
+        for (std::int32_t i : picked.value())
+            expect[static_cast<std::size_t>(i)] = 1;
         for (std::size_t i = 0; i < m.node_count(); ++i) {  // the geometric rule, node by node
             const double* x = &m.rest_positions[3 * i];
             bool in = false;
             if (fs.selection == runtime::Selection::box)
-                in = x[0] >= fs.a[0] && x[1] >= fs.a[1] && x[2] >= fs.a[2] && x[0] <= fs.b[0] && x[1] <= fs.b[1] && x[2] <= fs.b[2];
+                in = x[0] >= fs.a[0] && x[1] >= fs.a[1] && x[2] >= fs.a[2] && x[0] <= fs.b[0] &&
+                     x[1] <= fs.b[1] && x[2] <= fs.b[2];
             else if (fs.selection == runtime::Selection::half_space)
-                in = (x[0] - fs.a[0]) * fs.b[0] + (x[1] - fs.a[1]) * fs.b[1] + (x[2] - fs.a[2]) * fs.b[2] <= 0;
+                in =
+                    (x[0] - fs.a[0]) * fs.b[0] + (x[1] - fs.a[1]) * fs.b[1] + (x[2] - fs.a[2]) * fs.b[2] <= 0;
             else
                 in = i == 7 || i == 3;
             EXPECT_EQ(expect[i], in ? 1 : 0) << "node " << i;
@@ -247,7 +270,8 @@ TEST(Contracts, SelectFixedIsTheSelectionTheRuntimeApplies) {
         Scene scene;
         scene.fixed = {fs};
         Simulation sim = std::move(Simulation::create(m, scene)).value();
-        EXPECT_TRUE(std::equal(expect.begin(), expect.end(), sim.fixed_mask().begin(), sim.fixed_mask().end()));
+        EXPECT_TRUE(
+            std::equal(expect.begin(), expect.end(), sim.fixed_mask().begin(), sim.fixed_mask().end()));
     }
     runtime::FixedSet bad;
     bad.selection = runtime::Selection::nodes;
@@ -264,7 +288,8 @@ TEST(Contracts, CholmodIsNeededOnlyWhereTheSceneNamesIt) {
     const TetMesh mesh = bake::wedge_stack();
     const double dt = 20 * critical_step(mesh, wedge_material);
     const Model constrained = bake_model(mesh, wedge_material, dt, FilterSelection::element_bound);
-    ASSERT_GT(constrained.edge_rest.size() + constrained.height_rest.size() + constrained.volume_rest.size(), 0u);
+    ASSERT_GT(constrained.edge_rest.size() + constrained.height_rest.size() + constrained.volume_rest.size(),
+              0u);
     bake::Settings s;
     s.material = wedge_material;
     s.dt = dt;
@@ -287,9 +312,11 @@ TEST(Contracts, CholmodIsNeededOnlyWhereTheSceneNamesIt) {
         bool needs_cholmod;
     };
     std::vector<Case> cases;
-    for (runtime::Factorization f : {runtime::Factorization::automatic, runtime::Factorization::dense,
-                                     runtime::Factorization::simplicial, runtime::Factorization::supernodal}) {
-        Case c{"projection", &constrained, scene, f == runtime::Factorization::simplicial || f == runtime::Factorization::supernodal};
+    for (runtime::Factorization f :
+         {runtime::Factorization::automatic, runtime::Factorization::dense,
+          runtime::Factorization::simplicial, runtime::Factorization::supernodal}) {
+        Case c{"projection", &constrained, scene,
+               f == runtime::Factorization::simplicial || f == runtime::Factorization::supernodal};
         c.scene.projection.factorization = f;
         c.scene.projection.dense_limit = 0;  // automatic: CHOLMOD when there is one
         cases.push_back(c);
@@ -301,19 +328,23 @@ TEST(Contracts, CholmodIsNeededOnlyWhereTheSceneNamesIt) {
         cases.push_back(c);
     }
     for (const Case& c : cases) {
-        SCOPED_TRACE(std::string(c.name) + " factorization " + std::to_string(static_cast<int>(c.scene.projection.factorization)) +
-                     " solver " + std::to_string(static_cast<int>(c.scene.implicit.solver)));
+        SCOPED_TRACE(std::string(c.name) + " factorization " +
+                     std::to_string(static_cast<int>(c.scene.projection.factorization)) + " solver " +
+                     std::to_string(static_cast<int>(c.scene.implicit.solver)));
         auto r = Simulation::create(*c.model, c.scene);
         if (STAB_WITH_CHOLMOD || !c.needs_cholmod) {
             ASSERT_TRUE(r.ok()) << r.error().message;
             const bool automatic_projection =
-                c.model == &constrained && c.scene.projection.factorization == runtime::Factorization::automatic;
-            EXPECT_EQ(r.value().phases().cholmod, STAB_WITH_CHOLMOD && (c.needs_cholmod || automatic_projection));
+                c.model == &constrained &&
+                c.scene.projection.factorization == runtime::Factorization::automatic;
+            EXPECT_EQ(r.value().phases().cholmod,
+                      STAB_WITH_CHOLMOD && (c.needs_cholmod || automatic_projection));
             EXPECT_EQ(r.value().advance(20), StepStatus::ok);
         } else {
             ASSERT_FALSE(r.ok());
             EXPECT_EQ(r.error().code, ErrorCode::solver);
-            EXPECT_NE(r.error().message.find("STAB_WITH_CHOLMOD=OFF"), std::string::npos) << r.error().message;
+            EXPECT_NE(r.error().message.find("STAB_WITH_CHOLMOD=OFF"), std::string::npos)
+                << r.error().message;
         }
     }
 }
@@ -323,7 +354,8 @@ TEST(Contracts, CholmodIsNeededOnlyWhereTheSceneNamesIt) {
 TEST(ContractsDeathTest, ResultValueOfAnErrorAborts) {
     GTEST_FLAG_SET(death_test_style, "threadsafe");
     runtime::Result<int> failed(runtime::Error{ErrorCode::invalid_scene, "dt must be positive"});
-    EXPECT_DEATH((void)failed.value(), "value\\(\\) of a failed Result \\(invalid_scene: dt must be positive\\)");
+    EXPECT_DEATH((void)failed.value(),
+                 "value\\(\\) of a failed Result \\(invalid_scene: dt must be positive\\)");
     runtime::Result<int> held(3);
     EXPECT_DEATH((void)held.error(), "error\\(\\) of a Result that holds a value");
     EXPECT_EQ(held.value(), 3);

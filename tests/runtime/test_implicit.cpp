@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // Tests of the treatments beyond the paper (docs/accuracy.md): the implicit removed stiffness converges to
 // the unfiltered model as Δt → 0 and keeps the exact static answer; its certificate and the
 // explicit one are sharp (a long run just inside stays bounded, just outside diverges); modal
@@ -30,8 +31,8 @@ using runtime::StepStatus;
 const Material wedge_material{1e4, 0.3, 0.05};
 
 stab::Model bake_as(const TetMesh& mesh, const Material& mat, double dt, Treatment t,
-                     FilterSelection sel = FilterSelection::element_bound, bake::Summary* summary = nullptr,
-                     double damping = 0, Integrator integrator = Integrator::symplectic_euler) {
+                    FilterSelection sel = FilterSelection::element_bound, bake::Summary* summary = nullptr,
+                    double damping = 0, Integrator integrator = Integrator::symplectic_euler) {
     bake::Settings s;
     s.integrator = integrator;
     s.material = mat;
@@ -51,7 +52,8 @@ double element_critical_step(const TetMesh& mesh, const Material& mat) {
 
 Simulation make(stab::Model model, const Scene& scene) {
     auto r = Simulation::create(std::move(model), scene);
-    if (!r.ok()) throw std::runtime_error("create failed: " + r.error().message);
+    if (!r.ok())
+        throw std::runtime_error("create failed: " + r.error().message);
     return std::move(r).value();
 }
 
@@ -77,7 +79,8 @@ std::vector<double> positions_at(stab::Model model, Scene scene, double dt, doub
 
 double distance(const std::vector<double>& a, const std::vector<double>& b) {
     double s = 0;
-    for (std::size_t i = 0; i < a.size(); ++i) s += (a[i] - b[i]) * (a[i] - b[i]);
+    for (std::size_t i = 0; i < a.size(); ++i)
+        s += (a[i] - b[i]) * (a[i] - b[i]);
     return std::sqrt(s);
 }
 
@@ -86,14 +89,17 @@ double certificate_lambda(const stab::Model& m, std::span<const std::uint8_t> fi
     auto corners = [&](std::size_t e) {
         element::Corners c;
         for (int k = 0; k < 4; ++k)
-            for (int a = 0; a < 3; ++a) c(a, k) = m.rest_positions[3 * static_cast<std::size_t>(m.tets[4 * e + k]) + a];
+            for (int a = 0; a < 3; ++a)
+                c(a, k) = m.rest_positions[3 * static_cast<std::size_t>(m.tets[4 * e + k]) + a];
         return c;
     };
     std::vector<std::int64_t> slot(m.tet_count(), -1);
-    for (std::size_t i = 0; i < m.filtered.size(); ++i) slot[static_cast<std::size_t>(m.filtered[i])] = static_cast<std::int64_t>(i);
+    for (std::size_t i = 0; i < m.filtered.size(); ++i)
+        slot[static_cast<std::size_t>(m.filtered[i])] = static_cast<std::int64_t>(i);
     bake::ScaledStiffness op(m.tets, m.node_mass, fixed, [&](std::size_t e) -> element::Mat12 {
         const element::Mat12 k = element::stiffness(corners(e), m.info.material);
-        if (slot[e] < 0) return k;
+        if (slot[e] < 0)
+            return k;
         const element::Mat12 kp = Eigen::Map<const Eigen::Matrix<double, 12, 12, Eigen::RowMajor>>(
             m.filtered_stiffness.data() + 144 * static_cast<std::size_t>(slot[e]));
         return k - gamma * (k - kp);
@@ -168,20 +174,27 @@ TEST(Implicit, StaticAnswerIsExact) {
     };
     bake::Summary sum;
     const double dt = 3 * h;
-    const stab::Model imp = bake_as(mesh, mat, dt, Treatment::implicit, FilterSelection::element_bound, &sum, damping);
+    const stab::Model imp =
+        bake_as(mesh, mat, dt, Treatment::implicit, FilterSelection::element_bound, &sum, damping);
     ASSERT_GT(sum.filtered_elements, 0u);
-    const auto exact = settle(bake_as(mesh, mat, 0.5 * h, Treatment::none, FilterSelection::element_bound, nullptr, damping), 0.5 * h);
+    const auto exact =
+        settle(bake_as(mesh, mat, 0.5 * h, Treatment::none, FilterSelection::element_bound, nullptr, damping),
+               0.5 * h);
     std::vector<double> rest(imp.rest_positions);
     const double tip = distance(exact, rest);
     ASSERT_GT(tip, 0);
     EXPECT_LT(distance(settle(imp, dt), exact), 1e-6 * tip);
-    EXPECT_GT(distance(settle(bake_as(mesh, mat, dt, Treatment::none, FilterSelection::element_bound, nullptr, damping), dt), exact),
+    EXPECT_GT(distance(settle(bake_as(mesh, mat, dt, Treatment::none, FilterSelection::element_bound, nullptr,
+                                      damping),
+                              dt),
+                       exact),
               1e-3 * tip);
 }
 
 // A long linear, undamped run from random velocities at `factor` × the certificate's critical step.
-StepStatus run_at(const stab::Model& m, runtime::FilteredTreatmentKind kind, runtime::ImplicitScheme scheme, double dt,
-                  std::int64_t steps, double* growth, Integrator integrator = Integrator::symplectic_euler) {
+StepStatus run_at(const stab::Model& m, runtime::FilteredTreatmentKind kind, runtime::ImplicitScheme scheme,
+                  double dt, std::int64_t steps, double* growth,
+                  Integrator integrator = Integrator::symplectic_euler) {
     Scene scene = wedge_scene();
     scene.integrator = integrator;
     scene.gravity = {0, 0, 0};
@@ -195,7 +208,8 @@ StepStatus run_at(const stab::Model& m, runtime::FilteredTreatmentKind kind, run
     std::mt19937 rng(3);
     std::uniform_real_distribution<double> u(-1e-3, 1e-3);
     std::vector<double> v(3 * sim.node_count());
-    for (std::size_t i = 0; i < v.size(); ++i) v[i] = sim.fixed_mask()[i / 3] ? 0.0 : u(rng);
+    for (std::size_t i = 0; i < v.size(); ++i)
+        v[i] = sim.fixed_mask()[i / 3] ? 0.0 : u(rng);
     EXPECT_TRUE(sim.set_velocities(v));
     // Growth: the peak of kinetic + elastic energy over the second half of the run against the
     // first half. (The schemes conserve a modified energy with the mass M + σΔt²ΔK, so the
@@ -206,7 +220,8 @@ StepStatus run_at(const stab::Model& m, runtime::FilteredTreatmentKind kind, run
         s = sim.advance(1000);
         const auto e = sim.energy();
         const double total = e.kinetic + e.elastic;
-        if (!std::isfinite(total)) continue;
+        if (!std::isfinite(total))
+            continue;
         (done < steps / 2 ? first : second) = std::max(done < steps / 2 ? first : second, total);
     }
     *growth = first > 0 ? second / first : 0;
@@ -218,7 +233,8 @@ TEST(Implicit, CertificatesAreSharpInLongRuns) {
     const double dt0 = 10 * element_critical_step(mesh, wedge_material);
     const stab::Model m = bake_as(mesh, wedge_material, dt0, Treatment::implicit);
     std::vector<std::uint8_t> fixed(m.node_count(), 0);
-    for (int i = 10; i <= 21; ++i) fixed[static_cast<std::size_t>(i)] = 1;
+    for (int i = 10; i <= 21; ++i)
+        fixed[static_cast<std::size_t>(i)] = 1;
 
     struct Case {
         runtime::FilteredTreatmentKind kind;
@@ -232,7 +248,8 @@ TEST(Implicit, CertificatesAreSharpInLongRuns) {
         const double lambda = certificate_lambda(m, fixed, c.gamma);
         ASSERT_GT(lambda, 0);
         const double dt_c = 2 / std::sqrt(lambda);  // undamped: c = 2
-        SCOPED_TRACE("scheme " + std::to_string(static_cast<int>(c.scheme)) + ", gamma " + std::to_string(c.gamma));
+        SCOPED_TRACE("scheme " + std::to_string(static_cast<int>(c.scheme)) + ", gamma " +
+                     std::to_string(c.gamma));
         double inside = 0, outside = 0;
         const StepStatus in = run_at(m, c.kind, c.scheme, 0.98 * dt_c, 100000, &inside);
         EXPECT_EQ(in, StepStatus::ok);
@@ -246,7 +263,8 @@ TEST(Implicit, MidpointAndBackwardNeedAStabilityRadiusOfAtLeastSqrt2) {
     const TetMesh mesh = bake::wedge_stack();
     const double h = element_critical_step(mesh, wedge_material);
     const double dt = 10 * h, damping = 1.5 / dt;  // symplectic Euler: c = √(4 − 2αΔt) = 1 < √2
-    const stab::Model m = bake_as(mesh, wedge_material, dt, Treatment::implicit, FilterSelection::element_bound, nullptr, damping);
+    const stab::Model m = bake_as(mesh, wedge_material, dt, Treatment::implicit,
+                                  FilterSelection::element_bound, nullptr, damping);
     Scene scene = wedge_scene();
     scene.damping = damping;
     EXPECT_TRUE(Simulation::create(m, scene).ok()) << "the trapezoidal scheme has no such limit";
@@ -257,7 +275,8 @@ TEST(Implicit, MidpointAndBackwardNeedAStabilityRadiusOfAtLeastSqrt2) {
 }
 
 TEST(Implicit, BothSolversGiveTheSameTrajectory) {
-    if (!STAB_WITH_CHOLMOD) GTEST_SKIP() << "built without CHOLMOD: the CG solver alone";
+    if (!STAB_WITH_CHOLMOD)
+        GTEST_SKIP() << "built without CHOLMOD: the CG solver alone";
     const TetMesh mesh = bake::wedge_stack();
     const double dt0 = 10 * element_critical_step(mesh, wedge_material);
     const stab::Model m = bake_as(mesh, wedge_material, dt0, Treatment::implicit);
@@ -279,7 +298,8 @@ TEST(Implicit, BothSolversGiveTheSameTrajectory) {
         ASSERT_EQ(sb.advance(500), StepStatus::ok);
         // One factorisation a force pass, whichever integrator (Verlet's form: one pass more than steps).
         EXPECT_EQ(sa.totals().projection_factorizations, integrator == Integrator::fourth_order ? 501 : 500);
-        const std::vector<double> xa(sa.positions().begin(), sa.positions().end()), xb(sb.positions().begin(), sb.positions().end());
+        const std::vector<double> xa(sa.positions().begin(), sa.positions().end()),
+            xb(sb.positions().begin(), sb.positions().end());
         const std::vector<double> rest(m.rest_positions);
         EXPECT_LT(distance(xa, xb), 1e-8 * distance(xa, rest));
     }
@@ -289,7 +309,8 @@ TEST(Implicit, ModalConstraintsAreMetByTheProjection) {
     const TetMesh mesh = bake::wedge_stack();
     const double dt0 = 10 * element_critical_step(mesh, wedge_material);
     bake::Summary sum;
-    const stab::Model m = bake_as(mesh, wedge_material, dt0, Treatment::modal_constraints, FilterSelection::element_bound, &sum);
+    const stab::Model m = bake_as(mesh, wedge_material, dt0, Treatment::modal_constraints,
+                                  FilterSelection::element_bound, &sum);
     ASSERT_GT(sum.modal_constraints, 0u);
     EXPECT_EQ(sum.modal_constraints, sum.filtered_modes);
     Scene scene = wedge_scene();
@@ -309,9 +330,11 @@ TEST(Implicit, CertifiedModelsRunEveryTreatmentButNeedTheirFixedNodes) {
     const double dt0 = 5 * element_critical_step(mesh, wedge_material);
     TetMesh held = mesh;
     held.fixed.assign(mesh.points.size(), 0);
-    for (int i = 10; i <= 21; ++i) held.fixed[static_cast<std::size_t>(i)] = 1;
+    for (int i = 10; i <= 21; ++i)
+        held.fixed[static_cast<std::size_t>(i)] = 1;
     bake::Summary sum;
-    const stab::Model m = bake_as(held, wedge_material, dt0, Treatment::implicit, FilterSelection::certified, &sum);
+    const stab::Model m =
+        bake_as(held, wedge_material, dt0, Treatment::implicit, FilterSelection::certified, &sum);
     EXPECT_LT(sum.filtered_elements, sum.candidates);
     Scene scene = wedge_scene();
     for (auto kind : {runtime::FilteredTreatmentKind::baked, runtime::FilteredTreatmentKind::none}) {
@@ -324,9 +347,9 @@ TEST(Implicit, CertifiedModelsRunEveryTreatmentButNeedTheirFixedNodes) {
     auto refused = Simulation::create(m, fewer);
     ASSERT_FALSE(refused.ok());
     EXPECT_EQ(refused.error().code, runtime::ErrorCode::unstable_step);
-    EXPECT_NE(refused.error().message.find("fixed in the bake"), std::string::npos) << refused.error().message;
+    EXPECT_NE(refused.error().message.find("fixed in the bake"), std::string::npos)
+        << refused.error().message;
 }
-
 
 // The health check and StepStats count the scheme's added inertia ½ σΔt² vᵀ ΔK_rot v: at rest
 // (Re = I) it is ½ · ½ Δt² Σe veᵀ (Ke − K'e) ve for the midpoint scheme, from the cache's K'e
@@ -342,7 +365,8 @@ TEST(Implicit, AddedKineticEnergyIsTheSchemesExtraInertia) {
     std::mt19937 rng(7);
     std::uniform_real_distribution<double> u(-1, 1);
     std::vector<double> v(m.rest_positions.size());
-    for (auto& x : v) x = u(rng);
+    for (auto& x : v)
+        x = u(rng);
     ASSERT_TRUE(sim.set_velocities(v));
     double expected = 0;
     for (std::size_t i = 0; i < m.filtered.size(); ++i) {
@@ -356,7 +380,8 @@ TEST(Implicit, AddedKineticEnergyIsTheSchemesExtraInertia) {
                 ve(3 * k + a) = v[3 * node + static_cast<std::size_t>(a)];
             }
         }
-        const element::Mat12 kp = Eigen::Map<const Eigen::Matrix<double, 12, 12, Eigen::RowMajor>>(m.filtered_stiffness.data() + 144 * i);
+        const element::Mat12 kp = Eigen::Map<const Eigen::Matrix<double, 12, 12, Eigen::RowMajor>>(
+            m.filtered_stiffness.data() + 144 * i);
         expected += ve.dot((element::stiffness(c, m.info.material) - kp) * ve);
     }
     expected *= 0.5 * 0.5 * sim.dt() * sim.dt();
@@ -365,7 +390,8 @@ TEST(Implicit, AddedKineticEnergyIsTheSchemesExtraInertia) {
     EXPECT_NEAR(energy.added_kinetic, expected, 1e-9 * expected);
     // A rigid translation has no removed-stiffness energy.
     std::vector<double> rigid(v.size());
-    for (std::size_t i = 0; i < rigid.size(); ++i) rigid[i] = i % 3 == 0 ? 1.0 : 0.0;
+    for (std::size_t i = 0; i < rigid.size(); ++i)
+        rigid[i] = i % 3 == 0 ? 1.0 : 0.0;
     ASSERT_TRUE(sim.set_velocities(rigid));
     EXPECT_LE(sim.energy().added_kinetic, 1e-12 * expected);
     // The other treatments add nothing.
@@ -382,11 +408,13 @@ TEST(Implicit, AddedKineticEnergyIsTheSchemesExtraInertia) {
 TEST(FourthOrder, StabilityRadiusIsSqrt12AndDampingDoesNotLowerIt) {
     EXPECT_NEAR(runtime::stability_radius(Integrator::fourth_order, 0, 1e-3), std::sqrt(12.0), 1e-6);
     for (double damping : {1.0, 100.0, 1000.0})
-        EXPECT_GE(runtime::stability_radius(Integrator::fourth_order, damping, 1e-3), std::sqrt(12.0) - 1e-6) << damping;
+        EXPECT_GE(runtime::stability_radius(Integrator::fourth_order, damping, 1e-3), std::sqrt(12.0) - 1e-6)
+            << damping;
 }
 
 // Trajectory of the plain (unfiltered, linear) wedge stack at dt, as positions every `every` steps.
-std::vector<std::vector<double>> trajectory(const stab::Model& m, Scene scene, double dt, double t_end, int every) {
+std::vector<std::vector<double>> trajectory(const stab::Model& m, Scene scene, double dt, double t_end,
+                                            int every) {
     scene.dt = dt;
     scene.force_dt = true;
     Simulation sim = make(m, scene);
@@ -399,10 +427,10 @@ std::vector<std::vector<double>> trajectory(const stab::Model& m, Scene scene, d
     return out;
 }
 
-// stab-bench's trajectory error (docs/stab-bench.md): mass-weighted RMS of the position difference over the trajectory,
-// relative to the reference's RMS displacement.
-double trajectory_error(const std::vector<std::vector<double>>& a, const std::vector<std::vector<double>>& ref,
-                        const std::vector<double>& mass) {
+// stab-bench's trajectory error (docs/stab-bench.md): mass-weighted RMS of the position difference over the
+// trajectory, relative to the reference's RMS displacement.
+double trajectory_error(const std::vector<std::vector<double>>& a,
+                        const std::vector<std::vector<double>>& ref, const std::vector<double>& mass) {
     double num = 0, den = 0;
     const std::size_t n = std::min(a.size(), ref.size());
     for (std::size_t t = 0; t < n; ++t)
@@ -431,7 +459,8 @@ TEST(FourthOrder, ConvergesAtFourthOrderWhereVerletConvergesAtSecond) {
         ASSERT_GT(e2, 0);
         const double ratio = e1 / e2;  // 16 for fourth order, 4 for second
         if (integrator == Integrator::fourth_order) {
-            EXPECT_GT(ratio, 12) << "fourth order: halving Δt divides the error by about 16 (" << e1 << " -> " << e2 << ")";
+            EXPECT_GT(ratio, 12) << "fourth order: halving Δt divides the error by about 16 (" << e1 << " -> "
+                                 << e2 << ")";
         } else {
             EXPECT_GT(ratio, 3);
             EXPECT_LT(ratio, 5) << "Störmer-Verlet is second order (" << e1 << " -> " << e2 << ")";
@@ -444,11 +473,12 @@ TEST(FourthOrder, CertificatesAreSharpInLongRuns) {
     // γ = 12σ = 1 for trapezoidal (σ = 1/c² = 1/12: the filter's own certificate), 6 for midpoint.
     const TetMesh mesh = bake::wedge_stack();
     const double dt0 = 10 * element_critical_step(mesh, wedge_material);
-    const stab::Model m = bake_as(mesh, wedge_material, dt0, Treatment::implicit, FilterSelection::element_bound, nullptr, 0,
-                                   Integrator::fourth_order);
+    const stab::Model m = bake_as(mesh, wedge_material, dt0, Treatment::implicit,
+                                  FilterSelection::element_bound, nullptr, 0, Integrator::fourth_order);
     ASSERT_FALSE(m.filtered.empty());
     std::vector<std::uint8_t> fixed(m.node_count(), 0);
-    for (int i = 10; i <= 21; ++i) fixed[static_cast<std::size_t>(i)] = 1;
+    for (int i = 10; i <= 21; ++i)
+        fixed[static_cast<std::size_t>(i)] = 1;
     using K = runtime::FilteredTreatmentKind;
     using S = runtime::ImplicitScheme;
     struct Case {
@@ -456,38 +486,43 @@ TEST(FourthOrder, CertificatesAreSharpInLongRuns) {
         S scheme;
         double gamma;
     };
-    for (const Case& c : {Case{K::implicit, S::trapezoidal, 1.0}, Case{K::implicit, S::midpoint, 6.0}, Case{K::none, S::trapezoidal, 1.0}}) {
+    for (const Case& c : {Case{K::implicit, S::trapezoidal, 1.0}, Case{K::implicit, S::midpoint, 6.0},
+                          Case{K::none, S::trapezoidal, 1.0}}) {
         const double lambda = certificate_lambda(m, fixed, c.gamma);
         ASSERT_GT(lambda, 0);
         const double dt_c = std::sqrt(12.0 / lambda);
-        SCOPED_TRACE("scheme " + std::to_string(static_cast<int>(c.scheme)) + ", gamma " + std::to_string(c.gamma));
+        SCOPED_TRACE("scheme " + std::to_string(static_cast<int>(c.scheme)) + ", gamma " +
+                     std::to_string(c.gamma));
         double inside = 0, outside = 0;
-        EXPECT_EQ(run_at(m, c.kind, c.scheme, 0.98 * dt_c, 100000, &inside, Integrator::fourth_order), StepStatus::ok);
+        EXPECT_EQ(run_at(m, c.kind, c.scheme, 0.98 * dt_c, 100000, &inside, Integrator::fourth_order),
+                  StepStatus::ok);
         EXPECT_LT(inside, 1.5) << "energy does not grow over 1e5 steps just inside";
-        const StepStatus out = run_at(m, c.kind, c.scheme, 1.03 * dt_c, 100000, &outside, Integrator::fourth_order);
+        const StepStatus out =
+            run_at(m, c.kind, c.scheme, 1.03 * dt_c, 100000, &outside, Integrator::fourth_order);
         EXPECT_TRUE(runtime::is_failure(out)) << "just outside must diverge, energy grew " << outside;
     }
 }
 
 TEST(FourthOrder, WedgeStackAtThePapersStepIsWithinThreePercent) {
-    // The accuracy target of docs/accuracy.md: the damped stack hanging under gravity at the paper's 0.7 ms (2.25× the
-    // unfiltered global step with c = 2), with the implicit treatment. Störmer-Verlet's own
+    // The accuracy target of docs/accuracy.md: the damped stack hanging under gravity at the paper's 0.7 ms
+    // (2.25× the unfiltered global step with c = 2), with the implicit treatment. Störmer-Verlet's own
     // dispersion of the resolved modes is above it; the fourth-order correction removes it.
     const TetMesh mesh = bake::wedge_stack();
     const double dt = 7e-4, damping = 5, t_end = 2;
     Scene scene = wedge_scene();
     scene.initial_velocity = {0, 0, 0};
     scene.damping = damping;
-    const stab::Model plain = bake_as(mesh, wedge_material, 1e-5, Treatment::none, FilterSelection::element_bound, nullptr, damping,
-                                       Integrator::fourth_order);
+    const stab::Model plain =
+        bake_as(mesh, wedge_material, 1e-5, Treatment::none, FilterSelection::element_bound, nullptr, damping,
+                Integrator::fourth_order);
     ASSERT_TRUE(plain.filtered.empty());
     scene.integrator = Integrator::fourth_order;
     const auto ref = trajectory(plain, scene, dt / 28, t_end, 28);
     double error[2] = {};
     int k = 0;
     for (Integrator integrator : {Integrator::fourth_order, Integrator::stormer_verlet}) {
-        const stab::Model m = bake_as(mesh, wedge_material, dt, Treatment::implicit, FilterSelection::element_bound, nullptr,
-                                       damping, integrator);
+        const stab::Model m = bake_as(mesh, wedge_material, dt, Treatment::implicit,
+                                      FilterSelection::element_bound, nullptr, damping, integrator);
         ASSERT_FALSE(m.filtered.empty());
         scene.integrator = integrator;
         error[k++] = trajectory_error(trajectory(m, scene, dt, t_end, 1), ref, plain.node_mass);
@@ -499,8 +534,8 @@ TEST(FourthOrder, WedgeStackAtThePapersStepIsWithinThreePercent) {
 TEST(FourthOrder, BackwardSchemeIsRefusedWithIt) {
     const TetMesh mesh = bake::wedge_stack();
     const double dt = 10 * element_critical_step(mesh, wedge_material);
-    const stab::Model m = bake_as(mesh, wedge_material, dt, Treatment::implicit, FilterSelection::element_bound, nullptr, 0,
-                                   Integrator::fourth_order);
+    const stab::Model m = bake_as(mesh, wedge_material, dt, Treatment::implicit,
+                                  FilterSelection::element_bound, nullptr, 0, Integrator::fourth_order);
     Scene scene = wedge_scene();
     scene.integrator = Integrator::fourth_order;
     EXPECT_TRUE(Simulation::create(m, scene).ok());

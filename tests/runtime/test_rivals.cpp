@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // The runtime's two rival schemes: linearly implicit backward Euler (Integrator::backward_euler)
 // against its closed form, and selective mass scaling (Scene::selective_mass) against the
 // invariants it must keep: total mass, linear momentum and free fall exact, translations free.
@@ -25,11 +26,14 @@ using runtime::StepStatus;
 
 const Material material{1e5, 0.3, 1000};
 
-stab::Model unfiltered(const TetMesh& mesh, double dt = 1e-3) { return test::unfiltered_model(mesh, material, dt); }
+stab::Model unfiltered(const TetMesh& mesh, double dt = 1e-3) {
+    return test::unfiltered_model(mesh, material, dt);
+}
 
 Simulation make(stab::Model model, const Scene& scene) {
     auto r = Simulation::create(std::move(model), scene);
-    if (!r.ok()) throw std::runtime_error("create failed: " + r.error().message);
+    if (!r.ok())
+        throw std::runtime_error("create failed: " + r.error().message);
     return std::move(r).value();
 }
 
@@ -42,7 +46,8 @@ TEST(BackwardEuler, OneStepOfTheOscillatorMatchesTheClosedForm) {
     const TetMesh mesh = one_tet();
     stab::Model model = unfiltered(mesh);
     element::Corners c;
-    for (int j = 0; j < 4; ++j) c.col(j) = element::Vec3(mesh.points[j][0], mesh.points[j][1], mesh.points[j][2]);
+    for (int j = 0; j < 4; ++j)
+        c.col(j) = element::Vec3(mesh.points[j][0], mesh.points[j][1], mesh.points[j][2]);
     const element::Mat12 ke = element::stiffness(c, material);
     const Eigen::Matrix3d k44 = ke.block<3, 3>(9, 9);
     Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(k44);
@@ -74,8 +79,10 @@ TEST(BackwardEuler, OneStepOfTheOscillatorMatchesTheClosedForm) {
             const double h = scene.dt;
             const double v1 = (v0 - h * omega2 * x0) / (1 + h * h * omega2), x1 = x0 + h * v1;
             for (int a = 0; a < 3; ++a) {
-                EXPECT_NEAR(sim.velocities()[9 + a], v1 * u(a), 1e-10 * std::abs(v0)) << "mode " << mode << ", factor " << factor;
-                EXPECT_NEAR(sim.positions()[9 + a] - mesh.points[3][a], x1 * u(a), 1e-10 * x0) << "mode " << mode;
+                EXPECT_NEAR(sim.velocities()[9 + a], v1 * u(a), 1e-10 * std::abs(v0))
+                    << "mode " << mode << ", factor " << factor;
+                EXPECT_NEAR(sim.positions()[9 + a] - mesh.points[3][a], x1 * u(a), 1e-10 * x0)
+                    << "mode " << mode;
             }
             EXPECT_GE(sim.last_step().projection_iterations, 1);
         }
@@ -88,32 +95,38 @@ TEST(BackwardEuler, OneStepOfTheOscillatorMatchesTheClosedForm) {
 TEST(BackwardEuler, IsStableAtAHundredTimesTheCriticalStepAndLosesEnergy) {
     stab::Model model = unfiltered(bake::cube_mesh(3));
     double omega2 = 0;
-    for (double w : model.omega2) omega2 = std::max(omega2, w);
+    for (double w : model.omega2)
+        omega2 = std::max(omega2, w);
     for (bool corotational : {false, true}) {
         Scene scene;
         scene.integrator = Integrator::backward_euler;
         scene.corotational = corotational;
         scene.dt = 100 * 2 / std::sqrt(omega2);
-        if (corotational) scene.initial_angular_velocity = {0, 0, 0.05 / scene.dt};  // 0.05 rad a step
+        if (corotational)
+            scene.initial_angular_velocity = {0, 0, 0.05 / scene.dt};  // 0.05 rad a step
         Simulation sim = make(model, scene);
         std::vector<double> v(sim.velocities().begin(), sim.velocities().end());
         std::mt19937 rng(7);
         std::normal_distribution<double> noise(0, 0.05);
-        for (double& x : v) x += noise(rng);
+        for (double& x : v)
+            x += noise(rng);
         ASSERT_TRUE(sim.set_velocities(v));
         const auto e0 = sim.energy();
         const double start = e0.kinetic + e0.elastic;
         double previous = start, peak = start;
         for (int k = 0; k < 200; ++k) {
-            ASSERT_EQ(sim.step(), StepStatus::ok) << "step " << k << (corotational ? ", corotational" : ", linear");
+            ASSERT_EQ(sim.step(), StepStatus::ok)
+                << "step " << k << (corotational ? ", corotational" : ", linear");
             const auto e = sim.energy();
             const double now = e.kinetic + e.elastic;
-            if (!corotational) EXPECT_LE(now, previous * (1 + 1e-9)) << "step " << k;
+            if (!corotational)
+                EXPECT_LE(now, previous * (1 + 1e-9)) << "step " << k;
             previous = now;
             peak = std::max(peak, now);
         }
         EXPECT_LT(previous, start) << (corotational ? "corotational" : "linear");  // dissipative over the run
-        if (corotational) EXPECT_LT(peak, 2 * start);
+        if (corotational)
+            EXPECT_LT(peak, 2 * start);
     }
 }
 
@@ -123,7 +136,8 @@ TEST(BackwardEuler, SettlesAtTheExplicitIntegratorsStaticState) {
     TetMesh mesh = bake::cube_mesh(3);
     stab::Model model = unfiltered(mesh);
     double omega2 = 0;
-    for (double w : model.omega2) omega2 = std::max(omega2, w);
+    for (double w : model.omega2)
+        omega2 = std::max(omega2, w);
     for (bool corotational : {false, true}) {
         Scene scene;
         scene.corotational = corotational;
@@ -135,7 +149,8 @@ TEST(BackwardEuler, SettlesAtTheExplicitIntegratorsStaticState) {
         scene.fixed = {top};
         scene.dt = 0.9 * std::sqrt(4 - 2 * scene.damping * 0.9 * 2 / std::sqrt(omega2)) / std::sqrt(omega2);
         Simulation explicit_run = make(model, scene);
-        const auto steps = static_cast<std::int64_t>(std::ceil(12.0 / scene.dt));  // settled to ~1e-9 of the sag
+        const auto steps =
+            static_cast<std::int64_t>(std::ceil(12.0 / scene.dt));  // settled to ~1e-9 of the sag
         ASSERT_EQ(explicit_run.advance(steps), StepStatus::ok);
         scene.integrator = Integrator::backward_euler;
         scene.dt *= 10;
@@ -207,16 +222,19 @@ TEST(SelectiveMassScaling, KeepsLinearMomentumAndReportsItsIterations) {
     std::vector<double> v(3 * sim.node_count());
     std::mt19937 rng(3);
     std::normal_distribution<double> noise(0, 0.1);
-    for (double& x : v) x = noise(rng);
+    for (double& x : v)
+        x = noise(rng);
     ASSERT_TRUE(sim.set_velocities(v));
     auto momentum = [&] {
         Eigen::Vector3d p = Eigen::Vector3d::Zero();
         for (std::size_t i = 0; i < sim.node_count(); ++i)
-            for (int a = 0; a < 3; ++a) p(a) += model.node_mass[i] * sim.velocities()[3 * i + static_cast<std::size_t>(a)];
+            for (int a = 0; a < 3; ++a)
+                p(a) += model.node_mass[i] * sim.velocities()[3 * i + static_cast<std::size_t>(a)];
         return p;
     };
     double total = 0;
-    for (double m : model.node_mass) total += m;
+    for (double m : model.node_mass)
+        total += m;
     const Eigen::Vector3d p0 = momentum();
     ASSERT_EQ(sim.advance(100), StepStatus::ok);
     // 1ᵀ(M + Λ) = 1ᵀM: the lumped momentum is the consistent one, and internal forces sum to 0.

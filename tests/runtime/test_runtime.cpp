@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // Tests of the runtime: energy, free fall, rigid rotation, damped
 // cantilever against a direct linear solve, projection tolerance, redundant constraints,
 // phase skipping, the paper's wedge stack (filtered stable, unfiltered diverging and reported),
@@ -65,7 +66,8 @@ Simulation make(stab::Model model, const Scene& scene = {}) {
 
 double max_abs(const std::vector<double>& v) {
     double m = 0;
-    for (double d : v) m = std::max(m, std::abs(d));
+    for (double d : v)
+        m = std::max(m, std::abs(d));
     return m;
 }
 
@@ -102,7 +104,8 @@ TEST(Runtime, UndampedSymplecticEnergyBoundedOver1e4Steps) {
         EXPECT_EQ(sim.totals().steps, 10000);
         // Bounded: an oscillating error (first order in ωΔt for symplectic Euler, whose velocity
         // lags half a step behind the positions; second order for Störmer-Verlet) and no drift.
-        EXPECT_LT(worst, integ == Integrator::symplectic_euler ? 0.2 : 0.05) << "integrator " << static_cast<int>(integ);
+        EXPECT_LT(worst, integ == Integrator::symplectic_euler ? 0.2 : 0.05)
+            << "integrator " << static_cast<int>(integ);
         double first = 0, last = 0;
         for (int i = 0; i < 20; ++i) {
             first += history[static_cast<std::size_t>(i)] / 20;
@@ -146,20 +149,23 @@ TEST(Runtime, FreeBodyFallsAsHalfGTSquaredWithoutDeforming) {
 
 TEST(Runtime, RigidRotationGivesNoElasticForceWarpedAndSomeLinear) {
     Baked b = unfiltered(bake::cube_mesh(3, 0.3), soft);
-    const Eigen::Matrix3d r = Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
+    const Eigen::Matrix3d r =
+        Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
     const Eigen::Vector3d shift(0.3, -0.2, 1.0);
     auto transform = [&](std::span<const double> x) {
         std::vector<double> y(x.size());
         for (std::size_t i = 0; i < x.size() / 3; ++i) {
             const Eigen::Vector3d p = r * Eigen::Vector3d(x[3 * i], x[3 * i + 1], x[3 * i + 2]) + shift;
-            for (int a = 0; a < 3; ++a) y[3 * i + a] = p[a];
+            for (int a = 0; a < 3; ++a)
+                y[3 * i + a] = p[a];
         }
         return y;
     };
     // Force scale: a 1% stretch along x.
     Simulation ref = make(b.model);
     std::vector<double> stretch(ref.positions().begin(), ref.positions().end());
-    for (std::size_t i = 0; i < stretch.size(); i += 3) stretch[i] *= 1.01;
+    for (std::size_t i = 0; i < stretch.size(); i += 3)
+        stretch[i] *= 1.01;
     ASSERT_TRUE(ref.set_positions(stretch));
     std::vector<double> f(stretch.size());
     ASSERT_TRUE(ref.internal_forces(f));
@@ -185,12 +191,15 @@ TEST(Runtime, MatrixFreeForcesMatchWarpedElementStiffness) {
     Simulation sim = make(b.model);
     std::mt19937 rng(7);
     std::uniform_real_distribution<double> u(-0.1, 0.1);
-    const Eigen::Matrix3d r = Eigen::AngleAxisd(1.1, Eigen::Vector3d(-1, 0.5, 2).normalized()).toRotationMatrix();
+    const Eigen::Matrix3d r =
+        Eigen::AngleAxisd(1.1, Eigen::Vector3d(-1, 0.5, 2).normalized()).toRotationMatrix();
     const auto& rest = b.model.rest_positions;
     std::vector<double> x(rest.size());
     for (std::size_t i = 0; i < rest.size() / 3; ++i) {
-        const Eigen::Vector3d p = r * Eigen::Vector3d(rest[3 * i] + u(rng), rest[3 * i + 1] + u(rng), rest[3 * i + 2] + u(rng));
-        for (int a = 0; a < 3; ++a) x[3 * i + a] = p[a];
+        const Eigen::Vector3d p =
+            r * Eigen::Vector3d(rest[3 * i] + u(rng), rest[3 * i + 1] + u(rng), rest[3 * i + 2] + u(rng));
+        for (int a = 0; a < 3; ++a)
+            x[3 * i + a] = p[a];
     }
     ASSERT_TRUE(sim.set_positions(x));
     std::vector<double> f(x.size());
@@ -210,15 +219,18 @@ TEST(Runtime, MatrixFreeForcesMatchWarpedElementStiffness) {
         element::extract_rotation(fgrad, q, 200);
         const Eigen::Matrix3d re = q.toRotationMatrix();
         element::Vec12 ue;
-        for (int k = 0; k < 4; ++k) ue.segment<3>(3 * k) = re.transpose() * xe.col(k) - x0.col(k);
+        for (int k = 0; k < 4; ++k)
+            ue.segment<3>(3 * k) = re.transpose() * xe.col(k) - x0.col(k);
         const element::Vec12 ge = element::stiffness(x0, b.model.info.material) * ue;
         for (int k = 0; k < 4; ++k) {
             const Eigen::Vector3d fk = -re * ge.segment<3>(3 * k);
-            for (int a = 0; a < 3; ++a) expect[3 * static_cast<std::size_t>(b.model.tets[4 * e + k]) + a] += fk[a];
+            for (int a = 0; a < 3; ++a)
+                expect[3 * static_cast<std::size_t>(b.model.tets[4 * e + k]) + a] += fk[a];
         }
     }
     const double scale = max_abs(expect);
-    for (std::size_t i = 0; i < f.size(); ++i) EXPECT_NEAR(f[i], expect[i], 1e-8 * scale) << i;
+    for (std::size_t i = 0; i < f.size(); ++i)
+        EXPECT_NEAR(f[i], expect[i], 1e-8 * scale) << i;
 }
 
 TEST(Runtime, DampedCantileverSettlesToDirectLinearSolve) {
@@ -246,11 +258,13 @@ TEST(Runtime, DampedCantileverSettlesToDirectLinearSolve) {
     for (std::size_t e = 0; e < b.model.tet_count(); ++e) {
         element::Corners c;
         for (int k = 0; k < 4; ++k)
-            for (int a = 0; a < 3; ++a) c(a, k) = b.model.rest_positions[3 * static_cast<std::size_t>(b.model.tets[4 * e + k]) + a];
+            for (int a = 0; a < 3; ++a)
+                c(a, k) = b.model.rest_positions[3 * static_cast<std::size_t>(b.model.tets[4 * e + k]) + a];
         const element::Mat12 ke = element::stiffness(c, mat);
         for (int i = 0; i < 12; ++i)
             for (int j = 0; j < 12; ++j)
-                trip.emplace_back(3 * b.model.tets[4 * e + i / 3] + i % 3, 3 * b.model.tets[4 * e + j / 3] + j % 3, ke(i, j));
+                trip.emplace_back(3 * b.model.tets[4 * e + i / 3] + i % 3,
+                                  3 * b.model.tets[4 * e + j / 3] + j % 3, ke(i, j));
     }
     Eigen::SparseMatrix<double> k(static_cast<Eigen::Index>(3 * n), static_cast<Eigen::Index>(3 * n));
     k.setFromTriplets(trip.begin(), trip.end());
@@ -258,18 +272,21 @@ TEST(Runtime, DampedCantileverSettlesToDirectLinearSolve) {
     int nf = 0;
     for (std::size_t i = 0; i < n; ++i)
         if (!sim.fixed_mask()[i])
-            for (int a = 0; a < 3; ++a) free_index[3 * i + a] = nf++;
+            for (int a = 0; a < 3; ++a)
+                free_index[3 * i + a] = nf++;
     ASSERT_GT(nf, 0);
     ASSERT_LT(nf, static_cast<int>(3 * n));
     std::vector<Eigen::Triplet<double>> tf;
     for (int col = 0; col < k.outerSize(); ++col)
         for (Eigen::SparseMatrix<double>::InnerIterator it(k, col); it; ++it)
-            if (free_index[it.row()] >= 0 && free_index[it.col()] >= 0) tf.emplace_back(free_index[it.row()], free_index[it.col()], it.value());
+            if (free_index[it.row()] >= 0 && free_index[it.col()] >= 0)
+                tf.emplace_back(free_index[it.row()], free_index[it.col()], it.value());
     Eigen::SparseMatrix<double> kf(nf, nf);
     kf.setFromTriplets(tf.begin(), tf.end());
     Eigen::VectorXd rhs = Eigen::VectorXd::Zero(nf);
     for (std::size_t i = 0; i < n; ++i)
-        if (free_index[3 * i + 2] >= 0) rhs[free_index[3 * i + 2]] = -9.81 * b.model.node_mass[i];
+        if (free_index[3 * i + 2] >= 0)
+            rhs[free_index[3 * i + 2]] = -9.81 * b.model.node_mass[i];
     Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt(kf);
     ASSERT_EQ(ldlt.info(), Eigen::Success);
     const Eigen::VectorXd ustatic = ldlt.solve(rhs);
@@ -285,8 +302,10 @@ TEST(Runtime, DampedCantileverSettlesToDirectLinearSolve) {
         err = 0;
         for (std::size_t i = 0; i < 3 * n; ++i)
             if (free_index[i] >= 0)
-                err = std::max(err, std::abs(sim.positions()[i] - b.model.rest_positions[i] - ustatic[free_index[i]]));
-        if (err < 1e-3 * tip && sim.last_step().kinetic_energy < 1e-9) break;
+                err = std::max(
+                    err, std::abs(sim.positions()[i] - b.model.rest_positions[i] - ustatic[free_index[i]]));
+        if (err < 1e-3 * tip && sim.last_step().kinetic_energy < 1e-9)
+            break;
     }
     EXPECT_LT(err, 0.01 * tip) << "after " << steps << " steps, static tip deflection " << tip << " m";
 }
@@ -320,7 +339,8 @@ TEST(Runtime, WedgeStackFilteredAt20xRuns1e5StepsUnfilteredDivergesAndIsReported
     double peak = 0;
     for (int chunk = 0; chunk < 100; ++chunk) {
         const StepStatus s = sim.advance(1000);
-        ASSERT_FALSE(runtime::is_failure(s)) << runtime::step_status_name(s) << " at step " << sim.totals().steps;
+        ASSERT_FALSE(runtime::is_failure(s))
+            << runtime::step_status_name(s) << " at step " << sim.totals().steps;
         peak = std::max(peak, sim.last_step().kinetic_energy + sim.last_step().elastic_energy);
     }
     EXPECT_EQ(sim.totals().steps, 100000);
@@ -337,10 +357,12 @@ TEST(Runtime, WedgeStackFilteredAt20xRuns1e5StepsUnfilteredDivergesAndIsReported
     double top = 0, moved = 0;
     for (int chunk = 0; chunk < 100; ++chunk) {
         const StepStatus s = swing.advance(1000);
-        ASSERT_FALSE(runtime::is_failure(s)) << runtime::step_status_name(s) << " at step " << swing.totals().steps;
+        ASSERT_FALSE(runtime::is_failure(s))
+            << runtime::step_status_name(s) << " at step " << swing.totals().steps;
         const auto e = swing.energy();
         top = std::max(top, e.kinetic + e.elastic + e.potential - (s0.kinetic + s0.elastic + s0.potential));
-        moved = std::max(moved, std::abs(swing.positions()[3 * 8 + 2] - filtered.model.rest_positions[3 * 8 + 2]));
+        moved = std::max(moved,
+                         std::abs(swing.positions()[3 * 8 + 2] - filtered.model.rest_positions[3 * 8 + 2]));
     }
     EXPECT_GT(moved, 0.1) << "the top apex moves (m)";
     EXPECT_LT(top, 0.1 * (s0.kinetic + 1e-3)) << "mechanical energy (with gravity) must not grow";
@@ -355,7 +377,8 @@ TEST(Runtime, WedgeStackFilteredAt20xRuns1e5StepsUnfilteredDivergesAndIsReported
     scene.force_dt = true;
     Simulation bad = make(plain.model, scene);
     const StepStatus s = bad.advance(100000);
-    EXPECT_TRUE(s == StepStatus::energy_blow_up || s == StepStatus::non_finite) << runtime::step_status_name(s);
+    EXPECT_TRUE(s == StepStatus::energy_blow_up || s == StepStatus::non_finite)
+        << runtime::step_status_name(s);
     EXPECT_LT(bad.totals().steps, 100000);
     EXPECT_EQ(bad.step(), s) << "a failed simulation keeps reporting its failure";
 }
@@ -366,8 +389,10 @@ TEST(Runtime, ProjectionMeetsToleranceWithinCap) {
     using runtime::Factorization;
     for (Factorization fact : {Factorization::dense, Factorization::simplicial, Factorization::supernodal})
         for (bool reuse : {true, false}) {
-            if (!STAB_WITH_CHOLMOD && fact != Factorization::dense) continue;  // a build without CHOLMOD
-            SCOPED_TRACE(testing::Message() << "factorization " << static_cast<int>(fact) << " reuse " << reuse);
+            if (!STAB_WITH_CHOLMOD && fact != Factorization::dense)
+                continue;  // a build without CHOLMOD
+            SCOPED_TRACE(testing::Message()
+                         << "factorization " << static_cast<int>(fact) << " reuse " << reuse);
             Scene scene = wedge_scene();
             scene.projection.tolerance = 1e-10;
             scene.projection.max_iterations = 8;
@@ -380,7 +405,8 @@ TEST(Runtime, ProjectionMeetsToleranceWithinCap) {
             std::uniform_real_distribution<double> u(-0.01, 0.01);
             for (std::size_t i = 0; i < sim.node_count(); ++i)
                 if (!sim.fixed_mask()[i])
-                    for (int a = 0; a < 3; ++a) x[3 * i + a] += u(rng);
+                    for (int a = 0; a < 3; ++a)
+                        x[3 * i + a] += u(rng);
             ASSERT_TRUE(sim.set_positions(x));
             int most = 0;
             for (int i = 0; i < 200; ++i) {
@@ -418,7 +444,8 @@ TEST(Runtime, RedundantConstraintsAreHandled) {
     auto rest_sq = [&](std::int32_t i, std::int32_t j) {
         double s = 0;
         for (int a = 0; a < 3; ++a) {
-            const double d = m.rest_positions[3 * static_cast<std::size_t>(i) + a] - m.rest_positions[3 * static_cast<std::size_t>(j) + a];
+            const double d = m.rest_positions[3 * static_cast<std::size_t>(i) + a] -
+                             m.rest_positions[3 * static_cast<std::size_t>(j) + a];
             s += d * d;
         }
         return s;
@@ -433,7 +460,8 @@ TEST(Runtime, RedundantConstraintsAreHandled) {
     m.edge_rest.push_back(m.edge_rest[0]);
     element::Corners c;
     for (int k = 0; k < 4; ++k)
-        for (int a = 0; a < 3; ++a) c(a, k) = m.rest_positions[3 * static_cast<std::size_t>(t[k]) + a];
+        for (int a = 0; a < 3; ++a)
+            c(a, k) = m.rest_positions[3 * static_cast<std::size_t>(t[k]) + a];
     m.volume_nodes.assign(t, t + 4);
     m.volume_rest.push_back(6 * element::signed_volume(c));
     // Nodes of the z = 0 face are fixed; one edge constraint joins two of them.
@@ -443,32 +471,39 @@ TEST(Runtime, RedundantConstraintsAreHandled) {
     base.b = {2, 2, 1e-9};
     scene.fixed.push_back(base);
     scene.projection.tolerance = 1e-9;
-    scene.projection.factorization = runtime::Factorization::simplicial;  // CHOLMOD's LDLᵀ on the singular set
+    scene.projection.factorization =
+        runtime::Factorization::simplicial;  // CHOLMOD's LDLᵀ on the singular set
     std::vector<std::int32_t> fixed_nodes;
     for (std::size_t i = 0; i < m.node_count(); ++i)
-        if (m.rest_positions[3 * i + 2] < 1e-9) fixed_nodes.push_back(static_cast<std::int32_t>(i));
+        if (m.rest_positions[3 * i + 2] < 1e-9)
+            fixed_nodes.push_back(static_cast<std::int32_t>(i));
     ASSERT_GE(fixed_nodes.size(), 2u);
     m.edge_nodes.push_back(fixed_nodes[0]);
     m.edge_nodes.push_back(fixed_nodes[1]);
     m.edge_rest.push_back(rest_sq(fixed_nodes[0], fixed_nodes[1]));
 
     for (auto fact : {runtime::Factorization::simplicial, runtime::Factorization::dense}) {
-    if (!STAB_WITH_CHOLMOD && fact != runtime::Factorization::dense) continue;  // a build without CHOLMOD
-    scene.projection.factorization = fact;
-    Simulation sim = make(m, scene);
-    ASSERT_TRUE(sim.phases().projection);
-    std::vector<double> x(sim.positions().begin(), sim.positions().end());
-    std::mt19937 rng(11);
-    std::uniform_real_distribution<double> u(-0.02, 0.02);
-    for (std::size_t i = 0; i < sim.node_count(); ++i)
-        if (!sim.fixed_mask()[i])
-            for (int a = 0; a < 3; ++a) x[3 * i + a] += u(rng);
-    ASSERT_TRUE(sim.set_positions(x));
-    for (int i = 0; i < 20; ++i) {
-        ASSERT_EQ(sim.step(), StepStatus::ok) << "step " << i << " iterations " << sim.last_step().projection_iterations << " violation " << sim.last_step().max_violation;
-        EXPECT_LT(sim.last_step().max_violation, 1e-9);
-    }
-    for (double d : sim.positions()) ASSERT_TRUE(std::isfinite(d));
+        if (!STAB_WITH_CHOLMOD && fact != runtime::Factorization::dense)
+            continue;  // a build without CHOLMOD
+        scene.projection.factorization = fact;
+        Simulation sim = make(m, scene);
+        ASSERT_TRUE(sim.phases().projection);
+        std::vector<double> x(sim.positions().begin(), sim.positions().end());
+        std::mt19937 rng(11);
+        std::uniform_real_distribution<double> u(-0.02, 0.02);
+        for (std::size_t i = 0; i < sim.node_count(); ++i)
+            if (!sim.fixed_mask()[i])
+                for (int a = 0; a < 3; ++a)
+                    x[3 * i + a] += u(rng);
+        ASSERT_TRUE(sim.set_positions(x));
+        for (int i = 0; i < 20; ++i) {
+            ASSERT_EQ(sim.step(), StepStatus::ok)
+                << "step " << i << " iterations " << sim.last_step().projection_iterations << " violation "
+                << sim.last_step().max_violation;
+            EXPECT_LT(sim.last_step().max_violation, 1e-9);
+        }
+        for (double d : sim.positions())
+            ASSERT_TRUE(std::isfinite(d));
     }
 }
 
@@ -511,7 +546,8 @@ TEST(Runtime, EachPhaseIsSkippedWhenNotNeeded) {
         // The moving nodes follow their path exactly.
         for (std::size_t i = 0; i < sim.node_count(); ++i)
             if (sim.fixed_mask()[i]) {
-                EXPECT_NEAR(sim.positions()[3 * i], plain.model.rest_positions[3 * i] + 0.01 * sim.time(), 1e-12);
+                EXPECT_NEAR(sim.positions()[3 * i], plain.model.rest_positions[3 * i] + 0.01 * sim.time(),
+                            1e-12);
             }
     }
     // Filtered: forces from K'e and the projection with CHOLMOD; the ablation leaves it out.
@@ -557,8 +593,11 @@ TEST(Runtime, FixedNodesFromTheModelMaskAndMovedByHand) {
     ASSERT_TRUE(sim.move_fixed_nodes(std::span<const std::int32_t>(&node, 1), target));
     EXPECT_TRUE(sim.phases().prescribed_motion);
     ASSERT_EQ(sim.advance(3), StepStatus::ok);
-    for (int a = 0; a < 3; ++a) EXPECT_DOUBLE_EQ(sim.positions()[3 + static_cast<std::size_t>(a)], target[a]);
-    for (int a = 0; a < 3; ++a) EXPECT_DOUBLE_EQ(sim.positions()[static_cast<std::size_t>(a)], m.rest_positions[static_cast<std::size_t>(a)]);
+    for (int a = 0; a < 3; ++a)
+        EXPECT_DOUBLE_EQ(sim.positions()[3 + static_cast<std::size_t>(a)], target[a]);
+    for (int a = 0; a < 3; ++a)
+        EXPECT_DOUBLE_EQ(sim.positions()[static_cast<std::size_t>(a)],
+                         m.rest_positions[static_cast<std::size_t>(a)]);
 }
 
 #if STAB_WITH_TBB
@@ -578,7 +617,8 @@ TEST(Runtime, TwoThreadsGiveTheSameTrajectory) {
         EXPECT_TRUE(two.phases().threads);
         ASSERT_EQ(one.advance(200), StepStatus::ok);
         ASSERT_EQ(two.advance(200), StepStatus::ok);
-        for (std::size_t i = 0; i < one.positions().size(); ++i) EXPECT_NEAR(one.positions()[i], two.positions()[i], 1e-12);
+        for (std::size_t i = 0; i < one.positions().size(); ++i)
+            EXPECT_NEAR(one.positions()[i], two.positions()[i], 1e-12);
     }
 }
 #endif
@@ -618,7 +658,8 @@ TEST(Runtime, DamagedCacheGivesAnErrorStatusNotAThrow) {
         std::ofstream out(path, std::ios::binary | std::ios::trunc);
         out.write(v.data(), static_cast<std::streamsize>(v.size()));
     };
-    write_bytes(std::vector<char>(bytes.begin(), bytes.begin() + static_cast<std::ptrdiff_t>(bytes.size() / 2)));
+    write_bytes(
+        std::vector<char>(bytes.begin(), bytes.begin() + static_cast<std::ptrdiff_t>(bytes.size() / 2)));
     auto truncated = Simulation::load(path);
     ASSERT_FALSE(truncated.ok());
     EXPECT_EQ(truncated.error().code, runtime::ErrorCode::corrupt_cache);

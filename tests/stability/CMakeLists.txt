@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: MIT
 # Stiff and extreme cases (docs/stability.md). Needs the global Lanczos estimate of
 # stab_bench_core, which the tools build.
 if(NOT STAB_BUILD_TOOLS)

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // Determinism (docs/robustness.md, Determinism): the wedge-stack sample bakes to the same bytes
 // on one and two threads, and the xxh64 hashes of its cache and of 1000 steps of its scene are
 // pinned.
@@ -34,7 +35,8 @@ using namespace stab;
 const bool baseline_forced = [] { return ::setenv("STAB_RUNTIME_KERNEL", "baseline", 1) == 0; }();
 
 constexpr std::uint64_t pinned_cache_hash = 0xbf75f87f1a178494ULL;  // samples/wedges, wedges.scene settings
-constexpr std::uint64_t pinned_steps_hash = 0xd8706db521c84347ULL;  // 1000 steps of wedges.scene, baseline kernel
+constexpr std::uint64_t pinned_steps_hash =
+    0xd8706db521c84347ULL;  // 1000 steps of wedges.scene, baseline kernel
 
 stab::Model bake_wedges(int threads) {
     TetMesh mesh = mesh::read_mesh(std::filesystem::path(STAB_SOURCE_DIR) / "samples/wedges/wedge_stack.msh");
@@ -59,7 +61,8 @@ TEST(Determinism, WedgeCacheIsTheSameOnOneAndTwoThreadsAndPinned) {
     EXPECT_TRUE(one == two) << "the bake depends on the thread count";
     const std::uint64_t h = XXH64(one.data(), one.size(), 0);
     std::cout << "[          ] cache xxh64 " << hex(h) << " (" << one.size() << " bytes)\n";
-    EXPECT_EQ(h, pinned_cache_hash) << "the wedge cache changed: if on purpose (format, bake), pin " << hex(h);
+    EXPECT_EQ(h, pinned_cache_hash) << "the wedge cache changed: if on purpose (format, bake), pin "
+                                    << hex(h);
 }
 
 TEST(Determinism, ThousandStepsOfTheWedgeSceneArePinned) {
@@ -69,7 +72,8 @@ TEST(Determinism, ThousandStepsOfTheWedgeSceneArePinned) {
     scene.initial_velocity = {0.2, -0.1, 1.0};
     runtime::FixedSet held;
     held.selection = runtime::Selection::nodes;
-    for (std::int32_t n = 10; n <= 21; ++n) held.nodes.push_back(n);
+    for (std::int32_t n = 10; n <= 21; ++n)
+        held.nodes.push_back(n);
     scene.fixed.push_back(held);
     std::uint64_t first = 0;
     for (int run = 0; run < 2; ++run) {  // and the same twice in one process
@@ -82,7 +86,8 @@ TEST(Determinism, ThousandStepsOfTheWedgeSceneArePinned) {
         XXH64_update(&s, x.data(), x.size_bytes());
         XXH64_update(&s, v.data(), v.size_bytes());
         const std::uint64_t h = XXH64_digest(&s);
-        if (run == 0) first = h;
+        if (run == 0)
+            first = h;
         EXPECT_EQ(h, first) << "two runs in one process differ";
     }
     std::cout << "[          ] 1000 steps xxh64 " << hex(first) << " (baseline kernel)\n";

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // The energy bound the stability suite asserts, checked where it is exact: one linear mode run
 // by the runtime. For a mode of frequency ω stepped at ωΔt = s·c (c = 2), started at its rest
 // position with a velocity, the energy ½v² + ½ω²x² oscillates up to
@@ -38,7 +39,8 @@ double measured_peak(Integrator integrator, double s) {
     stab::Model model = test::unfiltered_model(mesh, material);
 
     element::Corners c;
-    for (int j = 0; j < 4; ++j) c.col(j) = element::Vec3(mesh.points[j][0], mesh.points[j][1], mesh.points[j][2]);
+    for (int j = 0; j < 4; ++j)
+        c.col(j) = element::Vec3(mesh.points[j][0], mesh.points[j][1], mesh.points[j][2]);
     const Eigen::Matrix3d k44 = element::stiffness(c, material).block<3, 3>(9, 9);
     const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(k44);
     const Eigen::Vector3d u = es.eigenvectors().col(2);
@@ -54,17 +56,22 @@ double measured_peak(Integrator integrator, double s) {
     base.nodes = {0, 1, 2};
     scene.fixed = {base};
     auto created = runtime::Simulation::create(std::move(model), scene);
-    if (!created.ok()) throw std::runtime_error(created.error().message);
+    if (!created.ok())
+        throw std::runtime_error(created.error().message);
     auto& sim = created.value();
     std::vector<double> v(12, 0.0);
-    for (int a = 0; a < 3; ++a) v[9 + static_cast<std::size_t>(a)] = 0.1 * u(a);
-    if (!sim.set_velocities(v)) throw std::runtime_error("set_velocities");
+    for (int a = 0; a < 3; ++a)
+        v[9 + static_cast<std::size_t>(a)] = 0.1 * u(a);
+    if (!sim.set_velocities(v))
+        throw std::runtime_error("set_velocities");
     const auto e0 = sim.energy();
     const double initial = e0.kinetic + e0.elastic;
     double peak = initial;
     for (int k = 0; k < 20000; ++k) {
-        if (sim.step() != runtime::StepStatus::ok) throw std::runtime_error("step failed");
-        const auto e = sim.energy();  // x and v of the same step (StepStats pairs the step's start x with its end v)
+        if (sim.step() != runtime::StepStatus::ok)
+            throw std::runtime_error("step failed");
+        const auto e =
+            sim.energy();  // x and v of the same step (StepStats pairs the step's start x with its end v)
         peak = std::max(peak, e.kinetic + e.elastic);
     }
     return peak / initial;
@@ -73,8 +80,9 @@ double measured_peak(Integrator integrator, double s) {
 TEST(EnergyBound, OneModeReachesButNeverExceedsTheDerivedPeak) {
     for (const auto integrator : {Integrator::symplectic_euler, Integrator::stormer_verlet})
         for (const double s : {0.37, 0.9}) {  // rotation angles with no short period, so the peak is sampled
-            SCOPED_TRACE(std::string(integrator == Integrator::symplectic_euler ? "symplectic Euler" : "Verlet") +
-                         ", s = " + std::to_string(s));
+            SCOPED_TRACE(
+                std::string(integrator == Integrator::symplectic_euler ? "symplectic Euler" : "Verlet") +
+                ", s = " + std::to_string(s));
             const double bound = energy_peak_bound(integrator, s);
             const double peak = measured_peak(integrator, s);
             EXPECT_LE(peak, bound * (1 + 1e-9));

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // Where double precision could lose the answer (docs/stability.md, Precision): the measures,
 // the element bound and the validation of near-degenerate tets, against references computed
 // in long double (64-bit mantissa: 2048 times finer than double) from the same double corners.
@@ -28,14 +29,16 @@ constexpr double u = 0x1p-53;
 element::Corners corners(const std::array<P, 4>& p) {
     element::Corners x;
     for (int k = 0; k < 4; ++k)
-        for (int d = 0; d < 3; ++d) x(d, k) = p[std::size_t(k)][std::size_t(d)];
+        for (int d = 0; d < 3; ++d)
+            x(d, k) = p[std::size_t(k)][std::size_t(d)];
     return x;
 }
 
 using V3 = Eigen::Matrix<LD, 3, 1>;
 V3 edge(const std::array<P, 4>& p, int i, int j) {
     V3 e;
-    for (int d = 0; d < 3; ++d) e(d) = LD(p[std::size_t(j)][std::size_t(d)]) - LD(p[std::size_t(i)][std::size_t(d)]);
+    for (int d = 0; d < 3; ++d)
+        e(d) = LD(p[std::size_t(j)][std::size_t(d)]) - LD(p[std::size_t(i)][std::size_t(d)]);
     return e;
 }
 
@@ -71,9 +74,11 @@ TEST(Precision, VolumesAndHeightsOfSliversMeetTheForwardErrorBound) {
             // heights: |6V| / |cross of the opposite face|; the cross product of a non-degenerate
             // face is accurate to a few u, so the volume's bound carries over
             for (int i = 0; i < 4; ++i) {
-                const int a = element::face_corners[i][0], b = element::face_corners[i][1], c = element::face_corners[i][2];
+                const int a = element::face_corners[i][0], b = element::face_corners[i][1],
+                          c = element::face_corners[i][2];
                 const LD h_ref = 6 * v_ref / edge(p, a, b).cross(edge(p, a, c)).norm();
-                EXPECT_LE(std::abs(double((LD(g.height[std::size_t(i)]) - h_ref) / h_ref)), bound + 8 * u) << "corner " << i;
+                EXPECT_LE(std::abs(double((LD(g.height[std::size_t(i)]) - h_ref) / h_ref)), bound + 8 * u)
+                    << "corner " << i;
             }
         }
     }
@@ -88,7 +93,8 @@ TEST(Precision, DihedralsNearZeroAndNearStraightAreAccurate) {
         const auto g = element::measure(corners(p));
         for (int e = 0; e < 6; ++e) {
             const int a = element::edge_nodes[e][0], b = element::edge_nodes[e][1];
-            const int c = element::edge_nodes[element::opposite_edge[e]][0], d = element::edge_nodes[element::opposite_edge[e]][1];
+            const int c = element::edge_nodes[element::opposite_edge[e]][0],
+                      d = element::edge_nodes[element::opposite_edge[e]][1];
             const V3 t = edge(p, a, b);
             const V3 n1 = t.cross(edge(p, a, c)), n2 = t.cross(edge(p, a, d));
             const LD ref = std::atan2(n1.cross(n2).norm(), n1.dot(n2));
@@ -109,7 +115,8 @@ TEST(Precision, EdgeRatioOfANeedle) {
         const auto g = element::measure(corners(p));
         LD longest = 0;
         for (int i = 0; i < 4; ++i)
-            for (int j = i + 1; j < 4; ++j) longest = std::max(longest, edge(p, i, j).norm());
+            for (int j = i + 1; j < 4; ++j)
+                longest = std::max(longest, edge(p, i, j).norm());
         EXPECT_NEAR(g.edge_ratio, double(LD(r) / longest), 4 * u * g.edge_ratio);
     }
 }
@@ -132,7 +139,8 @@ LD omega2_ld(const std::array<P, 4>& p, const Material& m) {
     const LD lambda = E_ * nu / ((1 + nu) * (1 - 2 * nu)), mu = E_ / (2 * (1 + nu));
     Eigen::Matrix<LD, 6, 6> D = Eigen::Matrix<LD, 6, 6>::Zero();
     for (int i = 0; i < 3; ++i) {
-        for (int j = 0; j < 3; ++j) D(i, j) = lambda;
+        for (int j = 0; j < 3; ++j)
+            D(i, j) = lambda;
         D(i, i) = lambda + 2 * mu;
         D(i + 3, i + 3) = mu;
     }
@@ -173,7 +181,8 @@ TEST(Precision, ElementBoundOfExtremeTetsAgreesWithLongDouble) {
         const LD ref = omega2_ld(s.p, m);
         const double got = element::omega2_bound(corners(s.p), m);
         const double bound = 2 * 10 * u * edge_product(s.p) / double(6 * std::abs(volume_ld(s.p))) + 1e-12;
-        EXPECT_LE(std::abs(double((LD(got) - ref) / ref)), bound) << s.name << ": " << got << " vs " << double(ref);
+        EXPECT_LE(std::abs(double((LD(got) - ref) / ref)), bound)
+            << s.name << ": " << got << " vs " << double(ref);
     }
 }
 
@@ -186,22 +195,27 @@ TEST(Precision, ValidateRefusesWhatDoubleCannotDecideAndNamesTheTet) {
     int inverted_by_double = 0;
     for (int trial = 0; trial < 200; ++trial) {
         // the fourth corner put on the plane of the other three in double: off it by rounding only
-        const P a{unit(rng), unit(rng), unit(rng)}, b{unit(rng), unit(rng), unit(rng)}, c{unit(rng), unit(rng), unit(rng)};
+        const P a{unit(rng), unit(rng), unit(rng)}, b{unit(rng), unit(rng), unit(rng)},
+            c{unit(rng), unit(rng), unit(rng)};
         const double s = unit(rng), t = unit(rng);
         P d;
-        for (std::size_t k = 0; k < 3; ++k) d[k] = a[k] + s * (b[k] - a[k]) + t * (c[k] - a[k]);
+        for (std::size_t k = 0; k < 3; ++k)
+            d[k] = a[k] + s * (b[k] - a[k]) + t * (c[k] - a[k]);
         const std::array<P, 4> p = {a, b, c, d};
         TetMesh mesh;
         mesh.source = "flat.msh";
-        for (const auto& q : p) mesh.points.push_back(q);
+        for (const auto& q : p)
+            mesh.points.push_back(q);
         mesh.tets = {{0, 1, 2, 3}};
-        if (element::signed_volume(corners(p)) < 0) ++inverted_by_double;
+        if (element::signed_volume(corners(p)) < 0)
+            ++inverted_by_double;
         try {
             bake::validate(mesh);
             ADD_FAILURE() << "accepted a tet flat up to rounding (trial " << trial << ")";
         } catch (const Exception& e) {
             const std::string msg = e.what();
-            EXPECT_NE(msg.find("flat.msh: 1 tetrahedra of zero or near-zero volume"), std::string::npos) << msg;
+            EXPECT_NE(msg.find("flat.msh: 1 tetrahedra of zero or near-zero volume"), std::string::npos)
+                << msg;
             EXPECT_NE(msg.find("tet 0 (nodes 0 1 2 3)"), std::string::npos) << msg;
         }
     }
@@ -212,7 +226,8 @@ TEST(Precision, ValidateRefusesWhatDoubleCannotDecideAndNamesTheTet) {
         TetMesh mesh;
         mesh.source = "ok.msh";
         const double longest = std::sqrt(2.0);
-        for (const auto& q : sliver(6 * 2e-13 * longest * longest * longest, off)) mesh.points.push_back(q);
+        for (const auto& q : sliver(6 * 2e-13 * longest * longest * longest, off))
+            mesh.points.push_back(q);
         mesh.tets = {{0, 1, 2, 3}};
         EXPECT_NO_THROW(bake::validate(mesh)) << "offset " << off;
     }
@@ -233,8 +248,10 @@ TEST(Precision, FilterOfAStiffSliverClampsRoundingNoiseToo) {
     EXPECT_FALSE(plain.reclamped);
     EXPECT_TRUE(robust.reclamped);
     EXPECT_EQ(robust.clamped_modes, plain.clamped_modes);
-    const double plain_max = element::lambda_max(plain.stiffness), robust_max = element::lambda_max(robust.stiffness);
-    std::cout << "[          ] lambda_max(K') / limit: plain clamp " << plain_max / limit << ", robust " << robust_max / limit << "\n";
+    const double plain_max = element::lambda_max(plain.stiffness),
+                 robust_max = element::lambda_max(robust.stiffness);
+    std::cout << "[          ] lambda_max(K') / limit: plain clamp " << plain_max / limit << ", robust "
+              << robust_max / limit << "\n";
     EXPECT_GT(plain_max, 10 * limit);  // the loss this overload exists for
     EXPECT_LE(robust_max, limit * (1 + 1e-9));
     EXPECT_EQ((robust.stiffness - robust.stiffness.transpose()).norm(), 0.0);
@@ -243,8 +260,10 @@ TEST(Precision, FilterOfAStiffSliverClampsRoundingNoiseToo) {
     for (int a = 0; a < 6; ++a) {
         element::Vec12 r = element::Vec12::Zero();
         for (int i = 0; i < 4; ++i) {
-            if (a < 3) r(3 * i + a) = 1;
-            else r.segment<3>(3 * i) = element::Vec3::Unit(a - 3).cross(x.col(i) - c);
+            if (a < 3)
+                r(3 * i + a) = 1;
+            else
+                r.segment<3>(3 * i) = element::Vec3::Unit(a - 3).cross(x.col(i) - c);
         }
         EXPECT_LE((robust.stiffness * r).norm(), 1e-9 * limit * r.norm()) << "rigid mode " << a;
     }

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // Stability on stiff and extreme cases (docs/stability.md). Each case is a unit cube of six
 // well-shaped tets with extreme elements glued to its boundary, in a material from the corners
 // of the range E ∈ [1 kPa, 200 GPa], ν ∈ [0.3, 0.499], ρ ∈ [0.05, 10⁴] kg/m³, baked at the
@@ -48,13 +49,16 @@ constexpr std::int64_t filtered_steps = test::sanitized ? 10000 : 100000;  // th
 element::Corners corners(const TetMesh& m, const std::array<std::int32_t, 4>& t) {
     element::Corners x;
     for (int k = 0; k < 4; ++k)
-        for (int d = 0; d < 3; ++d) x(d, k) = m.points[static_cast<std::size_t>(t[static_cast<std::size_t>(k)])][static_cast<std::size_t>(d)];
+        for (int d = 0; d < 3; ++d)
+            x(d, k) = m.points[static_cast<std::size_t>(t[static_cast<std::size_t>(k)])]
+                              [static_cast<std::size_t>(d)];
     return x;
 }
 
 /// Append a tet, oriented positively.
 void add_tet(TetMesh& m, std::array<std::int32_t, 4> t) {
-    if (element::signed_volume(corners(m, t)) < 0) std::swap(t[2], t[3]);
+    if (element::signed_volume(corners(m, t)) < 0)
+        std::swap(t[2], t[3]);
     m.tets.push_back(t);
 }
 
@@ -81,23 +85,28 @@ std::vector<Face> cube_boundary(const TetMesh& m) {
             std::array<std::int32_t, 3> f;
             int n = 0;
             for (int k = 0; k < 4; ++k)
-                if (k != i) f[static_cast<std::size_t>(n++)] = t[static_cast<std::size_t>(k)];
+                if (k != i)
+                    f[static_cast<std::size_t>(n++)] = t[static_cast<std::size_t>(k)];
             std::sort(f.begin(), f.end());
             ++count[f];
         }
     std::vector<Face> faces;
     for (const auto& [f, n] : count) {
-        if (n != 1) continue;
+        if (n != 1)
+            continue;
         for (int axis = 0; axis < 3; ++axis)
             for (const double side : {0.0, 1.0}) {
-                if (std::all_of(f.begin(), f.end(), [&](auto v) { return m.points[std::size_t(v)][std::size_t(axis)] == side; })) {
+                if (std::all_of(f.begin(), f.end(), [&](auto v) {
+                        return m.points[std::size_t(v)][std::size_t(axis)] == side;
+                    })) {
                     Face face{f[0], f[1], f[2], {0, 0, 0}};
                     face.normal[std::size_t(axis)] = side == 0 ? -1 : 1;
                     // put the right angle at b
                     for (int r = 0; r < 3; ++r) {
                         const Point pa = m.points[std::size_t(face.a)], pb = m.points[std::size_t(face.b)],
                                     pc = m.points[std::size_t(face.c)];
-                        if (std::abs(dot(sub(pa, pb), sub(pc, pb))) < 1e-12) break;
+                        if (std::abs(dot(sub(pa, pb), sub(pc, pb))) < 1e-12)
+                            break;
                         std::swap(face.a, face.b);
                         std::swap(face.b, face.c);
                     }
@@ -111,9 +120,10 @@ std::vector<Face> cube_boundary(const TetMesh& m) {
 /// A cap on `f`: apex above the face's centroid at the height that makes the largest dihedral
 /// angle 179.99°.
 void add_cap(TetMesh& m, const Face& f) {
-    const Point centroid = {(m.points[std::size_t(f.a)][0] + m.points[std::size_t(f.b)][0] + m.points[std::size_t(f.c)][0]) / 3,
-                            (m.points[std::size_t(f.a)][1] + m.points[std::size_t(f.b)][1] + m.points[std::size_t(f.c)][1]) / 3,
-                            (m.points[std::size_t(f.a)][2] + m.points[std::size_t(f.b)][2] + m.points[std::size_t(f.c)][2]) / 3};
+    const Point centroid = {
+        (m.points[std::size_t(f.a)][0] + m.points[std::size_t(f.b)][0] + m.points[std::size_t(f.c)][0]) / 3,
+        (m.points[std::size_t(f.a)][1] + m.points[std::size_t(f.b)][1] + m.points[std::size_t(f.c)][1]) / 3,
+        (m.points[std::size_t(f.a)][2] + m.points[std::size_t(f.b)][2] + m.points[std::size_t(f.c)][2]) / 3};
     const double target = (180.0 - 0.01) * M_PI / 180.0;
     double lo = 1e-12, hi = 0.1;  // apex height: the dihedral falls as it grows
     TetMesh probe = m;
@@ -142,10 +152,12 @@ void add_needle(TetMesh& m, const Face& f) {
 /// A sliver on `f`: the fourth corner of the face's square, moved out by δ so that
 /// V = 10⁻¹² × (longest edge)³.
 void add_sliver(TetMesh& m, const Face& f) {
-    const Point pa = m.points[std::size_t(f.a)], pb = m.points[std::size_t(f.b)], pc = m.points[std::size_t(f.c)];
+    const Point pa = m.points[std::size_t(f.a)], pb = m.points[std::size_t(f.b)],
+                pc = m.points[std::size_t(f.c)];
     const Point corner = sub(add(pa, pc), pb);
     const double longest = std::sqrt(2.0);
-    const double delta = 6e-12 * longest * longest * longest;  // V = area · δ / 3 = δ / 6 on the unit right triangle
+    const double delta =
+        6e-12 * longest * longest * longest;  // V = area · δ / 3 = δ / 6 on the unit right triangle
     const auto q = add_point(m, add(corner, f.normal, delta));
     add_tet(m, {f.a, f.b, f.c, q});
 }
@@ -157,7 +169,8 @@ void add_small_tets(TetMesh& m) {
         const Point v = cube_corner[std::size_t(k)];
         std::int32_t shared = -1;
         for (std::size_t i = 0; i < m.points.size(); ++i)
-            if (m.points[i] == v) shared = static_cast<std::int32_t>(i);
+            if (m.points[i] == v)
+                shared = static_cast<std::int32_t>(i);
         const double s = std::pow(10.0, -(k + 1));
         std::array<std::int32_t, 4> t{shared, 0, 0, 0};
         for (int d = 0; d < 3; ++d) {
@@ -202,20 +215,23 @@ std::vector<MeshCase> meshes() {
 struct Run {
     std::int64_t steps = 0;
     runtime::StepStatus status = runtime::StepStatus::ok;
-    double energy_ratio = 0;  ///< max (kinetic + added kinetic + elastic) / initial (StepStats::added_kinetic_energy)
-    double growth = 0;        ///< max over the second half / max over the first half
+    double energy_ratio =
+        0;  ///< max (kinetic + added kinetic + elastic) / initial (StepStats::added_kinetic_energy)
+    double growth = 0;  ///< max over the second half / max over the first half
 };
 
 struct Outcome {
     double dt = 0, gain = 0;
     std::size_t filtered = 0;
-    double lambda_ratio = 0;           ///< λmax(M⁻¹K') Δt² / c²
-    Run linear, corotational;          ///< the paper's method (class constraints) with linear and corotational forces
-    Run implicit_linear, implicit_corotational;  ///< the implicit treatment (the tools' default), the same two
-    Run filter_linear, filter_corotational;      ///< the filter alone (treatment none), the same two
-    Run implicit_own_rotation;  ///< implicit, corotational, each filtered element rotated by its own F (FilteredRotation::element)
+    double lambda_ratio = 0;   ///< λmax(M⁻¹K') Δt² / c²
+    Run linear, corotational;  ///< the paper's method (class constraints) with linear and corotational forces
+    Run implicit_linear,
+        implicit_corotational;               ///< the implicit treatment (the tools' default), the same two
+    Run filter_linear, filter_corotational;  ///< the filter alone (treatment none), the same two
+    Run implicit_own_rotation;  ///< implicit, corotational, each filtered element rotated by its own F
+                                ///< (FilteredRotation::element)
     double unfiltered_lambda_ratio = 0;
-    std::int64_t diverged_at = -1;     ///< step of the unfiltered run's failure, -1 if none
+    std::int64_t diverged_at = -1;  ///< step of the unfiltered run's failure, -1 if none
     runtime::StepStatus unfiltered_status = runtime::StepStatus::ok;
 };
 
@@ -224,7 +240,8 @@ std::vector<double> random_velocities(std::size_t nodes, double speed) {
     std::mt19937 rng(42);
     std::uniform_real_distribution<double> u(-1, 1);
     std::vector<double> v(3 * nodes);
-    for (auto& x : v) x = speed * u(rng);
+    for (auto& x : v)
+        x = speed * u(rng);
     return v;
 }
 
@@ -283,18 +300,21 @@ Outcome run_case(const MeshCase& mc, const Material& mat) {
     // STAB_STABILITY_ROTATION=element replaces the patch rotation (for experiments).
     const char* rotation_env = std::getenv("STAB_STABILITY_ROTATION");
     const runtime::FilteredRotation chosen = !rotation_env ? runtime::FilteredRotation::patch
-                                             : std::string(rotation_env) == "element" ? runtime::FilteredRotation::element
-                                                                                    : runtime::FilteredRotation::patch;
+                                             : std::string(rotation_env) == "element"
+                                                 ? runtime::FilteredRotation::element
+                                                 : runtime::FilteredRotation::patch;
     for (const Variant& variant : variants) {
         {
             runtime::Scene scene;
             scene.projection.tolerance = 1e-8;
             scene.corotational = variant.corotational;
             scene.filtered_treatment = variant.treatment;
-            scene.filtered_rotation = variant.rotation == runtime::FilteredRotation::patch ? chosen : variant.rotation;
+            scene.filtered_rotation =
+                variant.rotation == runtime::FilteredRotation::patch ? chosen : variant.rotation;
             auto created = runtime::Simulation::create(model, scene);
             EXPECT_TRUE(created.ok()) << created.error().message;
-            if (!created.ok()) return o;
+            if (!created.ok())
+                return o;
             auto& sim = created.value();
             EXPECT_TRUE(sim.set_velocities(v0));
             const auto e0 = sim.energy();
@@ -304,11 +324,13 @@ Outcome run_case(const MeshCase& mc, const Material& mat) {
             runtime::StepStatus status = runtime::StepStatus::ok;
             for (; steps < filtered_steps; ++steps) {
                 status = sim.step();
-                if (runtime::is_failure(status)) break;
+                if (runtime::is_failure(status))
+                    break;
                 const auto& st = sim.last_step();
                 double& p = peak[2 * steps < filtered_steps ? 0 : 1];
                 p = std::max(p, st.kinetic_energy + st.added_kinetic_energy + st.elastic_energy);
-                if (!std::isfinite(p)) break;
+                if (!std::isfinite(p))
+                    break;
             }
             Run& r = *variant.run;
             r.steps = steps;
@@ -323,7 +345,8 @@ Outcome run_case(const MeshCase& mc, const Material& mat) {
         scene.dt = o.dt;
         auto created = runtime::Simulation::create(plain, scene);
         EXPECT_TRUE(created.ok()) << created.error().message;
-        if (!created.ok()) return o;
+        if (!created.ok())
+            return o;
         auto& sim = created.value();
         EXPECT_TRUE(sim.set_velocities(v0));
         for (std::int64_t k = 0; k < filtered_steps; ++k) {
@@ -345,7 +368,8 @@ std::string fmt(const char* f, double v) {
 
 // "max, growth", or the status and the step where the run stopped.
 std::string run_cell(const Run& r) {
-    if (r.steps == filtered_steps) return fmt("%.3f", r.energy_ratio) + ", " + fmt("%.2f", r.growth);
+    if (r.steps == filtered_steps)
+        return fmt("%.3f", r.energy_ratio) + ", " + fmt("%.2f", r.growth);
     return std::string(runtime::step_status_name(r.status)) + " at step " + std::to_string(r.steps + 1);
 }
 
@@ -354,8 +378,10 @@ std::string run_cell(const Run& r) {
 std::ostringstream& stability_table() {
     static std::ostringstream table = [] {
         std::ostringstream t;
-        t << "| mesh | E (Pa) | ν | ρ (kg/m³) | Δt (s) | gain | filtered | λmax(M⁻¹K′)Δt²/c² | linear: energy max/initial, growth | "
-             "corotational: energy max/initial, growth | implicit, linear | implicit, corotational | filter alone, linear | "
+        t << "| mesh | E (Pa) | ν | ρ (kg/m³) | Δt (s) | gain | filtered | λmax(M⁻¹K′)Δt²/c² | linear: "
+             "energy max/initial, growth | "
+             "corotational: energy max/initial, growth | implicit, linear | implicit, corotational | filter "
+             "alone, linear | "
              "filter alone, corotational | implicit, corotational, own rotation | unfiltered λmaxΔt²/c² | "
              "unfiltered diverges at step |\n"
           << "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
@@ -375,8 +401,10 @@ void run_suite(bool (*take_mesh)(const std::string&), const std::vector<double>&
     std::ostringstream& table = stability_table();
     const char* only = std::getenv("STAB_STABILITY_MESH");  // one mesh, by name prefix (for experiments)
     for (const auto& mc : meshes()) {
-        if (!take_mesh(mc.name)) continue;
-        if (only && mc.name.rfind(only, 0) != 0) continue;
+        if (!take_mesh(mc.name))
+            continue;
+        if (only && mc.name.rfind(only, 0) != 0)
+            continue;
         for (const double E : young)
             for (const double nu : poisson)
                 for (const double rho : density) {
@@ -384,17 +412,21 @@ void run_suite(bool (*take_mesh)(const std::string&), const std::vector<double>&
                     // corners (soft, incompressible, heavy; stiff, compressible, light) on the others
                     const bool corner_a = E == all_young[0] && nu == poisson[1] && rho == density[1];
                     const bool corner_b = E == all_young[1] && nu == poisson[0] && rho == density[0];
-                    if (mc.name != "mixed" && !corner_a && !corner_b) continue;
+                    if (mc.name != "mixed" && !corner_a && !corner_b)
+                        continue;
                     const Material mat{E, nu, rho};
-                    SCOPED_TRACE(mc.name + " E=" + std::to_string(E) + " nu=" + std::to_string(nu) + " rho=" + std::to_string(rho));
+                    SCOPED_TRACE(mc.name + " E=" + std::to_string(E) + " nu=" + std::to_string(nu) +
+                                 " rho=" + std::to_string(rho));
                     const Outcome o = run_case(mc, mat);
                     EXPECT_GT(o.filtered, 0u);
                     EXPECT_EQ(o.linear.steps, filtered_steps) << runtime::step_status_name(o.linear.status);
                     EXPECT_LE(o.linear.energy_ratio, linear_bound);
                     EXPECT_LE(o.linear.growth, 1.5);
-                    EXPECT_EQ(o.corotational.steps, filtered_steps) << runtime::step_status_name(o.corotational.status);
+                    EXPECT_EQ(o.corotational.steps, filtered_steps)
+                        << runtime::step_status_name(o.corotational.status);
                     EXPECT_LE(o.corotational.energy_ratio, 100.0);  // the runtime's own blow-up factor
-                    EXPECT_EQ(o.implicit_linear.steps, filtered_steps) << runtime::step_status_name(o.implicit_linear.status);
+                    EXPECT_EQ(o.implicit_linear.steps, filtered_steps)
+                        << runtime::step_status_name(o.implicit_linear.status);
                     EXPECT_LE(o.implicit_linear.energy_ratio, linear_bound);
                     EXPECT_LE(o.implicit_linear.growth, 1.5);
                     // With corotational forces and rotations from the patch, the implicit treatment
@@ -405,7 +437,8 @@ void run_suite(bool (*take_mesh)(const std::string&), const std::vector<double>&
                     // them): their own rigid spin is free and the patch does not see it (reported).
                     const bool hangs_by_a_node = mc.name.rfind("sizes", 0) == 0 || mc.name == "mixed";
                     std::vector<const Run*> bounded = {&o.filter_linear};
-                    if (!hangs_by_a_node) bounded.push_back(&o.filter_corotational);
+                    if (!hangs_by_a_node)
+                        bounded.push_back(&o.filter_corotational);
                     for (const Run* r : bounded) {
                         EXPECT_EQ(r->steps, filtered_steps) << runtime::step_status_name(r->status);
                         EXPECT_LE(r->energy_ratio, linear_bound);
@@ -415,7 +448,8 @@ void run_suite(bool (*take_mesh)(const std::string&), const std::vector<double>&
                     // without the health check firing (it blew up with each element's own
                     // rotation), though above the linear bound (7 to 63 ×: docs/stability.md).
                     if (!hangs_by_a_node) {
-                        EXPECT_EQ(o.implicit_corotational.steps, filtered_steps) << runtime::step_status_name(o.implicit_corotational.status);
+                        EXPECT_EQ(o.implicit_corotational.steps, filtered_steps)
+                            << runtime::step_status_name(o.implicit_corotational.status);
                         EXPECT_LE(o.implicit_corotational.energy_ratio, 100.0);
                     }
                     EXPECT_LE(o.lambda_ratio, 1.0 + 1e-9);
@@ -423,20 +457,23 @@ void run_suite(bool (*take_mesh)(const std::string&), const std::vector<double>&
                     EXPECT_GT(o.diverged_at, 0) << "the unfiltered model should diverge at this step";
                     EXPECT_TRUE(o.unfiltered_status == runtime::StepStatus::energy_blow_up ||
                                 o.unfiltered_status == runtime::StepStatus::non_finite);
-                    table << "| " << mc.name << " | " << fmt("%.0e", E) << " | " << nu << " | " << fmt("%g", rho) << " | "
-                          << fmt("%.3g", o.dt) << " | " << fmt("%.3g", o.gain) << " | " << o.filtered << " | "
-                          << fmt("%.4f", o.lambda_ratio) << " | " << fmt("%.3f", o.linear.energy_ratio) << ", "
-                          << fmt("%.2f", o.linear.growth) << " | " << fmt("%.3f", o.corotational.energy_ratio) << ", "
-                          << fmt("%.2f", o.corotational.growth) << " | " << fmt("%.3f", o.implicit_linear.energy_ratio) << ", "
-                          << fmt("%.2f", o.implicit_linear.growth) << " | " << run_cell(o.implicit_corotational) << " | "
-                          << run_cell(o.filter_linear) << " | " << run_cell(o.filter_corotational) << " | "
-                          << run_cell(o.implicit_own_rotation) << " | "
-                          << fmt("%.3g", o.unfiltered_lambda_ratio) << " | " << o.diverged_at << " ("
+                    table << "| " << mc.name << " | " << fmt("%.0e", E) << " | " << nu << " | "
+                          << fmt("%g", rho) << " | " << fmt("%.3g", o.dt) << " | " << fmt("%.3g", o.gain)
+                          << " | " << o.filtered << " | " << fmt("%.4f", o.lambda_ratio) << " | "
+                          << fmt("%.3f", o.linear.energy_ratio) << ", " << fmt("%.2f", o.linear.growth)
+                          << " | " << fmt("%.3f", o.corotational.energy_ratio) << ", "
+                          << fmt("%.2f", o.corotational.growth) << " | "
+                          << fmt("%.3f", o.implicit_linear.energy_ratio) << ", "
+                          << fmt("%.2f", o.implicit_linear.growth) << " | "
+                          << run_cell(o.implicit_corotational) << " | " << run_cell(o.filter_linear) << " | "
+                          << run_cell(o.filter_corotational) << " | " << run_cell(o.implicit_own_rotation)
+                          << " | " << fmt("%.3g", o.unfiltered_lambda_ratio) << " | " << o.diverged_at << " ("
                           << runtime::step_status_name(o.unfiltered_status) << ") |\n";
                 }
     }
     std::cout << table.str();
-    if (const char* out = std::getenv("STAB_STABILITY_TABLE")) std::ofstream(out) << table.str();
+    if (const char* out = std::getenv("STAB_STABILITY_TABLE"))
+        std::ofstream(out) << table.str();
 }
 
 bool single_shape(const std::string& name) { return name != "mixed"; }
@@ -455,7 +492,8 @@ TEST(Stability, MixedMeshStiffMaterialsStayBoundedFilteredAndDivergeUnfiltered) 
 // its CG converges at once, without CHOLMOD.
 TEST(Stability, TheImplicitSolveOfA1e12SliverChecksItsResidualAndGoesDirect) {
     const auto all = meshes();
-    const auto it = std::find_if(all.begin(), all.end(), [](const MeshCase& m) { return m.name.rfind("sliver", 0) == 0; });
+    const auto it = std::find_if(all.begin(), all.end(),
+                                 [](const MeshCase& m) { return m.name.rfind("sliver", 0) == 0; });
     ASSERT_NE(it, all.end());
     TetMesh mesh = it->mesh;
     bake::validate(mesh);
@@ -515,7 +553,8 @@ TEST(Stability, TheImplicitSolveOfA1e12SliverChecksItsResidualAndGoesDirect) {
         for (int k = 0; k < 200; ++k) {
             const auto status_k = sim.step();
             const auto& st = sim.last_step();
-            ASSERT_EQ(status_k, runtime::StepStatus::ok) << "step " << k << ": " << runtime::step_status_name(status_k);
+            ASSERT_EQ(status_k, runtime::StepStatus::ok)
+                << "step " << k << ": " << runtime::step_status_name(status_k);
             EXPECT_LE(st.projection_iterations, 2) << "step " << k;
             peak = std::max(peak, st.kinetic_energy + st.added_kinetic_energy + st.elastic_energy);
         }

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 // Whether this test program is built with AddressSanitizer (the `sanitizers` preset, or the
 // fuzz build): slow tests then run a lighter mode, documented where they use it
@@ -18,6 +19,8 @@ inline constexpr bool sanitized = false;
 #endif
 
 /// `full` in an ordinary build, `full / divisor` (at least 1) under the sanitizers.
-constexpr int lighter(int full, int divisor) { return sanitized ? (full / divisor > 0 ? full / divisor : 1) : full; }
+constexpr int lighter(int full, int divisor) {
+    return sanitized ? (full / divisor > 0 ? full / divisor : 1) : full;
+}
 
 }  // namespace stab::test

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 // Access to ../shared/data for tests. A user's clone has no ../shared: tests that need it call
 // STAB_REQUIRE_SHARED_DATA(file), which skips the test with a message when the file is absent.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 // Test models with nothing filtered, for tests that set their own step (Scene::force_dt) and
 // compare the runtime with a closed form: the bake with the treatment none, its filtered list

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: MIT
 if(NOT STAB_BUILD_TOOLS)
   return()
 endif()

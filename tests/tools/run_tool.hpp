@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 // Running the tools from tests: exit status, stdout and stderr, in a fresh folder per test.
 #include <gtest/gtest.h>
@@ -21,15 +22,18 @@ struct ToolRun {
 /// Runs `exe args` through the shell with stdin closed; captures stdout and stderr.
 inline ToolRun run_tool(const std::string& exe, const std::string& args) {
     static int counter = 0;
-    const auto err_file = std::filesystem::temp_directory_path() /
-                          ("stab_test_tool_err_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
+    const auto err_file =
+        std::filesystem::temp_directory_path() /
+        ("stab_test_tool_err_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
     const std::string cmd = "'" + exe + "' " + args + " </dev/null 2>'" + err_file.string() + "'";
     ToolRun r;
     FILE* p = ::popen(cmd.c_str(), "r");
-    if (!p) return r;
+    if (!p)
+        return r;
     std::array<char, 4096> buf{};
     std::size_t n;
-    while ((n = std::fread(buf.data(), 1, buf.size(), p)) > 0) r.out.append(buf.data(), n);
+    while ((n = std::fread(buf.data(), 1, buf.size(), p)) > 0)
+        r.out.append(buf.data(), n);
     const int st = ::pclose(p);
     r.status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
     std::ifstream e(err_file);

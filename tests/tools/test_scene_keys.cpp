@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // The tools' scene keys (tools/common/scene_keys.hpp): a default tools scene is the libraries'
 // defaults except for the overrides the key table names, and the help text lists every key
 // with the default a run actually uses.
@@ -26,7 +27,8 @@ std::string squeeze(const std::string& text) {
     std::string out;
     for (char ch : text) {
         const bool space = std::isspace(static_cast<unsigned char>(ch)) != 0;
-        if (space && !out.empty() && out.back() == ' ') continue;
+        if (space && !out.empty() && out.back() == ' ')
+            continue;
         out += space ? ' ' : ch;
     }
     return out;
@@ -97,7 +99,8 @@ void expect_same(const bake::Settings& a, const bake::Settings& b) {
 std::optional<tools::Scene> parse(std::vector<const char*> args) {
     args.insert(args.begin(), "stab-run");
     std::string positional;
-    return tools::parse_command_line(tools::Tool::run, static_cast<int>(args.size()), args.data(), positional);
+    return tools::parse_command_line(tools::Tool::run, static_cast<int>(args.size()), args.data(),
+                                     positional);
 }
 
 }  // namespace
@@ -134,10 +137,12 @@ TEST(SceneKeys, OnlyTheDocumentedKeysOverrideTheLibrary) {
             overriding.insert(k.file_key());
             ASSERT_NE(k.why, nullptr) << k.file_key();
             ASSERT_NE(k.show, nullptr) << k.file_key();
-            EXPECT_NE(k.show(tool), k.show(library)) << k.file_key() << ": an override equal to the library's default";
+            EXPECT_NE(k.show(tool), k.show(library))
+                << k.file_key() << ": an override equal to the library's default";
             EXPECT_EQ(k.show(tool), k.tool_default) << k.file_key();
         } else if (k.show) {
-            EXPECT_EQ(k.show(tool), k.show(library)) << k.file_key() << " differs from the library without saying so";
+            EXPECT_EQ(k.show(tool), k.show(library))
+                << k.file_key() << " differs from the library without saying so";
         }
     }
     EXPECT_EQ(overriding, (std::set<std::string>{"bake.treatment", "run.threads"}));
@@ -150,12 +155,15 @@ TEST(SceneKeys, DriftedDefaultsAreTheRuntimes) {
     EXPECT_EQ(tool.runtime.projection.max_iterations, runtime::ProjectionSettings{}.max_iterations);
     EXPECT_EQ(tool.runtime.implicit.solver, runtime::ImplicitSolver::automatic);
     const auto help = squeeze(tools::help_text(tools::Tool::run));
-    EXPECT_NE(help.find("automatic | cg | cholmod (automatic: CG, measured faster, and CHOLMOD if CG fails) (default automatic)"),
+    EXPECT_NE(help.find("automatic | cg | cholmod (automatic: CG, measured faster, and CHOLMOD if CG fails) "
+                        "(default automatic)"),
               std::string::npos)
         << help;
-    EXPECT_NE(help.find("largest relative violation (default " + keys::format_number(runtime::ProjectionSettings{}.tolerance) + ")"),
+    EXPECT_NE(help.find("largest relative violation (default " +
+                        keys::format_number(runtime::ProjectionSettings{}.tolerance) + ")"),
               std::string::npos);
-    EXPECT_NE(help.find("iteration cap per step (default " + std::to_string(runtime::ProjectionSettings{}.max_iterations) + ")"),
+    EXPECT_NE(help.find("iteration cap per step (default " +
+                        std::to_string(runtime::ProjectionSettings{}.max_iterations) + ")"),
               std::string::npos);
 }
 
@@ -168,11 +176,14 @@ TEST(SceneKeys, HelpListsEveryKeyWithItsDefault) {
             const auto option = help.find("--" + std::string(k.cli) + " ");
             ASSERT_NE(option, std::string::npos) << k.cli;
             const auto text = squeeze(keys::help(k, defaults));
-            EXPECT_NE(help.find(text, option), std::string::npos) << k.file_key() << ": '" << text << "' not in\n" << help;
+            EXPECT_NE(help.find(text, option), std::string::npos)
+                << k.file_key() << ": '" << text << "' not in\n"
+                << help;
             if (k.show) {
                 EXPECT_NE(text.find("(default " + k.show(defaults)), std::string::npos) << text;
                 if (k.tool_default) {
-                    EXPECT_NE(text.find("the library's: " + k.show(tools::Scene{})), std::string::npos) << text;
+                    EXPECT_NE(text.find("the library's: " + k.show(tools::Scene{})), std::string::npos)
+                        << text;
                 }
             }
         }
@@ -181,8 +192,8 @@ TEST(SceneKeys, HelpListsEveryKeyWithItsDefault) {
 
 // A key shared by the bake and the run is stored in both, so the model and its run agree.
 TEST(SceneKeys, SharedKeysReachTheBakeAndTheRun) {
-    const auto s = parse({"--dt", "0.002", "--integrator", "stormer-verlet", "--damping", "0.5", "--threads", "2",
-                          "--implicit-solver", "cg", "--projection-tolerance", "1e-6"});
+    const auto s = parse({"--dt", "0.002", "--integrator", "stormer-verlet", "--damping", "0.5", "--threads",
+                          "2", "--implicit-solver", "cg", "--projection-tolerance", "1e-6"});
     ASSERT_TRUE(s);
     EXPECT_EQ(s->bake.dt, 0.002);
     EXPECT_EQ(s->runtime.dt, 0.002);
@@ -206,7 +217,8 @@ TEST(SceneKeys, FixedSetsAreTheRuntimes) {
     const auto none = parse({});
     ASSERT_TRUE(none);
     EXPECT_TRUE(none->runtime.fixed.empty());
-    const auto s = parse({"--fixed-nodes", "3", "4", "--fixed-box", "0", "0", "0", "1", "1", "1", "--fixed-velocity", "0", "0", "-1"});
+    const auto s = parse({"--fixed-nodes", "3", "4", "--fixed-box", "0", "0", "0", "1", "1", "1",
+                          "--fixed-velocity", "0", "0", "-1"});
     ASSERT_TRUE(s);
     const auto& f = s->runtime.fixed;
     ASSERT_EQ(f.size(), 3u);
@@ -215,7 +227,8 @@ TEST(SceneKeys, FixedSetsAreTheRuntimes) {
     EXPECT_EQ(f[1].b, (runtime::Vec3d{1, 1, 1}));
     EXPECT_EQ(f[2].selection, runtime::Selection::nodes);
     EXPECT_EQ(f[2].nodes, (std::vector<std::int32_t>{3, 4}));
-    for (const auto& set : f) EXPECT_EQ(set.path.velocity, (runtime::Vec3d{0, 0, -1}));
+    for (const auto& set : f)
+        EXPECT_EQ(set.path.velocity, (runtime::Vec3d{0, 0, -1}));
 }
 
 // Every value `show` writes is one the parser reads back to the same value.
@@ -227,7 +240,8 @@ TEST(SceneKeys, ShownValuesParseBack) {
     changed.bench.reference_global = true;
     changed.bake.dt = changed.runtime.dt = 1e-3;
     for (const auto& k : keys::table()) {
-        if (!k.show) continue;
+        if (!k.show)
+            continue;
         tools::Scene s = tools::default_scene();
         k.store(s, k, {k.show(changed), "test", {}});
         EXPECT_EQ(k.show(s), k.show(changed)) << k.file_key();
@@ -241,7 +255,8 @@ std::vector<std::vector<std::string>> table_rows(const std::string& file) {
     std::ifstream in(std::string(STAB_SOURCE_DIR) + "/" + file);
     std::vector<std::vector<std::string>> rows;
     for (std::string line; std::getline(in, line);) {
-        if (line.rfind("| ", 0) != 0) continue;
+        if (line.rfind("| ", 0) != 0)
+            continue;
         std::vector<std::string> cells;
         std::stringstream ss(line.substr(1));
         for (std::string cell; std::getline(ss, cell, '|');) {
@@ -282,14 +297,16 @@ TEST(SceneKeys, DocsListEveryKeyWithItsDefault) {
             for (const auto& r : scene_rows)
                 if (r.size() >= 5 && r[0] == k.section && r[1] == k.name) {
                     found = true;
-                    EXPECT_NE(r[2].find(option + "`"), std::string::npos) << k.file_key() << ": option column '" << r[2] << "'";
+                    EXPECT_NE(r[2].find(option + "`"), std::string::npos)
+                        << k.file_key() << ": option column '" << r[2] << "'";
                     shown_default = without_backticks(r[3]);
                 }
         }
         ASSERT_TRUE(found) << k.file_key() << " is not in the docs' table";
         if (k.show) {
             EXPECT_EQ(shown_default.rfind(k.show(defaults), 0), 0u)
-                << k.file_key() << ": the docs say '" << shown_default << "', the tools start from '" << k.show(defaults) << "'";
+                << k.file_key() << ": the docs say '" << shown_default << "', the tools start from '"
+                << k.show(defaults) << "'";
         }
     }
 }

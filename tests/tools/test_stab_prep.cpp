@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // stab-prep end to end: the outputs and the summary on real meshes, exit codes, and that bad
 // input never creates or changes an output file.
 #include <gtest/gtest.h>
@@ -50,7 +51,8 @@ protected:
     }
     std::vector<fs::path> files() const {
         std::vector<fs::path> v;
-        for (const auto& e : fs::recursive_directory_iterator(m_dir)) v.push_back(e.path().filename());
+        for (const auto& e : fs::recursive_directory_iterator(m_dir))
+            v.push_back(e.path().filename());
         std::sort(v.begin(), v.end());
         return v;
     }
@@ -63,13 +65,15 @@ std::string slurp(const fs::path& p) {
     return ss.str();
 }
 
-const char* tet_msh_header = "$MeshFormat\n2.2 0 8\n$EndMeshFormat\n$Nodes\n4\n1 0 0 0\n2 1 0 0\n3 0 1 0\n4 0 0 1\n$EndNodes\n";
+const char* tet_msh_header =
+    "$MeshFormat\n2.2 0 8\n$EndMeshFormat\n$Nodes\n4\n1 0 0 0\n2 1 0 0\n3 0 1 0\n4 0 0 1\n$EndNodes\n";
 
 }  // namespace
 
 TEST_F(StabPrep, LiverFromSharedData) {
     STAB_REQUIRE_SHARED_DATA("liver_sofa.vtu");
-    const auto r = run("--json --output-dir '" + m_dir.string() + "' '" + stab::test::shared_data("liver_sofa.vtu").string() + "'");
+    const auto r = run("--json --output-dir '" + m_dir.string() + "' '" +
+                       stab::test::shared_data("liver_sofa.vtu").string() + "'");
     ASSERT_EQ(r.status, 0) << r.err;
     const auto j = nlohmann::json::parse(r.out);
     EXPECT_GT(j["tets"].get<int>(), 0);
@@ -82,7 +86,8 @@ TEST_F(StabPrep, LiverFromSharedData) {
     EXPECT_EQ(filtered, j["filtered_elements"].get<std::size_t>());
     EXPECT_TRUE(j["dt_automatic"].get<bool>());
     EXPECT_LE(static_cast<double>(filtered), 0.01 * static_cast<double>(sum));
-    EXPECT_NEAR(j["gain"].get<double>(), j["dt"].get<double>() / j["dt_critical_unfiltered"].get<double>(), 1e-9);
+    EXPECT_NEAR(j["gain"].get<double>(), j["dt"].get<double>() / j["dt_critical_unfiltered"].get<double>(),
+                1e-9);
 
     const fs::path cache = m_dir / "liver_sofa.stab";
     const auto loaded = stab::cache::read(cache);
@@ -96,8 +101,8 @@ TEST_F(StabPrep, LiverFromSharedData) {
     reader->Update();
     vtkUnstructuredGrid* g = reader->GetOutput();
     ASSERT_EQ(static_cast<std::size_t>(g->GetNumberOfCells()), loaded.value().tet_count());
-    for (const char* name : {"shape_class", "omega2_max", "dt_crit", "filtered_modes", "constraint_kind", "volume",
-                             "min_dihedral_deg", "max_dihedral_deg", "edge_ratio"}) {
+    for (const char* name : {"shape_class", "omega2_max", "dt_crit", "filtered_modes", "constraint_kind",
+                             "volume", "min_dihedral_deg", "max_dihedral_deg", "edge_ratio"}) {
         vtkDataArray* a = g->GetCellData()->GetArray(name);
         ASSERT_NE(a, nullptr) << name;
         EXPECT_EQ(a->GetNumberOfTuples(), g->GetNumberOfCells()) << name;
@@ -135,8 +140,14 @@ TEST_F(StabPrep, CacheIsByteIdenticalForOneAndTwoThreads) {
     ASSERT_EQ(run("cube '" + mesh.string() + "' --n 14", STAB_MESH_EXE).status, 0);
     fs::create_directories(m_dir / "a");
     fs::create_directories(m_dir / "b");
-    ASSERT_EQ(run("-q --threads 1 --dt 1e-2 --output-dir '" + (m_dir / "a").string() + "' '" + mesh.string() + "'").status, 0);
-    ASSERT_EQ(run("-q --threads 2 --dt 1e-2 --output-dir '" + (m_dir / "b").string() + "' '" + mesh.string() + "'").status, 0);
+    ASSERT_EQ(
+        run("-q --threads 1 --dt 1e-2 --output-dir '" + (m_dir / "a").string() + "' '" + mesh.string() + "'")
+            .status,
+        0);
+    ASSERT_EQ(
+        run("-q --threads 2 --dt 1e-2 --output-dir '" + (m_dir / "b").string() + "' '" + mesh.string() + "'")
+            .status,
+        0);
     const auto a = slurp(m_dir / "a" / "cube.stab"), b = slurp(m_dir / "b" / "cube.stab");
     EXPECT_FALSE(a.empty());
     EXPECT_TRUE(a == b);
@@ -154,12 +165,20 @@ TEST_F(StabPrep, BadInputWritesNothingAndKeepsExistingOutputs) {
         {"bad.msh", std::string(tet_msh_header) + "$Elements\n1\n1 4 0 1 3 2 4\n$EndElements\n", "inverted"},
         {"bad.msh", std::string(tet_msh_header) + "$Elements\n1\n1 4 0 1 2 3 9\n$EndElements\n", "bad.msh"},
         {"bad.msh", std::string(tet_msh_header) + "$Elements\n1\n1 4 0 1 2 2 4\n$EndElements\n", "repeat"},
-        {"bad.msh", "$MeshFormat\n2.2 0 8\n$EndMeshFormat\n$Nodes\n4\n1 0 0 0\n2 1 0 0\n3 0 1 0\n4 0.3 0.3 0\n$EndNodes\n"
-                    "$Elements\n1\n1 4 0 1 2 3 4\n$EndElements\n", "flat"},
-        {"bad.msh", "$MeshFormat\n2.2 0 8\n$EndMeshFormat\n$Nodes\n4\n1 0 0 0\n2 1 0 0\n3 0 1 0\n4 nan 0 1\n$EndNodes\n"
-                    "$Elements\n1\n1 4 0 1 2 3 4\n$EndElements\n", "bad.msh"},
+        {"bad.msh",
+         "$MeshFormat\n2.2 0 8\n$EndMeshFormat\n$Nodes\n4\n1 0 0 0\n2 1 0 0\n3 0 1 0\n4 0.3 0.3 "
+         "0\n$EndNodes\n"
+         "$Elements\n1\n1 4 0 1 2 3 4\n$EndElements\n",
+         "flat"},
+        {"bad.msh",
+         "$MeshFormat\n2.2 0 8\n$EndMeshFormat\n$Nodes\n4\n1 0 0 0\n2 1 0 0\n3 0 1 0\n4 nan 0 1\n$EndNodes\n"
+         "$Elements\n1\n1 4 0 1 2 3 4\n$EndElements\n",
+         "bad.msh"},
         {"bad.msh", std::string(tet_msh_header).substr(0, 60), "bad.msh"},
-        {"bad.msh", "\x7f" "ELF garbage \x01\x02\x03", "bad.msh"},
+        {"bad.msh",
+         "\x7f"
+         "ELF garbage \x01\x02\x03",
+         "bad.msh"},
         {"bad.vtu", "<VTKFile type=\"UnstructuredGrid\"", "bad.vtu"},
     };
     for (const auto& c : cases) {
@@ -215,7 +234,9 @@ TEST_F(StabPrep, UsageErrorsExitWithTwo) {
 TEST_F(StabPrep, SceneFileAndCommandLineOverride) {
     const fs::path mesh = m_dir / "w.msh";
     ASSERT_EQ(run("wedges '" + mesh.string() + "'", STAB_MESH_EXE).status, 0);
-    const fs::path scene = write_file("w.scene", "[mesh]\nfile = w.msh\n[material]\ndensity = 0.05\nyoung-modulus = 1e4\n[time]\ndt = 1e-3\n");
+    const fs::path scene = write_file(
+        "w.scene",
+        "[mesh]\nfile = w.msh\n[material]\ndensity = 0.05\nyoung-modulus = 1e4\n[time]\ndt = 1e-3\n");
     auto r = run("--json --scene '" + scene.string() + "'");
     ASSERT_EQ(r.status, 0) << r.err;
     auto j = nlohmann::json::parse(r.out);
@@ -241,16 +262,23 @@ TEST_F(StabPrep, VectorOptionsTakeSeveralTokensOrOneQuotedString) {
     const std::string base = "-v --dt 7e-4 --density 0.05 ";
     // Negative numbers are values, not options; the mesh after the numbers is the positional.
     auto tokens = run(base + "--output-dir '" + (m_dir / "tokens").string() +
-                      "' --fixed-box -1 -1 -1 0.1 0.1 0.1 --gravity 0 0 -9.81 --fixed-nodes 10 11 '" + mesh.string() + "'");
+                      "' --fixed-box -1 -1 -1 0.1 0.1 0.1 --gravity 0 0 -9.81 --fixed-nodes 10 11 '" +
+                      mesh.string() + "'");
     ASSERT_EQ(tokens.status, 0) << tokens.err;
     auto quoted = run(base + "--output-dir '" + (m_dir / "quoted").string() +
-                      "' --fixed-box '-1 -1 -1 0.1 0.1 0.1' --gravity='0 0 -9.81' --fixed-nodes '10 11' '" + mesh.string() + "'");
+                      "' --fixed-box '-1 -1 -1 0.1 0.1 0.1' --gravity='0 0 -9.81' --fixed-nodes '10 11' '" +
+                      mesh.string() + "'");
     ASSERT_EQ(quoted.status, 0) << quoted.err;
     for (const auto* r : {&tokens, &quoted})
-        EXPECT_NE(r->err.find("loads.gravity = 0 0 -9.81"), std::string::npos) << r->err;  // -v: the effective options
+        EXPECT_NE(r->err.find("loads.gravity = 0 0 -9.81"), std::string::npos)
+            << r->err;  // -v: the effective options
     // The fixed nodes are baked: the same cache both ways, another one without them.
-    ASSERT_EQ(run("-q --dt 7e-4 --density 0.05 --output-dir '" + (m_dir / "free").string() + "' '" + mesh.string() + "'").status, 0);
-    const auto a = slurp(m_dir / "tokens" / "w.stab"), b = slurp(m_dir / "quoted" / "w.stab"), c = slurp(m_dir / "free" / "w.stab");
+    ASSERT_EQ(run("-q --dt 7e-4 --density 0.05 --output-dir '" + (m_dir / "free").string() + "' '" +
+                  mesh.string() + "'")
+                  .status,
+              0);
+    const auto a = slurp(m_dir / "tokens" / "w.stab"), b = slurp(m_dir / "quoted" / "w.stab"),
+               c = slurp(m_dir / "free" / "w.stab");
     EXPECT_FALSE(a.empty());
     EXPECT_TRUE(a == b);
     EXPECT_FALSE(a == c);
@@ -263,7 +291,8 @@ TEST_F(StabPrep, VectorOptionsTakeSeveralTokensOrOneQuotedString) {
     std::size_t count = 0;
     for (std::size_t i = 0; i < w.points.size(); ++i) {
         const auto& x = w.points[i];
-        const bool in_box = x[0] >= -1 && x[1] >= -1 && x[2] >= -1 && x[0] <= 0.1 && x[1] <= 0.1 && x[2] <= 0.1;
+        const bool in_box =
+            x[0] >= -1 && x[1] >= -1 && x[2] >= -1 && x[0] <= 0.1 && x[1] <= 0.1 && x[2] <= 0.1;
         EXPECT_EQ(fixed[i], (in_box || i == 10 || i == 11) ? 1 : 0) << i;
         count += fixed[i];
     }
@@ -274,10 +303,12 @@ TEST_F(StabPrep, VectorOptionsTakeSeveralTokensOrOneQuotedString) {
     struct Bad {
         std::string args, option, count;
     };
-    for (const Bad& bad : std::vector<Bad>{{"--gravity 0 0", "--gravity", "expected 3 finite numbers, got 2"},
-                                           {"--gravity '0 0 -9.81 1'", "--gravity", "expected 3 finite numbers, got 4"},
-                                           {"--fixed-box -1 -1 -1 0.1 0.1", "--fixed-box", "expected 6 finite numbers, got 5"},
-                                           {"--initial-velocity 1 nan 2", "--initial-velocity", "expected 3 finite numbers: 'nan' is not one"}}) {
+    for (const Bad& bad :
+         std::vector<Bad>{{"--gravity 0 0", "--gravity", "expected 3 finite numbers, got 2"},
+                          {"--gravity '0 0 -9.81 1'", "--gravity", "expected 3 finite numbers, got 4"},
+                          {"--fixed-box -1 -1 -1 0.1 0.1", "--fixed-box", "expected 6 finite numbers, got 5"},
+                          {"--initial-velocity 1 nan 2", "--initial-velocity",
+                           "expected 3 finite numbers: 'nan' is not one"}}) {
         const auto r = run(bad.args + " '" + mesh.string() + "'");
         EXPECT_EQ(r.status, 2) << bad.args << '\n' << r.err;
         EXPECT_NE(r.err.find(bad.option), std::string::npos) << r.err;
@@ -296,9 +327,12 @@ TEST_F(StabPrep, AStepWhoseFilterLimitOverflowsIsRefusedBeforeTheBake) {
         const auto& a = w.points[t[0]];
         double e[3][3];
         for (int k = 0; k < 3; ++k)
-            for (int d = 0; d < 3; ++d) e[k][d] = w.points[t[k + 1]][d] - a[d];
-        const double v = std::abs(e[0][0] * (e[1][1] * e[2][2] - e[1][2] * e[2][1]) - e[0][1] * (e[1][0] * e[2][2] - e[1][2] * e[2][0]) +
-                                  e[0][2] * (e[1][0] * e[2][1] - e[1][1] * e[2][0])) / 6;
+            for (int d = 0; d < 3; ++d)
+                e[k][d] = w.points[t[k + 1]][d] - a[d];
+        const double v = std::abs(e[0][0] * (e[1][1] * e[2][2] - e[1][2] * e[2][1]) -
+                                  e[0][1] * (e[1][0] * e[2][2] - e[1][2] * e[2][0]) +
+                                  e[0][2] * (e[1][0] * e[2][1] - e[1][1] * e[2][0])) /
+                         6;
         lo = std::min(lo, 0.05 * v / 4);
         hi = std::max(hi, 0.05 * v / 4);
     }
@@ -310,7 +344,8 @@ TEST_F(StabPrep, AStepWhoseFilterLimitOverflowsIsRefusedBeforeTheBake) {
         const auto r = run(base + "--dt " + dt + " '" + mesh.string() + "'");
         EXPECT_EQ(r.status, 2) << r.err;
         EXPECT_NE(r.err.find("--dt"), std::string::npos) << r.err;
-        EXPECT_NE(r.err.find(std::string(dt[2] == '-' ? "overflow" : "underflow")), std::string::npos) << r.err;
+        EXPECT_NE(r.err.find(std::string(dt[2] == '-' ? "overflow" : "underflow")), std::string::npos)
+            << r.err;
         const auto at = r.err.find("must lie in [");
         ASSERT_NE(at, std::string::npos) << r.err;
         double a = 0, b = 0;
@@ -339,8 +374,9 @@ TEST_F(StabPrep, QuickstartOutputInTheReadmeIsWhatStabPrepPrints) {
     const auto close = readme.find("```\n", open + 4);
     ASSERT_NE(close, std::string::npos);
     const std::string block = readme.substr(open + 4, close - open - 4);
-    const auto r = stab::test::run_tool("/bin/sh", "-c \"cd '" + std::string(STAB_SOURCE_DIR) + "' && '" + STAB_PREP_EXE +
-                                           "' --scene samples/wedges/wedges.scene --output-dir '" + m_dir.string() + "'\"");
+    const auto r = stab::test::run_tool(
+        "/bin/sh", "-c \"cd '" + std::string(STAB_SOURCE_DIR) + "' && '" + STAB_PREP_EXE +
+                       "' --scene samples/wedges/wedges.scene --output-dir '" + m_dir.string() + "'\"");
     ASSERT_EQ(r.status, 0) << r.err;
     // A word with a '/' is a path: only its file name counts; the time line's number is dropped.
     const auto normalised = [](const std::string& text) {
@@ -351,17 +387,22 @@ TEST_F(StabPrep, QuickstartOutputInTheReadmeIsWhatStabPrepPrints) {
             std::string word, kept;
             bool time_line = false;
             for (int i = 0; words >> word; ++i) {
-                if (i == 0 && word == "time") time_line = true;
-                if (time_line && i == 1) word = "<seconds>";
-                if (word.find('/') != std::string::npos) word = fs::path(word).filename().string();
-                if (!kept.empty()) kept += ' ';
+                if (i == 0 && word == "time")
+                    time_line = true;
+                if (time_line && i == 1)
+                    word = "<seconds>";
+                if (word.find('/') != std::string::npos)
+                    word = fs::path(word).filename().string();
+                if (!kept.empty())
+                    kept += ' ';
                 kept += word;
             }
             out += line.substr(0, line.find_first_not_of(' ')) + kept + '\n';
         }
         return out;
     };
-    EXPECT_EQ(normalised(r.out), normalised(block)) << "update the README's quickstart block to what stab-prep prints";
+    EXPECT_EQ(normalised(r.out), normalised(block))
+        << "update the README's quickstart block to what stab-prep prints";
     EXPECT_NE(r.out.find("stab_view.py"), std::string::npos) << r.out;  // how to open it in ParaView
 }
 
@@ -391,7 +432,8 @@ TEST_F(StabPrep, EdgeRatioIsLongestOverShortestEdge) {
                 double p[3], q[3];
                 g->GetPoint(ids[i], p);
                 g->GetPoint(ids[j], q);
-                const double l = std::sqrt((p[0] - q[0]) * (p[0] - q[0]) + (p[1] - q[1]) * (p[1] - q[1]) + (p[2] - q[2]) * (p[2] - q[2]));
+                const double l = std::sqrt((p[0] - q[0]) * (p[0] - q[0]) + (p[1] - q[1]) * (p[1] - q[1]) +
+                                           (p[2] - q[2]) * (p[2] - q[2]));
                 lmin = std::min(lmin, l);
                 lmax = std::max(lmax, l);
             }

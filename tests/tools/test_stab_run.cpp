@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // stab-run end to end: a scene runs and writes a readable series; a damaged cache and a
 // diverging run are reported with exit code 1.
 #include <gtest/gtest.h>
@@ -35,7 +36,8 @@ class StabRun : public stab::test::TempDirTest {};
 
 TEST_F(StabRun, WedgeSceneRunsAndWritesASeries) {
     const fs::path scene = fs::path(STAB_SOURCE_DIR) / "samples/wedges/wedges.scene";
-    const auto r = run_tool(STAB_RUN_EXE, "--json --duration 0.2 --output-dir '" + dir().string() + "' --scene '" + scene.string() + "'");
+    const auto r = run_tool(STAB_RUN_EXE, "--json --duration 0.2 --output-dir '" + dir().string() +
+                                              "' --scene '" + scene.string() + "'");
     ASSERT_EQ(r.status, 0) << r.err;
     const auto j = nlohmann::json::parse(r.out);
     EXPECT_EQ(j["status"], "ok");
@@ -61,7 +63,8 @@ TEST_F(StabRun, WedgeSceneRunsAndWritesASeries) {
     ss << in.rdbuf();
     const std::string xml = ss.str();
     std::size_t frames = 0;
-    for (std::size_t p = xml.find("<DataSet"); p != std::string::npos; p = xml.find("<DataSet", p + 1)) ++frames;
+    for (std::size_t p = xml.find("<DataSet"); p != std::string::npos; p = xml.find("<DataSet", p + 1))
+        ++frames;
     EXPECT_GE(frames, 10u);  // 60 frames per simulated second over 0.2 s, plus the first
 #if STAB_WITH_VTK
     vtkNew<vtkXMLUnstructuredGridReader> reader;
@@ -74,7 +77,8 @@ TEST_F(StabRun, WedgeSceneRunsAndWritesASeries) {
     // Gravity pulls the stack down: some node has moved down.
     auto* d = g->GetPointData()->GetArray("displacement");
     double lowest = 0;
-    for (vtkIdType i = 0; i < d->GetNumberOfTuples(); ++i) lowest = std::min(lowest, d->GetComponent(i, 2));
+    for (vtkIdType i = 0; i < d->GetNumberOfTuples(); ++i)
+        lowest = std::min(lowest, d->GetComponent(i, 2));
     EXPECT_LT(lowest, 0.0);
 #endif
 }
@@ -107,19 +111,23 @@ TEST_F(StabRun, AStepAboveTheCertificateIsRefused) {
 
 TEST_F(StabRun, ImplicitSolverSettingsAreChecked) {
     const fs::path scene = fs::path(STAB_SOURCE_DIR) / "samples/wedges/wedges.scene";
-    const std::string base = "-q --duration 0.01 --output-dir '" + dir().string() + "' --scene '" + scene.string() + "' ";
-    for (const char* bad : {"--implicit-cg-tolerance 0", "--implicit-cg-tolerance 1", "--implicit-cg-tolerance nan",
-                            "--implicit-cg-iterations 0"}) {
+    const std::string base =
+        "-q --duration 0.01 --output-dir '" + dir().string() + "' --scene '" + scene.string() + "' ";
+    for (const char* bad : {"--implicit-cg-tolerance 0", "--implicit-cg-tolerance 1",
+                            "--implicit-cg-tolerance nan", "--implicit-cg-iterations 0"}) {
         const auto r = run_tool(STAB_RUN_EXE, base + bad);
         EXPECT_NE(r.status, 0) << bad;
-        EXPECT_NE(r.err.find(std::string(bad).find("iterations") != std::string::npos ? "implicit.cg-max-iterations"
-                                                                                      : "implicit.cg-tolerance"),
-                  std::string::npos)
+        EXPECT_NE(
+            r.err.find(std::string(bad).find("iterations") != std::string::npos ? "implicit.cg-max-iterations"
+                                                                                : "implicit.cg-tolerance"),
+            std::string::npos)
             << bad << ": " << r.err;
     }
     // A loose tolerance still runs the implicit treatment to the end; its iterations are reported.
-    const auto r = run_tool(STAB_RUN_EXE, "--json --duration 0.05 --treatment implicit --implicit-cg-tolerance 1e-6 --output-dir '" +
-                                              dir().string() + "' --scene '" + scene.string() + "'");
+    const auto r =
+        run_tool(STAB_RUN_EXE,
+                 "--json --duration 0.05 --treatment implicit --implicit-cg-tolerance 1e-6 --output-dir '" +
+                     dir().string() + "' --scene '" + scene.string() + "'");
     ASSERT_EQ(r.status, 0) << r.err;
     const auto j = nlohmann::json::parse(r.out);
     EXPECT_EQ(j["status"], "ok");
@@ -137,7 +145,8 @@ std::vector<std::pair<double, std::string>> pvd_frames(const fs::path& pvd) {
     std::vector<std::pair<double, std::string>> frames;
     for (auto p = xml.find("<DataSet"); p != std::string::npos; p = xml.find("<DataSet", p + 1)) {
         const auto t = xml.find("timestep=\"", p) + 10, f = xml.find("file=\"", p) + 6;
-        frames.emplace_back(std::stod(xml.substr(t, xml.find('"', t) - t)), xml.substr(f, xml.find('"', f) - f));
+        frames.emplace_back(std::stod(xml.substr(t, xml.find('"', t) - t)),
+                            xml.substr(f, xml.find('"', f) - f));
     }
     return frames;
 }
@@ -149,16 +158,20 @@ TEST_F(StabRun, TheLastFrameIsTheFinalStateAtTheEndTime) {
     // must follow; every 5 steps ends on a frame of the loop (0, 5, 10, 15), the reference.
     const fs::path scene = fs::path(STAB_SOURCE_DIR) / "samples/wedges/wedges.scene";
     for (const char* every : {"4", "5"}) {
-        const auto r = run_tool(STAB_RUN_EXE, std::string("-q --threads 1 --duration 0.0105 --output-every ") + every +
-                                                  " --output-dir '" + (dir() / every).string() + "' --scene '" + scene.string() + "'");
+        const auto r =
+            run_tool(STAB_RUN_EXE, std::string("-q --threads 1 --duration 0.0105 --output-every ") + every +
+                                       " --output-dir '" + (dir() / every).string() + "' --scene '" +
+                                       scene.string() + "'");
         ASSERT_EQ(r.status, 0) << r.err;
         EXPECT_EQ(r.err.find('\r'), std::string::npos) << "a progress bar with stderr not a terminal";
     }
-    const auto four = pvd_frames(dir() / "4" / "wedge_stack.pvd"), five = pvd_frames(dir() / "5" / "wedge_stack.pvd");
+    const auto four = pvd_frames(dir() / "4" / "wedge_stack.pvd"),
+               five = pvd_frames(dir() / "5" / "wedge_stack.pvd");
     ASSERT_EQ(four.size(), 5u);
     ASSERT_EQ(five.size(), 4u);
     const double expected[] = {0, 4 * 7e-4, 8 * 7e-4, 12 * 7e-4, 15 * 7e-4};
-    for (std::size_t f = 0; f < four.size(); ++f) EXPECT_DOUBLE_EQ(four[f].first, expected[f]) << f;
+    for (std::size_t f = 0; f < four.size(); ++f)
+        EXPECT_DOUBLE_EQ(four[f].first, expected[f]) << f;
     EXPECT_EQ(four.back().first, 0.0105);  // the frame times are step counts times dt, exactly
     EXPECT_EQ(five.back().first, 0.0105);
 #if STAB_WITH_VTK
@@ -185,7 +198,8 @@ TEST_F(StabRun, TheLastFrameIsTheFinalStateAtTheEndTime) {
     vtkDataArray* modes = a->GetCellData()->GetArray("filtered_modes");
     ASSERT_NE(modes, nullptr);
     int filtered = 0;
-    for (vtkIdType c = 0; c < modes->GetNumberOfTuples(); ++c) filtered += modes->GetTuple1(c) > 0;
+    for (vtkIdType c = 0; c < modes->GetNumberOfTuples(); ++c)
+        filtered += modes->GetTuple1(c) > 0;
     EXPECT_EQ(filtered, 6);
     auto* names = vtkStringArray::SafeDownCast(a->GetFieldData()->GetAbstractArray("shape_class_names"));
     ASSERT_NE(names, nullptr);

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #include "prepare.hpp"
 
 #include <algorithm>
@@ -25,18 +26,22 @@ Prepared prepare(const Scene& scene, const ProgressSink& progress) {
     Prepared p;
     p.mesh = mesh::read_mesh(scene.mesh);
     const auto report = bake::validate(p.mesh, scene.validate);
-    for (const auto& w : report.warnings) log(LogLevel::warning, w);
-    if (report.reoriented) log(LogLevel::warning, std::to_string(report.reoriented) + " inverted tets reoriented");
+    for (const auto& w : report.warnings)
+        log(LogLevel::warning, w);
+    if (report.reoriented)
+        log(LogLevel::warning, std::to_string(report.reoriented) + " inverted tets reoriented");
     std::vector<double> pts(3 * p.mesh.points.size());
     for (std::size_t i = 0; i < p.mesh.points.size(); ++i)
-        for (int k = 0; k < 3; ++k) pts[3 * i + static_cast<std::size_t>(k)] = p.mesh.points[i][k];
+        for (int k = 0; k < 3; ++k)
+            pts[3 * i + static_cast<std::size_t>(k)] = p.mesh.points[i][k];
     try {  // a step at which the filter limit over- or underflows is a bad option: refused now
         bake::check_step(p.mesh, settings);
     } catch (const Exception& e) {
         throw UsageError(e.what());
     }
     const auto mask = fixed_mask(scene, pts, p.mesh.fixed);
-    if (std::any_of(mask.begin(), mask.end(), [](auto f) { return f != 0; })) p.mesh.fixed = mask;
+    if (std::any_of(mask.begin(), mask.end(), [](auto f) { return f != 0; }))
+        p.mesh.fixed = mask;
     p.model = bake::bake(p.mesh, settings, &p.summary, &p.measures);
     return p;
 }

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 /// The offline half every tool shares: read a scene's mesh, validate it, apply the scene's
 /// fixed nodes, and bake it with the scene's settings.
@@ -10,7 +11,7 @@
 namespace stab::tools {
 
 struct Prepared {
-    TetMesh mesh;              ///< validated (and reoriented if asked), `fixed` from the scene
+    TetMesh mesh;  ///< validated (and reoriented if asked), `fixed` from the scene
     cache::Model model;
     bake::Summary summary;
     ElementMeasures measures;

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 /// Scene files and command lines of the tools (docs/scene-files.md).
 ///
@@ -37,13 +38,13 @@ struct OutputOptions {
 
 /// stab-bench's own settings (docs/stab-bench.md).
 struct BenchOptions {
-    std::vector<double> sweep;         ///< [bench] sweep: multiples of the element-bound step (empty: 1 2 5 10 20)
-    int repeats = 3;                   ///< [bench] repeats: timed runs per variant, median reported
-    int samples = 100;                 ///< [bench] samples: common sample times over the duration
-    double reference_fraction = 0.25;  ///< [bench] reference-fraction: Δt_ref / the reference basis
-    bool reference_global = false;     ///< [bench] reference-basis = smallest | global
-    std::vector<std::string> variants; ///< [bench] variants: kinds to run (empty: all)
-    bool quick = false;                ///< --quick only: 1 repeat, short duration, small sweep
+    std::vector<double> sweep;  ///< [bench] sweep: multiples of the element-bound step (empty: 1 2 5 10 20)
+    int repeats = 3;            ///< [bench] repeats: timed runs per variant, median reported
+    int samples = 100;          ///< [bench] samples: common sample times over the duration
+    double reference_fraction = 0.25;   ///< [bench] reference-fraction: Δt_ref / the reference basis
+    bool reference_global = false;      ///< [bench] reference-basis = smallest | global
+    std::vector<std::string> variants;  ///< [bench] variants: kinds to run (empty: all)
+    bool quick = false;                 ///< --quick only: 1 repeat, short duration, small sweep
 };
 
 /// Everything a scene file can say: the libraries' settings and the tools' own. A
@@ -60,8 +61,9 @@ struct Scene {
     /// automatic step, treatment, selection, certify margin, threads.
     bake::Settings bake;
     bake::ValidateOptions validate;  ///< [bake] reorient
-    double realtime_step_cost = 0;   ///< [time] realtime-step-cost, s: sets dt for real time when dt is not given
-    double duration = 1.0;           ///< [time] duration, s (stab-run, stab-bench)
+    double realtime_step_cost =
+        0;                  ///< [time] realtime-step-cost, s: sets dt for real time when dt is not given
+    double duration = 1.0;  ///< [time] duration, s (stab-run, stab-bench)
     bool duration_on_command_line = false;  ///< true when --duration was given (stab-bench --quick keeps it)
     OutputOptions output;
     BenchOptions bench;
@@ -81,7 +83,8 @@ std::string help_text(Tool tool);
 /// ends in .scene / .ini / .cfg). `positional` receives the positional argument (a mesh, a
 /// cache or a scene). Prints --help / --version itself and returns std::nullopt then.
 /// Throws stab::Exception (message names the option, the file and line where known) on bad options.
-std::optional<Scene> parse_command_line(Tool tool, int argc, const char* const* argv, std::string& positional);
+std::optional<Scene> parse_command_line(Tool tool, int argc, const char* const* argv,
+                                        std::string& positional);
 
 /// The effective options as "key = value" lines, the way a scene file would hold them.
 std::string describe(const Scene& scene);

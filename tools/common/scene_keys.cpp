@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #include "scene_keys.hpp"
 
 #include <cmath>
@@ -18,22 +19,26 @@ double to_double(const Key& k, const Value& v, const std::string& text) {
     std::istringstream is(text);
     double x = 0;
     std::string rest;
-    if (!(is >> x) || (is >> rest) || !std::isfinite(x)) bad(v.where, k.file_key(), text, "expected one finite number");
+    if (!(is >> x) || (is >> rest) || !std::isfinite(x))
+        bad(v.where, k.file_key(), text, "expected one finite number");
     return x;
 }
 double to_double(const Key& k, const Value& v) { return to_double(k, v, v.text); }
 
 int to_int(const Key& k, const Value& v, const std::string& text) {
     const double x = to_double(k, v, text);
-    if (x != std::floor(x) || std::abs(x) > 2e9) bad(v.where, k.file_key(), text, "expected an integer");
+    if (x != std::floor(x) || std::abs(x) > 2e9)
+        bad(v.where, k.file_key(), text, "expected an integer");
     return static_cast<int>(x);
 }
 int to_int(const Key& k, const Value& v) { return to_int(k, v, v.text); }
 
 bool to_bool(const Key& k, const Value& v) {
     const auto& t = v.text;
-    if (t == "true" || t == "1" || t == "yes" || t == "on") return true;
-    if (t == "false" || t == "0" || t == "no" || t == "off") return false;
+    if (t == "true" || t == "1" || t == "yes" || t == "on")
+        return true;
+    if (t == "false" || t == "0" || t == "no" || t == "off")
+        return false;
     bad(v.where, k.file_key(), t, "expected true or false");
 }
 
@@ -41,9 +46,11 @@ template <std::size_t N>
 std::array<double, N> to_array(const Key& k, const Value& v) {
     std::istringstream words(v.text);
     std::vector<std::string> tokens;
-    for (std::string w; words >> w;) tokens.push_back(w);
+    for (std::string w; words >> w;)
+        tokens.push_back(w);
     const std::string expected = "expected " + std::to_string(N) + " finite numbers";
-    if (tokens.size() != N) bad(v.where, k.file_key(), v.text, expected + ", got " + std::to_string(tokens.size()) + " values");
+    if (tokens.size() != N)
+        bad(v.where, k.file_key(), v.text, expected + ", got " + std::to_string(tokens.size()) + " values");
     std::array<double, N> a{};
     for (std::size_t i = 0; i < N; ++i) {
         std::istringstream is(tokens[i]);
@@ -57,7 +64,8 @@ std::array<double, N> to_array(const Key& k, const Value& v) {
 std::vector<std::string> words(const std::string& text) {
     std::istringstream is(text);
     std::vector<std::string> out;
-    for (std::string w; is >> w;) out.push_back(w);
+    for (std::string w; is >> w;)
+        out.push_back(w);
     return out;
 }
 
@@ -78,16 +86,19 @@ struct Choice {
 template <class E, std::size_t N>
 E to_choice(const Key& k, const Value& v, const Choice<E> (&choices)[N]) {
     for (const auto& c : choices)
-        if (v.text == c.name) return c.value;
+        if (v.text == c.name)
+            return c.value;
     std::string expected = "expected ";
-    for (std::size_t i = 0; i < N; ++i) expected += std::string(i == 0 ? "" : i + 1 == N ? " or " : ", ") + choices[i].name;
+    for (std::size_t i = 0; i < N; ++i)
+        expected += std::string(i == 0 ? "" : i + 1 == N ? " or " : ", ") + choices[i].name;
     bad(v.where, k.file_key(), v.text, expected);
 }
 
 template <class E, std::size_t N>
 std::string choice_name(E value, const Choice<E> (&choices)[N]) {
     for (const auto& c : choices)
-        if (c.value == value) return c.name;
+        if (c.value == value)
+            return c.name;
     return "unknown";
 }
 
@@ -115,7 +126,8 @@ template <std::size_t N>
 std::string show_numbers(const std::array<double, N>& a) {
     std::string out;
     for (double x : a) {
-        if (!out.empty()) out += ' ';
+        if (!out.empty())
+            out += ' ';
         out += format_number(x);
     }
     return out;
@@ -133,7 +145,8 @@ runtime::FixedSet& add_fixed(Scene& s, runtime::Selection selection) {
         mask.selection = runtime::Selection::model_mask;
         fixed.push_back(mask);
     }
-    if (selection == runtime::Selection::model_mask) return fixed.front();
+    if (selection == runtime::Selection::model_mask)
+        return fixed.front();
     runtime::FixedSet set;
     set.selection = selection;
     set.path = fixed.front().path;
@@ -350,7 +363,8 @@ std::span<const Key> table() { return keys; }
 
 const Key* find(std::string_view file_key) {
     for (const auto& k : keys)
-        if (k.file_key() == file_key) return &k;
+        if (k.file_key() == file_key)
+            return &k;
     return nullptr;
 }
 
@@ -360,7 +374,8 @@ std::string format_number(double value) {
     auto tidy = [](std::string t) {
         for (const char* from : {"e-0", "e+0", "e+"}) {
             const auto at = t.find(from);
-            if (at != std::string::npos) t.replace(at, std::string_view(from).size(), from[1] == '-' ? "e-" : "e");
+            if (at != std::string::npos)
+                t.replace(at, std::string_view(from).size(), from[1] == '-' ? "e-" : "e");
         }
         return t;
     };
@@ -368,10 +383,12 @@ std::string format_number(double value) {
     std::snprintf(text, sizeof text, "%g", value);
     const std::string general = tidy(text);
     const double shown = std::strtod(text, nullptr);
-    if (value == 0 || (std::abs(value) >= 1 && std::abs(value) < 1e4)) return general;
+    if (value == 0 || (std::abs(value) >= 1 && std::abs(value) < 1e4))
+        return general;
     for (int digits = 0; digits <= 6; ++digits) {
         std::snprintf(text, sizeof text, "%.*e", digits, value);
-        if (std::strtod(text, nullptr) != shown) continue;
+        if (std::strtod(text, nullptr) != shown)
+            continue;
         const std::string scientific = tidy(text);
         return scientific.size() < general.size() ? scientific : general;
     }
@@ -380,17 +397,21 @@ std::string format_number(double value) {
 
 std::string help(const Key& k, const Scene& defaults) {
     std::string out = k.help;
-    if (!k.show) return out;
+    if (!k.show)
+        return out;
     out += " (default " + k.show(defaults);
-    if (k.tool_default) out += "; the library's: " + k.show(Scene{}) + "; " + k.why;
+    if (k.tool_default)
+        out += "; the library's: " + k.show(Scene{}) + "; " + k.why;
     return out + ")";
 }
 
-void bad(const std::string& where, const std::string& file_key, const std::string& text, const std::string& why) {
+void bad(const std::string& where, const std::string& file_key, const std::string& text,
+         const std::string& why) {
     // On the command line the option as typed comes first: `--gravity (loads.gravity)`.
     std::string shown = file_key;
     if (where == "command line")
-        if (const Key* k = find(file_key)) shown = "--" + std::string(k->cli) + " (" + file_key + ")";
+        if (const Key* k = find(file_key))
+            shown = "--" + std::string(k->cli) + " (" + file_key + ")";
     throw UsageError(where + ": " + shown + " = '" + text + "': " + why);
 }
 

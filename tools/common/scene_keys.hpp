@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 /// The one table of scene keys (docs/scene-files.md): for each key its section and name in a
 /// file, its command-line option, its help text, how its value is parsed and where it is
@@ -43,10 +44,12 @@ struct Key {
     const char* cli;      ///< the command-line option, without "--"
     const char* help;     ///< what it means; the default is appended from `show`
     Arity arity;
-    Store store;                         ///< parse a value into the scene; throws UsageError naming the key
-    Show show = nullptr;                 ///< the stored value as text; nullptr: a key without a default (a file, a set, a list of events)
-    const char* tool_default = nullptr;  ///< the tools' own default, a value `store` parses; nullptr: the library's
-    const char* why = nullptr;           ///< with tool_default: why the tools differ from the library
+    Store store;          ///< parse a value into the scene; throws UsageError naming the key
+    Show show = nullptr;  ///< the stored value as text; nullptr: a key without a default (a file, a set, a
+                          ///< list of events)
+    const char* tool_default =
+        nullptr;                ///< the tools' own default, a value `store` parses; nullptr: the library's
+    const char* why = nullptr;  ///< with tool_default: why the tools differ from the library
 
     std::string file_key() const { return std::string(section) + "." + name; }
 };
@@ -66,6 +69,7 @@ std::string format_number(double value);
 
 /// Throw the UsageError every bad value gets: "<where>: <key> = '<text>': <why>", the key as
 /// `--option (section.name)` when it came from the command line.
-[[noreturn]] void bad(const std::string& where, const std::string& file_key, const std::string& text, const std::string& why);
+[[noreturn]] void bad(const std::string& where, const std::string& file_key, const std::string& text,
+                      const std::string& why);
 
 }  // namespace stab::tools::scene_keys

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #include "terminal.hpp"
 
 #include <unistd.h>
@@ -14,24 +15,32 @@ bool stderr_is_terminal() { return ::isatty(STDERR_FILENO) == 1; }
 void install_stderr_log(std::string_view tool, bool verbose) {
     set_log_sink([name = std::string(tool), verbose](LogLevel level, std::string_view message) {
         static std::mutex mutex;
-        if (level == LogLevel::debug && !verbose) return;
-        const char* tag = level == LogLevel::error ? "error: " : level == LogLevel::warning ? "warning: " : "";
+        if (level == LogLevel::debug && !verbose)
+            return;
+        const char* tag = level == LogLevel::error     ? "error: "
+                          : level == LogLevel::warning ? "warning: "
+                                                       : "";
         std::lock_guard lock(mutex);
         std::cerr << name << ": " << tag << message << '\n';
     });
 }
 
 ProgressBar::ProgressBar(std::string label, std::chrono::milliseconds delay)
-    : m_label(std::move(label)), m_start(std::chrono::steady_clock::now()), m_delay(delay),
+    : m_label(std::move(label)),
+      m_start(std::chrono::steady_clock::now()),
+      m_delay(delay),
       m_enabled(stderr_is_terminal()) {}
 
 ProgressBar::~ProgressBar() { done(); }
 
 void ProgressBar::update(std::size_t done_count, std::size_t total) {
-    if (!m_enabled || total == 0) return;
+    if (!m_enabled || total == 0)
+        return;
     const auto now = std::chrono::steady_clock::now();
-    if (now - m_start < m_delay) return;
-    if (m_drawn && now - m_last_draw < std::chrono::milliseconds(100) && done_count < total) return;
+    if (now - m_start < m_delay)
+        return;
+    if (m_drawn && now - m_last_draw < std::chrono::milliseconds(100) && done_count < total)
+        return;
     m_last_draw = now;
     m_drawn = true;
     constexpr int width = 40;

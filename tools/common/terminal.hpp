@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 /// What every stab tool shares on the terminal: messages on stderr, a progress bar that only a
 /// terminal sees, and the mapping of failures to exit codes.
@@ -33,7 +34,8 @@ void install_stderr_log(std::string_view tool, bool verbose);
 /// Thread-safe: the bake calls it from worker threads (under its own lock).
 class ProgressBar {
 public:
-    explicit ProgressBar(std::string label, std::chrono::milliseconds delay = std::chrono::milliseconds(1000));
+    explicit ProgressBar(std::string label,
+                         std::chrono::milliseconds delay = std::chrono::milliseconds(1000));
     ~ProgressBar();
     ProgressBar(const ProgressBar&) = delete;
     ProgressBar& operator=(const ProgressBar&) = delete;

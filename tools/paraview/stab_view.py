@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: MIT
 """Show a stab result in ParaView: shape classes as named categories, filtered elements on top.
 
     pvpython stab_view.py mesh.classified.vtu [--screenshot out.png]

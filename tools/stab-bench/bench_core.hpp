@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 /// The measuring half of stab-bench, kept apart from the tool so that tests can check it:
 /// the error metrics of docs/stab-bench.md and the global Lanczos estimate of λmax(M⁻¹K).
@@ -28,9 +29,9 @@ namespace stab::bench {
 
 /// Positions of one run at the common sample times: `times.size()` samples of #nodes × 3.
 struct Trajectory {
-    std::size_t nodes = 0;       ///< node count
-    std::vector<double> times;   ///< s, ascending; times[0] = 0 (the rest state)
-    std::vector<double> x;       ///< samples × #nodes × 3, m
+    std::size_t nodes = 0;      ///< node count
+    std::vector<double> times;  ///< s, ascending; times[0] = 0 (the rest state)
+    std::vector<double> x;      ///< samples × #nodes × 3, m
 
     std::size_t size() const { return times.size(); }
     /// Sample k: #nodes × 3 positions.
@@ -135,7 +136,8 @@ SelectiveScaling selective_mass(cache::Model& model, double omega2_limit);
 
 /// M + Λ over the free DOFs (fixed nodes removed; free nodes in index order, three DOFs each,
 /// x y z), with Λ = Σe βe·me·(I₄ − 1·1ᵀ/4) ⊗ I₃ of `sms`.
-Eigen::SparseMatrix<double> selective_mass_matrix(const cache::Model& model, std::span<const std::uint8_t> fixed,
+Eigen::SparseMatrix<double> selective_mass_matrix(const cache::Model& model,
+                                                  std::span<const std::uint8_t> fixed,
                                                   const SelectiveScaling& sms);
 
 /// Mass scaling with physical loads: replaces the scene's gravity (an acceleration, which the

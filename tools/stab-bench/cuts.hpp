@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 /// stab-bench on scenes with cuts (docs/stab-bench.md, "Scenes with cuts").
 ///
@@ -19,14 +20,17 @@ namespace stab::bench {
 /// What a run does after a cut.
 struct CutPolicy {
     bool lower_dt = false;  ///< lower Δt after each cut (unfiltered runs)
-    double fraction = 1;    ///< new Δt = min(Δt, fraction × the cut mesh's global critical step), and within the element bound's certificate for runs that are not forced
+    double fraction = 1;  ///< new Δt = min(Δt, fraction × the cut mesh's global critical step), and within
+                          ///< the element bound's certificate for runs that are not forced
 };
 
 /// True when the scene cuts (planes or a blade path with at least two samples).
 bool has_cuts(const runtime::Scene& scene);
 
 /// Call after Simulation::make_due_cuts() and before the step: when a cut was made since the
-/// last call (`cuts_seen` counts them), apply the policy. Returns false when the lowered step was refused (the message in `error`).
-bool follow_cuts(runtime::Simulation& sim, const CutPolicy& policy, std::size_t& cuts_seen, std::string& error);
+/// last call (`cuts_seen` counts them), apply the policy. Returns false when the lowered step was refused
+/// (the message in `error`).
+bool follow_cuts(runtime::Simulation& sim, const CutPolicy& policy, std::size_t& cuts_seen,
+                 std::string& error);
 
 }  // namespace stab::bench

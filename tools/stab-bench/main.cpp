@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // stab-bench: error against run time for the variants of a scene (docs/stab-bench.md).
 //
 //   stab-bench samples/wedges/wedges.scene                    # bench.csv, bench.md, bench.svg
@@ -44,19 +45,19 @@ using Clock = std::chrono::steady_clock;
 
 struct Context {
     tools::Scene scene;
-    tools::Prepared prepared;        ///< the mesh and its bake at the requested Δt
-    cache::Model unfiltered_model;   ///< the same mesh with nothing filtered
-    runtime::Scene base_scene;       ///< the runtime scene of the tool's scene
-    std::vector<std::uint8_t> fixed; ///< the runtime's fixed mask
-    double omega2_element = 0;       ///< max ω²e (1/s²)
-    bench::LambdaMax global;         ///< λmax(M⁻¹K) of the unfiltered model
-    double dt_element_critical = 0;  ///< c / √max ω²e (s)
-    double dt_global_critical = 0;   ///< c / √λmax (s)
-    double dt_element_step = 0;      ///< the element-bound step with the safety factor (s)
-    double dt_global_step = 0;       ///< the global step with the safety factor (s)
-    double dt_reference = 0;         ///< s
-    double dt_requested = 0;         ///< s
-    std::vector<double> sweep;       ///< factors of dt_element_step
+    tools::Prepared prepared;         ///< the mesh and its bake at the requested Δt
+    cache::Model unfiltered_model;    ///< the same mesh with nothing filtered
+    runtime::Scene base_scene;        ///< the runtime scene of the tool's scene
+    std::vector<std::uint8_t> fixed;  ///< the runtime's fixed mask
+    double omega2_element = 0;        ///< max ω²e (1/s²)
+    bench::LambdaMax global;          ///< λmax(M⁻¹K) of the unfiltered model
+    double dt_element_critical = 0;   ///< c / √max ω²e (s)
+    double dt_global_critical = 0;    ///< c / √λmax (s)
+    double dt_element_step = 0;       ///< the element-bound step with the safety factor (s)
+    double dt_global_step = 0;        ///< the global step with the safety factor (s)
+    double dt_reference = 0;          ///< s
+    double dt_requested = 0;          ///< s
+    std::vector<double> sweep;        ///< factors of dt_element_step
     /// Bakes by (Δt, treatment, selection).
     std::map<std::tuple<double, Treatment, FilterSelection>, cache::Model> baked;
     /// Lanczos λmax(M⁻¹K) of the mass-scaled model by Δt: both load conventions share the model.
@@ -67,7 +68,8 @@ struct Context {
                                  FilterSelection selection = FilterSelection::element_bound) {
         const auto key = std::tuple{dt, treatment, selection};
         auto it = baked.find(key);
-        if (it != baked.end()) return it->second;
+        if (it != baked.end())
+            return it->second;
         auto settings = tools::bake_settings(scene);
         settings.dt = dt;
         settings.treatment = treatment;
@@ -78,8 +80,8 @@ struct Context {
 
 /// One Δt a variant kind runs at.
 struct StepChoice {
-    std::string suffix;   ///< appended to the kind's name ("" or "_x5")
-    double dt = 0;        ///< s
+    std::string suffix;                    ///< appended to the kind's name ("" or "_x5")
+    double dt = 0;                         ///< s
     double factor = bench::not_available;  ///< of dt_element_step, for sweep entries
 };
 
@@ -88,7 +90,8 @@ struct Built {
     cache::Model model;
     runtime::Scene scene;
     double added_mass_percent = bench::not_available;
-    double certificate = bench::not_available;  ///< √λmax(M̃⁻¹K) Δt / c by Lanczos, for the mass-scaling rivals
+    double certificate =
+        bench::not_available;    ///< √λmax(M̃⁻¹K) Δt / c by Lanczos, for the mass-scaling rivals
     bench::CutPolicy cuts = {};  ///< scenes with cuts: what the run does after each (cuts.hpp)
 };
 
@@ -143,7 +146,8 @@ Built no_projection(Context& c, double dt) {
 }
 
 /// A variant baked with `treatment` and `selection` and run as baked.
-template <Treatment T, FilterSelection S> Built baked_as(Context& c, double dt) {
+template <Treatment T, FilterSelection S>
+Built baked_as(Context& c, double dt) {
     return {c.baked_at(dt, T, S), scene_at(c, dt, false)};
 }
 
@@ -157,12 +161,15 @@ Built implicit_certified_block_jacobi(Context& c, double dt) {
 
 /// The clamp limit ω²_limit = (safety · c / Δt)² of the scene's integrator at Δt (1/s²).
 double limit_at(const Context& c, double dt) {
-    return std::pow(c.scene.bake.safety * runtime::stability_radius(c.scene.bake.integrator, c.scene.bake.damping, dt) / dt, 2);
+    return std::pow(c.scene.bake.safety *
+                        runtime::stability_radius(c.scene.bake.integrator, c.scene.bake.damping, dt) / dt,
+                    2);
 }
 
 /// √λ Δt / c: the certificate's margin (≤ 1 is stable) of a global estimate λ at Δt.
 double margin(const Context& c, double lambda, double dt) {
-    return std::sqrt(lambda) * dt / runtime::stability_radius(c.scene.bake.integrator, c.scene.bake.damping, dt);
+    return std::sqrt(lambda) * dt /
+           runtime::stability_radius(c.scene.bake.integrator, c.scene.bake.damping, dt);
 }
 
 // Mass scaling as crash codes do it: body loads act on the scaled mass (Scene::gravity is an
@@ -209,36 +216,60 @@ Built backward_euler(Context& c, double dt) {
 // The reference must stay first: every later row is compared with it.
 const VariantKind variant_kinds[] = {
     {"reference", "unfiltered at Δt_ref, well below every other step (the truth)",
-     [](const Context& c) { return std::vector<StepChoice>{{"", c.dt_reference}}; }, unfiltered_forced, false},
+     [](const Context& c) {
+         return std::vector<StepChoice>{{"", c.dt_reference}};
+     },
+     unfiltered_forced, false},
     {"reference_half", "unfiltered at Δt_ref / 2: its error is the reference's convergence check",
-     [](const Context& c) { return std::vector<StepChoice>{{"", 0.5 * c.dt_reference}}; }, unfiltered_forced, false},
+     [](const Context& c) {
+         return std::vector<StepChoice>{{"", 0.5 * c.dt_reference}};
+     },
+     unfiltered_forced, false},
     {"unfiltered_global", "unfiltered at its own largest stable Δt (global λmax, safety factor; forced)",
-     [](const Context& c) { return std::vector<StepChoice>{{"", c.dt_global_step}}; }, unfiltered_forced, true},
+     [](const Context& c) {
+         return std::vector<StepChoice>{{"", c.dt_global_step}};
+     },
+     unfiltered_forced, true},
     {"unfiltered_element", "unfiltered at the element-bound step (certified; what stab-prep allows)",
-     [](const Context& c) { return std::vector<StepChoice>{{"", c.dt_element_step, 1.0}}; }, unfiltered_certified, true},
+     [](const Context& c) {
+         return std::vector<StepChoice>{{"", c.dt_element_step, 1.0}};
+     },
+     unfiltered_certified, true},
     {"unfiltered_method_dt", "unfiltered at the method's Δt (forced; expected to diverge)",
-     [](const Context& c) { return std::vector<StepChoice>{{"", c.dt_requested}}; }, unfiltered_forced, true},
-    {"method", "the paper: modal filter + class constraints by fast projection", at_requested_and_sweep, method, true},
-    {"no_projection", "the filter alone, no constraints (ablation)", at_requested_and_sweep, no_projection, true},
-    {"mass_scaling", "unfiltered, mass added to too-stiff elements until their bound fits Δt; loads on the physical mass (statics exact)",
+     [](const Context& c) {
+         return std::vector<StepChoice>{{"", c.dt_requested}};
+     },
+     unfiltered_forced, true},
+    {"method", "the paper: modal filter + class constraints by fast projection", at_requested_and_sweep,
+     method, true},
+    {"no_projection", "the filter alone, no constraints (ablation)", at_requested_and_sweep, no_projection,
+     true},
+    {"mass_scaling",
+     "unfiltered, mass added to too-stiff elements until their bound fits Δt; loads on the physical mass "
+     "(statics exact)",
      at_requested_and_sweep, mass_scaling, true},
-    {"mass_scaling_weighted", "mass scaling with body loads on the scaled mass, as crash codes do (free fall exact)",
+    {"mass_scaling_weighted",
+     "mass scaling with body loads on the scaled mass, as crash codes do (free fall exact)",
      at_requested_and_sweep, mass_scaling_weighted, true},
-    {"selective_mass_scaling", "unfiltered, mass added to the deformation modes of too-stiff elements only (PCG on M + Λ each kick)",
+    {"selective_mass_scaling",
+     "unfiltered, mass added to the deformation modes of too-stiff elements only (PCG on M + Λ each kick)",
      at_requested_and_sweep, selective_mass_scaling, true},
-    {"backward_euler", "unfiltered, linearly implicit backward Euler (one Newton step, warm-started Jacobi-PCG; stable at any Δt)",
+    {"backward_euler",
+     "unfiltered, linearly implicit backward Euler (one Newton step, warm-started Jacobi-PCG; stable at any "
+     "Δt)",
      at_requested_and_sweep, backward_euler, true},
     {"method_certified", "class constraints on the certified selection (fewest filtered, Lanczos-certified)",
      at_requested_and_sweep, baked_as<Treatment::class_constraints, FilterSelection::certified>, true},
-    {"modal", "modal constraints (one per clamped mode) on the element-bound selection", at_requested_and_sweep,
-     baked_as<Treatment::modal_constraints, FilterSelection::element_bound>, true},
+    {"modal", "modal constraints (one per clamped mode) on the element-bound selection",
+     at_requested_and_sweep, baked_as<Treatment::modal_constraints, FilterSelection::element_bound>, true},
     {"modal_certified", "modal constraints on the certified selection", at_requested_and_sweep,
      baked_as<Treatment::modal_constraints, FilterSelection::certified>, true},
     {"implicit", "removed stiffness linearly implicit, element-bound selection", at_requested_and_sweep,
      baked_as<Treatment::implicit, FilterSelection::element_bound>, true},
     {"implicit_certified", "removed stiffness linearly implicit, certified selection", at_requested_and_sweep,
      baked_as<Treatment::implicit, FilterSelection::certified>, true},
-    {"implicit_certified_block_jacobi", "implicit_certified solved by block-Jacobi CG (the rest-frame preconditioner's baseline)",
+    {"implicit_certified_block_jacobi",
+     "implicit_certified solved by block-Jacobi CG (the rest-frame preconditioner's baseline)",
      at_requested_and_sweep, implicit_certified_block_jacobi, true},
 };
 
@@ -247,9 +278,9 @@ const VariantKind variant_kinds[] = {
 
 struct RunOutput {
     runtime::StepStatus status = runtime::StepStatus::ok;
-    std::string error;               ///< create() refused
+    std::string error;  ///< create() refused
     long long steps = 0;
-    double stepping_seconds = 0;     ///< wall time inside step()/advance()
+    double stepping_seconds = 0;  ///< wall time inside step()/advance()
     bench::Trajectory trajectory;
     std::vector<double> kinetic, elastic, potential;
     std::vector<std::uint8_t> inverted;
@@ -257,7 +288,7 @@ struct RunOutput {
     bool has_constraints = false;
     long long projection_iterations = 0;
     long long projection_not_converged = 0;
-    double time = 0;                 ///< s simulated at the end (Δt may change at a cut)
+    double time = 0;  ///< s simulated at the end (Δt may change at a cut)
 };
 
 /// The run's totals into `o`.
@@ -273,8 +304,9 @@ RunOutput& finish(const runtime::Simulation& sim, RunOutput& o) {
 /// run_variant for scenes with cuts: step by step (Δt may change at a cut), the samples over
 /// the nodes of the uncut mesh (cuts.hpp).
 template <class Observe>
-RunOutput run_with_cuts(runtime::Simulation& sim, const bench::CutPolicy& policy, const std::vector<double>& times,
-                        bool record, const std::function<void()>& tick, RunOutput& o, Observe& observe) {
+RunOutput run_with_cuts(runtime::Simulation& sim, const bench::CutPolicy& policy,
+                        const std::vector<double>& times, bool record, const std::function<void()>& tick,
+                        RunOutput& o, Observe& observe) {
     const std::size_t values = 3 * sim.node_count();
     std::vector<double> prev(values), sample(values);
     std::size_t cuts_seen = 0;
@@ -285,25 +317,32 @@ RunOutput run_with_cuts(runtime::Simulation& sim, const bench::CutPolicy& policy
     }
     for (std::size_t k = 1; k < times.size() && !runtime::is_failure(o.status); ++k) {
         while (sim.time() < times[k] - 1e-9 * sim.dt()) {
-            if (record) std::copy_n(sim.positions().begin(), values, prev.begin());
+            if (record)
+                std::copy_n(sim.positions().begin(), values, prev.begin());
             t_prev = sim.time();
             const auto t0 = Clock::now();
             std::string error;  // the cuts due now first, so that Δt is lowered before the step
             o.status = sim.make_due_cuts();
-            if (!bench::follow_cuts(sim, policy, cuts_seen, error)) o.error = error;
-            if (!runtime::is_failure(o.status) && o.error.empty()) o.status = sim.step();
+            if (!bench::follow_cuts(sim, policy, cuts_seen, error))
+                o.error = error;
+            if (!runtime::is_failure(o.status) && o.error.empty())
+                o.status = sim.step();
             o.stepping_seconds += std::chrono::duration<double>(Clock::now() - t0).count();
-            if (runtime::is_failure(o.status) || !o.error.empty()) break;
+            if (runtime::is_failure(o.status) || !o.error.empty())
+                break;
         }
-        if (runtime::is_failure(o.status) || !o.error.empty()) break;
+        if (runtime::is_failure(o.status) || !o.error.empty())
+            break;
         if (record) {
             const double w = (times[k] - t_prev) / (sim.time() - t_prev);
             const auto x = sim.positions();
-            for (std::size_t i = 0; i < values; ++i) sample[i] = prev[i] + w * (x[i] - prev[i]);
+            for (std::size_t i = 0; i < values; ++i)
+                sample[i] = prev[i] + w * (x[i] - prev[i]);
             o.trajectory.push(times[k], sample);
             observe();
         }
-        if (tick) tick();
+        if (tick)
+            tick();
     }
     return finish(sim, o);
 }
@@ -311,11 +350,13 @@ RunOutput run_with_cuts(runtime::Simulation& sim, const bench::CutPolicy& policy
 /// Runs `b` over `times` (ascending, times[0] = 0). With `record`, the positions at each
 /// sample time are interpolated linearly between the two steps around it, and energies,
 /// inversions and violations are read at the step that reaches it.
-RunOutput run_variant(const Built& b, const std::vector<double>& times, bool record, const std::function<void()>& tick) {
+RunOutput run_variant(const Built& b, const std::vector<double>& times, bool record,
+                      const std::function<void()>& tick) {
     RunOutput o;
     auto created = runtime::Simulation::create(b.model, b.scene);
     if (!created) {
-        o.error = std::string(runtime::error_code_name(created.error().code)) + ": " + created.error().message;
+        o.error =
+            std::string(runtime::error_code_name(created.error().code)) + ": " + created.error().message;
         return o;
     }
     runtime::Simulation sim = std::move(created).value();
@@ -330,7 +371,8 @@ RunOutput run_variant(const Built& b, const std::vector<double>& times, bool rec
         o.potential.push_back(e.potential);
         bench::mark_inverted(sim.positions(), sim.model().tets, o.inverted);
         if (o.has_constraints && sim.element_violation(violation))
-            for (double v : violation) o.max_violation = std::max(o.max_violation, v);
+            for (double v : violation)
+                o.max_violation = std::max(o.max_violation, v);
     };
     auto timed = [&](auto&& f) {
         const auto t0 = Clock::now();
@@ -341,26 +383,33 @@ RunOutput run_variant(const Built& b, const std::vector<double>& times, bool rec
         o.trajectory.push(0, sim.positions());
         observe();
     }
-    if (bench::has_cuts(b.scene)) return run_with_cuts(sim, b.cuts, times, record, tick, o, observe);
+    if (bench::has_cuts(b.scene))
+        return run_with_cuts(sim, b.cuts, times, record, tick, o, observe);
     long long done = 0;
     for (std::size_t k = 1; k < times.size(); ++k) {
         const long long target = static_cast<long long>(std::ceil(times[k] / dt - 1e-9));
         if (target > done) {
-            if (target - 1 > done) timed([&] { return sim.advance(target - 1 - done); });
-            if (runtime::is_failure(o.status)) break;
-            if (record) prev.assign(sim.positions().begin(), sim.positions().end());
+            if (target - 1 > done)
+                timed([&] { return sim.advance(target - 1 - done); });
+            if (runtime::is_failure(o.status))
+                break;
+            if (record)
+                prev.assign(sim.positions().begin(), sim.positions().end());
             timed([&] { return sim.step(); });
             done = target;
-            if (runtime::is_failure(o.status)) break;
+            if (runtime::is_failure(o.status))
+                break;
         }
         if (record) {
             const double w = (times[k] - static_cast<double>(done - 1) * dt) / dt;
             const auto x = sim.positions();
-            for (std::size_t i = 0; i < x.size(); ++i) sample[i] = prev[i] + w * (x[i] - prev[i]);
+            for (std::size_t i = 0; i < x.size(); ++i)
+                sample[i] = prev[i] + w * (x[i] - prev[i]);
             o.trajectory.push(times[k], sample);
             observe();
         }
-        if (tick) tick();
+        if (tick)
+            tick();
     }
     return finish(sim, o);
 }
@@ -370,15 +419,19 @@ RunOutput run_variant(const Built& b, const std::vector<double>& times, bool rec
 void install_log(bool verbose) {
     set_log_sink([verbose](LogLevel level, std::string_view message) {
         static std::mutex mutex;
-        if (!verbose && (level == LogLevel::debug || message.starts_with("stab::runtime:"))) return;
-        const char* tag = level == LogLevel::error ? "error: " : level == LogLevel::warning ? "warning: " : "";
+        if (!verbose && (level == LogLevel::debug || message.starts_with("stab::runtime:")))
+            return;
+        const char* tag = level == LogLevel::error     ? "error: "
+                          : level == LogLevel::warning ? "warning: "
+                                                       : "";
         std::lock_guard lock(mutex);
         std::cerr << "stab-bench: " << tag << message << '\n';
     });
 }
 
 double median(std::vector<double> v) {
-    if (v.empty()) return bench::not_available;
+    if (v.empty())
+        return bench::not_available;
     std::sort(v.begin(), v.end());
     const std::size_t n = v.size();
     return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
@@ -396,10 +449,13 @@ std::string fmt(const char* f, double v) {
 void settle_bench_options(tools::Scene& scene) {
     if (scene.bench.quick) {
         scene.bench.repeats = 1;
-        if (!scene.duration_on_command_line) scene.duration = std::min(scene.duration, 0.25);
-        if (scene.bench.sweep.empty()) scene.bench.sweep = {2, 10};
+        if (!scene.duration_on_command_line)
+            scene.duration = std::min(scene.duration, 0.25);
+        if (scene.bench.sweep.empty())
+            scene.bench.sweep = {2, 10};
     }
-    if (scene.bench.sweep.empty()) scene.bench.sweep = {1, 2, 5, 10, 20};
+    if (scene.bench.sweep.empty())
+        scene.bench.sweep = {1, 2, 5, 10, 20};
 }
 
 /// The model at the requested step, its unfiltered twin, and the steps that follow from them.
@@ -414,27 +470,34 @@ void measure_steps(Context& c) {
     c.dt_requested = scene.bake.dt;
     {
         auto probe = runtime::Simulation::create(c.unfiltered_model, scene_at(c, c.dt_requested, true));
-        if (!probe) throw Exception(std::string(runtime::error_code_name(probe.error().code)) + ": " + probe.error().message);
+        if (!probe)
+            throw Exception(std::string(runtime::error_code_name(probe.error().code)) + ": " +
+                            probe.error().message);
         const auto mask = probe.value().fixed_mask();
         c.fixed.assign(mask.begin(), mask.end());
     }
-    for (double w : c.unfiltered_model.omega2) c.omega2_element = std::max(c.omega2_element, w);
+    for (double w : c.unfiltered_model.omega2)
+        c.omega2_element = std::max(c.omega2_element, w);
     c.global = bench::global_lambda_max(c.unfiltered_model, c.fixed);
-    if (!c.global.converged) log(LogLevel::warning, "the Lanczos estimate did not converge; its best value is used");
+    if (!c.global.converged)
+        log(LogLevel::warning, "the Lanczos estimate did not converge; its best value is used");
     const auto integ = scene.bake.integrator;
     c.dt_element_critical = bench::stable_step(c.omega2_element, integ, scene.bake.damping, 1.0);
     c.dt_global_critical = bench::stable_step(c.global.lambda_max, integ, scene.bake.damping, 1.0);
     // A hair below the bound, so that the sweep's factor 1 filters nothing even where many
     // elements share the largest ω²e (a mesh of congruent tets).
-    c.dt_element_step = (1 - 1e-9) * bench::stable_step(c.omega2_element, integ, scene.bake.damping, scene.bake.safety);
+    c.dt_element_step =
+        (1 - 1e-9) * bench::stable_step(c.omega2_element, integ, scene.bake.damping, scene.bake.safety);
     c.dt_global_step = bench::stable_step(c.global.lambda_max, integ, scene.bake.damping, scene.bake.safety);
     c.sweep = scene.bench.sweep;
     // The reference is finer than the global critical step and than every other variant, or
     // (reference-basis = global, for meshes whose element bound is tiny) a fraction of the
     // global critical step alone; the halving check says whether it resolves the errors.
     double smallest = std::min({c.dt_global_critical, c.dt_global_step, c.dt_element_step, c.dt_requested});
-    for (double f : c.sweep) smallest = std::min(smallest, f * c.dt_element_step);
-    c.dt_reference = scene.bench.reference_fraction * (scene.bench.reference_global ? c.dt_global_critical : smallest);
+    for (double f : c.sweep)
+        smallest = std::min(smallest, f * c.dt_element_step);
+    c.dt_reference =
+        scene.bench.reference_fraction * (scene.bench.reference_global ? c.dt_global_critical : smallest);
 }
 
 struct Planned {
@@ -453,18 +516,22 @@ std::vector<Planned> plan_variants(const Context& c) {
             known = known || name == k.name;
             names += std::string(names.empty() ? "" : ", ") + k.name;
         }
-        if (!known) throw tools::UsageError("unknown variant '" + name + "' in bench.variants (known: " + names + ")");
+        if (!known)
+            throw tools::UsageError("unknown variant '" + name + "' in bench.variants (known: " + names +
+                                    ")");
     }
     auto wanted = [&](const VariantKind& k) {
         const std::string n = k.name;
-        if (variants.empty() || n == "reference" || n == "reference_half" || n == "unfiltered_global" || n == "unfiltered_method_dt")
+        if (variants.empty() || n == "reference" || n == "reference_half" || n == "unfiltered_global" ||
+            n == "unfiltered_method_dt")
             return true;
         return std::find(variants.begin(), variants.end(), n) != variants.end();
     };
     std::vector<Planned> plan;
     for (const auto& k : variant_kinds)
         if (wanted(k))
-            for (const auto& s : k.steps(c)) plan.push_back({&k, s});
+            for (const auto& s : k.steps(c))
+                plan.push_back({&k, s});
     return plan;
 }
 
@@ -478,7 +545,8 @@ void classify_run(bench::Row& r, const RunOutput& first) {
     }
     if (runtime::is_failure(first.status)) {
         r.status = "diverged";
-        r.detail = std::string(runtime::step_status_name(first.status)) + " at t = " + fmt("%.4g", first.time) + " s";
+        r.detail = std::string(runtime::step_status_name(first.status)) +
+                   " at t = " + fmt("%.4g", first.time) + " s";
         return;
     }
     if (first.projection_not_converged > 0) {
@@ -490,15 +558,18 @@ void classify_run(bench::Row& r, const RunOutput& first) {
         r.detail = std::string(runtime::step_status_name(first.status));
     }
     r.inverted_elements = std::count(first.inverted.begin(), first.inverted.end(), std::uint8_t{1});
-    if (first.has_constraints) r.max_violation = first.max_violation;
+    if (first.has_constraints)
+        r.max_violation = first.max_violation;
 }
 
 /// Run the plan. The reference runs first; every other run is compared with it as soon as it
 /// ends, so that only the reference's samples are kept (#samples × #nodes × 3 doubles each).
-std::vector<bench::Row> run_plan(Context& c, const std::vector<Planned>& plan, const std::vector<double>& times) {
+std::vector<bench::Row> run_plan(Context& c, const std::vector<Planned>& plan,
+                                 const std::vector<double>& times) {
     const int repeats_asked = c.scene.bench.repeats;
     std::size_t total_ticks = 0, ticks = 0;
-    for (const auto& p : plan) total_ticks += (p.kind->timed_repeats ? repeats_asked : 1) * (times.size() - 1);
+    for (const auto& p : plan)
+        total_ticks += (p.kind->timed_repeats ? repeats_asked : 1) * (times.size() - 1);
     const auto& rest = c.unfiltered_model.rest_positions;
     const auto& mass = c.unfiltered_model.node_mass;
     std::vector<bench::Row> rows;
@@ -523,10 +594,12 @@ std::vector<bench::Row> run_plan(Context& c, const std::vector<Planned>& plan, c
         std::vector<double> per_step;
         const int repeats = p.kind->timed_repeats ? repeats_asked : 1;
         const bool failed = !first.error.empty() || runtime::is_failure(first.status);
-        if (first.steps > 0) per_step.push_back(first.stepping_seconds / static_cast<double>(first.steps));
+        if (first.steps > 0)
+            per_step.push_back(first.stepping_seconds / static_cast<double>(first.steps));
         for (int i = 1; i < repeats && !failed; ++i) {
             const RunOutput again = run_variant(b, times, false, tick);
-            if (again.steps > 0) per_step.push_back(again.stepping_seconds / static_cast<double>(again.steps));
+            if (again.steps > 0)
+                per_step.push_back(again.stepping_seconds / static_cast<double>(again.steps));
         }
         ticks = ticks_before + static_cast<std::size_t>(repeats) * (times.size() - 1);
         bar.update(ticks, total_ticks);
@@ -542,18 +615,22 @@ std::vector<bench::Row> run_plan(Context& c, const std::vector<Planned>& plan, c
         r.constraints = static_cast<long long>(b.model.edge_rest.size() + b.model.height_rest.size() +
                                                b.model.volume_rest.size() + b.model.modal_element.size());
         r.projection_iterations_per_step =
-            first.steps > 0 ? static_cast<double>(first.projection_iterations) / static_cast<double>(first.steps) : 0;
+            first.steps > 0
+                ? static_cast<double>(first.projection_iterations) / static_cast<double>(first.steps)
+                : 0;
         r.projection_not_converged_steps = first.projection_not_converged;
         classify_run(r, first);
         if (rows.empty()) {
-            if (r.status != "ok") throw Exception("the reference run failed (" + r.detail + "): lower --reference-fraction");
+            if (r.status != "ok")
+                throw Exception("the reference run failed (" + r.detail + "): lower --reference-fraction");
             ref = std::move(first.trajectory);
             energy_scale = bench::moving_energy(first.kinetic, first.elastic);
         } else if (r.status == "ok" || r.status == "capped") {
             r.trajectory_error = bench::trajectory_error(first.trajectory, ref, rest, mass);
             r.final_error = bench::final_error(first.trajectory, ref, rest, mass);
         }
-        if (r.status == "ok" || r.status == "capped") r.energy_drift = bench::energy_drift(first.kinetic, first.elastic, first.potential, energy_scale);
+        if (r.status == "ok" || r.status == "capped")
+            r.energy_drift = bench::energy_drift(first.kinetic, first.elastic, first.potential, energy_scale);
         rows.push_back(std::move(r));
     }
     bar.done();
@@ -580,19 +657,26 @@ ReferenceCheck check_reference(const std::vector<bench::Row>& rows) {
         std::size_t measured = 0, resolved = 0;
         std::string unresolved;
         for (const auto& r : rows) {
-            if (r.kind == "reference" || r.kind == "reference_half" || !std::isfinite(r.trajectory_error)) continue;
+            if (r.kind == "reference" || r.kind == "reference_half" || !std::isfinite(r.trajectory_error))
+                continue;
             ++measured;
-            if (r.trajectory_error >= 10 * half->trajectory_error) ++resolved;
-            else unresolved += (unresolved.empty() ? "" : ", ") + r.variant + " " + fmt("%.3g", 100 * r.trajectory_error) + " %";
+            if (r.trajectory_error >= 10 * half->trajectory_error)
+                ++resolved;
+            else
+                unresolved += (unresolved.empty() ? "" : ", ") + r.variant + " " +
+                              fmt("%.3g", 100 * r.trajectory_error) + " %";
         }
         out.converged = resolved == measured;
-        check << "Reference check: halving Δt_ref changes the trajectory by " << fmt("%.3g", 100 * half->trajectory_error)
-              << " % and the final state by " << fmt("%.3g", 100 * half->final_error) << " % (for this first-order "
+        check << "Reference check: halving Δt_ref changes the trajectory by "
+              << fmt("%.3g", 100 * half->trajectory_error) << " % and the final state by "
+              << fmt("%.3g", 100 * half->final_error) << " % (for this first-order "
               << "integrator about the reference's own error). " << resolved << " of " << measured
               << " trajectory errors are at least 10 times larger";
-        if (out.converged) check << ": the reference resolves every error in the table.";
-        else check << "; not resolved (of the order of the reference's own error): " << unresolved
-                   << ". Lower --reference-fraction to resolve them.";
+        if (out.converged)
+            check << ": the reference resolves every error in the table.";
+        else
+            check << "; not resolved (of the order of the reference's own error): " << unresolved
+                  << ". Lower --reference-fraction to resolve them.";
     } else {
         check << "Reference check: the run at Δt_ref / 2 failed; the reference is not checked.";
     }
@@ -601,25 +685,32 @@ ReferenceCheck check_reference(const std::vector<bench::Row>& rows) {
 }
 
 /// The report's header: the scene, the critical steps, the reference and its check.
-std::string report_header(const Context& c, const std::string& object, const fs::path& base, const std::string& check) {
+std::string report_header(const Context& c, const std::string& object, const fs::path& base,
+                          const std::string& check) {
     const tools::Scene& scene = c.scene;
     std::ostringstream header;
     header << "# stab-bench: " << object << "\n\n"
-           << "Scene `" << base.string() << "`: " << c.prepared.summary.tets << " tets, " << c.prepared.summary.nodes
-           << " nodes (" << std::count(c.fixed.begin(), c.fixed.end(), std::uint8_t{1}) << " fixed), "
+           << "Scene `" << base.string() << "`: " << c.prepared.summary.tets << " tets, "
+           << c.prepared.summary.nodes << " nodes ("
+           << std::count(c.fixed.begin(), c.fixed.end(), std::uint8_t{1}) << " fixed), "
            << fmt("%.4g", scene.duration) << " s simulated, " << scene.bench.samples << " samples, "
-           << "median of " << scene.bench.repeats << " timed runs, integrator " << tools::integrator_name(scene.bake.integrator)
-           << ", damping " << fmt("%g", scene.bake.damping) << " /s, safety " << fmt("%g", scene.bake.safety) << ".\n\n"
-           << "Critical steps: element bound " << fmt("%.4g", c.dt_element_critical) << " s (max ω²e = "
-           << fmt("%.4g", c.omega2_element) << " /s²), global " << fmt("%.4g", c.dt_global_critical)
-           << " s (Lanczos λmax(M⁻¹K) = " << fmt("%.4g", c.global.lambda_max) << " /s² over " << c.global.free_dofs
-           << " free DOFs; the element bound is " << fmt("%.3g", c.omega2_element / c.global.lambda_max)
+           << "median of " << scene.bench.repeats << " timed runs, integrator "
+           << tools::integrator_name(scene.bake.integrator) << ", damping " << fmt("%g", scene.bake.damping)
+           << " /s, safety " << fmt("%g", scene.bake.safety) << ".\n\n"
+           << "Critical steps: element bound " << fmt("%.4g", c.dt_element_critical)
+           << " s (max ω²e = " << fmt("%.4g", c.omega2_element) << " /s²), global "
+           << fmt("%.4g", c.dt_global_critical)
+           << " s (Lanczos λmax(M⁻¹K) = " << fmt("%.4g", c.global.lambda_max) << " /s² over "
+           << c.global.free_dofs << " free DOFs; the element bound is "
+           << fmt("%.3g", c.omega2_element / c.global.lambda_max)
            << " times the true value). Element-bound step with safety: " << fmt("%.4g", c.dt_element_step)
            << " s; the sweep multiplies it. Δt_ref = " << fmt("%.4g", c.dt_reference)
            << (scene.bench.reference_global ? " s (reference-fraction × the global critical step).\n\n"
-                                            : " s (reference-fraction × the smallest of the global critical step and every variant's Δt).\n\n")
+                                            : " s (reference-fraction × the smallest of the global critical "
+                                              "step and every variant's Δt).\n\n")
            << check << "\n\n"
-           << "Errors are mass-weighted RMS position differences to the reference, relative to the reference's RMS "
+           << "Errors are mass-weighted RMS position differences to the reference, relative to the "
+              "reference's RMS "
               "displacement from rest (docs/stab-bench.md).\n\n";
     return header.str();
 }
@@ -628,19 +719,23 @@ std::string report_header(const Context& c, const std::string& object, const fs:
 int run(int argc, char** argv) {
     std::string positional;
     const auto parsed = tools::parse_command_line(tools::Tool::bench, argc, argv, positional);
-    if (!parsed) return tools::exit_ok;
+    if (!parsed)
+        return tools::exit_ok;
     Context c;
     c.scene = *parsed;
     tools::Scene& scene = c.scene;
     install_log(scene.output.verbose);
-    if (!positional.empty()) throw tools::UsageError("stab-bench takes a scene file (.scene), not '" + positional + "'");
+    if (!positional.empty())
+        throw tools::UsageError("stab-bench takes a scene file (.scene), not '" + positional + "'");
     if (scene.scene_file.empty() && scene.mesh.empty())
         throw tools::UsageError("no scene given: stab-bench scene-file [options] (see stab-bench --help)");
-    if (!(scene.bake.dt > 0)) throw tools::UsageError("stab-bench needs the method's step: set [time] dt or --dt");
+    if (!(scene.bake.dt > 0))
+        throw tools::UsageError("stab-bench needs the method's step: set [time] dt or --dt");
     settle_bench_options(scene);
     const fs::path base = scene.scene_file.empty() ? scene.mesh : scene.scene_file;
     const std::string object = base.stem().string();
-    const fs::path dir = scene.output.dir.empty() ? base.parent_path() / (object + "_bench") : scene.output.dir;
+    const fs::path dir =
+        scene.output.dir.empty() ? base.parent_path() / (object + "_bench") : scene.output.dir;
 
     measure_steps(c);
     std::vector<double> times(static_cast<std::size_t>(scene.bench.samples) + 1);  // common sample times
@@ -659,11 +754,13 @@ int run(int argc, char** argv) {
     bench::write_svg(dir / "bench.svg", "stab-bench: " + object + " (error against run time)", rows);
 
     if (scene.output.json) {
-        std::cout << "{\"csv\": \"" << (dir / "bench.csv").string() << "\", \"reference_converged\": "
-                  << (check.converged ? "true" : "false") << "}\n";
+        std::cout << "{\"csv\": \"" << (dir / "bench.csv").string()
+                  << "\", \"reference_converged\": " << (check.converged ? "true" : "false") << "}\n";
     } else if (!scene.output.quiet) {
         std::printf("stab-bench %s: %s\n\n", STAB_VERSION, base.string().c_str());
-        std::cout << header << bench::front_summary(rows) << '\n' << bench::markdown_table(object, rows) << '\n' << bench::speedup_table(rows) << '\n';
+        std::cout << header << bench::front_summary(rows) << '\n'
+                  << bench::markdown_table(object, rows) << '\n'
+                  << bench::speedup_table(rows) << '\n';
         std::printf("wrote %s, bench.md, bench.svg\n", (dir / "bench.csv").string().c_str());
     }
     return tools::exit_ok;

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 // stab-bench's outputs: one Row per variant, written as bench.csv, bench.md (the paper's
 // Table 1 with the errors added) and bench.svg (log-log error against run time).
@@ -14,16 +15,17 @@ inline constexpr double not_available = std::numeric_limits<double>::quiet_NaN()
 
 /// One measured variant. NaN marks a value that does not apply (written as an empty CSV field).
 struct Row {
-    std::string variant;        ///< unique name: "method_x5"
-    std::string kind;           ///< the variant table's entry: "method"
-    std::string description;    ///< one line for the Markdown table
+    std::string variant;                  ///< unique name: "method_x5"
+    std::string kind;                     ///< the variant table's entry: "method"
+    std::string description;              ///< one line for the Markdown table
     double sweep_factor = not_available;  ///< Δt / element-bound step, for sweep entries
-    double dt = 0;              ///< s
+    double dt = 0;                        ///< s
     double dt_over_element_critical = 0;
     double dt_over_global_critical = 0;
-    std::string status;         ///< ok | capped (a projection or solve hit its cap at some step) | diverged | refused
-    std::string detail;         ///< the runtime's step status or error message
-    long long steps = 0;        ///< steps run (in the recorded run)
+    std::string
+        status;  ///< ok | capped (a projection or solve hit its cap at some step) | diverged | refused
+    std::string detail;   ///< the runtime's step status or error message
+    long long steps = 0;  ///< steps run (in the recorded run)
     double trajectory_error = not_available;
     double final_error = not_available;
     double energy_drift = not_available;
@@ -43,7 +45,7 @@ struct Row {
     double seconds_per_step_max = not_available;  ///< slowest of the timed runs
     /// √λmax(M̃⁻¹K) Δt / c by Lanczos for the mass-scaling rivals (≤ 1: the scaled model is stable).
     double certificate = not_available;
-    bool on_front = false;      ///< Pareto-optimal in (t_second, trajectory error): mark_front
+    bool on_front = false;  ///< Pareto-optimal in (t_second, trajectory error): mark_front
 };
 
 /// The rivals a user would pick instead of stab (the front summary compares against them).

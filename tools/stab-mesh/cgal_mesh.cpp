@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // CGAL Mesh_3 for stab-mesh: the only translation unit of the project that includes Mesh_3.
 //
 // Every domain goes through mesh_domain<Domain>(): criteria from MeshOptions (metres, divided
@@ -56,8 +57,10 @@ constexpr double max_sizes_across = 2000;
 
 void require_file(const fs::path& file) {
     std::error_code ec;
-    if (!fs::exists(file, ec)) throw Exception(file.string() + ": no such file");
-    if (!fs::is_regular_file(file, ec)) throw Exception(file.string() + ": not a regular file");
+    if (!fs::exists(file, ec))
+        throw Exception(file.string() + ": no such file");
+    if (!fs::is_regular_file(file, ec))
+        throw Exception(file.string() + ": not a regular file");
 }
 
 template <class Domain>
@@ -75,7 +78,8 @@ TetMesh mesh_domain(const Domain& domain, const Box& box, const std::string& sou
     report.facet_size = o.facet_size > 0 ? o.facet_size : report.cell_size;
     report.facet_distance = o.facet_distance > 0 ? o.facet_distance : report.cell_size / 8;
     const double diag_m = box.diagonal() * scale;
-    if (!(diag_m > 0)) throw Exception(source + ": the domain is empty (a zero-size bounding box)");
+    if (!(diag_m > 0))
+        throw Exception(source + ": the domain is empty (a zero-size bounding box)");
     if (diag_m / std::min(report.cell_size, report.facet_size) > max_sizes_across) {
         std::ostringstream msg;
         msg << source << ": a cell or facet size of " << std::min(report.cell_size, report.facet_size)
@@ -95,11 +99,10 @@ TetMesh mesh_domain(const Domain& domain, const Box& box, const std::string& sou
     CGAL::get_default_random() = CGAL::Random(o.seed);
     namespace p = CGAL::parameters;
     const auto t0 = std::chrono::steady_clock::now();
-    const C3t3 c3t3 = CGAL::make_mesh_3<C3t3>(domain, criteria,
-                                              o.slivers ? p::perturb(p::time_limit = 0.0, p::sliver_bound = o.sliver_bound)
-                                                        : p::no_perturb(),
-                                              o.slivers ? p::exude(p::time_limit = 0.0) : p::no_exude(), p::no_lloyd(),
-                                              p::no_odt());
+    const C3t3 c3t3 = CGAL::make_mesh_3<C3t3>(
+        domain, criteria,
+        o.slivers ? p::perturb(p::time_limit = 0.0, p::sliver_bound = o.sliver_bound) : p::no_perturb(),
+        o.slivers ? p::exude(p::time_limit = 0.0) : p::no_exude(), p::no_lloyd(), p::no_odt());
     report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     report.triangulation_vertices = c3t3.triangulation().number_of_vertices();
     report.surface_facets = c3t3.number_of_facets_in_complex();
@@ -135,14 +138,19 @@ TetMesh mesh_domain(const Domain& domain, const Box& box, const std::string& sou
         mesh.tets.push_back(tet);
     }
     if (mesh.tets.empty())
-        throw Exception(source + ": the mesh has no tetrahedra (is the domain empty, or far smaller than --cell-size?)");
+        throw Exception(
+            source + ": the mesh has no tetrahedra (is the domain empty, or far smaller than --cell-size?)");
     return mesh;
 }
 
-double effective_scale(const MeshOptions& o, double default_scale) { return o.scale > 0 ? o.scale : default_scale; }
+double effective_scale(const MeshOptions& o, double default_scale) {
+    return o.scale > 0 ? o.scale : default_scale;
+}
 
 // Implicit shapes: negative inside, in metres.
-double sphere_fn(const Point& p, double r) { return (p.x() * p.x() + p.y() * p.y() + p.z() * p.z()) / (r * r) - 1; }
+double sphere_fn(const Point& p, double r) {
+    return (p.x() * p.x() + p.y() * p.y() + p.z() * p.z()) / (r * r) - 1;
+}
 double ellipsoid_fn(const Point& p, double a) {
     const double x = p.x() / a, y = p.y() / (0.75 * a), z = p.z() / (0.5 * a);
     return x * x + y * y + z * z - 1;
@@ -157,7 +165,9 @@ double torus_fn(const Point& p, double big) {
 
 std::string implicit_shape_names() { return "sphere, ellipsoid, torus"; }
 
-bool is_implicit_shape(const std::string& shape) { return shape == "sphere" || shape == "ellipsoid" || shape == "torus"; }
+bool is_implicit_shape(const std::string& shape) {
+    return shape == "sphere" || shape == "ellipsoid" || shape == "torus";
+}
 
 TetMesh mesh_image(const fs::path& file, const MeshOptions& options, MeshReport& report) {
     require_file(file);
@@ -166,13 +176,16 @@ TetMesh mesh_image(const fs::path& file, const MeshOptions& options, MeshReport&
         throw Exception(file.string() + ": not an image CGAL can read (.inr, .inr.gz, .hdr/.img, .pgm ...)");
     const _image* im = image.image();
     if (im->vdim != 1)
-        throw Exception(file.string() + ": a vector image (" + std::to_string(im->vdim) + " values per voxel); need one label per voxel");
-    if (image.xdim() == 0 || image.ydim() == 0 || image.zdim() == 0) throw Exception(file.string() + ": the image has no voxels");
+        throw Exception(file.string() + ": a vector image (" + std::to_string(im->vdim) +
+                        " values per voxel); need one label per voxel");
+    if (image.xdim() == 0 || image.ydim() == 0 || image.zdim() == 0)
+        throw Exception(file.string() + ": the image has no voxels");
 
     // The box of the non-zero voxels (a voxel is non-zero when any of its bytes is).
     const std::size_t wdim = im->wdim;
     const auto* bytes = static_cast<const unsigned char*>(im->data);
-    std::array<std::size_t, 3> lo{std::numeric_limits<std::size_t>::max(), std::numeric_limits<std::size_t>::max(),
+    std::array<std::size_t, 3> lo{std::numeric_limits<std::size_t>::max(),
+                                  std::numeric_limits<std::size_t>::max(),
                                   std::numeric_limits<std::size_t>::max()};
     std::array<std::size_t, 3> hi{0, 0, 0};
     std::size_t inside = 0;
@@ -180,15 +193,19 @@ TetMesh mesh_image(const fs::path& file, const MeshOptions& options, MeshReport&
         for (std::size_t j = 0; j < image.ydim(); ++j)
             for (std::size_t i = 0; i < image.xdim(); ++i, ++n) {
                 const unsigned char* v = bytes + n * wdim;
-                if (std::none_of(v, v + wdim, [](unsigned char b) { return b != 0; })) continue;
+                if (std::none_of(v, v + wdim, [](unsigned char b) { return b != 0; }))
+                    continue;
                 ++inside;
                 const std::array<std::size_t, 3> ijk{i, j, k};
                 for (int a = 0; a < 3; ++a) {
-                    lo[static_cast<std::size_t>(a)] = std::min(lo[static_cast<std::size_t>(a)], ijk[static_cast<std::size_t>(a)]);
-                    hi[static_cast<std::size_t>(a)] = std::max(hi[static_cast<std::size_t>(a)], ijk[static_cast<std::size_t>(a)]);
+                    lo[static_cast<std::size_t>(a)] =
+                        std::min(lo[static_cast<std::size_t>(a)], ijk[static_cast<std::size_t>(a)]);
+                    hi[static_cast<std::size_t>(a)] =
+                        std::max(hi[static_cast<std::size_t>(a)], ijk[static_cast<std::size_t>(a)]);
                 }
             }
-    if (inside == 0) throw Exception(file.string() + ": every voxel is 0: the image labels nothing to mesh");
+    if (inside == 0)
+        throw Exception(file.string() + ": every voxel is 0: the image labels nothing to mesh");
     const std::array<double, 3> vox{image.vx(), image.vy(), image.vz()};
     const std::array<double, 3> origin{image.tx(), image.ty(), image.tz()};
     Box box;
@@ -206,7 +223,8 @@ TetMesh mesh_image(const fs::path& file, const MeshOptions& options, MeshReport&
 }
 
 TetMesh mesh_implicit(const std::string& shape, double size, const MeshOptions& options, MeshReport& report) {
-    if (!(size > 0) || !std::isfinite(size)) throw Exception("implicit " + shape + ": the size must be positive");
+    if (!(size > 0) || !std::isfinite(size))
+        throw Exception("implicit " + shape + ": the size must be positive");
     std::function<double(const Point&)> fn;
     Box box;
     double bound = 0;  // radius of a sphere that holds the shape with room to spare
@@ -237,12 +255,17 @@ TetMesh mesh_surface(const fs::path& file, const MeshOptions& options, MeshRepor
     require_file(file);
     SurfaceMesh surface;
     if (!CGAL::IO::read_polygon_mesh(file.string(), surface) || surface.is_empty())
-        throw Exception(file.string() + ": not a surface mesh CGAL can read (.off, .obj, .ply, .stl; a polygon soup "
-                                    "or a non-manifold surface is refused)");
-    if (!CGAL::is_triangle_mesh(surface)) throw Exception(file.string() + ": the surface has non-triangular faces; triangulate it first");
-    if (!CGAL::is_closed(surface)) throw Exception(file.string() + ": the surface has holes (border edges); it must be closed");
-    Box box{{std::numeric_limits<double>::max(), std::numeric_limits<double>::max(), std::numeric_limits<double>::max()},
-            {std::numeric_limits<double>::lowest(), std::numeric_limits<double>::lowest(), std::numeric_limits<double>::lowest()}};
+        throw Exception(file.string() +
+                        ": not a surface mesh CGAL can read (.off, .obj, .ply, .stl; a polygon soup "
+                        "or a non-manifold surface is refused)");
+    if (!CGAL::is_triangle_mesh(surface))
+        throw Exception(file.string() + ": the surface has non-triangular faces; triangulate it first");
+    if (!CGAL::is_closed(surface))
+        throw Exception(file.string() + ": the surface has holes (border edges); it must be closed");
+    Box box{{std::numeric_limits<double>::max(), std::numeric_limits<double>::max(),
+             std::numeric_limits<double>::max()},
+            {std::numeric_limits<double>::lowest(), std::numeric_limits<double>::lowest(),
+             std::numeric_limits<double>::lowest()}};
     for (const auto v : surface.vertices()) {
         const Point& q = surface.point(v);
         for (std::size_t a = 0; a < 3; ++a) {

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 /// stab-mesh's CGAL Mesh_3 kinds: a labelled image, a built-in implicit function, a closed
 /// triangle surface. All of CGAL lives in cgal_mesh.cpp (one slow translation unit); this header
@@ -21,15 +22,16 @@ namespace stab::tools::cgal {
 /// Mesh_3 criteria and switches. Lengths are in metres (the output's units); 0 for a size means
 /// "choose from the domain's bounding box" (see docs/stab-mesh.md).
 struct MeshOptions {
-    double cell_size = 0;               ///< m, upper bound on a tet's circumradius; 0: bbox diagonal / 20
-    double facet_size = 0;              ///< m, upper bound on a surface facet's Delaunay ball radius; 0: cell_size
-    double facet_distance = 0;          ///< m, surface facet to surface distance bound; 0: cell_size / 8
-    double facet_angle = 25;            ///< degrees, lower bound on surface facet angles (CGAL allows ≤ 30)
+    double cell_size = 0;       ///< m, upper bound on a tet's circumradius; 0: bbox diagonal / 20
+    double facet_size = 0;      ///< m, upper bound on a surface facet's Delaunay ball radius; 0: cell_size
+    double facet_distance = 0;  ///< m, surface facet to surface distance bound; 0: cell_size / 8
+    double facet_angle = 25;    ///< degrees, lower bound on surface facet angles (CGAL allows ≤ 30)
     double cell_radius_edge_ratio = 3;  ///< circumradius / shortest edge bound (≥ 2 is guaranteed to end)
-    bool slivers = true;                ///< true: perturb and exude slivers; false: leave them (no_perturb, no_exude)
-    double sliver_bound = 10;           ///< degrees, the dihedral angle the perturber aims for (its work grows fast with it)
-    unsigned seed = 0;                  ///< seed of every random generator Mesh_3 uses
-    double scale = 0;                   ///< metres per input length unit; 0: 1e-3 for images (mm), 1 otherwise
+    bool slivers = true;  ///< true: perturb and exude slivers; false: leave them (no_perturb, no_exude)
+    double sliver_bound =
+        10;             ///< degrees, the dihedral angle the perturber aims for (its work grows fast with it)
+    unsigned seed = 0;  ///< seed of every random generator Mesh_3 uses
+    double scale = 0;   ///< metres per input length unit; 0: 1e-3 for images (mm), 1 otherwise
 };
 
 /// What the mesher did, for the tool's report.
@@ -40,7 +42,7 @@ struct MeshReport {
     std::size_t flat = 0;                    ///< tets whose written corners are exactly coplanar
     double scale = 1;                        ///< metres per input unit that was applied
     double cell_size = 0, facet_size = 0, facet_distance = 0;  ///< m, effective criteria
-    double seconds = 0;                      ///< wall time of make_mesh_3
+    double seconds = 0;                                        ///< wall time of make_mesh_3
 };
 
 /// Mesh the inside (every non-zero label, merged into one subdomain) of the 3D image `file`

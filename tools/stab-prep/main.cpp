@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // stab-prep: from a tetrahedral mesh to a classified, filtered, cached model.
 //
 //   stab-prep mesh.vtu                       # writes mesh.stab and mesh.classified.vtu beside it
@@ -34,16 +35,22 @@ namespace {
 /// must be a writable folder), created only once the bake has succeeded.
 fs::path output_dir(const tools::Scene& scene, const fs::path& mesh, bool create) {
     fs::path dir = scene.output.dir.empty() ? mesh.parent_path() : scene.output.dir;
-    if (dir.empty()) dir = ".";
+    if (dir.empty())
+        dir = ".";
     std::error_code ec;
     fs::path probe = dir;
-    while (!fs::exists(probe, ec) && probe.has_parent_path() && probe != probe.parent_path()) probe = probe.parent_path();
-    if (!fs::exists(probe, ec)) probe = ".";
-    if (!fs::is_directory(probe, ec)) throw Exception(probe.string() + ": the output path is not a folder");
-    if (::access(probe.c_str(), W_OK) != 0) throw Exception(probe.string() + ": the output folder is not writable");
+    while (!fs::exists(probe, ec) && probe.has_parent_path() && probe != probe.parent_path())
+        probe = probe.parent_path();
+    if (!fs::exists(probe, ec))
+        probe = ".";
+    if (!fs::is_directory(probe, ec))
+        throw Exception(probe.string() + ": the output path is not a folder");
+    if (::access(probe.c_str(), W_OK) != 0)
+        throw Exception(probe.string() + ": the output folder is not writable");
     if (create && !fs::exists(dir, ec)) {
         fs::create_directories(dir, ec);
-        if (ec) throw Exception(dir.string() + ": cannot create the output folder: " + ec.message());
+        if (ec)
+            throw Exception(dir.string() + ": cannot create the output folder: " + ec.message());
     }
     return dir;
 }
@@ -54,9 +61,12 @@ fs::path output_dir(const tools::Scene& scene, const fs::path& mesh, bool create
 fs::path view_script() {
     std::error_code ec;
     const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
-    if (ec) return {};
-    const fs::path script = (exe.parent_path().parent_path() / "share/stab/paraview/stab_view.py").lexically_normal();
-    if (!fs::is_regular_file(script, ec)) return {};
+    if (ec)
+        return {};
+    const fs::path script =
+        (exe.parent_path().parent_path() / "share/stab/paraview/stab_view.py").lexically_normal();
+    if (!fs::is_regular_file(script, ec))
+        return {};
     const fs::path relative = script.lexically_relative(fs::current_path(ec));
     return !ec && !relative.empty() && *relative.begin() != ".." ? relative : script;
 }
@@ -81,8 +91,8 @@ nlohmann::json summary_json(const bake::Summary& s, const cache::Model& m, const
     j["omega2_limit"] = s.omega2_limit;
     nlohmann::json classes = nlohmann::json::object();
     for (int c = 0; c < shape_class_count; ++c)
-        classes[std::string(shape_class_name(static_cast<ShapeClass>(c)))] = {{"elements", s.per_class[c]},
-                                                                              {"filtered", s.filtered_per_class[c]}};
+        classes[std::string(shape_class_name(static_cast<ShapeClass>(c)))] = {
+            {"elements", s.per_class[c]}, {"filtered", s.filtered_per_class[c]}};
     j["classes"] = classes;
     j["filtered_elements"] = s.filtered_elements;
     j["filtered_modes"] = s.filtered_modes;
@@ -113,56 +123,69 @@ void print_summary(std::ostream& os, const bake::Summary& s, const cache::Model&
     os << "stab-prep " << STAB_VERSION << ": " << scene.mesh.string() << '\n';
     std::snprintf(line, sizeof line, "  mesh          %zu tets, %zu nodes\n", s.tets, s.nodes);
     os << line;
-    std::snprintf(line, sizeof line, "  material      E = %g Pa, nu = %g, rho = %g kg/m^3\n", m.info.material.young_modulus,
-                  m.info.material.poisson_ratio, m.info.material.density);
+    std::snprintf(line, sizeof line, "  material      E = %g Pa, nu = %g, rho = %g kg/m^3\n",
+                  m.info.material.young_modulus, m.info.material.poisson_ratio, m.info.material.density);
     os << line;
     std::snprintf(line, sizeof line, "  integrator    %s, c = %g (damping %g /s), safety %g\n",
-                  tools::integrator_name(scene.bake.integrator).c_str(), m.info.stability_radius, scene.bake.damping, m.info.safety);
+                  tools::integrator_name(scene.bake.integrator).c_str(), m.info.stability_radius,
+                  scene.bake.damping, m.info.safety);
     os << line;
     if (s.dt_automatic)
-        std::snprintf(line, sizeof line, "  dt            %.4g s (automatic: at most %g%% of the elements filtered; set --dt to choose)\n",
-                      s.dt, 100 * scene.bake.auto_step.filtered_fraction);
+        std::snprintf(
+            line, sizeof line,
+            "  dt            %.4g s (automatic: at most %g%% of the elements filtered; set --dt to choose)\n",
+            s.dt, 100 * scene.bake.auto_step.filtered_fraction);
     else
         std::snprintf(line, sizeof line, "  dt            %.4g s\n", s.dt);
     os << line;
-    std::snprintf(line, sizeof line, "  unfiltered    critical dt %.4g s (element bound): gain %.3g x\n", s.dt_critical_unfiltered, s.gain);
+    std::snprintf(line, sizeof line, "  unfiltered    critical dt %.4g s (element bound): gain %.3g x\n",
+                  s.dt_critical_unfiltered, s.gain);
     os << line;
     os << "  classes       class          elements  filtered\n";
     for (int c = 0; c < shape_class_count; ++c) {
         std::snprintf(line, sizeof line, "                %-13s %9zu %9zu\n",
-                      std::string(shape_class_name(static_cast<ShapeClass>(c))).c_str(), s.per_class[c], s.filtered_per_class[c]);
+                      std::string(shape_class_name(static_cast<ShapeClass>(c))).c_str(), s.per_class[c],
+                      s.filtered_per_class[c]);
         os << line;
     }
-    std::snprintf(line, sizeof line, "  filtered      %zu elements (%.3g%%), %zu modes\n", s.filtered_elements,
-                  s.tets ? 100.0 * static_cast<double>(s.filtered_elements) / static_cast<double>(s.tets) : 0.0, s.filtered_modes);
+    std::snprintf(
+        line, sizeof line, "  filtered      %zu elements (%.3g%%), %zu modes\n", s.filtered_elements,
+        s.tets ? 100.0 * static_cast<double>(s.filtered_elements) / static_cast<double>(s.tets) : 0.0,
+        s.filtered_modes);
     os << line;
-    std::snprintf(line, sizeof line, "  treatment     %s, selection %s\n", std::string(treatment_name(s.treatment)).c_str(),
+    std::snprintf(line, sizeof line, "  treatment     %s, selection %s\n",
+                  std::string(treatment_name(s.treatment)).c_str(),
                   std::string(selection_name(s.selection)).c_str());
     os << line;
     if (s.selection == FilterSelection::certified) {
         std::snprintf(line, sizeof line,
-                      "  certified     %zu of %zu elements above the element bound filtered: Lanczos lambda_max %.4g 1/s^2 <= limit %.4g"
+                      "  certified     %zu of %zu elements above the element bound filtered: Lanczos "
+                      "lambda_max %.4g 1/s^2 <= limit %.4g"
                       " (unfiltered %.4g; %d estimates, %.2f s)\n",
-                      s.filtered_elements, s.candidates, s.certified_lambda, s.omega2_limit, s.global_lambda_unfiltered,
-                      s.lanczos_runs, s.certify_seconds);
+                      s.filtered_elements, s.candidates, s.certified_lambda, s.omega2_limit,
+                      s.global_lambda_unfiltered, s.lanczos_runs, s.certify_seconds);
         os << line;
         std::snprintf(line, sizeof line,
-                      "                %zu of them must be filtered in any certified model at this dt (each one's own share of\n"
-                      "                the spectrum, its stiffness over its corners' assembled masses, is above the limit)\n",
+                      "                %zu of them must be filtered in any certified model at this dt (each "
+                      "one's own share of\n"
+                      "                the spectrum, its stiffness over its corners' assembled masses, is "
+                      "above the limit)\n",
                       s.necessary);
         os << line;
     }
     if (s.treatment == Treatment::modal_constraints)
         std::snprintf(line, sizeof line, "  constraints   %zu modal\n", s.modal_constraints);
     else
-        std::snprintf(line, sizeof line, "  constraints   %zu edge, %zu height, %zu volume\n", s.edge_constraints,
-                      s.height_constraints, s.volume_constraints);
+        std::snprintf(line, sizeof line, "  constraints   %zu edge, %zu height, %zu volume\n",
+                      s.edge_constraints, s.height_constraints, s.volume_constraints);
     os << line;
     os << "  wrote         " << cache_path.string() << '\n';
-    if (!vtu_path.empty()) os << "                " << vtu_path.string() << '\n';
+    if (!vtu_path.empty())
+        os << "                " << vtu_path.string() << '\n';
     if (!vtu_path.empty()) {
         const fs::path script = view_script();
-        if (!script.empty()) os << "  view          pvpython " << script.string() << ' ' << vtu_path.string() << '\n';
+        if (!script.empty())
+            os << "  view          pvpython " << script.string() << ' ' << vtu_path.string() << '\n';
     }
     std::snprintf(line, sizeof line, "  time          %.3f s\n", seconds);
     os << line;
@@ -171,11 +194,13 @@ void print_summary(std::ostream& os, const bake::Summary& s, const cache::Model&
 int run(int argc, char** argv) {
     std::string positional;
     const auto parsed = tools::parse_command_line(tools::Tool::prep, argc, argv, positional);
-    if (!parsed) return tools::exit_ok;
+    if (!parsed)
+        return tools::exit_ok;
     tools::Scene scene = *parsed;
     tools::install_stderr_log("stab-prep", scene.output.verbose);
     if (scene.mesh.empty()) {
-        std::cerr << "stab-prep: no mesh given (stab-prep mesh.vtu, or [mesh] file = ... in a scene; see --help)\n";
+        std::cerr
+            << "stab-prep: no mesh given (stab-prep mesh.vtu, or [mesh] file = ... in a scene; see --help)\n";
         return tools::exit_usage;
     }
     const auto start = std::chrono::steady_clock::now();
@@ -183,7 +208,8 @@ int run(int argc, char** argv) {
 
     auto lap = [last = start](const char* what) mutable {
         const auto now = std::chrono::steady_clock::now();
-        log(LogLevel::debug, std::string(what) + ": " + std::to_string(std::chrono::duration<double>(now - last).count()) + " s");
+        log(LogLevel::debug, std::string(what) + ": " +
+                                 std::to_string(std::chrono::duration<double>(now - last).count()) + " s");
         last = now;
     };
     (void)tools::bake_settings(scene);  // bad options fail before the mesh is read or a folder made
@@ -208,7 +234,8 @@ int run(int argc, char** argv) {
     // outputs as they were and creates nothing.
     for (const auto& p : {cache_path, vtu_path}) {
         std::error_code ec;
-        if (!p.empty() && fs::is_directory(p, ec)) throw Exception(p.string() + ": is a folder, cannot write the output there");
+        if (!p.empty() && fs::is_directory(p, ec))
+            throw Exception(p.string() + ": is a folder, cannot write the output there");
     }
     const std::string tag = ".tmp-" + std::to_string(::getpid()) + "-";
     const fs::path cache_tmp = dir / (tag + cache_path.filename().string());
@@ -216,7 +243,8 @@ int run(int argc, char** argv) {
     const auto remove_temporaries = [&] {
         std::error_code ec;
         fs::remove(cache_tmp, ec);
-        if (!vtu_tmp.empty()) fs::remove(vtu_tmp, ec);
+        if (!vtu_tmp.empty())
+            fs::remove(vtu_tmp, ec);
     };
     try {
 #if STAB_WITH_VTK
@@ -227,7 +255,8 @@ int run(int argc, char** argv) {
 #endif
         cache::write(cache_tmp, model);
         lap("write cache");
-        if (!vtu_tmp.empty()) fs::rename(vtu_tmp, vtu_path);
+        if (!vtu_tmp.empty())
+            fs::rename(vtu_tmp, vtu_path);
         fs::rename(cache_tmp, cache_path);
     } catch (const fs::filesystem_error& e) {
         remove_temporaries();

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // stab-run: steps a baked model (or a scene, baked first) and writes a ParaView .pvd series.
 //
 //   stab-run wedge_stack.stab --duration 1 --gravity "0 0 -9.81" --fixed-nodes 15
@@ -34,15 +35,19 @@ cache::Model load_or_bake(tools::Scene& scene, const std::string& positional, fs
     if (!positional.empty() && fs::path(positional).extension() == ".stab") {
         input = positional;
         auto loaded = cache::read(input);
-        if (!loaded) throw Exception(loaded.error().message);
+        if (!loaded)
+            throw Exception(loaded.error().message);
         if (scene.runtime.dt > 0 && scene.runtime.dt != loaded.value().info.dt)
-            log(LogLevel::info, "using dt = " + std::to_string(scene.runtime.dt) + " s instead of the baked " +
-                                    std::to_string(loaded.value().info.dt) + " s");
+            log(LogLevel::info, "using dt = " + std::to_string(scene.runtime.dt) +
+                                    " s instead of the baked " + std::to_string(loaded.value().info.dt) +
+                                    " s");
         return std::move(loaded).value();
     }
-    if (!positional.empty()) scene.mesh = positional;
+    if (!positional.empty())
+        scene.mesh = positional;
     if (scene.mesh.empty())
-        throw tools::UsageError("no model given: stab-run model.stab, stab-run mesh.vtu, or --scene with [mesh] file");
+        throw tools::UsageError(
+            "no model given: stab-run model.stab, stab-run mesh.vtu, or --scene with [mesh] file");
     input = scene.mesh;
     tools::ProgressBar bar("baking");
     return tools::prepare(scene, bar.sink()).model;
@@ -74,15 +79,19 @@ Measured step_run(runtime::Simulation& sim, std::int64_t steps, int every, Frame
         m.phase_sum.treatment += t.treatment;
         m.phase_sum.health += t.health;
         m.phase_sum.total += t.total;
-        if (runtime::is_failure(m.status)) break;
-        if ((m.done + 1) % every == 0) frame(m.done + 1);
+        if (runtime::is_failure(m.status))
+            break;
+        if ((m.done + 1) % every == 0)
+            frame(m.done + 1);
         bar.update(static_cast<std::size_t>(m.done + 1), static_cast<std::size_t>(steps));
     }
     bar.done();
     // The last frame is always the state the run ended in, at its end time, also when
     // --output-every does not divide the number of steps (a failed run ends at the failing step).
-    if (m.done < steps) frame(m.done + 1);
-    else if (steps % every != 0) frame(steps);
+    if (m.done < steps)
+        frame(m.done + 1);
+    else if (steps % every != 0)
+        frame(steps);
     std::vector<double> sorted = m.step_seconds;
     std::sort(sorted.begin(), sorted.end());
     m.median = sorted.empty() ? 0 : sorted[sorted.size() / 2];
@@ -122,22 +131,26 @@ void print_json(const runtime::Simulation& sim, double dt, const Measured& m, co
     std::cout << j.dump(2) << '\n';
 }
 
-void print_summary(const runtime::Simulation& sim, const fs::path& input, double dt, const Measured& m, const std::string& pvd,
-                   std::size_t frames) {
+void print_summary(const runtime::Simulation& sim, const fs::path& input, double dt, const Measured& m,
+                   const std::string& pvd, std::size_t frames) {
     const auto& tot = sim.totals();
     const double per = m.per;
     std::printf("stab-run %s: %s\n", STAB_VERSION, input.string().c_str());
     std::printf("  model         %zu tets, %zu nodes, %zu constraints\n", sim.tet_count(), sim.node_count(),
                 sim.constraint_count());
-    std::printf("  steps         %lld of dt = %.4g s (%.4g s simulated)\n", static_cast<long long>(tot.steps), dt, sim.time());
-    std::printf("  time          %.4g ms per step (mean; median %.4g), %.4g s per simulated second\n", 1e3 * m.mean,
-                1e3 * m.median, m.mean / dt);
-    std::printf("  phases        forces %.4g, integrate %.4g, treatment %.4g, health %.4g ms per step (mean)\n",
-                1e3 * m.phase_sum.forces * per, 1e3 * m.phase_sum.integrate * per, 1e3 * m.phase_sum.treatment * per,
-                1e3 * m.phase_sum.health * per);
-    std::printf("  projection    %lld iterations, %lld factorisations, %lld steps at the cap, worst violation %.3g\n",
-                static_cast<long long>(tot.projection_iterations), static_cast<long long>(tot.projection_factorizations),
-                static_cast<long long>(tot.projection_not_converged), tot.max_violation);
+    std::printf("  steps         %lld of dt = %.4g s (%.4g s simulated)\n", static_cast<long long>(tot.steps),
+                dt, sim.time());
+    std::printf("  time          %.4g ms per step (mean; median %.4g), %.4g s per simulated second\n",
+                1e3 * m.mean, 1e3 * m.median, m.mean / dt);
+    std::printf(
+        "  phases        forces %.4g, integrate %.4g, treatment %.4g, health %.4g ms per step (mean)\n",
+        1e3 * m.phase_sum.forces * per, 1e3 * m.phase_sum.integrate * per, 1e3 * m.phase_sum.treatment * per,
+        1e3 * m.phase_sum.health * per);
+    std::printf(
+        "  projection    %lld iterations, %lld factorisations, %lld steps at the cap, worst violation %.3g\n",
+        static_cast<long long>(tot.projection_iterations),
+        static_cast<long long>(tot.projection_factorizations),
+        static_cast<long long>(tot.projection_not_converged), tot.max_violation);
     if (!sim.cut_reports().empty()) {
         std::size_t rebaked = 0, filtered_new = 0;
         double seconds = 0;
@@ -146,8 +159,10 @@ void print_summary(const runtime::Simulation& sim, const fs::path& input, double
             filtered_new += c.newly_filtered;
             seconds += c.seconds_topology + c.seconds_kernels + c.seconds_treatment;
         }
-        std::printf("  cuts          %zu: %zu elements re-baked, %zu of them filtered, %.3g ms in all; dt unchanged\n",
-                    sim.cut_reports().size(), rebaked, filtered_new, 1e3 * seconds);
+        std::printf(
+            "  cuts          %zu: %zu elements re-baked, %zu of them filtered, %.3g ms in all; dt "
+            "unchanged\n",
+            sim.cut_reports().size(), rebaked, filtered_new, 1e3 * seconds);
     }
     std::printf("  status        %s\n", std::string(runtime::step_status_name(m.status)).c_str());
 #if STAB_WITH_VTK
@@ -162,7 +177,8 @@ void print_summary(const runtime::Simulation& sim, const fs::path& input, double
 int run(int argc, char** argv) {
     std::string positional;
     const auto parsed = tools::parse_command_line(tools::Tool::run, argc, argv, positional);
-    if (!parsed) return tools::exit_ok;
+    if (!parsed)
+        return tools::exit_ok;
     tools::Scene scene = *parsed;
     tools::install_stderr_log("stab-run", scene.output.verbose);
 
@@ -172,11 +188,13 @@ int run(int argc, char** argv) {
     const auto steps = static_cast<std::int64_t>(std::ceil(scene.duration / dt - 1e-9));
     const int every = scene.output.every > 0 ? scene.output.every
                                              : std::max(1, static_cast<int>(std::lround(1.0 / (60.0 * dt))));
-    const fs::path dir = scene.output.dir.empty() ? input.parent_path() / (input.stem().string() + "_run") : scene.output.dir;
+    const fs::path dir =
+        scene.output.dir.empty() ? input.parent_path() / (input.stem().string() + "_run") : scene.output.dir;
 
     auto created = runtime::Simulation::create(std::move(model), scene.runtime);
     if (!created)
-        throw Exception(std::string(runtime::error_code_name(created.error().code)) + ": " + created.error().message);
+        throw Exception(std::string(runtime::error_code_name(created.error().code)) + ": " +
+                        created.error().message);
     runtime::Simulation sim = std::move(created).value();
 
 #if STAB_WITH_VTK
@@ -195,10 +213,11 @@ int run(int argc, char** argv) {
         }
         const auto x = sim.positions();
         const auto& rest = sim.model().rest_positions;
-        for (std::size_t i = 0; i < x.size(); ++i) displacement[i] = x[i] - rest[i];
+        for (std::size_t i = 0; i < x.size(); ++i)
+            displacement[i] = x[i] - rest[i];
         (void)sim.element_violation(violation);
-        writer.write_frame(static_cast<double>(step) * dt, x, displacement, sim.velocities(), sim.model().shape_class,
-                           violation);
+        writer.write_frame(static_cast<double>(step) * dt, x, displacement, sim.velocities(),
+                           sim.model().shape_class, violation);
     };
     frame(0);
 #else
@@ -214,11 +233,13 @@ int run(int argc, char** argv) {
     const std::string pvd;
     const std::size_t frames = 0;
 #endif
-    if (scene.output.json) print_json(sim, dt, m, pvd);
-    else if (!scene.output.quiet) print_summary(sim, input, dt, m, pvd, frames);
+    if (scene.output.json)
+        print_json(sim, dt, m, pvd);
+    else if (!scene.output.quiet)
+        print_summary(sim, input, dt, m, pvd, frames);
     if (runtime::is_failure(m.status)) {
-        std::cerr << "stab-run: error: the run failed at step " << sim.totals().steps << " (t = " << sim.time()
-                  << " s): " << runtime::step_status_name(m.status) << '\n';
+        std::cerr << "stab-run: error: the run failed at step " << sim.totals().steps
+                  << " (t = " << sim.time() << " s): " << runtime::step_status_name(m.status) << '\n';
         return tools::exit_failure;
     }
     return tools::exit_ok;

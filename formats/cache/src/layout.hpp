@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 /// The byte layout of a `.stab` file, the one place the writer (write.cpp) and the loader
 /// (read.cpp) take it from: the header's constants and field offsets, the section table's entry
@@ -50,10 +51,10 @@ inline constexpr std::size_t off_tet_count = 48;
 inline constexpr std::size_t off_info = 56;  // 8 × binary64
 inline constexpr std::size_t off_mesh_hash = 120;
 inline constexpr std::size_t off_settings_hash = 128;
-inline constexpr std::size_t off_treatment = 136;        // u8, Treatment
-inline constexpr std::size_t off_selection = 137;        // u8, Selection
-inline constexpr std::size_t off_reserved = 138;         // 6 zero bytes
-inline constexpr std::size_t off_certified_lambda = 144; // binary64
+inline constexpr std::size_t off_treatment = 136;         // u8, Treatment
+inline constexpr std::size_t off_selection = 137;         // u8, Selection
+inline constexpr std::size_t off_reserved = 138;          // 6 zero bytes
+inline constexpr std::size_t off_certified_lambda = 144;  // binary64
 inline constexpr std::size_t off_header_checksum = 152;
 
 // Section table entry field offsets.
@@ -73,16 +74,22 @@ enum class ScalarType : std::uint8_t { f64 = 1, i32 = 2, u8 = 3 };
 
 constexpr std::uint64_t scalar_bytes(ScalarType t) {
     switch (t) {
-        case ScalarType::f64: return 8;
-        case ScalarType::i32: return 4;
-        case ScalarType::u8: return 1;
+        case ScalarType::f64:
+            return 8;
+        case ScalarType::i32:
+            return 4;
+        case ScalarType::u8:
+            return 1;
     }
     return 0;
 }
 
-template <class T> constexpr ScalarType scalar_type_of() {
-    if constexpr (std::is_same_v<T, double>) return ScalarType::f64;
-    else if constexpr (std::is_same_v<T, std::int32_t>) return ScalarType::i32;
+template <class T>
+constexpr ScalarType scalar_type_of() {
+    if constexpr (std::is_same_v<T, double>)
+        return ScalarType::f64;
+    else if constexpr (std::is_same_v<T, std::int32_t>)
+        return ScalarType::i32;
     else {
         static_assert(std::is_same_v<T, std::uint8_t>);
         return ScalarType::u8;
@@ -146,7 +153,8 @@ inline const SectionSpec* find_spec(std::uint32_t id) {
 /// The section id of a Model array's name (check_model() names the array); 0 for none.
 inline std::uint32_t section_of(std::string_view array) {
     for (const SectionSpec& s : section_specs)
-        if (array == s.name) return s.id;
+        if (array == s.name)
+            return s.id;
     return 0;
 }
 
@@ -156,7 +164,8 @@ inline const char* section_name(std::uint32_t id) {
 }
 
 /// Calls f(id, vector) for every array of the model, in section id order.
-template <class M, class F> void visit_sections(M& m, F&& f) {
+template <class M, class F>
+void visit_sections(M& m, F&& f) {
     f(sec_rest_positions, m.rest_positions);
     f(sec_tets, m.tets);
     f(sec_node_mass, m.node_mass);
@@ -179,8 +188,10 @@ template <class M, class F> void visit_sections(M& m, F&& f) {
 
 /// The bake settings of the header, in stored order.
 inline std::array<double, 8> info_values(const BakeInfo& i) {
-    return {i.material.young_modulus, i.material.poisson_ratio, i.material.density, i.dt,
-            i.stability_radius,       i.safety,                 i.omega2_limit,     i.typical_edge};
+    return {i.material.young_modulus, i.material.poisson_ratio,
+            i.material.density,       i.dt,
+            i.stability_radius,       i.safety,
+            i.omega2_limit,           i.typical_edge};
 }
 
 inline void set_info_values(BakeInfo& i, const std::array<double, 8>& v) {
@@ -197,9 +208,13 @@ inline void set_info_values(BakeInfo& i, const std::array<double, 8>& v) {
 // ---------------------------------------------------------------------------------------------
 // Byte helpers (native byte order; the endianness marker records it).
 
-template <class T> void put(std::byte* buf, std::size_t off, T v) { std::memcpy(buf + off, &v, sizeof(T)); }
+template <class T>
+void put(std::byte* buf, std::size_t off, T v) {
+    std::memcpy(buf + off, &v, sizeof(T));
+}
 
-template <class T> T get(const std::byte* buf, std::size_t off) {
+template <class T>
+T get(const std::byte* buf, std::size_t off) {
     T v;
     std::memcpy(&v, buf + off, sizeof(T));
     return v;

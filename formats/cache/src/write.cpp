@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 /// The `.stab` writer. Layout: layout.hpp and docs/cache-format.md.
 ///
 /// Why the writer checks the model first (stab::check_model, the loader's own rules): so that it
@@ -50,13 +51,14 @@ Layout make_layout(const Model& m, const std::filesystem::path& path) {
     if (auto p = check_model(m)) {
         const std::uint32_t section = section_of(p->array);
         std::string where = section ? std::string("section '") + section_name(section) + "'" : "header";
-        if (p->has_index) where += ", entry " + std::to_string(p->index);
+        if (p->has_index)
+            where += ", entry " + std::to_string(p->index);
         fail(path, "invalid model: " + where + ": " + p->what);
     }
     const std::uint64_t h = mesh_hash(m.rest_positions, m.tets);
     if (h != m.info.mesh_hash)
-        fail(path, "info.mesh_hash " + hex(m.info.mesh_hash) + " is not mesh_hash(rest_positions, tets) = " + hex(h) +
-                       " (set it with stab::mesh_hash)");
+        fail(path, "info.mesh_hash " + hex(m.info.mesh_hash) + " is not mesh_hash(rest_positions, tets) = " +
+                       hex(h) + " (set it with stab::mesh_hash)");
 
     Layout l;
     std::uint32_t count = 0;
@@ -75,7 +77,8 @@ Layout make_layout(const Model& m, const std::filesystem::path& path) {
     put<std::uint64_t>(b, off_node_count, m.rest_positions.size() / 3);
     put<std::uint64_t>(b, off_tet_count, m.tets.size() / 4);
     const auto info = info_values(m.info);
-    for (std::size_t i = 0; i < info.size(); ++i) put<double>(b, off_info + 8 * i, info[i]);
+    for (std::size_t i = 0; i < info.size(); ++i)
+        put<double>(b, off_info + 8 * i, info[i]);
     put<std::uint64_t>(b, off_mesh_hash, m.info.mesh_hash);
     put<std::uint64_t>(b, off_settings_hash, m.info.settings_hash);
     put<std::uint8_t>(b, off_treatment, static_cast<std::uint8_t>(m.info.treatment));
@@ -85,7 +88,8 @@ Layout make_layout(const Model& m, const std::filesystem::path& path) {
     std::uint64_t end = l.head.size();
     std::size_t k = 0;
     visit_sections(m, [&](std::uint32_t id, const auto& v) {
-        if (v.empty()) return;
+        if (v.empty())
+            return;
         using T = typename std::decay_t<decltype(v)>::value_type;
         const std::uint64_t offset = align_up(end);
         const std::uint64_t bytes = v.size() * sizeof(T);
@@ -118,16 +122,18 @@ public:
         static std::atomic<unsigned> counter{0};
         const auto dir = target.parent_path().empty() ? std::filesystem::path(".") : target.parent_path();
         for (int attempt = 0; attempt < 100; ++attempt) {
-            const auto stamp = static_cast<unsigned long long>(
-                std::chrono::steady_clock::now().time_since_epoch().count());
+            const auto stamp =
+                static_cast<unsigned long long>(std::chrono::steady_clock::now().time_since_epoch().count());
             std::string name = target.filename().string();
             name.insert(name.begin(), '.');
             name += ".tmp." + std::to_string(::getpid()) + "." + std::to_string(counter.fetch_add(1)) + "." +
                     std::to_string(stamp % 1000000007ull);
             m_path = dir / name;
             m_fd = ::open(m_path.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
-            if (m_fd >= 0) return;
-            if (errno != EEXIST) break;
+            if (m_fd >= 0)
+                return;
+            if (errno != EEXIST)
+                break;
         }
         const int err = errno;
         m_path.clear();
@@ -136,8 +142,10 @@ public:
     TempFile(const TempFile&) = delete;
     TempFile& operator=(const TempFile&) = delete;
     ~TempFile() {
-        if (m_fd >= 0) ::close(m_fd);
-        if (!m_path.empty()) ::unlink(m_path.c_str());
+        if (m_fd >= 0)
+            ::close(m_fd);
+        if (!m_path.empty())
+            ::unlink(m_path.c_str());
     }
 
     void write_all(const std::byte* data, std::uint64_t size) {
@@ -145,7 +153,8 @@ public:
             const std::size_t chunk = static_cast<std::size_t>(std::min<std::uint64_t>(size, 1u << 30));
             const ssize_t n = ::write(m_fd, data, chunk);
             if (n < 0) {
-                if (errno == EINTR) continue;
+                if (errno == EINTR)
+                    continue;
                 fail(m_target, "writing " + m_path.string() + ": " + errno_text(errno));
             }
             data += n;
@@ -154,10 +163,12 @@ public:
     }
 
     void commit() {
-        if (::fsync(m_fd) != 0) fail(m_target, "fsync of " + m_path.string() + ": " + errno_text(errno));
+        if (::fsync(m_fd) != 0)
+            fail(m_target, "fsync of " + m_path.string() + ": " + errno_text(errno));
         const int fd = m_fd;
         m_fd = -1;
-        if (::close(fd) != 0) fail(m_target, "closing " + m_path.string() + ": " + errno_text(errno));
+        if (::close(fd) != 0)
+            fail(m_target, "closing " + m_path.string() + ": " + errno_text(errno));
         if (::rename(m_path.c_str(), m_target.c_str()) != 0)
             fail(m_target, "renaming " + m_path.string() + " to it: " + errno_text(errno));
         m_path.clear();
@@ -181,14 +192,16 @@ std::vector<std::byte> serialize(const Model& model) {
     const Layout l = make_layout(model, "<memory>");
     std::vector<std::byte> out(static_cast<std::size_t>(l.file_size), std::byte{0});
     std::memcpy(out.data(), l.head.data(), l.head.size());
-    for (const Piece& p : l.pieces) std::memcpy(out.data() + p.offset, p.data, static_cast<std::size_t>(p.size));
+    for (const Piece& p : l.pieces)
+        std::memcpy(out.data() + p.offset, p.data, static_cast<std::size_t>(p.size));
     return out;
 }
 
 void write(const std::filesystem::path& path, const Model& model) {
     const Layout l = make_layout(model, path);
     std::error_code ec;
-    if (std::filesystem::is_directory(path, ec)) fail(path, "the path is a directory");
+    if (std::filesystem::is_directory(path, ec))
+        fail(path, "the path is a directory");
 
     TempFile tmp(path);
     tmp.write_all(l.head.data(), l.head.size());

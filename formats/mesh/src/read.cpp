@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #include "stab/mesh/read.hpp"
 
 #include "stab/config.hpp"
@@ -18,14 +19,16 @@ TetMesh read_mesh(const std::filesystem::path& file) {
 #if STAB_WITH_VTK
         mesh = ext == ".vtu" ? detail::read_vtk_xml(file) : detail::read_vtk_legacy(file);
 #else
-        detail::fail(file, "this build of stab has no VTK (STAB_WITH_VTK=OFF): convert the mesh "
-                           "to .msh, .node/.ele or .mesh");
+        detail::fail(file,
+                     "this build of stab has no VTK (STAB_WITH_VTK=OFF): convert the mesh "
+                     "to .msh, .node/.ele or .mesh");
 #endif
     } else if (ext == ".meshb") {
         detail::fail(file, "binary Medit (.meshb) is not supported: save as ASCII .mesh");
     } else {
         std::string list;
-        for (const auto& e : supported_mesh_extensions()) list += (list.empty() ? "" : ", ") + e;
+        for (const auto& e : supported_mesh_extensions())
+            list += (list.empty() ? "" : ", ") + e;
         detail::fail(file, "unsupported mesh extension '" + ext + "' (supported: " + list + ")");
     }
     mesh.source = file.string();
@@ -37,7 +40,8 @@ std::vector<std::string> supported_mesh_extensions() {
 #if STAB_WITH_VTK
     exts = {".vtu", ".vtk"};
 #endif
-    for (const char* e : {".msh", ".node", ".ele", ".mesh"}) exts.emplace_back(e);
+    for (const char* e : {".msh", ".node", ".ele", ".mesh"})
+        exts.emplace_back(e);
     return exts;
 }
 

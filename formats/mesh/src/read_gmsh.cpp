@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // Gmsh .msh reader, ASCII format versions 2.x and 4.1.
 //
 // Only $MeshFormat, $Nodes and $Elements are interpreted; every other section is skipped to its
@@ -63,8 +64,10 @@ const ElementType* element_type(std::int64_t type) {
     static constexpr ElementType hex125{125, 3, "125-node hexahedron"};
     if (type >= 1 && type < static_cast<std::int64_t>(table.size()))
         return &table[static_cast<std::size_t>(type)];
-    if (type == 92) return &hex64;
-    if (type == 93) return &hex125;
+    if (type == 92)
+        return &hex64;
+    if (type == 93)
+        return &hex125;
     return nullptr;
 }
 
@@ -72,13 +75,13 @@ constexpr std::int64_t gmsh_tet = 4;
 
 class GmshReader {
 public:
-    GmshReader(const std::filesystem::path& file, std::string_view text)
-        : m_tok(file, text, 0) {
+    GmshReader(const std::filesystem::path& file, std::string_view text) : m_tok(file, text, 0) {
         m_mesh.source = file.string();
     }
 
     TetMesh read() {
-        if (m_tok.at_end()) m_tok.fail("empty file: not a Gmsh .msh file");
+        if (m_tok.at_end())
+            m_tok.fail("empty file: not a Gmsh .msh file");
         const auto first = m_tok.next("$MeshFormat");
         if (first != "$MeshFormat")
             m_tok.fail("not a Gmsh .msh file: expected $MeshFormat, found " + printable(first));
@@ -88,7 +91,8 @@ public:
         while (!m_tok.at_end()) {
             const auto section = m_tok.next("a section");
             if (section == "$Nodes") {
-                if (have_nodes) m_tok.fail("a second $Nodes section (not supported)");
+                if (have_nodes)
+                    m_tok.fail("a second $Nodes section (not supported)");
                 m_v4 ? read_nodes_v4() : read_nodes_v2();
                 m_tags.finalize();
                 if (m_tags.has_duplicate)
@@ -97,8 +101,10 @@ public:
                 expect("$EndNodes");
                 have_nodes = true;
             } else if (section == "$Elements") {
-                if (!have_nodes) m_tok.fail("$Elements before $Nodes (not supported)");
-                if (have_elements) m_tok.fail("a second $Elements section (not supported)");
+                if (!have_nodes)
+                    m_tok.fail("$Elements before $Nodes (not supported)");
+                if (have_elements)
+                    m_tok.fail("a second $Elements section (not supported)");
                 m_v4 ? read_elements_v4() : read_elements_v2();
                 expect("$EndElements");
                 have_elements = true;
@@ -108,9 +114,12 @@ public:
                 m_tok.fail("expected a section ($Nodes, $Elements, ...), found " + printable(section));
             }
         }
-        if (!have_nodes) m_tok.fail_here("end of file without a $Nodes section (truncated?)");
-        if (!have_elements) m_tok.fail_here("end of file without an $Elements section (truncated?)");
-        if (m_mesh.tets.empty()) m_tok.fail_here("no tetrahedra (element type 4) in $Elements");
+        if (!have_nodes)
+            m_tok.fail_here("end of file without a $Nodes section (truncated?)");
+        if (!have_elements)
+            m_tok.fail_here("end of file without an $Elements section (truncated?)");
+        if (m_mesh.tets.empty())
+            m_tok.fail_here("no tetrahedra (element type 4) in $Elements");
         if (m_ignored > 0)
             log(LogLevel::info, m_tok.file().string() + ": ignored " + std::to_string(m_ignored) +
                                     " point, line and surface elements (only tetrahedra are used)");
@@ -129,8 +138,9 @@ private:
         const auto version = m_tok.next("the format version");
         const auto file_type = m_tok.next_int("the file type (0 ASCII, 1 binary)");
         if (file_type == 1)
-            m_tok.fail("binary .msh not supported, save as ASCII (Gmsh option Mesh.Binary=0, "
-                       "or untick 'Binary' in the .msh export dialog)");
+            m_tok.fail(
+                "binary .msh not supported, save as ASCII (Gmsh option Mesh.Binary=0, "
+                "or untick 'Binary' in the .msh export dialog)");
         if (file_type != 0)
             m_tok.fail("file type " + std::to_string(file_type) + " is neither 0 (ASCII) nor 1 (binary)");
         m_tok.next_int("the data size");
@@ -141,8 +151,7 @@ private:
         } else if (version == "4" || version == "4.0") {
             m_tok.fail("Gmsh format 4.0 is not supported: save as 4.1 or 2.2");
         } else {
-            m_tok.fail("Gmsh format version " + printable(version) +
-                       " is not supported (2.2 and 4.1 are)");
+            m_tok.fail("Gmsh format version " + printable(version) + " is not supported (2.2 and 4.1 are)");
         }
         expect("$EndMeshFormat");
     }
@@ -151,7 +160,8 @@ private:
         const std::size_t start = m_tok.line();
         const std::string end = "$End" + std::string(section.substr(1));
         while (!m_tok.at_end())
-            if (m_tok.next(end) == end) return;
+            if (m_tok.next(end) == end)
+                return;
         detail::fail_at(m_tok.file(), start,
                         "section " + std::string(section) + " has no " + end + " (truncated?)");
     }
@@ -168,7 +178,8 @@ private:
         const std::size_t n = m_tok.next_count("number of nodes", 8);
         check_point_count(m_tok.file(), m_tok.line(), n);
         m_mesh.points.reserve(n);
-        for (std::size_t i = 0; i < n; ++i) add_node(m_tok.next_int("node tag"));
+        for (std::size_t i = 0; i < n; ++i)
+            add_node(m_tok.next_int("node tag"));
     }
 
     void read_nodes_v4() {
@@ -188,7 +199,8 @@ private:
                 m_tok.fail("node blocks hold more than the " + std::to_string(n) +
                            " nodes the $Nodes header declares");
             block_tags.resize(k);
-            for (auto& tag : block_tags) tag = m_tok.next_int("node tag");
+            for (auto& tag : block_tags)
+                tag = m_tok.next_int("node tag");
             for (const auto tag : block_tags) {
                 add_node(tag);
                 for (std::int64_t p = 0; p < parametric * dim; ++p)
@@ -228,12 +240,14 @@ private:
             const auto tag = m_tok.next_int("element tag");
             const auto type = m_tok.next_int("element type");
             const auto ntags = m_tok.next_count("number of element tags", 2);
-            for (std::size_t t = 0; t < ntags; ++t) m_tok.next_int("element tag value");
+            for (std::size_t t = 0; t < ntags; ++t)
+                m_tok.next_int("element tag value");
             const ElementType* info = element_type(type);
             if (type == gmsh_tet) {
                 read_tet(tag);
             } else if (info && info->dim < 3) {
-                for (int k = 0; k < info->nodes; ++k) m_tok.next_int("node tag");
+                for (int k = 0; k < info->nodes; ++k)
+                    m_tok.next_int("node tag");
                 ++m_ignored;
             } else {
                 unsupported(tag, type, info);
@@ -262,7 +276,8 @@ private:
                 if (type == gmsh_tet) {
                     read_tet(tag);
                 } else if (info && info->dim < 3) {
-                    for (int j = 0; j < info->nodes; ++j) m_tok.next_int("node tag");
+                    for (int j = 0; j < info->nodes; ++j)
+                        m_tok.next_int("node tag");
                     ++m_ignored;
                 } else {
                     unsupported(tag, type, info);

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // Medit .mesh (ASCII) reader: MeshVersionFormatted, Dimension 3, Vertices (x y z ref) and
 // Tetrahedra (four 1-based vertex indices and a ref). Known 0D-2D sections are read past;
 // hexahedra, prisms, pyramids and second-order tetrahedra are an error; '#' starts a comment.
@@ -14,15 +15,27 @@ namespace {
 /// Tokens per entry of the sections that carry nothing stab uses.
 int skipped_entry_size(const std::string& keyword) {
     static const std::pair<const char*, int> table[] = {
-        {"edges", 3},           {"triangles", 4},         {"quadrilaterals", 5},
-        {"corners", 1},         {"ridges", 1},            {"requiredvertices", 1},
-        {"requirededges", 1},   {"requiredtriangles", 1}, {"requiredquadrilaterals", 1},
-        {"normals", 3},         {"tangents", 3},          {"normalatvertices", 2},
-        {"tangentatvertices", 2}, {"normalattrianglevertices", 3},
-        {"normalatquadrilateralvertices", 3}, {"tangentatedges", 3}, {"requiredtetrahedra", 1},
+        {"edges", 3},
+        {"triangles", 4},
+        {"quadrilaterals", 5},
+        {"corners", 1},
+        {"ridges", 1},
+        {"requiredvertices", 1},
+        {"requirededges", 1},
+        {"requiredtriangles", 1},
+        {"requiredquadrilaterals", 1},
+        {"normals", 3},
+        {"tangents", 3},
+        {"normalatvertices", 2},
+        {"tangentatvertices", 2},
+        {"normalattrianglevertices", 3},
+        {"normalatquadrilateralvertices", 3},
+        {"tangentatedges", 3},
+        {"requiredtetrahedra", 1},
     };
     for (const auto& [name, size] : table)
-        if (keyword == name) return size;
+        if (keyword == name)
+            return size;
     return 0;
 }
 
@@ -38,7 +51,8 @@ TetMesh read_medit(const std::filesystem::path& file) {
     Tokenizer tok(file, text, '#');
     TetMesh mesh;
     mesh.source = file.string();
-    if (tok.at_end()) tok.fail("empty file: not a Medit .mesh file");
+    if (tok.at_end())
+        tok.fail("empty file: not a Medit .mesh file");
     const auto first = tok.next("MeshVersionFormatted");
     if (first != "MeshVersionFormatted")
         tok.fail("not a Medit .mesh file: expected MeshVersionFormatted, found " + printable(first));
@@ -50,14 +64,18 @@ TetMesh read_medit(const std::filesystem::path& file) {
         std::string keyword(tok.next("a keyword"));
         std::transform(keyword.begin(), keyword.end(), keyword.begin(),
                        [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-        if (keyword == "end") break;
+        if (keyword == "end")
+            break;
         if (keyword == "dimension") {
             const auto dim = tok.next_int("dimension");
-            if (dim != 3) tok.fail("dimension " + std::to_string(dim) + ", expected 3");
+            if (dim != 3)
+                tok.fail("dimension " + std::to_string(dim) + ", expected 3");
             have_dimension = true;
         } else if (keyword == "vertices") {
-            if (!have_dimension) tok.fail("Vertices before Dimension");
-            if (have_vertices) tok.fail("a second Vertices section (not supported)");
+            if (!have_dimension)
+                tok.fail("Vertices before Dimension");
+            if (have_vertices)
+                tok.fail("a second Vertices section (not supported)");
             const std::size_t n = tok.next_count("number of vertices", 8);
             check_point_count(file, tok.line(), n);
             mesh.points.reserve(n);
@@ -70,8 +88,10 @@ TetMesh read_medit(const std::filesystem::path& file) {
             }
             have_vertices = true;
         } else if (keyword == "tetrahedra") {
-            if (!have_vertices) tok.fail("Tetrahedra before Vertices (not supported)");
-            if (have_tets) tok.fail("a second Tetrahedra section (not supported)");
+            if (!have_vertices)
+                tok.fail("Tetrahedra before Vertices (not supported)");
+            if (have_tets)
+                tok.fail("a second Tetrahedra section (not supported)");
             const std::size_t m = tok.next_count("number of tetrahedra", 10);
             const auto count = static_cast<std::int64_t>(mesh.points.size());
             mesh.tets.reserve(m);
@@ -93,13 +113,16 @@ TetMesh read_medit(const std::filesystem::path& file) {
                 tok.fail("section " + keyword + ": stab reads linear tetrahedra only");
         } else if (const int size = skipped_entry_size(keyword); size > 0) {
             const std::size_t k = tok.next_count("number of entries", 2 * static_cast<std::size_t>(size));
-            for (std::size_t i = 0; i < k * static_cast<std::size_t>(size); ++i) tok.next("an entry value");
+            for (std::size_t i = 0; i < k * static_cast<std::size_t>(size); ++i)
+                tok.next("an entry value");
         } else {
             tok.fail("unknown Medit keyword " + printable(keyword));
         }
     }
-    if (!have_vertices) tok.fail_here("end of file without a Vertices section (truncated?)");
-    if (mesh.tets.empty()) tok.fail_here("end of file without Tetrahedra (truncated?)");
+    if (!have_vertices)
+        tok.fail_here("end of file without a Vertices section (truncated?)");
+    if (mesh.tets.empty())
+        tok.fail_here("end of file without Tetrahedra (truncated?)");
     return mesh;
 }
 

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // .vtu and legacy .vtk readers through VTK, with VTK's messages captured (vtk_quiet.hpp).
 //
 // VTK readers report a truncated or corrupt file on the output window and still return a
@@ -41,13 +42,16 @@ std::string at_point(vtkIdType i) { return "point " + std::to_string(i) + ": "; 
 std::string at_cell(vtkIdType i) { return "cell " + std::to_string(i) + ": "; }
 
 TetMesh from_grid(const std::filesystem::path& file, vtkUnstructuredGrid* grid) {
-    if (!grid) fail(file, "the reader produced no unstructured grid");
+    if (!grid)
+        fail(file, "the reader produced no unstructured grid");
     TetMesh mesh;
     mesh.source = file.string();
     const vtkIdType np = grid->GetNumberOfPoints();
     const vtkIdType nc = grid->GetNumberOfCells();
-    if (np <= 0 || !grid->GetPoints()) fail(file, "no points");
-    if (nc <= 0) fail(file, "no cells");
+    if (np <= 0 || !grid->GetPoints())
+        fail(file, "no points");
+    if (nc <= 0)
+        fail(file, "no cells");
     check_point_count(file, 0, static_cast<std::size_t>(np));
 
     vtkDataArray* coords = grid->GetPoints()->GetData();
@@ -62,12 +66,14 @@ TetMesh from_grid(const std::filesystem::path& file, vtkUnstructuredGrid* grid) 
     }
 
     vtkCellArray* cells = grid->GetCells();
-    if (!cells || cells->GetNumberOfCells() != nc) fail(file, "the cell array does not match the cell count");
+    if (!cells || cells->GetNumberOfCells() != nc)
+        fail(file, "the cell array does not match the cell count");
     {
         // A reader may pass inconsistent offsets through; GetCellAtId trusts them.
         vtkDataArray* offsets = cells->GetOffsetsArray();
         const vtkIdType connectivity = cells->GetNumberOfConnectivityIds();
-        if (!offsets || offsets->GetNumberOfTuples() != nc + 1) fail(file, "the cell offsets do not match the cell count");
+        if (!offsets || offsets->GetNumberOfTuples() != nc + 1)
+            fail(file, "the cell offsets do not match the cell count");
         vtkIdType previous = 0;
         for (vtkIdType i = 0; i <= nc; ++i) {
             const auto o = static_cast<vtkIdType>(offsets->GetComponent(i, 0));
@@ -75,7 +81,8 @@ TetMesh from_grid(const std::filesystem::path& file, vtkUnstructuredGrid* grid) 
                 fail(file, at_cell(i < nc ? i : nc - 1) + "corrupt cell offsets");
             previous = o;
         }
-        if (previous != connectivity) fail(file, "the cell offsets do not cover the connectivity");
+        if (previous != connectivity)
+            fail(file, "the cell offsets do not cover the connectivity");
     }
     if (!grid->GetCellTypesArray() || grid->GetCellTypesArray()->GetNumberOfTuples() != nc)
         fail(file, "the cell types do not match the cell count");
@@ -91,7 +98,8 @@ TetMesh from_grid(const std::filesystem::path& file, vtkUnstructuredGrid* grid) 
                            "tetrahedra only");
         }
         cells->GetCellAtId(i, size, ids);
-        if (size != 4) fail(file, at_cell(i) + "a VTK_TETRA with " + std::to_string(size) + " points");
+        if (size != 4)
+            fail(file, at_cell(i) + "a VTK_TETRA with " + std::to_string(size) + " points");
         for (int k = 0; k < 4; ++k) {
             if (ids[k] < 0 || ids[k] >= np)
                 fail(file, at_cell(i) + "point id " + std::to_string(ids[k]) + " is out of range [0, " +
@@ -103,7 +111,8 @@ TetMesh from_grid(const std::filesystem::path& file, vtkUnstructuredGrid* grid) 
 
     if (vtkAbstractArray* any = grid->GetPointData()->GetAbstractArray("fixed")) {
         vtkDataArray* fixed = vtkDataArray::SafeDownCast(any);
-        if (!fixed) fail(file, "point array 'fixed' is not numeric");
+        if (!fixed)
+            fail(file, "point array 'fixed' is not numeric");
         if (fixed->GetNumberOfComponents() != 1)
             fail(file, "point array 'fixed' has " + std::to_string(fixed->GetNumberOfComponents()) +
                            " components, expected 1");
@@ -148,7 +157,9 @@ TetMesh read_vtk_xml(const std::filesystem::path& file) {
         reader->SetFileName(name.c_str());
     } else {  // the same bytes with each String array blanked, read from memory
         std::string text = read_file(file);
-        for (const auto& [begin, end] : strings) std::fill(text.begin() + static_cast<std::ptrdiff_t>(begin), text.begin() + static_cast<std::ptrdiff_t>(end), ' ');
+        for (const auto& [begin, end] : strings)
+            std::fill(text.begin() + static_cast<std::ptrdiff_t>(begin),
+                      text.begin() + static_cast<std::ptrdiff_t>(end), ' ');
         reader->ReadFromInputStringOn();
         reader->SetInputString(text);
     }

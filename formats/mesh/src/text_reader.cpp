@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #include "text_reader.hpp"
 
 #include <algorithm>
@@ -37,7 +38,8 @@ std::string printable(std::string_view token) {
             out += hex[c & 15];
         }
     }
-    if (token.size() > max_bytes) out += "...";
+    if (token.size() > max_bytes)
+        out += "...";
     out += "'";
     return out;
 }
@@ -53,15 +55,17 @@ namespace {
 std::ifstream open_input(const fs::path& file) {
     std::error_code ec;
     const auto status = fs::status(file, ec);
-    if (ec || !fs::exists(status)) fail(file, "no such file");
-    if (fs::is_directory(status)) fail(file, "is a directory, not a mesh file");
-    if (!fs::is_regular_file(status)) fail(file, "is not a regular file");
+    if (ec || !fs::exists(status))
+        fail(file, "no such file");
+    if (fs::is_directory(status))
+        fail(file, "is a directory, not a mesh file");
+    if (!fs::is_regular_file(status))
+        fail(file, "is not a regular file");
     errno = 0;
     std::ifstream in(file, std::ios::binary);
     if (!in) {
         const int err = errno;
-        fail(file, std::string("cannot open for reading: ") +
-                       (err ? std::strerror(err) : "unknown reason"));
+        fail(file, std::string("cannot open for reading: ") + (err ? std::strerror(err) : "unknown reason"));
     }
     return in;
 }
@@ -74,9 +78,11 @@ std::string read_file(const fs::path& file) {
     std::error_code ec;
     const auto size = fs::file_size(file, ec);
     std::string text;
-    if (!ec) text.reserve(static_cast<std::size_t>(size));
+    if (!ec)
+        text.reserve(static_cast<std::size_t>(size));
     text.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-    if (in.bad()) fail(file, "read error");
+    if (in.bad())
+        fail(file, "read error");
     return text;
 }
 
@@ -89,9 +95,7 @@ Tokenizer::Tokenizer(const fs::path& file, std::string_view text, char comment)
     : m_file(file), m_text(text), m_comment(comment) {}
 
 namespace {
-bool is_space(char c) {
-    return c == ' ' || c == '\t' || c == '\n' || c == '\r' || c == '\v' || c == '\f';
-}
+bool is_space(char c) { return c == ' ' || c == '\t' || c == '\n' || c == '\r' || c == '\v' || c == '\f'; }
 }  // namespace
 
 void Tokenizer::skip_space() {
@@ -103,7 +107,8 @@ void Tokenizer::skip_space() {
         } else if (is_space(c)) {
             ++m_pos;
         } else if (m_comment != 0 && c == m_comment) {
-            while (m_pos < m_text.size() && m_text[m_pos] != '\n') ++m_pos;
+            while (m_pos < m_text.size() && m_text[m_pos] != '\n')
+                ++m_pos;
         } else {
             break;
         }
@@ -118,8 +123,7 @@ bool Tokenizer::at_end() {
 std::string_view Tokenizer::peek() {
     skip_space();
     std::size_t end = m_pos;
-    while (end < m_text.size() && !is_space(m_text[end]) &&
-           !(m_comment != 0 && m_text[end] == m_comment))
+    while (end < m_text.size() && !is_space(m_text[end]) && !(m_comment != 0 && m_text[end] == m_comment))
         ++end;
     return m_text.substr(m_pos, end - m_pos);
 }
@@ -146,15 +150,16 @@ std::int64_t Tokenizer::next_int(std::string_view what, std::int64_t lo, std::in
     std::int64_t value = 0;
     const char* first = token.data();
     const char* last = token.data() + token.size();
-    if (!token.empty() && *first == '+') ++first;
+    if (!token.empty() && *first == '+')
+        ++first;
     const auto [ptr, ec] = std::from_chars(first, last, value);
     if (ec == std::errc::result_out_of_range)
         fail(std::string(what) + " " + printable(token) + " is out of range");
     if (ec != std::errc() || ptr != last)
         fail("expected " + std::string(what) + " (an integer), found " + printable(token));
     if (value < lo || value > hi)
-        fail(std::string(what) + " " + std::to_string(value) + " is out of range [" +
-             std::to_string(lo) + ", " + std::to_string(hi) + "]");
+        fail(std::string(what) + " " + std::to_string(value) + " is out of range [" + std::to_string(lo) +
+             ", " + std::to_string(hi) + "]");
     return value;
 }
 
@@ -163,7 +168,8 @@ double Tokenizer::next_double(std::string_view what) {
     double value = 0;
     const char* first = token.data();
     const char* last = token.data() + token.size();
-    if (!token.empty() && *first == '+') ++first;
+    if (!token.empty() && *first == '+')
+        ++first;
     const auto [ptr, ec] = std::from_chars(first, last, value);
     if (ec != std::errc() || ptr != last || !std::isfinite(value))
         fail("expected " + std::string(what) + " (a finite number), found " + printable(token));
@@ -172,17 +178,18 @@ double Tokenizer::next_double(std::string_view what) {
 
 std::size_t Tokenizer::next_count(std::string_view what, std::size_t min_bytes) {
     const std::int64_t count = next_int(what);
-    if (count < 0) fail(std::string(what) + " is negative (" + std::to_string(count) + ")");
+    if (count < 0)
+        fail(std::string(what) + " is negative (" + std::to_string(count) + ")");
     const std::size_t remaining = m_text.size() - m_pos;
     if (min_bytes > 0 && static_cast<std::uint64_t>(count) > remaining / min_bytes)
         fail(std::string(what) + " " + std::to_string(count) + " is more than the remaining " +
-             std::to_string(remaining) + " bytes of the file can hold (truncated file or " +
-             "wrong count)");
+             std::to_string(remaining) + " bytes of the file can hold (truncated file or " + "wrong count)");
     return static_cast<std::size_t>(count);
 }
 
 void Tokenizer::skip_line() {
-    while (m_pos < m_text.size() && m_text[m_pos] != '\n') ++m_pos;
+    while (m_pos < m_text.size() && m_text[m_pos] != '\n')
+        ++m_pos;
 }
 
 void Tokenizer::fail(std::string_view what) const { fail_at(m_file, m_token_line, what); }
@@ -192,7 +199,8 @@ void Tokenizer::fail_here(std::string_view what) const { fail_at(m_file, m_line,
 void TagMap::finalize() {
     m_dense.clear();
     has_duplicate = false;
-    if (m_pairs.empty()) return;
+    if (m_pairs.empty())
+        return;
     auto [mn, mx] = std::minmax_element(m_pairs.begin(), m_pairs.end());
     m_min = mn->first;
     const auto span = static_cast<std::uint64_t>(mx->first) - static_cast<std::uint64_t>(m_min);
@@ -222,7 +230,8 @@ void TagMap::finalize() {
 
 std::int32_t TagMap::find(std::int64_t tag) const {
     if (m_is_dense) {
-        if (tag < m_min) return -1;
+        if (tag < m_min)
+            return -1;
         const auto offset = static_cast<std::uint64_t>(tag) - static_cast<std::uint64_t>(m_min);
         return offset < m_dense.size() ? m_dense[static_cast<std::size_t>(offset)] : -1;
     }

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 // Shared machinery of the text mesh readers (.msh, .node/.ele, .mesh).
 //
@@ -28,8 +29,7 @@ void check_input_file(const std::filesystem::path& file);
 [[noreturn]] void fail(const std::filesystem::path& file, std::string_view what);
 
 /// Throws stab::Exception "<file>:<line>: <what>".
-[[noreturn]] void fail_at(const std::filesystem::path& file, std::size_t line,
-                          std::string_view what);
+[[noreturn]] void fail_at(const std::filesystem::path& file, std::size_t line, std::string_view what);
 
 /// `token` quoted for a message: control and non-ASCII bytes as \xNN, cut after 40 bytes.
 std::string printable(std::string_view token);
@@ -53,8 +53,7 @@ public:
     std::string_view peek();
 
     /// An integer in [lo, hi].
-    std::int64_t next_int(std::string_view what, std::int64_t lo = INT64_MIN,
-                          std::int64_t hi = INT64_MAX);
+    std::int64_t next_int(std::string_view what, std::int64_t lo = INT64_MIN, std::int64_t hi = INT64_MAX);
 
     /// A finite floating-point number.
     double next_double(std::string_view what);

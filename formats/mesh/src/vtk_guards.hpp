@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 // The guards of the VTK readers: checks of a .vtu or .vtk file before VTK reads it.
 //
@@ -50,12 +51,15 @@ inline std::string head_of(const std::filesystem::path& file, std::size_t max_by
 /// The integer after the first `key` in `text`, if there is a `key`: -1 when it is malformed.
 inline std::optional<std::int64_t> number_after(std::string_view text, std::string_view key) {
     const auto at = text.find(key);
-    if (at == std::string_view::npos) return std::nullopt;
+    if (at == std::string_view::npos)
+        return std::nullopt;
     std::size_t i = at + key.size();
-    while (i < text.size() && (text[i] == ' ' || text[i] == '\t')) ++i;
+    while (i < text.size() && (text[i] == ' ' || text[i] == '\t'))
+        ++i;
     std::int64_t value = -1;
     const auto [ptr, ec] = std::from_chars(text.data() + i, text.data() + text.size(), value);
-    if (ec != std::errc() || ptr == text.data() + i) return -1;
+    if (ec != std::errc() || ptr == text.data() + i)
+        return -1;
     return value;
 }
 

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #include "vtk_quiet.hpp"
 
 #include <mutex>
@@ -22,9 +23,10 @@ public:
     static CaptureWindow* New();
     vtkTypeMacro(CaptureWindow, vtkOutputWindow)
 
-    void DisplayText(const char*) override {}
+        void DisplayText(const char*) override {}
     void DisplayErrorText(const char* text) override {
-        if (errors) errors->emplace_back(text ? text : "");
+        if (errors)
+            errors->emplace_back(text ? text : "");
     }
     void DisplayWarningText(const char*) override {}
     void DisplayGenericWarningText(const char*) override {}
@@ -43,14 +45,17 @@ std::recursive_mutex& vtk_io_mutex() {
 std::string strip_vtk_prefix(std::string text) {
     if (text.rfind("ERROR: In ", 0) == 0 || text.rfind("Warning: In ", 0) == 0) {
         const auto eol = text.find('\n');
-        if (eol != std::string::npos) text.erase(0, eol + 1);
+        if (eol != std::string::npos)
+            text.erase(0, eol + 1);
     }
-    if (const auto close = text.find("): "); close != std::string::npos && close < 80 &&
-                                             text.find(" (0x") < close)
+    if (const auto close = text.find("): ");
+        close != std::string::npos && close < 80 && text.find(" (0x") < close)
         text.erase(0, close + 3);
-    while (!text.empty() && (text.back() == '\n' || text.back() == ' ')) text.pop_back();
+    while (!text.empty() && (text.back() == '\n' || text.back() == ' '))
+        text.pop_back();
     for (auto& c : text)
-        if (c == '\n') c = ' ';
+        if (c == '\n')
+            c = ' ';
     return text;
 }
 
@@ -77,11 +82,13 @@ VtkMessageCapture::VtkMessageCapture(vtkObject* watched) : m_impl(new Impl) {
         if (event == vtkCommand::ErrorEvent)
             static_cast<Impl*>(client)->errors.emplace_back(data ? static_cast<const char*>(data) : "");
     });
-    if (watched) watch(watched);
+    if (watched)
+        watch(watched);
 }
 
 VtkMessageCapture::~VtkMessageCapture() {
-    for (auto& [object, tag] : m_impl->observers) object->RemoveObserver(tag);
+    for (auto& [object, tag] : m_impl->observers)
+        object->RemoveObserver(tag);
     vtkOutputWindow::SetInstance(m_impl->previous);
     vtkLogger::SetStderrVerbosity(m_impl->previous_verbosity);
     delete m_impl;

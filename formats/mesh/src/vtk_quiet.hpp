@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 // Keeps VTK from printing. Libraries never print (STYLE.md), but VTK readers and writers report
 // failures through the global vtkOutputWindow (stderr) and then often return an empty or partial

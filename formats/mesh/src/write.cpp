@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 // Classified .vtu and .pvd series writers.
 //
 // Both build one vtkUnstructuredGrid whose connectivity is handed to VTK as a fixed-size cell
@@ -53,8 +54,10 @@ void write_atomically(const fs::path& out, const std::function<void(const fs::pa
     static std::atomic<unsigned> counter{0};
     std::error_code ec;
     const fs::path dir = out.has_parent_path() ? out.parent_path() : fs::path(".");
-    if (!fs::is_directory(dir, ec)) fail(out, "cannot write: directory " + dir.string() + " does not exist");
-    if (fs::is_directory(out, ec)) fail(out, "cannot write: is a directory");
+    if (!fs::is_directory(dir, ec))
+        fail(out, "cannot write: directory " + dir.string() + " does not exist");
+    if (fs::is_directory(out, ec))
+        fail(out, "cannot write: is a directory");
     std::string tmp_name(1, '.');
     tmp_name += out.filename().string();
     tmp_name += ".tmp-" + std::to_string(::getpid()) + "-" + std::to_string(counter++);
@@ -62,7 +65,8 @@ void write_atomically(const fs::path& out, const std::function<void(const fs::pa
     try {
         write(tmp);
         fs::rename(tmp, out, ec);
-        if (ec) fail(out, "cannot write: rename from " + tmp.string() + " failed: " + ec.message());
+        if (ec)
+            fail(out, "cannot write: rename from " + tmp.string() + " failed: " + ec.message());
     } catch (...) {
         fs::remove(tmp, ec);
         throw;
@@ -93,7 +97,8 @@ void write_grid(vtkUnstructuredGrid* grid, const fs::path& tmp, const fs::path& 
     }
     if (!ok || writer->GetErrorCode() != 0 || capture.has_error()) {
         std::string why = capture.first_error();
-        if (why.empty() && writer->GetErrorCode() != 0) why = std::strerror(static_cast<int>(writer->GetErrorCode()));
+        if (why.empty() && writer->GetErrorCode() != 0)
+            why = std::strerror(static_cast<int>(writer->GetErrorCode()));
         fail(out, "cannot write: " + (why.empty() ? std::string("VTK writer failed") : why));
     }
 }
@@ -117,7 +122,8 @@ vtkSmartPointer<vtkCellArray> make_tets(std::span<const std::int32_t> tets, std:
         fail(file, "more than 2^31 tet corners: too large for one VTK file with 32-bit offsets");
     offsets->SetNumberOfValues(static_cast<vtkIdType>(count + 1));
     std::int32_t* o = offsets->GetPointer(0);
-    for (std::size_t e = 0; e <= count; ++e) o[e] = static_cast<std::int32_t>(4 * e);
+    for (std::size_t e = 0; e <= count; ++e)
+        o[e] = static_cast<std::int32_t>(4 * e);
     auto cells = vtkSmartPointer<vtkCellArray>::New();
     cells->SetData(offsets, connectivity);
     return cells;
@@ -143,7 +149,8 @@ vtkSmartPointer<vtkStringArray> make_names(const char* array_name, int count, Na
     auto names = vtkSmartPointer<vtkStringArray>::New();
     names->SetName(array_name);
     names->SetNumberOfValues(count);
-    for (int i = 0; i < count; ++i) names->SetValue(i, std::string(name_of(i)));
+    for (int i = 0; i < count; ++i)
+        names->SetValue(i, std::string(name_of(i)));
     return names;
 }
 
@@ -153,18 +160,19 @@ void check_length(const fs::path& file, const char* what, std::size_t got, std::
                        std::to_string(expected));
 }
 
-
 }  // namespace
 
 void write_classified_vtu(const fs::path& out, const TetMesh& mesh, const cache::Model& model,
                           const ElementMeasures& measures) {
     const std::size_t nt = mesh.tets.size();
     const std::size_t np = mesh.points.size();
-    if (nt == 0 || np == 0) fail(out, "cannot write a classified mesh without points and tets");
+    if (nt == 0 || np == 0)
+        fail(out, "cannot write a classified mesh without points and tets");
     static_assert(sizeof(std::array<double, 3>) == 3 * sizeof(double));
     static_assert(sizeof(std::array<std::int32_t, 4>) == 4 * sizeof(std::int32_t));
     check_length(out, "model tets (#tets × 4)", model.tets.size(), 4 * nt);
-    if (!model.node_mass.empty()) check_length(out, "model node_mass", model.node_mass.size(), np);
+    if (!model.node_mass.empty())
+        check_length(out, "model node_mass", model.node_mass.size(), np);
     check_length(out, "model shape_class", model.shape_class.size(), nt);
     check_length(out, "model omega2", model.omega2.size(), nt);
     check_length(out, "model filtered_modes", model.filtered_modes.size(), nt);
@@ -174,7 +182,8 @@ void write_classified_vtu(const fs::path& out, const TetMesh& mesh, const cache:
     check_length(out, "measures max_dihedral_deg", measures.max_dihedral_deg.size(), nt);
     check_length(out, "measures edge_ratio", measures.edge_ratio.size(), nt);
     const std::vector<std::uint8_t>& fixed = !model.fixed.empty() ? model.fixed : mesh.fixed;
-    if (!fixed.empty()) check_length(out, "fixed", fixed.size(), np);
+    if (!fixed.empty())
+        check_length(out, "fixed", fixed.size(), np);
 
     detail::VtkMessageCapture build_capture;
     auto grid = vtkSmartPointer<vtkUnstructuredGrid>::New();
@@ -187,8 +196,8 @@ void write_classified_vtu(const fs::path& out, const TetMesh& mesh, const cache:
     std::vector<double> dt_crit(nt);
     const double c = model.info.stability_radius;
     for (std::size_t e = 0; e < nt; ++e)
-        dt_crit[e] = model.omega2[e] > 0 ? c / std::sqrt(model.omega2[e])
-                                         : std::numeric_limits<double>::infinity();
+        dt_crit[e] =
+            model.omega2[e] > 0 ? c / std::sqrt(model.omega2[e]) : std::numeric_limits<double>::infinity();
 
     vtkCellData* cd = grid->GetCellData();
     cd->AddArray(make_array<vtkUnsignedCharArray>("shape_class", model.shape_class.data(), nt, 1));
@@ -213,7 +222,8 @@ void write_classified_vtu(const fs::path& out, const TetMesh& mesh, const cache:
     fd->AddArray(make_scalar("stability_radius", model.info.stability_radius));
     fd->AddArray(make_scalar("safety", model.info.safety));
     fd->AddArray(make_scalar("omega2_limit", model.info.omega2_limit));
-    if (build_capture.has_error()) fail(out, "cannot build the VTK grid: " + build_capture.first_error());
+    if (build_capture.has_error())
+        fail(out, "cannot build the VTK grid: " + build_capture.first_error());
 
     write_atomically(out, [&](const fs::path& tmp) { write_grid(grid, tmp, out); });
 }
@@ -242,12 +252,23 @@ std::string xml_escaped(std::string_view s) {
     std::string out;
     for (const char ch : s) {
         switch (ch) {
-            case '&': out += "&amp;"; break;
-            case '<': out += "&lt;"; break;
-            case '>': out += "&gt;"; break;
-            case '"': out += "&quot;"; break;
-            case '\'': out += "&apos;"; break;
-            default: out += ch;
+            case '&':
+                out += "&amp;";
+                break;
+            case '<':
+                out += "&lt;";
+                break;
+            case '>':
+                out += "&gt;";
+                break;
+            case '"':
+                out += "&quot;";
+                break;
+            case '\'':
+                out += "&apos;";
+                break;
+            default:
+                out += ch;
         }
     }
     return out;
@@ -276,7 +297,8 @@ void set_frame_array(vtkSmartPointer<Array>& array, vtkFieldData* owner, const c
     }
     std::memcpy(array->GetPointer(0), data.data(), data.size() * sizeof(T));
     array->Modified();
-    if (!owner->HasArray(name)) owner->AddArray(array);
+    if (!owner->HasArray(name))
+        owner->AddArray(array);
 }
 
 }  // namespace
@@ -292,8 +314,10 @@ PvdSeriesWriter::PvdSeriesWriter(const fs::path& dir, std::string basename,
     const fs::path pvd = pvd_path();
     if (s.basename.empty() || s.basename.find('/') != std::string::npos)
         fail(pvd, "the series basename must be a non-empty file name without '/'");
-    if (tets.size() % 4 != 0) fail(pvd, "tets must be #tets × 4 indices");
-    if (node_count == 0) fail(pvd, "a series needs at least one node");
+    if (tets.size() % 4 != 0)
+        fail(pvd, "tets must be #tets × 4 indices");
+    if (node_count == 0)
+        fail(pvd, "a series needs at least one node");
     std::error_code ec;
     fs::create_directories(dir, ec);
     std::error_code is_dir_ec;
@@ -311,13 +335,15 @@ PvdSeriesWriter::PvdSeriesWriter(const fs::path& dir, std::string basename,
     s.grid->SetPoints(points);
     s.grid->SetCells(VTK_TETRA, make_tets(tets, node_count, pvd));
     // The names of the shape_class codes, as in the classified mesh (ParaView's categories).
-    s.grid->GetFieldData()->AddArray(make_names("shape_class_names", shape_class_count,
-                                                [](int i) { return shape_class_name(static_cast<ShapeClass>(i)); }));
+    s.grid->GetFieldData()->AddArray(make_names("shape_class_names", shape_class_count, [](int i) {
+        return shape_class_name(static_cast<ShapeClass>(i));
+    }));
 }
 
 PvdSeriesWriter::PvdSeriesWriter(const fs::path& dir, std::string basename, const cache::Model& model)
     : PvdSeriesWriter(dir, std::move(basename), model.tets, model.rest_positions.size() / 3) {
-    if (!model.filtered_modes.empty()) set_filtered_modes(model.filtered_modes);
+    if (!model.filtered_modes.empty())
+        set_filtered_modes(model.filtered_modes);
 }
 
 void PvdSeriesWriter::set_filtered_modes(std::span<const std::uint8_t> filtered_modes) {
@@ -330,8 +356,10 @@ void PvdSeriesWriter::set_filtered_modes(std::span<const std::uint8_t> filtered_
 void PvdSeriesWriter::set_mesh(std::span<const std::int32_t> tets, std::size_t node_count) {
     Impl& s = *m_impl;
     const fs::path pvd = pvd_path();
-    if (tets.size() % 4 != 0) fail(pvd, "tets must be #tets × 4 indices");
-    if (node_count == 0) fail(pvd, "a series needs at least one node");
+    if (tets.size() % 4 != 0)
+        fail(pvd, "tets must be #tets × 4 indices");
+    if (node_count == 0)
+        fail(pvd, "a series needs at least one node");
     detail::VtkMessageCapture capture;
     auto cells = make_tets(tets, node_count, pvd);  // checks the indices before anything changes
     s.node_count = node_count;
@@ -341,8 +369,10 @@ void PvdSeriesWriter::set_mesh(std::span<const std::int32_t> tets, std::size_t n
     s.grid->GetPoints()->Modified();
     s.grid->SetCells(VTK_TETRA, cells);
     // The frame arrays have the old lengths: made again by the next frame.
-    for (const char* name : {"displacement", "velocity"}) s.grid->GetPointData()->RemoveArray(name);
-    for (const char* name : {"shape_class", "constraint_violation", "filtered_modes"}) s.grid->GetCellData()->RemoveArray(name);
+    for (const char* name : {"displacement", "velocity"})
+        s.grid->GetPointData()->RemoveArray(name);
+    for (const char* name : {"shape_class", "constraint_violation", "filtered_modes"})
+        s.grid->GetCellData()->RemoveArray(name);
     s.displacement = nullptr;
     s.velocity = nullptr;
     s.shape_class = nullptr;
@@ -371,15 +401,18 @@ void PvdSeriesWriter::write_frame(double time, std::span<const double> positions
     std::snprintf(number, sizeof number, "%06zu", s.frames.size());
     const std::string name = s.basename + "_" + number + ".vtu";
     const fs::path file = s.dir / name;
-    if (!std::isfinite(time)) fail(file, "frame time is not finite");
-    if (positions.empty()) fail(file, "a frame needs the positions");
+    if (!std::isfinite(time))
+        fail(file, "frame time is not finite");
+    if (positions.empty())
+        fail(file, "a frame needs the positions");
     check_length(file, "positions", positions.size(), 3 * s.node_count);
 
     detail::VtkMessageCapture capture;
     std::memcpy(s.positions->GetPointer(0), positions.data(), positions.size() * sizeof(double));
     s.positions->Modified();
     s.grid->GetPoints()->Modified();
-    set_frame_array(s.displacement, s.grid->GetPointData(), "displacement", displacement, s.node_count, 3, file);
+    set_frame_array(s.displacement, s.grid->GetPointData(), "displacement", displacement, s.node_count, 3,
+                    file);
     set_frame_array(s.velocity, s.grid->GetPointData(), "velocity", velocity, s.node_count, 3, file);
     set_frame_array(s.shape_class, s.grid->GetCellData(), "shape_class", shape_class, s.tet_count, 1, file);
     set_frame_array(s.violation, s.grid->GetCellData(), "constraint_violation", constraint_violation,
@@ -405,7 +438,8 @@ fs::path PvdSeriesWriter::finish() {
         std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
         f.write(xml.data(), static_cast<std::streamsize>(xml.size()));
         f.close();
-        if (!f) fail(pvd, "cannot write " + tmp.string());
+        if (!f)
+            fail(pvd, "cannot write " + tmp.string());
     });
     s.finished = true;
     return pvd;

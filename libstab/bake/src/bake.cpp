@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #include "stab/bake/bake.hpp"
 
 #include <Eigen/Eigenvalues>
@@ -49,13 +50,16 @@ void parallel_chunks(std::size_t count, int threads, const ProgressSink& progres
 #if STAB_WITH_TBB
     tbb::task_arena arena(threads > 0 ? threads : tbb::task_arena::automatic);
     arena.execute([&] {
-        tbb::parallel_for(tbb::blocked_range<std::size_t>(0, chunks, 1), [&](const tbb::blocked_range<std::size_t>& r) {
-            for (std::size_t c = r.begin(); c != r.end(); ++c) run_chunk(c);
-        });
+        tbb::parallel_for(tbb::blocked_range<std::size_t>(0, chunks, 1),
+                          [&](const tbb::blocked_range<std::size_t>& r) {
+                              for (std::size_t c = r.begin(); c != r.end(); ++c)
+                                  run_chunk(c);
+                          });
     });
 #else
     (void)threads;
-    for (std::size_t c = 0; c < chunks; ++c) run_chunk(c);
+    for (std::size_t c = 0; c < chunks; ++c)
+        run_chunk(c);
 #endif
 }
 
@@ -87,21 +91,28 @@ void check_settings(const Settings& s) {
         fail("young-modulus", m.young_modulus, "must be a positive number of pascals");
     if (!(m.poisson_ratio > -1 && m.poisson_ratio < 0.5))
         fail("poisson-ratio", m.poisson_ratio, "must lie in (-1, 0.5)");
-    if (!(m.density > 0) || !std::isfinite(m.density)) fail("density", m.density, "must be positive (kg/m³)");
-    if (!(s.damping >= 0) || !std::isfinite(s.damping)) fail("damping", s.damping, "must be >= 0 (1/s)");
+    if (!(m.density > 0) || !std::isfinite(m.density))
+        fail("density", m.density, "must be positive (kg/m³)");
+    if (!(s.damping >= 0) || !std::isfinite(s.damping))
+        fail("damping", s.damping, "must be >= 0 (1/s)");
     if (s.integrator == Integrator::backward_euler)
-        throw Exception("integrator backward-euler is stable at every step, so there is nothing to filter: bake for the "
-                    "explicit integrator the model will run with (backward Euler can step any model at run time)");
-    if (!(s.dt >= 0) || !std::isfinite(s.dt)) fail("dt", s.dt, "must be positive (seconds), or 0 to choose one");
-    if (!(s.safety > 0 && s.safety <= 1)) fail("safety", s.safety, "must lie in (0, 1]");
+        throw Exception(
+            "integrator backward-euler is stable at every step, so there is nothing to filter: bake for the "
+            "explicit integrator the model will run with (backward Euler can step any model at run time)");
+    if (!(s.dt >= 0) || !std::isfinite(s.dt))
+        fail("dt", s.dt, "must be positive (seconds), or 0 to choose one");
+    if (!(s.safety > 0 && s.safety <= 1))
+        fail("safety", s.safety, "must lie in (0, 1]");
     if (!(s.auto_step.filtered_fraction >= 0 && s.auto_step.filtered_fraction < 1))
         fail("auto-filtered-fraction", s.auto_step.filtered_fraction, "must lie in [0, 1)");
-    if (s.threads < 0) fail("threads", s.threads, "must be 0 (all) or a positive count");
+    if (s.threads < 0)
+        fail("threads", s.threads, "must be 0 (all) or a positive count");
     if (static_cast<unsigned>(s.treatment) >= static_cast<unsigned>(treatment_count))
         fail("treatment", static_cast<double>(s.treatment), "unknown treatment code");
     if (static_cast<unsigned>(s.selection) >= static_cast<unsigned>(selection_count))
         fail("selection", static_cast<double>(s.selection), "unknown selection code");
-    if (!(s.certify_margin >= 0 && s.certify_margin < 1)) fail("certify-margin", s.certify_margin, "must lie in [0, 1)");
+    if (!(s.certify_margin >= 0 && s.certify_margin < 1))
+        fail("certify-margin", s.certify_margin, "must lie in [0, 1)");
 }
 
 namespace {
@@ -111,7 +122,8 @@ std::pair<double, double> corner_mass_range(const TetMesh& mesh, double density)
     double lo = std::numeric_limits<double>::infinity(), hi = 0;
     for (std::size_t t = 0; t < mesh.tets.size(); ++t) {
         const Corners x = corners(mesh, t);
-        const double v = std::abs((x.col(1) - x.col(0)).cross(x.col(2) - x.col(0)).dot(x.col(3) - x.col(0))) / 6;
+        const double v =
+            std::abs((x.col(1) - x.col(0)).cross(x.col(2) - x.col(0)).dot(x.col(3) - x.col(0))) / 6;
         const double me = element::corner_mass(v, density);
         lo = std::min(lo, me);
         hi = std::max(hi, me);
@@ -134,21 +146,25 @@ StepRange representable_steps(const TetMesh& mesh, const Settings& settings) {
 
 void check_step(const TetMesh& mesh, const Settings& settings) {
     const double dt = settings.dt;
-    if (!(dt > 0) || mesh.tets.empty()) return;  // automatic, or check_settings' and bake's errors
+    if (!(dt > 0) || mesh.tets.empty())
+        return;  // automatic, or check_settings' and bake's errors
     const auto [lo, hi] = corner_mass_range(mesh, settings.material.density);
     const double c = stab::stability_radius(settings.integrator, settings.damping, dt);
-    if (!(c > 0)) return;  // bake() names the damping
+    if (!(c > 0))
+        return;  // bake() names the damping
     const double root = settings.safety * c / dt, limit = root * root;
     const double smallest = std::numeric_limits<double>::min(), largest = std::numeric_limits<double>::max();
     const bool over = !(limit <= largest) || !(limit * hi <= largest);
     const bool under = !(limit >= smallest) || !(limit * lo >= smallest);
-    if (!over && !under) return;
+    if (!over && !under)
+        return;
     const StepRange r = representable_steps(mesh, settings);
     std::ostringstream os;
     os << "invalid dt = " << dt << " s (--dt): the filter limit omega2_limit = (safety·c/dt)² = " << limit
        << " 1/s² and the elements' me·omega2_limit (me " << lo << " to " << hi << " kg) "
-       << (over ? "overflow" : "underflow") << " double precision; for this mesh and material --dt must lie in ["
-       << r.min << ", " << r.max << "] s";
+       << (over ? "overflow" : "underflow")
+       << " double precision; for this mesh and material --dt must lie in [" << r.min << ", " << r.max
+       << "] s";
     throw Exception(os.str());
 }
 
@@ -166,7 +182,8 @@ double typical_edge_of(const TetMesh& mesh, int threads) {
         for (std::size_t t = b; t < e; ++t) {
             const Corners x = corners(mesh, t);
             double sum = 0;
-            for (const auto& edge : element::edge_nodes) sum += (x.col(edge[1]) - x.col(edge[0])).norm();
+            for (const auto& edge : element::edge_nodes)
+                sum += (x.col(edge[1]) - x.col(edge[0])).norm();
             mean_edge[t] = sum / 6;
         }
     });
@@ -179,8 +196,8 @@ double typical_edge_of(const TetMesh& mesh, int threads) {
 /// the measures when asked for); returns the volumes. Only what later passes need is kept; the
 /// few filtered elements are measured again in pass 2. Throws on the first element (by index)
 /// whose bound is not finite and positive.
-std::vector<double> classify_and_bound(const TetMesh& mesh, const Settings& settings, double typical_edge, Model& model,
-                                       ElementMeasures* measures) {
+std::vector<double> classify_and_bound(const TetMesh& mesh, const Settings& settings, double typical_edge,
+                                       Model& model, ElementMeasures* measures) {
     const std::size_t nt = mesh.tets.size();
     model.omega2.resize(nt);
     model.shape_class.resize(nt);
@@ -195,7 +212,8 @@ std::vector<double> classify_and_bound(const TetMesh& mesh, const Settings& sett
     std::atomic<std::size_t> bad_element{nt};
     parallel_chunks(nt, settings.threads, settings.progress, 0, nt, [&](std::size_t b, std::size_t e) {
         for (std::size_t t = b; t < e; ++t) {
-            const element::ElementBound eb = element::bound_element(corners(mesh, t), settings.material, typical_edge, settings.thresholds);
+            const element::ElementBound eb = element::bound_element(corners(mesh, t), settings.material,
+                                                                    typical_edge, settings.thresholds);
             const element::Geometry& g = eb.geometry;
             volume[t] = g.volume;
             model.shape_class[t] = static_cast<std::uint8_t>(eb.shape_class);
@@ -212,16 +230,15 @@ std::vector<double> classify_and_bound(const TetMesh& mesh, const Settings& sett
             }
             if (!(w2 > 0) || !std::isfinite(w2) || !(me > 0)) {
                 std::size_t cur = bad_element.load();
-                while (t < cur && !bad_element.compare_exchange_weak(cur, t)) {
-                }
+                while (t < cur && !bad_element.compare_exchange_weak(cur, t)) {}
             }
         }
     });
     if (bad_element.load() < nt) {
         const std::size_t t = bad_element.load();
         std::ostringstream os;
-        os << "non-finite or non-positive modal bound (omega2 = " << model.omega2[t] << ", volume = " << volume[t]
-           << "): is the mesh validated?";
+        os << "non-finite or non-positive modal bound (omega2 = " << model.omega2[t]
+           << ", volume = " << volume[t] << "): is the mesh validated?";
         throw Exception(element_error(mesh, t, os.str()));
     }
     return volume;
@@ -241,42 +258,51 @@ struct Step {
 /// Δt = s·c(Δt)/ω is reached by a few substitutions since c decreases with Δt.
 Step choose_step(const Settings& settings, const std::vector<double>& omega2) {
     const double safety = settings.safety, alpha = settings.damping;
-    auto step_for = [&](double w2, double s) { return stab::largest_stable_dt(settings.integrator, alpha, w2, s); };
+    auto step_for = [&](double w2, double s) {
+        return stab::largest_stable_dt(settings.integrator, alpha, w2, s);
+    };
     Step st;
     st.dt = settings.dt;
     st.automatic = st.dt == 0;
     double omega2_at_fraction = 0;
     if (st.automatic) {
         std::vector<double> sorted = omega2;
-        const auto k = static_cast<std::size_t>(std::floor(settings.auto_step.filtered_fraction * static_cast<double>(omega2.size())));
-        std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(k), sorted.end(), std::greater<>());
+        const auto k = static_cast<std::size_t>(
+            std::floor(settings.auto_step.filtered_fraction * static_cast<double>(omega2.size())));
+        std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(k), sorted.end(),
+                         std::greater<>());
         omega2_at_fraction = sorted[k];
         st.dt = step_for(sorted[k], safety);
     }
     st.radius = stab::stability_radius(settings.integrator, alpha, st.dt);
     if (!(st.radius > 0))
-        throw Exception("damping = " + std::to_string(alpha) + " /s is too strong for dt = " + std::to_string(st.dt) +
-                    " s: no mode is stable when damping × dt >= 2");
+        throw Exception("damping = " + std::to_string(alpha) + " /s is too strong for dt = " +
+                        std::to_string(st.dt) + " s: no mode is stable when damping × dt >= 2");
     st.critical = step_for(*std::max_element(omega2.begin(), omega2.end()), 1.0);
     st.omega2_limit = (safety * st.radius / st.dt) * (safety * st.radius / st.dt);
-    if (st.automatic) st.omega2_limit = std::max(st.omega2_limit, omega2_at_fraction);  // rounding must not filter one more
+    if (st.automatic)
+        st.omega2_limit = std::max(st.omega2_limit, omega2_at_fraction);  // rounding must not filter one more
     return st;
 }
 
 /// The mesh's arrays in the model: rest positions, tets, lumped node masses, and the
 /// per-element filter and constraint codes, still all unfiltered.
-void copy_mesh(const TetMesh& mesh, const Settings& settings, const std::vector<double>& volume, Model& model) {
+void copy_mesh(const TetMesh& mesh, const Settings& settings, const std::vector<double>& volume,
+               Model& model) {
     const std::size_t nt = mesh.tets.size(), nn = mesh.points.size();
     model.rest_positions.resize(3 * nn);
     for (std::size_t i = 0; i < nn; ++i)
-        for (int k = 0; k < 3; ++k) model.rest_positions[3 * i + static_cast<std::size_t>(k)] = mesh.points[i][k];
+        for (int k = 0; k < 3; ++k)
+            model.rest_positions[3 * i + static_cast<std::size_t>(k)] = mesh.points[i][k];
     model.tets.resize(4 * nt);
     for (std::size_t t = 0; t < nt; ++t)
-        for (int k = 0; k < 4; ++k) model.tets[4 * t + static_cast<std::size_t>(k)] = mesh.tets[t][k];
+        for (int k = 0; k < 4; ++k)
+            model.tets[4 * t + static_cast<std::size_t>(k)] = mesh.tets[t][k];
     model.node_mass.assign(nn, 0.0);
     for (std::size_t t = 0; t < nt; ++t)  // sequential: the summation order is fixed
         for (auto v : mesh.tets[t])
-            model.node_mass[static_cast<std::size_t>(v)] += element::corner_mass(volume[t], settings.material.density);
+            model.node_mass[static_cast<std::size_t>(v)] +=
+                element::corner_mass(volume[t], settings.material.density);
     model.filtered_modes.assign(nt, 0);
     model.constraint_kind.assign(nt, static_cast<std::uint8_t>(ConstraintKind::none));
 }
@@ -290,11 +316,12 @@ struct Candidates {
 };
 
 /// Pass 2: every element above the element bound, in decreasing ω²e (ties by index), filtered.
-Candidates filter_candidates(const TetMesh& mesh, const Settings& settings, const Model& model, double typical_edge,
-                             double omega2_limit) {
+Candidates filter_candidates(const TetMesh& mesh, const Settings& settings, const Model& model,
+                             double typical_edge, double omega2_limit) {
     Candidates c;
     for (std::size_t t = 0; t < mesh.tets.size(); ++t)
-        if (model.omega2[t] > omega2_limit) c.tets.push_back(static_cast<std::int32_t>(t));
+        if (model.omega2[t] > omega2_limit)
+            c.tets.push_back(static_cast<std::int32_t>(t));
     std::stable_sort(c.tets.begin(), c.tets.end(), [&](std::int32_t a, std::int32_t b) {
         return model.omega2[static_cast<std::size_t>(a)] > model.omega2[static_cast<std::size_t>(b)];
     });
@@ -306,7 +333,8 @@ Candidates filter_candidates(const TetMesh& mesh, const Settings& settings, cons
             const auto t = static_cast<std::size_t>(c.tets[f]);
             const Corners x = corners(mesh, t);
             // The same per-element calls as a runtime cut (stab/element/bake_element.hpp).
-            const element::ElementBound eb = element::bound_element(x, settings.material, typical_edge, settings.thresholds);
+            const element::ElementBound eb =
+                element::bound_element(x, settings.material, typical_edge, settings.thresholds);
             c.geometry[f] = eb.geometry;
             c.filtered[f] = element::filter_element(x, eb, settings.material, omega2_limit);
         }
@@ -334,7 +362,8 @@ std::size_t rank_by_global_cost(const TetMesh& mesh, const Settings& settings, c
             for (int a = 0; a < 4; ++a) {
                 const auto node = static_cast<std::size_t>(mesh.tets[t][a]);
                 const double w = !fixed.empty() && fixed[node] ? 0.0 : 1 / std::sqrt(model.node_mass[node]);
-                for (int k = 0; k < 3; ++k) scale(3 * a + k) = w;
+                for (int k = 0; k < 3; ++k)
+                    scale(3 * a + k) = w;
             }
             const element::Filtered& fe = c.filtered[f];
             const element::Mat12 phi = scale.asDiagonal() * fe.eigenvectors;
@@ -348,9 +377,11 @@ std::size_t rank_by_global_cost(const TetMesh& mesh, const Settings& settings, c
         }
     });
     std::size_t necessary = 0;
-    for (std::size_t f = 0; f < nc; ++f) necessary += key[f] > omega2_limit ? 1 : 0;
+    for (std::size_t f = 0; f < nc; ++f)
+        necessary += key[f] > omega2_limit ? 1 : 0;
     std::vector<std::size_t> perm(nc);
-    for (std::size_t f = 0; f < nc; ++f) perm[f] = f;
+    for (std::size_t f = 0; f < nc; ++f)
+        perm[f] = f;
     std::stable_sort(perm.begin(), perm.end(), [&](std::size_t a, std::size_t b) { return key[a] > key[b]; });
     Candidates sorted;
     sorted.tets.resize(nc);
@@ -379,21 +410,26 @@ struct Certification {
 /// K' in the Loewner order (ΔKe ⪰ 0), so λmax does not grow with k and a bisection finds the
 /// smallest k. The operator is K − Σ ΔKe over the first k candidates. Every treatment is
 /// stable under this certificate (the implicit schemes: docs/accuracy.md).
-Certification certify(const TetMesh& mesh, const Settings& settings, const Model& model, const std::vector<double>& volume,
-                      const std::vector<std::uint8_t>& fixed, double omega2_limit, const Candidates& c) {
+Certification certify(const TetMesh& mesh, const Settings& settings, const Model& model,
+                      const std::vector<double>& volume, const std::vector<std::uint8_t>& fixed,
+                      double omega2_limit, const Candidates& c) {
     const auto t0 = std::chrono::steady_clock::now();
     const std::size_t nc = c.size();
     Certification out;
     // Ke is formed as the operator is assembled: no #tets × 144 array beside the sparse matrix.
-    ScaledStiffness op(model.tets, model.node_mass, fixed,
-                       [&](std::size_t t) { return element::stiffness(corners(mesh, t), settings.material); });
+    ScaledStiffness op(model.tets, model.node_mass, fixed, [&](std::size_t t) {
+        return element::stiffness(corners(mesh, t), settings.material);
+    });
     std::vector<element::Mat12> corrections(nc);
     for (std::size_t f = 0; f < nc; ++f) {
         const element::Filtered& fe = c.filtered[f];
         // ΔKe = Ke − K'e = Φ (Λ − Λ') Φᵀ, from the eigenpairs (exactly ⪰ 0).
         element::Vec12 removed = element::Vec12::Zero();
-        const double limit_e = element::corner_mass(volume[static_cast<std::size_t>(c.tets[f])], settings.material.density) * omega2_limit;
-        for (int i = 0; i < 12; ++i) removed(i) = std::max(0.0, fe.eigenvalues(i) - limit_e);
+        const double limit_e =
+            element::corner_mass(volume[static_cast<std::size_t>(c.tets[f])], settings.material.density) *
+            omega2_limit;
+        for (int i = 0; i < 12; ++i)
+            removed(i) = std::max(0.0, fe.eigenvalues(i) - limit_e);
         corrections[f] = -(fe.eigenvectors * removed.asDiagonal() * fe.eigenvectors.transpose());
     }
     op.set_corrections(c.tets, std::move(corrections));
@@ -413,10 +449,11 @@ Certification certify(const TetMesh& mesh, const Settings& settings, const Model
         std::size_t lo = 0, hi = nc;  // λ(lo) fails; λ(hi) is certified (checked below)
         double lambda_hi = estimate(nc);
         if (!(lambda_hi <= accept))
-            throw Exception("certified selection: with every element above the element bound filtered the estimate " +
-                        std::to_string(lambda_hi) + " 1/s^2 is above the accepted " + std::to_string(accept) +
-                        " 1/s^2 (margin " + std::to_string(settings.certify_margin) +
-                        "): lower the margin or use selection = element-bound");
+            throw Exception(
+                "certified selection: with every element above the element bound filtered the estimate " +
+                std::to_string(lambda_hi) + " 1/s^2 is above the accepted " + std::to_string(accept) +
+                " 1/s^2 (margin " + std::to_string(settings.certify_margin) +
+                "): lower the margin or use selection = element-bound");
         while (hi - lo > 1) {
             const std::size_t half = lo + (hi - lo) / 2;
             const double l = estimate(half);
@@ -438,10 +475,13 @@ Certification certify(const TetMesh& mesh, const Settings& settings, const Model
 /// stiffness, clamped mode counts and the treatment's constraints (class constraints through
 /// the shared constraint set, whose edges shared by several filtered elements are stored once;
 /// modal constraints one per clamped mode).
-void store_filtered(const TetMesh& mesh, const Settings& settings, const Candidates& c, std::size_t selected, Model& model) {
+void store_filtered(const TetMesh& mesh, const Settings& settings, const Candidates& c, std::size_t selected,
+                    Model& model) {
     std::vector<std::size_t> order(selected);
-    for (std::size_t f = 0; f < selected; ++f) order[f] = f;
-    std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return c.tets[a] < c.tets[b]; });
+    for (std::size_t f = 0; f < selected; ++f)
+        order[f] = f;
+    std::sort(order.begin(), order.end(),
+              [&](std::size_t a, std::size_t b) { return c.tets[a] < c.tets[b]; });
     const std::size_t nf = selected;
     model.filtered.resize(nf);
     model.filtered_stiffness.resize(nf * 144);
@@ -454,14 +494,17 @@ void store_filtered(const TetMesh& mesh, const Settings& settings, const Candida
         model.filtered[f] = c.tets[src];
         filtered_tets[f] = mesh.tets[t];
         const element::Filtered& fe = c.filtered[src];
-        if (fe.reclamped) reclamped.push_back(model.filtered[f]);
+        if (fe.reclamped)
+            reclamped.push_back(model.filtered[f]);
         for (int r = 0; r < 12; ++r)
             for (int col = 0; col < 12; ++col)
-                model.filtered_stiffness[144 * f + static_cast<std::size_t>(12 * r + col)] = fe.stiffness(r, col);
+                model.filtered_stiffness[144 * f + static_cast<std::size_t>(12 * r + col)] =
+                    fe.stiffness(r, col);
         const int modes = std::max(1, fe.clamped_modes);
         model.filtered_modes[t] = static_cast<std::uint8_t>(std::min(modes, 255));
         if (settings.treatment == Treatment::class_constraints) {
-            local[f] = element::class_constraints(c.geometry[src], static_cast<ShapeClass>(model.shape_class[t]), modes);
+            local[f] = element::class_constraints(c.geometry[src],
+                                                  static_cast<ShapeClass>(model.shape_class[t]), modes);
             model.constraint_kind[t] = static_cast<std::uint8_t>(local[f].local.kind);
         } else if (settings.treatment == Treatment::modal_constraints) {
             // One constraint per clamped mode: the top `modes` eigenvectors (ascending order).
@@ -469,15 +512,17 @@ void store_filtered(const TetMesh& mesh, const Settings& settings, const Candida
             for (int k = 0; k < modes; ++k) {
                 model.modal_element.push_back(static_cast<std::int32_t>(t));
                 const auto phi = fe.eigenvectors.col(11 - k);
-                for (int i = 0; i < 12; ++i) model.modal_vectors.push_back(phi(i));
+                for (int i = 0; i < 12; ++i)
+                    model.modal_vectors.push_back(phi(i));
             }
         }
     }
     if (!reclamped.empty()) {
         const std::size_t n = reclamped.size();
-        stab::log(LogLevel::warning, std::to_string(n) + " filtered elements (first: tet " + std::to_string(reclamped.front()) +
-                                   ") are stiffer than double precision resolves at this step (λmax(Ke) / limit > 7e10): "
-                                   "their kept modes were rounding noise and were clamped again");
+        stab::log(LogLevel::warning,
+                  std::to_string(n) + " filtered elements (first: tet " + std::to_string(reclamped.front()) +
+                      ") are stiffer than double precision resolves at this step (λmax(Ke) / limit > 7e10): "
+                      "their kept modes were rounding noise and were clamped again");
     }
     element::build_constraint_set(filtered_tets, local, model.rest_positions, model);
 }
@@ -487,21 +532,28 @@ void store_filtered(const TetMesh& mesh, const Settings& settings, const Candida
 void seal(const TetMesh& mesh, const Settings& settings, bool automatic, Model& model) {
     if (!mesh.fixed.empty()) {
         model.fixed = mesh.fixed;
-        if (std::none_of(model.fixed.begin(), model.fixed.end(), [](auto f) { return f != 0; })) model.fixed.clear();
+        if (std::none_of(model.fixed.begin(), model.fixed.end(), [](auto f) { return f != 0; }))
+            model.fixed.clear();
     }
     auto& info = model.info;
     info.mesh_hash = mesh_hash(model.rest_positions, model.tets);
     const auto& th = settings.thresholds;
-    const double extra[] = {th.short_edge_ratio, th.flat_dihedral_deg, th.sharp_dihedral_deg,
-                            th.small_size_ratio, static_cast<double>(settings.treatment), automatic ? 1.0 : 0.0,
-                            settings.auto_step.filtered_fraction, static_cast<double>(settings.integrator),
-                            settings.damping, static_cast<double>(settings.selection),
+    const double extra[] = {th.short_edge_ratio,
+                            th.flat_dihedral_deg,
+                            th.sharp_dihedral_deg,
+                            th.small_size_ratio,
+                            static_cast<double>(settings.treatment),
+                            automatic ? 1.0 : 0.0,
+                            settings.auto_step.filtered_fraction,
+                            static_cast<double>(settings.integrator),
+                            settings.damping,
+                            static_cast<double>(settings.selection),
                             settings.selection == FilterSelection::certified ? settings.certify_margin : 0.0};
     info.settings_hash = settings_hash(info, std::span<const double>(extra));
 }
 
-Summary summarize(const Model& model, const Settings& settings, const Step& step, std::size_t candidates, std::size_t necessary,
-                  const Certification& cert) {
+Summary summarize(const Model& model, const Settings& settings, const Step& step, std::size_t candidates,
+                  std::size_t necessary, const Certification& cert) {
     Summary s;
     s.nodes = model.node_mass.size();
     s.tets = model.omega2.size();
@@ -539,7 +591,8 @@ Summary summarize(const Model& model, const Settings& settings, const Step& step
 Model bake(const TetMesh& mesh, const Settings& settings, Summary* summary, ElementMeasures* measures) {
     check_settings(settings);
     check_step(mesh, settings);
-    if (mesh.tets.empty()) throw Exception((mesh.source.empty() ? "mesh" : mesh.source) + ": no tetrahedra to bake");
+    if (mesh.tets.empty())
+        throw Exception((mesh.source.empty() ? "mesh" : mesh.source) + ": no tetrahedra to bake");
 
     Model model;
     const double typical_edge = typical_edge_of(mesh, settings.threads);
@@ -562,8 +615,10 @@ Model bake(const TetMesh& mesh, const Settings& settings, Summary* summary, Elem
     if (settings.selection == FilterSelection::certified) {
         // The fixed nodes the certificate leaves out of the spectrum (none unless the mesh marks each node).
         std::vector<std::uint8_t> fixed;
-        if (mesh.fixed.size() == mesh.points.size()) fixed = mesh.fixed;
-        if (nc > 0) necessary = rank_by_global_cost(mesh, settings, model, fixed, step.omega2_limit, candidates);
+        if (mesh.fixed.size() == mesh.points.size())
+            fixed = mesh.fixed;
+        if (nc > 0)
+            necessary = rank_by_global_cost(mesh, settings, model, fixed, step.omega2_limit, candidates);
         cert = certify(mesh, settings, model, volume, fixed, step.omega2_limit, candidates);
     }
     store_filtered(mesh, settings, candidates, cert.selected, model);
@@ -571,7 +626,8 @@ Model bake(const TetMesh& mesh, const Settings& settings, Summary* summary, Elem
     info.selection = settings.selection;
     info.certified_lambda = cert.certified_lambda;
     seal(mesh, settings, step.automatic, model);
-    if (summary) *summary = summarize(model, settings, step, nc, necessary, cert);
+    if (summary)
+        *summary = summarize(model, settings, step, nc, necessary, cert);
     return model;
 }
 

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #include "stab/bake/generate.hpp"
 
 #include <algorithm>
@@ -28,7 +29,8 @@ double orient(const TetMesh& m, const std::array<std::int32_t, 4>& t) {
 }
 
 void add_oriented(TetMesh& m, std::array<std::int32_t, 4> t) {
-    if (orient(m, t) < 0) std::swap(t[2], t[3]);
+    if (orient(m, t) < 0)
+        std::swap(t[2], t[3]);
     m.tets.push_back(t);
 }
 
@@ -39,11 +41,14 @@ TetMesh box_mesh(int nx, int ny, int nz, double cell) {
         throw Exception("box_mesh: need at least one cell per axis and a positive cell size");
     TetMesh m;
     m.source = "generated box";
-    auto id = [&](int i, int j, int k) { return static_cast<std::int32_t>((k * (ny + 1) + j) * (nx + 1) + i); };
+    auto id = [&](int i, int j, int k) {
+        return static_cast<std::int32_t>((k * (ny + 1) + j) * (nx + 1) + i);
+    };
     m.points.reserve(static_cast<std::size_t>(nx + 1) * (ny + 1) * (nz + 1));
     for (int k = 0; k <= nz; ++k)
         for (int j = 0; j <= ny; ++j)
-            for (int i = 0; i <= nx; ++i) m.points.push_back({i * cell, j * cell, k * cell});
+            for (int i = 0; i <= nx; ++i)
+                m.points.push_back({i * cell, j * cell, k * cell});
     // Kuhn subdivision: the six tets of a cube share its main diagonal (corner 0 -> corner 7);
     // each follows one monotone path 0 -> 7 along the axes, so neighbouring cubes match.
     constexpr int paths[6][3] = {{0, 1, 2}, {0, 2, 1}, {1, 0, 2}, {1, 2, 0}, {2, 0, 1}, {2, 1, 0}};
@@ -70,9 +75,11 @@ TetMesh cut_cube_mesh(int n, double size, std::array<double, 4> plane) {
     TetMesh m = cube_mesh(n, size);  // checks n and size
     m.source = "generated cut cube";
     for (double c : plane)
-        if (!std::isfinite(c)) throw Exception("cut_cube_mesh: the plane's coefficients must be finite numbers");
+        if (!std::isfinite(c))
+            throw Exception("cut_cube_mesh: the plane's coefficients must be finite numbers");
     const double norm = std::sqrt(plane[0] * plane[0] + plane[1] * plane[1] + plane[2] * plane[2]);
-    if (!(norm > 0)) throw Exception("cut_cube_mesh: the plane needs a non-zero normal");
+    if (!(norm > 0))
+        throw Exception("cut_cube_mesh: the plane needs a non-zero normal");
     // Signed distance of each original node to the plane; within the snap distance it is on it.
     const double snap = 1e-9 * size;
     const std::size_t original = m.points.size();
@@ -81,18 +88,22 @@ TetMesh cut_cube_mesh(int n, double size, std::array<double, 4> plane) {
     for (std::size_t i = 0; i < original; ++i) {
         const auto& x = m.points[i];
         dist[i] = (plane[0] * x[0] + plane[1] * x[1] + plane[2] * x[2] - plane[3]) / norm;
-        side[i] = std::abs(dist[i]) <= snap ? 0 : element::plane_side({plane[0], plane[1], plane[2]}, plane[3], x);
+        side[i] =
+            std::abs(dist[i]) <= snap ? 0 : element::plane_side({plane[0], plane[1], plane[2]}, plane[3], x);
     }
     // One new node per crossed edge, keyed by the edge's node pair.
     std::map<std::pair<std::int32_t, std::int32_t>, std::int32_t> edge_node;
     auto cut = [&](std::int32_t a, std::int32_t b) {
-        if (a > b) std::swap(a, b);
+        if (a > b)
+            std::swap(a, b);
         const auto [it, added] = edge_node.try_emplace({a, b}, static_cast<std::int32_t>(m.points.size()));
         if (added) {
-            const double t = dist[static_cast<std::size_t>(a)] / (dist[static_cast<std::size_t>(a)] - dist[static_cast<std::size_t>(b)]);
+            const double t = dist[static_cast<std::size_t>(a)] /
+                             (dist[static_cast<std::size_t>(a)] - dist[static_cast<std::size_t>(b)]);
             const auto pa = m.points[static_cast<std::size_t>(a)];
             const auto pb = m.points[static_cast<std::size_t>(b)];
-            m.points.push_back({pa[0] + t * (pb[0] - pa[0]), pa[1] + t * (pb[1] - pa[1]), pa[2] + t * (pb[2] - pa[2])});
+            m.points.push_back(
+                {pa[0] + t * (pb[0] - pa[0]), pa[1] + t * (pb[1] - pa[1]), pa[2] + t * (pb[2] - pa[2])});
         }
         return it->second;
     };
@@ -106,7 +117,8 @@ TetMesh cut_cube_mesh(int n, double size, std::array<double, 4> plane) {
         points.clear();
         for (const auto& e : element::edge_nodes) {
             const auto a = t[static_cast<std::size_t>(e[0])], b = t[static_cast<std::size_t>(e[1])];
-            if (side[static_cast<std::size_t>(a)] * side[static_cast<std::size_t>(b)] < 0) points.push_back({a, b, cut(a, b)});
+            if (side[static_cast<std::size_t>(a)] * side[static_cast<std::size_t>(b)] < 0)
+                points.push_back({a, b, cut(a, b)});
         }
         pieces.clear();
         element::split_tet(t, points, pieces);
@@ -121,7 +133,8 @@ TetMesh cut_cube_mesh(int n, double size, std::array<double, 4> plane) {
                     const auto& q = m.points[static_cast<std::size_t>(piece[static_cast<std::size_t>(j)])];
                     longest = std::max(longest, std::hypot(p[0] - q[0], p[1] - q[1], p[2] - q[2]));
                 }
-            if (std::abs(v6) > 6e-13 * longest * longest * longest) out.push_back(piece);
+            if (std::abs(v6) > 6e-13 * longest * longest * longest)
+                out.push_back(piece);
         }
     }
     m.tets = std::move(out);

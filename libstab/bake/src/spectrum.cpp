@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #include "stab/bake/spectrum.hpp"
 
 #include <algorithm>
@@ -17,21 +18,28 @@ ScaledStiffness::ScaledStiffness(std::span<const std::int32_t> tets, std::span<c
                                  const std::function<element::Mat12(std::size_t)>& element_matrix)
     : m_tets(tets.begin(), tets.end()) {
     const std::size_t n = node_mass.size();
-    if (tets.size() % 4 != 0) throw Exception("ScaledStiffness: tets is not a multiple of 4");
-    if (!fixed.empty() && fixed.size() != n) throw Exception("ScaledStiffness: the fixed mask has the wrong size");
+    if (tets.size() % 4 != 0)
+        throw Exception("ScaledStiffness: tets is not a multiple of 4");
+    if (!fixed.empty() && fixed.size() != n)
+        throw Exception("ScaledStiffness: the fixed mask has the wrong size");
     m_dof.assign(n, -1);
     std::int64_t free = 0;
     for (std::size_t i = 0; i < n; ++i)
-        if (fixed.empty() || !fixed[i]) m_dof[i] = free++;
-    if (free == 0) throw Exception("global lambda_max: every node is fixed");
-    if (3 * free > std::numeric_limits<int>::max()) throw Exception("global lambda_max: too many nodes for 32-bit indices");
+        if (fixed.empty() || !fixed[i])
+            m_dof[i] = free++;
+    if (free == 0)
+        throw Exception("global lambda_max: every node is fixed");
+    if (3 * free > std::numeric_limits<int>::max())
+        throw Exception("global lambda_max: too many nodes for 32-bit indices");
     m_inv_sqrt_mass.resize(n);
     for (std::size_t i = 0; i < n; ++i) {
-        if (!(node_mass[i] > 0)) throw Exception("global lambda_max: node " + std::to_string(i) + " has no mass");
+        if (!(node_mass[i] > 0))
+            throw Exception("global lambda_max: node " + std::to_string(i) + " has no mass");
         m_inv_sqrt_mass[i] = 1.0 / std::sqrt(node_mass[i]);
     }
     for (std::int32_t v : m_tets)
-        if (v < 0 || static_cast<std::size_t>(v) >= n) throw Exception("ScaledStiffness: node index out of range");
+        if (v < 0 || static_cast<std::size_t>(v) >= n)
+            throw Exception("ScaledStiffness: node index out of range");
 
     const std::size_t nt = m_tets.size() / 4;
     std::vector<Eigen::Triplet<double>> triplets;  // 16 bytes each, 144 per element
@@ -40,14 +48,17 @@ ScaledStiffness::ScaledStiffness(std::span<const std::int32_t> tets, std::span<c
         const element::Mat12 k = element_matrix(e);
         for (int a = 0; a < 4; ++a) {
             const auto na = static_cast<std::size_t>(m_tets[4 * e + static_cast<std::size_t>(a)]);
-            if (m_dof[na] < 0) continue;
+            if (m_dof[na] < 0)
+                continue;
             for (int b = 0; b < 4; ++b) {
                 const auto nb = static_cast<std::size_t>(m_tets[4 * e + static_cast<std::size_t>(b)]);
-                if (m_dof[nb] < 0) continue;
+                if (m_dof[nb] < 0)
+                    continue;
                 const double s = m_inv_sqrt_mass[na] * m_inv_sqrt_mass[nb];
                 for (int i = 0; i < 3; ++i)
                     for (int j = 0; j < 3; ++j)
-                        triplets.emplace_back(static_cast<int>(3 * m_dof[na] + i), static_cast<int>(3 * m_dof[nb] + j),
+                        triplets.emplace_back(static_cast<int>(3 * m_dof[na] + i),
+                                              static_cast<int>(3 * m_dof[nb] + j),
                                               s * k(3 * a + i, 3 * b + j));
             }
         }
@@ -56,17 +67,21 @@ ScaledStiffness::ScaledStiffness(std::span<const std::int32_t> tets, std::span<c
     m_base.setFromTriplets(triplets.begin(), triplets.end());
 }
 
-void ScaledStiffness::set_corrections(std::vector<std::int32_t> elements, std::vector<element::Mat12> matrices) {
-    if (elements.size() != matrices.size()) throw Exception("ScaledStiffness: one correction per element");
+void ScaledStiffness::set_corrections(std::vector<std::int32_t> elements,
+                                      std::vector<element::Mat12> matrices) {
+    if (elements.size() != matrices.size())
+        throw Exception("ScaledStiffness: one correction per element");
     for (std::int32_t e : elements)
-        if (e < 0 || static_cast<std::size_t>(e) >= m_tets.size() / 4) throw Exception("ScaledStiffness: element out of range");
+        if (e < 0 || static_cast<std::size_t>(e) >= m_tets.size() / 4)
+            throw Exception("ScaledStiffness: element out of range");
     m_elements = std::move(elements);
     m_matrices = std::move(matrices);
     m_active = 0;
 }
 
 void ScaledStiffness::set_active(std::size_t k) {
-    if (k > m_elements.size()) throw Exception("ScaledStiffness: more active corrections than there are");
+    if (k > m_elements.size())
+        throw Exception("ScaledStiffness: more active corrections than there are");
     m_active = k;
 }
 
@@ -84,12 +99,14 @@ void ScaledStiffness::apply(const double* x, double* y) const {
             dof[a] = m_dof[node];
             s[a] = m_inv_sqrt_mass[node];
             if (dof[a] >= 0)
-                for (int i = 0; i < 3; ++i) u(3 * a + i) = s[a] * x[3 * dof[a] + i];
+                for (int i = 0; i < 3; ++i)
+                    u(3 * a + i) = s[a] * x[3 * dof[a] + i];
         }
         const element::Vec12 w = m_matrices[c] * u;
         for (int a = 0; a < 4; ++a)
             if (dof[a] >= 0)
-                for (int i = 0; i < 3; ++i) y[3 * dof[a] + i] += s[a] * w(3 * a + i);
+                for (int i = 0; i < 3; ++i)
+                    y[3 * dof[a] + i] += s[a] * w(3 * a + i);
     }
 }
 
@@ -122,9 +139,11 @@ private:
 
 double dense_lambda_max(const ScaledStiffness& a, Eigen::VectorXd* vector) {
     Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(a.dense());
-    if (es.info() != Eigen::Success) throw Exception("global lambda_max: the dense eigensolver failed");
+    if (es.info() != Eigen::Success)
+        throw Exception("global lambda_max: the dense eigensolver failed");
     const Eigen::Index top = es.eigenvalues().size() - 1;
-    if (vector) *vector = es.eigenvectors().col(top);
+    if (vector)
+        *vector = es.eigenvectors().col(top);
     return es.eigenvalues()(top);
 }
 
@@ -147,7 +166,8 @@ LambdaMax lambda_max(const ScaledStiffness& a, const LanczosSettings& s, Eigen::
         std::mt19937_64 rng(12345);
         std::uniform_real_distribution<double> unit(-1.0, 1.0);
         const double scale = 1e-3 / std::sqrt(static_cast<double>(a.size()));
-        for (Eigen::Index i = 0; i < start.size(); ++i) start(i) += scale * unit(rng);
+        for (Eigen::Index i = 0; i < start.size(); ++i)
+            start(i) += scale * unit(rng);
         eigs.init(start.data());
     } else {
         eigs.init();
@@ -159,13 +179,15 @@ LambdaMax lambda_max(const ScaledStiffness& a, const LanczosSettings& s, Eigen::
         // Spectra returns no value when it did not converge; fall back to the dense solver where
         // that is affordable.
         if (a.size() > 6000)
-            throw Exception("global lambda_max: Lanczos did not converge in " + std::to_string(s.max_restarts) +
-                        " restarts (raise LanczosSettings::max_restarts or subspace)");
+            throw Exception("global lambda_max: Lanczos did not converge in " +
+                            std::to_string(s.max_restarts) +
+                            " restarts (raise LanczosSettings::max_restarts or subspace)");
         r.lambda_max = dense_lambda_max(a, vector);
         return r;
     }
     r.lambda_max = eigs.eigenvalues()(0);
-    if (vector) *vector = eigs.eigenvectors().col(0);
+    if (vector)
+        *vector = eigs.eigenvectors().col(0);
     return r;
 }
 

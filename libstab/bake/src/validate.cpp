@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #include "stab/bake/validate.hpp"
 
 #include <algorithm>
@@ -29,14 +30,18 @@ class Problems {
 public:
     Problems(const TetMesh& mesh, std::string what) : m_mesh(mesh), m_what(std::move(what)) {}
     void add(const std::string& line) {
-        if (m_count++ < max_listed) m_lines.push_back(line);
+        if (m_count++ < max_listed)
+            m_lines.push_back(line);
     }
     void throw_if_any() const {
-        if (m_count == 0) return;
+        if (m_count == 0)
+            return;
         std::ostringstream os;
         os << (m_mesh.source.empty() ? "mesh" : m_mesh.source) << ": " << m_count << ' ' << m_what;
-        for (const auto& l : m_lines) os << "\n  " << l;
-        if (m_count > m_lines.size()) os << "\n  ... and " << (m_count - m_lines.size()) << " more";
+        for (const auto& l : m_lines)
+            os << "\n  " << l;
+        if (m_count > m_lines.size())
+            os << "\n  ... and " << (m_count - m_lines.size()) << " more";
         throw Exception(os.str());
     }
 
@@ -75,8 +80,10 @@ int orientation_sign(const std::array<double, 3>& a, const std::array<double, 3>
     constexpr double eps = 1.1102230246251565e-16;
     const double bound = (7.0 + 56.0 * eps) * eps * permanent;
     // orient3d(a,b,c,d) is positive when d lies below the plane abc, i.e. det[b-a,c-a,d-a] < 0.
-    if (det > bound) return -1;
-    if (det < -bound) return 1;
+    if (det > bound)
+        return -1;
+    if (det < -bound)
+        return 1;
     return 0;
 #endif
 }
@@ -93,8 +100,8 @@ void check_faces(const TetMesh& mesh) {
     struct Face {
         std::int32_t mid, high;  // the face's two larger nodes (the smallest is the bucket)
         std::int32_t tet;
-        std::uint8_t parity;     // 0: the sorted order is the face's own orientation
-        std::uint8_t corner;     // the corner of `tet` opposite the face
+        std::uint8_t parity;  // 0: the sorted order is the face's own orientation
+        std::uint8_t corner;  // the corner of `tet` opposite the face
     };
     const std::size_t nn = mesh.points.size(), nt = mesh.tets.size();
     // Bucket the 4·#tets faces by their smallest node (a counting sort), then sort each bucket.
@@ -103,9 +110,12 @@ void check_faces(const TetMesh& mesh) {
         const auto& v = mesh.tets[t];
         f = {v[face_of[i][0]], v[face_of[i][1]], v[face_of[i][2]]};
         std::uint8_t parity = 0;  // bubble sort of three: each swap flips the orientation
-        if (f[0] > f[1]) std::swap(f[0], f[1]), parity ^= 1;
-        if (f[1] > f[2]) std::swap(f[1], f[2]), parity ^= 1;
-        if (f[0] > f[1]) std::swap(f[0], f[1]), parity ^= 1;
+        if (f[0] > f[1])
+            std::swap(f[0], f[1]), parity ^= 1;
+        if (f[1] > f[2])
+            std::swap(f[1], f[2]), parity ^= 1;
+        if (f[0] > f[1])
+            std::swap(f[0], f[1]), parity ^= 1;
         return parity;
     };
     std::array<std::int32_t, 3> f{};
@@ -114,19 +124,21 @@ void check_faces(const TetMesh& mesh) {
             (void)sorted_face(t, i, f);
             ++start[static_cast<std::size_t>(f[0]) + 1];
         }
-    for (std::size_t i = 0; i < nn; ++i) start[i + 1] += start[i];
+    for (std::size_t i = 0; i < nn; ++i)
+        start[i + 1] += start[i];
     std::vector<Face> faces(4 * nt);
     {
         std::vector<std::size_t> next(start.begin(), start.end() - 1);
         for (std::size_t t = 0; t < nt; ++t)
             for (int i = 0; i < 4; ++i) {
                 const std::uint8_t parity = sorted_face(t, i, f);
-                faces[next[static_cast<std::size_t>(f[0])]++] = {f[1], f[2], static_cast<std::int32_t>(t), parity,
-                                                                 static_cast<std::uint8_t>(i)};
+                faces[next[static_cast<std::size_t>(f[0])]++] = {f[1], f[2], static_cast<std::int32_t>(t),
+                                                                 parity, static_cast<std::uint8_t>(i)};
             }
     }
-    Problems folds(mesh, "interior faces whose two tetrahedra lie on the same side (the mesh folds over itself "
-                         "there: the tetrahedra overlap)");
+    Problems folds(mesh,
+                   "interior faces whose two tetrahedra lie on the same side (the mesh folds over itself "
+                   "there: the tetrahedra overlap)");
     Problems crowded(mesh, "faces shared by more than two tetrahedra (the mesh overlaps itself there)");
     for (std::size_t low = 0; low < nn; ++low) {
         const auto b = faces.begin() + static_cast<std::ptrdiff_t>(start[low]);
@@ -136,19 +148,22 @@ void check_faces(const TetMesh& mesh) {
         });
         for (auto i = b; i != e;) {
             auto j = i + 1;
-            while (j != e && j->mid == i->mid && j->high == i->high) ++j;
+            while (j != e && j->mid == i->mid && j->high == i->high)
+                ++j;
             const auto n = j - i;
             if (n > 2 || (n == 2 && i->parity == (i + 1)->parity)) {
                 std::ostringstream os;
                 os << "face (nodes " << low << ' ' << i->mid << ' ' << i->high << ") of ";
                 for (auto k = i; k != j; ++k)
                     os << (k == i ? "" : (k + 1 == j ? " and " : ", "))
-                       << tet_string(static_cast<std::size_t>(k->tet), mesh.tets[static_cast<std::size_t>(k->tet)]);
+                       << tet_string(static_cast<std::size_t>(k->tet),
+                                     mesh.tets[static_cast<std::size_t>(k->tet)]);
                 if (n > 2) {
                     crowded.add(os.str());
                 } else {
-                    os << ": their corners " << mesh.tets[static_cast<std::size_t>(i->tet)][i->corner] << " and "
-                       << mesh.tets[static_cast<std::size_t>((i + 1)->tet)][(i + 1)->corner] << " are on the same side";
+                    os << ": their corners " << mesh.tets[static_cast<std::size_t>(i->tet)][i->corner]
+                       << " and " << mesh.tets[static_cast<std::size_t>((i + 1)->tet)][(i + 1)->corner]
+                       << " are on the same side";
                     folds.add(os.str());
                 }
             }
@@ -164,10 +179,10 @@ void check_faces(const TetMesh& mesh) {
 void check_sizes(const TetMesh& mesh, const std::string& src) {
     if (mesh.tets.empty() || mesh.points.empty())
         throw Exception(src + ": the mesh is empty (" + std::to_string(mesh.points.size()) + " points, " +
-                    std::to_string(mesh.tets.size()) + " tetrahedra): nothing to simulate");
+                        std::to_string(mesh.tets.size()) + " tetrahedra): nothing to simulate");
     if (!mesh.fixed.empty() && mesh.fixed.size() != mesh.points.size())
         throw Exception(src + ": the 'fixed' point array has " + std::to_string(mesh.fixed.size()) +
-                    " values for " + std::to_string(mesh.points.size()) + " points");
+                        " values for " + std::to_string(mesh.points.size()) + " points");
 }
 
 void check_finite_points(const TetMesh& mesh) {
@@ -199,7 +214,8 @@ void check_indices(const TetMesh& mesh) {
     for (std::size_t t = 0; t < mesh.tets.size(); ++t) {
         auto v = mesh.tets[t];
         std::sort(v.begin(), v.end());
-        if (std::adjacent_find(v.begin(), v.end()) != v.end()) p.add(tet_string(t, mesh.tets[t]));
+        if (std::adjacent_find(v.begin(), v.end()) != v.end())
+            p.add(tet_string(t, mesh.tets[t]));
     }
     p.throw_if_any();
 }
@@ -209,17 +225,21 @@ void check_indices(const TetMesh& mesh) {
 void check_points_in_use(const TetMesh& mesh, const std::string& src, ValidateReport& report) {
     std::vector<std::uint8_t> used(mesh.points.size(), 0);
     for (const auto& t : mesh.tets)
-        for (auto v : t) used[static_cast<std::size_t>(v)] = 1;
+        for (auto v : t)
+            used[static_cast<std::size_t>(v)] = 1;
     {
         std::vector<std::int32_t> order(mesh.points.size());
         std::iota(order.begin(), order.end(), 0);
-        std::sort(order.begin(), order.end(), [&](auto a, auto b) { return mesh.points[a] < mesh.points[b]; });
-        Problems cracks(mesh, "groups of coincident points used by different tetrahedra: the mesh is cracked there "
-                              "(merge the points before baking)");
+        std::sort(order.begin(), order.end(),
+                  [&](auto a, auto b) { return mesh.points[a] < mesh.points[b]; });
+        Problems cracks(mesh,
+                        "groups of coincident points used by different tetrahedra: the mesh is cracked there "
+                        "(merge the points before baking)");
         std::size_t warned = 0;
         for (std::size_t i = 0; i < order.size();) {
             std::size_t j = i + 1;
-            while (j < order.size() && mesh.points[order[j]] == mesh.points[order[i]]) ++j;
+            while (j < order.size() && mesh.points[order[j]] == mesh.points[order[i]])
+                ++j;
             if (j - i > 1) {
                 std::size_t in_use = 0;
                 std::ostringstream os;
@@ -244,7 +264,8 @@ void check_points_in_use(const TetMesh& mesh, const std::string& src, ValidateRe
     std::int32_t first = -1;
     for (std::size_t i = 0; i < used.size(); ++i)
         if (!used[i]) {
-            if (first < 0) first = static_cast<std::int32_t>(i);
+            if (first < 0)
+                first = static_cast<std::int32_t>(i);
             ++unused;
         }
     if (unused > 0)
@@ -256,13 +277,18 @@ void check_points_in_use(const TetMesh& mesh, const std::string& src, ValidateRe
 /// Volumes and orientation by the exact predicate: out of double range, flat or inverted (the
 /// inverted ones swapped back when `options.reorient`).
 void check_volumes(TetMesh& mesh, const ValidateOptions& options, ValidateReport& report) {
-    Problems flat(mesh, "tetrahedra of zero or near-zero volume (|V| / longest edge³ < " +
-                            [&] { std::ostringstream os; os << options.min_relative_volume; return os.str(); }() +
-                            ")");
-    Problems inverted(mesh, "inverted tetrahedra (negative orientation; stab-prep --reorient swaps two "
-                            "vertices of each)");
-    Problems out_of_range(mesh, "tetrahedra too large or too small for double precision (the volume or the "
-                                "longest edge cubed overflows or underflows: rescale the mesh, e.g. to metres)");
+    Problems flat(
+        mesh, "tetrahedra of zero or near-zero volume (|V| / longest edge³ < " + [&] {
+            std::ostringstream os;
+            os << options.min_relative_volume;
+            return os.str();
+        }() + ")");
+    Problems inverted(mesh,
+                      "inverted tetrahedra (negative orientation; stab-prep --reorient swaps two "
+                      "vertices of each)");
+    Problems out_of_range(mesh,
+                          "tetrahedra too large or too small for double precision (the volume or the "
+                          "longest edge cubed overflows or underflows: rescale the mesh, e.g. to metres)");
     for (std::size_t t = 0; t < mesh.tets.size(); ++t) {
         auto& v = mesh.tets[t];
         const auto& a = mesh.points[v[0]];
@@ -275,7 +301,8 @@ void check_volumes(TetMesh& mesh, const ValidateOptions& options, ValidateReport
         for (int i = 0; i < 4; ++i)
             for (int j = i + 1; j < 4; ++j) {
                 double l2 = 0;
-                for (int k = 0; k < 3; ++k) l2 += ((*pts[j])[k] - (*pts[i])[k]) * ((*pts[j])[k] - (*pts[i])[k]);
+                for (int k = 0; k < 3; ++k)
+                    l2 += ((*pts[j])[k] - (*pts[i])[k]) * ((*pts[j])[k] - (*pts[i])[k]);
                 longest2 = std::max(longest2, l2);
             }
         const double u[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
@@ -292,7 +319,8 @@ void check_volumes(TetMesh& mesh, const ValidateOptions& options, ValidateReport
         } else if (sign == 0 || !(rel >= options.min_relative_volume)) {
             std::ostringstream os;
             os << tet_string(t, v) << ": " << (sign == 0 ? flat_words : "V / longest edge³ = ");
-            if (sign != 0) os << rel;
+            if (sign != 0)
+                os << rel;
             flat.add(os.str());
         } else if (sign < 0) {
             if (options.reorient) {

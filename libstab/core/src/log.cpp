@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #include "stab/core/log.hpp"
 
 #include <utility>
@@ -13,7 +14,8 @@ LogSink& sink_ref() {
 void set_log_sink(LogSink sink) { sink_ref() = std::move(sink); }
 
 void log(LogLevel level, std::string_view message) {
-    if (auto& s = sink_ref()) s(level, message);
+    if (auto& s = sink_ref())
+        s(level, message);
 }
 
 }  // namespace stab

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 /// The model's rules (stab/core/model.hpp) and its hashes.
 ///
 /// Why here and not in the cache or the runtime: both refuse a model by the same rules, and
@@ -20,17 +21,21 @@ namespace {
 
 /// The bake settings that settings_hash() covers, in hashed order.
 std::array<double, 8> info_values(const BakeInfo& i) {
-    return {i.material.young_modulus, i.material.poisson_ratio, i.material.density, i.dt,
-            i.stability_radius,       i.safety,                 i.omega2_limit,     i.typical_edge};
+    return {i.material.young_modulus, i.material.poisson_ratio,
+            i.material.density,       i.dt,
+            i.stability_radius,       i.safety,
+            i.omega2_limit,           i.typical_edge};
 }
 
-constexpr const char* info_names[8] = {"young_modulus", "poisson_ratio", "density",      "dt",
-                                       "stability_radius", "safety",     "omega2_limit", "typical_edge"};
+constexpr const char* info_names[8] = {"young_modulus",    "poisson_ratio", "density",      "dt",
+                                       "stability_radius", "safety",        "omega2_limit", "typical_edge"};
 
 /// Feeds values to an xxh64 state as little-endian bytes, whatever the host's byte order.
-template <class T> void update_le(XXH64_state_t& state, std::span<const T> values) {
+template <class T>
+void update_le(XXH64_state_t& state, std::span<const T> values) {
     if constexpr (std::endian::native == std::endian::little || sizeof(T) == 1) {
-        if (!values.empty()) XXH64_update(&state, values.data(), values.size_bytes());
+        if (!values.empty())
+            XXH64_update(&state, values.data(), values.size_bytes());
     } else {
         std::array<unsigned char, 4096> chunk;
         constexpr std::size_t per_chunk = chunk.size() / sizeof(T);
@@ -39,7 +44,8 @@ template <class T> void update_le(XXH64_state_t& state, std::span<const T> value
             for (std::size_t k = 0; k < n; ++k) {
                 unsigned char b[sizeof(T)];
                 std::memcpy(b, &values[i + k], sizeof(T));
-                for (std::size_t j = 0; j < sizeof(T); ++j) chunk[k * sizeof(T) + j] = b[sizeof(T) - 1 - j];
+                for (std::size_t j = 0; j < sizeof(T); ++j)
+                    chunk[k * sizeof(T) + j] = b[sizeof(T) - 1 - j];
             }
             XXH64_update(&state, chunk.data(), n * sizeof(T));
         }
@@ -53,14 +59,15 @@ ModelProblem problem_at(std::string_view array, std::uint64_t index, std::string
 }
 
 std::optional<ModelProblem> check_count(std::string_view array, std::size_t actual, std::size_t expected,
-                                   const char* expected_text) {
-    if (actual == expected) return std::nullopt;
+                                        const char* expected_text) {
+    if (actual == expected)
+        return std::nullopt;
     return problem(array, std::to_string(actual) + " entries, expected " + expected_text + " = " +
-                                std::to_string(expected));
+                              std::to_string(expected));
 }
 
 std::optional<ModelProblem> check_indices(std::string_view array, const std::vector<std::int32_t>& v,
-                                     std::size_t limit, const char* limit_name) {
+                                          std::size_t limit, const char* limit_name) {
     for (std::size_t i = 0; i < v.size(); ++i) {
         if (v[i] < 0 || static_cast<std::size_t>(v[i]) >= limit)
             return problem_at(array, i,
@@ -72,14 +79,14 @@ std::optional<ModelProblem> check_indices(std::string_view array, const std::vec
 
 /// Every group of `group` indices must be pairwise distinct.
 std::optional<ModelProblem> check_distinct(std::string_view array, const std::vector<std::int32_t>& v,
-                                      std::size_t group) {
+                                           std::size_t group) {
     for (std::size_t g = 0; g + group <= v.size(); g += group)
         for (std::size_t a = 0; a < group; ++a)
             for (std::size_t b = a + 1; b < group; ++b)
                 if (v[g + a] == v[g + b])
-                    return problem_at(array, g + b,
-                                      "entry " + std::to_string(g / group) + " repeats node " +
-                                          std::to_string(v[g + b]));
+                    return problem_at(
+                        array, g + b,
+                        "entry " + std::to_string(g / group) + " repeats node " + std::to_string(v[g + b]));
     return std::nullopt;
 }
 
@@ -88,7 +95,8 @@ enum class Sign { any, non_negative, positive };
 std::optional<ModelProblem> check_values(std::string_view array, const std::vector<double>& v, Sign sign) {
     for (std::size_t i = 0; i < v.size(); ++i) {
         const double x = v[i];
-        if (!std::isfinite(x)) return problem_at(array, i, "value is not finite");
+        if (!std::isfinite(x))
+            return problem_at(array, i, "value is not finite");
         if (sign == Sign::non_negative && x < 0)
             return problem_at(array, i, "negative value " + std::to_string(x));
         if (sign == Sign::positive && !(x > 0))
@@ -97,8 +105,8 @@ std::optional<ModelProblem> check_values(std::string_view array, const std::vect
     return std::nullopt;
 }
 
-std::optional<ModelProblem> check_codes(std::string_view array, const std::vector<std::uint8_t>& v, unsigned limit,
-                                   const char* what) {
+std::optional<ModelProblem> check_codes(std::string_view array, const std::vector<std::uint8_t>& v,
+                                        unsigned limit, const char* what) {
     for (std::size_t i = 0; i < v.size(); ++i)
         if (v[i] >= limit)
             return problem_at(array, i,
@@ -112,53 +120,76 @@ std::optional<ModelProblem> check_codes(std::string_view array, const std::vecto
 std::optional<ModelProblem> check_model(const Model& m) {
     const auto info = info_values(m.info);
     for (std::size_t i = 0; i < info.size(); ++i)
-        if (!std::isfinite(info[i])) return problem({}, std::string("bake setting ") + info_names[i] + " is not finite");
+        if (!std::isfinite(info[i]))
+            return problem({}, std::string("bake setting ") + info_names[i] + " is not finite");
 
     if (m.rest_positions.empty() || m.rest_positions.size() % 3 != 0)
         return problem("rest_positions", std::to_string(m.rest_positions.size()) +
-                                               " entries, expected a positive multiple of 3 (#nodes × 3)");
+                                             " entries, expected a positive multiple of 3 (#nodes × 3)");
     const std::size_t nodes = m.rest_positions.size() / 3;
     if (nodes > static_cast<std::size_t>(std::numeric_limits<std::int32_t>::max()))
-        return problem("rest_positions", std::to_string(nodes) + " nodes, more than int32 indices can address");
+        return problem("rest_positions",
+                       std::to_string(nodes) + " nodes, more than int32 indices can address");
     if (m.tets.empty() || m.tets.size() % 4 != 0)
-        return problem("tets", std::to_string(m.tets.size()) + " entries, expected a positive multiple of 4 (#tets × 4)");
+        return problem("tets", std::to_string(m.tets.size()) +
+                                   " entries, expected a positive multiple of 4 (#tets × 4)");
     const std::size_t tets = m.tets.size() / 4;
 
-    if (auto p = check_count("node_mass", m.node_mass.size(), nodes, "#nodes")) return p;
-    if (auto p = check_count("shape_class", m.shape_class.size(), tets, "#tets")) return p;
-    if (auto p = check_count("omega2", m.omega2.size(), tets, "#tets")) return p;
-    if (auto p = check_count("filtered_modes", m.filtered_modes.size(), tets, "#tets")) return p;
-    if (auto p = check_count("constraint_kind", m.constraint_kind.size(), tets, "#tets")) return p;
+    if (auto p = check_count("node_mass", m.node_mass.size(), nodes, "#nodes"))
+        return p;
+    if (auto p = check_count("shape_class", m.shape_class.size(), tets, "#tets"))
+        return p;
+    if (auto p = check_count("omega2", m.omega2.size(), tets, "#tets"))
+        return p;
+    if (auto p = check_count("filtered_modes", m.filtered_modes.size(), tets, "#tets"))
+        return p;
+    if (auto p = check_count("constraint_kind", m.constraint_kind.size(), tets, "#tets"))
+        return p;
     const std::size_t filtered = m.filtered.size();
-    if (auto p = check_count("filtered_stiffness", m.filtered_stiffness.size(), filtered * 144, "#filtered × 144"))
+    if (auto p =
+            check_count("filtered_stiffness", m.filtered_stiffness.size(), filtered * 144, "#filtered × 144"))
         return p;
-    if (auto p = check_count("edge_nodes", m.edge_nodes.size(), m.edge_rest.size() * 2, "#edge_rest × 2")) return p;
-    if (auto p = check_count("height_nodes", m.height_nodes.size(), m.height_rest.size() * 4, "#height_rest × 4"))
+    if (auto p = check_count("edge_nodes", m.edge_nodes.size(), m.edge_rest.size() * 2, "#edge_rest × 2"))
         return p;
-    if (auto p = check_count("volume_nodes", m.volume_nodes.size(), m.volume_rest.size() * 4, "#volume_rest × 4"))
+    if (auto p =
+            check_count("height_nodes", m.height_nodes.size(), m.height_rest.size() * 4, "#height_rest × 4"))
+        return p;
+    if (auto p =
+            check_count("volume_nodes", m.volume_nodes.size(), m.volume_rest.size() * 4, "#volume_rest × 4"))
         return p;
     if (!m.fixed.empty())
-        if (auto p = check_count("fixed", m.fixed.size(), nodes, "#nodes (or none)")) return p;
+        if (auto p = check_count("fixed", m.fixed.size(), nodes, "#nodes (or none)"))
+            return p;
     if (auto p = check_count("modal_vectors", m.modal_vectors.size(), m.modal_element.size() * 12,
                              "#modal_element × 12"))
         return p;
     if (static_cast<unsigned>(m.info.treatment) >= static_cast<unsigned>(treatment_count))
-        return problem({}, "treatment code " + std::to_string(static_cast<unsigned>(m.info.treatment)) + " out of range");
+        return problem({}, "treatment code " + std::to_string(static_cast<unsigned>(m.info.treatment)) +
+                               " out of range");
     if (static_cast<unsigned>(m.info.selection) >= static_cast<unsigned>(selection_count))
-        return problem({}, "selection code " + std::to_string(static_cast<unsigned>(m.info.selection)) + " out of range");
+        return problem({}, "selection code " + std::to_string(static_cast<unsigned>(m.info.selection)) +
+                               " out of range");
     if (!(m.info.certified_lambda >= 0) || !std::isfinite(m.info.certified_lambda))
         return problem({}, "certified_lambda is negative or not finite");
 
-    if (auto p = check_values("rest_positions", m.rest_positions, Sign::any)) return p;
-    if (auto p = check_indices("tets", m.tets, nodes, "#nodes")) return p;
-    if (auto p = check_distinct("tets", m.tets, 4)) return p;
-    if (auto p = check_values("node_mass", m.node_mass, Sign::non_negative)) return p;
+    if (auto p = check_values("rest_positions", m.rest_positions, Sign::any))
+        return p;
+    if (auto p = check_indices("tets", m.tets, nodes, "#nodes"))
+        return p;
+    if (auto p = check_distinct("tets", m.tets, 4))
+        return p;
+    if (auto p = check_values("node_mass", m.node_mass, Sign::non_negative))
+        return p;
     for (std::size_t i = 0; i < nodes; ++i)  // a node in no tet has no mass: it could not be stepped
         if (!(m.node_mass[i] > 0))
-            return problem_at("node_mass", i, "node " + std::to_string(i) + " has zero mass (is it in no tet?)");
-    if (auto p = check_codes("shape_class", m.shape_class, shape_class_count, "shape class")) return p;
-    if (auto p = check_values("omega2", m.omega2, Sign::non_negative)) return p;
-    if (auto p = check_codes("filtered_modes", m.filtered_modes, 7, "filtered mode count")) return p;
+            return problem_at("node_mass", i,
+                              "node " + std::to_string(i) + " has zero mass (is it in no tet?)");
+    if (auto p = check_codes("shape_class", m.shape_class, shape_class_count, "shape class"))
+        return p;
+    if (auto p = check_values("omega2", m.omega2, Sign::non_negative))
+        return p;
+    if (auto p = check_codes("filtered_modes", m.filtered_modes, 7, "filtered mode count"))
+        return p;
     if (auto p = check_codes("constraint_kind", m.constraint_kind, constraint_kind_count, "constraint kind"))
         return p;
 
@@ -176,44 +207,60 @@ std::optional<ModelProblem> check_model(const Model& m) {
             return problem_at("filtered_modes", e,
                               "element " + std::to_string(e) + " has " + std::to_string(m.filtered_modes[e]) +
                                   " filtered modes but is " + (listed ? "" : "not ") + "in `filtered`");
-        if (m.filtered_modes[e] == 0 && m.constraint_kind[e] != static_cast<std::uint8_t>(ConstraintKind::none))
+        if (m.filtered_modes[e] == 0 &&
+            m.constraint_kind[e] != static_cast<std::uint8_t>(ConstraintKind::none))
             return problem_at("constraint_kind", e,
                               "unfiltered element " + std::to_string(e) + " has a constraint kind");
-        if (listed) ++next;
+        if (listed)
+            ++next;
     }
     if (next < filtered)
         return problem_at("filtered", next,
                           "element " + std::to_string(m.filtered[next]) + " out of range or not ascending");
-    if (auto p = check_values("filtered_stiffness", m.filtered_stiffness, Sign::any)) return p;
+    if (auto p = check_values("filtered_stiffness", m.filtered_stiffness, Sign::any))
+        return p;
 
-    if (auto p = check_indices("edge_nodes", m.edge_nodes, nodes, "#nodes")) return p;
+    if (auto p = check_indices("edge_nodes", m.edge_nodes, nodes, "#nodes"))
+        return p;
     for (std::size_t i = 0; i + 2 <= m.edge_nodes.size(); i += 2)
         if (!(m.edge_nodes[i] < m.edge_nodes[i + 1]))
             return problem_at("edge_nodes", i, "edge " + std::to_string(i / 2) + " not stored as a < b");
-    if (auto p = check_values("edge_rest", m.edge_rest, Sign::positive)) return p;
-    if (auto p = check_indices("height_nodes", m.height_nodes, nodes, "#nodes")) return p;
-    if (auto p = check_distinct("height_nodes", m.height_nodes, 4)) return p;
-    if (auto p = check_values("height_rest", m.height_rest, Sign::positive)) return p;
-    if (auto p = check_indices("volume_nodes", m.volume_nodes, nodes, "#nodes")) return p;
-    if (auto p = check_distinct("volume_nodes", m.volume_nodes, 4)) return p;
-    if (auto p = check_values("volume_rest", m.volume_rest, Sign::positive)) return p;
-    if (auto p = check_codes("fixed", m.fixed, 2, "fixed flag")) return p;
+    if (auto p = check_values("edge_rest", m.edge_rest, Sign::positive))
+        return p;
+    if (auto p = check_indices("height_nodes", m.height_nodes, nodes, "#nodes"))
+        return p;
+    if (auto p = check_distinct("height_nodes", m.height_nodes, 4))
+        return p;
+    if (auto p = check_values("height_rest", m.height_rest, Sign::positive))
+        return p;
+    if (auto p = check_indices("volume_nodes", m.volume_nodes, nodes, "#nodes"))
+        return p;
+    if (auto p = check_distinct("volume_nodes", m.volume_nodes, 4))
+        return p;
+    if (auto p = check_values("volume_rest", m.volume_rest, Sign::positive))
+        return p;
+    if (auto p = check_codes("fixed", m.fixed, 2, "fixed flag"))
+        return p;
     for (std::size_t i = 0; i < m.modal_element.size(); ++i) {
         const std::int32_t e = m.modal_element[i];
         if (e < 0 || static_cast<std::size_t>(e) >= tets)
-            return problem_at("modal_element", i,
-                              "element " + std::to_string(e) + " out of range [0, " + std::to_string(tets) + ")");
-        if (i > 0 && e < m.modal_element[i - 1]) return problem_at("modal_element", i, "elements not ascending");
+            return problem_at(
+                "modal_element", i,
+                "element " + std::to_string(e) + " out of range [0, " + std::to_string(tets) + ")");
+        if (i > 0 && e < m.modal_element[i - 1])
+            return problem_at("modal_element", i, "elements not ascending");
         if (m.filtered_modes[static_cast<std::size_t>(e)] == 0)
             return problem_at("modal_element", i, "element " + std::to_string(e) + " is not filtered");
     }
-    if (auto p = check_values("modal_vectors", m.modal_vectors, Sign::any)) return p;
+    if (auto p = check_values("modal_vectors", m.modal_vectors, Sign::any))
+        return p;
     return std::nullopt;
 }
 
 std::string describe(const ModelProblem& p) {
     std::string s = p.array.empty() ? std::string("info") : std::string(p.array);
-    if (p.has_index) s += ", entry " + std::to_string(p.index);
+    if (p.has_index)
+        s += ", entry " + std::to_string(p.index);
     return s + ": " + p.what;
 }
 
@@ -241,7 +288,8 @@ std::uint64_t settings_hash(const BakeInfo& info, std::span<const std::byte> ext
     XXH64_reset(&state, 0);
     const auto values = info_values(info);
     update_le<double>(state, values);
-    if (!extra.empty()) XXH64_update(&state, extra.data(), extra.size());
+    if (!extra.empty())
+        XXH64_update(&state, extra.data(), extra.size());
     return XXH64_digest(&state);
 }
 

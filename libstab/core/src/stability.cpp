@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #include "stab/core/stability.hpp"
 
 #include <algorithm>
@@ -42,10 +43,12 @@ double amplification(Integrator integ, double s, double d) {
 
 double stability_radius(Integrator integrator, double damping, double dt) noexcept {
     // Implicit Euler's amplification 1/|1 + iωΔt + …| is below 1 at every ωΔt (A-stable).
-    if (integrator == Integrator::backward_euler) return std::numeric_limits<double>::infinity();
+    if (integrator == Integrator::backward_euler)
+        return std::numeric_limits<double>::infinity();
     const double d = damping * dt;
     auto stable = [&](double s) { return amplification(integrator, s, d) <= 1.0 + 1e-12; };
-    if (!(d >= 0) || !stable(1e-6)) return 0;
+    if (!(d >= 0) || !stable(1e-6))
+        return 0;
     double lo = 0, hi = 0;
     for (double s = 1e-3; s <= 4.0; s += 1e-3) {
         if (!stable(s)) {
@@ -54,7 +57,8 @@ double stability_radius(Integrator integrator, double damping, double dt) noexce
         }
         lo = s;
     }
-    if (hi == 0) return lo;
+    if (hi == 0)
+        return lo;
     for (int i = 0; i < 60; ++i) {
         const double mid = 0.5 * (lo + hi);
         (stable(mid) ? lo : hi) = mid;
@@ -63,7 +67,8 @@ double stability_radius(Integrator integrator, double damping, double dt) noexce
 }
 
 double certified_omega2(const Model& model) noexcept {
-    if (model.info.selection == FilterSelection::certified) return model.info.certified_lambda;
+    if (model.info.selection == FilterSelection::certified)
+        return model.info.certified_lambda;
     double bound = 0;
     std::size_t next = 0;  // `filtered` is ascending
     for (std::size_t e = 0; e < model.omega2.size(); ++e) {
@@ -73,7 +78,8 @@ double certified_omega2(const Model& model) noexcept {
         }
         bound = std::max(bound, model.omega2[e]);
     }
-    if (!model.filtered.empty()) bound = std::max(bound, model.info.omega2_limit);
+    if (!model.filtered.empty())
+        bound = std::max(bound, model.info.omega2_limit);
     return bound;
 }
 
@@ -82,10 +88,12 @@ bool step_is_stable(Integrator integrator, double damping, double omega2, double
 }
 
 double largest_stable_dt(Integrator integrator, double damping, double omega2, double safety) noexcept {
-    if (integrator == Integrator::backward_euler || !(omega2 > 0)) return std::numeric_limits<double>::infinity();
+    if (integrator == Integrator::backward_euler || !(omega2 > 0))
+        return std::numeric_limits<double>::infinity();
     const double omega = std::sqrt(omega2);
     double h = 2.0 / omega;
-    for (int i = 0; i < 50; ++i) h = safety * stability_radius(integrator, damping, h) / omega;
+    for (int i = 0; i < 50; ++i)
+        h = safety * stability_radius(integrator, damping, h) / omega;
     return h;
 }
 

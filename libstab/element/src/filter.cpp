@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 /// Modal filter (paper eq. 10): clamp the element's stiff modes to the limit the step allows.
 
 #include <algorithm>
@@ -51,7 +52,8 @@ Filtered filter_stiffness(const Mat12& k, double lambda_limit, const Corners& re
     // exact rigid motions of the rest shape are projected out and the spectrum clamped again,
     // on a K' now small enough for its own rounding to be negligible.
     const double noise = 64 * std::numeric_limits<double>::epsilon() * std::abs(f.eigenvalues(11));
-    if (!(noise > 1e-3 * lambda_limit)) return f;  // the usual case: bit for bit the plain filter
+    if (!(noise > 1e-3 * lambda_limit))
+        return f;  // the usual case: bit for bit the plain filter
     f.reclamped = true;
 
     const Vec3 c = rest.rowwise().mean();
@@ -59,7 +61,8 @@ Filtered filter_stiffness(const Mat12& k, double lambda_limit, const Corners& re
     for (int i = 0; i < 4; ++i) {
         r.block<3, 3>(3 * i, 0).setIdentity();
         const Vec3 p = rest.col(i) - c;
-        for (int a = 0; a < 3; ++a) r.block<3, 1>(3 * i, 3 + a) = Vec3::Unit(a).cross(p);
+        for (int a = 0; a < 3; ++a)
+            r.block<3, 1>(3 * i, 3 + a) = Vec3::Unit(a).cross(p);
     }
     const Eigen::HouseholderQR<Eigen::Matrix<double, 12, 6>> qr(r);
     const Eigen::Matrix<double, 12, 6> q = qr.householderQ() * Eigen::Matrix<double, 12, 6>::Identity();

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 /// Geometric measures of one tet. Every quantity is built from cross products of edges that
 /// leave one corner and from one determinant, so that a near-degenerate tet gives small but
 /// meaningful numbers instead of cancellation noise (angles via atan2, never acos).

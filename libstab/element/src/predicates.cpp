@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #include "stab/element/predicates.hpp"
 
 #include <cmath>
@@ -33,10 +34,12 @@ Expansion sum(const Expansion& e, const Expansion& f) {
         for (double a : h) {
             double s, err;
             two_sum(q, a, s, err);
-            if (err != 0) g.push_back(err);
+            if (err != 0)
+                g.push_back(err);
             q = s;
         }
-        if (q != 0) g.push_back(q);
+        if (q != 0)
+            g.push_back(q);
         h = std::move(g);
     }
     return h;
@@ -49,8 +52,10 @@ Expansion scale(const Expansion& e, double b) {
         double p, err;
         two_product(a, b, p, err);
         Expansion term;
-        if (err != 0) term.push_back(err);
-        if (p != 0) term.push_back(p);
+        if (err != 0)
+            term.push_back(err);
+        if (p != 0)
+            term.push_back(p);
         h = sum(h, term);
     }
     return h;
@@ -58,7 +63,8 @@ Expansion scale(const Expansion& e, double b) {
 
 Expansion product(const Expansion& e, const Expansion& f) {
     Expansion h;
-    for (double b : f) h = sum(h, scale(e, b));
+    for (double b : f)
+        h = sum(h, scale(e, b));
     return h;
 }
 
@@ -66,19 +72,23 @@ Expansion difference(double a, double b) {
     double s, err;
     two_sum(a, -b, s, err);
     Expansion h;
-    if (err != 0) h.push_back(err);
-    if (s != 0) h.push_back(s);
+    if (err != 0)
+        h.push_back(err);
+    if (s != 0)
+        h.push_back(s);
     return h;
 }
 
 Expansion negate(Expansion e) {
-    for (double& x : e) x = -x;
+    for (double& x : e)
+        x = -x;
     return e;
 }
 
 int sign(const Expansion& e) {
     for (auto it = e.rbegin(); it != e.rend(); ++it)
-        if (*it != 0) return *it > 0 ? 1 : -1;
+        if (*it != 0)
+            return *it > 0 ? 1 : -1;
     return 0;
 }
 
@@ -100,14 +110,16 @@ int orient3d(const std::array<double, 3>& a, const std::array<double, 3>& b, con
     const double permanent = std::abs(bx) * (std::abs(cy * dz) + std::abs(cz * dy)) +
                              std::abs(by) * (std::abs(cz * dx) + std::abs(cx * dz)) +
                              std::abs(bz) * (std::abs(cx * dy) + std::abs(cy * dx));
-    if (std::abs(det) > orient3d_bound * permanent) return det > 0 ? 1 : -1;
+    if (std::abs(det) > orient3d_bound * permanent)
+        return det > 0 ? 1 : -1;
     // Exact: every difference is a two-component expansion, the determinant a sum of products.
     try {
         const Expansion ex[3] = {difference(b[0], a[0]), difference(b[1], a[1]), difference(b[2], a[2])};
         const Expansion fx[3] = {difference(c[0], a[0]), difference(c[1], a[1]), difference(c[2], a[2])};
         const Expansion gx[3] = {difference(d[0], a[0]), difference(d[1], a[1]), difference(d[2], a[2])};
         auto minor = [&](int i, int j) { return sum(product(fx[i], gx[j]), negate(product(fx[j], gx[i]))); };
-        const Expansion r = sum(sum(product(ex[0], minor(1, 2)), product(ex[1], minor(2, 0))), product(ex[2], minor(0, 1)));
+        const Expansion r =
+            sum(sum(product(ex[0], minor(1, 2)), product(ex[1], minor(2, 0))), product(ex[2], minor(0, 1)));
         return sign(r);
     } catch (...) {
         return det > 0 ? 1 : det < 0 ? -1 : 0;  // out of memory: the filtered value is the best left
@@ -116,12 +128,16 @@ int orient3d(const std::array<double, 3>& a, const std::array<double, 3>& b, con
 
 int plane_side(const std::array<double, 3>& n, double offset, const std::array<double, 3>& x) noexcept {
     const double v = n[0] * x[0] + n[1] * x[1] + n[2] * x[2] - offset;
-    const double magnitude = std::abs(n[0] * x[0]) + std::abs(n[1] * x[1]) + std::abs(n[2] * x[2]) + std::abs(offset);
-    if (std::abs(v) > plane_bound * magnitude) return v > 0 ? 1 : -1;
+    const double magnitude =
+        std::abs(n[0] * x[0]) + std::abs(n[1] * x[1]) + std::abs(n[2] * x[2]) + std::abs(offset);
+    if (std::abs(v) > plane_bound * magnitude)
+        return v > 0 ? 1 : -1;
     try {
         Expansion r = {-offset};
-        if (offset == 0) r.clear();
-        for (int k = 0; k < 3; ++k) r = sum(r, scale({x[k]}, n[k]));
+        if (offset == 0)
+            r.clear();
+        for (int k = 0; k < 3; ++k)
+            r = sum(r, scale({x[k]}, n[k]));
         return sign(r);
     } catch (...) {
         return v > 0 ? 1 : v < 0 ? -1 : 0;

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 /// Rotation extraction of Müller, Bender, Chentanez, Macklin (2016): maximise tr(Rᵀ F) over
 /// rotations by repeated small rotations along the torque Σ ri × fi, warm-started from the last
 /// step's rotation. It needs no SVD or polar decomposition, so it never fails on a flat or
@@ -26,8 +27,7 @@ void ascent_iterations(const Mat3& f, Eigen::Quaterniond& q, int& budget, double
     while (budget > 0) {
         --budget;
         const Mat3 r = q.toRotationMatrix();
-        const Vec3 torque =
-            r.col(0).cross(f.col(0)) + r.col(1).cross(f.col(1)) + r.col(2).cross(f.col(2));
+        const Vec3 torque = r.col(0).cross(f.col(0)) + r.col(1).cross(f.col(1)) + r.col(2).cross(f.col(2));
         const Mat3 a = f * r.transpose();
         const double tr = a.trace();
         Vec3 omega = torque / (std::abs(tr) + 1e-9 * scale);
@@ -35,18 +35,21 @@ void ascent_iterations(const Mat3& f, Eigen::Quaterniond& q, int& budget, double
             Mat3 h = -0.5 * (a + a.transpose());
             h.diagonal().array() += tr;
             const Eigen::LLT<Mat3> llt(h);
-            const bool safe = llt.info() == Eigen::Success &&
-                              llt.matrixLLT().diagonal().minCoeff() > 1e-4 * std::sqrt(tr);
+            const bool safe =
+                llt.info() == Eigen::Success && llt.matrixLLT().diagonal().minCoeff() > 1e-4 * std::sqrt(tr);
             if (safe) {
                 const Vec3 newton = llt.solve(torque);
-                if (newton.norm() < 0.5) omega = newton;  // trust region: Newton only near the top
+                if (newton.norm() < 0.5)
+                    omega = newton;  // trust region: Newton only near the top
             }
         }
         const double angle = omega.norm();
-        if (!(angle > 1e-15)) break;
+        if (!(angle > 1e-15))
+            break;
         q = Eigen::Quaterniond(Eigen::AngleAxisd(angle, omega / angle)) * q;
         q.normalize();
-        if (angle < 1e-13) break;  // converged: the next step would be below rounding
+        if (angle < 1e-13)
+            break;  // converged: the next step would be below rounding
     }
 }
 
@@ -58,10 +61,12 @@ bool is_maximum(const Mat3& s_raw, double scale) {
     m.diagonal().array() += s.trace();
     const double tol = 1e-10 * scale;
     for (int i = 0; i < 3; ++i)
-        if (m(i, i) < -tol) return false;
+        if (m(i, i) < -tol)
+            return false;
     for (int i = 0; i < 3; ++i)
         for (int j = i + 1; j < 3; ++j)
-            if (m(i, i) * m(j, j) - m(i, j) * m(i, j) < -tol * tol) return false;
+            if (m(i, i) * m(j, j) - m(i, j) * m(i, j) < -tol * tol)
+                return false;
     return m.determinant() >= -tol * tol * tol;
 }
 
@@ -73,9 +78,11 @@ void extract_rotation(const Mat3& f, Eigen::Quaterniond& q, int max_iterations) 
         q = Eigen::Quaterniond::Identity();
     else
         q.coeffs() /= qn;
-    if (!f.allFinite()) return;  // nothing to extract; keep the last rotation
+    if (!f.allFinite())
+        return;  // nothing to extract; keep the last rotation
     const double scale = f.norm();
-    if (!(scale > 0)) return;
+    if (!(scale > 0))
+        return;
 
     // A start on the far side (a cold start, or F a half-turn away from q) can sit on or near a
     // saddle, where the torque vanishes or the ascent crawls. There tr(S)·I − S, S = sym(Rᵀ F),
@@ -88,8 +95,7 @@ void extract_rotation(const Mat3& f, Eigen::Quaterniond& q, int max_iterations) 
         const Mat3 s = r.transpose() * f;
         if (!is_maximum(s, scale)) {
             const Eigen::SelfAdjointEigenSolver<Mat3> es(0.5 * (s + s.transpose()));
-            q = q *
-                Eigen::Quaterniond(Eigen::AngleAxisd(std::numbers::pi, es.eigenvectors().col(2)));
+            q = q * Eigen::Quaterniond(Eigen::AngleAxisd(std::numbers::pi, es.eigenvectors().col(2)));
             q.normalize();
         } else if (pass > 0) {
             break;

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 /// Linear elasticity of one tet: D, shape-function gradients, Ke, and its largest eigenvalue.
 
 #include <algorithm>
@@ -25,7 +26,8 @@ Lame lame(const Material& m) {
 /// One Jacobi rotation in the (p, q) plane of a symmetric 3 × 3 matrix held as scalars: zeroes
 /// apq and mixes the two entries (rp, rq) that couple p and q to the third index r.
 inline void jacobi_rotate(double& app, double& aqq, double& apq, double& arp, double& arq) {
-    if (apq == 0.0) return;
+    if (apq == 0.0)
+        return;
     // t = tan φ, the smaller root of t² + 2θt − 1 = 0, θ = cot 2φ.
     const double theta = (aqq - app) / (2.0 * apq);
     const double t = std::copysign(1.0, theta) / (std::abs(theta) + std::sqrt(theta * theta + 1.0));
@@ -51,10 +53,11 @@ Vec3 jacobi_eigenvalues(const Mat3& m) {
         // Each diagonal entry is within |off| of an eigenvalue (Weyl), and within |off|²/gap when
         // the diagonal entries are separated by gap > 2|off|: stop once either bound is at the
         // rounding level of the matrix (1e-16 of its norm).
-        if (!(off > 1e-32 * diag)) break;
-        const double gap =
-            std::min({std::abs(a00 - a11), std::abs(a00 - a22), std::abs(a11 - a22)});
-        if (gap * gap > 4.0 * off && off < 1e-16 * gap * std::sqrt(diag)) break;
+        if (!(off > 1e-32 * diag))
+            break;
+        const double gap = std::min({std::abs(a00 - a11), std::abs(a00 - a22), std::abs(a11 - a22)});
+        if (gap * gap > 4.0 * off && off < 1e-16 * gap * std::sqrt(diag))
+            break;
         jacobi_rotate(a00, a11, a01, a02, a12);  // (0,1); third index 2
         jacobi_rotate(a00, a22, a02, a01, a12);  // (0,2); third index 1
         jacobi_rotate(a11, a22, a12, a01, a02);  // (1,2); third index 0
@@ -68,7 +71,8 @@ Eigen::Matrix<double, 6, 6> elasticity_matrix(const Material& material) {
     const auto [l, mu] = lame(material);
     Eigen::Matrix<double, 6, 6> d = Eigen::Matrix<double, 6, 6>::Zero();
     for (int i = 0; i < 3; ++i) {
-        for (int j = 0; j < 3; ++j) d(i, j) = l;
+        for (int j = 0; j < 3; ++j)
+            d(i, j) = l;
         d(i, i) = l + 2.0 * mu;
         d(3 + i, 3 + i) = mu;  // engineering shear strain: σyz = μ γyz
     }
@@ -146,8 +150,7 @@ double stiffness_lambda_max(const Corners& x, const Material& material) {
 }
 
 double omega2_bound(const Corners& x, const Material& material) {
-    return stiffness_lambda_max(x, material) /
-           corner_mass(std::abs(signed_volume(x)), material.density);
+    return stiffness_lambda_max(x, material) / corner_mass(std::abs(signed_volume(x)), material.density);
 }
 
 }  // namespace stab::element

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 /// Fallible calls of the runtime return a Result<T>: a value, or an Error with a code and a
 /// message a user can act on. Nothing in the runtime's API throws.
@@ -11,8 +12,8 @@
 namespace stab::runtime {
 
 using stab::Error;
+using stab::error_code_name;
 using stab::ErrorCode;
 using stab::Result;
-using stab::error_code_name;
 
 }  // namespace stab::runtime

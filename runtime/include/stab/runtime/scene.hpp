@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 /// What a scene adds to a baked model: the integrator and its step, damping, gravity, fixed
 /// nodes and their prescribed motion, loads, the initial velocity, and the solver settings.
@@ -63,8 +64,8 @@ Result<std::vector<std::int32_t>> select_fixed(std::span<const double> rest_posi
 
 /// A constant force on one node (added to gravity).
 struct NodalLoad {
-    std::int32_t node = 0;    ///< node index
-    Vec3d force{0, 0, 0};     ///< N
+    std::int32_t node = 0;  ///< node index
+    Vec3d force{0, 0, 0};   ///< N
 };
 
 /// Where a filtered element's rotation comes from under corotational forces.
@@ -90,8 +91,10 @@ enum class FilteredTreatmentKind : std::uint8_t {
 
 /// Solver of the implicit treatment's (M + Δt²ΔK_rot) v⁺ = M v* on the filtered elements' nodes.
 enum class ImplicitSolver : std::uint8_t {
-    automatic = 0,  ///< the conjugate gradient (the faster one in docs/accuracy.md's measurements); CHOLMOD if CG fails (not in a build without CHOLMOD)
-    cholmod = 1,    ///< sparse Cholesky: symbolic analysis once, numeric refactorisation per step (an error from create() without STAB_WITH_CHOLMOD)
+    automatic = 0,  ///< the conjugate gradient (the faster one in docs/accuracy.md's measurements); CHOLMOD
+                    ///< if CG fails (not in a build without CHOLMOD)
+    cholmod = 1,    ///< sparse Cholesky: symbolic analysis once, numeric refactorisation per step (an error
+                    ///< from create() without STAB_WITH_CHOLMOD)
     cg = 2,         ///< conjugate gradient, warm-started from v*, block-Jacobi preconditioned
 };
 
@@ -100,10 +103,15 @@ enum class ImplicitSolver : std::uint8_t {
 /// step's corrected velocity: central differences with the mass M + σΔt²ΔK. Stable when
 /// λmax(M⁻¹(K' + (1 − σc²)ΔK)) ≤ (c/Δt)².
 enum class ImplicitScheme : std::uint8_t {
-    automatic = 0,    ///< midpoint when c ≥ √2 (every undamped or moderately damped scene), else trapezoidal (default)
-    midpoint = 1,     ///< σ = ½: certificate λmax(M⁻¹(K' + (1 − c²/2)ΔK)) ≤ (c/Δt)², implied by the filter's own; the stiff modes keep a margin (ω̃Δt → √2); needs c ≥ √2
-    trapezoidal = 2,  ///< σ = 1/c² (Newmark's average acceleration on ΔK for c = 2): certificate exactly the filter's λmax(M⁻¹K') ≤ (c/Δt)²; half the added inertia, but very stiff modes sit on the stability boundary (ω̃Δt → c), which corotation's lagged rotations can break
-    backward = 3,     ///< the scheme (M + Δt²ΔK) v⁺ = M vₙ + Δt f: the midpoint certificate plus the damping Δt ΔK; needs c ≥ √2
+    automatic =
+        0,  ///< midpoint when c ≥ √2 (every undamped or moderately damped scene), else trapezoidal (default)
+    midpoint = 1,  ///< σ = ½: certificate λmax(M⁻¹(K' + (1 − c²/2)ΔK)) ≤ (c/Δt)², implied by the filter's
+                   ///< own; the stiff modes keep a margin (ω̃Δt → √2); needs c ≥ √2
+    trapezoidal = 2,  ///< σ = 1/c² (Newmark's average acceleration on ΔK for c = 2): certificate exactly the
+                      ///< filter's λmax(M⁻¹K') ≤ (c/Δt)²; half the added inertia, but very stiff modes sit on
+                      ///< the stability boundary (ω̃Δt → c), which corotation's lagged rotations can break
+    backward = 3,  ///< the scheme (M + Δt²ΔK) v⁺ = M vₙ + Δt f: the midpoint certificate plus the damping Δt
+                   ///< ΔK; needs c ≥ √2
 };
 
 /// Preconditioner of the implicit treatment's CG.
@@ -120,9 +128,12 @@ enum class ImplicitPreconditioner : std::uint8_t {
 struct ImplicitSettings {
     ImplicitScheme scheme = ImplicitScheme::automatic;
     ImplicitSolver solver = ImplicitSolver::automatic;
-    ImplicitPreconditioner preconditioner = ImplicitPreconditioner::block_jacobi;  ///< rest_frame: fewer iterations, slower per step on the liver (docs/accuracy.md)
-    double cg_tolerance = 1e-10;   ///< CG: stop when |r| ≤ tolerance · |b| (M-weighted)
-    int cg_max_iterations = 200;   ///< CG: cap; reaching it is reported like a projection that did not converge
+    ImplicitPreconditioner preconditioner =
+        ImplicitPreconditioner::block_jacobi;  ///< rest_frame: fewer iterations, slower per step on the liver
+                                               ///< (docs/accuracy.md)
+    double cg_tolerance = 1e-10;               ///< CG: stop when |r| ≤ tolerance · |b| (M-weighted)
+    int cg_max_iterations =
+        200;  ///< CG: cap; reaching it is reported like a projection that did not converge
 };
 
 /// Selective mass scaling (Olovsson, Simonsson & Unosson 2005): added mass on the deformation
@@ -143,25 +154,29 @@ struct SelectiveMassScaling {
 
 /// Settings of Integrator::backward_euler's linear solve (one Newton step a time step).
 struct BackwardEulerSettings {
-    double cg_tolerance = 1e-8;          ///< stop when |r| ≤ tolerance · |b| (M⁻¹-weighted)
-    int cg_max_iterations = 1000;        ///< cap; reaching it marks the step not converged
+    double cg_tolerance = 1e-8;    ///< stop when |r| ≤ tolerance · |b| (M⁻¹-weighted)
+    int cg_max_iterations = 1000;  ///< cap; reaching it marks the step not converged
 };
 
 /// Factorisation of the projection's J M⁻¹ Jᵀ (docs/runtime.md has the measurements).
 enum class Factorization : std::uint8_t {
-    automatic = 0,   ///< dense below `dense_limit` constraints, else CHOLMOD's own choice (simplicial here); dense at any size without STAB_WITH_CHOLMOD
-    simplicial = 1,  ///< CHOLMOD up-looking LDLᵀ: best for sparse constraint sets of any size (needs STAB_WITH_CHOLMOD)
-    supernodal = 2,  ///< CHOLMOD dense BLAS blocks: only for large, well-connected sets with a fast BLAS (needs STAB_WITH_CHOLMOD)
+    automatic = 0,   ///< dense below `dense_limit` constraints, else CHOLMOD's own choice (simplicial here);
+                     ///< dense at any size without STAB_WITH_CHOLMOD
+    simplicial = 1,  ///< CHOLMOD up-looking LDLᵀ: best for sparse constraint sets of any size (needs
+                     ///< STAB_WITH_CHOLMOD)
+    supernodal = 2,  ///< CHOLMOD dense BLAS blocks: only for large, well-connected sets with a fast BLAS
+                     ///< (needs STAB_WITH_CHOLMOD)
     dense = 3,       ///< Eigen dense LLᵀ: no CHOLMOD at all; best for a few dozen constraints
 };
 
 /// Fast projection (Goldenthal et al. 2007) settings.
 struct ProjectionSettings {
-    double tolerance = 1e-4;       ///< stop when max |Ck| / scale_k < tolerance (scale: l0², h0², 6V0); typical 1e-3..1e-6
-    int max_iterations = 10;       ///< cap on iterations (solves) per step; reaching it is reported in StepStats
+    double tolerance =
+        1e-4;  ///< stop when max |Ck| / scale_k < tolerance (scale: l0², h0², 6V0); typical 1e-3..1e-6
+    int max_iterations = 10;  ///< cap on iterations (solves) per step; reaching it is reported in StepStats
     double regularization = 1e-6;  ///< relative diagonal shift of J M⁻¹ Jᵀ: keeps redundant sets solvable
     Factorization factorization = Factorization::automatic;  ///< see Factorization
-    int dense_limit = 160;         ///< automatic: dense factorisation up to this many constraints
+    int dense_limit = 160;  ///< automatic: dense factorisation up to this many constraints
     /// Reuse the last factorisation (from this or an earlier step) while it reduces the violation
     /// by at least `refactor_ratio` per iteration; refactorise otherwise. false: Newton, one
     /// factorisation per iteration.
@@ -173,9 +188,9 @@ struct ProjectionSettings {
 struct HealthSettings {
     /// Blow-up when kinetic + elastic energy exceeds `energy_factor` × (the initial mechanical
     /// energy + a bound on the work done since: external forces and moving supports) + `energy_floor`.
-    double energy_factor = 100.0;   ///< dimensionless; a stable run stays far below
-    double energy_floor = 1e-12;    ///< J, absolute slack for scenes that start at rest without load
-    int check_interval = 1;         ///< steps between energy checks (finiteness is checked every step)
+    double energy_factor = 100.0;  ///< dimensionless; a stable run stays far below
+    double energy_floor = 1e-12;   ///< J, absolute slack for scenes that start at rest without load
+    int check_interval = 1;        ///< steps between energy checks (finiteness is checked every step)
 };
 
 /// A plane cut at a simulated time (docs/cutting.md).
@@ -188,39 +203,43 @@ struct ScheduledCut {
 /// Between two samples the blade sweeps the quad (a₀, b₀, b₁, a₁), cut as the two triangles
 /// (a₀, b₀, b₁) and (a₀, b₁, a₁) at the later sample's time.
 struct BladeSample {
-    double time = 0;     ///< s, strictly increasing along the blade path
-    Vec3d a{0, 0, 0};    ///< m
-    Vec3d b{0, 0, 0};    ///< m
+    double time = 0;   ///< s, strictly increasing along the blade path
+    Vec3d a{0, 0, 0};  ///< m
+    Vec3d b{0, 0, 0};  ///< m
 };
 
 /// Everything a scene adds to a model. A default Scene steps the free, undamped body with the
 /// model's baked Δt and symplectic Euler.
 struct Scene {
-    Integrator integrator = Integrator::symplectic_euler;  ///< c = 2 undamped (fourth_order: √12, two stiffness products a step)
-    double dt = 0;                        ///< s; 0: the model's baked Δt (recommended)
+    Integrator integrator =
+        Integrator::symplectic_euler;  ///< c = 2 undamped (fourth_order: √12, two stiffness products a step)
+    double dt = 0;                     ///< s; 0: the model's baked Δt (recommended)
     /// Accept a Δt that breaks the model's certificate ω²_limit Δt² ≤ c(α, Δt)². Off by default:
     /// create() returns ErrorCode::unstable_step. Unfiltered models are certified by their
     /// largest element bound. Used by tests and benchmarks that show divergence on purpose.
     bool force_dt = false;
-    double damping = 0;                   ///< α, 1/s: mass-proportional (viscous point) damping force −α m v; typical 0..10
-    Vec3d gravity{0, 0, 0};               ///< m/s²; e.g. {0, 0, -9.81} with z up
-    std::vector<FixedSet> fixed;          ///< fixed node sets (a node in several sets follows the first); empty: the model's baked mask, if any
-    std::vector<NodalLoad> loads;         ///< constant nodal forces
-    Vec3d initial_velocity{0, 0, 0};      ///< m/s, every free node
+    double damping = 0;  ///< α, 1/s: mass-proportional (viscous point) damping force −α m v; typical 0..10
+    Vec3d gravity{0, 0, 0};        ///< m/s²; e.g. {0, 0, -9.81} with z up
+    std::vector<FixedSet> fixed;   ///< fixed node sets (a node in several sets follows the first); empty: the
+                                   ///< model's baked mask, if any
+    std::vector<NodalLoad> loads;  ///< constant nodal forces
+    Vec3d initial_velocity{0, 0, 0};          ///< m/s, every free node
     Vec3d initial_angular_velocity{0, 0, 0};  ///< rad/s about the centre of mass, added to initial_velocity
-    bool corotational = true;             ///< warped stiffness; false: linear (small-deformation) forces, no rotations
-    int rotation_iterations = 1;          ///< warm-started rotation-extraction iterations per step (Newton steps); 1..4
-    FilteredRotation filtered_rotation = FilteredRotation::element;  ///< see FilteredRotation (patch: stabler, less accurate)
+    bool corotational = true;  ///< warped stiffness; false: linear (small-deformation) forces, no rotations
+    int rotation_iterations =
+        1;  ///< warm-started rotation-extraction iterations per step (Newton steps); 1..4
+    FilteredRotation filtered_rotation =
+        FilteredRotation::element;  ///< see FilteredRotation (patch: stabler, less accurate)
     FilteredTreatmentKind filtered_treatment = FilteredTreatmentKind::baked;  ///< see FilteredTreatmentKind
-    ImplicitSettings implicit;            ///< the implicit treatment's solver
-    SelectiveMassScaling selective_mass;  ///< added mass on deformation modes; empty: none
-    BackwardEulerSettings backward_euler; ///< Integrator::backward_euler's CG
-    ProjectionSettings projection;        ///< fast projection
-    HealthSettings health;                ///< divergence detection
-    int threads = 1;                      ///< worker threads for the force loop; 0: all hardware threads (needs STAB_WITH_TBB)
-    std::vector<ScheduledCut> cuts;       ///< plane cuts, in order of time
-    std::vector<BladeSample> blade;       ///< a blade path (at least two samples to cut anything)
-    CutSettings cut;                      ///< snap and filtering of every cut, scheduled or by hand
+    ImplicitSettings implicit;             ///< the implicit treatment's solver
+    SelectiveMassScaling selective_mass;   ///< added mass on deformation modes; empty: none
+    BackwardEulerSettings backward_euler;  ///< Integrator::backward_euler's CG
+    ProjectionSettings projection;         ///< fast projection
+    HealthSettings health;                 ///< divergence detection
+    int threads = 1;  ///< worker threads for the force loop; 0: all hardware threads (needs STAB_WITH_TBB)
+    std::vector<ScheduledCut> cuts;  ///< plane cuts, in order of time
+    std::vector<BladeSample> blade;  ///< a blade path (at least two samples to cut anything)
+    CutSettings cut;                 ///< snap and filtering of every cut, scheduled or by hand
 };
 
 /// Stability radius c of `integrator` with mass-proportional damping α (1/s) at step Δt (s):

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 /// The runtime: a baked model plus a scene, stepped explicitly with fast projection.
 ///
@@ -35,7 +36,8 @@ enum class StepStatus : std::uint8_t {
     projection_failed,         ///< CHOLMOD could not factorise J M⁻¹ Jᵀ (positions left unprojected)
     non_finite,                ///< a position or velocity became NaN or infinite
     energy_blow_up,            ///< kinetic + elastic energy broke the bound of HealthSettings
-    cut_failed,                ///< a scheduled cut could not be made (out of memory, or its projection could not be analysed)
+    cut_failed,  ///< a scheduled cut could not be made (out of memory, or its projection could not be
+                 ///< analysed)
 };
 
 /// Name of a step status ("energy_blow_up").
@@ -48,42 +50,45 @@ constexpr bool is_failure(StepStatus s) noexcept {
 
 /// Which phases this simulation runs (fixed at creation, from the model and the scene).
 struct Phases {
-    bool rotation = false;          ///< rotation extraction (corotational scenes)
-    bool matrix_free_forces = false;///< unfiltered elements from shape-function gradients
-    bool filtered_forces = false;   ///< filtered elements from their stored K'e
-    bool external_forces = false;   ///< gravity or nodal loads
-    bool damping = false;           ///< mass-proportional damping
-    bool prescribed_motion = false; ///< fixed nodes moving along a path
-    bool projection = false;        ///< fast projection (constraints present and the rigid treatment chosen)
-    bool implicit = false;          ///< the implicit treatment of the removed stiffness (filtered elements present)
-    bool cholmod = false;           ///< CHOLMOD set up (projection with a sparse factorisation, or the implicit treatment's solver)
-    bool threads = false;           ///< the force loop runs on more than one thread
+    bool rotation = false;            ///< rotation extraction (corotational scenes)
+    bool matrix_free_forces = false;  ///< unfiltered elements from shape-function gradients
+    bool filtered_forces = false;     ///< filtered elements from their stored K'e
+    bool external_forces = false;     ///< gravity or nodal loads
+    bool damping = false;             ///< mass-proportional damping
+    bool prescribed_motion = false;   ///< fixed nodes moving along a path
+    bool projection = false;  ///< fast projection (constraints present and the rigid treatment chosen)
+    bool implicit = false;    ///< the implicit treatment of the removed stiffness (filtered elements present)
+    bool cholmod = false;     ///< CHOLMOD set up (projection with a sparse factorisation, or the implicit
+                              ///< treatment's solver)
+    bool threads = false;     ///< the force loop runs on more than one thread
 };
 
 /// Wall time of the phases of one step, seconds.
 struct PhaseTimes {
-    double forces = 0;      ///< internal + external forces (and the fourth-order integrator's correction)
-    double integrate = 0;   ///< kicks, drift, prescribed motion
-    double treatment = 0;   ///< filtered treatment (projection)
-    double health = 0;      ///< energy and finiteness checks
-    double total = 0;       ///< the whole step
+    double forces = 0;     ///< internal + external forces (and the fourth-order integrator's correction)
+    double integrate = 0;  ///< kicks, drift, prescribed motion
+    double treatment = 0;  ///< filtered treatment (projection)
+    double health = 0;     ///< energy and finiteness checks
+    double total = 0;      ///< the whole step
 };
 
 /// Statistics of one step.
 struct StepStats {
     StepStatus status = StepStatus::ok;
-    int projection_iterations = 0;   ///< projection solves this step (0 when already within tolerance or no projection)
-    int projection_factorizations = 0; ///< numeric factorisations this step (≤ iterations: factors are reused)
-    bool projection_converged = true;///< false when the cap was hit above tolerance
-    double max_violation = 0;        ///< largest relative violation max |Ck|/scale_k after the step
-    double kinetic_energy = 0;       ///< J, ½ vᵀ M v after the step
+    int projection_iterations =
+        0;  ///< projection solves this step (0 when already within tolerance or no projection)
+    int projection_factorizations =
+        0;  ///< numeric factorisations this step (≤ iterations: factors are reused)
+    bool projection_converged = true;  ///< false when the cap was hit above tolerance
+    double max_violation = 0;          ///< largest relative violation max |Ck|/scale_k after the step
+    double kinetic_energy = 0;         ///< J, ½ vᵀ M v after the step
     /// J, the implicit treatment's added inertia ½ σΔt² vᵀ ΔK_rot v after the step (0 for the
     /// other treatments): its scheme keeps kinetic + this + elastic bounded, and the health
     /// check counts it (docs/accuracy.md)
     double added_kinetic_energy = 0;
-    double elastic_energy = 0;       ///< J, Σ ½ ueᵀ K'e ue at the start of the step (from the force pass)
-    double energy_bound = 0;         ///< J, the bound the health check compared against
-    PhaseTimes times;                ///< s
+    double elastic_energy = 0;  ///< J, Σ ½ ueᵀ K'e ue at the start of the step (from the force pass)
+    double energy_bound = 0;    ///< J, the bound the health check compared against
+    PhaseTimes times;           ///< s
 };
 
 /// Totals over all steps since creation.
@@ -164,7 +169,8 @@ public:
     /// (the stored rotations included) as it was.
     struct Energy {
         double kinetic = 0;
-        double added_kinetic = 0;  ///< the implicit treatment's ½ σΔt² vᵀ ΔK_rot v (StepStats::added_kinetic_energy)
+        double added_kinetic =
+            0;  ///< the implicit treatment's ½ σΔt² vᵀ ΔK_rot v (StepStats::added_kinetic_energy)
         double elastic = 0;
         double potential = 0;
     };
@@ -191,15 +197,17 @@ public:
     /// Change the step (s) for the steps that follow. Checked against the certificate by the
     /// same rule as create() (stab::certified_omega2: the certified λmax of a certified
     /// selection, else the largest unfiltered element bound and the clamp limit), unless the
-    /// scene forces Δt; the error gives the largest stable step (stab::largest_stable_dt). For references that lower Δt after a cut; the paper's method never needs it.
+    /// scene forces Δt; the error gives the largest stable step (stab::largest_stable_dt). For references
+    /// that lower Δt after a cut; the paper's method never needs it.
     [[nodiscard]] Result<double> set_dt(double dt) noexcept;
 
-    double dt() const noexcept;                 ///< s
-    double time() const noexcept;               ///< s simulated since creation
-    double stability_radius() const noexcept;   ///< c of the scene's integrator and damping at dt()
+    double dt() const noexcept;                ///< s
+    double time() const noexcept;              ///< s simulated since creation
+    double stability_radius() const noexcept;  ///< c of the scene's integrator and damping at dt()
     std::size_t node_count() const noexcept;
     std::size_t tet_count() const noexcept;
-    std::size_t constraint_count() const noexcept;  ///< edge + height + volume + modal constraints of the model
+    std::size_t constraint_count()
+        const noexcept;  ///< edge + height + volume + modal constraints of the model
     const Model& model() const noexcept;
     const Scene& scene() const noexcept;
 

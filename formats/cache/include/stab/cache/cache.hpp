@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 /// The `.stab` cache: a derived, rebuildable binary copy of a baked Model (stab/core/model.hpp).
 /// The format is documented byte by byte in docs/cache-format.md. This library is serialisation
@@ -31,8 +32,8 @@ inline constexpr std::uint32_t format_version = 2;
 
 /// Checks the caller asks read() to make on top of the file's own consistency.
 struct ReadOptions {
-    std::uint64_t expected_mesh_hash = 0;     ///< refuse a cache of another mesh (mesh_hash()); 0: don't check
-    std::uint64_t expected_settings_hash = 0; ///< refuse a cache baked with other settings; 0: don't check
+    std::uint64_t expected_mesh_hash = 0;  ///< refuse a cache of another mesh (mesh_hash()); 0: don't check
+    std::uint64_t expected_settings_hash = 0;  ///< refuse a cache baked with other settings; 0: don't check
 };
 
 /// Write `model` to `path` atomically: a temporary file in the same directory, fsync, rename.

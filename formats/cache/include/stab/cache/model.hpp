@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 /// The cache stores the model of libstab/core (stab/core/model.hpp); these names keep the
 /// spelling `stab::cache::Model` working for code written before the model moved there.

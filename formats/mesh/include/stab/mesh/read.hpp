@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 /// Mesh readers: every supported file format to one TetMesh.
 ///

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 /// Writers for ParaView: the classified mesh of a bake and the time series of a run.
 /// Present only in builds with STAB_WITH_VTK (see stab/config.hpp).
@@ -37,8 +38,8 @@ using ElementMeasures = stab::ElementMeasures;
 /// Point array fixed (UInt8) when model.fixed or, failing that, mesh.fixed is non-empty.
 /// `model` must hold the mesh's #tets (and, if given, #nodes) in the mesh's order.
 /// Throws stab::Exception on mismatched sizes or a failed write; `out` is then left as it was.
-void write_classified_vtu(const std::filesystem::path& out, const TetMesh& mesh,
-                          const cache::Model& model, const ElementMeasures& measures);
+void write_classified_vtu(const std::filesystem::path& out, const TetMesh& mesh, const cache::Model& model,
+                          const ElementMeasures& measures);
 
 /// Writes the frames of a simulation as `<dir>/<basename>_000000.vtu`, ... and, on finish(),
 /// the ParaView collection `<dir>/<basename>.pvd` that lists each frame with its time.
@@ -54,8 +55,7 @@ public:
 
     /// The series of a baked model (its rest positions and tets); every frame also holds the
     /// model's filtered_modes (see set_filtered_modes()).
-    PvdSeriesWriter(const std::filesystem::path& dir, std::string basename,
-                    const cache::Model& model);
+    PvdSeriesWriter(const std::filesystem::path& dir, std::string basename, const cache::Model& model);
 
     /// Writes the .pvd if frames were written and finish() was not called (errors swallowed:
     /// call finish() to see them).
@@ -72,9 +72,8 @@ public:
     /// (dimensionless, 0 where unconstrained). Any span but `positions` may be empty, and the
     /// array is then left out of the frame. Throws stab::Exception on a wrong length or a failed
     /// write.
-    void write_frame(double time, std::span<const double> positions,
-                     std::span<const double> displacement, std::span<const double> velocity,
-                     std::span<const std::uint8_t> shape_class,
+    void write_frame(double time, std::span<const double> positions, std::span<const double> displacement,
+                     std::span<const double> velocity, std::span<const std::uint8_t> shape_class,
                      std::span<const double> constraint_violation);
 
     /// Change the mesh for the frames that follow (a cut adds nodes and tets; each frame is its

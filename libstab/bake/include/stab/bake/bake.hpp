@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 /// The mesh-level bake: from a validated tetrahedral mesh to a baked stab::Model (docs/design.md).
 ///
@@ -26,13 +27,14 @@ struct AutoStep {
 
 /// Bake options. Defaults are those of `stab-prep` and are documented in docs/stab-prep.md.
 struct Settings {
-    Material material;                          ///< E, ν, ρ
-    double dt = 0;                              ///< s; 0 picks one by `auto_step`
-    Integrator integrator = Integrator::symplectic_euler;  ///< the scheme the model is filtered for (c = 2 undamped)
-    double damping = 0;                         ///< mass-proportional damping α, 1/s; lowers c (stab::stability_radius)
-    double safety = 0.9;                        ///< keep ω² ≤ (safety·c/Δt)²; 0.9 as in explicit crash codes
-    AutoStep auto_step;                         ///< used when dt == 0
-    element::ClassifyThresholds thresholds;     ///< shape-class rule
+    Material material;  ///< E, ν, ρ
+    double dt = 0;      ///< s; 0 picks one by `auto_step`
+    Integrator integrator =
+        Integrator::symplectic_euler;  ///< the scheme the model is filtered for (c = 2 undamped)
+    double damping = 0;   ///< mass-proportional damping α, 1/s; lowers c (stab::stability_radius)
+    double safety = 0.9;  ///< keep ω² ≤ (safety·c/Δt)²; 0.9 as in explicit crash codes
+    AutoStep auto_step;   ///< used when dt == 0
+    element::ClassifyThresholds thresholds;  ///< shape-class rule
     /// What replaces the removed stiffness (docs/accuracy.md): the paper's class constraints,
     /// modal constraints, the implicit treatment, or nothing.
     Treatment treatment = Treatment::class_constraints;
@@ -42,17 +44,17 @@ struct Settings {
     FilterSelection selection = FilterSelection::element_bound;
     /// Certified selection: accept when the Lanczos estimate is ≤ (1 − margin)·(safety·c/Δt)².
     double certify_margin = 0.01;
-    LanczosSettings lanczos;                    ///< the certified selection's eigensolver
-    int threads = 0;                            ///< 0: all hardware threads
-    ProgressSink progress;                      ///< called with elements done / total; may be empty
+    LanczosSettings lanczos;  ///< the certified selection's eigensolver
+    int threads = 0;          ///< 0: all hardware threads
+    ProgressSink progress;    ///< called with elements done / total; may be empty
 };
 
 /// What the bake found, for the summary and the JSON report.
 struct Summary {
     std::size_t nodes = 0;
     std::size_t tets = 0;
-    std::array<std::size_t, shape_class_count> per_class{};         ///< all elements, by ShapeClass
-    std::array<std::size_t, shape_class_count> filtered_per_class{};///< filtered elements, by ShapeClass
+    std::array<std::size_t, shape_class_count> per_class{};           ///< all elements, by ShapeClass
+    std::array<std::size_t, shape_class_count> filtered_per_class{};  ///< filtered elements, by ShapeClass
     std::size_t filtered_elements = 0;
     std::size_t filtered_modes = 0;
     std::size_t edge_constraints = 0;
@@ -65,16 +67,18 @@ struct Summary {
     double omega2_limit = 0;            ///< (safety·c/dt)², 1/s²
     Treatment treatment = Treatment::class_constraints;
     FilterSelection selection = FilterSelection::element_bound;
-    std::size_t candidates = 0;         ///< elements above the element bound (all filtered with FilterSelection::element_bound)
+    std::size_t candidates =
+        0;  ///< elements above the element bound (all filtered with FilterSelection::element_bound)
     std::size_t modal_constraints = 0;
     /// Certified selection: candidates whose μe (λmax of Ke scaled by its corners' assembled
     /// masses) alone exceeds ω²_limit. Each must be filtered in any certified model at this Δt:
     /// leaving one unfiltered keeps λmax(M⁻¹K') ≥ μe. A floor for every element-wise treatment.
     std::size_t necessary = 0;
-    double certified_lambda = 0;        ///< 1/s², the accepted Lanczos estimate (certified selection)
-    double global_lambda_unfiltered = 0;///< 1/s², Lanczos λmax(M⁻¹K) of the unfiltered model (certified selection)
-    int lanczos_runs = 0;               ///< estimates the selection needed
-    double certify_seconds = 0;         ///< wall time of the certified selection
+    double certified_lambda = 0;  ///< 1/s², the accepted Lanczos estimate (certified selection)
+    double global_lambda_unfiltered =
+        0;                 ///< 1/s², Lanczos λmax(M⁻¹K) of the unfiltered model (certified selection)
+    int lanczos_runs = 0;  ///< estimates the selection needed
+    double certify_seconds = 0;  ///< wall time of the certified selection
 };
 
 /// Bake `mesh` with `settings`. The mesh must have passed validate(); throws stab::Exception with
@@ -83,7 +87,7 @@ struct Summary {
 /// spectrum (a scene may fix more nodes, never fewer: the runtime checks).
 /// The result does not depend on the thread count (byte-identical caches).
 Model bake(const TetMesh& mesh, const Settings& settings, Summary* summary = nullptr,
-                  ElementMeasures* measures = nullptr);
+           ElementMeasures* measures = nullptr);
 
 /// Check the settings before any work; throws stab::Exception naming the option and its value.
 void check_settings(const Settings& settings);

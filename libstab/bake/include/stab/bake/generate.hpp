@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 /// Mesh generators for samples, tests and benchmarks: meshes whose shape we know exactly.
 /// Every generated tet is positively oriented.

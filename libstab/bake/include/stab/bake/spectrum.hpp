@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 /// The global spectrum of a mesh: λmax(M⁻¹K) by Lanczos (Spectra), for the certified selection
 /// of the bake (docs/accuracy.md) and for stab-bench's global critical step.
@@ -47,7 +48,8 @@ public:
     /// lumped node masses (kg, > 0); `fixed` (#nodes, or empty) removes nodes. Throws
     /// stab::Exception when no node is free or the sizes disagree.
     ScaledStiffness(std::span<const std::int32_t> tets, std::span<const double> node_mass,
-                    std::span<const std::uint8_t> fixed, const std::function<element::Mat12(std::size_t)>& element_matrix);
+                    std::span<const std::uint8_t> fixed,
+                    const std::function<element::Mat12(std::size_t)>& element_matrix);
 
     /// Per-element corrections Ce (12×12, N/m) of elements `elements`; the first `active()` of
     /// them are added to K. Replaces earlier corrections and activates none.
@@ -63,11 +65,11 @@ public:
     Eigen::MatrixXd dense() const;
 
 private:
-    Eigen::SparseMatrix<double> m_base;        // scaled base, free DOFs
-    std::vector<std::int32_t> m_tets;          // #tets × 4
-    std::vector<std::int64_t> m_dof;           // #nodes: first free DOF / 3, or -1
-    std::vector<double> m_inv_sqrt_mass;       // #nodes
-    std::vector<std::int32_t> m_elements;      // corrections
+    Eigen::SparseMatrix<double> m_base;    // scaled base, free DOFs
+    std::vector<std::int32_t> m_tets;      // #tets × 4
+    std::vector<std::int64_t> m_dof;       // #nodes: first free DOF / 3, or -1
+    std::vector<double> m_inv_sqrt_mass;   // #nodes
+    std::vector<std::int32_t> m_elements;  // corrections
     std::vector<element::Mat12> m_matrices;
     std::size_t m_active = 0;
 };
@@ -76,6 +78,7 @@ private:
 /// is positive (a warm start; a little noise is added so that no direction is missing) and the
 /// Ritz vector on exit. Below 3 DOFs, or when Lanczos fails on a small operator (≤ 6000 DOFs),
 /// the dense route; throws stab::Exception when Lanczos fails on a large one.
-LambdaMax lambda_max(const ScaledStiffness& a, const LanczosSettings& settings = {}, Eigen::VectorXd* vector = nullptr);
+LambdaMax lambda_max(const ScaledStiffness& a, const LanczosSettings& settings = {},
+                     Eigen::VectorXd* vector = nullptr);
 
 }  // namespace stab::bake

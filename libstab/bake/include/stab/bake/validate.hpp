@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 /// Validation of a tetrahedral mesh before any work (docs/stab-prep.md). Every problem is reported with
 /// the file, the cell or point index and what is wrong. Orientation and degeneracy are decided
@@ -14,15 +15,16 @@
 namespace stab::bake {
 
 struct ValidateOptions {
-    double min_relative_volume = 1e-13;  ///< |V| / (longest edge)³ below this is near-zero volume: an error
-                                         ///< (a regular tet has 0.118; double precision keeps ~3 digits at 1e-13)
-    bool reorient = false;               ///< swap two corners of inverted tets instead of failing
+    double min_relative_volume =
+        1e-13;              ///< |V| / (longest edge)³ below this is near-zero volume: an error
+                            ///< (a regular tet has 0.118; double precision keeps ~3 digits at 1e-13)
+    bool reorient = false;  ///< swap two corners of inverted tets instead of failing
 };
 
 /// Findings that are not errors.
 struct ValidateReport {
-    std::vector<std::string> warnings;   ///< unreferenced points, duplicate points that do not crack the mesh
-    std::size_t reoriented = 0;          ///< tets whose orientation was flipped (reorient option)
+    std::vector<std::string> warnings;  ///< unreferenced points, duplicate points that do not crack the mesh
+    std::size_t reoriented = 0;         ///< tets whose orientation was flipped (reorient option)
 };
 
 /// Check `mesh` (and reorient it in place when asked). Throws stab::Exception naming mesh.source,

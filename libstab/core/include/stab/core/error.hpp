@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 /// The one exception type of the offline code (libstab, formats' writers and mesh readers,
 /// tools). The runtime never throws, and the cache's loader returns a Result instead: both use

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 /// Libraries never print: they report through a sink that the host program installs.
 /// The tools connect it to stderr. The default sink discards everything.

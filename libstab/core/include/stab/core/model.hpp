@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 /// A baked model: everything the runtime needs to step a scene. The bake makes it, the `.stab`
 /// cache (formats/cache) stores it, the runtime steps it; this header is the one definition of
@@ -23,20 +24,20 @@ namespace stab {
 
 /// Settings the bake was run with; they decide the filtered stiffness, so they are hashed.
 struct BakeInfo {
-    Material material;              ///< E, ν, ρ of the whole mesh
-    double dt = 0;                  ///< the time step the model was filtered for, s
-    double stability_radius = 2;    ///< c of the integrator (2 for symplectic Euler / Verlet)
-    double safety = 0.9;            ///< the filter keeps ω² ≤ (safety · c / Δt)²
-    double omega2_limit = 0;        ///< (safety · c / dt)², 1/s²: the clamp limit divided by me
-    double typical_edge = 0;        ///< m, the edge length the `small` class is measured against
-    Treatment treatment = Treatment::class_constraints;  ///< what replaces the removed stiffness ΔK
-    FilterSelection selection = FilterSelection::element_bound;      ///< which elements were filtered
+    Material material;            ///< E, ν, ρ of the whole mesh
+    double dt = 0;                ///< the time step the model was filtered for, s
+    double stability_radius = 2;  ///< c of the integrator (2 for symplectic Euler / Verlet)
+    double safety = 0.9;          ///< the filter keeps ω² ≤ (safety · c / Δt)²
+    double omega2_limit = 0;      ///< (safety · c / dt)², 1/s²: the clamp limit divided by me
+    double typical_edge = 0;      ///< m, the edge length the `small` class is measured against
+    Treatment treatment = Treatment::class_constraints;          ///< what replaces the removed stiffness ΔK
+    FilterSelection selection = FilterSelection::element_bound;  ///< which elements were filtered
     /// 1/s²: with FilterSelection::certified, the Lanczos estimate of λmax of the certificate operator
     /// (M⁻¹K' for an explicit treatment, M⁻¹(K' + (1 − c²/2)ΔK) for the implicit one) that the
     /// bake accepted; 0 with the element bound (the runtime then certifies by max ω²e).
     double certified_lambda = 0;
-    std::uint64_t mesh_hash = 0;    ///< xxh64 of rest positions and tets (see mesh_hash())
-    std::uint64_t settings_hash = 0;///< xxh64 of the fields above and the bake options
+    std::uint64_t mesh_hash = 0;      ///< xxh64 of rest positions and tets (see mesh_hash())
+    std::uint64_t settings_hash = 0;  ///< xxh64 of the fields above and the bake options
 };
 
 /// One baked model. Shapes are given as "rows × columns" of the flat arrays.
@@ -44,27 +45,27 @@ struct Model {
     BakeInfo info;
 
     // Mesh (always present)
-    std::vector<double> rest_positions;       ///< #nodes × 3, m
-    std::vector<std::int32_t> tets;           ///< #tets × 4, positively oriented
-    std::vector<double> node_mass;            ///< #nodes, kg (lumped: Σ ρVe/4)
+    std::vector<double> rest_positions;  ///< #nodes × 3, m
+    std::vector<std::int32_t> tets;      ///< #tets × 4, positively oriented
+    std::vector<double> node_mass;       ///< #nodes, kg (lumped: Σ ρVe/4)
 
     // Per element (always present)
-    std::vector<std::uint8_t> shape_class;    ///< #tets, ShapeClass codes
-    std::vector<double> omega2;               ///< #tets, λmax(Ke)/me of the unfiltered element, 1/s²
-    std::vector<std::uint8_t> filtered_modes; ///< #tets, count of clamped modes (0: unfiltered)
-    std::vector<std::uint8_t> constraint_kind;///< #tets, ConstraintKind codes
+    std::vector<std::uint8_t> shape_class;      ///< #tets, ShapeClass codes
+    std::vector<double> omega2;                 ///< #tets, λmax(Ke)/me of the unfiltered element, 1/s²
+    std::vector<std::uint8_t> filtered_modes;   ///< #tets, count of clamped modes (0: unfiltered)
+    std::vector<std::uint8_t> constraint_kind;  ///< #tets, ConstraintKind codes
 
     // Filtered elements (empty when none is filtered)
-    std::vector<std::int32_t> filtered;       ///< #filtered, element indices, ascending
-    std::vector<double> filtered_stiffness;   ///< #filtered × 144, K'e in the rest frame, row-major, N/m
+    std::vector<std::int32_t> filtered;      ///< #filtered, element indices, ascending
+    std::vector<double> filtered_stiffness;  ///< #filtered × 144, K'e in the rest frame, row-major, N/m
 
     // Constraints (each kind present only when used); shared edges stored once
-    std::vector<std::int32_t> edge_nodes;     ///< #edge constraints × 2, node indices (a < b)
-    std::vector<double> edge_rest;            ///< #edge constraints, l0², m²
-    std::vector<std::int32_t> height_nodes;   ///< #height constraints × 4: face x, y, z, then apex w
-    std::vector<double> height_rest;          ///< #height constraints, h0², m²
-    std::vector<std::int32_t> volume_nodes;   ///< #volume constraints × 4, a positively oriented tet
-    std::vector<double> volume_rest;          ///< #volume constraints, 6 V0, m³
+    std::vector<std::int32_t> edge_nodes;    ///< #edge constraints × 2, node indices (a < b)
+    std::vector<double> edge_rest;           ///< #edge constraints, l0², m²
+    std::vector<std::int32_t> height_nodes;  ///< #height constraints × 4: face x, y, z, then apex w
+    std::vector<double> height_rest;         ///< #height constraints, h0², m²
+    std::vector<std::int32_t> volume_nodes;  ///< #volume constraints × 4, a positively oriented tet
+    std::vector<double> volume_rest;         ///< #volume constraints, 6 V0, m³
 
     // Modal constraints (Treatment::modal_constraints): one per clamped mode,
     // C = φᵀ(Reᵀ xe − x0e) with φ the unit mode in the element's rest frame
@@ -72,7 +73,7 @@ struct Model {
     std::vector<double> modal_vectors;        ///< #modal constraints × 12, φ (corner by corner, x y z)
 
     // Scene data baked in (optional)
-    std::vector<std::uint8_t> fixed;          ///< #nodes or empty: 1 where the node is fixed
+    std::vector<std::uint8_t> fixed;  ///< #nodes or empty: 1 where the node is fixed
 
     std::size_t node_count() const { return node_mass.size(); }
     std::size_t tet_count() const { return tets.size() / 4; }
@@ -82,8 +83,8 @@ struct Model {
 /// section name; empty for the bake settings in `info`), the flat index into it when one entry
 /// is at fault, and a sentence saying what.
 struct ModelProblem {
-    std::string_view array;     ///< "node_mass", "tets", ...; empty: `info`
-    std::uint64_t index = 0;    ///< flat index into `array`, when has_index
+    std::string_view array;   ///< "node_mass", "tets", ...; empty: `info`
+    std::uint64_t index = 0;  ///< flat index into `array`, when has_index
     bool has_index = false;
     std::string what;
 };

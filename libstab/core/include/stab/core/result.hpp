@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 /// The result vocabulary of every call that reports a failure instead of throwing: the cache's
 /// loader (stab::cache::read) and the runtime's API (stab::runtime). A Result<T> holds a value
@@ -24,13 +25,13 @@ namespace stab {
 enum class ErrorCode : std::uint8_t {
     // What the runtime returns (stab::runtime): a cache refused by its loader is corrupt_cache
     // there, whatever the loader's own code below said; io and out_of_memory pass through.
-    io = 1,          ///< the file is missing, a directory, or unreadable
-    corrupt_cache,   ///< the cache was refused by its loader (magic, version, checksum, truncation, mismatch)
-    invalid_model,   ///< the model's arrays disagree (sizes, indices, non-positive masses)
-    invalid_scene,   ///< a scene setting is out of range (named in the message)
-    unstable_step,   ///< Δt breaks the model's stability certificate and the scene does not force it
-    solver,          ///< CHOLMOD could not analyse the constraint system
-    out_of_memory,   ///< an allocation failed
+    io = 1,         ///< the file is missing, a directory, or unreadable
+    corrupt_cache,  ///< the cache was refused by its loader (magic, version, checksum, truncation, mismatch)
+    invalid_model,  ///< the model's arrays disagree (sizes, indices, non-positive masses)
+    invalid_scene,  ///< a scene setting is out of range (named in the message)
+    unstable_step,  ///< Δt breaks the model's stability certificate and the scene does not force it
+    solver,         ///< CHOLMOD could not analyse the constraint system
+    out_of_memory,  ///< an allocation failed
     // What the cache's loader returns besides io and out_of_memory (stab::cache::read): which
     // check of the file failed.
     bad_magic,          ///< not a `.stab` file
@@ -48,23 +49,40 @@ enum class ErrorCode : std::uint8_t {
 /// Name of an error code ("corrupt_cache"), for messages and logs.
 constexpr std::string_view error_code_name(ErrorCode c) noexcept {
     switch (c) {
-        case ErrorCode::io: return "io";
-        case ErrorCode::corrupt_cache: return "corrupt_cache";
-        case ErrorCode::invalid_model: return "invalid_model";
-        case ErrorCode::invalid_scene: return "invalid_scene";
-        case ErrorCode::unstable_step: return "unstable_step";
-        case ErrorCode::solver: return "solver";
-        case ErrorCode::out_of_memory: return "out_of_memory";
-        case ErrorCode::bad_magic: return "bad_magic";
-        case ErrorCode::bad_version: return "bad_version";
-        case ErrorCode::bad_endianness: return "bad_endianness";
-        case ErrorCode::bad_scalar_size: return "bad_scalar_size";
-        case ErrorCode::truncated: return "truncated";
-        case ErrorCode::bad_checksum: return "bad_checksum";
-        case ErrorCode::bad_section: return "bad_section";
-        case ErrorCode::mesh_mismatch: return "mesh_mismatch";
-        case ErrorCode::settings_mismatch: return "settings_mismatch";
-        case ErrorCode::inconsistent: return "inconsistent";
+        case ErrorCode::io:
+            return "io";
+        case ErrorCode::corrupt_cache:
+            return "corrupt_cache";
+        case ErrorCode::invalid_model:
+            return "invalid_model";
+        case ErrorCode::invalid_scene:
+            return "invalid_scene";
+        case ErrorCode::unstable_step:
+            return "unstable_step";
+        case ErrorCode::solver:
+            return "solver";
+        case ErrorCode::out_of_memory:
+            return "out_of_memory";
+        case ErrorCode::bad_magic:
+            return "bad_magic";
+        case ErrorCode::bad_version:
+            return "bad_version";
+        case ErrorCode::bad_endianness:
+            return "bad_endianness";
+        case ErrorCode::bad_scalar_size:
+            return "bad_scalar_size";
+        case ErrorCode::truncated:
+            return "truncated";
+        case ErrorCode::bad_checksum:
+            return "bad_checksum";
+        case ErrorCode::bad_section:
+            return "bad_section";
+        case ErrorCode::mesh_mismatch:
+            return "mesh_mismatch";
+        case ErrorCode::settings_mismatch:
+            return "settings_mismatch";
+        case ErrorCode::inconsistent:
+            return "inconsistent";
     }
     return "unknown";
 }
@@ -83,8 +101,8 @@ namespace detail {
 [[noreturn]] inline void bad_result_access(const char* what, const Error* error) noexcept {
     if (error)
         std::fprintf(stderr, "stab: %s of a failed Result (%.*s: %s)\n", what,
-                     static_cast<int>(error_code_name(error->code).size()), error_code_name(error->code).data(),
-                     error->message.c_str());
+                     static_cast<int>(error_code_name(error->code).size()),
+                     error_code_name(error->code).data(), error->message.c_str());
     else
         std::fprintf(stderr, "stab: %s of a Result that holds a value\n", what);
     std::abort();
@@ -111,14 +129,16 @@ public:
     /// The error; only when !ok(), else aborts.
     const Error& error() const noexcept {
         const Error* e = std::get_if<1>(&m_state);
-        if (!e) detail::bad_result_access("error()", nullptr);
+        if (!e)
+            detail::bad_result_access("error()", nullptr);
         return *e;
     }
 
 private:
     T* checked_value() const noexcept {
         const T* v = std::get_if<0>(&m_state);
-        if (!v) detail::bad_result_access("value()", std::get_if<1>(&m_state));
+        if (!v)
+            detail::bad_result_access("value()", std::get_if<1>(&m_state));
         return const_cast<T*>(v);
     }
 

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 /// The stability radius c of stab's explicit integrators: a mode of angular frequency ω is
 /// stable at step Δt when ωΔt ≤ c. Shared by the bake (which filters for c) and the runtime

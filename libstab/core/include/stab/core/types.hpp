@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 /// Core vocabulary shared by every stab module: meshes, materials, shape classes and
 /// constraint kinds. Standard library only, so that the cache format and the runtime can use
@@ -23,17 +24,17 @@ using Vec3d = std::array<double, 3>;
 /// A tetrahedral mesh as read from a file. Rest positions in metres; a tet (i,j,k,l) is
 /// positively oriented when (xj-xi)·((xk-xi)×(xl-xi)) > 0.
 struct TetMesh {
-    std::vector<Vec3d> points;                         ///< #points × 3, metres
-    std::vector<std::array<std::int32_t, 4>> tets;     ///< #tets × 4, indices into points
-    std::vector<std::uint8_t> fixed;                   ///< #points or empty: 1 where the file marks a node fixed
-    std::string source;                                ///< file the mesh came from (for messages)
+    std::vector<Vec3d> points;                      ///< #points × 3, metres
+    std::vector<std::array<std::int32_t, 4>> tets;  ///< #tets × 4, indices into points
+    std::vector<std::uint8_t> fixed;                ///< #points or empty: 1 where the file marks a node fixed
+    std::string source;                             ///< file the mesh came from (for messages)
 };
 
 /// Isotropic linear elastic material.
 struct Material {
-    double young_modulus = 1.0e4;   ///< E, Pa; soft tissue ~1e4, rubber ~1e6, steel ~2e11
-    double poisson_ratio = 0.3;     ///< ν, dimensionless, in (-1, 0.5)
-    double density = 1000.0;        ///< ρ, kg/m³; water 1000
+    double young_modulus = 1.0e4;  ///< E, Pa; soft tissue ~1e4, rubber ~1e6, steel ~2e11
+    double poisson_ratio = 0.3;    ///< ν, dimensionless, in (-1, 0.5)
+    double density = 1000.0;       ///< ρ, kg/m³; water 1000
 };
 
 /// Geometric shape class of a tetrahedron (Bern, Chew, Eppstein, Ruppert 1995).
@@ -51,8 +52,8 @@ inline constexpr int shape_class_count = 7;
 
 /// Name of a shape class as written in `shape_class_names` and in summaries.
 constexpr std::string_view shape_class_name(ShapeClass c) {
-    constexpr std::string_view names[] = {"well_shaped", "small", "needle", "wedge",
-                                           "spindle",     "sliver", "cap"};
+    constexpr std::string_view names[] = {"well_shaped", "small",  "needle", "wedge",
+                                          "spindle",     "sliver", "cap"};
     const auto i = static_cast<unsigned>(c);
     return i < shape_class_count ? names[i] : std::string_view{"unknown"};
 }
@@ -60,19 +61,19 @@ constexpr std::string_view shape_class_name(ShapeClass c) {
 /// Which constraints rigidify a filtered element (docs/shape-classes.md).
 /// The numeric codes are stored in caches and in the `constraint_kind` cell array: never renumber.
 enum class ConstraintKind : std::uint8_t {
-    none = 0,            ///< unfiltered, or filtered with constraints switched off
-    shortest_edge = 1,   ///< wedge: one edge constraint on the shortest edge
-    three_edges = 2,     ///< needle: the three edges of the short face
-    whole_element = 3,   ///< small, spindle, sliver, or several filtered modes: all six edges
-    shortest_height = 4, ///< cap: the height from the apex to its opposite face
-    volume = 5,          ///< one volume constraint (optional rule)
-    modal = 6,           ///< one constraint per clamped mode (beyond the paper)
+    none = 0,             ///< unfiltered, or filtered with constraints switched off
+    shortest_edge = 1,    ///< wedge: one edge constraint on the shortest edge
+    three_edges = 2,      ///< needle: the three edges of the short face
+    whole_element = 3,    ///< small, spindle, sliver, or several filtered modes: all six edges
+    shortest_height = 4,  ///< cap: the height from the apex to its opposite face
+    volume = 5,           ///< one volume constraint (optional rule)
+    modal = 6,            ///< one constraint per clamped mode (beyond the paper)
 };
 inline constexpr int constraint_kind_count = 7;
 
 constexpr std::string_view constraint_kind_name(ConstraintKind k) {
-    constexpr std::string_view names[] = {"none",   "shortest_edge", "three_edges", "whole_element",
-                                           "shortest_height", "volume", "modal"};
+    constexpr std::string_view names[] = {
+        "none", "shortest_edge", "three_edges", "whole_element", "shortest_height", "volume", "modal"};
     const auto i = static_cast<unsigned>(k);
     return i < constraint_kind_count ? names[i] : std::string_view{"unknown"};
 }
@@ -96,7 +97,8 @@ constexpr std::string_view treatment_name(Treatment t) {
 /// Which elements are filtered. Stored in caches: never renumber.
 enum class FilterSelection : std::uint8_t {
     element_bound = 0,  ///< the paper: every element whose own bound ω²e exceeds the limit
-    certified = 1,      ///< the fewest, in decreasing global cost μe, for which a global Lanczos estimate certifies Δt
+    certified =
+        1,  ///< the fewest, in decreasing global cost μe, for which a global Lanczos estimate certifies Δt
 };
 inline constexpr int selection_count = 2;
 
@@ -112,7 +114,7 @@ struct ElementMeasures {
     std::vector<double> volume;            ///< m³, positive for a positively oriented tet
     std::vector<double> min_dihedral_deg;  ///< smallest of the six dihedral angles, degrees
     std::vector<double> max_dihedral_deg;  ///< largest of the six dihedral angles, degrees
-    std::vector<double> edge_ratio;        ///< longest / shortest edge, >= 1 (Verdict's and ParaView's edge ratio)
+    std::vector<double> edge_ratio;  ///< longest / shortest edge, >= 1 (Verdict's and ParaView's edge ratio)
 };
 
 /// Explicit integrators of the runtime. The first two have stability radius c = 2 when

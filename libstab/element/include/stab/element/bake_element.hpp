@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 /// What the bake computes for one element, as one call: shared by the mesh bake
 /// (stab::bake::bake) and by the runtime, which re-bakes the elements a cut creates or changes.
@@ -33,14 +34,15 @@ ElementBound bound_element(const Corners& x, const Material& material, double ty
 
 /// The constraints one filtered element contributes, with their rest values.
 struct ElementConstraints {
-    LocalConstraints local;   ///< local edges, or the cap's apex, or the whole element
-    double height_squared = 0;///< h0² of the apex (shortest_height), m²
-    double six_volume = 0;    ///< 6 V0 (volume), m³
+    LocalConstraints local;     ///< local edges, or the cap's apex, or the whole element
+    double height_squared = 0;  ///< h0² of the apex (shortest_height), m²
+    double six_volume = 0;      ///< 6 V0 (volume), m³
 };
 
 /// Step 2: clamp Ke's modes above me·omega2_limit (omega2_limit in 1/s²): K'e with Ke's
 /// eigenpairs (what the treatments build on: ΔKe, modal constraint vectors).
-Filtered filter_element(const Corners& x, const ElementBound& bound, const Material& material, double omega2_limit);
+Filtered filter_element(const Corners& x, const ElementBound& bound, const Material& material,
+                        double omega2_limit);
 
 /// Step 3 of the class treatment (the paper's rule): the constraints of a filtered element of
 /// class `shape_class` with `clamped_modes` (≥ 1) clamped modes, from its geometry.
@@ -59,8 +61,8 @@ ElementConstraints element_constraints(const Corners& x, ConstraintKind kind);
 /// `rest_positions`: #nodes × 3, m.
 template <class ConstraintArrays>
 void build_constraint_set(std::span<const std::array<std::int32_t, 4>> tets,
-                          std::span<const ElementConstraints> constraints, std::span<const double> rest_positions,
-                          ConstraintArrays& out) {
+                          std::span<const ElementConstraints> constraints,
+                          std::span<const double> rest_positions, ConstraintArrays& out) {
     out.edge_nodes.clear();
     out.edge_rest.clear();
     out.height_nodes.clear();
@@ -78,7 +80,8 @@ void build_constraint_set(std::span<const std::array<std::int32_t, 4>> tets,
         }
         if (lc.kind == ConstraintKind::shortest_height) {
             for (int i = 0; i < 4; ++i)
-                if (i != lc.apex) out.height_nodes.push_back(v[static_cast<std::size_t>(i)]);
+                if (i != lc.apex)
+                    out.height_nodes.push_back(v[static_cast<std::size_t>(i)]);
             out.height_nodes.push_back(v[static_cast<std::size_t>(lc.apex)]);
             out.height_rest.push_back(constraints[f].height_squared);
         } else if (lc.kind == ConstraintKind::volume) {
@@ -93,7 +96,8 @@ void build_constraint_set(std::span<const std::array<std::int32_t, 4>> tets,
         out.edge_nodes.push_back(b);
         double l2 = 0;
         for (std::size_t k = 0; k < 3; ++k) {
-            const double d = rest_positions[3 * static_cast<std::size_t>(b) + k] - rest_positions[3 * static_cast<std::size_t>(a) + k];
+            const double d = rest_positions[3 * static_cast<std::size_t>(b) + k] -
+                             rest_positions[3 * static_cast<std::size_t>(a) + k];
             l2 += d * d;
         }
         out.edge_rest.push_back(l2);

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 /// Element kernels: everything stab computes for one tetrahedron in isolation.
 ///
@@ -114,11 +115,11 @@ inline double critical_step(double omega2, double stability_radius) {
 
 /// Result of clamping a stiffness matrix's spectrum.
 struct Filtered {
-    Mat12 stiffness;                   ///< K'e = Φ Λ' Φᵀ, N/m
-    Vec12 eigenvalues;                 ///< Λ of Ke, ascending, N/m
-    Mat12 eigenvectors;                ///< Φ, orthonormal columns matching `eigenvalues`
-    int clamped_modes = 0;             ///< eigenvalues that were above the limit
-    bool reclamped = false;            ///< the rest-shape overload found K' to be rounding noise and clamped it again
+    Mat12 stiffness;         ///< K'e = Φ Λ' Φᵀ, N/m
+    Vec12 eigenvalues;       ///< Λ of Ke, ascending, N/m
+    Mat12 eigenvectors;      ///< Φ, orthonormal columns matching `eigenvalues`
+    int clamped_modes = 0;   ///< eigenvalues that were above the limit
+    bool reclamped = false;  ///< the rest-shape overload found K' to be rounding noise and clamped it again
 };
 
 /// Clamp every eigenvalue of `k` above `lambda_limit` (N/m; me·(c/Δt)² for the element bound) to
@@ -142,10 +143,10 @@ Filtered filter_stiffness(const Mat12& k, double lambda_limit, const Corners& re
 /// Thresholds of the classification rule. The rule and its thresholds are documented in
 /// docs/shape-classes.md.
 struct ClassifyThresholds {
-    double short_edge_ratio = 0.25;      ///< an edge is short below this fraction of the longest edge
-    double flat_dihedral_deg = 150.0;    ///< a dihedral above this (deg) is near 180°
-    double sharp_dihedral_deg = 20.0;    ///< a dihedral below this (deg) is near 0°
-    double small_size_ratio = 0.25;      ///< well-shaped but longest edge below this × typical edge: small
+    double short_edge_ratio = 0.25;    ///< an edge is short below this fraction of the longest edge
+    double flat_dihedral_deg = 150.0;  ///< a dihedral above this (deg) is near 180°
+    double sharp_dihedral_deg = 20.0;  ///< a dihedral below this (deg) is near 0°
+    double small_size_ratio = 0.25;    ///< well-shaped but longest edge below this × typical edge: small
 };
 
 /// Geometric class of a tet. `typical_edge` (m) is the mesh's typical edge length (the median
@@ -159,9 +160,9 @@ ConstraintKind constraint_kind_for(ShapeClass c, int clamped_modes);
 /// Local constraints of one element: local edges, the cap's apex corner.
 struct LocalConstraints {
     ConstraintKind kind = ConstraintKind::none;
-    std::array<int, 6> edges{};   ///< local edge indices, the first `edge_count` used
+    std::array<int, 6> edges{};  ///< local edge indices, the first `edge_count` used
     int edge_count = 0;
-    int apex = -1;                ///< shortest_height: the corner whose height is kept
+    int apex = -1;  ///< shortest_height: the corner whose height is kept
 };
 
 /// Concrete constraints for kind `k` on a tet with geometry `g`.
@@ -176,12 +177,12 @@ double edge_constraint(const Vec3& x, const Vec3& y, double l0_squared, Vec3* dx
 /// Height of apex w over face (x,y,z): C = ((y−x)×(z−x)·(w−x))² / |(y−x)×(z−x)|² − h0² (m²).
 /// Writes the four gradients (x, y, z, w order) when `grad` is non-null. A collapsed base
 /// (x, y, z collinear) has no height: C = −h0² and zero gradients.
-double height_constraint(const Vec3& x, const Vec3& y, const Vec3& z, const Vec3& w,
-                         double h0_squared, std::array<Vec3, 4>* grad);
+double height_constraint(const Vec3& x, const Vec3& y, const Vec3& z, const Vec3& w, double h0_squared,
+                         std::array<Vec3, 4>* grad);
 
 /// Volume: C = 6 V(x) − 6 V0 (m³). Writes the four gradients when `grad` is non-null.
-double volume_constraint(const Vec3& x0, const Vec3& x1, const Vec3& x2, const Vec3& x3,
-                         double six_v0, std::array<Vec3, 4>* grad);
+double volume_constraint(const Vec3& x0, const Vec3& x1, const Vec3& x2, const Vec3& x3, double six_v0,
+                         std::array<Vec3, 4>* grad);
 
 // ---------------------------------------------------------------------------------------------
 // Rotation extraction for warped stiffness

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 /// Exact geometric predicates for cutting, without CGAL (the runtime must not link it).
 ///

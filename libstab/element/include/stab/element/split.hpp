@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: MIT
 #pragma once
 /// Splitting a tet at points on its edges: the one scheme shared by the offline cut cube
 /// (stab::bake::cut_cube_mesh) and the runtime's cut (docs/cutting.md).
