@@ -103,6 +103,7 @@ const char* const bake_options[] = {"dt",
                                     "safety",
                                     "auto_filtered_fraction",
                                     "certify_margin",
+                                    "hybrid_mass_limit",
                                     "reorient",
                                     "threads"};
 
@@ -132,6 +133,8 @@ std::shared_ptr<Model> bake_arrays(const py::handle& points_obj, const py::handl
             scene.bake.treatment =
                 parse_enum("bake: treatment", setting<std::string>(options, "bake", "treatment"),
                            treatment_name, treatment_count);
+        if (scene.bake.treatment == Treatment::hybrid)  // certified as a whole (stab-prep does the same)
+            scene.bake.selection = FilterSelection::certified;
         if (given("selection"))
             scene.bake.selection =
                 parse_enum("bake: selection", setting<std::string>(options, "bake", "selection"),
@@ -148,6 +151,8 @@ std::shared_ptr<Model> bake_arrays(const py::handle& points_obj, const py::handl
                 setting<double>(options, "bake", "auto_filtered_fraction");
         if (given("certify_margin"))
             scene.bake.certify_margin = setting<double>(options, "bake", "certify_margin");
+        if (given("hybrid_mass_limit"))
+            scene.bake.hybrid_mass_limit = setting<double>(options, "bake", "hybrid_mass_limit");
         if (given("reorient"))
             scene.validate.reorient = setting<bool>(options, "bake", "reorient");
         if (given("threads"))
@@ -381,7 +386,7 @@ void define_model(py::module_& m) {
         py::arg("density"),
         "bake(points, tets, *, young_modulus, poisson_ratio, density, dt=None, treatment=..., selection=..., "
         "fixed=None, integrator=..., damping=..., safety=..., auto_filtered_fraction=..., "
-        "certify_margin=..., "
+        "certify_margin=..., hybrid_mass_limit=..., "
         "reorient=False, threads=...)\n\nValidate and bake a mesh from numpy arrays, as stab-prep does; the "
         "options left out take stab-prep's defaults (docs/stab-prep.md).");
     m.def("bake_scene", &bake_scene, py::arg("path"),

@@ -153,6 +153,22 @@ std::string Simulation::Impl::setup() {
 
     gravity = scene.gravity;
     loads = scene.loads;
+    if (!model.added_mass.empty()) {
+        // Mass the bake added (treatment hybrid) carries no weight: gravity becomes the nodal
+        // forces m_physical·g, so that the static answer stays the physical one.
+        if (!scene.cuts.empty() || scene.blade.size() >= 2)
+            return "this model carries mass added by the bake (treatment hybrid), which a cut cannot split: "
+                   "bake it with treatment implicit to cut it";
+        if (gravity != Vec3d{0, 0, 0}) {
+            for (std::size_t i = 0; i < n; ++i)
+                if (!fixed[i]) {
+                    const double m = model.node_mass[i] - model.added_mass[i];
+                    loads.push_back(
+                        {static_cast<std::int32_t>(i), {m * gravity[0], m * gravity[1], m * gravity[2]}});
+                }
+            gravity = {0, 0, 0};
+        }
+    }
     const Material& mat = model.info.material;
     lame.mu = mat.young_modulus / (2 * (1 + mat.poisson_ratio));
     lame.lambda =
@@ -231,10 +247,10 @@ std::string Simulation::Impl::build_treatment() {
     if (scene.corotational && scene.filtered_rotation == FilteredRotation::patch) {
         detail::build_rotation_patches(filtered, model);
     } else {
-        for (auto* v : {&filtered.group_offset, &filtered.patch_offset})
-            v->clear();
-        for (auto* v : {&filtered.group_member, &filtered.patch_node})
-            v->clear();
+        for (auto* offsets : {&filtered.group_offset, &filtered.patch_offset})
+            offsets->clear();
+        for (auto* members : {&filtered.group_member, &filtered.patch_node})
+            members->clear();
         filtered.patch_g.clear();
     }
     const Material& mat = model.info.material;

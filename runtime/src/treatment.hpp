@@ -30,6 +30,7 @@ constexpr FilteredTreatmentKind effective_treatment(FilteredTreatmentKind scene,
         case Treatment::modal_constraints:
             return FilteredTreatmentKind::rigid_projection;
         case Treatment::implicit:
+        case Treatment::hybrid:  // its filtered elements are the implicit ones; its mass is in the model
             return FilteredTreatmentKind::implicit;
         case Treatment::none:
             return FilteredTreatmentKind::none;

@@ -117,8 +117,10 @@ Model make_model(const ModelShape& s, unsigned seed = 7) {
         }
     }
     if (s.fixed)
-        for (int i = 0; i < s.nodes; ++i)
+        for (int i = 0; i < s.nodes; ++i) {
             m.fixed.push_back(i % 7 == 0 ? 1 : 0);
+            m.added_mass.push_back(0.3 * unit(rng) * m.node_mass[static_cast<std::size_t>(i)]);
+        }
     if (s.filtered && s.constraints) {  // two modal constraints on each of the first two filtered elements
         m.info.treatment = Treatment::modal_constraints;
         m.info.selection = FilterSelection::certified;
@@ -177,6 +179,7 @@ void expect_same(const Model& a, const Model& b) {
     EXPECT_TRUE(bits_equal(a.volume_nodes, b.volume_nodes));
     EXPECT_TRUE(bits_equal(a.volume_rest, b.volume_rest));
     EXPECT_TRUE(bits_equal(a.fixed, b.fixed));
+    EXPECT_TRUE(bits_equal(a.added_mass, b.added_mass));
 }
 
 std::vector<std::byte> slurp(const fs::path& p) {
@@ -298,7 +301,7 @@ TEST(Cache, RoundTripAllSections) {
     const Result<Model> r = read(p);
     ASSERT_TRUE(r.ok()) << message_of(r);
     expect_same(m, r.value());
-    EXPECT_EQ(entries(slurp(p)).size(), 18u);
+    EXPECT_EQ(entries(slurp(p)).size(), 19u);
     EXPECT_EQ(dir.names(), std::vector<std::string>{"model.stab"});
 }
 
@@ -685,6 +688,7 @@ TEST(Cache, UnknownOptionalSectionIsSkipped) {
     Model m = make_model({});
     m.modal_element.clear();
     m.modal_vectors.clear();
+    m.added_mass.clear();
     auto b = serialize(m);
     const auto es = entries(b);
     put<std::uint32_t>(b, es.back().at, 40);    // the `fixed` section renamed to a future optional id

@@ -207,6 +207,20 @@ TEST(Contracts, TheCacheAndTheRuntimeRefuseTheSameModels) {
              m.filtered_stiffness.assign(144, 0.0);
          },
          "filtered_modes"},
+        {"added mass of the wrong size", [](Model& m) { m.added_mass.assign(m.node_count() - 1, 0.0); },
+         "added_mass"},
+        {"a negative added mass",
+         [](Model& m) {
+             m.added_mass.assign(m.node_count(), 0.0);
+             m.added_mass[1] = -1e-9;
+         },
+         "added_mass"},
+        {"added mass as large as the node's",
+         [](Model& m) {
+             m.added_mass.assign(m.node_count(), 0.0);
+             m.added_mass[2] = m.node_mass[2];
+         },
+         "added_mass"},
     };
     for (const Case& c : cases) {
         SCOPED_TRACE(c.name);

@@ -264,3 +264,51 @@ TEST(SelectiveMassScaling, RefusesBadSettingsWithAMessage) {
 }
 
 }  // namespace
+
+// Mass the bake added (the hybrid treatment) is inertia without weight: from rest, one step of
+// symplectic Euler gives every node v = Δt g m_physical / m exactly (no elastic force yet), and
+// a model whose mass is all physical falls at g.
+TEST(AddedMass, GravityActsOnThePhysicalMassOnly) {
+    stab::Model m = unfiltered(bake::cube_mesh(2, 0.1), 1e-5);
+    const stab::Model plain = m;
+    m.added_mass.resize(m.node_count());
+    for (std::size_t i = 0; i < m.node_count(); ++i) {
+        const double factor = 1 + 0.25 * static_cast<double>(i % 5);  // 1 to 2
+        m.added_mass[i] = (factor - 1) * m.node_mass[i];
+        m.node_mass[i] *= factor;
+    }
+    Scene scene;
+    scene.gravity = {0.3, 0, -9.81};
+    Simulation sim = make(m, scene), reference = make(plain, scene);
+    ASSERT_FALSE(runtime::is_failure(sim.step()));
+    ASSERT_FALSE(runtime::is_failure(reference.step()));
+    const double dt = sim.dt();
+    for (std::size_t i = 0; i < m.node_count(); ++i) {
+        const double share = (m.node_mass[i] - m.added_mass[i]) / m.node_mass[i];
+        for (int a = 0; a < 3; ++a) {
+            const double g = scene.gravity[static_cast<std::size_t>(a)];
+            EXPECT_NEAR(sim.velocities()[3 * i + a], dt * g * share, 1e-12) << "node " << i;
+            EXPECT_NEAR(reference.velocities()[3 * i + a], dt * g, 1e-12) << "node " << i;
+        }
+    }
+    // Its potential is the physical weight's: −Σ m_physical g·x.
+    double potential = 0;
+    for (std::size_t i = 0; i < m.node_count(); ++i)
+        for (int a = 0; a < 3; ++a)
+            potential -= (m.node_mass[i] - m.added_mass[i]) * scene.gravity[static_cast<std::size_t>(a)] *
+                         sim.positions()[3 * i + a];
+    EXPECT_NEAR(sim.energy().potential, potential, 1e-12 * std::abs(potential) + 1e-15);
+}
+
+TEST(AddedMass, ACutIsRefusedWithAMessage) {
+    stab::Model m = unfiltered(bake::cube_mesh(2, 0.1), 1e-5);
+    m.added_mass.assign(m.node_count(), 0.0);
+    m.added_mass[0] = 0.5 * m.node_mass[0];
+    m.node_mass[0] *= 1.5;
+    Scene scene;
+    scene.cuts.push_back({0.0, runtime::CutPlane{.normal = {0, 0, 1}, .offset = 0.05}});
+    auto r = Simulation::create(m, scene);
+    ASSERT_FALSE(r.ok());
+    EXPECT_NE(r.error().message.find("treatment hybrid"), std::string::npos) << r.error().message;
+    EXPECT_NE(r.error().message.find("implicit"), std::string::npos) << r.error().message;
+}

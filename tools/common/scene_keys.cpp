@@ -108,7 +108,8 @@ constexpr Choice<Integrator> integrators[] = {{"symplectic-euler", Integrator::s
 constexpr Choice<Treatment> treatments[] = {{"class-constraints", Treatment::class_constraints},
                                             {"modal-constraints", Treatment::modal_constraints},
                                             {"implicit", Treatment::implicit},
-                                            {"none", Treatment::none}};
+                                            {"none", Treatment::none},
+                                            {"hybrid", Treatment::hybrid}};
 constexpr Choice<FilterSelection> selections[] = {{"element-bound", FilterSelection::element_bound},
                                                   {"certified", FilterSelection::certified}};
 constexpr Choice<runtime::ImplicitScheme> schemes[] = {{"automatic", runtime::ImplicitScheme::automatic},
@@ -202,8 +203,13 @@ const Key keys[] = {
      [](Scene& s, const Key& k, const Value& v) { s.bake.auto_step.filtered_fraction = to_double(k, v); },
      [](const Scene& s) { return format_number(s.bake.auto_step.filtered_fraction); }},
     {"bake", "treatment", "treatment",
-     "implicit | class-constraints | modal-constraints | none: what replaces the filtered stiffness (class-constraints is the paper's)",
-     Arity::one, [](Scene& s, const Key& k, const Value& v) { s.bake.treatment = to_choice(k, v, treatments); },
+     "implicit | class-constraints | modal-constraints | none | hybrid: what replaces the filtered stiffness (class-constraints is the paper's; hybrid selects by certificate)",
+     Arity::one,
+     [](Scene& s, const Key& k, const Value& v) {
+         s.bake.treatment = to_choice(k, v, treatments);
+         if (s.bake.treatment == Treatment::hybrid)  // certified as a whole; a later selection key may say otherwise (and is refused)
+             s.bake.selection = FilterSelection::certified;
+     },
      [](const Scene& s) { return choice_name(s.bake.treatment, treatments); }, "implicit",
      "stab-bench measured it the most accurate on every sample, docs/accuracy.md"},
     {"bake", "selection", "selection", "element-bound | certified: which elements are filtered (element-bound is the paper's)", Arity::one,
@@ -212,6 +218,9 @@ const Key keys[] = {
     {"bake", "certify-margin", "certify-margin", "certified selection: accept a Lanczos estimate up to (1 - margin) x the limit", Arity::one,
      [](Scene& s, const Key& k, const Value& v) { s.bake.certify_margin = to_double(k, v); },
      [](const Scene& s) { return format_number(s.bake.certify_margin); }},
+    {"bake", "hybrid-mass-limit", "hybrid-mass-limit", "treatment hybrid: an element gets mass instead of the implicit treatment when its corners' masses grow by at most this fraction", Arity::one,
+     [](Scene& s, const Key& k, const Value& v) { s.bake.hybrid_mass_limit = to_double(k, v); },
+     [](const Scene& s) { return format_number(s.bake.hybrid_mass_limit); }},
     {"bake", "reorient", "reorient", "true: swap two vertices of inverted tets instead of failing", Arity::one,
      [](Scene& s, const Key& k, const Value& v) { s.validate.reorient = to_bool(k, v); },
      [](const Scene& s) { return show_bool(s.validate.reorient); }},

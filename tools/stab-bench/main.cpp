@@ -151,11 +151,24 @@ Built baked_as(Context& c, double dt) {
     return {c.baked_at(dt, T, S), scene_at(c, dt, false)};
 }
 
-/// The implicit treatment on the certified selection, solved by the block-Jacobi CG the runtime
-/// used before the rest-frame preconditioner (for comparison with `implicit_certified`).
-Built implicit_certified_block_jacobi(Context& c, double dt) {
+/// The implicit treatment on the certified selection, its CG preconditioned by the rest-frame
+/// factorisation instead of the default block-Jacobi (for comparison with `implicit_certified`).
+Built implicit_certified_rest_frame(Context& c, double dt) {
     Built b = baked_as<Treatment::implicit, FilterSelection::certified>(c, dt);
-    b.scene.implicit.preconditioner = runtime::ImplicitPreconditioner::block_jacobi;
+    b.scene.implicit.preconditioner = runtime::ImplicitPreconditioner::rest_frame;
+    return b;
+}
+
+/// The hybrid treatment (certified as a whole): the mass it added is reported like the rivals'.
+Built hybrid(Context& c, double dt) {
+    Built b = baked_as<Treatment::hybrid, FilterSelection::certified>(c, dt);
+    double added = 0, total = 0;
+    for (std::size_t i = 0; i < b.model.node_count(); ++i) {
+        const double a = b.model.added_mass.empty() ? 0.0 : b.model.added_mass[i];
+        added += a;
+        total += b.model.node_mass[i] - a;
+    }
+    b.added_mass_percent = total > 0 ? 100.0 * added / total : 0.0;
     return b;
 }
 
@@ -268,9 +281,15 @@ const VariantKind variant_kinds[] = {
      baked_as<Treatment::implicit, FilterSelection::element_bound>, true},
     {"implicit_certified", "removed stiffness linearly implicit, certified selection", at_requested_and_sweep,
      baked_as<Treatment::implicit, FilterSelection::certified>, true},
-    {"implicit_certified_block_jacobi",
-     "implicit_certified solved by block-Jacobi CG (the rest-frame preconditioner's baseline)",
-     at_requested_and_sweep, implicit_certified_block_jacobi, true},
+    {"hybrid",
+     "per element, mass at its corners (when they grow by at most hybrid-mass-limit) or the implicit "
+     "treatment; "
+     "certified as a whole",
+     at_requested_and_sweep, hybrid, true},
+    {"implicit_certified_rest_frame",
+     "implicit_certified with its CG preconditioned by the rest-frame factorisation (the default is "
+     "block-Jacobi)",
+     at_requested_and_sweep, implicit_certified_rest_frame, true},
 };
 
 // ---------------------------------------------------------------------------------------------

@@ -110,6 +110,10 @@ nlohmann::json summary_json(const bake::Summary& s, const cache::Model& m, const
                           {"omega2_limit", s.omega2_limit},
                           {"lanczos_runs", s.lanczos_runs},
                           {"seconds", s.certify_seconds}};
+    if (s.treatment == Treatment::hybrid)
+        j["hybrid"] = {{"mass_elements", s.mass_elements},
+                       {"implicit_elements", s.filtered_elements},
+                       {"added_mass_fraction", s.added_mass_fraction}};
     j["cache"] = cache_path.string();
     j["classified"] = vtu_path.string();
     j["mesh_hash"] = m.info.mesh_hash;
@@ -171,6 +175,13 @@ void print_summary(std::ostream& os, const bake::Summary& s, const cache::Model&
                       "                the spectrum, its stiffness over its corners' assembled masses, is "
                       "above the limit)\n",
                       s.necessary);
+        os << line;
+    }
+    if (s.treatment == Treatment::hybrid) {
+        std::snprintf(line, sizeof line,
+                      "  hybrid        %zu elements with mass at their corners (%.3g %% of the mesh's mass "
+                      "added), %zu implicit\n",
+                      s.mass_elements, 100 * s.added_mass_fraction, s.filtered_elements);
         os << line;
     }
     if (s.treatment == Treatment::modal_constraints)

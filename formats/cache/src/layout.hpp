@@ -115,8 +115,9 @@ enum SectionId : std::uint32_t {
     sec_fixed = 16,
     sec_modal_element = 17,
     sec_modal_vectors = 18,
+    sec_added_mass = 19,
 };
-inline constexpr std::uint32_t section_id_count = 18;
+inline constexpr std::uint32_t section_id_count = 19;
 
 struct SectionSpec {
     std::uint32_t id;
@@ -144,6 +145,7 @@ inline constexpr std::array<SectionSpec, section_id_count> section_specs = {{
     {sec_fixed, "fixed", ScalarType::u8, false},
     {sec_modal_element, "modal_element", ScalarType::i32, false},
     {sec_modal_vectors, "modal_vectors", ScalarType::f64, false},
+    {sec_added_mass, "added_mass", ScalarType::f64, false},
 }};
 
 inline const SectionSpec* find_spec(std::uint32_t id) {
@@ -184,6 +186,7 @@ void visit_sections(M& m, F&& f) {
     f(sec_fixed, m.fixed);
     f(sec_modal_element, m.modal_element);
     f(sec_modal_vectors, m.modal_vectors);
+    f(sec_added_mass, m.added_mass);
 }
 
 /// The bake settings of the header, in stored order.

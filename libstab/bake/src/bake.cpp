@@ -16,6 +16,7 @@
 #include "stab/config.hpp"
 #include "stab/core/stability.hpp"
 #include "stab/core/error.hpp"
+#include "hybrid.hpp"
 #include "stab/element/bake_element.hpp"
 
 #if STAB_WITH_TBB
@@ -113,6 +114,12 @@ void check_settings(const Settings& s) {
         fail("selection", static_cast<double>(s.selection), "unknown selection code");
     if (!(s.certify_margin >= 0 && s.certify_margin < 1))
         fail("certify-margin", s.certify_margin, "must lie in [0, 1)");
+    if (!(s.hybrid_mass_limit >= 0) || !std::isfinite(s.hybrid_mass_limit))
+        fail("hybrid-mass-limit", s.hybrid_mass_limit, "must be >= 0 (a fraction of the nodes' mass)");
+    if (s.treatment == Treatment::hybrid && s.selection != FilterSelection::certified)
+        throw Exception(
+            "treatment hybrid is certified as a whole by the global Lanczos estimate: use selection = "
+            "certified (the element bound cannot see the mass it adds)");
 }
 
 namespace {
@@ -312,6 +319,7 @@ struct Candidates {
     std::vector<std::int32_t> tets;
     std::vector<element::Filtered> filtered;
     std::vector<element::Geometry> geometry;
+    std::vector<double> mu;  ///< μe, 1/s² (filled by rank_by_global_cost)
     std::size_t size() const { return tets.size(); }
 };
 
@@ -384,11 +392,13 @@ std::size_t rank_by_global_cost(const TetMesh& mesh, const Settings& settings, c
         perm[f] = f;
     std::stable_sort(perm.begin(), perm.end(), [&](std::size_t a, std::size_t b) { return key[a] > key[b]; });
     Candidates sorted;
+    sorted.mu.resize(nc);
     sorted.tets.resize(nc);
     sorted.filtered.resize(nc);
     sorted.geometry.resize(nc);
     for (std::size_t f = 0; f < nc; ++f) {
         sorted.tets[f] = c.tets[perm[f]];
+        sorted.mu[f] = key[perm[f]];
         sorted.filtered[f] = std::move(c.filtered[perm[f]]);
         sorted.geometry[f] = std::move(c.geometry[perm[f]]);
     }
@@ -403,36 +413,51 @@ struct Certification {
     double lambda_unfiltered = 0;  ///< 1/s², the estimate with nothing filtered
     int lanczos_runs = 0;
     double seconds = 0;
+    std::size_t mass_elements = 0;  ///< hybrid: selected elements given mass instead
 };
 
-/// The certified selection: the fewest candidates, in decreasing μe, for which the Lanczos
-/// estimate of λmax(M⁻¹K') is at most (1 − margin)·limit. Filtering one more element lowers
-/// K' in the Loewner order (ΔKe ⪰ 0), so λmax does not grow with k and a bisection finds the
-/// smallest k. The operator is K − Σ ΔKe over the first k candidates. Every treatment is
-/// stable under this certificate (the implicit schemes: docs/accuracy.md).
-Certification certify(const TetMesh& mesh, const Settings& settings, const Model& model,
-                      const std::vector<double>& volume, const std::vector<std::uint8_t>& fixed,
-                      double omega2_limit, const Candidates& c) {
-    const auto t0 = std::chrono::steady_clock::now();
-    const std::size_t nc = c.size();
-    Certification out;
-    // Ke is formed as the operator is assembled: no #tets × 144 array beside the sparse matrix.
-    ScaledStiffness op(model.tets, model.node_mass, fixed, [&](std::size_t t) {
-        return element::stiffness(corners(mesh, t), settings.material);
-    });
-    std::vector<element::Mat12> corrections(nc);
-    for (std::size_t f = 0; f < nc; ++f) {
+/// The certificate's operator over the physical masses (Ke formed as it is assembled: no
+/// #tets × 144 array beside the sparse matrix), and each candidate's correction −ΔKe =
+/// −Φ (Λ − Λ') Φᵀ, from its eigenpairs (exactly ⪯ 0).
+struct CertificateOperator {
+    ScaledStiffness op;
+    std::vector<element::Mat12> corrections;  ///< per candidate, in ranking order
+};
+
+CertificateOperator certificate_operator(const TetMesh& mesh, const Settings& settings, const Model& model,
+                                         const std::vector<double>& volume,
+                                         const std::vector<std::uint8_t>& fixed, double omega2_limit,
+                                         const Candidates& c) {
+    CertificateOperator out{
+        ScaledStiffness(
+            model.tets, model.node_mass, fixed,
+            [&](std::size_t t) { return element::stiffness(corners(mesh, t), settings.material); }),
+        std::vector<element::Mat12>(c.size())};
+    for (std::size_t f = 0; f < c.size(); ++f) {
         const element::Filtered& fe = c.filtered[f];
-        // ΔKe = Ke − K'e = Φ (Λ − Λ') Φᵀ, from the eigenpairs (exactly ⪰ 0).
         element::Vec12 removed = element::Vec12::Zero();
         const double limit_e =
             element::corner_mass(volume[static_cast<std::size_t>(c.tets[f])], settings.material.density) *
             omega2_limit;
         for (int i = 0; i < 12; ++i)
             removed(i) = std::max(0.0, fe.eigenvalues(i) - limit_e);
-        corrections[f] = -(fe.eigenvectors * removed.asDiagonal() * fe.eigenvectors.transpose());
+        out.corrections[f] = -(fe.eigenvectors * removed.asDiagonal() * fe.eigenvectors.transpose());
     }
-    op.set_corrections(c.tets, std::move(corrections));
+    return out;
+}
+
+/// The certified selection: the fewest candidates, in decreasing μe, for which the Lanczos
+/// estimate of λmax(M⁻¹K') is at most (1 − margin)·limit. Filtering one more element lowers
+/// K' in the Loewner order (ΔKe ⪰ 0), so λmax does not grow with k and a bisection finds the
+/// smallest k. The operator is K − Σ ΔKe over the first k candidates. Every treatment is
+/// stable under this certificate (the implicit schemes: docs/accuracy.md).
+Certification certify(const Settings& settings, CertificateOperator& cop, double omega2_limit,
+                      const Candidates& c) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const std::size_t nc = c.size();
+    Certification out;
+    ScaledStiffness& op = cop.op;
+    op.set_corrections(c.tets, cop.corrections);
     const double accept = (1 - settings.certify_margin) * omega2_limit;
     Eigen::VectorXd vec;
     auto estimate = [&](std::size_t k) {
@@ -469,6 +494,42 @@ Certification certify(const TetMesh& mesh, const Settings& settings, const Model
     }
     out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     return out;
+}
+
+/// The hybrid treatment's choice among the certified selection (hybrid.hpp): the elements given
+/// mass leave the candidates (they stay unfiltered, with the whole Ke), their corners' masses
+/// are raised into `model.node_mass` and recorded in `model.added_mass`; the rest stay first in
+/// `c`, in ranking order, and `cert` counts them and holds the final estimate.
+void add_hybrid_mass(const Settings& settings, CertificateOperator& cop,
+                     const std::vector<std::uint8_t>& fixed, double omega2_limit, Candidates& c,
+                     Certification& cert, Model& model) {
+    const std::size_t k = cert.selected;
+    const detail::HybridChoice choice = detail::choose_hybrid(
+        cop.op, model.tets, model.node_count(), std::span<const std::int32_t>(c.tets).first(k),
+        std::span<const double>(c.mu).first(k), cop.corrections, cert.certified_lambda,
+        (1 - settings.certify_margin) * omega2_limit, settings.hybrid_mass_limit, settings.lanczos);
+    cert.lanczos_runs += choice.lanczos_runs;
+    cert.certified_lambda = choice.certified_lambda;
+    cert.mass_elements = choice.mass_elements;
+    std::size_t kept = 0;
+    for (std::size_t f = 0; f < k; ++f)
+        if (!choice.mass[f]) {
+            c.tets[kept] = c.tets[f];
+            c.filtered[kept] = std::move(c.filtered[f]);
+            c.geometry[kept] = std::move(c.geometry[f]);
+            c.mu[kept] = c.mu[f];
+            ++kept;
+        }
+    cert.selected = kept;
+    if (choice.mass_elements == 0)
+        return;
+    model.added_mass.assign(model.node_count(), 0.0);
+    for (std::size_t i = 0; i < model.node_count(); ++i)
+        if (choice.factor[i] > 1 && (fixed.empty() || !fixed[i])) {
+            const double before = model.node_mass[i];
+            model.node_mass[i] = before * choice.factor[i];
+            model.added_mass[i] = model.node_mass[i] - before;
+        }
 }
 
 /// The first `selected` candidates into the model, ascending by element: their filtered
@@ -538,17 +599,21 @@ void seal(const TetMesh& mesh, const Settings& settings, bool automatic, Model& 
     auto& info = model.info;
     info.mesh_hash = mesh_hash(model.rest_positions, model.tets);
     const auto& th = settings.thresholds;
-    const double extra[] = {th.short_edge_ratio,
-                            th.flat_dihedral_deg,
-                            th.sharp_dihedral_deg,
-                            th.small_size_ratio,
-                            static_cast<double>(settings.treatment),
-                            automatic ? 1.0 : 0.0,
-                            settings.auto_step.filtered_fraction,
-                            static_cast<double>(settings.integrator),
-                            settings.damping,
-                            static_cast<double>(settings.selection),
-                            settings.selection == FilterSelection::certified ? settings.certify_margin : 0.0};
+    // Only a hybrid bake hashes its mass limit, so that every other bake keeps its identity.
+    std::vector<double> extra = {
+        th.short_edge_ratio,
+        th.flat_dihedral_deg,
+        th.sharp_dihedral_deg,
+        th.small_size_ratio,
+        static_cast<double>(settings.treatment),
+        automatic ? 1.0 : 0.0,
+        settings.auto_step.filtered_fraction,
+        static_cast<double>(settings.integrator),
+        settings.damping,
+        static_cast<double>(settings.selection),
+        settings.selection == FilterSelection::certified ? settings.certify_margin : 0.0};
+    if (settings.treatment == Treatment::hybrid)
+        extra.push_back(settings.hybrid_mass_limit);
     info.settings_hash = settings_hash(info, std::span<const double>(extra));
 }
 
@@ -582,6 +647,14 @@ Summary summarize(const Model& model, const Settings& settings, const Step& step
     s.global_lambda_unfiltered = cert.lambda_unfiltered;
     s.lanczos_runs = cert.lanczos_runs;
     s.certify_seconds = cert.seconds;
+    s.mass_elements = cert.mass_elements;
+    double physical = 0, added = 0;
+    for (std::size_t i = 0; i < model.node_count(); ++i) {
+        const double a = model.added_mass.empty() ? 0.0 : model.added_mass[i];
+        physical += model.node_mass[i] - a;
+        added += a;
+    }
+    s.added_mass_fraction = physical > 0 ? added / physical : 0.0;
     return s;
 }
 
@@ -619,7 +692,11 @@ Model bake(const TetMesh& mesh, const Settings& settings, Summary* summary, Elem
             fixed = mesh.fixed;
         if (nc > 0)
             necessary = rank_by_global_cost(mesh, settings, model, fixed, step.omega2_limit, candidates);
-        cert = certify(mesh, settings, model, volume, fixed, step.omega2_limit, candidates);
+        CertificateOperator cop =
+            certificate_operator(mesh, settings, model, volume, fixed, step.omega2_limit, candidates);
+        cert = certify(settings, cop, step.omega2_limit, candidates);
+        if (settings.treatment == Treatment::hybrid)
+            add_hybrid_mass(settings, cop, fixed, step.omega2_limit, candidates, cert, model);
     }
     store_filtered(mesh, settings, candidates, cert.selected, model);
     info.treatment = settings.treatment;

@@ -85,7 +85,29 @@ void ScaledStiffness::set_active(std::size_t k) {
     m_active = k;
 }
 
-void ScaledStiffness::apply(const double* x, double* y) const {
+void ScaledStiffness::set_mass_scale(std::vector<double> scale) {
+    if (scale.empty()) {
+        m_scale.resize(0);
+        return;
+    }
+    if (scale.size() != m_dof.size())
+        throw Exception("ScaledStiffness: one mass scale per node");
+    m_scale.resize(m_base.rows());
+    for (std::size_t i = 0; i < scale.size(); ++i) {
+        if (!(scale[i] > 0 && scale[i] <= 1))
+            throw Exception("ScaledStiffness: mass scale of node " + std::to_string(i) + " outside (0, 1]");
+        if (m_dof[i] >= 0)
+            for (int k = 0; k < 3; ++k)
+                m_scale(3 * m_dof[i] + k) = scale[i];
+    }
+}
+
+void ScaledStiffness::apply(const double* x_in, double* y) const {
+    const double* x = x_in;
+    if (m_scale.size() > 0) {  // S A S x
+        m_scaled_x = m_scale.cwiseProduct(Eigen::Map<const Eigen::VectorXd>(x_in, m_base.cols()));
+        x = m_scaled_x.data();
+    }
     Eigen::Map<const Eigen::VectorXd> xv(x, m_base.cols());
     Eigen::Map<Eigen::VectorXd> yv(y, m_base.rows());
     yv.noalias() = m_base * xv;
@@ -108,6 +130,8 @@ void ScaledStiffness::apply(const double* x, double* y) const {
                 for (int i = 0; i < 3; ++i)
                     y[3 * dof[a] + i] += s[a] * w(3 * a + i);
     }
+    if (m_scale.size() > 0)
+        yv.array() *= m_scale.array();
 }
 
 Eigen::MatrixXd ScaledStiffness::dense() const {

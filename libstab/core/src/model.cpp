@@ -115,9 +115,9 @@ std::optional<ModelProblem> check_codes(std::string_view array, const std::vecto
     return std::nullopt;
 }
 
-}  // namespace
-
-std::optional<ModelProblem> check_model(const Model& m) {
+/// Pass 1 of check_model: the mesh's shape, then every array's count against the others and the
+/// bake settings' codes.
+std::optional<ModelProblem> check_counts(const Model& m, std::size_t& nodes_out, std::size_t& tets_out) {
     const auto info = info_values(m.info);
     for (std::size_t i = 0; i < info.size(); ++i)
         if (!std::isfinite(info[i]))
@@ -134,6 +134,8 @@ std::optional<ModelProblem> check_model(const Model& m) {
         return problem("tets", std::to_string(m.tets.size()) +
                                    " entries, expected a positive multiple of 4 (#tets × 4)");
     const std::size_t tets = m.tets.size() / 4;
+    nodes_out = nodes;
+    tets_out = tets;
 
     if (auto p = check_count("node_mass", m.node_mass.size(), nodes, "#nodes"))
         return p;
@@ -160,6 +162,9 @@ std::optional<ModelProblem> check_model(const Model& m) {
     if (!m.fixed.empty())
         if (auto p = check_count("fixed", m.fixed.size(), nodes, "#nodes (or none)"))
             return p;
+    if (!m.added_mass.empty())
+        if (auto p = check_count("added_mass", m.added_mass.size(), nodes, "#nodes (or none)"))
+            return p;
     if (auto p = check_count("modal_vectors", m.modal_vectors.size(), m.modal_element.size() * 12,
                              "#modal_element × 12"))
         return p;
@@ -172,6 +177,11 @@ std::optional<ModelProblem> check_model(const Model& m) {
     if (!(m.info.certified_lambda >= 0) || !std::isfinite(m.info.certified_lambda))
         return problem({}, "certified_lambda is negative or not finite");
 
+    return std::nullopt;
+}
+
+/// Pass 2: values, indices and codes of the mesh and the per-node and per-element arrays.
+std::optional<ModelProblem> check_mesh_values(const Model& m, std::size_t nodes) {
     if (auto p = check_values("rest_positions", m.rest_positions, Sign::any))
         return p;
     if (auto p = check_indices("tets", m.tets, nodes, "#nodes"))
@@ -184,6 +194,14 @@ std::optional<ModelProblem> check_model(const Model& m) {
         if (!(m.node_mass[i] > 0))
             return problem_at("node_mass", i,
                               "node " + std::to_string(i) + " has zero mass (is it in no tet?)");
+    if (auto p = check_values("added_mass", m.added_mass, Sign::non_negative))
+        return p;
+    for (std::size_t i = 0; i < m.added_mass.size(); ++i)  // the physical part must stay: gravity acts on it
+        if (!(m.added_mass[i] < m.node_mass[i]))
+            return problem_at("added_mass", i,
+                              "node " + std::to_string(i) + ": added mass " +
+                                  std::to_string(m.added_mass[i]) + " kg is not below its node_mass " +
+                                  std::to_string(m.node_mass[i]) + " kg");
     if (auto p = check_codes("shape_class", m.shape_class, shape_class_count, "shape class"))
         return p;
     if (auto p = check_values("omega2", m.omega2, Sign::non_negative))
@@ -193,7 +211,13 @@ std::optional<ModelProblem> check_model(const Model& m) {
     if (auto p = check_codes("constraint_kind", m.constraint_kind, constraint_kind_count, "constraint kind"))
         return p;
 
-    // `filtered` lists exactly the elements with clamped modes, ascending; only those carry constraints.
+    return std::nullopt;
+}
+
+/// Pass 3: `filtered` lists exactly the elements with clamped modes, ascending.
+std::optional<ModelProblem> check_filtered(const Model& m, std::size_t tets) {
+    const std::size_t filtered = m.filtered.size();
+    // only the filtered elements carry constraints
     std::size_t next = 0;
     for (std::size_t e = 0; e < tets; ++e) {
         const bool listed = next < filtered && m.filtered[next] == static_cast<std::int32_t>(e);
@@ -220,6 +244,11 @@ std::optional<ModelProblem> check_model(const Model& m) {
     if (auto p = check_values("filtered_stiffness", m.filtered_stiffness, Sign::any))
         return p;
 
+    return std::nullopt;
+}
+
+/// Pass 4: the constraint arrays (class and modal constraints).
+std::optional<ModelProblem> check_constraints(const Model& m, std::size_t nodes, std::size_t tets) {
     if (auto p = check_indices("edge_nodes", m.edge_nodes, nodes, "#nodes"))
         return p;
     for (std::size_t i = 0; i + 2 <= m.edge_nodes.size(); i += 2)
@@ -255,6 +284,19 @@ std::optional<ModelProblem> check_model(const Model& m) {
     if (auto p = check_values("modal_vectors", m.modal_vectors, Sign::any))
         return p;
     return std::nullopt;
+}
+
+}  // namespace
+
+std::optional<ModelProblem> check_model(const Model& m) {
+    std::size_t nodes = 0, tets = 0;
+    if (auto p = check_counts(m, nodes, tets))
+        return p;
+    if (auto p = check_mesh_values(m, nodes))
+        return p;
+    if (auto p = check_filtered(m, tets))
+        return p;
+    return check_constraints(m, nodes, tets);
 }
 
 std::string describe(const ModelProblem& p) {

@@ -36,7 +36,8 @@ struct Settings {
     AutoStep auto_step;   ///< used when dt == 0
     element::ClassifyThresholds thresholds;  ///< shape-class rule
     /// What replaces the removed stiffness (docs/accuracy.md): the paper's class constraints,
-    /// modal constraints, the implicit treatment, or nothing.
+    /// modal constraints, the implicit treatment, nothing, or hybrid (mass or implicit per
+    /// element; needs the certified selection).
     Treatment treatment = Treatment::class_constraints;
     /// Which elements are filtered: the paper's element bound, or the fewest (in decreasing μe,
     /// λmax of Ke scaled by its corners' assembled masses) that a global Lanczos estimate
@@ -44,6 +45,10 @@ struct Settings {
     FilterSelection selection = FilterSelection::element_bound;
     /// Certified selection: accept when the Lanczos estimate is ≤ (1 − margin)·(safety·c/Δt)².
     double certify_margin = 0.01;
+    /// Hybrid treatment's cost model: a selected element gets mass at its corners instead of the
+    /// implicit treatment when their masses must grow by at most this fraction (se − 1, with
+    /// se = μe / accepted limit; docs/accuracy.md, "Hybrid"). 0 gives the implicit treatment.
+    double hybrid_mass_limit = 0.05;
     LanczosSettings lanczos;  ///< the certified selection's eigensolver
     int threads = 0;          ///< 0: all hardware threads
     ProgressSink progress;    ///< called with elements done / total; may be empty
@@ -79,6 +84,9 @@ struct Summary {
         0;                 ///< 1/s², Lanczos λmax(M⁻¹K) of the unfiltered model (certified selection)
     int lanczos_runs = 0;  ///< estimates the selection needed
     double certify_seconds = 0;  ///< wall time of the certified selection
+    std::size_t mass_elements =
+        0;  ///< hybrid: selected elements given mass instead of the implicit treatment
+    double added_mass_fraction = 0;  ///< hybrid: mass added / physical mass of the whole mesh
 };
 
 /// Bake `mesh` with `settings`. The mesh must have passed validate(); throws stab::Exception with

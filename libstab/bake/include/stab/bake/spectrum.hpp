@@ -57,8 +57,14 @@ public:
     /// Activate the first k corrections (k ≤ their count).
     void set_active(std::size_t k);
     std::size_t active() const noexcept { return m_active; }
+    /// Masses raised to `node_mass[i] / scale[i]²` (scale: #nodes, in (0, 1]; empty: the masses
+    /// given at construction): the operator becomes S A S with S = diag(scale) over the free DOFs,
+    /// which is M'^-1/2 (K + Σ Ce) M'^-1/2 for the raised masses M'. Nothing is re-assembled.
+    void set_mass_scale(std::vector<double> scale);
 
     Eigen::Index size() const noexcept { return m_base.rows(); }
+    /// #nodes: the node's first free DOF divided by 3 (its DOFs are 3d, 3d+1, 3d+2), −1 if fixed.
+    std::span<const std::int64_t> node_dofs() const noexcept { return m_dof; }
     /// y = A x over the free DOFs.
     void apply(const double* x, double* y) const;
     /// A as a dense matrix (tests and tiny meshes only).
@@ -72,6 +78,8 @@ private:
     std::vector<std::int32_t> m_elements;  // corrections
     std::vector<element::Mat12> m_matrices;
     std::size_t m_active = 0;
+    Eigen::VectorXd m_scale;  // free DOFs: S of set_mass_scale; empty: none
+    mutable Eigen::VectorXd m_scaled_x;
 };
 
 /// λmax of the operator. `vector` (size(), optional) is a start vector on entry when its norm

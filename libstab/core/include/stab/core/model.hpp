@@ -75,6 +75,10 @@ struct Model {
     // Scene data baked in (optional)
     std::vector<std::uint8_t> fixed;  ///< #nodes or empty: 1 where the node is fixed
 
+    // Mass added by the bake (Treatment::hybrid; empty when none): part of node_mass, which is
+    // the inertia the runtime steps with; body loads (gravity) act on node_mass − added_mass only.
+    std::vector<double> added_mass;  ///< #nodes or empty, kg, 0 ≤ added_mass < node_mass
+
     std::size_t node_count() const { return node_mass.size(); }
     std::size_t tet_count() const { return tets.size() / 4; }
 };

@@ -85,11 +85,15 @@ enum class Treatment : std::uint8_t {
     modal_constraints = 1,  ///< one constraint per clamped mode, fast projection (beyond the paper)
     implicit = 2,           ///< ΔK integrated linearly implicitly (beyond the paper)
     none = 3,               ///< nothing: the filter alone (the ablation)
+    /// per element, mass added to its corners or the implicit treatment, by a cost model, and
+    /// certified as a whole (docs/accuracy.md, "Hybrid"); the runtime steps it as `implicit`
+    hybrid = 4,
 };
-inline constexpr int treatment_count = 4;
+inline constexpr int treatment_count = 5;
 
 constexpr std::string_view treatment_name(Treatment t) {
-    constexpr std::string_view names[] = {"class-constraints", "modal-constraints", "implicit", "none"};
+    constexpr std::string_view names[] = {"class-constraints", "modal-constraints", "implicit", "none",
+                                          "hybrid"};
     const auto i = static_cast<unsigned>(t);
     return i < treatment_count ? names[i] : std::string_view{"unknown"};
 }

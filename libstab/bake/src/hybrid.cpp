@@ -1,0 +1,134 @@
+// SPDX-License-Identifier: MIT
+#include "hybrid.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+
+namespace stab::bake::detail {
+
+namespace {
+
+constexpr int max_rounds = 40;  ///< estimates the hybrid pass may spend
+
+/// The operator with the first `j` of `order` (positions into `selected`) given mass and every
+/// other selected element implicit.
+struct Trial {
+    ScaledStiffness& op;
+    std::span<const std::int32_t> tets;
+    std::size_t nodes;
+    std::span<const std::int32_t> selected;
+    const std::vector<double>& factor;  // se of each selected element
+    const std::vector<element::Mat12>& corrections;
+    const std::vector<std::size_t>& order;
+
+    /// Node mass multipliers of the first j mass elements: the largest se at each node.
+    std::vector<double> factors(std::size_t j) const {
+        std::vector<double> f(nodes, 1.0);
+        for (std::size_t q = 0; q < j; ++q) {
+            const std::size_t pos = order[q];
+            const double s = factor[pos];
+            const auto e = static_cast<std::size_t>(selected[pos]);
+            for (std::size_t a = 0; a < 4; ++a) {
+                double& fa = f[static_cast<std::size_t>(tets[4 * e + a])];
+                fa = std::max(fa, s);
+            }
+        }
+        return f;
+    }
+
+    void set(std::size_t j) const {
+        // Implicit elements first (their corrections active), the mass ones last, inactive.
+        std::vector<std::uint8_t> is_mass(selected.size(), 0);
+        for (std::size_t q = 0; q < j; ++q)
+            is_mass[order[q]] = 1;
+        std::vector<std::int32_t> elements;
+        std::vector<element::Mat12> matrices;
+        elements.reserve(selected.size());
+        matrices.reserve(selected.size());
+        for (std::size_t pos = 0; pos < selected.size(); ++pos)
+            if (!is_mass[pos]) {
+                elements.push_back(selected[pos]);
+                matrices.push_back(corrections[pos]);
+            }
+        const std::size_t active = elements.size();
+        op.set_corrections(std::move(elements), std::move(matrices));
+        op.set_active(active);
+        std::vector<double> scale = factors(j);
+        for (double& s : scale)
+            s = 1 / std::sqrt(s);
+        op.set_mass_scale(std::move(scale));
+    }
+};
+
+}  // namespace
+
+HybridChoice choose_hybrid(ScaledStiffness& op, std::span<const std::int32_t> tets, std::size_t nodes,
+                           std::span<const std::int32_t> selected, std::span<const double> mu,
+                           const std::vector<element::Mat12>& corrections, double lambda_selected,
+                           double accept, double mass_limit, const LanczosSettings& lanczos) {
+    // The cost model: mass for the elements whose μe is above the limit (se > 1) and whose
+    // relative added mass se − 1 is at most mass_limit.
+    std::vector<double> factor(selected.size(), 1.0);
+    std::vector<std::size_t> order;
+    for (std::size_t pos = 0; pos < selected.size(); ++pos) {
+        factor[pos] = mu[pos] / accept;
+        if (factor[pos] > 1 && factor[pos] - 1 <= mass_limit)
+            order.push_back(pos);
+    }
+    HybridChoice out;
+    const Trial trial{op, tets, nodes, selected, factor, corrections, order};
+    Eigen::VectorXd vec;
+    double lambda = lambda_selected;
+    // Each element's own μe does not see its neighbours: the whole model's estimate is above
+    // the limit by the coupling. Raise the factors of the mass elements under the top mode by
+    // that ratio (and a little) and drop those it takes past the cost limit, until the estimate
+    // is accepted; with none left the model is the implicit certified selection's, accepted
+    // already.
+    for (int round = 0; round < max_rounds && !order.empty(); ++round) {
+        trial.set(order.size());
+        ++out.lanczos_runs;
+        lambda = lambda_max(op, lanczos, &vec).lambda_max;
+        if (lambda <= accept)
+            break;
+        // Raise the mass elements the top mode lives on (the Ritz vector's weight at their
+        // corners at least a tenth of the largest), by the ratio the estimate is over.
+        const double raise = lambda / accept * (1 + 1e-3);
+        const auto dofs = op.node_dofs();
+        std::vector<double> weight(order.size(), 0.0);
+        double top = 0;
+        for (std::size_t q = 0; q < order.size(); ++q) {
+            const auto e = static_cast<std::size_t>(selected[order[q]]);
+            for (std::size_t a = 0; a < 4; ++a) {
+                const std::int64_t d = dofs[static_cast<std::size_t>(tets[4 * e + a])];
+                if (d >= 0)
+                    weight[q] += vec.segment(3 * d, 3).squaredNorm();
+            }
+            top = std::max(top, weight[q]);
+        }
+        std::vector<std::size_t> kept;
+        for (std::size_t q = 0; q < order.size(); ++q) {
+            const std::size_t pos = order[q];
+            if (!(top > 0) || weight[q] >= 0.1 * top)
+                factor[pos] *= raise;
+            if (factor[pos] - 1 <= mass_limit)
+                kept.push_back(pos);
+        }
+        order = std::move(kept);
+        lambda = lambda_selected;
+    }
+    if (!order.empty() && lambda > accept)  // the rounds ran out: keep the implicit certified model
+        order.clear();
+    if (order.empty())
+        lambda = lambda_selected;
+    trial.set(order.size());
+    out.mass.assign(selected.size(), 0);
+    for (std::size_t pos : order)
+        out.mass[pos] = 1;
+    out.factor = trial.factors(order.size());
+    out.certified_lambda = lambda;
+    out.mass_elements = order.size();
+    return out;
+}
+
+}  // namespace stab::bake::detail

@@ -1,0 +1,242 @@
+// SPDX-License-Identifier: MIT
+// The hybrid treatment (docs/accuracy.md, "Hybrid"): among the certified selection, the elements
+// whose corners' masses need to grow by at most hybrid_mass_limit get that mass instead of the
+// implicit treatment. Checked here from scratch: the physical mass is kept, each mass element's
+// corners carry at least its factor μe / accepted limit, the rest are exactly the implicit
+// certified selection's other elements, and a dense eigensolver confirms the whole model's
+// certificate λmax(M'⁻¹(K − Σ ΔKe)) ≤ the accepted limit.
+#include <gtest/gtest.h>
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+#include <random>
+
+#include "stab/bake/bake.hpp"
+#include "stab/bake/generate.hpp"
+#include "stab/bake/spectrum.hpp"
+#include "stab/bake/validate.hpp"
+#include "stab/core/error.hpp"
+
+using namespace stab;
+
+namespace {
+
+element::Corners corners(const stab::Model& m, std::size_t e) {
+    element::Corners c;
+    for (int k = 0; k < 4; ++k)
+        for (int a = 0; a < 3; ++a)
+            c(a, k) = m.rest_positions[3 * static_cast<std::size_t>(m.tets[4 * e + k]) + a];
+    return c;
+}
+
+stab::Model bake_with(const TetMesh& mesh, double dt, Treatment t, double mass_limit, bake::Summary* sum) {
+    bake::Settings s;
+    s.material = {1e4, 0.3, 0.05};
+    s.dt = dt;
+    s.threads = 1;
+    s.treatment = t;
+    s.selection = FilterSelection::certified;
+    s.hybrid_mass_limit = mass_limit;
+    return bake::bake(mesh, s, sum);
+}
+
+/// λmax of M⁻¹(K − Σ_{filtered} ΔKe) by a dense solver, with the model's own (raised) masses.
+double dense_certificate(const stab::Model& m, std::span<const std::uint8_t> fixed) {
+    std::vector<std::uint8_t> in(m.tet_count(), 0);
+    for (auto e : m.filtered)
+        in[static_cast<std::size_t>(e)] = 1;
+    const bake::ScaledStiffness op(m.tets, m.node_mass, fixed, [&](std::size_t e) -> element::Mat12 {
+        const element::Mat12 k = element::stiffness(corners(m, e), m.info.material);
+        if (!in[e])
+            return k;
+        const double me =
+            element::corner_mass(element::signed_volume(corners(m, e)), m.info.material.density);
+        return element::filter_stiffness(k, me * m.info.omega2_limit).stiffness;
+    });
+    return Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(op.dense(), Eigen::EigenvaluesOnly)
+        .eigenvalues()
+        .maxCoeff();
+}
+
+/// μe: λmax of De^-1/2 Ke De^-1/2 with De the physical assembled corner masses (fixed corners out).
+double mu(const stab::Model& m, std::span<const double> physical, std::span<const std::uint8_t> fixed,
+          std::size_t e) {
+    const element::Mat12 k = element::stiffness(corners(m, e), m.info.material);
+    element::Vec12 w;
+    for (int a = 0; a < 4; ++a) {
+        const auto node = static_cast<std::size_t>(m.tets[4 * e + static_cast<std::size_t>(a)]);
+        for (int c = 0; c < 3; ++c)
+            w(3 * a + c) = !fixed.empty() && fixed[node] ? 0.0 : 1 / std::sqrt(physical[node]);
+    }
+    const element::Mat12 scaled = w.asDiagonal() * k * w.asDiagonal();
+    return Eigen::SelfAdjointEigenSolver<element::Mat12>(scaled, Eigen::EigenvaluesOnly).eigenvalues()(11);
+}
+
+/// The hybrid model at `dt` against the implicit certified one, with every property above.
+void check_hybrid(const TetMesh& mesh, double dt, double mass_limit, const char* what) {
+    SCOPED_TRACE(what);
+    bake::Summary is, hs;
+    const stab::Model imp = bake_with(mesh, dt, Treatment::implicit, mass_limit, &is);
+    const stab::Model hyb = bake_with(mesh, dt, Treatment::hybrid, mass_limit, &hs);
+    EXPECT_EQ(hyb.info.treatment, Treatment::hybrid);
+    EXPECT_EQ(hyb.info.selection, FilterSelection::certified);
+    const std::vector<std::uint8_t>& fixed = mesh.fixed;
+    const double accept = (1 - 0.01) * hyb.info.omega2_limit;
+
+    // Mass is only added, and the physical part is the implicit model's mass.
+    std::vector<double> physical(hyb.node_count());
+    for (std::size_t i = 0; i < hyb.node_count(); ++i) {
+        const double added = hyb.added_mass.empty() ? 0.0 : hyb.added_mass[i];
+        EXPECT_GE(added, 0.0);
+        physical[i] = hyb.node_mass[i] - added;
+        EXPECT_NEAR(physical[i], imp.node_mass[i], 1e-12 * imp.node_mass[i]) << "node " << i;
+    }
+    EXPECT_EQ(hyb.added_mass.empty(), hs.mass_elements == 0);
+
+    // The implicit certified selection splits into the hybrid's implicit elements and its mass ones.
+    EXPECT_EQ(hs.filtered_elements + hs.mass_elements, is.filtered_elements);
+    EXPECT_TRUE(
+        std::includes(imp.filtered.begin(), imp.filtered.end(), hyb.filtered.begin(), hyb.filtered.end()));
+    std::size_t mass_elements = 0;
+    for (auto e : imp.filtered) {
+        if (std::binary_search(hyb.filtered.begin(), hyb.filtered.end(), e))
+            continue;
+        ++mass_elements;
+        const auto t = static_cast<std::size_t>(e);
+        const double s = mu(hyb, physical, fixed, t) / accept;
+        EXPECT_GT(s, 1.0 - 1e-9) << "element " << e << " needed no mass";
+        EXPECT_LE(s - 1, mass_limit * (1 + 1e-6) + 1e-9) << "element " << e << " costs more than the limit";
+        for (int a = 0; a < 4; ++a) {
+            const auto node = static_cast<std::size_t>(hyb.tets[4 * t + static_cast<std::size_t>(a)]);
+            if (fixed.empty() || !fixed[node]) {
+                EXPECT_GE(hyb.node_mass[node], physical[node] * s * (1 - 1e-6)) << "element " << e;
+            }
+        }
+        EXPECT_EQ(hyb.filtered_modes[t], 0) << "a mass element keeps its whole stiffness";
+    }
+    EXPECT_EQ(mass_elements, hs.mass_elements);
+    double added = 0, total = 0;
+    for (std::size_t i = 0; i < hyb.node_count(); ++i) {
+        added += hyb.node_mass[i] - physical[i];
+        total += physical[i];
+    }
+    EXPECT_NEAR(hs.added_mass_fraction, added / total, 1e-12);
+
+    // The whole model is certified, by the eigensolver and by the estimate it stores.
+    const double lambda = dense_certificate(hyb, fixed);
+    EXPECT_LE(lambda, accept * (1 + 1e-8));
+    EXPECT_NEAR(hyb.info.certified_lambda, lambda, 1e-6 * lambda);
+}
+
+TetMesh fixed_wedge_stack() {
+    TetMesh mesh = bake::wedge_stack();
+    mesh.fixed.assign(mesh.points.size(), 0);
+    for (int i = 10; i <= 21; ++i)
+        mesh.fixed[static_cast<std::size_t>(i)] = 1;
+    return mesh;
+}
+
+double critical_step(const TetMesh& mesh) {
+    bake::Settings s;
+    s.material = {1e4, 0.3, 0.05};
+    s.dt = 1e-9;
+    s.threads = 1;
+    s.treatment = Treatment::none;
+    bake::Summary probe;
+    bake::bake(mesh, s, &probe);
+    return probe.dt_critical_unfiltered;
+}
+
+}  // namespace
+
+TEST(Hybrid, WedgeStackSplitsTheCertifiedSelectionAndStaysCertified) {
+    const TetMesh mesh = fixed_wedge_stack();
+    const double dt0 = critical_step(mesh);
+    std::size_t mass_somewhere = 0;
+    for (double f : {2.0, 5.0, 10.0, 20.0})
+        for (double limit : {0.05, 0.5, 1e3}) {
+            bake::Summary hs;
+            bake_with(mesh, f * dt0, Treatment::hybrid, limit, &hs);
+            mass_somewhere += hs.mass_elements;
+            check_hybrid(mesh, f * dt0, limit,
+                         ("x" + std::to_string(f) + " limit " + std::to_string(limit)).c_str());
+        }
+    EXPECT_GT(mass_somewhere, 0u) << "the cost model never chose mass: the test shows nothing";
+}
+
+TEST(Hybrid, JitteredCubeStaysCertified) {
+    auto jitter = bake::cube_mesh(3);
+    std::mt19937 rng(4);
+    std::uniform_real_distribution<double> u(-0.3, 0.3);
+    for (auto& p : jitter.points)
+        for (auto& c : p)
+            c += u(rng) / 3;
+    bake::ValidateOptions o;
+    o.reorient = true;
+    bake::validate(jitter, o);
+    const double dt0 = critical_step(jitter);
+    for (double limit : {0.05, 1e3})
+        check_hybrid(jitter, 4 * dt0, limit, ("jittered, limit " + std::to_string(limit)).c_str());
+}
+
+TEST(Hybrid, ZeroMassLimitIsTheImplicitCertifiedModel) {
+    const TetMesh mesh = fixed_wedge_stack();
+    const double dt = 10 * critical_step(mesh);
+    bake::Summary is, hs;
+    const stab::Model imp = bake_with(mesh, dt, Treatment::implicit, 0.0, &is);
+    const stab::Model hyb = bake_with(mesh, dt, Treatment::hybrid, 0.0, &hs);
+    EXPECT_EQ(hs.mass_elements, 0u);
+    EXPECT_TRUE(hyb.added_mass.empty());
+    EXPECT_EQ(hyb.filtered, imp.filtered);
+    EXPECT_EQ(hyb.filtered_stiffness, imp.filtered_stiffness);
+    EXPECT_EQ(hyb.node_mass, imp.node_mass);
+    EXPECT_EQ(hyb.info.certified_lambda, imp.info.certified_lambda);
+    EXPECT_NE(hyb.info.settings_hash, imp.info.settings_hash) << "the treatment is part of the identity";
+}
+
+TEST(Hybrid, RefusesTheElementBoundSelectionAndANegativeLimit) {
+    bake::Settings s;
+    s.material = {1e4, 0.3, 0.05};
+    s.treatment = Treatment::hybrid;
+    s.selection = FilterSelection::element_bound;
+    try {
+        bake::check_settings(s);
+        ADD_FAILURE() << "hybrid with the element-bound selection was accepted";
+    } catch (const stab::Exception& e) {
+        EXPECT_NE(std::string(e.what()).find("selection = certified"), std::string::npos) << e.what();
+    }
+    s.selection = FilterSelection::certified;
+    s.hybrid_mass_limit = -0.1;
+    try {
+        bake::check_settings(s);
+        ADD_FAILURE() << "a negative mass limit was accepted";
+    } catch (const stab::Exception& e) {
+        EXPECT_NE(std::string(e.what()).find("hybrid-mass-limit"), std::string::npos) << e.what();
+    }
+}
+
+// set_mass_scale is the operator of the raised masses, built independently.
+TEST(Hybrid, MassScaleIsTheOperatorOfTheRaisedMasses) {
+    const TetMesh mesh = bake::cube_mesh(2);
+    bake::Settings s;
+    s.material = {1e4, 0.3, 0.05};
+    s.dt = 1e-9;
+    s.threads = 1;
+    const stab::Model m = bake::bake(mesh, s);
+    auto k = [&](std::size_t e) { return element::stiffness(corners(m, e), m.info.material); };
+    std::vector<double> raised = m.node_mass, scale(m.node_count());
+    for (std::size_t i = 0; i < m.node_count(); ++i) {
+        raised[i] *= 1 + 0.37 * static_cast<double>(i % 4);
+        scale[i] = std::sqrt(m.node_mass[i] / raised[i]);
+    }
+    bake::ScaledStiffness a(m.tets, m.node_mass, {}, k);
+    a.set_mass_scale(scale);
+    const bake::ScaledStiffness b(m.tets, raised, {}, k);
+    EXPECT_LE((a.dense() - b.dense()).norm(), 1e-12 * b.dense().norm());
+    a.set_mass_scale({});
+    const bake::ScaledStiffness c(m.tets, m.node_mass, {}, k);
+    EXPECT_LE((a.dense() - c.dense()).norm(), 1e-14 * c.dense().norm());
+    scale[0] = 1.5;
+    EXPECT_THROW(a.set_mass_scale(scale), stab::Exception);
+}
