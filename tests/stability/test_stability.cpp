@@ -482,8 +482,22 @@ bool mixed(const std::string& name) { return name == "mixed"; }
 TEST(Stability, ExtremeElementsAndMaterialsStayBoundedFilteredAndDivergeUnfiltered) {
     run_suite(single_shape, {1e3, 2e11});
 }
-TEST(Stability, MixedMeshSoftMaterialsStayBoundedFilteredAndDivergeUnfiltered) { run_suite(mixed, {1e3}); }
-TEST(Stability, MixedMeshStiffMaterialsStayBoundedFilteredAndDivergeUnfiltered) { run_suite(mixed, {2e11}); }
+// The mixed mesh runs every code path the extreme elements run, eight materials over: under the
+// sanitizers it would take most of CI's budget for no new memory access, so it runs in the
+// Release suite only (docs/robustness.md).
+constexpr const char* mixed_skip =
+    "the mixed mesh's numerical runs belong to the Release suite; the extreme elements cover the same code "
+    "under the sanitizers";
+TEST(Stability, MixedMeshSoftMaterialsStayBoundedFilteredAndDivergeUnfiltered) {
+    if (test::sanitized)
+        GTEST_SKIP() << mixed_skip;
+    run_suite(mixed, {1e3});
+}
+TEST(Stability, MixedMeshStiffMaterialsStayBoundedFilteredAndDivergeUnfiltered) {
+    if (test::sanitized)
+        GTEST_SKIP() << mixed_skip;
+    run_suite(mixed, {2e11});
+}
 
 // The 10⁻¹² sliver makes the implicit system's stiffness 10¹¹ times its mass: the block-Jacobi
 // CG reports convergence for a wrong answer there (its recurrence drifts from the true
