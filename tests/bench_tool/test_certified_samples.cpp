@@ -27,6 +27,8 @@ struct Case {
     Material material;
     double factor;              // Δt as a multiple of the element-bound critical step
     std::array<double, 6> box;  // fixed nodes: inside this box (relative to the bounding box, 0..1)
+    Treatment treatment = Treatment::implicit;
+    double hybrid_mass_limit = 0.05;
 };
 
 void check(const Case& c) {
@@ -59,7 +61,8 @@ void check(const Case& c) {
     bake::Summary probe;
     bake::bake(mesh, s, &probe);
     s.dt = c.factor * probe.dt_critical_unfiltered;
-    s.treatment = Treatment::implicit;
+    s.treatment = c.treatment;
+    s.hybrid_mass_limit = c.hybrid_mass_limit;
     s.selection = FilterSelection::certified;
     bake::Summary sum;
     const stab::Model m = bake::bake(mesh, s, &sum);
@@ -91,6 +94,15 @@ TEST(CertifiedSamples, WedgeStackCutCubeAndLiver) {
     check({samples / "wedges/wedge_stack.msh", {1e4, 0.3, 0.05}, 5, {0, 0, 0, 1, 1, 0.01}});
     check({samples / "cube/cut_cube.msh", {1e5, 0.3, 1000}, 10, {0, 0, 0.99, 1, 1, 1}});
     check({samples / "liver/liver.msh", {1e4, 0.45, 1000}, 10, {0.4, 0.4, 0.9, 0.6, 0.6, 1}});
+}
+
+// The hybrid treatment's model is certified as a whole, also where its raise rounds run out
+// (a mass limit of 1 on the liver at 10 and 20 × the element bound: then it must fall back to
+// the implicit certified model rather than keep one it never estimated).
+TEST(CertifiedSamples, HybridLiver) {
+    const std::filesystem::path liver = std::filesystem::path(STAB_SOURCE_DIR) / "samples/liver/liver.msh";
+    for (double factor : {10.0, 20.0})
+        check({liver, {1e4, 0.45, 1000}, factor, {0.4, 0.4, 0.9, 0.6, 0.6, 1}, Treatment::hybrid, 1.0});
 }
 
 TEST(CertifiedSamples, LiverSofa) {

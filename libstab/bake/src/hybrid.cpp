@@ -61,6 +61,37 @@ struct Trial {
     }
 };
 
+/// One round of the hybrid pass: the mass elements whose corners carry at least a tenth of the
+/// largest share of the Ritz vector `top_mode` (the mode the estimate is over the limit in) get
+/// their factor multiplied by `raise`; returns the elements still within `mass_limit`.
+std::vector<std::size_t> raise_under_top_mode(const ScaledStiffness& op, std::span<const std::int32_t> tets,
+                                              std::span<const std::int32_t> selected,
+                                              const Eigen::VectorXd& top_mode, double raise,
+                                              double mass_limit, const std::vector<std::size_t>& order,
+                                              std::vector<double>& factor) {
+    const auto dofs = op.node_dofs();
+    std::vector<double> weight(order.size(), 0.0);
+    double top = 0;
+    for (std::size_t q = 0; q < order.size(); ++q) {
+        const auto e = static_cast<std::size_t>(selected[order[q]]);
+        for (std::size_t a = 0; a < 4; ++a) {
+            const std::int64_t d = dofs[static_cast<std::size_t>(tets[4 * e + a])];
+            if (d >= 0)
+                weight[q] += top_mode.segment(3 * d, 3).squaredNorm();
+        }
+        top = std::max(top, weight[q]);
+    }
+    std::vector<std::size_t> kept;
+    for (std::size_t q = 0; q < order.size(); ++q) {
+        const std::size_t pos = order[q];
+        if (!(top > 0) || weight[q] >= 0.1 * top)
+            factor[pos] *= raise;
+        if (factor[pos] - 1 <= mass_limit)
+            kept.push_back(pos);
+    }
+    return kept;
+}
+
 }  // namespace
 
 HybridChoice choose_hybrid(ScaledStiffness& op, std::span<const std::int32_t> tets, std::size_t nodes,
@@ -83,44 +114,24 @@ HybridChoice choose_hybrid(ScaledStiffness& op, std::span<const std::int32_t> te
     // Each element's own μe does not see its neighbours: the whole model's estimate is above
     // the limit by the coupling. Raise the factors of the mass elements under the top mode by
     // that ratio (and a little) and drop those it takes past the cost limit, until the estimate
-    // is accepted; with none left the model is the implicit certified selection's, accepted
-    // already.
+    // is accepted. A model is kept only once its own estimate is accepted; with no mass element
+    // left (or the rounds spent) it is the implicit certified selection's, accepted already.
+    bool accepted = false;
     for (int round = 0; round < max_rounds && !order.empty(); ++round) {
         trial.set(order.size());
         ++out.lanczos_runs;
         lambda = lambda_max(op, lanczos, &vec).lambda_max;
-        if (lambda <= accept)
+        if (lambda <= accept) {
+            accepted = true;
             break;
-        // Raise the mass elements the top mode lives on (the Ritz vector's weight at their
-        // corners at least a tenth of the largest), by the ratio the estimate is over.
-        const double raise = lambda / accept * (1 + 1e-3);
-        const auto dofs = op.node_dofs();
-        std::vector<double> weight(order.size(), 0.0);
-        double top = 0;
-        for (std::size_t q = 0; q < order.size(); ++q) {
-            const auto e = static_cast<std::size_t>(selected[order[q]]);
-            for (std::size_t a = 0; a < 4; ++a) {
-                const std::int64_t d = dofs[static_cast<std::size_t>(tets[4 * e + a])];
-                if (d >= 0)
-                    weight[q] += vec.segment(3 * d, 3).squaredNorm();
-            }
-            top = std::max(top, weight[q]);
         }
-        std::vector<std::size_t> kept;
-        for (std::size_t q = 0; q < order.size(); ++q) {
-            const std::size_t pos = order[q];
-            if (!(top > 0) || weight[q] >= 0.1 * top)
-                factor[pos] *= raise;
-            if (factor[pos] - 1 <= mass_limit)
-                kept.push_back(pos);
-        }
-        order = std::move(kept);
+        order = raise_under_top_mode(op, tets, selected, vec, lambda / accept * (1 + 1e-3), mass_limit, order,
+                                     factor);
+    }
+    if (!accepted) {
+        order.clear();
         lambda = lambda_selected;
     }
-    if (!order.empty() && lambda > accept)  // the rounds ran out: keep the implicit certified model
-        order.clear();
-    if (order.empty())
-        lambda = lambda_selected;
     trial.set(order.size());
     out.mass.assign(selected.size(), 0);
     for (std::size_t pos : order)
