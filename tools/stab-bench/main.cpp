@@ -162,13 +162,7 @@ Built implicit_certified_rest_frame(Context& c, double dt) {
 /// The hybrid treatment (certified as a whole): the mass it added is reported like the rivals'.
 Built hybrid(Context& c, double dt) {
     Built b = baked_as<Treatment::hybrid, FilterSelection::certified>(c, dt);
-    double added = 0, total = 0;
-    for (std::size_t i = 0; i < b.model.node_count(); ++i) {
-        const double a = b.model.added_mass.empty() ? 0.0 : b.model.added_mass[i];
-        added += a;
-        total += b.model.node_mass[i] - a;
-    }
-    b.added_mass_percent = total > 0 ? 100.0 * added / total : 0.0;
+    b.added_mass_percent = 100.0 * added_mass_fraction(b.model);
     return b;
 }
 

@@ -648,13 +648,7 @@ Summary summarize(const Model& model, const Settings& settings, const Step& step
     s.lanczos_runs = cert.lanczos_runs;
     s.certify_seconds = cert.seconds;
     s.mass_elements = cert.mass_elements;
-    double physical = 0, added = 0;
-    for (std::size_t i = 0; i < model.node_count(); ++i) {
-        const double a = model.added_mass.empty() ? 0.0 : model.added_mass[i];
-        physical += model.node_mass[i] - a;
-        added += a;
-    }
-    s.added_mass_fraction = physical > 0 ? added / physical : 0.0;
+    s.added_mass_fraction = added_mass_fraction(model);
     return s;
 }
 

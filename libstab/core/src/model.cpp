@@ -299,6 +299,16 @@ std::optional<ModelProblem> check_model(const Model& m) {
     return check_constraints(m, nodes, tets);
 }
 
+double added_mass_fraction(const Model& m) noexcept {
+    double physical = 0, added = 0;
+    for (std::size_t i = 0; i < m.node_mass.size(); ++i) {
+        const double a = i < m.added_mass.size() ? m.added_mass[i] : 0.0;
+        physical += m.node_mass[i] - a;
+        added += a;
+    }
+    return physical > 0 ? added / physical : 0.0;
+}
+
 std::string describe(const ModelProblem& p) {
     std::string s = p.array.empty() ? std::string("info") : std::string(p.array);
     if (p.has_index)

@@ -100,6 +100,10 @@ struct ModelProblem {
 /// Does not check the hashes (the cache does, against its header).
 [[nodiscard]] std::optional<ModelProblem> check_model(const Model& model);
 
+/// Σ added_mass / Σ (node_mass − added_mass): the mass the bake added relative to the physical
+/// mass of the whole mesh (0 when `added_mass` is empty).
+double added_mass_fraction(const Model& model) noexcept;
+
 /// "<array>, entry <index>: <what>" (or "info: <what>"): a problem as one line for a message.
 std::string describe(const ModelProblem& problem);
 
