@@ -16,18 +16,13 @@
 #include "stab/bake/spectrum.hpp"
 #include "stab/bake/validate.hpp"
 #include "stab/core/error.hpp"
+#include "model_corners.hpp"
 
 using namespace stab;
 
 namespace {
 
-element::Corners corners(const stab::Model& m, std::size_t e) {
-    element::Corners c;
-    for (int k = 0; k < 4; ++k)
-        for (int a = 0; a < 3; ++a)
-            c(a, k) = m.rest_positions[3 * static_cast<std::size_t>(m.tets[4 * e + k]) + a];
-    return c;
-}
+using test::corners;
 
 /// The certificate operator M^-1/2 (K − γ Σ_{e in set} ΔKe) M^-1/2, with ΔKe = Ke − K'e where
 /// K'e is the filter at the model's limit.

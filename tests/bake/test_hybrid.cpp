@@ -17,18 +17,13 @@
 #include "stab/bake/spectrum.hpp"
 #include "stab/bake/validate.hpp"
 #include "stab/core/error.hpp"
+#include "model_corners.hpp"
 
 using namespace stab;
 
 namespace {
 
-element::Corners corners(const stab::Model& m, std::size_t e) {
-    element::Corners c;
-    for (int k = 0; k < 4; ++k)
-        for (int a = 0; a < 3; ++a)
-            c(a, k) = m.rest_positions[3 * static_cast<std::size_t>(m.tets[4 * e + k]) + a];
-    return c;
-}
+using test::corners;
 
 stab::Model bake_with(const TetMesh& mesh, double dt, Treatment t, double mass_limit, bake::Summary* sum) {
     bake::Settings s;
