@@ -130,11 +130,9 @@ std::shared_ptr<Model> bake_arrays(const py::handle& points_obj, const py::handl
         if (given("dt"))
             scene.bake.dt = setting<double>(options, "bake", "dt");
         if (given("treatment"))
-            scene.bake.treatment =
-                parse_enum("bake: treatment", setting<std::string>(options, "bake", "treatment"),
-                           treatment_name, treatment_count);
-        if (scene.bake.treatment == Treatment::hybrid)  // certified as a whole (stab-prep does the same)
-            scene.bake.selection = FilterSelection::certified;
+            tools::set_treatment(
+                scene, parse_enum("bake: treatment", setting<std::string>(options, "bake", "treatment"),
+                                  treatment_name, treatment_count));
         if (given("selection"))
             scene.bake.selection =
                 parse_enum("bake: selection", setting<std::string>(options, "bake", "selection"),

@@ -46,6 +46,22 @@ def test_bake_with_options_and_a_fixed_mask_matches_stab_prep(scratch, stab_prep
     assert len(model.edge_nodes) > 0  # the class constraints of the filtered elements
 
 
+def test_hybrid_selects_by_certificate_as_stab_prep_does(scratch, stab_prep):
+    points, tets = kuhn_box(jitter=0.25, seed=4)
+    mesh = scratch / "box.mesh"
+    write_medit(mesh, points, tets)
+    expected = run_prep(stab_prep, mesh, scratch, "--dt", "0.02", "--treatment", "hybrid",
+                        "--hybrid-mass-limit", "0.5")
+    model = stab.bake(points, tets.astype(np.int32), **MATERIAL, dt=0.02, treatment="hybrid",
+                      hybrid_mass_limit=0.5)
+    assert model.treatment == "hybrid"
+    assert model.selection == "certified"
+    assert model.to_bytes() == expected
+    with pytest.raises(stab.Error, match="selection = certified"):
+        stab.bake(points, tets.astype(np.int32), **MATERIAL, dt=0.02, treatment="hybrid",
+                  selection="element-bound")
+
+
 def test_read_mesh_then_bake_matches_stab_prep_on_the_wedge_sample(scratch, stab_prep):
     path = SOURCE_DIR / "samples/wedges/wedge_stack.msh"
     mesh = stab.read_mesh(path)

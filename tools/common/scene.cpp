@@ -244,6 +244,12 @@ void check_ranges(Scene& s) {
 
 }  // namespace
 
+void set_treatment(Scene& s, Treatment treatment) {
+    s.bake.treatment = treatment;
+    if (treatment == Treatment::hybrid)
+        s.bake.selection = FilterSelection::certified;
+}
+
 Scene default_scene() {
     Scene s;
     for (const auto& k : scene_keys::table())

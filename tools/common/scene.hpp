@@ -89,6 +89,10 @@ std::optional<Scene> parse_command_line(Tool tool, int argc, const char* const* 
 /// The effective options as "key = value" lines, the way a scene file would hold them.
 std::string describe(const Scene& scene);
 
+/// Set the bake's treatment. `hybrid` is certified as a whole, so it also selects `certified`
+/// (a selection given after it may say otherwise; the bake then refuses the pair).
+void set_treatment(Scene& scene, Treatment treatment);
+
 /// Name used in scene files: "symplectic-euler", "stormer-verlet", "fourth-order".
 std::string integrator_name(Integrator integrator);
 

@@ -205,11 +205,7 @@ const Key keys[] = {
     {"bake", "treatment", "treatment",
      "implicit | class-constraints | modal-constraints | none | hybrid: what replaces the filtered stiffness (class-constraints is the paper's; hybrid selects by certificate)",
      Arity::one,
-     [](Scene& s, const Key& k, const Value& v) {
-         s.bake.treatment = to_choice(k, v, treatments);
-         if (s.bake.treatment == Treatment::hybrid)  // certified as a whole; a later selection key may say otherwise (and is refused)
-             s.bake.selection = FilterSelection::certified;
-     },
+     [](Scene& s, const Key& k, const Value& v) { set_treatment(s, to_choice(k, v, treatments)); },
      [](const Scene& s) { return choice_name(s.bake.treatment, treatments); }, "implicit",
      "stab-bench measured it the most accurate on every sample, docs/accuracy.md"},
     {"bake", "selection", "selection", "element-bound | certified: which elements are filtered (element-bound is the paper's)", Arity::one,
