@@ -530,82 +530,113 @@ void ImplicitRemovedStiffness::precondition_rest_frame(const std::vector<double>
     }
 }
 
-bool ImplicitRemovedStiffness::solve_cg(StepState& s, int& iterations, bool velocity) noexcept {
-    const FilteredElements& f = *s.filtered;
-    const std::size_t nl = m_nodes.size(), n3 = 3 * nl;
-    // y = (M + σΔt² ΔK_rot) x over the free local nodes.
-    auto apply = [&](const std::vector<double>& x, std::vector<double>& y) {
-        for (std::size_t i = 0; i < nl; ++i)
-            for (int a = 0; a < 3; ++a)
-                y[3 * i + static_cast<std::size_t>(a)] = m_mass[i] * x[3 * i + static_cast<std::size_t>(a)];
-        for (std::size_t e = 0; e < f.count; ++e) {
-            const std::int32_t* loc = &m_local[4 * e];
-            double u[12], v[12] = {};
-            for (int b = 0; b < 4; ++b)
-                for (int j = 0; j < 3; ++j)
-                    u[3 * b + j] = loc[b] >= 0
-                                       ? x[3 * static_cast<std::size_t>(loc[b]) + static_cast<std::size_t>(j)]
-                                       : 0.0;
-            apply_removed(e, u, v);
-            for (int a = 0; a < 4; ++a) {
-                if (loc[a] < 0)
-                    continue;
+namespace {
+
+double dot(const std::vector<double>& a, const std::vector<double>& b) noexcept {
+    double sum = 0;
+    for (std::size_t i = 0; i < a.size(); ++i)
+        sum += a[i] * b[i];
+    return sum;
+}
+
+// The inverse of a 3×3 matrix (row-major), in place.
+void invert3(double* m) noexcept {
+    const double det = m[0] * (m[4] * m[8] - m[5] * m[7]) - m[1] * (m[3] * m[8] - m[5] * m[6]) +
+                       m[2] * (m[3] * m[7] - m[4] * m[6]);
+    const double inv[9] = {(m[4] * m[8] - m[5] * m[7]) / det, (m[2] * m[7] - m[1] * m[8]) / det,
+                           (m[1] * m[5] - m[2] * m[4]) / det, (m[5] * m[6] - m[3] * m[8]) / det,
+                           (m[0] * m[8] - m[2] * m[6]) / det, (m[2] * m[3] - m[0] * m[5]) / det,
+                           (m[3] * m[7] - m[4] * m[6]) / det, (m[1] * m[6] - m[0] * m[7]) / det,
+                           (m[0] * m[4] - m[1] * m[3]) / det};
+    std::copy(inv, inv + 9, m);
+}
+
+}  // namespace
+
+void ImplicitRemovedStiffness::apply_system(const std::vector<double>& x,
+                                            std::vector<double>& y) const noexcept {
+    const std::size_t nl = m_nodes.size();
+    for (std::size_t i = 0; i < nl; ++i)
+        for (int a = 0; a < 3; ++a)
+            y[3 * i + static_cast<std::size_t>(a)] = m_mass[i] * x[3 * i + static_cast<std::size_t>(a)];
+    for (std::size_t e = 0; e < m_filtered->count; ++e) {
+        const std::int32_t* loc = &m_local[4 * e];
+        double u[12], v[12] = {};
+        for (int b = 0; b < 4; ++b)
+            for (int j = 0; j < 3; ++j)
+                u[3 * b + j] =
+                    loc[b] >= 0 ? x[3 * static_cast<std::size_t>(loc[b]) + static_cast<std::size_t>(j)] : 0.0;
+        apply_removed(e, u, v);
+        for (int a = 0; a < 4; ++a) {
+            if (loc[a] < 0)
+                continue;
+            for (int i = 0; i < 3; ++i)
+                y[3 * static_cast<std::size_t>(loc[a]) + static_cast<std::size_t>(i)] += v[3 * a + i];
+        }
+    }
+}
+
+void ImplicitRemovedStiffness::factor_block_jacobi() noexcept {
+    const std::size_t nl = m_nodes.size();
+    std::fill(m_prec.begin(), m_prec.end(), 0.0);
+    for (std::size_t i = 0; i < nl; ++i)
+        for (int a = 0; a < 3; ++a)
+            m_prec[9 * i + static_cast<std::size_t>(4 * a)] = m_mass[i];
+    for (std::size_t e = 0; e < m_filtered->count; ++e) {
+        for (int a = 0; a < 4; ++a) {
+            const std::int32_t la = m_local[4 * e + static_cast<std::size_t>(a)];
+            if (la < 0)
+                continue;
+            double* pb = &m_prec[9 * static_cast<std::size_t>(la)];
+            for (std::uint32_t m = m_wofs[e]; m < m_wofs[e + 1]; ++m) {
+                const double* u = &m_u[12 * m + static_cast<std::size_t>(3 * a)];
                 for (int i = 0; i < 3; ++i)
-                    y[3 * static_cast<std::size_t>(loc[a]) + static_cast<std::size_t>(i)] += v[3 * a + i];
+                    for (int j = 0; j < 3; ++j)
+                        pb[3 * i + j] += u[i] * u[j];
             }
         }
-    };
+    }
+    for (std::size_t i = 0; i < nl; ++i)
+        invert3(&m_prec[9 * i]);
+}
+
+void ImplicitRemovedStiffness::precondition(bool rest_frame, const std::vector<double>& r,
+                                            std::vector<double>& z) const noexcept {
+    if (rest_frame)
+        return precondition_rest_frame(r, z);
+    for (std::size_t i = 0; i < m_nodes.size(); ++i) {
+        const double* m = &m_prec[9 * i];
+        const double* ri = &r[3 * i];
+        for (int a = 0; a < 3; ++a)
+            z[3 * i + static_cast<std::size_t>(a)] =
+                m[3 * a] * ri[0] + m[3 * a + 1] * ri[1] + m[3 * a + 2] * ri[2];
+    }
+}
+
+double ImplicitRemovedStiffness::cg_stop_scale(bool rest_frame) noexcept {
+    // The preconditioned norm of b plus the kinetic scale v*ᵀ M v* (both J): b alone vanishes
+    // when the motion is steady, and the error of δ is an error of v⁺. The rest-frame start
+    // already holds P b in m_z0; otherwise m_q (free until the iteration) takes it.
+    const std::vector<double>* zb = &m_z0;
+    if (!rest_frame) {
+        precondition(false, m_rhs, m_q);
+        zb = &m_q;
+    }
+    double kinetic = 0;
+    for (std::size_t i = 0; i < m_nodes.size(); ++i)
+        for (int a = 0; a < 3; ++a)
+            kinetic += m_mass[i] * m_vstar[3 * i + static_cast<std::size_t>(a)] *
+                       m_vstar[3 * i + static_cast<std::size_t>(a)];
+    return std::sqrt(std::max(dot(m_rhs, *zb), 0.0) + kinetic);
+}
+
+bool ImplicitRemovedStiffness::solve_cg(StepState& s, int& iterations, bool velocity) noexcept {
+    const std::size_t n3 = 3 * m_nodes.size();
     const bool rest_frame = m_rest && factor_rest_frame(s.dt);
     // Block-Jacobi preconditioner: the inverse of each node's 3×3 diagonal block (also where
     // the rest-frame factorisation failed).
-    if (!rest_frame) {
-        std::fill(m_prec.begin(), m_prec.end(), 0.0);
-        for (std::size_t i = 0; i < nl; ++i)
-            for (int a = 0; a < 3; ++a)
-                m_prec[9 * i + static_cast<std::size_t>(4 * a)] = m_mass[i];
-        for (std::size_t e = 0; e < f.count; ++e) {
-            for (int a = 0; a < 4; ++a) {
-                const std::int32_t la = m_local[4 * e + static_cast<std::size_t>(a)];
-                if (la < 0)
-                    continue;
-                double* pb = &m_prec[9 * static_cast<std::size_t>(la)];
-                for (std::uint32_t m = m_wofs[e]; m < m_wofs[e + 1]; ++m) {
-                    const double* u = &m_u[12 * m + static_cast<std::size_t>(3 * a)];
-                    for (int i = 0; i < 3; ++i)
-                        for (int j = 0; j < 3; ++j)
-                            pb[3 * i + j] += u[i] * u[j];
-                }
-            }
-        }
-        for (std::size_t i = 0; i < nl; ++i) {
-            double* m = &m_prec[9 * i];
-            const double det = m[0] * (m[4] * m[8] - m[5] * m[7]) - m[1] * (m[3] * m[8] - m[5] * m[6]) +
-                               m[2] * (m[3] * m[7] - m[4] * m[6]);
-            const double inv[9] = {(m[4] * m[8] - m[5] * m[7]) / det, (m[2] * m[7] - m[1] * m[8]) / det,
-                                   (m[1] * m[5] - m[2] * m[4]) / det, (m[5] * m[6] - m[3] * m[8]) / det,
-                                   (m[0] * m[8] - m[2] * m[6]) / det, (m[2] * m[3] - m[0] * m[5]) / det,
-                                   (m[3] * m[7] - m[4] * m[6]) / det, (m[1] * m[6] - m[0] * m[7]) / det,
-                                   (m[0] * m[4] - m[1] * m[3]) / det};
-            std::copy(inv, inv + 9, m);
-        }
-    }
-    auto precondition = [&](const std::vector<double>& r, std::vector<double>& z) {
-        if (rest_frame)
-            return precondition_rest_frame(r, z);
-        for (std::size_t i = 0; i < nl; ++i) {
-            const double* m = &m_prec[9 * i];
-            const double* ri = &r[3 * i];
-            for (int a = 0; a < 3; ++a)
-                z[3 * i + static_cast<std::size_t>(a)] =
-                    m[3 * a] * ri[0] + m[3 * a + 1] * ri[1] + m[3 * a + 2] * ri[2];
-        }
-    };
-    auto dot = [&](const std::vector<double>& a, const std::vector<double>& b) {
-        double sum = 0;
-        for (std::size_t i = 0; i < n3; ++i)
-            sum += a[i] * b[i];
-        return sum;
-    };
+    if (!rest_frame)
+        factor_block_jacobi();
 
     // Warm start: v⁺ ≈ v* plus the last step's correction v⁺ − v* (zero after a state change),
     // as the increment δ = v⁺ − v₋.
@@ -615,37 +646,24 @@ bool ImplicitRemovedStiffness::solve_cg(StepState& s, int& iterations, bool velo
     // piece shares one rotation, and never the warm start's v* − v₋, whose product with a stiff
     // removed mode (10¹¹ × its mass for a 10⁻¹² sliver) cancels all the digits of the residual.
     if (rest_frame) {
-        precondition(m_rhs, m_sol);
+        precondition(true, m_rhs, m_sol);
         m_z0 = m_sol;  // P b, for the stopping scale below
     } else
         for (std::size_t q = 0; q < n3; ++q)
             m_sol[q] = m_vstar[q] - m_vminus[q] + (have_kept ? kept[q] : 0.0);
-    apply(m_sol, m_q);
+    const double stop = m_settings.cg_tolerance * cg_stop_scale(rest_frame);
+    apply_system(m_sol, m_q);
     for (std::size_t i = 0; i < n3; ++i)
         m_r[i] = m_rhs[i] - m_q[i];
-    precondition(m_r, m_z);
+    precondition(rest_frame, m_r, m_z);
     m_p = m_z;
     double rz = dot(m_r, m_z);
-    // Stop on the preconditioned residual relative to that of b plus the kinetic scale
-    // v*ᵀ M v* (both J): b alone vanishes when the motion is steady, and the error of δ is an
-    // error of v⁺.
-    std::vector<double>& zb = m_q;
-    if (rest_frame)
-        zb = m_z0;
-    else
-        precondition(m_rhs, zb);
-    double kinetic = 0;
-    for (std::size_t i = 0; i < nl; ++i)
-        for (int a = 0; a < 3; ++a)
-            kinetic += m_mass[i] * m_vstar[3 * i + static_cast<std::size_t>(a)] *
-                       m_vstar[3 * i + static_cast<std::size_t>(a)];
-    const double bnorm = std::sqrt(std::max(dot(m_rhs, zb), 0.0) + kinetic);
-    const double stop = m_settings.cg_tolerance * bnorm;
+    // Stop on the preconditioned residual relative to the scale above.
     iterations = 0;
     while (std::sqrt(std::max(rz, 0.0)) > stop) {
         if (iterations >= m_settings.cg_max_iterations)
             return false;
-        apply(m_p, m_q);
+        apply_system(m_p, m_q);
         const double pq = dot(m_p, m_q);
         if (!(pq > 0))
             return false;
@@ -654,7 +672,7 @@ bool ImplicitRemovedStiffness::solve_cg(StepState& s, int& iterations, bool velo
             m_sol[i] += alpha * m_p[i];
             m_r[i] -= alpha * m_q[i];
         }
-        precondition(m_r, m_z);
+        precondition(rest_frame, m_r, m_z);
         const double rz_new = dot(m_r, m_z);
         const double beta = rz_new / rz;
         rz = rz_new;
@@ -666,10 +684,10 @@ bool ImplicitRemovedStiffness::solve_cg(StepState& s, int& iterations, bool velo
     // (it then reports convergence for garbage): check the true residual, within 10× the stop
     // (after no iteration, the residual at hand is the true one).
     if (iterations > 0) {
-        apply(m_sol, m_q);
+        apply_system(m_sol, m_q);
         for (std::size_t i = 0; i < n3; ++i)
             m_r[i] = m_rhs[i] - m_q[i];
-        precondition(m_r, m_z);
+        precondition(rest_frame, m_r, m_z);
         if (!(std::sqrt(std::max(dot(m_r, m_z), 0.0)) <= 10 * stop))
             return false;
     }

@@ -64,6 +64,13 @@ private:
     // m_vstar − m_vminus (+ the kept correction) is the start; `velocity`: the step's solve for v⁺
     // (keeps m_correction), else the fourth-order integrator's acceleration solve (m_acc_correction).
     bool solve_cg(StepState& s, int& iterations, bool velocity = true) noexcept;
+    // The pieces of solve_cg: y = (M + σΔt² ΔK_rot) x over the free local nodes; m_prec ← the
+    // inverse 3×3 diagonal blocks; z = P r by the rest-frame factor or the blocks; the scale the
+    // residual is stopped against.
+    void apply_system(const std::vector<double>& x, std::vector<double>& y) const noexcept;
+    void factor_block_jacobi() noexcept;
+    void precondition(bool rest_frame, const std::vector<double>& r, std::vector<double>& z) const noexcept;
+    double cg_stop_scale(bool rest_frame) noexcept;
     bool solve(StepState& s, ProjectionReport& rep,
                bool velocity) noexcept;               // CG or CHOLMOD, with the fallback
     void rotated_modes(const StepState& s) noexcept;  // m_u ← √σ Δt Re We per element
