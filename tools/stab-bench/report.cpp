@@ -420,84 +420,95 @@ std::string marker(const char* shape, double x, double y, const char* colour, bo
     return os.str();
 }
 
-}  // namespace
-
-void write_svg(const std::filesystem::path& file, const std::string& title, const std::vector<Row>& rows) {
-    // Plotted: variants that finished with an error value; grouped by kind, in table order.
+// What write_svg plots: the variants that finished with an error value, grouped by kind in
+// table order, the values that set the axes, and the rows left out with the reason.
+struct Plot {
     std::vector<std::string> kinds;
     std::map<std::string, std::vector<const Row*>> by_kind;
     std::vector<double> xs, ys;
     std::vector<std::string> left_out;
+};
+
+Plot plotted_rows(const std::vector<Row>& rows) {
+    Plot p;
     for (const Row& r : rows) {
         const bool plotted = r.status == "ok" && std::isfinite(r.seconds_per_simulated_second) &&
                              r.seconds_per_simulated_second > 0 && std::isfinite(r.trajectory_error) &&
                              r.trajectory_error > 0;
         if (!plotted) {
-            left_out.push_back(r.variant + (r.status != "ok"        ? " (" + r.status + ")"
-                                            : r.kind == "reference" ? " (the truth)"
-                                                                    : ""));
+            p.left_out.push_back(r.variant + (r.status != "ok"        ? " (" + r.status + ")"
+                                              : r.kind == "reference" ? " (the truth)"
+                                                                      : ""));
             continue;
         }
-        if (!by_kind.count(r.kind))
-            kinds.push_back(r.kind);
-        by_kind[r.kind].push_back(&r);
-        xs.push_back(r.seconds_per_simulated_second);
-        ys.push_back(r.trajectory_error);
+        if (!p.by_kind.count(r.kind))
+            p.kinds.push_back(r.kind);
+        p.by_kind[r.kind].push_back(&r);
+        p.xs.push_back(r.seconds_per_simulated_second);
+        p.ys.push_back(r.trajectory_error);
         if (std::isfinite(r.final_error) && r.final_error > 0)
-            ys.push_back(r.final_error);
+            p.ys.push_back(r.final_error);
     }
-    const double width = 820, height = 560, left = 90, right = 600, top = 50, bottom = 480;
-    const Axis ax = decades(xs, left, right), ay = decades(ys, bottom, top);
+    return p;
+}
 
-    std::ostringstream os;
-    os << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << width << "\" height=\"" << height
-       << "\" viewBox=\"0 0 " << width << ' ' << height
+// The plot area, in pixels.
+struct Frame {
+    double width = 820, height = 560, left = 90, right = 600, top = 50, bottom = 480;
+};
+
+// The title, the decade grid with its ticks and labels (light minor ticks at 2..9), the frame
+// and the axis titles.
+void svg_axes(std::ostream& os, const Frame& f, const Axis& ax, const Axis& ay, const std::string& title) {
+    os << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << f.width << "\" height=\"" << f.height
+       << "\" viewBox=\"0 0 " << f.width << ' ' << f.height
        << "\" font-family=\"sans-serif\" font-size=\"13\">\n";
     os << "<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n";
-    os << "<text x=\"" << (left + right) / 2 << "\" y=\"28\" text-anchor=\"middle\" font-size=\"15\">"
+    os << "<text x=\"" << (f.left + f.right) / 2 << "\" y=\"28\" text-anchor=\"middle\" font-size=\"15\">"
        << esc(title) << "</text>\n";
-    // Grid, ticks and labels: a line per decade, light minor ticks at 2..9.
     for (int d = ax.lo; d <= ax.hi; ++d) {
         const double x = ax.map(std::pow(10.0, d));
-        os << "<line x1=\"" << x << "\" y1=\"" << top << "\" x2=\"" << x << "\" y2=\"" << bottom
+        os << "<line x1=\"" << x << "\" y1=\"" << f.top << "\" x2=\"" << x << "\" y2=\"" << f.bottom
            << "\" stroke=\"#ddd\"/>\n";
-        os << "<line x1=\"" << x << "\" y1=\"" << bottom << "\" x2=\"" << x << "\" y2=\"" << bottom + 6
+        os << "<line x1=\"" << x << "\" y1=\"" << f.bottom << "\" x2=\"" << x << "\" y2=\"" << f.bottom + 6
            << "\" stroke=\"black\"/>\n";
-        os << "<text x=\"" << x << "\" y=\"" << bottom + 22
+        os << "<text x=\"" << x << "\" y=\"" << f.bottom + 22
            << "\" text-anchor=\"middle\">10<tspan dy=\"-6\" font-size=\"10\">" << d << "</tspan></text>\n";
         for (int m = 2; m <= 9 && d < ax.hi; ++m) {
             const double xm = ax.map(m * std::pow(10.0, d));
-            os << "<line x1=\"" << xm << "\" y1=\"" << bottom << "\" x2=\"" << xm << "\" y2=\"" << bottom + 3
-               << "\" stroke=\"black\"/>\n";
+            os << "<line x1=\"" << xm << "\" y1=\"" << f.bottom << "\" x2=\"" << xm << "\" y2=\""
+               << f.bottom + 3 << "\" stroke=\"black\"/>\n";
         }
     }
     for (int d = ay.lo; d <= ay.hi; ++d) {
         const double y = ay.map(std::pow(10.0, d));
-        os << "<line x1=\"" << left << "\" y1=\"" << y << "\" x2=\"" << right << "\" y2=\"" << y
+        os << "<line x1=\"" << f.left << "\" y1=\"" << y << "\" x2=\"" << f.right << "\" y2=\"" << y
            << "\" stroke=\"#ddd\"/>\n";
-        os << "<line x1=\"" << left - 6 << "\" y1=\"" << y << "\" x2=\"" << left << "\" y2=\"" << y
+        os << "<line x1=\"" << f.left - 6 << "\" y1=\"" << y << "\" x2=\"" << f.left << "\" y2=\"" << y
            << "\" stroke=\"black\"/>\n";
-        os << "<text x=\"" << left - 10 << "\" y=\"" << y + 4
+        os << "<text x=\"" << f.left - 10 << "\" y=\"" << y + 4
            << "\" text-anchor=\"end\">10<tspan dy=\"-6\" font-size=\"10\">" << d << "</tspan></text>\n";
         for (int m = 2; m <= 9 && d < ay.hi; ++m) {
             const double ym = ay.map(m * std::pow(10.0, d));
-            os << "<line x1=\"" << left - 3 << "\" y1=\"" << ym << "\" x2=\"" << left << "\" y2=\"" << ym
+            os << "<line x1=\"" << f.left - 3 << "\" y1=\"" << ym << "\" x2=\"" << f.left << "\" y2=\"" << ym
                << "\" stroke=\"black\"/>\n";
         }
     }
-    os << "<rect x=\"" << left << "\" y=\"" << top << "\" width=\"" << right - left << "\" height=\""
-       << bottom - top << "\" fill=\"none\" stroke=\"black\"/>\n";
-    os << "<text x=\"" << (left + right) / 2 << "\" y=\"" << bottom + 45
+    os << "<rect x=\"" << f.left << "\" y=\"" << f.top << "\" width=\"" << f.right - f.left << "\" height=\""
+       << f.bottom - f.top << "\" fill=\"none\" stroke=\"black\"/>\n";
+    os << "<text x=\"" << (f.left + f.right) / 2 << "\" y=\"" << f.bottom + 45
        << "\" text-anchor=\"middle\">run time per simulated second (s, median of repeats)</text>\n";
-    os << "<text transform=\"translate(28 " << (top + bottom) / 2
+    os << "<text transform=\"translate(28 " << (f.top + f.bottom) / 2
        << ") rotate(-90)\" text-anchor=\"middle\">error relative to the reference's RMS "
           "displacement</text>\n";
+}
 
-    // Curves and markers, one colour and shape per kind.
-    for (std::size_t k = 0; k < kinds.size(); ++k) {
+// Curves and markers, one colour and shape per kind, with the kind's legend entry.
+void svg_curves(std::ostream& os, const Frame& f, const Axis& ax, const Axis& ay, const Plot& p) {
+    for (std::size_t k = 0; k < p.kinds.size(); ++k) {
         const char* colour = palette[k % std::size(palette)];
         const char* shape = shapes[k % std::size(shapes)];
-        auto pts = by_kind[kinds[k]];
+        auto pts = p.by_kind.at(p.kinds[k]);
         std::stable_sort(pts.begin(), pts.end(), [](const Row* a, const Row* b) { return a->dt < b->dt; });
         if (pts.size() > 1) {
             os << "<polyline fill=\"none\" stroke=\"" << colour << "\" stroke-width=\"1.5\" points=\"";
@@ -512,45 +523,64 @@ void write_svg(const std::filesystem::path& file, const std::string& title, cons
             if (std::isfinite(r->final_error) && r->final_error > 0)
                 os << marker(shape, x, ay.map(r->final_error), colour, false) << "\n";
         }
-        const double ly = top + 10 + 22.0 * static_cast<double>(k);
-        os << marker(shape, right + 25, ly, colour, true) << "\n<text x=\"" << right + 40 << "\" y=\""
-           << ly + 4 << "\">" << esc(kinds[k]) << "</text>\n";
+        const double ly = f.top + 10 + 22.0 * static_cast<double>(k);
+        os << marker(shape, f.right + 25, ly, colour, true) << "\n<text x=\"" << f.right + 40 << "\" y=\""
+           << ly + 4 << "\">" << esc(p.kinds[k]) << "</text>\n";
     }
-    // The front: the Pareto-optimal runs joined in order of time, dashed.
+}
+
+// The front: the Pareto-optimal runs joined in order of time, dashed, each ringed.
+void svg_front(std::ostream& os, const Axis& ax, const Axis& ay, const Plot& p) {
     std::vector<const Row*> front;
-    for (const auto& k : kinds)
-        for (const Row* r : by_kind[k])
+    for (const auto& k : p.kinds)
+        for (const Row* r : p.by_kind.at(k))
             if (r->on_front)
                 front.push_back(r);
     std::sort(front.begin(), front.end(), [](const Row* a, const Row* b) {
         return a->seconds_per_simulated_second < b->seconds_per_simulated_second;
     });
-    if (!front.empty()) {
-        os << "<polyline fill=\"none\" stroke=\"black\" stroke-width=\"1\" stroke-dasharray=\"5,4\" "
-              "points=\"";
-        for (const Row* r : front)
-            os << ax.map(r->seconds_per_simulated_second) << ',' << ay.map(r->trajectory_error) << ' ';
-        os << "\"/>\n";
-        for (const Row* r : front)
-            os << "<circle cx=\"" << ax.map(r->seconds_per_simulated_second) << "\" cy=\""
-               << ay.map(r->trajectory_error) << "\" r=\"8\" fill=\"none\" stroke=\"black\"><title>"
-               << esc(r->variant) << " on the front</title></circle>\n";
-    }
-    double ly = top + 20 + 22.0 * static_cast<double>(kinds.size());
-    os << "<text x=\"" << right + 20 << "\" y=\"" << ly
+    if (front.empty())
+        return;
+    os << "<polyline fill=\"none\" stroke=\"black\" stroke-width=\"1\" stroke-dasharray=\"5,4\" "
+          "points=\"";
+    for (const Row* r : front)
+        os << ax.map(r->seconds_per_simulated_second) << ',' << ay.map(r->trajectory_error) << ' ';
+    os << "\"/>\n";
+    for (const Row* r : front)
+        os << "<circle cx=\"" << ax.map(r->seconds_per_simulated_second) << "\" cy=\""
+           << ay.map(r->trajectory_error) << "\" r=\"8\" fill=\"none\" stroke=\"black\"><title>"
+           << esc(r->variant) << " on the front</title></circle>\n";
+}
+
+// The key to the markers, and the rows not plotted.
+void svg_notes(std::ostream& os, const Frame& f, const Plot& p) {
+    double ly = f.top + 20 + 22.0 * static_cast<double>(p.kinds.size());
+    os << "<text x=\"" << f.right + 20 << "\" y=\"" << ly
        << "\" font-size=\"11\">filled: trajectory error</text>\n";
-    os << "<text x=\"" << right + 20 << "\" y=\"" << ly + 15
+    os << "<text x=\"" << f.right + 20 << "\" y=\"" << ly + 15
        << "\" font-size=\"11\">hollow: final-state error</text>\n";
-    os << "<text x=\"" << right + 20 << "\" y=\"" << ly + 30
+    os << "<text x=\"" << f.right + 20 << "\" y=\"" << ly + 30
        << "\" font-size=\"11\">ringed, dashed: the front</text>\n";
     ly += 15;
-    if (!left_out.empty()) {
-        os << "<text x=\"" << right + 20 << "\" y=\"" << ly + 40
-           << "\" font-size=\"11\">not plotted:</text>\n";
-        for (std::size_t i = 0; i < left_out.size(); ++i)
-            os << "<text x=\"" << right + 20 << "\" y=\"" << ly + 55 + 14.0 * static_cast<double>(i)
-               << "\" font-size=\"11\">" << esc(left_out[i]) << "</text>\n";
-    }
+    if (p.left_out.empty())
+        return;
+    os << "<text x=\"" << f.right + 20 << "\" y=\"" << ly + 40 << "\" font-size=\"11\">not plotted:</text>\n";
+    for (std::size_t i = 0; i < p.left_out.size(); ++i)
+        os << "<text x=\"" << f.right + 20 << "\" y=\"" << ly + 55 + 14.0 * static_cast<double>(i)
+           << "\" font-size=\"11\">" << esc(p.left_out[i]) << "</text>\n";
+}
+
+}  // namespace
+
+void write_svg(const std::filesystem::path& file, const std::string& title, const std::vector<Row>& rows) {
+    const Plot p = plotted_rows(rows);
+    const Frame f;
+    const Axis ax = decades(p.xs, f.left, f.right), ay = decades(p.ys, f.bottom, f.top);
+    std::ostringstream os;
+    svg_axes(os, f, ax, ay, title);
+    svg_curves(os, f, ax, ay, p);
+    svg_front(os, ax, ay, p);
+    svg_notes(os, f, p);
     os << "</svg>\n";
     auto out = open(file);
     out << os.str();
