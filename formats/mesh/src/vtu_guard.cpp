@@ -529,6 +529,99 @@ AppendedData appended_data(const std::filesystem::path& file, std::string_view h
     return {mark + 1, attribute(appended, "encoding") == std::optional<std::string_view>("raw")};
 }
 
+/// The file-wide facts the block check needs: the compressor's bound on expansion, the header
+/// word (4 or 8 bytes) and byte order, the file's size and where its appended data start.
+struct BlockLayout {
+    std::uint64_t expansion = 0;
+    std::size_t word = 4;
+    bool big_endian = false;
+    std::uint64_t size = 0;
+    AppendedData appended;
+};
+
+/// Whether a tag (its text from '<' to before '>') opens the element `name`, with attributes
+/// or none ("exact").
+bool opens(std::string_view tag, std::string_view name) {
+    return tag.size() > name.size() && tag.compare(0, name.size(), name) == 0 &&
+           (tag[name.size()] == ' ' || tag[name.size()] == '/' || tag[name.size()] == '\n' ||
+            tag[name.size()] == '\t' || tag[name.size()] == '\r');
+}
+bool opens_exact(std::string_view tag, std::string_view name) { return tag == name || opens(tag, name); }
+
+/// A compressed array's name and declared size in bytes, when the XML gives it (the tuple count
+/// falls back to the piece's point or cell count by the enclosing section); refuses a size that
+/// no file of this size could hold.
+CompressedArray declared_array(const std::filesystem::path& file, std::string_view tag,
+                               std::string_view section, std::int64_t points, std::int64_t cells,
+                               const BlockLayout& l) {
+    const auto name = attribute(tag, "Name");
+    CompressedArray array;
+    array.where = name ? "array '" + std::string(*name) + "'" : std::string("an array");
+    std::int64_t tuples = number_after(tag, "NumberOfTuples=\"").value_or(-1);
+    if (tuples < 0) {
+        if (section == "<Points" || section == "<PointData")
+            tuples = points;
+        else if (section == "<CellData" ||
+                 (section == "<Cells" && name == std::optional<std::string_view>("types")))
+            tuples = cells;
+    }
+    const std::int64_t components = number_after(tag, "NumberOfComponents=\"").value_or(1);
+    const std::uint64_t value_bytes = type_bytes(attribute(tag, "type"));
+    if (tuples >= 0 && components >= 1 && value_bytes) {
+        const long double declared = static_cast<long double>(tuples) * components * value_bytes;
+        if (declared > static_cast<long double>(l.size) * l.expansion)
+            fail(file, array.where + " declares " + std::to_string(tuples) + " tuples, more than a file of " +
+                           std::to_string(l.size) + " bytes can hold (corrupt header?)");
+        array.expected = static_cast<std::uint64_t>(declared);
+    }
+    return array;
+}
+
+/// An inline binary array: its data is the element's text, before its child elements (VTK
+/// writes an InformationKey after the data of Points) or, if there is none there, after them.
+void check_inline_blocks(const std::filesystem::path& file, std::string_view xml, std::string_view tag,
+                         std::size_t close, const CompressedArray& array, const BlockLayout& l) {
+    const std::size_t end_tag = xml.find(opens(tag, "<DataArray") ? "</DataArray" : "</Array", close);
+    if (end_tag == std::string_view::npos)
+        return;  // past the scanned head, or unterminated: VTK's to report
+    std::size_t start = close + 1, end = xml.find('<', start);
+    if (xml.substr(start, end - start).find_first_not_of(" \t\r\n") == std::string_view::npos) {
+        start = xml.rfind('>', end_tag) + 1;
+        end = end_tag;
+    }
+    const Base64Bytes text(xml.substr(start, end - start));
+    check_compression_header(
+        file, array, l.word, l.big_endian, l.expansion, text.size(),
+        [&](std::uint64_t pos, unsigned char* out, std::size_t n) { return text.read(pos, out, n); });
+}
+
+/// An appended array at its offset: raw bytes read from the file, or base64 text within the
+/// scanned head.
+void check_appended_blocks(const std::filesystem::path& file, std::string_view head, std::string_view tag,
+                           CompressedArray array, const BlockLayout& l, std::ifstream& in) {
+    const auto offset = number_after(tag, " offset=\"");
+    if (!offset || *offset < 0)
+        return;
+    array.where = "appended " + array.where + " at offset " + std::to_string(*offset);
+    const std::uint64_t pos = l.appended.start + static_cast<std::uint64_t>(*offset);
+    if (pos > l.size)
+        fail(file, array.where + ": the offset is past the end of the file (truncated or corrupt file?)");
+    if (l.appended.raw) {
+        check_compression_header(file, array, l.word, l.big_endian, l.expansion, l.size - pos,
+                                 [&](std::uint64_t from, unsigned char* out, std::size_t n) {
+                                     in.clear();
+                                     in.seekg(static_cast<std::streamoff>(pos + from));
+                                     in.read(reinterpret_cast<char*>(out), static_cast<std::streamsize>(n));
+                                     return in.gcount() == static_cast<std::streamsize>(n);
+                                 });
+    } else if (pos < head.size()) {
+        const Base64Bytes text(head.substr(pos));
+        check_compression_header(
+            file, array, l.word, l.big_endian, l.expansion, text.size(),
+            [&](std::uint64_t p, unsigned char* out, std::size_t n) { return text.read(p, out, n); });
+    }
+}
+
 /// The compressed arrays' block headers (zlib, LZ4 or LZMA; inline binary, appended raw or
 /// appended base64), checked before VTK relies on them: a zero block size makes VTK 9.1 die
 /// of SIGFPE, and absurd block sizes or counts make it allocate exabytes. Header words are
@@ -542,14 +635,13 @@ void check_compressed_blocks(const std::filesystem::path& file, std::string_view
     const auto compressor = attribute(root, "compressor");
     if (!compressor)
         return;
-    const std::uint64_t expansion = max_expansion(*compressor);
-    const std::size_t word =
-        attribute(root, "header_type") == std::optional<std::string_view>("UInt64") ? 8 : 4;
-    const bool big_endian = attribute(root, "byte_order") == std::optional<std::string_view>("BigEndian");
-    const std::uint64_t size = std::filesystem::file_size(file);
-
+    BlockLayout l;
+    l.expansion = max_expansion(*compressor);
+    l.word = attribute(root, "header_type") == std::optional<std::string_view>("UInt64") ? 8 : 4;
+    l.big_endian = attribute(root, "byte_order") == std::optional<std::string_view>("BigEndian");
+    l.size = std::filesystem::file_size(file);
     const auto appended_at = head.find("<AppendedData");
-    const auto [data_start, appended_raw] = appended_data(file, head, appended_at);
+    l.appended = appended_data(file, head, appended_at);
     std::ifstream in(file, std::ios::binary);
     const std::string_view xml = head.substr(0, appended_at);
 
@@ -560,20 +652,14 @@ void check_compressed_blocks(const std::filesystem::path& file, std::string_view
         if (close == std::string_view::npos)
             break;
         const std::string_view tag = xml.substr(at, close - at);
-        const auto is = [&](std::string_view name) {
-            return tag.size() > name.size() && tag.compare(0, name.size(), name) == 0 &&
-                   (tag[name.size()] == ' ' || tag[name.size()] == '/' || tag[name.size()] == '\n' ||
-                    tag[name.size()] == '\t' || tag[name.size()] == '\r');
-        };
-        const auto is_exact = [&](std::string_view name) { return tag == name || is(name); };
-        if (is("<Piece")) {
+        if (opens(tag, "<Piece")) {
             points = number_after(tag, "NumberOfPoints=\"").value_or(-1);
             cells = number_after(tag, "NumberOfCells=\"").value_or(-1);
             continue;
         }
         bool entered = false;
         for (const std::string_view s : {"<Points", "<PointData", "<CellData", "<Cells", "<FieldData"})
-            if (is_exact(s)) {
+            if (opens_exact(tag, s)) {
                 section = s;
                 entered = true;
             }
@@ -583,77 +669,18 @@ void check_compressed_blocks(const std::filesystem::path& file, std::string_view
             section = {};
             continue;
         }
-        if (!is("<DataArray") && !is("<Array"))
+        if (!opens(tag, "<DataArray") && !opens(tag, "<Array"))
             continue;
         const auto format = attribute(tag, "format");
-        if (format != std::optional<std::string_view>("binary") &&
-            format != std::optional<std::string_view>("appended"))
+        const bool binary = format == std::optional<std::string_view>("binary");
+        const bool appended = format == std::optional<std::string_view>("appended") && l.appended.start != 0;
+        if (!binary && !appended)
             continue;
-        if (format == std::optional<std::string_view>("appended") && data_start == 0)
-            continue;
-
-        // Declared size in bytes, when the XML gives it.
-        const auto name = attribute(tag, "Name");
-        CompressedArray array;
-        array.where = name ? "array '" + std::string(*name) + "'" : std::string("an array");
-        std::int64_t tuples = number_after(tag, "NumberOfTuples=\"").value_or(-1);
-        if (tuples < 0) {
-            if (section == "<Points" || section == "<PointData")
-                tuples = points;
-            else if (section == "<CellData" ||
-                     (section == "<Cells" && name == std::optional<std::string_view>("types")))
-                tuples = cells;
-        }
-        const std::int64_t components = number_after(tag, "NumberOfComponents=\"").value_or(1);
-        const std::uint64_t value_bytes = type_bytes(attribute(tag, "type"));
-        if (tuples >= 0 && components >= 1 && value_bytes) {
-            const long double declared = static_cast<long double>(tuples) * components * value_bytes;
-            if (declared > static_cast<long double>(size) * expansion)
-                fail(file, array.where + " declares " + std::to_string(tuples) +
-                               " tuples, more than a file of " + std::to_string(size) +
-                               " bytes can hold (corrupt header?)");
-            array.expected = static_cast<std::uint64_t>(declared);
-        }
-
-        if (format == std::optional<std::string_view>("binary")) {
-            // The data is the element's text: before its child elements (VTK writes an
-            // InformationKey after the data of Points) or, if there is none there, after them.
-            const std::size_t end_tag = xml.find(is("<DataArray") ? "</DataArray" : "</Array", close);
-            if (end_tag == std::string_view::npos)
-                continue;  // past the scanned head, or unterminated: VTK's to report
-            std::size_t start = close + 1, end = xml.find('<', start);
-            if (xml.substr(start, end - start).find_first_not_of(" \t\r\n") == std::string_view::npos) {
-                start = xml.rfind('>', end_tag) + 1;
-                end = end_tag;
-            }
-            const Base64Bytes text(xml.substr(start, end - start));
-            check_compression_header(
-                file, array, word, big_endian, expansion, text.size(),
-                [&](std::uint64_t pos, unsigned char* out, std::size_t n) { return text.read(pos, out, n); });
-            continue;
-        }
-        const auto offset = number_after(tag, " offset=\"");
-        if (!offset || *offset < 0)
-            continue;
-        array.where = "appended " + array.where + " at offset " + std::to_string(*offset);
-        const std::uint64_t pos = data_start + static_cast<std::uint64_t>(*offset);
-        if (pos > size)
-            fail(file, array.where + ": the offset is past the end of the file (truncated or corrupt file?)");
-        if (appended_raw) {
-            check_compression_header(file, array, word, big_endian, expansion, size - pos,
-                                     [&](std::uint64_t from, unsigned char* out, std::size_t n) {
-                                         in.clear();
-                                         in.seekg(static_cast<std::streamoff>(pos + from));
-                                         in.read(reinterpret_cast<char*>(out),
-                                                 static_cast<std::streamsize>(n));
-                                         return in.gcount() == static_cast<std::streamsize>(n);
-                                     });
-        } else if (pos < head.size()) {
-            const Base64Bytes text(head.substr(pos));
-            check_compression_header(
-                file, array, word, big_endian, expansion, text.size(),
-                [&](std::uint64_t p, unsigned char* out, std::size_t n) { return text.read(p, out, n); });
-        }
+        const CompressedArray array = declared_array(file, tag, section, points, cells, l);
+        if (binary)
+            check_inline_blocks(file, xml, tag, close, array, l);
+        else
+            check_appended_blocks(file, head, tag, array, l, in);
     }
 }
 
