@@ -91,6 +91,8 @@ py::dict summary_dict(const bake::Summary& s) {
     d["certified_lambda"] = s.certified_lambda;
     d["global_lambda_unfiltered"] = s.global_lambda_unfiltered;
     d["lanczos_runs"] = s.lanczos_runs;
+    d["mass_elements"] = s.mass_elements;
+    d["added_mass_fraction"] = s.added_mass_fraction;
     return d;
 }
 
@@ -230,9 +232,10 @@ void define_mesh(py::module_& m) {
     m.def("supported_mesh_extensions", &mesh::supported_mesh_extensions);
 }
 
-void define_model_class(py::module_& m) {
-    auto model_class =
-        py::class_<Model, std::shared_ptr<Model>>(m, "Model", "A baked model (what a .stab cache holds)");
+using ModelClass = py::class_<Model, std::shared_ptr<Model>>;
+
+// The model's arrays, as read-only views that keep the model alive.
+void define_model_arrays(ModelClass& model_class) {
     auto arr = [&](const char* name, auto member, py::ssize_t columns, const char* doc) {
         model_class.def_property_readonly(
             name,
@@ -286,6 +289,9 @@ void define_model_class(py::module_& m) {
         "fixed", [](Model & me) -> auto& { return me.model.fixed; }, 1,
         "(n,) uint8 baked fixed mask, or empty");
     arr(
+        "added_mass", [](Model & me) -> auto& { return me.model.added_mass; }, 1,
+        "(n,) float64, kg: the part of node_mass the hybrid treatment added, or empty");
+    arr(
         "volume", [](Model & me) -> auto& { return me.measures.volume; }, 1,
         "(m,) float64, m³ (baked here; else empty)");
     arr(
@@ -296,6 +302,10 @@ void define_model_class(py::module_& m) {
         "(m,) (baked here)");
     arr(
         "edge_ratio", [](Model & me) -> auto& { return me.measures.edge_ratio; }, 1, "(m,) (baked here)");
+}
+
+// The bake's settings and identity.
+void define_model_info(ModelClass& model_class) {
     model_class
         .def_property_readonly(
             "filtered_stiffness",
@@ -328,7 +338,12 @@ void define_model_class(py::module_& m) {
         .def_property_readonly("certified_lambda",
                                [](const Model& me) { return me.model.info.certified_lambda; })
         .def_property_readonly("mesh_hash", [](const Model& me) { return me.model.info.mesh_hash; })
-        .def_property_readonly("settings_hash", [](const Model& me) { return me.model.info.settings_hash; })
+        .def_property_readonly("settings_hash", [](const Model& me) { return me.model.info.settings_hash; });
+}
+
+// The summary, saving and the repr.
+void define_model_io(ModelClass& model_class) {
+    model_class
         .def_property_readonly(
             "summary",
             [](const Model& me) -> py::object {
@@ -358,6 +373,13 @@ void define_model_class(py::module_& m) {
                    " s, " + std::to_string(me.model.filtered.size()) + " filtered, " +
                    std::string(treatment_name(me.model.info.treatment)) + ">";
         });
+}
+
+void define_model_class(py::module_& m) {
+    ModelClass model_class(m, "Model", "A baked model (what a .stab cache holds)");
+    define_model_arrays(model_class);
+    define_model_info(model_class);
+    define_model_io(model_class);
 }
 
 }  // namespace

@@ -100,8 +100,8 @@ const char* const scene_options[] = {"integrator",
                                      "energy_factor",
                                      "check_interval"};
 
-/// The runtime's Scene defaults (or a scene file's settings) with the keyword arguments on top.
-runtime::Scene make_scene(const py::object& scene_file, const py::kwargs& kw) {
+/// A keyword that is not a scene setting is refused, with the list of those that are.
+void check_scene_keys(const py::kwargs& kw) {
     for (const auto& item : kw) {
         const auto key = py::str(item.first).cast<std::string>();
         if (std::none_of(std::begin(scene_options), std::end(scene_options),
@@ -112,6 +112,135 @@ runtime::Scene make_scene(const py::object& scene_file, const py::kwargs& kw) {
             throw Exception("Simulation: unknown scene setting '" + key + "' (settings: " + known + ")");
         }
     }
+}
+
+bool has_setting(const py::kwargs& kw, const char* k) { return kw.contains(k) && !kw[k].is_none(); }
+
+/// The settings that are one value each.
+void apply_value_settings(const py::kwargs& kw, runtime::Scene& r) {
+    auto given = [&](const char* k) { return has_setting(kw, k); };
+    auto get = [&](const char* k) { return kw[k]; };
+    if (given("integrator"))
+        r.integrator = parse_enum("Simulation: integrator",
+                                  setting<std::string>(kw, "Simulation", "integrator"), integrator_text, 3);
+    if (given("dt"))
+        r.dt = setting<double>(kw, "Simulation", "dt");
+    if (given("force_dt"))
+        r.force_dt = setting<bool>(kw, "Simulation", "force_dt");
+    if (given("damping"))
+        r.damping = setting<double>(kw, "Simulation", "damping");
+    if (given("gravity"))
+        r.gravity = vec3(get("gravity"), "gravity");
+    if (given("initial_velocity"))
+        r.initial_velocity = vec3(get("initial_velocity"), "initial_velocity");
+    if (given("initial_angular_velocity"))
+        r.initial_angular_velocity = vec3(get("initial_angular_velocity"), "initial_angular_velocity");
+    if (given("corotational"))
+        r.corotational = setting<bool>(kw, "Simulation", "corotational");
+    if (given("rotation_iterations"))
+        r.rotation_iterations = setting<int>(kw, "Simulation", "rotation_iterations");
+    if (given("filtered_treatment"))
+        r.filtered_treatment = parse_enum("Simulation: filtered_treatment",
+                                          setting<std::string>(kw, "Simulation", "filtered_treatment"),
+                                          filtered_treatment_text, 4);
+    if (given("threads"))
+        r.threads = setting<int>(kw, "Simulation", "threads");
+    if (given("projection_tolerance"))
+        r.projection.tolerance = setting<double>(kw, "Simulation", "projection_tolerance");
+    if (given("projection_max_iterations"))
+        r.projection.max_iterations = setting<int>(kw, "Simulation", "projection_max_iterations");
+    if (given("implicit_scheme"))
+        r.implicit.scheme =
+            parse_enum("Simulation: implicit_scheme",
+                       setting<std::string>(kw, "Simulation", "implicit_scheme"), implicit_scheme_text, 4);
+    if (given("implicit_solver"))
+        r.implicit.solver =
+            parse_enum("Simulation: implicit_solver",
+                       setting<std::string>(kw, "Simulation", "implicit_solver"), implicit_solver_text, 3);
+    if (given("implicit_cg_tolerance"))
+        r.implicit.cg_tolerance = setting<double>(kw, "Simulation", "implicit_cg_tolerance");
+    if (given("implicit_cg_max_iterations"))
+        r.implicit.cg_max_iterations = setting<int>(kw, "Simulation", "implicit_cg_max_iterations");
+    if (given("cut_snap"))
+        r.cut.snap = setting<double>(kw, "Simulation", "cut_snap");
+    if (given("cut_filter"))
+        r.cut.filter = setting<bool>(kw, "Simulation", "cut_filter");
+    if (given("energy_factor"))
+        r.health.energy_factor = setting<double>(kw, "Simulation", "energy_factor");
+    if (given("check_interval"))
+        r.health.check_interval = setting<int>(kw, "Simulation", "check_interval");
+}
+
+/// `loads`: a sequence of (node, (fx, fy, fz)), replacing the scene's loads.
+void apply_loads(const py::kwargs& kw, runtime::Scene& r) {
+    auto given = [&](const char* k) { return has_setting(kw, k); };
+    auto get = [&](const char* k) { return kw[k]; };
+    if (given("loads")) {
+        r.loads.clear();
+        for (const auto& l : get("loads")) {
+            const auto pair = py::reinterpret_borrow<py::sequence>(l);
+            if (pair.size() != 2)
+                throw Exception("loads: each load is (node, (fx, fy, fz))");
+            std::int32_t node = 0;
+            try {
+                node = pair[0].cast<std::int32_t>();
+            } catch (const py::cast_error&) {
+                throw Exception("loads: node " + py::repr(pair[0]).cast<std::string>() +
+                                " is not a node index");
+            }
+            r.loads.push_back({node, vec3(pair[1], "loads: force")});
+        }
+    }
+}
+
+/// The fixed sets, as stab-run takes them: the model's baked mask always, then the box, plane
+/// and node list given here, all moving with `fixed_velocity`.
+void apply_fixed(const py::kwargs& kw, runtime::Scene& r) {
+    auto given = [&](const char* k) { return has_setting(kw, k); };
+    auto get = [&](const char* k) { return kw[k]; };
+    if (given("fixed_box") || given("fixed_plane") || given("fixed_nodes")) {
+        // as stab-run: the model's baked mask always, then the sets given here
+        runtime::Path path;
+        if (given("fixed_velocity"))
+            path.velocity = vec3(get("fixed_velocity"), "fixed_velocity");
+        r.fixed.clear();
+        runtime::FixedSet mask;
+        mask.selection = runtime::Selection::model_mask;
+        mask.path = path;
+        r.fixed.push_back(mask);
+        if (given("fixed_box")) {
+            const auto b = fixed_values<6>(get("fixed_box"), "fixed_box");
+            runtime::FixedSet f;
+            f.selection = runtime::Selection::box;
+            f.a = {b[0], b[1], b[2]};
+            f.b = {b[3], b[4], b[5]};
+            f.path = path;
+            r.fixed.push_back(f);
+        }
+        if (given("fixed_plane")) {
+            const auto p = fixed_values<6>(get("fixed_plane"), "fixed_plane");
+            runtime::FixedSet f;
+            f.selection = runtime::Selection::half_space;
+            f.a = {p[0], p[1], p[2]};
+            f.b = {p[3], p[4], p[5]};
+            f.path = path;
+            r.fixed.push_back(f);
+        }
+        if (given("fixed_nodes")) {
+            runtime::FixedSet f;
+            f.selection = runtime::Selection::nodes;
+            f.nodes = setting<std::vector<std::int32_t>>(kw, "Simulation", "fixed_nodes");
+            f.path = path;
+            r.fixed.push_back(f);
+        }
+    } else if (given("fixed_velocity")) {
+        throw Exception("fixed_velocity: give the fixed nodes too (fixed_box, fixed_plane or fixed_nodes)");
+    }
+}
+
+/// The runtime's Scene defaults (or a scene file's settings) with the keyword arguments on top.
+runtime::Scene make_scene(const py::object& scene_file, const py::kwargs& kw) {
+    check_scene_keys(kw);
     runtime::Scene r;
     if (!scene_file.is_none()) {
         const auto file = path_text(scene_file);
@@ -122,114 +251,10 @@ runtime::Scene make_scene(const py::object& scene_file, const py::kwargs& kw) {
             throw Exception(file + ": not a scene");
         r = parsed->runtime;
     }
-    auto given = [&](const char* k) { return kw.contains(k) && !kw[k].is_none(); };
-    auto get = [&](const char* k) { return kw[k]; };
     try {
-        if (given("integrator"))
-            r.integrator =
-                parse_enum("Simulation: integrator", setting<std::string>(kw, "Simulation", "integrator"),
-                           integrator_text, 3);
-        if (given("dt"))
-            r.dt = setting<double>(kw, "Simulation", "dt");
-        if (given("force_dt"))
-            r.force_dt = setting<bool>(kw, "Simulation", "force_dt");
-        if (given("damping"))
-            r.damping = setting<double>(kw, "Simulation", "damping");
-        if (given("gravity"))
-            r.gravity = vec3(get("gravity"), "gravity");
-        if (given("initial_velocity"))
-            r.initial_velocity = vec3(get("initial_velocity"), "initial_velocity");
-        if (given("initial_angular_velocity"))
-            r.initial_angular_velocity = vec3(get("initial_angular_velocity"), "initial_angular_velocity");
-        if (given("corotational"))
-            r.corotational = setting<bool>(kw, "Simulation", "corotational");
-        if (given("rotation_iterations"))
-            r.rotation_iterations = setting<int>(kw, "Simulation", "rotation_iterations");
-        if (given("filtered_treatment"))
-            r.filtered_treatment = parse_enum("Simulation: filtered_treatment",
-                                              setting<std::string>(kw, "Simulation", "filtered_treatment"),
-                                              filtered_treatment_text, 4);
-        if (given("threads"))
-            r.threads = setting<int>(kw, "Simulation", "threads");
-        if (given("projection_tolerance"))
-            r.projection.tolerance = setting<double>(kw, "Simulation", "projection_tolerance");
-        if (given("projection_max_iterations"))
-            r.projection.max_iterations = setting<int>(kw, "Simulation", "projection_max_iterations");
-        if (given("implicit_scheme"))
-            r.implicit.scheme = parse_enum("Simulation: implicit_scheme",
-                                           setting<std::string>(kw, "Simulation", "implicit_scheme"),
-                                           implicit_scheme_text, 4);
-        if (given("implicit_solver"))
-            r.implicit.solver = parse_enum("Simulation: implicit_solver",
-                                           setting<std::string>(kw, "Simulation", "implicit_solver"),
-                                           implicit_solver_text, 3);
-        if (given("implicit_cg_tolerance"))
-            r.implicit.cg_tolerance = setting<double>(kw, "Simulation", "implicit_cg_tolerance");
-        if (given("implicit_cg_max_iterations"))
-            r.implicit.cg_max_iterations = setting<int>(kw, "Simulation", "implicit_cg_max_iterations");
-        if (given("cut_snap"))
-            r.cut.snap = setting<double>(kw, "Simulation", "cut_snap");
-        if (given("cut_filter"))
-            r.cut.filter = setting<bool>(kw, "Simulation", "cut_filter");
-        if (given("energy_factor"))
-            r.health.energy_factor = setting<double>(kw, "Simulation", "energy_factor");
-        if (given("check_interval"))
-            r.health.check_interval = setting<int>(kw, "Simulation", "check_interval");
-        if (given("loads")) {
-            r.loads.clear();
-            for (const auto& l : get("loads")) {
-                const auto pair = py::reinterpret_borrow<py::sequence>(l);
-                if (pair.size() != 2)
-                    throw Exception("loads: each load is (node, (fx, fy, fz))");
-                std::int32_t node = 0;
-                try {
-                    node = pair[0].cast<std::int32_t>();
-                } catch (const py::cast_error&) {
-                    throw Exception("loads: node " + py::repr(pair[0]).cast<std::string>() +
-                                    " is not a node index");
-                }
-                r.loads.push_back({node, vec3(pair[1], "loads: force")});
-            }
-        }
-        if (given("fixed_box") || given("fixed_plane") || given("fixed_nodes")) {
-            // as stab-run: the model's baked mask always, then the sets given here
-            runtime::Path path;
-            if (given("fixed_velocity"))
-                path.velocity = vec3(get("fixed_velocity"), "fixed_velocity");
-            r.fixed.clear();
-            runtime::FixedSet mask;
-            mask.selection = runtime::Selection::model_mask;
-            mask.path = path;
-            r.fixed.push_back(mask);
-            if (given("fixed_box")) {
-                const auto b = fixed_values<6>(get("fixed_box"), "fixed_box");
-                runtime::FixedSet f;
-                f.selection = runtime::Selection::box;
-                f.a = {b[0], b[1], b[2]};
-                f.b = {b[3], b[4], b[5]};
-                f.path = path;
-                r.fixed.push_back(f);
-            }
-            if (given("fixed_plane")) {
-                const auto p = fixed_values<6>(get("fixed_plane"), "fixed_plane");
-                runtime::FixedSet f;
-                f.selection = runtime::Selection::half_space;
-                f.a = {p[0], p[1], p[2]};
-                f.b = {p[3], p[4], p[5]};
-                f.path = path;
-                r.fixed.push_back(f);
-            }
-            if (given("fixed_nodes")) {
-                runtime::FixedSet f;
-                f.selection = runtime::Selection::nodes;
-                f.nodes = setting<std::vector<std::int32_t>>(kw, "Simulation", "fixed_nodes");
-                f.path = path;
-                r.fixed.push_back(f);
-            }
-        } else if (given("fixed_velocity")) {
-            throw Exception(
-                "fixed_velocity: give the fixed nodes too (fixed_box, fixed_plane or fixed_nodes)");
-        }
+        apply_value_settings(kw, r);
+        apply_loads(kw, r);
+        apply_fixed(kw, r);
     } catch (const py::cast_error& e) {
         throw Exception(std::string("Simulation: a scene setting has the wrong type: ") + e.what());
     }
@@ -390,34 +415,25 @@ void define_stats(py::module_& m) {
         .def_readonly("omega2_max_unfiltered", &runtime::CutReport::omega2_max_unfiltered);
 }
 
-void define_simulation_class(py::module_& m) {
-    py::class_<StateViewOwner>(m, "_StateViewOwner");
+using SimulationClass = py::class_<Simulation>;
 
-    py::class_<Simulation>(m, "Simulation", "A model stepped in a scene (docs/python.md, docs/runtime.md)")
-        .def(
-            py::init([](const py::object& model, const py::object& scene, const py::kwargs& kw) {
-                auto s = std::make_unique<Simulation>();
-                init_simulation(*s, model, scene, kw);
-                return s;
-            }),
-            py::arg("model"), py::arg("scene") = py::none(),
-            "Simulation(model, scene=None, **settings): model is a stab.Model or a .stab path; scene a scene "
-            "file (read as stab-run reads it) or None (the runtime's defaults); keyword settings go on top.")
-        .def(
-            "step",
-            [](Simulation& s) {
-                Simulation::Guard guard(s);
-                if (s.scheduled_cuts)
-                    s.refuse_cut_with_views("step (the scene schedules cuts)");
-                runtime::StepStatus st;
-                {
-                    py::gil_scoped_release release;
-                    st = s.get().step();
-                }
-                flush_warnings();
-                return st;
-            },
-            "One step; returns its StepStatus")
+// Stepping, the state and cuts.
+void define_simulation_stepping(SimulationClass& c) {
+    c.def(
+         "step",
+         [](Simulation& s) {
+             Simulation::Guard guard(s);
+             if (s.scheduled_cuts)
+                 s.refuse_cut_with_views("step (the scene schedules cuts)");
+             runtime::StepStatus st;
+             {
+                 py::gil_scoped_release release;
+                 st = s.get().step();
+             }
+             flush_warnings();
+             return st;
+         },
+         "One step; returns its StepStatus")
         .def("advance", &advance, py::arg("count"),
              "count steps without the GIL; stops at the first failure and returns its status")
         .def_property_readonly(
@@ -447,12 +463,16 @@ void define_simulation_class(py::module_& m) {
         .def("cut", &cut, py::arg("normal") = py::none(), py::arg("offset") = 0.0,
              py::arg("box") = py::none(), py::arg("triangle") = py::none(),
              "cut(normal, offset=0, box=None) along the plane normal·X = offset, or cut(triangle=(a, b, c)); "
-             "rest coordinates; returns a CutReport")
-        .def("energy",
-             [](Simulation& s) {
-                 Simulation::Guard guard(s);
-                 return s.get().energy();
-             })
+             "rest coordinates; returns a CutReport");
+}
+
+// What can be read off or changed between steps: energy, forces, the step.
+void define_simulation_observers(SimulationClass& c) {
+    c.def("energy",
+          [](Simulation& s) {
+              Simulation::Guard guard(s);
+              return s.get().energy();
+          })
         .def(
             "internal_forces",
             [](Simulation& s) {
@@ -472,12 +492,16 @@ void define_simulation_class(py::module_& m) {
                     throw Exception(runtime_message(r.error()));
                 return r.value();
             },
-            py::arg("dt"))
-        .def_property_readonly("last_step",
-                               [](Simulation& s) {
-                                   Simulation::Guard g(s);
-                                   return s.get().last_step();
-                               })
+            py::arg("dt"));
+}
+
+// Read-only properties: statistics, time, counts, the fixed mask and the cut reports.
+void define_simulation_properties(SimulationClass& c) {
+    c.def_property_readonly("last_step",
+                            [](Simulation& s) {
+                                Simulation::Guard g(s);
+                                return s.get().last_step();
+                            })
         .def_property_readonly("totals",
                                [](Simulation& s) {
                                    Simulation::Guard g(s);
@@ -525,6 +549,23 @@ void define_simulation_class(py::module_& m) {
             const auto r = s.get().cut_reports();
             return std::vector<runtime::CutReport>(r.begin(), r.end());
         });
+}
+
+void define_simulation_class(py::module_& m) {
+    py::class_<StateViewOwner>(m, "_StateViewOwner");
+
+    SimulationClass c(m, "Simulation", "A model stepped in a scene (docs/python.md, docs/runtime.md)");
+    c.def(py::init([](const py::object& model, const py::object& scene, const py::kwargs& kw) {
+              auto s = std::make_unique<Simulation>();
+              init_simulation(*s, model, scene, kw);
+              return s;
+          }),
+          py::arg("model"), py::arg("scene") = py::none(),
+          "Simulation(model, scene=None, **settings): model is a stab.Model or a .stab path; scene a scene "
+          "file (read as stab-run reads it) or None (the runtime's defaults); keyword settings go on top.");
+    define_simulation_stepping(c);
+    define_simulation_observers(c);
+    define_simulation_properties(c);
 }
 
 }  // namespace
