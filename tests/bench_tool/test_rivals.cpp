@@ -114,7 +114,9 @@ TEST(MassScalingPhysicalLoads, HangsAtTheUnscaledStaticDeflection) {
     scene.corotational = false;
     scene.dt = 2 / std::sqrt(0.3 * max_omega2(m)) * 0.9;
     scene.gravity = g;
-    scene.fixed = {{runtime::Selection::model_mask}};
+    runtime::FixedSet mask;
+    mask.selection = runtime::Selection::model_mask;
+    scene.fixed = {mask};
     runtime::Scene physical = scene;
     bench::gravity_on_physical_mass(physical, m.node_mass, m.fixed);
     EXPECT_EQ(physical.gravity, (runtime::Vec3d{0, 0, 0}));

@@ -115,8 +115,9 @@ TEST_F(StabBench, QuickRunOnTheWedgeSample) {
     std::size_t on_front = 0;
     for (auto& [name, row] : rows) {
         on_front += row["on_front"] == "1";
-        if (row["on_front"] == "1")
+        if (row["on_front"] == "1") {
             EXPECT_EQ(row["status"], "ok") << name;
+        }
     }
     EXPECT_GE(on_front, 1u);
 

@@ -119,14 +119,16 @@ TEST(BackwardEuler, IsStableAtAHundredTimesTheCriticalStepAndLosesEnergy) {
                 << "step " << k << (corotational ? ", corotational" : ", linear");
             const auto e = sim.energy();
             const double now = e.kinetic + e.elastic;
-            if (!corotational)
+            if (!corotational) {
                 EXPECT_LE(now, previous * (1 + 1e-9)) << "step " << k;
+            }
             previous = now;
             peak = std::max(peak, now);
         }
         EXPECT_LT(previous, start) << (corotational ? "corotational" : "linear");  // dissipative over the run
-        if (corotational)
+        if (corotational) {
             EXPECT_LT(peak, 2 * start);
+        }
     }
 }
 
