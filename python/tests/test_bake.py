@@ -62,6 +62,25 @@ def test_hybrid_selects_by_certificate_as_stab_prep_does(scratch, stab_prep):
                   selection="element-bound")
 
 
+def test_hybrid_added_mass_is_visible_and_keeps_the_physical_mass():
+    # The liver sample at 0.5 ms with a mass limit of 1: a few selected elements are cheaper in mass.
+    mesh = stab.read_mesh(SOURCE_DIR / "samples/liver/liver.msh")
+    liver = dict(young_modulus=1e4, poisson_ratio=0.45, density=1000.0, dt=5e-4)
+    hybrid = stab.bake(mesh.points, mesh.tets, **liver, treatment="hybrid", hybrid_mass_limit=1.0)
+    implicit = stab.bake(mesh.points, mesh.tets, **liver, treatment="implicit", selection="certified")
+    added = hybrid.added_mass
+    assert added.shape == (hybrid.node_count,) and not added.flags.writeable
+    assert implicit.added_mass.size == 0
+    mass_elements = hybrid.summary["mass_elements"]
+    assert mass_elements > 0
+    # the certified selection splits into the hybrid's implicit and mass elements
+    assert len(hybrid.filtered) + mass_elements == len(implicit.filtered)
+    assert np.all(added >= 0) and np.all(added < hybrid.node_mass)
+    physical = hybrid.node_mass - added
+    np.testing.assert_array_equal(physical, implicit.node_mass)
+    assert hybrid.summary["added_mass_fraction"] == pytest.approx(added.sum() / physical.sum(), rel=1e-12)
+
+
 def test_read_mesh_then_bake_matches_stab_prep_on_the_wedge_sample(scratch, stab_prep):
     path = SOURCE_DIR / "samples/wedges/wedge_stack.msh"
     mesh = stab.read_mesh(path)
