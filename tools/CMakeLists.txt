@@ -32,7 +32,7 @@ target_link_libraries(stab_bench_core PUBLIC stab::cache stab::core stab::bake s
                       Spectra::Spectra)
 stab_warnings(stab_bench_core)
 
-add_executable(stab-bench stab-bench/main.cpp)
+add_executable(stab-bench stab-bench/main.cpp stab-bench/variants.cpp)
 target_link_libraries(stab-bench PRIVATE stab_bench_core stab_tools_common stab::bake stab::runtime)
 stab_warnings(stab-bench)
 install(TARGETS stab-bench RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
