@@ -11,7 +11,7 @@ set(_mesh_io_sources
 set(_mesh_io_private_deps)
 if(STAB_WITH_VTK)
   find_package(VTK REQUIRED COMPONENTS CommonCore CommonDataModel IOCore IOLegacy IOXML)
-  list(APPEND _mesh_io_sources src/vtk_quiet.cpp src/read_vtk.cpp src/vtu_guard.cpp
+  list(APPEND _mesh_io_sources src/vtk_quiet.cpp src/read_vtk.cpp src/vtu_guard.cpp src/vtu_blocks.cpp
                                 src/legacy_vtk_guard.cpp src/write.cpp)
   list(APPEND _mesh_io_private_deps VTK::CommonCore VTK::CommonDataModel VTK::IOCore
                                     VTK::IOLegacy VTK::IOXML)

@@ -33,7 +33,26 @@ std::vector<std::pair<std::size_t, std::size_t>> guard_vtu(const std::filesystem
 /// POINTS / CELLS counts against the file's size, then a walk of the whole file.
 void guard_legacy_vtk(const std::filesystem::path& file);
 
-// Helpers both guards use.
+/// Check the block headers of a .vtu's compressed arrays (vtu_blocks.cpp), given the file's
+/// first header_scan_bytes.
+void check_compressed_blocks(const std::filesystem::path& file, std::string_view head);
+
+// Helpers the guards use.
+
+/// The value of `name="..."` in `tag`, if present.
+inline std::optional<std::string_view> attribute(std::string_view tag, std::string_view name) {
+    std::string key(1, ' ');
+    key += name;
+    key += "=\"";
+    const auto at = tag.find(key);
+    if (at == std::string_view::npos)
+        return std::nullopt;
+    const auto begin = at + key.size();
+    const auto end = tag.find('"', begin);
+    if (end == std::string_view::npos)
+        return std::string_view{};
+    return tag.substr(begin, end - begin);
+}
 
 /// The first `max_bytes` of `file`.
 inline std::string head_of(const std::filesystem::path& file, std::size_t max_bytes) {
