@@ -17,6 +17,10 @@ copy=build/bench-readme/stab-bench.$$
 cp "$bench" "$copy"
 trap 'rm -f "$copy"' EXIT
 bench=$copy
+# The tables were measured with the fast projection at tolerance 1e-6 and 20 iterations, the tools'
+# defaults then (today's are the runtime's, 1e-4 and 10); only the projection variants (method)
+# read them.
+measured_with="--projection-tolerance 1e-6 --projection-iterations 20"
 rivals="unfiltered_element mass_scaling mass_scaling_weighted selective_mass_scaling backward_euler"
 ours="method no_projection implicit implicit_certified"
 
@@ -45,7 +49,7 @@ for name in "${names[@]}"; do
   # on thousands of filtered elements take minutes per run (the cut cube shows them capped).
   [[ $name == camel || $name == armadillo ]] && variants="${variants/method /}"
   start=$SECONDS
-  echo "readme-benches: $name: stab-bench ${args[$name]} --threads 1 --variants '$variants'"
-  eval nice "$bench" "${args[$name]}" --threads 1 --variants "'$variants'" -q --output-dir "build/bench-readme/$name"
+  echo "readme-benches: $name: stab-bench ${args[$name]} $measured_with --threads 1 --variants '$variants'"
+  eval nice "$bench" "${args[$name]}" "$measured_with" --threads 1 --variants "'$variants'" -q --output-dir "build/bench-readme/$name"
   echo "readme-benches: $name in $((SECONDS - start)) s (build/bench-readme/$name/bench.md)"
 done
