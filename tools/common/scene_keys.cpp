@@ -120,6 +120,11 @@ constexpr Choice<runtime::ImplicitSolver> solvers[] = {{"automatic", runtime::Im
                                                        {"cg", runtime::ImplicitSolver::cg},
                                                        {"cholmod", runtime::ImplicitSolver::cholmod}};
 constexpr Choice<bool> reference_bases[] = {{"smallest", false}, {"global", true}};
+constexpr Choice<runtime::FilteredRotation> rotations[] = {{"element", runtime::FilteredRotation::element},
+                                                           {"patch", runtime::FilteredRotation::patch}};
+constexpr Choice<runtime::ImplicitPreconditioner> preconditioners[] = {
+    {"block-jacobi", runtime::ImplicitPreconditioner::block_jacobi},
+    {"rest-frame", runtime::ImplicitPreconditioner::rest_frame}};
 
 std::string show_bool(bool b) { return b ? "true" : "false"; }
 
@@ -260,6 +265,10 @@ const Key keys[] = {
     {"model", "corotational", "corotational", "true: warped (corotational) stiffness; false: linear", Arity::one,
      [](Scene& s, const Key& k, const Value& v) { s.runtime.corotational = to_bool(k, v); },
      [](const Scene& s) { return show_bool(s.runtime.corotational); }},
+    {"model", "filtered-rotation", "filtered-rotation",
+     "corotational: the filtered elements' rotation, element | patch (patch: the shape match of the element's neighbourhood; docs/stability.md)",
+     Arity::one, [](Scene& s, const Key& k, const Value& v) { s.runtime.filtered_rotation = to_choice(k, v, rotations); },
+     [](const Scene& s) { return choice_name(s.runtime.filtered_rotation, rotations); }},
     {"implicit", "scheme", "implicit-scheme",
      "implicit treatment: automatic | midpoint | trapezoidal | backward (automatic: midpoint when c >= sqrt(2), else trapezoidal; docs/accuracy.md)",
      Arity::one, [](Scene& s, const Key& k, const Value& v) { s.runtime.implicit.scheme = to_choice(k, v, schemes); },
@@ -268,6 +277,10 @@ const Key keys[] = {
      "implicit treatment: automatic | cg | cholmod (automatic: CG, measured faster, and CHOLMOD if CG fails)", Arity::one,
      [](Scene& s, const Key& k, const Value& v) { s.runtime.implicit.solver = to_choice(k, v, solvers); },
      [](const Scene& s) { return choice_name(s.runtime.implicit.solver, solvers); }},
+    {"implicit", "preconditioner", "implicit-preconditioner",
+     "implicit treatment, CG: block-jacobi | rest-frame (the rest-frame system factorised once; docs/accuracy.md)",
+     Arity::one, [](Scene& s, const Key& k, const Value& v) { s.runtime.implicit.preconditioner = to_choice(k, v, preconditioners); },
+     [](const Scene& s) { return choice_name(s.runtime.implicit.preconditioner, preconditioners); }},
     {"implicit", "cg-tolerance", "implicit-cg-tolerance", "implicit treatment, CG: stop at this residual relative to the right-hand side's",
      Arity::one, [](Scene& s, const Key& k, const Value& v) { s.runtime.implicit.cg_tolerance = to_double(k, v); },
      [](const Scene& s) { return format_number(s.runtime.implicit.cg_tolerance); }},
