@@ -2,7 +2,6 @@
 #include "forces.hpp"
 
 #include <algorithm>
-#include <cstdlib>
 #include <cstring>
 #include <string_view>
 
@@ -396,7 +395,9 @@ STAB_INLINE void group_rotation(FilteredElements& fe, std::size_t k, const doubl
     }
     const auto lead = static_cast<std::size_t>(fe.group_member[fe.group_offset[k]]);
     double* q = &fe.quat[lead * 4];
-    for (int it = 0; it < iterations; ++it)
+    // At least four refinements: the forces take R for the polar factor of the shape match
+    // (group_rotation_forces), and a group is one 3 × 3 polar decomposition.
+    for (int it = 0; it < std::max(iterations, 4); ++it)
         refine(f, q);
     renormalize(q);
     double r[9];
@@ -451,6 +452,81 @@ STAB_INLINE void filtered_apply(const FilteredElements& fe, std::size_t e, const
     }
 }
 
+// The patch rotation's share of a group's forces. The filtered energy E = Σ ½ ueᵀ K'e ue, with
+// ue = Rᵀ xe − Xe, also varies through R(x), the polar factor of the group's shape match
+// A = Σn xn g̃nᵀ. With δR = R [ω]×, δE = −ω·T, T = Σ yc × gc over the members' corners
+// (y = Rᵀ x, g = K'u); the polar condition skew(Rᵀ A) = 0 gives B ω = vee(Rᵀ δA − δAᵀ R) with
+// B = tr(S) I − S, S = Rᵀ A; so δE = Σn δxn · R (g̃n × q) with q = B⁻¹ T, and patch node n gets
+// the force −R (g̃n × q). With it the forces are the gradient of E: they conserve momentum and
+// angular momentum, and a frame that moves with the patch no longer pumps energy into the group
+// (docs/stability.md, "Rotations from the patch").
+STAB_INLINE void group_rotation_forces(const FilteredElements& fe, std::size_t k, const double* x,
+                                       double* fout) {
+    const auto lead = static_cast<std::size_t>(fe.group_member[fe.group_offset[k]]);
+    const double* r = &fe.rotation[lead * 9];  // row-major, shared by the members
+    double t[3] = {};
+    for (std::uint32_t j = fe.group_offset[k]; j < fe.group_offset[k + 1]; ++j) {
+        const auto e = static_cast<std::size_t>(fe.group_member[j]);
+        const std::int32_t* nd = &fe.nodes[e * 4];
+        const double* rest = &fe.rest[e * 12];
+        double y[12], u[12];
+        for (int c = 0; c < 4; ++c) {
+            const double* p = x + 3 * static_cast<std::size_t>(nd[c]);
+            for (int a = 0; a < 3; ++a) {
+                y[c * 3 + a] = r[a] * p[0] + r[3 + a] * p[1] + r[6 + a] * p[2];
+                u[c * 3 + a] = y[c * 3 + a] - rest[c * 3 + a];
+            }
+        }
+        const double* kk =
+            fe.torque_stiffness.empty() ? &fe.stiffness[e * 144] : &fe.torque_stiffness[e * 144];
+        for (int c = 0; c < 4; ++c) {
+            double g[3];
+            for (int a = 0; a < 3; ++a) {
+                double sum = 0;
+                for (int b = 0; b < 12; ++b)
+                    sum += kk[(c * 3 + a) * 12 + b] * u[b];
+                g[a] = sum;
+            }
+            // y × g = u × g + X × g, and Σ X × g = 0 (K annihilates the rest shape's rotations):
+            // u × g alone, without the rounding of that sum, large for a stiff element.
+            const double* uc = u + 3 * c;
+            t[0] += uc[1] * g[2] - uc[2] * g[1];
+            t[1] += uc[2] * g[0] - uc[0] * g[2];
+            t[2] += uc[0] * g[1] - uc[1] * g[0];
+        }
+    }
+    double a[9] = {};
+    for (std::uint32_t j = fe.patch_offset[k]; j < fe.patch_offset[k + 1]; ++j) {
+        const double* p = x + 3 * static_cast<std::size_t>(fe.patch_node[j]);
+        const double* g = &fe.patch_g[3 * static_cast<std::size_t>(j)];
+        for (int i = 0; i < 3; ++i)
+            for (int b = 0; b < 3; ++b)
+                a[i * 3 + b] += p[i] * g[b];
+    }
+    double sm[9];
+    rt_times(r, a, sm);  // S = Rᵀ A
+    // B = tr(S) I − sym(S), solved by its adjugate; skipped where it is not safely positive
+    // definite (an inverted or flattened patch, where the polar factor has no derivative).
+    const double h00 = sm[4] + sm[8], h11 = sm[0] + sm[8], h22 = sm[0] + sm[4];
+    const double h01 = -0.5 * (sm[1] + sm[3]), h02 = -0.5 * (sm[2] + sm[6]), h12 = -0.5 * (sm[5] + sm[7]);
+    const double c00 = h11 * h22 - h12 * h12, c01 = h02 * h12 - h01 * h22, c02 = h01 * h12 - h02 * h11;
+    const double c11 = h00 * h22 - h02 * h02, c12 = h01 * h02 - h00 * h12, c22 = h00 * h11 - h01 * h01;
+    const double det = h00 * c00 + h01 * c01 + h02 * c02;
+    const double th = (h00 + h11 + h22) / 3;
+    if (!(th > 0 && h00 > 0 && c22 > 0 && det > 1e-6 * th * th * th))
+        return;
+    const double q[3] = {(c00 * t[0] + c01 * t[1] + c02 * t[2]) / det,
+                         (c01 * t[0] + c11 * t[1] + c12 * t[2]) / det,
+                         (c02 * t[0] + c12 * t[1] + c22 * t[2]) / det};
+    for (std::uint32_t j = fe.patch_offset[k]; j < fe.patch_offset[k + 1]; ++j) {
+        const double* g = &fe.patch_g[3 * static_cast<std::size_t>(j)];
+        const double w[3] = {g[1] * q[2] - g[2] * q[1], g[2] * q[0] - g[0] * q[2], g[0] * q[1] - g[1] * q[0]};
+        double* f = fout + 3 * static_cast<std::size_t>(fe.patch_node[j]);
+        for (int i = 0; i < 3; ++i)
+            f[i] -= r[i * 3] * w[0] + r[i * 3 + 1] * w[1] + r[i * 3 + 2] * w[2];
+    }
+}
+
 STAB_INLINE double filtered_impl(FilteredElements& fe, const double* x, double* fout, bool corotational,
                                  int iterations) {
     double energy = 0;
@@ -458,6 +534,9 @@ STAB_INLINE double filtered_impl(FilteredElements& fe, const double* x, double* 
         all_filtered_rotations(fe, x, iterations);
     for (std::size_t e = 0; e < fe.count; ++e)
         filtered_apply(fe, e, x, &fe.rest[e * 12], corotational, -1.0, fout, energy);
+    if (corotational)
+        for (std::size_t k = 0; k < fe.group_count(); ++k)
+            group_rotation_forces(fe, k, x, fout);
     return energy;
 }
 

@@ -41,9 +41,13 @@ struct FilteredElements {
     std::vector<std::int32_t> nodes;  ///< count × 4
     std::vector<double> grad;         ///< count × 9
     std::vector<double> rest;         ///< count × 12, rest corner positions x0e, m
-    std::vector<double> stiffness;    ///< count × 144, K'e row-major, N/m
-    std::vector<double> quat;         ///< count × 4
-    std::vector<double> rotation;     ///< count × 9, R row-major after the last force pass
+    std::vector<double> stiffness;    ///< count × 144, K'e row-major, N/m (the implicit treatment: Ke)
+    /// count × 144 or empty: the stiffness whose stress turns a group's patch rotation
+    /// (group_rotation_forces): K'e where `stiffness` holds the implicit treatment's full Ke, whose
+    /// removed part the velocity solve treats; empty: `stiffness` itself.
+    std::vector<double> torque_stiffness;
+    std::vector<double> quat;      ///< count × 4
+    std::vector<double> rotation;  ///< count × 9, R row-major after the last force pass
     /// Where the rotations come from: with no groups, each element's own deformation gradient.
     /// Otherwise the filtered elements are split into groups (the connected pieces of elements
     /// sharing a node, cut to at most `group_cap` elements), and every member of a group takes

@@ -244,6 +244,7 @@ std::string Simulation::Impl::build_treatment() {
     phases.implicit = false;
     phases.cholmod = false;
     filtered.stiffness = model.filtered_stiffness;  // K'e; the implicit treatment puts Ke back
+    filtered.torque_stiffness.clear();
     if (scene.corotational && scene.filtered_rotation == FilteredRotation::patch) {
         detail::build_rotation_patches(filtered, model);
     } else {
@@ -283,6 +284,11 @@ std::string Simulation::Impl::build_treatment() {
                     filtered.stiffness[q] = k(r, col);
                 }
         }
+        // The patch rotation turns with the stress of K'e only: the removed part's stress is the
+        // stiff one, and its torque on the patch nodes would be explicit and uncertified
+        // (docs/stability.md, "Rotations from the patch").
+        if (filtered.group_count() > 0)
+            filtered.torque_stiffness = model.filtered_stiffness;
         std::string err;
         auto imp = detail::ImplicitRemovedStiffness::create(filtered, std::move(removed), mass, inv_mass,
                                                             scene.implicit, radius, err);

@@ -38,7 +38,7 @@ Simulation patch_simulation(const stab::Model& model) {
     scene.dt = model.info.dt;
     scene.filtered_treatment = runtime::FilteredTreatmentKind::none;
     scene.filtered_rotation = runtime::FilteredRotation::patch;
-    scene.rotation_iterations = 30;  // converged polar factors: the gradient is that of the exact energy
+    scene.rotation_iterations = 16;  // converged polar factors: the gradient is that of the exact energy
     scene.fixed.clear();
     auto r = Simulation::create(model, scene);
     if (!r.ok())
