@@ -303,10 +303,19 @@ Outcome run_case(const MeshCase& mc, const Material& mat) {
                                              : std::string(rotation_env) == "element"
                                                  ? runtime::FilteredRotation::element
                                                  : runtime::FilteredRotation::patch;
+    // STAB_STABILITY_SCHEME=backward (or trapezoidal, midpoint) replaces the implicit scheme.
+    const char* scheme_env = std::getenv("STAB_STABILITY_SCHEME");
+    const std::string scheme_name = scheme_env ? scheme_env : "";
+    const runtime::ImplicitScheme scheme = scheme_name == "backward" ? runtime::ImplicitScheme::backward
+                                           : scheme_name == "trapezoidal"
+                                               ? runtime::ImplicitScheme::trapezoidal
+                                           : scheme_name == "midpoint" ? runtime::ImplicitScheme::midpoint
+                                                                       : runtime::ImplicitScheme::automatic;
     for (const Variant& variant : variants) {
         {
             runtime::Scene scene;
             scene.projection.tolerance = 1e-8;
+            scene.implicit.scheme = scheme;
             scene.corotational = variant.corotational;
             scene.filtered_treatment = variant.treatment;
             scene.filtered_rotation =
