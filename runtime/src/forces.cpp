@@ -454,12 +454,13 @@ STAB_INLINE void filtered_apply(const FilteredElements& fe, std::size_t e, const
 
 // The patch rotation's share of a group's forces. The filtered energy E = Σ ½ ueᵀ K'e ue, with
 // ue = Rᵀ xe − Xe, also varies through R(x), the polar factor of the group's shape match
-// A = Σn xn g̃nᵀ. With δR = R [ω]×, δE = −ω·T, T = Σ yc × gc over the members' corners
-// (y = Rᵀ x, g = K'u); the polar condition skew(Rᵀ A) = 0 gives B ω = vee(Rᵀ δA − δAᵀ R) with
-// B = tr(S) I − S, S = Rᵀ A; so δE = Σn δxn · R (g̃n × q) with q = B⁻¹ T, and patch node n gets
-// the force −R (g̃n × q). With it the forces are the gradient of E: they conserve momentum and
-// angular momentum, and a frame that moves with the patch no longer pumps energy into the group
-// (docs/stability.md, "Rotations from the patch").
+// A = Σn xn g̃nᵀ. With δR = R [ω]×, δE = −ω·T, T = Σ (Rᵀ xc) × gc over the members' corners
+// (g = K'u), which is Σ uc × gc since Σ Xc × gc = 0 (K' annihilates the rest shape's rotations);
+// the polar condition skew(Rᵀ A) = 0 gives B ω = vee(Rᵀ δA − δAᵀ R) with B = tr(S) I − S,
+// S = Rᵀ A; so δE = Σn δxn · R (g̃n × q) with q = B⁻¹ T, and patch node n gets the force
+// −R (g̃n × q). With it the filter alone's forces are the gradient of E, and they carry no net
+// force or torque. The torque is that of `torque_stiffness` where it is set (the implicit
+// treatment: K'e, not the full Ke its forces use; docs/stability.md, "Rotations from the patch").
 STAB_INLINE void group_rotation_forces(const FilteredElements& fe, std::size_t k, const double* x,
                                        double* fout) {
     const auto lead = static_cast<std::size_t>(fe.group_member[fe.group_offset[k]]);
@@ -469,13 +470,11 @@ STAB_INLINE void group_rotation_forces(const FilteredElements& fe, std::size_t k
         const auto e = static_cast<std::size_t>(fe.group_member[j]);
         const std::int32_t* nd = &fe.nodes[e * 4];
         const double* rest = &fe.rest[e * 12];
-        double y[12], u[12];
+        double u[12];
         for (int c = 0; c < 4; ++c) {
             const double* p = x + 3 * static_cast<std::size_t>(nd[c]);
-            for (int a = 0; a < 3; ++a) {
-                y[c * 3 + a] = r[a] * p[0] + r[3 + a] * p[1] + r[6 + a] * p[2];
-                u[c * 3 + a] = y[c * 3 + a] - rest[c * 3 + a];
-            }
+            for (int a = 0; a < 3; ++a)
+                u[c * 3 + a] = r[a] * p[0] + r[3 + a] * p[1] + r[6 + a] * p[2] - rest[c * 3 + a];
         }
         const double* kk =
             fe.torque_stiffness.empty() ? &fe.stiffness[e * 144] : &fe.torque_stiffness[e * 144];
@@ -487,8 +486,7 @@ STAB_INLINE void group_rotation_forces(const FilteredElements& fe, std::size_t k
                     sum += kk[(c * 3 + a) * 12 + b] * u[b];
                 g[a] = sum;
             }
-            // y × g = u × g + X × g, and Σ X × g = 0 (K annihilates the rest shape's rotations):
-            // u × g alone, without the rounding of that sum, large for a stiff element.
+            // u × g, not (u + X) × g: without the rounding of Σ X × g, large for a stiff element
             const double* uc = u + 3 * c;
             t[0] += uc[1] * g[2] - uc[2] * g[1];
             t[1] += uc[2] * g[0] - uc[0] * g[2];
