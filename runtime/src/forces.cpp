@@ -2,6 +2,7 @@
 #include "forces.hpp"
 
 #include <algorithm>
+#include <cstdlib>
 #include <cstring>
 #include <string_view>
 
@@ -314,9 +315,13 @@ __attribute__((target("avx2,fma"))) void product_avx2(const ElementBlocks& eb, s
                                                       const double* w, double* out, Lame l, bool corot) {
     corot ? product_impl<true>(eb, b, e, w, out, l) : product_impl<false>(eb, b, e, w, out, l);
 }
-/// The AVX2+FMA clone when the CPU has it, unless STAB_RUNTIME_KERNEL=baseline (read once):
-/// FMA rounds differently, so bit-exact comparisons across machines pin the baseline kernel.
-bool use_avx2() noexcept {
+bool use_avx2() noexcept { return use_avx2_kernels(); }
+#endif
+
+}  // namespace
+
+#if defined(STAB_HAVE_AVX2_CLONE)
+bool use_avx2_kernels() noexcept {
     static const bool yes = [] {
         const char* forced = std::getenv("STAB_RUNTIME_KERNEL");
         if (forced && std::string_view(forced) == "baseline")
@@ -325,9 +330,9 @@ bool use_avx2() noexcept {
     }();
     return yes;
 }
+#else
+bool use_avx2_kernels() noexcept { return false; }
 #endif
-
-}  // namespace
 
 const char* kernel_name() noexcept {
 #if defined(STAB_NATIVE_BUILD)

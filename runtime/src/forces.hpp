@@ -78,6 +78,11 @@ struct Lame {
 /// Which kernel the dispatcher picked ("avx2-fma", "baseline" or "native").
 const char* kernel_name() noexcept;
 
+/// Whether the AVX2 + FMA clones run: the CPU has them and STAB_RUNTIME_KERNEL is not
+/// "baseline" (read once; FMA rounds differently, so bit-exact comparisons across machines pin
+/// the baseline). False in a native build, which is compiled for its machine throughout.
+bool use_avx2_kernels() noexcept;
+
 /// Accumulate the forces of blocks [begin, end) into f (#nodes × 3) and return their elastic
 /// energy. Corotational: refine the blocks' rotations by `iterations` steps first.
 double block_forces(ElementBlocks& blocks, std::size_t begin, std::size_t end, const double* x, double* f,

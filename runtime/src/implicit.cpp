@@ -553,27 +553,66 @@ void invert3(double* m) noexcept {
 
 }  // namespace
 
+namespace {
+
+// y (3 × local) += Σe Ue (Ueᵀ xe), column by column, scattered straight into y: the CG's inner
+// loop and the largest part of the solve (docs/accuracy.md, the 10⁵-tet liver). Compiled twice,
+// for the baseline and for AVX2 + FMA; `use_avx2_kernels` (forces.hpp) picks, as for the forces.
+inline __attribute__((always_inline)) void removed_product(std::size_t count, const std::int32_t* local,
+                                                           const std::uint32_t* wofs, const double* u_all,
+                                                           const double* x, double* y) {
+    for (std::size_t e = 0; e < count; ++e) {
+        const std::int32_t* loc = &local[4 * e];
+        double xe[12];
+        for (int b = 0; b < 4; ++b) {
+            const double* xb = loc[b] >= 0 ? &x[3 * static_cast<std::size_t>(loc[b])] : nullptr;
+            for (int j = 0; j < 3; ++j)
+                xe[3 * b + j] = xb ? xb[j] : 0.0;
+        }
+        for (std::uint32_t m = wofs[e]; m < wofs[e + 1]; ++m) {
+            const double* u = &u_all[12 * m];
+            double t = 0;
+            for (int q = 0; q < 12; ++q)
+                t += u[q] * xe[q];
+            for (int a = 0; a < 4; ++a) {
+                if (loc[a] < 0)
+                    continue;
+                double* ya = &y[3 * static_cast<std::size_t>(loc[a])];
+                for (int i = 0; i < 3; ++i)
+                    ya[i] += t * u[3 * a + i];
+            }
+        }
+    }
+}
+
+void removed_product_baseline(std::size_t count, const std::int32_t* local, const std::uint32_t* wofs,
+                              const double* u, const double* x, double* y) {
+    removed_product(count, local, wofs, u, x, y);
+}
+
+#if (defined(__x86_64__) || defined(__i386__)) && !defined(STAB_NATIVE_BUILD)
+__attribute__((target("avx2,fma"))) void removed_product_avx2(std::size_t count, const std::int32_t* local,
+                                                              const std::uint32_t* wofs, const double* u,
+                                                              const double* x, double* y) {
+    removed_product(count, local, wofs, u, x, y);
+}
+#endif
+
+}  // namespace
+
 void ImplicitRemovedStiffness::apply_system(const std::vector<double>& x,
                                             std::vector<double>& y) const noexcept {
     const std::size_t nl = m_nodes.size();
     for (std::size_t i = 0; i < nl; ++i)
         for (int a = 0; a < 3; ++a)
             y[3 * i + static_cast<std::size_t>(a)] = m_mass[i] * x[3 * i + static_cast<std::size_t>(a)];
-    for (std::size_t e = 0; e < m_filtered->count; ++e) {
-        const std::int32_t* loc = &m_local[4 * e];
-        double u[12], v[12] = {};
-        for (int b = 0; b < 4; ++b)
-            for (int j = 0; j < 3; ++j)
-                u[3 * b + j] =
-                    loc[b] >= 0 ? x[3 * static_cast<std::size_t>(loc[b]) + static_cast<std::size_t>(j)] : 0.0;
-        apply_removed(e, u, v);
-        for (int a = 0; a < 4; ++a) {
-            if (loc[a] < 0)
-                continue;
-            for (int i = 0; i < 3; ++i)
-                y[3 * static_cast<std::size_t>(loc[a]) + static_cast<std::size_t>(i)] += v[3 * a + i];
-        }
-    }
+#if (defined(__x86_64__) || defined(__i386__)) && !defined(STAB_NATIVE_BUILD)
+    if (use_avx2_kernels())
+        return removed_product_avx2(m_filtered->count, m_local.data(), m_wofs.data(), m_u.data(), x.data(),
+                                    y.data());
+#endif
+    removed_product_baseline(m_filtered->count, m_local.data(), m_wofs.data(), m_u.data(), x.data(),
+                             y.data());
 }
 
 void ImplicitRemovedStiffness::factor_block_jacobi() noexcept {
