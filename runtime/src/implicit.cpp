@@ -532,11 +532,77 @@ void ImplicitRemovedStiffness::precondition_rest_frame(const std::vector<double>
 
 namespace {
 
+// The CG's vector loops, compiled twice like removed_product: the dot product (four running sums),
+// the step x += αp, r −= αq, the direction p = z + βp, and the 3 × 3 block-Jacobi product.
+#define STAB_CG_INLINE inline __attribute__((always_inline))
+STAB_CG_INLINE double dot_impl(const double* a, const double* b, std::size_t n) {
+    double s0 = 0, s1 = 0, s2 = 0, s3 = 0;
+    std::size_t i = 0;
+    for (; i + 4 <= n; i += 4) {
+        s0 += a[i] * b[i];
+        s1 += a[i + 1] * b[i + 1];
+        s2 += a[i + 2] * b[i + 2];
+        s3 += a[i + 3] * b[i + 3];
+    }
+    for (; i < n; ++i)
+        s0 += a[i] * b[i];
+    return (s0 + s1) + (s2 + s3);
+}
+STAB_CG_INLINE void step_impl(double alpha, const double* p, const double* q, double* x, double* r,
+                              std::size_t n) {
+    for (std::size_t i = 0; i < n; ++i) {
+        x[i] += alpha * p[i];
+        r[i] -= alpha * q[i];
+    }
+}
+STAB_CG_INLINE void direction_impl(double beta, const double* z, double* p, std::size_t n) {
+    for (std::size_t i = 0; i < n; ++i)
+        p[i] = z[i] + beta * p[i];
+}
+STAB_CG_INLINE void blocks3_impl(const double* m, const double* r, double* z, std::size_t nodes) {
+    for (std::size_t i = 0; i < nodes; ++i) {
+        const double* mi = m + 9 * i;
+        const double* ri = r + 3 * i;
+        double* zi = z + 3 * i;
+        for (int a = 0; a < 3; ++a)
+            zi[a] = mi[3 * a] * ri[0] + mi[3 * a + 1] * ri[1] + mi[3 * a + 2] * ri[2];
+    }
+}
+
+struct CgKernels {
+    double (*dot)(const double*, const double*, std::size_t);
+    void (*step)(double, const double*, const double*, double*, double*, std::size_t);
+    void (*direction)(double, const double*, double*, std::size_t);
+    void (*blocks3)(const double*, const double*, double*, std::size_t);
+};
+
+// clang-format off
+#define STAB_CG_KERNELS(attr, suffix)                                                                       \
+    attr double dot_##suffix(const double* a, const double* b, std::size_t n) { return dot_impl(a, b, n); } \
+    attr void step_##suffix(double al, const double* p, const double* q, double* x, double* r,              \
+                            std::size_t n) { step_impl(al, p, q, x, r, n); }                                \
+    attr void direction_##suffix(double be, const double* z, double* p, std::size_t n) {                    \
+        direction_impl(be, z, p, n); }                                                                      \
+    attr void blocks3_##suffix(const double* m, const double* r, double* z, std::size_t n) {                \
+        blocks3_impl(m, r, z, n); }                                                                         \
+    constexpr CgKernels cg_##suffix = {dot_##suffix, step_##suffix, direction_##suffix, blocks3_##suffix};
+// clang-format on
+
+STAB_CG_KERNELS(, baseline)
+#if (defined(__x86_64__) || defined(__i386__)) && !defined(STAB_NATIVE_BUILD)
+STAB_CG_KERNELS(__attribute__((target("avx2,fma"))), avx2)
+#endif
+
+const CgKernels& cg_kernels() noexcept {
+#if (defined(__x86_64__) || defined(__i386__)) && !defined(STAB_NATIVE_BUILD)
+    if (use_avx2_kernels())
+        return cg_avx2;
+#endif
+    return cg_baseline;
+}
+
 double dot(const std::vector<double>& a, const std::vector<double>& b) noexcept {
-    double sum = 0;
-    for (std::size_t i = 0; i < a.size(); ++i)
-        sum += a[i] * b[i];
-    return sum;
+    return cg_kernels().dot(a.data(), b.data(), a.size());
 }
 
 // The inverse of a 3×3 matrix (row-major), in place.
@@ -643,13 +709,7 @@ void ImplicitRemovedStiffness::precondition(bool rest_frame, const std::vector<d
                                             std::vector<double>& z) const noexcept {
     if (rest_frame)
         return precondition_rest_frame(r, z);
-    for (std::size_t i = 0; i < m_nodes.size(); ++i) {
-        const double* m = &m_prec[9 * i];
-        const double* ri = &r[3 * i];
-        for (int a = 0; a < 3; ++a)
-            z[3 * i + static_cast<std::size_t>(a)] =
-                m[3 * a] * ri[0] + m[3 * a + 1] * ri[1] + m[3 * a + 2] * ri[2];
-    }
+    cg_kernels().blocks3(m_prec.data(), r.data(), z.data(), m_nodes.size());
 }
 
 double ImplicitRemovedStiffness::cg_stop_scale(bool rest_frame) noexcept {
@@ -671,6 +731,7 @@ double ImplicitRemovedStiffness::cg_stop_scale(bool rest_frame) noexcept {
 
 bool ImplicitRemovedStiffness::solve_cg(StepState& s, int& iterations, bool velocity) noexcept {
     const std::size_t n3 = 3 * m_nodes.size();
+    const CgKernels& kernels = cg_kernels();
     const bool rest_frame = m_rest && factor_rest_frame(s.dt);
     // Block-Jacobi preconditioner: the inverse of each node's 3×3 diagonal block (also where
     // the rest-frame factorisation failed).
@@ -707,16 +768,12 @@ bool ImplicitRemovedStiffness::solve_cg(StepState& s, int& iterations, bool velo
         if (!(pq > 0))
             return false;
         const double alpha = rz / pq;
-        for (std::size_t i = 0; i < n3; ++i) {
-            m_sol[i] += alpha * m_p[i];
-            m_r[i] -= alpha * m_q[i];
-        }
+        kernels.step(alpha, m_p.data(), m_q.data(), m_sol.data(), m_r.data(), n3);
         precondition(rest_frame, m_r, m_z);
         const double rz_new = dot(m_r, m_z);
         const double beta = rz_new / rz;
         rz = rz_new;
-        for (std::size_t i = 0; i < n3; ++i)
-            m_p[i] = m_z[i] + beta * m_p[i];
+        kernels.direction(beta, m_z.data(), m_p.data(), n3);
         ++iterations;
     }
     // The recurrence's residual drifts from the true one when the system is very ill-conditioned
