@@ -32,6 +32,7 @@ stab_library(runtime
     src/cut_rebake.cpp
     src/element_store.cpp
     src/implicit.cpp
+    src/implicit_cg.cpp
     src/selective_mass.cpp
   PUBLIC_DEPS stab::core
   PRIVATE_DEPS ${_stab_runtime_private}

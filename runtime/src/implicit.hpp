@@ -13,7 +13,7 @@
 // λmax(M⁻¹(K' − ΔK)) ≤ (2/Δt)² (docs/accuracy.md derives it).
 //
 // Two solvers: CHOLMOD (pattern analysed once, numeric refactorisation per step) and a
-// warm-started conjugate gradient with a block-Jacobi (3×3 per node) preconditioner,
+// warm-started conjugate gradient (implicit_cg.cpp) with a block-Jacobi (3×3 per node) preconditioner,
 // matrix-free over the filtered elements, on ΔKe in low-rank form We Weᵀ. Both solve for the
 // increment v⁺ − v₋; CG checks its true residual, and the automatic solver goes to CHOLMOD
 // when CG fails (docs/accuracy.md, "Robustness of the solve").
