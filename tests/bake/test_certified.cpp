@@ -17,6 +17,7 @@
 #include "stab/bake/validate.hpp"
 #include "stab/core/error.hpp"
 #include "model_corners.hpp"
+#include "test_meshes.hpp"
 
 using namespace stab;
 
@@ -142,10 +143,7 @@ void check_certified(const TetMesh& mesh, double dt, Treatment t, const char* wh
 }  // namespace
 
 TEST(Certified, WedgeStackFiltersFewerAndHoldsExplicitAndImplicit) {
-    TetMesh mesh = bake::wedge_stack();
-    mesh.fixed.assign(mesh.points.size(), 0);
-    for (int i = 10; i <= 21; ++i)
-        mesh.fixed[static_cast<std::size_t>(i)] = 1;
+    const TetMesh mesh = test::held_wedge_stack();
     bake::Summary probe;
     bake_with(mesh, 1e-9, Treatment::none, FilterSelection::element_bound, &probe);
     for (double f : {5.0, 10.0, 20.0}) {
@@ -160,15 +158,7 @@ TEST(Certified, WedgeStackFiltersFewerAndHoldsExplicitAndImplicit) {
 }
 
 TEST(Certified, JitteredAndCutCubes) {
-    auto jitter = bake::cube_mesh(3);
-    std::mt19937 rng(4);
-    std::uniform_real_distribution<double> u(-0.3, 0.3);
-    for (auto& p : jitter.points)
-        for (auto& c : p)
-            c += u(rng) / 3;
-    bake::ValidateOptions o;
-    o.reorient = true;
-    bake::validate(jitter, o);
+    const TetMesh jitter = test::jittered_cube();
     bake::Summary probe;
     bake_with(jitter, 1e-9, Treatment::none, FilterSelection::element_bound, &probe);
     check_certified(jitter, 4 * probe.dt_critical_unfiltered, Treatment::class_constraints,

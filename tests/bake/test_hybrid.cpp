@@ -18,6 +18,7 @@
 #include "stab/bake/validate.hpp"
 #include "stab/core/error.hpp"
 #include "model_corners.hpp"
+#include "test_meshes.hpp"
 
 using namespace stab;
 
@@ -124,14 +125,6 @@ void check_hybrid(const TetMesh& mesh, double dt, double mass_limit, const char*
     EXPECT_NEAR(hyb.info.certified_lambda, lambda, 1e-6 * lambda);
 }
 
-TetMesh fixed_wedge_stack() {
-    TetMesh mesh = bake::wedge_stack();
-    mesh.fixed.assign(mesh.points.size(), 0);
-    for (int i = 10; i <= 21; ++i)
-        mesh.fixed[static_cast<std::size_t>(i)] = 1;
-    return mesh;
-}
-
 double critical_step(const TetMesh& mesh) {
     bake::Settings s;
     s.material = {1e4, 0.3, 0.05};
@@ -146,7 +139,7 @@ double critical_step(const TetMesh& mesh) {
 }  // namespace
 
 TEST(Hybrid, WedgeStackSplitsTheCertifiedSelectionAndStaysCertified) {
-    const TetMesh mesh = fixed_wedge_stack();
+    const TetMesh mesh = test::held_wedge_stack();
     const double dt0 = critical_step(mesh);
     std::size_t mass_somewhere = 0;
     for (double f : {2.0, 5.0, 10.0, 20.0})
@@ -161,22 +154,14 @@ TEST(Hybrid, WedgeStackSplitsTheCertifiedSelectionAndStaysCertified) {
 }
 
 TEST(Hybrid, JitteredCubeStaysCertified) {
-    auto jitter = bake::cube_mesh(3);
-    std::mt19937 rng(4);
-    std::uniform_real_distribution<double> u(-0.3, 0.3);
-    for (auto& p : jitter.points)
-        for (auto& c : p)
-            c += u(rng) / 3;
-    bake::ValidateOptions o;
-    o.reorient = true;
-    bake::validate(jitter, o);
+    const TetMesh jitter = test::jittered_cube();
     const double dt0 = critical_step(jitter);
     for (double limit : {0.05, 1e3})
         check_hybrid(jitter, 4 * dt0, limit, ("jittered, limit " + std::to_string(limit)).c_str());
 }
 
 TEST(Hybrid, ZeroMassLimitIsTheImplicitCertifiedModel) {
-    const TetMesh mesh = fixed_wedge_stack();
+    const TetMesh mesh = test::held_wedge_stack();
     const double dt = 10 * critical_step(mesh);
     bake::Summary is, hs;
     const stab::Model imp = bake_with(mesh, dt, Treatment::implicit, 0.0, &is);

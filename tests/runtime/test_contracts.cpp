@@ -21,6 +21,7 @@
 #include "stab/core/model.hpp"
 #include "stab/core/stability.hpp"
 #include "stab/runtime/simulation.hpp"
+#include "test_meshes.hpp"
 
 namespace {
 
@@ -41,15 +42,6 @@ Model bake_model(const TetMesh& mesh, const Material& mat, double dt, FilterSele
     s.threads = 1;
     s.selection = selection;
     return bake::bake(mesh, s, summary);
-}
-
-// The wedge stack with its outer ring fixed in the mesh (the certified selection relies on it).
-TetMesh held_wedge_stack() {
-    TetMesh mesh = bake::wedge_stack();
-    mesh.fixed.assign(mesh.points.size(), 0);
-    for (int i = 10; i <= 21; ++i)
-        mesh.fixed[static_cast<std::size_t>(i)] = 1;
-    return mesh;
 }
 
 double critical_step(const TetMesh& mesh, const Material& mat) {
@@ -95,7 +87,7 @@ TEST(Contracts, LargestStableStepIsTheEdgeOfTheStabilityRegion) {
 // The bug this pins: set_dt() used the element bound while create() used the certificate, so a
 // certified model could be created at a step that set_dt() then refused.
 TEST(Contracts, SetDtAcceptsAStepTheCertificateAllows) {
-    const TetMesh mesh = held_wedge_stack();
+    const TetMesh mesh = test::held_wedge_stack();  // the certified selection relies on the held ring
     const Model m =
         bake_model(mesh, wedge_material, 5 * critical_step(mesh, wedge_material), FilterSelection::certified);
     ASSERT_EQ(m.info.selection, FilterSelection::certified);

@@ -20,6 +20,7 @@
 #include "stab/element/element.hpp"
 #include "stab/config.hpp"
 #include "stab/runtime/simulation.hpp"
+#include "test_meshes.hpp"
 
 namespace {
 
@@ -328,10 +329,7 @@ TEST(Implicit, ModalConstraintsAreMetByTheProjection) {
 TEST(Implicit, CertifiedModelsRunEveryTreatmentButNeedTheirFixedNodes) {
     const TetMesh mesh = bake::wedge_stack();
     const double dt0 = 5 * element_critical_step(mesh, wedge_material);
-    TetMesh held = mesh;
-    held.fixed.assign(mesh.points.size(), 0);
-    for (int i = 10; i <= 21; ++i)
-        held.fixed[static_cast<std::size_t>(i)] = 1;
+    const TetMesh held = test::held_wedge_stack();
     bake::Summary sum;
     const stab::Model m =
         bake_as(held, wedge_material, dt0, Treatment::implicit, FilterSelection::certified, &sum);

@@ -60,6 +60,20 @@ std::vector<double> deformed(const stab::Model& model, std::mt19937& rng, double
     return x;
 }
 
+// The simulation set to a deformed state (a seeded deformation of `amplitude`) and its forces.
+struct Deformed {
+    Simulation sim;
+    std::vector<double> x, f;
+};
+Deformed deformed_state(const stab::Model& model, unsigned seed, double amplitude, std::mt19937& rng) {
+    rng.seed(seed);
+    Deformed d{patch_simulation(model), deformed(model, rng, amplitude), {}};
+    EXPECT_TRUE(d.sim.set_positions(d.x));
+    d.f.resize(d.x.size());
+    EXPECT_TRUE(d.sim.internal_forces(d.f));
+    return d;
+}
+
 double elastic_at(Simulation& sim, const std::vector<double>& x) {
     EXPECT_TRUE(sim.set_positions(x));
     return sim.energy().elastic;
@@ -70,12 +84,8 @@ double elastic_at(Simulation& sim, const std::vector<double>& x) {
 TEST(PatchRotation, FilteredForcesAreTheGradientOfTheEnergy) {
     const stab::Model model = filtered_wedges();
     ASSERT_GT(model.filtered.size(), 0u);
-    Simulation sim = patch_simulation(model);
-    std::mt19937 rng(7);
-    const std::vector<double> x = deformed(model, rng, 0.05);
-    ASSERT_TRUE(sim.set_positions(x));
-    std::vector<double> f(x.size());
-    ASSERT_TRUE(sim.internal_forces(f));
+    std::mt19937 rng;
+    auto [sim, x, f] = deformed_state(model, 7, 0.05, rng);
     std::normal_distribution<double> n(0, 1);
     for (int trial = 0; trial < 5; ++trial) {
         std::vector<double> d(x.size());
@@ -96,12 +106,8 @@ TEST(PatchRotation, FilteredForcesAreTheGradientOfTheEnergy) {
 
 TEST(PatchRotation, FilteredForcesHaveNoNetForceOrTorque) {
     const stab::Model model = filtered_wedges();
-    Simulation sim = patch_simulation(model);
-    std::mt19937 rng(11);
-    const std::vector<double> x = deformed(model, rng, 0.1);
-    ASSERT_TRUE(sim.set_positions(x));
-    std::vector<double> f(x.size());
-    ASSERT_TRUE(sim.internal_forces(f));
+    std::mt19937 rng;
+    const auto [sim, x, f] = deformed_state(model, 11, 0.1, rng);
     double net[3] = {}, torque[3] = {}, scale = 0;
     for (std::size_t i = 0; i < x.size() / 3; ++i) {
         const double* p = &x[3 * i];
