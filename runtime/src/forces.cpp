@@ -63,6 +63,28 @@ STAB_INLINE void rt_times(const T r[9], const T f[9], T s[9]) {
             s[a * 3 + b] = r[a] * f[b] + r[3 + a] * f[3 + b] + r[6 + a] * f[6 + b];
 }
 
+// H = tr(S) I − sym(S), the derivative of the polar condition skew(S) = 0 (S = RᵀF) in the
+// rotation: its adjugate (cofactors c), determinant, and whether it is safely positive definite.
+template <class T>
+struct PolarHessian {
+    T c00, c01, c02, c11, c12, c22, det;
+    decltype(gt(T{}, T{})) positive;
+};
+template <class T>
+STAB_INLINE PolarHessian<T> polar_hessian(const T s[9]) {
+    const T h00 = s[4] + s[8], h11 = s[0] + s[8], h22 = s[0] + s[4];
+    const T h01 = -0.5 * (s[1] + s[3]), h02 = -0.5 * (s[2] + s[6]), h12 = -0.5 * (s[5] + s[7]);
+    PolarHessian<T> h;
+    h.c00 = h11 * h22 - h12 * h12, h.c01 = h02 * h12 - h01 * h22, h.c02 = h01 * h12 - h02 * h11;
+    h.c11 = h00 * h22 - h02 * h02, h.c12 = h01 * h02 - h00 * h12, h.c22 = h00 * h11 - h01 * h01;
+    h.det = h00 * h.c00 + h01 * h.c01 + h02 * h.c02;
+    const T th = (h00 + h11 + h22) * (1.0 / 3.0);
+    const T zero{};
+    h.positive =
+        both(both(gt(th, zero), gt(h00, zero)), both(gt(h.c22, zero), gt(h.det, 1e-6 * th * th * th)));
+    return h;
+}
+
 // One refinement of the unit quaternion q towards the rotation of the polar decomposition of F.
 template <class T>
 STAB_INLINE void refine(const T f[9], T q[4]) {
@@ -72,16 +94,10 @@ STAB_INLINE void refine(const T f[9], T q[4]) {
     // skew(S) = 0 is the polar condition; b = vee(S − Sᵀ).
     const T b0 = s[7] - s[5], b1 = s[2] - s[6], b2 = s[3] - s[1];
     const T tr = s[0] + s[4] + s[8];
-    // Newton step ω = H⁻¹ b, H = tr(S) I − sym(S), by the adjugate: ω = w / den.
-    const T h00 = s[4] + s[8], h11 = s[0] + s[8], h22 = s[0] + s[4];
-    const T h01 = -0.5 * (s[1] + s[3]), h02 = -0.5 * (s[2] + s[6]), h12 = -0.5 * (s[5] + s[7]);
-    const T c00 = h11 * h22 - h12 * h12, c01 = h02 * h12 - h01 * h22, c02 = h01 * h12 - h02 * h11;
-    const T c11 = h00 * h22 - h02 * h02, c12 = h01 * h02 - h00 * h12, c22 = h00 * h11 - h01 * h01;
-    const T det = h00 * c00 + h01 * c01 + h02 * c02;
-    const T th = (h00 + h11 + h22) * (1.0 / 3.0);
-    const T zero{};
-    const auto newton_ok =
-        both(both(gt(th, zero), gt(h00, zero)), both(gt(c22, zero), gt(det, 1e-6 * th * th * th)));
+    // Newton step ω = H⁻¹ b by the adjugate: ω = w / den.
+    const PolarHessian<T> h = polar_hessian(s);
+    const T &c00 = h.c00, &c01 = h.c01, &c02 = h.c02, &c11 = h.c11, &c12 = h.c12, &c22 = h.c22, &det = h.det;
+    const auto newton_ok = h.positive;
     // Where H is not safely positive definite (inverted, degenerate F): the step of
     // Müller et al. 2016, ω = b / (|tr S| + ε).
     const T w0 = sel(newton_ok, c00 * b0 + c01 * b1 + c02 * b2, b0);
@@ -387,17 +403,23 @@ STAB_INLINE void filtered_rotation(FilteredElements& fe, std::size_t e, const do
     quat_to_matrix(q, r);
 }
 
-// Group k's rotation from its patch's shape match A = Σ x gᵀ (Σ g = 0, so the current centroid
-// drops out), refined from its first member's quaternion, written to every member.
-STAB_INLINE void group_rotation(FilteredElements& fe, std::size_t k, const double* x, int iterations) {
-    double f[9] = {};
+// Group k's shape match A = Σ x gᵀ over its patch (Σ g = 0, so the current centroid drops out).
+STAB_INLINE void shape_match(const FilteredElements& fe, std::size_t k, const double* x, double a[9]) {
+    std::fill(a, a + 9, 0.0);
     for (std::uint32_t j = fe.patch_offset[k]; j < fe.patch_offset[k + 1]; ++j) {
         const double* p = x + 3 * static_cast<std::size_t>(fe.patch_node[j]);
         const double* g = &fe.patch_g[3 * static_cast<std::size_t>(j)];
-        for (int a = 0; a < 3; ++a)
+        for (int i = 0; i < 3; ++i)
             for (int b = 0; b < 3; ++b)
-                f[a * 3 + b] += p[a] * g[b];
+                a[i * 3 + b] += p[i] * g[b];
     }
+}
+
+// Group k's rotation from its patch's shape match, refined from its first member's quaternion,
+// written to every member.
+STAB_INLINE void group_rotation(FilteredElements& fe, std::size_t k, const double* x, int iterations) {
+    double f[9];
+    shape_match(fe, k, x, f);
     const auto lead = static_cast<std::size_t>(fe.group_member[fe.group_offset[k]]);
     double* q = &fe.quat[lead * 4];
     // At least four refinements: the forces take R for the polar factor of the shape match
@@ -498,29 +520,17 @@ STAB_INLINE void group_rotation_forces(const FilteredElements& fe, std::size_t k
             t[2] += uc[0] * g[1] - uc[1] * g[0];
         }
     }
-    double a[9] = {};
-    for (std::uint32_t j = fe.patch_offset[k]; j < fe.patch_offset[k + 1]; ++j) {
-        const double* p = x + 3 * static_cast<std::size_t>(fe.patch_node[j]);
-        const double* g = &fe.patch_g[3 * static_cast<std::size_t>(j)];
-        for (int i = 0; i < 3; ++i)
-            for (int b = 0; b < 3; ++b)
-                a[i * 3 + b] += p[i] * g[b];
-    }
-    double sm[9];
+    double a[9], sm[9];
+    shape_match(fe, k, x, a);
     rt_times(r, a, sm);  // S = Rᵀ A
     // B = tr(S) I − sym(S), solved by its adjugate; skipped where it is not safely positive
     // definite (an inverted or flattened patch, where the polar factor has no derivative).
-    const double h00 = sm[4] + sm[8], h11 = sm[0] + sm[8], h22 = sm[0] + sm[4];
-    const double h01 = -0.5 * (sm[1] + sm[3]), h02 = -0.5 * (sm[2] + sm[6]), h12 = -0.5 * (sm[5] + sm[7]);
-    const double c00 = h11 * h22 - h12 * h12, c01 = h02 * h12 - h01 * h22, c02 = h01 * h12 - h02 * h11;
-    const double c11 = h00 * h22 - h02 * h02, c12 = h01 * h02 - h00 * h12, c22 = h00 * h11 - h01 * h01;
-    const double det = h00 * c00 + h01 * c01 + h02 * c02;
-    const double th = (h00 + h11 + h22) / 3;
-    if (!(th > 0 && h00 > 0 && c22 > 0 && det > 1e-6 * th * th * th))
+    const PolarHessian<double> h = polar_hessian(sm);
+    if (!h.positive)
         return;
-    const double q[3] = {(c00 * t[0] + c01 * t[1] + c02 * t[2]) / det,
-                         (c01 * t[0] + c11 * t[1] + c12 * t[2]) / det,
-                         (c02 * t[0] + c12 * t[1] + c22 * t[2]) / det};
+    const double q[3] = {(h.c00 * t[0] + h.c01 * t[1] + h.c02 * t[2]) / h.det,
+                         (h.c01 * t[0] + h.c11 * t[1] + h.c12 * t[2]) / h.det,
+                         (h.c02 * t[0] + h.c12 * t[1] + h.c22 * t[2]) / h.det};
     for (std::uint32_t j = fe.patch_offset[k]; j < fe.patch_offset[k + 1]; ++j) {
         const double* g = &fe.patch_g[3 * static_cast<std::size_t>(j)];
         const double w[3] = {g[1] * q[2] - g[2] * q[1], g[2] * q[0] - g[0] * q[2], g[0] * q[1] - g[1] * q[0]};
