@@ -11,8 +11,9 @@ namespace {
 
 constexpr int max_rounds = 40;  ///< estimates the hybrid pass may spend
 
-/// The operator with the first `j` of `order` (positions into `selected`) given mass and every
-/// other selected element implicit.
+/// The operator with the elements of `order` (positions into `selected`; the pass shrinks it
+/// between rounds, and the trial reads it by reference) given mass and every other selected
+/// element implicit.
 struct Trial {
     ScaledStiffness& op;
     std::span<const std::int32_t> tets;
@@ -22,11 +23,10 @@ struct Trial {
     const std::vector<element::Mat12>& corrections;
     const std::vector<std::size_t>& order;
 
-    /// Node mass multipliers of the first j mass elements: the largest se at each node.
-    std::vector<double> factors(std::size_t j) const {
+    /// Node mass multipliers of the mass elements in `order`: the largest se at each node.
+    std::vector<double> factors() const {
         std::vector<double> f(nodes, 1.0);
-        for (std::size_t q = 0; q < j; ++q) {
-            const std::size_t pos = order[q];
+        for (const std::size_t pos : order) {
             const double s = factor[pos];
             const auto e = static_cast<std::size_t>(selected[pos]);
             for (std::size_t a = 0; a < 4; ++a) {
@@ -37,11 +37,12 @@ struct Trial {
         return f;
     }
 
-    void set(std::size_t j) const {
-        // Implicit elements first (their corrections active), the mass ones last, inactive.
+    /// The operator of the current choice: the elements in `order` get mass, the rest of the
+    /// selection its correction.
+    void set() const {
         std::vector<std::uint8_t> is_mass(selected.size(), 0);
-        for (std::size_t q = 0; q < j; ++q)
-            is_mass[order[q]] = 1;
+        for (const std::size_t pos : order)
+            is_mass[pos] = 1;
         std::vector<std::int32_t> elements;
         std::vector<element::Mat12> matrices;
         elements.reserve(selected.size());
@@ -54,7 +55,7 @@ struct Trial {
         const std::size_t active = elements.size();
         op.set_corrections(std::move(elements), std::move(matrices));
         op.set_active(active);
-        std::vector<double> scale = factors(j);
+        std::vector<double> scale = factors();
         for (double& s : scale)
             s = 1 / std::sqrt(s);
         op.set_mass_scale(std::move(scale));
@@ -118,7 +119,7 @@ HybridChoice choose_hybrid(ScaledStiffness& op, std::span<const std::int32_t> te
     // left (or the rounds spent) it is the implicit certified selection's, accepted already.
     bool accepted = false;
     for (int round = 0; round < max_rounds && !order.empty(); ++round) {
-        trial.set(order.size());
+        trial.set();
         ++out.lanczos_runs;
         lambda = lambda_max(op, lanczos, &vec).lambda_max;
         if (lambda <= accept) {
@@ -132,11 +133,11 @@ HybridChoice choose_hybrid(ScaledStiffness& op, std::span<const std::int32_t> te
         order.clear();
         lambda = lambda_selected;
     }
-    trial.set(order.size());
+    trial.set();
     out.mass.assign(selected.size(), 0);
     for (std::size_t pos : order)
         out.mass[pos] = 1;
-    out.factor = trial.factors(order.size());
+    out.factor = trial.factors();
     out.certified_lambda = lambda;
     out.mass_elements = order.size();
     return out;
