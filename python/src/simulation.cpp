@@ -208,24 +208,20 @@ void apply_fixed(const py::kwargs& kw, runtime::Scene& r) {
         mask.selection = runtime::Selection::model_mask;
         mask.path = path;
         r.fixed.push_back(mask);
-        if (given("fixed_box")) {
-            const auto b = fixed_values<6>(get("fixed_box"), "fixed_box");
+        // a box (its two corners) or a plane (a point and the normal): six values, two points
+        auto add_six = [&](const char* key, runtime::Selection selection) {
+            if (!given(key))
+                return;
+            const auto v = fixed_values<6>(get(key), key);
             runtime::FixedSet f;
-            f.selection = runtime::Selection::box;
-            f.a = {b[0], b[1], b[2]};
-            f.b = {b[3], b[4], b[5]};
+            f.selection = selection;
+            f.a = {v[0], v[1], v[2]};
+            f.b = {v[3], v[4], v[5]};
             f.path = path;
             r.fixed.push_back(f);
-        }
-        if (given("fixed_plane")) {
-            const auto p = fixed_values<6>(get("fixed_plane"), "fixed_plane");
-            runtime::FixedSet f;
-            f.selection = runtime::Selection::half_space;
-            f.a = {p[0], p[1], p[2]};
-            f.b = {p[3], p[4], p[5]};
-            f.path = path;
-            r.fixed.push_back(f);
-        }
+        };
+        add_six("fixed_box", runtime::Selection::box);
+        add_six("fixed_plane", runtime::Selection::half_space);
         if (given("fixed_nodes")) {
             runtime::FixedSet f;
             f.selection = runtime::Selection::nodes;
