@@ -33,6 +33,7 @@ stab_library(runtime
     src/element_store.cpp
     src/implicit.cpp
     src/implicit_cg.cpp
+    src/implicit_columns.cpp
     src/selective_mass.cpp
   PUBLIC_DEPS stab::core
   PRIVATE_DEPS ${_stab_runtime_private}

@@ -116,6 +116,8 @@ std::string_view integrator_text(Integrator i) {
             return "stormer-verlet";
         case Integrator::fourth_order:
             return "fourth-order";
+        case Integrator::backward_euler:
+            return "backward-euler";
     }
     return "unknown";
 }
@@ -144,6 +146,8 @@ std::string_view implicit_scheme_text(runtime::ImplicitScheme k) {
             return "trapezoidal";
         case runtime::ImplicitScheme::backward:
             return "backward";
+        case runtime::ImplicitScheme::damped:
+            return "damped";
     }
     return "unknown";
 }

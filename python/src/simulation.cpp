@@ -92,6 +92,7 @@ const char* const scene_options[] = {"integrator",
                                      "projection_tolerance",
                                      "projection_max_iterations",
                                      "implicit_scheme",
+                                     "implicit_retention",
                                      "implicit_solver",
                                      "implicit_cg_tolerance",
                                      "implicit_cg_max_iterations",
@@ -152,7 +153,9 @@ void apply_value_settings(const py::kwargs& kw, runtime::Scene& r) {
     if (given("implicit_scheme"))
         r.implicit.scheme =
             parse_enum("Simulation: implicit_scheme",
-                       setting<std::string>(kw, "Simulation", "implicit_scheme"), implicit_scheme_text, 4);
+                       setting<std::string>(kw, "Simulation", "implicit_scheme"), implicit_scheme_text, 5);
+    if (given("implicit_retention"))
+        r.implicit.retention = setting<double>(kw, "Simulation", "implicit_retention");
     if (given("implicit_solver"))
         r.implicit.solver =
             parse_enum("Simulation: implicit_solver",

@@ -485,9 +485,10 @@ STAB_INLINE void filtered_apply(const FilteredElements& fe, std::size_t e, const
 // (g = K'u), which is Σ uc × gc since Σ Xc × gc = 0 (K' annihilates the rest shape's rotations);
 // the polar condition skew(Rᵀ A) = 0 gives B ω = vee(Rᵀ δA − δAᵀ R) with B = tr(S) I − S,
 // S = Rᵀ A; so δE = Σn δxn · R (g̃n × q) with q = B⁻¹ T, and patch node n gets the force
-// −R (g̃n × q). With it the filter alone's forces are the gradient of E, and they carry no net
-// force or torque. The torque is that of `torque_stiffness` where it is set (the implicit
-// treatment: K'e, not the full Ke its forces use; docs/stability.md, "Rotations from the patch").
+// −R (g̃n × q). With it the forces are the gradient of E, and they carry no net force or torque.
+// `stiffness` is K'e for the filter alone and the full Ke for the implicit treatment, whose
+// velocity solve takes the removed part's share implicitly, this derivative included
+// (implicit_columns.cpp; docs/stability.md, "Rotations from the patch").
 STAB_INLINE void group_rotation_forces(const FilteredElements& fe, std::size_t k, const double* x,
                                        double* fout) {
     const auto lead = static_cast<std::size_t>(fe.group_member[fe.group_offset[k]]);
@@ -503,8 +504,7 @@ STAB_INLINE void group_rotation_forces(const FilteredElements& fe, std::size_t k
             for (int a = 0; a < 3; ++a)
                 u[c * 3 + a] = r[a] * p[0] + r[3 + a] * p[1] + r[6 + a] * p[2] - rest[c * 3 + a];
         }
-        const double* kk =
-            fe.torque_stiffness.empty() ? &fe.stiffness[e * 144] : &fe.torque_stiffness[e * 144];
+        const double* kk = &fe.stiffness[e * 144];
         for (int c = 0; c < 4; ++c) {
             double g[3];
             for (int a = 0; a < 3; ++a) {
@@ -581,6 +581,21 @@ void filtered_product(const FilteredElements& fe, const double* w, double* out, 
 
 void filtered_rotations(FilteredElements& fe, const double* x, int iterations) noexcept {
     all_filtered_rotations(fe, x, iterations);
+}
+
+bool patch_polar_inverse(const FilteredElements& fe, std::size_t k, const double* x,
+                         double binv[9]) noexcept {
+    const auto lead = static_cast<std::size_t>(fe.group_member[fe.group_offset[k]]);
+    double a[9], sm[9];
+    shape_match(fe, k, x, a);
+    rt_times(&fe.rotation[lead * 9], a, sm);
+    const PolarHessian<double> h = polar_hessian(sm);
+    if (!h.positive)
+        return false;
+    const double c[9] = {h.c00, h.c01, h.c02, h.c01, h.c11, h.c12, h.c02, h.c12, h.c22};
+    for (int i = 0; i < 9; ++i)
+        binv[i] = c[i] / h.det;
+    return true;
 }
 
 }  // namespace stab::runtime::detail

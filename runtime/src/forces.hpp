@@ -42,12 +42,8 @@ struct FilteredElements {
     std::vector<double> grad;         ///< count × 9
     std::vector<double> rest;         ///< count × 12, rest corner positions x0e, m
     std::vector<double> stiffness;    ///< count × 144, K'e row-major, N/m (the implicit treatment: Ke)
-    /// count × 144 or empty: the stiffness whose stress turns a group's patch rotation
-    /// (group_rotation_forces): K'e where `stiffness` holds the implicit treatment's full Ke, whose
-    /// removed part the velocity solve treats; empty: `stiffness` itself.
-    std::vector<double> torque_stiffness;
-    std::vector<double> quat;      ///< count × 4
-    std::vector<double> rotation;  ///< count × 9, R row-major after the last force pass
+    std::vector<double> quat;         ///< count × 4
+    std::vector<double> rotation;     ///< count × 9, R row-major after the last force pass
     /// Where the rotations come from: with no groups, each element's own deformation gradient.
     /// Otherwise the filtered elements are split into groups (the connected pieces of elements
     /// sharing a node, cut to at most `group_cap` elements), and every member of a group takes
@@ -109,5 +105,13 @@ void filtered_product(const FilteredElements& elements, const double* w, double*
 
 /// Refine the filtered elements' rotations without computing forces.
 void filtered_rotations(FilteredElements& elements, const double* x, int iterations) noexcept;
+
+/// binv (3 × 3, row-major, symmetric) ← B⁻¹, B = tr(S) I − sym(S), S = Rᵀ A: the derivative of
+/// group k's patch rotation, ω = B⁻¹ Σn g̃n × (Rᵀ δxn) for node displacements δx, with A the
+/// shape match at x and R the rotation of the last force pass (docs/stability.md, "Rotations
+/// from the patch"). False where B is not safely positive definite (an inverted or flattened
+/// patch, where the polar factor has no derivative); binv is then left as it was.
+bool patch_polar_inverse(const FilteredElements& elements, std::size_t k, const double* x,
+                         double binv[9]) noexcept;
 
 }  // namespace stab::runtime::detail

@@ -55,10 +55,11 @@ std::unique_ptr<ImplicitRemovedStiffness> ImplicitRemovedStiffness::create(
     t->m_settings = settings;
     const double c = stability_radius;
     if (settings.scheme == ImplicitScheme::automatic)
-        t->m_settings.scheme = c * c >= 2 ? ImplicitScheme::midpoint : ImplicitScheme::trapezoidal;
+        t->m_settings.scheme = c * c >= 2 ? ImplicitScheme::damped : ImplicitScheme::trapezoidal;
     if (t->m_settings.scheme != ImplicitScheme::trapezoidal && !(c * c >= 2)) {
         error =
-            "implicit treatment: the midpoint and backward schemes need a stability radius c >= sqrt(2) (c "
+            "implicit treatment: the midpoint, damped and backward schemes need a stability radius c >= "
+            "sqrt(2) (c "
             "= " +
             std::to_string(c) + " with this damping and dt); use the trapezoidal scheme";
         return nullptr;
@@ -66,6 +67,17 @@ std::unique_ptr<ImplicitRemovedStiffness> ImplicitRemovedStiffness::create(
     t->m_sigma = t->m_settings.scheme == ImplicitScheme::trapezoidal ? 1.0 / (c * c)
                  : t->m_settings.scheme == ImplicitScheme::midpoint  ? 0.5
                                                                      : 1.0;
+    t->m_theta = t->m_settings.scheme == ImplicitScheme::backward ? 0.0 : 1.0;
+    if (t->m_settings.scheme == ImplicitScheme::damped) {
+        const double theta = settings.retention;
+        if (!(theta > 0 && theta <= 1)) {
+            error = "implicit treatment: the damped scheme's retention must be in (0, 1], not " +
+                    std::to_string(theta);
+            return nullptr;
+        }
+        t->m_theta = theta;
+        t->m_sigma = 1.0 / (1.0 + theta);
+    }
     t->m_filtered = &filtered;
     // ΔKe = Φ(Λ − Λ')Φᵀ has the rank of the clamped eigenvalues (often 1 or 2 of 12): keep it as
     // We Weᵀ, We = Φk (Λ − Λ')k^½ (12 × k), which makes every product with the system 144/(24k)
@@ -101,15 +113,22 @@ std::unique_ptr<ImplicitRemovedStiffness> ImplicitRemovedStiffness::create(
     }
     t->m_u.assign(t->m_w.size(), 0.0);
     t->m_vold.assign(12 * ne, 0.0);
+    t->m_prescribed.assign(12 * ne, 0.0);
+    t->m_modal.assign(t->m_w.size() / 12, 0.0);
     t->m_local.assign(4 * ne, -1);
 
-    // Local numbering of the free nodes of the filtered elements, in ascending global order.
+    // Local numbering of the free nodes of the filtered elements, in ascending global order;
+    // with rotation groups, the free nodes of their patches too (implicit_columns.cpp).
     std::vector<std::int32_t> nodes;
     for (std::size_t i = 0; i < 4 * ne; ++i) {
         const std::int32_t n = filtered.nodes[i];
         if (inv_mass[static_cast<std::size_t>(n)] > 0)
             nodes.push_back(n);
     }
+    if (filtered.group_count() > 0)
+        for (const std::int32_t n : filtered.patch_node)
+            if (inv_mass[static_cast<std::size_t>(n)] > 0)
+                nodes.push_back(n);
     std::sort(nodes.begin(), nodes.end());
     nodes.erase(std::unique(nodes.begin(), nodes.end()), nodes.end());
     t->m_nodes = nodes;
@@ -123,7 +142,7 @@ std::unique_ptr<ImplicitRemovedStiffness> ImplicitRemovedStiffness::create(
     for (std::size_t i = 0; i < nl; ++i)
         t->m_mass[i] = mass[static_cast<std::size_t>(nodes[i])];
     for (auto* v : {&t->m_rhs, &t->m_sol, &t->m_r, &t->m_z, &t->m_p, &t->m_q, &t->m_vstar, &t->m_correction,
-                    &t->m_vminus, &t->m_acc_correction})
+                    &t->m_vminus, &t->m_acc_correction, &t->m_vfree_old})
         v->assign(n3, 0.0);
     t->m_prec.assign(9 * nl, 0.0);
     if (nl == 0)
@@ -132,6 +151,7 @@ std::unique_ptr<ImplicitRemovedStiffness> ImplicitRemovedStiffness::create(
     for (std::size_t i = 0; i < 4 * ne; ++i)
         if (t->m_local[i] >= 0 && t->m_node_element[static_cast<std::size_t>(t->m_local[i])] < 0)
             t->m_node_element[static_cast<std::size_t>(t->m_local[i])] = static_cast<std::int32_t>(i / 4);
+    t->setup_patch();
     if (settings.preconditioner == ImplicitPreconditioner::rest_frame)
         t->m_rest = std::make_unique<RestFrame>();
 
@@ -177,9 +197,36 @@ bool ImplicitRemovedStiffness::setup_cholmod(std::string& error) noexcept {
                     }
                 }
         };
+        // With rotation groups, every pair of free nodes of a patch (implicit_columns.cpp): the
+        // visitor gets each group's dense index p·3np + q and the (col, row) of its upper entries.
+        const FilteredElements& f = *m_filtered;
+        auto for_each_patch_entry = [&](auto&& g) {
+            for (std::size_t k = 0; m_patch && k < f.group_count(); ++k) {
+                const std::uint32_t first = f.patch_offset[k], np = f.patch_offset[k + 1] - first;
+                for (std::uint32_t a = 0; a < np; ++a)
+                    for (std::uint32_t b = 0; b < np; ++b) {
+                        const std::int32_t la = m_patch_local[first + a], lb = m_patch_local[first + b];
+                        if (la < 0 || lb < 0)
+                            continue;
+                        for (std::int32_t i = 0; i < 3; ++i)
+                            for (std::int32_t j = 0; j < 3; ++j) {
+                                const std::int32_t row = 3 * la + i, col = 3 * lb + j;
+                                if (row <= col)
+                                    g(k,
+                                      static_cast<std::size_t>((3 * a + static_cast<std::uint32_t>(i)) * 3 *
+                                                                   np +
+                                                               3 * b + static_cast<std::uint32_t>(j)),
+                                      col, row);
+                            }
+                    }
+            }
+        };
         // The (col, row) keys of every entry, sorted and unique: each one's slot is its rank.
         std::vector<std::pair<std::int32_t, std::int32_t>> entry;
         for_each_entry([&](std::size_t, std::size_t, std::int32_t col, std::int32_t row) {
+            entry.emplace_back(col, row);
+        });
+        for_each_patch_entry([&](std::size_t, std::size_t, std::int32_t col, std::int32_t row) {
             entry.emplace_back(col, row);
         });
         for (std::size_t i = 0; i < n3; ++i)
@@ -193,6 +240,15 @@ bool ImplicitRemovedStiffness::setup_cholmod(std::string& error) noexcept {
         m_slot.assign(144 * ne, -1);
         for_each_entry([&](std::size_t e, std::size_t q, std::int32_t col, std::int32_t row) {
             m_slot[144 * e + q] = slot_of(col, row);
+        });
+        m_patch_slot_ofs.assign(f.group_count() + 1, 0);
+        for (std::size_t k = 0; m_patch && k < f.group_count(); ++k) {
+            const std::size_t np = f.patch_offset[k + 1] - f.patch_offset[k];
+            m_patch_slot_ofs[k + 1] = m_patch_slot_ofs[k] + 9 * np * np;
+        }
+        m_patch_slot.assign(m_patch_slot_ofs.back(), -1);
+        for_each_patch_entry([&](std::size_t k, std::size_t q, std::int32_t col, std::int32_t row) {
+            m_patch_slot[m_patch_slot_ofs[k] + q] = slot_of(col, row);
         });
         m_diag_slot.resize(n3);
         for (std::size_t i = 0; i < n3; ++i)
@@ -235,7 +291,7 @@ bool ImplicitRemovedStiffness::setup_cholmod(std::string& error) noexcept {
 }
 
 void ImplicitRemovedStiffness::before_kick(StepState& s) noexcept {
-    if (m_settings.scheme == ImplicitScheme::backward || m_have_old)
+    if (m_theta == 0 || m_have_old)  // the backward scheme keeps nothing of the last step
         return;
     m_have_old = true;
     const FilteredElements& f = *s.filtered;
@@ -243,6 +299,9 @@ void ImplicitRemovedStiffness::before_kick(StepState& s) noexcept {
         for (int a = 0; a < 3; ++a)
             m_vold[3 * i + static_cast<std::size_t>(a)] =
                 s.v[3 * static_cast<std::size_t>(f.nodes[i]) + static_cast<std::size_t>(a)];
+    for (std::size_t i = 0; i < m_nodes.size(); ++i)
+        for (std::size_t a = 0; a < 3; ++a)
+            m_vfree_old[3 * i + a] = s.v[3 * static_cast<std::size_t>(m_nodes[i]) + a];
 }
 
 void ImplicitRemovedStiffness::rotated_modes(const StepState& s) noexcept {
@@ -259,20 +318,13 @@ void ImplicitRemovedStiffness::rotated_modes(const StepState& s) noexcept {
                         h * (r[3 * i] * w[3 * a] + r[3 * i + 1] * w[3 * a + 1] + r[3 * i + 2] * w[3 * a + 2]);
         }
     }
-}
-
-void ImplicitRemovedStiffness::apply_removed(std::size_t e, const double* x, double* y) const noexcept {
-    for (std::uint32_t m = m_wofs[e]; m < m_wofs[e + 1]; ++m) {
-        const double* u = &m_u[12 * m];
-        double t = 0;
-        for (int q = 0; q < 12; ++q)
-            t += u[q] * x[q];
-        for (int q = 0; q < 12; ++q)
-            y[q] += t * u[q];
-    }
+    if (m_patch)
+        patch_levers(s);
 }
 
 double ImplicitRemovedStiffness::added_kinetic_energy(std::span<const double> v, double dt) const noexcept {
+    if (m_patch)
+        return 0.25 * m_sigma * (1 + m_theta) * dt * dt * patch_added_energy(v);
     // ½ σΔt² Σe |Weᵀ Reᵀ ve|², with the rotations of the last force pass (every corner's
     // velocity: a moving support's too).
     const FilteredElements& f = *m_filtered;
@@ -293,7 +345,7 @@ double ImplicitRemovedStiffness::added_kinetic_energy(std::span<const double> v,
             sum += t * t;
         }
     }
-    return 0.5 * m_sigma * dt * dt * sum;
+    return 0.25 * m_sigma * (1 + m_theta) * dt * dt * sum;
 }
 
 void ImplicitRemovedStiffness::after_kick(StepState& s, ProjectionReport& rep) noexcept {
@@ -303,54 +355,42 @@ void ImplicitRemovedStiffness::after_kick(StepState& s, ProjectionReport& rep) n
     rotated_modes(s);
     const FilteredElements& f = *s.filtered;
 
-    // The unknown is the increment δ = v⁺ − v₋ on the free nodes (v₋ = 0 for the backward
-    // scheme): (M + B) δ = M (v* − v₋) − B_·p (v⁺_p − v₋_p), B = σΔt²ΔK_rot, fixed nodes keeping
-    // their prescribed v⁺_p. Solving for v⁺ itself would put B v₋ in the right-hand side, which
-    // for a stiff removed mode (σΔt²μ/m up to 10¹¹ for a 10⁻¹² sliver) dwarfs M v* and makes
-    // any relative stopping rule meaningless for the soft part of v⁺.
-    const bool midpoint = m_settings.scheme != ImplicitScheme::backward;
-    std::fill(m_vminus.begin(), m_vminus.end(), 0.0);
-    if (midpoint)
-        for (std::size_t q = 0; q < 4 * f.count; ++q) {
-            const std::int32_t l = m_local[q];
-            if (l < 0)
-                continue;
-            for (int a = 0; a < 3; ++a)
-                m_vminus[3 * static_cast<std::size_t>(l) + static_cast<std::size_t>(a)] =
-                    m_vold[3 * q + static_cast<std::size_t>(a)];
-        }
+    // The unknown is the increment δ = v⁺ − θv₋ on the free nodes (θ = 0 for the backward
+    // scheme, 1 for midpoint and trapezoidal, the retention for the damped one):
+    // (M + B) δ = M (v* − θv₋) − B_·p (v⁺_p − θv₋_p), B = σΔt²ΔK_rot, fixed nodes keeping their
+    // prescribed v⁺_p. Solving for v⁺ itself would put B θv₋ in the right-hand side, which for a
+    // stiff removed mode (σΔt²μ/m up to 10¹¹ for a 10⁻¹² sliver) dwarfs M v* and makes any
+    // relative stopping rule meaningless for the soft part of v⁺.
+    const bool keeps_last = m_theta > 0;  // every scheme but backward
+    if (keeps_last)
+        for (std::size_t q = 0; q < m_vminus.size(); ++q)
+            m_vminus[q] = m_theta * m_vfree_old[q];
+    else
+        std::fill(m_vminus.begin(), m_vminus.end(), 0.0);
     for (std::size_t i = 0; i < nl; ++i)
         for (int a = 0; a < 3; ++a) {
             const std::size_t q = 3 * i + static_cast<std::size_t>(a);
             m_vstar[q] = s.v[3 * static_cast<std::size_t>(m_nodes[i]) + static_cast<std::size_t>(a)];
             m_rhs[q] = m_mass[i] * (m_vstar[q] - m_vminus[q]);
         }
-    for (std::size_t e = 0; e < f.count; ++e) {
-        double w[12];
-        bool any = false;
-        for (int b = 0; b < 4; ++b) {
-            const bool prescribed = m_local[4 * e + static_cast<std::size_t>(b)] < 0;
-            const auto nb = static_cast<std::size_t>(f.nodes[4 * e + static_cast<std::size_t>(b)]);
-            for (int j = 0; j < 3; ++j) {
-                double value = 0;
-                if (prescribed)
-                    value = (midpoint ? m_vold[12 * e + static_cast<std::size_t>(3 * b + j)] : 0.0) -
-                            s.v[3 * nb + static_cast<std::size_t>(j)];
-                w[3 * b + j] = value;
-                any = any || value != 0;
+    // Prescribed corners: −B_·p (v⁺_p − v₋_p), column by column (with rotation groups a
+    // column reaches its whole patch).
+    bool any_prescribed = false;
+    for (std::size_t e = 0; e < f.count; ++e)
+        for (std::size_t b = 0; b < 4; ++b) {
+            const bool prescribed = m_local[4 * e + b] < 0;
+            const auto nb = static_cast<std::size_t>(f.nodes[4 * e + b]);
+            for (std::size_t j = 0; j < 3; ++j) {
+                const double value =
+                    prescribed ? (keeps_last ? m_theta * m_vold[12 * e + 3 * b + j] : 0.0) - s.v[3 * nb + j]
+                               : 0.0;
+                m_prescribed[12 * e + 3 * b + j] = value;
+                any_prescribed = any_prescribed || value != 0;
             }
         }
-        if (!any)
-            continue;
-        double bw[12] = {};
-        apply_removed(e, w, bw);
-        for (int a = 0; a < 4; ++a) {
-            const std::int32_t la = m_local[4 * e + static_cast<std::size_t>(a)];
-            if (la < 0)
-                continue;
-            for (int i = 0; i < 3; ++i)
-                m_rhs[3 * static_cast<std::size_t>(la) + static_cast<std::size_t>(i)] += bw[3 * a + i];
-        }
+    if (any_prescribed) {
+        column_dots(nullptr, m_prescribed.data(), m_modal.data());
+        column_scatter(m_modal.data(), m_rhs.data());
     }
 
     const bool ok = solve(s, rep, true);
@@ -369,11 +409,15 @@ void ImplicitRemovedStiffness::after_kick(StepState& s, ProjectionReport& rep) n
             s.v[3 * static_cast<std::size_t>(m_nodes[i]) + static_cast<std::size_t>(a)] =
                 m_vminus[q] + m_sol[q];
         }
-    if (midpoint)
+    if (keeps_last) {
         for (std::size_t i = 0; i < 4 * f.count; ++i)
             for (int a = 0; a < 3; ++a)
                 m_vold[3 * i + static_cast<std::size_t>(a)] =
                     s.v[3 * static_cast<std::size_t>(f.nodes[i]) + static_cast<std::size_t>(a)];
+        for (std::size_t i = 0; i < nl; ++i)
+            for (std::size_t a = 0; a < 3; ++a)
+                m_vfree_old[3 * i + a] = s.v[3 * static_cast<std::size_t>(m_nodes[i]) + a];
+    }
 }
 
 bool ImplicitRemovedStiffness::solve(StepState& s, ProjectionReport& rep, bool velocity) noexcept {
@@ -439,7 +483,26 @@ bool ImplicitRemovedStiffness::solve_cholmod(StepState& s) noexcept {
         for (std::size_t i = 0; i < m_nodes.size(); ++i)
             for (int a = 0; a < 3; ++a)
                 ax[m_diag_slot[3 * i + static_cast<std::size_t>(a)]] += m_mass[i];
-        for (std::size_t e = 0; e < f.count; ++e) {
+        for (std::size_t k = 0; m_patch && k < f.group_count(); ++k) {
+            const std::int32_t* slot = &m_patch_slot[m_patch_slot_ofs[k]];
+            for (std::uint32_t j = f.group_offset[k]; j < f.group_offset[k + 1]; ++j) {
+                const auto e = static_cast<std::size_t>(f.group_member[j]);
+                for (std::uint32_t m = m_wofs[e]; m < m_wofs[e + 1]; ++m) {
+                    patch_column(k, e, m, m_column);
+                    // The patch and the local numbering both ascend with the global node, so the
+                    // upper triangle is q ≥ p.
+                    const std::size_t n = m_column.size();
+                    for (std::size_t p = 0; p < n; ++p) {
+                        const double cp = m_column[p];
+                        const std::int32_t* row = slot + n * p;
+                        for (std::size_t q = p; q < n; ++q)
+                            if (row[q] >= 0)
+                                ax[row[q]] += cp * m_column[q];
+                    }
+                }
+            }
+        }
+        for (std::size_t e = 0; !m_patch && e < f.count; ++e) {
             const std::int32_t* slot = &m_slot[144 * e];
             for (std::uint32_t m = m_wofs[e]; m < m_wofs[e + 1]; ++m) {
                 const double* u = &m_u[12 * m];

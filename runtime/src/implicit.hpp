@@ -74,8 +74,36 @@ private:
     bool solve(StepState& s, ProjectionReport& rep,
                bool velocity) noexcept;               // CG or CHOLMOD, with the fallback
     void rotated_modes(const StepState& s) noexcept;  // m_u ← √σ Δt Re We per element
-    // y (12) += Ue Ueᵀ x (12): filtered element e's σΔt² Re ΔKe Reᵀ applied to its corners.
-    void apply_removed(std::size_t e, const double* x, double* y) const noexcept;
+
+    // The patch rotation's derivative (implicit_columns.cpp). With rotation groups, Ue's column m
+    // is the derivative of Weᵀ ue, ue = Rᵀ xe − Xe, in every node R depends on: besides Re W at
+    // the corners, R (pm × g̃n) at each free patch node n of e's group, pm = B⁻¹ Σc wc × uc.
+    void setup_patch() noexcept;                                    // the maps below, after the numbering
+    void patch_levers(const StepState& s) noexcept;                 // m_lever_w, m_lever at the step's xₙ
+    void patch_product(const double* x, double* y) const noexcept;  // y (3 × local) += Σ Ue Ueᵀ x
+    // Ω = Σn g̃n × (Rᵀ xn) over group k's free patch nodes (x local; null: 0), and its adjoint:
+    // y (free patch nodes) += R (P × g̃n).
+    void patch_omega(std::size_t k, const double* x, double omega[3]) const noexcept;
+    void patch_spread(std::size_t k, const double big_p[3], double* y) const noexcept;
+    void patch_block_jacobi() noexcept;  // m_prec's blocks, before inversion
+    // The dense column m of element e over its group's patch (3 per patch node, all of them).
+    void patch_column(std::size_t k, std::size_t e, std::uint32_t m, std::vector<double>& col) const noexcept;
+    double patch_added_energy(std::span<const double> v) const noexcept;  // Σ (Weᵀ ue(v))², no σΔt²
+    bool m_patch = false;
+    std::vector<std::int32_t> m_patch_local;   // per patch entry: local free node, or -1
+    std::vector<std::int32_t> m_corner_patch;  // count × 4: the corner's patch entry in its group
+    std::vector<double> m_lever_w, m_lever;    // 3 per column: B⁻¹ τm, and √σΔt times it
+    mutable std::vector<double> m_group_work;  // 6 per group: Ω and P of one product
+    mutable std::vector<double> m_column;      // a dense patch column
+    std::vector<double> m_vfree_old;           // 3 × local: v₋ of the free nodes
+    std::vector<double> m_prescribed;  // 12 × count: velocities on prescribed corners, 0 on free ones
+    std::vector<double> m_modal;       // per column: Ue,mᵀ of the prescribed corners' values
+    // out[m] = Ue,mᵀ z with z the local x (null: 0) plus, per element, w's 12 corner values;
+    // y (3 × local) += Σm coef[m] Ue,m on the free nodes.
+    void column_dots(const double* x, const double* w, double* out) const noexcept;
+    void column_scatter(const double* coef, double* y) const noexcept;
+    std::vector<std::int32_t> m_patch_slot;     // per group, (3 np)² CHOLMOD slots (upper), or -1
+    std::vector<std::size_t> m_patch_slot_ofs;  // groups + 1
 
     struct Cholmod;
     std::unique_ptr<Cholmod> m_cholmod;
@@ -86,6 +114,7 @@ private:
     std::vector<std::uint32_t> m_wofs;  // count + 1
     std::vector<double> m_u;            // like m_w: Ue = √σ Δt Re We, so σΔt² Re ΔKe Reᵀ = Ue Ueᵀ
     double m_sigma = 0.25;              // σ of the scheme
+    double m_theta = 1;  // θ of the scheme: the share of v₋ it keeps (1 conservative, 0 backward)
     // count × 12: corner velocities v_{n-1/2}, the corrected velocity of the last step (for
     // symplectic Euler that is vₙ; for Störmer-Verlet the half-step one, before the closing
     // explicit half kick). After creation or a state change: the velocity at the step's start.
@@ -101,7 +130,7 @@ private:
     std::vector<double> m_vstar,
         m_correction;  // 3 × local: this step's v*, the last step's v⁺ − v* (CG's warm start)
     std::vector<double>
-        m_vminus;  // 3 × local: v₋ (0 for the backward scheme); the solve's unknown is v⁺ − v₋
+        m_vminus;  // 3 × local: θ v₋ (0 for the backward scheme); the solve's unknown is v⁺ − θ v₋
     bool m_have_correction = false;
     std::vector<double> m_acc_correction;  // 3 × local: the last acceleration solve's y − acc
     bool m_have_acc_correction = false;

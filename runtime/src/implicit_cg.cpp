@@ -155,6 +155,8 @@ void ImplicitRemovedStiffness::apply_system(const std::vector<double>& x,
     for (std::size_t i = 0; i < nl; ++i)
         for (int a = 0; a < 3; ++a)
             y[3 * i + static_cast<std::size_t>(a)] = m_mass[i] * x[3 * i + static_cast<std::size_t>(a)];
+    if (m_patch)
+        return patch_product(x.data(), y.data());
 #if (defined(__x86_64__) || defined(__i386__)) && !defined(STAB_NATIVE_BUILD)
     if (use_avx2_kernels())
         return removed_product_avx2(m_filtered->count, m_local.data(), m_wofs.data(), m_u.data(), x.data(),
@@ -170,7 +172,9 @@ void ImplicitRemovedStiffness::factor_block_jacobi() noexcept {
     for (std::size_t i = 0; i < nl; ++i)
         for (int a = 0; a < 3; ++a)
             m_prec[9 * i + static_cast<std::size_t>(4 * a)] = m_mass[i];
-    for (std::size_t e = 0; e < m_filtered->count; ++e) {
+    if (m_patch)
+        patch_block_jacobi();
+    for (std::size_t e = 0; !m_patch && e < m_filtered->count; ++e) {
         for (int a = 0; a < 4; ++a) {
             const std::int32_t la = m_local[4 * e + static_cast<std::size_t>(a)];
             if (la < 0)

@@ -244,7 +244,6 @@ std::string Simulation::Impl::build_treatment() {
     phases.implicit = false;
     phases.cholmod = false;
     filtered.stiffness = model.filtered_stiffness;  // K'e; the implicit treatment puts Ke back
-    filtered.torque_stiffness.clear();
     if (scene.corotational && scene.filtered_rotation == FilteredRotation::patch) {
         detail::build_rotation_patches(filtered, model);
     } else {
@@ -266,12 +265,18 @@ std::string Simulation::Impl::build_treatment() {
                    "model, or a filtered one with the treatment none";
         }
         if (scene.integrator == Integrator::fourth_order &&
-            scene.implicit.scheme == ImplicitScheme::backward) {
+            (scene.implicit.scheme == ImplicitScheme::backward ||
+             scene.implicit.scheme == ImplicitScheme::damped)) {
             setup_error = ErrorCode::invalid_scene;
             return "implicit treatment: the fourth-order integrator needs the midpoint or trapezoidal scheme "
-                   "(backward "
-                   "drops the last step's velocity, which the fourth-order step is built on)";
+                   "(backward and damped drop some or all of the last step's velocity, which the "
+                   "fourth-order "
+                   "step is built on)";
         }
+        // The automatic scheme: damped, but midpoint with the fourth-order integrator (above).
+        ImplicitSettings implicit = scene.implicit;
+        if (implicit.scheme == ImplicitScheme::automatic && scene.integrator == Integrator::fourth_order)
+            implicit.scheme = radius * radius >= 2 ? ImplicitScheme::midpoint : ImplicitScheme::trapezoidal;
         // The forces use the full Ke (ΔKe = Ke − K'e is added back implicitly after the kick).
         std::vector<double> removed(144 * filtered.count);
         for (std::size_t i = 0; i < filtered.count; ++i) {
@@ -284,14 +289,9 @@ std::string Simulation::Impl::build_treatment() {
                     filtered.stiffness[q] = k(r, col);
                 }
         }
-        // The patch rotation turns with the stress of K'e only: the removed part's stress is the
-        // stiff one, and its torque on the patch nodes would be explicit and uncertified
-        // (docs/stability.md, "Rotations from the patch").
-        if (filtered.group_count() > 0)
-            filtered.torque_stiffness = model.filtered_stiffness;
         std::string err;
         auto imp = detail::ImplicitRemovedStiffness::create(filtered, std::move(removed), mass, inv_mass,
-                                                            scene.implicit, radius, err);
+                                                            implicit, radius, err);
         if (!imp) {
             setup_error = ErrorCode::solver;
             return err;

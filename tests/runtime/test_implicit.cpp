@@ -245,7 +245,8 @@ TEST(Implicit, CertificatesAreSharpInLongRuns) {
     using K = runtime::FilteredTreatmentKind;
     using S = runtime::ImplicitScheme;
     for (const Case& c : {Case{K::implicit, S::trapezoidal, 1.0}, Case{K::implicit, S::midpoint, 2.0},
-                          Case{K::implicit, S::backward, 2.0}, Case{K::none, S::trapezoidal, 1.0}}) {
+                          Case{K::implicit, S::backward, 2.0}, Case{K::implicit, S::damped, 2.0},
+                          Case{K::none, S::trapezoidal, 1.0}}) {
         const double lambda = certificate_lambda(m, fixed, c.gamma);
         ASSERT_GT(lambda, 0);
         const double dt_c = 2 / std::sqrt(lambda);  // undamped: c = 2
@@ -260,7 +261,7 @@ TEST(Implicit, CertificatesAreSharpInLongRuns) {
     }
 }
 
-TEST(Implicit, MidpointAndBackwardNeedAStabilityRadiusOfAtLeastSqrt2) {
+TEST(Implicit, MidpointDampedAndBackwardNeedAStabilityRadiusOfAtLeastSqrt2) {
     const TetMesh mesh = bake::wedge_stack();
     const double h = element_critical_step(mesh, wedge_material);
     const double dt = 10 * h, damping = 1.5 / dt;  // symplectic Euler: c = √(4 − 2αΔt) = 1 < √2
@@ -269,10 +270,29 @@ TEST(Implicit, MidpointAndBackwardNeedAStabilityRadiusOfAtLeastSqrt2) {
     Scene scene = wedge_scene();
     scene.damping = damping;
     EXPECT_TRUE(Simulation::create(m, scene).ok()) << "the trapezoidal scheme has no such limit";
-    scene.implicit.scheme = runtime::ImplicitScheme::midpoint;
-    auto r = Simulation::create(m, scene);
-    ASSERT_FALSE(r.ok());
-    EXPECT_NE(r.error().message.find("sqrt(2)"), std::string::npos) << r.error().message;
+    for (const auto scheme : {runtime::ImplicitScheme::midpoint, runtime::ImplicitScheme::damped,
+                              runtime::ImplicitScheme::backward}) {
+        scene.implicit.scheme = scheme;
+        auto r = Simulation::create(m, scene);
+        ASSERT_FALSE(r.ok());
+        EXPECT_NE(r.error().message.find("sqrt(2)"), std::string::npos) << r.error().message;
+    }
+}
+
+TEST(Implicit, DampedSchemeRefusesARetentionOutsideZeroToOne) {
+    const TetMesh mesh = bake::wedge_stack();
+    const stab::Model m =
+        bake_as(mesh, wedge_material, 10 * element_critical_step(mesh, wedge_material), Treatment::implicit);
+    Scene scene = wedge_scene();
+    scene.implicit.scheme = runtime::ImplicitScheme::damped;
+    for (const double retention : {0.0, -0.5, 1.5, std::nan("")}) {
+        scene.implicit.retention = retention;
+        auto r = Simulation::create(m, scene);
+        ASSERT_FALSE(r.ok()) << retention;
+        EXPECT_NE(r.error().message.find("retention"), std::string::npos) << r.error().message;
+    }
+    scene.implicit.retention = 1.0;  // the midpoint scheme
+    EXPECT_TRUE(Simulation::create(m, scene).ok());
 }
 
 TEST(Implicit, BothSolversGiveTheSameTrajectory) {
@@ -529,19 +549,21 @@ TEST(FourthOrder, WedgeStackAtThePapersStepIsWithinThreePercent) {
     EXPECT_LT(5 * error[0], error[1]) << "fourth order " << error[0] << ", Störmer-Verlet " << error[1];
 }
 
-TEST(FourthOrder, BackwardSchemeIsRefusedWithIt) {
+TEST(FourthOrder, BackwardAndDampedSchemesAreRefusedWithIt) {
     const TetMesh mesh = bake::wedge_stack();
     const double dt = 10 * element_critical_step(mesh, wedge_material);
     const stab::Model m = bake_as(mesh, wedge_material, dt, Treatment::implicit,
                                   FilterSelection::element_bound, nullptr, 0, Integrator::fourth_order);
     Scene scene = wedge_scene();
     scene.integrator = Integrator::fourth_order;
-    EXPECT_TRUE(Simulation::create(m, scene).ok());
-    scene.implicit.scheme = runtime::ImplicitScheme::backward;
-    auto r = Simulation::create(m, scene);
-    ASSERT_FALSE(r.ok());
-    EXPECT_EQ(r.error().code, runtime::ErrorCode::invalid_scene);
-    EXPECT_NE(r.error().message.find("fourth-order"), std::string::npos) << r.error().message;
+    EXPECT_TRUE(Simulation::create(m, scene).ok()) << "the automatic scheme is midpoint with it";
+    for (const auto scheme : {runtime::ImplicitScheme::backward, runtime::ImplicitScheme::damped}) {
+        scene.implicit.scheme = scheme;
+        auto r = Simulation::create(m, scene);
+        ASSERT_FALSE(r.ok());
+        EXPECT_EQ(r.error().code, runtime::ErrorCode::invalid_scene);
+        EXPECT_NE(r.error().message.find("fourth-order"), std::string::npos) << r.error().message;
+    }
 }
 
 }  // namespace

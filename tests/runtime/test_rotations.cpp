@@ -33,10 +33,12 @@ stab::Model filtered_wedges() {
     return bake::bake(mesh, s);
 }
 
-Simulation patch_simulation(const stab::Model& model) {
+Simulation patch_simulation(const stab::Model& model,
+                            runtime::FilteredTreatmentKind treatment = runtime::FilteredTreatmentKind::none) {
     Scene scene;
     scene.dt = model.info.dt;
-    scene.filtered_treatment = runtime::FilteredTreatmentKind::none;
+    scene.filtered_treatment = treatment;
+    scene.implicit.solver = runtime::ImplicitSolver::cholmod;  // exact solves: conservation to rounding
     scene.filtered_rotation = runtime::FilteredRotation::patch;
     scene.rotation_iterations = 16;  // converged polar factors: the gradient is that of the exact energy
     scene.fixed.clear();
@@ -65,9 +67,10 @@ struct Deformed {
     Simulation sim;
     std::vector<double> x, f;
 };
-Deformed deformed_state(const stab::Model& model, unsigned seed, double amplitude, std::mt19937& rng) {
+Deformed deformed_state(const stab::Model& model, unsigned seed, double amplitude, std::mt19937& rng,
+                        runtime::FilteredTreatmentKind treatment = runtime::FilteredTreatmentKind::none) {
     rng.seed(seed);
-    Deformed d{patch_simulation(model), deformed(model, rng, amplitude), {}};
+    Deformed d{patch_simulation(model, treatment), deformed(model, rng, amplitude), {}};
     EXPECT_TRUE(d.sim.set_positions(d.x));
     d.f.resize(d.x.size());
     EXPECT_TRUE(d.sim.internal_forces(d.f));
@@ -104,24 +107,96 @@ TEST(PatchRotation, FilteredForcesAreTheGradientOfTheEnergy) {
     }
 }
 
-TEST(PatchRotation, FilteredForcesHaveNoNetForceOrTorque) {
-    const stab::Model model = filtered_wedges();
-    std::mt19937 rng;
-    const auto [sim, x, f] = deformed_state(model, 11, 0.1, rng);
+// The net force and torque of nodal forces f at positions x, and the scale Σ |f||x|.
+struct Balance {
     double net[3] = {}, torque[3] = {}, scale = 0;
+};
+Balance balance(const std::vector<double>& x, const std::vector<double>& f) {
+    Balance b;
     for (std::size_t i = 0; i < x.size() / 3; ++i) {
         const double* p = &x[3 * i];
         const double* fi = &f[3 * i];
         for (int a = 0; a < 3; ++a)
-            net[a] += fi[a];
-        torque[0] += p[1] * fi[2] - p[2] * fi[1];
-        torque[1] += p[2] * fi[0] - p[0] * fi[2];
-        torque[2] += p[0] * fi[1] - p[1] * fi[0];
-        scale += std::sqrt(fi[0] * fi[0] + fi[1] * fi[1] + fi[2] * fi[2]) *
-                 std::sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]);
+            b.net[a] += fi[a];
+        b.torque[0] += p[1] * fi[2] - p[2] * fi[1];
+        b.torque[1] += p[2] * fi[0] - p[0] * fi[2];
+        b.torque[2] += p[0] * fi[1] - p[1] * fi[0];
+        b.scale += std::sqrt(fi[0] * fi[0] + fi[1] * fi[1] + fi[2] * fi[2]) *
+                   std::sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]);
     }
+    return b;
+}
+
+TEST(PatchRotation, FilteredForcesHaveNoNetForceOrTorque) {
+    const stab::Model model = filtered_wedges();
+    std::mt19937 rng;
+    const auto [sim, x, f] = deformed_state(model, 11, 0.1, rng);
+    const Balance b = balance(x, f);
     for (int a = 0; a < 3; ++a) {
-        EXPECT_NEAR(net[a], 0, 1e-12 * scale);
-        EXPECT_NEAR(torque[a], 0, 1e-10 * scale) << "axis " << a;
+        EXPECT_NEAR(b.net[a], 0, 1e-12 * b.scale);
+        EXPECT_NEAR(b.torque[a], 0, 1e-10 * b.scale) << "axis " << a;
+    }
+}
+
+// The implicit treatment's forces use the full Ke, and so does the patch rotation's torque: they
+// are the gradient of the unfiltered energy in the patch frames, with no net force or torque.
+TEST(PatchRotation, ImplicitTreatmentForcesHaveNoNetForceOrTorque) {
+    const stab::Model model = filtered_wedges();
+    std::mt19937 rng;
+    const auto [sim, x, f] = deformed_state(model, 11, 0.1, rng, runtime::FilteredTreatmentKind::implicit);
+    const Balance b = balance(x, f);
+    for (int a = 0; a < 3; ++a) {
+        EXPECT_NEAR(b.net[a], 0, 1e-12 * b.scale);
+        EXPECT_NEAR(b.torque[a], 0, 1e-10 * b.scale) << "axis " << a;
+    }
+}
+
+// The velocity solve's matrix Σ Jeᵀ ΔKe Je, with the patch rotation's derivative in Je, annihilates
+// the rigid motions of the deformed state, so its correction carries no net force or torque: a
+// free, deformed, spinning body keeps its linear and angular momentum step after step (exactly,
+// with the direct solver). Without the derivative (the corners' Re ΔKe Reᵀ alone) a deformed
+// element's rigid rotation reads as removed-mode velocity and the correction turns the body.
+TEST(PatchRotation, ImplicitTreatmentKeepsLinearAndAngularMomentum) {
+    const stab::Model model = filtered_wedges();
+    std::mt19937 rng;
+    auto d = deformed_state(model, 5, 0.05, rng, runtime::FilteredTreatmentKind::implicit);
+    const std::size_t n = d.x.size() / 3;
+    std::normal_distribution<double> noise(0, 1);
+    std::vector<double> v(d.x.size());
+    for (std::size_t i = 0; i < n; ++i) {  // a spin about z plus noise
+        const double* p = &d.x[3 * i];
+        v[3 * i] = -p[1] + 0.05 * noise(rng);
+        v[3 * i + 1] = p[0] + 0.05 * noise(rng);
+        v[3 * i + 2] = 0.05 * noise(rng);
+    }
+    ASSERT_TRUE(d.sim.set_velocities(v));
+    auto momenta = [&](double lin[3], double ang[3], double& scale) {
+        const auto x = d.sim.positions();
+        const auto u = d.sim.velocities();
+        scale = 0;
+        for (int a = 0; a < 3; ++a)
+            lin[a] = ang[a] = 0;
+        for (std::size_t i = 0; i < n; ++i) {
+            const double m = model.node_mass[i];
+            const double* p = &x[3 * i];
+            const double* w = &u[3 * i];
+            for (int a = 0; a < 3; ++a)
+                lin[a] += m * w[a];
+            ang[0] += m * (p[1] * w[2] - p[2] * w[1]);
+            ang[1] += m * (p[2] * w[0] - p[0] * w[2]);
+            ang[2] += m * (p[0] * w[1] - p[1] * w[0]);
+            scale += m * std::sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]) *
+                     (1 + std::sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]));
+        }
+    };
+    double lin0[3], ang0[3], scale = 0;
+    momenta(lin0, ang0, scale);
+    for (int step = 0; step < 40; ++step)
+        ASSERT_FALSE(runtime::is_failure(d.sim.step())) << "step " << step;
+    double lin[3], ang[3], unused = 0;
+    momenta(lin, ang, unused);
+    for (int a = 0; a < 3; ++a) {
+        EXPECT_NEAR(lin[a], lin0[a], 1e-10 * scale) << "axis " << a;
+        EXPECT_NEAR(ang[a], ang0[a], 1e-10 * scale) << "axis " << a;
     }
 }

@@ -275,7 +275,9 @@ Outcome run_case(const MeshCase& mc, const Material& mat) {
     // A speed that moves the cube's nodes by about 10⁻⁴ of its size in a period of its own
     // elements; the projection converged far below that (its default 10⁻⁴ relative tolerance
     // would leave violations as large as the motion and pump energy into it).
-    const double speed = 1e-4 * std::sqrt(well_omega2);
+    // STAB_STABILITY_SPEED scales it (for experiments: docs/stability.md, the tets that hang by a node).
+    const char* speed_env = std::getenv("STAB_STABILITY_SPEED");
+    const double speed = 1e-4 * std::sqrt(well_omega2) * (speed_env ? std::atof(speed_env) : 1.0);
     const auto v0 = random_velocities(mesh.points.size(), speed);
     // The filtered model: linear forces (where λmax(M⁻¹K′) ≤ (c/Δt)² implies bounded energy),
     // then the runtime's default corotational forces; for the baked treatment (the paper's class
@@ -438,28 +440,24 @@ void run_suite(bool (*take_mesh)(const std::string&), const std::vector<double>&
                         << runtime::step_status_name(o.implicit_linear.status);
                     EXPECT_LE(o.implicit_linear.energy_ratio, linear_bound);
                     EXPECT_LE(o.implicit_linear.growth, 1.5);
-                    // With corotational forces and rotations from the patch, the implicit treatment
-                    // (the tools' default) and the filter alone keep the linear bound too; with each
-                    // element's own rotation the implicit one is reported, not asserted (it is not
-                    // stable on these elements: docs/stability.md, "Rotations from the patch").
-                    // Not yet on the tets that hang by one node ("sizes", and the mixed mesh that has
-                    // them): their own rigid spin is free and the patch does not see it (reported).
+                    // With corotational forces and rotations from the patch (their derivative in the
+                    // forces and, for the implicit treatment, in the velocity solve's matrix), the
+                    // implicit treatment with its default (damped) scheme and the filter alone keep
+                    // the linear bound too; with each element's own rotation the implicit one is
+                    // reported, not asserted (docs/stability.md, "Rotations from the patch").
+                    // Not on the tets that hang by one node ("sizes", and the mixed mesh that has
+                    // them): at this speed the smallest spins by about a radian a step, and in the
+                    // patch's frame its spin is a mechanism that drifts (reported).
                     const bool hangs_by_a_node = mc.name.rfind("sizes", 0) == 0 || mc.name == "mixed";
                     std::vector<const Run*> bounded = {&o.filter_linear};
-                    if (!hangs_by_a_node)
+                    if (!hangs_by_a_node) {
                         bounded.push_back(&o.filter_corotational);
+                        bounded.push_back(&o.implicit_corotational);
+                    }
                     for (const Run* r : bounded) {
                         EXPECT_EQ(r->steps, filtered_steps) << runtime::step_status_name(r->status);
                         EXPECT_LE(r->energy_ratio, linear_bound);
                         EXPECT_LE(r->growth, 1.5);
-                    }
-                    // The implicit treatment under corotation, on the embedded elements: the whole run
-                    // without the health check firing (it blew up with each element's own
-                    // rotation), though above the linear bound (7 to 63 ×: docs/stability.md).
-                    if (!hangs_by_a_node) {
-                        EXPECT_EQ(o.implicit_corotational.steps, filtered_steps)
-                            << runtime::step_status_name(o.implicit_corotational.status);
-                        EXPECT_LE(o.implicit_corotational.energy_ratio, 100.0);
                     }
                     EXPECT_LE(o.lambda_ratio, 1.0 + 1e-9);
                     EXPECT_GT(o.unfiltered_lambda_ratio, 1.0);
@@ -616,6 +614,60 @@ TEST(Stability, TheExtremeElementsHaveTheShapesTheyClaim) {
         } else {
             EXPECT_EQ(m.tets.size(), mc.well + 3 + 4);  // the cap, the needle, the sliver, four small tets
         }
+    }
+}
+
+// The implicit schemes' step on a removed mode far stiffer than the step (the 10⁻¹² sliver's,
+// ω²Δt² ≈ 10¹¹), in the limit: with y = Δt v, (xₙ₊₁, yₙ₊₁) = T (xₙ, yₙ), T = [[1 − 1/σ, θ],
+// [−1/σ, θ]]; for σ = 1/(1 + θ) (the damped and midpoint schemes) T² = −θ I, so any quadratic
+// energy of the mode is multiplied by exactly θ² every two steps: θ = 1 keeps it (midpoint), the
+// damped scheme's retention θ drains it, and the backward scheme (σ = 1, θ = 0) has T² = 0.
+// White-noise velocities put almost all of the initial energy into that mode (its added inertia
+// is 10¹¹ times its mass), so the measured energy follows the limit.
+TEST(Stability, ImplicitSchemesScaleAStiffRemovedModesEnergyByTheRetentionEveryTwoSteps) {
+    const auto all = meshes();
+    const auto it = std::find_if(all.begin(), all.end(),
+                                 [](const MeshCase& c) { return c.name.rfind("sliver", 0) == 0; });
+    ASSERT_NE(it, all.end());
+    const Material mat{1e3, 0.499, 1e4};
+    double well_omega2 = 0;
+    for (std::size_t e = 0; e < it->well; ++e)
+        well_omega2 = std::max(well_omega2, element::omega2_bound(corners(it->mesh, it->mesh.tets[e]), mat));
+    bake::Settings s;
+    s.material = mat;
+    s.dt = 0.9 * 2.0 / std::sqrt(well_omega2);
+    s.threads = 1;
+    TetMesh mesh = it->mesh;
+    const stab::Model model = bake::bake(mesh, s);
+    const auto v0 = random_velocities(mesh.points.size(), 1e-4 * std::sqrt(well_omega2));
+    struct Case {
+        runtime::ImplicitScheme scheme;
+        double retention;
+        double ratio;  // E(n + 2) / E(n)
+    };
+    for (const Case c :
+         {Case{runtime::ImplicitScheme::midpoint, 1.0, 1.0}, Case{runtime::ImplicitScheme::damped, 0.8, 0.64},
+          Case{runtime::ImplicitScheme::damped, 0.5, 0.25}}) {
+        runtime::Scene scene;
+        scene.corotational = false;
+        scene.filtered_treatment = runtime::FilteredTreatmentKind::implicit;
+        scene.implicit.scheme = c.scheme;
+        scene.implicit.retention = c.retention;
+        scene.implicit.solver = runtime::ImplicitSolver::cholmod;
+        auto created = runtime::Simulation::create(model, scene);
+        ASSERT_TRUE(created.ok()) << created.error().message;
+        auto& sim = created.value();
+        ASSERT_TRUE(sim.set_velocities(v0));
+        std::vector<double> energy;
+        for (int n = 0; n < 24; ++n) {
+            ASSERT_FALSE(runtime::is_failure(sim.step()));
+            const auto& st = sim.last_step();
+            energy.push_back(st.kinetic_energy + st.added_kinetic_energy + st.elastic_energy);
+        }
+        // While the mode holds far more than the cube's own motion (about 10⁻⁸ of the start).
+        for (std::size_t n = 0; n + 2 < energy.size() && energy[n + 2] > 1e-4 * energy[0]; ++n)
+            EXPECT_NEAR(energy[n + 2] / energy[n], c.ratio, 1e-3 * c.ratio)
+                << "retention " << c.retention << ", steps " << n + 1 << " and " << n + 3;
     }
 }
 

@@ -115,7 +115,8 @@ constexpr Choice<FilterSelection> selections[] = {{"element-bound", FilterSelect
 constexpr Choice<runtime::ImplicitScheme> schemes[] = {{"automatic", runtime::ImplicitScheme::automatic},
                                                        {"midpoint", runtime::ImplicitScheme::midpoint},
                                                        {"trapezoidal", runtime::ImplicitScheme::trapezoidal},
-                                                       {"backward", runtime::ImplicitScheme::backward}};
+                                                       {"backward", runtime::ImplicitScheme::backward},
+                                                       {"damped", runtime::ImplicitScheme::damped}};
 constexpr Choice<runtime::ImplicitSolver> solvers[] = {{"automatic", runtime::ImplicitSolver::automatic},
                                                        {"cg", runtime::ImplicitSolver::cg},
                                                        {"cholmod", runtime::ImplicitSolver::cholmod}};
@@ -270,9 +271,13 @@ const Key keys[] = {
      Arity::one, [](Scene& s, const Key& k, const Value& v) { s.runtime.filtered_rotation = to_choice(k, v, rotations); },
      [](const Scene& s) { return choice_name(s.runtime.filtered_rotation, rotations); }},
     {"implicit", "scheme", "implicit-scheme",
-     "implicit treatment: automatic | midpoint | trapezoidal | backward (automatic: midpoint when c >= sqrt(2), else trapezoidal; docs/accuracy.md)",
+     "implicit treatment: automatic | damped | midpoint | trapezoidal | backward (automatic: damped when c >= sqrt(2), midpoint with the fourth-order integrator, else trapezoidal; docs/accuracy.md)",
      Arity::one, [](Scene& s, const Key& k, const Value& v) { s.runtime.implicit.scheme = to_choice(k, v, schemes); },
      [](const Scene& s) { return choice_name(s.runtime.implicit.scheme, schemes); }},
+    {"implicit", "retention", "implicit-retention",
+     "implicit treatment, damped scheme: the share of its energy a very stiff removed mode keeps per step, in (0, 1] (docs/stability.md)",
+     Arity::one, [](Scene& s, const Key& k, const Value& v) { s.runtime.implicit.retention = to_double(k, v); },
+     [](const Scene& s) { return format_number(s.runtime.implicit.retention); }},
     {"implicit", "solver", "implicit-solver",
      "implicit treatment: automatic | cg | cholmod (automatic: CG, measured faster, and CHOLMOD if CG fails)", Arity::one,
      [](Scene& s, const Key& k, const Value& v) { s.runtime.implicit.solver = to_choice(k, v, solvers); },

@@ -101,19 +101,25 @@ enum class ImplicitSolver : std::uint8_t {
 };
 
 /// How the removed stiffness enters the implicit step (docs/accuracy.md): the filtered elements'
-/// velocities solve (M + σΔt²ΔK_rot)(v⁺ − v₋) = Δt f(xₙ) with the full force f and v₋ the last
-/// step's corrected velocity: central differences with the mass M + σΔt²ΔK. Stable when
-/// λmax(M⁻¹(K' + (1 − σc²)ΔK)) ≤ (c/Δt)².
+/// velocities solve (M + σΔt²ΔK_rot)(v⁺ − θv₋) = M (v* − θv₋) with v* the kick of the full force
+/// and v₋ the last step's corrected velocity: central differences with the mass
+/// M + ½σ(1 + θ)Δt²ΔK and the damping σ(1 − θ)Δt ΔK. Stable when
+/// λmax(M⁻¹(K' + (1 − σc²)ΔK)) ≤ (c/Δt)² (for θ = 1; θ < 1 only adds the damping).
 enum class ImplicitScheme : std::uint8_t {
     automatic =
-        0,  ///< midpoint when c ≥ √2 (every undamped or moderately damped scene), else trapezoidal (default)
+        0,  ///< damped when c ≥ √2 (every undamped or moderately damped scene) with symplectic Euler or
+            ///< Störmer–Verlet, midpoint with the fourth-order integrator; else trapezoidal (default)
     midpoint = 1,  ///< σ = ½: certificate λmax(M⁻¹(K' + (1 − c²/2)ΔK)) ≤ (c/Δt)², implied by the filter's
                    ///< own; the stiff modes keep a margin (ω̃Δt → √2); needs c ≥ √2
     trapezoidal = 2,  ///< σ = 1/c² (Newmark's average acceleration on ΔK for c = 2): certificate exactly the
                       ///< filter's λmax(M⁻¹K') ≤ (c/Δt)²; half the added inertia, but very stiff modes sit on
                       ///< the stability boundary (ω̃Δt → c), which corotation's lagged rotations can break
-    backward = 3,  ///< the scheme (M + Δt²ΔK) v⁺ = M vₙ + Δt f: the midpoint certificate plus the damping Δt
-                   ///< ΔK; needs c ≥ √2
+    backward = 3,  ///< the scheme (M + Δt²ΔK) v⁺ = M vₙ + Δt f (σ = 1, θ = 0): the midpoint certificate plus
+                   ///< the damping Δt ΔK; needs c ≥ √2
+    damped = 4,  ///< σ = 1/(1 + θ), θ = ImplicitSettings::retention: the midpoint's mass M + ½Δt²ΔK and
+                 ///< certificate plus the damping σ(1 − θ)Δt ΔK, which leaves a very stiff removed mode θ of
+                 ///< its energy per step and slow modes almost untouched (docs/stability.md, "The removed
+                 ///< modes' flywheel"); needs c ≥ √2
 };
 
 /// Preconditioner of the implicit treatment's CG.
@@ -133,7 +139,10 @@ struct ImplicitSettings {
     ImplicitPreconditioner preconditioner =
         ImplicitPreconditioner::block_jacobi;  ///< rest_frame: fewer iterations, slower per step on the liver
                                                ///< (docs/accuracy.md)
-    double cg_tolerance = 1e-10;               ///< CG: stop when |r| ≤ tolerance · |b| (M-weighted)
+    /// The damped scheme's θ, in (0, 1]: the share of its energy a very stiff removed mode keeps from
+    /// one step to the next (1: the midpoint scheme).
+    double retention = 0.8;
+    double cg_tolerance = 1e-10;  ///< CG: stop when |r| ≤ tolerance · |b| (M-weighted)
     int cg_max_iterations =
         200;  ///< CG: cap; reaching it is reported like a projection that did not converge
 };
