@@ -373,7 +373,7 @@ void ImplicitRemovedStiffness::after_kick(StepState& s, ProjectionReport& rep) n
             m_vstar[q] = s.v[3 * static_cast<std::size_t>(m_nodes[i]) + static_cast<std::size_t>(a)];
             m_rhs[q] = m_mass[i] * (m_vstar[q] - m_vminus[q]);
         }
-    // Prescribed corners: −B_·p (v⁺_p − v₋_p), column by column (with rotation groups a
+    // Prescribed corners: −B_·p (v⁺_p − θv₋_p), column by column (with rotation groups a
     // column reaches its whole patch).
     bool any_prescribed = false;
     for (std::size_t e = 0; e < f.count; ++e)

@@ -148,6 +148,31 @@ TEST(Validate, DuplicatePointsThatCrackTheMeshAreErrors) {
     EXPECT_NE(e.find("points 1 5"), std::string::npos) << e;
 }
 
+// A tet glued to the rest by a vertex or an edge, not a face, is a mechanism: a warning naming it.
+TEST(Validate, TetsThatTouchTheRestOnlyAtAVertexOrAnEdgeAreWarnings) {
+    TetMesh m = bake::cube_mesh(1);
+    m.source = "hanging.msh";
+    const auto corner = static_cast<std::int32_t>(m.tets[0][0]);
+    const auto c = m.points[static_cast<std::size_t>(corner)];  // a copy: the pushes below reallocate
+    const auto base = static_cast<std::int32_t>(m.points.size());
+    for (const std::array<double, 3> d : {std::array<double, 3>{-0.1, 0, 0}, {0, -0.1, 0}, {0, 0, -0.1}})
+        m.points.push_back({c[0] + d[0], c[1] + d[1], c[2] + d[2]});
+    m.tets.push_back({corner, base + 2, base + 1, base});  // hangs by the cube's corner
+    bake::ValidateOptions o;
+    o.reorient = true;  // whichever orientation the corners above give
+    auto r = bake::validate(m, o);
+    ASSERT_EQ(r.warnings.size(), 1u);
+    EXPECT_NE(r.warnings[0].find("hanging.msh: 1 tetrahedra share no face"), std::string::npos)
+        << r.warnings[0];
+    EXPECT_NE(r.warnings[0].find("tet " + std::to_string(m.tets.size() - 1)), std::string::npos)
+        << r.warnings[0];
+    // Sharing a face is the normal case; a tet on its own is a body of its own: neither warns.
+    auto cube = bake::cube_mesh(2);
+    EXPECT_TRUE(bake::validate(cube).warnings.empty());
+    auto single = unit_tet();
+    EXPECT_TRUE(bake::validate(single).warnings.empty());
+}
+
 TEST(Validate, UnusedDuplicateAndUnreferencedPointsAreWarnings) {
     auto m = unit_tet();
     m.points.push_back({1, 0, 0});  // duplicate of point 1, unused

@@ -94,7 +94,40 @@ int orientation_sign(const std::array<double, 3>& a, const std::array<double, 3>
 /// So the test is combinatorial, and as exact as the orientation test before it: a face shared
 /// by two tets in the same order is a fold (both tets on one side, overlapping), and a face
 /// shared by more than two tets is an overlap.
-void check_faces(const TetMesh& mesh) {
+/// A tet that shares no face with the others but touches them at a vertex or an edge turns about
+/// it freely: a mechanism (docs/stability.md, "Tets that hang by a node"). A warning: a mesher
+/// does not make such tets, but the mesh is valid.
+void warn_hanging(const TetMesh& mesh, const std::vector<std::uint8_t>& shared, const std::string& src,
+                  ValidateReport& report) {
+    std::vector<std::uint32_t> uses(mesh.points.size(), 0);
+    for (const auto& t : mesh.tets)
+        for (const auto v : t)
+            ++uses[static_cast<std::size_t>(v)];
+    std::size_t count = 0;
+    std::ostringstream listed;
+    for (std::size_t t = 0; t < mesh.tets.size(); ++t) {
+        if (shared[t] != 0)
+            continue;
+        const auto& v = mesh.tets[t];
+        if (std::none_of(v.begin(), v.end(),
+                         [&](std::int32_t n) { return uses[static_cast<std::size_t>(n)] > 1; }))
+            continue;  // a body of its own
+        if (count++ < max_listed)
+            listed << (count == 1 ? "" : ", ") << tet_string(t, v);
+    }
+    if (count == 0)
+        return;
+    std::ostringstream os;
+    os << src << ": " << count
+       << " tetrahedra share no face with the rest of the mesh but touch it at a vertex or an edge, and turn "
+          "about it freely ("
+       << listed.str() << (count > max_listed ? ", ..." : "")
+       << "); under corotation such a tet, spun fast, can make the filtered treatments diverge "
+          "(docs/stability.md)";
+    report.warnings.push_back(os.str());
+}
+
+void check_faces(const TetMesh& mesh, const std::string& src, ValidateReport& report) {
     // The face opposite corner i, ordered so that corner i is on its positive side.
     constexpr int face_of[4][3] = {{1, 3, 2}, {0, 2, 3}, {0, 3, 1}, {0, 1, 2}};
     struct Face {
@@ -140,6 +173,7 @@ void check_faces(const TetMesh& mesh) {
                    "interior faces whose two tetrahedra lie on the same side (the mesh folds over itself "
                    "there: the tetrahedra overlap)");
     Problems crowded(mesh, "faces shared by more than two tetrahedra (the mesh overlaps itself there)");
+    std::vector<std::uint8_t> shared(nt, 0);  // faces each tet shares with another
     for (std::size_t low = 0; low < nn; ++low) {
         const auto b = faces.begin() + static_cast<std::ptrdiff_t>(start[low]);
         const auto e = faces.begin() + static_cast<std::ptrdiff_t>(start[low + 1]);
@@ -151,6 +185,10 @@ void check_faces(const TetMesh& mesh) {
             while (j != e && j->mid == i->mid && j->high == i->high)
                 ++j;
             const auto n = j - i;
+            if (n == 2) {
+                ++shared[static_cast<std::size_t>(i->tet)];
+                ++shared[static_cast<std::size_t>((i + 1)->tet)];
+            }
             if (n > 2 || (n == 2 && i->parity == (i + 1)->parity)) {
                 std::ostringstream os;
                 os << "face (nodes " << low << ' ' << i->mid << ' ' << i->high << ") of ";
@@ -172,6 +210,7 @@ void check_faces(const TetMesh& mesh) {
     }
     crowded.throw_if_any();
     folds.throw_if_any();
+    warn_hanging(mesh, shared, src, report);
 }
 
 /// The mesh's checks, cheapest first; each throws with every problem of its kind listed.
@@ -347,7 +386,7 @@ ValidateReport validate(TetMesh& mesh, const ValidateOptions& options) {
     check_indices(mesh);
     check_points_in_use(mesh, src, report);
     check_volumes(mesh, options, report);
-    check_faces(mesh);
+    check_faces(mesh, src, report);
     return report;
 }
 

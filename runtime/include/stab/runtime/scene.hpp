@@ -142,7 +142,7 @@ struct ImplicitSettings {
     /// The damped scheme's θ, in (0, 1]: the share of its energy a very stiff removed mode keeps from
     /// one step to the next (1: the midpoint scheme).
     double retention = 0.8;
-    double cg_tolerance = 1e-8;   ///< CG: stop when |r| ≤ tolerance · |b| (M-weighted)
+    double cg_tolerance = 1e-8;  ///< CG: stop when |r| ≤ tolerance · |b| (M-weighted)
     int cg_max_iterations =
         200;  ///< CG: cap; reaching it is reported like a projection that did not converge
 };

@@ -23,7 +23,8 @@ struct ValidateOptions {
 
 /// Findings that are not errors.
 struct ValidateReport {
-    std::vector<std::string> warnings;  ///< unreferenced points, duplicate points that do not crack the mesh
+    std::vector<std::string> warnings;  ///< unreferenced points, duplicate points that do not crack the mesh,
+                                        ///< tets that touch the rest only at a vertex or an edge
     std::size_t reoriented = 0;         ///< tets whose orientation was flipped (reorient option)
 };
 
