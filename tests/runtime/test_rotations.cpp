@@ -107,48 +107,38 @@ TEST(PatchRotation, FilteredForcesAreTheGradientOfTheEnergy) {
     }
 }
 
-// The net force and torque of nodal forces f at positions x, and the scale Σ |f||x|.
-struct Balance {
+// The forces of `treatment` at a seeded deformed state carry no net force (to 1e-12 of Σ |f||x|)
+// and no net torque (to 1e-10).
+void expect_no_net_force_or_torque(runtime::FilteredTreatmentKind treatment) {
+    const stab::Model model = filtered_wedges();
+    std::mt19937 rng;
+    const auto [sim, x, f] = deformed_state(model, 11, 0.1, rng, treatment);
     double net[3] = {}, torque[3] = {}, scale = 0;
-};
-Balance balance(const std::vector<double>& x, const std::vector<double>& f) {
-    Balance b;
     for (std::size_t i = 0; i < x.size() / 3; ++i) {
         const double* p = &x[3 * i];
         const double* fi = &f[3 * i];
         for (int a = 0; a < 3; ++a)
-            b.net[a] += fi[a];
-        b.torque[0] += p[1] * fi[2] - p[2] * fi[1];
-        b.torque[1] += p[2] * fi[0] - p[0] * fi[2];
-        b.torque[2] += p[0] * fi[1] - p[1] * fi[0];
-        b.scale += std::sqrt(fi[0] * fi[0] + fi[1] * fi[1] + fi[2] * fi[2]) *
-                   std::sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]);
+            net[a] += fi[a];
+        torque[0] += p[1] * fi[2] - p[2] * fi[1];
+        torque[1] += p[2] * fi[0] - p[0] * fi[2];
+        torque[2] += p[0] * fi[1] - p[1] * fi[0];
+        scale += std::sqrt(fi[0] * fi[0] + fi[1] * fi[1] + fi[2] * fi[2]) *
+                 std::sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]);
     }
-    return b;
+    for (int a = 0; a < 3; ++a) {
+        EXPECT_NEAR(net[a], 0, 1e-12 * scale);
+        EXPECT_NEAR(torque[a], 0, 1e-10 * scale) << "axis " << a;
+    }
 }
 
 TEST(PatchRotation, FilteredForcesHaveNoNetForceOrTorque) {
-    const stab::Model model = filtered_wedges();
-    std::mt19937 rng;
-    const auto [sim, x, f] = deformed_state(model, 11, 0.1, rng);
-    const Balance b = balance(x, f);
-    for (int a = 0; a < 3; ++a) {
-        EXPECT_NEAR(b.net[a], 0, 1e-12 * b.scale);
-        EXPECT_NEAR(b.torque[a], 0, 1e-10 * b.scale) << "axis " << a;
-    }
+    expect_no_net_force_or_torque(runtime::FilteredTreatmentKind::none);
 }
 
 // The implicit treatment's forces use the full Ke, and so does the patch rotation's torque: they
 // are the gradient of the unfiltered energy in the patch frames, with no net force or torque.
 TEST(PatchRotation, ImplicitTreatmentForcesHaveNoNetForceOrTorque) {
-    const stab::Model model = filtered_wedges();
-    std::mt19937 rng;
-    const auto [sim, x, f] = deformed_state(model, 11, 0.1, rng, runtime::FilteredTreatmentKind::implicit);
-    const Balance b = balance(x, f);
-    for (int a = 0; a < 3; ++a) {
-        EXPECT_NEAR(b.net[a], 0, 1e-12 * b.scale);
-        EXPECT_NEAR(b.torque[a], 0, 1e-10 * b.scale) << "axis " << a;
-    }
+    expect_no_net_force_or_torque(runtime::FilteredTreatmentKind::implicit);
 }
 
 // The velocity solve's matrix Σ Jeᵀ ΔKe Je, with the patch rotation's derivative in Je, annihilates
