@@ -93,8 +93,8 @@ private:
     std::vector<std::int32_t> m_patch_local;   // per patch entry: local free node, or -1
     std::vector<std::int32_t> m_corner_patch;  // count × 4: the corner's patch entry in its group
     std::vector<double> m_lever_w, m_lever;    // 3 per column: B⁻¹ τm, and √σΔt times it
-    mutable std::vector<double> m_group_work;  // 6 per group: Ω and P of one product
     mutable std::vector<double> m_column;      // a dense patch column
+    mutable std::vector<double> m_dots;        // per column: Ue,mᵀ x of one patch product
     std::vector<double> m_vfree_old;           // 3 × local: v₋ of the free nodes
     std::vector<double> m_prescribed;  // 12 × count: velocities on prescribed corners, 0 on free ones
     std::vector<double> m_modal;       // per column: Ue,mᵀ of the prescribed corners' values

@@ -75,7 +75,6 @@ void ImplicitRemovedStiffness::setup_patch() noexcept {
     }
     m_lever_w.assign(3 * (m_w.size() / 12), 0.0);
     m_lever.assign(m_lever_w.size(), 0.0);
-    m_group_work.assign(6 * f.group_count(), 0.0);
 }
 
 void ImplicitRemovedStiffness::patch_levers(const StepState& s) noexcept {
@@ -207,36 +206,9 @@ void ImplicitRemovedStiffness::patch_spread(std::size_t k, const double big_p[3]
 }
 
 void ImplicitRemovedStiffness::patch_product(const double* x, double* y) const noexcept {
-    const FilteredElements& f = *m_filtered;
-    for (std::size_t k = 0; k < f.group_count(); ++k) {
-        double omega[3] = {0, 0, 0}, big_p[3] = {0, 0, 0};
-        patch_omega(k, x, omega);
-        for (std::uint32_t j = f.group_offset[k]; j < f.group_offset[k + 1]; ++j) {
-            const auto e = static_cast<std::size_t>(f.group_member[j]);
-            const std::int32_t* loc = &m_local[4 * e];
-            double xe[12];
-            for (int b = 0; b < 4; ++b)
-                for (int a = 0; a < 3; ++a)
-                    xe[3 * b + a] = loc[b] >= 0 ? x[3 * static_cast<std::size_t>(loc[b]) + a] : 0.0;
-            for (std::uint32_t m = m_wofs[e]; m < m_wofs[e + 1]; ++m) {
-                const double* u = &m_u[12 * m];
-                const double* p = &m_lever[3 * m];
-                double t = p[0] * omega[0] + p[1] * omega[1] + p[2] * omega[2];
-                for (int q = 0; q < 12; ++q)
-                    t += u[q] * xe[q];
-                for (int b = 0; b < 4; ++b) {
-                    if (loc[b] < 0)
-                        continue;
-                    double* yb = &y[3 * static_cast<std::size_t>(loc[b])];
-                    for (int a = 0; a < 3; ++a)
-                        yb[a] += t * u[3 * b + a];
-                }
-                for (int a = 0; a < 3; ++a)
-                    big_p[a] += t * p[a];
-            }
-        }
-        patch_spread(k, big_p, y);
-    }
+    m_dots.resize(m_lever.size() / 3);
+    column_dots(x, nullptr, m_dots.data());
+    column_scatter(m_dots.data(), y);
 }
 
 void ImplicitRemovedStiffness::patch_column(std::size_t k, std::size_t e, std::uint32_t m,
