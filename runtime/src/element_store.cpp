@@ -134,12 +134,21 @@ void build_rotation_patches(FilteredElements& filtered, const Model& model) {
         }
         std::sort(nodes.begin(), nodes.end());
         nodes.erase(std::unique(nodes.begin(), nodes.end()), nodes.end());
+        // Positions relative to the patch's first node, so that the centroid's rounding is that
+        // of the patch's size, not of its distance from the origin: a light tet hanging from a
+        // heavy node has its centroid within 10⁻¹¹ of its size from that node, and Σ g = 0, on
+        // which the shape match's independence of translation rests, would otherwise hold only to
+        // the rounding of the absolute coordinates.
+        const double* origin = &model.rest_positions[3 * static_cast<std::size_t>(nodes.front())];
+        auto offset = [&](std::int32_t v, std::size_t a) {
+            return model.rest_positions[3 * static_cast<std::size_t>(v) + a] - origin[a];
+        };
         double total = 0, centroid[3] = {0, 0, 0};
         for (std::int32_t v : nodes) {
             const double w = model.node_mass[static_cast<std::size_t>(v)];
             total += w;
             for (std::size_t a = 0; a < 3; ++a)
-                centroid[a] += w * model.rest_positions[3 * static_cast<std::size_t>(v) + a];
+                centroid[a] += w * offset(v, a);
         }
         for (double& c : centroid)
             c /= total;
@@ -147,7 +156,7 @@ void build_rotation_patches(FilteredElements& filtered, const Model& model) {
         for (std::int32_t v : nodes) {
             const double w = model.node_mass[static_cast<std::size_t>(v)] / total;
             for (std::size_t a = 0; a < 3; ++a) {
-                const double d = model.rest_positions[3 * static_cast<std::size_t>(v) + a] - centroid[a];
+                const double d = offset(v, a) - centroid[a];
                 spread += w * d * d;
             }
         }
@@ -156,8 +165,7 @@ void build_rotation_patches(FilteredElements& filtered, const Model& model) {
             const double w = model.node_mass[static_cast<std::size_t>(v)] / total;
             filtered.patch_node.push_back(v);
             for (std::size_t a = 0; a < 3; ++a)
-                filtered.patch_g.push_back(
-                    w * (model.rest_positions[3 * static_cast<std::size_t>(v) + a] - centroid[a]) / spread);
+                filtered.patch_g.push_back(w * (offset(v, a) - centroid[a]) / spread);
         }
         filtered.patch_offset[k + 1] = static_cast<std::uint32_t>(filtered.patch_node.size());
         // Every member starts from the group's first member's quaternion.

@@ -404,14 +404,17 @@ STAB_INLINE void filtered_rotation(FilteredElements& fe, std::size_t e, const do
 }
 
 // Group k's shape match A = Σ x gᵀ over its patch (Σ g = 0, so the current centroid drops out).
+// The positions are taken relative to the patch's first node, so that the rounding of Σ g does
+// not turn a translation of the patch into a rotation.
 STAB_INLINE void shape_match(const FilteredElements& fe, std::size_t k, const double* x, double a[9]) {
     std::fill(a, a + 9, 0.0);
+    const double* origin = x + 3 * static_cast<std::size_t>(fe.patch_node[fe.patch_offset[k]]);
     for (std::uint32_t j = fe.patch_offset[k]; j < fe.patch_offset[k + 1]; ++j) {
         const double* p = x + 3 * static_cast<std::size_t>(fe.patch_node[j]);
         const double* g = &fe.patch_g[3 * static_cast<std::size_t>(j)];
         for (int i = 0; i < 3; ++i)
             for (int b = 0; b < 3; ++b)
-                a[i * 3 + b] += p[i] * g[b];
+                a[i * 3 + b] += (p[i] - origin[i]) * g[b];
     }
 }
 
@@ -446,20 +449,24 @@ STAB_INLINE void all_filtered_rotations(FilteredElements& fe, const double* x, i
     }
 }
 
-// Element e's stored stiffness applied in its frame: u = Reᵀ ve − x0e (no x0e when `rest` is
-// null; Re = I when not corotational), g = K u, and sign · Re g added into out at its corners;
-// ½ uᵀ g is added to energy.
-STAB_INLINE void filtered_apply(const FilteredElements& fe, std::size_t e, const double* v,
-                                const double* rest, bool corotational, double sign, double* out,
-                                double& energy) {
+// Element e's stored stiffness applied in its frame: u = Reᵀ ve − x0e when `displacement` (the
+// positions' displacement, corner_displacements), u = Reᵀ ve otherwise (a product; Re = I when
+// not corotational), g = K u, and sign · Re g added into out at its corners; ½ uᵀ g is added to
+// energy.
+STAB_INLINE void filtered_apply(const FilteredElements& fe, std::size_t e, const double* v, bool displacement,
+                                bool corotational, double sign, double* out, double& energy) {
     const std::int32_t* nd = &fe.nodes[e * 4];
     const double* r = &fe.rotation[e * 9];
+    static constexpr double identity[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
     double u[12];
-    for (int c = 0; c < 4; ++c) {
-        const double* p = v + 3 * static_cast<std::size_t>(nd[c]);
-        for (int a = 0; a < 3; ++a)
-            u[c * 3 + a] = (corotational ? r[a] * p[0] + r[3 + a] * p[1] + r[6 + a] * p[2] : p[a]) -
-                           (rest ? rest[c * 3 + a] : 0.0);
+    if (displacement) {
+        corner_displacements(fe, e, corotational ? r : identity, v, u);
+    } else {
+        for (int c = 0; c < 4; ++c) {
+            const double* p = v + 3 * static_cast<std::size_t>(nd[c]);
+            for (int a = 0; a < 3; ++a)
+                u[c * 3 + a] = corotational ? r[a] * p[0] + r[3 + a] * p[1] + r[6 + a] * p[2] : p[a];
+        }
     }
     const double* k = &fe.stiffness[e * 144];
     double g[12];
@@ -496,14 +503,8 @@ STAB_INLINE void group_rotation_forces(const FilteredElements& fe, std::size_t k
     double t[3] = {};
     for (std::uint32_t j = fe.group_offset[k]; j < fe.group_offset[k + 1]; ++j) {
         const auto e = static_cast<std::size_t>(fe.group_member[j]);
-        const std::int32_t* nd = &fe.nodes[e * 4];
-        const double* rest = &fe.rest[e * 12];
         double u[12];
-        for (int c = 0; c < 4; ++c) {
-            const double* p = x + 3 * static_cast<std::size_t>(nd[c]);
-            for (int a = 0; a < 3; ++a)
-                u[c * 3 + a] = r[a] * p[0] + r[3 + a] * p[1] + r[6 + a] * p[2] - rest[c * 3 + a];
-        }
+        corner_displacements(fe, e, r, x, u);
         const double* kk = &fe.stiffness[e * 144];
         for (int c = 0; c < 4; ++c) {
             double g[3];
@@ -546,7 +547,7 @@ STAB_INLINE double filtered_impl(FilteredElements& fe, const double* x, double* 
     if (corotational)
         all_filtered_rotations(fe, x, iterations);
     for (std::size_t e = 0; e < fe.count; ++e)
-        filtered_apply(fe, e, x, &fe.rest[e * 12], corotational, -1.0, fout, energy);
+        filtered_apply(fe, e, x, true, corotational, -1.0, fout, energy);
     if (corotational)
         for (std::size_t k = 0; k < fe.group_count(); ++k)
             group_rotation_forces(fe, k, x, fout);
@@ -576,7 +577,7 @@ double filtered_forces(FilteredElements& fe, const double* x, double* fout, bool
 void filtered_product(const FilteredElements& fe, const double* w, double* out, bool corotational) noexcept {
     double unused = 0;
     for (std::size_t e = 0; e < fe.count; ++e)
-        filtered_apply(fe, e, w, nullptr, corotational, 1.0, out, unused);
+        filtered_apply(fe, e, w, false, corotational, 1.0, out, unused);
 }
 
 void filtered_rotations(FilteredElements& fe, const double* x, int iterations) noexcept {

@@ -62,6 +62,24 @@ struct FilteredElements {
     std::size_t group_count() const { return group_offset.empty() ? 0 : group_offset.size() - 1; }
 };
 
+/// Filtered element e's displacement in the frame R (row-major): u_c = Rᵀ(x_c − x_0) − (X_c − X_0)
+/// at its corners c, x the nodal positions. It differs from Rᵀx_c − X_c by a translation, which
+/// every element stiffness annihilates, so the forces and the energy are the same; but its
+/// rounding is that of the element's size, not of its distance from the origin, which matters
+/// where the rotation's derivative takes Σ u_c × K u_c of a small, stiff element.
+inline void corner_displacements(const FilteredElements& fe, std::size_t e, const double* r, const double* x,
+                                 double u[12]) noexcept {
+    const std::int32_t* nd = &fe.nodes[e * 4];
+    const double* rest = &fe.rest[e * 12];
+    const double* p0 = x + 3 * static_cast<std::size_t>(nd[0]);
+    for (int c = 0; c < 4; ++c) {
+        const double* p = x + 3 * static_cast<std::size_t>(nd[c]);
+        const double d[3] = {p[0] - p0[0], p[1] - p0[1], p[2] - p0[2]};
+        for (int a = 0; a < 3; ++a)
+            u[c * 3 + a] = r[a] * d[0] + r[3 + a] * d[1] + r[6 + a] * d[2] - (rest[c * 3 + a] - rest[a]);
+    }
+}
+
 /// The most filtered elements one rotation group holds: a larger connected piece is split so
 /// that each part rotates nearly rigidly.
 inline constexpr std::size_t group_cap = 32;

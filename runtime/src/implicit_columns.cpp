@@ -86,12 +86,8 @@ void ImplicitRemovedStiffness::patch_levers(const StepState& s) noexcept {
         for (std::uint32_t j = f.group_offset[k]; j < f.group_offset[k + 1]; ++j) {
             const auto e = static_cast<std::size_t>(f.group_member[j]);
             const double* r = &f.rotation[9 * e];
-            double u[12];  // ue = Rᵀ xe − Xe
-            for (std::size_t c = 0; c < 4; ++c) {
-                rt_apply(r, &s.x[3 * static_cast<std::size_t>(f.nodes[4 * e + c])], u + 3 * c);
-                for (std::size_t a = 0; a < 3; ++a)
-                    u[3 * c + a] -= f.rest[12 * e + 3 * c + a];
-            }
+            double u[12];  // ue = Rᵀ xe − Xe, up to a translation
+            corner_displacements(f, e, r, s.x.data(), u);
             for (std::uint32_t m = m_wofs[e]; m < m_wofs[e + 1]; ++m) {
                 double* pw = &m_lever_w[3 * m];
                 double tau[3] = {0, 0, 0};

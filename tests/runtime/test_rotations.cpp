@@ -2,6 +2,7 @@
 // The filtered elements' rotations taken from their patch (FilteredRotation::patch): the forces
 // are the gradient of the energy the runtime reports, rotation's derivative included, so they
 // conserve linear and angular momentum (docs/stability.md, "Rotations from the patch").
+#include <algorithm>
 #include <cmath>
 #include <random>
 #include <stdexcept>
@@ -188,5 +189,44 @@ TEST(PatchRotation, ImplicitTreatmentKeepsLinearAndAngularMomentum) {
     for (int a = 0; a < 3; ++a) {
         EXPECT_NEAR(lin[a], lin0[a], 1e-10 * scale) << "axis " << a;
         EXPECT_NEAR(ang[a], ang0[a], 1e-10 * scale) << "axis " << a;
+    }
+}
+
+// The filtered forces take each element's corner positions relative to its first corner, which
+// the subtraction gives exactly, so they do not depend on where the body is: the same deformed,
+// turned state 1024 m from the origin (an exact shift of the same doubles) gives the same forces
+// to the rounding of the element's size. With Rᵀx − X from the absolute coordinates a 10⁻⁸
+// deformation's forces erred there by 1.8·10⁻³ (filter alone) and 7.6·10⁻⁵ (implicit) of the
+// largest force.
+TEST(PatchRotation, FilteredForcesDoNotDependOnWhereTheBodyIs) {
+    stab::Model near = filtered_wedges();
+    const double shift = 1024;
+    for (double& v : near.rest_positions)
+        v = (v + shift) - shift;  // on the grid that the shift keeps exact
+    stab::Model far = near;
+    for (double& v : far.rest_positions)
+        v += shift;
+    std::mt19937 rng(3);
+    std::vector<double> x = deformed(near, rng, 1e-8);
+    for (double& v : x)
+        v = (v + shift) - shift;
+    std::vector<double> x_far = x;
+    for (double& v : x_far)
+        v += shift;
+    for (const auto treatment :
+         {runtime::FilteredTreatmentKind::none, runtime::FilteredTreatmentKind::implicit}) {
+        Simulation a = patch_simulation(near, treatment), b = patch_simulation(far, treatment);
+        std::vector<double> fa(x.size()), fb(x.size());
+        ASSERT_TRUE(a.set_positions(x));
+        ASSERT_TRUE(b.set_positions(x_far));
+        ASSERT_TRUE(a.internal_forces(fa));
+        ASSERT_TRUE(b.internal_forces(fb));
+        double largest = 0, diff = 0;
+        for (std::size_t i = 0; i < fa.size(); ++i) {
+            largest = std::max(largest, std::abs(fa[i]));
+            diff = std::max(diff, std::abs(fa[i] - fb[i]));
+        }
+        ASSERT_GT(largest, 0);
+        EXPECT_LE(diff, 1e-6 * largest) << "treatment " << static_cast<int>(treatment);
     }
 }
