@@ -58,6 +58,49 @@ void fill_filtered(FilteredElements& filtered, std::size_t i, const Model& model
             filtered.grad[9 * i + 3 * r + a] = g(static_cast<int>(r) + 1, static_cast<int>(a));
 }
 
+namespace {
+
+// The fans of the nodes that are corners of a filtered element: star entry j (the element
+// around[j] at its node) gets the index, within that node's star, of the face-connected piece of
+// the star it lies in; other nodes' entries stay -1. In a manifold mesh every star is one fan
+// (the link of a vertex is a sphere or a disk); a node where parts of the mesh touch only at a
+// vertex or an edge has several, and the parts turn about it freely.
+std::vector<std::int32_t> node_fans(const Model& model, const std::vector<std::uint32_t>& start,
+                                    const std::vector<std::uint32_t>& around,
+                                    const std::vector<std::int32_t>& filtered_nodes) {
+    std::vector<std::int32_t> fan(around.size(), -1);
+    std::vector<std::uint32_t> queue;
+    auto shares_face = [&](std::uint32_t a, std::uint32_t b) {
+        int common = 0;
+        for (std::size_t i = 0; i < 4; ++i)
+            for (std::size_t k = 0; k < 4; ++k)
+                common += model.tets[4 * a + i] == model.tets[4 * b + k];
+        return common >= 3;
+    };
+    for (std::int32_t corner : filtered_nodes) {
+        const auto v = static_cast<std::size_t>(corner);
+        if (start[v] == start[v + 1] || fan[start[v]] >= 0)
+            continue;  // no elements, or done
+        std::int32_t pieces = 0;
+        for (std::uint32_t seed = start[v]; seed < start[v + 1]; ++seed) {
+            if (fan[seed] >= 0)
+                continue;
+            fan[seed] = pieces;
+            queue.assign(1, seed);
+            for (std::size_t head = 0; head < queue.size(); ++head)
+                for (std::uint32_t j = start[v]; j < start[v + 1]; ++j)
+                    if (fan[j] < 0 && shares_face(around[queue[head]], around[j])) {
+                        fan[j] = pieces;
+                        queue.push_back(j);
+                    }
+            ++pieces;
+        }
+    }
+    return fan;
+}
+
+}  // namespace
+
 void build_rotation_patches(FilteredElements& filtered, const Model& model) {
     const std::size_t nn = model.node_mass.size(), nt = model.tets.size() / 4, nf = filtered.count;
     // Elements around each node (compressed rows), and filtered elements around each node.
@@ -77,9 +120,17 @@ void build_rotation_patches(FilteredElements& filtered, const Model& model) {
     std::vector<std::uint32_t> start, around, fstart, faround;
     around_nodes(model.tets.data(), nt, start, around);
     around_nodes(filtered.nodes.data(), nf, fstart, faround);
+    const std::vector<std::int32_t> fan = node_fans(model, start, around, filtered.nodes);
+    // The fan of model element e at node v (e has v as a corner).
+    auto fan_at = [&](std::size_t v, std::uint32_t e) {
+        for (std::uint32_t j = start[v]; j < start[v + 1]; ++j)
+            if (around[j] == e)
+                return fan[j];
+        return std::int32_t{-1};
+    };
 
-    // Groups: breadth-first over filtered elements sharing a node, a new group every group_cap
-    // elements, so that a piece is compact in the mesh.
+    // Groups: breadth-first over filtered elements sharing a node (in the same fan of it), a new
+    // group every group_cap elements, so that a piece is compact in the mesh.
     std::vector<std::int32_t> group_of(nf, -1);  // each element's group (-1: not reached yet)
     filtered.group_offset.assign(1, 0);
     filtered.group_member.clear();
@@ -103,9 +154,11 @@ void build_rotation_patches(FilteredElements& filtered, const Model& model) {
             ++in_group;
             for (std::size_t k = 0; k < 4; ++k) {
                 const auto v = static_cast<std::size_t>(filtered.nodes[4 * e + k]);
+                const std::int32_t own = fan_at(v, static_cast<std::uint32_t>(model.filtered[e]));
                 for (std::uint32_t j = fstart[v]; j < fstart[v + 1]; ++j) {
                     const std::uint32_t other = faround[j];
-                    if (group_of[other] >= 0)
+                    if (group_of[other] >= 0 ||
+                        fan_at(v, static_cast<std::uint32_t>(model.filtered[other])) != own)
                         continue;
                     group_of[other] = group;  // queued
                     queue.push_back(static_cast<std::int32_t>(other));
@@ -127,9 +180,11 @@ void build_rotation_patches(FilteredElements& filtered, const Model& model) {
             const auto e = static_cast<std::size_t>(filtered.group_member[m]);
             for (std::size_t c = 0; c < 4; ++c) {
                 const auto v = static_cast<std::size_t>(filtered.nodes[4 * e + c]);
+                const std::int32_t own = fan_at(v, static_cast<std::uint32_t>(model.filtered[e]));
                 for (std::uint32_t j = start[v]; j < start[v + 1]; ++j)
-                    for (std::size_t q = 0; q < 4; ++q)
-                        nodes.push_back(model.tets[4 * static_cast<std::size_t>(around[j]) + q]);
+                    if (fan[j] == own)
+                        for (std::size_t q = 0; q < 4; ++q)
+                            nodes.push_back(model.tets[4 * static_cast<std::size_t>(around[j]) + q]);
             }
         }
         std::sort(nodes.begin(), nodes.end());

@@ -26,8 +26,9 @@ void clear_lane(ElementBlocks& blocks, std::size_t slot);
 void fill_filtered(FilteredElements& filtered, std::size_t i, const Model& model, std::size_t e);
 
 /// Make every filtered element's rotation come from its patch (FilteredElements::patch_offset):
-/// the corners of the model's elements that share a node with it, weighted by nodal mass. Called
-/// again after a cut changes the elements.
+/// the corners of the model's elements that share a node with it (within the node's fan: the
+/// elements around it reached through shared faces), weighted by nodal mass. Called again after
+/// a cut changes the elements.
 void build_rotation_patches(FilteredElements& filtered, const Model& model);
 
 }  // namespace stab::runtime::detail

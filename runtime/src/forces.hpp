@@ -49,8 +49,10 @@ struct FilteredElements {
     /// sharing a node, cut to at most `group_cap` elements), and every member of a group takes
     /// the polar rotation of the mass-weighted shape match of the group's patch: the corners of
     /// every element that shares a node with a member (docs/stability.md, "Rotations from the
-    /// patch"). Group k is group_member[group_offset[k] .. group_offset[k + 1]); its patch is
-    /// patch_node[patch_offset[k] .. patch_offset[k + 1]), with g = w (X − C)/ρ² per node (3
+    /// patch"). "Shares a node" counts only the elements around the node reached from the member
+    /// through shared faces, so neither stops nor patches cross a node where parts of the mesh
+    /// touch only at a vertex or an edge. Group k is group_member[group_offset[k] .. group_offset[k + 1]);
+    /// its patch is patch_node[patch_offset[k] .. patch_offset[k + 1]), with g = w (X − C)/ρ² per node (3
     /// each; w the normalised nodal mass, C the weighted rest centroid, ρ² = Σ w|X − C|²/3) so that
     /// A = Σ x gᵀ is the shape-match matrix, the identity at rest. The group's quaternion is kept
     /// in each member's `quat`.

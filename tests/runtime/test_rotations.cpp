@@ -192,6 +192,74 @@ TEST(PatchRotation, ImplicitTreatmentKeepsLinearAndAngularMomentum) {
     }
 }
 
+namespace {
+
+// The unit cube of six tets with a tet of edge 0.1 hanging from its corner (0, 0, 0), baked with
+// the filter alone at 0.9 × the cube's own element-bound step: the hanging tet alone is filtered.
+stab::Model cube_with_hanging_tet() {
+    TetMesh mesh = bake::cube_mesh(1, 1.0);
+    std::int32_t pin = -1;
+    for (std::size_t i = 0; i < mesh.points.size(); ++i)
+        if (mesh.points[i] == Vec3d{0, 0, 0})
+            pin = static_cast<std::int32_t>(i);
+    const auto first = static_cast<std::int32_t>(mesh.points.size());
+    for (const Vec3d p : {Vec3d{-0.1, 0, 0}, Vec3d{0, -0.1, 0}, Vec3d{0, 0, -0.1}})
+        mesh.points.push_back(p);
+    mesh.tets.push_back({pin, first, first + 2, first + 1});  // positive volume
+    bake::Settings s;
+    s.material = {1e4, 0.3, 1000};
+    s.threads = 1;
+    s.dt = 1e-9;
+    bake::Summary cube;
+    bake::bake(bake::cube_mesh(1, 1.0), s, &cube);
+    s.dt = 0.9 * cube.dt_critical_unfiltered;
+    s.treatment = Treatment::none;
+    return bake::bake(mesh, s);
+}
+
+// Positions: the rest positions, with the last three nodes (the hanging tet's free corners)
+// turned about the origin by `angle` about (1, 2, 3)/√14 and then scaled about it by `scale`.
+std::vector<double> turned_tip(const stab::Model& model, double angle, double scale) {
+    const double n[3] = {1 / std::sqrt(14.0), 2 / std::sqrt(14.0), 3 / std::sqrt(14.0)};
+    const double c = std::cos(angle), s = std::sin(angle);
+    std::vector<double> x = model.rest_positions;
+    for (std::size_t i = x.size() / 3 - 3; i < x.size() / 3; ++i) {
+        const double* p = &model.rest_positions[3 * i];
+        const double d = n[0] * p[0] + n[1] * p[1] + n[2] * p[2];
+        const double k[3] = {n[1] * p[2] - n[2] * p[1], n[2] * p[0] - n[0] * p[2], n[0] * p[1] - n[1] * p[0]};
+        for (int a = 0; a < 3; ++a)  // Rodrigues
+            x[3 * i + static_cast<std::size_t>(a)] = scale * (c * p[a] + s * k[a] + (1 - c) * d * n[a]);
+    }
+    return x;
+}
+
+}  // namespace
+
+// A tet that shares only a node with the rest of the mesh turns about it freely: its patch stops
+// at that node (docs/stability.md, "Tets that hang by a node"), so a finite rigid turn of it costs
+// no energy and makes no force, as in the element's own frame. With a patch through the node, the
+// cube's frame, the same turn reads as strain.
+TEST(PatchRotation, ATetHangingByANodeTurnsAboutItFreely) {
+    const stab::Model model = cube_with_hanging_tet();
+    ASSERT_EQ(model.filtered.size(), 1u);
+    Simulation sim = patch_simulation(model);
+    std::vector<double> f(model.rest_positions.size());
+    auto state = [&](const std::vector<double>& x, double& force) {
+        EXPECT_TRUE(sim.set_positions(x));
+        EXPECT_TRUE(sim.internal_forces(f));
+        force = 0;
+        for (double v : f)
+            force = std::max(force, std::abs(v));
+        return sim.energy().elastic;
+    };
+    double stretch_force = 0, turn_force = 0;
+    const double stretched = state(turned_tip(model, 0.0, 1.01), stretch_force);  // a 1 % strain
+    ASSERT_GT(stretched, 0);
+    const double turned = state(turned_tip(model, 0.8, 1.0), turn_force);
+    EXPECT_LE(turned, 1e-12 * stretched);
+    EXPECT_LE(turn_force, 1e-10 * stretch_force);
+}
+
 // The filtered forces take each element's corner positions relative to its first corner, which
 // the subtraction gives exactly, so they do not depend on where the body is: the same deformed,
 // turned state 1024 m from the origin (an exact shift of the same doubles) gives the same forces
