@@ -22,7 +22,7 @@ bench=$copy
 # read them.
 measured_with="--projection-tolerance 1e-6 --projection-iterations 20"
 rivals="unfiltered_element mass_scaling mass_scaling_weighted selective_mass_scaling backward_euler"
-ours="method no_projection implicit implicit_certified"
+ours="method no_projection implicit implicit_certified hybrid"
 
 declare -A args=(
   [wedges-damped]="samples/wedges/wedges-damped.scene --reference-fraction 0.05 --repeats 15"

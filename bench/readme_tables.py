@@ -19,12 +19,12 @@ import os
 import sys
 
 RIVALS = ["unfiltered_global", "mass_scaling", "mass_scaling_weighted", "selective_mass_scaling", "backward_euler"]
-OURS = ["method", "no_projection", "implicit", "implicit_certified"]
+OURS = ["method", "no_projection", "implicit", "implicit_certified", "hybrid"]
 SHORT = {"unfiltered_global": "unfiltered, global Δt", "unfiltered_element": "unfiltered, element Δt",
          "mass_scaling": "mass scaling", "mass_scaling_weighted": "mass scaling, weighted loads",
          "selective_mass_scaling": "selective mass scaling", "backward_euler": "backward Euler",
          "method": "paper's method", "no_projection": "filter alone", "implicit": "implicit",
-         "implicit_certified": "implicit, certified"}
+         "implicit_certified": "implicit, certified", "hybrid": "hybrid"}
 
 
 def num(s):
