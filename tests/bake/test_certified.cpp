@@ -15,6 +15,7 @@
 #include "stab/bake/generate.hpp"
 #include "stab/bake/spectrum.hpp"
 #include "stab/bake/validate.hpp"
+#include "stab/core/stability.hpp"
 #include "stab/core/error.hpp"
 #include "model_corners.hpp"
 #include "test_meshes.hpp"
@@ -228,5 +229,33 @@ TEST(Certified, ModalVectorsAreTheClampedModes) {
                 r.segment<3>(3 * c) = element::Vec3::Unit(a).cross(x.col(c) - x.rowwise().mean());
             EXPECT_NEAR(phi.dot(r), 0, 1e-9 * r.norm());
         }
+    }
+}
+
+// The filter clamps to the limit and the certificate accepts (1 − margin) of it, so where clamped
+// elements alone set the spectrum (here one tet, filtered) no selection is certified: the bake
+// then returns every candidate filtered, the element-bound model, which its element bound
+// certifies, and says so in the model and the summary. Before, it stopped with an error.
+TEST(Certified, WhereNoSelectionIsCertifiedTheModelIsTheElementBoundOne) {
+    TetMesh mesh;
+    mesh.points = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0.3, 0.2, 0.9}};
+    mesh.tets = {{0, 1, 2, 3}};
+    bake::Summary probe;
+    bake_with(mesh, 1e-9, Treatment::none, FilterSelection::element_bound, &probe);
+    const double dt = 3 * probe.dt_critical_unfiltered;
+    for (const Treatment t : {Treatment::implicit, Treatment::hybrid}) {
+        bake::Summary certified, plain;
+        const stab::Model c = bake_with(mesh, dt, t, FilterSelection::certified, &certified);
+        const stab::Model e =
+            bake_with(mesh, dt, Treatment::implicit, FilterSelection::element_bound, &plain);
+        ASSERT_EQ(e.filtered.size(), 1u);
+        EXPECT_EQ(c.info.selection, FilterSelection::element_bound);
+        EXPECT_EQ(certified.selection, FilterSelection::element_bound);
+        EXPECT_EQ(c.info.certified_lambda, 0.0);
+        EXPECT_EQ(c.filtered, e.filtered);
+        EXPECT_EQ(c.filtered_stiffness, e.filtered_stiffness);
+        EXPECT_EQ(c.node_mass, e.node_mass);  // the hybrid adds no mass
+        EXPECT_LE(stab::certified_omega2(c), c.info.omega2_limit);
+        EXPECT_GT(certified.certified_lambda, (1 - bake::Settings{}.certify_margin) * c.info.omega2_limit);
     }
 }

@@ -414,6 +414,10 @@ struct Certification {
     int lanczos_runs = 0;
     double seconds = 0;
     std::size_t mass_elements = 0;  ///< hybrid: selected elements given mass instead
+    /// Even every candidate filtered left the estimate above the accepted value: the model is
+    /// the element-bound one, which the element bound certifies (`certified_lambda` is then the
+    /// estimate it measured).
+    bool fell_back = false;
 };
 
 /// The certificate's operator over the physical masses (Ke formed as it is assembled: no
@@ -473,12 +477,23 @@ Certification certify(const Settings& settings, CertificateOperator& cop, double
     } else {
         std::size_t lo = 0, hi = nc;  // λ(lo) fails; λ(hi) is certified (checked below)
         double lambda_hi = estimate(nc);
-        if (!(lambda_hi <= accept))
-            throw Exception(
-                "certified selection: with every element above the element bound filtered the estimate " +
-                std::to_string(lambda_hi) + " 1/s^2 is above the accepted " + std::to_string(accept) +
-                " 1/s^2 (margin " + std::to_string(settings.certify_margin) +
-                "): lower the margin or use selection = element-bound");
+        if (!(lambda_hi <= accept)) {
+            // The filter clamps to the limit, the certificate accepts (1 − margin) of it: where
+            // clamped elements alone set the spectrum, no prefix passes. Every candidate filtered
+            // is the element-bound model, stable by the element bound itself.
+            stab::log(LogLevel::warning,
+                      "bake: certified selection: with every element above the element bound filtered the "
+                      "estimate " +
+                          std::to_string(lambda_hi) + " 1/s^2 is above the accepted " +
+                          std::to_string(accept) + " 1/s^2 (margin " +
+                          std::to_string(settings.certify_margin) +
+                          "); the model is the element-bound one, which its element bound certifies");
+            out.selected = nc;
+            out.certified_lambda = lambda_hi;
+            out.fell_back = true;
+            out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+            return out;
+        }
         while (hi - lo > 1) {
             const std::size_t half = lo + (hi - lo) / 2;
             const double l = estimate(half);
@@ -639,7 +654,7 @@ Summary summarize(const Model& model, const Settings& settings, const Step& step
     s.gain = step.dt / step.critical;
     s.omega2_limit = step.omega2_limit;
     s.treatment = settings.treatment;
-    s.selection = settings.selection;
+    s.selection = model.info.selection;  // element-bound where the certified selection fell back
     s.candidates = candidates;
     s.necessary = necessary;
     s.modal_constraints = model.modal_element.size();
@@ -689,13 +704,13 @@ Model bake(const TetMesh& mesh, const Settings& settings, Summary* summary, Elem
         CertificateOperator cop =
             certificate_operator(mesh, settings, model, volume, fixed, step.omega2_limit, candidates);
         cert = certify(settings, cop, step.omega2_limit, candidates);
-        if (settings.treatment == Treatment::hybrid)
+        if (settings.treatment == Treatment::hybrid && !cert.fell_back)
             add_hybrid_mass(settings, cop, fixed, step.omega2_limit, candidates, cert, model);
     }
     store_filtered(mesh, settings, candidates, cert.selected, model);
     info.treatment = settings.treatment;
-    info.selection = settings.selection;
-    info.certified_lambda = cert.certified_lambda;
+    info.selection = cert.fell_back ? FilterSelection::element_bound : settings.selection;
+    info.certified_lambda = cert.fell_back ? 0.0 : cert.certified_lambda;
     seal(mesh, settings, step.automatic, model);
     if (summary)
         *summary = summarize(model, settings, step, nc, necessary, cert);

@@ -41,7 +41,9 @@ struct Settings {
     Treatment treatment = Treatment::class_constraints;
     /// Which elements are filtered: the paper's element bound, or the fewest (in decreasing μe,
     /// λmax of Ke scaled by its corners' assembled masses) that a global Lanczos estimate
-    /// certifies (docs/accuracy.md).
+    /// certifies (docs/accuracy.md). Where even every element above the element bound filtered
+    /// is not certified, the bake logs a warning and returns that model, the element-bound one
+    /// (`BakeInfo::selection` says so).
     FilterSelection selection = FilterSelection::element_bound;
     /// Certified selection: accept when the Lanczos estimate is ≤ (1 − margin)·(safety·c/Δt)².
     double certify_margin = 0.01;
@@ -71,7 +73,8 @@ struct Summary {
     double gain = 0;                    ///< dt / dt_critical_unfiltered
     double omega2_limit = 0;            ///< (safety·c/dt)², 1/s²
     Treatment treatment = Treatment::class_constraints;
-    FilterSelection selection = FilterSelection::element_bound;
+    FilterSelection selection =
+        FilterSelection::element_bound;  ///< the model's: element-bound where certified fell back
     std::size_t candidates =
         0;  ///< elements above the element bound (all filtered with FilterSelection::element_bound)
     std::size_t modal_constraints = 0;
