@@ -475,7 +475,7 @@ Certification certify(const Settings& settings, CertificateOperator& cop, double
         out.selected = 0;
         out.certified_lambda = out.lambda_unfiltered;
     } else {
-        std::size_t lo = 0, hi = nc;  // λ(lo) fails; λ(hi) is certified (checked below)
+        std::size_t lo = 0, hi = nc;  // λ(lo) fails; λ(hi) is certified (unless it fell back)
         double lambda_hi = estimate(nc);
         if (!(lambda_hi <= accept)) {
             // The filter clamps to the limit, the certificate accepts (1 − margin) of it: where
@@ -488,13 +488,9 @@ Certification certify(const Settings& settings, CertificateOperator& cop, double
                           std::to_string(accept) + " 1/s^2 (margin " +
                           std::to_string(settings.certify_margin) +
                           "); the model is the element-bound one, which its element bound certifies");
-            out.selected = nc;
-            out.certified_lambda = lambda_hi;
             out.fell_back = true;
-            out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-            return out;
         }
-        while (hi - lo > 1) {
+        while (!out.fell_back && hi - lo > 1) {
             const std::size_t half = lo + (hi - lo) / 2;
             const double l = estimate(half);
             if (l <= accept) {
