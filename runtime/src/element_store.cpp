@@ -121,11 +121,20 @@ void build_rotation_patches(FilteredElements& filtered, const Model& model) {
     around_nodes(model.tets.data(), nt, start, around);
     around_nodes(filtered.nodes.data(), nf, fstart, faround);
     const std::vector<std::int32_t> fan = node_fans(model, start, around, filtered.nodes);
-    // The fan of model element e at node v (e has v as a corner).
-    auto fan_at = [&](std::size_t v, std::uint32_t e) {
-        for (std::uint32_t j = start[v]; j < start[v + 1]; ++j)
-            if (around[j] == e)
-                return fan[j];
+    // Each filtered element's fan at each of its corners, looked up once in the corner's star.
+    std::vector<std::int32_t> corner_fan(4 * nf, -1);
+    for (std::size_t i = 0; i < nf; ++i)
+        for (std::size_t c = 0; c < 4; ++c) {
+            const auto v = static_cast<std::size_t>(filtered.nodes[4 * i + c]);
+            for (std::uint32_t j = start[v]; j < start[v + 1]; ++j)
+                if (around[j] == static_cast<std::uint32_t>(model.filtered[i]))
+                    corner_fan[4 * i + c] = fan[j];
+        }
+    // Filtered element i's fan at its corner v.
+    auto fan_at = [&](std::size_t v, std::size_t i) {
+        for (std::size_t c = 0; c < 4; ++c)
+            if (static_cast<std::size_t>(filtered.nodes[4 * i + c]) == v)
+                return corner_fan[4 * i + c];
         return std::int32_t{-1};
     };
 
@@ -154,11 +163,10 @@ void build_rotation_patches(FilteredElements& filtered, const Model& model) {
             ++in_group;
             for (std::size_t k = 0; k < 4; ++k) {
                 const auto v = static_cast<std::size_t>(filtered.nodes[4 * e + k]);
-                const std::int32_t own = fan_at(v, static_cast<std::uint32_t>(model.filtered[e]));
+                const std::int32_t own = corner_fan[4 * e + k];
                 for (std::uint32_t j = fstart[v]; j < fstart[v + 1]; ++j) {
                     const std::uint32_t other = faround[j];
-                    if (group_of[other] >= 0 ||
-                        fan_at(v, static_cast<std::uint32_t>(model.filtered[other])) != own)
+                    if (group_of[other] >= 0 || fan_at(v, other) != own)
                         continue;
                     group_of[other] = group;  // queued
                     queue.push_back(static_cast<std::int32_t>(other));
@@ -180,7 +188,7 @@ void build_rotation_patches(FilteredElements& filtered, const Model& model) {
             const auto e = static_cast<std::size_t>(filtered.group_member[m]);
             for (std::size_t c = 0; c < 4; ++c) {
                 const auto v = static_cast<std::size_t>(filtered.nodes[4 * e + c]);
-                const std::int32_t own = fan_at(v, static_cast<std::uint32_t>(model.filtered[e]));
+                const std::int32_t own = corner_fan[4 * e + c];
                 for (std::uint32_t j = start[v]; j < start[v + 1]; ++j)
                     if (fan[j] == own)
                         for (std::size_t q = 0; q < 4; ++q)

@@ -72,10 +72,10 @@ struct NodalLoad {
 enum class FilteredRotation : std::uint8_t {
     /// The polar rotation of the mass-weighted shape match of its patch: the corners of every
     /// element that shares a node with it (not across a node where the mesh's parts touch only
-    /// at a vertex or an edge: a tet hanging by a node takes its own frame). Its well-shaped neighbours
-    /// dominate, so the rotation
-    /// does not follow the element's own stiff modes (docs/stability.md, "Rotations from the
-    /// patch"); exact for rigid motion. The forces include the rotation's derivative (the
+    /// at a vertex or an edge: a tet hanging by a node takes its own frame). Its well-shaped
+    /// neighbours dominate, so the rotation does not follow the element's own stiff modes
+    /// (docs/stability.md, "Rotations from the patch"); exact for rigid motion. The forces include the
+    /// rotation's derivative (the
     /// reaction of each piece's torque on its patch nodes), so momentum and angular momentum are
     /// kept. Stabler on extreme elements under white noise, but on the liver sample it costs
     /// accuracy (docs/stability.md), so it is not the default.
