@@ -87,6 +87,7 @@ py::dict summary_dict(const bake::Summary& s) {
     d["treatment"] = std::string(treatment_name(s.treatment));
     d["selection"] = std::string(selection_name(s.selection));
     d["candidates"] = s.candidates;
+    d["selection_note"] = s.selection_note;
     d["necessary"] = s.necessary;
     d["certified_lambda"] = s.certified_lambda;
     d["global_lambda_unfiltered"] = s.global_lambda_unfiltered;
@@ -105,6 +106,7 @@ const char* const bake_options[] = {"dt",
                                     "safety",
                                     "auto_filtered_fraction",
                                     "certify_margin",
+                                    "certify_max_elements",
                                     "hybrid_mass_limit",
                                     "reorient",
                                     "threads"};
@@ -151,6 +153,13 @@ std::shared_ptr<Model> bake_arrays(const py::handle& points_obj, const py::handl
                 setting<double>(options, "bake", "auto_filtered_fraction");
         if (given("certify_margin"))
             scene.bake.certify_margin = setting<double>(options, "bake", "certify_margin");
+        if (given("certify_max_elements")) {
+            const int n = setting<int>(options, "bake", "certify_max_elements");
+            if (n < 0)
+                throw Exception("bake: certify_max_elements = " + std::to_string(n) +
+                                ", expected >= 0 (0: any size)");
+            scene.bake.certify_max_elements = static_cast<std::size_t>(n);
+        }
         if (given("hybrid_mass_limit"))
             scene.bake.hybrid_mass_limit = setting<double>(options, "bake", "hybrid_mass_limit");
         if (given("reorient"))
@@ -406,7 +415,7 @@ void define_model(py::module_& m) {
         py::arg("density"),
         "bake(points, tets, *, young_modulus, poisson_ratio, density, dt=None, treatment=..., selection=..., "
         "fixed=None, integrator=..., damping=..., safety=..., auto_filtered_fraction=..., "
-        "certify_margin=..., hybrid_mass_limit=..., "
+        "certify_margin=..., certify_max_elements=..., hybrid_mass_limit=..., "
         "reorient=False, threads=...)\n\nValidate and bake a mesh from numpy arrays, as stab-prep does; the "
         "options left out take stab-prep's defaults (docs/stab-prep.md).");
     m.def("bake_scene", &bake_scene, py::arg("path"),

@@ -75,6 +75,9 @@ def stab_prep():
 
 @pytest.fixture
 def cube_model():
-    """A jittered box of 162 tets hanging from nothing, baked with stab-prep's defaults."""
+    """A jittered box of 162 tets hanging from nothing, baked with stab-prep's defaults but the
+    element-bound selection: at the automatic step the certified one filters none of them, and
+    the tests want filtered elements."""
     points, tets = kuhn_box(jitter=0.2)
-    return stab.bake(points, tets, young_modulus=1e4, poisson_ratio=0.3, density=1000.0)
+    return stab.bake(points, tets, young_modulus=1e4, poisson_ratio=0.3, density=1000.0,
+                     selection="element-bound")

@@ -24,7 +24,8 @@ def test_bake_from_numpy_matches_stab_prep_with_its_defaults(scratch, stab_prep)
     expected = run_prep(stab_prep, mesh, scratch)
     model = stab.bake(points, tets, **MATERIAL)  # no option: stab-prep's defaults
     assert model.summary["dt_automatic"]
-    assert model.summary["filtered_elements"] > 0
+    assert model.summary["candidates"] > 0  # the automatic step puts elements above the element bound
+    assert model.summary["selection"] == "certified" and model.summary["selection_note"] == ""
     assert model.to_bytes() == expected
     model.save(scratch / "mine.stab")
     assert (scratch / "mine.stab").read_bytes() == expected
@@ -41,9 +42,27 @@ def test_bake_with_options_and_a_fixed_mask_matches_stab_prep(scratch, stab_prep
                       damping=2.0, fixed=top)
     assert model.to_bytes() == expected
     assert model.treatment == "class-constraints"
+    assert model.selection == "element-bound"  # the paper's method selects the paper's way
     assert model.dt == 0.02
     assert np.array_equal(model.fixed, top.astype(np.uint8))
     assert len(model.edge_nodes) > 0  # the class constraints of the filtered elements
+
+
+def test_a_mesh_above_certify_max_elements_takes_the_element_bound(scratch, stab_prep):
+    points, tets = kuhn_box(jitter=0.25, seed=4)
+    mesh = scratch / "box.mesh"
+    write_medit(mesh, points, tets)
+    limit = len(tets) - 1
+    expected = run_prep(stab_prep, mesh, scratch, "--dt", "0.02", "--certify-max-elements", str(limit))
+    model = stab.bake(points, tets.astype(np.int32), **MATERIAL, dt=0.02, certify_max_elements=limit)
+    assert model.to_bytes() == expected
+    assert model.selection == "element-bound"
+    assert "certify-max-elements" in model.summary["selection_note"]
+    assert model.summary["filtered_elements"] == model.summary["candidates"] > 0
+    at_limit = stab.bake(points, tets.astype(np.int32), **MATERIAL, dt=0.02, certify_max_elements=len(tets))
+    assert at_limit.selection == "certified" and at_limit.summary["selection_note"] == ""
+    with pytest.raises(stab.Error, match="certify_max_elements"):
+        stab.bake(points, tets.astype(np.int32), **MATERIAL, dt=0.02, certify_max_elements=-1)
 
 
 def test_hybrid_selects_by_certificate_as_stab_prep_does(scratch, stab_prep):

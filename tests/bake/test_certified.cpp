@@ -259,3 +259,45 @@ TEST(Certified, WhereNoSelectionIsCertifiedTheModelIsTheElementBoundOne) {
         EXPECT_GT(certified.certified_lambda, (1 - bake::Settings{}.certify_margin) * c.info.omega2_limit);
     }
 }
+
+// Above certify-max-elements the certified selection gives way to the element bound: the same
+// model as an element-bound bake, a note that names the limit, and a hash of its own; at the
+// limit it certifies, with the identity of a bake without a limit.
+TEST(Certified, AMeshAboveCertifyMaxElementsTakesTheElementBound) {
+    const TetMesh mesh = test::held_wedge_stack();
+    bake::Summary probe;
+    bake_with(mesh, 1e-9, Treatment::none, FilterSelection::element_bound, &probe);
+    bake::Settings s;
+    s.material = {1e4, 0.3, 0.05};
+    s.dt = 5 * probe.dt_critical_unfiltered;  // where certified filters fewer
+    s.threads = 1;
+    s.treatment = Treatment::implicit;
+    s.selection = FilterSelection::certified;
+    const stab::Model unlimited = bake::bake(mesh, s);
+
+    s.certify_max_elements = mesh.tets.size() - 1;
+    bake::Summary over;
+    const stab::Model above = bake::bake(mesh, s, &over);
+    s.selection = FilterSelection::element_bound;
+    s.certify_max_elements = 0;
+    const stab::Model bound = bake::bake(mesh, s);
+    EXPECT_EQ(above.info.selection, FilterSelection::element_bound);
+    EXPECT_EQ(over.selection, FilterSelection::element_bound);
+    EXPECT_EQ(over.lanczos_runs, 0);
+    EXPECT_NE(over.selection_note.find("certify-max-elements (" + std::to_string(mesh.tets.size() - 1) + ")"),
+              std::string::npos)
+        << over.selection_note;
+    EXPECT_EQ(above.filtered, bound.filtered);
+    EXPECT_EQ(above.filtered_stiffness, bound.filtered_stiffness);
+    EXPECT_GT(above.filtered.size(), unlimited.filtered.size());
+    EXPECT_NE(above.info.settings_hash, unlimited.info.settings_hash);
+
+    s.selection = FilterSelection::certified;
+    s.certify_max_elements = mesh.tets.size();
+    bake::Summary at;
+    const stab::Model at_limit = bake::bake(mesh, s, &at);
+    EXPECT_EQ(at_limit.info.selection, FilterSelection::certified);
+    EXPECT_TRUE(at.selection_note.empty()) << at.selection_note;
+    EXPECT_EQ(at_limit.filtered, unlimited.filtered);
+    EXPECT_EQ(at_limit.info.settings_hash, unlimited.info.settings_hash);
+}

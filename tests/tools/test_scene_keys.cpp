@@ -16,6 +16,7 @@
 
 #include "scene.hpp"
 #include "scene_keys.hpp"
+#include "stab/core/error.hpp"
 
 using namespace stab;
 namespace keys = stab::tools::scene_keys;
@@ -90,6 +91,8 @@ void expect_same(const bake::Settings& a, const bake::Settings& b) {
     EXPECT_EQ(a.treatment, b.treatment);
     EXPECT_EQ(a.selection, b.selection);
     EXPECT_EQ(a.certify_margin, b.certify_margin);
+    EXPECT_EQ(a.certify_max_elements, b.certify_max_elements);
+    EXPECT_EQ(a.hybrid_mass_limit, b.hybrid_mass_limit);
     EXPECT_EQ(a.lanczos.tolerance, b.lanczos.tolerance);
     EXPECT_EQ(a.lanczos.subspace, b.lanczos.subspace);
     EXPECT_EQ(a.lanczos.max_restarts, b.lanczos.max_restarts);
@@ -114,7 +117,9 @@ TEST(SceneKeys, DefaultsAreTheLibrariesBarTheDocumentedOverrides) {
     expect_same(tool.runtime, runtime_expected);
 
     bake::Settings bake_expected;
-    bake_expected.treatment = Treatment::implicit;  // bake.treatment: the most accurate, measured
+    bake_expected.treatment = Treatment::implicit;         // bake.treatment: the most accurate, measured
+    bake_expected.selection = FilterSelection::certified;  // bake.selection: fewest filtered, measured
+    bake_expected.certify_max_elements = 250000;           // bake.certify-max-elements: the bake's cost
     expect_same(tool.bake, bake_expected);
 
     EXPECT_EQ(tool.validate.reorient, bake::ValidateOptions{}.reorient);
@@ -126,7 +131,7 @@ TEST(SceneKeys, DefaultsAreTheLibrariesBarTheDocumentedOverrides) {
     expect_same(plain.bake, bake::Settings{});
 }
 
-// The overrides are the two named above, each with a reason; every other key shows the
+// The overrides are the four named above, each with a reason; every other key shows the
 // library's default.
 TEST(SceneKeys, OnlyTheDocumentedKeysOverrideTheLibrary) {
     const tools::Scene tool = tools::default_scene();
@@ -145,7 +150,8 @@ TEST(SceneKeys, OnlyTheDocumentedKeysOverrideTheLibrary) {
                 << k.file_key() << " differs from the library without saying so";
         }
     }
-    EXPECT_EQ(overriding, (std::set<std::string>{"bake.treatment", "run.threads"}));
+    EXPECT_EQ(overriding, (std::set<std::string>{"bake.certify-max-elements", "bake.selection",
+                                                 "bake.treatment", "run.threads"}));
 }
 
 // The defaults that the help text once named wrongly are the runtime's.
@@ -209,6 +215,34 @@ TEST(SceneKeys, SharedKeysReachTheBakeAndTheRun) {
     const auto automatic = parse({"--implicit-solver", "automatic"});
     ASSERT_TRUE(automatic);
     EXPECT_EQ(automatic->runtime.implicit.solver, runtime::ImplicitSolver::automatic);
+}
+
+// The paper's method is one option away: class-constraints brings the element-bound selection
+// with it, hybrid the certified one, and a selection given beside either wins.
+TEST(SceneKeys, TreatmentsBringTheirSelectionAndAGivenSelectionWins) {
+    const auto paper = parse({"--treatment", "class-constraints"});
+    ASSERT_TRUE(paper);
+    EXPECT_EQ(paper->bake.selection, FilterSelection::element_bound);
+    const auto hybrid = parse({"--selection", "element-bound", "--treatment", "hybrid"});
+    ASSERT_TRUE(hybrid);
+    EXPECT_EQ(hybrid->bake.selection, FilterSelection::element_bound);
+    const auto given = parse({"--selection", "certified", "--treatment", "class-constraints"});
+    ASSERT_TRUE(given);
+    EXPECT_EQ(given->bake.selection, FilterSelection::certified);
+    const auto implicit = parse({"--treatment", "implicit"});
+    ASSERT_TRUE(implicit);
+    EXPECT_EQ(implicit->bake.selection, FilterSelection::certified);  // the tools' default stays
+    const auto any = parse({"--certify-max-elements", "0"});
+    ASSERT_TRUE(any);
+    EXPECT_EQ(any->bake.certify_max_elements, 0u);
+    for (const char* bad : {"-1", "2.5", "many"}) {
+        try {
+            parse({"--certify-max-elements", bad});
+            ADD_FAILURE() << bad << " was taken";
+        } catch (const stab::Exception& e) {
+            EXPECT_NE(std::string(e.what()).find("certify-max-elements"), std::string::npos) << e.what();
+        }
+    }
 }
 
 // The fixed sets are the runtime's: the model's mask first, then box, plane and nodes, all on

@@ -135,6 +135,33 @@ TEST_F(StabPrep, TextSummaryNamesTheStepAndTheGain) {
     EXPECT_EQ(r.err.find('\r'), std::string::npos);
 }
 
+// The default selection is certified; above certify-max-elements the summary says the element
+// bound selected and why, in the text and in the JSON; the paper's treatment brings its selection.
+TEST_F(StabPrep, TheSummarySaysWhichSelectionTheModelHasAndWhy) {
+    const fs::path mesh = m_dir / "wedges.msh";
+    ASSERT_EQ(run("wedges '" + mesh.string() + "'", STAB_MESH_EXE).status, 0);
+    const std::string common = "--dt 7e-4 --density 0.05 --output-dir '" + m_dir.string() + "' ";
+    const auto plain = run(common + "'" + mesh.string() + "'");
+    ASSERT_EQ(plain.status, 0) << plain.err;
+    EXPECT_NE(plain.out.find("selection certified"), std::string::npos) << plain.out;
+    EXPECT_EQ(plain.out.find("not certified"), std::string::npos) << plain.out;
+    const auto over = run(common + "--certify-max-elements 29 '" + mesh.string() + "'");
+    ASSERT_EQ(over.status, 0) << over.err;
+    EXPECT_NE(over.out.find("selection element-bound"), std::string::npos) << over.out;
+    EXPECT_NE(over.out.find("not certified: the mesh's 30 elements are above certify-max-elements (29)"),
+              std::string::npos)
+        << over.out;
+    const auto json = run(common + "--json --certify-max-elements 29 '" + mesh.string() + "'");
+    ASSERT_EQ(json.status, 0) << json.err;
+    const auto j = nlohmann::json::parse(json.out);
+    EXPECT_EQ(j["selection"], "element-bound");
+    EXPECT_NE(j["selection_note"].get<std::string>().find("certify-max-elements (29)"), std::string::npos);
+    const auto paper = run(common + "--treatment class-constraints '" + mesh.string() + "'");
+    ASSERT_EQ(paper.status, 0) << paper.err;
+    EXPECT_NE(paper.out.find("treatment     class-constraints, selection element-bound"), std::string::npos)
+        << paper.out;
+}
+
 TEST_F(StabPrep, CacheIsByteIdenticalForOneAndTwoThreads) {
     const fs::path mesh = m_dir / "cube.msh";
     ASSERT_EQ(run("cube '" + mesh.string() + "' --n 14", STAB_MESH_EXE).status, 0);
@@ -378,7 +405,8 @@ TEST_F(StabPrep, QuickstartOutputInTheReadmeIsWhatStabPrepPrints) {
         "/bin/sh", "-c \"cd '" + std::string(STAB_SOURCE_DIR) + "' && '" + STAB_PREP_EXE +
                        "' --scene samples/wedges/wedges.scene --output-dir '" + m_dir.string() + "'\"");
     ASSERT_EQ(r.status, 0) << r.err;
-    // A word with a '/' is a path: only its file name counts; the time line's number is dropped.
+    // A word with a '/' is a path: only its file name counts; the time line's number and the
+    // certificate's seconds (the word after "estimates,") are dropped.
     const auto normalised = [](const std::string& text) {
         std::istringstream in(text);
         std::string out, line;
@@ -386,10 +414,13 @@ TEST_F(StabPrep, QuickstartOutputInTheReadmeIsWhatStabPrepPrints) {
             std::istringstream words(line);
             std::string word, kept;
             bool time_line = false;
+            std::string previous;
             for (int i = 0; words >> word; ++i) {
                 if (i == 0 && word == "time")
                     time_line = true;
-                if (time_line && i == 1)
+                const bool seconds = (time_line && i == 1) || previous == "estimates,";
+                previous = word;
+                if (seconds)
                     word = "<seconds>";
                 if (word.find('/') != std::string::npos)
                     word = fs::path(word).filename().string();

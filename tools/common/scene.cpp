@@ -248,6 +248,8 @@ void set_treatment(Scene& s, Treatment treatment) {
     s.bake.treatment = treatment;
     if (treatment == Treatment::hybrid)
         s.bake.selection = FilterSelection::certified;
+    if (treatment == Treatment::class_constraints)  // the paper's method, whole
+        s.bake.selection = FilterSelection::element_bound;
 }
 
 Scene default_scene() {

@@ -89,8 +89,10 @@ std::optional<Scene> parse_command_line(Tool tool, int argc, const char* const* 
 /// The effective options as "key = value" lines, the way a scene file would hold them.
 std::string describe(const Scene& scene);
 
-/// Set the bake's treatment. `hybrid` is certified as a whole, so it also selects `certified`
-/// (a selection given after it may say otherwise; the bake then refuses the pair).
+/// Set the bake's treatment. `hybrid` is certified as a whole, so it also selects `certified`;
+/// `class-constraints`, the paper's method, also selects `element-bound`, the paper's selection.
+/// The keys are stored in table order, treatment before selection, so a selection the scene or
+/// the command line gives wins (with hybrid, the bake then refuses the pair).
 void set_treatment(Scene& scene, Treatment treatment);
 
 /// Name used in scene files: "symplectic-euler", "stormer-verlet", "fourth-order".

@@ -214,12 +214,22 @@ const Key keys[] = {
      [](Scene& s, const Key& k, const Value& v) { set_treatment(s, to_choice(k, v, treatments)); },
      [](const Scene& s) { return choice_name(s.bake.treatment, treatments); }, "implicit",
      "stab-bench measured it the most accurate on every sample, docs/accuracy.md"},
-    {"bake", "selection", "selection", "element-bound | certified: which elements are filtered (element-bound is the paper's)", Arity::one,
+    {"bake", "selection", "selection", "element-bound | certified: which elements are filtered (element-bound is the paper's; treatment class-constraints selects it)", Arity::one,
      [](Scene& s, const Key& k, const Value& v) { s.bake.selection = to_choice(k, v, selections); },
-     [](const Scene& s) { return choice_name(s.bake.selection, selections); }},
+     [](const Scene& s) { return choice_name(s.bake.selection, selections); }, "certified",
+     "the fewest elements a global Lanczos estimate certifies: 3 to 124 x fewer filtered and the fastest run at equal error on stab-bench's samples, docs/accuracy.md"},
     {"bake", "certify-margin", "certify-margin", "certified selection: accept a Lanczos estimate up to (1 - margin) x the limit", Arity::one,
      [](Scene& s, const Key& k, const Value& v) { s.bake.certify_margin = to_double(k, v); },
      [](const Scene& s) { return format_number(s.bake.certify_margin); }},
+    {"bake", "certify-max-elements", "certify-max-elements", "certified selection: above this many elements the element bound selects (0: any size)", Arity::one,
+     [](Scene& s, const Key& k, const Value& v) {
+         const int n = to_int(k, v);
+         if (n < 0)
+             bad(v.where, k.file_key(), v.text, "must be >= 0 (0: any size)");
+         s.bake.certify_max_elements = static_cast<std::size_t>(n);
+     },
+     [](const Scene& s) { return std::to_string(s.bake.certify_max_elements); }, "250000",
+     "the certificate's Lanczos estimates grow faster than the mesh: bakes of 4.6 s at 1e5 tets, 16 s and 1.2 GB at 2.6e5, 79 s at 1e6, docs/accuracy.md"},
     {"bake", "hybrid-mass-limit", "hybrid-mass-limit", "treatment hybrid: an element gets mass instead of the implicit treatment when its corners' masses grow by at most this fraction", Arity::one,
      [](Scene& s, const Key& k, const Value& v) { s.bake.hybrid_mass_limit = to_double(k, v); },
      [](const Scene& s) { return format_number(s.bake.hybrid_mass_limit); }},

@@ -52,6 +52,7 @@ struct Context {
         settings.dt = dt;
         settings.treatment = treatment;
         settings.selection = selection;
+        settings.certify_max_elements = 0;  // a variant named certified is certified at any size
         return baked.emplace(key, bake::bake(prepared.mesh, settings)).first->second;
     }
 };

@@ -103,6 +103,8 @@ nlohmann::json summary_json(const bake::Summary& s, const cache::Model& m, const
     j["treatment"] = std::string(treatment_name(s.treatment));
     j["selection"] = std::string(selection_name(s.selection));
     j["candidates"] = s.candidates;
+    if (!s.selection_note.empty())
+        j["selection_note"] = s.selection_note;
     if (s.selection == FilterSelection::certified)
         j["certified"] = {{"lambda", s.certified_lambda},
                           {"necessary", s.necessary},
@@ -161,13 +163,15 @@ void print_summary(std::ostream& os, const bake::Summary& s, const cache::Model&
                   std::string(treatment_name(s.treatment)).c_str(),
                   std::string(selection_name(s.selection)).c_str());
     os << line;
+    if (!s.selection_note.empty())
+        os << "                not certified: " << s.selection_note << '\n';
     if (s.selection == FilterSelection::certified) {
-        std::snprintf(line, sizeof line,
-                      "  certified     %zu of %zu elements above the element bound filtered: Lanczos "
-                      "lambda_max %.4g 1/s^2 <= limit %.4g"
-                      " (unfiltered %.4g; %d estimates, %.2f s)\n",
-                      s.filtered_elements, s.candidates, s.certified_lambda, s.omega2_limit,
-                      s.global_lambda_unfiltered, s.lanczos_runs, s.certify_seconds);
+        std::snprintf(
+            line, sizeof line,
+            "  certified     %zu of %zu elements above the element bound filtered: Lanczos lambda_max\n"
+            "                %.4g 1/s^2 <= limit %.4g (unfiltered %.4g; %d estimates, %.2f s)\n",
+            s.filtered_elements, s.candidates, s.certified_lambda, s.omega2_limit, s.global_lambda_unfiltered,
+            s.lanczos_runs, s.certify_seconds);
         os << line;
         std::snprintf(line, sizeof line,
                       "                %zu of them must be filtered in any certified model at this dt (each "

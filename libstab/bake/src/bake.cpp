@@ -600,8 +600,9 @@ void store_filtered(const TetMesh& mesh, const Settings& settings, const Candida
 }
 
 /// The model's identity: the baked fixed mask (none when it fixes nothing) and the hashes of
-/// the mesh and of every setting that shaped the bake.
-void seal(const TetMesh& mesh, const Settings& settings, bool automatic, Model& model) {
+/// the mesh and of every setting that shaped the bake (`too_large`: the certified selection
+/// gave way to the element bound for the mesh's size).
+void seal(const TetMesh& mesh, const Settings& settings, bool automatic, bool too_large, Model& model) {
     if (!mesh.fixed.empty()) {
         model.fixed = mesh.fixed;
         if (std::none_of(model.fixed.begin(), model.fixed.end(), [](auto f) { return f != 0; }))
@@ -625,6 +626,9 @@ void seal(const TetMesh& mesh, const Settings& settings, bool automatic, Model& 
         settings.selection == FilterSelection::certified ? settings.certify_margin : 0.0};
     if (settings.treatment == Treatment::hybrid)
         extra.push_back(settings.hybrid_mass_limit);
+    // The size limit only where it took effect: below it, a certified bake keeps its identity.
+    if (too_large)
+        extra.push_back(static_cast<double>(settings.certify_max_elements));
     info.settings_hash = settings_hash(info, std::span<const double>(extra));
 }
 
@@ -690,7 +694,18 @@ Model bake(const TetMesh& mesh, const Settings& settings, Summary* summary, Elem
     Certification cert;
     cert.selected = nc;
     std::size_t necessary = 0;
-    if (settings.selection == FilterSelection::certified) {
+    std::string selection_note;
+    const bool too_large = settings.selection == FilterSelection::certified &&
+                           settings.certify_max_elements > 0 &&
+                           mesh.tets.size() > settings.certify_max_elements;
+    if (too_large) {
+        selection_note = "the mesh's " + std::to_string(mesh.tets.size()) +
+                         " elements are above certify-max-elements (" +
+                         std::to_string(settings.certify_max_elements) +
+                         "): the element bound selects (certify-max-elements = 0 certifies any size)";
+        stab::log(LogLevel::info, "bake: certified selection: " + selection_note);
+        cert.fell_back = true;
+    } else if (settings.selection == FilterSelection::certified) {
         // The fixed nodes the certificate leaves out of the spectrum (none unless the mesh marks each node).
         std::vector<std::uint8_t> fixed;
         if (mesh.fixed.size() == mesh.points.size())
@@ -702,14 +717,21 @@ Model bake(const TetMesh& mesh, const Settings& settings, Summary* summary, Elem
         cert = certify(settings, cop, step.omega2_limit, candidates);
         if (settings.treatment == Treatment::hybrid && !cert.fell_back)
             add_hybrid_mass(settings, cop, fixed, step.omega2_limit, candidates, cert, model);
+        if (cert.fell_back)
+            selection_note =
+                "with every element above the element bound filtered the Lanczos estimate is above (1 - "
+                "certify-margin) x the limit: the model is the element-bound one, which its element bound "
+                "certifies";
     }
     store_filtered(mesh, settings, candidates, cert.selected, model);
     info.treatment = settings.treatment;
     info.selection = cert.fell_back ? FilterSelection::element_bound : settings.selection;
     info.certified_lambda = cert.fell_back ? 0.0 : cert.certified_lambda;
-    seal(mesh, settings, step.automatic, model);
-    if (summary)
+    seal(mesh, settings, step.automatic, too_large, model);
+    if (summary) {
         *summary = summarize(model, settings, step, nc, necessary, cert);
+        summary->selection_note = std::move(selection_note);
+    }
     return model;
 }
 

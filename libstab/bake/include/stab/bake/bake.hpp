@@ -47,6 +47,11 @@ struct Settings {
     FilterSelection selection = FilterSelection::element_bound;
     /// Certified selection: accept when the Lanczos estimate is ≤ (1 − margin)·(safety·c/Δt)².
     double certify_margin = 0.01;
+    /// Certified selection on a mesh of more elements than this: the element bound selects
+    /// instead, with an info message (`Summary::selection_note` says why): the bisection's 10 to
+    /// 20 Lanczos estimates cost more than linearly in the mesh (docs/accuracy.md, "Default").
+    /// 0: any size.
+    std::size_t certify_max_elements = 0;
     /// Hybrid treatment's cost model: a selected element gets mass at its corners instead of the
     /// implicit treatment when their masses must grow by at most this fraction (se − 1, with
     /// se = μe / accepted limit; docs/accuracy.md, "Hybrid"). 0 gives the implicit treatment.
@@ -77,6 +82,9 @@ struct Summary {
         FilterSelection::element_bound;  ///< the model's: element-bound where certified fell back
     std::size_t candidates =
         0;  ///< elements above the element bound (all filtered with FilterSelection::element_bound)
+    /// Where the certified selection was asked for and the model is element-bound: why (the mesh
+    /// is above `certify_max_elements`, or no selection was certified). Empty otherwise.
+    std::string selection_note;
     std::size_t modal_constraints = 0;
     /// Certified selection: candidates whose μe (λmax of Ke scaled by its corners' assembled
     /// masses) alone exceeds ω²_limit. Each must be filtered in any certified model at this Δt:
