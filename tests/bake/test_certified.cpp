@@ -301,3 +301,82 @@ TEST(Certified, AMeshAboveCertifyMaxElementsTakesTheElementBound) {
     EXPECT_EQ(at_limit.filtered, unlimited.filtered);
     EXPECT_EQ(at_limit.info.settings_hash, unlimited.info.settings_hash);
 }
+
+// The certificate's operator, assembled in place, is M^-1/2 K M^-1/2 entry for entry (against a
+// dense sum of the element matrices, with a node fixed), and its product is the same to the bit
+// on one thread and on all (each row summed in one thread, in one order).
+TEST(Certified, TheOperatorIsTheScaledStiffnessOnAnyThreadCount) {
+    const TetMesh small = test::jittered_cube();
+    const Material mat{1e4, 0.3, 1000};
+    std::vector<double> mass(small.points.size(), 0.0);
+    for (const auto& t : small.tets) {
+        element::Corners x;
+        for (int i = 0; i < 4; ++i)
+            for (int k = 0; k < 3; ++k)
+                x(k, i) = small.points[static_cast<std::size_t>(t[i])][static_cast<std::size_t>(k)];
+        for (int i = 0; i < 4; ++i)
+            mass[static_cast<std::size_t>(t[i])] +=
+                element::corner_mass(element::signed_volume(x), mat.density);
+    }
+    std::vector<std::int32_t> tets;
+    for (const auto& t : small.tets)
+        tets.insert(tets.end(), t.begin(), t.end());
+    std::vector<std::uint8_t> fixed(small.points.size(), 0);
+    fixed[3] = 1;
+    auto element_matrix = [&](std::size_t e) {
+        element::Corners x;
+        for (int i = 0; i < 4; ++i)
+            for (int k = 0; k < 3; ++k)
+                x(k, i) = small.points[static_cast<std::size_t>(tets[4 * e + static_cast<std::size_t>(i)])]
+                                      [static_cast<std::size_t>(k)];
+        return element::stiffness(x, mat);
+    };
+    const bake::ScaledStiffness op(tets, mass, fixed, element_matrix);
+    const auto dof = op.node_dofs();
+    Eigen::MatrixXd expected = Eigen::MatrixXd::Zero(op.size(), op.size());
+    for (std::size_t e = 0; e < small.tets.size(); ++e) {
+        const element::Mat12 k = element_matrix(e);
+        for (int a = 0; a < 4; ++a)
+            for (int b = 0; b < 4; ++b) {
+                const auto na = static_cast<std::size_t>(tets[4 * e + static_cast<std::size_t>(a)]);
+                const auto nb = static_cast<std::size_t>(tets[4 * e + static_cast<std::size_t>(b)]);
+                if (dof[na] < 0 || dof[nb] < 0)
+                    continue;
+                expected.block<3, 3>(3 * dof[na], 3 * dof[nb]) +=
+                    k.block<3, 3>(3 * a, 3 * b) / std::sqrt(mass[na] * mass[nb]);
+            }
+    }
+    EXPECT_EQ(op.size(), 3 * static_cast<Eigen::Index>(small.points.size() - 1));
+    Eigen::MatrixXd got(op.size(), op.size());
+    Eigen::VectorXd unit = Eigen::VectorXd::Zero(op.size());
+    for (Eigen::Index j = 0; j < op.size(); ++j) {
+        unit(j) = 1;
+        op.apply(unit.data(), got.col(j).data());
+        unit(j) = 0;
+    }
+    EXPECT_LE((got - expected).cwiseAbs().maxCoeff(), 1e-12 * expected.cwiseAbs().maxCoeff());
+
+    // Large enough for the threaded product (≥ 10 000 free nodes).
+    const TetMesh big = bake::cube_mesh(22, 1.0);
+    std::vector<std::int32_t> big_tets;
+    for (const auto& t : big.tets)
+        big_tets.insert(big_tets.end(), t.begin(), t.end());
+    const std::vector<double> big_mass(big.points.size(), 1.0 / static_cast<double>(big.points.size()));
+    bake::ScaledStiffness big_op(big_tets, big_mass, {}, [&](std::size_t e) {
+        element::Corners x;
+        for (int i = 0; i < 4; ++i)
+            for (int k = 0; k < 3; ++k)
+                x(k, i) = big.points[static_cast<std::size_t>(big_tets[4 * e + static_cast<std::size_t>(i)])]
+                                    [static_cast<std::size_t>(k)];
+        return element::stiffness(x, mat);
+    });
+    ASSERT_GE(big_op.size(), 3 * 10000);
+    Eigen::VectorXd v = Eigen::VectorXd::LinSpaced(big_op.size(), -1.0, 2.0).array().sin();
+    Eigen::VectorXd one(big_op.size()), all(big_op.size());
+    big_op.set_threads(1);
+    big_op.apply(v.data(), one.data());
+    big_op.set_threads(0);
+    big_op.apply(v.data(), all.data());
+    EXPECT_TRUE(one == all);
+    EXPECT_GT(one.norm(), 0);
+}

@@ -119,7 +119,7 @@ TEST(SceneKeys, DefaultsAreTheLibrariesBarTheDocumentedOverrides) {
     bake::Settings bake_expected;
     bake_expected.treatment = Treatment::implicit;         // bake.treatment: the most accurate, measured
     bake_expected.selection = FilterSelection::certified;  // bake.selection: fewest filtered, measured
-    bake_expected.certify_max_elements = 250000;           // bake.certify-max-elements: the bake's cost
+    bake_expected.certify_max_elements = 500000;           // bake.certify-max-elements: the bake's cost
     expect_same(tool.bake, bake_expected);
 
     EXPECT_EQ(tool.validate.reorient, bake::ValidateOptions{}.reorient);

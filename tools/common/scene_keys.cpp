@@ -228,8 +228,8 @@ const Key keys[] = {
              bad(v.where, k.file_key(), v.text, "must be >= 0 (0: any size)");
          s.bake.certify_max_elements = static_cast<std::size_t>(n);
      },
-     [](const Scene& s) { return std::to_string(s.bake.certify_max_elements); }, "250000",
-     "the certificate's Lanczos estimates grow faster than the mesh: bakes of 4.6 s at 1e5 tets, 16 s and 1.2 GB at 2.6e5, 79 s at 1e6, docs/accuracy.md"},
+     [](const Scene& s) { return std::to_string(s.bake.certify_max_elements); }, "500000",
+     "the certificate's Lanczos estimates grow faster than the mesh: one-thread bakes of 1.4 s at 1e5 tets, 15 s and 0.34 GB at 5.2e5, 40 s at 1.1e6 (docs/accuracy.md)"},
     {"bake", "hybrid-mass-limit", "hybrid-mass-limit", "treatment hybrid: an element gets mass instead of the implicit treatment when its corners' masses grow by at most this fraction", Arity::one,
      [](Scene& s, const Key& k, const Value& v) { s.bake.hybrid_mass_limit = to_double(k, v); },
      [](const Scene& s) { return format_number(s.bake.hybrid_mass_limit); }},

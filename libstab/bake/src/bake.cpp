@@ -461,13 +461,22 @@ Certification certify(const Settings& settings, CertificateOperator& cop, double
     const std::size_t nc = c.size();
     Certification out;
     ScaledStiffness& op = cop.op;
+    op.set_threads(settings.threads);
     op.set_corrections(c.tets, cop.corrections);
     const double accept = (1 - settings.certify_margin) * omega2_limit;
     Eigen::VectorXd vec;
     auto estimate = [&](std::size_t k) {
+        const auto start = std::chrono::steady_clock::now();
         op.set_active(k);
         ++out.lanczos_runs;
         const LambdaMax r = lambda_max(op, settings.lanczos, &vec);
+        stab::log(LogLevel::debug,
+                  "bake: certified selection: " + std::to_string(k) + " filtered: lambda_max " +
+                      std::to_string(r.lambda_max) + " 1/s^2 (accepted up to " + std::to_string(accept) +
+                      "), " + std::to_string(r.restarts) + " restarts, " +
+                      std::to_string(
+                          std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count()) +
+                      " s");
         return r.lambda_max;
     };
     out.lambda_unfiltered = estimate(0);

@@ -7,9 +7,19 @@
 #include <random>
 #include <string>
 
+#include <utility>
+#include <vector>
+
 #include <Spectra/SymEigsSolver.h>
 
+#include "stab/config.hpp"
 #include "stab/core/error.hpp"
+
+#if STAB_WITH_TBB
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+#endif
 
 namespace stab::bake {
 
@@ -41,30 +51,63 @@ ScaledStiffness::ScaledStiffness(std::span<const std::int32_t> tets, std::span<c
         if (v < 0 || static_cast<std::size_t>(v) >= n)
             throw Exception("ScaledStiffness: node index out of range");
 
+    // The block pattern: each free node's free neighbours (itself included), sorted.
     const std::size_t nt = m_tets.size() / 4;
-    std::vector<Eigen::Triplet<double>> triplets;  // 16 bytes each, 144 per element
-    triplets.reserve(nt * 144);
+    const auto nf = static_cast<std::size_t>(free);
+    m_block_start.assign(nf + 1, 0);
+    {
+        std::vector<std::pair<std::int32_t, std::int32_t>> pairs;  // (row node, column node), free DOF / 3
+        pairs.reserve(nt * 16);
+        for (std::size_t e = 0; e < nt; ++e)
+            for (int a = 0; a < 4; ++a) {
+                const std::int64_t da =
+                    m_dof[static_cast<std::size_t>(m_tets[4 * e + static_cast<std::size_t>(a)])];
+                if (da < 0)
+                    continue;
+                for (int b = 0; b < 4; ++b) {
+                    const std::int64_t db =
+                        m_dof[static_cast<std::size_t>(m_tets[4 * e + static_cast<std::size_t>(b)])];
+                    if (db >= 0)
+                        pairs.emplace_back(static_cast<std::int32_t>(da), static_cast<std::int32_t>(db));
+                }
+            }
+        std::sort(pairs.begin(), pairs.end());
+        pairs.erase(std::unique(pairs.begin(), pairs.end()), pairs.end());
+        m_block_col.resize(pairs.size());
+        for (std::size_t k = 0; k < pairs.size(); ++k) {
+            ++m_block_start[static_cast<std::size_t>(pairs[k].first) + 1];
+            m_block_col[k] = pairs[k].second;
+        }
+        for (std::size_t r = 0; r < nf; ++r)
+            m_block_start[r + 1] += m_block_start[r];
+    }
+    m_values.assign(9 * m_block_col.size(), 0.0);
+    // Each element's blocks added in element order, as an assembly from triplets would sum them.
     for (std::size_t e = 0; e < nt; ++e) {
         const element::Mat12 k = element_matrix(e);
         for (int a = 0; a < 4; ++a) {
             const auto na = static_cast<std::size_t>(m_tets[4 * e + static_cast<std::size_t>(a)]);
-            if (m_dof[na] < 0)
+            const std::int64_t da = m_dof[na];
+            if (da < 0)
                 continue;
+            const auto row_begin = m_block_col.begin() + m_block_start[static_cast<std::size_t>(da)];
+            const auto row_end = m_block_col.begin() + m_block_start[static_cast<std::size_t>(da) + 1];
             for (int b = 0; b < 4; ++b) {
                 const auto nb = static_cast<std::size_t>(m_tets[4 * e + static_cast<std::size_t>(b)]);
-                if (m_dof[nb] < 0)
+                const std::int64_t db = m_dof[nb];
+                if (db < 0)
                     continue;
+                const auto block = static_cast<std::size_t>(
+                    std::lower_bound(row_begin, row_end, static_cast<std::int32_t>(db)) -
+                    m_block_col.begin());
                 const double s = m_inv_sqrt_mass[na] * m_inv_sqrt_mass[nb];
+                double* v = &m_values[9 * block];
                 for (int i = 0; i < 3; ++i)
                     for (int j = 0; j < 3; ++j)
-                        triplets.emplace_back(static_cast<int>(3 * m_dof[na] + i),
-                                              static_cast<int>(3 * m_dof[nb] + j),
-                                              s * k(3 * a + i, 3 * b + j));
+                        v[3 * i + j] += s * k(3 * a + i, 3 * b + j);
             }
         }
     }
-    m_base.resize(static_cast<Eigen::Index>(3 * free), static_cast<Eigen::Index>(3 * free));
-    m_base.setFromTriplets(triplets.begin(), triplets.end());
 }
 
 void ScaledStiffness::set_corrections(std::vector<std::int32_t> elements,
@@ -92,7 +135,7 @@ void ScaledStiffness::set_mass_scale(std::vector<double> scale) {
     }
     if (scale.size() != m_dof.size())
         throw Exception("ScaledStiffness: one mass scale per node");
-    m_scale.resize(m_base.rows());
+    m_scale.resize(size());
     for (std::size_t i = 0; i < scale.size(); ++i) {
         if (!(scale[i] > 0 && scale[i] <= 1))
             throw Exception("ScaledStiffness: mass scale of node " + std::to_string(i) + " outside (0, 1]");
@@ -105,12 +148,51 @@ void ScaledStiffness::set_mass_scale(std::vector<double> scale) {
 void ScaledStiffness::apply(const double* x_in, double* y) const {
     const double* x = x_in;
     if (m_scale.size() > 0) {  // S A S x
-        m_scaled_x = m_scale.cwiseProduct(Eigen::Map<const Eigen::VectorXd>(x_in, m_base.cols()));
+        m_scaled_x = m_scale.cwiseProduct(Eigen::Map<const Eigen::VectorXd>(x_in, size()));
         x = m_scaled_x.data();
     }
-    Eigen::Map<const Eigen::VectorXd> xv(x, m_base.cols());
-    Eigen::Map<Eigen::VectorXd> yv(y, m_base.rows());
-    yv.noalias() = m_base * xv;
+    const Eigen::Index n = size();
+    Eigen::Map<Eigen::VectorXd> yv(y, n);
+    // Three rows (one node) at a time: each block's column DOFs are read once for its 9 entries.
+    // Each row's sum still runs over its columns in increasing order, one addition at a time,
+    // so the product is that of the scalar compressed rows to the bit.
+    auto rows = [&](std::size_t begin, std::size_t end) {
+        for (std::size_t d = begin; d < end; ++d) {
+            double s0 = 0, s1 = 0, s2 = 0;
+            const auto kend = static_cast<std::size_t>(m_block_start[d + 1]);
+            for (auto k = static_cast<std::size_t>(m_block_start[d]); k < kend; ++k) {
+                const double* v = &m_values[9 * k];
+                const double* xc = x + 3 * static_cast<std::size_t>(m_block_col[k]);
+                const double x0 = xc[0], x1 = xc[1], x2 = xc[2];
+                s0 += v[0] * x0;
+                s0 += v[1] * x1;
+                s0 += v[2] * x2;
+                s1 += v[3] * x0;
+                s1 += v[4] * x1;
+                s1 += v[5] * x2;
+                s2 += v[6] * x0;
+                s2 += v[7] * x1;
+                s2 += v[8] * x2;
+            }
+            y[3 * d] = s0;
+            y[3 * d + 1] = s1;
+            y[3 * d + 2] = s2;
+        }
+    };
+    const std::size_t nodes = m_block_start.size() - 1;
+#if STAB_WITH_TBB
+    if (m_threads != 1 && nodes >= 10000) {
+        tbb::task_arena arena(m_threads > 0 ? m_threads : tbb::task_arena::automatic);
+        arena.execute([&] {
+            tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nodes, 1024),
+                              [&](const tbb::blocked_range<std::size_t>& r) { rows(r.begin(), r.end()); });
+        });
+    } else {
+        rows(0, nodes);
+    }
+#else
+    rows(0, nodes);
+#endif
     for (std::size_t c = 0; c < m_active; ++c) {
         const auto e = static_cast<std::size_t>(m_elements[c]);
         element::Vec12 u = element::Vec12::Zero();

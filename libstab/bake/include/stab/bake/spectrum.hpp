@@ -62,7 +62,11 @@ public:
     /// which is M'^-1/2 (K + Σ Ce) M'^-1/2 for the raised masses M'. Nothing is re-assembled.
     void set_mass_scale(std::vector<double> scale);
 
-    Eigen::Index size() const noexcept { return m_base.rows(); }
+    /// Threads of apply() (0: all; 1 by default). The product is the same to the bit for every
+    /// count: each row's sum runs in one thread, in one order.
+    void set_threads(int threads) noexcept { m_threads = threads; }
+
+    Eigen::Index size() const noexcept { return 3 * (static_cast<Eigen::Index>(m_block_start.size()) - 1); }
     /// #nodes: the node's first free DOF divided by 3 (its DOFs are 3d, 3d+1, 3d+2), −1 if fixed.
     std::span<const std::int64_t> node_dofs() const noexcept { return m_dof; }
     /// y = A x over the free DOFs.
@@ -71,7 +75,14 @@ public:
     Eigen::MatrixXd dense() const;
 
 private:
-    Eigen::SparseMatrix<double> m_base;    // scaled base, free DOFs
+    // The scaled base over the free DOFs in compressed block rows: free node d's 3×3 blocks
+    // are m_block_start[d] .. m_block_start[d + 1], one per free neighbour (itself included) in
+    // increasing order, each 9 values row by row. Assembled in place from the elements, so that
+    // no 144-entries-per-element triplet list is ever held.
+    std::vector<std::int64_t> m_block_start;  // free nodes + 1
+    std::vector<std::int32_t> m_block_col;    // per block: the neighbour's free DOF / 3
+    std::vector<double> m_values;             // 9 per block
+    int m_threads = 1;
     std::vector<std::int32_t> m_tets;      // #tets × 4
     std::vector<std::int64_t> m_dof;       // #nodes: first free DOF / 3, or -1
     std::vector<double> m_inv_sqrt_mass;   // #nodes
