@@ -166,6 +166,9 @@ void add_sliver(TetMesh& m, const Face& f) {
 void add_small_tets(TetMesh& m) {
     const std::array<Point, 4> cube_corner = {Point{0, 0, 0}, Point{1, 1, 0}, Point{1, 0, 1}, Point{0, 1, 1}};
     for (int k = 0; k < 4; ++k) {
+        // STAB_STABILITY_TET=k keeps only the tet of edge 10^-(k+1) (for experiments).
+        if (const char* only = std::getenv("STAB_STABILITY_TET"); only && std::atoi(only) != k)
+            continue;
         const Point v = cube_corner[std::size_t(k)];
         std::int32_t shared = -1;
         for (std::size_t i = 0; i < m.points.size(); ++i)
@@ -260,7 +263,18 @@ Outcome run_case(const MeshCase& mc, const Material& mat) {
     s.dt = s.safety * 2.0 / std::sqrt(well_omega2);
     s.threads = 1;
     bake::Summary summary;
-    const stab::Model model = bake::bake(mesh, s, &summary);
+    stab::Model model = bake::bake(mesh, s, &summary);
+    // STAB_STABILITY_MASS=1 runs the mass-scaling rival instead of the filtered model: the
+    // unfiltered model with each element above the limit given corner mass (for experiments;
+    // every variant then runs that one model, and the filter's assertions do not apply).
+    if (std::getenv("STAB_STABILITY_MASS")) {
+        model = bench::unfiltered(model);
+        const double cs =
+            s.safety * stability_radius(Integrator::symplectic_euler, 0.0, summary.dt) / summary.dt;
+        const auto scaled = bench::scale_mass(model, cs * cs);
+        std::printf("mass scaling: %zu elements, %.3g %% mass added\n", scaled.scaled_elements,
+                    scaled.added_mass_percent);
+    }
     o.dt = summary.dt;
     o.gain = summary.gain;
     o.filtered = summary.filtered_elements;
@@ -319,6 +333,10 @@ Outcome run_case(const MeshCase& mc, const Material& mat) {
             scene.projection.tolerance = 1e-8;
             scene.implicit.scheme = scheme;
             scene.corotational = variant.corotational;
+            // STAB_STABILITY_ROTATION_ITERATIONS=n: rotation-extraction iterations per step (for
+            // experiments).
+            if (const char* iterations = std::getenv("STAB_STABILITY_ROTATION_ITERATIONS"))
+                scene.rotation_iterations = std::atoi(iterations);
             scene.filtered_treatment = variant.treatment;
             scene.filtered_rotation =
                 variant.rotation == runtime::FilteredRotation::patch ? chosen : variant.rotation;
@@ -468,8 +486,7 @@ void run_suite(bool (*take_mesh)(const std::string&), const std::vector<double>&
                           << fmt("%g", rho) << " | " << fmt("%.3g", o.dt) << " | " << fmt("%.3g", o.gain)
                           << " | " << o.filtered << " | " << fmt("%.4f", o.lambda_ratio) << " | "
                           << fmt("%.3f", o.linear.energy_ratio) << ", " << fmt("%.2f", o.linear.growth)
-                          << " | " << fmt("%.3f", o.corotational.energy_ratio) << ", "
-                          << fmt("%.2f", o.corotational.growth) << " | "
+                          << " | " << run_cell(o.corotational) << " | "
                           << fmt("%.3f", o.implicit_linear.energy_ratio) << ", "
                           << fmt("%.2f", o.implicit_linear.growth) << " | "
                           << run_cell(o.implicit_corotational) << " | " << run_cell(o.filter_linear) << " | "
