@@ -70,7 +70,9 @@ private:
     void apply_system(const std::vector<double>& x, std::vector<double>& y) const noexcept;
     void factor_block_jacobi() noexcept;
     void precondition(bool rest_frame, const std::vector<double>& r, std::vector<double>& z) const noexcept;
-    double cg_stop_scale(bool rest_frame) noexcept;
+    double cg_stop_scale(bool rest_frame, bool velocity) noexcept;
+    bool nodes_met(double factor) const noexcept;  // every light node's r_iᵀz_i ≤ factor × its stop
+    void find_light_nodes() noexcept;
     bool solve(StepState& s, ProjectionReport& rep,
                bool velocity) noexcept;               // CG or CHOLMOD, with the fallback
     void rotated_modes(const StepState& s) noexcept;  // m_u ← √σ Δt Re We per element
@@ -121,11 +123,14 @@ private:
     std::vector<double> m_vold;
     bool m_have_old = false;
     int m_fallbacks = 0;
-    std::vector<std::int32_t> m_local;      // count × 4: local free node, or -1 (fixed)
-    std::vector<std::int32_t> m_nodes;      // local → global node
-    std::vector<double> m_mass;             // local, kg
-    std::vector<std::int32_t> m_slot;       // count × 144: CHOLMOD value slot (upper triangle), or -1
-    std::vector<std::int32_t> m_diag_slot;  // 3 × local
+    std::vector<std::int32_t> m_local;   // count × 4: local free node, or -1 (fixed)
+    std::vector<std::int32_t> m_nodes;   // local → global node
+    std::vector<double> m_mass;          // local, kg
+    std::vector<std::uint32_t> m_light;  // local nodes under a millionth of the mean mass (find_light_nodes)
+    std::vector<double> m_node_stop;     // per light node: its CG stop on r_iᵀz_i (J), cg_stop_scale
+    std::vector<double> m_block_norm;  // per light node × 2: |D_i|_F and |D_i⁻¹|_F of its diagonal block
+    std::vector<std::int32_t> m_slot;  // count × 144: CHOLMOD value slot (upper triangle), or -1
+    std::vector<std::int32_t> m_diag_slot;                         // 3 × local
     std::vector<double> m_rhs, m_sol, m_r, m_z, m_p, m_q, m_prec;  // 3 × local
     std::vector<double> m_vstar,
         m_correction;  // 3 × local: this step's v*, the last step's v⁺ − v* (CG's warm start)

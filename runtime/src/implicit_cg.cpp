@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <limits>
 #include <vector>
 
 #include "forces.hpp"
@@ -188,8 +189,34 @@ void ImplicitRemovedStiffness::factor_block_jacobi() noexcept {
             }
         }
     }
+    // The light nodes' blocks' Frobenius norms before and after the inversion, for the CG's
+    // rounding floor (cg_stop_scale).
+    auto norm9 = [](const double* b) {
+        double sum = 0;
+        for (int k = 0; k < 9; ++k)
+            sum += b[k] * b[k];
+        return std::sqrt(sum);
+    };
+    m_block_norm.resize(2 * m_light.size());
+    for (std::size_t j = 0; j < m_light.size(); ++j)
+        m_block_norm[2 * j] = norm9(&m_prec[9 * m_light[j]]);
     for (std::size_t i = 0; i < nl; ++i)
         invert3(&m_prec[9 * i]);
+    for (std::size_t j = 0; j < m_light.size(); ++j)
+        m_block_norm[2 * j + 1] = norm9(&m_prec[9 * m_light[j]]);
+}
+
+void ImplicitRemovedStiffness::find_light_nodes() noexcept {
+    // Nodes under a millionth of the mean mass of the system (cg_stop_scale says why).
+    constexpr double light = 1e-6;
+    const std::size_t nl = m_nodes.size();
+    double mass = 0;
+    for (std::size_t i = 0; i < nl; ++i)
+        mass += m_mass[i];
+    m_light.clear();
+    for (std::size_t i = 0; i < nl; ++i)
+        if (m_mass[i] < light * mass / static_cast<double>(nl))
+            m_light.push_back(static_cast<std::uint32_t>(i));
 }
 
 void ImplicitRemovedStiffness::precondition(bool rest_frame, const std::vector<double>& r,
@@ -199,30 +226,80 @@ void ImplicitRemovedStiffness::precondition(bool rest_frame, const std::vector<d
     cg_kernels().blocks3(m_prec.data(), r.data(), z.data(), m_nodes.size());
 }
 
-double ImplicitRemovedStiffness::cg_stop_scale(bool rest_frame) noexcept {
-    // The preconditioned norm of b plus the kinetic scale v*ᵀ M v* (both J): b alone vanishes
-    // when the motion is steady, and the error of δ is an error of v⁺. The rest-frame start
-    // already holds P b in m_z0; otherwise m_q (free until the iteration) takes it.
+double ImplicitRemovedStiffness::cg_stop_scale(bool rest_frame, bool velocity) noexcept {
+    // The stop is relative to b plus the velocity at hand (b alone vanishes when the motion is
+    // steady, and the error of δ is an error of v⁺), in energy: the preconditioned norm of b
+    // plus the kinetic energy. The total alone lets a node whose mass is a negligible share of
+    // it keep an error as large as its own motion: a node under a millionth of the mean mass (a
+    // tet that hangs by a node on a body 10¹² times heavier, or any part of the system that
+    // light) also gets a stop of its own, b_iᵀ(P b)_i + m_i |v_i|² plus its mass share of the
+    // total, which a stiff removed mode, whose flywheel turns a velocity error into (ωeΔt)² times
+    // its energy, needs. The velocity is the velocity solve's last corrected v₋ (every scheme but
+    // backward, whose b = M v* does not vanish), not v*: v* holds the explicit kick of the full
+    // stiffness, which on a stiff removed mode is about (ωeΔt)² times that mode's energy (10⁴
+    // for a 10⁻⁴ tet on a unit cube's step). The rest-frame start already holds P b in m_z0;
+    // otherwise m_q (free until the iteration) takes it. Returns the total's stop (J^½);
+    // m_node_stop holds each light node's, squared (J).
     const std::vector<double>* zb = &m_z0;
     if (!rest_frame) {
         precondition(false, m_rhs, m_q);
         zb = &m_q;
     }
-    double kinetic = 0;
-    for (std::size_t i = 0; i < m_nodes.size(); ++i)
-        for (int a = 0; a < 3; ++a)
-            kinetic += m_mass[i] * m_vstar[3 * i + static_cast<std::size_t>(a)] *
-                       m_vstar[3 * i + static_cast<std::size_t>(a)];
-    return std::sqrt(std::max(dot(m_rhs, *zb), 0.0) + kinetic);
+    const std::vector<double>& v = velocity && m_theta > 0 ? m_vfree_old : m_vstar;
+    const std::size_t nl = m_nodes.size();
+    auto own = [&](std::size_t i) {
+        double sum = 0;
+        for (std::size_t a = 0; a < 3; ++a) {
+            const std::size_t q = 3 * i + a;
+            sum += m_rhs[q] * (*zb)[q] + m_mass[i] * v[q] * v[q];
+        }
+        return sum;
+    };
+    double total = 0, mass = 0;
+    for (std::size_t i = 0; i < nl; ++i) {
+        total += own(i);
+        mass += m_mass[i];
+    }
+    total = std::max(total, 0.0);
+    const double tol2 = m_settings.cg_tolerance * m_settings.cg_tolerance;
+    // A node's residual cannot go below the rounding of its row of the product, about ε times
+    // its diagonal block times the unknown (a stiff removed mode's block is up to 10¹¹ times
+    // the mass): its stop is at least that floor, seen through its preconditioner block.
+    m_node_stop.resize(m_light.size());
+    if (!m_light.empty()) {
+        double unknown = 0;
+        for (std::size_t q = 0; q < 3 * nl; ++q)
+            unknown = std::max(unknown, std::abs((*zb)[q]));
+        constexpr double rounding = 64 * std::numeric_limits<double>::epsilon();
+        for (std::size_t j = 0; j < m_light.size(); ++j) {
+            const std::size_t i = m_light[j];
+            const double floor_i = rounding * m_block_norm[2 * j] * unknown;
+            m_node_stop[j] = std::max(tol2 * (std::max(own(i), 0.0) + total * m_mass[i] / mass),
+                                      floor_i * floor_i * m_block_norm[2 * j + 1]);
+        }
+    }
+    return std::sqrt(tol2 * total);
+}
+
+bool ImplicitRemovedStiffness::nodes_met(double factor) const noexcept {
+    for (std::size_t j = 0; j < m_light.size(); ++j) {
+        const std::size_t q = 3 * static_cast<std::size_t>(m_light[j]);
+        const double own = m_r[q] * m_z[q] + m_r[q + 1] * m_z[q + 1] + m_r[q + 2] * m_z[q + 2];
+        if (!(own <= factor * m_node_stop[j]))
+            return false;
+    }
+    return true;
 }
 
 bool ImplicitRemovedStiffness::solve_cg(StepState& s, int& iterations, bool velocity) noexcept {
     const std::size_t n3 = 3 * m_nodes.size();
     const CgKernels& kernels = cg_kernels();
     const bool rest_frame = m_rest && factor_rest_frame(s.dt);
+    find_light_nodes();
     // Block-Jacobi preconditioner: the inverse of each node's 3×3 diagonal block (also where
-    // the rest-frame factorisation failed).
-    if (!rest_frame)
+    // the rest-frame factorisation failed; with it, where there are light nodes, for their
+    // blocks' norms in the stop's rounding floor).
+    if (!rest_frame || !m_light.empty())
         factor_block_jacobi();
 
     // Warm start: v⁺ ≈ v* plus the last step's correction v⁺ − v* (zero after a state change),
@@ -238,16 +315,20 @@ bool ImplicitRemovedStiffness::solve_cg(StepState& s, int& iterations, bool velo
     } else
         for (std::size_t q = 0; q < n3; ++q)
             m_sol[q] = m_vstar[q] - m_vminus[q] + (have_kept ? kept[q] : 0.0);
-    const double stop = m_settings.cg_tolerance * cg_stop_scale(rest_frame);
+    const double stop = cg_stop_scale(rest_frame, velocity);
     apply_system(m_sol, m_q);
     for (std::size_t i = 0; i < n3; ++i)
         m_r[i] = m_rhs[i] - m_q[i];
     precondition(rest_frame, m_r, m_z);
     m_p = m_z;
     double rz = dot(m_r, m_z);
-    // Stop on the preconditioned residual relative to the scale above.
+    // Stop on the preconditioned residual relative to the scales above, in total and at every
+    // node (a NaN meets neither).
+    auto met = [&](double rz_now, double factor) {
+        return std::sqrt(std::max(rz_now, 0.0)) <= factor * stop && nodes_met(factor * factor);
+    };
     iterations = 0;
-    while (std::sqrt(std::max(rz, 0.0)) > stop) {
+    while (!met(rz, 1)) {
         if (iterations >= m_settings.cg_max_iterations)
             return false;
         apply_system(m_p, m_q);
@@ -271,7 +352,7 @@ bool ImplicitRemovedStiffness::solve_cg(StepState& s, int& iterations, bool velo
         for (std::size_t i = 0; i < n3; ++i)
             m_r[i] = m_rhs[i] - m_q[i];
         precondition(rest_frame, m_r, m_z);
-        if (!(std::sqrt(std::max(dot(m_r, m_z), 0.0)) <= 10 * stop))
+        if (!met(dot(m_r, m_z), 10))
             return false;
     }
     for (std::size_t i = 0; i < n3; ++i)

@@ -332,6 +332,14 @@ Outcome run_case(const MeshCase& mc, const Material& mat) {
             runtime::Scene scene;
             scene.projection.tolerance = 1e-8;
             scene.implicit.scheme = scheme;
+            // STAB_STABILITY_SOLVER=cholmod (or cg) and STAB_STABILITY_CG_TOLERANCE=t replace the
+            // implicit treatment's solver and its CG's stop (for experiments).
+            if (const char* solver = std::getenv("STAB_STABILITY_SOLVER"))
+                scene.implicit.solver = std::string(solver) == "cholmod" ? runtime::ImplicitSolver::cholmod
+                                        : std::string(solver) == "cg"    ? runtime::ImplicitSolver::cg
+                                                                         : runtime::ImplicitSolver::automatic;
+            if (const char* tolerance = std::getenv("STAB_STABILITY_CG_TOLERANCE"))
+                scene.implicit.cg_tolerance = std::atof(tolerance);
             scene.corotational = variant.corotational;
             // STAB_STABILITY_ROTATION_ITERATIONS=n: rotation-extraction iterations per step (for
             // experiments).
@@ -460,18 +468,18 @@ void run_suite(bool (*take_mesh)(const std::string&), const std::vector<double>&
                     EXPECT_LE(o.implicit_linear.growth, 1.5);
                     // With corotational forces and rotations from the patch (their derivative in the
                     // forces and, for the implicit treatment, in the velocity solve's matrix), the
-                    // implicit treatment with its default (damped) scheme and the filter alone keep
-                    // the linear bound too; with each element's own rotation the implicit one is
-                    // reported, not asserted (docs/stability.md, "Rotations from the patch").
-                    // Not on the tets that hang by one node ("sizes", and the mixed mesh that has
-                    // them): at this speed the smallest spins by about a radian a step, and in the
-                    // patch's frame its spin is a mechanism that drifts (reported).
+                    // implicit treatment with its default (damped) scheme keeps the linear bound in
+                    // every case, and the filter alone does on the embedded elements; with each
+                    // element's own rotation the implicit one is reported, not asserted
+                    // (docs/stability.md, "Rotations from the patch"). The filter alone is not
+                    // asserted on the tets that hang by one node ("sizes", and the mixed mesh that
+                    // has them): at this speed the smallest spins by about a radian a step, and the
+                    // filtered tet strains by order one (reported; the mass-scaling rival
+                    // diverges there too).
                     const bool hangs_by_a_node = mc.name.rfind("sizes", 0) == 0 || mc.name == "mixed";
-                    std::vector<const Run*> bounded = {&o.filter_linear};
-                    if (!hangs_by_a_node) {
+                    std::vector<const Run*> bounded = {&o.filter_linear, &o.implicit_corotational};
+                    if (!hangs_by_a_node)
                         bounded.push_back(&o.filter_corotational);
-                        bounded.push_back(&o.implicit_corotational);
-                    }
                     for (const Run* r : bounded) {
                         EXPECT_EQ(r->steps, filtered_steps) << runtime::step_status_name(r->status);
                         EXPECT_LE(r->energy_ratio, linear_bound);
