@@ -141,6 +141,7 @@ std::unique_ptr<ImplicitRemovedStiffness> ImplicitRemovedStiffness::create(
     t->m_mass.resize(nl);
     for (std::size_t i = 0; i < nl; ++i)
         t->m_mass[i] = mass[static_cast<std::size_t>(nodes[i])];
+    t->find_light_nodes();
     for (auto* v : {&t->m_rhs, &t->m_sol, &t->m_r, &t->m_z, &t->m_p, &t->m_q, &t->m_vstar, &t->m_correction,
                     &t->m_vminus, &t->m_acc_correction, &t->m_vfree_old})
         v->assign(n3, 0.0);

@@ -72,7 +72,7 @@ private:
     void precondition(bool rest_frame, const std::vector<double>& r, std::vector<double>& z) const noexcept;
     double cg_stop_scale(bool rest_frame, bool velocity) noexcept;
     bool nodes_met(double factor) const noexcept;  // every light node's r_iᵀz_i ≤ factor × its stop
-    void find_light_nodes() noexcept;
+    void find_light_nodes() noexcept;  // m_light and m_total_mass, from m_mass (once, at creation)
     bool solve(StepState& s, ProjectionReport& rep,
                bool velocity) noexcept;               // CG or CHOLMOD, with the fallback
     void rotated_modes(const StepState& s) noexcept;  // m_u ← √σ Δt Re We per element
@@ -127,6 +127,7 @@ private:
     std::vector<std::int32_t> m_nodes;   // local → global node
     std::vector<double> m_mass;          // local, kg
     std::vector<std::uint32_t> m_light;  // local nodes under a millionth of the mean mass (find_light_nodes)
+    double m_total_mass = 0;             // kg, Σ m_mass (find_light_nodes)
     std::vector<double> m_node_stop;     // per light node: its CG stop on r_iᵀz_i (J), cg_stop_scale
     std::vector<double> m_block_norm;  // per light node × 2: |D_i|_F and |D_i⁻¹|_F of its diagonal block
     std::vector<std::int32_t> m_slot;  // count × 144: CHOLMOD value slot (upper triangle), or -1

@@ -207,15 +207,16 @@ void ImplicitRemovedStiffness::factor_block_jacobi() noexcept {
 }
 
 void ImplicitRemovedStiffness::find_light_nodes() noexcept {
-    // Nodes under a millionth of the mean mass of the system (cg_stop_scale says why).
+    // Nodes under a millionth of the mean mass of the system (cg_stop_scale says why); the masses
+    // are fixed when the treatment is made, and so is this.
     constexpr double light = 1e-6;
     const std::size_t nl = m_nodes.size();
-    double mass = 0;
+    m_total_mass = 0;
     for (std::size_t i = 0; i < nl; ++i)
-        mass += m_mass[i];
+        m_total_mass += m_mass[i];
     m_light.clear();
     for (std::size_t i = 0; i < nl; ++i)
-        if (m_mass[i] < light * mass / static_cast<double>(nl))
+        if (m_mass[i] < light * m_total_mass / static_cast<double>(nl))
             m_light.push_back(static_cast<std::uint32_t>(i));
 }
 
@@ -255,11 +256,9 @@ double ImplicitRemovedStiffness::cg_stop_scale(bool rest_frame, bool velocity) n
         }
         return sum;
     };
-    double total = 0, mass = 0;
-    for (std::size_t i = 0; i < nl; ++i) {
+    double total = 0;
+    for (std::size_t i = 0; i < nl; ++i)
         total += own(i);
-        mass += m_mass[i];
-    }
     total = std::max(total, 0.0);
     const double tol2 = m_settings.cg_tolerance * m_settings.cg_tolerance;
     // A node's residual cannot go below the rounding of its row of the product, about ε times
@@ -274,7 +273,7 @@ double ImplicitRemovedStiffness::cg_stop_scale(bool rest_frame, bool velocity) n
         for (std::size_t j = 0; j < m_light.size(); ++j) {
             const std::size_t i = m_light[j];
             const double floor_i = rounding * m_block_norm[2 * j] * unknown;
-            m_node_stop[j] = std::max(tol2 * (std::max(own(i), 0.0) + total * m_mass[i] / mass),
+            m_node_stop[j] = std::max(tol2 * (std::max(own(i), 0.0) + total * m_mass[i] / m_total_mass),
                                       floor_i * floor_i * m_block_norm[2 * j + 1]);
         }
     }
@@ -295,7 +294,6 @@ bool ImplicitRemovedStiffness::solve_cg(StepState& s, int& iterations, bool velo
     const std::size_t n3 = 3 * m_nodes.size();
     const CgKernels& kernels = cg_kernels();
     const bool rest_frame = m_rest && factor_rest_frame(s.dt);
-    find_light_nodes();
     // Block-Jacobi preconditioner: the inverse of each node's 3×3 diagonal block (also where
     // the rest-frame factorisation failed; with it, where there are light nodes, for their
     // blocks' norms in the stop's rounding floor).
