@@ -306,31 +306,33 @@ TEST(Certified, AMeshAboveCertifyMaxElementsTakesTheElementBound) {
 // dense sum of the element matrices, with a node fixed), and its product is the same to the bit
 // on one thread and on all (each row summed in one thread, in one order).
 TEST(Certified, TheOperatorIsTheScaledStiffnessOnAnyThreadCount) {
-    const TetMesh small = test::jittered_cube();
     const Material mat{1e4, 0.3, 1000};
-    std::vector<double> mass(small.points.size(), 0.0);
-    for (const auto& t : small.tets) {
+    // Element t of a mesh: its corners, its stiffness, and the mesh's tets as one flat array.
+    auto mesh_corners = [](const TetMesh& m, std::size_t t) {
         element::Corners x;
         for (int i = 0; i < 4; ++i)
             for (int k = 0; k < 3; ++k)
-                x(k, i) = small.points[static_cast<std::size_t>(t[i])][static_cast<std::size_t>(k)];
-        for (int i = 0; i < 4; ++i)
-            mass[static_cast<std::size_t>(t[i])] +=
-                element::corner_mass(element::signed_volume(x), mat.density);
-    }
-    std::vector<std::int32_t> tets;
-    for (const auto& t : small.tets)
-        tets.insert(tets.end(), t.begin(), t.end());
+                x(k, i) = m.points[static_cast<std::size_t>(m.tets[t][static_cast<std::size_t>(i)])]
+                                  [static_cast<std::size_t>(k)];
+        return x;
+    };
+    auto flat_tets = [](const TetMesh& m) {
+        std::vector<std::int32_t> tets;
+        for (const auto& t : m.tets)
+            tets.insert(tets.end(), t.begin(), t.end());
+        return tets;
+    };
+
+    const TetMesh small = test::jittered_cube();
+    std::vector<double> mass(small.points.size(), 0.0);
+    for (std::size_t t = 0; t < small.tets.size(); ++t)
+        for (const auto v : small.tets[t])
+            mass[static_cast<std::size_t>(v)] +=
+                element::corner_mass(element::signed_volume(mesh_corners(small, t)), mat.density);
+    const std::vector<std::int32_t> tets = flat_tets(small);
     std::vector<std::uint8_t> fixed(small.points.size(), 0);
     fixed[3] = 1;
-    auto element_matrix = [&](std::size_t e) {
-        element::Corners x;
-        for (int i = 0; i < 4; ++i)
-            for (int k = 0; k < 3; ++k)
-                x(k, i) = small.points[static_cast<std::size_t>(tets[4 * e + static_cast<std::size_t>(i)])]
-                                      [static_cast<std::size_t>(k)];
-        return element::stiffness(x, mat);
-    };
+    auto element_matrix = [&](std::size_t e) { return element::stiffness(mesh_corners(small, e), mat); };
     const bake::ScaledStiffness op(tets, mass, fixed, element_matrix);
     const auto dof = op.node_dofs();
     Eigen::MatrixXd expected = Eigen::MatrixXd::Zero(op.size(), op.size());
@@ -358,17 +360,9 @@ TEST(Certified, TheOperatorIsTheScaledStiffnessOnAnyThreadCount) {
 
     // Large enough for the threaded product (≥ 10 000 free nodes).
     const TetMesh big = bake::cube_mesh(22, 1.0);
-    std::vector<std::int32_t> big_tets;
-    for (const auto& t : big.tets)
-        big_tets.insert(big_tets.end(), t.begin(), t.end());
     const std::vector<double> big_mass(big.points.size(), 1.0 / static_cast<double>(big.points.size()));
-    bake::ScaledStiffness big_op(big_tets, big_mass, {}, [&](std::size_t e) {
-        element::Corners x;
-        for (int i = 0; i < 4; ++i)
-            for (int k = 0; k < 3; ++k)
-                x(k, i) = big.points[static_cast<std::size_t>(big_tets[4 * e + static_cast<std::size_t>(i)])]
-                                    [static_cast<std::size_t>(k)];
-        return element::stiffness(x, mat);
+    bake::ScaledStiffness big_op(flat_tets(big), big_mass, {}, [&](std::size_t e) {
+        return element::stiffness(mesh_corners(big, e), mat);
     });
     ASSERT_GE(big_op.size(), 3 * 10000);
     Eigen::VectorXd v = Eigen::VectorXd::LinSpaced(big_op.size(), -1.0, 2.0).array().sin();

@@ -74,10 +74,10 @@ enum class FilteredRotation : std::uint8_t {
     /// element that shares a node with it (not across a node where the mesh's parts touch only
     /// at a vertex or an edge: a tet hanging by a node takes its own frame). Its well-shaped
     /// neighbours dominate, so the rotation does not follow the element's own stiff modes
-    /// (docs/stability.md, "Rotations from the patch"); exact for rigid motion. The forces include the
-    /// rotation's derivative (the
-    /// reaction of each piece's torque on its patch nodes), so momentum and angular momentum are
-    /// kept. Stabler on extreme elements under white noise, but on the liver sample it costs
+    /// (docs/stability.md, "Rotations from the patch"); exact for rigid motion. The forces include
+    /// the rotation's derivative (the reaction of each piece's torque on its patch nodes), so
+    /// momentum and angular momentum are kept. Stabler on extreme elements under white noise, but on the
+    /// liver sample it costs
     /// accuracy (docs/stability.md), so it is not the default.
     patch = 0,
     /// The polar rotation of its own deformation gradient, like every other element (default).
