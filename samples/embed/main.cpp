@@ -1,6 +1,8 @@
 // SPDX-License-Identifier: MIT
-// stab_embed: load a baked model (.stab), hang it under gravity from its lowest nodes, step it
-// and print a few numbers. The smallest complete use of the runtime's API.
+// stab_embed: load a baked model (.stab), hang it under gravity, step it and print a few numbers.
+// The smallest complete use of the runtime's API. It hangs from the nodes the bake fixed (a
+// certified model's step relies on them: the runtime refuses a scene that frees one), or, when
+// the model fixes none, from its lowest nodes.
 //
 //   stab_embed model.stab [steps]
 
@@ -22,7 +24,8 @@ int main(int argc, char** argv) {
     stab::set_log_sink(
         [](stab::LogLevel, std::string_view m) { std::fprintf(stderr, "%.*s\n", int(m.size()), m.data()); });
 
-    // The scene: gravity along −z, the nodes near the bottom fixed (a box below z_min + 1%).
+    // The scene: gravity along −z; the model's fixed nodes (an empty Scene::fixed keeps them), or
+    // those near the bottom (a box below z_min + 1%) when it has none.
     stab::runtime::Scene scene;
     scene.gravity = {0, 0, -9.81};
     scene.damping = 1.0;
@@ -34,15 +37,18 @@ int main(int argc, char** argv) {
         return 1;
     }
     const auto& rest = loaded.value().model().rest_positions;
-    double zmin = rest[2], zmax = rest[2];
-    for (std::size_t i = 2; i < rest.size(); i += 3) {
-        zmin = std::min(zmin, rest[i]);
-        zmax = std::max(zmax, rest[i]);
+    const auto& baked_fixed = loaded.value().model().fixed;
+    if (std::none_of(baked_fixed.begin(), baked_fixed.end(), [](auto f) { return f != 0; })) {
+        double zmin = rest[2], zmax = rest[2];
+        for (std::size_t i = 2; i < rest.size(); i += 3) {
+            zmin = std::min(zmin, rest[i]);
+            zmax = std::max(zmax, rest[i]);
+        }
+        stab::runtime::FixedSet base;
+        base.a = {-1e30, -1e30, -1e30};
+        base.b = {1e30, 1e30, zmin + 0.01 * (zmax - zmin)};
+        scene.fixed.push_back(base);
     }
-    stab::runtime::FixedSet base;
-    base.a = {-1e30, -1e30, -1e30};
-    base.b = {1e30, 1e30, zmin + 0.01 * (zmax - zmin)};
-    scene.fixed.push_back(base);
     auto created = stab::runtime::Simulation::create(loaded.value().model(), scene);
     if (!created.ok()) {
         std::fprintf(stderr, "%s\n", created.error().message.c_str());
