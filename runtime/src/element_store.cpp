@@ -99,6 +99,53 @@ std::vector<std::int32_t> node_fans(const Model& model, const std::vector<std::u
     return fan;
 }
 
+// Append group k's patch (the nodes in `nodes`, in any order and with repeats) and its
+// shape-match weights g = w (X − C)/ρ² (FilteredElements), and start every member of the group
+// from its first member's quaternion. The group is the last one in group_offset.
+void add_patch(FilteredElements& filtered, const Model& model, std::vector<std::int32_t>& nodes) {
+    std::sort(nodes.begin(), nodes.end());
+    nodes.erase(std::unique(nodes.begin(), nodes.end()), nodes.end());
+    // Positions relative to the patch's first node, so that the centroid's rounding is that
+    // of the patch's size, not of its distance from the origin: a light tet hanging from a
+    // heavy node has its centroid within 10⁻¹¹ of its size from that node, and Σ g = 0, on
+    // which the shape match's independence of translation rests, would otherwise hold only to
+    // the rounding of the absolute coordinates.
+    const double* origin = &model.rest_positions[3 * static_cast<std::size_t>(nodes.front())];
+    auto offset = [&](std::int32_t v, std::size_t a) {
+        return model.rest_positions[3 * static_cast<std::size_t>(v) + a] - origin[a];
+    };
+    double total = 0, centroid[3] = {0, 0, 0};
+    for (std::int32_t v : nodes) {
+        const double w = model.node_mass[static_cast<std::size_t>(v)];
+        total += w;
+        for (std::size_t a = 0; a < 3; ++a)
+            centroid[a] += w * offset(v, a);
+    }
+    for (double& c : centroid)
+        c /= total;
+    double spread = 0;  // Σ w|X − C|² / 3 with normalised w
+    for (std::int32_t v : nodes) {
+        const double w = model.node_mass[static_cast<std::size_t>(v)] / total;
+        for (std::size_t a = 0; a < 3; ++a) {
+            const double d = offset(v, a) - centroid[a];
+            spread += w * d * d;
+        }
+    }
+    spread /= 3;
+    for (std::int32_t v : nodes) {
+        const double w = model.node_mass[static_cast<std::size_t>(v)] / total;
+        filtered.patch_node.push_back(v);
+        for (std::size_t a = 0; a < 3; ++a)
+            filtered.patch_g.push_back(w * (offset(v, a) - centroid[a]) / spread);
+    }
+    filtered.patch_offset.push_back(static_cast<std::uint32_t>(filtered.patch_node.size()));
+    const std::size_t k = filtered.patch_offset.size() - 2;
+    const auto lead = static_cast<std::size_t>(filtered.group_member[filtered.group_offset[k]]);
+    for (std::uint32_t m = filtered.group_offset[k] + 1; m < filtered.group_offset[k + 1]; ++m)
+        std::copy_n(&filtered.quat[4 * lead], 4,
+                    &filtered.quat[4 * static_cast<std::size_t>(filtered.group_member[m])]);
+}
+
 }  // namespace
 
 void build_rotation_patches(FilteredElements& filtered, const Model& model) {
@@ -176,9 +223,9 @@ void build_rotation_patches(FilteredElements& filtered, const Model& model) {
         filtered.group_offset.push_back(static_cast<std::uint32_t>(filtered.group_member.size()));
     }
 
-    // Each group's patch and its shape-match weights.
+    // Each group's patch: the corners of every element around a member's corner, in its fan.
     const std::size_t ng = filtered.group_offset.size() - 1;
-    filtered.patch_offset.assign(ng + 1, 0);
+    filtered.patch_offset.assign(1, 0);
     filtered.patch_node.clear();
     filtered.patch_g.clear();
     std::vector<std::int32_t> nodes;
@@ -195,47 +242,23 @@ void build_rotation_patches(FilteredElements& filtered, const Model& model) {
                             nodes.push_back(model.tets[4 * static_cast<std::size_t>(around[j]) + q]);
             }
         }
-        std::sort(nodes.begin(), nodes.end());
-        nodes.erase(std::unique(nodes.begin(), nodes.end()), nodes.end());
-        // Positions relative to the patch's first node, so that the centroid's rounding is that
-        // of the patch's size, not of its distance from the origin: a light tet hanging from a
-        // heavy node has its centroid within 10⁻¹¹ of its size from that node, and Σ g = 0, on
-        // which the shape match's independence of translation rests, would otherwise hold only to
-        // the rounding of the absolute coordinates.
-        const double* origin = &model.rest_positions[3 * static_cast<std::size_t>(nodes.front())];
-        auto offset = [&](std::int32_t v, std::size_t a) {
-            return model.rest_positions[3 * static_cast<std::size_t>(v) + a] - origin[a];
-        };
-        double total = 0, centroid[3] = {0, 0, 0};
-        for (std::int32_t v : nodes) {
-            const double w = model.node_mass[static_cast<std::size_t>(v)];
-            total += w;
-            for (std::size_t a = 0; a < 3; ++a)
-                centroid[a] += w * offset(v, a);
-        }
-        for (double& c : centroid)
-            c /= total;
-        double spread = 0;  // Σ w|X − C|² / 3 with normalised w
-        for (std::int32_t v : nodes) {
-            const double w = model.node_mass[static_cast<std::size_t>(v)] / total;
-            for (std::size_t a = 0; a < 3; ++a) {
-                const double d = offset(v, a) - centroid[a];
-                spread += w * d * d;
-            }
-        }
-        spread /= 3;
-        for (std::int32_t v : nodes) {
-            const double w = model.node_mass[static_cast<std::size_t>(v)] / total;
-            filtered.patch_node.push_back(v);
-            for (std::size_t a = 0; a < 3; ++a)
-                filtered.patch_g.push_back(w * (offset(v, a) - centroid[a]) / spread);
-        }
-        filtered.patch_offset[k + 1] = static_cast<std::uint32_t>(filtered.patch_node.size());
-        // Every member starts from the group's first member's quaternion.
-        const auto lead = static_cast<std::size_t>(filtered.group_member[filtered.group_offset[k]]);
-        for (std::uint32_t m = filtered.group_offset[k] + 1; m < filtered.group_offset[k + 1]; ++m)
-            std::copy_n(&filtered.quat[4 * lead], 4,
-                        &filtered.quat[4 * static_cast<std::size_t>(filtered.group_member[m])]);
+        add_patch(filtered, model, nodes);
+    }
+}
+
+void build_corner_patches(FilteredElements& filtered, const Model& model) {
+    filtered.group_offset.assign(1, 0);
+    filtered.group_member.clear();
+    filtered.patch_offset.assign(1, 0);
+    filtered.patch_node.clear();
+    filtered.patch_g.clear();
+    std::vector<std::int32_t> nodes;
+    for (std::size_t i = 0; i < filtered.count; ++i) {
+        filtered.group_member.push_back(static_cast<std::int32_t>(i));
+        filtered.group_offset.push_back(static_cast<std::uint32_t>(filtered.group_member.size()));
+        nodes.assign(filtered.nodes.begin() + static_cast<std::ptrdiff_t>(4 * i),
+                     filtered.nodes.begin() + static_cast<std::ptrdiff_t>(4 * i + 4));
+        add_patch(filtered, model, nodes);
     }
 }
 

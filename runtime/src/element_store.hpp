@@ -31,4 +31,8 @@ void fill_filtered(FilteredElements& filtered, std::size_t i, const Model& model
 /// a cut changes the elements.
 void build_rotation_patches(FilteredElements& filtered, const Model& model);
 
+/// Make every filtered element a group of its own whose patch is its four corners
+/// (FilteredRotation::corners). Called again after a cut changes the elements.
+void build_corner_patches(FilteredElements& filtered, const Model& model);
+
 }  // namespace stab::runtime::detail

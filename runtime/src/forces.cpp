@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cstdlib>
 #include <cstring>
+#include <limits>
 #include <string_view>
 
 namespace stab::runtime::detail {
@@ -86,8 +87,10 @@ STAB_INLINE PolarHessian<T> polar_hessian(const T s[9]) {
 }
 
 // One refinement of the unit quaternion q towards the rotation of the polar decomposition of F.
+// Where given, *step gets the Newton step's size |ω|₁ in radians (infinite where the fallback
+// step was taken): the error left after it is of order its square.
 template <class T>
-STAB_INLINE void refine(const T f[9], T q[4]) {
+STAB_INLINE void refine(const T f[9], T q[4], T* step = nullptr) {
     T r[9], s[9];
     quat_to_matrix(q, r);
     rt_times(r, f, s);
@@ -104,6 +107,9 @@ STAB_INLINE void refine(const T f[9], T q[4]) {
     const T w1 = sel(newton_ok, c01 * b0 + c11 * b1 + c12 * b2, b1);
     const T w2 = sel(newton_ok, c02 * b0 + c12 * b1 + c22 * b2, b2);
     const T den = sel(newton_ok, det, vabs(tr) + 1e-9);
+    if (step)
+        *step = sel(newton_ok, (vabs(w0) + vabs(w1) + vabs(w2)) / den,
+                    T{} + std::numeric_limits<double>::infinity());
     // Cayley quaternion of u = ω / (4 max(1, |ω|₁)): p = ((1 − |u|²), 2u) / (1 + |u|²), exactly
     // unit, a rotation by about |ω| capped near one radian; with ω = w/den and M = max(den, |w|₁)
     // this needs a single division.
@@ -425,10 +431,15 @@ STAB_INLINE void group_rotation(FilteredElements& fe, std::size_t k, const doubl
     shape_match(fe, k, x, f);
     const auto lead = static_cast<std::size_t>(fe.group_member[fe.group_offset[k]]);
     double* q = &fe.quat[lead * 4];
-    // At least four refinements: the forces take R for the polar factor of the shape match
-    // (group_rotation_forces), and a group is one 3 × 3 polar decomposition.
-    for (int it = 0; it < std::max(iterations, 4); ++it)
-        refine(f, q);
+    // Up to four refinements, or `iterations` if more, until R is the polar factor of the shape
+    // match to rounding: the forces take it for that (group_torque_reaction), and a group is one
+    // 3 × 3 polar decomposition. Warm-started, Newton gets there in one or two.
+    for (int it = 0; it < std::max(iterations, 4); ++it) {
+        double step = 0;
+        refine(f, q, &step);
+        if (step <= 1e-8)
+            break;  // Newton's error after a step of 1e-8 rad is of order 1e-16
+    }
     renormalize(q);
     double r[9];
     quat_to_matrix(q, r);
@@ -452,9 +463,10 @@ STAB_INLINE void all_filtered_rotations(FilteredElements& fe, const double* x, i
 // Element e's stored stiffness applied in its frame: u = Reᵀ ve − x0e when `displacement` (the
 // positions' displacement, corner_displacements), u = Reᵀ ve otherwise (a product; Re = I when
 // not corotational), g = K u, and sign · Re g added into out at its corners; ½ uᵀ g is added to
-// energy.
+// energy, and Σc uc × gc to torque where given (group_torque_reaction).
 STAB_INLINE void filtered_apply(const FilteredElements& fe, std::size_t e, const double* v, bool displacement,
-                                bool corotational, double sign, double* out, double& energy) {
+                                bool corotational, double sign, double* out, double& energy,
+                                double* torque = nullptr) {
     const std::int32_t* nd = &fe.nodes[e * 4];
     const double* r = &fe.rotation[e * 9];
     static constexpr double identity[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
@@ -484,43 +496,31 @@ STAB_INLINE void filtered_apply(const FilteredElements& fe, std::size_t e, const
             p[a] += sign *
                     (corotational ? r[a * 3] * gc[0] + r[a * 3 + 1] * gc[1] + r[a * 3 + 2] * gc[2] : gc[a]);
     }
+    if (torque)
+        for (int c = 0; c < 4; ++c) {
+            // u × g, not (u + X) × g: without the rounding of Σ X × g, large for a stiff element
+            const double* uc = u + 3 * c;
+            const double* gc = g + 3 * c;
+            torque[0] += uc[1] * gc[2] - uc[2] * gc[1];
+            torque[1] += uc[2] * gc[0] - uc[0] * gc[2];
+            torque[2] += uc[0] * gc[1] - uc[1] * gc[0];
+        }
 }
 
 // The patch rotation's share of a group's forces. The filtered energy E = Σ ½ ueᵀ K'e ue, with
 // ue = Rᵀ xe − Xe, also varies through R(x), the polar factor of the group's shape match
 // A = Σn xn g̃nᵀ. With δR = R [ω]×, δE = −ω·T, T = Σ (Rᵀ xc) × gc over the members' corners
-// (g = K'u), which is Σ uc × gc since Σ Xc × gc = 0 (K' annihilates the rest shape's rotations);
-// the polar condition skew(Rᵀ A) = 0 gives B ω = vee(Rᵀ δA − δAᵀ R) with B = tr(S) I − S,
-// S = Rᵀ A; so δE = Σn δxn · R (g̃n × q) with q = B⁻¹ T, and patch node n gets the force
-// −R (g̃n × q). With it the forces are the gradient of E, and they carry no net force or torque.
-// `stiffness` is K'e for the filter alone and the full Ke for the implicit treatment, whose
-// velocity solve takes the removed part's share implicitly, this derivative included
+// (g = K'u; filtered_apply sums it), which is Σ uc × gc since Σ Xc × gc = 0 (K' annihilates the
+// rest shape's rotations); the polar condition skew(Rᵀ A) = 0 gives B ω = vee(Rᵀ δA − δAᵀ R) with
+// B = tr(S) I − S, S = Rᵀ A; so δE = Σn δxn · R (g̃n × q) with q = B⁻¹ T, and patch node n gets
+// the force −R (g̃n × q). With it the forces are the gradient of E, and they carry no net force
+// or torque. `stiffness` is K'e for the filter alone and the full Ke for the implicit treatment,
+// whose velocity solve takes the removed part's share implicitly, this derivative included
 // (implicit_columns.cpp; docs/stability.md, "Rotations from the patch").
-STAB_INLINE void group_rotation_forces(const FilteredElements& fe, std::size_t k, const double* x,
-                                       double* fout) {
+STAB_INLINE void group_torque_reaction(const FilteredElements& fe, std::size_t k, const double* x,
+                                       const double t[3], double* fout) {
     const auto lead = static_cast<std::size_t>(fe.group_member[fe.group_offset[k]]);
     const double* r = &fe.rotation[lead * 9];  // row-major, shared by the members
-    double t[3] = {};
-    for (std::uint32_t j = fe.group_offset[k]; j < fe.group_offset[k + 1]; ++j) {
-        const auto e = static_cast<std::size_t>(fe.group_member[j]);
-        double u[12];
-        corner_displacements(fe, e, r, x, u);
-        const double* kk = &fe.stiffness[e * 144];
-        for (int c = 0; c < 4; ++c) {
-            double g[3];
-            for (int a = 0; a < 3; ++a) {
-                double sum = 0;
-                for (int b = 0; b < 12; ++b)
-                    sum += kk[(c * 3 + a) * 12 + b] * u[b];
-                g[a] = sum;
-            }
-            // u × g, not (u + X) × g: without the rounding of Σ X × g, large for a stiff element
-            const double* uc = u + 3 * c;
-            t[0] += uc[1] * g[2] - uc[2] * g[1];
-            t[1] += uc[2] * g[0] - uc[0] * g[2];
-            t[2] += uc[0] * g[1] - uc[1] * g[0];
-        }
-    }
     double a[9], sm[9];
     shape_match(fe, k, x, a);
     rt_times(r, a, sm);  // S = Rᵀ A
@@ -546,11 +546,18 @@ STAB_INLINE double filtered_impl(FilteredElements& fe, const double* x, double* 
     double energy = 0;
     if (corotational)
         all_filtered_rotations(fe, x, iterations);
-    for (std::size_t e = 0; e < fe.count; ++e)
-        filtered_apply(fe, e, x, true, corotational, -1.0, fout, energy);
-    if (corotational)
-        for (std::size_t k = 0; k < fe.group_count(); ++k)
-            group_rotation_forces(fe, k, x, fout);
+    if (!corotational || fe.group_count() == 0) {
+        for (std::size_t e = 0; e < fe.count; ++e)
+            filtered_apply(fe, e, x, true, corotational, -1.0, fout, energy);
+        return energy;
+    }
+    for (std::size_t k = 0; k < fe.group_count(); ++k) {
+        double t[3] = {0, 0, 0};
+        for (std::uint32_t j = fe.group_offset[k]; j < fe.group_offset[k + 1]; ++j)
+            filtered_apply(fe, static_cast<std::size_t>(fe.group_member[j]), x, true, true, -1.0, fout,
+                           energy, t);
+        group_torque_reaction(fe, k, x, t, fout);
+    }
     return energy;
 }
 

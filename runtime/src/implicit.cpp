@@ -321,6 +321,8 @@ void ImplicitRemovedStiffness::rotated_modes(const StepState& s) noexcept {
     }
     if (m_patch)
         patch_levers(s);
+    if (m_folded)
+        fold_levers(s);
 }
 
 double ImplicitRemovedStiffness::added_kinetic_energy(std::span<const double> v, double dt) const noexcept {

@@ -92,6 +92,13 @@ private:
     void patch_column(std::size_t k, std::size_t e, std::uint32_t m, std::vector<double>& col) const noexcept;
     double patch_added_energy(std::span<const double> v) const noexcept;  // Σ (Weᵀ ue(v))², no σΔt²
     bool m_patch = false;
+    // Every group is one element whose patch is its own corners (FilteredRotation::corners, or
+    // patch rotations where every group hangs by a node): a column's patch part then lies on its
+    // element's corners, and the hot products run the plain kernels on the folded columns
+    // m_uf = Ue + the lever's share R (pm × g̃c) at each corner c.
+    bool m_folded = false;
+    std::vector<double> m_uf;
+    void fold_levers(const StepState& s) noexcept;
     std::vector<std::int32_t> m_patch_local;   // per patch entry: local free node, or -1
     std::vector<std::int32_t> m_corner_patch;  // count × 4: the corner's patch entry in its group
     std::vector<double> m_lever_w, m_lever;    // 3 per column: B⁻¹ τm, and √σΔt times it

@@ -156,15 +156,14 @@ void ImplicitRemovedStiffness::apply_system(const std::vector<double>& x,
     for (std::size_t i = 0; i < nl; ++i)
         for (int a = 0; a < 3; ++a)
             y[3 * i + static_cast<std::size_t>(a)] = m_mass[i] * x[3 * i + static_cast<std::size_t>(a)];
-    if (m_patch)
+    if (m_patch && !m_folded)
         return patch_product(x.data(), y.data());
+    const double* u = m_folded ? m_uf.data() : m_u.data();
 #if (defined(__x86_64__) || defined(__i386__)) && !defined(STAB_NATIVE_BUILD)
     if (use_avx2_kernels())
-        return removed_product_avx2(m_filtered->count, m_local.data(), m_wofs.data(), m_u.data(), x.data(),
-                                    y.data());
+        return removed_product_avx2(m_filtered->count, m_local.data(), m_wofs.data(), u, x.data(), y.data());
 #endif
-    removed_product_baseline(m_filtered->count, m_local.data(), m_wofs.data(), m_u.data(), x.data(),
-                             y.data());
+    removed_product_baseline(m_filtered->count, m_local.data(), m_wofs.data(), u, x.data(), y.data());
 }
 
 void ImplicitRemovedStiffness::factor_block_jacobi() noexcept {
@@ -173,16 +172,17 @@ void ImplicitRemovedStiffness::factor_block_jacobi() noexcept {
     for (std::size_t i = 0; i < nl; ++i)
         for (int a = 0; a < 3; ++a)
             m_prec[9 * i + static_cast<std::size_t>(4 * a)] = m_mass[i];
-    if (m_patch)
+    if (m_patch && !m_folded)
         patch_block_jacobi();
-    for (std::size_t e = 0; !m_patch && e < m_filtered->count; ++e) {
+    const std::vector<double>& columns = m_folded ? m_uf : m_u;
+    for (std::size_t e = 0; (!m_patch || m_folded) && e < m_filtered->count; ++e) {
         for (int a = 0; a < 4; ++a) {
             const std::int32_t la = m_local[4 * e + static_cast<std::size_t>(a)];
             if (la < 0)
                 continue;
             double* pb = &m_prec[9 * static_cast<std::size_t>(la)];
             for (std::uint32_t m = m_wofs[e]; m < m_wofs[e + 1]; ++m) {
-                const double* u = &m_u[12 * m + static_cast<std::size_t>(3 * a)];
+                const double* u = &columns[12 * m + static_cast<std::size_t>(3 * a)];
                 for (int i = 0; i < 3; ++i)
                     for (int j = 0; j < 3; ++j)
                         pb[3 * i + j] += u[i] * u[j];

@@ -75,6 +75,29 @@ void ImplicitRemovedStiffness::setup_patch() noexcept {
     }
     m_lever_w.assign(3 * (m_w.size() / 12), 0.0);
     m_lever.assign(m_lever_w.size(), 0.0);
+    m_folded = true;
+    for (std::size_t k = 0; k < f.group_count() && m_folded; ++k)
+        m_folded =
+            f.group_offset[k + 1] - f.group_offset[k] == 1 && f.patch_offset[k + 1] - f.patch_offset[k] == 4;
+    m_uf.assign(m_folded ? m_u.size() : 0, 0.0);
+}
+
+void ImplicitRemovedStiffness::fold_levers(const StepState& s) noexcept {
+    const FilteredElements& f = *s.filtered;
+    for (std::size_t k = 0; k < f.group_count(); ++k) {
+        const auto e = static_cast<std::size_t>(f.group_member[f.group_offset[k]]);
+        const double* r = &f.rotation[9 * e];
+        for (std::uint32_t m = m_wofs[e]; m < m_wofs[e + 1]; ++m)
+            for (std::size_t c = 0; c < 4; ++c) {
+                double t[3];
+                cross(&m_lever[3 * m], &f.patch_g[3 * static_cast<std::size_t>(m_corner_patch[4 * e + c])],
+                      t);
+                double* col = &m_uf[12 * m + 3 * c];
+                for (std::size_t a = 0; a < 3; ++a)
+                    col[a] = m_u[12 * m + 3 * c + a];
+                r_add(r, t, col);
+            }
+    }
 }
 
 void ImplicitRemovedStiffness::patch_levers(const StepState& s) noexcept {

@@ -246,6 +246,8 @@ std::string Simulation::Impl::build_treatment() {
     filtered.stiffness = model.filtered_stiffness;  // K'e; the implicit treatment puts Ke back
     if (scene.corotational && scene.filtered_rotation == FilteredRotation::patch) {
         detail::build_rotation_patches(filtered, model);
+    } else if (scene.corotational && scene.filtered_rotation == FilteredRotation::corners) {
+        detail::build_corner_patches(filtered, model);
     } else {
         for (auto* offsets : {&filtered.group_offset, &filtered.patch_offset})
             offsets->clear();

@@ -1,7 +1,8 @@
 // SPDX-License-Identifier: MIT
-// The filtered elements' rotations taken from their patch (FilteredRotation::patch): the forces
-// are the gradient of the energy the runtime reports, rotation's derivative included, so they
-// conserve linear and angular momentum (docs/stability.md, "Rotations from the patch").
+// The filtered elements' rotations taken from their patch (FilteredRotation::patch) or from their
+// own corners' shape match (FilteredRotation::corners, the default): the forces are the gradient
+// of the energy the runtime reports, rotation's derivative included, so they conserve linear and
+// angular momentum (docs/stability.md, "Rotations from the patch", "Rotations from the corners").
 #include <algorithm>
 #include <cmath>
 #include <random>
@@ -35,12 +36,15 @@ stab::Model filtered_wedges() {
 }
 
 Simulation patch_simulation(const stab::Model& model,
-                            runtime::FilteredTreatmentKind treatment = runtime::FilteredTreatmentKind::none) {
+                            runtime::FilteredTreatmentKind treatment = runtime::FilteredTreatmentKind::none,
+                            runtime::FilteredRotation rotation = runtime::FilteredRotation::patch,
+                            runtime::ImplicitSolver solver = runtime::ImplicitSolver::cholmod) {
     Scene scene;
     scene.dt = model.info.dt;
     scene.filtered_treatment = treatment;
-    scene.implicit.solver = runtime::ImplicitSolver::cholmod;  // exact solves: conservation to rounding
-    scene.filtered_rotation = runtime::FilteredRotation::patch;
+    scene.implicit.solver = solver;  // CHOLMOD: exact solves, conservation to rounding
+    scene.implicit.cg_tolerance = 1e-13;
+    scene.filtered_rotation = rotation;
     scene.rotation_iterations = 16;  // converged polar factors: the gradient is that of the exact energy
     scene.fixed.clear();
     auto r = Simulation::create(model, scene);
@@ -69,9 +73,11 @@ struct Deformed {
     std::vector<double> x, f;
 };
 Deformed deformed_state(const stab::Model& model, unsigned seed, double amplitude, std::mt19937& rng,
-                        runtime::FilteredTreatmentKind treatment = runtime::FilteredTreatmentKind::none) {
+                        runtime::FilteredTreatmentKind treatment = runtime::FilteredTreatmentKind::none,
+                        runtime::FilteredRotation rotation = runtime::FilteredRotation::patch,
+                        runtime::ImplicitSolver solver = runtime::ImplicitSolver::cholmod) {
     rng.seed(seed);
-    Deformed d{patch_simulation(model, treatment), deformed(model, rng, amplitude), {}};
+    Deformed d{patch_simulation(model, treatment, rotation, solver), deformed(model, rng, amplitude), {}};
     EXPECT_TRUE(d.sim.set_positions(d.x));
     d.f.resize(d.x.size());
     EXPECT_TRUE(d.sim.internal_forces(d.f));
@@ -85,11 +91,12 @@ double elastic_at(Simulation& sim, const std::vector<double>& x) {
 
 }  // namespace
 
-TEST(PatchRotation, FilteredForcesAreTheGradientOfTheEnergy) {
+// The filter alone's forces against a central difference of its energy along random directions.
+void expect_forces_are_the_gradient(runtime::FilteredRotation rotation) {
     const stab::Model model = filtered_wedges();
     ASSERT_GT(model.filtered.size(), 0u);
     std::mt19937 rng;
-    auto [sim, x, f] = deformed_state(model, 7, 0.05, rng);
+    auto [sim, x, f] = deformed_state(model, 7, 0.05, rng, runtime::FilteredTreatmentKind::none, rotation);
     std::normal_distribution<double> n(0, 1);
     for (int trial = 0; trial < 5; ++trial) {
         std::vector<double> d(x.size());
@@ -108,12 +115,20 @@ TEST(PatchRotation, FilteredForcesAreTheGradientOfTheEnergy) {
     }
 }
 
+TEST(PatchRotation, FilteredForcesAreTheGradientOfTheEnergy) {
+    expect_forces_are_the_gradient(runtime::FilteredRotation::patch);
+}
+TEST(CornerRotation, FilteredForcesAreTheGradientOfTheEnergy) {
+    expect_forces_are_the_gradient(runtime::FilteredRotation::corners);
+}
+
 // The forces of `treatment` at a seeded deformed state carry no net force (to 1e-12 of Σ |f||x|)
 // and no net torque (to 1e-10).
-void expect_no_net_force_or_torque(runtime::FilteredTreatmentKind treatment) {
+void expect_no_net_force_or_torque(runtime::FilteredTreatmentKind treatment,
+                                   runtime::FilteredRotation rotation = runtime::FilteredRotation::patch) {
     const stab::Model model = filtered_wedges();
     std::mt19937 rng;
-    const auto [sim, x, f] = deformed_state(model, 11, 0.1, rng, treatment);
+    const auto [sim, x, f] = deformed_state(model, 11, 0.1, rng, treatment, rotation);
     double net[3] = {}, torque[3] = {}, scale = 0;
     for (std::size_t i = 0; i < x.size() / 3; ++i) {
         const double* p = &x[3 * i];
@@ -141,16 +156,21 @@ TEST(PatchRotation, FilteredForcesHaveNoNetForceOrTorque) {
 TEST(PatchRotation, ImplicitTreatmentForcesHaveNoNetForceOrTorque) {
     expect_no_net_force_or_torque(runtime::FilteredTreatmentKind::implicit);
 }
+TEST(CornerRotation, FilteredForcesHaveNoNetForceOrTorque) {
+    expect_no_net_force_or_torque(runtime::FilteredTreatmentKind::none, runtime::FilteredRotation::corners);
+    expect_no_net_force_or_torque(runtime::FilteredTreatmentKind::implicit,
+                                  runtime::FilteredRotation::corners);
+}
 
 // The velocity solve's matrix Σ Jeᵀ ΔKe Je, with the patch rotation's derivative in Je, annihilates
 // the rigid motions of the deformed state, so its correction carries no net force or torque: a
 // free, deformed, spinning body keeps its linear and angular momentum step after step (exactly,
 // with the direct solver). Without the derivative (the corners' Re ΔKe Reᵀ alone) a deformed
 // element's rigid rotation reads as removed-mode velocity and the correction turns the body.
-TEST(PatchRotation, ImplicitTreatmentKeepsLinearAndAngularMomentum) {
+void expect_momentum_kept(runtime::FilteredRotation rotation) {
     const stab::Model model = filtered_wedges();
     std::mt19937 rng;
-    auto d = deformed_state(model, 5, 0.05, rng, runtime::FilteredTreatmentKind::implicit);
+    auto d = deformed_state(model, 5, 0.05, rng, runtime::FilteredTreatmentKind::implicit, rotation);
     const std::size_t n = d.x.size() / 3;
     std::normal_distribution<double> noise(0, 1);
     std::vector<double> v(d.x.size());
@@ -190,6 +210,42 @@ TEST(PatchRotation, ImplicitTreatmentKeepsLinearAndAngularMomentum) {
         EXPECT_NEAR(lin[a], lin0[a], 1e-10 * scale) << "axis " << a;
         EXPECT_NEAR(ang[a], ang0[a], 1e-10 * scale) << "axis " << a;
     }
+}
+
+TEST(PatchRotation, ImplicitTreatmentKeepsLinearAndAngularMomentum) {
+    expect_momentum_kept(runtime::FilteredRotation::patch);
+}
+TEST(CornerRotation, ImplicitTreatmentKeepsLinearAndAngularMomentum) {
+    expect_momentum_kept(runtime::FilteredRotation::corners);
+}
+
+// With the corners' rotations the CG runs the plain kernels on columns that hold the rotation's
+// derivative at the element's own corners; CHOLMOD assembles the same matrix from the patch
+// terms. Both solves of the same deformed, spinning state agree to the CG's tolerance.
+TEST(CornerRotation, TheCgOnFoldedColumnsSolvesWhatCholmodSolves) {
+    const stab::Model model = filtered_wedges();
+    std::vector<std::vector<double>> after;
+    for (const auto solver : {runtime::ImplicitSolver::cholmod, runtime::ImplicitSolver::cg}) {
+        std::mt19937 rng;
+        auto d = deformed_state(model, 5, 0.05, rng, runtime::FilteredTreatmentKind::implicit,
+                                runtime::FilteredRotation::corners, solver);
+        std::vector<double> v(d.x.size());
+        for (std::size_t i = 0; i < v.size() / 3; ++i) {
+            v[3 * i] = -d.x[3 * i + 1];
+            v[3 * i + 1] = d.x[3 * i];
+        }
+        ASSERT_TRUE(d.sim.set_velocities(v));
+        ASSERT_FALSE(runtime::is_failure(d.sim.step()));
+        const auto u = d.sim.velocities();
+        after.emplace_back(u.begin(), u.end());
+    }
+    double diff = 0, norm = 0;
+    for (std::size_t i = 0; i < after[0].size(); ++i) {
+        diff = std::max(diff, std::abs(after[0][i] - after[1][i]));
+        norm = std::max(norm, std::abs(after[0][i]));
+    }
+    EXPECT_GT(norm, 0.1);
+    EXPECT_LE(diff, 1e-8 * norm);
 }
 
 namespace {

@@ -36,7 +36,7 @@ const bool baseline_forced = [] { return ::setenv("STAB_RUNTIME_KERNEL", "baseli
 
 constexpr std::uint64_t pinned_cache_hash = 0xbf75f87f1a178494ULL;  // samples/wedges, wedges.scene settings
 constexpr std::uint64_t pinned_steps_hash =
-    0x369f7e456cb3d45eULL;  // 1000 steps of wedges.scene, baseline kernel
+    0xaa70526b82598456ULL;  // 1000 steps of wedges.scene, baseline kernel
 
 stab::Model bake_wedges(int threads) {
     TetMesh mesh = mesh::read_mesh(std::filesystem::path(STAB_SOURCE_DIR) / "samples/wedges/wedge_stack.msh");

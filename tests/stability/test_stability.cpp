@@ -231,6 +231,9 @@ struct Outcome {
     Run implicit_linear,
         implicit_corotational;               ///< the implicit treatment (the tools' default), the same two
     Run filter_linear, filter_corotational;  ///< the filter alone (treatment none), the same two
+    /// Corotational with the runtime's default rotation (FilteredRotation::corners) above; these
+    /// take it from the patch (FilteredRotation::patch)
+    Run implicit_corotational_patch, filter_corotational_patch;
     Run implicit_own_rotation;  ///< implicit, corotational, each filtered element rotated by its own F
                                 ///< (FilteredRotation::element)
     double unfiltered_lambda_ratio = 0;
@@ -297,28 +300,33 @@ Outcome run_case(const MeshCase& mc, const Material& mat) {
     // then the runtime's default corotational forces; for the baked treatment (the paper's class
     // constraints) and for the implicit one, whose scheme keeps the energy with the added
     // inertia ½σΔt² vᵀΔK v bounded.
+    using runtime::FilteredRotation;
     using runtime::FilteredTreatmentKind;
+    // STAB_STABILITY_ROTATION=element (or patch, corners) replaces the runtime's default rotation
+    // in the columns that run it (for experiments).
+    const char* rotation_env = std::getenv("STAB_STABILITY_ROTATION");
+    const std::string rotation_name = rotation_env ? rotation_env : "";
+    const FilteredRotation standard = rotation_name == "element"   ? FilteredRotation::element
+                                      : rotation_name == "patch"   ? FilteredRotation::patch
+                                      : rotation_name == "corners" ? FilteredRotation::corners
+                                                                   : runtime::Scene{}.filtered_rotation;
     struct Variant {
         FilteredTreatmentKind treatment;
         bool corotational;
-        runtime::FilteredRotation rotation;
+        FilteredRotation rotation;
         Run* run;
     };
     const Variant variants[] = {
-        {FilteredTreatmentKind::baked, false, runtime::FilteredRotation::patch, &o.linear},
-        {FilteredTreatmentKind::baked, true, runtime::FilteredRotation::patch, &o.corotational},
-        {FilteredTreatmentKind::implicit, false, runtime::FilteredRotation::patch, &o.implicit_linear},
-        {FilteredTreatmentKind::implicit, true, runtime::FilteredRotation::patch, &o.implicit_corotational},
-        {FilteredTreatmentKind::none, false, runtime::FilteredRotation::patch, &o.filter_linear},
-        {FilteredTreatmentKind::none, true, runtime::FilteredRotation::patch, &o.filter_corotational},
-        {FilteredTreatmentKind::implicit, true, runtime::FilteredRotation::element, &o.implicit_own_rotation},
+        {FilteredTreatmentKind::baked, false, standard, &o.linear},
+        {FilteredTreatmentKind::baked, true, standard, &o.corotational},
+        {FilteredTreatmentKind::implicit, false, standard, &o.implicit_linear},
+        {FilteredTreatmentKind::implicit, true, standard, &o.implicit_corotational},
+        {FilteredTreatmentKind::implicit, true, FilteredRotation::patch, &o.implicit_corotational_patch},
+        {FilteredTreatmentKind::none, false, standard, &o.filter_linear},
+        {FilteredTreatmentKind::none, true, standard, &o.filter_corotational},
+        {FilteredTreatmentKind::none, true, FilteredRotation::patch, &o.filter_corotational_patch},
+        {FilteredTreatmentKind::implicit, true, FilteredRotation::element, &o.implicit_own_rotation},
     };
-    // STAB_STABILITY_ROTATION=element replaces the patch rotation (for experiments).
-    const char* rotation_env = std::getenv("STAB_STABILITY_ROTATION");
-    const runtime::FilteredRotation chosen = !rotation_env ? runtime::FilteredRotation::patch
-                                             : std::string(rotation_env) == "element"
-                                                 ? runtime::FilteredRotation::element
-                                                 : runtime::FilteredRotation::patch;
     // STAB_STABILITY_SCHEME=backward (or trapezoidal, midpoint) replaces the implicit scheme.
     const char* scheme_env = std::getenv("STAB_STABILITY_SCHEME");
     const std::string scheme_name = scheme_env ? scheme_env : "";
@@ -346,8 +354,7 @@ Outcome run_case(const MeshCase& mc, const Material& mat) {
             if (const char* iterations = std::getenv("STAB_STABILITY_ROTATION_ITERATIONS"))
                 scene.rotation_iterations = std::atoi(iterations);
             scene.filtered_treatment = variant.treatment;
-            scene.filtered_rotation =
-                variant.rotation == runtime::FilteredRotation::patch ? chosen : variant.rotation;
+            scene.filtered_rotation = variant.rotation;
             auto created = runtime::Simulation::create(model, scene);
             EXPECT_TRUE(created.ok()) << created.error().message;
             if (!created.ok())
@@ -417,11 +424,12 @@ std::ostringstream& stability_table() {
         std::ostringstream t;
         t << "| mesh | E (Pa) | ν | ρ (kg/m³) | Δt (s) | gain | filtered | λmax(M⁻¹K′)Δt²/c² | linear: "
              "energy max/initial, growth | "
-             "corotational: energy max/initial, growth | implicit, linear | implicit, corotational | filter "
-             "alone, linear | "
-             "filter alone, corotational | implicit, corotational, own rotation | unfiltered λmaxΔt²/c² | "
+             "corotational: energy max/initial, growth | implicit, linear | implicit, corotational | "
+             "implicit, "
+             "corotational, patch | filter alone, linear | filter alone, corotational | filter alone, "
+             "corotational, patch | implicit, corotational, own rotation | unfiltered λmaxΔt²/c² | "
              "unfiltered diverges at step |\n"
-          << "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+          << "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
         return t;
     }();
     return table;
@@ -466,20 +474,22 @@ void run_suite(bool (*take_mesh)(const std::string&), const std::vector<double>&
                         << runtime::step_status_name(o.implicit_linear.status);
                     EXPECT_LE(o.implicit_linear.energy_ratio, linear_bound);
                     EXPECT_LE(o.implicit_linear.growth, 1.5);
-                    // With corotational forces and rotations from the patch (their derivative in the
-                    // forces and, for the implicit treatment, in the velocity solve's matrix), the
-                    // implicit treatment with its default (damped) scheme keeps the linear bound in
-                    // every case, and the filter alone does on the embedded elements; with each
-                    // element's own rotation the implicit one is reported, not asserted
-                    // (docs/stability.md, "Rotations from the patch"). The filter alone is not
-                    // asserted on the tets that hang by one node ("sizes", and the mixed mesh that
-                    // has them): at this speed the smallest spins by about a radian a step, and the
-                    // filtered tet strains by order one (reported; the mass-scaling rival
-                    // diverges there too).
+                    // With corotational forces and rotations from the element's corners (the
+                    // runtime's default) or from its patch, their derivative in the forces and in
+                    // the implicit treatment's velocity solve, the implicit treatment with its
+                    // default (damped) scheme keeps the linear bound in every case, and the filter
+                    // alone with the patch's rotation does on the embedded elements; the filter
+                    // alone with the default rotation and the implicit treatment with each
+                    // element's own rotation are reported, not asserted (docs/stability.md,
+                    // "Rotations from the corners"). The filter alone is not asserted on the tets
+                    // that hang by one node ("sizes", and the mixed mesh that has them): at this
+                    // speed the smallest spins by about a radian a step, and the filtered tet
+                    // strains by order one (reported; the mass-scaling rival diverges there too).
                     const bool hangs_by_a_node = mc.name.rfind("sizes", 0) == 0 || mc.name == "mixed";
-                    std::vector<const Run*> bounded = {&o.filter_linear, &o.implicit_corotational};
+                    std::vector<const Run*> bounded = {&o.filter_linear, &o.implicit_corotational,
+                                                       &o.implicit_corotational_patch};
                     if (!hangs_by_a_node)
-                        bounded.push_back(&o.filter_corotational);
+                        bounded.push_back(&o.filter_corotational_patch);
                     for (const Run* r : bounded) {
                         EXPECT_EQ(r->steps, filtered_steps) << runtime::step_status_name(r->status);
                         EXPECT_LE(r->energy_ratio, linear_bound);
@@ -497,9 +507,12 @@ void run_suite(bool (*take_mesh)(const std::string&), const std::vector<double>&
                           << " | " << run_cell(o.corotational) << " | "
                           << fmt("%.3f", o.implicit_linear.energy_ratio) << ", "
                           << fmt("%.2f", o.implicit_linear.growth) << " | "
-                          << run_cell(o.implicit_corotational) << " | " << run_cell(o.filter_linear) << " | "
-                          << run_cell(o.filter_corotational) << " | " << run_cell(o.implicit_own_rotation)
-                          << " | " << fmt("%.3g", o.unfiltered_lambda_ratio) << " | " << o.diverged_at << " ("
+                          << run_cell(o.implicit_corotational) << " | "
+                          << run_cell(o.implicit_corotational_patch) << " | " << run_cell(o.filter_linear)
+                          << " | " << run_cell(o.filter_corotational) << " | "
+                          << run_cell(o.filter_corotational_patch) << " | "
+                          << run_cell(o.implicit_own_rotation) << " | "
+                          << fmt("%.3g", o.unfiltered_lambda_ratio) << " | " << o.diverged_at << " ("
                           << runtime::step_status_name(o.unfiltered_status) << ") |\n";
                 }
     }

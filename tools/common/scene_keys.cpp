@@ -122,7 +122,8 @@ constexpr Choice<runtime::ImplicitSolver> solvers[] = {{"automatic", runtime::Im
                                                        {"cholmod", runtime::ImplicitSolver::cholmod}};
 constexpr Choice<bool> reference_bases[] = {{"smallest", false}, {"global", true}};
 constexpr Choice<runtime::FilteredRotation> rotations[] = {{"element", runtime::FilteredRotation::element},
-                                                           {"patch", runtime::FilteredRotation::patch}};
+                                                           {"patch", runtime::FilteredRotation::patch},
+                                                           {"corners", runtime::FilteredRotation::corners}};
 constexpr Choice<runtime::ImplicitPreconditioner> preconditioners[] = {
     {"block-jacobi", runtime::ImplicitPreconditioner::block_jacobi},
     {"rest-frame", runtime::ImplicitPreconditioner::rest_frame}};
@@ -277,7 +278,7 @@ const Key keys[] = {
      [](Scene& s, const Key& k, const Value& v) { s.runtime.corotational = to_bool(k, v); },
      [](const Scene& s) { return show_bool(s.runtime.corotational); }},
     {"model", "filtered-rotation", "filtered-rotation",
-     "corotational: the filtered elements' rotation, element | patch (patch: the shape match of the element's neighbourhood; docs/stability.md)",
+     "corotational: the filtered elements' rotation, element | patch | corners (patch: the shape match of the element's neighbourhood; corners: of its own corners; docs/stability.md)",
      Arity::one, [](Scene& s, const Key& k, const Value& v) { s.runtime.filtered_rotation = to_choice(k, v, rotations); },
      [](const Scene& s) { return choice_name(s.runtime.filtered_rotation, rotations); }},
     {"implicit", "scheme", "implicit-scheme",

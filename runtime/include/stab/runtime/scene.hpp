@@ -76,12 +76,22 @@ enum class FilteredRotation : std::uint8_t {
     /// neighbours dominate, so the rotation does not follow the element's own stiff modes
     /// (docs/stability.md, "Rotations from the patch"); exact for rigid motion. The forces include
     /// the rotation's derivative (the reaction of each piece's torque on its patch nodes), so
-    /// momentum and angular momentum are kept. Stabler on extreme elements under white noise, but on the
-    /// liver sample it costs
-    /// accuracy (docs/stability.md), so it is not the default.
+    /// momentum and angular momentum are kept. It keeps the filter alone stable on extreme elements
+    /// under white noise where `corners` does not always, but on the liver sample it costs accuracy
+    /// and time (docs/runtime.md), so it is not the default.
     patch = 0,
-    /// The polar rotation of its own deformation gradient, like every other element (default).
+    /// The polar rotation of its own deformation gradient, like every other element. Its
+    /// derivative is of order one over the element's height, through the element's own stiff
+    /// modes, and is not in the forces: the implicit treatment with it peaks at up to 21 times its
+    /// initial energy on extreme elements and diverges on a tet hanging by a node.
     element = 1,
+    /// The polar rotation of the mass-weighted shape match of its own four corners, with that
+    /// rotation's derivative in the forces and in the implicit treatment's matrix, as for patch
+    /// (default). It follows the element's motion as `element` does, but the shape match does not
+    /// invert the rest shape, so a node's move by d turns it by about d over the element's
+    /// longest edge where F's polar factor turns by d over its height (docs/stability.md,
+    /// "Rotations from the corners").
+    corners = 2,
 };
 
 /// How the runtime treats the filtered elements' removed stiffness ΔKe = Ke − K'e
@@ -242,7 +252,7 @@ struct Scene {
     int rotation_iterations =
         1;  ///< warm-started rotation-extraction iterations per step (Newton steps); 1..4
     FilteredRotation filtered_rotation =
-        FilteredRotation::element;  ///< see FilteredRotation (patch: stabler, less accurate)
+        FilteredRotation::corners;  ///< see FilteredRotation (patch: stabler, less accurate)
     FilteredTreatmentKind filtered_treatment = FilteredTreatmentKind::baked;  ///< see FilteredTreatmentKind
     ImplicitSettings implicit;             ///< the implicit treatment's solver
     SelectiveMassScaling selective_mass;   ///< added mass on deformation modes; empty: none
