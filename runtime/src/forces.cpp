@@ -433,7 +433,7 @@ STAB_INLINE void group_rotation(FilteredElements& fe, std::size_t k, const doubl
     double* q = &fe.quat[lead * 4];
     // Up to four refinements, or `iterations` if more, until R is the polar factor of the shape
     // match to rounding: the forces take it for that (group_torque_reaction), and a group is one
-    // 3 × 3 polar decomposition. Warm-started, Newton gets there in one or two.
+    // 3 × 3 polar decomposition.
     for (int it = 0; it < std::max(iterations, 4); ++it) {
         double step = 0;
         refine(f, q, &step);
