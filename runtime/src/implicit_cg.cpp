@@ -172,22 +172,23 @@ void ImplicitRemovedStiffness::factor_block_jacobi() noexcept {
     for (std::size_t i = 0; i < nl; ++i)
         for (int a = 0; a < 3; ++a)
             m_prec[9 * i + static_cast<std::size_t>(4 * a)] = m_mass[i];
-    if (m_patch && !m_folded)
+    if (m_patch && !m_folded) {
         patch_block_jacobi();
-    const std::vector<double>& columns = m_folded ? m_uf : m_u;
-    for (std::size_t e = 0; (!m_patch || m_folded) && e < m_filtered->count; ++e) {
-        for (int a = 0; a < 4; ++a) {
-            const std::int32_t la = m_local[4 * e + static_cast<std::size_t>(a)];
-            if (la < 0)
-                continue;
-            double* pb = &m_prec[9 * static_cast<std::size_t>(la)];
-            for (std::uint32_t m = m_wofs[e]; m < m_wofs[e + 1]; ++m) {
-                const double* u = &columns[12 * m + static_cast<std::size_t>(3 * a)];
-                for (int i = 0; i < 3; ++i)
-                    for (int j = 0; j < 3; ++j)
-                        pb[3 * i + j] += u[i] * u[j];
+    } else {
+        const std::vector<double>& columns = m_folded ? m_uf : m_u;
+        for (std::size_t e = 0; e < m_filtered->count; ++e)
+            for (int a = 0; a < 4; ++a) {
+                const std::int32_t la = m_local[4 * e + static_cast<std::size_t>(a)];
+                if (la < 0)
+                    continue;
+                double* pb = &m_prec[9 * static_cast<std::size_t>(la)];
+                for (std::uint32_t m = m_wofs[e]; m < m_wofs[e + 1]; ++m) {
+                    const double* u = &columns[12 * m + static_cast<std::size_t>(3 * a)];
+                    for (int i = 0; i < 3; ++i)
+                        for (int j = 0; j < 3; ++j)
+                            pb[3 * i + j] += u[i] * u[j];
+                }
             }
-        }
     }
     // The light nodes' blocks' Frobenius norms before and after the inversion, for the CG's
     // rounding floor (cg_stop_scale).
