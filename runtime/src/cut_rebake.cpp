@@ -205,6 +205,7 @@ void merge_filtered(Model& model, const std::vector<std::int32_t>& rebaked,
         }
     }
     fe.stiffness = stiffness;
+    symmetrize_stiffness(fe);
     if (model.info.treatment == Treatment::modal_constraints)
         merge_modal_constraints(model, removed, now_filtered);
     model.filtered = std::move(list);

@@ -58,6 +58,17 @@ void fill_filtered(FilteredElements& filtered, std::size_t i, const Model& model
             filtered.grad[9 * i + 3 * r + a] = g(static_cast<int>(r) + 1, static_cast<int>(a));
 }
 
+void symmetrize_stiffness(FilteredElements& filtered) {
+    for (std::size_t i = 0; i < filtered.count; ++i) {
+        double* k = &filtered.stiffness[144 * i];
+        for (int r = 0; r < 12; ++r)
+            for (int c = r + 1; c < 12; ++c) {
+                const double m = 0.5 * (k[12 * r + c] + k[12 * c + r]);
+                k[12 * r + c] = k[12 * c + r] = m;
+            }
+    }
+}
+
 namespace {
 
 // The fans of the nodes that are corners of a filtered element: star entry j (the element

@@ -25,6 +25,11 @@ void clear_lane(ElementBlocks& blocks, std::size_t slot);
 /// Write element e as filtered element i: corners, ∇N1..3, rest corners (not K'e, not the rotation).
 void fill_filtered(FilteredElements& filtered, std::size_t i, const Model& model, std::size_t e);
 
+/// Replace each stored stiffness K by ½(K + Kᵀ), symmetric to the bit. A baked or assembled
+/// 12 × 12 stiffness is symmetric only to rounding; the energy ½ uᵀ K u has the gradient
+/// ½(K + Kᵀ) u, and the kernels take a row of K for its column (forces.cpp).
+void symmetrize_stiffness(FilteredElements& filtered);
+
 /// Make every filtered element's rotation come from its patch (FilteredElements::patch_offset):
 /// the corners of the model's elements that share a node with it (within the node's fan: the
 /// elements around it reached through shared faces), weighted by nodal mass. Called again after

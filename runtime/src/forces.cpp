@@ -6,6 +6,7 @@
 #include <cstring>
 #include <limits>
 #include <string_view>
+#include <type_traits>
 
 namespace stab::runtime::detail {
 namespace {
@@ -424,25 +425,56 @@ STAB_INLINE void shape_match(const FilteredElements& fe, std::size_t k, const do
     }
 }
 
-// Group k's rotation from its patch's shape match, refined from its first member's quaternion,
-// written to every member.
-STAB_INLINE void group_rotation(FilteredElements& fe, std::size_t k, const double* x, int iterations) {
-    double f[9];
-    shape_match(fe, k, x, f);
-    const auto lead = static_cast<std::size_t>(fe.group_member[fe.group_offset[k]]);
-    double* q = &fe.quat[lead * 4];
-    // Up to four refinements, or `iterations` if more, until R is the polar factor of the shape
-    // match to rounding: the forces take it for that (group_torque_reaction), and a group is one
-    // 3 × 3 polar decomposition.
+// B⁻¹ of the polar condition's derivative at S = Rᵀ A (FilteredElements::group_binv), zero where B
+// is not safely positive definite: the torque's reaction then adds nothing.
+template <class T>
+STAB_INLINE void polar_inverse_or_zero(const T r[9], const T a[9], T binv[9]) {
+    T sm[9];
+    rt_times(r, a, sm);
+    const PolarHessian<T> h = polar_hessian(sm);
+    const T one = T{} + 1.0, zero{};
+    const T inv = one / sel(h.positive, h.det, one);
+    const T c[9] = {h.c00, h.c01, h.c02, h.c01, h.c11, h.c12, h.c02, h.c12, h.c22};
+    for (int i = 0; i < 9; ++i)
+        binv[i] = sel(h.positive, c[i] * inv, zero);
+}
+
+// Up to four refinements of q towards the polar factor of the shape match a, or `iterations` if
+// more, until R is that polar factor to rounding: the forces take it for that
+// (group_torque_reaction), and a group is one 3 × 3 polar decomposition. A lane stops once
+// Newton's step is under 1e-8 rad (the error after it is of order 1e-16); the others go on.
+template <class T>
+STAB_INLINE void refine_to_polar(const T a[9], T q[4], int iterations) {
+    auto active = gt(T{} + 1.0, T{});
     for (int it = 0; it < std::max(iterations, 4); ++it) {
-        double step = 0;
-        refine(f, q, &step);
-        if (step <= 1e-8)
-            break;  // Newton's error after a step of 1e-8 rad is of order 1e-16
+        T next[4] = {q[0], q[1], q[2], q[3]}, step{};
+        refine(a, next, &step);
+        for (int i = 0; i < 4; ++i)
+            q[i] = sel(active, next[i], q[i]);
+        active = both(active, gt(step, T{} + 1e-8));
+        bool any = false;
+        if constexpr (std::is_same_v<T, double>)
+            any = active;
+        else
+            for (int l = 0; l < lanes; ++l)
+                any = any || active[l] != 0;
+        if (!any)
+            break;
     }
     renormalize(q);
+}
+
+// Group k's rotation from its patch's shape match, refined from its first member's quaternion,
+// written to every member, and its B⁻¹ to group_binv.
+STAB_INLINE void group_rotation(FilteredElements& fe, std::size_t k, const double* x, int iterations) {
+    double a[9];
+    shape_match(fe, k, x, a);
+    const auto lead = static_cast<std::size_t>(fe.group_member[fe.group_offset[k]]);
+    double* q = &fe.quat[lead * 4];
+    refine_to_polar(a, q, iterations);
     double r[9];
     quat_to_matrix(q, r);
+    polar_inverse_or_zero(r, a, &fe.group_binv[9 * k]);
     for (std::uint32_t j = fe.group_offset[k]; j < fe.group_offset[k + 1]; ++j) {
         const auto e = static_cast<std::size_t>(fe.group_member[j]);
         std::copy(q, q + 4, &fe.quat[e * 4]);
@@ -450,9 +482,65 @@ STAB_INLINE void group_rotation(FilteredElements& fe, std::size_t k, const doubl
     }
 }
 
+// Whether groups k0 .. k0 + lanes − 1 are corner groups: one member each, whose patch is its own
+// four corners (FilteredRotation::corners).
+STAB_INLINE bool corner_lanes(const FilteredElements& fe, std::size_t k0) {
+    for (std::size_t k = k0; k < k0 + lanes; ++k)
+        if (fe.group_offset[k + 1] - fe.group_offset[k] != 1 ||
+            fe.patch_offset[k + 1] - fe.patch_offset[k] != 4)
+            return false;
+    return true;
+}
+
+// group_rotation for `lanes` corner groups at once: the shape matches lane by lane, then the
+// polar refinement, the rotation and B⁻¹ in vector lanes.
+STAB_INLINE void corner_group_rotations(FilteredElements& fe, std::size_t k0, const double* x,
+                                        int iterations) {
+    alignas(64) double ab[9][lanes], qb[4][lanes];
+    for (int l = 0; l < lanes; ++l) {
+        const std::size_t k = k0 + static_cast<std::size_t>(l);
+        double a[9];
+        shape_match(fe, k, x, a);
+        for (int i = 0; i < 9; ++i)
+            ab[i][l] = a[i];
+        const double* q = &fe.quat[4 * static_cast<std::size_t>(fe.group_member[fe.group_offset[k]])];
+        for (int i = 0; i < 4; ++i)
+            qb[i][l] = q[i];
+    }
+    vd a[9], q[4], r[9], binv[9];
+    for (int i = 0; i < 9; ++i)
+        a[i] = load(ab[i]);
+    for (int i = 0; i < 4; ++i)
+        q[i] = load(qb[i]);
+    refine_to_polar(a, q, iterations);
+    quat_to_matrix(q, r);
+    polar_inverse_or_zero(r, a, binv);
+    for (int l = 0; l < lanes; ++l) {
+        const std::size_t k = k0 + static_cast<std::size_t>(l);
+        const auto e = static_cast<std::size_t>(fe.group_member[fe.group_offset[k]]);
+        for (int i = 0; i < 4; ++i)
+            fe.quat[4 * e + static_cast<std::size_t>(i)] = q[i][l];
+        for (int i = 0; i < 9; ++i) {
+            fe.rotation[9 * e + static_cast<std::size_t>(i)] = r[i][l];
+            fe.group_binv[9 * k + static_cast<std::size_t>(i)] = binv[i][l];
+        }
+    }
+}
+
 STAB_INLINE void all_filtered_rotations(FilteredElements& fe, const double* x, int iterations) {
-    if (fe.group_count() > 0) {
-        for (std::size_t k = 0; k < fe.group_count(); ++k)
+    const std::size_t groups = fe.group_count();
+    if (groups > 0) {
+        fe.group_binv.resize(9 * groups);
+        std::size_t k = 0;
+        for (; k + lanes <= groups; k += lanes) {
+            if (corner_lanes(fe, k)) {
+                corner_group_rotations(fe, k, x, iterations);
+            } else {
+                for (std::size_t j = k; j < k + lanes; ++j)
+                    group_rotation(fe, j, x, iterations);
+            }
+        }
+        for (; k < groups; ++k)
             group_rotation(fe, k, x, iterations);
     } else {
         for (std::size_t e = 0; e < fe.count; ++e)
@@ -480,15 +568,19 @@ STAB_INLINE void filtered_apply(const FilteredElements& fe, std::size_t e, const
                 u[c * 3 + a] = corotational ? r[a] * p[0] + r[3 + a] * p[1] + r[6 + a] * p[2] : p[a];
         }
     }
+    // g = K u as Σj (row j of K) uj: K is symmetric to the bit (symmetrize_stiffness), and the
+    // rows are contiguous, so each j is three vector multiply-adds.
+    static_assert(lanes == 4, "a row of 12 is three vectors");
     const double* k = &fe.stiffness[e * 144];
+    vd g4[3] = {};
+    for (int j = 0; j < 12; ++j)
+        for (int b = 0; b < 3; ++b)
+            g4[b] += load(k + 12 * j + 4 * b) * u[j];
     double g[12];
-    for (int i = 0; i < 12; ++i) {
-        double sum = 0;
-        for (int j = 0; j < 12; ++j)
-            sum += k[i * 12 + j] * u[j];
-        g[i] = sum;
-        energy += 0.5 * u[i] * sum;
-    }
+    for (int b = 0; b < 3; ++b)
+        store(g + 4 * b, g4[b]);
+    for (int i = 0; i < 12; ++i)
+        energy += 0.5 * u[i] * g[i];
     for (int c = 0; c < 4; ++c) {
         double* p = out + 3 * static_cast<std::size_t>(nd[c]);
         const double* gc = g + 3 * c;
@@ -517,21 +609,17 @@ STAB_INLINE void filtered_apply(const FilteredElements& fe, std::size_t e, const
 // or torque. `stiffness` is K'e for the filter alone and the full Ke for the implicit treatment,
 // whose velocity solve takes the removed part's share implicitly, this derivative included
 // (implicit_columns.cpp; docs/stability.md, "Rotations from the patch").
-STAB_INLINE void group_torque_reaction(const FilteredElements& fe, std::size_t k, const double* x,
-                                       const double t[3], double* fout) {
+STAB_INLINE void group_torque_reaction(const FilteredElements& fe, std::size_t k, const double t[3],
+                                       double* fout) {
     const auto lead = static_cast<std::size_t>(fe.group_member[fe.group_offset[k]]);
     const double* r = &fe.rotation[lead * 9];  // row-major, shared by the members
-    double a[9], sm[9];
-    shape_match(fe, k, x, a);
-    rt_times(r, a, sm);  // S = Rᵀ A
-    // B = tr(S) I − sym(S), solved by its adjugate; skipped where it is not safely positive
-    // definite (an inverted or flattened patch, where the polar factor has no derivative).
-    const PolarHessian<double> h = polar_hessian(sm);
-    if (!h.positive)
+    // B = tr(S) I − sym(S) of this pass's rotation (group_binv, zero where B is not safely
+    // positive definite: an inverted or flattened patch, where the polar factor has no derivative).
+    const double* b = &fe.group_binv[9 * k];
+    const double q[3] = {b[0] * t[0] + b[1] * t[1] + b[2] * t[2], b[3] * t[0] + b[4] * t[1] + b[5] * t[2],
+                         b[6] * t[0] + b[7] * t[1] + b[8] * t[2]};
+    if (q[0] == 0 && q[1] == 0 && q[2] == 0)
         return;
-    const double q[3] = {(h.c00 * t[0] + h.c01 * t[1] + h.c02 * t[2]) / h.det,
-                         (h.c01 * t[0] + h.c11 * t[1] + h.c12 * t[2]) / h.det,
-                         (h.c02 * t[0] + h.c12 * t[1] + h.c22 * t[2]) / h.det};
     for (std::uint32_t j = fe.patch_offset[k]; j < fe.patch_offset[k + 1]; ++j) {
         const double* g = &fe.patch_g[3 * static_cast<std::size_t>(j)];
         const double w[3] = {g[1] * q[2] - g[2] * q[1], g[2] * q[0] - g[0] * q[2], g[0] * q[1] - g[1] * q[0]};
@@ -556,7 +644,7 @@ STAB_INLINE double filtered_impl(FilteredElements& fe, const double* x, double* 
         for (std::uint32_t j = fe.group_offset[k]; j < fe.group_offset[k + 1]; ++j)
             filtered_apply(fe, static_cast<std::size_t>(fe.group_member[j]), x, true, true, -1.0, fout,
                            energy, t);
-        group_torque_reaction(fe, k, x, t, fout);
+        group_torque_reaction(fe, k, t, fout);
     }
     return energy;
 }
@@ -589,21 +677,6 @@ void filtered_product(const FilteredElements& fe, const double* w, double* out, 
 
 void filtered_rotations(FilteredElements& fe, const double* x, int iterations) noexcept {
     all_filtered_rotations(fe, x, iterations);
-}
-
-bool patch_polar_inverse(const FilteredElements& fe, std::size_t k, const double* x,
-                         double binv[9]) noexcept {
-    const auto lead = static_cast<std::size_t>(fe.group_member[fe.group_offset[k]]);
-    double a[9], sm[9];
-    shape_match(fe, k, x, a);
-    rt_times(&fe.rotation[lead * 9], a, sm);
-    const PolarHessian<double> h = polar_hessian(sm);
-    if (!h.positive)
-        return false;
-    const double c[9] = {h.c00, h.c01, h.c02, h.c01, h.c11, h.c12, h.c02, h.c12, h.c22};
-    for (int i = 0; i < 9; ++i)
-        binv[i] = c[i] / h.det;
-    return true;
 }
 
 }  // namespace stab::runtime::detail

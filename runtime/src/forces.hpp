@@ -41,9 +41,11 @@ struct FilteredElements {
     std::vector<std::int32_t> nodes;  ///< count × 4
     std::vector<double> grad;         ///< count × 9
     std::vector<double> rest;         ///< count × 12, rest corner positions x0e, m
-    std::vector<double> stiffness;    ///< count × 144, K'e row-major, N/m (the implicit treatment: Ke)
-    std::vector<double> quat;         ///< count × 4
-    std::vector<double> rotation;     ///< count × 9, R row-major after the last force pass
+    /// count × 144, K'e row-major, N/m (the implicit treatment: Ke), symmetric to the bit
+    /// (symmetrize_stiffness): the kernels take its rows for its columns.
+    std::vector<double> stiffness;
+    std::vector<double> quat;      ///< count × 4
+    std::vector<double> rotation;  ///< count × 9, R row-major after the last force pass
     /// Where the rotations come from: with no groups, each element's own deformation gradient.
     /// Otherwise the filtered elements are split into groups (the connected pieces of elements
     /// sharing a node, cut to at most `group_cap` elements), and every member of a group takes
@@ -61,6 +63,14 @@ struct FilteredElements {
     std::vector<std::uint32_t> patch_offset;
     std::vector<std::int32_t> patch_node;
     std::vector<double> patch_g;
+    /// group_count × 9, row-major, symmetric: B⁻¹ of each group's last rotation pass, the
+    /// derivative of its patch rotation, ω = B⁻¹ Σn g̃n × (Rᵀ δxn) for node displacements δx,
+    /// with B = tr(S) I − sym(S), S = Rᵀ A, A the shape match at that pass's positions
+    /// (docs/stability.md, "Rotations from the patch"). Zero where B is not safely positive
+    /// definite (an inverted or flattened patch, where the polar factor has no derivative). The
+    /// torque's reaction of the same force pass and the implicit columns of the velocity solve
+    /// that follows it take it from here.
+    std::vector<double> group_binv;
     std::size_t group_count() const { return group_offset.empty() ? 0 : group_offset.size() - 1; }
 };
 
@@ -125,13 +135,5 @@ void filtered_product(const FilteredElements& elements, const double* w, double*
 
 /// Refine the filtered elements' rotations without computing forces.
 void filtered_rotations(FilteredElements& elements, const double* x, int iterations) noexcept;
-
-/// binv (3 × 3, row-major, symmetric) ← B⁻¹, B = tr(S) I − sym(S), S = Rᵀ A: the derivative of
-/// group k's patch rotation, ω = B⁻¹ Σn g̃n × (Rᵀ δxn) for node displacements δx, with A the
-/// shape match at x and R the rotation of the last force pass (docs/stability.md, "Rotations
-/// from the patch"). False where B is not safely positive definite (an inverted or flattened
-/// patch, where the polar factor has no derivative); binv is then left as it was.
-bool patch_polar_inverse(const FilteredElements& elements, std::size_t k, const double* x,
-                         double binv[9]) noexcept;
 
 }  // namespace stab::runtime::detail

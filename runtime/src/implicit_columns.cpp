@@ -7,7 +7,7 @@
 // and that term is as stiff as ΔKe: left explicit it diverges on a 10⁻¹² sliver, left out the
 // forces are not a gradient and turn a free body. So the force pass keeps the full Ke's
 // torque, and the velocity solve takes the Gauss-Newton matrix Σ Jeᵀ ΔKe Je, with
-// δue = Rᵀ δxe + ue × ω and ω = B⁻¹ Σn g̃n × (Rᵀ δxn) (patch_polar_inverse): column m of
+// δue = Rᵀ δxe + ue × ω and ω = B⁻¹ Σn g̃n × (Rᵀ δxn) (FilteredElements::group_binv): column m of
 // √σΔt Jeᵀ We is √σΔt R wm at the corners plus R (pm × g̃n) at every free patch node n,
 // pm = √σΔt B⁻¹ Σc wm,c × ue,c. The products never form the patch part: per group,
 // Ω = Σn g̃n × (Rᵀ xn) gives each column's share pm · Ω, and P = Σm tm pm scatters back as
@@ -104,8 +104,10 @@ void ImplicitRemovedStiffness::patch_levers(const StepState& s) noexcept {
     const FilteredElements& f = *s.filtered;
     const double h = std::sqrt(m_sigma) * s.dt;
     for (std::size_t k = 0; k < f.group_count(); ++k) {
-        double binv[9];
-        const bool ok = patch_polar_inverse(f, k, s.x.data(), binv);
+        // B⁻¹ of the force pass at these positions (the step's forces come just before its
+        // velocity solve; group_binv is zero where B is not safely positive definite)
+        const double* binv = &f.group_binv[9 * k];
+        const bool ok = std::any_of(binv, binv + 9, [](double b) { return b != 0; });
         for (std::uint32_t j = f.group_offset[k]; j < f.group_offset[k + 1]; ++j) {
             const auto e = static_cast<std::size_t>(f.group_member[j]);
             const double* r = &f.rotation[9 * e];

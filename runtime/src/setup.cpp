@@ -244,6 +244,7 @@ std::string Simulation::Impl::build_treatment() {
     phases.implicit = false;
     phases.cholmod = false;
     filtered.stiffness = model.filtered_stiffness;  // K'e; the implicit treatment puts Ke back
+    detail::symmetrize_stiffness(filtered);
     if (scene.corotational && scene.filtered_rotation == FilteredRotation::patch) {
         detail::build_rotation_patches(filtered, model);
     } else if (scene.corotational && scene.filtered_rotation == FilteredRotation::corners) {
@@ -279,7 +280,8 @@ std::string Simulation::Impl::build_treatment() {
         ImplicitSettings implicit = scene.implicit;
         if (implicit.scheme == ImplicitScheme::automatic && scene.integrator == Integrator::fourth_order)
             implicit.scheme = radius * radius >= 2 ? ImplicitScheme::midpoint : ImplicitScheme::trapezoidal;
-        // The forces use the full Ke (ΔKe = Ke − K'e is added back implicitly after the kick).
+        // The forces use the full Ke (ΔKe = Ke − K'e is added back implicitly after the kick),
+        // both symmetric to the bit as symmetrize_stiffness leaves K'e.
         std::vector<double> removed(144 * filtered.count);
         for (std::size_t i = 0; i < filtered.count; ++i) {
             const element::Mat12 k = element::stiffness(
@@ -287,8 +289,9 @@ std::string Simulation::Impl::build_treatment() {
             for (int r = 0; r < 12; ++r)
                 for (int col = 0; col < 12; ++col) {
                     const std::size_t q = 144 * i + static_cast<std::size_t>(12 * r + col);
-                    removed[q] = k(r, col) - model.filtered_stiffness[q];
-                    filtered.stiffness[q] = k(r, col);
+                    const double ks = 0.5 * (k(r, col) + k(col, r));
+                    removed[q] = ks - filtered.stiffness[q];
+                    filtered.stiffness[q] = ks;
                 }
         }
         std::string err;

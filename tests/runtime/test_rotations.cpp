@@ -248,6 +248,44 @@ TEST(CornerRotation, TheCgOnFoldedColumnsSolvesWhatCholmodSolves) {
     EXPECT_LE(diff, 1e-8 * norm);
 }
 
+// The runtime turns the corner groups in vector lanes, four at a time, and the last few one by
+// one. The wedge stack's six wedges, filtered, fill one lane and leave two; with the tets in
+// reverse order the two left over go into the lane instead. The forces and the energy of a
+// deformed, turned state are the same either way, to rounding.
+TEST(CornerRotation, FilteredForcesDoNotDependOnTheElementOrder) {
+    const TetMesh mesh = bake::wedge_stack();
+    TetMesh reversed = mesh;
+    std::reverse(reversed.tets.begin(), reversed.tets.end());
+    std::vector<std::vector<double>> forces;
+    std::vector<double> energy;
+    for (const TetMesh* m : {&mesh, static_cast<const TetMesh*>(&reversed)}) {
+        bake::Settings s;
+        s.material = {1e4, 0.3, 0.05};
+        s.threads = 1;
+        s.dt = 1e-9;
+        bake::Summary sum;
+        bake::bake(*m, s, &sum);
+        s.dt = 10 * sum.dt_critical_unfiltered;
+        s.treatment = Treatment::none;
+        const stab::Model model = bake::bake(*m, s);
+        ASSERT_EQ(model.filtered.size(), 6u);
+        std::mt19937 rng;
+        auto d = deformed_state(model, 3, 0.05, rng, runtime::FilteredTreatmentKind::none,
+                                runtime::FilteredRotation::corners);
+        forces.push_back(d.f);
+        energy.push_back(d.sim.energy().elastic);
+    }
+    double diff = 0, norm = 0;
+    for (std::size_t i = 0; i < forces[0].size(); ++i) {
+        diff = std::max(diff, std::abs(forces[0][i] - forces[1][i]));
+        norm = std::max(norm, std::abs(forces[0][i]));
+    }
+    EXPECT_GT(norm, 0.0);
+    EXPECT_LE(diff, 1e-12 * norm);
+    EXPECT_GT(energy[0], 0.0);
+    EXPECT_NEAR(energy[0], energy[1], 1e-12 * energy[0]);
+}
+
 namespace {
 
 // The unit cube of six tets with a tet of edge 0.1 hanging from its corner (0, 0, 0), baked with
