@@ -111,6 +111,53 @@ double certificate_lambda(const stab::Model& m, std::span<const std::uint8_t> fi
 
 // ---------------------------------------------------------------------------------------------
 
+// The implicit treatment's force pass applies each filtered element's full stiffness Ke (the
+// removed part comes back in the velocity solve). Its forces must then be those of the same mesh
+// unfiltered, whose block kernel computes the same linear elasticity from ∇N and the volume
+// without a 12 × 12 matrix, at a seeded deformed state: linear, and corotational with each
+// element's own F for its rotation, as the blocks take theirs.
+TEST(ImplicitTreatment, ForcesAreThoseOfTheUnfilteredModel) {
+    const TetMesh mesh = bake::wedge_stack();
+    const double dt = 10 * element_critical_step(mesh, wedge_material);
+    const stab::Model filtered = bake_as(mesh, wedge_material, dt, Treatment::implicit);
+    ASSERT_GT(filtered.filtered.size(), 0u);
+    const stab::Model plain = bake_as(mesh, wedge_material, 1e-9, Treatment::none);
+    ASSERT_EQ(plain.filtered.size(), 0u);
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<double> u(-1, 1);
+    std::vector<double> x = plain.rest_positions;
+    const double c = std::cos(0.4), s = std::sin(0.4);
+    for (std::size_t i = 0; i < x.size() / 3; ++i) {
+        const double* p = &plain.rest_positions[3 * i];
+        x[3 * i] = c * p[0] - s * p[1] + 0.03 * u(rng);
+        x[3 * i + 1] = s * p[0] + c * p[1] + 0.03 * u(rng);
+        x[3 * i + 2] = p[2] + 0.03 * u(rng);
+    }
+    for (const bool corotational : {false, true}) {
+        std::vector<std::vector<double>> forces;
+        for (const stab::Model* m : {&filtered, &plain}) {
+            Scene scene;
+            scene.dt = m->info.dt;  // the forces do not depend on it
+            scene.fixed.clear();
+            scene.corotational = corotational;
+            scene.filtered_rotation = runtime::FilteredRotation::element;
+            scene.filtered_treatment = runtime::FilteredTreatmentKind::implicit;
+            Simulation sim = make(*m, scene);
+            ASSERT_TRUE(sim.set_positions(x));
+            std::vector<double> f(x.size());
+            ASSERT_TRUE(sim.internal_forces(f));
+            forces.push_back(f);
+        }
+        double diff = 0, norm = 0;
+        for (std::size_t i = 0; i < x.size(); ++i) {
+            diff = std::max(diff, std::abs(forces[0][i] - forces[1][i]));
+            norm = std::max(norm, std::abs(forces[1][i]));
+        }
+        EXPECT_GT(norm, 0.0);
+        EXPECT_LE(diff, 1e-11 * norm) << (corotational ? "corotational" : "linear");
+    }
+}
+
 TEST(Implicit, SplitReproducesTheUnfilteredTrajectoryAsDtShrinks) {
     const TetMesh mesh = bake::wedge_stack();
     const double h = element_critical_step(mesh, wedge_material);
