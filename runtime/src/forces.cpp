@@ -482,12 +482,10 @@ STAB_INLINE void group_rotation(FilteredElements& fe, std::size_t k, const doubl
     }
 }
 
-// Whether groups k0 .. k0 + lanes − 1 are corner groups: one member each, whose patch is its own
-// four corners (FilteredRotation::corners).
+// Whether groups k0 .. k0 + lanes − 1 are all corner groups (FilteredElements::corner_group).
 STAB_INLINE bool corner_lanes(const FilteredElements& fe, std::size_t k0) {
     for (std::size_t k = k0; k < k0 + lanes; ++k)
-        if (fe.group_offset[k + 1] - fe.group_offset[k] != 1 ||
-            fe.patch_offset[k + 1] - fe.patch_offset[k] != 4)
+        if (!fe.corner_group(k))
             return false;
     return true;
 }

@@ -72,6 +72,11 @@ struct FilteredElements {
     /// that follows it take it from here.
     std::vector<double> group_binv;
     std::size_t group_count() const { return group_offset.empty() ? 0 : group_offset.size() - 1; }
+    /// Whether group k is one element whose patch is its own four corners
+    /// (FilteredRotation::corners, or a tet that hangs by a node under patch rotations).
+    bool corner_group(std::size_t k) const {
+        return group_offset[k + 1] - group_offset[k] == 1 && patch_offset[k + 1] - patch_offset[k] == 4;
+    }
 };
 
 /// Filtered element e's displacement in the frame R (row-major): u_c = Rᵀ(x_c − x_0) − (X_c − X_0)

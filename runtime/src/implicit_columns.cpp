@@ -77,8 +77,7 @@ void ImplicitRemovedStiffness::setup_patch() noexcept {
     m_lever.assign(m_lever_w.size(), 0.0);
     m_folded = true;
     for (std::size_t k = 0; k < f.group_count() && m_folded; ++k)
-        m_folded =
-            f.group_offset[k + 1] - f.group_offset[k] == 1 && f.patch_offset[k + 1] - f.patch_offset[k] == 4;
+        m_folded = f.corner_group(k);
     m_uf.assign(m_folded ? m_u.size() : 0, 0.0);
 }
 

@@ -21,9 +21,22 @@ using namespace stab;
 using runtime::Scene;
 using runtime::Simulation;
 
-// The wedge stack baked with the filter at 10 × its element-bound step: every wedge filtered.
-stab::Model filtered_wedges() {
-    const TetMesh mesh = bake::wedge_stack();
+// The largest |a − b| and the largest |a| over two vectors of the same size.
+struct Difference {
+    double diff = 0, norm = 0;
+};
+Difference max_difference(const std::vector<double>& a, const std::vector<double>& b) {
+    Difference d;
+    for (std::size_t i = 0; i < a.size(); ++i) {
+        d.diff = std::max(d.diff, std::abs(a[i] - b[i]));
+        d.norm = std::max(d.norm, std::abs(a[i]));
+    }
+    return d;
+}
+
+// The wedge stack (or `mesh`) baked with the filter at 10 × its element-bound step: every wedge
+// filtered.
+stab::Model filtered_wedges(const TetMesh& mesh = bake::wedge_stack()) {
     bake::Settings s;
     s.material = {1e4, 0.3, 0.05};
     s.threads = 1;
@@ -239,13 +252,9 @@ TEST(CornerRotation, TheCgOnFoldedColumnsSolvesWhatCholmodSolves) {
         const auto u = d.sim.velocities();
         after.emplace_back(u.begin(), u.end());
     }
-    double diff = 0, norm = 0;
-    for (std::size_t i = 0; i < after[0].size(); ++i) {
-        diff = std::max(diff, std::abs(after[0][i] - after[1][i]));
-        norm = std::max(norm, std::abs(after[0][i]));
-    }
-    EXPECT_GT(norm, 0.1);
-    EXPECT_LE(diff, 1e-8 * norm);
+    const Difference d = max_difference(after[0], after[1]);
+    EXPECT_GT(d.norm, 0.1);
+    EXPECT_LE(d.diff, 1e-8 * d.norm);
 }
 
 // The runtime turns the corner groups in vector lanes, four at a time, and the last few one by
@@ -259,15 +268,7 @@ TEST(CornerRotation, FilteredForcesDoNotDependOnTheElementOrder) {
     std::vector<std::vector<double>> forces;
     std::vector<double> energy;
     for (const TetMesh* m : {&mesh, static_cast<const TetMesh*>(&reversed)}) {
-        bake::Settings s;
-        s.material = {1e4, 0.3, 0.05};
-        s.threads = 1;
-        s.dt = 1e-9;
-        bake::Summary sum;
-        bake::bake(*m, s, &sum);
-        s.dt = 10 * sum.dt_critical_unfiltered;
-        s.treatment = Treatment::none;
-        const stab::Model model = bake::bake(*m, s);
+        const stab::Model model = filtered_wedges(*m);
         ASSERT_EQ(model.filtered.size(), 6u);
         std::mt19937 rng;
         auto d = deformed_state(model, 3, 0.05, rng, runtime::FilteredTreatmentKind::none,
@@ -275,13 +276,9 @@ TEST(CornerRotation, FilteredForcesDoNotDependOnTheElementOrder) {
         forces.push_back(d.f);
         energy.push_back(d.sim.energy().elastic);
     }
-    double diff = 0, norm = 0;
-    for (std::size_t i = 0; i < forces[0].size(); ++i) {
-        diff = std::max(diff, std::abs(forces[0][i] - forces[1][i]));
-        norm = std::max(norm, std::abs(forces[0][i]));
-    }
-    EXPECT_GT(norm, 0.0);
-    EXPECT_LE(diff, 1e-12 * norm);
+    const Difference d = max_difference(forces[0], forces[1]);
+    EXPECT_GT(d.norm, 0.0);
+    EXPECT_LE(d.diff, 1e-12 * d.norm);
     EXPECT_GT(energy[0], 0.0);
     EXPECT_NEAR(energy[0], energy[1], 1e-12 * energy[0]);
 }
@@ -383,12 +380,8 @@ TEST(PatchRotation, FilteredForcesDoNotDependOnWhereTheBodyIs) {
         ASSERT_TRUE(b.set_positions(x_far));
         ASSERT_TRUE(a.internal_forces(fa));
         ASSERT_TRUE(b.internal_forces(fb));
-        double largest = 0, diff = 0;
-        for (std::size_t i = 0; i < fa.size(); ++i) {
-            largest = std::max(largest, std::abs(fa[i]));
-            diff = std::max(diff, std::abs(fa[i] - fb[i]));
-        }
-        ASSERT_GT(largest, 0);
-        EXPECT_LE(diff, 1e-6 * largest) << "treatment " << static_cast<int>(treatment);
+        const Difference d = max_difference(fa, fb);
+        ASSERT_GT(d.norm, 0);
+        EXPECT_LE(d.diff, 1e-6 * d.norm) << "treatment " << static_cast<int>(treatment);
     }
 }
