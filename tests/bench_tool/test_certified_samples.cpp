@@ -2,14 +2,18 @@
 // The certified selection's certificate on the project's sample meshes and on
 // ../shared/data/liver_sofa.vtu: an independent, cold-started Lanczos estimate with a
 // larger subspace and a tighter tolerance confirms λmax(M⁻¹K') ≤ the limit, fewer elements are
-// filtered than by the element bound, and the runtime accepts the model and runs it bounded.
+// filtered than by the element bound, and the runtime accepts the model and runs it bounded,
+// hanging under gravity with corotational forces, damped and undamped, while the body stays in
+// the range the corotational model describes (almost no element inverted).
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <filesystem>
+#include <span>
 #include <string>
+#include <vector>
 
 #include "../support/shared_data.hpp"
 #include "bench_core.hpp"
@@ -29,7 +33,27 @@ struct Case {
     std::array<double, 6> box;  // fixed nodes: inside this box (relative to the bounding box, 0..1)
     Treatment treatment = Treatment::implicit;
     double hybrid_mass_limit = 0.05;
+    double size = 0;                     // m: scale the mesh to this largest extent (0: as it is)
+    std::vector<double> dampings = {5};  // 1/s: one run per value
+    std::int64_t steps = 1000;
 };
+
+// Tets whose signed volume at x is not positive.
+std::size_t inverted(const TetMesh& mesh, std::span<const double> x) {
+    std::size_t count = 0;
+    for (const auto& t : mesh.tets) {
+        double d[3][3];
+        for (int c = 0; c < 3; ++c)
+            for (int a = 0; a < 3; ++a)
+                d[c][a] =
+                    x[3 * static_cast<std::size_t>(t[c + 1]) + a] - x[3 * static_cast<std::size_t>(t[0]) + a];
+        const double volume = d[0][0] * (d[1][1] * d[2][2] - d[1][2] * d[2][1]) -
+                              d[0][1] * (d[1][0] * d[2][2] - d[1][2] * d[2][0]) +
+                              d[0][2] * (d[1][0] * d[2][1] - d[1][1] * d[2][0]);
+        count += volume <= 0 ? 1 : 0;
+    }
+    return count;
+}
 
 void check(const Case& c) {
     SCOPED_TRACE(c.file.string());
@@ -38,11 +62,23 @@ void check(const Case& c) {
     vo.reorient = true;
     bake::validate(mesh, vo);
     std::array<double, 3> lo{1e300, 1e300, 1e300}, hi{-1e300, -1e300, -1e300};
-    for (const auto& p : mesh.points)
-        for (int a = 0; a < 3; ++a) {
-            lo[a] = std::min(lo[a], p[a]);
-            hi[a] = std::max(hi[a], p[a]);
-        }
+    auto bounds = [&] {
+        lo = {1e300, 1e300, 1e300};
+        hi = {-1e300, -1e300, -1e300};
+        for (const auto& p : mesh.points)
+            for (int a = 0; a < 3; ++a) {
+                lo[a] = std::min(lo[a], p[a]);
+                hi[a] = std::max(hi[a], p[a]);
+            }
+    };
+    bounds();
+    if (c.size > 0) {
+        const double scale = c.size / std::max({hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]});
+        for (auto& p : mesh.points)
+            for (int a = 0; a < 3; ++a)
+                p[a] *= scale;
+        bounds();
+    }
     mesh.fixed.assign(mesh.points.size(), 0);
     for (std::size_t i = 0; i < mesh.points.size(); ++i) {
         bool in = true;
@@ -77,14 +113,26 @@ void check(const Case& c) {
     EXPECT_LE(independent.lambda_max, m.info.omega2_limit) << "certificate: lambda_max(M^-1 K') <= limit";
     EXPECT_NEAR(independent.lambda_max, m.info.certified_lambda, 1e-6 * m.info.certified_lambda);
 
-    runtime::Scene scene;  // the baked fixed mask
-    scene.gravity = {0, 0, -9.81};
-    scene.damping = 5;
-    auto created = runtime::Simulation::create(m, scene);
-    ASSERT_TRUE(created.ok()) << created.error().message;
-    runtime::Simulation sim = std::move(created).value();
-    EXPECT_TRUE(sim.phases().implicit);
-    EXPECT_EQ(sim.advance(1000), runtime::StepStatus::ok);
+    for (const double damping : c.dampings) {
+        SCOPED_TRACE("damping " + std::to_string(damping));
+        runtime::Scene scene;  // the baked fixed mask, corotational forces, the default rotation
+        scene.gravity = {0, 0, -9.81};
+        scene.damping = damping;
+        auto created = runtime::Simulation::create(m, scene);
+        ASSERT_TRUE(created.ok()) << created.error().message;
+        runtime::Simulation sim = std::move(created).value();
+        EXPECT_TRUE(sim.phases().implicit);
+        // Sampled every 50 steps: a scene that crushes its body (a 5 m liver as soft as tissue
+        // inverts most of its elements under its own weight) is outside the model, and the
+        // unfiltered model diverges there too (docs/stability.md, "Inverted elements").
+        std::size_t most_inverted = 0;
+        for (std::int64_t done = 0; done < c.steps; done += 50) {
+            const runtime::StepStatus status = sim.advance(std::min<std::int64_t>(50, c.steps - done));
+            ASSERT_EQ(runtime::step_status_name(status), "ok") << "in steps " << done << " to " << done + 50;
+            most_inverted = std::max(most_inverted, inverted(mesh, sim.positions()));
+        }
+        EXPECT_LE(most_inverted, mesh.tets.size() / 50) << "the scene keeps its body in the model's range";
+    }
 }
 
 }  // namespace
@@ -110,5 +158,14 @@ TEST(CertifiedSamples, LiverSofa) {
     const auto ext = mesh::supported_mesh_extensions();
     if (std::find(ext.begin(), ext.end(), ".vtu") == ext.end())
         GTEST_SKIP() << "skipped: this build reads no .vtu (VTK off)";
-    check({test::shared_data("liver_sofa.vtu"), {1e4, 0.45, 1000}, 10, {0, 0, 0, 0.1, 1, 1}});
+    // Its coordinates span 6.5 units; at a liver's size (0.32 m), hanging from one end, undamped
+    // and damped, at 10 and 20 × the element bound (8 s of simulated time at 10 ×).
+    for (const double factor : {10.0, 20.0})
+        check({.file = test::shared_data("liver_sofa.vtu"),
+               .material = {1e4, 0.45, 1000},
+               .factor = factor,
+               .box = {0, 0, 0, 0.1, 1, 1},
+               .size = 0.32,
+               .dampings = {0, 2, 5},
+               .steps = static_cast<std::int64_t>(30000 / factor)});
 }

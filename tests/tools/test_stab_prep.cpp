@@ -162,6 +162,38 @@ TEST_F(StabPrep, TheSummarySaysWhichSelectionTheModelHasAndWhy) {
         << paper.out;
 }
 
+// [mesh] scale is a unit: a cube read at twice its size has twice the critical step (ω ∝ 1/L at
+// a fixed material). A body whose own weight would strain it beyond 100 % (ρ|g|L/E) is warned
+// of, naming the file and the key; the same body at a size it can carry is not.
+TEST_F(StabPrep, MeshScaleIsAUnitAndABodyItsWeightWouldCrushIsWarnedOf) {
+    const fs::path mesh = m_dir / "cube.msh";  // 1 m: ρ|g|L/E = 1000 · 9.81 · 1 / 1e4 = 98 %
+    ASSERT_EQ(run("cube '" + mesh.string() + "' --n 3", STAB_MESH_EXE).status, 0);
+    const std::string common =
+        "--json --gravity 0 0 -9.81 --output-dir '" + m_dir.string() + "' '" + mesh.string() + "'";
+    const auto plain = run(common);
+    ASSERT_EQ(plain.status, 0) << plain.err;
+    EXPECT_EQ(plain.err.find("crushed"), std::string::npos) << plain.err;
+    const auto twice = run(common + " --mesh-scale 2");
+    ASSERT_EQ(twice.status, 0) << twice.err;
+    const auto a = nlohmann::json::parse(plain.out), b = nlohmann::json::parse(twice.out);
+    EXPECT_NEAR(b["dt_critical_unfiltered"].get<double>(), 2 * a["dt_critical_unfiltered"].get<double>(),
+                1e-12 * a["dt_critical_unfiltered"].get<double>());
+    EXPECT_NE(twice.err.find("cube.msh: under gravity its own weight strains the body by about 196 %"),
+              std::string::npos)
+        << twice.err;
+    EXPECT_NE(twice.err.find("--mesh-scale"), std::string::npos) << twice.err;
+    const auto weightless =
+        run("--json --output-dir '" + m_dir.string() + "' '" + mesh.string() + "' --mesh-scale 2");
+    ASSERT_EQ(weightless.status, 0) << weightless.err;
+    EXPECT_EQ(weightless.err.find("crushed"), std::string::npos) << weightless.err;
+    for (const char* bad : {"0", "-1", "x"}) {
+        const auto r = run("--mesh-scale " + std::string(bad) + " '" + mesh.string() + "'");
+        EXPECT_EQ(r.status, 2) << bad;
+        EXPECT_NE(r.err.find("--mesh-scale (mesh.scale) = '" + std::string(bad) + "'"), std::string::npos)
+            << r.err;
+    }
+}
+
 TEST_F(StabPrep, CacheIsByteIdenticalForOneAndTwoThreads) {
     const fs::path mesh = m_dir / "cube.msh";
     ASSERT_EQ(run("cube '" + mesh.string() + "' --n 14", STAB_MESH_EXE).status, 0);

@@ -2,6 +2,8 @@
 #include "prepare.hpp"
 
 #include <algorithm>
+#include <cmath>
+#include <cstdio>
 
 #include "stab/bake/validate.hpp"
 #include "stab/core/log.hpp"
@@ -25,6 +27,10 @@ Prepared prepare(const Scene& scene, const ProgressSink& progress) {
     settings.progress = progress;
     Prepared p;
     p.mesh = mesh::read_mesh(scene.mesh);
+    if (scene.mesh_scale != 1.0)
+        for (auto& point : p.mesh.points)
+            for (double& c : point)
+                c *= scene.mesh_scale;
     const auto report = bake::validate(p.mesh, scene.validate);
     for (const auto& w : report.warnings)
         log(LogLevel::warning, w);
@@ -39,11 +45,34 @@ Prepared prepare(const Scene& scene, const ProgressSink& progress) {
     } catch (const Exception& e) {
         throw UsageError(e.what());
     }
+    const double strain = weight_strain(p.mesh, settings.material, scene.runtime.gravity);
+    if (strain > 1) {
+        char text[160];
+        std::snprintf(text, sizeof text, "%.3g %%", 100 * strain);
+        log(LogLevel::warning,
+            scene.mesh.string() + ": under gravity its own weight strains the body by about " + text +
+                " (rho |g| L / E, L its extent along gravity): it will be crushed, its elements "
+                "will invert and the run diverge; is the mesh in metres? ([mesh] scale, "
+                "--mesh-scale)");
+    }
     const auto mask = fixed_mask(scene, pts, p.mesh.fixed);
     if (std::any_of(mask.begin(), mask.end(), [](auto f) { return f != 0; }))
         p.mesh.fixed = mask;
     p.model = bake::bake(p.mesh, settings, &p.summary, &p.measures);
     return p;
+}
+
+double weight_strain(const TetMesh& mesh, const Material& material, const Vec3d& gravity) {
+    const double g = std::hypot(gravity[0], gravity[1], gravity[2]);
+    if (!(g > 0) || mesh.points.empty() || !(material.young_modulus > 0))
+        return 0;
+    double lo = 1e300, hi = -1e300;
+    for (const auto& x : mesh.points) {
+        const double along = (x[0] * gravity[0] + x[1] * gravity[1] + x[2] * gravity[2]) / g;
+        lo = std::min(lo, along);
+        hi = std::max(hi, along);
+    }
+    return material.density * g * (hi - lo) / material.young_modulus;
 }
 
 }  // namespace stab::tools

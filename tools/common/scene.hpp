@@ -53,6 +53,7 @@ struct BenchOptions {
 struct Scene {
     std::filesystem::path scene_file;  ///< the file read, if any
     std::filesystem::path mesh;        ///< [mesh] file; relative to the scene file
+    double mesh_scale = 1.0;           ///< [mesh] scale: the mesh's coordinates times this are metres
     /// What the runtime steps with: integrator, dt (0: the model's), damping, loads, fixed sets
     /// (empty unless a [fixed] key is given: then the model's mask first, then box, plane and
     /// nodes, all on the [fixed] velocity path), implicit and projection settings, threads, cuts.

@@ -176,6 +176,14 @@ void store_fixed_corners(Scene& s, runtime::Selection selection, const std::arra
 const Key keys[] = {
     {"mesh", "file", "mesh", "mesh file (.vtu .vtk .msh .node/.ele .mesh), relative to the scene file", Arity::one,
      [](Scene& s, const Key&, const Value& v) { s.mesh = to_path(v); }},
+    {"mesh", "scale", "mesh-scale", "factor on the mesh's coordinates, which the tools take in metres (0.001 for a mesh in mm)", Arity::one,
+     [](Scene& s, const Key& k, const Value& v) {
+         const double x = to_double(k, v);
+         if (!(x > 0))
+             bad(v.where, k.file_key(), v.text, "expected a positive factor");
+         s.mesh_scale = x;
+     },
+     [](const Scene& s) { return format_number(s.mesh_scale); }},
     {"material", "young-modulus", "young-modulus", "Young's modulus E, Pa", Arity::one,
      [](Scene& s, const Key& k, const Value& v) { s.bake.material.young_modulus = to_double(k, v); },
      [](const Scene& s) { return format_number(s.bake.material.young_modulus); }},
