@@ -546,6 +546,54 @@ STAB_INLINE void all_filtered_rotations(FilteredElements& fe, const double* x, i
     }
 }
 
+// g = K u with K element e's stored matrix, as Σj (row j of K) uj: K is symmetric to the bit
+// (symmetrize_stiffness), and the rows are contiguous, so each j is three vector multiply-adds.
+STAB_INLINE void stored_product(const FilteredElements& fe, std::size_t e, const double u[12], double g[12]) {
+    static_assert(lanes == 4, "a row of 12 is three vectors");
+    const double* k = &fe.stiffness[e * 144];
+    vd g4[3] = {};
+    for (int j = 0; j < 12; ++j)
+        for (int b = 0; b < 3; ++b)
+            g4[b] += load(k + 12 * j + 4 * b) * u[j];
+    for (int b = 0; b < 3; ++b)
+        store(g + 4 * b, g4[b]);
+}
+
+// g = Ke u for element e's elastic stiffness, matrix-free: with the displacement gradient
+// G = Σi (ui − u0) ∇Niᵀ and the linear stress σ of sym(G), gi = V σ ∇Ni and g0 = −Σ gi, the
+// unfiltered kernel's arithmetic (product_impl) for one element; V is the rest volume.
+STAB_INLINE void elastic_product(const FilteredElements& fe, std::size_t e, const double u[12],
+                                 double g[12]) {
+    const double* gr = &fe.grad[e * 9];  // ∇N1, ∇N2, ∇N3
+    const double* x0 = &fe.rest[e * 12];
+    double d[3][3];
+    for (int i = 0; i < 3; ++i)
+        for (int a = 0; a < 3; ++a)
+            d[i][a] = x0[3 * (i + 1) + a] - x0[a];
+    const double volume = (d[0][0] * (d[1][1] * d[2][2] - d[1][2] * d[2][1]) -
+                           d[0][1] * (d[1][0] * d[2][2] - d[1][2] * d[2][0]) +
+                           d[0][2] * (d[1][0] * d[2][1] - d[1][1] * d[2][0])) /
+                          6.0;
+    double grad_u[9] = {};  // row a, column b: ∂u_a/∂X_b
+    for (int i = 1; i < 4; ++i)
+        for (int a = 0; a < 3; ++a) {
+            const double du = u[3 * i + a] - u[a];
+            for (int b = 0; b < 3; ++b)
+                grad_u[3 * a + b] += du * gr[3 * (i - 1) + b];
+        }
+    double sg[9], unused;
+    small_strain_stress(grad_u, 0.0, fe.lame, sg, unused);
+    for (int a = 0; a < 3; ++a)
+        g[a] = 0;
+    for (int i = 1; i < 4; ++i)
+        for (int a = 0; a < 3; ++a) {
+            const double* n = gr + 3 * (i - 1);
+            const double gi = volume * (sg[3 * a] * n[0] + sg[3 * a + 1] * n[1] + sg[3 * a + 2] * n[2]);
+            g[3 * i + a] = gi;
+            g[a] -= gi;
+        }
+}
+
 // Element e's stored stiffness applied in its frame: u = Reᵀ ve − x0e when `displacement` (the
 // positions' displacement, corner_displacements), u = Reᵀ ve otherwise (a product; Re = I when
 // not corotational), g = K u, and sign · Re g added into out at its corners; ½ uᵀ g is added to
@@ -566,17 +614,11 @@ STAB_INLINE void filtered_apply(const FilteredElements& fe, std::size_t e, const
                 u[c * 3 + a] = corotational ? r[a] * p[0] + r[3 + a] * p[1] + r[6 + a] * p[2] : p[a];
         }
     }
-    // g = K u as Σj (row j of K) uj: K is symmetric to the bit (symmetrize_stiffness), and the
-    // rows are contiguous, so each j is three vector multiply-adds.
-    static_assert(lanes == 4, "a row of 12 is three vectors");
-    const double* k = &fe.stiffness[e * 144];
-    vd g4[3] = {};
-    for (int j = 0; j < 12; ++j)
-        for (int b = 0; b < 3; ++b)
-            g4[b] += load(k + 12 * j + 4 * b) * u[j];
     double g[12];
-    for (int b = 0; b < 3; ++b)
-        store(g + 4 * b, g4[b]);
+    if (fe.elastic_stiffness)
+        elastic_product(fe, e, u, g);
+    else
+        stored_product(fe, e, u, g);
     for (int i = 0; i < 12; ++i)
         energy += 0.5 * u[i] * g[i];
     for (int c = 0; c < 4; ++c) {

@@ -9,7 +9,8 @@
 // steps are blended). The kernel is compiled twice, for the x86-64 baseline and for AVX2+FMA,
 // and picked at run time, so the binary stays portable (STAB_NATIVE builds for the host only).
 // Forces are matrix-free: f_i = −V R σ(sym(RᵀF) − I) ∇N_i is exactly −R Ke (Rᵀx − x0) for
-// linear elasticity. The few filtered elements use their stored K'e, scalar.
+// linear elasticity. The few filtered elements use their stored K'e, scalar (with the implicit
+// treatment, whose stored matrix is the elastic Ke, the same matrix-free product).
 //
 // Rotation: R is kept as a unit quaternion per element and refined each step from the last
 // one by `iterations` Newton steps on skew(RᵀF) = 0 (the polar condition), falling back to the
@@ -35,6 +36,11 @@ struct ElementBlocks {
     std::vector<std::int32_t> element;  ///< blocks × lanes, model element index or -1
 };
 
+struct Lame {
+    double lambda = 0;  ///< Pa
+    double mu = 0;      ///< Pa
+};
+
 /// Filtered elements: stored K'e and what the rotation needs, one element after another.
 struct FilteredElements {
     std::size_t count = 0;
@@ -44,6 +50,11 @@ struct FilteredElements {
     /// count × 144, K'e row-major, N/m (the implicit treatment: Ke), symmetric to the bit
     /// (symmetrize_stiffness): the kernels take its rows for its columns.
     std::vector<double> stiffness;
+    /// True when `stiffness` holds each element's own elastic Ke (the implicit treatment): the
+    /// kernels then compute K u from grad, the rest volume and `lame`, as the unfiltered
+    /// elements do, and read 9 numbers per element instead of 144 (docs/runtime.md).
+    bool elastic_stiffness = false;
+    Lame lame;
     std::vector<double> quat;      ///< count × 4
     std::vector<double> rotation;  ///< count × 9, R row-major after the last force pass
     /// Where the rotations come from: with no groups, each element's own deformation gradient.
@@ -100,11 +111,6 @@ inline void corner_displacements(const FilteredElements& fe, std::size_t e, cons
 /// The most filtered elements one rotation group holds: a larger connected piece is split so
 /// that each part rotates nearly rigidly.
 inline constexpr std::size_t group_cap = 32;
-
-struct Lame {
-    double lambda = 0;  ///< Pa
-    double mu = 0;      ///< Pa
-};
 
 /// Which kernel the dispatcher picked ("avx2-fma", "baseline" or "native").
 const char* kernel_name() noexcept;

@@ -245,6 +245,8 @@ std::string Simulation::Impl::build_treatment() {
     phases.cholmod = false;
     filtered.stiffness = model.filtered_stiffness;  // K'e; the implicit treatment puts Ke back
     detail::symmetrize_stiffness(filtered);
+    filtered.elastic_stiffness = false;
+    filtered.lame = lame;
     if (scene.corotational && scene.filtered_rotation == FilteredRotation::patch) {
         detail::build_rotation_patches(filtered, model);
     } else if (scene.corotational && scene.filtered_rotation == FilteredRotation::corners) {
@@ -294,6 +296,7 @@ std::string Simulation::Impl::build_treatment() {
                     filtered.stiffness[q] = ks;
                 }
         }
+        filtered.elastic_stiffness = true;  // the force pass computes Ke u matrix-free
         std::string err;
         auto imp = detail::ImplicitRemovedStiffness::create(filtered, std::move(removed), mass, inv_mass,
                                                             implicit, radius, err);

@@ -345,6 +345,49 @@ TEST(Cut, EveryTreatmentIsRebuiltAfterTheCut) {
     }
 }
 
+// With the implicit treatment the force pass computes a filtered element's K u from its rest
+// geometry (FilteredElements::elastic_stiffness), for the elements a cut made filtered too: after
+// the cut, the linear forces at displaced positions are −Σ Ke (x − X) assembled from
+// element::stiffness over the cut mesh, to rounding.
+TEST(Cut, ImplicitForcesAfterTheCutAreTheElasticOnes) {
+    Scene scene;
+    scene.corotational = false;
+    Simulation sim = make(cube_model(3, nullptr, Treatment::implicit), scene);
+    const auto& pl = bake::default_cut_plane;
+    auto r = sim.cut(CutPlane{.normal = {pl[0], pl[1], pl[2]}, .offset = pl[3]});
+    ASSERT_TRUE(r.ok()) << r.error().message;
+    ASSERT_GT(r.value().newly_filtered, 0u);
+    ASSERT_TRUE(sim.phases().implicit);
+    const stab::Model& m = sim.model();
+    std::vector<double> x(m.rest_positions);
+    for (std::size_t q = 0; q < x.size(); ++q)
+        x[q] += 1e-3 * std::sin(1.7 * static_cast<double>(q) + 0.3);
+    ASSERT_TRUE(sim.set_positions(x));
+    std::vector<double> f(x.size()), expected(x.size(), 0.0);
+    ASSERT_TRUE(sim.internal_forces(f));
+    for (std::size_t t = 0; t < m.tet_count(); ++t) {
+        const element::Mat12 k = element::stiffness(corners(m, t), material);
+        Eigen::Matrix<double, 12, 1> u;
+        for (int c = 0; c < 4; ++c)
+            for (int a = 0; a < 3; ++a) {
+                const auto q = 3 * static_cast<std::size_t>(m.tets[4 * t + static_cast<std::size_t>(c)]) +
+                               static_cast<std::size_t>(a);
+                u(3 * c + a) = x[q] - m.rest_positions[q];
+            }
+        const Eigen::Matrix<double, 12, 1> g = k * u;
+        for (int c = 0; c < 4; ++c)
+            for (int a = 0; a < 3; ++a)
+                expected[3 * static_cast<std::size_t>(m.tets[4 * t + static_cast<std::size_t>(c)]) +
+                         static_cast<std::size_t>(a)] -= g(3 * c + a);
+    }
+    double worst = 0, scale = 0;
+    for (std::size_t q = 0; q < f.size(); ++q) {
+        worst = std::max(worst, std::abs(f[q] - expected[q]));
+        scale = std::max(scale, std::abs(expected[q]));
+    }
+    EXPECT_LT(worst, 1e-10 * scale) << "largest force " << scale;
+}
+
 TEST(Cut, BoundedCutStaysConformingAndConnected) {
     const int n = 6;
     Simulation sim = make(cube_model(n));
