@@ -26,7 +26,7 @@ StepStatus Simulation::Impl::assess(StepStats& st, const detail::ProjectionRepor
         nan_probe += 0.0 * (x[3 * i] + x[3 * i + 1] + x[3 * i + 2]);
     }
     ke *= 0.5;
-    const double ke_added = treatment->added_kinetic_energy(v, dt) +
+    const double ke_added = treatment->added_kinetic_energy(v, dt, true) +
                             (selective.mass ? selective.mass->added_kinetic_energy(v) : 0.0);
     double power = std::abs(gravity[0] * momentum[0] + gravity[1] * momentum[1] + gravity[2] * momentum[2]);
     for (const NodalLoad& l : loads) {

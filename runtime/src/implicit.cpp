@@ -292,6 +292,7 @@ bool ImplicitRemovedStiffness::setup_cholmod(std::string& error) noexcept {
 }
 
 void ImplicitRemovedStiffness::before_kick(StepState& s) noexcept {
+    m_folded_current = false;        // a new force pass: new rotations and levers
     if (m_theta == 0 || m_have_old)  // the backward scheme keeps nothing of the last step
         return;
     m_have_old = true;
@@ -323,9 +324,31 @@ void ImplicitRemovedStiffness::rotated_modes(const StepState& s) noexcept {
         patch_levers(s);
     if (m_folded)
         fold_levers(s);
+    m_folded_current = m_folded;
+    m_folded_dt = s.dt;
 }
 
-double ImplicitRemovedStiffness::added_kinetic_energy(std::span<const double> v, double dt) const noexcept {
+double ImplicitRemovedStiffness::added_kinetic_energy(std::span<const double> v, double dt,
+                                                      bool after_step) const noexcept {
+    if (after_step && m_folded_current && dt == m_folded_dt) {
+        // The velocity solve's folded columns, √σΔt (Re We + levers) at every corner, fixed ones
+        // included: ¼ (1 + θ) Σ (Ueᵀ ve)², the sum below without redoing the levers.
+        const FilteredElements& f = *m_filtered;
+        double sum = 0;
+        for (std::size_t e = 0; e < f.count; ++e) {
+            const std::int32_t* nd = &f.nodes[4 * e];
+            for (std::uint32_t m = m_wofs[e]; m < m_wofs[e + 1]; ++m) {
+                const double* u = &m_uf[12 * m];
+                double t = 0;
+                for (std::size_t c = 0; c < 4; ++c) {
+                    const double* vc = &v[3 * static_cast<std::size_t>(nd[c])];
+                    t += u[3 * c] * vc[0] + u[3 * c + 1] * vc[1] + u[3 * c + 2] * vc[2];
+                }
+                sum += t * t;
+            }
+        }
+        return 0.25 * (1 + m_theta) * sum;
+    }
     if (m_patch)
         return 0.25 * m_sigma * (1 + m_theta) * dt * dt * patch_added_energy(v);
     // ½ σΔt² Σe |Weᵀ Reᵀ ve|², with the rotations of the last force pass (every corner's
@@ -453,6 +476,7 @@ bool ImplicitRemovedStiffness::solve_added_mass(StepState& s, std::span<double> 
     if (nl == 0)
         return true;
     rotated_modes(s);
+    m_folded_current = false;  // a stage's columns, not those of the state the step ends in
     m_factor_current = false;
     std::fill(m_vminus.begin(), m_vminus.end(), 0.0);
     for (std::size_t i = 0; i < nl; ++i)

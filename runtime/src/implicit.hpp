@@ -44,12 +44,13 @@ public:
 
     void before_kick(StepState& s) noexcept override;
     void state_changed() noexcept override {
-        m_have_old = m_have_correction = m_have_acc_correction = m_factor_current = false;
+        m_have_old = m_have_correction = m_have_acc_correction = m_factor_current = m_folded_current = false;
     }
     void after_kick(StepState& s, ProjectionReport& r) noexcept override;
     /// (M + σΔt²ΔK_rot) y = M acc on the filtered elements' free nodes (fixed corners 0); acc ← y.
     bool solve_added_mass(StepState& s, std::span<double> acc, ProjectionReport& r) noexcept override;
-    double added_kinetic_energy(std::span<const double> v, double dt) const noexcept override;
+    double added_kinetic_energy(std::span<const double> v, double dt,
+                                bool after_step) const noexcept override;
 
     /// Free nodes in the implicit system.
     std::size_t node_count() const noexcept { return m_nodes.size(); }
@@ -99,6 +100,11 @@ private:
     bool m_folded = false;
     std::vector<double> m_uf;
     void fold_levers(const StepState& s) noexcept;
+    // m_uf was folded by this step's velocity solve at Δt = m_folded_dt, with the positions and
+    // rotations the state still has (cleared by before_kick and state_changed): then the added
+    // kinetic energy is Σ (m_ufᵀ v)² and needs no lever of its own (added_kinetic_energy).
+    bool m_folded_current = false;
+    double m_folded_dt = 0;
     std::vector<std::int32_t> m_patch_local;   // per patch entry: local free node, or -1
     std::vector<std::int32_t> m_corner_patch;  // count × 4: the corner's patch entry in its group
     std::vector<double> m_lever_w, m_lever;    // 3 per column: B⁻¹ τm, and √σΔt times it

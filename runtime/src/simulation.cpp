@@ -279,7 +279,7 @@ Simulation::Energy Simulation::energy() noexcept {
         return e;
     }
     e.elastic = s.internal(scratch.data(), s.scene.rotation_iterations);
-    e.added_kinetic = s.treatment->added_kinetic_energy(s.v, s.dt) +
+    e.added_kinetic = s.treatment->added_kinetic_energy(s.v, s.dt, false) +
                       (s.selective.mass ? s.selective.mass->added_kinetic_energy(s.v) : 0.0);
     s.restore_rotations(saved);
     for (std::size_t i = 0; i < s.n; ++i) {

@@ -72,8 +72,11 @@ public:
     virtual const FastProjection* projection() const noexcept { return nullptr; }
     /// J: kinetic energy the treatment's scheme adds to ½ vᵀ M v (the implicit treatment's
     /// ½ σΔt² vᵀ ΔK_rot v: its scheme is central differences with the mass M + σΔt²ΔK, and
-    /// what it keeps bounded is the energy with that mass). 0 for the others.
-    virtual double added_kinetic_energy(std::span<const double> /*v*/, double /*dt*/) const noexcept {
+    /// what it keeps bounded is the energy with that mass). 0 for the others. `after_step`: v is
+    /// the velocity the step just ended with (the health check), and the treatment may take the
+    /// columns of that step's solve; otherwise (Simulation::energy) those of the state as it is.
+    virtual double added_kinetic_energy(std::span<const double> /*v*/, double /*dt*/,
+                                        bool /*after_step*/) const noexcept {
         return 0;
     }
 };

@@ -467,6 +467,37 @@ TEST(Implicit, AddedKineticEnergyIsTheSchemesExtraInertia) {
     EXPECT_EQ(plain.energy().added_kinetic, 0.0);
 }
 
+// The health check takes the added kinetic energy from the step's velocity solve, whose folded
+// columns (the corners' rotation with its levers) it reuses; Simulation::energy() makes the
+// rotations and levers anew at the positions it is given. At the positions the step's solve
+// saw, with the velocity it ended with, the two agree to rounding.
+TEST(Implicit, AddedKineticEnergyOfTheHealthCheckIsThatOfTheStepsSolve) {
+    const TetMesh mesh = bake::wedge_stack();
+    const double dt0 = 10 * element_critical_step(mesh, wedge_material);
+    const stab::Model m = bake_as(mesh, wedge_material, dt0, Treatment::implicit);
+    ASSERT_GT(m.filtered.size(), 0u);
+    Scene scene;  // corotational, the corners' rotation, symplectic Euler
+    scene.gravity = {0, 0, -9.81};
+    std::mt19937 rng(3);
+    std::uniform_real_distribution<double> u(-1, 1);
+    std::vector<double> v(m.rest_positions.size());
+    for (double& x : v)
+        x = 0.05 * u(rng);
+    Simulation sim = make(m, scene);
+    ASSERT_TRUE(sim.set_velocities(v));
+    for (int i = 0; i < 19; ++i)
+        ASSERT_EQ(sim.step(), runtime::StepStatus::ok);
+    const std::vector<double> x_n(sim.positions().begin(), sim.positions().end());
+    ASSERT_EQ(sim.step(), runtime::StepStatus::ok);
+    const double of_solve = sim.last_step().added_kinetic_energy;
+    const std::vector<double> v_end(sim.velocities().begin(), sim.velocities().end());
+    ASSERT_TRUE(sim.set_positions(x_n));
+    ASSERT_TRUE(sim.set_velocities(v_end));
+    const double anew = sim.energy().added_kinetic;
+    EXPECT_GT(anew, 0.0);
+    EXPECT_NEAR(of_solve, anew, 1e-12 * anew);  // without the levers: 9e-6
+}
+
 // ---------------------------------------------------------------------------------------------
 // The fourth-order integrator (docs/accuracy.md, "Fourth-order integrator").
 
