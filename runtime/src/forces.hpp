@@ -47,12 +47,13 @@ struct FilteredElements {
     std::vector<std::int32_t> nodes;  ///< count × 4
     std::vector<double> grad;         ///< count × 9
     std::vector<double> rest;         ///< count × 12, rest corner positions x0e, m
-    /// count × 144, K'e row-major, N/m (the implicit treatment: Ke), symmetric to the bit
-    /// (symmetrize_stiffness): the kernels take its rows for its columns.
+    /// count × 144, K'e row-major, N/m, symmetric to the bit (symmetrize_stiffness): the kernels
+    /// take its rows for its columns. Empty when elastic_stiffness.
     std::vector<double> stiffness;
-    /// True when `stiffness` holds each element's own elastic Ke (the implicit treatment): the
+    /// True when the forces take each element's own elastic Ke (the implicit treatment): the
     /// kernels then compute K u from grad, the rest volume and `lame`, as the unfiltered
-    /// elements do, and read 9 numbers per element instead of 144 (docs/runtime.md).
+    /// elements do, reading 9 numbers per element instead of 144, and store no matrix
+    /// (docs/runtime.md).
     bool elastic_stiffness = false;
     Lame lame;
     std::vector<double> quat;      ///< count × 4

@@ -283,7 +283,8 @@ std::string Simulation::Impl::build_treatment() {
         if (implicit.scheme == ImplicitScheme::automatic && scene.integrator == Integrator::fourth_order)
             implicit.scheme = radius * radius >= 2 ? ImplicitScheme::midpoint : ImplicitScheme::trapezoidal;
         // The forces use the full Ke (ΔKe = Ke − K'e is added back implicitly after the kick),
-        // both symmetric to the bit as symmetrize_stiffness leaves K'e.
+        // computed matrix-free from the rest geometry (elastic_stiffness), so the stored K'e is
+        // needed only for ΔKe and then freed: 1 152 bytes per filtered element.
         std::vector<double> removed(144 * filtered.count);
         for (std::size_t i = 0; i < filtered.count; ++i) {
             const element::Mat12 k = element::stiffness(
@@ -291,12 +292,11 @@ std::string Simulation::Impl::build_treatment() {
             for (int r = 0; r < 12; ++r)
                 for (int col = 0; col < 12; ++col) {
                     const std::size_t q = 144 * i + static_cast<std::size_t>(12 * r + col);
-                    const double ks = 0.5 * (k(r, col) + k(col, r));
-                    removed[q] = ks - filtered.stiffness[q];
-                    filtered.stiffness[q] = ks;
+                    removed[q] = 0.5 * (k(r, col) + k(col, r)) - filtered.stiffness[q];
                 }
         }
-        filtered.elastic_stiffness = true;  // the force pass computes Ke u matrix-free
+        filtered.elastic_stiffness = true;
+        std::vector<double>().swap(filtered.stiffness);
         std::string err;
         auto imp = detail::ImplicitRemovedStiffness::create(filtered, std::move(removed), mass, inv_mass,
                                                             implicit, radius, err);

@@ -51,8 +51,8 @@ Prepared prepare(const Scene& scene, const ProgressSink& progress) {
         std::snprintf(text, sizeof text, "%.3g %%", 100 * strain);
         log(LogLevel::warning,
             scene.mesh.string() + ": under gravity its own weight strains the body by about " + text +
-                " (rho |g| L / E, L its extent along gravity): it will be crushed, its elements "
-                "will invert and the run diverge; is the mesh in metres? ([mesh] scale, "
+                " (rho |g| L / E, L its extent along gravity): expect it to be crushed, its elements "
+                "to invert and the run to diverge; is the mesh in metres? ([mesh] scale, "
                 "--mesh-scale)");
     }
     const auto mask = fixed_mask(scene, pts, p.mesh.fixed);
