@@ -155,6 +155,7 @@ void merge_filtered(Model& model, const std::vector<std::int32_t>& rebaked,
     fe.nodes.reserve(4 * count);
     fe.grad.reserve(9 * count);
     fe.rest.reserve(12 * count);
+    fe.volume.reserve(count);
     fe.quat.reserve(4 * count);
     fe.rotation.reserve(9 * count);
     fc.of_filtered.reserve(count);
@@ -175,6 +176,7 @@ void merge_filtered(Model& model, const std::vector<std::int32_t>& rebaked,
                                filtered.grad.begin() + 9 * static_cast<std::ptrdiff_t>(i + 1));
                 fe.rest.insert(fe.rest.end(), filtered.rest.begin() + 12 * static_cast<std::ptrdiff_t>(i),
                                filtered.rest.begin() + 12 * static_cast<std::ptrdiff_t>(i + 1));
+                fe.volume.push_back(filtered.volume[i]);
                 fe.quat.insert(fe.quat.end(), filtered.quat.begin() + 4 * static_cast<std::ptrdiff_t>(i),
                                filtered.quat.begin() + 4 * static_cast<std::ptrdiff_t>(i + 1));
                 fe.rotation.insert(fe.rotation.end(),
@@ -193,6 +195,7 @@ void merge_filtered(Model& model, const std::vector<std::int32_t>& rebaked,
             fe.nodes.resize(4 * (at + 1));
             fe.grad.resize(9 * (at + 1));
             fe.rest.resize(12 * (at + 1));
+            fe.volume.resize(at + 1);
             fill_filtered(fe, at, model, static_cast<std::size_t>(nf.e));
             const auto& q = quat[nf.k];
             fe.quat.insert(fe.quat.end(), q.begin(), q.end());

@@ -48,6 +48,7 @@ void clear_lane(ElementBlocks& blocks, std::size_t slot) {
 void fill_filtered(FilteredElements& filtered, std::size_t i, const Model& model, std::size_t e) {
     const element::Corners c = rest_corners(model, e);
     const Eigen::Matrix<double, 4, 3> g = element::shape_gradients(c);
+    filtered.volume[i] = element::signed_volume(c);
     for (std::size_t k = 0; k < 4; ++k) {
         filtered.nodes[4 * i + k] = model.tets[4 * e + k];
         for (std::size_t a = 0; a < 3; ++a)

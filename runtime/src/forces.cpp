@@ -561,19 +561,12 @@ STAB_INLINE void stored_product(const FilteredElements& fe, std::size_t e, const
 
 // g = Ke u for element e's elastic stiffness, matrix-free: with the displacement gradient
 // G = Σi (ui − u0) ∇Niᵀ and the linear stress σ of sym(G), gi = V σ ∇Ni and g0 = −Σ gi, the
-// unfiltered kernel's arithmetic (product_impl) for one element; V is the rest volume.
+// unfiltered kernel's arithmetic (product_impl) for one element; V is the rest volume
+// (FilteredElements::volume, element::signed_volume at load, as fill_lane stores it for the blocks).
 STAB_INLINE void elastic_product(const FilteredElements& fe, std::size_t e, const double u[12],
                                  double g[12]) {
     const double* gr = &fe.grad[e * 9];  // ∇N1, ∇N2, ∇N3
-    const double* x0 = &fe.rest[e * 12];
-    double d[3][3];
-    for (int i = 0; i < 3; ++i)
-        for (int a = 0; a < 3; ++a)
-            d[i][a] = x0[3 * (i + 1) + a] - x0[a];
-    const double volume = (d[0][0] * (d[1][1] * d[2][2] - d[1][2] * d[2][1]) -
-                           d[0][1] * (d[1][0] * d[2][2] - d[1][2] * d[2][0]) +
-                           d[0][2] * (d[1][0] * d[2][1] - d[1][1] * d[2][0])) /
-                          6.0;
+    const double volume = fe.volume[e];
     double grad_u[9] = {};  // row a, column b: ∂u_a/∂X_b
     for (int i = 1; i < 4; ++i)
         for (int a = 0; a < 3; ++a) {

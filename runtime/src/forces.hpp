@@ -47,6 +47,7 @@ struct FilteredElements {
     std::vector<std::int32_t> nodes;  ///< count × 4
     std::vector<double> grad;         ///< count × 9
     std::vector<double> rest;         ///< count × 12, rest corner positions x0e, m
+    std::vector<double> volume;       ///< count, rest volume, m³
     /// count × 144, K'e row-major, N/m, symmetric to the bit (symmetrize_stiffness): the kernels
     /// take its rows for its columns. Empty when elastic_stiffness.
     std::vector<double> stiffness;

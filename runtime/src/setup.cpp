@@ -204,6 +204,7 @@ std::string Simulation::Impl::setup() {
     filtered.nodes.resize(4 * filtered.count);
     filtered.grad.resize(9 * filtered.count);
     filtered.rest.resize(12 * filtered.count);
+    filtered.volume.resize(filtered.count);
     filtered.stiffness = model.filtered_stiffness;
     filtered.quat.assign(4 * filtered.count, 0.0);
     filtered.rotation.assign(9 * filtered.count, 0.0);

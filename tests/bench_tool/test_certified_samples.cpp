@@ -11,7 +11,7 @@
 #include <array>
 #include <cmath>
 #include <filesystem>
-#include <span>
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -37,23 +37,6 @@ struct Case {
     std::vector<double> dampings = {5};  // 1/s: one run per value
     std::int64_t steps = 1000;
 };
-
-// Tets whose signed volume at x is not positive.
-std::size_t inverted(const TetMesh& mesh, std::span<const double> x) {
-    std::size_t count = 0;
-    for (const auto& t : mesh.tets) {
-        double d[3][3];
-        for (int c = 0; c < 3; ++c)
-            for (int a = 0; a < 3; ++a)
-                d[c][a] =
-                    x[3 * static_cast<std::size_t>(t[c + 1]) + a] - x[3 * static_cast<std::size_t>(t[0]) + a];
-        const double volume = d[0][0] * (d[1][1] * d[2][2] - d[1][2] * d[2][1]) -
-                              d[0][1] * (d[1][0] * d[2][2] - d[1][2] * d[2][0]) +
-                              d[0][2] * (d[1][0] * d[2][1] - d[1][1] * d[2][0]);
-        count += volume <= 0 ? 1 : 0;
-    }
-    return count;
-}
 
 void check(const Case& c) {
     SCOPED_TRACE(c.file.string());
@@ -125,13 +108,15 @@ void check(const Case& c) {
         // Sampled every 50 steps: a scene that crushes its body (a 5 m liver as soft as tissue
         // inverts most of its elements under its own weight) is outside the model, and the
         // unfiltered model diverges there too (docs/stability.md, "Inverted elements").
-        std::size_t most_inverted = 0;
+        std::vector<std::uint8_t> inverted;  // ever inverted at a sample (bench::mark_inverted)
         for (std::int64_t done = 0; done < c.steps; done += 50) {
             const runtime::StepStatus status = sim.advance(std::min<std::int64_t>(50, c.steps - done));
             ASSERT_EQ(runtime::step_status_name(status), "ok") << "in steps " << done << " to " << done + 50;
-            most_inverted = std::max(most_inverted, inverted(mesh, sim.positions()));
+            bench::mark_inverted(sim.positions(), m.tets, inverted);
         }
-        EXPECT_LE(most_inverted, mesh.tets.size() / 50) << "the scene keeps its body in the model's range";
+        EXPECT_LE(static_cast<std::size_t>(std::count(inverted.begin(), inverted.end(), std::uint8_t{1})),
+                  mesh.tets.size() / 50)
+            << "the scene keeps its body in the model's range";
     }
 }
 
