@@ -3,7 +3,7 @@
 # Reruns every stab-bench table of README.md and docs/, one bench at a time, one thread, under
 # nice, into build/bench-readme/<name>/ (bench.csv, bench.md, bench.svg). The commands are the
 # ones README.md prints above each table. Long: about an hour and a half on a 2-core machine
-# (the 10^5-tet liver alone about 40 min); name benches to run a few:
+# (the 10^5-tet liver alone about 20 min); name benches to run a few:
 #   bench/readme-benches.sh camel armadillo
 # Needs build/release (scripts/quickstart.sh or scripts/test.sh) and the generated meshes
 # (scripts/make-samples.sh).
@@ -34,7 +34,7 @@ declare -A args=(
   [armadillo]="samples/armadillo/armadillo.scene --repeats 5 --duration 0.05"
   [wedges-fourth-hanging]="samples/wedges/wedges-damped.scene --reference-fraction 0.05 --repeats 5 --sweep '5 20' --integrator fourth-order --initial-velocity '0 0 0'"
   [wedges-fourth-kicked]="samples/wedges/wedges-damped.scene --reference-fraction 0.05 --repeats 5 --sweep '5 20' --integrator fourth-order"
-  [liver-large]="samples/liver-large/liver-large.scene --repeats 1 --duration 0.03 --sweep '10 20'"
+  [liver-large]="samples/liver-large/liver-large.scene --repeats 5 --duration 0.03 --sweep '20 90 180'"
 )
 order=(wedges-damped wedges wedges-fourth-hanging wedges-fourth-kicked cube cut-cube liver camel armadillo liver-large)
 names=("${@:-${order[@]}}")
@@ -45,9 +45,10 @@ for name in "${names[@]}"; do
   variants="$rivals $ours"
   # liver-large: its element-bound step (1 µs) would take 40 min alone; the global baseline is the fair one.
   [[ $name == liver-large ]] && variants="${variants/unfiltered_element /}"
-  # The sliver-rich surfaces' sweep reaches 30 times the global step, where the paper's constraints
-  # on thousands of filtered elements take minutes per run (the cut cube shows them capped).
-  [[ $name == camel || $name == armadillo ]] && variants="${variants/method /}"
+  # The sliver-rich surfaces' sweeps reach 8 to 30 times the global step, where the paper's
+  # constraints on thousands of filtered elements take minutes per run (the cut cube shows them
+  # capped).
+  [[ $name == camel || $name == armadillo || $name == liver-large ]] && variants="${variants/method /}"
   start=$SECONDS
   echo "readme-benches: $name: stab-bench ${args[$name]} $measured_with --threads 1 --variants '$variants'"
   eval nice "$bench" "${args[$name]}" "$measured_with" --threads 1 --variants "'$variants'" -q --output-dir "build/bench-readme/$name"
