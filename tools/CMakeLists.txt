@@ -2,8 +2,10 @@
 find_package(Boost 1.74 REQUIRED COMPONENTS program_options)
 find_package(nlohmann_json 3 REQUIRED)
 
-add_library(stab_tools_common STATIC common/scene.cpp common/scene_keys.cpp common/terminal.cpp common/prepare.cpp)
-target_link_libraries(stab_tools_common PUBLIC stab::core stab::bake stab::mesh_io stab::runtime Boost::program_options)
+add_library(stab_tools_common STATIC common/scene.cpp common/scene_keys.cpp common/terminal.cpp common/prepare.cpp
+                                     common/inverted.cpp)
+target_link_libraries(stab_tools_common PUBLIC stab::core stab::bake stab::mesh_io stab::runtime Boost::program_options
+                      PRIVATE stab::element)
 target_include_directories(stab_tools_common PUBLIC ${PROJECT_BINARY_DIR}/generated)
 stab_warnings(stab_tools_common)
 
@@ -28,7 +30,7 @@ install(TARGETS stab-run RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 add_library(stab_bench_core STATIC stab-bench/bench_core.cpp stab-bench/report.cpp stab-bench/cuts.cpp)
 target_include_directories(stab_bench_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/stab-bench)
 find_package(Spectra 1.0 REQUIRED CONFIG)
-target_link_libraries(stab_bench_core PUBLIC stab::cache stab::core stab::bake stab::runtime PRIVATE stab::element Eigen3::Eigen
+target_link_libraries(stab_bench_core PUBLIC stab::cache stab::core stab::bake stab::runtime stab_tools_common PRIVATE stab::element Eigen3::Eigen
                       Spectra::Spectra)
 stab_warnings(stab_bench_core)
 

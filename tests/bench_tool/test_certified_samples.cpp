@@ -17,6 +17,7 @@
 
 #include "../support/shared_data.hpp"
 #include "bench_core.hpp"
+#include "inverted.hpp"
 #include "stab/bake/bake.hpp"
 #include "stab/bake/validate.hpp"
 #include "stab/mesh/read.hpp"
@@ -108,11 +109,11 @@ void check(const Case& c) {
         // Sampled every 50 steps: a scene that crushes its body (a 5 m liver as soft as tissue
         // inverts most of its elements under its own weight) is outside the model, and the
         // unfiltered model diverges there too (docs/stability.md, "Inverted elements").
-        std::vector<std::uint8_t> inverted;  // ever inverted at a sample (bench::mark_inverted)
+        std::vector<std::uint8_t> inverted;  // ever inverted at a sample (tools::mark_inverted)
         for (std::int64_t done = 0; done < c.steps; done += 50) {
             const runtime::StepStatus status = sim.advance(std::min<std::int64_t>(50, c.steps - done));
             ASSERT_EQ(runtime::step_status_name(status), "ok") << "in steps " << done << " to " << done + 50;
-            bench::mark_inverted(sim.positions(), m.tets, inverted);
+            tools::mark_inverted(sim.positions(), m.tets, inverted);
         }
         EXPECT_LE(static_cast<std::size_t>(std::count(inverted.begin(), inverted.end(), std::uint8_t{1})),
                   mesh.tets.size() / 50)

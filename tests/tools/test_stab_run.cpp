@@ -1,12 +1,14 @@
 // SPDX-License-Identifier: MIT
 // stab-run end to end: a scene runs and writes a readable series; a damaged cache and a
-// diverging run are reported with exit code 1.
+// diverging run are reported with exit code 1, a run that diverged while elements were inverted
+// with their count.
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
+#include <string>
 #include <utility>
 #include <vector>
 
@@ -107,6 +109,33 @@ TEST_F(StabRun, AStepAboveTheCertificateIsRefused) {
     const auto r = run_tool(STAB_RUN_EXE, "--dt 7e-4 '" + (dir() / "w.stab").string() + "'");
     EXPECT_EQ(r.status, 1);
     EXPECT_NE(r.err.find("unstable_step"), std::string::npos) << r.err;
+}
+
+// A body crushed by its own weight (the plain cube at E = 500 Pa: ρ|g|L/E ≈ 20) inverts its
+// elements, and the corotated model then blows up at a step well inside its element bound: the
+// failure names how many elements were inverted at once and what to check. The same cube at its
+// own stiffness, at the same fraction of its element bound, inverts none and runs to the end.
+TEST_F(StabRun, ARunThatFailsWhileElementsAreInvertedSaysSo) {
+    const fs::path scene = fs::path(STAB_SOURCE_DIR) / "samples/cube/cube.scene";
+    const std::string common = "--damping 0 --duration 10 --output-every 100000 --output-dir '" +
+                               dir().string() + "' --scene '" + scene.string() + "'";
+    const auto crushed = run_tool(STAB_RUN_EXE, "--young-modulus 500 --dt 0.03 " + common);
+    EXPECT_EQ(crushed.status, 1);
+    EXPECT_NE(crushed.err.find("energy_blow_up"), std::string::npos) << crushed.err;
+    const std::size_t at = crushed.err.find("before it, ");
+    ASSERT_NE(at, std::string::npos) << crushed.err;
+    EXPECT_GT(std::stoul(crushed.err.substr(at + 11)), 0u) << crushed.err;
+    EXPECT_NE(crushed.err.find("of 1296 elements were inverted at once"), std::string::npos) << crushed.err;
+    EXPECT_NE(crushed.err.find("--mesh-scale"), std::string::npos) << crushed.err;
+
+    // 0.03 s is 0.3 of the crushed cube's element-bound step (√(1e5/500) × 6.99 ms); the same
+    // fraction at E = 1e5 is 2.12 ms.
+    const auto upright = run_tool(STAB_RUN_EXE, "--json --young-modulus 1e5 --dt 2.12e-3 " + common);
+    ASSERT_EQ(upright.status, 0) << upright.err;
+    const auto j = nlohmann::json::parse(upright.out);
+    EXPECT_EQ(j["status"], "ok");
+    EXPECT_EQ(j["inverted_elements_max"].get<int>(), 0);
+    EXPECT_EQ(upright.err.find("inverted at once"), std::string::npos) << upright.err;
 }
 
 TEST_F(StabRun, ImplicitSolverSettingsAreChecked) {

@@ -11,6 +11,7 @@
 #include <limits>
 #include <string>
 
+#include "../common/inverted.hpp"
 #include "stab/core/error.hpp"
 #include "stab/element/element.hpp"
 #include "stab/runtime/scene.hpp"
@@ -125,25 +126,10 @@ double energy_drift(std::span<const double> kinetic, std::span<const double> ela
     return scale > 0 ? drift / scale : 0.0;
 }
 
-void mark_inverted(std::span<const double> x, std::span<const std::int32_t> tets,
-                   std::vector<std::uint8_t>& flags) {
-    const std::size_t t = tets.size() / 4;
-    flags.resize(t, 0);
-    for (std::size_t e = 0; e < t; ++e) {
-        element::Corners c;
-        for (int j = 0; j < 4; ++j) {
-            const auto i = static_cast<std::size_t>(tets[4 * e + static_cast<std::size_t>(j)]);
-            c.col(j) = element::Vec3(x[3 * i], x[3 * i + 1], x[3 * i + 2]);
-        }
-        if (!(element::signed_volume(c) > 0))
-            flags[e] = 1;
-    }
-}
-
 std::size_t inverted_count(const Trajectory& run, std::span<const std::int32_t> tets) {
     std::vector<std::uint8_t> flags(tets.size() / 4, 0);
     for (std::size_t k = 0; k < run.size(); ++k)
-        mark_inverted(run.at(k), tets, flags);
+        tools::mark_inverted(run.at(k), tets, flags);
     return static_cast<std::size_t>(std::count(flags.begin(), flags.end(), std::uint8_t{1}));
 }
 

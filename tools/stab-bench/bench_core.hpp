@@ -68,13 +68,9 @@ double energy_drift(std::span<const double> kinetic, std::span<const double> ela
 /// max_k (kinetic_k + elastic_k), J: the scale of energy_drift.
 double moving_energy(std::span<const double> kinetic, std::span<const double> elastic);
 
-/// Elements with a non-positive signed volume in at least one sample (tets: #tets × 4).
+/// Elements with a non-positive signed volume in at least one sample (tets: #tets × 4;
+/// tools::mark_inverted, tools/common/inverted.hpp, for runs that do not keep their samples).
 std::size_t inverted_count(const Trajectory& run, std::span<const std::int32_t> tets);
-
-/// Per element, 1 when its signed volume is ≤ 0 at `positions` (#nodes × 3); ORed into `flags`
-/// (#tets). The streaming form of inverted_count, for runs that do not keep their samples.
-void mark_inverted(std::span<const double> positions, std::span<const std::int32_t> tets,
-                   std::vector<std::uint8_t>& flags);
 
 // ---------------------------------------------------------------------------------------------
 // Global λmax(M⁻¹K)

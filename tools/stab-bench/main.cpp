@@ -22,6 +22,7 @@
 #include <tuple>
 #include <vector>
 
+#include "../common/inverted.hpp"
 #include "../common/prepare.hpp"
 #include "../common/scene.hpp"
 #include "../common/terminal.hpp"
@@ -141,7 +142,7 @@ RunOutput run_variant(const Built& b, const std::vector<double>& times, bool rec
         o.kinetic.push_back(e.kinetic);
         o.elastic.push_back(e.elastic);
         o.potential.push_back(e.potential);
-        bench::mark_inverted(sim.positions(), sim.model().tets, o.inverted);
+        tools::mark_inverted(sim.positions(), sim.model().tets, o.inverted);
         if (o.has_constraints && sim.element_violation(violation))
             for (double v : violation)
                 o.max_violation = std::max(o.max_violation, v);

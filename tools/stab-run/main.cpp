@@ -13,6 +13,7 @@
 #include <iostream>
 #include <nlohmann/json.hpp>
 
+#include "../common/inverted.hpp"
 #include "../common/prepare.hpp"
 #include "../common/scene.hpp"
 #include "../common/terminal.hpp"
@@ -62,13 +63,27 @@ struct Measured {
     double median = 0;  ///< s per step
     double mean = 0;    ///< s per step
     double per = 0;     ///< 1 / steps: the phases' sums times this are their means
+    /// The most elements inverted at once over the samples (every frame, and at least 100
+    /// times over the run), and the time of that sample: what stab-run names when a run fails.
+    std::size_t inverted_max = 0;
+    double inverted_time = 0;
 };
+
+/// Count the elements inverted at the simulation's positions into m.inverted_max.
+void sample_inverted(const runtime::Simulation& sim, double t, Measured& m) {
+    const std::size_t n = tools::count_inverted(sim.positions(), sim.model().tets);
+    if (n > m.inverted_max) {
+        m.inverted_max = n;
+        m.inverted_time = t;
+    }
+}
 
 /// Step `steps` times (or to the first failure), writing a frame every `every` steps.
 template <class Frame>
-Measured step_run(runtime::Simulation& sim, std::int64_t steps, int every, Frame& frame) {
+Measured step_run(runtime::Simulation& sim, std::int64_t steps, double dt, int every, Frame& frame) {
     tools::ProgressBar bar("running");
     Measured m;
+    const std::int64_t sample = std::max<std::int64_t>(1, steps / 100);
     m.step_seconds.reserve(static_cast<std::size_t>(steps));
     for (; m.done < steps; ++m.done) {
         m.status = sim.step();
@@ -83,6 +98,8 @@ Measured step_run(runtime::Simulation& sim, std::int64_t steps, int every, Frame
             break;
         if ((m.done + 1) % every == 0)
             frame(m.done + 1);
+        if ((m.done + 1) % every == 0 || (m.done + 1) % sample == 0)
+            sample_inverted(sim, static_cast<double>(m.done + 1) * dt, m);
         bar.update(static_cast<std::size_t>(m.done + 1), static_cast<std::size_t>(steps));
     }
     bar.done();
@@ -115,6 +132,8 @@ void print_json(const runtime::Simulation& sim, double dt, const Measured& m, co
                                    {"integrate", m.phase_sum.integrate * m.per},
                                    {"treatment", m.phase_sum.treatment * m.per},
                                    {"health", m.phase_sum.health * m.per}};
+    j["inverted_elements_max"] = m.inverted_max;
+    j["inverted_elements_time"] = m.inverted_time;
     j["factorizations"] = tot.projection_factorizations;
     j["projection_iterations"] = tot.projection_iterations;
     j["projection_not_converged"] = tot.projection_not_converged;
@@ -164,6 +183,9 @@ void print_summary(const runtime::Simulation& sim, const fs::path& input, double
             "unchanged\n",
             sim.cut_reports().size(), rebaked, filtered_new, 1e3 * seconds);
     }
+    if (m.inverted_max > 0)
+        std::printf("  inverted      %zu of %zu elements at once at most (t = %.4g s)\n", m.inverted_max,
+                    sim.tet_count(), m.inverted_time);
     std::printf("  status        %s\n", std::string(runtime::step_status_name(m.status)).c_str());
 #if STAB_WITH_VTK
     std::printf("  wrote         %s (%zu frames)\n", pvd.c_str(), frames);
@@ -225,7 +247,7 @@ int run(int argc, char** argv) {
     auto frame = [](std::int64_t) {};
 #endif
 
-    const Measured m = step_run(sim, steps, every, frame);
+    const Measured m = step_run(sim, steps, dt, every, frame);
 #if STAB_WITH_VTK
     const std::string pvd = writer.finish().string();
     const std::size_t frames = writer.frame_count();
@@ -240,6 +262,13 @@ int run(int argc, char** argv) {
     if (runtime::is_failure(m.status)) {
         std::cerr << "stab-run: error: the run failed at step " << sim.totals().steps
                   << " (t = " << sim.time() << " s): " << runtime::step_status_name(m.status) << '\n';
+        if (m.inverted_max > 0)
+            std::cerr << "stab-run: note: before it, " << m.inverted_max << " of " << sim.tet_count()
+                      << " elements were inverted at once (t = " << m.inverted_time
+                      << " s): the corotated linear model has no stable step on inverting elements, "
+                         "whatever the treatment; is the body crushed by its weight (its units: "
+                         "--mesh-scale), its loads or its supports? (docs/stability.md, \"Inverted "
+                         "elements\")\n";
         return tools::exit_failure;
     }
     return tools::exit_ok;
