@@ -48,7 +48,11 @@ Prepared prepare(const Scene& scene, const ProgressSink& progress) {
     const double strain = weight_strain(p.mesh, settings.material, scene.runtime.gravity);
     if (strain > 1) {
         char text[160];
-        std::snprintf(text, sizeof text, "%.3g %%", 100 * strain);
+        // Three significant digits without an exponent (the percentage is above 100): "1960 %",
+        // not "1.96e+03 %".
+        const double percent = 100 * strain;
+        const double unit = std::pow(10.0, std::floor(std::log10(percent)) - 2);
+        std::snprintf(text, sizeof text, "%.0f %%", std::round(percent / unit) * unit);
         log(LogLevel::warning,
             scene.mesh.string() + ": under gravity its own weight strains the body by about " + text +
                 " (rho |g| L / E, L its extent along gravity): expect it to be crushed, its elements "
