@@ -567,13 +567,8 @@ STAB_INLINE void elastic_product(const FilteredElements& fe, std::size_t e, cons
                                  double g[12]) {
     const double* gr = &fe.grad[e * 9];  // ∇N1, ∇N2, ∇N3
     const double volume = fe.volume[e];
-    double grad_u[9] = {};  // row a, column b: ∂u_a/∂X_b
-    for (int i = 1; i < 4; ++i)
-        for (int a = 0; a < 3; ++a) {
-            const double du = u[3 * i + a] - u[a];
-            for (int b = 0; b < 3; ++b)
-                grad_u[3 * a + b] += du * gr[3 * (i - 1) + b];
-        }
+    double grad_u[9];  // row a, column b: ∂u_a/∂X_b
+    deformation_gradient(reinterpret_cast<const double(*)[3]>(u), gr, grad_u);
     double sg[9], unused;
     small_strain_stress(grad_u, 0.0, fe.lame, sg, unused);
     for (int a = 0; a < 3; ++a)

@@ -1,8 +1,6 @@
 // SPDX-License-Identifier: MIT
 #include "inverted.hpp"
 
-#include <algorithm>
-
 #include "stab/element/element.hpp"
 
 namespace stab::tools {
