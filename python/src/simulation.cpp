@@ -78,6 +78,7 @@ const char* const scene_options[] = {"integrator",
                                      "force_dt",
                                      "damping",
                                      "gravity",
+                                     "weigh_added_mass",
                                      "initial_velocity",
                                      "initial_angular_velocity",
                                      "corotational",
@@ -132,6 +133,8 @@ void apply_value_settings(const py::kwargs& kw, runtime::Scene& r) {
         r.damping = setting<double>(kw, "Simulation", "damping");
     if (given("gravity"))
         r.gravity = vec3(get("gravity"), "gravity");
+    if (given("weigh_added_mass"))
+        r.weigh_added_mass = setting<bool>(kw, "Simulation", "weigh_added_mass");
     if (given("initial_velocity"))
         r.initial_velocity = vec3(get("initial_velocity"), "initial_velocity");
     if (given("initial_angular_velocity"))

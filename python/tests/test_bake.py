@@ -76,9 +76,15 @@ def test_hybrid_selects_by_certificate_as_stab_prep_does(scratch, stab_prep):
     assert model.treatment == "hybrid"
     assert model.selection == "certified"
     assert model.to_bytes() == expected
-    with pytest.raises(stab.Error, match="selection = certified"):
-        stab.bake(points, tets.astype(np.int32), **MATERIAL, dt=0.02, treatment="hybrid",
-                  selection="element-bound")
+    # On the element bound: the same bytes as stab-prep's, mass elements counted, no estimate.
+    expected = run_prep(stab_prep, mesh, scratch, "--dt", "0.02", "--treatment", "hybrid",
+                        "--selection", "element-bound", "--hybrid-mass-limit", "0.5")
+    on_bound = stab.bake(points, tets.astype(np.int32), **MATERIAL, dt=0.02, treatment="hybrid",
+                         selection="element-bound", hybrid_mass_limit=0.5)
+    assert on_bound.selection == "element-bound"
+    assert on_bound.to_bytes() == expected
+    assert on_bound.summary["mass_elements"] + on_bound.summary["filtered_elements"] == \
+        on_bound.summary["candidates"]
 
 
 def test_hybrid_added_mass_is_visible_and_keeps_the_physical_mass():

@@ -154,12 +154,13 @@ std::string Simulation::Impl::setup() {
     gravity = scene.gravity;
     loads = scene.loads;
     if (!model.added_mass.empty()) {
-        // Mass the bake added (treatment hybrid) carries no weight: gravity becomes the nodal
-        // forces m_physical·g, so that the static answer stays the physical one.
+        // Mass the bake added (treatment hybrid) carries no weight unless the scene says so:
+        // gravity becomes the nodal forces m_physical·g, so that the static answer stays the
+        // physical one.
         if (!scene.cuts.empty() || scene.blade.size() >= 2)
             return "this model carries mass added by the bake (treatment hybrid), which a cut cannot split: "
                    "bake it with treatment implicit to cut it";
-        if (gravity != Vec3d{0, 0, 0}) {
+        if (gravity != Vec3d{0, 0, 0} && !scene.weigh_added_mass) {
             for (std::size_t i = 0; i < n; ++i)
                 if (!fixed[i]) {
                     const double m = model.node_mass[i] - model.added_mass[i];

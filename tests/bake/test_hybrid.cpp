@@ -16,7 +16,9 @@
 #include "stab/bake/generate.hpp"
 #include "stab/bake/spectrum.hpp"
 #include "stab/bake/validate.hpp"
+#include "stab/core/stability.hpp"
 #include "stab/core/error.hpp"
+#include "hybrid.hpp"  // the bake's own choice (libstab/bake/src), tested directly
 #include "model_corners.hpp"
 #include "test_meshes.hpp"
 
@@ -136,7 +138,126 @@ double critical_step(const TetMesh& mesh) {
     return probe.dt_critical_unfiltered;
 }
 
+stab::Model bake_on_element_bound(const TetMesh& mesh, double dt, Treatment t, double mass_limit,
+                                  bake::Summary* sum) {
+    bake::Settings s;
+    s.material = {1e4, 0.3, 0.05};
+    s.dt = dt;
+    s.threads = 1;
+    s.treatment = t;
+    s.selection = FilterSelection::element_bound;
+    s.hybrid_mass_limit = mass_limit;
+    return bake::bake(mesh, s, sum);
+}
+
+/// The element-bound hybrid at `dt` against the implicit element-bound model: the physical mass
+/// is kept; the implicit model's filtered elements split into the hybrid's implicit ones and its
+/// mass ones; each node carries exactly the mass its mass elements add, (ω²e / limit − 1)·me at
+/// each free corner, and at most `mass_limit` of its physical mass; the runtime's bound is the
+/// limit; and a dense eigensolver confirms λmax(M'⁻¹(K − Σ ΔKe)) ≤ the limit with no estimate.
+/// Returns {mass elements, implicit elements}.
+std::pair<std::size_t, std::size_t> check_element_bound_hybrid(const TetMesh& mesh, double dt,
+                                                               double mass_limit, const std::string& what) {
+    SCOPED_TRACE(what);
+    bake::Summary is, hs;
+    const stab::Model imp = bake_on_element_bound(mesh, dt, Treatment::implicit, mass_limit, &is);
+    const stab::Model hyb = bake_on_element_bound(mesh, dt, Treatment::hybrid, mass_limit, &hs);
+    EXPECT_EQ(hyb.info.treatment, Treatment::hybrid);
+    EXPECT_EQ(hyb.info.selection, FilterSelection::element_bound);
+    EXPECT_EQ(hyb.info.certified_lambda, 0.0);
+    const std::vector<std::uint8_t>& fixed = mesh.fixed;
+    const double limit = hyb.info.omega2_limit;
+    const double rho = hyb.info.material.density;
+
+    EXPECT_EQ(hs.filtered_elements + hs.mass_elements, is.filtered_elements);
+    EXPECT_TRUE(
+        std::includes(imp.filtered.begin(), imp.filtered.end(), hyb.filtered.begin(), hyb.filtered.end()));
+    std::vector<double> expected(hyb.node_count(), 0.0);
+    std::size_t mass_elements = 0;
+    for (auto e : imp.filtered) {
+        if (std::binary_search(hyb.filtered.begin(), hyb.filtered.end(), e))
+            continue;
+        ++mass_elements;
+        const auto t = static_cast<std::size_t>(e);
+        EXPECT_EQ(hyb.filtered_modes[t], 0) << "a mass element keeps its whole stiffness";
+        EXPECT_EQ(hyb.omega2[t], limit) << "element " << e << ": its bound over the scaled corner mass";
+        const double me = element::corner_mass(element::signed_volume(corners(hyb, t)), rho);
+        for (int a = 0; a < 4; ++a) {
+            const auto node = static_cast<std::size_t>(hyb.tets[4 * t + static_cast<std::size_t>(a)]);
+            expected[node] += me * (imp.omega2[t] / limit - 1);
+        }
+    }
+    EXPECT_EQ(mass_elements, hs.mass_elements);
+    EXPECT_EQ(hyb.added_mass.empty(),
+              std::none_of(expected.begin(), expected.end(), [](double a) { return a > 0; }));
+    for (std::size_t i = 0; i < hyb.node_count(); ++i) {
+        const double added = hyb.added_mass.empty() ? 0.0 : hyb.added_mass[i];
+        EXPECT_NEAR(hyb.node_mass[i] - added, imp.node_mass[i], 1e-12 * imp.node_mass[i]) << "node " << i;
+        EXPECT_NEAR(added, expected[i], 1e-12 * imp.node_mass[i]) << "node " << i;
+        if (fixed.empty() || !fixed[i]) {
+            EXPECT_LE(added, mass_limit * imp.node_mass[i] * (1 + 1e-12))
+                << "node " << i << " is over its budget";
+        }
+    }
+    EXPECT_EQ(stab::certified_omega2(hyb), hs.filtered_elements + hs.mass_elements > 0
+                                               ? limit
+                                               : *std::max_element(imp.omega2.begin(), imp.omega2.end()));
+    const double lambda = dense_certificate(hyb, fixed);
+    EXPECT_LE(lambda, limit * (1 + 1e-9)) << "the element bound does not hold";
+    // The mass at fixed corners keeps the bound for a scene that frees every node.
+    const double lambda_free = dense_certificate(hyb, {});
+    EXPECT_LE(lambda_free, limit * (1 + 1e-9)) << "the element bound does not hold with every node free";
+    return {hs.mass_elements, hs.filtered_elements};
+}
+
 }  // namespace
+
+TEST(HybridElementBound, WedgeStackAndJitteredCubeAreCertifiedByTheElementBound) {
+    std::size_t mass = 0, implicit = 0, both = 0;
+    for (const auto& [name, mesh] :
+         {std::pair{"wedges", test::held_wedge_stack()}, std::pair{"jittered", test::jittered_cube()}}) {
+        const double dt0 = critical_step(mesh);
+        for (double f : {2.0, 5.0, 20.0})
+            for (double limit : {0.0, 0.05, 1.0, 1e3}) {
+                const auto [m, i] = check_element_bound_hybrid(
+                    mesh, f * dt0, limit,
+                    std::string(name) + " x" + std::to_string(f) + " limit " + std::to_string(limit));
+                mass += m;
+                implicit += i;
+                both += m > 0 && i > 0 ? 1 : 0;
+                if (limit == 0.0) {
+                    EXPECT_EQ(m, 0u) << "a zero limit adds no mass";
+                }
+            }
+    }
+    EXPECT_GT(mass, 0u) << "no element ever got mass: the test shows nothing";
+    EXPECT_GT(both, 0u) << "no bake mixed the two treatments: the budget is never binding";
+}
+
+// The choice takes the cheapest elements first: of two that share a node whose budget holds only
+// one, the one adding less gets mass and the other the implicit treatment.
+TEST(HybridElementBound, TheCheaperOfTwoElementsSharingANodeGetsTheBudget) {
+    const std::vector<std::int32_t> tets = {0, 1, 2, 3, 0, 4, 5, 6};
+    const std::vector<double> mass(7, 1.0);
+    const std::vector<std::int32_t> candidates = {1, 0};
+    const std::vector<double> omega2 = {3.0, 2.0};  // adds 2 me and 1 me at each corner
+    const std::vector<double> me = {0.2, 0.2};
+    const auto c =
+        bake::detail::choose_element_bound_hybrid(tets, mass, {}, candidates, omega2, me, 1.0, 0.5);
+    ASSERT_EQ(c.mass.size(), 2u);
+    EXPECT_EQ(c.mass[0], 0) << "element 1 adds 0.4 at node 0; with element 0's 0.2 that is over 0.5";
+    EXPECT_EQ(c.mass[1], 1);
+    EXPECT_EQ(c.mass_elements, 1u);
+    EXPECT_DOUBLE_EQ(c.added[0], 0.2);
+    EXPECT_DOUBLE_EQ(c.added[4], 0.0);
+    // With node 0 fixed its budget no longer binds: both get mass, node 0 (free of cost) all of it.
+    const std::vector<std::uint8_t> fixed = {1, 0, 0, 0, 0, 0, 0};
+    const auto f =
+        bake::detail::choose_element_bound_hybrid(tets, mass, fixed, candidates, omega2, me, 1.0, 0.5);
+    EXPECT_EQ(f.mass_elements, 2u);
+    EXPECT_DOUBLE_EQ(f.added[0], 0.6);
+    EXPECT_DOUBLE_EQ(f.added[4], 0.4);
+}
 
 TEST(Hybrid, WedgeStackSplitsTheCertifiedSelectionAndStaysCertified) {
     const TetMesh mesh = test::held_wedge_stack();
@@ -175,18 +296,10 @@ TEST(Hybrid, ZeroMassLimitIsTheImplicitCertifiedModel) {
     EXPECT_NE(hyb.info.settings_hash, imp.info.settings_hash) << "the treatment is part of the identity";
 }
 
-TEST(Hybrid, RefusesTheElementBoundSelectionAndANegativeLimit) {
+TEST(Hybrid, RefusesANegativeLimit) {
     bake::Settings s;
     s.material = {1e4, 0.3, 0.05};
     s.treatment = Treatment::hybrid;
-    s.selection = FilterSelection::element_bound;
-    try {
-        bake::check_settings(s);
-        ADD_FAILURE() << "hybrid with the element-bound selection was accepted";
-    } catch (const stab::Exception& e) {
-        EXPECT_NE(std::string(e.what()).find("selection = certified"), std::string::npos) << e.what();
-    }
-    s.selection = FilterSelection::certified;
     s.hybrid_mass_limit = -0.1;
     try {
         bake::check_settings(s);

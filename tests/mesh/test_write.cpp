@@ -166,6 +166,29 @@ TEST(WriteClassified, TruncatedBinaryFileIsAReadError) {
     }
 }
 
+// The hybrid treatment's added mass is a point array, there only when the bake added mass.
+TEST(WriteClassified, AddedMassIsAPointArrayWhenTheBakeAddedMass) {
+    TempDir dir;
+    const TetMesh mesh = cube_mesh();
+    stab::Model model = model_of(mesh);
+    mesh::write_classified_vtu(dir / "none.vtu", mesh, model, measures_of(6));
+    EXPECT_EQ(read_vtu(dir / "none.vtu")->GetPointData()->GetArray("added_mass"), nullptr);
+    model.added_mass.assign(8, 0.0);
+    model.added_mass[3] = 0.25;
+    model.added_mass[6] = 1e-9;
+    mesh::write_classified_vtu(dir / "mass.vtu", mesh, model, measures_of(6));
+    const auto grid = read_vtu(dir / "mass.vtu");
+    vtkDataArray* a = grid->GetPointData()->GetArray("added_mass");
+    ASSERT_NE(a, nullptr);
+    EXPECT_EQ(a->GetDataType(), VTK_DOUBLE);
+    ASSERT_EQ(a->GetNumberOfTuples(), 8);
+    for (vtkIdType i = 0; i < 8; ++i)
+        EXPECT_EQ(a->GetTuple1(i), model.added_mass[static_cast<std::size_t>(i)]) << "node " << i;
+    model.added_mass.resize(7);
+    EXPECT_THROW(mesh::write_classified_vtu(dir / "bad.vtu", mesh, model, measures_of(6)), Exception);
+    EXPECT_FALSE(fs::exists(dir / "bad.vtu"));
+}
+
 TEST(WriteClassified, NoFixedArrayWithoutFixedNodes) {
     TempDir dir;
     const TetMesh mesh = cube_mesh();

@@ -302,6 +302,35 @@ TEST(AddedMass, GravityActsOnThePhysicalMassOnly) {
     EXPECT_NEAR(sim.energy().potential, potential, 1e-12 * std::abs(potential) + 1e-15);
 }
 
+// weigh_added_mass: gravity acts on the whole (raised) mass, so the first step from rest is
+// v = Δt g at every free node, as for the model without added mass, and the potential is
+// −Σ m′ g·x.
+TEST(AddedMass, WeighedAddedMassFallsFreely) {
+    stab::Model m = unfiltered(bake::cube_mesh(2, 0.1), 1e-5);
+    m.added_mass.resize(m.node_count());
+    for (std::size_t i = 0; i < m.node_count(); ++i) {
+        const double factor = 1 + 0.25 * static_cast<double>(i % 5);
+        m.added_mass[i] = (factor - 1) * m.node_mass[i];
+        m.node_mass[i] *= factor;
+    }
+    Scene scene;
+    scene.gravity = {0.3, 0, -9.81};
+    scene.weigh_added_mass = true;
+    Simulation sim = make(m, scene);
+    ASSERT_FALSE(runtime::is_failure(sim.step()));
+    const double dt = sim.dt();
+    for (std::size_t i = 0; i < m.node_count(); ++i)
+        for (int a = 0; a < 3; ++a)
+            EXPECT_NEAR(sim.velocities()[3 * i + a], dt * scene.gravity[static_cast<std::size_t>(a)], 1e-12)
+                << "node " << i;
+    double potential = 0;
+    for (std::size_t i = 0; i < m.node_count(); ++i)
+        for (int a = 0; a < 3; ++a)
+            potential -=
+                m.node_mass[i] * scene.gravity[static_cast<std::size_t>(a)] * sim.positions()[3 * i + a];
+    EXPECT_NEAR(sim.energy().potential, potential, 1e-12 * std::abs(potential) + 1e-15);
+}
+
 TEST(AddedMass, ACutIsRefusedWithAMessage) {
     stab::Model m = unfiltered(bake::cube_mesh(2, 0.1), 1e-5);
     m.added_mass.assign(m.node_count(), 0.0);

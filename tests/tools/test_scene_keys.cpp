@@ -41,6 +41,7 @@ void expect_same(const runtime::Scene& a, const runtime::Scene& b) {
     EXPECT_EQ(a.force_dt, b.force_dt);
     EXPECT_EQ(a.damping, b.damping);
     EXPECT_EQ(a.gravity, b.gravity);
+    EXPECT_EQ(a.weigh_added_mass, b.weigh_added_mass);
     EXPECT_EQ(a.fixed.size(), b.fixed.size());
     EXPECT_EQ(a.loads.size(), b.loads.size());
     EXPECT_EQ(a.initial_velocity, b.initial_velocity);

@@ -218,7 +218,7 @@ const Key keys[] = {
      [](Scene& s, const Key& k, const Value& v) { s.bake.auto_step.filtered_fraction = to_double(k, v); },
      [](const Scene& s) { return format_number(s.bake.auto_step.filtered_fraction); }},
     {"bake", "treatment", "treatment",
-     "implicit | class-constraints | modal-constraints | none | hybrid: what replaces the filtered stiffness (class-constraints is the paper's; hybrid selects by certificate)",
+     "implicit | class-constraints | modal-constraints | none | hybrid: what replaces the filtered stiffness (class-constraints is the paper's; hybrid: mass or implicit per element, certified by Lanczos, or by the element bound with selection element-bound)",
      Arity::one,
      [](Scene& s, const Key& k, const Value& v) { set_treatment(s, to_choice(k, v, treatments)); },
      [](const Scene& s) { return choice_name(s.bake.treatment, treatments); }, "implicit",
@@ -239,7 +239,7 @@ const Key keys[] = {
      },
      [](const Scene& s) { return std::to_string(s.bake.certify_max_elements); }, "500000",
      "the certificate's Lanczos estimates grow faster than the mesh: one-thread bakes of 1.4 s at 1e5 tets, 15 s and 0.34 GB at 5.2e5, 40 s at 1.1e6 (docs/accuracy.md)"},
-    {"bake", "hybrid-mass-limit", "hybrid-mass-limit", "treatment hybrid: an element gets mass instead of the implicit treatment when its corners' masses grow by at most this fraction", Arity::one,
+    {"bake", "hybrid-mass-limit", "hybrid-mass-limit", "treatment hybrid: an element gets mass instead of the implicit treatment when its corners' masses grow by at most this fraction (on the element bound: while no node's mass grows by more)", Arity::one,
      [](Scene& s, const Key& k, const Value& v) { s.bake.hybrid_mass_limit = to_double(k, v); },
      [](const Scene& s) { return format_number(s.bake.hybrid_mass_limit); }},
     {"bake", "reorient", "reorient", "true: swap two vertices of inverted tets instead of failing", Arity::one,
@@ -248,6 +248,9 @@ const Key keys[] = {
     {"loads", "gravity", "gravity", "gravity 'gx gy gz', m/s^2", Arity::numbers,
      [](Scene& s, const Key& k, const Value& v) { s.runtime.gravity = to_array<3>(k, v); },
      [](const Scene& s) { return show_numbers(s.runtime.gravity); }},
+    {"loads", "weigh-added-mass", "weigh-added-mass", "treatment hybrid: true: gravity acts on the mass the bake added too (free fall exact); false: on the physical mass only (statics exact)", Arity::one,
+     [](Scene& s, const Key& k, const Value& v) { s.runtime.weigh_added_mass = to_bool(k, v); },
+     [](const Scene& s) { return show_bool(s.runtime.weigh_added_mass); }},
     {"loads", "force", "force", "nodal force 'node fx fy fz', N (repeatable)", Arity::repeatable,
      [](Scene& s, const Key& k, const Value& v) {
          const auto a = to_array<4>(k, v);

@@ -67,9 +67,10 @@ Built implicit_certified_rest_frame(Context& c, double dt) {
     return b;
 }
 
-/// The hybrid treatment (certified as a whole): the mass it added is reported like the rivals'.
+/// The hybrid treatment on selection S: the mass it added is reported like the rivals'.
+template <FilterSelection S>
 Built hybrid(Context& c, double dt) {
-    Built b = baked_as<Treatment::hybrid, FilterSelection::certified>(c, dt);
+    Built b = baked_as<Treatment::hybrid, S>(c, dt);
     b.added_mass_percent = 100.0 * added_mass_fraction(b.model);
     return b;
 }
@@ -187,7 +188,11 @@ const VariantKind kinds[] = {
      "per element, mass at its corners (when they grow by at most hybrid-mass-limit) or the implicit "
      "treatment; "
      "certified as a whole",
-     at_requested_and_sweep, hybrid, true},
+     at_requested_and_sweep, hybrid<FilterSelection::certified>, true},
+    {"hybrid_element",
+     "per element above the element bound, mass scaling (while no node's mass grows by more than "
+     "hybrid-mass-limit) or the implicit treatment; certified by the element bound",
+     at_requested_and_sweep, hybrid<FilterSelection::element_bound>, true},
     {"implicit_certified_rest_frame",
      "implicit_certified with its CG preconditioned by the rest-frame factorisation (the default is "
      "block-Jacobi)",

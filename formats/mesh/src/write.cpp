@@ -184,6 +184,8 @@ void write_classified_vtu(const fs::path& out, const TetMesh& mesh, const cache:
     const std::vector<std::uint8_t>& fixed = !model.fixed.empty() ? model.fixed : mesh.fixed;
     if (!fixed.empty())
         check_length(out, "fixed", fixed.size(), np);
+    if (!model.added_mass.empty())
+        check_length(out, "added_mass", model.added_mass.size(), np);
 
     detail::VtkMessageCapture build_capture;
     auto grid = vtkSmartPointer<vtkUnstructuredGrid>::New();
@@ -212,6 +214,9 @@ void write_classified_vtu(const fs::path& out, const TetMesh& mesh, const cache:
     cd->SetActiveScalars("shape_class");
     if (!fixed.empty())
         grid->GetPointData()->AddArray(make_array<vtkUnsignedCharArray>("fixed", fixed.data(), np, 1));
+    if (!model.added_mass.empty())  // the hybrid treatment's mass, where it went
+        grid->GetPointData()->AddArray(
+            make_array<vtkDoubleArray>("added_mass", model.added_mass.data(), np, 1));
 
     vtkFieldData* fd = grid->GetFieldData();
     fd->AddArray(make_names("shape_class_names", shape_class_count,

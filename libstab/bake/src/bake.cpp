@@ -116,10 +116,6 @@ void check_settings(const Settings& s) {
         fail("certify-margin", s.certify_margin, "must lie in [0, 1)");
     if (!(s.hybrid_mass_limit >= 0) || !std::isfinite(s.hybrid_mass_limit))
         fail("hybrid-mass-limit", s.hybrid_mass_limit, "must be >= 0 (a fraction of the nodes' mass)");
-    if (s.treatment == Treatment::hybrid && s.selection != FilterSelection::certified)
-        throw Exception(
-            "treatment hybrid is certified as a whole by the global Lanczos estimate: use selection = "
-            "certified (the element bound cannot see the mass it adds)");
 }
 
 namespace {
@@ -552,6 +548,45 @@ void add_hybrid_mass(const Settings& settings, CertificateOperator& cop,
         }
 }
 
+/// The hybrid treatment on the element bound (hybrid.hpp): the candidates given mass leave
+/// `c` (they stay unfiltered, with the whole Ke, and their bound over the scaled corner mass,
+/// ω²e / se = the limit, goes into `model.omega2`); their corners' masses are raised into
+/// `model.node_mass` and recorded in `model.added_mass`. Returns how many got mass.
+std::size_t add_element_bound_mass(const Settings& settings, const std::vector<double>& volume,
+                                   const std::vector<std::uint8_t>& fixed, double omega2_limit, Candidates& c,
+                                   Model& model) {
+    const std::size_t nc = c.size();
+    std::vector<double> w2(nc), me(nc);
+    for (std::size_t f = 0; f < nc; ++f) {
+        const auto t = static_cast<std::size_t>(c.tets[f]);
+        w2[f] = model.omega2[t];
+        me[f] = element::corner_mass(volume[t], settings.material.density);
+    }
+    const detail::ElementBoundChoice choice = detail::choose_element_bound_hybrid(
+        model.tets, model.node_mass, fixed, c.tets, w2, me, omega2_limit, settings.hybrid_mass_limit);
+    std::size_t kept = 0;
+    for (std::size_t f = 0; f < nc; ++f) {
+        if (choice.mass[f]) {
+            model.omega2[static_cast<std::size_t>(c.tets[f])] = omega2_limit;
+            continue;
+        }
+        c.tets[kept] = c.tets[f];
+        c.filtered[kept] = std::move(c.filtered[f]);
+        c.geometry[kept] = std::move(c.geometry[f]);
+        ++kept;
+    }
+    c.tets.resize(kept);
+    c.filtered.resize(kept);
+    c.geometry.resize(kept);
+    if (choice.mass_elements > 0 &&
+        std::any_of(choice.added.begin(), choice.added.end(), [](double a) { return a > 0; })) {
+        model.added_mass = choice.added;
+        for (std::size_t i = 0; i < model.node_count(); ++i)
+            model.node_mass[i] += choice.added[i];
+    }
+    return choice.mass_elements;
+}
+
 /// The first `selected` candidates into the model, ascending by element: their filtered
 /// stiffness, clamped mode counts and the treatment's constraints (class constraints through
 /// the shared constraint set, whose edges shared by several filtered elements are stored once;
@@ -714,11 +749,13 @@ Model bake(const TetMesh& mesh, const Settings& settings, Summary* summary, Elem
                          "): the element bound selects (certify-max-elements = 0 certifies any size)";
         stab::log(LogLevel::info, "bake: certified selection: " + selection_note);
         cert.fell_back = true;
-    } else if (settings.selection == FilterSelection::certified) {
-        // The fixed nodes the certificate leaves out of the spectrum (none unless the mesh marks each node).
-        std::vector<std::uint8_t> fixed;
-        if (mesh.fixed.size() == mesh.points.size())
-            fixed = mesh.fixed;
+    }
+    // The fixed nodes the certificate leaves out of the spectrum and the hybrid adds no mass to
+    // (none unless the mesh marks each node).
+    std::vector<std::uint8_t> fixed;
+    if (mesh.fixed.size() == mesh.points.size())
+        fixed = mesh.fixed;
+    if (!too_large && settings.selection == FilterSelection::certified) {
         if (nc > 0)
             necessary = rank_by_global_cost(mesh, settings, model, fixed, step.omega2_limit, candidates);
         CertificateOperator cop =
@@ -731,6 +768,14 @@ Model bake(const TetMesh& mesh, const Settings& settings, Summary* summary, Elem
                 "with every element above the element bound filtered the Lanczos estimate is above (1 - "
                 "certify-margin) x the limit: the model is the element-bound one, which its element bound "
                 "certifies";
+    }
+    // On the element bound (chosen, or where the certified selection gave way to it) the hybrid
+    // gives mass by the element bound itself, which certifies the result with no estimate.
+    const bool element_bound = settings.selection == FilterSelection::element_bound || cert.fell_back;
+    if (settings.treatment == Treatment::hybrid && element_bound) {
+        cert.mass_elements =
+            add_element_bound_mass(settings, volume, fixed, step.omega2_limit, candidates, model);
+        cert.selected = candidates.size();
     }
     store_filtered(mesh, settings, candidates, cert.selected, model);
     info.treatment = settings.treatment;

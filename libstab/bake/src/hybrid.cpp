@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numeric>
 
 namespace stab::bake::detail {
@@ -140,6 +141,53 @@ HybridChoice choose_hybrid(ScaledStiffness& op, std::span<const std::int32_t> te
     out.factor = trial.factors();
     out.certified_lambda = lambda;
     out.mass_elements = order.size();
+    return out;
+}
+
+ElementBoundChoice choose_element_bound_hybrid(
+    std::span<const std::int32_t> tets, std::span<const double> node_mass,
+    std::span<const std::uint8_t> fixed, std::span<const std::int32_t> candidates,
+    std::span<const double> omega2, std::span<const double> corner_mass, double limit, double mass_limit) {
+    const std::size_t nc = candidates.size();
+    auto is_free = [&](std::int32_t node) { return fixed.empty() || !fixed[static_cast<std::size_t>(node)]; };
+    // Per candidate: the mass added at each free corner and its cost relative to the lightest
+    // free corner (0 when every corner is fixed: the element then moves nothing).
+    std::vector<double> add(nc), cost(nc);
+    for (std::size_t c = 0; c < nc; ++c) {
+        add[c] = corner_mass[c] * std::max(0.0, omega2[c] / limit - 1);
+        double lightest = std::numeric_limits<double>::infinity();
+        const auto e = static_cast<std::size_t>(candidates[c]);
+        for (std::size_t a = 0; a < 4; ++a)
+            if (const std::int32_t node = tets[4 * e + a]; is_free(node))
+                lightest = std::min(lightest, node_mass[static_cast<std::size_t>(node)]);
+        cost[c] = std::isinf(lightest) ? 0.0 : add[c] / lightest;
+    }
+    std::vector<std::size_t> order(nc);
+    std::iota(order.begin(), order.end(), std::size_t{0});
+    std::stable_sort(order.begin(), order.end(),
+                     [&](std::size_t a, std::size_t b) { return cost[a] < cost[b]; });
+    ElementBoundChoice out;
+    out.mass.assign(nc, 0);
+    out.added.assign(node_mass.size(), 0.0);
+    for (const std::size_t c : order) {
+        if (cost[c] > mass_limit)
+            break;  // ascending: no later candidate fits an empty budget either
+        const auto e = static_cast<std::size_t>(candidates[c]);
+        bool fits = true;
+        for (std::size_t a = 0; a < 4 && fits; ++a) {
+            const std::int32_t node = tets[4 * e + a];
+            const auto i = static_cast<std::size_t>(node);
+            fits = !is_free(node) || out.added[i] + add[c] <= mass_limit * node_mass[i];
+        }
+        if (!fits)
+            continue;
+        // Fixed corners get the mass too: it costs nothing there, and it keeps the bound for a
+        // scene that frees them.
+        for (std::size_t a = 0; a < 4; ++a)
+            out.added[static_cast<std::size_t>(tets[4 * e + a])] += add[c];
+        out.mass[c] = 1;
+        ++out.mass_elements;
+    }
     return out;
 }
 

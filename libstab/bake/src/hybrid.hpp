@@ -38,4 +38,25 @@ HybridChoice choose_hybrid(ScaledStiffness& op, std::span<const std::int32_t> te
                            const std::vector<element::Mat12>& corrections, double lambda_selected,
                            double accept, double mass_limit, const LanczosSettings& lanczos);
 
+/// What the element-bound hybrid decided (docs/accuracy.md, "Hybrid on the element bound").
+struct ElementBoundChoice {
+    std::vector<std::uint8_t> mass;  ///< per candidate: 1 = mass added, 0 = implicit
+    std::vector<double> added;       ///< #nodes, kg added at each node (fixed ones too)
+    std::size_t mass_elements = 0;
+};
+
+/// The element-bound hybrid: each candidate e (ω²e above `limit`, ω²e its bound over its own
+/// corner mass me) can have its element mass scaled by se = ω²e / limit, i.e. (se − 1)·me added
+/// at each corner, which brings its own bound to the limit; the element bound then
+/// certifies the whole model with no estimate. Candidates are taken by increasing relative
+/// cost (added mass over the lightest free corner's physical mass) and get mass while no free
+/// node's added mass passes `mass_limit` × its physical mass (a fixed node's mass costs nothing
+/// and has no budget); the rest get the implicit
+/// treatment. `tets`: #tets × 4; `node_mass`: the physical lumped masses; `fixed`: empty or
+/// #nodes; `candidates`, `omega2`, `corner_mass`: per candidate.
+ElementBoundChoice choose_element_bound_hybrid(
+    std::span<const std::int32_t> tets, std::span<const double> node_mass,
+    std::span<const std::uint8_t> fixed, std::span<const std::int32_t> candidates,
+    std::span<const double> omega2, std::span<const double> corner_mass, double limit, double mass_limit);
+
 }  // namespace stab::bake::detail

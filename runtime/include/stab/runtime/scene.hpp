@@ -242,7 +242,12 @@ struct Scene {
     /// largest element bound. Used by tests and benchmarks that show divergence on purpose.
     bool force_dt = false;
     double damping = 0;  ///< α, 1/s: mass-proportional (viscous point) damping force −α m v; typical 0..10
-    Vec3d gravity{0, 0, 0};        ///< m/s²; e.g. {0, 0, -9.81} with z up
+    Vec3d gravity{0, 0, 0};  ///< m/s²; e.g. {0, 0, -9.81} with z up
+    /// Whether the mass the bake added (treatment hybrid) carries gravity. False (default):
+    /// gravity acts on the physical mass only, so the static answer is the physical one. True:
+    /// on the whole mass, as crash codes load mass scaling, so free fall stays exact; a body
+    /// released under gravity then errs less in its transient (docs/accuracy.md, "Hybrid").
+    bool weigh_added_mass = false;
     std::vector<FixedSet> fixed;   ///< fixed node sets (a node in several sets follows the first); empty: the
                                    ///< model's baked mask, if any
     std::vector<NodalLoad> loads;  ///< constant nodal forces

@@ -50,8 +50,10 @@ struct Model {
     std::vector<double> node_mass;       ///< #nodes, kg (lumped: Σ ρVe/4)
 
     // Per element (always present)
-    std::vector<std::uint8_t> shape_class;      ///< #tets, ShapeClass codes
-    std::vector<double> omega2;                 ///< #tets, λmax(Ke)/me of the unfiltered element, 1/s²
+    std::vector<std::uint8_t> shape_class;  ///< #tets, ShapeClass codes
+    /// #tets, λmax(Ke)/me of the unfiltered element, 1/s² (an element the element-bound hybrid
+    /// gave mass: over its scaled share se·me, which is the limit)
+    std::vector<double> omega2;
     std::vector<std::uint8_t> filtered_modes;   ///< #tets, count of clamped modes (0: unfiltered)
     std::vector<std::uint8_t> constraint_kind;  ///< #tets, ConstraintKind codes
 
