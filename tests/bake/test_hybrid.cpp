@@ -234,6 +234,31 @@ TEST(HybridElementBound, WedgeStackAndJitteredCubeAreCertifiedByTheElementBound)
     EXPECT_GT(both, 0u) << "no bake mixed the two treatments: the budget is never binding";
 }
 
+// A certified hybrid bake that gives way to the element bound (a mesh above certify-max-elements)
+// is the element-bound hybrid's model: the same mass elements, masses and filtered elements.
+TEST(HybridElementBound, ACertifiedBakeThatFallsBackIsTheElementBoundHybrid) {
+    const TetMesh mesh = test::held_wedge_stack();
+    const double dt = 5 * critical_step(mesh);
+    bake::Summary eb_sum, fb_sum;
+    const stab::Model eb = bake_on_element_bound(mesh, dt, Treatment::hybrid, 1.0, &eb_sum);
+    bake::Settings s;
+    s.material = {1e4, 0.3, 0.05};
+    s.dt = dt;
+    s.threads = 1;
+    s.treatment = Treatment::hybrid;
+    s.selection = FilterSelection::certified;
+    s.certify_max_elements = 1;
+    s.hybrid_mass_limit = 1.0;
+    const stab::Model fb = bake::bake(mesh, s, &fb_sum);
+    EXPECT_EQ(fb.info.selection, FilterSelection::element_bound);
+    ASSERT_GT(eb_sum.mass_elements, 0u) << "no element got mass: the test shows nothing";
+    EXPECT_EQ(fb_sum.mass_elements, eb_sum.mass_elements);
+    EXPECT_EQ(fb.filtered, eb.filtered);
+    EXPECT_EQ(fb.node_mass, eb.node_mass);
+    EXPECT_EQ(fb.added_mass, eb.added_mass);
+    EXPECT_EQ(fb.omega2, eb.omega2);
+}
+
 // The choice takes the cheapest elements first: of two that share a node whose budget holds only
 // one, the one adding less gets mass and the other the implicit treatment.
 TEST(HybridElementBound, TheCheaperOfTwoElementsSharingANodeGetsTheBudget) {
