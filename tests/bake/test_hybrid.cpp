@@ -28,15 +28,19 @@ namespace {
 
 using test::corners;
 
-stab::Model bake_with(const TetMesh& mesh, double dt, Treatment t, double mass_limit, bake::Summary* sum) {
+bake::Settings settings_for(double dt, Treatment t, double mass_limit, FilterSelection selection) {
     bake::Settings s;
     s.material = {1e4, 0.3, 0.05};
     s.dt = dt;
     s.threads = 1;
     s.treatment = t;
-    s.selection = FilterSelection::certified;
+    s.selection = selection;
     s.hybrid_mass_limit = mass_limit;
-    return bake::bake(mesh, s, sum);
+    return s;
+}
+
+stab::Model bake_with(const TetMesh& mesh, double dt, Treatment t, double mass_limit, bake::Summary* sum) {
+    return bake::bake(mesh, settings_for(dt, t, mass_limit, FilterSelection::certified), sum);
 }
 
 /// λmax of M⁻¹(K − Σ_{filtered} ΔKe) by a dense solver, with the model's own (raised) masses.
@@ -140,14 +144,7 @@ double critical_step(const TetMesh& mesh) {
 
 stab::Model bake_on_element_bound(const TetMesh& mesh, double dt, Treatment t, double mass_limit,
                                   bake::Summary* sum) {
-    bake::Settings s;
-    s.material = {1e4, 0.3, 0.05};
-    s.dt = dt;
-    s.threads = 1;
-    s.treatment = t;
-    s.selection = FilterSelection::element_bound;
-    s.hybrid_mass_limit = mass_limit;
-    return bake::bake(mesh, s, sum);
+    return bake::bake(mesh, settings_for(dt, t, mass_limit, FilterSelection::element_bound), sum);
 }
 
 /// The element-bound hybrid at `dt` against the implicit element-bound model: the physical mass
@@ -241,14 +238,8 @@ TEST(HybridElementBound, ACertifiedBakeThatFallsBackIsTheElementBoundHybrid) {
     const double dt = 5 * critical_step(mesh);
     bake::Summary eb_sum, fb_sum;
     const stab::Model eb = bake_on_element_bound(mesh, dt, Treatment::hybrid, 1.0, &eb_sum);
-    bake::Settings s;
-    s.material = {1e4, 0.3, 0.05};
-    s.dt = dt;
-    s.threads = 1;
-    s.treatment = Treatment::hybrid;
-    s.selection = FilterSelection::certified;
+    bake::Settings s = settings_for(dt, Treatment::hybrid, 1.0, FilterSelection::certified);
     s.certify_max_elements = 1;
-    s.hybrid_mass_limit = 1.0;
     const stab::Model fb = bake::bake(mesh, s, &fb_sum);
     EXPECT_EQ(fb.info.selection, FilterSelection::element_bound);
     ASSERT_GT(eb_sum.mass_elements, 0u) << "no element got mass: the test shows nothing";

@@ -317,6 +317,22 @@ struct Candidates {
     std::vector<element::Geometry> geometry;
     std::vector<double> mu;  ///< μe, 1/s² (filled by rank_by_global_cost)
     std::size_t size() const { return tets.size(); }
+
+    /// Moves the first `k` candidates whose `drop` flag is 0 to the front, in their order, and
+    /// returns how many they are (the later positions are left unspecified).
+    std::size_t keep_first(std::size_t k, const std::vector<std::uint8_t>& drop) {
+        std::size_t kept = 0;
+        for (std::size_t f = 0; f < k; ++f)
+            if (!drop[f]) {
+                tets[kept] = tets[f];
+                filtered[kept] = std::move(filtered[f]);
+                geometry[kept] = std::move(geometry[f]);
+                if (!mu.empty())
+                    mu[kept] = mu[f];
+                ++kept;
+            }
+        return kept;
+    }
 };
 
 /// Pass 2: every element above the element bound, in decreasing ω²e (ties by index), filtered.
@@ -527,16 +543,7 @@ void add_hybrid_mass(const Settings& settings, CertificateOperator& cop,
     cert.lanczos_runs += choice.lanczos_runs;
     cert.certified_lambda = choice.certified_lambda;
     cert.mass_elements = choice.mass_elements;
-    std::size_t kept = 0;
-    for (std::size_t f = 0; f < k; ++f)
-        if (!choice.mass[f]) {
-            c.tets[kept] = c.tets[f];
-            c.filtered[kept] = std::move(c.filtered[f]);
-            c.geometry[kept] = std::move(c.geometry[f]);
-            c.mu[kept] = c.mu[f];
-            ++kept;
-        }
-    cert.selected = kept;
+    cert.selected = c.keep_first(k, choice.mass);
     if (choice.mass_elements == 0)
         return;
     model.added_mass.assign(model.node_count(), 0.0);
@@ -551,10 +558,11 @@ void add_hybrid_mass(const Settings& settings, CertificateOperator& cop,
 /// The hybrid treatment on the element bound (hybrid.hpp): the candidates given mass leave
 /// `c` (they stay unfiltered, with the whole Ke, and their bound over the scaled corner mass,
 /// ω²e / se = the limit, goes into `model.omega2`); their corners' masses are raised into
-/// `model.node_mass` and recorded in `model.added_mass`. Returns how many got mass.
-std::size_t add_element_bound_mass(const Settings& settings, const std::vector<double>& volume,
-                                   const std::vector<std::uint8_t>& fixed, double omega2_limit, Candidates& c,
-                                   Model& model) {
+/// `model.node_mass` and recorded in `model.added_mass`; the rest stay first in `c`, and `cert`
+/// counts them and the mass elements.
+void add_element_bound_mass(const Settings& settings, const std::vector<double>& volume,
+                            const std::vector<std::uint8_t>& fixed, double omega2_limit, Candidates& c,
+                            Certification& cert, Model& model) {
     const std::size_t nc = c.size();
     std::vector<double> w2(nc), me(nc);
     for (std::size_t f = 0; f < nc; ++f) {
@@ -564,27 +572,16 @@ std::size_t add_element_bound_mass(const Settings& settings, const std::vector<d
     }
     const detail::ElementBoundChoice choice = detail::choose_element_bound_hybrid(
         model.tets, model.node_mass, fixed, c.tets, w2, me, omega2_limit, settings.hybrid_mass_limit);
-    std::size_t kept = 0;
-    for (std::size_t f = 0; f < nc; ++f) {
-        if (choice.mass[f]) {
+    for (std::size_t f = 0; f < nc; ++f)
+        if (choice.mass[f])
             model.omega2[static_cast<std::size_t>(c.tets[f])] = omega2_limit;
-            continue;
-        }
-        c.tets[kept] = c.tets[f];
-        c.filtered[kept] = std::move(c.filtered[f]);
-        c.geometry[kept] = std::move(c.geometry[f]);
-        ++kept;
-    }
-    c.tets.resize(kept);
-    c.filtered.resize(kept);
-    c.geometry.resize(kept);
-    if (choice.mass_elements > 0 &&
-        std::any_of(choice.added.begin(), choice.added.end(), [](double a) { return a > 0; })) {
+    cert.selected = c.keep_first(nc, choice.mass);
+    cert.mass_elements = choice.mass_elements;
+    if (std::any_of(choice.added.begin(), choice.added.end(), [](double a) { return a > 0; })) {
         model.added_mass = choice.added;
         for (std::size_t i = 0; i < model.node_count(); ++i)
             model.node_mass[i] += choice.added[i];
     }
-    return choice.mass_elements;
 }
 
 /// The first `selected` candidates into the model, ascending by element: their filtered
@@ -772,11 +769,8 @@ Model bake(const TetMesh& mesh, const Settings& settings, Summary* summary, Elem
     // On the element bound (chosen, or where the certified selection gave way to it) the hybrid
     // gives mass by the element bound itself, which certifies the result with no estimate.
     const bool element_bound = settings.selection == FilterSelection::element_bound || cert.fell_back;
-    if (settings.treatment == Treatment::hybrid && element_bound) {
-        cert.mass_elements =
-            add_element_bound_mass(settings, volume, fixed, step.omega2_limit, candidates, model);
-        cert.selected = candidates.size();
-    }
+    if (settings.treatment == Treatment::hybrid && element_bound)
+        add_element_bound_mass(settings, volume, fixed, step.omega2_limit, candidates, cert, model);
     store_filtered(mesh, settings, candidates, cert.selected, model);
     info.treatment = settings.treatment;
     info.selection = cert.fell_back ? FilterSelection::element_bound : settings.selection;
