@@ -34,6 +34,7 @@ stab_library(runtime
     src/implicit.cpp
     src/implicit_cg.cpp
     src/implicit_columns.cpp
+    src/implicit_capacitance.cpp
     src/selective_mass.cpp
   PUBLIC_DEPS stab::core
   PRIVATE_DEPS ${_stab_runtime_private}

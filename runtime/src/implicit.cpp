@@ -15,6 +15,7 @@
 #endif
 
 #include "forces.hpp"
+#include "implicit_capacitance.hpp"
 
 namespace stab::runtime::detail {
 
@@ -155,6 +156,8 @@ std::unique_ptr<ImplicitRemovedStiffness> ImplicitRemovedStiffness::create(
     t->setup_patch();
     if (settings.preconditioner == ImplicitPreconditioner::rest_frame)
         t->m_rest = std::make_unique<RestFrame>();
+    if (settings.preconditioner == ImplicitPreconditioner::capacitance && !t->setup_capacitance(error))
+        return nullptr;
 
     // Automatic: the conjugate gradient, measured faster than CHOLMOD's per-step refactorisation
     // on every sample (docs/accuracy.md); CHOLMOD is set up when a CG solve does not converge.

@@ -16,7 +16,9 @@
 // warm-started conjugate gradient (implicit_cg.cpp) with a block-Jacobi (3×3 per node) preconditioner,
 // matrix-free over the filtered elements, on ΔKe in low-rank form We Weᵀ. Both solve for the
 // increment v⁺ − v₋; CG checks its true residual, and the automatic solver goes to CHOLMOD
-// when CG fails (docs/accuracy.md, "Robustness of the solve").
+// when CG fails (docs/accuracy.md, "Robustness of the solve"). Besides block-Jacobi, the CG can
+// be preconditioned by the rest-frame factor or by the capacitance factor, the exact inverse of
+// a step's system through I + UᵀM⁻¹U (implicit_capacitance.cpp).
 
 #include <memory>
 #include <span>
@@ -28,6 +30,8 @@
 #include "treatment.hpp"
 
 namespace stab::runtime::detail {
+
+struct ImplicitCapacitance;
 
 class ImplicitRemovedStiffness final : public FilteredTreatment {
 public:
@@ -45,6 +49,7 @@ public:
     void before_kick(StepState& s) noexcept override;
     void state_changed() noexcept override {
         m_have_old = m_have_correction = m_have_acc_correction = m_factor_current = m_folded_current = false;
+        capacitance_stale();
     }
     void after_kick(StepState& s, ProjectionReport& r) noexcept override;
     /// (M + σΔt²ΔK_rot) y = M acc on the filtered elements' free nodes (fixed corners 0); acc ← y.
@@ -70,8 +75,9 @@ private:
     // residual is stopped against.
     void apply_system(const std::vector<double>& x, std::vector<double>& y) const noexcept;
     void factor_block_jacobi() noexcept;
-    void precondition(bool rest_frame, const std::vector<double>& r, std::vector<double>& z) const noexcept;
-    double cg_stop_scale(bool rest_frame, bool velocity) noexcept;
+    // `factored`: the rest-frame or capacitance factor of this solve (else the blocks).
+    void precondition(bool factored, const std::vector<double>& r, std::vector<double>& z) const noexcept;
+    double cg_stop_scale(bool factored, bool velocity) noexcept;
     bool nodes_met(double factor) const noexcept;  // every light node's r_iᵀz_i ≤ factor × its stop
     void find_light_nodes() noexcept;  // m_light and m_total_mass, from m_mass (once, at creation)
     bool solve(StepState& s, ProjectionReport& rep,
@@ -162,6 +168,20 @@ private:
     std::vector<double> m_z0;                    // 3 × local: P b of the current solve
     bool factor_rest_frame(double dt) noexcept;  // (re)factorise at this Δt; false if it failed
     void precondition_rest_frame(const std::vector<double>& r, std::vector<double>& z) const noexcept;
+    // The capacitance preconditioner (implicit_capacitance.cpp): the exact inverse of this
+    // solve's system by the Woodbury identity, from a factor of C = I + UᵀM⁻¹U.
+    std::unique_ptr<ImplicitCapacitance> m_cap;
+    bool setup_capacitance(std::string& error) noexcept;  // C's pattern and its slots, once
+    bool factor_capacitance(double dt) noexcept;  // C of the current columns when fresh; false if it failed
+    bool capacitance_fresh(double dt) const noexcept;  // the next factor_capacitance refactorises
+    void capacitance_stale() noexcept;                 // the next solve refactorises (a state change)
+    // CG iterations a solve may take before the factor is remade: on the 10⁵-tet liver at 7.8 × its
+    // global step, 1 gives 2.0 iterations a step and a treatment phase 9 % shorter than a factor
+    // every solve (1.0 a step); 2, 4 and 8 give 2.8, 3.9 and 5.1 iterations and longer phases.
+    static constexpr int m_cap_refactor_after = 1;
+    // solve_cg: the CG itself, once, with the preconditioner at hand.
+    bool solve_cg_once(StepState& s, int& iterations, bool velocity) noexcept;
+    void precondition_capacitance(const std::vector<double>& r, std::vector<double>& z) const noexcept;
 };
 
 }  // namespace stab::runtime::detail

@@ -221,14 +221,14 @@ void ImplicitRemovedStiffness::find_light_nodes() noexcept {
             m_light.push_back(static_cast<std::uint32_t>(i));
 }
 
-void ImplicitRemovedStiffness::precondition(bool rest_frame, const std::vector<double>& r,
+void ImplicitRemovedStiffness::precondition(bool factored, const std::vector<double>& r,
                                             std::vector<double>& z) const noexcept {
-    if (rest_frame)
-        return precondition_rest_frame(r, z);
+    if (factored)
+        return m_cap ? precondition_capacitance(r, z) : precondition_rest_frame(r, z);
     cg_kernels().blocks3(m_prec.data(), r.data(), z.data(), m_nodes.size());
 }
 
-double ImplicitRemovedStiffness::cg_stop_scale(bool rest_frame, bool velocity) noexcept {
+double ImplicitRemovedStiffness::cg_stop_scale(bool factored, bool velocity) noexcept {
     // The stop is relative to b plus the velocity at hand (b alone vanishes when the motion is
     // steady, and the error of δ is an error of v⁺), in energy: the preconditioned norm of b
     // plus the kinetic energy. The total alone lets a node whose mass is a negligible share of
@@ -240,10 +240,11 @@ double ImplicitRemovedStiffness::cg_stop_scale(bool rest_frame, bool velocity) n
     // backward, whose b = M v* does not vanish), not v*: v* holds the explicit kick of the full
     // stiffness, which on a stiff removed mode is about (ωeΔt)² times that mode's energy (10⁴
     // for a 10⁻⁴ tet on a unit cube's step). The rest-frame start already holds P b in m_z0;
-    // otherwise m_q (free until the iteration) takes it. Returns the total's stop (J^½);
-    // m_node_stop holds each light node's, squared (J).
+    // otherwise m_q (free until the iteration) takes it; `factored`: the rest-frame or the
+    // capacitance start. Returns the total's stop (J^½); m_node_stop holds each light node's,
+    // squared (J).
     const std::vector<double>* zb = &m_z0;
-    if (!rest_frame) {
+    if (!factored) {
         precondition(false, m_rhs, m_q);
         zb = &m_q;
     }
@@ -292,33 +293,61 @@ bool ImplicitRemovedStiffness::nodes_met(double factor) const noexcept {
 }
 
 bool ImplicitRemovedStiffness::solve_cg(StepState& s, int& iterations, bool velocity) noexcept {
+    if (!m_cap || !m_light.empty())
+        return solve_cg_once(s, iterations, velocity);
+    // The capacitance factor is refreshed only when a solve needs it: one that took more CG
+    // iterations than m_cap_refactor_after, or failed on an older factor (then retried on
+    // a fresh one), or a state change or a new Δt (factor_capacitance).
+    const bool fresh = capacitance_fresh(s.dt);
+    bool ok = solve_cg_once(s, iterations, velocity);
+    if (!ok && !fresh) {
+        capacitance_stale();
+        int again = 0;
+        ok = solve_cg_once(s, again, velocity);
+        iterations += again;
+        return ok;
+    }
+    if (ok && iterations > m_cap_refactor_after + 1)  // the start counts as one
+        capacitance_stale();
+    return ok;
+}
+
+bool ImplicitRemovedStiffness::solve_cg_once(StepState& s, int& iterations, bool velocity) noexcept {
     const std::size_t n3 = 3 * m_nodes.size();
     const CgKernels& kernels = cg_kernels();
-    const bool rest_frame = m_rest && factor_rest_frame(s.dt);
+    // A factored preconditioner: the rest-frame one or the capacitance one (where either fails,
+    // the blocks). The capacitance one needs no light node: the Woodbury identity takes M⁻¹r and
+    // subtracts its stiff part, which on a node a millionth as heavy as the mean, tied to a stiff
+    // removed mode, cancels more digits than its velocity has (the 10⁻¹² sliver's lifted corner,
+    // 10⁻¹² of the cube's mass: energy_blow_up at the second step), so such a system keeps the
+    // blocks.
+    const bool factored =
+        (m_rest && factor_rest_frame(s.dt)) || (m_cap && m_light.empty() && factor_capacitance(s.dt));
     // Block-Jacobi preconditioner: the inverse of each node's 3×3 diagonal block (also where
     // the rest-frame factorisation failed; with it, where there are light nodes, for their
     // blocks' norms in the stop's rounding floor).
-    if (!rest_frame || !m_light.empty())
+    if (!factored || !m_light.empty())
         factor_block_jacobi();
 
     // Warm start: v⁺ ≈ v* plus the last step's correction v⁺ − v* (zero after a state change),
     // as the increment δ = v⁺ − v₋.
     std::vector<double>& kept = velocity ? m_correction : m_acc_correction;
     bool& have_kept = velocity ? m_have_correction : m_have_acc_correction;
-    // With the rest-frame preconditioner the start is its solution P b instead: exact where a
-    // piece shares one rotation, and never the warm start's v* − v₋, whose product with a stiff
-    // removed mode (10¹¹ × its mass for a 10⁻¹² sliver) cancels all the digits of the residual.
-    if (rest_frame) {
+    // With a factored preconditioner the start is its solution P b instead: exact where a
+    // piece shares one rotation (rest frame) or on a fresh factor (capacitance), and never the
+    // warm start's v* − v₋, whose product with a stiff removed mode (10¹¹ × its mass for a 10⁻¹²
+    // sliver) cancels all the digits of the residual.
+    if (factored) {
         precondition(true, m_rhs, m_sol);
         m_z0 = m_sol;  // P b, for the stopping scale below
     } else
         for (std::size_t q = 0; q < n3; ++q)
             m_sol[q] = m_vstar[q] - m_vminus[q] + (have_kept ? kept[q] : 0.0);
-    const double stop = cg_stop_scale(rest_frame, velocity);
+    const double stop = cg_stop_scale(factored, velocity);
     apply_system(m_sol, m_q);
     for (std::size_t i = 0; i < n3; ++i)
         m_r[i] = m_rhs[i] - m_q[i];
-    precondition(rest_frame, m_r, m_z);
+    precondition(factored, m_r, m_z);
     m_p = m_z;
     double rz = dot(m_r, m_z);
     // Stop on the preconditioned residual relative to the scales above, in total and at every
@@ -336,7 +365,7 @@ bool ImplicitRemovedStiffness::solve_cg(StepState& s, int& iterations, bool velo
             return false;
         const double alpha = rz / pq;
         kernels.step(alpha, m_p.data(), m_q.data(), m_sol.data(), m_r.data(), n3);
-        precondition(rest_frame, m_r, m_z);
+        precondition(factored, m_r, m_z);
         const double rz_new = dot(m_r, m_z);
         const double beta = rz_new / rz;
         rz = rz_new;
@@ -350,16 +379,16 @@ bool ImplicitRemovedStiffness::solve_cg(StepState& s, int& iterations, bool velo
         apply_system(m_sol, m_q);
         for (std::size_t i = 0; i < n3; ++i)
             m_r[i] = m_rhs[i] - m_q[i];
-        precondition(rest_frame, m_r, m_z);
+        precondition(factored, m_r, m_z);
         if (!met(dot(m_r, m_z), 10))
             return false;
     }
     for (std::size_t i = 0; i < n3; ++i)
         kept[i] = m_vminus[i] + m_sol[i] - m_vstar[i];
     have_kept = true;
-    // The rest-frame start is itself a solve (a triangular pair): it counts as one iteration, so
+    // A factored start is itself a solve (a triangular pair): it counts as one iteration, so
     // a step whose start was already exact reports 1, as a direct solve does.
-    if (rest_frame)
+    if (factored)
         ++iterations;
     return true;
 }

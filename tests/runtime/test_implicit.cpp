@@ -373,6 +373,65 @@ TEST(Implicit, BothSolversGiveTheSameTrajectory) {
     }
 }
 
+// The capacitance preconditioner is the exact inverse of the system it was factorised for (the
+// Woodbury identity on M + U Uᵀ): a solve on a fresh factor meets the stop at its start, and the
+// factor is remade when a solve needs more than one CG iteration, so the solves average
+// two iterations at most where block-Jacobi CG takes several, on the same trajectory. With each
+// element's own rotation (the plain columns) and the corners' (the folded ones, the default),
+// with symplectic Euler and the fourth-order integrator (two solves a step); rotations from the
+// patch are refused by name.
+TEST(Implicit, TheCapacitancePreconditionerSolvesAtItsStartWhenFresh) {
+    const TetMesh mesh = bake::wedge_stack();
+    const double dt0 = 10 * element_critical_step(mesh, wedge_material);
+    const stab::Model m = bake_as(mesh, wedge_material, dt0, Treatment::implicit);
+    ASSERT_GT(m.filtered.size(), 0u);
+    for (const auto rotation : {runtime::FilteredRotation::corners, runtime::FilteredRotation::element})
+        for (const Integrator integrator : {Integrator::symplectic_euler, Integrator::fourth_order}) {
+            SCOPED_TRACE("rotation " + std::to_string(static_cast<int>(rotation)) + ", integrator " +
+                         std::to_string(static_cast<int>(integrator)));
+            Scene a = wedge_scene();
+            a.integrator = integrator;
+            a.filtered_rotation = rotation;
+            a.implicit.solver = runtime::ImplicitSolver::cg;
+            a.implicit.cg_tolerance = 1e-12;
+            Scene b = a;
+            b.implicit.preconditioner = runtime::ImplicitPreconditioner::capacitance;
+            Simulation sa = make(m, a), sb = make(m, b);
+            if (integrator == Integrator::symplectic_euler) {  // one solve, on the first factor
+                ASSERT_EQ(sb.step(), StepStatus::ok);
+                EXPECT_EQ(sb.last_step().projection_iterations, 1);
+                ASSERT_EQ(sa.step(), StepStatus::ok);
+            }
+            constexpr int steps = 500;
+            ASSERT_EQ(sa.advance(steps), StepStatus::ok);
+            ASSERT_EQ(sb.advance(steps), StepStatus::ok);
+            // The fourth-order integrator solves for the acceleration of every force pass (one more
+            // than steps, as in BothSolversGiveTheSameTrajectory) and for each step's velocity;
+            // symplectic Euler once a step, the first one's included.
+            const int solves = integrator == Integrator::fourth_order ? 2 * steps + 1 : steps + 1;
+            EXPECT_LE(sb.totals().projection_iterations, 2 * solves);
+            EXPECT_GT(sa.totals().projection_iterations, 2 * sb.totals().projection_iterations);
+            EXPECT_EQ(sb.totals().projection_not_converged, 0);
+            EXPECT_EQ(sb.totals().projection_factorizations, 0);  // no fallback to CHOLMOD
+            const std::vector<double> xa(sa.positions().begin(), sa.positions().end()),
+                xb(sb.positions().begin(), sb.positions().end());
+            const std::vector<double> rest(m.rest_positions);
+            EXPECT_LT(distance(xa, xb), 1e-8 * distance(xa, rest));
+            if (integrator == Integrator::symplectic_euler) {  // a new state gets a fresh factor
+                ASSERT_TRUE(sb.set_positions(rest));
+                ASSERT_EQ(sb.step(), StepStatus::ok);
+                EXPECT_EQ(sb.last_step().projection_iterations, 1);
+            }
+        }
+    Scene patch = wedge_scene();
+    patch.filtered_rotation = runtime::FilteredRotation::patch;
+    patch.implicit.preconditioner = runtime::ImplicitPreconditioner::capacitance;
+    const auto refused = Simulation::create(m, patch);
+    ASSERT_FALSE(refused.ok());
+    EXPECT_NE(refused.error().message.find("capacitance preconditioner"), std::string::npos)
+        << refused.error().message;
+}
+
 TEST(Implicit, ModalConstraintsAreMetByTheProjection) {
     const TetMesh mesh = bake::wedge_stack();
     const double dt0 = 10 * element_critical_step(mesh, wedge_material);

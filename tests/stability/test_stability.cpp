@@ -348,6 +348,14 @@ Outcome run_case(const MeshCase& mc, const Material& mat) {
                                                                          : runtime::ImplicitSolver::automatic;
             if (const char* tolerance = std::getenv("STAB_STABILITY_CG_TOLERANCE"))
                 scene.implicit.cg_tolerance = std::atof(tolerance);
+            // STAB_STABILITY_PRECONDITIONER=capacitance (or rest-frame) replaces the CG's
+            // block-Jacobi preconditioner, where the rotations allow it (not from the patch).
+            if (const char* pre = std::getenv("STAB_STABILITY_PRECONDITIONER");
+                pre && variant.rotation != runtime::FilteredRotation::patch)
+                scene.implicit.preconditioner =
+                    std::string(pre) == "capacitance"  ? runtime::ImplicitPreconditioner::capacitance
+                    : std::string(pre) == "rest-frame" ? runtime::ImplicitPreconditioner::rest_frame
+                                                       : runtime::ImplicitPreconditioner::block_jacobi;
             scene.corotational = variant.corotational;
             // STAB_STABILITY_ROTATION_ITERATIONS=n: rotation-extraction iterations per step (for
             // experiments).
@@ -548,7 +556,9 @@ TEST(Stability, MixedMeshStiffMaterialsStayBoundedFilteredAndDivergeUnfiltered) 
 // CG reports convergence for a wrong answer there (its recurrence drifts from the true
 // residual). The solve checks the true residual, and the automatic solver goes direct. The
 // rest-frame preconditioner is that system's exact inverse here (linear forces, one rotation):
-// its CG converges at once, without CHOLMOD.
+// its CG converges at once, without CHOLMOD. The capacitance preconditioner would cancel the
+// lifted corner's velocity (10⁻¹² of the cube's mass) away, so on this system it keeps the
+// blocks: CG alone fails as block-Jacobi's does, said at every such step.
 TEST(Stability, TheImplicitSolveOfA1e12SliverChecksItsResidualAndGoesDirect) {
     const auto all = meshes();
     const auto it = std::find_if(all.begin(), all.end(),
@@ -567,10 +577,18 @@ TEST(Stability, TheImplicitSolveOfA1e12SliverChecksItsResidualAndGoesDirect) {
     s.treatment = Treatment::implicit;
     const stab::Model model = bake::bake(mesh, s);
     const auto v0 = random_velocities(mesh.points.size(), 1e-4 * std::sqrt(well_omega2));
-    for (const auto solver : {runtime::ImplicitSolver::automatic, runtime::ImplicitSolver::cg}) {
+    struct Run {
+        runtime::ImplicitSolver solver;
+        runtime::ImplicitPreconditioner preconditioner;
+    };
+    for (const auto [solver, preconditioner] :
+         {Run{runtime::ImplicitSolver::automatic, runtime::ImplicitPreconditioner::block_jacobi},
+          Run{runtime::ImplicitSolver::cg, runtime::ImplicitPreconditioner::block_jacobi},
+          Run{runtime::ImplicitSolver::cg, runtime::ImplicitPreconditioner::capacitance}}) {
+        SCOPED_TRACE("preconditioner " + std::to_string(static_cast<int>(preconditioner)));
         runtime::Scene scene;
         scene.implicit.solver = solver;
-        scene.implicit.preconditioner = runtime::ImplicitPreconditioner::block_jacobi;
+        scene.implicit.preconditioner = preconditioner;
         scene.corotational = false;  // where the energy bound holds (docs/stability.md)
         auto created = runtime::Simulation::create(model, scene);
         ASSERT_TRUE(created.ok()) << created.error().message;

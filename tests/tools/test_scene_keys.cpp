@@ -272,6 +272,7 @@ TEST(SceneKeys, ShownValuesParseBack) {
     changed.bake.material.young_modulus = 2.5e5;
     changed.runtime.projection.tolerance = 3e-7;
     changed.runtime.implicit.scheme = runtime::ImplicitScheme::trapezoidal;
+    changed.runtime.implicit.preconditioner = runtime::ImplicitPreconditioner::capacitance;
     changed.bench.reference_global = true;
     changed.bake.dt = changed.runtime.dt = 1e-3;
     for (const auto& k : keys::table()) {

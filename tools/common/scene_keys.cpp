@@ -126,7 +126,8 @@ constexpr Choice<runtime::FilteredRotation> rotations[] = {{"element", runtime::
                                                            {"corners", runtime::FilteredRotation::corners}};
 constexpr Choice<runtime::ImplicitPreconditioner> preconditioners[] = {
     {"block-jacobi", runtime::ImplicitPreconditioner::block_jacobi},
-    {"rest-frame", runtime::ImplicitPreconditioner::rest_frame}};
+    {"rest-frame", runtime::ImplicitPreconditioner::rest_frame},
+    {"capacitance", runtime::ImplicitPreconditioner::capacitance}};
 
 std::string show_bool(bool b) { return b ? "true" : "false"; }
 
@@ -305,7 +306,7 @@ const Key keys[] = {
      [](Scene& s, const Key& k, const Value& v) { s.runtime.implicit.solver = to_choice(k, v, solvers); },
      [](const Scene& s) { return choice_name(s.runtime.implicit.solver, solvers); }},
     {"implicit", "preconditioner", "implicit-preconditioner",
-     "implicit treatment, CG: block-jacobi | rest-frame (the rest-frame system factorised once; docs/accuracy.md)",
+     "implicit treatment, CG: block-jacobi | rest-frame | capacitance (rest-frame: the rest-frame system factorised once; capacitance: a step's system inverted exactly through I + U^T M^-1 U; docs/accuracy.md)",
      Arity::one, [](Scene& s, const Key& k, const Value& v) { s.runtime.implicit.preconditioner = to_choice(k, v, preconditioners); },
      [](const Scene& s) { return choice_name(s.runtime.implicit.preconditioner, preconditioners); }},
     {"implicit", "cg-tolerance", "implicit-cg-tolerance", "implicit treatment, CG: stop at this residual relative to the right-hand side's",

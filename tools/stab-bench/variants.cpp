@@ -67,6 +67,14 @@ Built implicit_certified_rest_frame(Context& c, double dt) {
     return b;
 }
 
+/// The implicit treatment on the certified selection, its CG preconditioned by the exact inverse
+/// of each step's system through the capacitance matrix (for comparison with `implicit_certified`).
+Built implicit_certified_capacitance(Context& c, double dt) {
+    Built b = baked_as<Treatment::implicit, FilterSelection::certified>(c, dt);
+    b.scene.implicit.preconditioner = runtime::ImplicitPreconditioner::capacitance;
+    return b;
+}
+
 /// The hybrid treatment on selection S: the mass it added is reported like the rivals'.
 template <FilterSelection S>
 Built hybrid(Context& c, double dt) {
@@ -197,6 +205,10 @@ const VariantKind kinds[] = {
      "implicit_certified with its CG preconditioned by the rest-frame factorisation (the default is "
      "block-Jacobi)",
      at_requested_and_sweep, implicit_certified_rest_frame, true},
+    {"implicit_certified_capacitance",
+     "implicit_certified with its CG preconditioned by the exact inverse of each step's system, "
+     "from a factor of the capacitance matrix I + U^T M^-1 U (the default is block-Jacobi)",
+     at_requested_and_sweep, implicit_certified_capacitance, true},
 };
 
 }  // namespace

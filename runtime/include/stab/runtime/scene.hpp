@@ -142,6 +142,13 @@ enum class ImplicitPreconditioner : std::uint8_t {
     /// iteration there; elsewhere the rotations differ a little and it preconditions well.
     rest_frame = 0,
     block_jacobi = 1,  ///< the inverse of each node's 3 × 3 diagonal block, remade every step (default)
+    /// The exact inverse of a step's system M + U Uᵀ by the Woodbury identity, from a sparse
+    /// Cholesky factor (Eigen) of the capacitance matrix I + UᵀM⁻¹U, one row per removed mode,
+    /// remade when a solve needs more than one CG iteration: one or two a step. Faster than the
+    /// blocks where the filtered elements are scattered, much slower where they merge into one
+    /// piece (docs/accuracy.md). Not with FilteredRotation::patch; a system with a node under a
+    /// millionth of the mean mass keeps the blocks.
+    capacitance = 2,
 };
 
 /// Settings of the implicit treatment.
