@@ -150,7 +150,8 @@ bool ImplicitRemovedStiffness::factor_capacitance(double dt) noexcept {
         const double inv = 1 / m_mass[i];
         const std::int32_t* slot = &cap.pair_slot[cap.pair_ofs[i]];
         for (std::uint32_t p = cap.node_ofs[i]; p < cap.node_ofs[i + 1]; ++p) {
-            const double* up = &cols[12 * static_cast<std::size_t>(cap.node_column[p]) + 3 * cap.node_corner[p]];
+            const double* up =
+                &cols[12 * static_cast<std::size_t>(cap.node_column[p]) + 3 * cap.node_corner[p]];
             const double a0 = inv * up[0], a1 = inv * up[1], a2 = inv * up[2];
             for (std::uint32_t q = p; q < cap.node_ofs[i + 1]; ++q) {
                 const double* uq =

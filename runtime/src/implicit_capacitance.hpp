@@ -28,10 +28,10 @@ struct ImplicitCapacitance {
     Eigen::SparseMatrix<double> c;        // the upper triangle; values refilled at each factorisation
     Eigen::SimplicialLLT<Eigen::SparseMatrix<double>, Eigen::Upper, Eigen::NaturalOrdering<int>> llt;
     bool analysed = false;
-    bool ok = false;     // a factor is at hand (of the columns in u)
-    bool stale = true;   // refactorise before the next solve
-    double dt = -1;      // the Δt of the factor's columns
-    std::vector<double> u;  // the columns of the factor's step (12 per column), which P applies
+    bool ok = false;               // a factor is at hand (of the columns in u)
+    bool stale = true;             // refactorise before the next solve
+    double dt = -1;                // the Δt of the factor's columns
+    std::vector<double> u;         // the columns of the factor's step (12 per column), which P applies
     mutable Eigen::VectorXd t, s;  // per column: Uᵀ M⁻¹ r, and C⁻¹ of it
 };
 
