@@ -171,7 +171,8 @@ private:
     // The capacitance preconditioner (implicit_capacitance.cpp): the exact inverse of this
     // solve's system by the Woodbury identity, from a factor of C = I + UᵀM⁻¹U.
     std::unique_ptr<ImplicitCapacitance> m_cap;
-    bool setup_capacitance(std::string& error) noexcept;  // C's pattern and its slots, once
+    // C's pattern, its slots and its analysis, once (none on a system with light nodes).
+    bool setup_capacitance(std::string& error) noexcept;
     bool factor_capacitance(double dt) noexcept;  // C of the current columns when fresh; false if it failed
     bool capacitance_fresh(double dt) const noexcept;  // the next factor_capacitance refactorises
     void capacitance_stale() noexcept;                 // the next solve refactorises (a state change)

@@ -35,6 +35,13 @@ bool ImplicitRemovedStiffness::setup_capacitance(std::string& error) noexcept {
             "rotations from the patch use block-jacobi or rest-frame";
         return false;
     }
+    // A node under a millionth of the mean mass (find_light_nodes, fixed with the masses): the
+    // Woodbury identity takes M⁻¹r and subtracts its stiff part, which on such a node, tied to a
+    // stiff removed mode, cancels more digits than its velocity has (the 10⁻¹² sliver's lifted
+    // corner, 10⁻¹² of the cube's mass: energy_blow_up at the second step). Such a system keeps
+    // the blocks: no factor is made.
+    if (!m_light.empty())
+        return true;
     try {
         auto cap = std::make_unique<ImplicitCapacitance>();
         const FilteredElements& f = *m_filtered;
@@ -112,6 +119,7 @@ bool ImplicitRemovedStiffness::setup_capacitance(std::string& error) noexcept {
         }
         cap->pair_slot.reserve(cap->pair_ofs[nl]);
         for_each_pair([&](int row, int col) { cap->pair_slot.push_back(slot_of(row, col)); });
+        cap->llt.analyzePattern(cap->c);  // the pattern is fixed: its elimination tree, once
         cap->t.resize(n);
         cap->s.resize(n);
         m_cap = std::move(cap);
@@ -161,10 +169,6 @@ bool ImplicitRemovedStiffness::factor_capacitance(double dt) noexcept {
         }
     }
     try {
-        if (!cap.analysed) {
-            cap.llt.analyzePattern(cap.c);
-            cap.analysed = true;
-        }
         cap.llt.factorize(cap.c);
     } catch (const std::bad_alloc&) {
         return false;

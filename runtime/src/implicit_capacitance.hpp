@@ -27,7 +27,6 @@ struct ImplicitCapacitance {
     std::vector<std::int32_t> diag_slot;  // per row of C: its diagonal's slot (the identity)
     Eigen::SparseMatrix<double> c;        // the upper triangle; values refilled at each factorisation
     Eigen::SimplicialLLT<Eigen::SparseMatrix<double>, Eigen::Upper, Eigen::NaturalOrdering<int>> llt;
-    bool analysed = false;
     bool ok = false;               // a factor is at hand (of the columns in u)
     bool stale = true;             // refactorise before the next solve
     double dt = -1;                // the Δt of the factor's columns

@@ -293,7 +293,7 @@ bool ImplicitRemovedStiffness::nodes_met(double factor) const noexcept {
 }
 
 bool ImplicitRemovedStiffness::solve_cg(StepState& s, int& iterations, bool velocity) noexcept {
-    if (!m_cap || !m_light.empty())
+    if (!m_cap)
         return solve_cg_once(s, iterations, velocity);
     // The capacitance factor is refreshed only when a solve needs it: one that took more CG
     // iterations than m_cap_refactor_after, or failed on an older factor (then retried on
@@ -316,13 +316,8 @@ bool ImplicitRemovedStiffness::solve_cg_once(StepState& s, int& iterations, bool
     const std::size_t n3 = 3 * m_nodes.size();
     const CgKernels& kernels = cg_kernels();
     // A factored preconditioner: the rest-frame one or the capacitance one (where either fails,
-    // the blocks). The capacitance one needs no light node: the Woodbury identity takes M⁻¹r and
-    // subtracts its stiff part, which on a node a millionth as heavy as the mean, tied to a stiff
-    // removed mode, cancels more digits than its velocity has (the 10⁻¹² sliver's lifted corner,
-    // 10⁻¹² of the cube's mass: energy_blow_up at the second step), so such a system keeps the
-    // blocks.
-    const bool factored =
-        (m_rest && factor_rest_frame(s.dt)) || (m_cap && m_light.empty() && factor_capacitance(s.dt));
+    // the blocks; a system with light nodes has no capacitance factor, setup_capacitance).
+    const bool factored = (m_rest && factor_rest_frame(s.dt)) || (m_cap && factor_capacitance(s.dt));
     // Block-Jacobi preconditioner: the inverse of each node's 3×3 diagonal block (also where
     // the rest-frame factorisation failed; with it, where there are light nodes, for their
     // blocks' norms in the stop's rounding floor).
