@@ -59,19 +59,13 @@ Built baked_as(Context& c, double dt) {
     return {c.baked_at(dt, T, S), scene_at(c, dt, false)};
 }
 
-/// The implicit treatment on the certified selection, its CG preconditioned by the rest-frame
-/// factorisation instead of the default block-Jacobi (for comparison with `implicit_certified`).
-Built implicit_certified_rest_frame(Context& c, double dt) {
+/// The implicit treatment on the certified selection, its CG preconditioned by P instead of the
+/// default block-Jacobi (the rest-frame or the capacitance factor, for comparison with
+/// `implicit_certified`).
+template <runtime::ImplicitPreconditioner P>
+Built implicit_certified_with(Context& c, double dt) {
     Built b = baked_as<Treatment::implicit, FilterSelection::certified>(c, dt);
-    b.scene.implicit.preconditioner = runtime::ImplicitPreconditioner::rest_frame;
-    return b;
-}
-
-/// The implicit treatment on the certified selection, its CG preconditioned by the exact inverse
-/// of each step's system through the capacitance matrix (for comparison with `implicit_certified`).
-Built implicit_certified_capacitance(Context& c, double dt) {
-    Built b = baked_as<Treatment::implicit, FilterSelection::certified>(c, dt);
-    b.scene.implicit.preconditioner = runtime::ImplicitPreconditioner::capacitance;
+    b.scene.implicit.preconditioner = P;
     return b;
 }
 
@@ -204,11 +198,11 @@ const VariantKind kinds[] = {
     {"implicit_certified_rest_frame",
      "implicit_certified with its CG preconditioned by the rest-frame factorisation (the default is "
      "block-Jacobi)",
-     at_requested_and_sweep, implicit_certified_rest_frame, true},
+     at_requested_and_sweep, implicit_certified_with<runtime::ImplicitPreconditioner::rest_frame>, true},
     {"implicit_certified_capacitance",
      "implicit_certified with its CG preconditioned by the exact inverse of each step's system, "
      "from a factor of the capacitance matrix I + U^T M^-1 U (the default is block-Jacobi)",
-     at_requested_and_sweep, implicit_certified_capacitance, true},
+     at_requested_and_sweep, implicit_certified_with<runtime::ImplicitPreconditioner::capacitance>, true},
 };
 
 }  // namespace
