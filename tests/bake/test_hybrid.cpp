@@ -43,6 +43,21 @@ stab::Model bake_with(const TetMesh& mesh, double dt, Treatment t, double mass_l
     return bake::bake(mesh, settings_for(dt, t, mass_limit, FilterSelection::certified), sum);
 }
 
+/// The implicit and the hybrid model of `mesh` at `dt` on one selection, with their summaries;
+/// the hybrid says what it was baked as.
+struct BakedPair {
+    bake::Summary is, hs;
+    stab::Model imp, hyb;
+};
+BakedPair bake_pair(const TetMesh& mesh, double dt, double mass_limit, FilterSelection selection) {
+    BakedPair p;
+    p.imp = bake::bake(mesh, settings_for(dt, Treatment::implicit, mass_limit, selection), &p.is);
+    p.hyb = bake::bake(mesh, settings_for(dt, Treatment::hybrid, mass_limit, selection), &p.hs);
+    EXPECT_EQ(p.hyb.info.treatment, Treatment::hybrid);
+    EXPECT_EQ(p.hyb.info.selection, selection);
+    return p;
+}
+
 /// λmax of M⁻¹(K − Σ_{filtered} ΔKe) by a dense solver, with the model's own (raised) masses.
 double dense_certificate(const stab::Model& m, std::span<const std::uint8_t> fixed) {
     std::vector<std::uint8_t> in(m.tet_count(), 0);
@@ -78,11 +93,7 @@ double mu(const stab::Model& m, std::span<const double> physical, std::span<cons
 /// The hybrid model at `dt` against the implicit certified one, with every property above.
 void check_hybrid(const TetMesh& mesh, double dt, double mass_limit, const char* what) {
     SCOPED_TRACE(what);
-    bake::Summary is, hs;
-    const stab::Model imp = bake_with(mesh, dt, Treatment::implicit, mass_limit, &is);
-    const stab::Model hyb = bake_with(mesh, dt, Treatment::hybrid, mass_limit, &hs);
-    EXPECT_EQ(hyb.info.treatment, Treatment::hybrid);
-    EXPECT_EQ(hyb.info.selection, FilterSelection::certified);
+    const auto [is, hs, imp, hyb] = bake_pair(mesh, dt, mass_limit, FilterSelection::certified);
     const std::vector<std::uint8_t>& fixed = mesh.fixed;
     const double accept = (1 - 0.01) * hyb.info.omega2_limit;
 
@@ -156,11 +167,7 @@ stab::Model bake_on_element_bound(const TetMesh& mesh, double dt, Treatment t, d
 std::pair<std::size_t, std::size_t> check_element_bound_hybrid(const TetMesh& mesh, double dt,
                                                                double mass_limit, const std::string& what) {
     SCOPED_TRACE(what);
-    bake::Summary is, hs;
-    const stab::Model imp = bake_on_element_bound(mesh, dt, Treatment::implicit, mass_limit, &is);
-    const stab::Model hyb = bake_on_element_bound(mesh, dt, Treatment::hybrid, mass_limit, &hs);
-    EXPECT_EQ(hyb.info.treatment, Treatment::hybrid);
-    EXPECT_EQ(hyb.info.selection, FilterSelection::element_bound);
+    const auto [is, hs, imp, hyb] = bake_pair(mesh, dt, mass_limit, FilterSelection::element_bound);
     EXPECT_EQ(hyb.info.certified_lambda, 0.0);
     const std::vector<std::uint8_t>& fixed = mesh.fixed;
     const double limit = hyb.info.omega2_limit;
@@ -300,9 +307,7 @@ TEST(Hybrid, JitteredCubeStaysCertified) {
 TEST(Hybrid, ZeroMassLimitIsTheImplicitCertifiedModel) {
     const TetMesh mesh = test::held_wedge_stack();
     const double dt = 10 * critical_step(mesh);
-    bake::Summary is, hs;
-    const stab::Model imp = bake_with(mesh, dt, Treatment::implicit, 0.0, &is);
-    const stab::Model hyb = bake_with(mesh, dt, Treatment::hybrid, 0.0, &hs);
+    const auto [is, hs, imp, hyb] = bake_pair(mesh, dt, 0.0, FilterSelection::certified);
     EXPECT_EQ(hs.mass_elements, 0u);
     EXPECT_TRUE(hyb.added_mass.empty());
     EXPECT_EQ(hyb.filtered, imp.filtered);
